@@ -1,0 +1,93 @@
+//! Linear extended state observer on one joint's error system, eq. (12)-(15).
+
+use nalgebra::{Matrix3, Matrix3x2, Matrix5, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// How the continuous observer (14) is turned into a difference equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Discretisation {
+    /// Exact zero-order-hold: o⁺ = e^{Ae h} o + ∫₀ʰ e^{Ae s} ds [B L] u_c,
+    /// by one 5×5 matrix exponential.
+    #[default]
+    Zoh,
+    /// Forward Euler: o⁺ = o + h (Ae o + [B L] u_c).
+    Euler,
+}
+
+/// LESO of ë = d + b0·u with state o = [z1, z2, z3] = [ê, ė̂, d̂].
+///
+/// Observer gains L = [3ωo, 3ωo², ωo³] (ωo-optimisation, after eq. 14), so
+/// all three poles of Ae = A − L C sit at −ωo.
+///
+/// Timing: [`Leso::update`] is called at sample k with the newest error
+/// e_k and the input u_{k−1} that was held over the last interval; the
+/// input vector u_c = [u, e] is held over that interval.
+#[derive(Debug, Clone)]
+pub struct Leso {
+    phi: Matrix3<f64>,
+    gamma: Matrix3x2<f64>,
+    z: Vector3<f64>,
+    started: bool,
+}
+
+impl Leso {
+    /// Observer gains [β1, β2, β3] = [3ωo, 3ωo², ωo³], eq. (14).
+    pub fn gains(omega_o: f64) -> Vector3<f64> {
+        Vector3::new(3.0 * omega_o, 3.0 * omega_o * omega_o, omega_o.powi(3))
+    }
+
+    /// Continuous matrices (Ae, [B L]) of eq. (15).
+    pub fn continuous(omega_o: f64, b0: f64) -> (Matrix3<f64>, Matrix3x2<f64>) {
+        let l = Self::gains(omega_o);
+        let ae = Matrix3::new(-l[0], 1.0, 0.0, -l[1], 0.0, 1.0, -l[2], 0.0, 0.0);
+        let bc = Matrix3x2::new(0.0, l[0], b0, l[1], 0.0, l[2]);
+        (ae, bc)
+    }
+
+    /// An observer with bandwidth `omega_o` (rad/s), input gain `b0`, step
+    /// `h` (s).
+    pub fn new(omega_o: f64, b0: f64, h: f64, discretisation: Discretisation) -> Self {
+        let (ae, bc) = Self::continuous(omega_o, b0);
+        let (phi, gamma) = match discretisation {
+            Discretisation::Zoh => {
+                let mut aug = Matrix5::zeros();
+                aug.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ae * h));
+                aug.fixed_view_mut::<3, 2>(0, 3).copy_from(&(bc * h));
+                let e = aug.exp();
+                (e.fixed_view::<3, 3>(0, 0).into_owned(), e.fixed_view::<3, 2>(0, 3).into_owned())
+            }
+            Discretisation::Euler => (Matrix3::identity() + ae * h, bc * h),
+        };
+        Self {
+            phi,
+            gamma,
+            z: Vector3::zeros(),
+            started: false,
+        }
+    }
+
+    /// Advances one sample with the held input `u` and the newest error `e`.
+    /// The first call only initialises z = [e, 0, 0].
+    #[inline]
+    pub fn update(&mut self, u: f64, e: f64) {
+        if self.started {
+            self.z = self.phi * self.z + self.gamma * Vector2::new(u, e);
+        } else {
+            self.z = Vector3::new(e, 0.0, 0.0);
+            self.started = true;
+        }
+    }
+
+    /// [z1, z2, z3]: error, error rate and total disturbance estimates.
+    #[inline]
+    pub fn z(&self) -> Vector3<f64> {
+        self.z
+    }
+
+    /// Back to the uninitialised state.
+    pub fn reset(&mut self) {
+        self.z = Vector3::zeros();
+        self.started = false;
+    }
+}

@@ -1,0 +1,66 @@
+//! Controllers: TSC-LADRC (the paper's), TSC (its baseline) and a plain PID.
+//!
+//! A controller sees only the reference sample and the measurement that an
+//! [`crate::plant::Actuator`] reports; never the plant's internals.
+//!
+//! Error convention (paper, after eq. 8): e = θr − θ.
+
+mod leso;
+mod pid;
+mod tsc;
+mod tsc_ladrc;
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+pub use leso::{Discretisation, Leso};
+pub use pid::{Pid, PidGains};
+pub use tsc::{Tsc, TscGains};
+pub use tsc_ladrc::{LadrcGains, TscLadrc, VelocitySource};
+
+pub use crate::model::saturate;
+use crate::plant::Measurement;
+use crate::reference::RefSample;
+
+/// A joint-torque controller run at a fixed sample time.
+pub trait Controller {
+    /// Short name, as used on the CLI and in `summary.json`.
+    fn name(&self) -> &'static str;
+    /// Forgets all internal state (observer, integrators, last samples).
+    fn reset(&mut self);
+    /// One control update at time `t` (s): returns the hip and knee torque
+    /// commands in N·m, already saturated at the effort limits.
+    fn update(&mut self, t: f64, reference: &RefSample, measurement: &Measurement) -> Vector2<f64>;
+    /// The current total-disturbance estimate (LESO z3, rad/s²), if the
+    /// controller has one.
+    fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
+        None
+    }
+}
+
+/// The controllers the testbed knows, by CLI name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// TSC-LADRC, eq. (20).
+    TscLadrc,
+    /// Triple-step controller with PID feedback, eq. (28).
+    Tsc,
+    /// Plain joint PID, no model terms.
+    Pid,
+}
+
+impl ControllerKind {
+    /// Every controller, in table order.
+    pub const ALL: [ControllerKind; 3] = [ControllerKind::TscLadrc, ControllerKind::Tsc, ControllerKind::Pid];
+
+    /// CLI / JSON name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::TscLadrc => "tsc-ladrc",
+            ControllerKind::Tsc => "tsc",
+            ControllerKind::Pid => "pid",
+        }
+    }
+}
+

@@ -1,0 +1,130 @@
+//! PID on the joint error: the plain baseline, and the feedback core of TSC.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::{saturate, Controller};
+use crate::plant::Measurement;
+use crate::reference::RefSample;
+
+/// Per-joint PID gains, `[hip, knee]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PidGains {
+    /// Proportional gain.
+    pub kp: [f64; 2],
+    /// Integral gain.
+    pub ki: [f64; 2],
+    /// Derivative gain.
+    pub kd: [f64; 2],
+    /// Anti-windup clamp on ∫e dt, rad·s.
+    pub integral_limit: [f64; 2],
+}
+
+impl Default for PidGains {
+    /// The plain PID baseline's gains, N·m/rad (not from the paper, which
+    /// has no such baseline): about 20 rad/s closed-loop bandwidth and
+    /// damping ratio 0.8 on the 120 % plant's diagonal inertia.
+    fn default() -> Self {
+        Self {
+            kp: [400.0, 300.0],
+            ki: [200.0, 150.0],
+            kd: [30.0, 20.0],
+            integral_limit: [0.2, 0.2],
+        }
+    }
+}
+
+/// PID state: discrete integral with clamp, backward-difference velocity.
+#[derive(Debug, Clone)]
+pub(super) struct PidCore {
+    pub gains: PidGains,
+    h: f64,
+    integral: Vector2<f64>,
+    last_theta: Option<Vector2<f64>>,
+}
+
+impl PidCore {
+    pub fn new(gains: PidGains, h: f64) -> Self {
+        Self {
+            gains,
+            h,
+            integral: Vector2::zeros(),
+            last_theta: None,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.integral = Vector2::zeros();
+        self.last_theta = None;
+    }
+
+    /// Encoder velocity by backward difference (0 on the first sample).
+    pub fn velocity(&mut self, theta: &Vector2<f64>) -> Vector2<f64> {
+        let v = self.last_theta.map(|p| (theta - p) / self.h).unwrap_or_else(Vector2::zeros);
+        self.last_theta = Some(*theta);
+        v
+    }
+
+    /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·h (clamped).
+    /// Returns the feedback and the integral before this step, so the caller
+    /// can undo the step (anti-windup) with [`PidCore::hold_integral`].
+    pub fn feedback(&mut self, e: &Vector2<f64>, e_dot: &Vector2<f64>) -> (Vector2<f64>, Vector2<f64>) {
+        let before = self.integral;
+        let g = &self.gains;
+        for i in 0..2 {
+            self.integral[i] = (self.integral[i] + e[i] * self.h).clamp(-g.integral_limit[i], g.integral_limit[i]);
+        }
+        let fb = Vector2::new(
+            g.kp[0] * e[0] + g.ki[0] * self.integral[0] + g.kd[0] * e_dot[0],
+            g.kp[1] * e[1] + g.ki[1] * self.integral[1] + g.kd[1] * e_dot[1],
+        );
+        (fb, before)
+    }
+
+    /// Anti-windup by conditional integration: for each joint whose output
+    /// saturated, the integral is put back to `before`.
+    pub fn hold_integral(&mut self, before: &Vector2<f64>, raw: &Vector2<f64>, sat: &Vector2<f64>) {
+        for i in 0..2 {
+            if raw[i] != sat[i] {
+                self.integral[i] = before[i];
+            }
+        }
+    }
+}
+
+/// Plain joint PID: τ = Kp e + Ki ∫e dt + Kd ė, no model terms.
+#[derive(Debug, Clone)]
+pub struct Pid {
+    core: PidCore,
+    effort: [f64; 2],
+}
+
+impl Pid {
+    /// A PID at sample time `h` (s), saturating at `effort` (N·m).
+    pub fn new(gains: PidGains, h: f64, effort: [f64; 2]) -> Self {
+        Self {
+            core: PidCore::new(gains, h),
+            effort,
+        }
+    }
+}
+
+impl Controller for Pid {
+    fn name(&self) -> &'static str {
+        "pid"
+    }
+
+    fn reset(&mut self) {
+        self.core.reset();
+    }
+
+    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        let e = r.theta - m.theta;
+        let theta_dot = self.core.velocity(&m.theta);
+        let (raw, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot));
+        let tau = saturate(raw, &self.effort);
+        self.core.hold_integral(&before, &raw, &tau);
+        tau
+    }
+}

@@ -1,0 +1,110 @@
+//! The triple-step controller (TSC) baseline, eq. (28).
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::pid::PidCore;
+use super::{saturate, Controller, PidGains};
+use crate::model::{Dynamics, TwoLinkParams};
+use crate::plant::Measurement;
+use crate::reference::RefSample;
+
+/// TSC gains, `[hip, knee]`, and the interaction-torque compensation.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TscGains {
+    /// Proportional gain Kp, 1/s².
+    pub kp: [f64; 2],
+    /// Integral gain Ki, 1/s³.
+    pub ki: [f64; 2],
+    /// Derivative gain Kd, 1/s.
+    pub kd: [f64; 2],
+    /// Anti-windup clamp on ∫e dt, rad·s.
+    pub integral_limit: [f64; 2],
+    /// Add the measured interaction torque so that it cancels τHR in the
+    /// plant (see [`Tsc`] for the sign).
+    pub compensate_interaction: bool,
+}
+
+impl Default for TscGains {
+    /// The paper's simulation gains (Section "Simulation setup").
+    fn default() -> Self {
+        Self {
+            kp: [950.0, 1020.0],
+            ki: [80.0, 90.0],
+            kd: [110.0, 130.0],
+            integral_limit: [0.5, 0.5],
+            compensate_interaction: true,
+        }
+    }
+}
+
+impl TscGains {
+    /// The PID part of the gains.
+    pub fn pid(&self) -> PidGains {
+        PidGains {
+            kp: self.kp,
+            ki: self.ki,
+            kd: self.kd,
+            integral_limit: self.integral_limit,
+        }
+    }
+}
+
+/// TSC, eq. (28):
+/// τ = M̂(θ)(Kp e + Ki ∫e dt + Kd ė) + M̂(θ)θ̈r + Ĉ(θ,θ̇)θ̇ + Ĝ(θ) + τHR.
+///
+/// Sign of the interaction term: in this testbed τHR enters the plant as
+/// part of T in eq. (1)-(2), M θ̈ + C θ̇ + G = τ − τHR − …, so the term that
+/// cancels it is **+τHR**. Eq. (28) prints −τHR, which cancels only under the
+/// opposite sign convention for τHR; `tests/controllers.rs` shows that +τHR
+/// removes the interaction error and −τHR doubles it.
+///
+/// θ̇ is the backward difference of the encoder angle; ė = θ̇r − θ̇.
+#[derive(Debug, Clone)]
+pub struct Tsc {
+    model: TwoLinkParams,
+    core: PidCore,
+    effort: [f64; 2],
+    compensate_interaction: bool,
+}
+
+impl Tsc {
+    /// A TSC with nominal model `model`, sample time `h` (s) and effort
+    /// limits `effort` (N·m).
+    pub fn new(model: TwoLinkParams, gains: TscGains, h: f64, effort: [f64; 2]) -> Self {
+        Self {
+            model,
+            core: PidCore::new(gains.pid(), h),
+            effort,
+            compensate_interaction: gains.compensate_interaction,
+        }
+    }
+}
+
+impl Controller for Tsc {
+    fn name(&self) -> &'static str {
+        "tsc"
+    }
+
+    fn reset(&mut self) {
+        self.core.reset();
+    }
+
+    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        let theta = m.theta;
+        let e = r.theta - theta;
+        let theta_dot = self.core.velocity(&theta);
+        let (fb, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot));
+        let mhat = self.model.mass_matrix(&theta);
+        let mut raw = mhat * (fb + r.theta_ddot)
+            + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
+            + self.model.gravity(&theta);
+        if self.compensate_interaction {
+            raw += m.tau_hr;
+        }
+        let tau = saturate(raw, &self.effort);
+        self.core.hold_integral(&before, &raw, &tau);
+        tau
+    }
+}

@@ -1,0 +1,146 @@
+//! TSC-LADRC, eq. (6), (7), (11)-(20).
+
+use nalgebra::{Matrix2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use super::{saturate, Controller, Discretisation, Leso};
+use crate::model::{Dynamics, TwoLinkParams};
+use crate::plant::Measurement;
+use crate::reference::RefSample;
+
+/// Where the θ̇ in Ĉ(θ,θ̇)θ̇ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocitySource {
+    /// θ̇ = θ̇r − z2, from the LESO's error-rate estimate.
+    #[default]
+    Observer,
+    /// Backward difference of the encoder angle.
+    Encoder,
+}
+
+/// TSC-LADRC parameters, `[hip, knee]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LadrcGains {
+    /// Observer bandwidth ωo, rad/s.
+    pub omega_o: [f64; 2],
+    /// Controller bandwidth ωc, rad/s (kLp = ωc², kLd = 2ωc, eq. 16-17).
+    pub omega_c: [f64; 2],
+    /// Dynamic characteristic b of the error auxiliary system, eq. (10).
+    pub b: [f64; 2],
+    /// Its preset value b0, eq. (10)-(12).
+    pub b0: [f64; 2],
+    /// LESO discretisation.
+    pub discretisation: Discretisation,
+    /// Source of θ̇ for the Coriolis term.
+    pub velocity_source: VelocitySource,
+}
+
+impl Default for LadrcGains {
+    /// The paper's simulation values: ωo = 60, ωc = ωo/3, b = 10, b0 = 5.
+    fn default() -> Self {
+        Self {
+            omega_o: [60.0, 60.0],
+            omega_c: [20.0, 20.0],
+            b: [10.0, 10.0],
+            b0: [5.0, 5.0],
+            discretisation: Discretisation::Zoh,
+            velocity_source: VelocitySource::Observer,
+        }
+    }
+}
+
+/// TSC-LADRC, eq. (20):
+/// τ = M̂ b b0⁻¹ (KLp Z1 + KLd Z2 + Z3) + M̂ θ̈r + Ĉ(θ,θ̇)θ̇ + Ĝ.
+///
+/// Each joint has its own [`Leso`] on ë = d + b0 u, fed with the applied
+/// u = −b0⁻¹(kLp z1 + kLd z2 + z3), eq. (18). When the torque saturates,
+/// the u fed back to the observer is the one the saturated torque really
+/// applies, so the estimate does not wind up.
+#[derive(Debug, Clone)]
+pub struct TscLadrc {
+    model: TwoLinkParams,
+    gains: LadrcGains,
+    leso: [Leso; 2],
+    effort: [f64; 2],
+    h: f64,
+    u_prev: Vector2<f64>,
+    last_theta: Option<Vector2<f64>>,
+}
+
+impl TscLadrc {
+    /// A TSC-LADRC with nominal model `model`, sample time `h` (s) and
+    /// effort limits `effort` (N·m).
+    pub fn new(model: TwoLinkParams, gains: LadrcGains, h: f64, effort: [f64; 2]) -> Self {
+        let leso = [0, 1].map(|i| Leso::new(gains.omega_o[i], gains.b0[i], h, gains.discretisation));
+        Self {
+            model,
+            gains,
+            leso,
+            effort,
+            h,
+            u_prev: Vector2::zeros(),
+            last_theta: None,
+        }
+    }
+
+    /// The observers, `[hip, knee]`.
+    pub fn leso(&self) -> &[Leso; 2] {
+        &self.leso
+    }
+}
+
+impl Controller for TscLadrc {
+    fn name(&self) -> &'static str {
+        "tsc-ladrc"
+    }
+
+    fn reset(&mut self) {
+        self.leso.iter_mut().for_each(Leso::reset);
+        self.u_prev = Vector2::zeros();
+        self.last_theta = None;
+    }
+
+    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        let theta = m.theta;
+        let e = r.theta - theta;
+        for i in 0..2 {
+            self.leso[i].update(self.u_prev[i], e[i]);
+        }
+        let z = [self.leso[0].z(), self.leso[1].z()];
+        let g = &self.gains;
+        let theta_dot = match g.velocity_source {
+            VelocitySource::Observer => r.theta_dot - Vector2::new(z[0][1], z[1][1]),
+            VelocitySource::Encoder => self.last_theta.map(|p| (theta - p) / self.h).unwrap_or_else(Vector2::zeros),
+        };
+        self.last_theta = Some(theta);
+        // v = −u = b0⁻¹ (kLp z1 + kLd z2 + z3), eq. (18).
+        let v = Vector2::from_fn(|i, _| {
+            let (wc, zi) = (g.omega_c[i], z[i]);
+            (wc * wc * zi[0] + 2.0 * wc * zi[1] + zi[2]) / g.b0[i]
+        });
+        let mhat: Matrix2<f64> = self.model.mass_matrix(&theta);
+        let b = Vector2::new(g.b[0], g.b[1]);
+        let model_terms = mhat * r.theta_ddot
+            + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
+            + self.model.gravity(&theta);
+        let raw = model_terms + mhat * b.component_mul(&v);
+        let tau = saturate(raw, &self.effort);
+        self.u_prev = if tau == raw {
+            -v
+        } else {
+            // M̂ b v_applied = τ_sat − model terms.
+            let bv = mhat
+                .cholesky()
+                .map(|c| c.solve(&(tau - model_terms)))
+                .unwrap_or_else(|| b.component_mul(&v));
+            -bv.component_div(&b)
+        };
+        tau
+    }
+
+    fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
+        Some(Vector2::new(self.leso[0].z()[2], self.leso[1].z()[2]))
+    }
+}

@@ -1,0 +1,136 @@
+//! The control loop, written once for every [`Actuator`], and the runs of a
+//! scenario.
+
+use nalgebra::Vector2;
+
+use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc};
+use crate::metrics::RunMetrics;
+use crate::model::ExoModel;
+use crate::plant::{Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, PlantError};
+use crate::reference::GaitReference;
+use crate::scenario::{PlantKind, Scenario};
+
+/// Time series of one run at the control sample rate.
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    /// Sample time h, s.
+    pub sample_time: f64,
+    /// Sample times, s.
+    pub t: Vec<f64>,
+    /// Reference angles θr `[hip, knee]`, rad.
+    pub theta_r: Vec<[f64; 2]>,
+    /// Measured angles θ, rad.
+    pub theta: Vec<[f64; 2]>,
+    /// Errors e = θr − θ, rad.
+    pub e: Vec<[f64; 2]>,
+    /// Commanded (saturated) torques τ, N·m, held until the next sample.
+    pub tau: Vec<[f64; 2]>,
+    /// LESO disturbance estimates z3, rad/s² (None for controllers without).
+    pub dhat: Vec<Option<[f64; 2]>>,
+}
+
+/// Runs `controller` on `plant` for `duration` s at sample time `h`:
+/// measure, update, command, advance, `round(duration / h)` times.
+pub fn run_loop(
+    plant: &mut dyn Actuator,
+    controller: &mut dyn Controller,
+    reference: &GaitReference,
+    h: f64,
+    duration: f64,
+) -> Result<Trace, PlantError> {
+    let n = (duration / h).round() as usize;
+    let mut tr = Trace {
+        sample_time: h,
+        t: Vec::with_capacity(n),
+        theta_r: Vec::with_capacity(n),
+        theta: Vec::with_capacity(n),
+        e: Vec::with_capacity(n),
+        tau: Vec::with_capacity(n),
+        dhat: Vec::with_capacity(n),
+    };
+    controller.reset();
+    for _ in 0..n {
+        let m = plant.measure();
+        let r = reference.sample(m.t);
+        let tau = controller.update(m.t, &r, &m);
+        plant.command(tau);
+        tr.t.push(m.t);
+        tr.theta_r.push(r.theta.into());
+        tr.theta.push(m.theta.into());
+        tr.e.push((r.theta - m.theta).into());
+        tr.tau.push(tau.into());
+        tr.dhat.push(controller.disturbance_estimate().map(Into::into));
+        plant.advance(h)?;
+    }
+    Ok(tr)
+}
+
+/// One controller's run of a scenario.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Which controller.
+    pub controller: ControllerKind,
+    /// The time series.
+    pub trace: Trace,
+    /// Its metrics.
+    pub metrics: RunMetrics,
+}
+
+/// Builds a controller of `kind` from the scenario's gains and the model's
+/// nominal parameters and effort limits.
+pub fn build_controller(kind: ControllerKind, sc: &Scenario, model: &ExoModel) -> Box<dyn Controller> {
+    let h = sc.time.sample_time;
+    let effort = model.limits.effort;
+    match kind {
+        ControllerKind::TscLadrc => Box::new(TscLadrc::new(model.params, sc.tsc_ladrc, h, effort)),
+        ControllerKind::Tsc => Box::new(Tsc::new(model.params, sc.tsc, h, effort)),
+        ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
+    }
+}
+
+/// Builds the scenario's plant. Every call gives an identical plant (same
+/// disturbances, same noise seed), so controllers are compared fairly.
+pub fn build_plant(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Box<dyn Actuator> {
+    match sc.plant.kind {
+        PlantKind::Analytic => {
+            let r0 = reference.sample(0.0);
+            Box::new(AnalyticPlant::new(AnalyticPlantConfig {
+                params: model.params.scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
+                limits: model.limits,
+                physics_dt: sc.plant.physics_dt,
+                disturbances: Disturbances {
+                    interaction: sc.disturbance.interaction,
+                    load: sc.disturbance.load.torque(),
+                },
+                friction: sc.plant.friction,
+                sensor: sc.sensors,
+                // At rest on the reference's first pose.
+                initial: (r0.theta, Vector2::zeros()),
+            }))
+        }
+    }
+}
+
+/// Runs every controller in `controllers` on fresh, identical plants.
+pub fn run_scenario(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controllers: &[ControllerKind],
+) -> Result<Vec<RunResult>, (ControllerKind, PlantError)> {
+    controllers
+        .iter()
+        .map(|&kind| {
+            let mut plant = build_plant(sc, model, reference);
+            let mut ctrl = build_controller(kind, sc, model);
+            let trace = run_loop(plant.as_mut(), ctrl.as_mut(), reference, sc.time.sample_time, reference.duration())
+                .map_err(|e| (kind, e))?;
+            let metrics = RunMetrics::of(&trace, sc.time.settle_window);
+            Ok(RunResult {
+                controller: kind,
+                trace,
+                metrics,
+            })
+        })
+        .collect()
+}

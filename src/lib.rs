@@ -1,0 +1,22 @@
+//! exo-testbed: a testbed for controllers of lower-limb rehabilitation
+//! exoskeletons, built on Peng, Zhou & Song (2022), "A triple-step
+//! controller with linear active disturbance rejection control for a lower
+//! limb rehabilitation robot", Front. Neurobot. 16:1053360.
+//!
+//! Data path: [`model`] (analytic dynamics from the URDF) → [`reference`]
+//! (gait trajectories) → [`control`] (controllers and observers) →
+//! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
+//! [`experiment`] (the one control loop) from a [`scenario`], scored by
+//! [`metrics`] and written by [`report`].
+
+pub mod control;
+pub mod error;
+pub mod experiment;
+pub mod metrics;
+pub mod model;
+pub mod plant;
+pub mod reference;
+pub mod report;
+pub mod scenario;
+
+pub use error::Error;

@@ -1,0 +1,52 @@
+//! Tracking and effort metrics, eq. (29)-(30).
+
+use serde::Serialize;
+
+use crate::experiment::Trace;
+
+/// Per-joint tracking metrics, rad.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointMetrics {
+    /// Root-mean-square error over all samples, eq. (29).
+    pub rmse: f64,
+    /// max |e| over the whole run.
+    pub max_abs_error: f64,
+    /// max |e| after the settling window.
+    pub max_abs_error_settled: f64,
+}
+
+/// Metrics of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunMetrics {
+    /// `[hip, knee]`.
+    pub joints: [JointMetrics; 2],
+    /// E = Σᵢ ∫ |τᵢ| dt, N·m·s, eq. (30). The commanded torque is held over
+    /// each sample, so the sum Σ |τ_k| h is the exact integral.
+    pub energy: f64,
+}
+
+impl RunMetrics {
+    /// Metrics of `trace`, with max |e| after `settle_window` seconds too.
+    pub fn of(trace: &Trace, settle_window: f64) -> Self {
+        let n = trace.t.len().max(1) as f64;
+        let joints = [0, 1].map(|i| {
+            let mut ss = 0.0;
+            let (mut max, mut settled) = (0.0f64, 0.0f64);
+            for (t, e) in trace.t.iter().zip(&trace.e) {
+                let a = e[i].abs();
+                ss += e[i] * e[i];
+                max = max.max(a);
+                if *t >= settle_window {
+                    settled = settled.max(a);
+                }
+            }
+            JointMetrics {
+                rmse: (ss / n).sqrt(),
+                max_abs_error: max,
+                max_abs_error_settled: settled,
+            }
+        });
+        let energy = trace.tau.iter().map(|tau| tau[0].abs() + tau[1].abs()).sum::<f64>() * trace.sample_time;
+        Self { joints, energy }
+    }
+}

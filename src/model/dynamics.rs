@@ -1,0 +1,135 @@
+//! M(θ), C(θ,θ̇), G(θ) and forward dynamics, eq. (1)-(5).
+
+use nalgebra::{Matrix2, Vector2};
+
+use super::TwoLinkParams;
+
+/// The dynamics terms of eq. (3)-(5) for one parameter set.
+///
+/// Angles follow the convention in [`crate::model`]. Torques in N·m.
+pub trait Dynamics {
+    /// Inertia matrix M(θ), eq. (3), kg·m².
+    fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64>;
+    /// Centripetal/Coriolis matrix C(θ,θ̇), eq. (4).
+    ///
+    /// This is the paper's factorisation: C θ̇ is the correct velocity
+    /// product term, but C is not the Christoffel one, so Ṁ − 2C is not
+    /// skew-symmetric (θ̇ᵀ(Ṁ − 2C)θ̇ = 0 still holds).
+    fn coriolis_matrix(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Matrix2<f64>;
+    /// The product C(θ,θ̇)·v, N·m.
+    fn coriolis_times(
+        &self,
+        theta: &Vector2<f64>,
+        theta_dot: &Vector2<f64>,
+        v: &Vector2<f64>,
+    ) -> Vector2<f64>;
+    /// Gravity vector G(θ), eq. (5), N·m.
+    fn gravity(&self, theta: &Vector2<f64>) -> Vector2<f64>;
+    /// Forward dynamics θ̈ = M⁻¹(τ − Cθ̇ − G − T), from eq. (1); `tau_minus_t`
+    /// is τ − T, rad/s².
+    fn forward_dynamics(
+        &self,
+        theta: &Vector2<f64>,
+        theta_dot: &Vector2<f64>,
+        tau_minus_t: &Vector2<f64>,
+    ) -> Vector2<f64>;
+    /// Kinetic energy ½θ̇ᵀMθ̇, J.
+    fn kinetic_energy(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> f64;
+    /// Potential energy with zero at the hanging pose, J; G = ∂V/∂θ.
+    fn potential_energy(&self, theta: &Vector2<f64>) -> f64;
+}
+
+impl TwoLinkParams {
+    /// m2·l1·d2, the coupling coefficient of eq. (3)-(4).
+    #[inline]
+    fn h(&self) -> f64 {
+        self.m2 * self.l1 * self.d2
+    }
+
+    #[inline]
+    fn mass_matrix_c2(&self, c2: f64) -> Matrix2<f64> {
+        let m22 = self.m2 * self.d2 * self.d2 + self.i2;
+        let m12 = m22 + self.h() * c2;
+        let m11 = self.m1 * self.d1 * self.d1 + self.m2 * self.l1 * self.l1 + m22 + 2.0 * self.h() * c2 + self.i1;
+        Matrix2::new(m11, m12, m12, m22)
+    }
+}
+
+impl Dynamics for TwoLinkParams {
+    #[inline]
+    fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64> {
+        self.mass_matrix_c2(theta[1].cos())
+    }
+
+    fn coriolis_matrix(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Matrix2<f64> {
+        let hs = self.h() * theta[1].sin();
+        Matrix2::new(
+            -2.0 * hs * theta_dot[1],
+            -hs * theta_dot[1],
+            hs * theta_dot[0],
+            0.0,
+        )
+    }
+
+    #[inline]
+    fn coriolis_times(
+        &self,
+        theta: &Vector2<f64>,
+        theta_dot: &Vector2<f64>,
+        v: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        let hs = self.h() * theta[1].sin();
+        Vector2::new(
+            -hs * theta_dot[1] * (2.0 * v[0] + v[1]),
+            hs * theta_dot[0] * v[0],
+        )
+    }
+
+    #[inline]
+    fn gravity(&self, theta: &Vector2<f64>) -> Vector2<f64> {
+        let g2 = self.m2 * self.g * self.d2 * (theta[0] + theta[1]).sin();
+        Vector2::new(
+            (self.m1 * self.g * self.d1 + self.m2 * self.g * self.l1) * theta[0].sin() + g2,
+            g2,
+        )
+    }
+
+    #[inline]
+    fn forward_dynamics(
+        &self,
+        theta: &Vector2<f64>,
+        theta_dot: &Vector2<f64>,
+        tau_minus_t: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        // One sin_cos per angle: sin(θ1+θ2) from the sum formula.
+        let (s1, c1) = theta[0].sin_cos();
+        let (s2, c2) = theta[1].sin_cos();
+        let s12 = s1 * c2 + c1 * s2;
+        let h = self.h();
+        let m = self.mass_matrix_c2(c2);
+        let hs = h * s2;
+        let cqd = Vector2::new(
+            -hs * theta_dot[1] * (2.0 * theta_dot[0] + theta_dot[1]),
+            hs * theta_dot[0] * theta_dot[0],
+        );
+        let g2 = self.m2 * self.g * self.d2 * s12;
+        let g = Vector2::new((self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1 + g2, g2);
+        let rhs = tau_minus_t - cqd - g;
+        // 2x2 inverse by hand: M is symmetric positive-definite, det > 0.
+        let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+        Vector2::new(
+            (m[(1, 1)] * rhs[0] - m[(0, 1)] * rhs[1]) / det,
+            (m[(0, 0)] * rhs[1] - m[(1, 0)] * rhs[0]) / det,
+        )
+    }
+
+    fn kinetic_energy(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> f64 {
+        0.5 * theta_dot.dot(&(self.mass_matrix(theta) * theta_dot))
+    }
+
+    fn potential_energy(&self, theta: &Vector2<f64>) -> f64 {
+        let g = self.g;
+        (self.m1 * self.d1 + self.m2 * self.l1) * g * (1.0 - theta[0].cos())
+            + self.m2 * g * self.d2 * (1.0 - (theta[0] + theta[1]).cos())
+    }
+}

@@ -1,0 +1,72 @@
+//! Two-link parameters (paper notation) and joint limits.
+
+use nalgebra::Vector2;
+use serde::Serialize;
+
+/// Parameters of the two-link model, eq. (3)-(5). SI units.
+///
+/// `i1`, `i2` are the links' moments of inertia about their own centre of
+/// mass, about the joint axis (kg·m²).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TwoLinkParams {
+    /// Thigh mass m1, kg.
+    pub m1: f64,
+    /// Shank mass m2 (foot lumped in), kg.
+    pub m2: f64,
+    /// Thigh length l1 (hip to knee), m.
+    pub l1: f64,
+    /// Shank length l2 (knee to ankle), m.
+    pub l2: f64,
+    /// Hip to thigh centre of mass d1, m.
+    pub d1: f64,
+    /// Knee to shank centre of mass d2, m.
+    pub d2: f64,
+    /// Thigh inertia about its centre of mass I1, kg·m².
+    pub i1: f64,
+    /// Shank inertia about its centre of mass I2, kg·m².
+    pub i2: f64,
+    /// Gravity, m/s².
+    pub g: f64,
+}
+
+impl TwoLinkParams {
+    /// The parameters with masses and inertias multiplied per link.
+    ///
+    /// The paper's "actual" plant is `scaled([1.2, 1.2], [1.0, 1.0])`: 120 %
+    /// of the nominal masses (Section "Simulation setup").
+    pub fn scaled(&self, mass_scale: [f64; 2], inertia_scale: [f64; 2]) -> Self {
+        Self {
+            m1: self.m1 * mass_scale[0],
+            m2: self.m2 * mass_scale[1],
+            i1: self.i1 * inertia_scale[0],
+            i2: self.i2 * inertia_scale[1],
+            ..*self
+        }
+    }
+}
+
+/// Limits of the two driven joints, `[hip, knee]`, from the URDF `<limit>`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct JointLimits {
+    /// Lower angle limit, rad.
+    pub lower: [f64; 2],
+    /// Upper angle limit, rad.
+    pub upper: [f64; 2],
+    /// Effort (torque) limit, N·m. Every controller saturates here.
+    pub effort: [f64; 2],
+    /// Velocity limit, rad/s.
+    pub velocity: [f64; 2],
+}
+
+impl JointLimits {
+    /// The largest |angle| allowed by the limits of joint `i`, rad.
+    pub fn max_abs_angle(&self, i: usize) -> f64 {
+        self.lower[i].abs().max(self.upper[i].abs())
+    }
+}
+
+/// Clamps each torque to ±`effort` (N·m).
+#[inline]
+pub fn saturate(tau: Vector2<f64>, effort: &[f64; 2]) -> Vector2<f64> {
+    Vector2::new(tau[0].clamp(-effort[0], effort[0]), tau[1].clamp(-effort[1], effort[1]))
+}

@@ -1,0 +1,425 @@
+//! Deriving the two-link parameters from the exoskeleton URDF (urdf-rs).
+//!
+//! The URDF must hold a single tree with the joints `hip` and `knee`
+//! (revolute, driven) and `ankle` (revolute, passive). Everything rigidly
+//! attached below `hip` and above `knee` is lumped into link 1 (the thigh);
+//! everything below `knee`, the foot included with the ankle at rest, is
+//! lumped into link 2 (the shank) with the parallel-axis theorem.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use thiserror::Error;
+
+use super::{JointLimits, TwoLinkParams, GRAVITY};
+
+/// The shipped exoskeleton URDF, embedded so the binary works on its own.
+pub const EMBEDDED_URDF: &str = include_str!("../../urdf/exo.urdf");
+
+/// Why a URDF could not be turned into an exoskeleton model.
+#[derive(Debug, Error)]
+pub enum ModelError {
+    /// The file could not be read.
+    #[error("{source_name}: cannot read: {error}")]
+    Io {
+        /// File path.
+        source_name: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// urdf-rs could not parse the XML.
+    #[error("{source_name}: not a valid URDF: {message}")]
+    Parse {
+        /// File path or "embedded".
+        source_name: String,
+        /// Parser message, on one line.
+        message: String,
+    },
+    /// The URDF parses but does not describe a usable exoskeleton.
+    #[error("{source_name}: {what}: {message}")]
+    Invalid {
+        /// File path or "embedded".
+        source_name: String,
+        /// The element, e.g. `joint "knee"` or `link "thigh" <mass>`.
+        what: String,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+/// The passive ankle as declared in the URDF.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AnkleInfo {
+    /// Lower and upper angle limits, rad.
+    pub lower: f64,
+    /// Upper angle limit, rad.
+    pub upper: f64,
+    /// `<dynamics damping>`, N·m·s/rad.
+    pub damping: f64,
+}
+
+/// An exoskeleton model: the parsed URDF and the two-link parameters
+/// derived from it.
+#[derive(Debug, Clone)]
+pub struct ExoModel {
+    /// Where the URDF came from (a path, or `embedded:urdf/exo.urdf`).
+    pub source_name: String,
+    /// The parsed URDF, for backends that need the full geometry.
+    pub robot: urdf_rs::Robot,
+    /// Nominal two-link parameters, foot lumped into the shank.
+    pub params: TwoLinkParams,
+    /// Hip and knee limits.
+    pub limits: JointLimits,
+    /// The passive ankle.
+    pub ankle: AnkleInfo,
+}
+
+impl ExoModel {
+    /// The shipped `urdf/exo.urdf`, compiled into the binary.
+    pub fn embedded() -> Result<Self, ModelError> {
+        Self::from_urdf_str(EMBEDDED_URDF, "embedded:urdf/exo.urdf")
+    }
+
+    /// Reads and derives the model from a URDF file.
+    pub fn from_urdf_file(path: &Path) -> Result<Self, ModelError> {
+        let source_name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|error| ModelError::Io {
+            source_name: source_name.clone(),
+            error,
+        })?;
+        Self::from_urdf_str(&text, &source_name)
+    }
+
+    /// Parses URDF text; `source_name` is used in error messages.
+    pub fn from_urdf_str(text: &str, source_name: &str) -> Result<Self, ModelError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse {
+            source_name: source_name.to_string(),
+            message: one_line(&e.to_string()),
+        })?;
+        Deriver { robot: &robot, source_name }.derive().map(|(params, limits, ankle)| ExoModel {
+            source_name: source_name.to_string(),
+            robot: robot.clone(),
+            params,
+            limits,
+            ankle,
+        })
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+    let rot = Rotation3::from_euler_angles(pose.rpy[0], pose.rpy[1], pose.rpy[2]);
+    Isometry3::from_parts(
+        Translation3::new(pose.xyz[0], pose.xyz[1], pose.xyz[2]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}
+
+/// Mass, centre of mass and inertia about an axis, accumulated over bodies.
+#[derive(Default)]
+struct Lump {
+    mass: f64,
+    /// Σ m·c
+    moment: Vector3<f64>,
+    /// (mass, com, inertia about the axis through its own com)
+    parts: Vec<(f64, Point3<f64>, f64)>,
+}
+
+struct Deriver<'a> {
+    robot: &'a urdf_rs::Robot,
+    source_name: &'a str,
+}
+
+const GEOM_TOL: f64 = 1e-4;
+
+impl Deriver<'_> {
+    fn err(&self, what: impl Into<String>, message: impl Into<String>) -> ModelError {
+        ModelError::Invalid {
+            source_name: self.source_name.to_string(),
+            what: what.into(),
+            message: message.into(),
+        }
+    }
+
+    fn derive(&self) -> Result<(TwoLinkParams, JointLimits, AnkleInfo), ModelError> {
+        let links: HashMap<&str, &urdf_rs::Link> = {
+            let mut m = HashMap::new();
+            for l in &self.robot.links {
+                if m.insert(l.name.as_str(), l).is_some() {
+                    return Err(self.err(format!("link \"{}\"", l.name), "declared twice"));
+                }
+            }
+            m
+        };
+        if links.is_empty() {
+            return Err(self.err("robot", "has no links"));
+        }
+        let mut parent_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+        let mut joints: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+        for j in &self.robot.joints {
+            let what = format!("joint \"{}\"", j.name);
+            if joints.insert(j.name.as_str(), j).is_some() {
+                return Err(self.err(what, "declared twice"));
+            }
+            for l in [&j.parent.link, &j.child.link] {
+                if !links.contains_key(l.as_str()) {
+                    return Err(self.err(what, format!("refers to unknown link \"{l}\"")));
+                }
+            }
+            if parent_of.insert(j.child.link.as_str(), j).is_some() {
+                return Err(self.err(
+                    format!("link \"{}\"", j.child.link),
+                    "is the child of two joints (a cycle or a graph, not a tree)",
+                ));
+            }
+        }
+        let roots: Vec<&str> = self
+            .robot
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|n| !parent_of.contains_key(n))
+            .collect();
+        match roots.len() {
+            0 => return Err(self.err("robot", "has no root link (the joints form a cycle)")),
+            1 => {}
+            _ => {
+                return Err(self.err(
+                    "robot",
+                    format!("has {} root links ({}); it must be one tree", roots.len(), roots.join(", ")),
+                ))
+            }
+        }
+        // Every link must hang off the root; a cycle is unreachable from it.
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        for j in &self.robot.joints {
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+        let mut seen = HashSet::new();
+        let mut stack = vec![roots[0]];
+        while let Some(l) = stack.pop() {
+            seen.insert(l);
+            for j in children.get(l).into_iter().flatten() {
+                stack.push(j.child.link.as_str());
+            }
+        }
+        if seen.len() != links.len() {
+            let mut lost: Vec<&str> = links.keys().copied().filter(|l| !seen.contains(l)).collect();
+            lost.sort();
+            return Err(self.err(
+                "robot",
+                format!("links not connected to the root \"{}\" (a cycle): {}", roots[0], lost.join(", ")),
+            ));
+        }
+        for l in &self.robot.links {
+            let what = format!("link \"{}\"", l.name);
+            let m = l.inertial.mass.value;
+            if !m.is_finite() || m < 0.0 {
+                return Err(self.err(format!("{what} <mass>"), format!("must be a finite number >= 0, got {m}")));
+            }
+            let i = &l.inertial.inertia;
+            for (k, v) in [("ixx", i.ixx), ("ixy", i.ixy), ("ixz", i.ixz), ("iyy", i.iyy), ("iyz", i.iyz), ("izz", i.izz)] {
+                if !v.is_finite() {
+                    return Err(self.err(format!("{what} <inertia {k}>"), format!("must be finite, got {v}")));
+                }
+            }
+            if i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
+                return Err(self.err(format!("{what} <inertia>"), "diagonal entries must be >= 0"));
+            }
+            for (k, v) in l.inertial.origin.xyz.iter().chain(l.inertial.origin.rpy.iter()).enumerate() {
+                if !v.is_finite() {
+                    return Err(self.err(format!("{what} <inertial><origin>"), format!("entry {k} is not finite")));
+                }
+            }
+        }
+
+        let hip = self.driven_joint(&joints, "hip")?;
+        let knee = self.driven_joint(&joints, "knee")?;
+        let ankle = joints
+            .get("ankle")
+            .copied()
+            .ok_or_else(|| self.err("joint \"ankle\"", "is missing (the passive ankle, parent the shank)"))?;
+        if !matches!(ankle.joint_type, urdf_rs::JointType::Revolute) {
+            return Err(self.err("joint \"ankle\"", format!("must be revolute, found {:?}", ankle.joint_type).to_lowercase()));
+        }
+        if knee.parent.link != hip.child.link {
+            return Err(self.err(
+                "joint \"knee\"",
+                format!("parent must be the hip's child link \"{}\", found \"{}\"", hip.child.link, knee.parent.link),
+            ));
+        }
+        if ankle.parent.link != knee.child.link {
+            return Err(self.err(
+                "joint \"ankle\"",
+                format!("parent must be the knee's child link \"{}\", found \"{}\"", knee.child.link, ankle.parent.link),
+            ));
+        }
+        // The hip frame in the root frame: only fixed joints above the hip.
+        let mut world_hip = iso(&hip.origin);
+        let mut l = hip.parent.link.as_str();
+        while let Some(j) = parent_of.get(l) {
+            if !matches!(j.joint_type, urdf_rs::JointType::Fixed) {
+                return Err(self.err("joint \"hip\"", format!("must be fixed to the root, but joint \"{}\" above it moves", j.name)));
+            }
+            world_hip = iso(&j.origin) * world_hip;
+            l = j.parent.link.as_str();
+        }
+        let axis = self.unit_axis(hip)?;
+        let axis_w = world_hip.rotation * axis;
+        if axis_w.y.abs() < 1.0 - 1e-6 {
+            return Err(self.err("joint \"hip\" <axis>", "must be normal to the sagittal plane (along y in the world frame)"));
+        }
+        // Gravity in the hip frame.
+        let down = world_hip.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0);
+
+        let knee_pose = iso(&knee.origin);
+        let knee_axis = knee_pose.rotation * self.unit_axis(knee)?;
+        if (knee_axis - axis).norm() > 1e-6 {
+            return Err(self.err("joint \"knee\" <axis>", "must point the same way as the hip axis (same sign convention)"));
+        }
+        let ankle_pose = iso(&ankle.origin);
+        let ankle_axis = knee_pose.rotation * ankle_pose.rotation * self.unit_axis(ankle)?;
+        if (ankle_axis - axis).norm() > 1e-6 {
+            return Err(self.err("joint \"ankle\" <axis>", "must point the same way as the hip axis"));
+        }
+
+        // In-plane coordinates: along `down` and along `fwd`, normal to the axis.
+        let fwd = axis.cross(&down);
+        let plane = |p: &Vector3<f64>| (p.dot(&down), p.dot(&fwd));
+        let (l1, off1) = plane(&knee_pose.translation.vector);
+        if l1 <= 0.0 || off1.abs() > GEOM_TOL {
+            return Err(self.err("joint \"knee\" <origin>", "the knee must lie straight below the hip at zero angles (thigh hanging down)"));
+        }
+        let knee_rot_down = knee_pose.rotation.inverse() * down;
+        let (l2, off2) = {
+            let p = ankle_pose.translation.vector;
+            (p.dot(&knee_rot_down), p.dot(&(knee_pose.rotation.inverse() * fwd)))
+        };
+        if l2 <= 0.0 || off2.abs() > GEOM_TOL {
+            return Err(self.err("joint \"ankle\" <origin>", "the ankle must lie straight below the knee at zero angles"));
+        }
+
+        // Lump link 1 (thigh subtree without the knee's subtree) in the hip frame,
+        // and link 2 (knee's subtree, ankle at rest) in the hip frame too.
+        let mut lump1 = Lump::default();
+        let mut lump2 = Lump::default();
+        let mut stack: Vec<(&str, Isometry3<f64>, bool)> = vec![(hip.child.link.as_str(), Isometry3::identity(), false)];
+        while let Some((name, pose, in_shank)) = stack.pop() {
+            let link = links[name];
+            let lump = if in_shank { &mut lump2 } else { &mut lump1 };
+            self.add_body(lump, link, &pose, &axis)?;
+            for j in children.get(name).into_iter().flatten() {
+                let child_in_shank = in_shank || j.name == "knee";
+                let allowed = matches!(j.joint_type, urdf_rs::JointType::Fixed) || j.name == "knee" || j.name == "ankle";
+                if !allowed {
+                    return Err(self.err(
+                        format!("joint \"{}\"", j.name),
+                        "moving joints below the hip other than knee and ankle are not supported by the two-link model",
+                    ));
+                }
+                stack.push((j.child.link.as_str(), pose * iso(&j.origin), child_in_shank));
+            }
+        }
+        let thigh = links[hip.child.link.as_str()];
+        let shank = links[knee.child.link.as_str()];
+        for l in [thigh, shank] {
+            if l.inertial.mass.value <= 0.0 {
+                return Err(self.err(format!("link \"{}\" <mass>", l.name), format!("must be > 0, got {}", l.inertial.mass.value)));
+            }
+        }
+        let knee_in_hip = knee_pose.translation.vector;
+        let (m1, d1, i1) = self.collapse(&lump1, &Vector3::zeros(), &down, &fwd, &axis, &thigh.name)?;
+        let (m2, d2, i2) = self.collapse(&lump2, &knee_in_hip, &down, &fwd, &axis, &shank.name)?;
+
+        let params = TwoLinkParams { m1, m2, l1, l2, d1, d2, i1, i2, g: GRAVITY };
+        let limits = JointLimits {
+            lower: [hip.limit.lower, knee.limit.lower],
+            upper: [hip.limit.upper, knee.limit.upper],
+            effort: [hip.limit.effort, knee.limit.effort],
+            velocity: [hip.limit.velocity, knee.limit.velocity],
+        };
+        let ankle_info = AnkleInfo {
+            lower: ankle.limit.lower,
+            upper: ankle.limit.upper,
+            damping: ankle.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
+        };
+        Ok((params, limits, ankle_info))
+    }
+
+    fn driven_joint<'j>(&self, joints: &HashMap<&str, &'j urdf_rs::Joint>, name: &str) -> Result<&'j urdf_rs::Joint, ModelError> {
+        let what = format!("joint \"{name}\"");
+        let j = joints.get(name).copied().ok_or_else(|| self.err(&what, "is missing (the exoskeleton needs driven joints \"hip\" and \"knee\")"))?;
+        if !matches!(j.joint_type, urdf_rs::JointType::Revolute) {
+            return Err(self.err(&what, format!("must be revolute, found {}", format!("{:?}", j.joint_type).to_lowercase())));
+        }
+        let lim = &j.limit;
+        let vals = [lim.lower, lim.upper, lim.effort, lim.velocity];
+        if vals.iter().any(|v| !v.is_finite()) || lim.lower >= lim.upper {
+            return Err(self.err(format!("{what} <limit>"), "needs finite lower < upper"));
+        }
+        if lim.effort <= 0.0 || lim.velocity <= 0.0 {
+            return Err(self.err(format!("{what} <limit>"), "effort and velocity must be > 0 for a driven joint"));
+        }
+        Ok(j)
+    }
+
+    fn unit_axis(&self, j: &urdf_rs::Joint) -> Result<Vector3<f64>, ModelError> {
+        let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+        let n = a.norm();
+        if !n.is_finite() || n < 1e-9 {
+            return Err(self.err(format!("joint \"{}\" <axis>", j.name), "must be a non-zero finite vector"));
+        }
+        Ok(a / n)
+    }
+
+    /// Adds a link's inertial, given the link frame's pose in the hip frame.
+    fn add_body(&self, lump: &mut Lump, link: &urdf_rs::Link, pose: &Isometry3<f64>, axis: &Vector3<f64>) -> Result<(), ModelError> {
+        let m = link.inertial.mass.value;
+        if m == 0.0 {
+            return Ok(());
+        }
+        let inertial = pose * iso(&link.inertial.origin);
+        let i = &link.inertial.inertia;
+        let local = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+        let r = inertial.rotation.to_rotation_matrix();
+        let about_axis = axis.dot(&(r.matrix() * local * r.matrix().transpose() * axis));
+        let com = inertial * Point3::origin();
+        lump.mass += m;
+        lump.moment += m * com.coords;
+        lump.parts.push((m, com, about_axis));
+        Ok(())
+    }
+
+    /// Lumped (mass, distance of the centre of mass from `joint` along the
+    /// link, inertia about the lumped centre of mass).
+    fn collapse(
+        &self,
+        lump: &Lump,
+        joint: &Vector3<f64>,
+        down: &Vector3<f64>,
+        fwd: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        link_name: &str,
+    ) -> Result<(f64, f64, f64), ModelError> {
+        let com = lump.moment / lump.mass;
+        let rel = com - joint;
+        let (d, off) = (rel.dot(down), rel.dot(fwd));
+        if off.abs() > GEOM_TOL {
+            return Err(self.err(
+                format!("link \"{link_name}\" <inertial>"),
+                format!("the lumped centre of mass is {off:.4} m off the link axis; the two-link model (eq. 3-5) needs it on the axis"),
+            ));
+        }
+        let mut inertia = 0.0;
+        for (m, c, i) in &lump.parts {
+            let v = c.coords - com;
+            let perp = v - axis * v.dot(axis);
+            inertia += i + m * perp.norm_squared();
+        }
+        Ok((lump.mass, d, inertia))
+    }
+}

@@ -1,0 +1,157 @@
+//! The analytic plant: eq. (1)-(2) integrated with RK4.
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use super::{Actuator, Disturbances, Measurement, PlantError, SensorConfig, SensorModel};
+use crate::model::{Dynamics, JointLimits, TwoLinkParams};
+
+/// Joint friction f(θ̇) = viscous·θ̇ + coulomb·tanh(θ̇ / 0.01 rad/s), N·m.
+/// The tanh keeps RK4 smooth through θ̇ = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Friction {
+    /// Viscous coefficient `[hip, knee]`, N·m·s/rad.
+    pub viscous: [f64; 2],
+    /// Coulomb level `[hip, knee]`, N·m.
+    pub coulomb: [f64; 2],
+}
+
+impl Friction {
+    #[inline]
+    fn torque(&self, qd: &Vector2<f64>) -> Vector2<f64> {
+        if self.viscous == [0.0, 0.0] && self.coulomb == [0.0, 0.0] {
+            return Vector2::zeros();
+        }
+        Vector2::from_fn(|i, _| self.viscous[i] * qd[i] + self.coulomb[i] * (qd[i] / 0.01).tanh())
+    }
+}
+
+/// Everything the analytic plant needs.
+#[derive(Debug, Clone)]
+pub struct AnalyticPlantConfig {
+    /// The "actual" parameters (nominal × scenario multipliers).
+    pub params: TwoLinkParams,
+    /// Joint limits: torque saturation and the divergence bound.
+    pub limits: JointLimits,
+    /// RK4 step, s.
+    pub physics_dt: f64,
+    /// τHR and τL.
+    pub disturbances: Disturbances,
+    /// Joint friction.
+    pub friction: Friction,
+    /// Encoder model.
+    pub sensor: SensorConfig,
+    /// Initial angles, rad, and velocities, rad/s.
+    pub initial: (Vector2<f64>, Vector2<f64>),
+}
+
+/// Two-link plant, RK4 at `physics_dt`, torque held between commands.
+#[derive(Debug, Clone)]
+pub struct AnalyticPlant {
+    cfg: AnalyticPlantConfig,
+    sensor: SensorModel,
+    t: f64,
+    steps: u64,
+    theta: Vector2<f64>,
+    theta_dot: Vector2<f64>,
+    tau: Vector2<f64>,
+}
+
+impl AnalyticPlant {
+    /// A plant at t = 0 in the configured initial state.
+    pub fn new(cfg: AnalyticPlantConfig) -> Self {
+        Self {
+            sensor: SensorModel::new(cfg.sensor),
+            t: 0.0,
+            steps: 0,
+            theta: cfg.initial.0,
+            theta_dot: cfg.initial.1,
+            tau: Vector2::zeros(),
+            cfg,
+        }
+    }
+
+    /// True state (θ, θ̇), for tests and validation.
+    pub fn state(&self) -> (Vector2<f64>, Vector2<f64>) {
+        (self.theta, self.theta_dot)
+    }
+
+    #[inline]
+    fn accel(&self, t: f64, q: &Vector2<f64>, qd: &Vector2<f64>) -> Vector2<f64> {
+        let ext = self.cfg.disturbances.total(t) + self.cfg.friction.torque(qd);
+        self.cfg.params.forward_dynamics(q, qd, &(self.tau - ext))
+    }
+
+    /// One classical RK4 step of `physics_dt`.
+    #[inline]
+    pub fn step(&mut self) {
+        let h = self.cfg.physics_dt;
+        let t = self.t;
+        let (q, v) = (self.theta, self.theta_dot);
+        let a1 = self.accel(t, &q, &v);
+        let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
+        let a2 = self.accel(t + h / 2.0, &q2, &v2);
+        let (q3, v3) = (q + v2 * (h / 2.0), v + a2 * (h / 2.0));
+        let a3 = self.accel(t + h / 2.0, &q3, &v3);
+        let (q4, v4) = (q + v3 * h, v + a3 * h);
+        let a4 = self.accel(t + h, &q4, &v4);
+        self.theta = q + (v + 2.0 * v2 + 2.0 * v3 + v4) * (h / 6.0);
+        self.theta_dot = v + (a1 + 2.0 * a2 + 2.0 * a3 + a4) * (h / 6.0);
+        self.steps += 1;
+        // Time from the step count: no drift from summing h.
+        self.t = self.steps as f64 * h;
+    }
+
+    fn check(&self) -> Result<(), PlantError> {
+        for i in 0..2 {
+            let joint = ["hip", "knee"][i];
+            let bound = 10.0 * self.cfg.limits.max_abs_angle(i);
+            let (q, v) = (self.theta[i], self.theta_dot[i]);
+            if !q.is_finite() || !v.is_finite() {
+                return Err(PlantError::Diverged {
+                    t: self.t,
+                    what: format!("{joint} state is not finite (θ = {q}, θ̇ = {v})"),
+                });
+            }
+            if q.abs() > bound {
+                return Err(PlantError::Diverged {
+                    t: self.t,
+                    what: format!("{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Actuator for AnalyticPlant {
+    fn name(&self) -> &'static str {
+        "analytic"
+    }
+
+    fn time(&self) -> f64 {
+        self.t
+    }
+
+    fn measure(&mut self) -> Measurement {
+        Measurement {
+            t: self.t,
+            theta: self.sensor.measure(&self.theta),
+            tau_hr: self.cfg.disturbances.interaction.at(self.t),
+        }
+    }
+
+    fn command(&mut self, tau: Vector2<f64>) {
+        self.tau = crate::model::saturate(tau, &self.cfg.limits.effort);
+    }
+
+    fn advance(&mut self, period: f64) -> Result<(), PlantError> {
+        let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
+        for _ in 0..n {
+            self.step();
+            self.check()?;
+        }
+        Ok(())
+    }
+}

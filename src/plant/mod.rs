@@ -1,0 +1,60 @@
+//! Plants: the [`Actuator`] trait that the control loop talks to, and its
+//! simulated backends.
+//!
+//! A plant never sees a controller; it takes torque commands and reports
+//! measurements.
+
+mod analytic;
+mod disturbance;
+mod sensor;
+
+use nalgebra::Vector2;
+use thiserror::Error;
+
+pub use analytic::{AnalyticPlant, AnalyticPlantConfig, Friction};
+pub use disturbance::{Disturbances, LoadCase, PairedSinusoid};
+pub use sensor::{SensorConfig, SensorModel};
+
+/// What a plant reports at one control sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Time of the sample, s.
+    pub t: f64,
+    /// Measured joint angles `[hip, knee]` (encoders), rad.
+    pub theta: Vector2<f64>,
+    /// Measured human-robot interaction torque τHR (force sensors), N·m, in
+    /// the sign it enters the plant (see [`Disturbances`]).
+    pub tau_hr: Vector2<f64>,
+}
+
+/// Why a plant stopped.
+#[derive(Debug, Error)]
+pub enum PlantError {
+    /// The state became non-finite or left 10× the joint limits.
+    #[error("plant diverged at t = {t:.3} s: {what}")]
+    Diverged {
+        /// Time, s.
+        t: f64,
+        /// Which state and its value.
+        what: String,
+    },
+}
+
+/// The one interface the control loop talks to, simulated or real.
+///
+/// Per control period the loop calls [`Actuator::measure`], then
+/// [`Actuator::command`], then [`Actuator::advance`]. The command is held
+/// (zero-order hold) until the next one.
+pub trait Actuator {
+    /// Short name of the backend, as in `summary.json` (`"analytic"`).
+    fn name(&self) -> &'static str;
+    /// Current time, s.
+    fn time(&self) -> f64;
+    /// Reads the sensors at the current time.
+    fn measure(&mut self) -> Measurement;
+    /// Sets the joint torque command `[hip, knee]`, N·m. The backend
+    /// saturates it at its effort limits.
+    fn command(&mut self, tau: Vector2<f64>);
+    /// Advances by one control period (s).
+    fn advance(&mut self, period: f64) -> Result<(), PlantError>;
+}

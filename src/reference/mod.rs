@@ -1,0 +1,200 @@
+//! Gait reference trajectories θr(t), θ̇r(t), θ̈r(t) for hip and knee.
+//!
+//! A recording (OpenSim `.mot` or plain CSV) is read, mapped to the model's
+//! sign convention (see [`crate::model`]), and fitted with a smooth curve:
+//! - **periodic** recordings (one clean cycle, the last row closing on the
+//!   first) get a truncated Fourier series ([`FourierSeries`]), rescaled to the
+//!   scenario's period and repeated for N cycles;
+//! - **non-periodic** recordings get a natural cubic spline
+//!   ([`CubicSpline`]) over their own time span, which is then the run length.
+//!
+//! Why Fourier for the periodic case: it is periodic and C^∞ by construction,
+//! so θr, θ̇r and θ̈r are continuous across the cycle boundary with no end
+//! conditions to choose; its derivatives are exact; and a least-squares fit
+//! with far fewer harmonics than samples smooths the 0.01° rounding of the
+//! recorded data instead of passing it on to θ̈r, as an interpolating spline
+//! would. A normal gait cycle's energy sits in its first six or so harmonics.
+
+mod fourier;
+mod recording;
+mod spline;
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+pub use fourier::FourierSeries;
+pub use recording::{ColumnMap, Recording, Units};
+pub use spline::CubicSpline;
+
+/// The shipped default reference: OpenSim's tutorial `normal.mot` (one normal
+/// gait cycle, degrees), embedded so the binary works on its own.
+pub const EMBEDDED_MOT: &str = include_str!("../../data/normal_gait.mot");
+
+/// Why a reference could not be read or fitted.
+#[derive(Debug, Error)]
+#[error("{source_name}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct ReferenceError {
+    /// File path or `embedded:...`.
+    pub source_name: String,
+    /// 1-based line number, where the problem is on one line.
+    pub line: Option<usize>,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// One sample of the reference: angle, velocity, acceleration per joint,
+/// `[hip, knee]`, in rad, rad/s, rad/s².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefSample {
+    /// θr, rad.
+    pub theta: Vector2<f64>,
+    /// θ̇r, rad/s.
+    pub theta_dot: Vector2<f64>,
+    /// θ̈r, rad/s².
+    pub theta_ddot: Vector2<f64>,
+}
+
+/// How to fit the recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitKind {
+    /// Periodic if the last row closes the cycle (within 5 % of each joint's
+    /// range of the first row), otherwise span.
+    #[default]
+    Auto,
+    /// Fourier series over one cycle; the last row is the cycle's end.
+    Periodic,
+    /// Natural cubic spline over the recording's own time span.
+    Span,
+}
+
+/// A smooth fit of one joint angle.
+#[derive(Debug, Clone)]
+enum Curve {
+    Fourier(FourierSeries),
+    Spline(CubicSpline),
+}
+
+impl Curve {
+    /// (value, d/dt, d²/dt²) at `t`: phase for Fourier (scaled by the
+    /// caller), seconds for a spline.
+    fn eval(&self, x: f64) -> (f64, f64, f64) {
+        match self {
+            Curve::Fourier(f) => f.eval(x),
+            Curve::Spline(s) => s.eval(x),
+        }
+    }
+}
+
+/// A fitted gait reference for the hip and knee.
+#[derive(Debug, Clone)]
+pub struct GaitReference {
+    hip: Curve,
+    knee: Curve,
+    periodic: bool,
+    /// Cycle period (periodic) or recording start time (span), s.
+    period: f64,
+    t0: f64,
+    duration: f64,
+    fit_rms: [f64; 2],
+}
+
+impl GaitReference {
+    /// Fits `rec`. For a periodic fit the curve is rescaled to `period`
+    /// seconds and repeated `cycles` times; `harmonics` is the number of
+    /// Fourier harmonics.
+    pub fn fit(
+        rec: &Recording,
+        fit: FitKind,
+        period: f64,
+        cycles: u32,
+        harmonics: usize,
+    ) -> Result<Self, ReferenceError> {
+        let err = |message: String| ReferenceError {
+            source_name: rec.source_name.clone(),
+            line: None,
+            message,
+        };
+        let n = rec.time.len();
+        if n < 4 {
+            return Err(err(format!("needs at least 4 data rows, found {n}")));
+        }
+        let periodic = match fit {
+            FitKind::Periodic => true,
+            FitKind::Span => false,
+            FitKind::Auto => rec.closes_cycle(),
+        };
+        let t0 = rec.time[0];
+        let span = rec.time[n - 1] - t0;
+        if periodic {
+            // The last row is the cycle's end (phase 1 ≡ phase 0): leave it out.
+            let phase: Vec<f64> = rec.time[..n - 1].iter().map(|t| (t - t0) / span).collect();
+            if 2 * harmonics + 1 > phase.len() {
+                return Err(err(format!(
+                    "{harmonics} harmonics need at least {} samples per cycle, found {}",
+                    2 * harmonics + 1,
+                    phase.len()
+                )));
+            }
+            let hip = FourierSeries::fit(&phase, &rec.hip[..n - 1], harmonics);
+            let knee = FourierSeries::fit(&phase, &rec.knee[..n - 1], harmonics);
+            let fit_rms = [hip.rms_residual(&phase, &rec.hip[..n - 1]), knee.rms_residual(&phase, &rec.knee[..n - 1])];
+            Ok(Self {
+                hip: Curve::Fourier(hip),
+                knee: Curve::Fourier(knee),
+                periodic,
+                period,
+                t0: 0.0,
+                duration: period * cycles as f64,
+                fit_rms,
+            })
+        } else {
+            let hip = CubicSpline::natural(&rec.time, &rec.hip);
+            let knee = CubicSpline::natural(&rec.time, &rec.knee);
+            Ok(Self {
+                hip: Curve::Spline(hip),
+                knee: Curve::Spline(knee),
+                periodic,
+                period: span,
+                t0,
+                duration: span,
+                fit_rms: [0.0, 0.0],
+            })
+        }
+    }
+
+    /// θr, θ̇r, θ̈r at time `t` (s from the start of the run).
+    pub fn sample(&self, t: f64) -> RefSample {
+        let (h, k) = if self.periodic {
+            let phase = (t / self.period).rem_euclid(1.0);
+            let (h, k) = (self.hip.eval(phase), self.knee.eval(phase));
+            let (s1, s2) = (1.0 / self.period, 1.0 / (self.period * self.period));
+            ((h.0, h.1 * s1, h.2 * s2), (k.0, k.1 * s1, k.2 * s2))
+        } else {
+            let x = self.t0 + t;
+            (self.hip.eval(x), self.knee.eval(x))
+        };
+        RefSample {
+            theta: Vector2::new(h.0, k.0),
+            theta_dot: Vector2::new(h.1, k.1),
+            theta_ddot: Vector2::new(h.2, k.2),
+        }
+    }
+
+    /// Run length: period × cycles (periodic) or the recording's span, s.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Whether the periodic (Fourier) fit is used.
+    pub fn is_periodic(&self) -> bool {
+        self.periodic
+    }
+
+    /// RMS residual of the Fourier fit at the recorded samples, `[hip, knee]`,
+    /// rad (0 for the interpolating spline).
+    pub fn fit_rms(&self) -> [f64; 2] {
+        self.fit_rms
+    }
+}

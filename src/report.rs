@@ -1,0 +1,147 @@
+//! Outputs of a run: the console table, `summary.json`, per-run CSVs.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::error::Error;
+use crate::experiment::RunResult;
+use crate::metrics::JointMetrics;
+
+/// `summary.json`: a documented, stable interface (see README).
+#[derive(Debug, Serialize)]
+pub struct Summary<'a> {
+    /// Scenario name.
+    pub scenario: &'a str,
+    /// Plant backend name.
+    pub plant: &'a str,
+    /// Load case name.
+    pub load: &'a str,
+    /// One entry per controller.
+    pub runs: Vec<RunSummary>,
+}
+
+/// One controller's entry in `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct RunSummary {
+    /// Controller name.
+    pub controller: &'static str,
+    /// Per-joint metrics.
+    pub joints: JointsSummary,
+    /// E, eq. (30), N·m·s.
+    pub energy: f64,
+}
+
+/// `{"hip": ..., "knee": ...}`
+#[derive(Debug, Serialize)]
+pub struct JointsSummary {
+    /// Hip.
+    pub hip: JointMetrics,
+    /// Knee.
+    pub knee: JointMetrics,
+}
+
+impl<'a> Summary<'a> {
+    /// The summary of `runs`.
+    pub fn new(scenario: &'a str, plant: &'a str, load: &'a str, runs: &[RunResult]) -> Self {
+        Self {
+            scenario,
+            plant,
+            load,
+            runs: runs
+                .iter()
+                .map(|r| RunSummary {
+                    controller: r.controller.name(),
+                    joints: JointsSummary {
+                        hip: r.metrics.joints[0],
+                        knee: r.metrics.joints[1],
+                    },
+                    energy: r.metrics.energy,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The console table: one row per controller.
+pub fn table(runs: &[RunResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>10}",
+        "controller", "RMSE hip", "RMSE knee", "max|e| hip", "max|e| kn", "settled hip", "settled knee", "E"
+    );
+    let _ = writeln!(
+        s,
+        "{:<10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>10}",
+        "", "rad", "rad", "rad", "rad", "rad", "rad", "N·m·s"
+    );
+    for r in runs {
+        let j = &r.metrics.joints;
+        let _ = writeln!(
+            s,
+            "{:<10} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>12.5} {:>12.5} {:>10.2}",
+            r.controller.name(),
+            j[0].rmse,
+            j[1].rmse,
+            j[0].max_abs_error,
+            j[1].max_abs_error,
+            j[0].max_abs_error_settled,
+            j[1].max_abs_error_settled,
+            r.metrics.energy
+        );
+    }
+    s
+}
+
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
+    let out = |error| Error::Output {
+        path: path.display().to_string(),
+        error,
+    };
+    let mut f = std::fs::File::create(path).map_err(out)?;
+    f.write_all(bytes).map_err(out)
+}
+
+/// Writes `DIR/summary.json` and `DIR/run-<controller>.csv` for each run.
+pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(|error| Error::Output {
+        path: dir.display().to_string(),
+        error,
+    })?;
+    let json = serde_json::to_string_pretty(summary).expect("summary is plain data");
+    write_file(&dir.join("summary.json"), (json + "\n").as_bytes())?;
+    for r in runs {
+        write_file(&dir.join(format!("run-{}.csv", r.controller.name())), csv(r).as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The CSV time series of a run; `dhat_*` is `nan` for controllers without
+/// an observer.
+pub fn csv(r: &RunResult) -> String {
+    let tr = &r.trace;
+    let mut s = String::with_capacity(tr.t.len() * 120);
+    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee\n");
+    for k in 0..tr.t.len() {
+        let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
+        let _ = writeln!(
+            s,
+            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6}",
+            tr.t[k],
+            tr.theta_r[k][0],
+            tr.theta_r[k][1],
+            tr.theta[k][0],
+            tr.theta[k][1],
+            tr.e[k][0],
+            tr.e[k][1],
+            tr.tau[k][0],
+            tr.tau[k][1],
+            d[0],
+            d[1]
+        );
+    }
+    s
+}

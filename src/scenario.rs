@@ -1,0 +1,354 @@
+//! Scenario specs: TOML files in `scenarios/`.
+//!
+//! Every key is optional; an omitted key takes the paper's simulation value
+//! (Section "Simulation setup"), except the load, which defaults to none.
+//! Unknown keys are errors, named with their file, line and dotted path.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::control::{ControllerKind, LadrcGains, PidGains, TscGains};
+use crate::plant::{Disturbances, Friction, LoadCase, PairedSinusoid, SensorConfig};
+use crate::reference::{ColumnMap, FitKind, Units};
+
+/// The default scenario of `testbed run` with no arguments, embedded.
+pub const EMBEDDED_DEFAULT: &str = include_str!("../scenarios/default.toml");
+
+/// A scenario that cannot be used, with the file and the field.
+#[derive(Debug, Error)]
+#[error("{source_name}{}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default(), field.as_ref().map(|f| format!(": field `{f}`")).unwrap_or_default())]
+pub struct ScenarioError {
+    /// File path or `embedded:...`.
+    pub source_name: String,
+    /// 1-based line, where known.
+    pub line: Option<usize>,
+    /// Dotted path of the offending key, e.g. `tsc_ladrc.omega_o`.
+    pub field: Option<String>,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Which plant backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// The two-link model of eq. (1)-(5), RK4.
+    #[default]
+    Analytic,
+}
+
+impl PlantKind {
+    /// Name as in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Analytic => "analytic",
+        }
+    }
+}
+
+/// `[time]`
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeSpec {
+    /// Controller sample time, s (paper: 0.01).
+    pub sample_time: f64,
+    /// max |e| "settled" ignores the first this-many seconds.
+    pub settle_window: f64,
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        Self {
+            sample_time: 0.01,
+            settle_window: 0.5,
+        }
+    }
+}
+
+/// `[reference]`
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceSpec {
+    /// `.mot` or `.csv` file, relative to the scenario file; absent means
+    /// the shipped `data/normal_gait.mot`.
+    pub file: Option<PathBuf>,
+    /// Hip column name.
+    pub hip_column: String,
+    /// Knee column name.
+    pub knee_column: String,
+    /// Multiplies the hip column to get the model's θ1 (+1 or −1).
+    pub hip_sign: f64,
+    /// Multiplies the knee column to get the model's θ2 (+1 or −1).
+    pub knee_sign: f64,
+    /// Angle units of the file.
+    pub units: Units,
+    /// Fit: auto, periodic or span.
+    pub fit: FitKind,
+    /// Fourier harmonics of the periodic fit.
+    pub harmonics: usize,
+    /// Gait period the cycle is rescaled to, s.
+    pub period: f64,
+    /// Number of cycles.
+    pub cycles: u32,
+}
+
+impl Default for ReferenceSpec {
+    fn default() -> Self {
+        let map = ColumnMap::default();
+        Self {
+            file: None,
+            hip_column: map.hip,
+            knee_column: map.knee,
+            hip_sign: map.hip_sign,
+            knee_sign: map.knee_sign,
+            units: map.units,
+            fit: FitKind::Auto,
+            harmonics: 8,
+            period: 10.0,
+            cycles: 3,
+        }
+    }
+}
+
+impl ReferenceSpec {
+    /// The column mapping for the recording reader.
+    pub fn column_map(&self) -> ColumnMap {
+        ColumnMap {
+            hip: self.hip_column.clone(),
+            knee: self.knee_column.clone(),
+            hip_sign: self.hip_sign,
+            knee_sign: self.knee_sign,
+            units: self.units,
+        }
+    }
+}
+
+/// `[plant]`
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSpec {
+    /// Backend.
+    pub kind: PlantKind,
+    /// Physics step, s; must divide the sample time.
+    pub physics_dt: f64,
+    /// "Actual" masses = nominal × this, `[thigh, shank]` (paper: 1.2).
+    pub mass_scale: [f64; 2],
+    /// "Actual" inertias I1, I2 = nominal × this (paper: masses only, 1.0).
+    pub inertia_scale: [f64; 2],
+    /// Joint friction (paper: none).
+    pub friction: Friction,
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        Self {
+            kind: PlantKind::Analytic,
+            physics_dt: 0.001,
+            mass_scale: [1.2, 1.2],
+            inertia_scale: [1.0, 1.0],
+            friction: Friction::default(),
+        }
+    }
+}
+
+/// `[disturbance]`
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceSpec {
+    /// Load case: "none", "I", "II", "III".
+    pub load: LoadCase,
+    /// τHR (paper: amplitude [2, 2] N·m at 0.1 Hz).
+    pub interaction: PairedSinusoid,
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        Self {
+            load: LoadCase::None,
+            interaction: Disturbances::PAPER_INTERACTION,
+        }
+    }
+}
+
+/// A whole scenario file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name, as in `summary.json`; defaults to the file stem.
+    #[serde(default)]
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Controllers that `testbed run` runs when `--controller` is not given.
+    #[serde(default = "default_controllers")]
+    pub controllers: Vec<ControllerKind>,
+    /// `[time]`
+    #[serde(default)]
+    pub time: TimeSpec,
+    /// `[reference]`
+    #[serde(default)]
+    pub reference: ReferenceSpec,
+    /// `[plant]`
+    #[serde(default)]
+    pub plant: PlantSpec,
+    /// `[disturbance]`
+    #[serde(default)]
+    pub disturbance: DisturbanceSpec,
+    /// `[sensors]`
+    #[serde(default)]
+    pub sensors: SensorConfig,
+    /// `[tsc_ladrc]`
+    #[serde(default)]
+    pub tsc_ladrc: LadrcGains,
+    /// `[tsc]`
+    #[serde(default)]
+    pub tsc: TscGains,
+    /// `[pid]`
+    #[serde(default)]
+    pub pid: PidGains,
+    /// Directory that relative paths in the file are resolved against.
+    #[serde(skip)]
+    pub base_dir: Option<PathBuf>,
+    /// Where the scenario came from.
+    #[serde(skip)]
+    pub source_name: String,
+}
+
+fn default_controllers() -> Vec<ControllerKind> {
+    vec![ControllerKind::TscLadrc, ControllerKind::Tsc]
+}
+
+impl Scenario {
+    /// The embedded default scenario (`scenarios/default.toml`).
+    pub fn embedded_default() -> Result<Self, ScenarioError> {
+        Self::from_toml(EMBEDDED_DEFAULT, "embedded:scenarios/default.toml", None, "default")
+    }
+
+    /// Reads and validates a scenario file.
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let source_name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            source_name: source_name.clone(),
+            line: None,
+            field: None,
+            message: format!("cannot read: {e}"),
+        })?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Self::from_toml(&text, &source_name, path.parent().map(Path::to_path_buf), &stem)
+    }
+
+    /// Parses and validates TOML text.
+    pub fn from_toml(text: &str, source_name: &str, base_dir: Option<PathBuf>, default_name: &str) -> Result<Self, ScenarioError> {
+        let de = toml::Deserializer::new(text);
+        let mut sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let line = inner.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            ScenarioError {
+                source_name: source_name.to_string(),
+                line,
+                field: (path != ".").then_some(path),
+                message: inner.message().trim().to_string(),
+            }
+        })?;
+        if sc.name.is_empty() {
+            sc.name = default_name.to_string();
+        }
+        sc.base_dir = base_dir;
+        sc.source_name = source_name.to_string();
+        sc.validate()?;
+        Ok(sc)
+    }
+
+    /// The reference file, resolved against the scenario's directory.
+    pub fn reference_path(&self) -> Option<PathBuf> {
+        self.reference.file.as_ref().map(|f| match &self.base_dir {
+            Some(dir) if f.is_relative() => dir.join(f),
+            _ => f.clone(),
+        })
+    }
+
+    fn field_err(&self, field: &str, message: String) -> ScenarioError {
+        ScenarioError {
+            source_name: self.source_name.clone(),
+            line: None,
+            field: Some(field.to_string()),
+            message,
+        }
+    }
+
+    /// Checks values that parse but make no sense.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let positive = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(self.field_err(field, format!("must be a finite number > 0, got {v}")))
+            }
+        };
+        let non_negative = |field: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
+            }
+        };
+        let pair = |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
+            check(&format!("{field}[0]"), v[0])?;
+            check(&format!("{field}[1]"), v[1])
+        };
+        if self.controllers.is_empty() {
+            return Err(self.field_err("controllers", "must name at least one controller".into()));
+        }
+        positive("time.sample_time", self.time.sample_time)?;
+        non_negative("time.settle_window", self.time.settle_window)?;
+        positive("plant.physics_dt", self.plant.physics_dt)?;
+        let ratio = self.time.sample_time / self.plant.physics_dt;
+        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err(self.field_err(
+                "plant.physics_dt",
+                format!("must divide time.sample_time ({}) a whole number of times", self.time.sample_time),
+            ));
+        }
+        pair("plant.mass_scale", self.plant.mass_scale, &positive)?;
+        pair("plant.inertia_scale", self.plant.inertia_scale, &positive)?;
+        pair("plant.friction.viscous", self.plant.friction.viscous, &non_negative)?;
+        pair("plant.friction.coulomb", self.plant.friction.coulomb, &non_negative)?;
+        positive("reference.period", self.reference.period)?;
+        if self.reference.cycles == 0 {
+            return Err(self.field_err("reference.cycles", "must be at least 1".into()));
+        }
+        if self.reference.harmonics == 0 {
+            return Err(self.field_err("reference.harmonics", "must be at least 1".into()));
+        }
+        for (f, s) in [("reference.hip_sign", self.reference.hip_sign), ("reference.knee_sign", self.reference.knee_sign)] {
+            if s != 1.0 && s != -1.0 {
+                return Err(self.field_err(f, format!("must be 1 or -1, got {s}")));
+            }
+        }
+        pair("disturbance.interaction.amplitude", self.disturbance.interaction.amplitude, &|f, v| {
+            if v.is_finite() {
+                Ok(())
+            } else {
+                Err(self.field_err(f, "must be finite".into()))
+            }
+        })?;
+        non_negative("disturbance.interaction.frequency_hz", self.disturbance.interaction.frequency_hz)?;
+        pair("sensors.noise_std", self.sensors.noise_std, &non_negative)?;
+        let l = &self.tsc_ladrc;
+        pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;
+        pair("tsc_ladrc.omega_c", l.omega_c, &positive)?;
+        pair("tsc_ladrc.b", l.b, &positive)?;
+        pair("tsc_ladrc.b0", l.b0, &positive)?;
+        for (name, g) in [("tsc", self.tsc.pid()), ("pid", self.pid)] {
+            pair(&format!("{name}.kp"), g.kp, &non_negative)?;
+            pair(&format!("{name}.ki"), g.ki, &non_negative)?;
+            pair(&format!("{name}.kd"), g.kd, &non_negative)?;
+            pair(&format!("{name}.integral_limit"), g.integral_limit, &non_negative)?;
+        }
+        Ok(())
+    }
+}

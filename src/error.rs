@@ -42,7 +42,10 @@ impl Error {
     /// True for bad input (exit code 2); false for failures of a run or of
     /// the output (exit code 1).
     pub fn is_input_error(&self) -> bool {
-        matches!(self, Error::Model(_) | Error::Reference(_) | Error::Scenario(_))
+        matches!(
+            self,
+            Error::Model(_) | Error::Reference(_) | Error::Scenario(_)
+        )
     }
 }
 

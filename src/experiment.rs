@@ -59,7 +59,8 @@ pub fn run_loop(
         tr.theta.push(m.theta.into());
         tr.e.push((r.theta - m.theta).into());
         tr.tau.push(tau.into());
-        tr.dhat.push(controller.disturbance_estimate().map(Into::into));
+        tr.dhat
+            .push(controller.disturbance_estimate().map(Into::into));
         plant.advance(h)?;
     }
     Ok(tr)
@@ -78,7 +79,11 @@ pub struct RunResult {
 
 /// Builds a controller of `kind` from the scenario's gains and the model's
 /// nominal parameters and effort limits.
-pub fn build_controller(kind: ControllerKind, sc: &Scenario, model: &ExoModel) -> Box<dyn Controller> {
+pub fn build_controller(
+    kind: ControllerKind,
+    sc: &Scenario,
+    model: &ExoModel,
+) -> Box<dyn Controller> {
     let h = sc.time.sample_time;
     let effort = model.limits.effort;
     match kind {
@@ -90,12 +95,18 @@ pub fn build_controller(kind: ControllerKind, sc: &Scenario, model: &ExoModel) -
 
 /// Builds the scenario's plant. Every call gives an identical plant (same
 /// disturbances, same noise seed), so controllers are compared fairly.
-pub fn build_plant(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Box<dyn Actuator> {
+pub fn build_plant(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Box<dyn Actuator> {
     match sc.plant.kind {
         PlantKind::Analytic => {
             let r0 = reference.sample(0.0);
             Box::new(AnalyticPlant::new(AnalyticPlantConfig {
-                params: model.params.scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
+                params: model
+                    .params
+                    .scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
                 limits: model.limits,
                 physics_dt: sc.plant.physics_dt,
                 disturbances: Disturbances {
@@ -123,8 +134,14 @@ pub fn run_scenario(
         .map(|&kind| {
             let mut plant = build_plant(sc, model, reference);
             let mut ctrl = build_controller(kind, sc, model);
-            let trace = run_loop(plant.as_mut(), ctrl.as_mut(), reference, sc.time.sample_time, reference.duration())
-                .map_err(|e| (kind, e))?;
+            let trace = run_loop(
+                plant.as_mut(),
+                ctrl.as_mut(),
+                reference,
+                sc.time.sample_time,
+                reference.duration(),
+            )
+            .map_err(|e| (kind, e))?;
             let metrics = RunMetrics::of(&trace, sc.time.settle_window);
             Ok(RunResult {
                 controller: kind,

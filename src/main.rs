@@ -107,7 +107,13 @@ fn run(args: RunArgs) -> Result<(), Error> {
         Some(p) => Recording::from_file(p, &map)?,
         None => Recording::parse_mot(EMBEDDED_MOT, "embedded:data/normal_gait.mot", &map)?,
     };
-    let reference = GaitReference::fit(&recording, sc.reference.fit, sc.reference.period, sc.reference.cycles, sc.reference.harmonics)?;
+    let reference = GaitReference::fit(
+        &recording,
+        sc.reference.fit,
+        sc.reference.period,
+        sc.reference.cycles,
+        sc.reference.harmonics,
+    )?;
 
     let runs = run_scenario(&sc, &model, &reference, &controllers)?;
 
@@ -135,14 +141,26 @@ fn run(args: RunArgs) -> Result<(), Error> {
         "non-periodic spline over its own span".to_string()
     };
     println!("reference {}: {}", recording.source_name, fit);
-    println!("max|e| settled: after the first {} s", sc.time.settle_window);
+    println!(
+        "max|e| settled: after the first {} s",
+        sc.time.settle_window
+    );
     println!();
     print!("{}", table(&runs));
     if let Some(dir) = &args.out {
-        let summary = Summary::new(&sc.name, sc.plant.kind.name(), sc.disturbance.load.name(), &runs);
+        let summary = Summary::new(
+            &sc.name,
+            sc.plant.kind.name(),
+            sc.disturbance.load.name(),
+            &runs,
+        );
         write_outputs(dir, &summary, &runs)?;
         println!();
-        println!("wrote {}/summary.json and {} run CSV(s)", dir.display(), runs.len());
+        println!(
+            "wrote {}/summary.json and {} run CSV(s)",
+            dir.display(),
+            runs.len()
+        );
     }
     Ok(())
 }

@@ -46,7 +46,12 @@ impl RunMetrics {
                 max_abs_error_settled: settled,
             }
         });
-        let energy = trace.tau.iter().map(|tau| tau[0].abs() + tau[1].abs()).sum::<f64>() * trace.sample_time;
+        let energy = trace
+            .tau
+            .iter()
+            .map(|tau| tau[0].abs() + tau[1].abs())
+            .sum::<f64>()
+            * trace.sample_time;
         Self { joints, energy }
     }
 }

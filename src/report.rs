@@ -71,7 +71,14 @@ pub fn table(runs: &[RunResult]) -> String {
     let _ = writeln!(
         s,
         "{:<10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>10}",
-        "controller", "RMSE hip", "RMSE knee", "max|e| hip", "max|e| kn", "settled hip", "settled knee", "E"
+        "controller",
+        "RMSE hip",
+        "RMSE knee",
+        "max|e| hip",
+        "max|e| kn",
+        "settled hip",
+        "settled knee",
+        "E"
     );
     let _ = writeln!(
         s,
@@ -114,7 +121,10 @@ pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Resul
     let json = serde_json::to_string_pretty(summary).expect("summary is plain data");
     write_file(&dir.join("summary.json"), (json + "\n").as_bytes())?;
     for r in runs {
-        write_file(&dir.join(format!("run-{}.csv", r.controller.name())), csv(r).as_bytes())?;
+        write_file(
+            &dir.join(format!("run-{}.csv", r.controller.name())),
+            csv(r).as_bytes(),
+        )?;
     }
     Ok(())
 }

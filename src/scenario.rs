@@ -224,7 +224,12 @@ fn default_controllers() -> Vec<ControllerKind> {
 impl Scenario {
     /// The embedded default scenario (`scenarios/default.toml`).
     pub fn embedded_default() -> Result<Self, ScenarioError> {
-        Self::from_toml(EMBEDDED_DEFAULT, "embedded:scenarios/default.toml", None, "default")
+        Self::from_toml(
+            EMBEDDED_DEFAULT,
+            "embedded:scenarios/default.toml",
+            None,
+            "default",
+        )
     }
 
     /// Reads and validates a scenario file.
@@ -236,17 +241,32 @@ impl Scenario {
             field: None,
             message: format!("cannot read: {e}"),
         })?;
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        Self::from_toml(&text, &source_name, path.parent().map(Path::to_path_buf), &stem)
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        Self::from_toml(
+            &text,
+            &source_name,
+            path.parent().map(Path::to_path_buf),
+            &stem,
+        )
     }
 
     /// Parses and validates TOML text.
-    pub fn from_toml(text: &str, source_name: &str, base_dir: Option<PathBuf>, default_name: &str) -> Result<Self, ScenarioError> {
+    pub fn from_toml(
+        text: &str,
+        source_name: &str,
+        base_dir: Option<PathBuf>,
+        default_name: &str,
+    ) -> Result<Self, ScenarioError> {
         let de = toml::Deserializer::new(text);
         let mut sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
-            let line = inner.span().map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            let line = inner
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
             ScenarioError {
                 source_name: source_name.to_string(),
                 line,
@@ -296,10 +316,11 @@ impl Scenario {
                 Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
             }
         };
-        let pair = |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
-            check(&format!("{field}[0]"), v[0])?;
-            check(&format!("{field}[1]"), v[1])
-        };
+        let pair =
+            |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
+                check(&format!("{field}[0]"), v[0])?;
+                check(&format!("{field}[1]"), v[1])
+            };
         if self.controllers.is_empty() {
             return Err(self.field_err("controllers", "must name at least one controller".into()));
         }
@@ -310,13 +331,24 @@ impl Scenario {
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
             return Err(self.field_err(
                 "plant.physics_dt",
-                format!("must divide time.sample_time ({}) a whole number of times", self.time.sample_time),
+                format!(
+                    "must divide time.sample_time ({}) a whole number of times",
+                    self.time.sample_time
+                ),
             ));
         }
         pair("plant.mass_scale", self.plant.mass_scale, &positive)?;
         pair("plant.inertia_scale", self.plant.inertia_scale, &positive)?;
-        pair("plant.friction.viscous", self.plant.friction.viscous, &non_negative)?;
-        pair("plant.friction.coulomb", self.plant.friction.coulomb, &non_negative)?;
+        pair(
+            "plant.friction.viscous",
+            self.plant.friction.viscous,
+            &non_negative,
+        )?;
+        pair(
+            "plant.friction.coulomb",
+            self.plant.friction.coulomb,
+            &non_negative,
+        )?;
         positive("reference.period", self.reference.period)?;
         if self.reference.cycles == 0 {
             return Err(self.field_err("reference.cycles", "must be at least 1".into()));
@@ -324,19 +356,29 @@ impl Scenario {
         if self.reference.harmonics == 0 {
             return Err(self.field_err("reference.harmonics", "must be at least 1".into()));
         }
-        for (f, s) in [("reference.hip_sign", self.reference.hip_sign), ("reference.knee_sign", self.reference.knee_sign)] {
+        for (f, s) in [
+            ("reference.hip_sign", self.reference.hip_sign),
+            ("reference.knee_sign", self.reference.knee_sign),
+        ] {
             if s != 1.0 && s != -1.0 {
                 return Err(self.field_err(f, format!("must be 1 or -1, got {s}")));
             }
         }
-        pair("disturbance.interaction.amplitude", self.disturbance.interaction.amplitude, &|f, v| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                Err(self.field_err(f, "must be finite".into()))
-            }
-        })?;
-        non_negative("disturbance.interaction.frequency_hz", self.disturbance.interaction.frequency_hz)?;
+        pair(
+            "disturbance.interaction.amplitude",
+            self.disturbance.interaction.amplitude,
+            &|f, v| {
+                if v.is_finite() {
+                    Ok(())
+                } else {
+                    Err(self.field_err(f, "must be finite".into()))
+                }
+            },
+        )?;
+        non_negative(
+            "disturbance.interaction.frequency_hz",
+            self.disturbance.interaction.frequency_hz,
+        )?;
         pair("sensors.noise_std", self.sensors.noise_std, &non_negative)?;
         let l = &self.tsc_ladrc;
         pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;
@@ -347,7 +389,11 @@ impl Scenario {
             pair(&format!("{name}.kp"), g.kp, &non_negative)?;
             pair(&format!("{name}.ki"), g.ki, &non_negative)?;
             pair(&format!("{name}.kd"), g.kd, &non_negative)?;
-            pair(&format!("{name}.integral_limit"), g.integral_limit, &non_negative)?;
+            pair(
+                &format!("{name}.integral_limit"),
+                g.integral_limit,
+                &non_negative,
+            )?;
         }
         Ok(())
     }

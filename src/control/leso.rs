@@ -55,7 +55,10 @@ impl Leso {
                 aug.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ae * h));
                 aug.fixed_view_mut::<3, 2>(0, 3).copy_from(&(bc * h));
                 let e = aug.exp();
-                (e.fixed_view::<3, 3>(0, 0).into_owned(), e.fixed_view::<3, 2>(0, 3).into_owned())
+                (
+                    e.fixed_view::<3, 3>(0, 0).into_owned(),
+                    e.fixed_view::<3, 2>(0, 3).into_owned(),
+                )
             }
             Discretisation::Euler => (Matrix3::identity() + ae * h, bc * h),
         };

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 pub use leso::{Discretisation, Leso};
 pub use pid::{Pid, PidGains};
-pub use tsc::{Tsc, TscGains};
+pub use tsc::{InteractionTerm, Tsc, TscGains};
 pub use tsc_ladrc::{LadrcGains, TscLadrc, VelocitySource};
 
 pub use crate::model::saturate;
@@ -52,7 +52,11 @@ pub enum ControllerKind {
 
 impl ControllerKind {
     /// Every controller, in table order.
-    pub const ALL: [ControllerKind; 3] = [ControllerKind::TscLadrc, ControllerKind::Tsc, ControllerKind::Pid];
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::TscLadrc,
+        ControllerKind::Tsc,
+        ControllerKind::Pid,
+    ];
 
     /// CLI / JSON name.
     pub fn name(self) -> &'static str {
@@ -63,4 +67,3 @@ impl ControllerKind {
         }
     }
 }
-

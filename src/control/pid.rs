@@ -22,14 +22,16 @@ pub struct PidGains {
 }
 
 impl Default for PidGains {
-    /// The plain PID baseline's gains, N·m/rad (not from the paper, which
-    /// has no such baseline): about 20 rad/s closed-loop bandwidth and
-    /// damping ratio 0.8 on the 120 % plant's diagonal inertia.
+    /// The plain PID baseline's gains, N·m/rad, N·m/(rad·s), N·m·s/rad (not
+    /// from the paper, which has no such baseline). Hand-tuned on the 120 %
+    /// plant at load III: the knee's effective inertia with the hip moving is
+    /// only about 0.05 kg·m², so a derivative gain much above 5 N·m·s/rad
+    /// makes the 100 Hz loop chatter at the torque limit.
     fn default() -> Self {
         Self {
-            kp: [400.0, 300.0],
-            ki: [200.0, 150.0],
-            kd: [30.0, 20.0],
+            kp: [400.0, 150.0],
+            ki: [200.0, 80.0],
+            kd: [15.0, 5.0],
             integral_limit: [0.2, 0.2],
         }
     }
@@ -61,7 +63,10 @@ impl PidCore {
 
     /// Encoder velocity by backward difference (0 on the first sample).
     pub fn velocity(&mut self, theta: &Vector2<f64>) -> Vector2<f64> {
-        let v = self.last_theta.map(|p| (theta - p) / self.h).unwrap_or_else(Vector2::zeros);
+        let v = self
+            .last_theta
+            .map(|p| (theta - p) / self.h)
+            .unwrap_or_else(Vector2::zeros);
         self.last_theta = Some(*theta);
         v
     }
@@ -69,11 +74,16 @@ impl PidCore {
     /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·h (clamped).
     /// Returns the feedback and the integral before this step, so the caller
     /// can undo the step (anti-windup) with [`PidCore::hold_integral`].
-    pub fn feedback(&mut self, e: &Vector2<f64>, e_dot: &Vector2<f64>) -> (Vector2<f64>, Vector2<f64>) {
+    pub fn feedback(
+        &mut self,
+        e: &Vector2<f64>,
+        e_dot: &Vector2<f64>,
+    ) -> (Vector2<f64>, Vector2<f64>) {
         let before = self.integral;
         let g = &self.gains;
         for i in 0..2 {
-            self.integral[i] = (self.integral[i] + e[i] * self.h).clamp(-g.integral_limit[i], g.integral_limit[i]);
+            self.integral[i] =
+                (self.integral[i] + e[i] * self.h).clamp(-g.integral_limit[i], g.integral_limit[i]);
         }
         let fb = Vector2::new(
             g.kp[0] * e[0] + g.ki[0] * self.integral[0] + g.kd[0] * e_dot[0],

@@ -21,9 +21,22 @@ pub struct TscGains {
     pub kd: [f64; 2],
     /// Anti-windup clamp on ∫e dt, rad·s.
     pub integral_limit: [f64; 2],
-    /// Add the measured interaction torque so that it cancels τHR in the
-    /// plant (see [`Tsc`] for the sign).
-    pub compensate_interaction: bool,
+    /// The interaction-torque term (see [`Tsc`] for the sign).
+    pub interaction_term: InteractionTerm,
+}
+
+/// What TSC does with the measured interaction torque τHR.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum InteractionTerm {
+    /// Add +τHR, which cancels τHR as it enters the plant here.
+    #[default]
+    Cancel,
+    /// Leave τHR out.
+    None,
+    /// Add −τHR, the sign printed in eq. (28); under this testbed's
+    /// convention it doubles the disturbance.
+    AsPrinted,
 }
 
 impl Default for TscGains {
@@ -34,7 +47,7 @@ impl Default for TscGains {
             ki: [80.0, 90.0],
             kd: [110.0, 130.0],
             integral_limit: [0.5, 0.5],
-            compensate_interaction: true,
+            interaction_term: InteractionTerm::Cancel,
         }
     }
 }
@@ -58,7 +71,7 @@ impl TscGains {
 /// part of T in eq. (1)-(2), M θ̈ + C θ̇ + G = τ − τHR − …, so the term that
 /// cancels it is **+τHR**. Eq. (28) prints −τHR, which cancels only under the
 /// opposite sign convention for τHR; `tests/controllers.rs` shows that +τHR
-/// removes the interaction error and −τHR doubles it.
+/// removes the interaction error and −τHR makes it worse than leaving it out.
 ///
 /// θ̇ is the backward difference of the encoder angle; ė = θ̇r − θ̇.
 #[derive(Debug, Clone)]
@@ -66,7 +79,7 @@ pub struct Tsc {
     model: TwoLinkParams,
     core: PidCore,
     effort: [f64; 2],
-    compensate_interaction: bool,
+    interaction_term: InteractionTerm,
 }
 
 impl Tsc {
@@ -77,7 +90,7 @@ impl Tsc {
             model,
             core: PidCore::new(gains.pid(), h),
             effort,
-            compensate_interaction: gains.compensate_interaction,
+            interaction_term: gains.interaction_term,
         }
     }
 }
@@ -100,8 +113,10 @@ impl Controller for Tsc {
         let mut raw = mhat * (fb + r.theta_ddot)
             + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
             + self.model.gravity(&theta);
-        if self.compensate_interaction {
-            raw += m.tau_hr;
+        match self.interaction_term {
+            InteractionTerm::Cancel => raw += m.tau_hr,
+            InteractionTerm::None => {}
+            InteractionTerm::AsPrinted => raw -= m.tau_hr,
         }
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);

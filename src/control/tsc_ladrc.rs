@@ -73,7 +73,8 @@ impl TscLadrc {
     /// A TSC-LADRC with nominal model `model`, sample time `h` (s) and
     /// effort limits `effort` (N·m).
     pub fn new(model: TwoLinkParams, gains: LadrcGains, h: f64, effort: [f64; 2]) -> Self {
-        let leso = [0, 1].map(|i| Leso::new(gains.omega_o[i], gains.b0[i], h, gains.discretisation));
+        let leso =
+            [0, 1].map(|i| Leso::new(gains.omega_o[i], gains.b0[i], h, gains.discretisation));
         Self {
             model,
             gains,
@@ -112,7 +113,10 @@ impl Controller for TscLadrc {
         let g = &self.gains;
         let theta_dot = match g.velocity_source {
             VelocitySource::Observer => r.theta_dot - Vector2::new(z[0][1], z[1][1]),
-            VelocitySource::Encoder => self.last_theta.map(|p| (theta - p) / self.h).unwrap_or_else(Vector2::zeros),
+            VelocitySource::Encoder => self
+                .last_theta
+                .map(|p| (theta - p) / self.h)
+                .unwrap_or_else(Vector2::zeros),
         };
         self.last_theta = Some(theta);
         // v = −u = b0⁻¹ (kLp z1 + kLd z2 + z3), eq. (18).

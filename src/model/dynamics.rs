@@ -50,7 +50,11 @@ impl TwoLinkParams {
     fn mass_matrix_c2(&self, c2: f64) -> Matrix2<f64> {
         let m22 = self.m2 * self.d2 * self.d2 + self.i2;
         let m12 = m22 + self.h() * c2;
-        let m11 = self.m1 * self.d1 * self.d1 + self.m2 * self.l1 * self.l1 + m22 + 2.0 * self.h() * c2 + self.i1;
+        let m11 = self.m1 * self.d1 * self.d1
+            + self.m2 * self.l1 * self.l1
+            + m22
+            + 2.0 * self.h() * c2
+            + self.i1;
         Matrix2::new(m11, m12, m12, m22)
     }
 }
@@ -113,7 +117,10 @@ impl Dynamics for TwoLinkParams {
             hs * theta_dot[0] * theta_dot[0],
         );
         let g2 = self.m2 * self.g * self.d2 * s12;
-        let g = Vector2::new((self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1 + g2, g2);
+        let g = Vector2::new(
+            (self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1 + g2,
+            g2,
+        );
         let rhs = tau_minus_t - cqd - g;
         // 2x2 inverse by hand: M is symmetric positive-definite, det > 0.
         let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];

@@ -68,5 +68,8 @@ impl JointLimits {
 /// Clamps each torque to ±`effort` (N·m).
 #[inline]
 pub fn saturate(tau: Vector2<f64>, effort: &[f64; 2]) -> Vector2<f64> {
-    Vector2::new(tau[0].clamp(-effort[0], effort[0]), tau[1].clamp(-effort[1], effort[1]))
+    Vector2::new(
+        tau[0].clamp(-effort[0], effort[0]),
+        tau[1].clamp(-effort[1], effort[1]),
+    )
 }

@@ -97,7 +97,12 @@ impl ExoModel {
             source_name: source_name.to_string(),
             message: one_line(&e.to_string()),
         })?;
-        Deriver { robot: &robot, source_name }.derive().map(|(params, limits, ankle)| ExoModel {
+        Deriver {
+            robot: &robot,
+            source_name,
+        }
+        .derive()
+        .map(|(params, limits, ankle)| ExoModel {
             source_name: source_name.to_string(),
             robot: robot.clone(),
             params,
@@ -177,6 +182,21 @@ impl Deriver<'_> {
                 ));
             }
         }
+        // The named joints first: their absence is the likeliest mistake.
+        let hip = self.driven_joint(&joints, "hip")?;
+        let knee = self.driven_joint(&joints, "knee")?;
+        let ankle = joints.get("ankle").copied().ok_or_else(|| {
+            self.err(
+                "joint \"ankle\"",
+                "is missing (the passive ankle, parent the shank)",
+            )
+        })?;
+        if !matches!(ankle.joint_type, urdf_rs::JointType::Revolute) {
+            return Err(self.err(
+                "joint \"ankle\"",
+                format!("must be revolute, found {:?}", ankle.joint_type).to_lowercase(),
+            ));
+        }
         let roots: Vec<&str> = self
             .robot
             .links
@@ -190,7 +210,11 @@ impl Deriver<'_> {
             _ => {
                 return Err(self.err(
                     "robot",
-                    format!("has {} root links ({}); it must be one tree", roots.len(), roots.join(", ")),
+                    format!(
+                        "has {} root links ({}); it must be one tree",
+                        roots.len(),
+                        roots.join(", ")
+                    ),
                 ))
             }
         }
@@ -208,54 +232,82 @@ impl Deriver<'_> {
             }
         }
         if seen.len() != links.len() {
-            let mut lost: Vec<&str> = links.keys().copied().filter(|l| !seen.contains(l)).collect();
+            let mut lost: Vec<&str> = links
+                .keys()
+                .copied()
+                .filter(|l| !seen.contains(l))
+                .collect();
             lost.sort();
             return Err(self.err(
                 "robot",
-                format!("links not connected to the root \"{}\" (a cycle): {}", roots[0], lost.join(", ")),
+                format!(
+                    "links not connected to the root \"{}\" (a cycle): {}",
+                    roots[0],
+                    lost.join(", ")
+                ),
             ));
         }
         for l in &self.robot.links {
             let what = format!("link \"{}\"", l.name);
             let m = l.inertial.mass.value;
             if !m.is_finite() || m < 0.0 {
-                return Err(self.err(format!("{what} <mass>"), format!("must be a finite number >= 0, got {m}")));
+                return Err(self.err(
+                    format!("{what} <mass>"),
+                    format!("must be a finite number >= 0, got {m}"),
+                ));
             }
             let i = &l.inertial.inertia;
-            for (k, v) in [("ixx", i.ixx), ("ixy", i.ixy), ("ixz", i.ixz), ("iyy", i.iyy), ("iyz", i.iyz), ("izz", i.izz)] {
+            for (k, v) in [
+                ("ixx", i.ixx),
+                ("ixy", i.ixy),
+                ("ixz", i.ixz),
+                ("iyy", i.iyy),
+                ("iyz", i.iyz),
+                ("izz", i.izz),
+            ] {
                 if !v.is_finite() {
-                    return Err(self.err(format!("{what} <inertia {k}>"), format!("must be finite, got {v}")));
+                    return Err(self.err(
+                        format!("{what} <inertia {k}>"),
+                        format!("must be finite, got {v}"),
+                    ));
                 }
             }
             if i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
                 return Err(self.err(format!("{what} <inertia>"), "diagonal entries must be >= 0"));
             }
-            for (k, v) in l.inertial.origin.xyz.iter().chain(l.inertial.origin.rpy.iter()).enumerate() {
+            for (k, v) in l
+                .inertial
+                .origin
+                .xyz
+                .iter()
+                .chain(l.inertial.origin.rpy.iter())
+                .enumerate()
+            {
                 if !v.is_finite() {
-                    return Err(self.err(format!("{what} <inertial><origin>"), format!("entry {k} is not finite")));
+                    return Err(self.err(
+                        format!("{what} <inertial><origin>"),
+                        format!("entry {k} is not finite"),
+                    ));
                 }
             }
         }
 
-        let hip = self.driven_joint(&joints, "hip")?;
-        let knee = self.driven_joint(&joints, "knee")?;
-        let ankle = joints
-            .get("ankle")
-            .copied()
-            .ok_or_else(|| self.err("joint \"ankle\"", "is missing (the passive ankle, parent the shank)"))?;
-        if !matches!(ankle.joint_type, urdf_rs::JointType::Revolute) {
-            return Err(self.err("joint \"ankle\"", format!("must be revolute, found {:?}", ankle.joint_type).to_lowercase()));
-        }
         if knee.parent.link != hip.child.link {
             return Err(self.err(
                 "joint \"knee\"",
-                format!("parent must be the hip's child link \"{}\", found \"{}\"", hip.child.link, knee.parent.link),
+                format!(
+                    "parent must be the hip's child link \"{}\", found \"{}\"",
+                    hip.child.link, knee.parent.link
+                ),
             ));
         }
         if ankle.parent.link != knee.child.link {
             return Err(self.err(
                 "joint \"ankle\"",
-                format!("parent must be the knee's child link \"{}\", found \"{}\"", knee.child.link, ankle.parent.link),
+                format!(
+                    "parent must be the knee's child link \"{}\", found \"{}\"",
+                    knee.child.link, ankle.parent.link
+                ),
             ));
         }
         // The hip frame in the root frame: only fixed joints above the hip.
@@ -263,7 +315,13 @@ impl Deriver<'_> {
         let mut l = hip.parent.link.as_str();
         while let Some(j) = parent_of.get(l) {
             if !matches!(j.joint_type, urdf_rs::JointType::Fixed) {
-                return Err(self.err("joint \"hip\"", format!("must be fixed to the root, but joint \"{}\" above it moves", j.name)));
+                return Err(self.err(
+                    "joint \"hip\"",
+                    format!(
+                        "must be fixed to the root, but joint \"{}\" above it moves",
+                        j.name
+                    ),
+                ));
             }
             world_hip = iso(&j.origin) * world_hip;
             l = j.parent.link.as_str();
@@ -271,7 +329,10 @@ impl Deriver<'_> {
         let axis = self.unit_axis(hip)?;
         let axis_w = world_hip.rotation * axis;
         if axis_w.y.abs() < 1.0 - 1e-6 {
-            return Err(self.err("joint \"hip\" <axis>", "must be normal to the sagittal plane (along y in the world frame)"));
+            return Err(self.err(
+                "joint \"hip\" <axis>",
+                "must be normal to the sagittal plane (along y in the world frame)",
+            ));
         }
         // Gravity in the hip frame.
         let down = world_hip.rotation.inverse() * Vector3::new(0.0, 0.0, -1.0);
@@ -279,12 +340,18 @@ impl Deriver<'_> {
         let knee_pose = iso(&knee.origin);
         let knee_axis = knee_pose.rotation * self.unit_axis(knee)?;
         if (knee_axis - axis).norm() > 1e-6 {
-            return Err(self.err("joint \"knee\" <axis>", "must point the same way as the hip axis (same sign convention)"));
+            return Err(self.err(
+                "joint \"knee\" <axis>",
+                "must point the same way as the hip axis (same sign convention)",
+            ));
         }
         let ankle_pose = iso(&ankle.origin);
         let ankle_axis = knee_pose.rotation * ankle_pose.rotation * self.unit_axis(ankle)?;
         if (ankle_axis - axis).norm() > 1e-6 {
-            return Err(self.err("joint \"ankle\" <axis>", "must point the same way as the hip axis"));
+            return Err(self.err(
+                "joint \"ankle\" <axis>",
+                "must point the same way as the hip axis",
+            ));
         }
 
         // In-plane coordinates: along `down` and along `fwd`, normal to the axis.
@@ -292,29 +359,41 @@ impl Deriver<'_> {
         let plane = |p: &Vector3<f64>| (p.dot(&down), p.dot(&fwd));
         let (l1, off1) = plane(&knee_pose.translation.vector);
         if l1 <= 0.0 || off1.abs() > GEOM_TOL {
-            return Err(self.err("joint \"knee\" <origin>", "the knee must lie straight below the hip at zero angles (thigh hanging down)"));
+            return Err(self.err(
+                "joint \"knee\" <origin>",
+                "the knee must lie straight below the hip at zero angles (thigh hanging down)",
+            ));
         }
         let knee_rot_down = knee_pose.rotation.inverse() * down;
         let (l2, off2) = {
             let p = ankle_pose.translation.vector;
-            (p.dot(&knee_rot_down), p.dot(&(knee_pose.rotation.inverse() * fwd)))
+            (
+                p.dot(&knee_rot_down),
+                p.dot(&(knee_pose.rotation.inverse() * fwd)),
+            )
         };
         if l2 <= 0.0 || off2.abs() > GEOM_TOL {
-            return Err(self.err("joint \"ankle\" <origin>", "the ankle must lie straight below the knee at zero angles"));
+            return Err(self.err(
+                "joint \"ankle\" <origin>",
+                "the ankle must lie straight below the knee at zero angles",
+            ));
         }
 
         // Lump link 1 (thigh subtree without the knee's subtree) in the hip frame,
         // and link 2 (knee's subtree, ankle at rest) in the hip frame too.
         let mut lump1 = Lump::default();
         let mut lump2 = Lump::default();
-        let mut stack: Vec<(&str, Isometry3<f64>, bool)> = vec![(hip.child.link.as_str(), Isometry3::identity(), false)];
+        let mut stack: Vec<(&str, Isometry3<f64>, bool)> =
+            vec![(hip.child.link.as_str(), Isometry3::identity(), false)];
         while let Some((name, pose, in_shank)) = stack.pop() {
             let link = links[name];
             let lump = if in_shank { &mut lump2 } else { &mut lump1 };
             self.add_body(lump, link, &pose, &axis)?;
             for j in children.get(name).into_iter().flatten() {
                 let child_in_shank = in_shank || j.name == "knee";
-                let allowed = matches!(j.joint_type, urdf_rs::JointType::Fixed) || j.name == "knee" || j.name == "ankle";
+                let allowed = matches!(j.joint_type, urdf_rs::JointType::Fixed)
+                    || j.name == "knee"
+                    || j.name == "ankle";
                 if !allowed {
                     return Err(self.err(
                         format!("joint \"{}\"", j.name),
@@ -328,14 +407,28 @@ impl Deriver<'_> {
         let shank = links[knee.child.link.as_str()];
         for l in [thigh, shank] {
             if l.inertial.mass.value <= 0.0 {
-                return Err(self.err(format!("link \"{}\" <mass>", l.name), format!("must be > 0, got {}", l.inertial.mass.value)));
+                return Err(self.err(
+                    format!("link \"{}\" <mass>", l.name),
+                    format!("must be > 0, got {}", l.inertial.mass.value),
+                ));
             }
         }
         let knee_in_hip = knee_pose.translation.vector;
-        let (m1, d1, i1) = self.collapse(&lump1, &Vector3::zeros(), &down, &fwd, &axis, &thigh.name)?;
+        let (m1, d1, i1) =
+            self.collapse(&lump1, &Vector3::zeros(), &down, &fwd, &axis, &thigh.name)?;
         let (m2, d2, i2) = self.collapse(&lump2, &knee_in_hip, &down, &fwd, &axis, &shank.name)?;
 
-        let params = TwoLinkParams { m1, m2, l1, l2, d1, d2, i1, i2, g: GRAVITY };
+        let params = TwoLinkParams {
+            m1,
+            m2,
+            l1,
+            l2,
+            d1,
+            d2,
+            i1,
+            i2,
+            g: GRAVITY,
+        };
         let limits = JointLimits {
             lower: [hip.limit.lower, knee.limit.lower],
             upper: [hip.limit.upper, knee.limit.upper],
@@ -350,11 +443,26 @@ impl Deriver<'_> {
         Ok((params, limits, ankle_info))
     }
 
-    fn driven_joint<'j>(&self, joints: &HashMap<&str, &'j urdf_rs::Joint>, name: &str) -> Result<&'j urdf_rs::Joint, ModelError> {
+    fn driven_joint<'j>(
+        &self,
+        joints: &HashMap<&str, &'j urdf_rs::Joint>,
+        name: &str,
+    ) -> Result<&'j urdf_rs::Joint, ModelError> {
         let what = format!("joint \"{name}\"");
-        let j = joints.get(name).copied().ok_or_else(|| self.err(&what, "is missing (the exoskeleton needs driven joints \"hip\" and \"knee\")"))?;
+        let j = joints.get(name).copied().ok_or_else(|| {
+            self.err(
+                &what,
+                "is missing (the exoskeleton needs driven joints \"hip\" and \"knee\")",
+            )
+        })?;
         if !matches!(j.joint_type, urdf_rs::JointType::Revolute) {
-            return Err(self.err(&what, format!("must be revolute, found {}", format!("{:?}", j.joint_type).to_lowercase())));
+            return Err(self.err(
+                &what,
+                format!(
+                    "must be revolute, found {}",
+                    format!("{:?}", j.joint_type).to_lowercase()
+                ),
+            ));
         }
         let lim = &j.limit;
         let vals = [lim.lower, lim.upper, lim.effort, lim.velocity];
@@ -362,7 +470,10 @@ impl Deriver<'_> {
             return Err(self.err(format!("{what} <limit>"), "needs finite lower < upper"));
         }
         if lim.effort <= 0.0 || lim.velocity <= 0.0 {
-            return Err(self.err(format!("{what} <limit>"), "effort and velocity must be > 0 for a driven joint"));
+            return Err(self.err(
+                format!("{what} <limit>"),
+                "effort and velocity must be > 0 for a driven joint",
+            ));
         }
         Ok(j)
     }
@@ -371,20 +482,31 @@ impl Deriver<'_> {
         let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
         let n = a.norm();
         if !n.is_finite() || n < 1e-9 {
-            return Err(self.err(format!("joint \"{}\" <axis>", j.name), "must be a non-zero finite vector"));
+            return Err(self.err(
+                format!("joint \"{}\" <axis>", j.name),
+                "must be a non-zero finite vector",
+            ));
         }
         Ok(a / n)
     }
 
     /// Adds a link's inertial, given the link frame's pose in the hip frame.
-    fn add_body(&self, lump: &mut Lump, link: &urdf_rs::Link, pose: &Isometry3<f64>, axis: &Vector3<f64>) -> Result<(), ModelError> {
+    fn add_body(
+        &self,
+        lump: &mut Lump,
+        link: &urdf_rs::Link,
+        pose: &Isometry3<f64>,
+        axis: &Vector3<f64>,
+    ) -> Result<(), ModelError> {
         let m = link.inertial.mass.value;
         if m == 0.0 {
             return Ok(());
         }
         let inertial = pose * iso(&link.inertial.origin);
         let i = &link.inertial.inertia;
-        let local = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz);
+        let local = Matrix3::new(
+            i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+        );
         let r = inertial.rotation.to_rotation_matrix();
         let about_axis = axis.dot(&(r.matrix() * local * r.matrix().transpose() * axis));
         let com = inertial * Point3::origin();

@@ -117,7 +117,9 @@ impl AnalyticPlant {
             if q.abs() > bound {
                 return Err(PlantError::Diverged {
                     t: self.t,
-                    what: format!("{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"),
+                    what: format!(
+                        "{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"
+                    ),
                 });
             }
         }

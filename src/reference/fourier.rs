@@ -62,7 +62,11 @@ impl FourierSeries {
 
     /// RMS of the fit residual at the samples.
     pub fn rms_residual(&self, phase: &[f64], x: &[f64]) -> f64 {
-        let ss: f64 = phase.iter().zip(x).map(|(p, v)| (self.eval(*p).0 - v).powi(2)).sum();
+        let ss: f64 = phase
+            .iter()
+            .zip(x)
+            .map(|(p, v)| (self.eval(*p).0 - v).powi(2))
+            .sum();
         (ss / x.len() as f64).sqrt()
     }
 }

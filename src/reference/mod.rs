@@ -139,7 +139,10 @@ impl GaitReference {
             }
             let hip = FourierSeries::fit(&phase, &rec.hip[..n - 1], harmonics);
             let knee = FourierSeries::fit(&phase, &rec.knee[..n - 1], harmonics);
-            let fit_rms = [hip.rms_residual(&phase, &rec.hip[..n - 1]), knee.rms_residual(&phase, &rec.knee[..n - 1])];
+            let fit_rms = [
+                hip.rms_residual(&phase, &rec.hip[..n - 1]),
+                knee.rms_residual(&phase, &rec.knee[..n - 1]),
+            ];
             Ok(Self {
                 hip: Curve::Fourier(hip),
                 knee: Curve::Fourier(knee),

@@ -67,7 +67,9 @@ impl Recording {
             line: None,
             message: format!("cannot read: {e}"),
         })?;
-        let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+        let is_csv = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("csv"));
         if is_csv {
             Self::parse_csv(&text, &source_name, map)
         } else {
@@ -78,7 +80,11 @@ impl Recording {
     /// Parses OpenSim storage text: header lines up to `endheader`
     /// (`inDegrees=yes|no` read), then a row of column names, then
     /// tab- or space-separated numbers.
-    pub fn parse_mot(text: &str, source_name: &str, map: &ColumnMap) -> Result<Self, ReferenceError> {
+    pub fn parse_mot(
+        text: &str,
+        source_name: &str,
+        map: &ColumnMap,
+    ) -> Result<Self, ReferenceError> {
         let err = |line: Option<usize>, message: String| ReferenceError {
             source_name: source_name.to_string(),
             line,
@@ -100,28 +106,50 @@ impl Recording {
             }
         }
         if !ended {
-            return Err(err(None, "no `endheader` line: not an OpenSim .mot file".into()));
+            return Err(err(
+                None,
+                "no `endheader` line: not an OpenSim .mot file".into(),
+            ));
         }
         let degrees = match map.units {
             Units::Deg => true,
             Units::Rad => false,
             Units::Auto => in_degrees.ok_or_else(|| {
-                err(None, "header has no `inDegrees=yes|no`; set [reference] units".into())
+                err(
+                    None,
+                    "header has no `inDegrees=yes|no`; set [reference] units".into(),
+                )
             })?,
         };
         let rows = lines.filter(|(_, l)| !l.trim().is_empty());
-        Self::parse_table(rows, |l| l.split_whitespace().collect(), source_name, map, degrees)
+        Self::parse_table(
+            rows,
+            |l| l.split_whitespace().collect(),
+            source_name,
+            map,
+            degrees,
+        )
     }
 
     /// Parses comma-separated text with a header row of column names.
-    pub fn parse_csv(text: &str, source_name: &str, map: &ColumnMap) -> Result<Self, ReferenceError> {
+    pub fn parse_csv(
+        text: &str,
+        source_name: &str,
+        map: &ColumnMap,
+    ) -> Result<Self, ReferenceError> {
         let degrees = map.units == Units::Deg;
         let rows = text
             .lines()
             .enumerate()
             .map(|(i, l)| (i + 1, l))
             .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        Self::parse_table(rows, |l| l.split(',').map(str::trim).collect(), source_name, map, degrees)
+        Self::parse_table(
+            rows,
+            |l| l.split(',').map(str::trim).collect(),
+            source_name,
+            map,
+            degrees,
+        )
     }
 
     fn parse_table<'a>(
@@ -136,16 +164,28 @@ impl Recording {
             line,
             message,
         };
-        let (hline, header) = rows.next().ok_or_else(|| err(None, "no column header row".into()))?;
+        let (hline, header) = rows
+            .next()
+            .ok_or_else(|| err(None, "no column header row".into()))?;
         let names = split(header);
         let find = |want: &str| names.iter().position(|n| *n == want);
         let t_col = names
             .iter()
             .position(|n| n.eq_ignore_ascii_case("time") || n.eq_ignore_ascii_case("t"))
             .ok_or_else(|| err(Some(hline), "no `time` column".into()))?;
-        let hip_col = find(&map.hip).ok_or_else(|| err(Some(hline), format!("no column named `{}` (hip)", map.hip)))?;
-        let knee_col = find(&map.knee).ok_or_else(|| err(Some(hline), format!("no column named `{}` (knee)", map.knee)))?;
-        let scale = if degrees { std::f64::consts::PI / 180.0 } else { 1.0 };
+        let hip_col = find(&map.hip)
+            .ok_or_else(|| err(Some(hline), format!("no column named `{}` (hip)", map.hip)))?;
+        let knee_col = find(&map.knee).ok_or_else(|| {
+            err(
+                Some(hline),
+                format!("no column named `{}` (knee)", map.knee),
+            )
+        })?;
+        let scale = if degrees {
+            std::f64::consts::PI / 180.0
+        } else {
+            1.0
+        };
         let mut rec = Recording {
             source_name: source_name.to_string(),
             time: vec![],
@@ -155,19 +195,37 @@ impl Recording {
         for (line, row) in rows {
             let cells = split(row);
             if cells.len() != names.len() {
-                return Err(err(Some(line), format!("{} cells, but the header names {} columns", cells.len(), names.len())));
+                return Err(err(
+                    Some(line),
+                    format!(
+                        "{} cells, but the header names {} columns",
+                        cells.len(),
+                        names.len()
+                    ),
+                ));
             }
             let num = |c: usize| -> Result<f64, ReferenceError> {
                 cells[c]
                     .parse::<f64>()
                     .ok()
                     .filter(|v| v.is_finite())
-                    .ok_or_else(|| err(Some(line), format!("column `{}`: `{}` is not a finite number", names[c], cells[c])))
+                    .ok_or_else(|| {
+                        err(
+                            Some(line),
+                            format!(
+                                "column `{}`: `{}` is not a finite number",
+                                names[c], cells[c]
+                            ),
+                        )
+                    })
             };
             let t = num(t_col)?;
             if let Some(&prev) = rec.time.last() {
                 if t <= prev {
-                    return Err(err(Some(line), format!("time {t} does not increase (previous {prev})")));
+                    return Err(err(
+                        Some(line),
+                        format!("time {t} does not increase (previous {prev})"),
+                    ));
                 }
             }
             rec.time.push(t);
@@ -184,7 +242,11 @@ impl Recording {
     /// range of the first row.
     pub fn closes_cycle(&self) -> bool {
         [&self.hip, &self.knee].iter().all(|x| {
-            let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+            let (lo, hi) = x
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                    (a.min(*v), b.max(*v))
+                });
             (x[x.len() - 1] - x[0]).abs() <= 0.05 * (hi - lo).max(1e-12)
         })
     }

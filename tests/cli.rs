@@ -1,0 +1,255 @@
+//! The `testbed` binary as a user runs it.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn testbed(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("exo-testbed-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+/// Exit code 2, one line on stderr, naming `needle`, no panic.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "one-line cause expected: {err}"
+    );
+    assert!(err.contains(needle), "expected `{needle}` in: {err}");
+}
+
+const URDF: &str = include_str!("../urdf/exo.urdf");
+
+#[test]
+fn default_run_prints_a_table_and_writes_the_documented_outputs() {
+    let dir = tmp("default");
+    let out = testbed(&["run", "--controller", "all", "--out", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for c in ["tsc-ladrc", "tsc", "pid"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(&format!("{c} "))),
+            "row for {c}: {stdout}"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"], "default");
+    assert_eq!(summary["plant"], "analytic");
+    assert_eq!(summary["load"], "III");
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    for r in runs {
+        for j in ["hip", "knee"] {
+            for k in ["rmse", "max_abs_error", "max_abs_error_settled"] {
+                assert!(r["joints"][j][k].as_f64().unwrap() > 0.0, "{r}");
+            }
+        }
+        assert!(r["energy"].as_f64().unwrap() > 0.0);
+        let csv = std::fs::read_to_string(
+            dir.join(format!("run-{}.csv", r["controller"].as_str().unwrap())),
+        )
+        .unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee"
+        );
+        assert_eq!(lines.count(), 3000, "30 s at 0.01 s");
+    }
+    assert_eq!(runs[0]["controller"], "tsc-ladrc");
+    // The table's numbers are the summary's.
+    let rmse = runs[0]["joints"]["hip"]["rmse"].as_f64().unwrap();
+    assert!(stdout.contains(&format!("{rmse:.5}")), "{stdout}");
+}
+
+#[test]
+fn cli_flags_override_the_scenario() {
+    let dir = tmp("override");
+    let sc = write(
+        &dir,
+        "s.toml",
+        "name = \"mine\"\ncontrollers = [\"pid\"]\n[disturbance]\nload = \"III\"\n",
+    );
+    let out_dir = dir.join("out");
+    let out = testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--load",
+        "I",
+        "--controller",
+        "tsc",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["scenario"], "mine");
+    assert_eq!(s["load"], "I");
+    assert_eq!(s["runs"][0]["controller"], "tsc");
+    assert_eq!(s["runs"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn help_on_every_subcommand() {
+    for args in [&["--help"][..], &["run", "--help"][..]] {
+        let out = testbed(args);
+        assert!(out.status.success());
+        assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
+    }
+    let run_help = String::from_utf8_lossy(&testbed(&["run", "--help"]).stdout).into_owned();
+    for flag in [
+        "--urdf",
+        "--plant",
+        "--controller",
+        "--load",
+        "--scenario",
+        "--reference",
+        "--out",
+    ] {
+        assert!(run_help.contains(flag), "{flag} in run --help");
+    }
+}
+
+#[test]
+fn scenario_with_an_unknown_key() {
+    let dir = tmp("unknown-key");
+    let sc = write(
+        &dir,
+        "s.toml",
+        "[tsc_ladrc]\nomega_o = [60.0, 60.0]\nomega_0 = 3\n",
+    );
+    let out = testbed(&["run", "--scenario", &sc]);
+    assert_bad_input(&out, "s.toml:3");
+    assert_bad_input(&out, "tsc_ladrc.omega_0");
+}
+
+#[test]
+fn scenario_with_a_bad_value_names_the_field() {
+    let dir = tmp("bad-value");
+    let sc = write(&dir, "s.toml", "[plant]\nphysics_dt = 0.003\n");
+    assert_bad_input(&testbed(&["run", "--scenario", &sc]), "plant.physics_dt");
+    assert_bad_input(
+        &testbed(&[
+            "run",
+            "--scenario",
+            &dir.join("none.toml").display().to_string(),
+        ]),
+        "none.toml",
+    );
+}
+
+#[test]
+fn mot_missing_the_named_column() {
+    let dir = tmp("mot-column");
+    let mot = URDF_FREE_MOT.replace("knee_angle_r", "knee_angle_x");
+    let p = write(&dir, "g.mot", &mot);
+    assert_bad_input(&testbed(&["run", "--reference", &p]), "knee_angle_r");
+}
+
+#[test]
+fn mot_with_a_non_numeric_cell() {
+    let dir = tmp("mot-cell");
+    let mot = URDF_FREE_MOT.replacen("24.45", "24,45x", 1);
+    let p = write(&dir, "g.mot", &mot);
+    let out = testbed(&["run", "--reference", &p]);
+    assert_bad_input(&out, "g.mot:9");
+    assert_bad_input(&out, "24,45x");
+}
+
+const URDF_FREE_MOT: &str = include_str!("../data/normal_gait.mot");
+
+fn bad_urdf(name: &str, text: &str, needle: &str) {
+    let dir = tmp(name);
+    let p = write(&dir, "exo.urdf", text);
+    assert_bad_input(&testbed(&["run", "--urdf", &p]), needle);
+}
+
+#[test]
+fn urdf_missing_the_knee_joint() {
+    let start = URDF.find("<joint name=\"knee\"").unwrap();
+    let end = start + URDF[start..].find("</joint>").unwrap() + "</joint>".len();
+    let text = format!("{}{}", &URDF[..start], &URDF[end..]);
+    bad_urdf("no-knee", &text, "joint \"knee\": is missing");
+}
+
+#[test]
+fn urdf_other_defects() {
+    let dir = tmp("missing-urdf");
+    assert_bad_input(
+        &testbed(&[
+            "run",
+            "--urdf",
+            &dir.join("nope.urdf").display().to_string(),
+        ]),
+        "nope.urdf",
+    );
+    bad_urdf(
+        "malformed",
+        &URDF.replace("</robot>", ""),
+        "not a valid URDF",
+    );
+    bad_urdf(
+        "knee-fixed",
+        &URDF.replace(
+            "<joint name=\"knee\" type=\"revolute\">",
+            "<joint name=\"knee\" type=\"fixed\">",
+        ),
+        "must be revolute, found fixed",
+    );
+    bad_urdf(
+        "zero-mass",
+        &URDF.replace("<mass value=\"3.192\"/>", "<mass value=\"0\"/>"),
+        "link \"shank\" <mass>",
+    );
+    bad_urdf(
+        "neg-mass",
+        &URDF.replace("<mass value=\"2.582\"/>", "<mass value=\"-1\"/>"),
+        "link \"thigh\" <mass>",
+    );
+    bad_urdf(
+        "nan-inertia",
+        &URDF.replace("iyy=\"0.050\"", "iyy=\"NaN\""),
+        "<inertia iyy>",
+    );
+    let two_roots = URDF.replace("</robot>", "<link name=\"stray\"/></robot>");
+    bad_urdf("two-roots", &two_roots, "2 root links");
+    let cycle = URDF.replace(
+        "</robot>",
+        "<link name=\"a\"/><link name=\"b\"/>\
+         <joint name=\"ab\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/></joint>\
+         <joint name=\"ba\" type=\"fixed\"><parent link=\"b\"/><child link=\"a\"/></joint></robot>",
+    );
+    bad_urdf("cycle", &cycle, "cycle");
+}

@@ -1,0 +1,43 @@
+//! Shared helpers for the integration tests.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use exo_testbed::control::ControllerKind;
+use exo_testbed::experiment::{run_scenario, RunResult};
+use exo_testbed::model::ExoModel;
+use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
+use exo_testbed::scenario::Scenario;
+
+/// Path inside the repository.
+pub fn repo(p: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
+}
+
+/// The shipped URDF, read from `urdf/exo.urdf`.
+pub fn model() -> ExoModel {
+    ExoModel::from_urdf_file(&repo("urdf/exo.urdf")).expect("shipped URDF loads")
+}
+
+/// The default reference fitted with the scenario's settings.
+pub fn reference(sc: &Scenario) -> GaitReference {
+    let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &sc.reference.column_map()).unwrap();
+    GaitReference::fit(
+        &rec,
+        sc.reference.fit,
+        sc.reference.period,
+        sc.reference.cycles,
+        sc.reference.harmonics,
+    )
+    .unwrap()
+}
+
+/// Loads `scenarios/<name>.toml`.
+pub fn scenario(name: &str) -> Scenario {
+    Scenario::from_file(&repo(&format!("scenarios/{name}.toml"))).expect("shipped scenario loads")
+}
+
+/// Runs `controllers` on a scenario with the shipped model and reference.
+pub fn run(sc: &Scenario, controllers: &[ControllerKind]) -> Vec<RunResult> {
+    run_scenario(sc, &model(), &reference(sc), controllers).expect("run does not diverge")
+}

@@ -1,0 +1,72 @@
+//! The LESO, eq. (12)-(15), on a double integrator.
+
+use exo_testbed::control::{Discretisation, Leso};
+
+/// Simulates ë = d + b0·u exactly between samples (u held), with the
+/// LADRC law u = −(kLp z1 + kLd z2 + z3)/b0 closing the loop. Returns
+/// (t, z3) at every sample.
+fn run(disc: Discretisation, h: f64, omega_o: f64, d: f64, t_end: f64) -> Vec<(f64, f64)> {
+    let b0 = 5.0;
+    let wc = omega_o / 3.0;
+    let mut leso = Leso::new(omega_o, b0, h, disc);
+    let (mut e, mut ed) = (0.05, 0.0);
+    let mut u = 0.0;
+    let mut out = vec![];
+    let n = (t_end / h).round() as usize;
+    for k in 0..n {
+        leso.update(u, e);
+        let z = leso.z();
+        out.push((k as f64 * h, z[2]));
+        u = -(wc * wc * z[0] + 2.0 * wc * z[1] + z[2]) / b0;
+        let acc = d + b0 * u;
+        e += ed * h + 0.5 * acc * h * h;
+        ed += acc * h;
+    }
+    out
+}
+
+#[test]
+fn gains_are_omega_o_optimised() {
+    let l = Leso::gains(60.0);
+    assert_eq!((l[0], l[1], l[2]), (180.0, 10800.0, 216000.0));
+    // All three poles of Ae at −ωo.
+    let (ae, _) = Leso::continuous(60.0, 5.0);
+    let shifted = ae + nalgebra::Matrix3::identity() * 60.0;
+    assert!((shifted * shifted * shifted).abs().max() < 1e-6);
+}
+
+#[test]
+fn z3_converges_to_a_constant_disturbance_within_10_over_omega_o() {
+    for &(omega_o, h) in &[(60.0, 1e-3), (60.0, 1e-4), (30.0, 1e-3)] {
+        let d = 7.0;
+        let trace = run(Discretisation::Zoh, h, omega_o, d, 1.0);
+        let worst = trace
+            .iter()
+            .filter(|(t, _)| *t >= 10.0 / omega_o)
+            .map(|(_, z3)| (z3 - d).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= 0.02 * d,
+            "ωo {omega_o}, h {h}: |z3 − d| up to {worst} after 10/ωo"
+        );
+        // And it has not converged at 2/ωo: the check can fail.
+        let early = trace.iter().find(|(t, _)| *t >= 2.0 / omega_o).unwrap().1;
+        assert!((early - d).abs() > 0.02 * d, "suspiciously fast: {early}");
+    }
+}
+
+#[test]
+fn zoh_and_euler_agree_as_the_step_shrinks() {
+    let d = 7.0;
+    let gap = |h: f64| {
+        let a = run(Discretisation::Zoh, h, 60.0, d, 0.5);
+        let b = run(Discretisation::Euler, h, 60.0, d, 0.5);
+        a.iter()
+            .zip(&b)
+            .map(|(x, y)| (x.1 - y.1).abs())
+            .fold(0.0, f64::max)
+    };
+    let (g3, g4) = (gap(1e-3), gap(1e-4));
+    assert!(g4 < 0.01 * d, "ZOH vs Euler at h = 1e-4: {g4}");
+    assert!(g4 < g3 / 5.0, "the gap should shrink with h: {g3} -> {g4}");
+}

@@ -1,1 +1,99 @@
-fn main() {}
+//! Speed targets of the core (issue: core slice):
+//! one TSC-LADRC update ≤ 100 ns, one analytic RK4 step ≤ 0.15 µs,
+//! a full 30 s load-III run (TSC-LADRC, 3000 updates, 30 000 RK4 steps) ≤ 10 ms.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use nalgebra::Vector2;
+
+use exo_testbed::control::{Controller, ControllerKind, TscLadrc};
+use exo_testbed::experiment::run_scenario;
+use exo_testbed::model::ExoModel;
+use exo_testbed::plant::{
+    AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, LoadCase, Measurement,
+};
+use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
+use exo_testbed::scenario::Scenario;
+
+fn scenario() -> Scenario {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-sim-load-III.toml");
+    Scenario::from_file(&p).unwrap()
+}
+
+fn reference(sc: &Scenario) -> GaitReference {
+    let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &sc.reference.column_map()).unwrap();
+    GaitReference::fit(
+        &rec,
+        sc.reference.fit,
+        sc.reference.period,
+        sc.reference.cycles,
+        sc.reference.harmonics,
+    )
+    .unwrap()
+}
+
+fn benches(c: &mut Criterion) {
+    let sc = scenario();
+    let model = ExoModel::embedded().unwrap();
+    let reference = reference(&sc);
+
+    let mut ctrl = TscLadrc::new(
+        model.params,
+        sc.tsc_ladrc,
+        sc.time.sample_time,
+        model.limits.effort,
+    );
+    let r = reference.sample(1.234);
+    let mut k = 0u64;
+    c.bench_function("tsc_ladrc_update", |b| {
+        b.iter(|| {
+            k += 1;
+            let m = Measurement {
+                t: k as f64 * 0.01,
+                theta: r.theta + Vector2::new(1e-3, -2e-3) * ((k % 7) as f64),
+                tau_hr: Vector2::new(1.0, 0.5),
+            };
+            black_box(ctrl.update(m.t, black_box(&r), black_box(&m)))
+        })
+    });
+
+    let mut plant = AnalyticPlant::new(AnalyticPlantConfig {
+        params: model.params.scaled([1.2, 1.2], [1.0, 1.0]),
+        limits: model.limits,
+        physics_dt: 1e-3,
+        disturbances: Disturbances {
+            interaction: Disturbances::PAPER_INTERACTION,
+            load: LoadCase::III.torque(),
+        },
+        friction: Friction::default(),
+        sensor: Default::default(),
+        initial: (Vector2::new(0.3, -0.5), Vector2::new(0.1, -0.2)),
+    });
+    exo_testbed::plant::Actuator::command(&mut plant, Vector2::new(8.0, 3.0));
+    // 1000 steps (1 s) from the same start each time, so the leg swings as a
+    // pendulum under the held torque instead of spinning up: divide by 1000
+    // for one step.
+    c.bench_function("analytic_rk4_1000_steps", |b| {
+        b.iter_batched(
+            || plant.clone(),
+            |mut p| {
+                for _ in 0..1000 {
+                    p.step();
+                }
+                black_box(p.state())
+            },
+            criterion::BatchSize::SmallInput,
+        )
+    });
+
+    c.bench_function("full_run_load_iii_tsc_ladrc_30s", |b| {
+        b.iter(|| {
+            black_box(run_scenario(&sc, &model, &reference, &[ControllerKind::TscLadrc]).unwrap())
+        })
+    });
+}
+
+criterion_group!(core, benches);
+criterion_main!(core);

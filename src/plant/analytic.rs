@@ -3,6 +3,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
+use super::disturbance::Phasor;
 use super::{Actuator, Disturbances, Measurement, PlantError, SensorConfig, SensorModel};
 use crate::model::{Dynamics, JointLimits, TwoLinkParams};
 
@@ -56,6 +57,47 @@ pub struct AnalyticPlant {
     theta: Vector2<f64>,
     theta_dot: Vector2<f64>,
     tau: Vector2<f64>,
+    /// τHR + τL at `t`.
+    disturbance_now: Vector2<f64>,
+    clock: DisturbanceClock,
+}
+
+/// Phasors of τHR and τL, stepped by half physics steps.
+#[derive(Debug, Clone)]
+struct DisturbanceClock {
+    d: Disturbances,
+    phasors: [Phasor; 2],
+    half: [Phasor; 2],
+}
+
+impl DisturbanceClock {
+    fn new(d: Disturbances, dt: f64) -> Self {
+        Self {
+            d,
+            phasors: [d.interaction.phasor(0.0), d.load.phasor(0.0)],
+            half: [d.interaction.phasor(dt / 2.0), d.load.phasor(dt / 2.0)],
+        }
+    }
+
+    /// Resets the phasors to exact values at `t`.
+    fn anchor(&mut self, t: f64) -> Vector2<f64> {
+        self.phasors = [self.d.interaction.phasor(t), self.d.load.phasor(t)];
+        self.value()
+    }
+
+    #[inline]
+    fn value(&self) -> Vector2<f64> {
+        self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1])
+    }
+
+    #[inline]
+    fn advance_half(&mut self) -> Vector2<f64> {
+        self.phasors = [
+            self.phasors[0].rotated(self.half[0]),
+            self.phasors[1].rotated(self.half[1]),
+        ];
+        self.value()
+    }
 }
 
 impl AnalyticPlant {
@@ -68,6 +110,8 @@ impl AnalyticPlant {
             theta: cfg.initial.0,
             theta_dot: cfg.initial.1,
             tau: Vector2::zeros(),
+            disturbance_now: cfg.disturbances.total(0.0),
+            clock: DisturbanceClock::new(cfg.disturbances, cfg.physics_dt),
             cfg,
         }
     }
@@ -78,8 +122,13 @@ impl AnalyticPlant {
     }
 
     #[inline]
-    fn accel(&self, t: f64, q: &Vector2<f64>, qd: &Vector2<f64>) -> Vector2<f64> {
-        let ext = self.cfg.disturbances.total(t) + self.cfg.friction.torque(qd);
+    fn accel(
+        &self,
+        disturbance: &Vector2<f64>,
+        q: &Vector2<f64>,
+        qd: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        let ext = disturbance + self.cfg.friction.torque(qd);
         self.cfg.params.forward_dynamics(q, qd, &(self.tau - ext))
     }
 
@@ -87,15 +136,20 @@ impl AnalyticPlant {
     #[inline]
     pub fn step(&mut self) {
         let h = self.cfg.physics_dt;
-        let t = self.t;
         let (q, v) = (self.theta, self.theta_dot);
-        let a1 = self.accel(t, &q, &v);
+        // τHR + τL at the three stage times, by rotating their phasors a
+        // half step at a time (re-anchored every control period); the end
+        // value is the next step's start value.
+        let d_mid = self.clock.advance_half();
+        let d_end = self.clock.advance_half();
+        let a1 = self.accel(&self.disturbance_now, &q, &v);
         let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
-        let a2 = self.accel(t + h / 2.0, &q2, &v2);
+        let a2 = self.accel(&d_mid, &q2, &v2);
         let (q3, v3) = (q + v2 * (h / 2.0), v + a2 * (h / 2.0));
-        let a3 = self.accel(t + h / 2.0, &q3, &v3);
+        let a3 = self.accel(&d_mid, &q3, &v3);
         let (q4, v4) = (q + v3 * h, v + a3 * h);
-        let a4 = self.accel(t + h, &q4, &v4);
+        let a4 = self.accel(&d_end, &q4, &v4);
+        self.disturbance_now = d_end;
         self.theta = q + (v + 2.0 * v2 + 2.0 * v3 + v4) * (h / 6.0);
         self.theta_dot = v + (a1 + 2.0 * a2 + 2.0 * a3 + a4) * (h / 6.0);
         self.steps += 1;
@@ -150,10 +204,32 @@ impl Actuator for AnalyticPlant {
 
     fn advance(&mut self, period: f64) -> Result<(), PlantError> {
         let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
+        self.disturbance_now = self.clock.anchor(self.t);
         for _ in 0..n {
             self.step();
             self.check()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::LoadCase;
+
+    #[test]
+    fn rotated_phasors_match_direct_evaluation() {
+        let d = Disturbances {
+            interaction: Disturbances::PAPER_INTERACTION,
+            load: LoadCase::III.torque(),
+        };
+        let mut clock = DisturbanceClock::new(d, 1e-3);
+        let mut worst: f64 = 0.0;
+        for k in 1..=20_000 {
+            let v = clock.advance_half();
+            worst = worst.max((v - d.total(k as f64 * 0.5e-3)).norm());
+        }
+        assert!(worst < 1e-9, "drift {worst}");
     }
 }

@@ -29,6 +29,39 @@ impl PairedSinusoid {
     }
 }
 
+/// (sin, cos) of a sinusoid's phase, advanced by exact rotations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Phasor {
+    s: f64,
+    c: f64,
+}
+
+impl Phasor {
+    /// The phasor rotated by `r`'s angle.
+    #[inline]
+    pub fn rotated(self, r: Phasor) -> Phasor {
+        Phasor {
+            s: self.s * r.c + self.c * r.s,
+            c: self.c * r.c - self.s * r.s,
+        }
+    }
+}
+
+impl PairedSinusoid {
+    /// The phasor of 2πft at `t` (s).
+    #[inline]
+    pub fn phasor(&self, t: f64) -> Phasor {
+        let (s, c) = (TAU * self.frequency_hz * t).sin_cos();
+        Phasor { s, c }
+    }
+
+    /// The value for a phasor from [`PairedSinusoid::phasor`].
+    #[inline]
+    pub fn at_phasor(&self, p: Phasor) -> Vector2<f64> {
+        Vector2::new(self.amplitude[0] * p.c, self.amplitude[1] * p.s)
+    }
+}
+
 /// The paper's load cases: τL = A·[cos(0.4πt); sin(0.4πt)].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
 pub enum LoadCase {

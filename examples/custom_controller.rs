@@ -1,0 +1,83 @@
+//! Bring your own controller: implement `Controller`, run it on the
+//! analytic plant of the paper's simulation through the same loop and
+//! metrics the CLI uses.
+//!
+//!     cargo run --example custom_controller
+
+use nalgebra::Vector2;
+
+use exo_testbed::control::{saturate, Controller};
+use exo_testbed::experiment::{build_plant, run_loop};
+use exo_testbed::metrics::RunMetrics;
+use exo_testbed::model::{Dynamics, ExoModel, TwoLinkParams};
+use exo_testbed::plant::{LoadCase, Measurement};
+use exo_testbed::reference::{GaitReference, Recording, RefSample, EMBEDDED_MOT};
+use exo_testbed::scenario::Scenario;
+
+/// Computed-torque PD: τ = M̂(θ̈r + Kp e + Kd ė) + Ĉθ̇ + Ĝ.
+struct ComputedTorque {
+    model: TwoLinkParams,
+    effort: [f64; 2],
+    h: f64,
+    last: Option<Vector2<f64>>,
+}
+
+impl Controller for ComputedTorque {
+    fn name(&self) -> &'static str {
+        "computed-torque"
+    }
+    fn reset(&mut self) {
+        self.last = None;
+    }
+    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        let qd = self
+            .last
+            .map(|p| (m.theta - p) / self.h)
+            .unwrap_or_else(Vector2::zeros);
+        self.last = Some(m.theta);
+        let (kp, kd) = (950.0, 110.0);
+        let a = r.theta_ddot + (r.theta - m.theta) * kp + (r.theta_dot - qd) * kd;
+        let tau = self.model.mass_matrix(&m.theta) * a
+            + self.model.coriolis_times(&m.theta, &qd, &qd)
+            + self.model.gravity(&m.theta)
+            + m.tau_hr;
+        saturate(tau, &self.effort)
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut sc = Scenario::embedded_default()?;
+    sc.disturbance.load = LoadCase::II;
+    let model = ExoModel::embedded()?;
+    let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &sc.reference.column_map())?;
+    let reference = GaitReference::fit(
+        &rec,
+        sc.reference.fit,
+        sc.reference.period,
+        sc.reference.cycles,
+        sc.reference.harmonics,
+    )?;
+    let mut ctrl = ComputedTorque {
+        model: model.params,
+        effort: model.limits.effort,
+        h: sc.time.sample_time,
+        last: None,
+    };
+    let mut plant = build_plant(&sc, &model, &reference);
+    let trace = run_loop(
+        plant.as_mut(),
+        &mut ctrl,
+        &reference,
+        sc.time.sample_time,
+        reference.duration(),
+    )?;
+    let m = RunMetrics::of(&trace, sc.time.settle_window);
+    println!(
+        "{} at load II: RMSE hip {:.5} rad, knee {:.5} rad; E {:.1} N·m·s",
+        ctrl.name(),
+        m.joints[0].rmse,
+        m.joints[1].rmse,
+        m.energy
+    );
+    Ok(())
+}

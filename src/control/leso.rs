@@ -33,6 +33,12 @@ pub struct Leso {
 
 impl Leso {
     /// Observer gains [β1, β2, β3] = [3ωo, 3ωo², ωo³], eq. (14).
+    ///
+    /// ```
+    /// use exo_testbed::control::Leso;
+    /// let l = Leso::gains(60.0);
+    /// assert_eq!([l[0], l[1], l[2]], [180.0, 10_800.0, 216_000.0]);
+    /// ```
     pub fn gains(omega_o: f64) -> Vector3<f64> {
         Vector3::new(3.0 * omega_o, 3.0 * omega_o * omega_o, omega_o.powi(3))
     }

@@ -34,6 +34,14 @@ impl TwoLinkParams {
     ///
     /// The paper's "actual" plant is `scaled([1.2, 1.2], [1.0, 1.0])`: 120 %
     /// of the nominal masses (Section "Simulation setup").
+    ///
+    /// ```
+    /// use exo_testbed::model::ExoModel;
+    /// let nominal = ExoModel::embedded().unwrap().params;
+    /// let actual = nominal.scaled([1.2, 1.2], [1.0, 1.0]);
+    /// assert!((actual.m1 - 1.2 * 2.582).abs() < 1e-12);
+    /// assert_eq!(actual.l1, nominal.l1);
+    /// ```
     pub fn scaled(&self, mass_scale: [f64; 2], inertia_scale: [f64; 2]) -> Self {
         Self {
             m1: self.m1 * mass_scale[0],

@@ -253,3 +253,23 @@ fn urdf_other_defects() {
     );
     bad_urdf("cycle", &cycle, "cycle");
 }
+
+#[test]
+fn a_diverging_run_exits_1_and_writes_nothing() {
+    let dir = tmp("diverge");
+    // A TSC gain far past what a 100 Hz loop can hold.
+    let sc = write(
+        &dir,
+        "s.toml",
+        "controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n",
+    );
+    let out_dir = dir.join("out");
+    let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("diverged") && err.contains("tsc"), "{err}");
+    assert!(
+        !out_dir.exists(),
+        "nothing may be written after a divergence"
+    );
+}

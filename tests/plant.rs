@@ -1,0 +1,110 @@
+//! The analytic plant's optional imperfections.
+
+mod common;
+
+use exo_testbed::control::ControllerKind;
+
+#[test]
+fn encoder_quantisation_puts_measurements_on_the_count_grid() {
+    let mut sc = common::scenario("paper-sim-load-I");
+    sc.sensors.counts_per_rev = 4096;
+    let q = std::f64::consts::TAU / 4096.0;
+    let r = common::run(&sc, &[ControllerKind::TscLadrc]);
+    for th in &r[0].trace.theta {
+        for x in th {
+            assert!(
+                ((x / q) - (x / q).round()).abs() < 1e-9,
+                "{x} is not a multiple of {q}"
+            );
+        }
+    }
+    // Coarse quantisation costs accuracy: the setting is really used.
+    let base = common::run(
+        &common::scenario("paper-sim-load-I"),
+        &[ControllerKind::TscLadrc],
+    );
+    sc.sensors.counts_per_rev = 512;
+    let coarse = common::run(&sc, &[ControllerKind::TscLadrc]);
+    assert!(coarse[0].metrics.joints[0].rmse > base[0].metrics.joints[0].rmse);
+}
+
+#[test]
+fn joint_friction_dissipates_a_passive_swing() {
+    use exo_testbed::model::Dynamics;
+    use exo_testbed::plant::{
+        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, PairedSinusoid,
+    };
+    use nalgebra::Vector2;
+    let model = common::model();
+    let energy_after = |friction: Friction| {
+        let mut p = AnalyticPlant::new(AnalyticPlantConfig {
+            params: model.params,
+            limits: model.limits,
+            physics_dt: 1e-3,
+            disturbances: Disturbances {
+                interaction: PairedSinusoid::ZERO,
+                load: PairedSinusoid::ZERO,
+            },
+            friction,
+            sensor: Default::default(),
+            initial: (Vector2::new(0.5, -0.5), Vector2::zeros()),
+        });
+        p.advance(3.0).unwrap();
+        let (q, v) = p.state();
+        model.params.kinetic_energy(&q, &v) + model.params.potential_energy(&q)
+    };
+    let e0 = model.params.potential_energy(&Vector2::new(0.5, -0.5));
+    let free = energy_after(Friction::default());
+    assert!(
+        (free - e0).abs() < 1e-6 * e0,
+        "no friction: energy {e0} -> {free}"
+    );
+    let viscous = energy_after(Friction {
+        viscous: [0.5, 0.5],
+        coulomb: [0.0, 0.0],
+    });
+    let coulomb = energy_after(Friction {
+        viscous: [0.0, 0.0],
+        coulomb: [0.3, 0.3],
+    });
+    assert!(
+        viscous < 0.8 * e0,
+        "viscous friction should dissipate: {e0} -> {viscous}"
+    );
+    assert!(
+        coulomb < 0.8 * e0,
+        "Coulomb friction should dissipate: {e0} -> {coulomb}"
+    );
+}
+
+#[test]
+fn rk4_converges_at_fourth_order() {
+    use exo_testbed::plant::{
+        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, LoadCase,
+    };
+    use nalgebra::Vector2;
+    let model = common::model();
+    let end = |dt: f64| {
+        let mut p = AnalyticPlant::new(AnalyticPlantConfig {
+            params: model.params,
+            limits: model.limits,
+            physics_dt: dt,
+            disturbances: Disturbances {
+                interaction: Disturbances::PAPER_INTERACTION,
+                load: LoadCase::III.torque(),
+            },
+            friction: Default::default(),
+            sensor: Default::default(),
+            initial: (Vector2::new(0.4, -0.8), Vector2::new(0.0, 1.0)),
+        });
+        p.command(Vector2::new(5.0, -2.0));
+        p.advance(0.5).unwrap();
+        p.state().0
+    };
+    let (a, b, c) = (end(0.01), end(0.005), end(0.0025));
+    let ratio = (a - b).norm() / (b - c).norm();
+    assert!(
+        ratio > 12.0 && ratio < 20.0,
+        "error ratio per halving {ratio}, expected ~16"
+    );
+}

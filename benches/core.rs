@@ -14,7 +14,6 @@ use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{
     AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, LoadCase, Measurement,
 };
-use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
 use exo_testbed::scenario::Scenario;
 
 fn scenario() -> Scenario {
@@ -22,22 +21,10 @@ fn scenario() -> Scenario {
     Scenario::from_file(&p).unwrap()
 }
 
-fn reference(sc: &Scenario) -> GaitReference {
-    let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &sc.reference.column_map()).unwrap();
-    GaitReference::fit(
-        &rec,
-        sc.reference.fit,
-        sc.reference.period,
-        sc.reference.cycles,
-        sc.reference.harmonics,
-    )
-    .unwrap()
-}
-
 fn benches(c: &mut Criterion) {
     let sc = scenario();
     let model = ExoModel::embedded().unwrap();
-    let reference = reference(&sc);
+    let (_, reference) = sc.load_reference(None).unwrap();
 
     let mut ctrl = TscLadrc::new(
         model.params,

@@ -9,7 +9,6 @@ use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::run_scenario;
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::LoadCase;
-use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
 use exo_testbed::report::{table, write_outputs, Summary};
 use exo_testbed::scenario::{PlantKind, Scenario};
 use exo_testbed::Error;
@@ -101,19 +100,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         Some(p) => ExoModel::from_urdf_file(p)?,
         None => ExoModel::embedded()?,
     };
-    let map = sc.reference.column_map();
-    let ref_path = args.reference.clone().or_else(|| sc.reference_path());
-    let recording = match &ref_path {
-        Some(p) => Recording::from_file(p, &map)?,
-        None => Recording::parse_mot(EMBEDDED_MOT, "embedded:data/normal_gait.mot", &map)?,
-    };
-    let reference = GaitReference::fit(
-        &recording,
-        sc.reference.fit,
-        sc.reference.period,
-        sc.reference.cycles,
-        sc.reference.harmonics,
-    )?;
+    let (recording, reference) = sc.load_reference(args.reference.as_deref())?;
 
     let runs = run_scenario(&sc, &model, &reference, &controllers)?;
 

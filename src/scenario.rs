@@ -11,7 +11,9 @@ use thiserror::Error;
 
 use crate::control::{ControllerKind, LadrcGains, PidGains, TscGains};
 use crate::plant::{Disturbances, Friction, LoadCase, PairedSinusoid, SensorConfig};
-use crate::reference::{ColumnMap, FitKind, Units};
+use crate::reference::{
+    ColumnMap, FitKind, GaitReference, Recording, ReferenceError, Units, EMBEDDED_MOT,
+};
 
 /// The default scenario of `testbed run` with no arguments, embedded.
 pub const EMBEDDED_DEFAULT: &str = include_str!("../scenarios/default.toml");
@@ -289,6 +291,26 @@ impl Scenario {
             Some(dir) if f.is_relative() => dir.join(f),
             _ => f.clone(),
         })
+    }
+
+    /// Reads the reference and fits it with the scenario's settings: the
+    /// file `override_file` (the CLI's `--reference`), else `[reference]
+    /// file`, else the shipped `data/normal_gait.mot`.
+    pub fn load_reference(
+        &self,
+        override_file: Option<&Path>,
+    ) -> Result<(Recording, GaitReference), ReferenceError> {
+        let map = self.reference.column_map();
+        let path = override_file
+            .map(Path::to_path_buf)
+            .or_else(|| self.reference_path());
+        let rec = match &path {
+            Some(p) => Recording::from_file(p, &map)?,
+            None => Recording::parse_mot(EMBEDDED_MOT, "embedded:data/normal_gait.mot", &map)?,
+        };
+        let r = &self.reference;
+        let fitted = GaitReference::fit(&rec, r.fit, r.period, r.cycles, r.harmonics)?;
+        Ok((rec, fitted))
     }
 
     fn field_err(&self, field: &str, message: String) -> ScenarioError {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::{run_scenario, RunResult};
 use exo_testbed::model::ExoModel;
-use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
+use exo_testbed::reference::GaitReference;
 use exo_testbed::scenario::Scenario;
 
 /// Path inside the repository.
@@ -19,17 +19,9 @@ pub fn model() -> ExoModel {
     ExoModel::from_urdf_file(&repo("urdf/exo.urdf")).expect("shipped URDF loads")
 }
 
-/// The default reference fitted with the scenario's settings.
+/// The scenario's reference, fitted.
 pub fn reference(sc: &Scenario) -> GaitReference {
-    let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &sc.reference.column_map()).unwrap();
-    GaitReference::fit(
-        &rec,
-        sc.reference.fit,
-        sc.reference.period,
-        sc.reference.cycles,
-        sc.reference.harmonics,
-    )
-    .unwrap()
+    sc.load_reference(None).expect("reference loads").1
 }
 
 /// Loads `scenarios/<name>.toml`.

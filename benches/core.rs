@@ -41,6 +41,7 @@ fn benches(c: &mut Criterion) {
                 t: k as f64 * 0.01,
                 theta: r.theta + Vector2::new(1e-3, -2e-3) * ((k % 7) as f64),
                 tau_hr: Vector2::new(1.0, 0.5),
+                foot_normal_force: 0.0,
             };
             black_box(ctrl.update(m.t, black_box(&r), black_box(&m)))
         })

@@ -63,7 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         h: sc.time.sample_time,
         last: None,
     };
-    let mut plant = build_plant(&sc, &model, &reference);
+    let mut plant = build_plant(&sc, &model, &reference)?;
     let trace = run_loop(
         plant.as_mut(),
         &mut ctrl,

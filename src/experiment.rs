@@ -4,9 +4,13 @@
 use nalgebra::Vector2;
 
 use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc};
+use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::model::ExoModel;
-use crate::plant::{Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, PlantError};
+use crate::model::{ExoModel, TwoLinkParams};
+use crate::plant::{
+    winter_segments, Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, PlantError,
+    RapierPlant, RapierPlantConfig,
+};
 use crate::reference::GaitReference;
 use crate::scenario::{PlantKind, Scenario};
 
@@ -27,6 +31,10 @@ pub struct Trace {
     pub tau: Vec<[f64; 2]>,
     /// LESO disturbance estimates z3, rad/s² (None for controllers without).
     pub dhat: Vec<Option<[f64; 2]>>,
+    /// Measured interaction torque τHR (injected + straps), N·m.
+    pub tau_hr: Vec<[f64; 2]>,
+    /// Normal force of the ground on the foot, N.
+    pub foot_force: Vec<f64>,
 }
 
 /// Runs `controller` on `plant` for `duration` s at sample time `h`:
@@ -47,6 +55,8 @@ pub fn run_loop(
         e: Vec::with_capacity(n),
         tau: Vec::with_capacity(n),
         dhat: Vec::with_capacity(n),
+        tau_hr: Vec::with_capacity(n),
+        foot_force: Vec::with_capacity(n),
     };
     controller.reset();
     for _ in 0..n {
@@ -77,8 +87,38 @@ pub struct RunResult {
     pub metrics: RunMetrics,
 }
 
-/// Builds a controller of `kind` from the scenario's gains and the model's
-/// nominal parameters and effort limits.
+/// The controllers' nominal two-link model: the bare exo from the URDF, or
+/// with the subject's limb lumped in when `[human] in_controller_model` is
+/// set (thigh into link 1; shank and foot into link 2, the foot's forward
+/// offset ignored).
+pub fn nominal_params(sc: &Scenario, model: &ExoModel) -> TwoLinkParams {
+    let mut p = model.params;
+    if let Some(h) = sc.human.filter(|h| h.in_controller_model) {
+        for seg in winter_segments(h.mass_kg, h.height_m) {
+            let (m, i) = (seg.mass, seg.inertia);
+            if seg.exo_link == 0 {
+                let d = (p.m1 * p.d1 + m * seg.com_depth) / (p.m1 + m);
+                p.i1 += p.m1 * (p.d1 - d).powi(2) + i + m * (seg.com_depth - d).powi(2);
+                p.m1 += m;
+                p.d1 = d;
+            } else {
+                let depth = if seg.exo_link == 1 {
+                    seg.com_depth
+                } else {
+                    p.l2 + seg.com_depth
+                };
+                let d = (p.m2 * p.d2 + m * depth) / (p.m2 + m);
+                p.i2 += p.m2 * (p.d2 - d).powi(2) + i + m * (depth - d).powi(2);
+                p.m2 += m;
+                p.d2 = d;
+            }
+        }
+    }
+    p
+}
+
+/// Builds a controller of `kind` from the scenario's gains, the nominal
+/// model ([`nominal_params`]) and the URDF effort limits.
 pub fn build_controller(
     kind: ControllerKind,
     sc: &Scenario,
@@ -86,9 +126,10 @@ pub fn build_controller(
 ) -> Box<dyn Controller> {
     let h = sc.time.sample_time;
     let effort = model.limits.effort;
+    let nominal = nominal_params(sc, model);
     match kind {
-        ControllerKind::TscLadrc => Box::new(TscLadrc::new(model.params, sc.tsc_ladrc, h, effort)),
-        ControllerKind::Tsc => Box::new(Tsc::new(model.params, sc.tsc, h, effort)),
+        ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
+        ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),
         ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
     }
 }
@@ -99,27 +140,42 @@ pub fn build_plant(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-) -> Box<dyn Actuator> {
-    match sc.plant.kind {
-        PlantKind::Analytic => {
-            let r0 = reference.sample(0.0);
-            Box::new(AnalyticPlant::new(AnalyticPlantConfig {
-                params: model
-                    .params
-                    .scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
-                limits: model.limits,
-                physics_dt: sc.plant.physics_dt,
-                disturbances: Disturbances {
-                    interaction: sc.disturbance.interaction,
-                    load: sc.disturbance.load.torque(),
-                },
-                friction: sc.plant.friction,
-                sensor: sc.sensors,
-                // At rest on the reference's first pose.
-                initial: (r0.theta, Vector2::zeros()),
-            }))
-        }
-    }
+) -> Result<Box<dyn Actuator>, Error> {
+    sc.check_plant()?;
+    let r0 = reference.sample(0.0);
+    let disturbances = Disturbances {
+        interaction: sc.disturbance.interaction,
+        load: sc.disturbance.load.torque(),
+    };
+    // At rest on the reference's first pose.
+    let initial = (r0.theta, Vector2::zeros());
+    Ok(match sc.plant.kind {
+        PlantKind::Analytic => Box::new(AnalyticPlant::new(AnalyticPlantConfig {
+            params: model
+                .params
+                .scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
+            limits: model.limits,
+            physics_dt: sc.plant.physics_dt,
+            disturbances,
+            friction: sc.plant.friction,
+            sensor: sc.sensors,
+            initial,
+        })),
+        PlantKind::Rapier => Box::new(RapierPlant::new(RapierPlantConfig {
+            model: model.clone(),
+            mass_scale: sc.plant.mass_scale,
+            inertia_scale: sc.plant.inertia_scale,
+            physics_dt: sc.plant.physics_dt,
+            solver_iterations: sc.plant.solver_iterations,
+            disturbances,
+            friction: sc.plant.friction,
+            sensor: sc.sensors,
+            initial,
+            ankle: sc.ankle,
+            human: sc.human,
+            contact: sc.contact,
+        })?),
+    })
 }
 
 /// Runs every controller in `controllers` on fresh, identical plants.
@@ -128,11 +184,11 @@ pub fn run_scenario(
     model: &ExoModel,
     reference: &GaitReference,
     controllers: &[ControllerKind],
-) -> Result<Vec<RunResult>, (ControllerKind, PlantError)> {
+) -> Result<Vec<RunResult>, Error> {
     controllers
         .iter()
         .map(|&kind| {
-            let mut plant = build_plant(sc, model, reference);
+            let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model);
             let trace = run_loop(
                 plant.as_mut(),
@@ -141,7 +197,7 @@ pub fn run_scenario(
                 sc.time.sample_time,
                 reference.duration(),
             )
-            .map_err(|e| (kind, e))?;
+            .map_err(|e| Error::from((kind, e)))?;
             let metrics = RunMetrics::of(&trace, sc.time.settle_window);
             Ok(RunResult {
                 controller: kind,

@@ -10,7 +10,10 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::control::{ControllerKind, LadrcGains, PidGains, TscGains};
-use crate::plant::{Disturbances, Friction, LoadCase, PairedSinusoid, SensorConfig};
+use crate::plant::{
+    AnkleSpec, ContactSpec, Disturbances, Friction, HumanSpec, LoadCase, PairedSinusoid,
+    SensorConfig,
+};
 use crate::reference::{
     ColumnMap, FitKind, GaitReference, Recording, ReferenceError, Units, EMBEDDED_MOT,
 };
@@ -39,6 +42,8 @@ pub enum PlantKind {
     /// The two-link model of eq. (1)-(5), RK4.
     #[default]
     Analytic,
+    /// The URDF in rapier multibody joints: passive ankle, limb, contact.
+    Rapier,
 }
 
 impl PlantKind {
@@ -46,6 +51,7 @@ impl PlantKind {
     pub fn name(self) -> &'static str {
         match self {
             PlantKind::Analytic => "analytic",
+            PlantKind::Rapier => "rapier",
         }
     }
 }
@@ -141,6 +147,8 @@ pub struct PlantSpec {
     pub inertia_scale: [f64; 2],
     /// Joint friction (paper: none).
     pub friction: Friction,
+    /// Rapier solver iterations per physics step (rapier plant only).
+    pub solver_iterations: usize,
 }
 
 impl Default for PlantSpec {
@@ -151,6 +159,7 @@ impl Default for PlantSpec {
             mass_scale: [1.2, 1.2],
             inertia_scale: [1.0, 1.0],
             friction: Friction::default(),
+            solver_iterations: 4,
         }
     }
 }
@@ -211,6 +220,15 @@ pub struct Scenario {
     /// `[pid]`
     #[serde(default)]
     pub pid: PidGains,
+    /// `[ankle]` (rapier plant)
+    #[serde(default)]
+    pub ankle: AnkleSpec,
+    /// `[human]` (rapier plant); absent means no subject.
+    #[serde(default)]
+    pub human: Option<HumanSpec>,
+    /// `[contact]` (rapier plant)
+    #[serde(default)]
+    pub contact: ContactSpec,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -322,6 +340,25 @@ impl Scenario {
         }
     }
 
+    /// Checks that the scenario's features exist on its plant: the analytic
+    /// plant has no human limb, no contact and a locked ankle. Call after
+    /// CLI overrides.
+    pub fn check_plant(&self) -> Result<(), ScenarioError> {
+        if self.plant.kind == PlantKind::Analytic {
+            if self.human.is_some() {
+                return Err(self.field_err("human", "needs the rapier plant (the analytic plant has no limb); use --plant rapier or remove [human]".into()));
+            }
+            if self.contact.enabled {
+                return Err(self.field_err(
+                    "contact.enabled",
+                    "needs the rapier plant (the analytic plant has no ground); use --plant rapier"
+                        .into(),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks values that parse but make no sense.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let positive = |field: &str, v: f64| {
@@ -402,6 +439,28 @@ impl Scenario {
             self.disturbance.interaction.frequency_hz,
         )?;
         pair("sensors.noise_std", self.sensors.noise_std, &non_negative)?;
+        if self.plant.solver_iterations == 0 {
+            return Err(self.field_err("plant.solver_iterations", "must be at least 1".into()));
+        }
+        non_negative("ankle.stiffness", self.ankle.stiffness)?;
+        if !self.ankle.rest_angle.is_finite() {
+            return Err(self.field_err("ankle.rest_angle", "must be finite".into()));
+        }
+        if let Some(h) = &self.human {
+            positive("human.mass_kg", h.mass_kg)?;
+            positive("human.height_m", h.height_m)?;
+            positive("human.strap_stiffness", h.strap_stiffness)?;
+            positive(
+                "human.strap_rotational_stiffness",
+                h.strap_rotational_stiffness,
+            )?;
+            non_negative("human.strap_damping", h.strap_damping)?;
+            non_negative("human.strap_rotational_damping", h.strap_rotational_damping)?;
+        }
+        if !self.contact.ground_height.is_finite() {
+            return Err(self.field_err("contact.ground_height", "must be finite".into()));
+        }
+        non_negative("contact.friction", self.contact.friction)?;
         let l = &self.tsc_ladrc;
         pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;
         pair("tsc_ladrc.omega_c", l.omega_c, &positive)?;

@@ -73,6 +73,8 @@ pub struct ExoModel {
     pub limits: JointLimits,
     /// The passive ankle.
     pub ankle: AnkleInfo,
+    /// The hip axis in the world frame (unit, along ±y).
+    pub axis_world: [f64; 3],
 }
 
 impl ExoModel {
@@ -102,12 +104,13 @@ impl ExoModel {
             source_name,
         }
         .derive()
-        .map(|(params, limits, ankle)| ExoModel {
+        .map(|(params, limits, ankle, axis)| ExoModel {
             source_name: source_name.to_string(),
             robot: robot.clone(),
             params,
             limits,
             ankle,
+            axis_world: [axis.x, axis.y, axis.z],
         })
     }
 }
@@ -150,7 +153,7 @@ impl Deriver<'_> {
         }
     }
 
-    fn derive(&self) -> Result<(TwoLinkParams, JointLimits, AnkleInfo), ModelError> {
+    fn derive(&self) -> Result<(TwoLinkParams, JointLimits, AnkleInfo, Vector3<f64>), ModelError> {
         let links: HashMap<&str, &urdf_rs::Link> = {
             let mut m = HashMap::new();
             for l in &self.robot.links {
@@ -440,7 +443,7 @@ impl Deriver<'_> {
             upper: ankle.limit.upper,
             damping: ankle.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
         };
-        Ok((params, limits, ankle_info))
+        Ok((params, limits, ankle_info, axis_w))
     }
 
     fn driven_joint<'j>(

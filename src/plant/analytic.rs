@@ -195,6 +195,7 @@ impl Actuator for AnalyticPlant {
             t: self.t,
             theta: self.sensor.measure(&self.theta),
             tau_hr: self.cfg.disturbances.interaction.at(self.t),
+            foot_normal_force: 0.0,
         }
     }
 

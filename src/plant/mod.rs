@@ -6,6 +6,8 @@
 
 mod analytic;
 mod disturbance;
+mod human;
+mod rapier;
 mod sensor;
 
 use nalgebra::Vector2;
@@ -13,6 +15,8 @@ use thiserror::Error;
 
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig, Friction};
 pub use disturbance::{Disturbances, LoadCase, PairedSinusoid};
+pub use human::{winter_segments, Attachment, HumanSpec, Segment};
+pub use rapier::{AnkleSpec, ContactSpec, RapierPlant, RapierPlantConfig};
 pub use sensor::{SensorConfig, SensorModel};
 
 /// What a plant reports at one control sample.
@@ -25,6 +29,8 @@ pub struct Measurement {
     /// Measured human-robot interaction torque τHR (force sensors), N·m, in
     /// the sign it enters the plant (see [`Disturbances`]).
     pub tau_hr: Vector2<f64>,
+    /// Normal force of the ground on the exo foot, N (0 without contact).
+    pub foot_normal_force: f64,
 }
 
 /// Why a plant stopped.

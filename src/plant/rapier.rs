@@ -1,0 +1,641 @@
+//! The rapier plant: the URDF exoskeleton in rapier multibody joints, with
+//! a passive spring ankle, the subject's limb, and foot contact.
+//!
+//! Physics is rapier's f32; everything at this module's boundary is f64.
+//! Frames as in the URDF: x forward, y left, z up, gravity −z.
+
+use ::nalgebra::Vector2;
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use serde::{Deserialize, Serialize};
+
+use super::human::{winter_segments, Attachment, HumanSpec, Segment};
+use super::{Actuator, Disturbances, Friction, Measurement, PlantError, SensorConfig, SensorModel};
+use crate::model::{ExoModel, JointLimits, ModelError, GRAVITY};
+
+/// `[ankle]`: the passive ankle's spring (rapier's per-DoF multibody joint
+/// spring) or a lock.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnkleSpec {
+    /// Lock the ankle (a fixed joint), as the two-link model assumes.
+    pub locked: bool,
+    /// Spring stiffness, N·m/rad.
+    pub stiffness: f64,
+    /// Spring rest angle, rad (0: foot plate level with the leg straight).
+    pub rest_angle: f64,
+}
+
+impl Default for AnkleSpec {
+    fn default() -> Self {
+        Self {
+            locked: false,
+            stiffness: 20.0,
+            rest_angle: 0.0,
+        }
+    }
+}
+
+/// `[contact]`: a treadmill-like ground plane under the foot.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactSpec {
+    /// Ground on or off.
+    pub enabled: bool,
+    /// Height of the ground surface in the world frame, m.
+    pub ground_height: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+}
+
+impl Default for ContactSpec {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            ground_height: 0.0,
+            friction: 0.8,
+        }
+    }
+}
+
+/// Everything the rapier plant needs.
+#[derive(Debug, Clone)]
+pub struct RapierPlantConfig {
+    /// The exoskeleton (URDF and derived limits).
+    pub model: ExoModel,
+    /// "Actual" masses = URDF × this, `[thigh group, shank group]`.
+    pub mass_scale: [f64; 2],
+    /// "Actual" inertias = URDF × this.
+    pub inertia_scale: [f64; 2],
+    /// Physics step, s.
+    pub physics_dt: f64,
+    /// Rapier solver iterations per step.
+    pub solver_iterations: usize,
+    /// τHR and τL, injected as joint torques as in the analytic plant.
+    pub disturbances: Disturbances,
+    /// Joint friction, as in the analytic plant.
+    pub friction: Friction,
+    /// Encoder model.
+    pub sensor: SensorConfig,
+    /// Initial hip/knee angles (rad) and velocities (rad/s).
+    pub initial: (Vector2<f64>, Vector2<f64>),
+    /// The passive ankle.
+    pub ankle: AnkleSpec,
+    /// The subject's limb, if any.
+    pub human: Option<HumanSpec>,
+    /// The ground.
+    pub contact: ContactSpec,
+}
+
+/// A strap: a human segment body held to an exo link by a spring-damper in
+/// the sagittal plane (x, z and rotation about the joint axis).
+#[derive(Debug, Clone)]
+struct Strap {
+    human: RigidBodyHandle,
+    exo: RigidBodyHandle,
+    /// Exo link index: 0 thigh, 1 shank, 2 foot.
+    exo_link: usize,
+    /// Attachment point (the segment's centre of mass at rest) in the exo
+    /// link's frame.
+    anchor: Vector,
+    /// Rest orientation of the segment relative to the link.
+    spec: HumanSpec,
+}
+
+/// The rapier backend of [`Actuator`].
+pub struct RapierPlant {
+    world: PhysicsWorld,
+    hip: MultibodyJointHandle,
+    /// Multibody link ids of the hip, knee and (if not locked) ankle.
+    link_ids: [usize; 3],
+    ankle_free: bool,
+    exo_bodies: [RigidBodyHandle; 3],
+    foot_collider: Option<ColliderHandle>,
+    ground_collider: Option<ColliderHandle>,
+    straps: Vec<Strap>,
+    /// World joint axis (normal to the sagittal plane).
+    axis: Vector,
+    limits: JointLimits,
+    disturbances: Disturbances,
+    friction: Friction,
+    sensor: SensorModel,
+    dt: f64,
+    steps: u64,
+    t: f64,
+    tau: Vector2<f64>,
+    foot_force: f64,
+    strap_torque: Vector2<f64>,
+}
+
+fn v(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32, y as f32, z as f32)
+}
+
+fn err(model: &ExoModel, what: &str, message: String) -> ModelError {
+    ModelError::Invalid {
+        source_name: model.source_name.clone(),
+        what: what.to_string(),
+        message,
+    }
+}
+
+impl RapierPlant {
+    /// Builds the world: the URDF through rapier3d-urdf into multibody
+    /// joints (root fixed, self-contacts off, every body kept awake), then
+    /// the ankle spring, the URDF damping, the limb and the ground.
+    pub fn new(cfg: RapierPlantConfig) -> Result<Self, ModelError> {
+        let model = &cfg.model;
+        let mut robot = model.robot.clone();
+        scale_masses(&mut robot, cfg.mass_scale, cfg.inertia_scale);
+        if cfg.ankle.locked {
+            if let Some(j) = robot.joints.iter_mut().find(|j| j.name == "ankle") {
+                j.joint_type = urdf_rs::JointType::Fixed;
+            }
+        }
+        let options = UrdfLoaderOptions {
+            make_roots_fixed: true,
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            ..UrdfLoaderOptions::default()
+        };
+        let urdf = UrdfRobot::from_robot(&robot, options, std::path::Path::new("."));
+        let joint_names: Vec<String> = urdf
+            .joints
+            .iter()
+            .map(|j| robot.joints[j.urdf_joint_index].name.clone())
+            .collect();
+        let link_names: Vec<String> = urdf
+            .links
+            .iter()
+            .map(|l| robot.links[l.urdf_link_index].name.clone())
+            .collect();
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = v(0.0, 0.0, -GRAVITY);
+        world.integration_parameters.dt = cfg.physics_dt as Real;
+        world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
+        let handles = urdf.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let joint = |name: &str| {
+            joint_names
+                .iter()
+                .position(|n| n == name)
+                .and_then(|i| handles.joints[i].joint)
+                .ok_or_else(|| {
+                    err(
+                        model,
+                        &format!("joint \"{name}\""),
+                        "was not loaded as a multibody joint by rapier3d-urdf".into(),
+                    )
+                })
+        };
+        let body = |name: &str| {
+            link_names
+                .iter()
+                .position(|n| n == name)
+                .map(|i| handles.links[i].body)
+                .ok_or_else(|| {
+                    err(
+                        model,
+                        &format!("link \"{name}\""),
+                        "was not loaded by rapier3d-urdf".into(),
+                    )
+                })
+        };
+        let hip = joint("hip")?;
+        let knee = joint("knee")?;
+        let ankle = if cfg.ankle.locked {
+            None
+        } else {
+            Some(joint("ankle")?)
+        };
+        let hip_child = robot
+            .joints
+            .iter()
+            .find(|j| j.name == "hip")
+            .map(|j| j.child.link.clone())
+            .unwrap_or_default();
+        let knee_child = robot
+            .joints
+            .iter()
+            .find(|j| j.name == "knee")
+            .map(|j| j.child.link.clone())
+            .unwrap_or_default();
+        let ankle_child = robot
+            .joints
+            .iter()
+            .find(|j| j.name == "ankle")
+            .map(|j| j.child.link.clone())
+            .unwrap_or_default();
+        let exo_bodies = [body(&hip_child)?, body(&knee_child)?, body(&ankle_child)?];
+        let foot_index = link_names
+            .iter()
+            .position(|n| *n == ankle_child)
+            .unwrap_or(0);
+        let foot_collider = handles.links[foot_index]
+            .colliders
+            .first()
+            .map(|c| c.handle);
+
+        let link_of = |world: &PhysicsWorld, h: MultibodyJointHandle| {
+            world.multibody_joints.get(h).map(|(_, id)| id).unwrap_or(0)
+        };
+        let link_ids = [
+            link_of(&world, hip),
+            link_of(&world, knee),
+            ankle.map(|a| link_of(&world, a)).unwrap_or(0),
+        ];
+
+        // Damping from the URDF <dynamics> (rapier's default is 0.1 per DoF),
+        // the ankle spring, the initial pose.
+        let damping_of = |name: &str| {
+            robot
+                .joints
+                .iter()
+                .find(|j| j.name == name)
+                .and_then(|j| j.dynamics.as_ref())
+                .map(|d| d.damping)
+                .unwrap_or(0.0) as Real
+        };
+        {
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(hip)
+                .ok_or_else(|| err(model, "joint \"hip\"", "has no multibody".into()))?;
+            let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
+            let names = ["hip", "knee", "ankle"];
+            for (k, id) in link_ids.iter().enumerate() {
+                if k == 2 && ankle.is_none() {
+                    continue;
+                }
+                let a = mb.link(*id).map(|l| l.assembly_id()).unwrap_or(0);
+                mb.damping_mut()[a] = damping_of(names[k]);
+                if k < 2 {
+                    disp[a] = cfg.initial.0[k] as Real;
+                    mb.generalized_velocity_mut()[a] = cfg.initial.1[k] as Real;
+                }
+            }
+            if ankle.is_some() {
+                if let Some(l) = mb.link_mut(link_ids[2]) {
+                    // Revolute joints keep their free DoF on the joint frame's
+                    // angular x axis, index 3 of the spatial layout.
+                    l.joint.set_spring(
+                        3,
+                        cfg.ankle.stiffness as Real,
+                        cfg.ankle.rest_angle as Real,
+                    );
+                }
+            }
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(&world.bodies, false);
+            mb.update_rigid_bodies(&mut world.bodies, false);
+        }
+
+        let axis = {
+            let a = model.axis_world;
+            v(a[0], a[1], a[2])
+        };
+        let mut straps = vec![];
+        if let Some(h) = cfg.human {
+            for seg in winter_segments(h.mass_kg, h.height_m) {
+                let exo = exo_bodies[seg.exo_link];
+                match h.attach {
+                    Attachment::Rigid => add_rigid_segment(&mut world, exo, &seg),
+                    Attachment::Strap => straps.push(add_strap_segment(&mut world, exo, &seg, h)),
+                }
+            }
+        }
+        let ground_collider = cfg.contact.enabled.then(|| {
+            let ground = world.bodies.insert(RigidBodyBuilder::fixed().translation(v(
+                0.0,
+                0.0,
+                cfg.contact.ground_height - 0.5,
+            )));
+            let c = ColliderBuilder::cuboid(3.0, 1.0, 0.5)
+                .friction(cfg.contact.friction as Real)
+                .build();
+            world
+                .colliders
+                .insert_with_parent(c, ground, &mut world.bodies)
+        });
+
+        Ok(Self {
+            world,
+            hip,
+            link_ids,
+            ankle_free: ankle.is_some(),
+            exo_bodies,
+            foot_collider,
+            ground_collider,
+            straps,
+            axis,
+            limits: model.limits,
+            disturbances: cfg.disturbances,
+            friction: cfg.friction,
+            sensor: SensorModel::new(cfg.sensor),
+            dt: cfg.physics_dt,
+            steps: 0,
+            t: 0.0,
+            tau: Vector2::zeros(),
+            foot_force: 0.0,
+            strap_torque: Vector2::zeros(),
+        })
+    }
+
+    /// True joint state: (hip, knee angles in rad; their velocities in rad/s).
+    pub fn state(&self) -> (Vector2<f64>, Vector2<f64>) {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get(self.hip)
+            .expect("the hip multibody exists");
+        let mut q = Vector2::zeros();
+        let mut qd = Vector2::zeros();
+        for k in 0..2 {
+            if let Some(l) = mb.link(self.link_ids[k]) {
+                q[k] = l.joint().coords()[3] as f64;
+                qd[k] = mb.joint_velocity(l)[0] as f64;
+            }
+        }
+        (q, qd)
+    }
+
+    /// The ankle angle, rad (0 when locked).
+    pub fn ankle_angle(&self) -> f64 {
+        if !self.ankle_free {
+            return 0.0;
+        }
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get(self.hip)
+            .expect("the hip multibody exists");
+        mb.link(self.link_ids[2])
+            .map(|l| l.joint().coords()[3] as f64)
+            .unwrap_or(0.0)
+    }
+
+    /// Normal force of the ground on the foot over the last step, N.
+    pub fn foot_normal_force(&self) -> f64 {
+        self.foot_force
+    }
+
+    /// Generalized torque the straps applied to the hip and knee over the
+    /// last step, N·m (positive along the joint's positive direction).
+    pub fn strap_torque(&self) -> Vector2<f64> {
+        self.strap_torque
+    }
+
+    /// One rapier step of `physics_dt`.
+    pub fn step(&mut self) {
+        let (_, qd) = self.state();
+        let net = self.tau - self.disturbances.total(self.t) - self.friction_torque(&qd);
+        for h in self
+            .exo_bodies
+            .iter()
+            .chain(self.straps.iter().map(|s| &s.human))
+        {
+            if let Some(b) = self.world.bodies.get_mut(*h) {
+                b.reset_forces(false);
+                b.reset_torques(false);
+            }
+        }
+        // Generalized joint torques as equal and opposite body torques about
+        // the joint axis: rapier projects body wrenches through the link
+        // Jacobians, so the thigh's −τ_knee cancels the shank's +τ_knee on
+        // the hip coordinate.
+        let a = self.axis;
+        let torques = [(0, net[0] - net[1]), (1, net[1])];
+        for (link, t) in torques {
+            if let Some(b) = self.world.bodies.get_mut(self.exo_bodies[link]) {
+                b.add_torque(a * t as Real, true);
+            }
+        }
+        self.strap_torque = self.apply_straps();
+        self.world.step();
+        self.steps += 1;
+        self.t = self.steps as f64 * self.dt;
+        self.foot_force = match (self.foot_collider, self.ground_collider) {
+            (Some(f), Some(g)) => self
+                .world
+                .narrow_phase
+                .contact_pair(f, g)
+                .map(|p| (p.total_impulse().z.abs() as f64) / self.dt)
+                .unwrap_or(0.0),
+            _ => 0.0,
+        };
+    }
+
+    fn friction_torque(&self, qd: &Vector2<f64>) -> Vector2<f64> {
+        let f = &self.friction;
+        Vector2::from_fn(|i, _| f.viscous[i] * qd[i] + f.coulomb[i] * (qd[i] / 0.01).tanh())
+    }
+
+    /// Applies every strap's spring-damper and returns its generalized
+    /// torque on the hip and knee.
+    fn apply_straps(&mut self) -> Vector2<f64> {
+        let a = self.axis;
+        let mut q = Vector2::zeros();
+        let joint_pos = [self.joint_origin(0), self.joint_origin(1)];
+        for s in &self.straps {
+            let (Some(exo), Some(hum)) =
+                (self.world.bodies.get(s.exo), self.world.bodies.get(s.human))
+            else {
+                continue;
+            };
+            let anchor = exo.position().transform_point(s.anchor);
+            let v_anchor = exo.velocity_at_point(anchor);
+            let dp = hum.center_of_mass() - anchor;
+            let dv = hum.linvel() - v_anchor;
+            let rel = exo.rotation().inverse() * *hum.rotation();
+            let (ax, ang) = rel.to_axis_angle();
+            let phi = ang * ax.dot(exo.rotation().inverse() * a);
+            let omega = (hum.angvel() - exo.angvel()).dot(a);
+            let sp = &s.spec;
+            let mut f_h = -(dp * sp.strap_stiffness as Real) - dv * sp.strap_damping as Real;
+            f_h -= a * f_h.dot(a); // in the sagittal plane only
+            let m_h = -(sp.strap_rotational_stiffness as Real) * phi
+                - (sp.strap_rotational_damping as Real) * omega;
+            // Reaction on the exo link: −f_h at the anchor and −m_h about a.
+            for (j, jp) in joint_pos.iter().enumerate() {
+                let distal = s.exo_link >= j;
+                if distal {
+                    let moment = (anchor - *jp).cross(-f_h).dot(a) - m_h;
+                    q[j] += moment as f64;
+                }
+            }
+            let (exo_h, hum_h) = (s.exo, s.human);
+            if let Some(b) = self.world.bodies.get_mut(hum_h) {
+                b.add_force(f_h, true);
+                b.add_torque(a * m_h, true);
+            }
+            if let Some(b) = self.world.bodies.get_mut(exo_h) {
+                b.add_force_at_point(-f_h, anchor, true);
+                b.add_torque(a * -m_h, true);
+            }
+        }
+        q
+    }
+
+    /// World position of the hip (0) or knee (1) joint.
+    fn joint_origin(&self, j: usize) -> Vector {
+        self.world
+            .bodies
+            .get(self.exo_bodies[j])
+            .map(|b| b.translation())
+            .unwrap_or(Vector::ZERO)
+    }
+
+    fn check(&self) -> Result<(), PlantError> {
+        let (q, qd) = self.state();
+        for i in 0..2 {
+            let joint = ["hip", "knee"][i];
+            let bound = 10.0 * self.limits.max_abs_angle(i);
+            if !q[i].is_finite() || !qd[i].is_finite() {
+                return Err(PlantError::Diverged {
+                    t: self.t,
+                    what: format!("{joint} state is not finite (θ = {}, θ̇ = {})", q[i], qd[i]),
+                });
+            }
+            if q[i].abs() > bound {
+                return Err(PlantError::Diverged {
+                    t: self.t,
+                    what: format!(
+                        "{joint} angle {:.3} rad is past 10× its joint limit ({bound:.3} rad)",
+                        q[i]
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Multiplies the masses (and inertias) of the thigh group (links between
+/// hip and knee) and the shank group (everything below the knee).
+fn scale_masses(robot: &mut urdf_rs::Robot, mass: [f64; 2], inertia: [f64; 2]) {
+    let child_of = |name: &str, robot: &urdf_rs::Robot| {
+        robot
+            .joints
+            .iter()
+            .find(|j| j.name == name)
+            .map(|j| j.child.link.clone())
+    };
+    let (Some(thigh), Some(shank)) = (child_of("hip", robot), child_of("knee", robot)) else {
+        return;
+    };
+    let mut group = std::collections::HashMap::new();
+    let mut stack = vec![(thigh, 0usize)];
+    while let Some((l, g)) = stack.pop() {
+        for j in robot.joints.iter().filter(|j| j.parent.link == l) {
+            let g2 = if j.child.link == shank { 1 } else { g };
+            stack.push((j.child.link.clone(), g2));
+        }
+        group.insert(l, g);
+    }
+    for link in robot.links.iter_mut() {
+        if let Some(&g) = group.get(&link.name) {
+            link.inertial.mass.value *= mass[g];
+            let i = &mut link.inertial.inertia;
+            for x in [
+                &mut i.ixx, &mut i.ixy, &mut i.ixz, &mut i.iyy, &mut i.iyz, &mut i.izz,
+            ] {
+                *x *= inertia[g];
+            }
+        }
+    }
+}
+
+fn segment_collider(seg: &Segment) -> Collider {
+    // Geometry for display; it collides with nothing (the exo's foot plate
+    // carries the contact).
+    // Mass properties at the collider's origin, the segment's centre of mass.
+    let r = (0.06 * seg.length / 0.41).max(0.03) as Real;
+    let i = seg.inertia as Real;
+    ColliderBuilder::capsule_z((0.4 * seg.length) as Real, r)
+        .mass_properties(MassProperties::new(
+            Vector::ZERO,
+            seg.mass as Real,
+            v(i as f64, i as f64, 0.2 * i as f64),
+        ))
+        .collision_groups(InteractionGroups::none())
+        .build()
+}
+
+/// `rigid`: the segment's mass and inertia become part of the exo link.
+fn add_rigid_segment(world: &mut PhysicsWorld, exo: RigidBodyHandle, seg: &Segment) {
+    let mut c = segment_collider(seg);
+    c.set_translation_wrt_parent(v(seg.com_forward, 0.0, -seg.com_depth));
+    world
+        .colliders
+        .insert_with_parent(c, exo, &mut world.bodies);
+}
+
+/// `strap`: the segment is a planar body of its own, held by a strap.
+fn add_strap_segment(
+    world: &mut PhysicsWorld,
+    exo: RigidBodyHandle,
+    seg: &Segment,
+    spec: HumanSpec,
+) -> Strap {
+    let anchor = v(seg.com_forward, 0.0, -seg.com_depth);
+    let exo_pose = *world.bodies[exo].position();
+    let body = RigidBodyBuilder::dynamic()
+        .pose(Pose::from_parts(
+            exo_pose.transform_point(anchor),
+            exo_pose.rotation,
+        ))
+        .can_sleep(false)
+        .enabled_translations(true, false, true)
+        .enabled_rotations(false, true, false)
+        .build();
+    let h = world.bodies.insert(body);
+    world
+        .colliders
+        .insert_with_parent(segment_collider(seg), h, &mut world.bodies);
+    Strap {
+        human: h,
+        exo,
+        exo_link: seg.exo_link,
+        anchor,
+        spec,
+    }
+}
+
+impl Actuator for RapierPlant {
+    fn name(&self) -> &'static str {
+        "rapier"
+    }
+
+    fn time(&self) -> f64 {
+        self.t
+    }
+
+    fn measure(&mut self) -> Measurement {
+        let (q, _) = self.state();
+        Measurement {
+            t: self.t,
+            theta: self.sensor.measure(&q),
+            // τHR enters subtracted (eq. 2); the straps' generalized force
+            // adds to τ, so it reads as −Q in τHR's sign.
+            tau_hr: self.disturbances.interaction.at(self.t) - self.strap_torque,
+            foot_normal_force: self.foot_force,
+        }
+    }
+
+    fn command(&mut self, tau: Vector2<f64>) {
+        self.tau = crate::model::saturate(tau, &self.limits.effort);
+    }
+
+    fn advance(&mut self, period: f64) -> Result<(), PlantError> {
+        let n = (period / self.dt).round().max(1.0) as u64;
+        for _ in 0..n {
+            self.step();
+            self.check()?;
+        }
+        Ok(())
+    }
+}

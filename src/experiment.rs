@@ -71,6 +71,8 @@ pub fn run_loop(
         tr.tau.push(tau.into());
         tr.dhat
             .push(controller.disturbance_estimate().map(Into::into));
+        tr.tau_hr.push(m.tau_hr.into());
+        tr.foot_force.push(m.foot_normal_force);
         plant.advance(h)?;
     }
     Ok(tr)

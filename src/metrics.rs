@@ -4,6 +4,9 @@ use serde::Serialize;
 
 use crate::experiment::Trace;
 
+/// A foot is in contact when the ground pushes with more than this, N.
+pub const CONTACT_THRESHOLD: f64 = 1.0;
+
 /// Per-joint tracking metrics, rad.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct JointMetrics {
@@ -23,6 +26,12 @@ pub struct RunMetrics {
     /// E = Σᵢ ∫ |τᵢ| dt, N·m·s, eq. (30). The commanded torque is held over
     /// each sample, so the sum Σ |τ_k| h is the exact integral.
     pub energy: f64,
+    /// Largest normal force of the ground on the foot, N.
+    pub max_foot_normal_force: f64,
+    /// Fraction of samples with foot contact (normal force > 1 N).
+    pub contact_fraction: f64,
+    /// Largest |measured interaction torque τHR| `[hip, knee]`, N·m.
+    pub max_abs_interaction_torque: [f64; 2],
 }
 
 impl RunMetrics {
@@ -52,6 +61,21 @@ impl RunMetrics {
             .map(|tau| tau[0].abs() + tau[1].abs())
             .sum::<f64>()
             * trace.sample_time;
-        Self { joints, energy }
+        let max_foot_normal_force = trace.foot_force.iter().copied().fold(0.0, f64::max);
+        let contact_fraction = trace
+            .foot_force
+            .iter()
+            .filter(|f| **f > CONTACT_THRESHOLD)
+            .count() as f64
+            / n;
+        let max_abs_interaction_torque =
+            [0, 1].map(|i| trace.tau_hr.iter().map(|t| t[i].abs()).fold(0.0, f64::max));
+        Self {
+            joints,
+            energy,
+            max_foot_normal_force,
+            contact_fraction,
+            max_abs_interaction_torque,
+        }
     }
 }

@@ -32,6 +32,21 @@ pub struct RunSummary {
     pub joints: JointsSummary,
     /// E, eq. (30), N·m·s.
     pub energy: f64,
+    /// Largest normal force of the ground on the foot, N (0 without contact).
+    pub max_foot_normal_force: f64,
+    /// Fraction of samples with foot contact (normal force > 1 N).
+    pub contact_fraction: f64,
+    /// Largest |measured interaction torque τHR| per joint, N·m.
+    pub max_abs_interaction_torque: HipKnee,
+}
+
+/// `{"hip": f, "knee": f}`
+#[derive(Debug, Serialize)]
+pub struct HipKnee {
+    /// Hip.
+    pub hip: f64,
+    /// Knee.
+    pub knee: f64,
 }
 
 /// `{"hip": ..., "knee": ...}`
@@ -59,6 +74,12 @@ impl<'a> Summary<'a> {
                         knee: r.metrics.joints[1],
                     },
                     energy: r.metrics.energy,
+                    max_foot_normal_force: r.metrics.max_foot_normal_force,
+                    contact_fraction: r.metrics.contact_fraction,
+                    max_abs_interaction_torque: HipKnee {
+                        hip: r.metrics.max_abs_interaction_torque[0],
+                        knee: r.metrics.max_abs_interaction_torque[1],
+                    },
                 })
                 .collect(),
         }
@@ -67,38 +88,48 @@ impl<'a> Summary<'a> {
 
 /// The console table: one row per controller.
 pub fn table(runs: &[RunResult]) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "{:<10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>10}",
+    const HEAD: [&str; 12] = [
         "controller",
         "RMSE hip",
         "RMSE knee",
         "max|e| hip",
         "max|e| kn",
         "settled hip",
-        "settled knee",
-        "E"
-    );
-    let _ = writeln!(
-        s,
-        "{:<10} {:>10} {:>10} {:>10} {:>10} {:>12} {:>12} {:>10}",
-        "", "rad", "rad", "rad", "rad", "rad", "rad", "N·m·s"
-    );
+        "settled kn",
+        "E",
+        "max Fz",
+        "contact",
+        "max|τHR| hip",
+        "max|τHR| kn",
+    ];
+    const UNITS: [&str; 12] = [
+        "", "rad", "rad", "rad", "rad", "rad", "rad", "N·m·s", "N", "of run", "N·m", "N·m",
+    ];
+    let row = |cells: &[String]| {
+        let mut line = format!("{:<10}", cells[0]);
+        for c in &cells[1..] {
+            line += &format!(" {c:>11}");
+        }
+        line.trim_end().to_string() + "\n"
+    };
+    let mut s = row(&HEAD.map(String::from));
+    s += &row(&UNITS.map(String::from));
     for r in runs {
-        let j = &r.metrics.joints;
-        let _ = writeln!(
-            s,
-            "{:<10} {:>10.5} {:>10.5} {:>10.5} {:>10.5} {:>12.5} {:>12.5} {:>10.2}",
-            r.controller.name(),
-            j[0].rmse,
-            j[1].rmse,
-            j[0].max_abs_error,
-            j[1].max_abs_error,
-            j[0].max_abs_error_settled,
-            j[1].max_abs_error_settled,
-            r.metrics.energy
-        );
+        let (j, m) = (&r.metrics.joints, &r.metrics);
+        s += &row(&[
+            r.controller.name().to_string(),
+            format!("{:.5}", j[0].rmse),
+            format!("{:.5}", j[1].rmse),
+            format!("{:.5}", j[0].max_abs_error),
+            format!("{:.5}", j[1].max_abs_error),
+            format!("{:.5}", j[0].max_abs_error_settled),
+            format!("{:.5}", j[1].max_abs_error_settled),
+            format!("{:.2}", m.energy),
+            format!("{:.1}", m.max_foot_normal_force),
+            format!("{:.1}%", 100.0 * m.contact_fraction),
+            format!("{:.2}", m.max_abs_interaction_torque[0]),
+            format!("{:.2}", m.max_abs_interaction_torque[1]),
+        ]);
     }
     s
 }
@@ -134,12 +165,12 @@ pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Resul
 pub fn csv(r: &RunResult) -> String {
     let tr = &r.trace;
     let mut s = String::with_capacity(tr.t.len() * 120);
-    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee\n");
+    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz\n");
     for k in 0..tr.t.len() {
         let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
         let _ = writeln!(
             s,
-            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6}",
+            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
             tr.t[k],
             tr.theta_r[k][0],
             tr.theta_r[k][1],
@@ -150,7 +181,10 @@ pub fn csv(r: &RunResult) -> String {
             tr.tau[k][0],
             tr.tau[k][1],
             d[0],
-            d[1]
+            d[1],
+            tr.tau_hr[k][0],
+            tr.tau_hr[k][1],
+            tr.foot_force[k]
         );
     }
     s

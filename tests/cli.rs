@@ -59,7 +59,7 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["scenario"], "default");
-    assert_eq!(summary["plant"], "analytic");
+    assert_eq!(summary["plant"], "rapier");
     assert_eq!(summary["load"], "III");
     let runs = summary["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 3);
@@ -77,7 +77,7 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee"
+            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz"
         );
         assert_eq!(lines.count(), 3000, "30 s at 0.01 s");
     }

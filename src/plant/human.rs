@@ -35,7 +35,9 @@ pub struct HumanSpec {
     pub strap_rotational_stiffness: f64,
     /// Strap translational damping, N·s/m.
     pub strap_damping: f64,
-    /// Strap rotational damping, N·m·s/rad.
+    /// Strap rotational damping, N·m·s/rad. The strap is an explicit
+    /// spring-damper on the exo's light foot plate: above about 1 N·m·s/rad
+    /// it is unstable at a 1 ms physics step.
     pub strap_rotational_damping: f64,
     /// Whether the controllers' nominal model includes the limb. Off by
     /// default: the limb is then uncertainty the LESO must absorb.
@@ -51,7 +53,7 @@ impl Default for HumanSpec {
             strap_stiffness: 20_000.0,
             strap_rotational_stiffness: 300.0,
             strap_damping: 100.0,
-            strap_rotational_damping: 3.0,
+            strap_rotational_damping: 0.3,
             in_controller_model: false,
         }
     }

@@ -22,7 +22,9 @@ pub struct AnkleSpec {
     pub locked: bool,
     /// Spring stiffness, N·m/rad.
     pub stiffness: f64,
-    /// Spring rest angle, rad (0: foot plate level with the leg straight).
+    /// Spring rest angle, rad (0: foot plate square to the shank). The
+    /// default 0.15 rad of dorsiflexion lifts the toe in swing, as an
+    /// ankle-foot orthosis's toe-lift spring does.
     pub rest_angle: f64,
 }
 
@@ -31,7 +33,7 @@ impl Default for AnkleSpec {
         Self {
             locked: false,
             stiffness: 20.0,
-            rest_angle: 0.0,
+            rest_angle: 0.15,
         }
     }
 }
@@ -46,14 +48,26 @@ pub struct ContactSpec {
     pub ground_height: f64,
     /// Coulomb friction coefficient.
     pub friction: f64,
+    /// Vertical stiffness of the treadmill deck, N/m; 0 makes the ground
+    /// rigid. With the hip fixed to the frame, a rigid ground blocks the
+    /// leg wherever the reference gait dips below it; a compliant deck
+    /// (like a body-weight-supported treadmill) lets the foot load it.
+    pub deck_stiffness: f64,
+    /// Vertical damping of the deck, N·s/m.
+    pub deck_damping: f64,
+    /// Moving mass of the deck, kg.
+    pub deck_mass: f64,
 }
 
 impl Default for ContactSpec {
     fn default() -> Self {
         Self {
             enabled: false,
-            ground_height: 0.0,
+            ground_height: 0.02,
             friction: 0.8,
+            deck_stiffness: 3000.0,
+            deck_damping: 150.0,
+            deck_mass: 2.0,
         }
     }
 }
@@ -112,6 +126,8 @@ pub struct RapierPlant {
     exo_bodies: [RigidBodyHandle; 3],
     foot_collider: Option<ColliderHandle>,
     ground_collider: Option<ColliderHandle>,
+    /// The compliant deck's body and its spring (rest top height, k, c).
+    deck: Option<(RigidBodyHandle, f64, f64, f64)>,
     straps: Vec<Strap>,
     /// World joint axis (normal to the sagittal plane).
     axis: Vector,
@@ -308,18 +324,36 @@ impl RapierPlant {
                 }
             }
         }
+        let mut deck = None;
         let ground_collider = cfg.contact.enabled.then(|| {
-            let ground = world.bodies.insert(RigidBodyBuilder::fixed().translation(v(
-                0.0,
-                0.0,
-                cfg.contact.ground_height - 0.5,
-            )));
-            let c = ColliderBuilder::cuboid(3.0, 1.0, 0.5)
-                .friction(cfg.contact.friction as Real)
+            let c = &cfg.contact;
+            let centre = v(0.0, 0.0, c.ground_height - 0.05);
+            let builder = if c.deck_stiffness > 0.0 {
+                RigidBodyBuilder::dynamic()
+                    .translation(centre)
+                    .can_sleep(false)
+                    .gravity_scale(0.0)
+                    .enabled_translations(false, false, true)
+                    .lock_rotations()
+            } else {
+                RigidBodyBuilder::fixed().translation(centre)
+            };
+            let ground = world.bodies.insert(builder);
+            let collider = ColliderBuilder::cuboid(1.0, 0.5, 0.05)
+                .friction(c.friction as Real)
+                .mass(c.deck_mass.max(0.1) as Real)
                 .build();
+            if c.deck_stiffness > 0.0 {
+                deck = Some((
+                    ground,
+                    c.ground_height - 0.05,
+                    c.deck_stiffness,
+                    c.deck_damping,
+                ));
+            }
             world
                 .colliders
-                .insert_with_parent(c, ground, &mut world.bodies)
+                .insert_with_parent(collider, ground, &mut world.bodies)
         });
 
         Ok(Self {
@@ -330,6 +364,7 @@ impl RapierPlant {
             exo_bodies,
             foot_collider,
             ground_collider,
+            deck,
             straps,
             axis,
             limits: model.limits,
@@ -361,6 +396,18 @@ impl RapierPlant {
             }
         }
         (q, qd)
+    }
+
+    /// World position of the origin (proximal joint) of the thigh (0),
+    /// shank (1) or foot (2) link, m.
+    pub fn body_origin(&self, link: usize) -> [f64; 3] {
+        let p = self
+            .world
+            .bodies
+            .get(self.exo_bodies[link])
+            .map(|b| b.translation())
+            .unwrap_or(Vector::ZERO);
+        [p.x as f64, p.y as f64, p.z as f64]
     }
 
     /// The ankle angle, rad (0 when locked).
@@ -415,6 +462,13 @@ impl RapierPlant {
             }
         }
         self.strap_torque = self.apply_straps();
+        if let Some((h, rest, k, c)) = self.deck {
+            if let Some(b) = self.world.bodies.get_mut(h) {
+                b.reset_forces(false);
+                let (z, vz) = (b.translation().z as f64, b.linvel().z as f64);
+                b.add_force(v(0.0, 0.0, -k * (z - rest) - c * vz), true);
+            }
+        }
         self.world.step();
         self.steps += 1;
         self.t = self.steps as f64 * self.dt;

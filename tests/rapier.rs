@@ -1,0 +1,306 @@
+//! The rapier plant: signs, the paper's simulation, contact, the human limb,
+//! and the user's main command.
+
+mod common;
+
+use std::process::Command;
+
+use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
+use exo_testbed::experiment::RunResult;
+use exo_testbed::model::Dynamics;
+use exo_testbed::plant::{
+    Actuator, AnalyticPlant, AnalyticPlantConfig, AnkleSpec, Attachment, Disturbances, HumanSpec,
+    PairedSinusoid, RapierPlant, RapierPlantConfig,
+};
+use exo_testbed::scenario::{PlantKind, Scenario};
+use nalgebra::Vector2;
+
+fn on_rapier(mut sc: Scenario) -> Scenario {
+    sc.plant.kind = PlantKind::Rapier;
+    sc
+}
+
+/// The default scenario's plant without the subject: rapier, contact on.
+fn contact_scenario(enabled: bool) -> Scenario {
+    let mut sc = Scenario::embedded_default().unwrap();
+    sc.human = None;
+    sc.contact.enabled = enabled;
+    sc
+}
+
+fn rmse(r: &RunResult) -> [f64; 2] {
+    r.metrics.joints.map(|j| j.rmse)
+}
+
+fn quiet() -> Disturbances {
+    Disturbances {
+        interaction: PairedSinusoid::ZERO,
+        load: PairedSinusoid::ZERO,
+    }
+}
+
+fn bare_rapier(initial: (Vector2<f64>, Vector2<f64>)) -> RapierPlant {
+    RapierPlant::new(RapierPlantConfig {
+        model: common::model(),
+        mass_scale: [1.0, 1.0],
+        inertia_scale: [1.0, 1.0],
+        physics_dt: 1e-3,
+        solver_iterations: 4,
+        disturbances: quiet(),
+        friction: Default::default(),
+        sensor: Default::default(),
+        initial,
+        ankle: AnkleSpec {
+            locked: true,
+            ..Default::default()
+        },
+        human: None,
+        contact: Default::default(),
+    })
+    .unwrap()
+}
+
+#[test]
+fn a_torque_pulse_moves_both_plants_the_same_way() {
+    // Ankle locked, no contact, no human, nominal masses, no disturbances,
+    // a pose in the middle of the joint ranges (rapier's limits are
+    // constraints; the analytic plant has none).
+    let model = common::model();
+    let initial = (Vector2::new(0.2, -0.6), Vector2::zeros());
+    let analytic = || -> Box<dyn Actuator> {
+        Box::new(AnalyticPlant::new(AnalyticPlantConfig {
+            params: model.params,
+            limits: model.limits,
+            physics_dt: 1e-3,
+            disturbances: quiet(),
+            friction: Default::default(),
+            sensor: Default::default(),
+            initial,
+        }))
+    };
+    let rapier = || -> Box<dyn Actuator> { Box::new(bare_rapier(initial)) };
+    for (joint, pulse) in [
+        (0, Vector2::new(4.0, 0.0)),
+        (1, Vector2::new(0.0, 2.0)),
+        (0, Vector2::new(-4.0, 0.0)),
+    ] {
+        let mut delta = vec![];
+        for make in [&analytic as &dyn Fn() -> Box<dyn Actuator>, &rapier] {
+            let run = |tau: Vector2<f64>| {
+                let mut p = make();
+                // Hold the start pose's gravity torque, plus the pulse for 0.1 s.
+                let g = model.params.gravity(&initial.0);
+                p.command(g + tau);
+                p.advance(0.1).unwrap();
+                p.command(g);
+                p.advance(0.1).unwrap();
+                p.measure().theta
+            };
+            delta.push(run(pulse) - run(Vector2::zeros()));
+        }
+        let (a, r) = (delta[0], delta[1]);
+        assert!(
+            a[joint].abs() > 0.01,
+            "the pulse should move joint {joint}: {a:?}"
+        );
+        assert_eq!(
+            a[joint].signum(),
+            r[joint].signum(),
+            "direction differs: analytic {a:?}, rapier {r:?}"
+        );
+        assert!(
+            (a - r).norm() < 0.05 * a.norm(),
+            "magnitude differs: analytic {a:?}, rapier {r:?}"
+        );
+    }
+}
+
+#[test]
+fn rapier_angles_follow_the_analytic_sign_convention() {
+    // θ1 > 0 swings the thigh forward (+x): the knee body moves to +x.
+    let plant = bare_rapier((Vector2::new(0.3, -0.5), Vector2::zeros()));
+    let (q, _) = plant.state();
+    assert!(
+        (q - Vector2::new(0.3, -0.5)).norm() < 1e-5,
+        "initial pose {q:?}"
+    );
+    let (shank_x, foot_x) = (plant.body_origin(1)[0], plant.body_origin(2)[0]);
+    assert!(
+        shank_x > 0.39 * 0.3f64.sin() - 1e-3 && shank_x < 0.39 * 0.3f64.sin() + 1e-3,
+        "knee at x {shank_x}"
+    );
+    let ankle_expected = 0.39 * 0.3f64.sin() + 0.464 * (0.3f64 - 0.5).sin();
+    assert!(
+        (foot_x - ankle_expected).abs() < 1e-3,
+        "ankle at x {foot_x}, expected {ankle_expected}"
+    );
+}
+
+#[test]
+fn paper_simulation_on_rapier() {
+    let mut tsc_max = vec![];
+    let mut table = vec![];
+    for load in ["I", "II", "III"] {
+        let sc = on_rapier(common::scenario(&format!("paper-sim-load-{load}")));
+        let runs = common::run(&sc, &[TscLadrc, Tsc]);
+        let (l, t) = (&runs[0].metrics, &runs[1].metrics);
+        table.push((load, rmse(&runs[0]), rmse(&runs[1])));
+        assert!(
+            l.joints[0].max_abs_error_settled < 0.02,
+            "load {load}: hip {}",
+            l.joints[0].max_abs_error_settled
+        );
+        assert!(
+            l.joints[1].max_abs_error_settled < 0.04,
+            "load {load}: knee {}",
+            l.joints[1].max_abs_error_settled
+        );
+        assert!(
+            rmse(&runs[0])[0] < rmse(&runs[1])[0] && rmse(&runs[0])[1] < rmse(&runs[1])[1],
+            "{table:?}"
+        );
+        tsc_max.push([t.joints[0].max_abs_error, t.joints[1].max_abs_error]);
+    }
+    for j in 0..2 {
+        assert!(
+            tsc_max[0][j] < tsc_max[1][j] && tsc_max[1][j] < tsc_max[2][j],
+            "TSC should degrade with load: {tsc_max:?}"
+        );
+    }
+}
+
+#[test]
+fn foot_contact_in_stance_not_in_swing() {
+    let on = common::run(&contact_scenario(true), &[TscLadrc]);
+    let off = common::run(&contact_scenario(false), &[TscLadrc]);
+    let tr = &on[0].trace;
+    // Stance is the first 60 % of each 10 s cycle of normal.mot.
+    let (mut stance, mut stance_contact, mut swing_contact) = (0, 0, 0);
+    for (t, f) in tr.t.iter().zip(&tr.foot_force) {
+        let phase = (t / 10.0).fract();
+        if phase < 0.6 {
+            stance += 1;
+            stance_contact += (*f > 0.0) as usize;
+        } else {
+            swing_contact += (*f > 0.0) as usize;
+        }
+    }
+    assert!(
+        stance_contact as f64 > 0.5 * stance as f64,
+        "contact in {stance_contact} of {stance} stance samples"
+    );
+    assert_eq!(swing_contact, 0, "the foot must clear the ground in swing");
+    assert!(
+        off[0].trace.foot_force.iter().all(|f| *f == 0.0),
+        "no ground, no force"
+    );
+    for j in 0..2 {
+        assert!(
+            rmse(&on[0])[j] < 2.0 * rmse(&off[0])[j],
+            "contact RMSE {:?} vs none {:?}",
+            rmse(&on[0]),
+            rmse(&off[0])
+        );
+    }
+}
+
+fn human_scenario(attach: Attachment) -> Scenario {
+    let mut sc = contact_scenario(false);
+    sc.human = Some(HumanSpec {
+        mass_kg: 60.0,
+        attach,
+        ..HumanSpec::default()
+    });
+    sc
+}
+
+#[test]
+fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
+    let bare = common::run(&contact_scenario(false), &[TscLadrc]);
+    for attach in [Attachment::Rigid, Attachment::Strap] {
+        let runs = common::run(&human_scenario(attach), &[TscLadrc, Tsc]);
+        assert!(
+            runs[0].metrics.energy > bare[0].metrics.energy * 1.1,
+            "{attach:?}: E {} vs bare {}",
+            runs[0].metrics.energy,
+            bare[0].metrics.energy
+        );
+        for j in 0..2 {
+            assert!(
+                rmse(&runs[0])[j] < rmse(&runs[1])[j],
+                "{attach:?}: TSC-LADRC {:?} vs TSC {:?}",
+                rmse(&runs[0]),
+                rmse(&runs[1])
+            );
+        }
+        let beyond_injected = runs[0]
+            .trace
+            .tau_hr
+            .iter()
+            .zip(&runs[0].trace.t)
+            .map(|(m, t)| {
+                (Vector2::from(*m) - exo_testbed::plant::Disturbances::PAPER_INTERACTION.at(*t))
+                    .norm()
+            })
+            .fold(0.0, f64::max);
+        match attach {
+            Attachment::Strap => assert!(
+                beyond_injected > 1.0,
+                "the straps should report torque: {beyond_injected}"
+            ),
+            Attachment::Rigid => assert!(
+                beyond_injected < 1e-9,
+                "rigid attachment has no strap torque: {beyond_injected}"
+            ),
+        }
+    }
+}
+
+#[test]
+fn the_main_command_runs_the_full_testbed_on_rapier() {
+    let dir = std::env::temp_dir().join(format!("exo-testbed-main-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args([
+            "run",
+            "--urdf",
+            "urdf/exo.urdf",
+            "--load",
+            "III",
+            "--controller",
+            "all",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["plant"], "rapier");
+    assert_eq!(s["load"], "III");
+    let runs = s["runs"].as_array().unwrap();
+    let names: Vec<&str> = runs
+        .iter()
+        .map(|r| r["controller"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["tsc-ladrc", "tsc", "pid"]);
+    for r in runs {
+        assert!(r["max_foot_normal_force"].as_f64().unwrap() > 1.0, "{r}");
+        // τHR alone peaks at 2 N·m; the straps add the limb's load.
+        assert!(
+            r["max_abs_interaction_torque"]["hip"].as_f64().unwrap() > 3.0,
+            "{r}"
+        );
+    }
+    for j in ["hip", "knee"] {
+        let l = runs[0]["joints"][j]["rmse"].as_f64().unwrap();
+        let t = runs[1]["joints"][j]["rmse"].as_f64().unwrap();
+        assert!(l < t, "{j}: TSC-LADRC {l} vs TSC {t}");
+    }
+}

@@ -85,6 +85,16 @@ fn run(args: RunArgs) -> Result<(), Error> {
     };
     if let Some(p) = args.plant {
         sc.plant.kind = p;
+        // An explicit --plant analytic runs what that plant can model, and
+        // says what it leaves out; a scenario file that asks for both is an
+        // error (Scenario::check_plant).
+        if p == PlantKind::Analytic && (sc.human.is_some() || sc.contact.enabled) {
+            eprintln!(
+                "note: the analytic plant has no human limb and no ground: this run leaves out the scenario's [human] and [contact]"
+            );
+            sc.human = None;
+            sc.contact.enabled = false;
+        }
     }
     if let Some(l) = args.load {
         sc.disturbance.load = l;

@@ -273,3 +273,40 @@ fn a_diverging_run_exits_1_and_writes_nothing() {
         "nothing may be written after a divergence"
     );
 }
+
+#[test]
+fn every_shipped_scenario_loads_and_fits_its_plant() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(common::repo("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let sc =
+                exo_testbed::scenario::Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            sc.check_plant().unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 9, "{n} scenarios");
+}
+
+#[test]
+fn human_or_contact_on_the_analytic_plant() {
+    // An explicit --plant analytic says what it leaves out and runs.
+    let out = testbed(&["run", "--plant", "analytic", "--controller", "tsc-ladrc"]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("leaves out the scenario's [human] and [contact]"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("plant analytic"));
+    // A scenario file asking for both is an error.
+    let dir = tmp("analytic-contact");
+    let sc = write(&dir, "s.toml", "[contact]\nenabled = true\n");
+    assert_bad_input(&testbed(&["run", "--scenario", &sc]), "contact.enabled");
+}
+
+#[test]
+fn urdf_missing_the_hip_joint() {
+    let start = URDF.find("<joint name=\"hip\"").unwrap();
+    let end = start + URDF[start..].find("</joint>").unwrap() + "</joint>".len();
+    let text = format!("{}{}", &URDF[..start], &URDF[end..]);
+    bad_urdf("no-hip", &text, "joint \"hip\": is missing");
+}

@@ -251,10 +251,26 @@ impl RapierPlant {
             .iter()
             .position(|n| *n == ankle_child)
             .unwrap_or(0);
-        let foot_collider = handles.links[foot_index]
-            .colliders
-            .first()
-            .map(|c| c.handle);
+        // Only the foot plate can touch anything (self-contacts are off and
+        // the ground is the only other collider), so every other collider
+        // would only cost broad- and narrow-phase time: remove them. They
+        // carry no mass (the URDF <inertial> sets the mass properties).
+        let mut foot_collider = None;
+        for (i, link) in handles.links.iter().enumerate() {
+            for c in &link.colliders {
+                if i == foot_index && cfg.contact.enabled && foot_collider.is_none() {
+                    foot_collider = Some(c.handle);
+                } else {
+                    world.colliders.remove(
+                        c.handle,
+                        &mut world.islands,
+                        &mut world.bodies,
+                        &mut world.soft_bodies,
+                        false,
+                    );
+                }
+            }
+        }
 
         let link_of = |world: &PhysicsWorld, h: MultibodyJointHandle| {
             world.multibody_joints.get(h).map(|(_, id)| id).unwrap_or(0)
@@ -267,15 +283,20 @@ impl RapierPlant {
 
         // Damping from the URDF <dynamics> (rapier's default is 0.1 per DoF),
         // the ankle spring, the initial pose.
-        let damping_of = |name: &str| {
+        // <dynamics damping friction>, which rapier3d-urdf ignores: viscous
+        // damping per DoF (replacing rapier's default 0.1 N·m·s/rad) and dry
+        // friction per DoF (rapier's `frictions`, MuJoCo's frictionloss).
+        let dynamics_of = |name: &str| {
             robot
                 .joints
                 .iter()
                 .find(|j| j.name == name)
                 .and_then(|j| j.dynamics.as_ref())
-                .map(|d| d.damping)
-                .unwrap_or(0.0) as Real
+                .map(|d| (d.damping as Real, d.friction as Real))
+                .unwrap_or((0.0, 0.0))
         };
+        let damping_of = |name: &str| dynamics_of(name).0;
+        let friction_of = |name: &str| dynamics_of(name).1;
         {
             let (mb, _) = world
                 .multibody_joints
@@ -289,6 +310,7 @@ impl RapierPlant {
                 }
                 let a = mb.link(*id).map(|l| l.assembly_id()).unwrap_or(0);
                 mb.damping_mut()[a] = damping_of(names[k]);
+                mb.frictions_mut()[a] = friction_of(names[k]);
                 if k < 2 {
                     disp[a] = cfg.initial.0[k] as Real;
                     mb.generalized_velocity_mut()[a] = cfg.initial.1[k] as Real;
@@ -502,7 +524,7 @@ impl RapierPlant {
             };
             let anchor = exo.position().transform_point(s.anchor);
             let v_anchor = exo.velocity_at_point(anchor);
-            let dp = hum.center_of_mass() - anchor;
+            let dp = hum.translation() - anchor; // the segment body's origin is its centre of mass
             let dv = hum.linvel() - v_anchor;
             let rel = exo.rotation().inverse() * *hum.rotation();
             let (ax, ang) = rel.to_axis_angle();
@@ -603,29 +625,19 @@ fn scale_masses(robot: &mut urdf_rs::Robot, mass: [f64; 2], inertia: [f64; 2]) {
     }
 }
 
-fn segment_collider(seg: &Segment) -> Collider {
-    // Geometry for display; it collides with nothing (the exo's foot plate
-    // carries the contact).
-    // Mass properties at the collider's origin, the segment's centre of mass.
-    let r = (0.06 * seg.length / 0.41).max(0.03) as Real;
-    let i = seg.inertia as Real;
-    ColliderBuilder::capsule_z((0.4 * seg.length) as Real, r)
-        .mass_properties(MassProperties::new(
-            Vector::ZERO,
-            seg.mass as Real,
-            v(i as f64, i as f64, 0.2 * i as f64),
-        ))
-        .collision_groups(InteractionGroups::none())
-        .build()
+/// The segment's mass properties, centred at `com` in its body's frame.
+fn segment_mprops(seg: &Segment, com: Vector) -> MassProperties {
+    let i = seg.inertia;
+    MassProperties::new(com, seg.mass as Real, v(i, i, 0.2 * i))
 }
 
 /// `rigid`: the segment's mass and inertia become part of the exo link.
 fn add_rigid_segment(world: &mut PhysicsWorld, exo: RigidBodyHandle, seg: &Segment) {
-    let mut c = segment_collider(seg);
-    c.set_translation_wrt_parent(v(seg.com_forward, 0.0, -seg.com_depth));
-    world
-        .colliders
-        .insert_with_parent(c, exo, &mut world.bodies);
+    let com = v(seg.com_forward, 0.0, -seg.com_depth);
+    if let Some(b) = world.bodies.get_mut(exo) {
+        let total = b.mass_properties().local_mprops + segment_mprops(seg, com);
+        b.set_additional_mass_properties(total, false);
+    }
 }
 
 /// `strap`: the segment is a planar body of its own, held by a strap.
@@ -645,11 +657,9 @@ fn add_strap_segment(
         .can_sleep(false)
         .enabled_translations(true, false, true)
         .enabled_rotations(false, true, false)
+        .additional_mass_properties(segment_mprops(seg, Vector::ZERO))
         .build();
     let h = world.bodies.insert(body);
-    world
-        .colliders
-        .insert_with_parent(segment_collider(seg), h, &mut world.bodies);
     Strap {
         human: h,
         exo,

@@ -1,0 +1,38 @@
+//! Steps the default scenario's rapier plant (contact on, no human) under
+//! TSC-LADRC for N physics steps; for profiling (`valgrind --tool=callgrind`).
+//!
+//!     cargo run --release --example rapier_steps -- 3000
+
+use exo_testbed::control::ControllerKind;
+use exo_testbed::experiment::{build_controller, build_plant};
+use exo_testbed::model::ExoModel;
+use exo_testbed::scenario::Scenario;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let n: u64 = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3000);
+    let model = ExoModel::embedded()?;
+    let mut sc = Scenario::embedded_default()?;
+    sc.human = None;
+    let (_, reference) = sc.load_reference(None)?;
+    let mut plant = build_plant(&sc, &model, &reference)?;
+    let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let start = std::time::Instant::now();
+    for k in 0..n {
+        if k % 10 == 0 {
+            let m = plant.measure();
+            let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
+            plant.command(tau);
+        }
+        plant.advance(sc.plant.physics_dt)?;
+    }
+    let dt = start.elapsed();
+    println!(
+        "{n} steps in {:?}: {:.2} µs/step",
+        dt,
+        dt.as_secs_f64() * 1e6 / n as f64
+    );
+    Ok(())
+}

@@ -304,3 +304,47 @@ fn the_main_command_runs_the_full_testbed_on_rapier() {
         assert!(l < t, "{j}: TSC-LADRC {l} vs TSC {t}");
     }
 }
+
+#[test]
+fn a_rigid_limb_weighs_what_the_lumped_model_says() {
+    // Hold the start pose with the gravity torque of the two-link model
+    // with the limb lumped in: the leg stays put. With the bare exo's
+    // gravity torque it sags. (Ankle locked; the foot's forward offset is
+    // the only thing the lumped model leaves out.)
+    let model = common::model();
+    let mut sc = contact_scenario(false);
+    sc.plant.mass_scale = [1.0, 1.0];
+    sc.ankle.locked = true;
+    sc.disturbance.load = exo_testbed::plant::LoadCase::None;
+    sc.disturbance.interaction.amplitude = [0.0, 0.0];
+    sc.human = Some(HumanSpec {
+        attach: Attachment::Rigid,
+        in_controller_model: true,
+        ..HumanSpec::default()
+    });
+    let lumped = exo_testbed::experiment::nominal_params(&sc, &model);
+    assert!(lumped.m1 > model.params.m1 + 5.0);
+    let (_, reference) = sc.load_reference(None).unwrap();
+    // The foot's forward offset adds m g x cos(θ1 + θ2) to both joints.
+    let foot = exo_testbed::plant::winter_segments(59.3, 1.69)[2];
+    let foot_offset = |q: &Vector2<f64>| {
+        let t = foot.mass * 9.81 * foot.com_forward * (q[0] + q[1]).cos();
+        Vector2::new(t, t)
+    };
+    let drift = |params: &exo_testbed::model::TwoLinkParams| {
+        let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+        let q0 = p.measure().theta;
+        p.command(params.gravity(&q0) + foot_offset(&q0));
+        p.advance(0.3).unwrap();
+        (p.measure().theta - q0).norm()
+    };
+    let (with_limb, bare) = (drift(&lumped), drift(&model.params));
+    assert!(
+        with_limb < 0.01,
+        "held with the lumped gravity torque, drift {with_limb} rad"
+    );
+    assert!(
+        bare > 10.0 * with_limb,
+        "the bare model's torque should not hold the limb: {bare} vs {with_limb}"
+    );
+}

@@ -635,6 +635,9 @@ fn segment_mprops(seg: &Segment, com: Vector) -> MassProperties {
 fn add_rigid_segment(world: &mut PhysicsWorld, exo: RigidBodyHandle, seg: &Segment) {
     let com = v(seg.com_forward, 0.0, -seg.com_depth);
     if let Some(b) = world.bodies.get_mut(exo) {
+        // local_mprops is computed lazily: bring it up to date first (the
+        // colliders are massless, so it is the URDF <inertial>).
+        b.recompute_mass_properties_from_colliders(&world.colliders);
         let total = b.mass_properties().local_mprops + segment_mprops(seg, com);
         b.set_additional_mass_properties(total, false);
     }

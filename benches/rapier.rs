@@ -16,10 +16,10 @@ use exo_testbed::scenario::Scenario;
 fn benches(c: &mut Criterion) {
     let model = ExoModel::embedded().unwrap();
     for (label, iterations, human) in [
-        ("contact", 4, false),
+        ("contact_solver4", 4, false),
         ("contact_solver2", 2, false),
-        ("contact_solver1", 1, false),
-        ("contact_strap_human", 4, true),
+        ("contact_solver1_default", 1, false),
+        ("contact_strap_human_solver1", 1, true),
     ] {
         let mut sc = Scenario::embedded_default().unwrap();
         sc.plant.solver_iterations = iterations;

@@ -19,8 +19,9 @@ pub struct Friction {
 }
 
 impl Friction {
+    /// f(θ̇), N·m.
     #[inline]
-    fn torque(&self, qd: &Vector2<f64>) -> Vector2<f64> {
+    pub fn torque(&self, qd: &Vector2<f64>) -> Vector2<f64> {
         if self.viscous == [0.0, 0.0] && self.coulomb == [0.0, 0.0] {
             return Vector2::zeros();
         }
@@ -158,26 +159,7 @@ impl AnalyticPlant {
     }
 
     fn check(&self) -> Result<(), PlantError> {
-        for i in 0..2 {
-            let joint = ["hip", "knee"][i];
-            let bound = 10.0 * self.cfg.limits.max_abs_angle(i);
-            let (q, v) = (self.theta[i], self.theta_dot[i]);
-            if !q.is_finite() || !v.is_finite() {
-                return Err(PlantError::Diverged {
-                    t: self.t,
-                    what: format!("{joint} state is not finite (θ = {q}, θ̇ = {v})"),
-                });
-            }
-            if q.abs() > bound {
-                return Err(PlantError::Diverged {
-                    t: self.t,
-                    what: format!(
-                        "{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"
-                    ),
-                });
-            }
-        }
-        Ok(())
+        super::check_divergence(self.t, &self.theta, &self.theta_dot, &self.cfg.limits)
     }
 }
 

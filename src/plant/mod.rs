@@ -46,6 +46,36 @@ pub enum PlantError {
     },
 }
 
+/// The divergence rule of every simulated plant: a non-finite state, or an
+/// angle past 10× its joint limit, stops the run.
+pub fn check_divergence(
+    t: f64,
+    theta: &Vector2<f64>,
+    theta_dot: &Vector2<f64>,
+    limits: &crate::model::JointLimits,
+) -> Result<(), PlantError> {
+    for i in 0..2 {
+        let joint = ["hip", "knee"][i];
+        let bound = 10.0 * limits.max_abs_angle(i);
+        let (q, v) = (theta[i], theta_dot[i]);
+        if !q.is_finite() || !v.is_finite() {
+            return Err(PlantError::Diverged {
+                t,
+                what: format!("{joint} state is not finite (θ = {q}, θ̇ = {v})"),
+            });
+        }
+        if q.abs() > bound {
+            return Err(PlantError::Diverged {
+                t,
+                what: format!(
+                    "{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// The one interface the control loop talks to, simulated or real.
 ///
 /// Per control period the loop calls [`Actuator::measure`], then

@@ -228,24 +228,8 @@ impl RapierPlant {
         } else {
             Some(joint("ankle")?)
         };
-        let hip_child = robot
-            .joints
-            .iter()
-            .find(|j| j.name == "hip")
-            .map(|j| j.child.link.clone())
-            .unwrap_or_default();
-        let knee_child = robot
-            .joints
-            .iter()
-            .find(|j| j.name == "knee")
-            .map(|j| j.child.link.clone())
-            .unwrap_or_default();
-        let ankle_child = robot
-            .joints
-            .iter()
-            .find(|j| j.name == "ankle")
-            .map(|j| j.child.link.clone())
-            .unwrap_or_default();
+        let [hip_child, knee_child, ankle_child] =
+            ["hip", "knee", "ankle"].map(|j| child_link(&robot, j).unwrap_or_default());
         let exo_bodies = [body(&hip_child)?, body(&knee_child)?, body(&ankle_child)?];
         let foot_index = link_names
             .iter()
@@ -461,7 +445,7 @@ impl RapierPlant {
     /// One rapier step of `physics_dt`.
     pub fn step(&mut self) {
         let (_, qd) = self.state();
-        let net = self.tau - self.disturbances.total(self.t) - self.friction_torque(&qd);
+        let net = self.tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
         for h in self
             .exo_bodies
             .iter()
@@ -503,11 +487,6 @@ impl RapierPlant {
                 .unwrap_or(0.0),
             _ => 0.0,
         };
-    }
-
-    fn friction_torque(&self, qd: &Vector2<f64>) -> Vector2<f64> {
-        let f = &self.friction;
-        Vector2::from_fn(|i, _| f.viscous[i] * qd[i] + f.coulomb[i] * (qd[i] / 0.01).tanh())
     }
 
     /// Applies every strap's spring-damper and returns its generalized
@@ -567,40 +546,23 @@ impl RapierPlant {
 
     fn check(&self) -> Result<(), PlantError> {
         let (q, qd) = self.state();
-        for i in 0..2 {
-            let joint = ["hip", "knee"][i];
-            let bound = 10.0 * self.limits.max_abs_angle(i);
-            if !q[i].is_finite() || !qd[i].is_finite() {
-                return Err(PlantError::Diverged {
-                    t: self.t,
-                    what: format!("{joint} state is not finite (θ = {}, θ̇ = {})", q[i], qd[i]),
-                });
-            }
-            if q[i].abs() > bound {
-                return Err(PlantError::Diverged {
-                    t: self.t,
-                    what: format!(
-                        "{joint} angle {:.3} rad is past 10× its joint limit ({bound:.3} rad)",
-                        q[i]
-                    ),
-                });
-            }
-        }
-        Ok(())
+        super::check_divergence(self.t, &q, &qd, &self.limits)
     }
+}
+
+/// The child link of the joint `joint`.
+fn child_link(robot: &urdf_rs::Robot, joint: &str) -> Option<String> {
+    robot
+        .joints
+        .iter()
+        .find(|j| j.name == joint)
+        .map(|j| j.child.link.clone())
 }
 
 /// Multiplies the masses (and inertias) of the thigh group (links between
 /// hip and knee) and the shank group (everything below the knee).
 fn scale_masses(robot: &mut urdf_rs::Robot, mass: [f64; 2], inertia: [f64; 2]) {
-    let child_of = |name: &str, robot: &urdf_rs::Robot| {
-        robot
-            .joints
-            .iter()
-            .find(|j| j.name == name)
-            .map(|j| j.child.link.clone())
-    };
-    let (Some(thigh), Some(shank)) = (child_of("hip", robot), child_of("knee", robot)) else {
+    let (Some(thigh), Some(shank)) = (child_link(robot, "hip"), child_link(robot, "knee")) else {
         return;
     };
     let mut group = std::collections::HashMap::new();

@@ -112,7 +112,7 @@ struct Strap {
     /// Attachment point (the segment's centre of mass at rest) in the exo
     /// link's frame.
     anchor: Vector,
-    /// Rest orientation of the segment relative to the link.
+    /// The strap's stiffness and damping.
     spec: HumanSpec,
 }
 
@@ -265,9 +265,7 @@ impl RapierPlant {
             ankle.map(|a| link_of(&world, a)).unwrap_or(0),
         ];
 
-        // Damping from the URDF <dynamics> (rapier's default is 0.1 per DoF),
-        // the ankle spring, the initial pose.
-        // <dynamics damping friction>, which rapier3d-urdf ignores: viscous
+        // Per DoF: the URDF's <dynamics damping friction>, which rapier3d-urdf ignores: viscous
         // damping per DoF (replacing rapier's default 0.1 N·m·s/rad) and dry
         // friction per DoF (rapier's `frictions`, MuJoCo's frictionloss).
         let dynamics_of = |name: &str| {
@@ -281,6 +279,7 @@ impl RapierPlant {
         };
         let damping_of = |name: &str| dynamics_of(name).0;
         let friction_of = |name: &str| dynamics_of(name).1;
+        // Then the ankle spring and the initial pose and velocity.
         {
             let (mb, _) = world
                 .multibody_joints

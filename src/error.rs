@@ -28,6 +28,9 @@ pub enum Error {
         /// What happened.
         error: PlantError,
     },
+    /// A bad command-line value.
+    #[error("{0}")]
+    Usage(String),
     /// An output file could not be written.
     #[error("{path}: cannot write: {error}")]
     Output {
@@ -44,7 +47,7 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            Error::Model(_) | Error::Reference(_) | Error::Scenario(_)
+            Error::Model(_) | Error::Reference(_) | Error::Scenario(_) | Error::Usage(_)
         )
     }
 }

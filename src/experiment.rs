@@ -3,7 +3,7 @@
 
 use nalgebra::Vector2;
 
-use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc};
+use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc, ZeroTorque};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
 use crate::model::{ExoModel, TwoLinkParams};
@@ -133,6 +133,7 @@ pub fn build_controller(
         ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
         ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),
         ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
+        ControllerKind::Zero => Box::new(ZeroTorque),
     }
 }
 
@@ -149,8 +150,11 @@ pub fn build_plant(
         interaction: sc.disturbance.interaction,
         load: sc.disturbance.load.torque(),
     };
-    // At rest on the reference's first pose.
-    let initial = (r0.theta, Vector2::zeros());
+    // `[initial_state]`, else at rest on the reference's first pose.
+    let initial = match sc.initial_state {
+        Some(s) => (Vector2::from(s.theta), Vector2::from(s.theta_dot)),
+        None => (r0.theta, Vector2::zeros()),
+    };
     Ok(match sc.plant.kind {
         PlantKind::Analytic => Box::new(AnalyticPlant::new(AnalyticPlantConfig {
             params: model

@@ -15,8 +15,10 @@ pub mod experiment;
 pub mod metrics;
 pub mod model;
 pub mod plant;
+pub mod plot;
 pub mod reference;
 pub mod report;
 pub mod scenario;
+pub mod validate;
 
 pub use error::Error;

@@ -11,6 +11,7 @@ use exo_testbed::model::ExoModel;
 use exo_testbed::plant::LoadCase;
 use exo_testbed::report::{table, write_outputs, Summary};
 use exo_testbed::scenario::{PlantKind, Scenario};
+use exo_testbed::validate::{ParamsFile, Tolerances};
 use exo_testbed::Error;
 
 /// Testbed for lower-limb rehabilitation exoskeleton controllers
@@ -26,6 +27,33 @@ struct Cli {
 enum Command {
     /// Run controllers on a scenario and print their tracking metrics.
     Run(RunArgs),
+    /// Check the analytic two-link model (eq. 3-5) against the rapier model
+    /// of the same URDF. Exit code 0: all checks pass; 1: a check failed;
+    /// 2: bad input.
+    Validate(ValidateArgs),
+}
+
+#[derive(clap::Args)]
+struct ValidateArgs {
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// Hand-written analytic parameters (TOML: m1 m2 l1 l2 d1 d2 i1 i2)
+    /// instead of the ones derived from the URDF.
+    #[arg(long, value_name = "FILE.toml")]
+    params: Option<PathBuf>,
+    /// Override a bound, e.g. `--tolerance gravity=0.005` (repeatable).
+    /// Checks: mass_matrix, gravity, coriolis, passive_swing, multisine,
+    /// closed_loop.
+    #[arg(long, value_name = "NAME=VALUE")]
+    tolerance: Vec<String>,
+    /// Write DIR/validate.json, DIR/passive-swing.csv, DIR/multisine.csv and
+    /// DIR/passive-swing.png.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the report as JSON instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args, Default)]
@@ -61,16 +89,20 @@ enum ControllerArg {
     TscLadrc,
     Tsc,
     Pid,
+    /// Zero torque: the passive leg.
+    Zero,
     All,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
-        Command::Run(args) => run(args),
+        Command::Run(args) => run(args).map(|()| true),
+        Command::Validate(args) => validate(args),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_input_error() { 2 } else { 1 })
@@ -105,6 +137,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         Some(ControllerArg::TscLadrc) => vec![ControllerKind::TscLadrc],
         Some(ControllerArg::Tsc) => vec![ControllerKind::Tsc],
         Some(ControllerArg::Pid) => vec![ControllerKind::Pid],
+        Some(ControllerArg::Zero) => vec![ControllerKind::Zero],
     };
     let model = match &args.urdf {
         Some(p) => ExoModel::from_urdf_file(p)?,
@@ -160,4 +193,80 @@ fn run(args: RunArgs) -> Result<(), Error> {
         );
     }
     Ok(())
+}
+
+/// `testbed validate`: Ok(true) when every check passes.
+fn validate(args: ValidateArgs) -> Result<bool, Error> {
+    let mut tol = Tolerances::default();
+    for t in &args.tolerance {
+        tol.set(t).map_err(|e| Error::Usage(e.to_string()))?;
+    }
+    let model = match &args.urdf {
+        Some(p) => ExoModel::from_urdf_file(p)?,
+        None => ExoModel::embedded()?,
+    };
+    let (params, source) = match &args.params {
+        Some(p) => (ParamsFile::from_file(p)?, p.display().to_string()),
+        None => (
+            model.params,
+            format!("{} (two-link lumping)", model.source_name),
+        ),
+    };
+    let report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report is plain data")
+        );
+    } else {
+        println!(
+            "validate {} against rapier; analytic parameters: {source}",
+            model.source_name
+        );
+        println!();
+        print!("{}", report.table());
+        let failed: Vec<&str> = report
+            .checks
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name)
+            .collect();
+        println!();
+        if failed.is_empty() {
+            println!("all checks pass");
+        } else {
+            println!("FAILED: {}", failed.join(", "));
+        }
+    }
+    if let Some(dir) = &args.out {
+        let out = |path: &std::path::Path, e: std::io::Error| Error::Output {
+            path: path.display().to_string(),
+            error: e,
+        };
+        std::fs::create_dir_all(dir).map_err(|e| out(dir, e))?;
+        let write = |name: &str, text: String| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).map_err(|e| out(&p, e))
+        };
+        write(
+            "validate.json",
+            serde_json::to_string_pretty(&report).expect("report is plain data") + "\n",
+        )?;
+        write("passive-swing.csv", report.passive_swing.csv())?;
+        write("multisine.csv", report.multisine.csv())?;
+        let png = dir.join("passive-swing.png");
+        exo_testbed::plot::trajectory_png(
+            &png,
+            "Passive swing, 2 s: analytic vs rapier",
+            &report.passive_swing,
+        )
+        .map_err(|e| out(&png, std::io::Error::other(e)))?;
+        if !args.json {
+            println!(
+                "wrote {}/validate.json, passive-swing.csv, multisine.csv, passive-swing.png",
+                dir.display()
+            );
+        }
+    }
+    Ok(report.all_pass())
 }

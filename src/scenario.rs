@@ -185,6 +185,17 @@ impl Default for DisturbanceSpec {
     }
 }
 
+/// `[initial_state]`: where the run starts.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialState {
+    /// Hip and knee angles, rad.
+    pub theta: [f64; 2],
+    /// Hip and knee velocities, rad/s.
+    #[serde(default)]
+    pub theta_dot: [f64; 2],
+}
+
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -231,6 +242,9 @@ pub struct Scenario {
     /// `[contact]` (rapier plant)
     #[serde(default)]
     pub contact: ContactSpec,
+    /// `[initial_state]`; absent: at rest on the reference's first pose.
+    #[serde(default)]
+    pub initial_state: Option<InitialState>,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -463,6 +477,16 @@ impl Scenario {
             return Err(self.field_err("contact.ground_height", "must be finite".into()));
         }
         non_negative("contact.friction", self.contact.friction)?;
+        if let Some(st) = &self.initial_state {
+            for (f, v) in [
+                ("initial_state.theta", st.theta),
+                ("initial_state.theta_dot", st.theta_dot),
+            ] {
+                if !v.iter().all(|x| x.is_finite()) {
+                    return Err(self.field_err(f, "must be finite".into()));
+                }
+            }
+        }
         let l = &self.tsc_ladrc;
         pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;
         pair("tsc_ladrc.omega_c", l.omega_c, &positive)?;

@@ -38,6 +38,22 @@ pub trait Controller {
     }
 }
 
+/// Commands zero torque: the leg swings passively.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ZeroTorque;
+
+impl Controller for ZeroTorque {
+    fn name(&self) -> &'static str {
+        "zero"
+    }
+
+    fn reset(&mut self) {}
+
+    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        Vector2::zeros()
+    }
+}
+
 /// The controllers the testbed knows, by CLI name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -48,10 +64,12 @@ pub enum ControllerKind {
     Tsc,
     /// Plain joint PID, no model terms.
     Pid,
+    /// Zero torque: the passive leg (for validation runs).
+    Zero,
 }
 
 impl ControllerKind {
-    /// Every controller, in table order.
+    /// Every tracking controller, in table order (`--controller all`).
     pub const ALL: [ControllerKind; 3] = [
         ControllerKind::TscLadrc,
         ControllerKind::Tsc,
@@ -64,6 +82,7 @@ impl ControllerKind {
             ControllerKind::TscLadrc => "tsc-ladrc",
             ControllerKind::Tsc => "tsc",
             ControllerKind::Pid => "pid",
+            ControllerKind::Zero => "zero",
         }
     }
 }

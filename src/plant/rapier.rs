@@ -415,6 +415,69 @@ impl RapierPlant {
         [p.x as f64, p.y as f64, p.z as f64]
     }
 
+    /// Puts the hip and knee at angles `q` (rad) with velocities `qd`
+    /// (rad/s), the ankle at rest; for model validation.
+    pub fn set_state(&mut self, q: Vector2<f64>, qd: Vector2<f64>) {
+        let (q_now, _) = self.state();
+        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.hip) else {
+            return;
+        };
+        let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
+        mb.generalized_velocity_mut().fill(0.0);
+        for k in 0..2 {
+            let a = mb
+                .link(self.link_ids[k])
+                .map(|l| l.assembly_id())
+                .unwrap_or(0);
+            disp[a] = (q[k] - q_now[k]) as Real;
+            mb.generalized_velocity_mut()[a] = qd[k] as Real;
+        }
+        if self.ankle_free {
+            let a = mb
+                .link(self.link_ids[2])
+                .map(|l| l.assembly_id())
+                .unwrap_or(0);
+            let ankle_now = mb
+                .link(self.link_ids[2])
+                .map(|l| l.joint().coords()[3])
+                .unwrap_or(0.0);
+            disp[a] = -ankle_now;
+        }
+        mb.apply_displacements(&disp);
+        mb.forward_kinematics(&self.world.bodies, false);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+    }
+
+    /// Switches gravity on (9.81 m/s² along −z) or off.
+    pub fn set_gravity(&mut self, on: bool) {
+        self.world.gravity = if on {
+            v(0.0, 0.0, -GRAVITY)
+        } else {
+            Vector::ZERO
+        };
+    }
+
+    /// The generalized acceleration of hip and knee (rad/s²) that rapier
+    /// computes at the current state under joint torques `tau` (N·m, not
+    /// saturated), by taking one step. The state moves by that step.
+    pub fn probe_acceleration(&mut self, tau: Vector2<f64>) -> Vector2<f64> {
+        self.tau = tau;
+        self.step();
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get(self.hip)
+            .expect("the hip multibody exists");
+        let acc = mb.generalized_acceleration();
+        Vector2::from_fn(|k, _| {
+            let a = mb
+                .link(self.link_ids[k])
+                .map(|l| l.assembly_id())
+                .unwrap_or(0);
+            acc[a] as f64
+        })
+    }
+
     /// The ankle angle, rad (0 when locked).
     pub fn ankle_angle(&self) -> f64 {
         if !self.ankle_free {

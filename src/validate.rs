@@ -1,0 +1,578 @@
+//! `testbed validate`: the analytic two-link model (eq. 3-5) against the
+//! rapier model of the same URDF, term by term and trajectory by trajectory.
+//!
+//! Both sides use the convention of [`crate::model`]: angles in rad about the
+//! joint axis `0 -1 0`, positive forward; M in kg·m², G and C·θ̇ in N·m, as
+//! the generalized forces of eq. (1) (M θ̈ + C θ̇ + G = τ). The rapier side
+//! has the ankle locked, no contact, no subject, no joint damping.
+
+use std::f64::consts::TAU;
+
+use nalgebra::{Matrix2, Vector2};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::run_scenario;
+use crate::model::{Dynamics, ExoModel, TwoLinkParams};
+use crate::plant::{
+    Actuator, AnalyticPlant, AnalyticPlantConfig, AnkleSpec, ContactSpec, Disturbances,
+    PairedSinusoid, RapierPlant, RapierPlantConfig,
+};
+use crate::scenario::{PlantKind, Scenario};
+
+/// Pass/fail bounds of the checks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Tolerances {
+    /// Max relative error of any M entry.
+    pub mass_matrix: f64,
+    /// Max |ΔG| over the largest |G| on the grid.
+    pub gravity: f64,
+    /// Max |Δ(Cθ̇)| over the largest |Cθ̇| on the grid.
+    pub coriolis: f64,
+    /// Max angle difference of the 2 s passive swing, rad.
+    pub passive_swing: f64,
+    /// Max angle difference of the 2 s multi-sine drive, rad.
+    pub multisine: f64,
+    /// |RMSE rapier − RMSE analytic| of TSC-LADRC at load I, rad.
+    pub closed_loop: f64,
+}
+
+impl Default for Tolerances {
+    /// About 3× what `urdf/exo.urdf` measures (README, "Validating the
+    /// model"), within the issue's bounds of 1 % for M and G and 0.01 rad for
+    /// the passive swing.
+    fn default() -> Self {
+        Self {
+            mass_matrix: 4e-5,
+            gravity: 4e-5,
+            coriolis: 3.5e-4,
+            passive_swing: 0.01,
+            multisine: 3.5e-3,
+            closed_loop: 3.5e-6,
+        }
+    }
+}
+
+/// A bad `--tolerance NAME=VALUE`.
+#[derive(Debug, Error)]
+#[error("--tolerance {0}")]
+pub struct ToleranceError(pub String);
+
+impl Tolerances {
+    /// Applies `NAME=VALUE` (names as in [`Tolerances`]' fields).
+    pub fn set(&mut self, spec: &str) -> Result<(), ToleranceError> {
+        let (name, value) = spec
+            .split_once('=')
+            .ok_or_else(|| ToleranceError(format!("`{spec}`: expected NAME=VALUE")))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| ToleranceError(format!("`{spec}`: `{value}` is not a number >= 0")))?;
+        let slot = match name.trim() {
+            "mass_matrix" => &mut self.mass_matrix,
+            "gravity" => &mut self.gravity,
+            "coriolis" => &mut self.coriolis,
+            "passive_swing" => &mut self.passive_swing,
+            "multisine" => &mut self.multisine,
+            "closed_loop" => &mut self.closed_loop,
+            other => {
+                return Err(ToleranceError(format!(
+                    "`{other}`: unknown check, expected one of mass_matrix, gravity, coriolis, passive_swing, multisine, closed_loop"
+                )))
+            }
+        };
+        *slot = v;
+        Ok(())
+    }
+}
+
+/// A hand-written parameter set (`--params FILE.toml`), the paper's notation.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsFile {
+    /// Thigh mass, kg.
+    pub m1: f64,
+    /// Shank mass (foot included), kg.
+    pub m2: f64,
+    /// Thigh length, m.
+    pub l1: f64,
+    /// Shank length, m.
+    pub l2: f64,
+    /// Hip to thigh centre of mass, m.
+    pub d1: f64,
+    /// Knee to shank centre of mass, m.
+    pub d2: f64,
+    /// Thigh inertia about its centre of mass, kg·m².
+    pub i1: f64,
+    /// Shank inertia about its centre of mass, kg·m².
+    pub i2: f64,
+}
+
+impl ParamsFile {
+    /// Reads and checks a parameter file; errors name the file and field.
+    pub fn from_file(
+        path: &std::path::Path,
+    ) -> Result<TwoLinkParams, crate::scenario::ScenarioError> {
+        let name = path.display().to_string();
+        let e = |field: Option<String>, message: String| crate::scenario::ScenarioError {
+            source_name: name.clone(),
+            line: None,
+            field,
+            message,
+        };
+        let text =
+            std::fs::read_to_string(path).map_err(|x| e(None, format!("cannot read: {x}")))?;
+        let p: ParamsFile = toml::from_str(&text).map_err(|x| e(None, x.message().to_string()))?;
+        for (f, v) in [
+            ("m1", p.m1),
+            ("m2", p.m2),
+            ("l1", p.l1),
+            ("l2", p.l2),
+            ("d1", p.d1),
+            ("d2", p.d2),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(e(
+                    Some(f.into()),
+                    format!("must be a finite number > 0, got {v}"),
+                ));
+            }
+        }
+        for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(e(
+                    Some(f.into()),
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        Ok(TwoLinkParams {
+            m1: p.m1,
+            m2: p.m2,
+            l1: p.l1,
+            l2: p.l2,
+            d1: p.d1,
+            d2: p.d2,
+            i1: p.i1,
+            i2: p.i2,
+            g: crate::model::GRAVITY,
+        })
+    }
+}
+
+/// One row of the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// `mass_matrix`, `gravity`, `coriolis`, `passive_swing`, `multisine`,
+    /// `closed_loop`.
+    pub name: &'static str,
+    /// What the figure is.
+    pub what: &'static str,
+    /// The measured figure.
+    pub figure: f64,
+    /// The bound.
+    pub tolerance: f64,
+    /// figure ≤ tolerance.
+    pub pass: bool,
+}
+
+/// The terms at one pose, both models, for the documented units and signs.
+#[derive(Debug, Clone, Serialize)]
+pub struct TermSample {
+    /// Pose (rad) and velocity (rad/s).
+    pub theta: [f64; 2],
+    /// Velocity, rad/s.
+    pub theta_dot: [f64; 2],
+    /// Analytic M, row-major, kg·m².
+    pub m_analytic: [f64; 4],
+    /// Rapier M, row-major, kg·m².
+    pub m_rapier: [f64; 4],
+    /// Analytic G, N·m.
+    pub g_analytic: [f64; 2],
+    /// Rapier G, N·m.
+    pub g_rapier: [f64; 2],
+    /// Analytic C·θ̇, N·m.
+    pub c_analytic: [f64; 2],
+    /// Rapier C·θ̇, N·m.
+    pub c_rapier: [f64; 2],
+}
+
+/// An open-loop trajectory of both plants.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Trajectory {
+    /// Time, s.
+    pub t: Vec<f64>,
+    /// Analytic `[hip, knee]`, rad.
+    pub analytic: Vec<[f64; 2]>,
+    /// Rapier `[hip, knee]`, rad.
+    pub rapier: Vec<[f64; 2]>,
+}
+
+impl Trajectory {
+    /// Max |θ_rapier − θ_analytic| over time and joints, rad.
+    pub fn max_difference(&self) -> f64 {
+        self.analytic
+            .iter()
+            .zip(&self.rapier)
+            .flat_map(|(a, r)| [(a[0] - r[0]).abs(), (a[1] - r[1]).abs()])
+            .fold(0.0, f64::max)
+    }
+
+    /// CSV: `t,analytic_hip,analytic_knee,rapier_hip,rapier_knee`.
+    pub fn csv(&self) -> String {
+        let mut s = String::from("t,analytic_hip,analytic_knee,rapier_hip,rapier_knee\n");
+        for k in 0..self.t.len() {
+            s += &format!(
+                "{:.4},{:.8},{:.8},{:.8},{:.8}\n",
+                self.t[k],
+                self.analytic[k][0],
+                self.analytic[k][1],
+                self.rapier[k][0],
+                self.rapier[k][1]
+            );
+        }
+        s
+    }
+}
+
+/// Everything `testbed validate` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Where the analytic parameters came from.
+    pub params_source: String,
+    /// The analytic parameters.
+    pub params: TwoLinkParams,
+    /// One row per check.
+    pub checks: Vec<Check>,
+    /// Terms at a few poses.
+    pub samples: Vec<TermSample>,
+    /// Closed loop: TSC-LADRC RMSE `[hip, knee]` on the analytic plant, rad.
+    pub closed_loop_rmse_analytic: [f64; 2],
+    /// Closed loop: TSC-LADRC RMSE `[hip, knee]` on the rapier plant, rad.
+    pub closed_loop_rmse_rapier: [f64; 2],
+    /// The passive swing.
+    #[serde(skip)]
+    pub passive_swing: Trajectory,
+    /// The multi-sine drive.
+    #[serde(skip)]
+    pub multisine: Trajectory,
+}
+
+impl Report {
+    /// True when every check passed.
+    pub fn all_pass(&self) -> bool {
+        self.checks.iter().all(|c| c.pass)
+    }
+
+    /// The console table.
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{:<14} {:>12} {:>10}  {:<4}  what\n",
+            "check", "figure", "tolerance", ""
+        );
+        for c in &self.checks {
+            s += &format!(
+                "{:<14} {:>12.3e} {:>10.1e}  {:<4}  {}\n",
+                c.name,
+                c.figure,
+                c.tolerance,
+                if c.pass { "pass" } else { "FAIL" },
+                c.what
+            );
+        }
+        s
+    }
+}
+
+fn quiet() -> Disturbances {
+    Disturbances {
+        interaction: PairedSinusoid::ZERO,
+        load: PairedSinusoid::ZERO,
+    }
+}
+
+/// Rapier substeps per 1 ms step in the comparison. With 1 (the testbed's
+/// default) the first-order integrator's phase drift makes the energetic
+/// 2 s passive swing differ by 0.015 rad; 4 brings it to the value in the
+/// README.
+const SUBSTEPS: usize = 4;
+
+/// The model as the comparison needs it: no joint damping or friction, and
+/// hip and knee without position limits (`continuous`), which the two-link
+/// model does not have either; the passive swing crosses the knee's +5°.
+fn bare_model(model: &ExoModel) -> ExoModel {
+    let mut bare = model.clone();
+    for j in &mut bare.robot.joints {
+        j.dynamics = None;
+        if j.name == "hip" || j.name == "knee" {
+            j.joint_type = urdf_rs::JointType::Continuous;
+        }
+    }
+    bare
+}
+
+/// The rapier side: ankle locked, no contact, no subject, no damping, no
+/// hip or knee limits.
+fn rapier_plant(
+    model: &ExoModel,
+    dt: f64,
+    initial: (Vector2<f64>, Vector2<f64>),
+) -> Result<RapierPlant, Error> {
+    let bare = bare_model(model);
+    Ok(RapierPlant::new(RapierPlantConfig {
+        model: bare,
+        mass_scale: [1.0, 1.0],
+        inertia_scale: [1.0, 1.0],
+        physics_dt: dt,
+        solver_iterations: SUBSTEPS,
+        disturbances: quiet(),
+        friction: Default::default(),
+        sensor: Default::default(),
+        initial,
+        ankle: AnkleSpec {
+            locked: true,
+            ..Default::default()
+        },
+        human: None,
+        contact: ContactSpec {
+            enabled: false,
+            ..Default::default()
+        },
+    })?)
+}
+
+/// Rapier's M(θ), by unit generalized forces at zero velocity, gravity off.
+fn rapier_mass_matrix(p: &mut RapierPlant, q: Vector2<f64>) -> Matrix2<f64> {
+    p.set_gravity(false);
+    let mut minv = Matrix2::zeros();
+    for k in 0..2 {
+        p.set_state(q, Vector2::zeros());
+        let mut e = Vector2::zeros();
+        e[k] = 1.0;
+        minv.set_column(k, &p.probe_acceleration(e));
+    }
+    minv.try_inverse().unwrap_or_else(Matrix2::zeros)
+}
+
+/// Runs every check.
+pub fn validate(
+    model: &ExoModel,
+    params: &TwoLinkParams,
+    params_source: &str,
+    tol: &Tolerances,
+) -> Result<Report, Error> {
+    let lim = &model.limits;
+    let mut p = rapier_plant(model, 1e-3, (Vector2::zeros(), Vector2::zeros()))?;
+    // The Coriolis probe integrates semi-implicitly; a tiny step keeps that
+    // from biasing the acceleration.
+    let mut pc = rapier_plant(model, 1e-5, (Vector2::zeros(), Vector2::zeros()))?;
+
+    let n = 7;
+    let grid = |i: usize, j: usize| {
+        let f = |k: usize, a: f64, b: f64| a + (b - a) * k as f64 / (n - 1) as f64;
+        Vector2::new(
+            f(i, lim.lower[0], lim.upper[0]),
+            f(j, lim.lower[1], lim.upper[1]),
+        )
+    };
+    let vmax = Vector2::new(lim.velocity[0], lim.velocity[1]);
+    let velocities = [
+        Vector2::new(vmax[0], vmax[1]),
+        Vector2::new(vmax[0], -vmax[1]),
+        Vector2::new(-0.5 * vmax[0], 0.7 * vmax[1]),
+    ];
+    let (mut m_err, mut g_err, mut g_scale, mut c_err, mut c_scale) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut samples = vec![];
+    for i in 0..n {
+        for j in 0..n {
+            let q = grid(i, j);
+            let ma = params.mass_matrix(&q);
+            let mr = rapier_mass_matrix(&mut p, q);
+            for k in 0..4 {
+                m_err = m_err.max(((mr[k] - ma[k]) / ma[k]).abs());
+            }
+            // G: what it takes to hold the pose, from the free acceleration.
+            p.set_gravity(true);
+            p.set_state(q, Vector2::zeros());
+            let gr = -(mr * p.probe_acceleration(Vector2::zeros()));
+            let ga = params.gravity(&q);
+            g_err = g_err.max((gr - ga).amax());
+            g_scale = g_scale.max(ga.amax());
+            // C·θ̇: the free acceleration at speed, gravity off, minus M.
+            let mrc = rapier_mass_matrix(&mut pc, q);
+            pc.set_gravity(false);
+            let mut last_c = (Vector2::zeros(), Vector2::zeros(), Vector2::zeros());
+            for qd in velocities {
+                pc.set_state(q, qd);
+                let cr = -(mrc * pc.probe_acceleration(Vector2::zeros()));
+                let ca = params.coriolis_times(&q, &qd, &qd);
+                c_err = c_err.max((cr - ca).amax());
+                c_scale = c_scale.max(ca.amax());
+                last_c = (qd, ca, cr);
+            }
+            if (i, j) == (n / 2 + 1, n / 2) || (i, j) == (n - 1, 1) {
+                let (qd, ca, cr) = last_c;
+                samples.push(TermSample {
+                    theta: q.into(),
+                    theta_dot: qd.into(),
+                    m_analytic: [ma[(0, 0)], ma[(0, 1)], ma[(1, 0)], ma[(1, 1)]],
+                    m_rapier: [mr[(0, 0)], mr[(0, 1)], mr[(1, 0)], mr[(1, 1)]],
+                    g_analytic: ga.into(),
+                    g_rapier: gr.into(),
+                    c_analytic: ca.into(),
+                    c_rapier: cr.into(),
+                });
+            }
+        }
+    }
+    let g_rel = g_err / g_scale.max(1e-9);
+    let c_rel = c_err / c_scale.max(1e-9);
+
+    // Open loop, 2 s, same torque profile and initial state on both plants.
+    let q0 = Vector2::new(0.5 * lim.upper[0], 0.5 * lim.lower[1]);
+    let swing = open_loop(model, params, (q0, Vector2::zeros()), &|_| Vector2::zeros())?;
+    let multisine = open_loop(
+        model,
+        params,
+        (Vector2::new(0.1, -0.4), Vector2::zeros()),
+        &|t| {
+            let g = params.gravity(&Vector2::new(0.1, -0.4));
+            g + Vector2::new(
+                2.0 * (TAU * 0.7 * t).sin() + 1.0 * (TAU * 1.9 * t).sin(),
+                1.0 * (TAU * 1.1 * t).sin() + 0.5 * (TAU * 2.3 * t).sin(),
+            )
+        },
+    )?;
+
+    // Closed loop: TSC-LADRC at load I on both plants, same controller model.
+    let (rmse_a, rmse_r) = closed_loop(model, params)?;
+    let closed = (rmse_a[0] - rmse_r[0])
+        .abs()
+        .max((rmse_a[1] - rmse_r[1]).abs());
+
+    let check = |name, what, figure: f64, tolerance: f64| Check {
+        name,
+        what,
+        figure,
+        tolerance,
+        pass: figure <= tolerance,
+    };
+    Ok(Report {
+        params_source: params_source.to_string(),
+        params: *params,
+        checks: vec![
+            check(
+                "mass_matrix",
+                "max relative error of an M entry over 49 poses",
+                m_err,
+                tol.mass_matrix,
+            ),
+            check(
+                "gravity",
+                "max |ΔG| / max |G| over 49 poses",
+                g_rel,
+                tol.gravity,
+            ),
+            check(
+                "coriolis",
+                "max |Δ(Cθ̇)| / max |Cθ̇| over 49 poses × 3 velocities",
+                c_rel,
+                tol.coriolis,
+            ),
+            check(
+                "passive_swing",
+                "max |Δθ| over 2 s, zero torque, rad",
+                swing.max_difference(),
+                tol.passive_swing,
+            ),
+            check(
+                "multisine",
+                "max |Δθ| over 2 s, multi-sine torque, rad",
+                multisine.max_difference(),
+                tol.multisine,
+            ),
+            check(
+                "closed_loop",
+                "|ΔRMSE| of TSC-LADRC at load I, rad",
+                closed,
+                tol.closed_loop,
+            ),
+        ],
+        samples,
+        closed_loop_rmse_analytic: rmse_a,
+        closed_loop_rmse_rapier: rmse_r,
+        passive_swing: swing,
+        multisine,
+    })
+}
+
+/// Drives both plants with `tau(t)` for 2 s at 1 ms, sampled every 10 ms.
+fn open_loop(
+    model: &ExoModel,
+    params: &TwoLinkParams,
+    initial: (Vector2<f64>, Vector2<f64>),
+    tau: &dyn Fn(f64) -> Vector2<f64>,
+) -> Result<Trajectory, Error> {
+    let mut analytic = AnalyticPlant::new(AnalyticPlantConfig {
+        params: *params,
+        limits: model.limits,
+        physics_dt: 1e-3,
+        disturbances: quiet(),
+        friction: Default::default(),
+        sensor: Default::default(),
+        initial,
+    });
+    let mut rapier = rapier_plant(model, 1e-3, initial)?;
+    let mut tr = Trajectory::default();
+    let plant_err = |e| Error::Plant {
+        controller: "validate",
+        error: e,
+    };
+    for k in 0..=2000 {
+        let t = k as f64 * 1e-3;
+        if k % 10 == 0 {
+            tr.t.push(t);
+            tr.analytic.push(analytic.state().0.into());
+            tr.rapier.push(rapier.state().0.into());
+        }
+        if k == 2000 {
+            break;
+        }
+        let u = tau(t);
+        analytic.command(u);
+        rapier.command(u);
+        analytic.advance(1e-3).map_err(plant_err)?;
+        rapier.advance(1e-3).map_err(plant_err)?;
+    }
+    Ok(tr)
+}
+
+/// TSC-LADRC at load I (the paper's simulation) with `params` as the
+/// controller's model, on both plants: RMSE `[hip, knee]` of each.
+fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f64; 2]), Error> {
+    let text = include_str!("../scenarios/paper-sim-load-I.toml");
+    let mut sc = Scenario::from_toml(
+        text,
+        "embedded:scenarios/paper-sim-load-I.toml",
+        None,
+        "paper-sim-load-I",
+    )?;
+    let mut m = bare_model(model);
+    m.params = *params;
+    let (_, reference) = sc.load_reference(None)?;
+    let mut rmse = [[0.0; 2]; 2];
+    for (k, kind) in [PlantKind::Analytic, PlantKind::Rapier]
+        .into_iter()
+        .enumerate()
+    {
+        sc.plant.kind = kind;
+        let runs = run_scenario(&sc, &m, &reference, &[ControllerKind::TscLadrc])?;
+        rmse[k] = runs[0].metrics.joints.map(|j| j.rmse);
+    }
+    Ok((rmse[0], rmse[1]))
+}

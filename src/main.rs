@@ -11,7 +11,7 @@ use exo_testbed::model::ExoModel;
 use exo_testbed::plant::LoadCase;
 use exo_testbed::report::{table, write_outputs, Summary};
 use exo_testbed::scenario::{PlantKind, Scenario};
-use exo_testbed::validate::{ParamsFile, Tolerances};
+use exo_testbed::validate::{params_from_file, Tolerances};
 use exo_testbed::Error;
 
 /// Testbed for lower-limb rehabilitation exoskeleton controllers
@@ -206,7 +206,7 @@ fn validate(args: ValidateArgs) -> Result<bool, Error> {
         None => ExoModel::embedded()?,
     };
     let (params, source) = match &args.params {
-        Some(p) => (ParamsFile::from_file(p)?, p.display().to_string()),
+        Some(p) => (params_from_file(p)?, p.display().to_string()),
         None => (
             model.params,
             format!("{} (two-link lumping)", model.source_name),

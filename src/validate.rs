@@ -9,7 +9,7 @@
 use std::f64::consts::TAU;
 
 use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use thiserror::Error;
 
 use crate::control::ControllerKind;
@@ -90,78 +90,46 @@ impl Tolerances {
     }
 }
 
-/// A hand-written parameter set (`--params FILE.toml`), the paper's notation.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ParamsFile {
-    /// Thigh mass, kg.
-    pub m1: f64,
-    /// Shank mass (foot included), kg.
-    pub m2: f64,
-    /// Thigh length, m.
-    pub l1: f64,
-    /// Shank length, m.
-    pub l2: f64,
-    /// Hip to thigh centre of mass, m.
-    pub d1: f64,
-    /// Knee to shank centre of mass, m.
-    pub d2: f64,
-    /// Thigh inertia about its centre of mass, kg·m².
-    pub i1: f64,
-    /// Shank inertia about its centre of mass, kg·m².
-    pub i2: f64,
-}
-
-impl ParamsFile {
-    /// Reads and checks a parameter file; errors name the file and field.
-    pub fn from_file(
-        path: &std::path::Path,
-    ) -> Result<TwoLinkParams, crate::scenario::ScenarioError> {
-        let name = path.display().to_string();
-        let e = |field: Option<String>, message: String| crate::scenario::ScenarioError {
-            source_name: name.clone(),
-            line: None,
-            field,
-            message,
-        };
-        let text =
-            std::fs::read_to_string(path).map_err(|x| e(None, format!("cannot read: {x}")))?;
-        let p: ParamsFile = toml::from_str(&text).map_err(|x| e(None, x.message().to_string()))?;
-        for (f, v) in [
-            ("m1", p.m1),
-            ("m2", p.m2),
-            ("l1", p.l1),
-            ("l2", p.l2),
-            ("d1", p.d1),
-            ("d2", p.d2),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(e(
-                    Some(f.into()),
-                    format!("must be a finite number > 0, got {v}"),
-                ));
-            }
+/// Reads a hand-written parameter set (`--params FILE.toml`): the keys of
+/// [`TwoLinkParams`] in the paper's notation, SI units (`g` optional).
+/// Errors name the file and the field.
+pub fn params_from_file(
+    path: &std::path::Path,
+) -> Result<TwoLinkParams, crate::scenario::ScenarioError> {
+    let name = path.display().to_string();
+    let e = |field: Option<String>, message: String| crate::scenario::ScenarioError {
+        source_name: name.clone(),
+        line: None,
+        field,
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|x| e(None, format!("cannot read: {x}")))?;
+    let p: TwoLinkParams = toml::from_str(&text).map_err(|x| e(None, x.message().to_string()))?;
+    for (f, v) in [
+        ("m1", p.m1),
+        ("m2", p.m2),
+        ("l1", p.l1),
+        ("l2", p.l2),
+        ("d1", p.d1),
+        ("d2", p.d2),
+        ("g", p.g),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(e(
+                Some(f.into()),
+                format!("must be a finite number > 0, got {v}"),
+            ));
         }
-        for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(e(
-                    Some(f.into()),
-                    format!("must be a finite number >= 0, got {v}"),
-                ));
-            }
-        }
-        Ok(TwoLinkParams {
-            m1: p.m1,
-            m2: p.m2,
-            l1: p.l1,
-            l2: p.l2,
-            d1: p.d1,
-            d2: p.d2,
-            i1: p.i1,
-            i2: p.i2,
-            g: crate::model::GRAVITY,
-        })
     }
+    for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(e(
+                Some(f.into()),
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+    }
+    Ok(p)
 }
 
 /// One row of the report.

@@ -2,7 +2,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn testbed(args: &[&str]) -> Output {
@@ -10,13 +10,6 @@ fn testbed(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("binary runs")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("exo-testbed-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
@@ -42,7 +35,7 @@ const URDF: &str = include_str!("../urdf/exo.urdf");
 
 #[test]
 fn default_run_prints_a_table_and_writes_the_documented_outputs() {
-    let dir = tmp("default");
+    let dir = common::tmp("default");
     let out = testbed(&["run", "--controller", "all", "--out", dir.to_str().unwrap()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -89,7 +82,7 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
 
 #[test]
 fn cli_flags_override_the_scenario() {
-    let dir = tmp("override");
+    let dir = common::tmp("override");
     let sc = write(
         &dir,
         "s.toml",
@@ -144,7 +137,7 @@ fn help_on_every_subcommand() {
 
 #[test]
 fn scenario_with_an_unknown_key() {
-    let dir = tmp("unknown-key");
+    let dir = common::tmp("unknown-key");
     let sc = write(
         &dir,
         "s.toml",
@@ -157,7 +150,7 @@ fn scenario_with_an_unknown_key() {
 
 #[test]
 fn scenario_with_a_bad_value_names_the_field() {
-    let dir = tmp("bad-value");
+    let dir = common::tmp("bad-value");
     let sc = write(&dir, "s.toml", "[plant]\nphysics_dt = 0.003\n");
     assert_bad_input(&testbed(&["run", "--scenario", &sc]), "plant.physics_dt");
     assert_bad_input(
@@ -172,7 +165,7 @@ fn scenario_with_a_bad_value_names_the_field() {
 
 #[test]
 fn mot_missing_the_named_column() {
-    let dir = tmp("mot-column");
+    let dir = common::tmp("mot-column");
     let mot = URDF_FREE_MOT.replace("knee_angle_r", "knee_angle_x");
     let p = write(&dir, "g.mot", &mot);
     assert_bad_input(&testbed(&["run", "--reference", &p]), "knee_angle_r");
@@ -180,7 +173,7 @@ fn mot_missing_the_named_column() {
 
 #[test]
 fn mot_with_a_non_numeric_cell() {
-    let dir = tmp("mot-cell");
+    let dir = common::tmp("mot-cell");
     let mot = URDF_FREE_MOT.replacen("24.45", "24,45x", 1);
     let p = write(&dir, "g.mot", &mot);
     let out = testbed(&["run", "--reference", &p]);
@@ -191,7 +184,7 @@ fn mot_with_a_non_numeric_cell() {
 const URDF_FREE_MOT: &str = include_str!("../data/normal_gait.mot");
 
 fn bad_urdf(name: &str, text: &str, needle: &str) {
-    let dir = tmp(name);
+    let dir = common::tmp(name);
     let p = write(&dir, "exo.urdf", text);
     assert_bad_input(&testbed(&["run", "--urdf", &p]), needle);
 }
@@ -206,7 +199,7 @@ fn urdf_missing_the_knee_joint() {
 
 #[test]
 fn urdf_other_defects() {
-    let dir = tmp("missing-urdf");
+    let dir = common::tmp("missing-urdf");
     assert_bad_input(
         &testbed(&[
             "run",
@@ -256,7 +249,7 @@ fn urdf_other_defects() {
 
 #[test]
 fn a_diverging_run_exits_1_and_writes_nothing() {
-    let dir = tmp("diverge");
+    let dir = common::tmp("diverge");
     // A TSC gain far past what a 100 Hz loop can hold.
     let sc = write(
         &dir,
@@ -298,7 +291,7 @@ fn human_or_contact_on_the_analytic_plant() {
         .contains("leaves out the scenario's [human] and [contact]"));
     assert!(String::from_utf8_lossy(&out.stdout).contains("plant analytic"));
     // A scenario file asking for both is an error.
-    let dir = tmp("analytic-contact");
+    let dir = common::tmp("analytic-contact");
     let sc = write(&dir, "s.toml", "[contact]\nenabled = true\n");
     assert_bad_input(&testbed(&["run", "--scenario", &sc]), "contact.enabled");
 }

@@ -11,16 +11,6 @@ fn testbed(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "exo-testbed-validate-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 fn report(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
@@ -39,7 +29,7 @@ fn figure(r: &serde_json::Value, name: &str) -> f64 {
 
 #[test]
 fn the_shipped_urdf_validates() {
-    let dir = tmp("pass");
+    let dir = common::tmp("pass");
     let out = testbed(&["validate", "--json", "--out", dir.to_str().unwrap()]);
     assert_eq!(
         out.status.code(),
@@ -78,7 +68,7 @@ fn the_shipped_urdf_validates() {
 #[test]
 fn a_wrong_thigh_mass_fails_m_and_g() {
     let p = common::model().params;
-    let dir = tmp("wrong");
+    let dir = common::tmp("wrong");
     let params = dir.join("params.toml");
     std::fs::write(
         &params,
@@ -168,7 +158,7 @@ fn bad_validate_input_exits_2() {
     let out = testbed(&["validate", "--tolerance", "gravty=0.1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("gravty"));
-    let dir = tmp("bad");
+    let dir = common::tmp("bad");
     let params = dir.join("p.toml");
     std::fs::write(&params, "m1 = 1\n").unwrap();
     let out = testbed(&["validate", "--params", params.to_str().unwrap()]);
@@ -178,7 +168,7 @@ fn bad_validate_input_exits_2() {
 
 #[test]
 fn a_zero_torque_scenario_swings_from_its_initial_state() {
-    let dir = tmp("zero");
+    let dir = common::tmp("zero");
     let sc = dir.join("swing.toml");
     std::fs::write(
         &sc,

@@ -1,13 +1,14 @@
 //! Two-link parameters (paper notation) and joint limits.
 
 use nalgebra::Vector2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Parameters of the two-link model, eq. (3)-(5). SI units.
 ///
 /// `i1`, `i2` are the links' moments of inertia about their own centre of
 /// mass, about the joint axis (kg·m²).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TwoLinkParams {
     /// Thigh mass m1, kg.
     pub m1: f64,
@@ -25,8 +26,13 @@ pub struct TwoLinkParams {
     pub i1: f64,
     /// Shank inertia about its centre of mass I2, kg·m².
     pub i2: f64,
-    /// Gravity, m/s².
+    /// Gravity, m/s² (default 9.81 when read from a file).
+    #[serde(default = "default_gravity")]
     pub g: f64,
+}
+
+fn default_gravity() -> f64 {
+    super::GRAVITY
 }
 
 impl TwoLinkParams {

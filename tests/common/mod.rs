@@ -33,3 +33,11 @@ pub fn scenario(name: &str) -> Scenario {
 pub fn run(sc: &Scenario, controllers: &[ControllerKind]) -> Vec<RunResult> {
     run_scenario(sc, &model(), &reference(sc), controllers).expect("run does not diverge")
 }
+
+/// A fresh, empty temporary directory for one test.
+pub fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("exo-testbed-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

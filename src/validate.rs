@@ -252,6 +252,11 @@ impl Report {
                 c.what
             );
         }
+        let (a, r) = (self.closed_loop_rmse_analytic, self.closed_loop_rmse_rapier);
+        s += &format!(
+            "closed loop, TSC-LADRC at load I, RMSE hip/knee: analytic {:.6}/{:.6} rad, rapier {:.6}/{:.6} rad\n",
+            a[0], a[1], r[0], r[1]
+        );
         s
     }
 }

@@ -17,8 +17,7 @@ use crate::error::Error;
 use crate::experiment::run_scenario;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
 use crate::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, AnkleSpec, ContactSpec, Disturbances,
-    PairedSinusoid, RapierPlant, RapierPlantConfig,
+    Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, RapierPlant, RapierPlantConfig,
 };
 use crate::scenario::{PlantKind, Scenario};
 
@@ -261,13 +260,6 @@ impl Report {
     }
 }
 
-fn quiet() -> Disturbances {
-    Disturbances {
-        interaction: PairedSinusoid::ZERO,
-        load: PairedSinusoid::ZERO,
-    }
-}
-
 /// Rapier substeps per 1 ms step in the comparison. With 1 (the testbed's
 /// default) the first-order integrator's phase drift makes the energetic
 /// 2 s passive swing differ by 0.015 rad; 4 brings it to the value in the
@@ -295,26 +287,9 @@ fn rapier_plant(
     dt: f64,
     initial: (Vector2<f64>, Vector2<f64>),
 ) -> Result<RapierPlant, Error> {
-    let bare = bare_model(model);
     Ok(RapierPlant::new(RapierPlantConfig {
-        model: bare,
-        mass_scale: [1.0, 1.0],
-        inertia_scale: [1.0, 1.0],
-        physics_dt: dt,
         solver_iterations: SUBSTEPS,
-        disturbances: quiet(),
-        friction: Default::default(),
-        sensor: Default::default(),
-        initial,
-        ankle: AnkleSpec {
-            locked: true,
-            ..Default::default()
-        },
-        human: None,
-        contact: ContactSpec {
-            enabled: false,
-            ..Default::default()
-        },
+        ..RapierPlantConfig::bare_exo(bare_model(model), dt, initial)
     })?)
 }
 
@@ -495,7 +470,7 @@ fn open_loop(
         params: *params,
         limits: model.limits,
         physics_dt: 1e-3,
-        disturbances: quiet(),
+        disturbances: Disturbances::NONE,
         friction: Default::default(),
         sensor: Default::default(),
         initial,

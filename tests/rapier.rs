@@ -9,8 +9,8 @@ use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
 use exo_testbed::experiment::RunResult;
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, AnkleSpec, Attachment, Disturbances, HumanSpec,
-    PairedSinusoid, RapierPlant, RapierPlantConfig,
+    Actuator, AnalyticPlant, AnalyticPlantConfig, Attachment, Disturbances, HumanSpec, RapierPlant,
+    RapierPlantConfig,
 };
 use exo_testbed::scenario::{PlantKind, Scenario};
 use nalgebra::Vector2;
@@ -32,30 +32,10 @@ fn rmse(r: &RunResult) -> [f64; 2] {
     r.metrics.joints.map(|j| j.rmse)
 }
 
-fn quiet() -> Disturbances {
-    Disturbances {
-        interaction: PairedSinusoid::ZERO,
-        load: PairedSinusoid::ZERO,
-    }
-}
-
 fn bare_rapier(initial: (Vector2<f64>, Vector2<f64>)) -> RapierPlant {
     RapierPlant::new(RapierPlantConfig {
-        model: common::model(),
-        mass_scale: [1.0, 1.0],
-        inertia_scale: [1.0, 1.0],
-        physics_dt: 1e-3,
         solver_iterations: 4,
-        disturbances: quiet(),
-        friction: Default::default(),
-        sensor: Default::default(),
-        initial,
-        ankle: AnkleSpec {
-            locked: true,
-            ..Default::default()
-        },
-        human: None,
-        contact: Default::default(),
+        ..RapierPlantConfig::bare_exo(common::model(), 1e-3, initial)
     })
     .unwrap()
 }
@@ -72,7 +52,7 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
             params: model.params,
             limits: model.limits,
             physics_dt: 1e-3,
-            disturbances: quiet(),
+            disturbances: Disturbances::NONE,
             friction: Default::default(),
             sensor: Default::default(),
             initial,

@@ -125,6 +125,12 @@ impl Disturbances {
         frequency_hz: 0.1,
     };
 
+    /// Neither τHR nor a load.
+    pub const NONE: Self = Self {
+        interaction: PairedSinusoid::ZERO,
+        load: PairedSinusoid::ZERO,
+    };
+
     /// τHR + τL at `t`.
     #[inline]
     pub fn total(&self, t: f64) -> Vector2<f64> {

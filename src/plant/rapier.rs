@@ -101,6 +101,35 @@ pub struct RapierPlantConfig {
     pub contact: ContactSpec,
 }
 
+impl RapierPlantConfig {
+    /// The bare exo as the two-link model sees it: nominal masses, ankle
+    /// locked, no disturbances, friction, noise, subject or ground, one
+    /// substep per step of `physics_dt` (s).
+    pub fn bare_exo(
+        model: ExoModel,
+        physics_dt: f64,
+        initial: (Vector2<f64>, Vector2<f64>),
+    ) -> Self {
+        Self {
+            model,
+            mass_scale: [1.0, 1.0],
+            inertia_scale: [1.0, 1.0],
+            physics_dt,
+            solver_iterations: 1,
+            disturbances: Disturbances::NONE,
+            friction: Friction::default(),
+            sensor: SensorConfig::default(),
+            initial,
+            ankle: AnkleSpec {
+                locked: true,
+                ..AnkleSpec::default()
+            },
+            human: None,
+            contact: ContactSpec::default(),
+        }
+    }
+}
+
 /// A strap: a human segment body held to an exo link by a spring-damper in
 /// the sagittal plane (x, z and rotation about the joint axis).
 #[derive(Debug, Clone)]

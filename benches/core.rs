@@ -58,6 +58,7 @@ fn benches(c: &mut Criterion) {
         friction: Friction::default(),
         sensor: Default::default(),
         initial: (Vector2::new(0.3, -0.5), Vector2::new(0.1, -0.2)),
+        kinematics: None,
     });
     exo_testbed::plant::Actuator::command(&mut plant, Vector2::new(8.0, 3.0));
     // 1000 steps (1 s) from the same start each time, so the leg swings as a

@@ -38,7 +38,7 @@ fn benches(c: &mut Criterion) {
                     let start = Instant::now();
                     let mut k = 0u64;
                     while done < iters && k < 30_000 {
-                        if k % 10 == 0 {
+                        if k.is_multiple_of(10) {
                             let m = plant.measure();
                             let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
                             plant.command(tau);

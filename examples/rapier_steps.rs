@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
     let start = std::time::Instant::now();
     for k in 0..n {
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             let m = plant.measure();
             let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
             plant.command(tau);

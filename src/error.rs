@@ -5,6 +5,7 @@ use thiserror::Error;
 use crate::control::ControllerKind;
 use crate::model::ModelError;
 use crate::plant::PlantError;
+use crate::record::RecordError;
 use crate::reference::ReferenceError;
 use crate::scenario::ScenarioError;
 
@@ -28,6 +29,9 @@ pub enum Error {
         /// What happened.
         error: PlantError,
     },
+    /// A recording could not be written, or a file to inspect is not one.
+    #[error(transparent)]
+    Record(#[from] RecordError),
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),
@@ -47,7 +51,11 @@ impl Error {
     pub fn is_input_error(&self) -> bool {
         matches!(
             self,
-            Error::Model(_) | Error::Reference(_) | Error::Scenario(_) | Error::Usage(_)
+            Error::Model(_)
+                | Error::Reference(_)
+                | Error::Scenario(_)
+                | Error::Usage(_)
+                | Error::Record(RecordError::Decode { .. } | RecordError::Read { .. })
         )
     }
 }

@@ -6,7 +6,7 @@ use nalgebra::Vector2;
 use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc, ZeroTorque};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::model::{ExoModel, TwoLinkParams};
+use crate::model::{BodyPose, ExoModel, LinkChain, TwoLinkParams};
 use crate::plant::{
     winter_segments, Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, PlantError,
     RapierPlant, RapierPlantConfig,
@@ -35,6 +35,12 @@ pub struct Trace {
     pub tau_hr: Vec<[f64; 2]>,
     /// Normal force of the ground on the foot, N.
     pub foot_force: Vec<f64>,
+    /// Every `pose_every`-th sample's body poses ([`Actuator::body_poses`]),
+    /// from sample 0: `poses[j]` is at `t[j * pose_every]`. Empty unless
+    /// asked for ([`run_loop_with_poses`]).
+    pub poses: Vec<Vec<BodyPose>>,
+    /// The decimation of `poses` (0: none taken).
+    pub pose_every: usize,
 }
 
 /// Runs `controller` on `plant` for `duration` s at sample time `h`:
@@ -45,6 +51,19 @@ pub fn run_loop(
     reference: &GaitReference,
     h: f64,
     duration: f64,
+) -> Result<Trace, PlantError> {
+    run_loop_with_poses(plant, controller, reference, h, duration, 0)
+}
+
+/// [`run_loop`], also taking the plant's body poses at every
+/// `pose_every`-th sample (0: never), at the time of the measurement.
+pub fn run_loop_with_poses(
+    plant: &mut dyn Actuator,
+    controller: &mut dyn Controller,
+    reference: &GaitReference,
+    h: f64,
+    duration: f64,
+    pose_every: usize,
 ) -> Result<Trace, PlantError> {
     let n = (duration / h).round() as usize;
     let mut tr = Trace {
@@ -57,9 +76,14 @@ pub fn run_loop(
         dhat: Vec::with_capacity(n),
         tau_hr: Vec::with_capacity(n),
         foot_force: Vec::with_capacity(n),
+        poses: Vec::new(),
+        pose_every,
     };
     controller.reset();
-    for _ in 0..n {
+    for k in 0..n {
+        if pose_every > 0 && k.is_multiple_of(pose_every) {
+            tr.poses.push(plant.body_poses());
+        }
         let m = plant.measure();
         let r = reference.sample(m.t);
         let tau = controller.update(m.t, &r, &m);
@@ -166,6 +190,7 @@ pub fn build_plant(
             friction: sc.plant.friction,
             sensor: sc.sensors,
             initial,
+            kinematics: Some(LinkChain::from_robot(&model.robot)),
         })),
         PlantKind::Rapier => Box::new(RapierPlant::new(RapierPlantConfig {
             model: model.clone(),
@@ -191,17 +216,30 @@ pub fn run_scenario(
     reference: &GaitReference,
     controllers: &[ControllerKind],
 ) -> Result<Vec<RunResult>, Error> {
+    run_scenario_with_poses(sc, model, reference, controllers, 0)
+}
+
+/// [`run_scenario`], with body poses every `pose_every`-th sample (for
+/// recordings; 0: none).
+pub fn run_scenario_with_poses(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controllers: &[ControllerKind],
+    pose_every: usize,
+) -> Result<Vec<RunResult>, Error> {
     controllers
         .iter()
         .map(|&kind| {
             let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model);
-            let trace = run_loop(
+            let trace = run_loop_with_poses(
                 plant.as_mut(),
                 ctrl.as_mut(),
                 reference,
                 sc.time.sample_time,
                 reference.duration(),
+                pose_every,
             )
             .map_err(|e| Error::from((kind, e)))?;
             let metrics = RunMetrics::of(&trace, sc.time.settle_window);

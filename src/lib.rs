@@ -7,7 +7,8 @@
 //! (gait trajectories) → [`control`] (controllers and observers) →
 //! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
 //! [`experiment`] (the one control loop) from a [`scenario`], scored by
-//! [`metrics`] and written by [`report`].
+//! [`metrics`], written by [`report`] and recorded for the Rerun viewer by
+//! [`record`].
 
 pub mod control;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod metrics;
 pub mod model;
 pub mod plant;
 pub mod plot;
+pub mod record;
 pub mod reference;
 pub mod report;
 pub mod scenario;

@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::run_scenario;
+use exo_testbed::experiment::run_scenario_with_poses;
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::LoadCase;
+use exo_testbed::record::{record_every, write_run, RunRecording};
 use exo_testbed::report::{table, write_outputs, Summary};
 use exo_testbed::scenario::{PlantKind, Scenario};
 use exo_testbed::validate::{params_from_file, Tolerances};
@@ -31,6 +32,20 @@ enum Command {
     /// of the same URDF. Exit code 0: all checks pass; 1: a check failed;
     /// 2: bad input.
     Validate(ValidateArgs),
+    /// Read a `.rrd` recording back with rerun's decoder and print its ids,
+    /// entities, time range and stored run summary. Exit code 2: the file
+    /// is not a complete recording.
+    Inspect(InspectArgs),
+}
+
+#[derive(clap::Args)]
+struct InspectArgs {
+    /// The recording.
+    #[arg(value_name = "FILE.rrd")]
+    file: PathBuf,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -79,9 +94,21 @@ struct RunArgs {
     /// the shipped data/normal_gait.mot].
     #[arg(long, value_name = "FILE")]
     reference: Option<PathBuf>,
-    /// Write DIR/summary.json and DIR/run-<controller>.csv.
+    /// Write DIR/summary.json, DIR/run-<controller>.csv and (unless
+    /// --no-record or --record) DIR/run-<controller>.rrd.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Write the Rerun recording to FILE.rrd; with several controllers,
+    /// FILE-<controller>.rrd for each.
+    #[arg(long, value_name = "FILE.rrd", conflicts_with = "no_record")]
+    record: Option<PathBuf>,
+    /// Write no recording.
+    #[arg(long)]
+    no_record: bool,
+    /// Samples per second of simulated time in the recording; must divide
+    /// the control rate [default: 100].
+    #[arg(long, value_name = "HZ")]
+    record_hz: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -99,6 +126,7 @@ fn main() -> ExitCode {
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(args) => run(args).map(|()| true),
         Command::Validate(args) => validate(args),
+        Command::Inspect(args) => inspect(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -144,8 +172,20 @@ fn run(args: RunArgs) -> Result<(), Error> {
         None => ExoModel::embedded()?,
     };
     let (recording, reference) = sc.load_reference(args.reference.as_deref())?;
+    let rrd_paths = recording_paths(&args, &controllers)?;
+    let every = if rrd_paths.is_empty() && args.record_hz.is_none() {
+        0
+    } else {
+        record_every(sc.time.sample_time, args.record_hz.unwrap_or(100.0)).map_err(Error::Usage)?
+    };
 
-    let runs = run_scenario(&sc, &model, &reference, &controllers)?;
+    let runs = run_scenario_with_poses(
+        &sc,
+        &model,
+        &reference,
+        &controllers,
+        if rrd_paths.is_empty() { 0 } else { every },
+    )?;
 
     let p = &model.params;
     println!(
@@ -191,6 +231,82 @@ fn run(args: RunArgs) -> Result<(), Error> {
             dir.display(),
             runs.len()
         );
+    }
+    if !rrd_paths.is_empty() {
+        let ctx = RunRecording {
+            model: &model,
+            scenario: &sc,
+            every,
+        };
+        for (run, path) in runs.iter().zip(&rrd_paths) {
+            let summary = Summary::new(
+                &sc.name,
+                sc.plant.kind.name(),
+                sc.disturbance.load.name(),
+                std::slice::from_ref(run),
+            );
+            let json = serde_json::to_string_pretty(&summary).expect("summary is plain data");
+            write_run(path, &ctx, run, &json)?;
+            let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            println!(
+                "wrote {} ({:.1} kB, {} Hz); open it with: rerun {}",
+                path.display(),
+                bytes as f64 / 1e3,
+                1.0 / (sc.time.sample_time * every as f64),
+                path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Where `testbed run` writes its recordings, one per controller:
+/// `--record FILE.rrd` (FILE-<controller>.rrd for several), else
+/// `--out DIR` as DIR/run-<controller>.rrd, else none.
+fn recording_paths(args: &RunArgs, controllers: &[ControllerKind]) -> Result<Vec<PathBuf>, Error> {
+    if args.no_record {
+        return Ok(vec![]);
+    }
+    if let Some(file) = &args.record {
+        let parent = file.parent().filter(|p| !p.as_os_str().is_empty());
+        if let Some(dir) = parent.filter(|p| !p.is_dir()) {
+            return Err(Error::Usage(format!(
+                "--record {}: directory {} does not exist",
+                file.display(),
+                dir.display()
+            )));
+        }
+        if controllers.len() == 1 {
+            return Ok(vec![file.clone()]);
+        }
+        let stem = file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        return Ok(controllers
+            .iter()
+            .map(|c| file.with_file_name(format!("{stem}-{}.rrd", c.name())))
+            .collect());
+    }
+    Ok(match &args.out {
+        Some(dir) => controllers
+            .iter()
+            .map(|c| dir.join(format!("run-{}.rrd", c.name())))
+            .collect(),
+        None => vec![],
+    })
+}
+
+/// `testbed inspect`.
+fn inspect(args: InspectArgs) -> Result<(), Error> {
+    let report = exo_testbed::record::inspect(&args.file)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("inspection is plain data")
+        );
+    } else {
+        print!("{}", report.table());
     }
     Ok(())
 }

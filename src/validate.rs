@@ -474,6 +474,7 @@ fn open_loop(
         friction: Default::default(),
         sensor: Default::default(),
         initial,
+        kinematics: None,
     });
     let mut rapier = rapier_plant(model, 1e-3, initial)?;
     let mut tr = Trajectory::default();
@@ -481,9 +482,9 @@ fn open_loop(
         controller: "validate",
         error: e,
     };
-    for k in 0..=2000 {
+    for k in 0..=2000u32 {
         let t = k as f64 * 1e-3;
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             tr.t.push(t);
             tr.analytic.push(analytic.state().0.into());
             tr.rapier.push(rapier.state().0.into());

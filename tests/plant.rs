@@ -48,6 +48,7 @@ fn joint_friction_dissipates_a_passive_swing() {
             friction,
             sensor: Default::default(),
             initial: (Vector2::new(0.5, -0.5), Vector2::zeros()),
+            kinematics: None,
         });
         p.advance(3.0).unwrap();
         let (q, v) = p.state();
@@ -96,6 +97,7 @@ fn rk4_converges_at_fourth_order() {
             friction: Default::default(),
             sensor: Default::default(),
             initial: (Vector2::new(0.4, -0.8), Vector2::new(0.0, 1.0)),
+            kinematics: None,
         });
         p.command(Vector2::new(5.0, -2.0));
         p.advance(0.5).unwrap();

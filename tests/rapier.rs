@@ -56,6 +56,7 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
             friction: Default::default(),
             sensor: Default::default(),
             initial,
+            kinematics: None,
         }))
     };
     let rapier = || -> Box<dyn Actuator> { Box::new(bare_rapier(initial)) };

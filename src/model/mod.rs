@@ -14,11 +14,14 @@
 //! the paper's eq. (5) uses.
 
 mod dynamics;
+mod kinematics;
 mod params;
 mod urdf;
 
 pub use dynamics::Dynamics;
+pub use kinematics::{BodyPose, LinkChain};
 pub use params::{saturate, JointLimits, TwoLinkParams};
+pub(crate) use urdf::iso as urdf_pose;
 pub use urdf::{AnkleInfo, ExoModel, ModelError, EMBEDDED_URDF};
 
 /// Standard gravity, m/s².

@@ -119,7 +119,7 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+pub(crate) fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     let rot = Rotation3::from_euler_angles(pose.rpy[0], pose.rpy[1], pose.rpy[2]);
     Isometry3::from_parts(
         Translation3::new(pose.xyz[0], pose.xyz[1], pose.xyz[2]),

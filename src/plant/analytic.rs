@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::disturbance::Phasor;
 use super::{Actuator, Disturbances, Measurement, PlantError, SensorConfig, SensorModel};
-use crate::model::{Dynamics, JointLimits, TwoLinkParams};
+use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
 
 /// Joint friction f(θ̇) = viscous·θ̇ + coulomb·tanh(θ̇ / 0.01 rad/s), N·m.
 /// The tanh keeps RK4 smooth through θ̇ = 0.
@@ -46,6 +46,9 @@ pub struct AnalyticPlantConfig {
     pub sensor: SensorConfig,
     /// Initial angles, rad, and velocities, rad/s.
     pub initial: (Vector2<f64>, Vector2<f64>),
+    /// The URDF's link tree, for [`Actuator::body_poses`] (hip and knee at
+    /// the true angles, every other joint at 0); None reports no bodies.
+    pub kinematics: Option<LinkChain>,
 }
 
 /// Two-link plant, RK4 at `physics_dt`, torque held between commands.
@@ -193,6 +196,17 @@ impl Actuator for AnalyticPlant {
             self.check()?;
         }
         Ok(())
+    }
+
+    fn body_poses(&self) -> Vec<BodyPose> {
+        let q = self.theta;
+        self.cfg.kinematics.as_ref().map_or_else(Vec::new, |k| {
+            k.body_poses(|joint| match joint {
+                "hip" => q[0],
+                "knee" => q[1],
+                _ => 0.0,
+            })
+        })
     }
 }
 

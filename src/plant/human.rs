@@ -79,6 +79,16 @@ pub struct Segment {
     pub exo_link: usize,
 }
 
+impl Segment {
+    /// Radius of a cylinder of tissue density (1050 kg/m³) with the
+    /// segment's mass and length, m: the segment's drawn size (thigh 0.066,
+    /// shank 0.045, foot 0.032 m for the default subject). Not used by the
+    /// physics, whose mass properties come from Winter's table.
+    pub fn radius(&self) -> f64 {
+        (self.mass / (1050.0 * std::f64::consts::PI * self.length)).sqrt()
+    }
+}
+
 /// Winter's thigh, leg (shank) and foot for a subject of `mass_kg` and
 /// `height_m`, placed on the exo links: the thigh and shank hang from the
 /// exo's hip and knee axes, the foot lies forward of the ankle.

@@ -13,10 +13,12 @@ mod sensor;
 use nalgebra::Vector2;
 use thiserror::Error;
 
+use crate::model::BodyPose;
+
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig, Friction};
 pub use disturbance::{Disturbances, LoadCase, PairedSinusoid};
 pub use human::{winter_segments, Attachment, HumanSpec, Segment};
-pub use rapier::{AnkleSpec, ContactSpec, RapierPlant, RapierPlantConfig};
+pub use rapier::{AnkleSpec, ContactSpec, RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
 pub use sensor::{SensorConfig, SensorModel};
 
 /// What a plant reports at one control sample.
@@ -93,4 +95,11 @@ pub trait Actuator {
     fn command(&mut self, tau: Vector2<f64>);
     /// Advances by one control period (s).
     fn advance(&mut self, period: f64) -> Result<(), PlantError>;
+    /// World poses of the backend's bodies at the current time, for
+    /// recordings ([`BodyPose`] names: `exo/<urdf link>`, `human/<segment>`,
+    /// `ground`). Backends that cannot see their bodies (a rig without
+    /// motion capture) return none, the default.
+    fn body_poses(&self) -> Vec<BodyPose> {
+        Vec::new()
+    }
 }

@@ -4,14 +4,14 @@
 //! Physics is rapier's f32; everything at this module's boundary is f64.
 //! Frames as in the URDF: x forward, y left, z up, gravity −z.
 
-use ::nalgebra::Vector2;
+use ::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
 
 use super::human::{winter_segments, Attachment, HumanSpec, Segment};
 use super::{Actuator, Disturbances, Friction, Measurement, PlantError, SensorConfig, SensorModel};
-use crate::model::{ExoModel, JointLimits, ModelError, GRAVITY};
+use crate::model::{BodyPose, ExoModel, JointLimits, ModelError, GRAVITY};
 
 /// `[ankle]`: the passive ankle's spring (rapier's per-DoF multibody joint
 /// spring) or a lock.
@@ -71,6 +71,10 @@ impl Default for ContactSpec {
         }
     }
 }
+
+/// Half extents of the ground (treadmill deck) box, m: its top face is at
+/// `[contact] ground_height`.
+pub const GROUND_HALF_EXTENTS: [f64; 3] = [1.0, 0.5, 0.05];
 
 /// Everything the rapier plant needs.
 #[derive(Debug, Clone)]
@@ -134,6 +138,8 @@ impl RapierPlantConfig {
 /// the sagittal plane (x, z and rotation about the joint axis).
 #[derive(Debug, Clone)]
 struct Strap {
+    /// Segment name ("thigh", "shank", "foot").
+    name: &'static str,
     human: RigidBodyHandle,
     exo: RigidBodyHandle,
     /// Exo link index: 0 thigh, 1 shank, 2 foot.
@@ -158,6 +164,12 @@ pub struct RapierPlant {
     /// The compliant deck's body and its spring (rest top height, k, c).
     deck: Option<(RigidBodyHandle, f64, f64, f64)>,
     straps: Vec<Strap>,
+    /// Every URDF link's body, by link name (for [`Actuator::body_poses`]).
+    link_bodies: Vec<(String, RigidBodyHandle)>,
+    /// `rigid` segments: (name, exo link body, centre of mass in its frame).
+    rigid_segments: Vec<(&'static str, RigidBodyHandle, Vector)>,
+    /// The ground (deck) body.
+    ground_body: Option<RigidBodyHandle>,
     /// World joint axis (normal to the sagittal plane).
     axis: Vector,
     limits: JointLimits,
@@ -349,19 +361,29 @@ impl RapierPlant {
             v(a[0], a[1], a[2])
         };
         let mut straps = vec![];
+        let mut rigid_segments = vec![];
         if let Some(h) = cfg.human {
             for seg in winter_segments(h.mass_kg, h.height_m) {
                 let exo = exo_bodies[seg.exo_link];
                 match h.attach {
-                    Attachment::Rigid => add_rigid_segment(&mut world, exo, &seg),
+                    Attachment::Rigid => {
+                        add_rigid_segment(&mut world, exo, &seg);
+                        rigid_segments.push((
+                            seg.name,
+                            exo,
+                            v(seg.com_forward, 0.0, -seg.com_depth),
+                        ));
+                    }
                     Attachment::Strap => straps.push(add_strap_segment(&mut world, exo, &seg, h)),
                 }
             }
         }
         let mut deck = None;
+        let mut ground_body = None;
         let ground_collider = cfg.contact.enabled.then(|| {
             let c = &cfg.contact;
-            let centre = v(0.0, 0.0, c.ground_height - 0.05);
+            let [hx, hy, hz] = GROUND_HALF_EXTENTS;
+            let centre = v(0.0, 0.0, c.ground_height - hz);
             let builder = if c.deck_stiffness > 0.0 {
                 RigidBodyBuilder::dynamic()
                     .translation(centre)
@@ -373,14 +395,15 @@ impl RapierPlant {
                 RigidBodyBuilder::fixed().translation(centre)
             };
             let ground = world.bodies.insert(builder);
-            let collider = ColliderBuilder::cuboid(1.0, 0.5, 0.05)
+            ground_body = Some(ground);
+            let collider = ColliderBuilder::cuboid(hx as Real, hy as Real, hz as Real)
                 .friction(c.friction as Real)
                 .mass(c.deck_mass.max(0.1) as Real)
                 .build();
             if c.deck_stiffness > 0.0 {
                 deck = Some((
                     ground,
-                    c.ground_height - 0.05,
+                    c.ground_height - hz,
                     c.deck_stiffness,
                     c.deck_damping,
                 ));
@@ -400,6 +423,13 @@ impl RapierPlant {
             ground_collider,
             deck,
             straps,
+            link_bodies: link_names
+                .iter()
+                .zip(&handles.links)
+                .map(|(n, l)| (n.clone(), l.body))
+                .collect(),
+            rigid_segments,
+            ground_body,
             axis,
             limits: model.limits,
             disturbances: cfg.disturbances,
@@ -717,6 +747,7 @@ fn add_strap_segment(
         .build();
     let h = world.bodies.insert(body);
     Strap {
+        name: seg.name,
         human: h,
         exo,
         exo_link: seg.exo_link,
@@ -758,4 +789,43 @@ impl Actuator for RapierPlant {
         }
         Ok(())
     }
+
+    fn body_poses(&self) -> Vec<BodyPose> {
+        let pose = |h: RigidBodyHandle| self.world.bodies.get(h).map(|b| f64_pose(b.position()));
+        let mut out = Vec::with_capacity(self.link_bodies.len() + 4);
+        for (name, h) in &self.link_bodies {
+            out.extend(pose(*h).map(|pose| BodyPose {
+                name: format!("exo/{name}"),
+                pose,
+            }));
+        }
+        for (name, exo, com) in &self.rigid_segments {
+            out.extend(pose(*exo).map(|p| BodyPose {
+                name: format!("human/{name}"),
+                pose: p * Translation3::new(com.x as f64, com.y as f64, com.z as f64),
+            }));
+        }
+        for s in &self.straps {
+            out.extend(pose(s.human).map(|pose| BodyPose {
+                name: format!("human/{}", s.name),
+                pose,
+            }));
+        }
+        out.extend(self.ground_body.and_then(pose).map(|pose| BodyPose {
+            name: "ground".into(),
+            pose,
+        }));
+        out
+    }
+}
+
+/// A rapier (f32) pose as an f64 isometry.
+fn f64_pose(p: &Pose) -> Isometry3<f64> {
+    let (t, r) = (p.translation, p.rotation);
+    Isometry3::from_parts(
+        Translation3::new(t.x as f64, t.y as f64, t.z as f64),
+        UnitQuaternion::new_normalize(Quaternion::new(
+            r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+        )),
+    )
 }

@@ -1,0 +1,70 @@
+//! Rerun recordings: every run as an offscreen `.rrd` file (3D scene and
+//! time series), and `testbed inspect`, which reads one back with rerun's
+//! own decoder.
+//!
+//! One recording per controller. Application id [`APPLICATION_ID`]; the
+//! entity paths are the constants below (also in the README). Frames: the
+//! URDF world frame, x forward, y left, z up, metres; times on the
+//! [`TIMELINE`] timeline in seconds of simulated time.
+
+mod inspect;
+mod scene;
+mod write;
+
+use thiserror::Error;
+
+pub use inspect::{inspect, EntitySummary, Inspection};
+pub use write::{record_every, write_run, RunRecording};
+
+/// The application id of every recording.
+pub const APPLICATION_ID: &str = "exo-testbed";
+/// The timeline of all temporal data: simulated time, s.
+pub const TIMELINE: &str = "sim_time";
+/// Root of the 3D scene (view coordinates: right-handed, z up).
+pub const WORLD: &str = "world";
+/// Static text documents: `info/scenario` (TOML), `info/controller`
+/// (TOML), `info/summary` (JSON, the `summary.json` schema).
+pub const INFO_SCENARIO: &str = "info/scenario";
+/// The controller's gains and nominal model, TOML.
+pub const INFO_CONTROLLER: &str = "info/controller";
+/// The run's summary, JSON with the `summary.json` schema.
+pub const INFO_SUMMARY: &str = "info/summary";
+/// Foot contact: the normal force as a 3D arrow at the sole.
+pub const FOOT_FORCE_ARROW: &str = "world/foot_force";
+/// Foot contact: the normal force, N, as a scalar.
+pub const FOOT_FORCE_SCALAR: &str = "contact/foot_normal_force";
+/// Length of the foot-force arrow per newton, m/N.
+pub const ARROW_M_PER_N: f64 = 0.01;
+/// Per-joint scalar series, under `joints/<hip|knee>/`.
+pub const JOINT_SERIES: [&str; 5] = ["angle/reference", "angle/measured", "error", "torque", "z3"];
+/// The driven joints' names in entity paths.
+pub const JOINTS: [&str; 2] = ["hip", "knee"];
+
+/// Why a recording could not be written or read.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The file is not a (complete) rerun recording.
+    #[error("{path}: not a readable rerun recording: {message}")]
+    Decode {
+        /// File path.
+        path: String,
+        /// What the decoder said.
+        message: String,
+    },
+    /// The file could not be opened.
+    #[error("{path}: cannot read: {error}")]
+    Read {
+        /// File path.
+        path: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// Rerun could not create or write the recording.
+    #[error("{path}: cannot write the recording: {message}")]
+    Write {
+        /// File path.
+        path: String,
+        /// What rerun said.
+        message: String,
+    },
+}

@@ -1,0 +1,214 @@
+//! The static 3D scene: the exo links' URDF shapes with their colours, the
+//! subject's segments and the ground, each under its body's entity so that
+//! the body's transform on the timeline moves it.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use rerun::components::FillMode;
+use rerun::{
+    Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, Quaternion, RecordingStream,
+    RecordingStreamResult, ViewCoordinates,
+};
+
+use crate::model::ExoModel;
+use crate::plant::{winter_segments, GROUND_HALF_EXTENTS};
+use crate::scenario::{PlantKind, Scenario};
+
+const DEFAULT_COLOR: [f64; 4] = [0.6, 0.6, 0.6, 1.0];
+const HUMAN_RGBA: [f64; 4] = [0.88, 0.67, 0.55, 0.6];
+const GROUND_RGBA: [f64; 4] = [0.35, 0.43, 0.35, 1.0];
+
+fn f32x3(v: Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> Quaternion {
+    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+fn color(rgba: [f64; 4]) -> Color {
+    let c = |x: f64| (x.clamp(0.0, 1.0) * 255.0).round() as u8;
+    Color::from_unmultiplied_rgba(c(rgba[0]), c(rgba[1]), c(rgba[2]), c(rgba[3]))
+}
+
+/// The colour of a `<visual>`: its own `<material><color>`, else the named
+/// robot-level material's, else grey.
+fn visual_color(robot: &urdf_rs::Robot, material: Option<&urdf_rs::Material>) -> [f64; 4] {
+    let Some(m) = material else {
+        return DEFAULT_COLOR;
+    };
+    m.color
+        .as_ref()
+        .or_else(|| {
+            robot
+                .materials
+                .iter()
+                .find(|g| g.name == m.name)
+                .and_then(|g| g.color.as_ref())
+        })
+        .map(|c| [c.rgba[0], c.rgba[1], c.rgba[2], c.rgba[3]])
+        .unwrap_or(DEFAULT_COLOR)
+}
+
+/// Logs one URDF shape at `origin` in its link's frame. Meshes are not
+/// drawn (returns false).
+fn log_shape(
+    rec: &RecordingStream,
+    path: &str,
+    geometry: &urdf_rs::Geometry,
+    origin: &Isometry3<f64>,
+    rgba: [f64; 4],
+) -> RecordingStreamResult<bool> {
+    let c = f32x3(origin.translation.vector);
+    let q = quat(&origin.rotation);
+    let col = color(rgba);
+    match geometry {
+        urdf_rs::Geometry::Box { size } => rec.log_static(
+            path,
+            &Boxes3D::from_centers_and_half_sizes(
+                [c],
+                [[
+                    size[0] as f32 / 2.0,
+                    size[1] as f32 / 2.0,
+                    size[2] as f32 / 2.0,
+                ]],
+            )
+            .with_quaternions([q])
+            .with_colors([col])
+            .with_fill_mode(FillMode::Solid),
+        )?,
+        // URDF cylinders are centred on their origin along its z axis, as
+        // rerun's.
+        urdf_rs::Geometry::Cylinder { radius, length } => rec.log_static(
+            path,
+            &Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                .with_centers([c])
+                .with_quaternions([q])
+                .with_colors([col])
+                .with_fill_mode(FillMode::Solid),
+        )?,
+        // URDF capsules are centred too; rerun's start at the origin.
+        urdf_rs::Geometry::Capsule { radius, length } => {
+            let start = origin * Point3::new(0.0, 0.0, -length / 2.0);
+            rec.log_static(
+                path,
+                &Capsules3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                    .with_translations([f32x3(start.coords)])
+                    .with_quaternions([q])
+                    .with_colors([col])
+                    .with_fill_mode(FillMode::Solid),
+            )?
+        }
+        urdf_rs::Geometry::Sphere { radius } => rec.log_static(
+            path,
+            &Ellipsoids3D::from_centers_and_half_sizes([c], [[*radius as f32; 3]])
+                .with_colors([col])
+                .with_fill_mode(FillMode::Solid),
+        )?,
+        urdf_rs::Geometry::Mesh { .. } => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// Logs the static scene. Entity paths: `world` (view coordinates),
+/// `world/exo/<link>/visual_<i>` (the link's `<visual>` shapes, or its
+/// `<collision>` shapes when it has no visual), `world/human/<segment>/shape`
+/// and `world/ground/shape` (rapier plant only, when present).
+pub(super) fn log_scene(
+    rec: &RecordingStream,
+    model: &ExoModel,
+    sc: &Scenario,
+) -> RecordingStreamResult<()> {
+    rec.log_static(super::WORLD, &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    let robot = &model.robot;
+    for link in &robot.links {
+        let mut shapes: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose, [f64; 4])> = link
+            .visual
+            .iter()
+            .map(|v| {
+                (
+                    &v.geometry,
+                    &v.origin,
+                    visual_color(robot, v.material.as_ref()),
+                )
+            })
+            .collect();
+        if shapes.is_empty() {
+            shapes = link
+                .collision
+                .iter()
+                .map(|c| (&c.geometry, &c.origin, DEFAULT_COLOR))
+                .collect();
+        }
+        for (i, (g, o, rgba)) in shapes.into_iter().enumerate() {
+            let path = format!("{}/exo/{}/visual_{i}", super::WORLD, link.name);
+            log_shape(rec, &path, g, &crate::model::urdf_pose(o), rgba)?;
+        }
+    }
+    if sc.plant.kind != PlantKind::Rapier {
+        return Ok(());
+    }
+    if let Some(h) = sc.human {
+        for seg in winter_segments(h.mass_kg, h.height_m) {
+            // The segment body's origin is its centre of mass; thigh and
+            // shank hang along −z from their proximal joint, the foot lies
+            // along +x (heel to toe), centred on its centre of mass.
+            let (l, r) = (seg.length, seg.radius());
+            let len = (l - 2.0 * r).max(0.0) as f32;
+            let capsule = if seg.exo_link == 2 {
+                Capsules3D::from_lengths_and_radii([len], [r as f32])
+                    .with_translations([[(-l / 2.0 + r) as f32, 0.0, 0.0]])
+                    .with_quaternions([quat(&UnitQuaternion::from_axis_angle(
+                        &Vector3::y_axis(),
+                        std::f64::consts::FRAC_PI_2,
+                    ))])
+            } else {
+                Capsules3D::from_lengths_and_radii([len], [r as f32]).with_translations([[
+                    0.0,
+                    0.0,
+                    (seg.com_depth - l + r) as f32,
+                ]])
+            };
+            rec.log_static(
+                format!("{}/human/{}/shape", super::WORLD, seg.name),
+                &capsule
+                    .with_colors([color(HUMAN_RGBA)])
+                    .with_fill_mode(FillMode::Solid),
+            )?;
+        }
+    }
+    if sc.contact.enabled {
+        let [hx, hy, hz] = GROUND_HALF_EXTENTS.map(|x| x as f32);
+        rec.log_static(
+            format!("{}/ground/shape", super::WORLD),
+            &Boxes3D::from_half_sizes([[hx, hy, hz]])
+                .with_colors([color(GROUND_RGBA)])
+                .with_fill_mode(FillMode::Solid),
+        )?;
+    }
+    Ok(())
+}
+
+/// The sole's centre in the foot link's frame: the bottom face of the foot
+/// link's first box (collision, else visual), else the link origin. The
+/// foot link is the ankle joint's child. Returns (link name, point).
+pub(super) fn sole_point(model: &ExoModel) -> Option<(String, Point3<f64>)> {
+    let robot = &model.robot;
+    let foot = robot
+        .joints
+        .iter()
+        .find(|j| j.name == "ankle")
+        .map(|j| j.child.link.clone())?;
+    let link = robot.links.iter().find(|l| l.name == foot)?;
+    let boxes = link
+        .collision
+        .iter()
+        .map(|c| (&c.geometry, &c.origin))
+        .chain(link.visual.iter().map(|v| (&v.geometry, &v.origin)));
+    for (g, o) in boxes {
+        if let urdf_rs::Geometry::Box { size } = g {
+            let p = crate::model::urdf_pose(o) * Point3::new(0.0, 0.0, -size[2] / 2.0);
+            return Some((foot, p));
+        }
+    }
+    Some((foot, Point3::origin()))
+}

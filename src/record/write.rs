@@ -1,0 +1,288 @@
+//! Writing one run as a `.rrd` file with `RecordingStreamBuilder::save`:
+//! no viewer is spawned, nothing needs a display.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TextDocumentView,
+    TimeSeriesView, Vertical,
+};
+use rerun::components::MediaType;
+use rerun::{
+    Arrows3D, Color, Quaternion, RecordingStream, RecordingStreamBuilder, Scalars, TextDocument,
+    TimeColumn, Transform3D,
+};
+
+use super::{
+    RecordError, APPLICATION_ID, ARROW_M_PER_N, FOOT_FORCE_ARROW, FOOT_FORCE_SCALAR,
+    INFO_CONTROLLER, INFO_SCENARIO, INFO_SUMMARY, JOINTS, TIMELINE, WORLD,
+};
+use crate::control::ControllerKind;
+use crate::experiment::{nominal_params, RunResult};
+use crate::model::ExoModel;
+use crate::scenario::Scenario;
+
+/// What a recording needs besides the run itself.
+#[derive(Debug, Clone, Copy)]
+pub struct RunRecording<'a> {
+    /// The exoskeleton (URDF shapes, the foot's sole).
+    pub model: &'a ExoModel,
+    /// The scenario as run (after command-line overrides).
+    pub scenario: &'a Scenario,
+    /// Record every `every`-th control sample ([`record_every`]).
+    pub every: usize,
+}
+
+/// The decimation for a record rate of `record_hz` at control sample time
+/// `sample_time` (s): the control rate divided by the record rate, which
+/// must be a whole number ≥ 1 (poses and signals exist at control samples).
+pub fn record_every(sample_time: f64, record_hz: f64) -> Result<usize, String> {
+    let rate = 1.0 / sample_time;
+    if !(record_hz.is_finite() && record_hz > 0.0) {
+        return Err(format!(
+            "--record-hz {record_hz}: must be a positive number of samples per second"
+        ));
+    }
+    let ratio = rate / record_hz;
+    let k = ratio.round();
+    if k < 1.0 || (ratio - k).abs() > 1e-6 * k {
+        return Err(format!(
+            "--record-hz {record_hz}: must divide the control rate {rate} Hz (h = {sample_time} s) into a whole number of samples, e.g. {rate}, {} or {}",
+            rate / 2.0,
+            rate / 10.0
+        ));
+    }
+    Ok(k as usize)
+}
+
+/// The controller's gains and nominal model, as TOML.
+fn controller_toml(kind: ControllerKind, ctx: &RunRecording) -> String {
+    let sc = ctx.scenario;
+    let gains = match kind {
+        ControllerKind::TscLadrc => toml::Value::try_from(sc.tsc_ladrc),
+        ControllerKind::Tsc => toml::Value::try_from(sc.tsc),
+        ControllerKind::Pid => toml::Value::try_from(sc.pid),
+        ControllerKind::Zero => Ok(toml::Value::Table(toml::Table::new())),
+    };
+    let mut t = toml::Table::new();
+    t.insert("controller".into(), kind.name().into());
+    t.insert("sample_time".into(), sc.time.sample_time.into());
+    t.insert(
+        "effort_limits".into(),
+        toml::Value::try_from(ctx.model.limits.effort).unwrap_or(toml::Value::Array(vec![])),
+    );
+    if let Ok(g) = gains {
+        t.insert("gains".into(), g);
+    }
+    if let Ok(p) = toml::Value::try_from(nominal_params(sc, ctx.model)) {
+        t.insert("nominal_model".into(), p);
+    }
+    toml::to_string(&t).unwrap_or_default()
+}
+
+/// The viewer layout: the 3D scene beside the joint plots, with the text
+/// documents in a tab.
+fn blueprint(contact: bool, z3: bool) -> Blueprint {
+    let series =
+        |name: &str, paths: Vec<String>| TimeSeriesView::new(name).with_contents(paths).into();
+    let joint_paths = |leaf: &str| -> Vec<String> {
+        JOINTS
+            .iter()
+            .map(|j| format!("/joints/{j}/{leaf}"))
+            .collect()
+    };
+    let mut plots = vec![
+        series("hip angle (rad)", vec!["/joints/hip/angle/**".into()]),
+        series("knee angle (rad)", vec!["/joints/knee/angle/**".into()]),
+        series("error (rad)", joint_paths("error")),
+        series("torque (N·m)", joint_paths("torque")),
+    ];
+    if z3 {
+        plots.push(series("LESO z3 (rad/s²)", joint_paths("z3")));
+    }
+    if contact {
+        plots.push(series(
+            "foot normal force (N)",
+            vec![format!("/{FOOT_FORCE_SCALAR}")],
+        ));
+    }
+    let docs = Tabs::new([
+        TextDocumentView::new("summary")
+            .with_origin(format!("/{INFO_SUMMARY}"))
+            .into(),
+        TextDocumentView::new("scenario")
+            .with_origin(format!("/{INFO_SCENARIO}"))
+            .into(),
+        TextDocumentView::new("controller")
+            .with_origin(format!("/{INFO_CONTROLLER}"))
+            .into(),
+    ]);
+    Blueprint::new(
+        Horizontal::new([
+            Vertical::new([
+                Spatial3DView::new("3D")
+                    .with_origin(format!("/{WORLD}"))
+                    .into(),
+                docs.into(),
+            ])
+            .with_row_shares([3.0, 1.0])
+            .into(),
+            Vertical::new(plots).into(),
+        ])
+        .with_column_shares([1.0, 1.0]),
+    )
+}
+
+fn quat(q: &nalgebra::UnitQuaternion<f64>) -> Quaternion {
+    Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+/// Writes `run` to `path`. `summary_json` is stored as `info/summary`.
+pub fn write_run(
+    path: &Path,
+    ctx: &RunRecording,
+    run: &RunResult,
+    summary_json: &str,
+) -> Result<(), RecordError> {
+    let fail = |e: &dyn std::fmt::Display| RecordError::Write {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let sc = ctx.scenario;
+    let tr = &run.trace;
+    let rec = RecordingStreamBuilder::new(APPLICATION_ID)
+        .recording_name(format!("{} / {}", sc.name, run.controller.name()))
+        .save(path)
+        .map_err(|e| fail(&e))?;
+    let z3 = tr.dhat.iter().any(Option::is_some);
+    let contact = sc.contact.enabled;
+    blueprint(contact, z3)
+        .send(&rec, BlueprintActivation::default())
+        .map_err(|e| fail(&e))?;
+    log_static(&rec, ctx, run, summary_json).map_err(|e| fail(&e))?;
+    log_series(&rec, ctx, run).map_err(|e| fail(&e))?;
+    rec.flush_blocking().map_err(|e| fail(&e))?;
+    drop(rec);
+    Ok(())
+}
+
+fn log_static(
+    rec: &RecordingStream,
+    ctx: &RunRecording,
+    run: &RunResult,
+    summary_json: &str,
+) -> Result<(), Box<dyn std::error::Error>> {
+    super::scene::log_scene(rec, ctx.model, ctx.scenario)?;
+    let scenario_toml = toml::to_string(ctx.scenario)?;
+    let text = |s: String| TextDocument::new(s).with_media_type(MediaType::plain_text());
+    rec.log_static(INFO_SCENARIO, &text(scenario_toml))?;
+    rec.log_static(INFO_CONTROLLER, &text(controller_toml(run.controller, ctx)))?;
+    rec.log_static(INFO_SUMMARY, &text(summary_json.to_string()))?;
+    if ctx.scenario.contact.enabled {
+        rec.log_static(
+            FOOT_FORCE_ARROW,
+            &Arrows3D::update_fields().with_colors([Color::from_rgb(220, 40, 40)]),
+        )?;
+    }
+    Ok(())
+}
+
+fn log_series(
+    rec: &RecordingStream,
+    ctx: &RunRecording,
+    run: &RunResult,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let tr = &run.trace;
+    let every = ctx.every.max(1);
+    let idx: Vec<usize> = (0..tr.t.len()).step_by(every).collect();
+    let times: Vec<f64> = idx.iter().map(|&k| tr.t[k]).collect();
+    let time = || {
+        [TimeColumn::new_duration_secs(
+            TIMELINE,
+            times.iter().copied(),
+        )]
+    };
+    let scalar = |path: String, value: &dyn Fn(usize) -> f64| {
+        let values: Vec<f64> = idx.iter().map(|&k| value(k)).collect();
+        rec.send_columns(
+            path,
+            time(),
+            Scalars::new(values).columns_of_unit_batches()?,
+        )
+    };
+    for (j, name) in JOINTS.iter().enumerate() {
+        scalar(format!("joints/{name}/angle/reference"), &|k| {
+            tr.theta_r[k][j]
+        })?;
+        scalar(format!("joints/{name}/angle/measured"), &|k| tr.theta[k][j])?;
+        scalar(format!("joints/{name}/error"), &|k| tr.e[k][j])?;
+        scalar(format!("joints/{name}/torque"), &|k| tr.tau[k][j])?;
+        if tr.dhat.iter().any(Option::is_some) {
+            scalar(format!("joints/{name}/z3"), &|k| {
+                tr.dhat[k].map_or(f64::NAN, |d| d[j])
+            })?;
+        }
+    }
+
+    // Body transforms: the poses were taken at the same samples.
+    let mut bodies: BTreeMap<&str, (Vec<[f32; 3]>, Vec<Quaternion>)> = BTreeMap::new();
+    let mut sole = Vec::with_capacity(idx.len());
+    let sole_in_foot = super::scene::sole_point(ctx.model);
+    let pose_times = &times[..tr.poses.len().min(times.len())];
+    for poses in tr.poses.iter().take(pose_times.len()) {
+        for p in poses {
+            let e = bodies.entry(p.name.as_str()).or_default();
+            let t = p.pose.translation.vector;
+            e.0.push([t.x as f32, t.y as f32, t.z as f32]);
+            e.1.push(quat(&p.pose.rotation));
+        }
+        let point = sole_in_foot.as_ref().and_then(|(link, local)| {
+            let name = format!("exo/{link}");
+            poses
+                .iter()
+                .find(|p| p.name == name)
+                .map(|p| p.pose * local)
+        });
+        sole.push(point.map_or([0.0; 3], |p| [p.x as f32, p.y as f32, p.z as f32]));
+    }
+    for (name, (translations, rotations)) in bodies {
+        if translations.len() != pose_times.len() {
+            continue; // a body that was not reported at every sample
+        }
+        rec.send_columns(
+            format!("{WORLD}/{name}"),
+            [TimeColumn::new_duration_secs(
+                TIMELINE,
+                pose_times.iter().copied(),
+            )],
+            Transform3D::update_fields()
+                .with_many_translation(translations)
+                .with_many_quaternion(rotations)
+                .columns_of_unit_batches()?,
+        )?;
+    }
+
+    if ctx.scenario.contact.enabled {
+        scalar(FOOT_FORCE_SCALAR.to_string(), &|k| tr.foot_force[k])?;
+        if !sole.is_empty() {
+            let vectors: Vec<[f32; 3]> = idx
+                .iter()
+                .take(sole.len())
+                .map(|&k| [0.0, 0.0, (tr.foot_force[k] * ARROW_M_PER_N) as f32])
+                .collect();
+            rec.send_columns(
+                FOOT_FORCE_ARROW,
+                [TimeColumn::new_duration_secs(
+                    TIMELINE,
+                    pose_times.iter().copied(),
+                )],
+                Arrows3D::update_fields()
+                    .with_vectors(vectors)
+                    .with_origins(sole)
+                    .columns_of_unit_batches()?,
+            )?;
+        }
+    }
+    Ok(())
+}

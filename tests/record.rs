@@ -1,0 +1,339 @@
+//! Rerun recordings: `testbed run` writes them, `testbed inspect` reads them
+//! back with rerun's decoder.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use nalgebra::Vector2;
+use serde_json::Value;
+
+use exo_testbed::model::LinkChain;
+use exo_testbed::plant::{Actuator, RapierPlant, RapierPlantConfig};
+
+fn testbed(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn ok(out: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+/// The default scenario (rapier, subject in straps, contact), cut to one
+/// 3 s gait cycle.
+fn three_second_scenario(dir: &Path) -> String {
+    let text = std::fs::read_to_string(common::repo("scenarios/default.toml"))
+        .unwrap()
+        .replace(
+            "controllers = [\"tsc-ladrc\", \"tsc\", \"pid\"]",
+            "controllers = [\"tsc-ladrc\"]\n\n[reference]\nperiod = 3.0\ncycles = 1",
+        );
+    assert!(text.contains("period = 3.0"));
+    let p = dir.join("three-seconds.toml");
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+fn inspect_json(rrd: &Path) -> Value {
+    let out = testbed(&["inspect", "--json", rrd.to_str().unwrap()]);
+    serde_json::from_str(&ok(&out)).expect("inspect --json prints JSON")
+}
+
+/// Rows of `component` at `path` in an inspection.
+fn rows(ins: &Value, path: &str, component: &str) -> Option<u64> {
+    ins["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["path"] == path)
+        .and_then(|e| e["components"][component].as_u64())
+}
+
+fn has_entity(ins: &Value, path: &str) -> bool {
+    ins["entities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|e| e["path"] == path)
+}
+
+/// The README's entity paths for a rapier run with subject and contact.
+const DOCUMENTED: [&str; 28] = [
+    "world",
+    "world/exo/frame",
+    "world/exo/thigh",
+    "world/exo/shank",
+    "world/exo/foot",
+    "world/exo/frame/visual_0",
+    "world/exo/thigh/visual_0",
+    "world/exo/thigh/visual_1",
+    "world/exo/shank/visual_0",
+    "world/exo/foot/visual_0",
+    "world/human/thigh",
+    "world/human/shank",
+    "world/human/foot",
+    "world/human/thigh/shape",
+    "world/human/shank/shape",
+    "world/human/foot/shape",
+    "world/ground",
+    "world/ground/shape",
+    "world/foot_force",
+    "contact/foot_normal_force",
+    "joints/hip/angle/reference",
+    "joints/hip/angle/measured",
+    "joints/hip/error",
+    "joints/hip/torque",
+    "joints/hip/z3",
+    "info/scenario",
+    "info/controller",
+    "info/summary",
+];
+
+#[test]
+fn a_three_second_run_records_the_documented_entities_at_the_record_rate() {
+    let dir = common::tmp("record-3s");
+    let sc = three_second_scenario(&dir);
+    let out_dir = dir.join("out");
+    ok(&testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]));
+    let rrd = out_dir.join("run-tsc-ladrc.rrd");
+    assert!(rrd.is_file(), "--out DIR writes DIR/run-<controller>.rrd");
+    let ins = inspect_json(&rrd);
+
+    assert_eq!(ins["application_id"], "exo-testbed");
+    assert!(!ins["recording_id"].as_str().unwrap().is_empty());
+    assert_eq!(ins["has_blueprint"], true);
+    for p in DOCUMENTED {
+        assert!(has_entity(&ins, p), "entity {p} missing: {ins:#}");
+    }
+    for j in ["hip", "knee"] {
+        for leaf in ["angle/reference", "angle/measured", "error", "torque", "z3"] {
+            let n = rows(&ins, &format!("joints/{j}/{leaf}"), "Scalars:scalars")
+                .unwrap_or_else(|| panic!("joints/{j}/{leaf} has no scalars"));
+            // 3 s × 100 Hz, within 1.
+            assert!(n.abs_diff(300) <= 1, "joints/{j}/{leaf}: {n} rows");
+        }
+    }
+    for body in [
+        "world/exo/thigh",
+        "world/exo/foot",
+        "world/human/shank",
+        "world/ground",
+    ] {
+        let n = rows(&ins, body, "Transform3D:translation").unwrap();
+        assert!(n.abs_diff(300) <= 1, "{body}: {n} transforms");
+    }
+    assert_eq!(
+        rows(&ins, "world/foot_force", "Arrows3D:vectors").map(|n| n.abs_diff(300) <= 1),
+        Some(true)
+    );
+    let r = &ins["time_range"]["sim_time"];
+    assert_eq!(r["min"].as_f64(), Some(0.0));
+    assert!((r["max"].as_f64().unwrap() - 2.99).abs() < 1e-6, "{r}");
+
+    // The stored summary is the run's summary.json entry.
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(ins["summary"], summary);
+    assert_eq!(ins["summary"]["runs"][0]["controller"], "tsc-ladrc");
+
+    // The human-readable form names the same things.
+    let table = ok(&testbed(&["inspect", rrd.to_str().unwrap()]));
+    assert!(table.contains("application id: exo-testbed"), "{table}");
+    assert!(table.contains("joints/knee/z3"), "{table}");
+    assert!(table.contains("sim_time 0.000 s to 2.990 s"), "{table}");
+}
+
+#[test]
+fn record_writes_one_file_per_controller_at_a_decimated_rate() {
+    let dir = common::tmp("record-all");
+    let sc = three_second_scenario(&dir);
+    let file = dir.join("gait.rrd");
+    let stdout = ok(&testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--controller",
+        "all",
+        "--record",
+        file.to_str().unwrap(),
+        "--record-hz",
+        "50",
+    ]));
+    for c in ["tsc-ladrc", "tsc", "pid"] {
+        let rrd = dir.join(format!("gait-{c}.rrd"));
+        assert!(stdout.contains(&rrd.display().to_string()), "{stdout}");
+        let ins = inspect_json(&rrd);
+        assert_eq!(ins["summary"]["runs"][0]["controller"], c);
+        let n = rows(&ins, "joints/knee/torque", "Scalars:scalars").unwrap();
+        assert!(n.abs_diff(150) <= 1, "{c}: {n} rows at 50 Hz");
+        // z3 only for the controller with a LESO.
+        assert_eq!(has_entity(&ins, "joints/hip/z3"), c == "tsc-ladrc", "{c}");
+    }
+    assert!(!file.exists());
+}
+
+#[test]
+fn no_record_writes_no_recording_and_bad_record_rates_are_input_errors() {
+    let dir = common::tmp("no-record");
+    let sc = three_second_scenario(&dir);
+    let out_dir = dir.join("out");
+    ok(&testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--no-record",
+    ]));
+    assert!(out_dir.join("summary.json").is_file());
+    assert!(!out_dir.join("run-tsc-ladrc.rrd").exists());
+
+    for (hz, why) in [
+        ("30", "divide the control rate"),
+        ("0", "positive"),
+        ("400", "divide"),
+    ] {
+        let out = testbed(&[
+            "run",
+            "--scenario",
+            &sc,
+            "--record-hz",
+            hz,
+            "--record",
+            "x.rrd",
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{hz}: {err}");
+        assert!(
+            err.contains("--record-hz") && err.contains(why),
+            "{hz}: {err}"
+        );
+    }
+    let out = testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--record",
+        dir.join("missing/dir/x.rrd").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("missing/dir"), "{err}");
+}
+
+#[test]
+fn truncated_or_foreign_files_are_rejected_with_exit_code_2() {
+    let dir = common::tmp("record-bad");
+    let sc = three_second_scenario(&dir);
+    let good = dir.join("good.rrd");
+    ok(&testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--record",
+        good.to_str().unwrap(),
+    ]));
+    let bytes = std::fs::read(&good).unwrap();
+    assert!(bytes.len() > 1000);
+
+    let mut cases: Vec<(String, Vec<u8>)> = vec![];
+    for frac in [0.1, 0.5, 0.9, 0.999] {
+        let n = (bytes.len() as f64 * frac) as usize;
+        cases.push((format!("truncated-{frac}.rrd"), bytes[..n].to_vec()));
+    }
+    // Every cut inside the last 64 bytes (the stream footer and the end of
+    // the footer payload).
+    for cut in 1..=64 {
+        cases.push((
+            format!("cut-{cut}.rrd"),
+            bytes[..bytes.len() - cut].to_vec(),
+        ));
+    }
+    // Deterministic pseudo-random bytes (xorshift), and an empty file.
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let noise: Vec<u8> = (0..4096)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x as u8
+        })
+        .collect();
+    cases.push(("random.rrd".into(), noise));
+    cases.push(("empty.rrd".into(), vec![]));
+    cases.push(("text.rrd".into(), b"t,theta\n0,0\n".to_vec()));
+
+    for (name, data) in cases {
+        let p = dir.join(&name);
+        std::fs::write(&p, data).unwrap();
+        for json in [false, true] {
+            let mut args = vec!["inspect", p.to_str().unwrap()];
+            if json {
+                args.push("--json");
+            }
+            let out = testbed(&args);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+            assert!(!err.contains("panicked"), "{name}: {err}");
+            assert!(err.contains(&name), "{name}: message names the file: {err}");
+            assert!(out.stdout.is_empty(), "{name}: nothing on stdout");
+        }
+    }
+    let out = testbed(&["inspect", dir.join("absent.rrd").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn rapier_body_poses_follow_the_urdf_kinematic_tree() {
+    let model = common::model();
+    let chain = LinkChain::from_robot(&model.robot);
+    for q in [
+        Vector2::new(0.0, 0.0),
+        Vector2::new(0.4, -0.9),
+        Vector2::new(-0.3, -0.2),
+    ] {
+        let plant = RapierPlant::new(RapierPlantConfig::bare_exo(
+            model.clone(),
+            1e-3,
+            (q, Vector2::zeros()),
+        ))
+        .unwrap();
+        let from_rapier = plant.body_poses();
+        let from_urdf = chain.body_poses(|j| match j {
+            "hip" => q[0],
+            "knee" => q[1],
+            _ => 0.0,
+        });
+        assert_eq!(from_rapier.len(), from_urdf.len());
+        for want in &from_urdf {
+            let got = from_rapier
+                .iter()
+                .find(|p| p.name == want.name)
+                .unwrap_or_else(|| panic!("rapier reports no {}", want.name));
+            let dp = (got.pose.translation.vector - want.pose.translation.vector).norm();
+            let da = got.pose.rotation.angle_to(&want.pose.rotation);
+            assert!(
+                dp < 1e-5 && da < 1e-5,
+                "{} at {q:?}: {dp} m, {da} rad",
+                want.name
+            );
+        }
+    }
+}

@@ -11,6 +11,7 @@ use serde_json::Value;
 
 use exo_testbed::model::LinkChain;
 use exo_testbed::plant::{Actuator, RapierPlant, RapierPlantConfig};
+use exo_testbed::scenario::Scenario;
 
 fn testbed(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_testbed"))
@@ -335,5 +336,25 @@ fn rapier_body_poses_follow_the_urdf_kinematic_tree() {
                 want.name
             );
         }
+    }
+}
+
+#[test]
+fn the_recorded_scenario_text_reads_back_as_the_same_scenario() {
+    // `info/scenario` holds `toml::to_string(&scenario)`: a user can save it
+    // as a scenario file and rerun the recorded run.
+    for name in [
+        "default",
+        "paper-sim-load-I",
+        "paper-experiment",
+        "human-strap",
+        "contact",
+    ] {
+        let sc = common::scenario(name);
+        let text = toml::to_string(&sc).unwrap();
+        let mut back = Scenario::from_toml(&text, "recorded", sc.base_dir.clone(), "x")
+            .unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        back.source_name = sc.source_name.clone();
+        assert_eq!(back, sc, "{name}");
     }
 }

@@ -45,6 +45,15 @@ fn three_second_scenario(dir: &Path) -> String {
     p.display().to_string()
 }
 
+/// `testbed run --scenario <3 s scenario> ARGS...`, which must succeed;
+/// returns stdout.
+fn three_second_run(dir: &Path, args: &[&str]) -> String {
+    let sc = three_second_scenario(dir);
+    let mut all = vec!["run", "--scenario", &sc];
+    all.extend_from_slice(args);
+    ok(&testbed(&all))
+}
+
 fn inspect_json(rrd: &Path) -> Value {
     let out = testbed(&["inspect", "--json", rrd.to_str().unwrap()]);
     serde_json::from_str(&ok(&out)).expect("inspect --json prints JSON")
@@ -103,15 +112,8 @@ const DOCUMENTED: [&str; 28] = [
 #[test]
 fn a_three_second_run_records_the_documented_entities_at_the_record_rate() {
     let dir = common::tmp("record-3s");
-    let sc = three_second_scenario(&dir);
     let out_dir = dir.join("out");
-    ok(&testbed(&[
-        "run",
-        "--scenario",
-        &sc,
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]));
+    three_second_run(&dir, &["--out", out_dir.to_str().unwrap()]);
     let rrd = out_dir.join("run-tsc-ladrc.rrd");
     assert!(rrd.is_file(), "--out DIR writes DIR/run-<controller>.rrd");
     let ins = inspect_json(&rrd);
@@ -164,19 +166,18 @@ fn a_three_second_run_records_the_documented_entities_at_the_record_rate() {
 #[test]
 fn record_writes_one_file_per_controller_at_a_decimated_rate() {
     let dir = common::tmp("record-all");
-    let sc = three_second_scenario(&dir);
     let file = dir.join("gait.rrd");
-    let stdout = ok(&testbed(&[
-        "run",
-        "--scenario",
-        &sc,
-        "--controller",
-        "all",
-        "--record",
-        file.to_str().unwrap(),
-        "--record-hz",
-        "50",
-    ]));
+    let stdout = three_second_run(
+        &dir,
+        &[
+            "--controller",
+            "all",
+            "--record",
+            file.to_str().unwrap(),
+            "--record-hz",
+            "50",
+        ],
+    );
     for c in ["tsc-ladrc", "tsc", "pid"] {
         let rrd = dir.join(format!("gait-{c}.rrd"));
         assert!(stdout.contains(&rrd.display().to_string()), "{stdout}");
@@ -193,16 +194,9 @@ fn record_writes_one_file_per_controller_at_a_decimated_rate() {
 #[test]
 fn no_record_writes_no_recording_and_bad_record_rates_are_input_errors() {
     let dir = common::tmp("no-record");
-    let sc = three_second_scenario(&dir);
     let out_dir = dir.join("out");
-    ok(&testbed(&[
-        "run",
-        "--scenario",
-        &sc,
-        "--out",
-        out_dir.to_str().unwrap(),
-        "--no-record",
-    ]));
+    three_second_run(&dir, &["--out", out_dir.to_str().unwrap(), "--no-record"]);
+    let sc = three_second_scenario(&dir);
     assert!(out_dir.join("summary.json").is_file());
     assert!(!out_dir.join("run-tsc-ladrc.rrd").exists());
 
@@ -242,15 +236,8 @@ fn no_record_writes_no_recording_and_bad_record_rates_are_input_errors() {
 #[test]
 fn truncated_or_foreign_files_are_rejected_with_exit_code_2() {
     let dir = common::tmp("record-bad");
-    let sc = three_second_scenario(&dir);
     let good = dir.join("good.rrd");
-    ok(&testbed(&[
-        "run",
-        "--scenario",
-        &sc,
-        "--record",
-        good.to_str().unwrap(),
-    ]));
+    three_second_run(&dir, &["--record", good.to_str().unwrap()]);
     let bytes = std::fs::read(&good).unwrap();
     assert!(bytes.len() > 1000);
 

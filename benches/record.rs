@@ -1,7 +1,7 @@
 //! Recording overhead (issue: Rerun recordings): the 30 s load-III run of
 //! the default scenario (rapier, strapped subject, contact) with and
-//! without writing its `.rrd` at the default 100 Hz. Target: ≤ 50 % extra
-//! wall time. Prints the file size.
+//! without writing its `.rrd` at the default 100 Hz, and the writing alone.
+//! Target: ≤ 50 % extra wall time. Prints the file size.
 
 use std::hint::black_box;
 
@@ -41,6 +41,13 @@ fn benches(c: &mut Criterion) {
             write_run(&path, &ctx, &runs[0], &json).unwrap();
             black_box(runs)
         })
+    });
+    // The writing alone, of a run made once.
+    let runs = run_scenario_with_poses(&sc, &model, &reference, &controllers, every).unwrap();
+    let summary = Summary::new(&sc.name, "rapier", "III", &runs);
+    let json = serde_json::to_string_pretty(&summary).unwrap();
+    group.bench_function("write_rrd_only_30s_100hz", |b| {
+        b.iter(|| write_run(&path, &ctx, &runs[0], &json).unwrap())
     });
     group.finish();
     if let Ok(m) = std::fs::metadata(&path) {

@@ -232,6 +232,10 @@ fn run(args: RunArgs) -> Result<(), Error> {
             runs.len()
         );
     }
+    if rrd_paths.is_empty() && !args.no_record {
+        println!();
+        println!("no recording written: add --record run.rrd (or --out DIR) for the Rerun viewer");
+    }
     if !rrd_paths.is_empty() {
         let ctx = RunRecording {
             model: &model,

@@ -195,6 +195,13 @@ fn log_series(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let tr = &run.trace;
     let every = ctx.every.max(1);
+    if !tr.poses.is_empty() && tr.pose_every != every {
+        return Err(format!(
+            "the run took body poses every {} samples, the recording is every {every}",
+            tr.pose_every
+        )
+        .into());
+    }
     let idx: Vec<usize> = (0..tr.t.len()).step_by(every).collect();
     let times: Vec<f64> = idx.iter().map(|&k| tr.t[k]).collect();
     let time = || {

@@ -16,9 +16,7 @@ use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::run_scenario;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
-use crate::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, RapierPlant, RapierPlantConfig,
-};
+use crate::plant::{Actuator, AnalyticPlant, AnalyticPlantConfig, RapierPlant, RapierPlantConfig};
 use crate::scenario::{PlantKind, Scenario};
 
 /// Pass/fail bounds of the checks.
@@ -466,16 +464,12 @@ fn open_loop(
     initial: (Vector2<f64>, Vector2<f64>),
     tau: &dyn Fn(f64) -> Vector2<f64>,
 ) -> Result<Trajectory, Error> {
-    let mut analytic = AnalyticPlant::new(AnalyticPlantConfig {
-        params: *params,
-        limits: model.limits,
-        physics_dt: 1e-3,
-        disturbances: Disturbances::NONE,
-        friction: Default::default(),
-        sensor: Default::default(),
+    let mut analytic = AnalyticPlant::new(AnalyticPlantConfig::bare(
+        *params,
+        model.limits,
+        1e-3,
         initial,
-        kinematics: None,
-    });
+    ));
     let mut rapier = rapier_plant(model, 1e-3, initial)?;
     let mut tr = Trajectory::default();
     let plant_err = |e| Error::Plant {

@@ -9,7 +9,7 @@ use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
 use exo_testbed::experiment::RunResult;
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, Attachment, Disturbances, HumanSpec, RapierPlant,
+    Actuator, AnalyticPlant, AnalyticPlantConfig, Attachment, HumanSpec, RapierPlant,
     RapierPlantConfig,
 };
 use exo_testbed::scenario::{PlantKind, Scenario};
@@ -48,16 +48,12 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
     let model = common::model();
     let initial = (Vector2::new(0.2, -0.6), Vector2::zeros());
     let analytic = || -> Box<dyn Actuator> {
-        Box::new(AnalyticPlant::new(AnalyticPlantConfig {
-            params: model.params,
-            limits: model.limits,
-            physics_dt: 1e-3,
-            disturbances: Disturbances::NONE,
-            friction: Default::default(),
-            sensor: Default::default(),
+        Box::new(AnalyticPlant::new(AnalyticPlantConfig::bare(
+            model.params,
+            model.limits,
+            1e-3,
             initial,
-            kinematics: None,
-        }))
+        )))
     };
     let rapier = || -> Box<dyn Actuator> { Box::new(bare_rapier(initial)) };
     for (joint, pulse) in [

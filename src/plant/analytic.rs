@@ -51,6 +51,29 @@ pub struct AnalyticPlantConfig {
     pub kinematics: Option<LinkChain>,
 }
 
+impl AnalyticPlantConfig {
+    /// The bare two-link plant, as [`super::RapierPlantConfig::bare_exo`]
+    /// is for rapier: `params` and `limits`, no disturbances, friction,
+    /// noise or body poses, RK4 at `physics_dt` (s).
+    pub fn bare(
+        params: TwoLinkParams,
+        limits: JointLimits,
+        physics_dt: f64,
+        initial: (Vector2<f64>, Vector2<f64>),
+    ) -> Self {
+        Self {
+            params,
+            limits,
+            physics_dt,
+            disturbances: Disturbances::NONE,
+            friction: Friction::default(),
+            sensor: SensorConfig::default(),
+            initial,
+            kinematics: None,
+        }
+    }
+}
+
 /// Two-link plant, RK4 at `physics_dt`, torque held between commands.
 #[derive(Debug, Clone)]
 pub struct AnalyticPlant {

@@ -3,45 +3,17 @@
 
 use nalgebra::Vector2;
 
-use crate::control::{Controller, ControllerKind, Pid, Tsc, TscLadrc, ZeroTorque};
+use crate::control::{Controller, ControllerInfo, ControllerKind, Pid, Tsc, TscLadrc, ZeroTorque};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::model::{BodyPose, ExoModel, LinkChain, TwoLinkParams};
+use crate::model::{ExoModel, LinkChain, TwoLinkParams};
 use crate::plant::{
-    winter_segments, Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, PlantError,
-    RapierPlant, RapierPlantConfig,
+    winter_segments, Actuator, AnalyticPlant, AnalyticPlantConfig, BodyShape, Disturbances,
+    PlantError, RapierPlant, RapierPlantConfig,
 };
 use crate::reference::GaitReference;
 use crate::scenario::{PlantKind, Scenario};
-
-/// Time series of one run at the control sample rate.
-#[derive(Debug, Clone, Default)]
-pub struct Trace {
-    /// Sample time h, s.
-    pub sample_time: f64,
-    /// Sample times, s.
-    pub t: Vec<f64>,
-    /// Reference angles θr `[hip, knee]`, rad.
-    pub theta_r: Vec<[f64; 2]>,
-    /// Measured angles θ, rad.
-    pub theta: Vec<[f64; 2]>,
-    /// Errors e = θr − θ, rad.
-    pub e: Vec<[f64; 2]>,
-    /// Commanded (saturated) torques τ, N·m, held until the next sample.
-    pub tau: Vec<[f64; 2]>,
-    /// LESO disturbance estimates z3, rad/s² (None for controllers without).
-    pub dhat: Vec<Option<[f64; 2]>>,
-    /// Measured interaction torque τHR (injected + straps), N·m.
-    pub tau_hr: Vec<[f64; 2]>,
-    /// Normal force of the ground on the foot, N.
-    pub foot_force: Vec<f64>,
-    /// Every `pose_every`-th sample's body poses ([`Actuator::body_poses`]),
-    /// from sample 0: `poses[j]` is at `t[j * pose_every]`. Empty unless
-    /// asked for ([`run_loop_with_poses`]).
-    pub poses: Vec<Vec<BodyPose>>,
-    /// The decimation of `poses` (0: none taken).
-    pub pose_every: usize,
-}
+use crate::trace::Trace;
 
 /// Runs `controller` on `plant` for `duration` s at sample time `h`:
 /// measure, update, command, advance, `round(duration / h)` times.
@@ -111,6 +83,11 @@ pub struct RunResult {
     pub trace: Trace,
     /// Its metrics.
     pub metrics: RunMetrics,
+    /// The parameters of the controller as built ([`Controller::info`]).
+    pub controller_info: ControllerInfo,
+    /// The shapes of the plant's non-URDF bodies as built
+    /// ([`Actuator::body_shapes`]).
+    pub shapes: Vec<BodyShape>,
 }
 
 /// The controllers' nominal two-link model: the bare exo from the URDF, or
@@ -233,6 +210,7 @@ pub fn run_scenario_with_poses(
         .map(|&kind| {
             let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model);
+            let shapes = plant.body_shapes();
             let trace = run_loop_with_poses(
                 plant.as_mut(),
                 ctrl.as_mut(),
@@ -247,6 +225,8 @@ pub fn run_scenario_with_poses(
                 controller: kind,
                 trace,
                 metrics,
+                controller_info: ctrl.info(),
+                shapes,
             })
         })
         .collect()

@@ -6,8 +6,8 @@
 //! Data path: [`model`] (analytic dynamics from the URDF) → [`reference`]
 //! (gait trajectories) → [`control`] (controllers and observers) →
 //! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
-//! [`experiment`] (the one control loop) from a [`scenario`], scored by
-//! [`metrics`], written by [`report`] and recorded for the Rerun viewer by
+//! [`experiment`] (the one control loop) from a [`scenario`], recorded as a
+//! [`trace`], scored by [`metrics`], written by [`report`] and recorded for the Rerun viewer by
 //! [`record`].
 
 pub mod control;
@@ -21,6 +21,7 @@ pub mod record;
 pub mod reference;
 pub mod report;
 pub mod scenario;
+pub mod trace;
 pub mod validate;
 
 pub use error::Error;

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use crate::experiment::Trace;
+use crate::trace::Trace;
 
 /// A foot is in contact when the ground pushes with more than this, N.
 pub const CONTACT_THRESHOLD: f64 = 1.0;

@@ -253,6 +253,27 @@ pub struct Scenario {
     pub source_name: String,
 }
 
+/// The 1-based line of the dotted key `field` (`a.b[1]` → key `b` under
+/// `[a]`) in TOML text, found by its last key name after its table header;
+/// `None` when it cannot be told.
+fn key_line(text: &str, field: &str) -> Option<usize> {
+    let path = field.split('[').next()?;
+    let (table, key) = path.rsplit_once('.').unwrap_or(("", path));
+    let mut in_table = table.is_empty();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.starts_with('[') {
+            in_table = l.trim_matches(|c| c == '[' || c == ']').trim() == table;
+            continue;
+        }
+        let name = l.split('=').next().map(str::trim);
+        if in_table && l.contains('=') && name == Some(key) {
+            return Some(i + 1);
+        }
+    }
+    None
+}
+
 fn default_controllers() -> Vec<ControllerKind> {
     vec![ControllerKind::TscLadrc, ControllerKind::Tsc]
 }
@@ -315,8 +336,94 @@ impl Scenario {
         }
         sc.base_dir = base_dir;
         sc.source_name = source_name.to_string();
+        sc.check_array_lengths(text)?;
         sc.validate()?;
         Ok(sc)
+    }
+
+    /// Every array in the file has the length the scenario holds at that
+    /// key. serde reads a fixed-size `[hip, knee]` pair from the first two
+    /// entries of a TOML array and drops the rest silently, so a file's
+    /// `omega_o = [60, 60, 60]` is compared with the parsed scenario
+    /// written back as TOML, key by key.
+    fn check_array_lengths(&self, text: &str) -> Result<(), ScenarioError> {
+        fn walk(
+            file: &toml::Value,
+            parsed: &toml::Value,
+            path: &str,
+        ) -> Option<(String, usize, usize)> {
+            match (file, parsed) {
+                (toml::Value::Table(f), toml::Value::Table(p)) => f.iter().find_map(|(k, v)| {
+                    let sub = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    p.get(k).and_then(|pv| walk(v, pv, &sub))
+                }),
+                (toml::Value::Array(f), toml::Value::Array(p)) => {
+                    if f.len() != p.len() {
+                        return Some((path.to_string(), f.len(), p.len()));
+                    }
+                    f.iter()
+                        .zip(p)
+                        .enumerate()
+                        .find_map(|(i, (a, b))| walk(a, b, &format!("{path}[{i}]")))
+                }
+                _ => None,
+            }
+        }
+        // Both parse: the text just did, and a scenario always serializes.
+        let (Ok(file), Ok(parsed)) = (text.parse::<toml::Table>(), toml::Value::try_from(self))
+        else {
+            return Ok(());
+        };
+        match walk(&toml::Value::Table(file), &parsed, "") {
+            Some((field, found, expected)) => Err(ScenarioError {
+                source_name: self.source_name.clone(),
+                line: key_line(text, &field),
+                field: Some(field),
+                message: format!(
+                    "has {found} values, expected {expected}{}",
+                    if expected == 2 { " ([hip, knee])" } else { "" }
+                ),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Checks the scenario's durations against its fitted reference: the
+    /// run (the reference's duration) must hold more than one control
+    /// sample, and more than the settling window.
+    pub fn check_run_length(&self, reference: &GaitReference) -> Result<(), ScenarioError> {
+        let run = reference.duration();
+        let what = if reference.is_periodic() {
+            format!(
+                "reference.period x reference.cycles = {} s x {}",
+                self.reference.period, self.reference.cycles
+            )
+        } else {
+            "the reference's own time span".to_string()
+        };
+        if self.time.sample_time >= run / 2.0 {
+            return Err(self.field_err(
+                "time.sample_time",
+                format!(
+                    "{} s leaves fewer than 2 control samples in the {run} s run ({what})",
+                    self.time.sample_time
+                ),
+            ));
+        }
+        if self.time.settle_window >= run {
+            return Err(self.field_err(
+                "time.settle_window",
+                format!(
+                    "{} s is not shorter than the {run} s run ({what}): no settled samples would remain",
+                    self.time.settle_window
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The reference file, resolved against the scenario's directory.
@@ -329,8 +436,18 @@ impl Scenario {
 
     /// Reads the reference and fits it with the scenario's settings: the
     /// file `override_file` (the CLI's `--reference`), else `[reference]
-    /// file`, else the shipped `data/normal_gait.mot`.
+    /// file`, else the shipped `data/normal_gait.mot`; then checks the
+    /// scenario's durations against it ([`Scenario::check_run_length`]).
     pub fn load_reference(
+        &self,
+        override_file: Option<&Path>,
+    ) -> Result<(Recording, GaitReference), crate::Error> {
+        let (rec, fitted) = self.fit_reference(override_file)?;
+        self.check_run_length(&fitted)?;
+        Ok((rec, fitted))
+    }
+
+    fn fit_reference(
         &self,
         override_file: Option<&Path>,
     ) -> Result<(Recording, GaitReference), ReferenceError> {
@@ -477,6 +594,9 @@ impl Scenario {
             return Err(self.field_err("contact.ground_height", "must be finite".into()));
         }
         non_negative("contact.friction", self.contact.friction)?;
+        non_negative("contact.deck_stiffness", self.contact.deck_stiffness)?;
+        non_negative("contact.deck_damping", self.contact.deck_damping)?;
+        positive("contact.deck_mass", self.contact.deck_mass)?;
         if let Some(st) = &self.initial_state {
             for (f, v) in [
                 ("initial_state.theta", st.theta),

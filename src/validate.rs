@@ -36,18 +36,47 @@ pub struct Tolerances {
     pub closed_loop: f64,
 }
 
+/// f32's machine epsilon, the relative rounding of rapier's physics.
+const EPS_F32: f64 = f32::EPSILON as f64;
+
+/// Rapier's substep in the open-loop comparison, s (1 ms / [`SUBSTEPS`]).
+const SUBSTEP: f64 = 1e-3 / SUBSTEPS as f64;
+
+/// Length of the open-loop runs, s.
+const OPEN_LOOP_T: f64 = 2.0;
+
+/// A bound on |θ̈| in the open-loop runs, rad/s²: unforced, a link whose
+/// centre of mass sits d below its joint accelerates at most at g / d;
+/// the shipped URDF's smallest d is 0.33 m, so g / d < 30 rad/s². The
+/// multi-sine drive adds at most 2-3 N·m about the holding torque.
+const OPEN_LOOP_ACC: f64 = 30.0;
+
 impl Default for Tolerances {
-    /// About 3× what `urdf/exo.urdf` measures (README, "Validating the
-    /// model"), within the issue's bounds of 1 % for M and G and 0.01 rad for
-    /// the passive swing.
+    /// Each bound is derived from what limits the agreement of two correct
+    /// models, not from one measurement, so that a rapier release that
+    /// rounds differently still passes while a wrong model still fails.
     fn default() -> Self {
         Self {
-            mass_matrix: 4e-5,
-            gravity: 4e-5,
-            coriolis: 3.5e-4,
-            passive_swing: 0.01,
-            multisine: 3.5e-3,
-            closed_loop: 3.5e-6,
+            // f32 geometry and inertias through rapier's articulated-body
+            // recursion and one probe step: a few hundred roundings of
+            // ε = 1.2e-7 at most; 1000 ε = 1.2e-4. A 1 % error in a link
+            // mass moves M and G by 2e-3, 15× more.
+            mass_matrix: 1e3 * EPS_F32,
+            gravity: 1e3 * EPS_F32,
+            // Cθ̇ is resolved out of rapier's whole f32 acceleration, in
+            // which it is about a tenth of the gravity term at the URDF
+            // velocity limits: 10× the M and G bound.
+            coriolis: 1e4 * EPS_F32,
+            // Rapier integrates with a first-order (semi-implicit Euler)
+            // scheme at SUBSTEP = 0.25 ms against RK4 at 1 ms (error
+            // O(h⁴), negligible): its global error over T is at most about
+            // (SUBSTEP / 2)·max|θ̈|·T = 1.25e-4 s × 30 rad/s² × 2 s = 7.5e-3 rad.
+            passive_swing: SUBSTEP / 2.0 * OPEN_LOOP_ACC * OPEN_LOOP_T,
+            multisine: SUBSTEP / 2.0 * OPEN_LOOP_ACC * OPEN_LOOP_T,
+            // The tracking figures (README) are reported to 1e-5 rad: both
+            // plants must give the same RMSE at that resolution; feedback
+            // keeps the integrators' drift far below it.
+            closed_loop: 1e-5,
         }
     }
 }

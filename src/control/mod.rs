@@ -19,6 +19,7 @@ pub use tsc::{InteractionTerm, Tsc, TscGains};
 pub use tsc_ladrc::{LadrcGains, TscLadrc, VelocitySource};
 
 pub use crate::model::saturate;
+use crate::model::TwoLinkParams;
 use crate::plant::Measurement;
 use crate::reference::RefSample;
 
@@ -36,6 +37,55 @@ pub trait Controller {
     fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
         None
     }
+    /// The parameters this controller runs with, for records (a
+    /// recording's `info/controller`). Default: its name only.
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo::named(self.name())
+    }
+}
+
+/// A controller's parameters as the built controller holds them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControllerInfo {
+    /// [`Controller::name`].
+    pub controller: &'static str,
+    /// Sample time h, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_time: Option<f64>,
+    /// Torque saturation `[hip, knee]`, N·m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub effort_limits: Option<[f64; 2]>,
+    /// Its gains.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gains: Option<Gains>,
+    /// The nominal two-link model of its model terms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nominal_model: Option<TwoLinkParams>,
+}
+
+impl ControllerInfo {
+    /// A controller with no parameters to tell.
+    pub fn named(controller: &'static str) -> Self {
+        Self {
+            controller,
+            sample_time: None,
+            effort_limits: None,
+            gains: None,
+            nominal_model: None,
+        }
+    }
+}
+
+/// The gains of one of the shipped controllers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum Gains {
+    /// TSC-LADRC's.
+    TscLadrc(LadrcGains),
+    /// TSC's.
+    Tsc(TscGains),
+    /// The plain PID's.
+    Pid(PidGains),
 }
 
 /// Commands zero torque: the leg swings passively.

@@ -3,7 +3,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use super::{saturate, Controller};
+use super::{saturate, Controller, ControllerInfo, Gains};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
 
@@ -54,6 +54,11 @@ impl PidCore {
             integral: Vector2::zeros(),
             last_theta: None,
         }
+    }
+
+    /// Sample time, s.
+    pub fn h(&self) -> f64 {
+        self.h
     }
 
     pub fn reset(&mut self) {
@@ -136,5 +141,15 @@ impl Controller for Pid {
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
         tau
+    }
+
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo {
+            controller: self.name(),
+            sample_time: Some(self.core.h()),
+            effort_limits: Some(self.effort),
+            gains: Some(Gains::Pid(self.core.gains)),
+            nominal_model: None,
+        }
     }
 }

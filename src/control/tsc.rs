@@ -4,7 +4,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::pid::PidCore;
-use super::{saturate, Controller, PidGains};
+use super::{saturate, Controller, ControllerInfo, Gains, PidGains};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -77,9 +77,9 @@ impl TscGains {
 #[derive(Debug, Clone)]
 pub struct Tsc {
     model: TwoLinkParams,
+    gains: TscGains,
     core: PidCore,
     effort: [f64; 2],
-    interaction_term: InteractionTerm,
 }
 
 impl Tsc {
@@ -88,9 +88,9 @@ impl Tsc {
     pub fn new(model: TwoLinkParams, gains: TscGains, h: f64, effort: [f64; 2]) -> Self {
         Self {
             model,
+            gains,
             core: PidCore::new(gains.pid(), h),
             effort,
-            interaction_term: gains.interaction_term,
         }
     }
 }
@@ -113,7 +113,7 @@ impl Controller for Tsc {
         let mut raw = mhat * (fb + r.theta_ddot)
             + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
             + self.model.gravity(&theta);
-        match self.interaction_term {
+        match self.gains.interaction_term {
             InteractionTerm::Cancel => raw += m.tau_hr,
             InteractionTerm::None => {}
             InteractionTerm::AsPrinted => raw -= m.tau_hr,
@@ -121,5 +121,15 @@ impl Controller for Tsc {
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
         tau
+    }
+
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo {
+            controller: self.name(),
+            sample_time: Some(self.core.h()),
+            effort_limits: Some(self.effort),
+            gains: Some(Gains::Tsc(self.gains)),
+            nominal_model: Some(self.model),
+        }
     }
 }

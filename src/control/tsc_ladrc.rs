@@ -3,7 +3,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{saturate, Controller, Discretisation, Leso};
+use super::{saturate, Controller, ControllerInfo, Discretisation, Gains, Leso};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -86,7 +86,7 @@ impl TscLadrc {
         }
     }
 
-    /// The observers, `[hip, knee]`.
+    /// The observers, `[hip, knee]`: their states z = [z1, z2, z3].
     pub fn leso(&self) -> &[Leso; 2] {
         &self.leso
     }
@@ -146,5 +146,15 @@ impl Controller for TscLadrc {
 
     fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
         Some(Vector2::new(self.leso[0].z()[2], self.leso[1].z()[2]))
+    }
+
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo {
+            controller: self.name(),
+            sample_time: Some(self.h),
+            effort_limits: Some(self.effort),
+            gains: Some(Gains::TscLadrc(self.gains)),
+            nominal_model: Some(self.model),
+        }
     }
 }

@@ -14,7 +14,7 @@ use super::urdf::iso;
 struct ChainJoint {
     name: String,
     child: String,
-    /// Index of the parent link in [`LinkChain::links`].
+    /// Index of the parent link in `LinkChain::links`.
     parent: usize,
     /// `<origin>`: child frame in the parent frame at zero angle.
     origin: Isometry3<f64>,
@@ -84,11 +84,6 @@ impl LinkChain {
             k += 1;
         }
         Self { links, joints }
-    }
-
-    /// Link names, root first.
-    pub fn links(&self) -> &[String] {
-        &self.links
     }
 
     /// World poses of every link, root first (the root at the world

@@ -22,7 +22,7 @@ pub use dynamics::Dynamics;
 pub use kinematics::{BodyPose, LinkChain};
 pub use params::{saturate, JointLimits, TwoLinkParams};
 pub(crate) use urdf::iso as urdf_pose;
-pub use urdf::{AnkleInfo, ExoModel, ModelError, EMBEDDED_URDF};
+pub use urdf::{ExoModel, LinkGroups, ModelError, EMBEDDED_URDF};
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;

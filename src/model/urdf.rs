@@ -48,15 +48,42 @@ pub enum ModelError {
     },
 }
 
-/// The passive ankle as declared in the URDF.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnkleInfo {
-    /// Lower and upper angle limits, rad.
-    pub lower: f64,
-    /// Upper angle limit, rad.
-    pub upper: f64,
-    /// `<dynamics damping>`, N·m·s/rad.
-    pub damping: f64,
+/// Which URDF links make up each link of the two-link model: the one
+/// grouping that the analytic lumping and every simulated backend share (a
+/// plant that scales "the thigh" must scale the links the model lumped
+/// into m1).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LinkGroups {
+    /// Link 1: the hip's child and every link fixed to it above the knee.
+    pub thigh: Vec<String>,
+    /// Link 2: the knee's child and everything below it, the foot (the
+    /// ankle's subtree) included.
+    pub shank: Vec<String>,
+    /// The child links of the hip, the knee and the ankle: `[thigh, shank,
+    /// foot]`.
+    pub children: [String; 3],
+}
+
+impl LinkGroups {
+    /// The model link (0 thigh, 1 shank) a URDF link belongs to; `None` for
+    /// links above the hip (the fixed frame).
+    pub fn group_of(&self, link: &str) -> Option<usize> {
+        if self.thigh.iter().any(|l| l == link) {
+            Some(0)
+        } else if self.shank.iter().any(|l| l == link) {
+            Some(1)
+        } else {
+            None
+        }
+    }
+}
+
+/// What [`Deriver::derive`] finds in a URDF.
+struct Derived {
+    params: TwoLinkParams,
+    limits: JointLimits,
+    groups: LinkGroups,
+    axis_world: Vector3<f64>,
 }
 
 /// An exoskeleton model: the parsed URDF and the two-link parameters
@@ -71,8 +98,8 @@ pub struct ExoModel {
     pub params: TwoLinkParams,
     /// Hip and knee limits.
     pub limits: JointLimits,
-    /// The passive ankle.
-    pub ankle: AnkleInfo,
+    /// The URDF links of the thigh and the shank (with the foot).
+    pub groups: LinkGroups,
     /// The hip axis in the world frame (unit, along ±y).
     pub axis_world: [f64; 3],
 }
@@ -104,15 +131,26 @@ impl ExoModel {
             source_name,
         }
         .derive()
-        .map(|(params, limits, ankle, axis)| ExoModel {
+        .map(|d| ExoModel {
             source_name: source_name.to_string(),
             robot: robot.clone(),
-            params,
-            limits,
-            ankle,
-            axis_world: [axis.x, axis.y, axis.z],
+            params: d.params,
+            limits: d.limits,
+            groups: d.groups,
+            axis_world: [d.axis_world.x, d.axis_world.y, d.axis_world.z],
         })
     }
+}
+
+/// `Err` naming the first non-finite entry of an `<origin>`.
+fn finite_pose(pose: &urdf_rs::Pose) -> Result<(), String> {
+    let names = ["x", "y", "z", "roll", "pitch", "yaw"];
+    for (name, v) in names.iter().zip(pose.xyz.iter().chain(pose.rpy.iter())) {
+        if !v.is_finite() {
+            return Err(format!("{name} must be finite, got {v}"));
+        }
+    }
+    Ok(())
 }
 
 fn one_line(s: &str) -> String {
@@ -153,7 +191,7 @@ impl Deriver<'_> {
         }
     }
 
-    fn derive(&self) -> Result<(TwoLinkParams, JointLimits, AnkleInfo, Vector3<f64>), ModelError> {
+    fn derive(&self) -> Result<Derived, ModelError> {
         let links: HashMap<&str, &urdf_rs::Link> = {
             let mut m = HashMap::new();
             for l in &self.robot.links {
@@ -249,6 +287,12 @@ impl Deriver<'_> {
                     lost.join(", ")
                 ),
             ));
+        }
+        for j in &self.robot.joints {
+            self.check_joint_numbers(j)?;
+        }
+        for l in &self.robot.links {
+            self.check_geometry_numbers(l)?;
         }
         for l in &self.robot.links {
             let what = format!("link \"{}\"", l.name);
@@ -386,12 +430,18 @@ impl Deriver<'_> {
         // and link 2 (knee's subtree, ankle at rest) in the hip frame too.
         let mut lump1 = Lump::default();
         let mut lump2 = Lump::default();
+        let (mut thigh_links, mut shank_links) = (vec![], vec![]);
         let mut stack: Vec<(&str, Isometry3<f64>, bool)> =
             vec![(hip.child.link.as_str(), Isometry3::identity(), false)];
         while let Some((name, pose, in_shank)) = stack.pop() {
             let link = links[name];
-            let lump = if in_shank { &mut lump2 } else { &mut lump1 };
+            let (lump, group) = if in_shank {
+                (&mut lump2, &mut shank_links)
+            } else {
+                (&mut lump1, &mut thigh_links)
+            };
             self.add_body(lump, link, &pose, &axis)?;
+            group.push(name.to_string());
             for j in children.get(name).into_iter().flatten() {
                 let child_in_shank = in_shank || j.name == "knee";
                 let allowed = matches!(j.joint_type, urdf_rs::JointType::Fixed)
@@ -438,12 +488,87 @@ impl Deriver<'_> {
             effort: [hip.limit.effort, knee.limit.effort],
             velocity: [hip.limit.velocity, knee.limit.velocity],
         };
-        let ankle_info = AnkleInfo {
-            lower: ankle.limit.lower,
-            upper: ankle.limit.upper,
-            damping: ankle.dynamics.as_ref().map(|d| d.damping).unwrap_or(0.0),
+        let groups = LinkGroups {
+            thigh: thigh_links,
+            shank: shank_links,
+            children: [
+                hip.child.link.clone(),
+                knee.child.link.clone(),
+                ankle.child.link.clone(),
+            ],
         };
-        Ok((params, limits, ankle_info, axis_w))
+        Ok(Derived {
+            params,
+            limits,
+            groups,
+            axis_world: axis_w,
+        })
+    }
+
+    /// Every number of a joint is finite: `<origin>`, `<axis>`, `<limit>`
+    /// and `<dynamics>` (damping and friction also ≥ 0).
+    fn check_joint_numbers(&self, j: &urdf_rs::Joint) -> Result<(), ModelError> {
+        let what = |e: &str| format!("joint \"{}\" <{e}>", j.name);
+        finite_pose(&j.origin).map_err(|m| self.err(what("origin"), m))?;
+        if j.axis.xyz.iter().any(|v| !v.is_finite()) {
+            return Err(self.err(what("axis"), "entries must be finite"));
+        }
+        let lim = &j.limit;
+        for (k, v) in [
+            ("lower", lim.lower),
+            ("upper", lim.upper),
+            ("effort", lim.effort),
+            ("velocity", lim.velocity),
+        ] {
+            if !v.is_finite() {
+                return Err(self.err(what("limit"), format!("{k} must be finite, got {v}")));
+            }
+        }
+        if let Some(d) = &j.dynamics {
+            for (k, v) in [("damping", d.damping), ("friction", d.friction)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(self.err(
+                        what("dynamics"),
+                        format!("{k} must be a finite number >= 0, got {v}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Every `<visual>` and `<collision>` of a link has a finite `<origin>`
+    /// and finite, positive sizes.
+    fn check_geometry_numbers(&self, l: &urdf_rs::Link) -> Result<(), ModelError> {
+        let shapes = l
+            .visual
+            .iter()
+            .map(|v| ("visual", &v.origin, &v.geometry))
+            .chain(
+                l.collision
+                    .iter()
+                    .map(|c| ("collision", &c.origin, &c.geometry)),
+            );
+        for (i, (kind, origin, geometry)) in shapes.enumerate() {
+            let what = |e: &str| format!("link \"{}\" <{kind}> {i} {e}", l.name);
+            finite_pose(origin).map_err(|m| self.err(what("<origin>"), m))?;
+            let sizes: Vec<f64> = match geometry {
+                urdf_rs::Geometry::Box { size } => size.to_vec(),
+                urdf_rs::Geometry::Cylinder { radius, length }
+                | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
+                urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+                urdf_rs::Geometry::Mesh { scale, .. } => {
+                    scale.as_ref().map(|s| s.to_vec()).unwrap_or_default()
+                }
+            };
+            if let Some(v) = sizes.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                return Err(self.err(
+                    what("<geometry>"),
+                    format!("sizes must be finite numbers > 0, got {v}"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn driven_joint<'j>(

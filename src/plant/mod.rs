@@ -35,6 +35,35 @@ pub struct Measurement {
     pub foot_normal_force: f64,
 }
 
+/// The drawn shape of a body, in the frame of that body's [`BodyPose`], m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// A capsule: the segment between two points, swept by a radius.
+    Capsule {
+        /// One end of the axis.
+        from: [f64; 3],
+        /// The other end.
+        to: [f64; 3],
+        /// Radius.
+        radius: f64,
+    },
+    /// A box centred on the body's origin, axis-aligned in its frame.
+    Cuboid {
+        /// Half the box's size along x, y and z.
+        half_extents: [f64; 3],
+    },
+}
+
+/// A body that a backend built besides the URDF's links (the subject's
+/// segments, the ground), named as in [`Actuator::body_poses`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyShape {
+    /// `human/<segment>` or `ground`.
+    pub name: String,
+    /// Its shape, as the backend built it.
+    pub shape: Shape,
+}
+
 /// Why a plant stopped.
 #[derive(Debug, Error)]
 pub enum PlantError {
@@ -100,6 +129,12 @@ pub trait Actuator {
     /// `ground`). Backends that cannot see their bodies (a rig without
     /// motion capture) return none, the default.
     fn body_poses(&self) -> Vec<BodyPose> {
+        Vec::new()
+    }
+    /// The shapes of the bodies in [`Actuator::body_poses`] that are not
+    /// URDF links (those are drawn from the URDF itself), as built: what a
+    /// recording draws. Default: none.
+    fn body_shapes(&self) -> Vec<BodyShape> {
         Vec::new()
     }
 }

@@ -10,8 +10,11 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
 
 use super::human::{winter_segments, Attachment, HumanSpec, Segment};
-use super::{Actuator, Disturbances, Friction, Measurement, PlantError, SensorConfig, SensorModel};
-use crate::model::{BodyPose, ExoModel, JointLimits, ModelError, GRAVITY};
+use super::{
+    Actuator, BodyShape, Disturbances, Friction, Measurement, PlantError, SensorConfig,
+    SensorModel, Shape,
+};
+use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
 
 /// `[ankle]`: the passive ankle's spring (rapier's per-DoF multibody joint
 /// spring) or a lock.
@@ -151,13 +154,82 @@ struct Strap {
     spec: HumanSpec,
 }
 
+/// A revolute multibody joint keeps its one free coordinate on the joint
+/// frame's angular x axis (rapier's `JointAxis::AngX`).
+const REVOLUTE_COORD: usize = JointAxis::AngX as usize;
+
+/// Where one revolute joint's degree of freedom lives in the multibody: the
+/// multibody link whose parent joint it is. Its index in the generalized
+/// velocities (rapier's `assembly_id`) is read from the link at each use:
+/// rapier renumbers them when it first assembles the multibody (the fixed
+/// root's six DoFs drop out).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Dof {
+    link: usize,
+}
+
+impl Dof {
+    /// The link, checked to exist when the plant was built.
+    fn of(self, mb: &Multibody) -> &MultibodyLink {
+        mb.link(self.link)
+            .expect("the exo's links were checked at construction")
+    }
+
+    /// Index in the generalized velocities, accelerations, damping and
+    /// friction of `mb`, now.
+    fn index(self, mb: &Multibody) -> usize {
+        self.of(mb).assembly_id()
+    }
+
+    /// The joint coordinate, rad.
+    fn coord(self, mb: &Multibody) -> Real {
+        self.of(mb).joint().coords()[REVOLUTE_COORD]
+    }
+}
+
+/// The degree of freedom of the URDF joint `name`, loaded as the multibody
+/// joint `handle`: an error naming the joint when rapier has no such link
+/// or the joint is not a one-DoF revolute about its x axis.
+fn revolute_dof(
+    world: &PhysicsWorld,
+    handle: MultibodyJointHandle,
+    name: &str,
+    model: &ExoModel,
+) -> Result<Dof, ModelError> {
+    let what = format!("joint \"{name}\"");
+    let (mb, link) = world
+        .multibody_joints
+        .get(handle)
+        .ok_or_else(|| err(model, &what, "has no rapier multibody".into()))?;
+    let l = mb.link(link).ok_or_else(|| {
+        err(
+            model,
+            &what,
+            format!("multibody link {link} does not exist"),
+        )
+    })?;
+    let locked = l.joint().data.locked_axes;
+    if l.joint().ndofs() != 1 || locked.contains(JointAxesMask::ANG_X) {
+        return Err(err(
+            model,
+            &what,
+            format!(
+                "rapier loaded it with {} degrees of freedom (locked axes {locked:?}); a revolute joint about its x axis was expected",
+                l.joint().ndofs()
+            ),
+        ));
+    }
+    Ok(Dof { link })
+}
+
 /// The rapier backend of [`Actuator`].
 pub struct RapierPlant {
     world: PhysicsWorld,
     hip: MultibodyJointHandle,
-    /// Multibody link ids of the hip, knee and (if not locked) ankle.
-    link_ids: [usize; 3],
-    ankle_free: bool,
+    /// The hip's and the knee's degrees of freedom.
+    dofs: [Dof; 2],
+    /// The ankle's, unless it is locked.
+    ankle: Option<Dof>,
     exo_bodies: [RigidBodyHandle; 3],
     foot_collider: Option<ColliderHandle>,
     ground_collider: Option<ColliderHandle>,
@@ -170,6 +242,8 @@ pub struct RapierPlant {
     rigid_segments: Vec<(&'static str, RigidBodyHandle, Vector)>,
     /// The ground (deck) body.
     ground_body: Option<RigidBodyHandle>,
+    /// The shapes of the subject's segments and the ground, as built.
+    shapes: Vec<BodyShape>,
     /// World joint axis (normal to the sagittal plane).
     axis: Vector,
     limits: JointLimits,
@@ -203,7 +277,7 @@ impl RapierPlant {
     pub fn new(cfg: RapierPlantConfig) -> Result<Self, ModelError> {
         let model = &cfg.model;
         let mut robot = model.robot.clone();
-        scale_masses(&mut robot, cfg.mass_scale, cfg.inertia_scale);
+        scale_masses(&mut robot, &model.groups, cfg.mass_scale, cfg.inertia_scale);
         if cfg.ankle.locked {
             if let Some(j) = robot.joints.iter_mut().find(|j| j.name == "ankle") {
                 j.joint_type = urdf_rs::JointType::Fixed;
@@ -269,21 +343,16 @@ impl RapierPlant {
         } else {
             Some(joint("ankle")?)
         };
-        let [hip_child, knee_child, ankle_child] =
-            ["hip", "knee", "ankle"].map(|j| child_link(&robot, j).unwrap_or_default());
-        let exo_bodies = [body(&hip_child)?, body(&knee_child)?, body(&ankle_child)?];
-        let foot_index = link_names
-            .iter()
-            .position(|n| *n == ankle_child)
-            .unwrap_or(0);
+        let [thigh, shank, foot] = &model.groups.children;
+        let exo_bodies = [body(thigh)?, body(shank)?, body(foot)?];
         // Only the foot plate can touch anything (self-contacts are off and
         // the ground is the only other collider), so every other collider
         // would only cost broad- and narrow-phase time: remove them. They
         // carry no mass (the URDF <inertial> sets the mass properties).
         let mut foot_collider = None;
-        for (i, link) in handles.links.iter().enumerate() {
+        for (name, link) in link_names.iter().zip(&handles.links) {
             for c in &link.colliders {
-                if i == foot_index && cfg.contact.enabled && foot_collider.is_none() {
+                if name == foot && cfg.contact.enabled && foot_collider.is_none() {
                     foot_collider = Some(c.handle);
                 } else {
                     world.colliders.remove(
@@ -297,14 +366,13 @@ impl RapierPlant {
             }
         }
 
-        let link_of = |world: &PhysicsWorld, h: MultibodyJointHandle| {
-            world.multibody_joints.get(h).map(|(_, id)| id).unwrap_or(0)
-        };
-        let link_ids = [
-            link_of(&world, hip),
-            link_of(&world, knee),
-            ankle.map(|a| link_of(&world, a)).unwrap_or(0),
+        let dofs = [
+            revolute_dof(&world, hip, "hip", model)?,
+            revolute_dof(&world, knee, "knee", model)?,
         ];
+        let ankle_dof = ankle
+            .map(|a| revolute_dof(&world, a, "ankle", model))
+            .transpose()?;
 
         // Per DoF: the URDF's <dynamics damping friction>, which rapier3d-urdf ignores: viscous
         // damping per DoF (replacing rapier's default 0.1 N·m·s/rad) and dry
@@ -327,29 +395,31 @@ impl RapierPlant {
                 .get_mut(hip)
                 .ok_or_else(|| err(model, "joint \"hip\"", "has no multibody".into()))?;
             let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
-            let names = ["hip", "knee", "ankle"];
-            for (k, id) in link_ids.iter().enumerate() {
-                if k == 2 && ankle.is_none() {
-                    continue;
-                }
-                let a = mb.link(*id).map(|l| l.assembly_id()).unwrap_or(0);
-                mb.damping_mut()[a] = damping_of(names[k]);
-                mb.frictions_mut()[a] = friction_of(names[k]);
-                if k < 2 {
-                    disp[a] = cfg.initial.0[k] as Real;
-                    mb.generalized_velocity_mut()[a] = cfg.initial.1[k] as Real;
-                }
+            let named = [
+                ("hip", Some(dofs[0])),
+                ("knee", Some(dofs[1])),
+                ("ankle", ankle_dof),
+            ];
+            for (name, dof) in named {
+                let Some(dof) = dof else { continue };
+                let i = dof.index(mb);
+                mb.damping_mut()[i] = damping_of(name);
+                mb.frictions_mut()[i] = friction_of(name);
             }
-            if ankle.is_some() {
-                if let Some(l) = mb.link_mut(link_ids[2]) {
-                    // Revolute joints keep their free DoF on the joint frame's
-                    // angular x axis, index 3 of the spatial layout.
-                    l.joint.set_spring(
-                        3,
-                        cfg.ankle.stiffness as Real,
-                        cfg.ankle.rest_angle as Real,
-                    );
-                }
+            for (k, dof) in dofs.iter().enumerate() {
+                let i = dof.index(mb);
+                disp[i] = cfg.initial.0[k] as Real;
+                mb.generalized_velocity_mut()[i] = cfg.initial.1[k] as Real;
+            }
+            if let Some(dof) = ankle_dof {
+                let l = mb.link_mut(dof.link).ok_or_else(|| {
+                    err(model, "joint \"ankle\"", "lost its multibody link".into())
+                })?;
+                l.joint.set_spring(
+                    REVOLUTE_COORD,
+                    cfg.ankle.stiffness as Real,
+                    cfg.ankle.rest_angle as Real,
+                );
             }
             mb.apply_displacements(&disp);
             mb.forward_kinematics(&world.bodies, false);
@@ -362,8 +432,13 @@ impl RapierPlant {
         };
         let mut straps = vec![];
         let mut rigid_segments = vec![];
+        let mut shapes = vec![];
         if let Some(h) = cfg.human {
             for seg in winter_segments(h.mass_kg, h.height_m) {
+                shapes.push(BodyShape {
+                    name: format!("human/{}", seg.name),
+                    shape: seg.capsule(),
+                });
                 let exo = exo_bodies[seg.exo_link];
                 match h.attach {
                     Attachment::Rigid => {
@@ -396,6 +471,12 @@ impl RapierPlant {
             };
             let ground = world.bodies.insert(builder);
             ground_body = Some(ground);
+            shapes.push(BodyShape {
+                name: "ground".into(),
+                shape: Shape::Cuboid {
+                    half_extents: GROUND_HALF_EXTENTS,
+                },
+            });
             let collider = ColliderBuilder::cuboid(hx as Real, hy as Real, hz as Real)
                 .friction(c.friction as Real)
                 .mass(c.deck_mass.max(0.1) as Real)
@@ -416,8 +497,8 @@ impl RapierPlant {
         Ok(Self {
             world,
             hip,
-            link_ids,
-            ankle_free: ankle.is_some(),
+            dofs,
+            ankle: ankle_dof,
             exo_bodies,
             foot_collider,
             ground_collider,
@@ -430,6 +511,7 @@ impl RapierPlant {
                 .collect(),
             rigid_segments,
             ground_body,
+            shapes,
             axis,
             limits: model.limits,
             disturbances: cfg.disturbances,
@@ -444,22 +526,25 @@ impl RapierPlant {
         })
     }
 
-    /// True joint state: (hip, knee angles in rad; their velocities in rad/s).
-    pub fn state(&self) -> (Vector2<f64>, Vector2<f64>) {
-        let (mb, _) = self
+    /// The exo's multibody. Its handle and links were checked when the
+    /// plant was built ([`revolute_dof`]) and nothing removes them.
+    fn multibody(&self) -> &Multibody {
+        &self
             .world
             .multibody_joints
             .get(self.hip)
-            .expect("the hip multibody exists");
-        let mut q = Vector2::zeros();
-        let mut qd = Vector2::zeros();
-        for k in 0..2 {
-            if let Some(l) = mb.link(self.link_ids[k]) {
-                q[k] = l.joint().coords()[3] as f64;
-                qd[k] = mb.joint_velocity(l)[0] as f64;
-            }
-        }
-        (q, qd)
+            .expect("the exo multibody was checked at construction")
+            .0
+    }
+
+    /// True joint state: (hip, knee angles in rad; their velocities in rad/s).
+    pub fn state(&self) -> (Vector2<f64>, Vector2<f64>) {
+        let mb = self.multibody();
+        let qd = mb.generalized_velocity();
+        (
+            Vector2::from_fn(|k, _| self.dofs[k].coord(mb) as f64),
+            Vector2::from_fn(|k, _| qd[self.dofs[k].index(mb)] as f64),
+        )
     }
 
     /// World position of the origin (proximal joint) of the thigh (0),
@@ -478,29 +563,21 @@ impl RapierPlant {
     /// (rad/s), the ankle at rest; for model validation.
     pub fn set_state(&mut self, q: Vector2<f64>, qd: Vector2<f64>) {
         let (q_now, _) = self.state();
-        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.hip) else {
-            return;
-        };
+        let ankle = self.ankle.map(|dof| (dof, dof.coord(self.multibody())));
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.hip)
+            .expect("the exo multibody was checked at construction");
         let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
         mb.generalized_velocity_mut().fill(0.0);
-        for k in 0..2 {
-            let a = mb
-                .link(self.link_ids[k])
-                .map(|l| l.assembly_id())
-                .unwrap_or(0);
-            disp[a] = (q[k] - q_now[k]) as Real;
-            mb.generalized_velocity_mut()[a] = qd[k] as Real;
+        for (k, dof) in self.dofs.iter().enumerate() {
+            let i = dof.index(mb);
+            disp[i] = (q[k] - q_now[k]) as Real;
+            mb.generalized_velocity_mut()[i] = qd[k] as Real;
         }
-        if self.ankle_free {
-            let a = mb
-                .link(self.link_ids[2])
-                .map(|l| l.assembly_id())
-                .unwrap_or(0);
-            let ankle_now = mb
-                .link(self.link_ids[2])
-                .map(|l| l.joint().coords()[3])
-                .unwrap_or(0.0);
-            disp[a] = -ankle_now;
+        if let Some((dof, now)) = ankle {
+            disp[dof.index(mb)] = -now;
         }
         mb.apply_displacements(&disp);
         mb.forward_kinematics(&self.world.bodies, false);
@@ -522,45 +599,9 @@ impl RapierPlant {
     pub fn probe_acceleration(&mut self, tau: Vector2<f64>) -> Vector2<f64> {
         self.tau = tau;
         self.step();
-        let (mb, _) = self
-            .world
-            .multibody_joints
-            .get(self.hip)
-            .expect("the hip multibody exists");
+        let mb = self.multibody();
         let acc = mb.generalized_acceleration();
-        Vector2::from_fn(|k, _| {
-            let a = mb
-                .link(self.link_ids[k])
-                .map(|l| l.assembly_id())
-                .unwrap_or(0);
-            acc[a] as f64
-        })
-    }
-
-    /// The ankle angle, rad (0 when locked).
-    pub fn ankle_angle(&self) -> f64 {
-        if !self.ankle_free {
-            return 0.0;
-        }
-        let (mb, _) = self
-            .world
-            .multibody_joints
-            .get(self.hip)
-            .expect("the hip multibody exists");
-        mb.link(self.link_ids[2])
-            .map(|l| l.joint().coords()[3] as f64)
-            .unwrap_or(0.0)
-    }
-
-    /// Normal force of the ground on the foot over the last step, N.
-    pub fn foot_normal_force(&self) -> f64 {
-        self.foot_force
-    }
-
-    /// Generalized torque the straps applied to the hip and knee over the
-    /// last step, N·m (positive along the joint's positive direction).
-    pub fn strap_torque(&self) -> Vector2<f64> {
-        self.strap_torque
+        Vector2::from_fn(|k, _| acc[self.dofs[k].index(mb)] as f64)
     }
 
     /// One rapier step of `physics_dt`.
@@ -671,32 +712,16 @@ impl RapierPlant {
     }
 }
 
-/// The child link of the joint `joint`.
-fn child_link(robot: &urdf_rs::Robot, joint: &str) -> Option<String> {
-    robot
-        .joints
-        .iter()
-        .find(|j| j.name == joint)
-        .map(|j| j.child.link.clone())
-}
-
-/// Multiplies the masses (and inertias) of the thigh group (links between
-/// hip and knee) and the shank group (everything below the knee).
-fn scale_masses(robot: &mut urdf_rs::Robot, mass: [f64; 2], inertia: [f64; 2]) {
-    let (Some(thigh), Some(shank)) = (child_link(robot, "hip"), child_link(robot, "knee")) else {
-        return;
-    };
-    let mut group = std::collections::HashMap::new();
-    let mut stack = vec![(thigh, 0usize)];
-    while let Some((l, g)) = stack.pop() {
-        for j in robot.joints.iter().filter(|j| j.parent.link == l) {
-            let g2 = if j.child.link == shank { 1 } else { g };
-            stack.push((j.child.link.clone(), g2));
-        }
-        group.insert(l, g);
-    }
+/// Multiplies the masses (and inertias) of the model's thigh group and
+/// shank group ([`LinkGroups`], the grouping the analytic lumping used).
+fn scale_masses(
+    robot: &mut urdf_rs::Robot,
+    groups: &LinkGroups,
+    mass: [f64; 2],
+    inertia: [f64; 2],
+) {
     for link in robot.links.iter_mut() {
-        if let Some(&g) = group.get(&link.name) {
+        if let Some(g) = groups.group_of(&link.name) {
             link.inertial.mass.value *= mass[g];
             let i = &mut link.inertial.inertia;
             for x in [
@@ -816,6 +841,10 @@ impl Actuator for RapierPlant {
             pose,
         }));
         out
+    }
+
+    fn body_shapes(&self) -> Vec<BodyShape> {
+        self.shapes.clone()
     }
 }
 

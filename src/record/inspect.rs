@@ -6,9 +6,9 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use re_log_encoding::{Decodable as _, DecoderApp, StreamFooter};
-use rerun::external::arrow::array::Array as _;
-use rerun::log::{Chunk, LogMsg};
-use rerun::TextDocument;
+use re_sdk::external::arrow::array::Array as _;
+use re_sdk::log::{Chunk, LogMsg};
+use re_sdk_types::archetypes::TextDocument;
 use serde::Serialize;
 
 use super::{RecordError, INFO_SUMMARY, TIMELINE};
@@ -157,7 +157,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
         let path = chunk.entity_path().to_string();
         let path = path.trim_start_matches('/').to_string();
         if path == INFO_SUMMARY {
-            for texts in chunk.iter_component::<rerun::components::Text>(summary_component) {
+            for texts in chunk.iter_component::<re_sdk_types::components::Text>(summary_component) {
                 if let Some(t) = texts.first() {
                     summary_text = Some(t.as_str().to_string());
                 }
@@ -180,7 +180,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
         for (timeline, column) in chunk.timelines() {
             let r = column.time_range();
             let scale = if timeline.as_str() == TIMELINE
-                || column.timeline().typ() == rerun::time::TimeType::DurationNs
+                || column.timeline().typ() == re_sdk::time::TimeType::DurationNs
             {
                 1e-9
             } else {

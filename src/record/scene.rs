@@ -3,15 +3,13 @@
 //! the body's transform on the timeline moves it.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use rerun::components::FillMode;
-use rerun::{
-    Boxes3D, Capsules3D, Color, Cylinders3D, Ellipsoids3D, Quaternion, RecordingStream,
-    RecordingStreamResult, ViewCoordinates,
-};
+use re_sdk::{RecordingStream, RecordingStreamResult};
+use re_sdk_types::archetypes::{Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, ViewCoordinates};
+use re_sdk_types::components::{Color, FillMode};
+use re_sdk_types::datatypes::Quaternion;
 
 use crate::model::ExoModel;
-use crate::plant::{winter_segments, GROUND_HALF_EXTENTS};
-use crate::scenario::{PlantKind, Scenario};
+use crate::plant::{BodyShape, Shape};
 
 const DEFAULT_COLOR: [f64; 4] = [0.6, 0.6, 0.6, 1.0];
 const HUMAN_RGBA: [f64; 4] = [0.88, 0.67, 0.55, 0.6];
@@ -111,17 +109,18 @@ fn log_shape(
 
 /// Logs the static scene. Entity paths: `world` (view coordinates),
 /// `world/exo/<link>/visual_<i>` (the link's `<visual>` shapes, or its
-/// `<collision>` shapes when it has no visual), `world/human/<segment>/shape`
-/// and `world/ground/shape` (rapier plant only, when present).
+/// `<collision>` shapes when it has no visual), and `world/<body>/shape`
+/// for every other body the plant built (`human/<segment>`, `ground`), as
+/// the plant reports it ([`crate::plant::Actuator::body_shapes`]).
 pub(super) fn log_scene(
     rec: &RecordingStream,
     model: &ExoModel,
-    sc: &Scenario,
+    shapes: &[BodyShape],
 ) -> RecordingStreamResult<()> {
     rec.log_static(super::WORLD, &ViewCoordinates::RIGHT_HAND_Z_UP())?;
     let robot = &model.robot;
     for link in &robot.links {
-        let mut shapes: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose, [f64; 4])> = link
+        let mut visuals: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose, [f64; 4])> = link
             .visual
             .iter()
             .map(|v| {
@@ -132,58 +131,40 @@ pub(super) fn log_scene(
                 )
             })
             .collect();
-        if shapes.is_empty() {
-            shapes = link
+        if visuals.is_empty() {
+            visuals = link
                 .collision
                 .iter()
                 .map(|c| (&c.geometry, &c.origin, DEFAULT_COLOR))
                 .collect();
         }
-        for (i, (g, o, rgba)) in shapes.into_iter().enumerate() {
+        for (i, (g, o, rgba)) in visuals.into_iter().enumerate() {
             let path = format!("{}/exo/{}/visual_{i}", super::WORLD, link.name);
             log_shape(rec, &path, g, &crate::model::urdf_pose(o), rgba)?;
         }
     }
-    if sc.plant.kind != PlantKind::Rapier {
-        return Ok(());
-    }
-    if let Some(h) = sc.human {
-        for seg in winter_segments(h.mass_kg, h.height_m) {
-            // The segment body's origin is its centre of mass; thigh and
-            // shank hang along −z from their proximal joint, the foot lies
-            // along +x (heel to toe), centred on its centre of mass.
-            let (l, r) = (seg.length, seg.radius());
-            let len = (l - 2.0 * r).max(0.0) as f32;
-            let capsule = if seg.exo_link == 2 {
-                Capsules3D::from_lengths_and_radii([len], [r as f32])
-                    .with_translations([[(-l / 2.0 + r) as f32, 0.0, 0.0]])
-                    .with_quaternions([quat(&UnitQuaternion::from_axis_angle(
-                        &Vector3::y_axis(),
-                        std::f64::consts::FRAC_PI_2,
-                    ))])
-            } else {
-                Capsules3D::from_lengths_and_radii([len], [r as f32]).with_translations([[
-                    0.0,
-                    0.0,
-                    (seg.com_depth - l + r) as f32,
-                ]])
-            };
-            rec.log_static(
-                format!("{}/human/{}/shape", super::WORLD, seg.name),
-                &capsule
-                    .with_colors([color(HUMAN_RGBA)])
+    for body in shapes {
+        let rgba = if body.name.starts_with("human/") {
+            HUMAN_RGBA
+        } else {
+            GROUND_RGBA
+        };
+        let path = format!("{}/{}/shape", super::WORLD, body.name);
+        let f = |v: [f64; 3]| v.map(|x| x as f32);
+        match body.shape {
+            Shape::Capsule { from, to, radius } => rec.log_static(
+                path,
+                &Capsules3D::from_endpoints_and_radii([f(from)], [f(to)], [radius as f32])
+                    .with_colors([color(rgba)])
                     .with_fill_mode(FillMode::Solid),
-            )?;
+            )?,
+            Shape::Cuboid { half_extents } => rec.log_static(
+                path,
+                &Boxes3D::from_half_sizes([f(half_extents)])
+                    .with_colors([color(rgba)])
+                    .with_fill_mode(FillMode::Solid),
+            )?,
         }
-    }
-    if sc.contact.enabled {
-        let [hx, hy, hz] = GROUND_HALF_EXTENTS.map(|x| x as f32);
-        rec.log_static(
-            format!("{}/ground/shape", super::WORLD),
-            &Boxes3D::from_half_sizes([[hx, hy, hz]])
-                .with_colors([color(GROUND_RGBA)])
-                .with_fill_mode(FillMode::Solid),
-        )?;
     }
     Ok(())
 }

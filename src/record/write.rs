@@ -4,22 +4,21 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use rerun::blueprint::{
+use re_sdk::blueprint::{
     Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TextDocumentView,
     TimeSeriesView, Vertical,
 };
-use rerun::components::MediaType;
-use rerun::{
-    Arrows3D, Color, Quaternion, RecordingStream, RecordingStreamBuilder, Scalars, TextDocument,
-    TimeColumn, Transform3D,
-};
+use re_sdk::log::TimeColumn;
+use re_sdk::{RecordingStream, RecordingStreamBuilder};
+use re_sdk_types::archetypes::{Arrows3D, Scalars, TextDocument, Transform3D};
+use re_sdk_types::components::{Color, MediaType};
+use re_sdk_types::datatypes::Quaternion;
 
 use super::{
     RecordError, APPLICATION_ID, ARROW_M_PER_N, FOOT_FORCE_ARROW, FOOT_FORCE_SCALAR,
     INFO_CONTROLLER, INFO_SCENARIO, INFO_SUMMARY, JOINTS, TIMELINE, WORLD,
 };
-use crate::control::ControllerKind;
-use crate::experiment::{nominal_params, RunResult};
+use crate::experiment::RunResult;
 use crate::model::ExoModel;
 use crate::scenario::Scenario;
 
@@ -54,31 +53,6 @@ pub fn record_every(sample_time: f64, record_hz: f64) -> Result<usize, String> {
         ));
     }
     Ok(k as usize)
-}
-
-/// The controller's gains and nominal model, as TOML.
-fn controller_toml(kind: ControllerKind, ctx: &RunRecording) -> String {
-    let sc = ctx.scenario;
-    let gains = match kind {
-        ControllerKind::TscLadrc => toml::Value::try_from(sc.tsc_ladrc),
-        ControllerKind::Tsc => toml::Value::try_from(sc.tsc),
-        ControllerKind::Pid => toml::Value::try_from(sc.pid),
-        ControllerKind::Zero => Ok(toml::Value::Table(toml::Table::new())),
-    };
-    let mut t = toml::Table::new();
-    t.insert("controller".into(), kind.name().into());
-    t.insert("sample_time".into(), sc.time.sample_time.into());
-    t.insert(
-        "effort_limits".into(),
-        toml::Value::try_from(ctx.model.limits.effort).unwrap_or(toml::Value::Array(vec![])),
-    );
-    if let Ok(g) = gains {
-        t.insert("gains".into(), g);
-    }
-    if let Ok(p) = toml::Value::try_from(nominal_params(sc, ctx.model)) {
-        t.insert("nominal_model".into(), p);
-    }
-    toml::to_string(&t).unwrap_or_default()
 }
 
 /// The viewer layout: the 3D scene beside the joint plots, with the text
@@ -173,11 +147,13 @@ fn log_static(
     run: &RunResult,
     summary_json: &str,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    super::scene::log_scene(rec, ctx.model, ctx.scenario)?;
+    super::scene::log_scene(rec, ctx.model, &run.shapes)?;
     let scenario_toml = toml::to_string(ctx.scenario)?;
+    // The controller as built: its own account of its gains and model.
+    let controller_toml = toml::to_string(&run.controller_info)?;
     let text = |s: String| TextDocument::new(s).with_media_type(MediaType::plain_text());
     rec.log_static(INFO_SCENARIO, &text(scenario_toml))?;
-    rec.log_static(INFO_CONTROLLER, &text(controller_toml(run.controller, ctx)))?;
+    rec.log_static(INFO_CONTROLLER, &text(controller_toml))?;
     rec.log_static(INFO_SUMMARY, &text(summary_json.to_string()))?;
     if ctx.scenario.contact.enabled {
         rec.log_static(

@@ -1,10 +1,11 @@
 //! Rerun recordings: `testbed run` writes them, `testbed inspect` reads them
 //! back with rerun's decoder.
 
-mod common;
+use crate::common;
+use crate::common::testbed;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use nalgebra::Vector2;
 use serde_json::Value;
@@ -12,13 +13,6 @@ use serde_json::Value;
 use exo_testbed::model::LinkChain;
 use exo_testbed::plant::{Actuator, RapierPlant, RapierPlantConfig};
 use exo_testbed::scenario::Scenario;
-
-fn testbed(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
 
 fn ok(out: &Output) -> String {
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();

@@ -1,15 +1,9 @@
 //! `testbed validate`: the analytic model against the rapier model.
 
-mod common;
+use crate::common;
+use crate::common::testbed;
 
-use std::process::{Command, Output};
-
-fn testbed(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
+use std::process::Output;
 
 fn report(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout)

@@ -1,6 +1,6 @@
 //! The analytic model, eq. (1)-(5), and its derivation from the URDF.
 
-mod common;
+use crate::common;
 
 use exo_testbed::model::{Dynamics, ExoModel, TwoLinkParams};
 use nalgebra::{Matrix2, Vector2};
@@ -32,9 +32,20 @@ fn urdf_gives_the_paper_parameters_with_the_foot_lumped() {
     assert!((p.i1 - 0.030).abs() < 1e-12);
 }
 
+/// The binary embeds `urdf/exo.urdf` (`include_str!`): the text is the
+/// file's, byte for byte, so an edit of the file reaches the binary. And the
+/// comparison of derived models is sharp enough to notice a changed number.
 #[test]
-fn embedded_and_file_urdf_agree() {
+fn the_embedded_urdf_is_the_shipped_file_and_a_change_is_detected() {
+    let file = std::fs::read_to_string(common::repo("urdf/exo.urdf")).unwrap();
+    assert_eq!(exo_testbed::model::EMBEDDED_URDF, file);
     assert_eq!(ExoModel::embedded().unwrap().params, params());
+    let thigh_mass = r#"<mass value="2.582"/>"#;
+    assert_eq!(file.matches(thigh_mass).count(), 1);
+    let changed = file.replace(thigh_mass, r#"<mass value="2.583"/>"#);
+    let edited = ExoModel::from_urdf_str(&changed, "edited").unwrap();
+    assert_ne!(edited.params, params());
+    assert!((edited.params.m1 - params().m1 - 0.001).abs() < 1e-12);
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Shared helpers for the integration tests.
-#![allow(dead_code)]
 
 use std::path::PathBuf;
+use std::process::{Command, Output};
 
 use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::{run_scenario, RunResult};
@@ -40,4 +40,12 @@ pub fn tmp(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Runs the `testbed` binary with `args` and waits for it.
+pub fn testbed(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(args)
+        .output()
+        .expect("binary runs")
 }

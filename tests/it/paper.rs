@@ -1,7 +1,7 @@
 //! The paper's simulation on the analytic plant (Section "Simulation
 //! results", Fig. 3-5). Bounds are the paper's claims, not tuned values.
 
-mod common;
+use crate::common;
 
 use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
 

@@ -1,6 +1,6 @@
 //! The analytic plant's optional imperfections.
 
-mod common;
+use crate::common;
 
 use exo_testbed::control::ControllerKind;
 

@@ -1,7 +1,5 @@
 //! Gait reference reading and fitting.
 
-mod common;
-
 use exo_testbed::reference::{ColumnMap, FitKind, GaitReference, Recording, EMBEDDED_MOT};
 
 fn default_ref() -> GaitReference {

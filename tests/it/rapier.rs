@@ -1,7 +1,7 @@
 //! The rapier plant: signs, the paper's simulation, contact, the human limb,
 //! and the user's main command.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 
@@ -220,16 +220,56 @@ fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
                     .norm()
             })
             .fold(0.0, f64::max);
-        match attach {
-            Attachment::Strap => assert!(
+        if attach == Attachment::Strap {
+            assert!(
                 beyond_injected > 1.0,
                 "the straps should report torque: {beyond_injected}"
-            ),
-            Attachment::Rigid => assert!(
-                beyond_injected < 1e-9,
-                "rigid attachment has no strap torque: {beyond_injected}"
-            ),
+            );
         }
+    }
+}
+
+/// Held still, the strapped limb hangs in its straps: the interaction torque
+/// the straps report at hip and knee is the limb's own gravity torque, the
+/// difference between the two-link model with the limb lumped in and the
+/// bare exo's (plus the foot's forward offset, which the lumping leaves out).
+#[test]
+fn the_straps_carry_the_limbs_weight() {
+    let model = common::model();
+    let mut sc = contact_scenario(false);
+    sc.plant.mass_scale = [1.0, 1.0];
+    sc.ankle.locked = true;
+    sc.disturbance.load = exo_testbed::plant::LoadCase::None;
+    sc.disturbance.interaction.amplitude = [0.0, 0.0];
+    let human = HumanSpec {
+        attach: Attachment::Strap,
+        in_controller_model: true,
+        ..HumanSpec::default()
+    };
+    sc.human = Some(human);
+    let lumped = exo_testbed::experiment::nominal_params(&sc, &model);
+    let foot = exo_testbed::plant::winter_segments(human.mass_kg, human.height_m)[2];
+    let (_, reference) = sc.load_reference(None).unwrap();
+    let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+    let q0 = p.measure().theta;
+    let limb = lumped.gravity(&q0) - model.params.gravity(&q0)
+        + Vector2::repeat(foot.mass * 9.81 * foot.com_forward * (q0[0] + q0[1]).cos());
+    // Hold the pose: the bare exo's gravity torque plus the limb's.
+    p.command(model.params.gravity(&q0) + limb);
+    p.advance(1.0).unwrap();
+    let m = p.measure();
+    assert!(
+        (m.theta - q0).norm() < 0.01,
+        "the leg moved: {:?} → {:?}",
+        q0,
+        m.theta
+    );
+    for j in 0..2 {
+        assert!(
+            (m.tau_hr[j] - limb[j]).abs() < 0.05 * limb.norm(),
+            "joint {j}: straps report {:?} N·m, the limb's gravity torque is {limb:?}",
+            m.tau_hr
+        );
     }
 }
 

@@ -1,0 +1,557 @@
+//! The `testbed` binary as a user runs it.
+
+use crate::common;
+use crate::common::testbed;
+
+use std::path::Path;
+use std::process::Output;
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+/// Exit code 2, one line on stderr, naming `needle`, no panic.
+fn assert_bad_input(out: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "one-line cause expected: {err}"
+    );
+    assert!(err.contains(needle), "expected `{needle}` in: {err}");
+}
+
+const URDF: &str = include_str!("../../urdf/exo.urdf");
+
+#[test]
+fn default_run_prints_a_table_and_writes_the_documented_outputs() {
+    let dir = common::tmp("default");
+    let out = testbed(&["run", "--controller", "all", "--out", dir.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for c in ["tsc-ladrc", "tsc", "pid"] {
+        assert!(
+            stdout.lines().any(|l| l.starts_with(&format!("{c} "))),
+            "row for {c}: {stdout}"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"], "default");
+    assert_eq!(summary["plant"], "rapier");
+    assert_eq!(summary["load"], "III");
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 3);
+    for r in runs {
+        for j in ["hip", "knee"] {
+            for k in ["rmse", "max_abs_error", "max_abs_error_settled"] {
+                assert!(r["joints"][j][k].as_f64().unwrap() > 0.0, "{r}");
+            }
+        }
+        assert!(r["energy"].as_f64().unwrap() > 0.0);
+        let csv = std::fs::read_to_string(
+            dir.join(format!("run-{}.csv", r["controller"].as_str().unwrap())),
+        )
+        .unwrap();
+        let mut lines = csv.lines();
+        assert_eq!(
+            lines.next().unwrap(),
+            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz"
+        );
+        assert_eq!(lines.count(), 3000, "30 s at 0.01 s");
+    }
+    assert_eq!(runs[0]["controller"], "tsc-ladrc");
+    // The table's numbers are the summary's.
+    let rmse = runs[0]["joints"]["hip"]["rmse"].as_f64().unwrap();
+    assert!(stdout.contains(&format!("{rmse:.5}")), "{stdout}");
+}
+
+#[test]
+fn cli_flags_override_the_scenario() {
+    let dir = common::tmp("override");
+    let sc = write(
+        &dir,
+        "s.toml",
+        "name = \"mine\"\ncontrollers = [\"pid\"]\n[disturbance]\nload = \"III\"\n",
+    );
+    let out_dir = dir.join("out");
+    let out = testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--load",
+        "I",
+        "--controller",
+        "tsc",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["scenario"], "mine");
+    assert_eq!(s["load"], "I");
+    assert_eq!(s["runs"][0]["controller"], "tsc");
+    assert_eq!(s["runs"].as_array().unwrap().len(), 1);
+}
+
+/// The flags of each subcommand as the README's "Command line" section
+/// writes them: (subcommand, flags).
+fn readme_commands() -> Vec<(String, Vec<String>)> {
+    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
+    let start = readme
+        .find("## Command line")
+        .expect("README has a Command line section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    let mut out: Vec<(String, Vec<String>)> = vec![];
+    for block in section.split("```").skip(1).step_by(2) {
+        let Some(rest) = block.trim().strip_prefix("testbed ") else {
+            continue;
+        };
+        let sub = rest.split_whitespace().next().unwrap().to_string();
+        let mut flags: Vec<String> = rest
+            .split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+            .filter(|w| w.starts_with("--") && w.len() > 2)
+            .map(str::to_string)
+            .collect();
+        flags.sort();
+        flags.dedup();
+        out.push((sub, flags));
+    }
+    out
+}
+
+/// Every subcommand that `testbed --help` lists has a `--help`, and its flags
+/// are exactly the ones the README documents for it.
+#[test]
+fn help_on_every_subcommand_matches_the_readme() {
+    let top = testbed(&["--help"]);
+    assert!(top.status.success());
+    let top = String::from_utf8_lossy(&top.stdout).into_owned();
+    let listed: Vec<String> = top
+        .split("Commands:")
+        .nth(1)
+        .expect("--help lists the commands")
+        .lines()
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
+    let documented = readme_commands();
+    let mut names: Vec<&str> = documented.iter().map(|(s, _)| s.as_str()).collect();
+    names.sort();
+    let mut listed_sorted: Vec<&str> = listed.iter().map(String::as_str).collect();
+    listed_sorted.sort();
+    assert_eq!(listed_sorted, names, "subcommands: --help vs README");
+    for (sub, flags) in &documented {
+        let out = testbed(&[sub, "--help"]);
+        assert!(out.status.success(), "{sub} --help");
+        let help = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(help.contains("Usage"), "{sub} --help");
+        let mut shown: Vec<String> = help
+            .split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
+            .filter(|w| w.starts_with("--") && w.len() > 2 && *w != "--help" && *w != "--version")
+            .map(str::to_string)
+            .collect();
+        shown.sort();
+        shown.dedup();
+        assert_eq!(&shown, flags, "{sub}: flags in --help vs the README");
+    }
+}
+
+#[test]
+fn scenario_with_an_unknown_key() {
+    let dir = common::tmp("unknown-key");
+    let sc = write(
+        &dir,
+        "s.toml",
+        "[tsc_ladrc]\nomega_o = [60.0, 60.0]\nomega_0 = 3\n",
+    );
+    let out = testbed(&["run", "--scenario", &sc]);
+    assert_bad_input(&out, "s.toml:3");
+    assert_bad_input(&out, "tsc_ladrc.omega_0");
+}
+
+#[test]
+fn scenario_with_a_bad_value_names_the_field() {
+    let dir = common::tmp("bad-value");
+    let sc = write(&dir, "s.toml", "[plant]\nphysics_dt = 0.003\n");
+    assert_bad_input(&testbed(&["run", "--scenario", &sc]), "plant.physics_dt");
+    assert_bad_input(
+        &testbed(&[
+            "run",
+            "--scenario",
+            &dir.join("none.toml").display().to_string(),
+        ]),
+        "none.toml",
+    );
+}
+
+#[test]
+fn mot_missing_the_named_column() {
+    let dir = common::tmp("mot-column");
+    let mot = URDF_FREE_MOT.replace("knee_angle_r", "knee_angle_x");
+    let p = write(&dir, "g.mot", &mot);
+    assert_bad_input(&testbed(&["run", "--reference", &p]), "knee_angle_r");
+}
+
+#[test]
+fn mot_with_a_non_numeric_cell() {
+    let dir = common::tmp("mot-cell");
+    let mot = URDF_FREE_MOT.replacen("24.45", "24,45x", 1);
+    let p = write(&dir, "g.mot", &mot);
+    let out = testbed(&["run", "--reference", &p]);
+    assert_bad_input(&out, "g.mot:9");
+    assert_bad_input(&out, "24,45x");
+}
+
+const URDF_FREE_MOT: &str = include_str!("../../data/normal_gait.mot");
+
+fn bad_urdf(name: &str, text: &str, needle: &str) {
+    let dir = common::tmp(name);
+    let p = write(&dir, "exo.urdf", text);
+    assert_bad_input(&testbed(&["run", "--urdf", &p]), needle);
+}
+
+#[test]
+fn urdf_missing_the_knee_joint() {
+    let start = URDF.find("<joint name=\"knee\"").unwrap();
+    let end = start + URDF[start..].find("</joint>").unwrap() + "</joint>".len();
+    let text = format!("{}{}", &URDF[..start], &URDF[end..]);
+    bad_urdf("no-knee", &text, "joint \"knee\": is missing");
+}
+
+#[test]
+fn urdf_other_defects() {
+    let dir = common::tmp("missing-urdf");
+    assert_bad_input(
+        &testbed(&[
+            "run",
+            "--urdf",
+            &dir.join("nope.urdf").display().to_string(),
+        ]),
+        "nope.urdf",
+    );
+    bad_urdf(
+        "malformed",
+        &URDF.replace("</robot>", ""),
+        "not a valid URDF",
+    );
+    bad_urdf(
+        "knee-fixed",
+        &URDF.replace(
+            "<joint name=\"knee\" type=\"revolute\">",
+            "<joint name=\"knee\" type=\"fixed\">",
+        ),
+        "must be revolute, found fixed",
+    );
+    bad_urdf(
+        "zero-mass",
+        &URDF.replace("<mass value=\"3.192\"/>", "<mass value=\"0\"/>"),
+        "link \"shank\" <mass>",
+    );
+    bad_urdf(
+        "neg-mass",
+        &URDF.replace("<mass value=\"2.582\"/>", "<mass value=\"-1\"/>"),
+        "link \"thigh\" <mass>",
+    );
+    bad_urdf(
+        "nan-inertia",
+        &URDF.replace("iyy=\"0.050\"", "iyy=\"NaN\""),
+        "<inertia iyy>",
+    );
+    let two_roots = URDF.replace("</robot>", "<link name=\"stray\"/></robot>");
+    bad_urdf("two-roots", &two_roots, "2 root links");
+    let cycle = URDF.replace(
+        "</robot>",
+        "<link name=\"a\"/><link name=\"b\"/>\
+         <joint name=\"ab\" type=\"fixed\"><parent link=\"a\"/><child link=\"b\"/></joint>\
+         <joint name=\"ba\" type=\"fixed\"><parent link=\"b\"/><child link=\"a\"/></joint></robot>",
+    );
+    bad_urdf("cycle", &cycle, "cycle");
+}
+
+#[test]
+fn a_diverging_run_exits_1_and_writes_nothing() {
+    let dir = common::tmp("diverge");
+    // A TSC gain far past what a 100 Hz loop can hold.
+    let sc = write(
+        &dir,
+        "s.toml",
+        "controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n",
+    );
+    let out_dir = dir.join("out");
+    let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("diverged") && err.contains("tsc"), "{err}");
+    assert!(
+        !out_dir.exists(),
+        "nothing may be written after a divergence"
+    );
+}
+
+#[test]
+fn every_shipped_scenario_loads_and_fits_its_plant() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(common::repo("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let sc =
+                exo_testbed::scenario::Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            sc.check_plant().unwrap_or_else(|e| panic!("{e}"));
+            n += 1;
+        }
+    }
+    assert!(n >= 9, "{n} scenarios");
+}
+
+#[test]
+fn human_or_contact_on_the_analytic_plant() {
+    // An explicit --plant analytic says what it leaves out and runs.
+    let out = testbed(&["run", "--plant", "analytic", "--controller", "tsc-ladrc"]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr)
+        .contains("leaves out the scenario's [human] and [contact]"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("plant analytic"));
+    // A scenario file asking for both is an error.
+    let dir = common::tmp("analytic-contact");
+    let sc = write(&dir, "s.toml", "[contact]\nenabled = true\n");
+    assert_bad_input(&testbed(&["run", "--scenario", &sc]), "contact.enabled");
+}
+
+#[test]
+fn urdf_missing_the_hip_joint() {
+    let start = URDF.find("<joint name=\"hip\"").unwrap();
+    let end = start + URDF[start..].find("</joint>").unwrap() + "</joint>".len();
+    let text = format!("{}{}", &URDF[..start], &URDF[end..]);
+    bad_urdf("no-hip", &text, "joint \"hip\": is missing");
+}
+
+/// Malformed scenarios, one defect each, as a user writes them: exit 2 and
+/// one line naming the file and the field, before anything runs.
+#[test]
+fn malformed_scenarios_are_refused_naming_the_field() {
+    let cases: &[(&str, &str, &str)] = &[
+        // Per-joint arrays of the wrong length (serde would drop the extra).
+        (
+            "omega3",
+            "[tsc_ladrc]\nomega_o = [60, 60, 60]\n",
+            "s.toml:2: field `tsc_ladrc.omega_o`: has 3 values, expected 2",
+        ),
+        ("kp1", "[tsc]\nkp = [950]\n", "field `tsc.kp`"),
+        (
+            "b0-3",
+            "[tsc_ladrc]\nb0 = [5, 5, 5]\n",
+            "field `tsc_ladrc.b0`",
+        ),
+        (
+            "mass3",
+            "[plant]\nmass_scale = [1.2, 1.2, 1.2]\n",
+            "field `plant.mass_scale`",
+        ),
+        (
+            "viscous3",
+            "[plant.friction]\nviscous = [0.1, 0.1, 0.1]\n",
+            "field `plant.friction.viscous`",
+        ),
+        (
+            "amp3",
+            "[disturbance.interaction]\namplitude = [2, 2, 2]\nfrequency_hz = 0.1\n",
+            "field `disturbance.interaction.amplitude`",
+        ),
+        (
+            "theta3",
+            "[initial_state]\ntheta = [0.1, -0.2, 0.0]\n",
+            "field `initial_state.theta`",
+        ),
+        (
+            "noise1",
+            "[sensors]\nnoise_std = [0.001]\n",
+            "field `sensors.noise_std`",
+        ),
+        (
+            "pid-limit3",
+            "[pid]\nintegral_limit = [0.2, 0.2, 0.2]\n",
+            "field `pid.integral_limit`",
+        ),
+        // Durations against each other and against the run.
+        (
+            "h-long",
+            "[time]\nsample_time = 40.0\n",
+            "field `time.sample_time`",
+        ),
+        (
+            "h-half",
+            "[time]\nsample_time = 15.0\n",
+            "field `time.sample_time`",
+        ),
+        (
+            "settle",
+            "[time]\nsettle_window = 30.0\n",
+            "field `time.settle_window`",
+        ),
+        (
+            "dt",
+            "[plant]\nphysics_dt = 0.02\n",
+            "field `plant.physics_dt`",
+        ),
+        // Non-finite and out-of-range numbers.
+        (
+            "nan-omega",
+            "[tsc_ladrc]\nomega_o = [nan, 60]\n",
+            "field `tsc_ladrc.omega_o[0]`",
+        ),
+        ("inf-kp", "[pid]\nkp = [inf, 1]\n", "field `pid.kp[0]`"),
+        ("neg-kd", "[tsc]\nkd = [110, -1]\n", "field `tsc.kd[1]`"),
+        (
+            "nan-theta",
+            "[initial_state]\ntheta = [nan, 0]\n",
+            "field `initial_state.theta`",
+        ),
+        (
+            "neg-deck-k",
+            "[contact]\ndeck_stiffness = -1.0\n",
+            "field `contact.deck_stiffness`",
+        ),
+        (
+            "neg-deck-c",
+            "[contact]\ndeck_damping = -1.0\n",
+            "field `contact.deck_damping`",
+        ),
+        (
+            "deck-mass",
+            "[contact]\ndeck_mass = 0.0\n",
+            "field `contact.deck_mass`",
+        ),
+        (
+            "period",
+            "[reference]\nperiod = -10\n",
+            "field `reference.period`",
+        ),
+        (
+            "cycles",
+            "[reference]\ncycles = 0\n",
+            "field `reference.cycles`",
+        ),
+        (
+            "inf-freq",
+            "[disturbance.interaction]\namplitude = [2, 2]\nfrequency_hz = inf\n",
+            "field `disturbance.interaction.frequency_hz`",
+        ),
+        (
+            "iters",
+            "[plant]\nsolver_iterations = 0\n",
+            "field `plant.solver_iterations`",
+        ),
+        (
+            "height",
+            "[human]\nheight_m = 0\n",
+            "field `human.height_m`",
+        ),
+    ];
+    let dir = common::tmp("malformed-scenarios");
+    for (name, text, needle) in cases {
+        let out_dir = dir.join(format!("out-{name}"));
+        let path = write(&dir, "s.toml", text);
+        let out = testbed(&[
+            "run",
+            "--scenario",
+            &path,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains("s.toml") && err.contains(needle),
+            "{name}: expected `{needle}` in: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{name}: {err}");
+        assert!(!out_dir.exists(), "{name}: nothing may be written");
+    }
+}
+
+/// Malformed URDFs, one defect each: exit 2 naming the file and the element.
+#[test]
+fn malformed_urdfs_are_refused_naming_the_element() {
+    let knee_origin = r#"<origin xyz="0 0 -0.390" rpy="0 0 0"/>"#;
+    let hip_origin = r#"<origin xyz="0 0 0.92" rpy="0 0 0"/>
+    <axis"#;
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "nan-origin",
+            URDF.replace(knee_origin, r#"<origin xyz="0 0 nan" rpy="0 0 0"/>"#),
+            "joint \"knee\" <origin>: z must be finite",
+        ),
+        (
+            "inf-rpy",
+            URDF.replace(
+                hip_origin,
+                r#"<origin xyz="0 0 0.92" rpy="0 inf 0"/>
+    <axis"#,
+            ),
+            "joint \"hip\" <origin>: pitch must be finite",
+        ),
+        (
+            "nan-axis",
+            URDF.replacen(r#"<axis xyz="0 -1 0"/>"#, r#"<axis xyz="0 nan 0"/>"#, 1),
+            "joint \"hip\" <axis>",
+        ),
+        (
+            "nan-limit",
+            URDF.replace(r#"lower="-0.4363""#, r#"lower="nan""#),
+            "joint \"ankle\" <limit>",
+        ),
+        (
+            "neg-damping",
+            URDF.replace(r#"damping="0.5""#, r#"damping="-0.5""#),
+            "joint \"ankle\" <dynamics>",
+        ),
+        (
+            "nan-visual",
+            URDF.replacen(
+                r#"<origin xyz="0.04 0 -0.05" rpy="0 0 0"/>"#,
+                r#"<origin xyz="0.04 nan -0.05" rpy="0 0 0"/>"#,
+                1,
+            ),
+            "link \"foot\" <visual> 0 <origin>",
+        ),
+        (
+            "zero-box",
+            URDF.replacen(
+                r#"<box size="0.05 0.03 0.39"/>"#,
+                r#"<box size="0.05 0 0.39"/>"#,
+                1,
+            ),
+            "link \"thigh\" <visual> 0 <geometry>",
+        ),
+        (
+            "nan-com",
+            URDF.replace(
+                r#"<origin xyz="0 0 -0.328" rpy="0 0 0"/>"#,
+                r#"<origin xyz="0 0 inf" rpy="0 0 0"/>"#,
+            ),
+            "link \"thigh\" <inertial><origin>",
+        ),
+    ];
+    for (name, text, needle) in &cases {
+        assert_ne!(text, URDF, "{name}: the defect was not injected");
+        bad_urdf(name, text, needle);
+    }
+}

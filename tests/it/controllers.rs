@@ -1,0 +1,203 @@
+//! Controller conventions that the paper leaves to the implementer.
+
+use crate::common;
+
+use exo_testbed::control::{
+    Controller, ControllerKind, InteractionTerm, LadrcGains, Leso, Pid, PidGains, TscLadrc,
+    VelocitySource,
+};
+use exo_testbed::model::Dynamics;
+use exo_testbed::plant::LoadCase;
+use exo_testbed::plant::Measurement;
+use exo_testbed::reference::RefSample;
+use nalgebra::{Matrix2, Vector2};
+
+#[test]
+fn tsc_interaction_term_cancels_tau_hr_with_a_plus_sign() {
+    // Exact model (no mass error), no load: the only disturbance is τHR,
+    // entering the plant as part of T (subtracted), eq. (1)-(2).
+    let mut sc = common::scenario("paper-sim-load-I");
+    sc.plant.mass_scale = [1.0, 1.0];
+    sc.disturbance.load = LoadCase::None;
+    let rmse = |term: InteractionTerm| {
+        let mut s = sc.clone();
+        s.tsc.interaction_term = term;
+        common::run(&s, &[ControllerKind::Tsc])[0]
+            .metrics
+            .joints
+            .map(|j| j.rmse)
+    };
+    let cancel = rmse(InteractionTerm::Cancel);
+    let none = rmse(InteractionTerm::None);
+    let printed = rmse(InteractionTerm::AsPrinted);
+    for j in 0..2 {
+        assert!(
+            cancel[j] < 0.2 * none[j],
+            "joint {j}: +τHR {} vs none {}",
+            cancel[j],
+            none[j]
+        );
+        assert!(
+            printed[j] > 1.5 * none[j],
+            "joint {j}: −τHR {} vs none {}",
+            printed[j],
+            none[j]
+        );
+    }
+}
+
+#[test]
+fn every_controller_respects_the_effort_limits() {
+    let sc = common::scenario("paper-sim-load-III");
+    let effort = common::model().limits.effort;
+    for r in common::run(&sc, &ControllerKind::ALL) {
+        for tau in &r.trace.tau {
+            assert!(
+                tau[0].abs() <= effort[0] && tau[1].abs() <= effort[1],
+                "{:?}",
+                r.controller
+            );
+        }
+    }
+}
+
+#[test]
+fn identical_disturbances_and_noise_for_every_controller() {
+    let mut sc = common::scenario("paper-sim-load-II");
+    sc.sensors.noise_std = [1e-4, 1e-4];
+    sc.sensors.seed = 7;
+    let a = common::run(&sc, &[ControllerKind::TscLadrc]);
+    let b = common::run(&sc, &[ControllerKind::TscLadrc]);
+    assert_eq!(a[0].trace.theta, b[0].trace.theta, "same seed, same run");
+    sc.sensors.seed = 8;
+    let c = common::run(&sc, &[ControllerKind::TscLadrc]);
+    assert_ne!(a[0].trace.theta, c[0].trace.theta, "the seed matters");
+}
+
+/// A reference sample at rest at `theta`.
+fn at_rest(theta: Vector2<f64>) -> RefSample {
+    RefSample {
+        theta,
+        theta_dot: Vector2::zeros(),
+        theta_ddot: Vector2::zeros(),
+    }
+}
+
+fn measured(t: f64, theta: Vector2<f64>) -> Measurement {
+    Measurement {
+        t,
+        theta,
+        tau_hr: Vector2::zeros(),
+        foot_normal_force: 0.0,
+    }
+}
+
+/// TSC-LADRC under saturation, against a replica of eq. (16)-(20) written
+/// here: with the torque clipped at a low effort limit, the observer must be
+/// fed the input the clipped torque applies, u = −(M̂ b)⁻¹(τ_sat − model
+/// terms), not the unsaturated −v. The replica uses the encoder velocity
+/// (`velocity_source = "encoder"`) for Ĉ(θ,θ̇)θ̇, so that path is checked too.
+#[test]
+fn a_saturated_torque_feeds_the_applied_input_to_the_leso() {
+    let p = common::model().params;
+    let gains = LadrcGains {
+        velocity_source: VelocitySource::Encoder,
+        ..LadrcGains::default()
+    };
+    let (h, effort) = (0.01, [4.0, 3.0]);
+    let mut ctrl = TscLadrc::new(p, gains, h, effort);
+    let new_leso =
+        || [0, 1].map(|i| Leso::new(gains.omega_o[i], gains.b0[i], h, gains.discretisation));
+    // `applied`: fed the saturated torque's input; `naive`: fed −v always.
+    let (mut applied, mut naive) = (new_leso(), new_leso());
+    let (mut u_applied, mut u_naive) = (Vector2::zeros(), Vector2::zeros());
+    let mut last_theta: Option<Vector2<f64>> = None;
+    let (mut saturated, mut naive_gap) = (0, 0.0f64);
+    let b = Vector2::from(gains.b);
+    for k in 0..300 {
+        let t = k as f64 * h;
+        let r = RefSample {
+            theta: Vector2::new(0.3 * (1.3 * t).sin(), -0.5 + 0.4 * (0.9 * t).cos()),
+            theta_dot: Vector2::new(0.39 * (1.3 * t).cos(), -0.36 * (0.9 * t).sin()),
+            theta_ddot: Vector2::new(-0.507 * (1.3 * t).sin(), -0.324 * (0.9 * t).cos()),
+        };
+        let theta = Vector2::new(0.1 * (0.7 * t).cos(), -0.2 - 0.1 * t.sin());
+        let tau = ctrl.update(t, &r, &measured(t, theta));
+
+        let e = r.theta - theta;
+        for i in 0..2 {
+            applied[i].update(u_applied[i], e[i]);
+            naive[i].update(u_naive[i], e[i]);
+        }
+        let z = [applied[0].z(), applied[1].z()];
+        let theta_dot = last_theta.map_or(Vector2::zeros(), |q| (theta - q) / h);
+        last_theta = Some(theta);
+        let v = Vector2::from_fn(|i, _| {
+            let wc = gains.omega_c[i];
+            (wc * wc * z[i][0] + 2.0 * wc * z[i][1] + z[i][2]) / gains.b0[i]
+        });
+        let m: Matrix2<f64> = p.mass_matrix(&theta);
+        let model_terms =
+            m * r.theta_ddot + p.coriolis_times(&theta, &theta_dot, &theta_dot) + p.gravity(&theta);
+        let raw = model_terms + m * b.component_mul(&v);
+        let sat = Vector2::from_fn(|i, _| raw[i].clamp(-effort[i], effort[i]));
+        assert!(
+            (tau - sat).norm() < 1e-9,
+            "t = {t}: τ {tau:?}, replica {sat:?}"
+        );
+        if sat != raw {
+            saturated += 1;
+        }
+        let bv = m.try_inverse().unwrap() * (sat - model_terms);
+        u_applied = -bv.component_div(&b);
+        u_naive = -v;
+        for i in 0..2 {
+            let dz = (ctrl.leso()[i].z() - applied[i].z()).norm();
+            assert!(
+                dz < 1e-6 * (1.0 + applied[i].z().norm()),
+                "t = {t}, joint {i}: LESO state differs by {dz}"
+            );
+            naive_gap = naive_gap.max((ctrl.leso()[i].z() - naive[i].z()).norm());
+        }
+    }
+    assert!(saturated > 100, "only {saturated} of 300 samples saturated");
+    // The replica can tell the two apart: fed −v, the observer winds up.
+    assert!(
+        naive_gap > 1.0,
+        "feeding −v would make no difference: {naive_gap}"
+    );
+}
+
+/// PID anti-windup: while the output saturates, the integral is held, so a
+/// long saturated stretch leaves no wound-up integral behind. Without it the
+/// integral reaches its clamp (0.2 rad·s) and Ki·0.2 = 40 N·m stays on the
+/// output after the error has gone.
+#[test]
+fn pid_integral_is_held_while_the_output_saturates() {
+    let gains = PidGains::default();
+    let h = 0.01;
+    let mut pid = Pid::new(gains, h, [10.0, 10.0]);
+    let theta = Vector2::new(0.0, -0.3);
+    // 2 s at a 0.1 rad error: Kp e = 40 / 15 N·m > 10, saturated all along.
+    for k in 0..200 {
+        let t = k as f64 * h;
+        let tau = pid.update(
+            t,
+            &at_rest(theta + Vector2::new(0.1, 0.1)),
+            &measured(t, theta),
+        );
+        assert_eq!(tau, Vector2::new(10.0, 10.0), "t = {t}");
+    }
+    // Then a 1 mrad error: only Kp e + Ki e h is left.
+    let t = 2.0;
+    let e = 1e-3;
+    let tau = pid.update(t, &at_rest(theta + Vector2::new(e, e)), &measured(t, theta));
+    for i in 0..2 {
+        let expected = gains.kp[i] * e + gains.ki[i] * e * h;
+        assert!(
+            (tau[i] - expected).abs() < 1e-9,
+            "joint {i}: τ {} N·m after saturation, expected {expected} (no wound-up integral)",
+            tau[i]
+        );
+    }
+}

@@ -1,0 +1,15 @@
+//! The integration tests, as one test binary: every module is linked against
+//! the library (rapier, rerun) once, not once per file.
+
+mod common;
+
+mod cli;
+mod controllers;
+mod leso;
+mod model;
+mod paper;
+mod plant;
+mod rapier;
+mod record;
+mod reference;
+mod validate;

@@ -529,8 +529,7 @@ impl RapierPlant {
     /// The exo's multibody. Its handle and links were checked when the
     /// plant was built ([`revolute_dof`]) and nothing removes them.
     fn multibody(&self) -> &Multibody {
-        &self
-            .world
+        self.world
             .multibody_joints
             .get(self.hip)
             .expect("the exo multibody was checked at construction")

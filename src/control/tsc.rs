@@ -70,7 +70,7 @@ impl TscGains {
 /// Sign of the interaction term: in this testbed τHR enters the plant as
 /// part of T in eq. (1)-(2), M θ̈ + C θ̇ + G = τ − τHR − …, so the term that
 /// cancels it is **+τHR**. Eq. (28) prints −τHR, which cancels only under the
-/// opposite sign convention for τHR; `tests/controllers.rs` shows that +τHR
+/// opposite sign convention for τHR; `tests/it/controllers.rs` shows that +τHR
 /// removes the interaction error and −τHR makes it worse than leaving it out.
 ///
 /// θ̇ is the backward difference of the encoder angle; ė = θ̇r − θ̇.

@@ -229,31 +229,47 @@ fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
     }
 }
 
-/// Held still, the strapped limb hangs in its straps: the interaction torque
-/// the straps report at hip and knee is the limb's own gravity torque, the
-/// difference between the two-link model with the limb lumped in and the
-/// bare exo's (plus the foot's forward offset, which the lumping leaves out).
-#[test]
-fn the_straps_carry_the_limbs_weight() {
-    let model = common::model();
+/// A leg to hold still: nominal masses, ankle locked, no disturbances and
+/// no ground, the default subject attached as `attach` and lumped into the
+/// controllers' model. Returns the scenario and that lumped model.
+fn limb_hold_scenario(
+    model: &exo_testbed::model::ExoModel,
+    attach: Attachment,
+) -> (Scenario, exo_testbed::model::TwoLinkParams) {
     let mut sc = contact_scenario(false);
     sc.plant.mass_scale = [1.0, 1.0];
     sc.ankle.locked = true;
     sc.disturbance.load = exo_testbed::plant::LoadCase::None;
     sc.disturbance.interaction.amplitude = [0.0, 0.0];
-    let human = HumanSpec {
-        attach: Attachment::Strap,
+    sc.human = Some(HumanSpec {
+        attach,
         in_controller_model: true,
         ..HumanSpec::default()
-    };
-    sc.human = Some(human);
-    let lumped = exo_testbed::experiment::nominal_params(&sc, &model);
-    let foot = exo_testbed::plant::winter_segments(human.mass_kg, human.height_m)[2];
+    });
+    let lumped = exo_testbed::experiment::nominal_params(&sc, model);
+    (sc, lumped)
+}
+
+/// The gravity torque at `q` of the foot's forward offset, which the
+/// lumped model leaves out: m g x cos(θ1 + θ2) on both joints.
+fn foot_offset_torque(sc: &Scenario, q: &Vector2<f64>) -> Vector2<f64> {
+    let h = sc.human.expect("a subject");
+    let foot = exo_testbed::plant::winter_segments(h.mass_kg, h.height_m)[2];
+    Vector2::repeat(foot.mass * 9.81 * foot.com_forward * (q[0] + q[1]).cos())
+}
+
+/// Held still, the strapped limb hangs in its straps: the interaction torque
+/// the straps report at hip and knee is the limb's own gravity torque, the
+/// difference between the two-link model with the limb lumped in and the
+/// bare exo's (plus the foot's forward offset).
+#[test]
+fn the_straps_carry_the_limbs_weight() {
+    let model = common::model();
+    let (sc, lumped) = limb_hold_scenario(&model, Attachment::Strap);
     let (_, reference) = sc.load_reference(None).unwrap();
     let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
     let q0 = p.measure().theta;
-    let limb = lumped.gravity(&q0) - model.params.gravity(&q0)
-        + Vector2::repeat(foot.mass * 9.81 * foot.com_forward * (q0[0] + q0[1]).cos());
+    let limb = lumped.gravity(&q0) - model.params.gravity(&q0) + foot_offset_torque(&sc, &q0);
     // Hold the pose: the bare exo's gravity torque plus the limb's.
     p.command(model.params.gravity(&q0) + limb);
     p.advance(1.0).unwrap();
@@ -329,29 +345,13 @@ fn a_rigid_limb_weighs_what_the_lumped_model_says() {
     // gravity torque it sags. (Ankle locked; the foot's forward offset is
     // the only thing the lumped model leaves out.)
     let model = common::model();
-    let mut sc = contact_scenario(false);
-    sc.plant.mass_scale = [1.0, 1.0];
-    sc.ankle.locked = true;
-    sc.disturbance.load = exo_testbed::plant::LoadCase::None;
-    sc.disturbance.interaction.amplitude = [0.0, 0.0];
-    sc.human = Some(HumanSpec {
-        attach: Attachment::Rigid,
-        in_controller_model: true,
-        ..HumanSpec::default()
-    });
-    let lumped = exo_testbed::experiment::nominal_params(&sc, &model);
+    let (sc, lumped) = limb_hold_scenario(&model, Attachment::Rigid);
     assert!(lumped.m1 > model.params.m1 + 5.0);
     let (_, reference) = sc.load_reference(None).unwrap();
-    // The foot's forward offset adds m g x cos(θ1 + θ2) to both joints.
-    let foot = exo_testbed::plant::winter_segments(59.3, 1.69)[2];
-    let foot_offset = |q: &Vector2<f64>| {
-        let t = foot.mass * 9.81 * foot.com_forward * (q[0] + q[1]).cos();
-        Vector2::new(t, t)
-    };
     let drift = |params: &exo_testbed::model::TwoLinkParams| {
         let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
         let q0 = p.measure().theta;
-        p.command(params.gravity(&q0) + foot_offset(&q0));
+        p.command(params.gravity(&q0) + foot_offset_torque(&sc, &q0));
         p.advance(0.3).unwrap();
         (p.measure().theta - q0).norm()
     };

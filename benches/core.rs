@@ -38,10 +38,11 @@ fn benches(c: &mut Criterion) {
         b.iter(|| {
             k += 1;
             let m = Measurement {
-                t: k as f64 * 0.01,
-                theta: r.theta + Vector2::new(1e-3, -2e-3) * ((k % 7) as f64),
                 tau_hr: Vector2::new(1.0, 0.5),
-                foot_normal_force: 0.0,
+                ..Measurement::at(
+                    k as f64 * 0.01,
+                    r.theta + Vector2::new(1e-3, -2e-3) * ((k % 7) as f64),
+                )
             };
             black_box(ctrl.update(m.t, black_box(&r), black_box(&m)))
         })
@@ -51,16 +52,19 @@ fn benches(c: &mut Criterion) {
         params: model.params.scaled([1.2, 1.2], [1.0, 1.0]),
         limits: model.limits,
         physics_dt: 1e-3,
-        disturbances: Disturbances {
-            interaction: Disturbances::PAPER_INTERACTION,
-            load: LoadCase::III.torque(),
-        },
+        disturbances: Disturbances::always(Disturbances::PAPER_INTERACTION, LoadCase::III.torque()),
         friction: Friction::default(),
         sensor: Default::default(),
         initial: (Vector2::new(0.3, -0.5), Vector2::new(0.1, -0.2)),
         kinematics: None,
     });
-    exo_testbed::plant::Actuator::command(&mut plant, Vector2::new(8.0, 3.0));
+    {
+        use exo_testbed::plant::{Actuator, Command};
+        plant.activate().unwrap();
+        plant
+            .write(&Command::torque(Vector2::new(8.0, 3.0)))
+            .unwrap();
+    }
     // 1000 steps (1 s) from the same start each time, so the leg swings as a
     // pendulum under the held torque instead of spinning up: divide by 1000
     // for one step.

@@ -11,6 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::{build_controller, build_plant, run_scenario};
 use exo_testbed::model::ExoModel;
+use exo_testbed::plant::Command;
 use exo_testbed::scenario::Scenario;
 
 fn benches(c: &mut Criterion) {
@@ -34,14 +35,15 @@ fn benches(c: &mut Criterion) {
                 while done < iters {
                     // A fresh 30 s run, stepped until the budget is spent.
                     let mut plant = build_plant(&sc, &model, &reference).unwrap();
+                    plant.activate().unwrap();
                     let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
                     let start = Instant::now();
                     let mut k = 0u64;
                     while done < iters && k < 30_000 {
                         if k.is_multiple_of(10) {
-                            let m = plant.measure();
+                            let m = plant.read().unwrap();
                             let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
-                            plant.command(tau);
+                            plant.write(&Command::torque(tau)).unwrap();
                         }
                         plant.advance(sc.plant.physics_dt).unwrap();
                         k += 1;

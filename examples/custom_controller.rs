@@ -7,7 +7,7 @@
 use nalgebra::Vector2;
 
 use exo_testbed::control::{saturate, Controller};
-use exo_testbed::experiment::{build_plant, run_loop};
+use exo_testbed::experiment::{build_monitor, build_plan, build_plant, run_loop, SimClock};
 use exo_testbed::metrics::RunMetrics;
 use exo_testbed::model::{Dynamics, ExoModel, TwoLinkParams};
 use exo_testbed::plant::{LoadCase, Measurement};
@@ -63,15 +63,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         h: sc.time.sample_time,
         last: None,
     };
+    // The same pieces `testbed run` uses: the scenario's plant, its safety
+    // monitor and time plan (soft start, trajectory, soft stop), and the
+    // simulated clock.
     let mut plant = build_plant(&sc, &model, &reference)?;
-    let trace = run_loop(
+    let mut monitor = build_monitor(&sc, &model);
+    let mut clock = SimClock {
+        period: sc.time.sample_time,
+    };
+    let out = run_loop(
         plant.as_mut(),
         &mut ctrl,
+        &mut monitor,
         &reference,
-        sc.time.sample_time,
-        reference.duration(),
-    )?;
-    let m = RunMetrics::of(&trace, sc.time.settle_window);
+        &build_plan(&sc, &reference),
+        &mut clock,
+        0,
+    );
+    if let Some(stop) = out.stop {
+        return Err(format!("{}: stopped: {stop}", ctrl.name()).into());
+    }
+    let m = RunMetrics::of(&out.trace, sc.time.settle_window);
     println!(
         "{} at load II: RMSE hip {:.5} rad, knee {:.5} rad; E {:.1} N·m·s",
         ctrl.name(),

@@ -6,6 +6,7 @@
 use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::{build_controller, build_plant};
 use exo_testbed::model::ExoModel;
+use exo_testbed::plant::Command;
 use exo_testbed::scenario::Scenario;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -18,13 +19,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     sc.human = None;
     let (_, reference) = sc.load_reference(None)?;
     let mut plant = build_plant(&sc, &model, &reference)?;
+    plant.activate()?;
     let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
     let start = std::time::Instant::now();
     for k in 0..n {
         if k.is_multiple_of(10) {
-            let m = plant.measure();
+            let m = plant.read()?;
             let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
-            plant.command(tau);
+            plant.write(&Command::torque(tau))?;
         }
         plant.advance(sc.plant.physics_dt)?;
     }

@@ -4,7 +4,7 @@ use thiserror::Error;
 
 use crate::control::ControllerKind;
 use crate::model::ModelError;
-use crate::plant::PlantError;
+use crate::plant::ActuatorError;
 use crate::record::RecordError;
 use crate::reference::ReferenceError;
 use crate::scenario::ScenarioError;
@@ -21,14 +21,18 @@ pub enum Error {
     /// Bad scenario.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// The plant diverged under a controller.
-    #[error("{controller}: {error}; nothing was written")]
+    /// A backend failed outside a run (validation's open-loop drives).
+    #[error("{controller}: {error}")]
     Plant {
-        /// The controller that was running.
+        /// What was driving it.
         controller: &'static str,
         /// What happened.
-        error: PlantError,
+        error: ActuatorError,
     },
+    /// One or more runs stopped early (a safety stop, a divergence, a
+    /// backend error); what they recorded up to the stop was written.
+    #[error("{}", .0.iter().map(|(c, why)| format!("{c}: stopped: {why}")).collect::<Vec<_>>().join("; "))]
+    Stopped(Vec<(&'static str, String)>),
     /// A recording could not be written, or a file to inspect is not one.
     #[error(transparent)]
     Record(#[from] RecordError),
@@ -60,8 +64,8 @@ impl Error {
     }
 }
 
-impl From<(ControllerKind, PlantError)> for Error {
-    fn from((kind, error): (ControllerKind, PlantError)) -> Self {
+impl From<(ControllerKind, ActuatorError)> for Error {
+    fn from((kind, error): (ControllerKind, ActuatorError)) -> Self {
         Error::Plant {
             controller: kind.name(),
             error,

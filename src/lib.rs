@@ -20,6 +20,7 @@ pub mod plot;
 pub mod record;
 pub mod reference;
 pub mod report;
+pub mod safety;
 pub mod scenario;
 pub mod trace;
 pub mod validate;

@@ -109,6 +109,10 @@ struct RunArgs {
     /// the control rate [default: 100].
     #[arg(long, value_name = "HZ")]
     record_hz: Option<f64>,
+    /// Stretch the reference's time axis by X (2: half speed, twice as
+    /// long) [default: the scenario's reference.time_scale].
+    #[arg(long, value_name = "X")]
+    time_scale: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -159,6 +163,14 @@ fn run(args: RunArgs) -> Result<(), Error> {
     if let Some(l) = args.load {
         sc.disturbance.load = l;
     }
+    if let Some(x) = args.time_scale {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(Error::Usage(format!(
+                "--time-scale {x}: must be a finite number > 0"
+            )));
+        }
+        sc.reference.time_scale = x;
+    }
     let controllers: Vec<ControllerKind> = match args.controller {
         None => sc.controllers.clone(),
         Some(ControllerArg::All) => ControllerKind::ALL.to_vec(),
@@ -199,6 +211,17 @@ fn run(args: RunArgs) -> Result<(), Error> {
     println!(
         "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
         model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
+    );
+    let safety = &sc.safety;
+    println!(
+        "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
+        if safety.enabled {
+            "on (URDF angle, speed and effort limits, NaN, e-stop)"
+        } else {
+            "off"
+        },
+        safety.soft_start,
+        safety.soft_stop
     );
     let fit = if reference.is_periodic() {
         format!(
@@ -260,6 +283,14 @@ fn run(args: RunArgs) -> Result<(), Error> {
                 path.display()
             );
         }
+    }
+    // A stopped run is kept (above) and still ends the command with code 1.
+    let stopped: Vec<(&'static str, String)> = runs
+        .iter()
+        .filter_map(|r| Some((r.controller.name(), r.stop.as_ref()?.to_string())))
+        .collect();
+    if !stopped.is_empty() {
+        return Err(Error::Stopped(stopped));
     }
     Ok(())
 }

@@ -35,17 +35,22 @@ pub struct RunMetrics {
 }
 
 impl RunMetrics {
-    /// Metrics of `trace`, with max |e| after `settle_window` seconds too.
+    /// Metrics of `trace` over its trajectory window ([`Trace::window`]:
+    /// not the soft start or stop, and only up to a stop), with max |e|
+    /// after `settle_window` seconds of the trajectory too.
     pub fn of(trace: &Trace, settle_window: f64) -> Self {
-        let n = trace.t.len().max(1) as f64;
+        let w = trace.window.clone();
+        let n = w.len().max(1) as f64;
+        let t = &trace.t[w.clone()];
+        let t0 = t.first().copied().unwrap_or(0.0);
         let joints = [0, 1].map(|i| {
             let mut ss = 0.0;
             let (mut max, mut settled) = (0.0f64, 0.0f64);
-            for (t, e) in trace.t.iter().zip(&trace.e) {
+            for (t, e) in t.iter().zip(&trace.e[w.clone()]) {
                 let a = e[i].abs();
                 ss += e[i] * e[i];
                 max = max.max(a);
-                if *t >= settle_window {
+                if *t - t0 >= settle_window {
                     settled = settled.max(a);
                 }
             }
@@ -55,21 +60,20 @@ impl RunMetrics {
                 max_abs_error_settled: settled,
             }
         });
-        let energy = trace
-            .tau
+        let energy = trace.tau[w.clone()]
             .iter()
             .map(|tau| tau[0].abs() + tau[1].abs())
             .sum::<f64>()
             * trace.sample_time;
-        let max_foot_normal_force = trace.foot_force.iter().copied().fold(0.0, f64::max);
-        let contact_fraction = trace
-            .foot_force
-            .iter()
-            .filter(|f| **f > CONTACT_THRESHOLD)
-            .count() as f64
-            / n;
-        let max_abs_interaction_torque =
-            [0, 1].map(|i| trace.tau_hr.iter().map(|t| t[i].abs()).fold(0.0, f64::max));
+        let foot = &trace.foot_force[w.clone()];
+        let max_foot_normal_force = foot.iter().copied().fold(0.0, f64::max);
+        let contact_fraction = foot.iter().filter(|f| **f > CONTACT_THRESHOLD).count() as f64 / n;
+        let max_abs_interaction_torque = [0, 1].map(|i| {
+            trace.tau_hr[w.clone()]
+                .iter()
+                .map(|t| t[i].abs())
+                .fold(0.0, f64::max)
+        });
         Self {
             joints,
             energy,

@@ -38,6 +38,29 @@ pub struct RunSummary {
     pub contact_fraction: f64,
     /// Largest |measured interaction torque τHR| per joint, N·m.
     pub max_abs_interaction_torque: HipKnee,
+    /// Whether the run went through its whole plan.
+    pub complete: bool,
+    /// Samples recorded (soft start, trajectory and soft stop included).
+    pub samples: usize,
+    /// Samples of the trajectory the metrics cover.
+    pub trajectory_samples: usize,
+    /// Why it stopped early (`null` when complete).
+    pub stop: Option<StopSummary>,
+}
+
+/// Why a run stopped early, in `summary.json`.
+#[derive(Debug, Serialize)]
+pub struct StopSummary {
+    /// `safety`, `diverged`, `link-lost`, `drive-fault`, `e-stop` or
+    /// `invalid-measurement`.
+    pub reason: &'static str,
+    /// Time of the last recorded sample, s.
+    pub t: f64,
+    /// One line, as printed.
+    pub message: String,
+    /// The latched safety fault (time, joint, trigger, value, limit), for
+    /// `safety`.
+    pub fault: Option<crate::safety::Fault>,
 }
 
 /// `{"hip": f, "knee": f}`
@@ -80,6 +103,15 @@ impl<'a> Summary<'a> {
                         hip: r.metrics.max_abs_interaction_torque[0],
                         knee: r.metrics.max_abs_interaction_torque[1],
                     },
+                    complete: r.stop.is_none(),
+                    samples: r.trace.t.len(),
+                    trajectory_samples: r.trace.window.len(),
+                    stop: r.stop.as_ref().map(|stop| StopSummary {
+                        reason: stop.reason(),
+                        t: r.trace.t.last().copied().unwrap_or(0.0),
+                        message: stop.to_string(),
+                        fault: stop.fault().cloned(),
+                    }),
                 })
                 .collect(),
         }
@@ -131,6 +163,16 @@ pub fn table(runs: &[RunResult]) -> String {
             format!("{:.2}", m.max_abs_interaction_torque[1]),
         ]);
     }
+    for r in runs {
+        if let Some(stop) = &r.stop {
+            let _ = writeln!(
+                s,
+                "{}: STOPPED, {stop}; metrics over the {} trajectory samples before the stop",
+                r.controller.name(),
+                r.trace.window.len()
+            );
+        }
+    }
     s
 }
 
@@ -165,12 +207,12 @@ pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Resul
 pub fn csv(r: &RunResult) -> String {
     let tr = &r.trace;
     let mut s = String::with_capacity(tr.t.len() * 120);
-    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz\n");
+    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,stop\n");
     for k in 0..tr.t.len() {
         let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
         let _ = writeln!(
             s,
-            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4}",
+            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{}",
             tr.t[k],
             tr.theta_r[k][0],
             tr.theta_r[k][1],
@@ -184,7 +226,9 @@ pub fn csv(r: &RunResult) -> String {
             d[1],
             tr.tau_hr[k][0],
             tr.tau_hr[k][1],
-            tr.foot_force[k]
+            tr.foot_force[k],
+            tr.torque_scale[k],
+            u8::from(r.stop.is_some() && k + 1 == tr.t.len())
         );
     }
     s

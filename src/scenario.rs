@@ -17,6 +17,7 @@ use crate::plant::{
 use crate::reference::{
     ColumnMap, FitKind, GaitReference, Recording, ReferenceError, Units, EMBEDDED_MOT,
 };
+use crate::safety::SafetySpec;
 
 /// The default scenario of `testbed run` with no arguments, embedded.
 pub const EMBEDDED_DEFAULT: &str = include_str!("../scenarios/default.toml");
@@ -100,6 +101,12 @@ pub struct ReferenceSpec {
     pub period: f64,
     /// Number of cycles.
     pub cycles: u32,
+    /// Stretches the reference's time axis (periodic and span fits): 2
+    /// plays it at half speed and makes the run twice as long.
+    pub time_scale: f64,
+    /// Blends the first this-many seconds smoothly from rest at θr(0) into
+    /// the trajectory (for a recording cut from the middle of a walk), s.
+    pub lead_in: f64,
 }
 
 impl Default for ReferenceSpec {
@@ -116,6 +123,8 @@ impl Default for ReferenceSpec {
             harmonics: 8,
             period: 10.0,
             cycles: 3,
+            time_scale: 1.0,
+            lead_in: 0.0,
         }
     }
 }
@@ -245,6 +254,9 @@ pub struct Scenario {
     /// `[initial_state]`; absent: at rest on the reference's first pose.
     #[serde(default)]
     pub initial_state: Option<InitialState>,
+    /// `[safety]`: the safety monitor, soft start and stop.
+    #[serde(default)]
+    pub safety: SafetySpec,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -414,6 +426,15 @@ impl Scenario {
                 ),
             ));
         }
+        if self.reference.lead_in >= run {
+            return Err(self.field_err(
+                "reference.lead_in",
+                format!(
+                    "{} s is not shorter than the {run} s run ({what})",
+                    self.reference.lead_in
+                ),
+            ));
+        }
         if self.time.settle_window >= run {
             return Err(self.field_err(
                 "time.settle_window",
@@ -460,7 +481,9 @@ impl Scenario {
             None => Recording::parse_mot(EMBEDDED_MOT, "embedded:data/normal_gait.mot", &map)?,
         };
         let r = &self.reference;
-        let fitted = GaitReference::fit(&rec, r.fit, r.period, r.cycles, r.harmonics)?;
+        let fitted = GaitReference::fit(&rec, r.fit, r.period, r.cycles, r.harmonics)?
+            .stretched(r.time_scale)
+            .with_lead_in(r.lead_in);
         Ok((rec, fitted))
     }
 
@@ -542,6 +565,12 @@ impl Scenario {
             &non_negative,
         )?;
         positive("reference.period", self.reference.period)?;
+        positive("reference.time_scale", self.reference.time_scale)?;
+        non_negative("reference.lead_in", self.reference.lead_in)?;
+        non_negative("safety.angle_margin", self.safety.angle_margin)?;
+        non_negative("safety.velocity_margin", self.safety.velocity_margin)?;
+        non_negative("safety.soft_start", self.safety.soft_start)?;
+        non_negative("safety.soft_stop", self.safety.soft_stop)?;
         if self.reference.cycles == 0 {
             return Err(self.field_err("reference.cycles", "must be at least 1".into()));
         }

@@ -30,4 +30,11 @@ pub struct Trace {
     pub poses: Vec<Vec<BodyPose>>,
     /// The decimation of `poses` (0: none taken).
     pub pose_every: usize,
+    /// The torque envelope at each sample, 0..1 (soft start and stop).
+    pub torque_scale: Vec<f64>,
+    /// How late each tick after a sample began, s (0 on a simulated clock).
+    pub lateness: Vec<f64>,
+    /// The samples of the trajectory itself (not the soft start or stop),
+    /// over which the metrics are taken; cut short if the run stopped.
+    pub window: std::ops::Range<usize>,
 }

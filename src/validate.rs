@@ -16,7 +16,9 @@ use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::run_scenario;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
-use crate::plant::{Actuator, AnalyticPlant, AnalyticPlantConfig, RapierPlant, RapierPlantConfig};
+use crate::plant::{
+    Actuator, AnalyticPlant, AnalyticPlantConfig, Command, RapierPlant, RapierPlantConfig,
+};
 use crate::scenario::{PlantKind, Scenario};
 
 /// Pass/fail bounds of the checks.
@@ -505,6 +507,8 @@ fn open_loop(
         controller: "validate",
         error: e,
     };
+    analytic.activate().map_err(plant_err)?;
+    rapier.activate().map_err(plant_err)?;
     for k in 0..=2000u32 {
         let t = k as f64 * 1e-3;
         if k.is_multiple_of(10) {
@@ -516,8 +520,8 @@ fn open_loop(
             break;
         }
         let u = tau(t);
-        analytic.command(u);
-        rapier.command(u);
+        analytic.write(&Command::torque(u)).map_err(plant_err)?;
+        rapier.write(&Command::torque(u)).map_err(plant_err)?;
         analytic.advance(1e-3).map_err(plant_err)?;
         rapier.advance(1e-3).map_err(plant_err)?;
     }
@@ -544,6 +548,12 @@ fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f
     {
         sc.plant.kind = kind;
         let runs = run_scenario(&sc, &m, &reference, &[ControllerKind::TscLadrc])?;
+        if let Some(stop) = &runs[0].stop {
+            return Err(Error::Stopped(vec![(
+                "validate closed loop",
+                stop.to_string(),
+            )]));
+        }
         rmse[k] = runs[0].metrics.joints.map(|j| j.rmse);
     }
     Ok((rmse[0], rmse[1]))

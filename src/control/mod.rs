@@ -32,6 +32,13 @@ pub trait Controller {
     /// One control update at time `t` (s): returns the hip and knee torque
     /// commands in N·m, already saturated at the effort limits.
     fn update(&mut self, t: f64, reference: &RefSample, measurement: &Measurement) -> Vector2<f64>;
+    /// The torque that was really applied after this sample's update (the
+    /// safety monitor may clip or zero it), N·m. Controllers with an
+    /// observer or an integrator use it so that neither winds up on torque
+    /// that never reached the joints. Default: ignored.
+    fn applied(&mut self, tau: Vector2<f64>) {
+        let _ = tau;
+    }
     /// The current total-disturbance estimate (LESO z3, rad/s²), if the
     /// controller has one.
     fn disturbance_estimate(&self) -> Option<Vector2<f64>> {

@@ -44,6 +44,9 @@ pub(super) struct PidCore {
     h: f64,
     integral: Vector2<f64>,
     last_theta: Option<Vector2<f64>>,
+    /// The last step's integral before it and its unsaturated output, for
+    /// [`PidCore::hold_integral`] when less torque was applied.
+    last: Option<(Vector2<f64>, Vector2<f64>)>,
 }
 
 impl PidCore {
@@ -53,6 +56,7 @@ impl PidCore {
             h,
             integral: Vector2::zeros(),
             last_theta: None,
+            last: None,
         }
     }
 
@@ -64,6 +68,7 @@ impl PidCore {
     pub fn reset(&mut self) {
         self.integral = Vector2::zeros();
         self.last_theta = None;
+        self.last = None;
     }
 
     /// Encoder velocity by backward difference (0 on the first sample).
@@ -100,10 +105,18 @@ impl PidCore {
     /// Anti-windup by conditional integration: for each joint whose output
     /// saturated, the integral is put back to `before`.
     pub fn hold_integral(&mut self, before: &Vector2<f64>, raw: &Vector2<f64>, sat: &Vector2<f64>) {
+        self.last = Some((*before, *raw));
         for i in 0..2 {
             if raw[i] != sat[i] {
                 self.integral[i] = before[i];
             }
+        }
+    }
+
+    /// The same anti-windup for the torque really applied ([`Controller::applied`]).
+    pub fn applied(&mut self, tau: &Vector2<f64>) {
+        if let Some((before, raw)) = self.last {
+            self.hold_integral(&before, &raw, tau);
         }
     }
 }
@@ -141,6 +154,10 @@ impl Controller for Pid {
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
         tau
+    }
+
+    fn applied(&mut self, tau: Vector2<f64>) {
+        self.core.applied(&tau);
     }
 
     fn info(&self) -> ControllerInfo {

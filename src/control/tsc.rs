@@ -123,6 +123,10 @@ impl Controller for Tsc {
         tau
     }
 
+    fn applied(&mut self, tau: Vector2<f64>) {
+        self.core.applied(&tau);
+    }
+
     fn info(&self) -> ControllerInfo {
         ControllerInfo {
             controller: self.name(),

@@ -67,6 +67,9 @@ pub struct TscLadrc {
     h: f64,
     u_prev: Vector2<f64>,
     last_theta: Option<Vector2<f64>>,
+    /// The last update's torque, M̂, and model terms, to recompute the
+    /// observer's input when less torque was applied ([`Controller::applied`]).
+    last: Option<(Vector2<f64>, Matrix2<f64>, Vector2<f64>)>,
 }
 
 impl TscLadrc {
@@ -83,7 +86,21 @@ impl TscLadrc {
             h,
             u_prev: Vector2::zeros(),
             last_theta: None,
+            last: None,
         }
+    }
+
+    /// The observer input u that torque `tau` applies:
+    /// M̂ b (−u) = τ − model terms, eq. (20) solved for u.
+    fn input_for(
+        &self,
+        tau: Vector2<f64>,
+        mhat: &Matrix2<f64>,
+        model_terms: &Vector2<f64>,
+    ) -> Option<Vector2<f64>> {
+        let b = Vector2::from(self.gains.b);
+        let bv = mhat.cholesky()?.solve(&(tau - model_terms));
+        Some(-bv.component_div(&b))
     }
 
     /// The observers, `[hip, knee]`: their states z = [z1, z2, z3].
@@ -101,6 +118,7 @@ impl Controller for TscLadrc {
         self.leso.iter_mut().for_each(Leso::reset);
         self.u_prev = Vector2::zeros();
         self.last_theta = None;
+        self.last = None;
     }
 
     fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
@@ -134,14 +152,23 @@ impl Controller for TscLadrc {
         self.u_prev = if tau == raw {
             -v
         } else {
-            // M̂ b v_applied = τ_sat − model terms.
-            let bv = mhat
-                .cholesky()
-                .map(|c| c.solve(&(tau - model_terms)))
-                .unwrap_or_else(|| b.component_mul(&v));
-            -bv.component_div(&b)
+            self.input_for(tau, &mhat, &model_terms).unwrap_or(-v)
         };
+        self.last = Some((tau, mhat, model_terms));
         tau
+    }
+
+    fn applied(&mut self, tau: Vector2<f64>) {
+        // Less torque than commanded reached the joints (the safety
+        // monitor's soft-start envelope, a stop): feed the observer the
+        // input that torque really applies, as for saturation.
+        if let Some((commanded, mhat, model_terms)) = self.last {
+            if tau != commanded {
+                if let Some(u) = self.input_for(tau, &mhat, &model_terms) {
+                    self.u_prev = u;
+                }
+            }
+        }
     }
 
     fn disturbance_estimate(&self) -> Option<Vector2<f64>> {

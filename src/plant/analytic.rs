@@ -4,7 +4,9 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::disturbance::Phasor;
-use super::{Actuator, Disturbances, Measurement, PlantError, SensorConfig, SensorModel};
+use super::{
+    Actuator, ActuatorError, Command, Disturbances, Measurement, SensorConfig, SensorModel, Status,
+};
 use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
 
 /// Joint friction f(θ̇) = viscous·θ̇ + coulomb·tanh(θ̇ / 0.01 rad/s), N·m.
@@ -83,18 +85,23 @@ pub struct AnalyticPlant {
     steps: u64,
     theta: Vector2<f64>,
     theta_dot: Vector2<f64>,
+    /// The applied (held, saturated) torque, N·m.
     tau: Vector2<f64>,
+    /// Drives enabled ([`Actuator::activate`]).
+    enabled: bool,
     /// τHR + τL at `t`.
     disturbance_now: Vector2<f64>,
     clock: DisturbanceClock,
 }
 
-/// Phasors of τHR and τL, stepped by half physics steps.
+/// Phasors of τHR and τL, stepped by half physics steps; off (zero) for a
+/// control period that starts outside the disturbances' window.
 #[derive(Debug, Clone)]
 struct DisturbanceClock {
     d: Disturbances,
     phasors: [Phasor; 2],
     half: [Phasor; 2],
+    on: bool,
 }
 
 impl DisturbanceClock {
@@ -103,17 +110,27 @@ impl DisturbanceClock {
             d,
             phasors: [d.interaction.phasor(0.0), d.load.phasor(0.0)],
             half: [d.interaction.phasor(dt / 2.0), d.load.phasor(dt / 2.0)],
+            on: d.window.contains(0.0),
         }
     }
 
-    /// Resets the phasors to exact values at `t`.
+    /// Resets the phasors to exact values at backend time `t`.
     fn anchor(&mut self, t: f64) -> Vector2<f64> {
-        self.phasors = [self.d.interaction.phasor(t), self.d.load.phasor(t)];
+        match self.d.exercise_time(t) {
+            Some(x) => {
+                self.on = true;
+                self.phasors = [self.d.interaction.phasor(x), self.d.load.phasor(x)];
+            }
+            None => self.on = false,
+        }
         self.value()
     }
 
     #[inline]
     fn value(&self) -> Vector2<f64> {
+        if !self.on {
+            return Vector2::zeros();
+        }
         self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1])
     }
 
@@ -137,6 +154,7 @@ impl AnalyticPlant {
             theta: cfg.initial.0,
             theta_dot: cfg.initial.1,
             tau: Vector2::zeros(),
+            enabled: false,
             disturbance_now: cfg.disturbances.total(0.0),
             clock: DisturbanceClock::new(cfg.disturbances, cfg.physics_dt),
             cfg,
@@ -184,7 +202,7 @@ impl AnalyticPlant {
         self.t = self.steps as f64 * h;
     }
 
-    fn check(&self) -> Result<(), PlantError> {
+    fn check(&self) -> Result<(), ActuatorError> {
         super::check_divergence(self.t, &self.theta, &self.theta_dot, &self.cfg.limits)
     }
 }
@@ -194,24 +212,41 @@ impl Actuator for AnalyticPlant {
         "analytic"
     }
 
-    fn time(&self) -> f64 {
-        self.t
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.enabled = true;
+        Ok(())
     }
 
-    fn measure(&mut self) -> Measurement {
-        Measurement {
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.enabled = false;
+        self.tau = Vector2::zeros();
+        Ok(())
+    }
+
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        Ok(Measurement {
             t: self.t,
             theta: self.sensor.measure(&self.theta),
-            tau_hr: self.cfg.disturbances.interaction.at(self.t),
+            theta_dot: Some(self.theta_dot),
+            tau_hr: self.cfg.disturbances.interaction_at(self.t),
             foot_normal_force: 0.0,
-        }
+            status: Status {
+                drives_enabled: self.enabled,
+                ..Status::default()
+            },
+        })
     }
 
-    fn command(&mut self, tau: Vector2<f64>) {
-        self.tau = crate::model::saturate(tau, &self.cfg.limits.effort);
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.tau = if self.enabled {
+            crate::model::saturate(command.applied(), &self.cfg.limits.effort)
+        } else {
+            Vector2::zeros()
+        };
+        Ok(())
     }
 
-    fn advance(&mut self, period: f64) -> Result<(), PlantError> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
         self.disturbance_now = self.clock.anchor(self.t);
         for _ in 0..n {
@@ -240,10 +275,7 @@ mod tests {
 
     #[test]
     fn rotated_phasors_match_direct_evaluation() {
-        let d = Disturbances {
-            interaction: Disturbances::PAPER_INTERACTION,
-            load: LoadCase::III.torque(),
-        };
+        let d = Disturbances::always(Disturbances::PAPER_INTERACTION, LoadCase::III.torque());
         let mut clock = DisturbanceClock::new(d, 1e-3);
         let mut worst: f64 = 0.0;
         for k in 1..=20_000 {

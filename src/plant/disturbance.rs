@@ -116,6 +116,35 @@ pub struct Disturbances {
     pub interaction: PairedSinusoid,
     /// External load τL.
     pub load: PairedSinusoid,
+    /// When they act: the exercise's span on the backend's clock. They
+    /// run on the exercise's own time (t − `window.start`) and are zero
+    /// outside it, e.g. during a soft start or stop, which are not part of
+    /// the exercise.
+    pub window: Window,
+}
+
+/// A span of time `[start, end)`, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Start, s.
+    pub start: f64,
+    /// End, s.
+    pub end: f64,
+}
+
+impl Window {
+    /// From 0 on, for ever.
+    pub const ALWAYS: Self = Self {
+        start: 0.0,
+        end: f64::INFINITY,
+    };
+
+    /// Whether `t` is inside, to within 1 ns (sample times are sums of
+    /// steps).
+    #[inline]
+    pub fn contains(&self, t: f64) -> bool {
+        t >= self.start - 1e-9 && t < self.end - 1e-9
+    }
 }
 
 impl Disturbances {
@@ -129,11 +158,35 @@ impl Disturbances {
     pub const NONE: Self = Self {
         interaction: PairedSinusoid::ZERO,
         load: PairedSinusoid::ZERO,
+        window: Window::ALWAYS,
     };
 
-    /// τHR + τL at `t`.
+    /// τHR and τL acting always, from t = 0.
+    pub fn always(interaction: PairedSinusoid, load: PairedSinusoid) -> Self {
+        Self {
+            interaction,
+            load,
+            window: Window::ALWAYS,
+        }
+    }
+
+    /// The exercise's own time at backend time `t`, if inside the window.
+    #[inline]
+    pub fn exercise_time(&self, t: f64) -> Option<f64> {
+        self.window.contains(t).then_some(t - self.window.start)
+    }
+
+    /// τHR + τL at `t` (zero outside the window).
     #[inline]
     pub fn total(&self, t: f64) -> Vector2<f64> {
-        self.interaction.at(t) + self.load.at(t)
+        self.exercise_time(t)
+            .map_or_else(Vector2::zeros, |x| self.interaction.at(x) + self.load.at(x))
+    }
+
+    /// τHR alone at `t` (zero outside the window).
+    #[inline]
+    pub fn interaction_at(&self, t: f64) -> Vector2<f64> {
+        self.exercise_time(t)
+            .map_or_else(Vector2::zeros, |x| self.interaction.at(x))
     }
 }

@@ -16,23 +16,103 @@ use thiserror::Error;
 use crate::model::BodyPose;
 
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig, Friction};
-pub use disturbance::{Disturbances, LoadCase, PairedSinusoid};
+pub use disturbance::{Disturbances, LoadCase, PairedSinusoid, Window};
 pub use human::{winter_segments, Attachment, HumanSpec, Segment};
 pub use rapier::{AnkleSpec, ContactSpec, RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
 pub use sensor::{SensorConfig, SensorModel};
 
-/// What a plant reports at one control sample.
+/// The backend's health at one sample, as its status bits report it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Status {
+    /// The emergency stop is pressed.
+    pub estop: bool,
+    /// A drive reports a fault.
+    pub drive_fault: bool,
+    /// The drives are enabled (torque can be applied).
+    pub drives_enabled: bool,
+    /// The hip and knee encoders read valid angles.
+    pub encoders_valid: bool,
+    /// The interaction (strap) force sensors read valid values.
+    pub force_valid: bool,
+}
+
+impl Default for Status {
+    /// Healthy: no e-stop, no fault, every sensor valid, drives enabled.
+    fn default() -> Self {
+        Self {
+            estop: false,
+            drive_fault: false,
+            drives_enabled: true,
+            encoders_valid: true,
+            force_valid: true,
+        }
+    }
+}
+
+/// What a backend reports at one control sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measurement {
-    /// Time of the sample, s.
+    /// Time of the sample on the backend's clock, s.
     pub t: f64,
     /// Measured joint angles `[hip, knee]` (encoders), rad.
     pub theta: Vector2<f64>,
+    /// Measured joint velocities `[hip, knee]`, rad/s, where the backend
+    /// has them (simulations: the true velocity); `None` otherwise.
+    pub theta_dot: Option<Vector2<f64>>,
     /// Measured human-robot interaction torque τHR (force sensors), N·m, in
     /// the sign it enters the plant (see [`Disturbances`]).
     pub tau_hr: Vector2<f64>,
     /// Normal force of the ground on the exo foot, N (0 without contact).
     pub foot_normal_force: f64,
+    /// E-stop, drive and sensor status.
+    pub status: Status,
+}
+
+impl Measurement {
+    /// A healthy measurement of angles `theta` at `t`, with no velocity,
+    /// interaction torque or contact.
+    pub fn at(t: f64, theta: Vector2<f64>) -> Self {
+        Self {
+            t,
+            theta,
+            theta_dot: None,
+            tau_hr: Vector2::zeros(),
+            foot_normal_force: 0.0,
+            status: Status::default(),
+        }
+    }
+}
+
+/// A command to the drives: joint torques `[hip, knee]` (N·m) and whether
+/// the drives are enabled. A disabled command applies no torque.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Joint torques, N·m.
+    pub tau: Vector2<f64>,
+    /// Drives enabled.
+    pub enable: bool,
+}
+
+impl Command {
+    /// Zero torque, drives disabled: what every stop sends.
+    pub const OFF: Self = Self {
+        tau: Vector2::new(0.0, 0.0),
+        enable: false,
+    };
+
+    /// Torque `tau` with the drives enabled.
+    pub fn torque(tau: Vector2<f64>) -> Self {
+        Self { tau, enable: true }
+    }
+
+    /// The torque the drives apply: `tau` when enabled, else zero.
+    pub fn applied(&self) -> Vector2<f64> {
+        if self.enable {
+            self.tau
+        } else {
+            Vector2::zeros()
+        }
+    }
 }
 
 /// The drawn shape of a body, in the frame of that body's [`BodyPose`], m.
@@ -64,10 +144,40 @@ pub struct BodyShape {
     pub shape: Shape,
 }
 
-/// Why a plant stopped.
-#[derive(Debug, Error)]
-pub enum PlantError {
-    /// The state became non-finite or left 10× the joint limits.
+/// Why a backend could not read, write or advance.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ActuatorError {
+    /// No valid measurement arrives (a rig's link, a watchdog).
+    #[error("link lost at t = {t:.3} s: {detail}")]
+    LinkLost {
+        /// Time, s.
+        t: f64,
+        /// What was seen.
+        detail: String,
+    },
+    /// A drive reports a fault or refused a command.
+    #[error("drive fault at t = {t:.3} s: {detail}")]
+    DriveFault {
+        /// Time, s.
+        t: f64,
+        /// What the drive said.
+        detail: String,
+    },
+    /// The emergency stop is pressed.
+    #[error("e-stop pressed at t = {t:.3} s")]
+    EStop {
+        /// Time, s.
+        t: f64,
+    },
+    /// A measurement arrived but cannot be used (malformed, stale).
+    #[error("invalid measurement at t = {t:.3} s: {detail}")]
+    InvalidMeasurement {
+        /// Time, s.
+        t: f64,
+        /// What is wrong with it.
+        detail: String,
+    },
+    /// A simulated state became non-finite or left 10× the joint limits.
     #[error("plant diverged at t = {t:.3} s: {what}")]
     Diverged {
         /// Time, s.
@@ -84,19 +194,19 @@ pub fn check_divergence(
     theta: &Vector2<f64>,
     theta_dot: &Vector2<f64>,
     limits: &crate::model::JointLimits,
-) -> Result<(), PlantError> {
+) -> Result<(), ActuatorError> {
     for i in 0..2 {
         let joint = ["hip", "knee"][i];
         let bound = 10.0 * limits.max_abs_angle(i);
         let (q, v) = (theta[i], theta_dot[i]);
         if !q.is_finite() || !v.is_finite() {
-            return Err(PlantError::Diverged {
+            return Err(ActuatorError::Diverged {
                 t,
                 what: format!("{joint} state is not finite (θ = {q}, θ̇ = {v})"),
             });
         }
         if q.abs() > bound {
-            return Err(PlantError::Diverged {
+            return Err(ActuatorError::Diverged {
                 t,
                 what: format!(
                     "{joint} angle {q:.3} rad is past 10× its joint limit ({bound:.3} rad)"
@@ -107,23 +217,34 @@ pub fn check_divergence(
     Ok(())
 }
 
-/// The one interface the control loop talks to, simulated or real.
-///
-/// Per control period the loop calls [`Actuator::measure`], then
-/// [`Actuator::command`], then [`Actuator::advance`]. The command is held
-/// (zero-order hold) until the next one.
+/// The one interface the control loop talks to, simulated or real, shaped
+/// like ros2_control's hardware interface: the loop owns time and calls,
+/// per control period, [`Actuator::read`], the controller, then
+/// [`Actuator::write`]; the command is held until the next write. Drives
+/// apply torque only between [`Actuator::activate`] and
+/// [`Actuator::deactivate`]. Every call can fail with a typed
+/// [`ActuatorError`], which the loop acts on (zero torque, drives off).
 pub trait Actuator {
     /// Short name of the backend, as in `summary.json` (`"analytic"`).
     fn name(&self) -> &'static str;
-    /// Current time, s.
-    fn time(&self) -> f64;
-    /// Reads the sensors at the current time.
-    fn measure(&mut self) -> Measurement;
-    /// Sets the joint torque command `[hip, knee]`, N·m. The backend
-    /// saturates it at its effort limits.
-    fn command(&mut self, tau: Vector2<f64>);
-    /// Advances by one control period (s).
-    fn advance(&mut self, period: f64) -> Result<(), PlantError>;
+    /// Enables the drives.
+    fn activate(&mut self) -> Result<(), ActuatorError>;
+    /// Zero torque, drives disabled. Must be safe to call at any time, also
+    /// after an error.
+    fn deactivate(&mut self) -> Result<(), ActuatorError>;
+    /// Reads the sensors.
+    fn read(&mut self) -> Result<Measurement, ActuatorError>;
+    /// Sends a command; the backend saturates the torque at its effort
+    /// limits and applies none while the drives are disabled.
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError>;
+    /// Lets `period` seconds of the backend's own time pass. A simulation
+    /// steps its physics; hardware, whose time passes by itself, returns at
+    /// once (the default). Only the loop's [`crate::experiment::Clock`]
+    /// calls it.
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        let _ = period;
+        Ok(())
+    }
     /// World poses of the backend's bodies at the current time, for
     /// recordings ([`BodyPose`] names: `exo/<urdf link>`, `human/<segment>`,
     /// `ground`). Backends that cannot see their bodies (a rig without

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use super::human::{winter_segments, Attachment, HumanSpec, Segment};
 use super::{
-    Actuator, BodyShape, Disturbances, Friction, Measurement, PlantError, SensorConfig,
-    SensorModel, Shape,
+    Actuator, ActuatorError, BodyShape, Command, Disturbances, Friction, Measurement, SensorConfig,
+    SensorModel, Shape, Status,
 };
 use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
 
@@ -253,7 +253,10 @@ pub struct RapierPlant {
     dt: f64,
     steps: u64,
     t: f64,
+    /// The applied (held, saturated) torque, N·m.
     tau: Vector2<f64>,
+    /// Drives enabled ([`Actuator::activate`]).
+    enabled: bool,
     foot_force: f64,
     strap_torque: Vector2<f64>,
 }
@@ -521,6 +524,7 @@ impl RapierPlant {
             steps: 0,
             t: 0.0,
             tau: Vector2::zeros(),
+            enabled: false,
             foot_force: 0.0,
             strap_torque: Vector2::zeros(),
         })
@@ -705,7 +709,7 @@ impl RapierPlant {
             .unwrap_or(Vector::ZERO)
     }
 
-    fn check(&self) -> Result<(), PlantError> {
+    fn check(&self) -> Result<(), ActuatorError> {
         let (q, qd) = self.state();
         super::check_divergence(self.t, &q, &qd, &self.limits)
     }
@@ -785,27 +789,44 @@ impl Actuator for RapierPlant {
         "rapier"
     }
 
-    fn time(&self) -> f64 {
-        self.t
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.enabled = true;
+        Ok(())
     }
 
-    fn measure(&mut self) -> Measurement {
-        let (q, _) = self.state();
-        Measurement {
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.enabled = false;
+        self.tau = Vector2::zeros();
+        Ok(())
+    }
+
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        let (q, qd) = self.state();
+        Ok(Measurement {
             t: self.t,
             theta: self.sensor.measure(&q),
+            theta_dot: Some(qd),
             // τHR enters subtracted (eq. 2); the straps' generalized force
             // adds to τ, so it reads as −Q in τHR's sign.
-            tau_hr: self.disturbances.interaction.at(self.t) - self.strap_torque,
+            tau_hr: self.disturbances.interaction_at(self.t) - self.strap_torque,
             foot_normal_force: self.foot_force,
-        }
+            status: Status {
+                drives_enabled: self.enabled,
+                ..Status::default()
+            },
+        })
     }
 
-    fn command(&mut self, tau: Vector2<f64>) {
-        self.tau = crate::model::saturate(tau, &self.limits.effort);
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.tau = if self.enabled {
+            crate::model::saturate(command.applied(), &self.limits.effort)
+        } else {
+            Vector2::zeros()
+        };
+        Ok(())
     }
 
-    fn advance(&mut self, period: f64) -> Result<(), PlantError> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.dt).round().max(1.0) as u64;
         for _ in 0..n {
             self.step();

@@ -29,6 +29,10 @@ pub const INFO_SCENARIO: &str = "info/scenario";
 pub const INFO_CONTROLLER: &str = "info/controller";
 /// The run's summary, JSON with the `summary.json` schema.
 pub const INFO_SUMMARY: &str = "info/summary";
+/// The run's safety outcome, text: complete, or why and when it stopped.
+pub const INFO_SAFETY: &str = "info/safety";
+/// The torque envelope (soft start and stop), 0..1, as a scalar.
+pub const TORQUE_SCALE: &str = "safety/torque_scale";
 /// Foot contact: the normal force as a 3D arrow at the sole.
 pub const FOOT_FORCE_ARROW: &str = "world/foot_force";
 /// Foot contact: the normal force, N, as a scalar.

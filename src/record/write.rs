@@ -16,7 +16,8 @@ use re_sdk_types::datatypes::Quaternion;
 
 use super::{
     RecordError, APPLICATION_ID, ARROW_M_PER_N, FOOT_FORCE_ARROW, FOOT_FORCE_SCALAR,
-    INFO_CONTROLLER, INFO_SCENARIO, INFO_SUMMARY, JOINTS, TIMELINE, WORLD,
+    INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS, TIMELINE, TORQUE_SCALE,
+    WORLD,
 };
 use crate::experiment::RunResult;
 use crate::model::ExoModel;
@@ -91,6 +92,9 @@ fn blueprint(contact: bool, z3: bool) -> Blueprint {
         TextDocumentView::new("controller")
             .with_origin(format!("/{INFO_CONTROLLER}"))
             .into(),
+        TextDocumentView::new("safety")
+            .with_origin(format!("/{INFO_SAFETY}"))
+            .into(),
     ]);
     Blueprint::new(
         Horizontal::new([
@@ -155,6 +159,15 @@ fn log_static(
     rec.log_static(INFO_SCENARIO, &text(scenario_toml))?;
     rec.log_static(INFO_CONTROLLER, &text(controller_toml))?;
     rec.log_static(INFO_SUMMARY, &text(summary_json.to_string()))?;
+    let safety = match &run.stop {
+        None => "complete: the run went through its whole plan without a stop".to_string(),
+        Some(stop) => format!(
+            "STOPPED ({}) at t = {:.3} s: {stop}\nThe recording ends at the stop; zero torque, drives off from that sample on.",
+            stop.reason(),
+            run.trace.t.last().copied().unwrap_or(0.0)
+        ),
+    };
+    rec.log_static(INFO_SAFETY, &text(safety))?;
     if ctx.scenario.contact.enabled {
         rec.log_static(
             FOOT_FORCE_ARROW,
@@ -194,6 +207,7 @@ fn log_series(
             Scalars::new(values).columns_of_unit_batches()?,
         )
     };
+    scalar(TORQUE_SCALE.to_string(), &|k| tr.torque_scale[k])?;
     for (j, name) in JOINTS.iter().enumerate() {
         scalar(format!("joints/{name}/angle/reference"), &|k| {
             tr.theta_r[k][j]

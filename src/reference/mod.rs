@@ -98,6 +98,12 @@ pub struct GaitReference {
     t0: f64,
     duration: f64,
     fit_rms: [f64; 2],
+    /// Span fits: the recording's time axis is stretched by this factor.
+    scale: f64,
+    /// The first `lead_in` s blend from rest at θr(0) into the trajectory.
+    lead_in: f64,
+    /// Where the recording came from (a path, or `embedded:...`).
+    source_name: String,
 }
 
 impl GaitReference {
@@ -151,6 +157,9 @@ impl GaitReference {
                 t0: 0.0,
                 duration: period * cycles as f64,
                 fit_rms,
+                scale: 1.0,
+                lead_in: 0.0,
+                source_name: rec.source_name.clone(),
             })
         } else {
             let hip = CubicSpline::natural(&rec.time, &rec.hip);
@@ -163,20 +172,72 @@ impl GaitReference {
                 t0,
                 duration: span,
                 fit_rms: [0.0, 0.0],
+                scale: 1.0,
+                lead_in: 0.0,
+                source_name: rec.source_name.clone(),
             })
         }
     }
 
+    /// The same reference `factor` times slower: a periodic fit's period,
+    /// or a span fit's time axis, times `factor` (> 0); the run lasts
+    /// `factor` times as long.
+    pub fn stretched(mut self, factor: f64) -> Self {
+        if self.periodic {
+            self.period *= factor;
+        } else {
+            self.scale *= factor;
+        }
+        self.duration *= factor;
+        self
+    }
+
+    /// Starts from rest: over the first `secs` s the reference blends from
+    /// θr(0), at rest, into the trajectory, θ = θr(0) + w(t/secs)·(θr(t) −
+    /// θr(0)) with the quintic smooth step w (w, w′, w″ = 0 at 0; w = 1 and
+    /// w′, w″ = 0 at 1), so position, speed and acceleration are continuous.
+    pub fn with_lead_in(mut self, secs: f64) -> Self {
+        self.lead_in = secs.max(0.0);
+        self
+    }
+
+    /// Where the recording came from.
+    pub fn source_name(&self) -> &str {
+        &self.source_name
+    }
+
     /// θr, θ̇r, θ̈r at time `t` (s from the start of the run).
     pub fn sample(&self, t: f64) -> RefSample {
+        let raw = self.sample_fit(t);
+        if t >= self.lead_in || self.lead_in <= 0.0 {
+            return raw;
+        }
+        let l = self.lead_in;
+        let s = (t / l).max(0.0);
+        let w = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let w1 = 30.0 * s * s * (1.0 - s) * (1.0 - s) / l;
+        let w2 = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (l * l);
+        let start = self.sample_fit(0.0).theta;
+        let d = raw.theta - start;
+        RefSample {
+            theta: start + d * w,
+            theta_dot: d * w1 + raw.theta_dot * w,
+            theta_ddot: d * w2 + raw.theta_dot * (2.0 * w1) + raw.theta_ddot * w,
+        }
+    }
+
+    /// The fitted curve itself, without the lead-in.
+    fn sample_fit(&self, t: f64) -> RefSample {
         let (h, k) = if self.periodic {
             let phase = (t / self.period).rem_euclid(1.0);
             let (h, k) = (self.hip.eval(phase), self.knee.eval(phase));
             let (s1, s2) = (1.0 / self.period, 1.0 / (self.period * self.period));
             ((h.0, h.1 * s1, h.2 * s2), (k.0, k.1 * s1, k.2 * s2))
         } else {
-            let x = self.t0 + t;
-            (self.hip.eval(x), self.knee.eval(x))
+            let x = self.t0 + t / self.scale;
+            let (h, k) = (self.hip.eval(x), self.knee.eval(x));
+            let (s1, s2) = (1.0 / self.scale, 1.0 / (self.scale * self.scale));
+            ((h.0, h.1 * s1, h.2 * s2), (k.0, k.1 * s1, k.2 * s2))
         };
         RefSample {
             theta: Vector2::new(h.0, k.0),

@@ -64,9 +64,14 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz"
+            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,stop"
         );
-        assert_eq!(lines.count(), 3000, "30 s at 0.01 s");
+        // 1 s soft start + 30 s at 0.01 s + 1 s soft stop; metrics over the 30 s.
+        assert_eq!(lines.count(), 3200);
+        assert_eq!(r["samples"], 3200, "{r}");
+        assert_eq!(r["trajectory_samples"], 3000, "{r}");
+        assert_eq!(r["complete"], true, "{r}");
+        assert!(r["stop"].is_null(), "{r}");
     }
     assert_eq!(runs[0]["controller"], "tsc-ladrc");
     // The table's numbers are the summary's.
@@ -286,24 +291,48 @@ fn urdf_other_defects() {
     bad_urdf("cycle", &cycle, "cycle");
 }
 
+/// A run that stops early exits 1 naming why, and keeps what it recorded:
+/// summary.json says `complete: false` with the stop, the CSV ends at the
+/// stop's sample (its `stop` column 1). Two ways: the monitor stops a TSC
+/// with a gain far past what a 100 Hz loop can hold; with the monitor off,
+/// the same run diverges.
 #[test]
-fn a_diverging_run_exits_1_and_writes_nothing() {
+fn a_run_that_stops_exits_1_and_keeps_its_data() {
     let dir = common::tmp("diverge");
-    // A TSC gain far past what a 100 Hz loop can hold.
-    let sc = write(
-        &dir,
-        "s.toml",
-        "controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n",
-    );
-    let out_dir = dir.join("out");
-    let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("diverged") && err.contains("tsc"), "{err}");
-    assert!(
-        !out_dir.exists(),
-        "nothing may be written after a divergence"
-    );
+    for (name, safety, reason, needle) in [
+        ("monitor", "", "safety", "safety stop at t ="),
+        ("off", "[safety]\nenabled = false\n", "diverged", "diverged"),
+    ] {
+        let sc = write(
+            &dir,
+            &format!("{name}.toml"),
+            &format!("controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n{safety}"),
+        );
+        let out_dir = dir.join(format!("out-{name}"));
+        let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{name}: {err}");
+        assert!(
+            err.contains("tsc: stopped") && err.contains(needle),
+            "{name}: {err}"
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+                .unwrap();
+        let run = &summary["runs"][0];
+        assert_eq!(run["complete"], false, "{run}");
+        assert_eq!(run["stop"]["reason"], reason, "{run}");
+        let samples = run["samples"].as_u64().unwrap();
+        assert!(samples > 0 && samples < 3200, "{run}");
+        let csv = std::fs::read_to_string(out_dir.join("run-tsc.csv")).unwrap();
+        let rows: Vec<&str> = csv.lines().skip(1).collect();
+        assert_eq!(rows.len() as u64, samples);
+        assert!(
+            rows.last().unwrap().ends_with(",1"),
+            "{name}: the last row marks the stop"
+        );
+        assert!(rows[..rows.len() - 1].iter().all(|r| r.ends_with(",0")));
+    }
 }
 
 #[test]

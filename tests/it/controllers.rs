@@ -84,35 +84,34 @@ fn at_rest(theta: Vector2<f64>) -> RefSample {
 }
 
 fn measured(t: f64, theta: Vector2<f64>) -> Measurement {
-    Measurement {
-        t,
-        theta,
-        tau_hr: Vector2::zeros(),
-        foot_normal_force: 0.0,
-    }
+    Measurement::at(t, theta)
 }
 
-/// TSC-LADRC under saturation, against a replica of eq. (16)-(20) written
-/// here: with the torque clipped at a low effort limit, the observer must be
-/// fed the input the clipped torque applies, u = −(M̂ b)⁻¹(τ_sat − model
-/// terms), not the unsaturated −v. The replica uses the encoder velocity
-/// (`velocity_source = "encoder"`) for Ĉ(θ,θ̇)θ̇, so that path is checked too.
-#[test]
-fn a_saturated_torque_feeds_the_applied_input_to_the_leso() {
+/// TSC-LADRC against a replica of eq. (16)-(20) written here, over 300
+/// samples of a scripted reference and measurement, with effort limits
+/// `effort`; after each update the controller is told that `clip` times its
+/// torque was applied (`Controller::applied`, as the safety monitor's
+/// envelope does), unless `clip` is 1. The observer must be fed the input
+/// the applied torque really applies, u = −(M̂ b)⁻¹(τ_applied − model
+/// terms), not the unclipped −v. The replica uses the encoder velocity
+/// (`velocity_source = "encoder"`) for Ĉ(θ,θ̇)θ̇, so that path is checked
+/// too. Returns (samples where τ_applied ≠ −v's torque, the largest gap
+/// between the controller's observer and one fed −v always).
+fn leso_replica(effort: [f64; 2], clip: f64) -> (usize, f64) {
     let p = common::model().params;
     let gains = LadrcGains {
         velocity_source: VelocitySource::Encoder,
         ..LadrcGains::default()
     };
-    let (h, effort) = (0.01, [4.0, 3.0]);
+    let h = 0.01;
     let mut ctrl = TscLadrc::new(p, gains, h, effort);
     let new_leso =
         || [0, 1].map(|i| Leso::new(gains.omega_o[i], gains.b0[i], h, gains.discretisation));
-    // `applied`: fed the saturated torque's input; `naive`: fed −v always.
+    // `applied`: fed the applied torque's input; `naive`: fed −v always.
     let (mut applied, mut naive) = (new_leso(), new_leso());
     let (mut u_applied, mut u_naive) = (Vector2::zeros(), Vector2::zeros());
     let mut last_theta: Option<Vector2<f64>> = None;
-    let (mut saturated, mut naive_gap) = (0, 0.0f64);
+    let (mut limited, mut naive_gap) = (0, 0.0f64);
     let b = Vector2::from(gains.b);
     for k in 0..300 {
         let t = k as f64 * h;
@@ -145,10 +144,14 @@ fn a_saturated_torque_feeds_the_applied_input_to_the_leso() {
             (tau - sat).norm() < 1e-9,
             "t = {t}: τ {tau:?}, replica {sat:?}"
         );
-        if sat != raw {
-            saturated += 1;
+        let really = sat * clip;
+        if clip != 1.0 {
+            ctrl.applied(really);
         }
-        let bv = m.try_inverse().unwrap() * (sat - model_terms);
+        if really != raw {
+            limited += 1;
+        }
+        let bv = m.try_inverse().unwrap() * (really - model_terms);
         u_applied = -bv.component_div(&b);
         u_naive = -v;
         for i in 0..2 {
@@ -160,8 +163,27 @@ fn a_saturated_torque_feeds_the_applied_input_to_the_leso() {
             naive_gap = naive_gap.max((ctrl.leso()[i].z() - naive[i].z()).norm());
         }
     }
+    (limited, naive_gap)
+}
+
+/// Saturation at low effort limits (4 and 3 N·m).
+#[test]
+fn a_saturated_torque_feeds_the_applied_input_to_the_leso() {
+    let (saturated, naive_gap) = leso_replica([4.0, 3.0], 1.0);
     assert!(saturated > 100, "only {saturated} of 300 samples saturated");
     // The replica can tell the two apart: fed −v, the observer winds up.
+    assert!(
+        naive_gap > 1.0,
+        "feeding −v would make no difference: {naive_gap}"
+    );
+}
+
+/// A torque clipped after the controller (half of it applied, as under the
+/// soft-start envelope), reported through `Controller::applied`.
+#[test]
+fn a_torque_clipped_after_the_controller_feeds_the_applied_input_to_the_leso() {
+    let (clipped, naive_gap) = leso_replica([60.0, 60.0], 0.5);
+    assert_eq!(clipped, 300);
     assert!(
         naive_gap > 1.0,
         "feeding −v would make no difference: {naive_gap}"

@@ -12,4 +12,5 @@ mod plant;
 mod rapier;
 mod record;
 mod reference;
+mod safety;
 mod validate;

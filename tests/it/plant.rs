@@ -32,7 +32,7 @@ fn encoder_quantisation_puts_measurements_on_the_count_grid() {
 fn joint_friction_dissipates_a_passive_swing() {
     use exo_testbed::model::Dynamics;
     use exo_testbed::plant::{
-        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, PairedSinusoid,
+        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction,
     };
     use nalgebra::Vector2;
     let model = common::model();
@@ -41,10 +41,7 @@ fn joint_friction_dissipates_a_passive_swing() {
             params: model.params,
             limits: model.limits,
             physics_dt: 1e-3,
-            disturbances: Disturbances {
-                interaction: PairedSinusoid::ZERO,
-                load: PairedSinusoid::ZERO,
-            },
+            disturbances: Disturbances::NONE,
             friction,
             sensor: Default::default(),
             initial: (Vector2::new(0.5, -0.5), Vector2::zeros()),
@@ -90,16 +87,20 @@ fn rk4_converges_at_fourth_order() {
             params: model.params,
             limits: model.limits,
             physics_dt: dt,
-            disturbances: Disturbances {
-                interaction: Disturbances::PAPER_INTERACTION,
-                load: LoadCase::III.torque(),
-            },
+            disturbances: Disturbances::always(
+                Disturbances::PAPER_INTERACTION,
+                LoadCase::III.torque(),
+            ),
             friction: Default::default(),
             sensor: Default::default(),
             initial: (Vector2::new(0.4, -0.8), Vector2::new(0.0, 1.0)),
             kinematics: None,
         });
-        p.command(Vector2::new(5.0, -2.0));
+        p.activate().unwrap();
+        p.write(&exo_testbed::plant::Command::torque(Vector2::new(
+            5.0, -2.0,
+        )))
+        .unwrap();
         p.advance(0.5).unwrap();
         p.state().0
     };

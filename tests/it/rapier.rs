@@ -65,13 +65,15 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
         for make in [&analytic as &dyn Fn() -> Box<dyn Actuator>, &rapier] {
             let run = |tau: Vector2<f64>| {
                 let mut p = make();
+                p.activate().unwrap();
                 // Hold the start pose's gravity torque, plus the pulse for 0.1 s.
                 let g = model.params.gravity(&initial.0);
-                p.command(g + tau);
+                p.write(&exo_testbed::plant::Command::torque(g + tau))
+                    .unwrap();
                 p.advance(0.1).unwrap();
-                p.command(g);
+                p.write(&exo_testbed::plant::Command::torque(g)).unwrap();
                 p.advance(0.1).unwrap();
-                p.measure().theta
+                p.read().unwrap().theta
             };
             delta.push(run(pulse) - run(Vector2::zeros()));
         }
@@ -241,6 +243,8 @@ fn limb_hold_scenario(
     sc.ankle.locked = true;
     sc.disturbance.load = exo_testbed::plant::LoadCase::None;
     sc.disturbance.interaction.amplitude = [0.0, 0.0];
+    // Start on the reference's first pose, not at rest (no soft start).
+    sc.safety.soft_start = 0.0;
     sc.human = Some(HumanSpec {
         attach,
         in_controller_model: true,
@@ -268,12 +272,16 @@ fn the_straps_carry_the_limbs_weight() {
     let (sc, lumped) = limb_hold_scenario(&model, Attachment::Strap);
     let (_, reference) = sc.load_reference(None).unwrap();
     let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
-    let q0 = p.measure().theta;
+    p.activate().unwrap();
+    let q0 = p.read().unwrap().theta;
     let limb = lumped.gravity(&q0) - model.params.gravity(&q0) + foot_offset_torque(&sc, &q0);
     // Hold the pose: the bare exo's gravity torque plus the limb's.
-    p.command(model.params.gravity(&q0) + limb);
+    p.write(&exo_testbed::plant::Command::torque(
+        model.params.gravity(&q0) + limb,
+    ))
+    .unwrap();
     p.advance(1.0).unwrap();
-    let m = p.measure();
+    let m = p.read().unwrap();
     assert!(
         (m.theta - q0).norm() < 0.01,
         "the leg moved: {:?} → {:?}",
@@ -350,10 +358,14 @@ fn a_rigid_limb_weighs_what_the_lumped_model_says() {
     let (_, reference) = sc.load_reference(None).unwrap();
     let drift = |params: &exo_testbed::model::TwoLinkParams| {
         let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
-        let q0 = p.measure().theta;
-        p.command(params.gravity(&q0) + foot_offset_torque(&sc, &q0));
+        p.activate().unwrap();
+        let q0 = p.read().unwrap().theta;
+        p.write(&exo_testbed::plant::Command::torque(
+            params.gravity(&q0) + foot_offset_torque(&sc, &q0),
+        ))
+        .unwrap();
         p.advance(0.3).unwrap();
-        (p.measure().theta - q0).norm()
+        (p.read().unwrap().theta - q0).norm()
     };
     let (with_limb, bare) = (drift(&lumped), drift(&model.params));
     assert!(

@@ -25,13 +25,14 @@ fn ok(out: &Output) -> String {
 }
 
 /// The default scenario (rapier, subject in straps, contact), cut to one
-/// 3 s gait cycle.
+/// 3 s gait cycle, without soft start and stop (so the recording is the
+/// 3 s trajectory alone).
 fn three_second_scenario(dir: &Path) -> String {
     let text = std::fs::read_to_string(common::repo("scenarios/default.toml"))
         .unwrap()
         .replace(
             "controllers = [\"tsc-ladrc\", \"tsc\", \"pid\"]",
-            "controllers = [\"tsc-ladrc\"]\n\n[reference]\nperiod = 3.0\ncycles = 1",
+            "controllers = [\"tsc-ladrc\"]\n\n[reference]\nperiod = 3.0\ncycles = 1\n\n[safety]\nsoft_start = 0.0\nsoft_stop = 0.0",
         );
     assert!(text.contains("period = 3.0"));
     let p = dir.join("three-seconds.toml");
@@ -72,7 +73,7 @@ fn has_entity(ins: &Value, path: &str) -> bool {
 }
 
 /// The README's entity paths for a rapier run with subject and contact.
-const DOCUMENTED: [&str; 28] = [
+const DOCUMENTED: [&str; 30] = [
     "world",
     "world/exo/frame",
     "world/exo/thigh",
@@ -101,6 +102,8 @@ const DOCUMENTED: [&str; 28] = [
     "info/scenario",
     "info/controller",
     "info/summary",
+    "info/safety",
+    "safety/torque_scale",
 ];
 
 #[test]
@@ -338,4 +341,39 @@ fn the_recorded_scenario_text_reads_back_as_the_same_scenario() {
         back.source_name = sc.source_name.clone();
         assert_eq!(back, sc, "{name}");
     }
+}
+
+/// A run the safety monitor stops still writes its recording, up to the
+/// stop, and the recording says why: `info/safety`, and the stored summary
+/// with `complete: false` and the stop.
+#[test]
+fn a_stopped_run_records_up_to_the_stop_and_says_why() {
+    let dir = common::tmp("record-stop");
+    let sc = dir.join("s.toml");
+    std::fs::write(&sc, "controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n").unwrap();
+    let rrd = dir.join("stop.rrd");
+    let out = testbed(&[
+        "run",
+        "--scenario",
+        sc.to_str().unwrap(),
+        "--record",
+        rrd.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ins = inspect_json(&rrd);
+    assert!(has_entity(&ins, "info/safety"), "{ins}");
+    let run = &ins["summary"]["runs"][0];
+    assert_eq!(run["complete"], false, "{run}");
+    assert_eq!(run["stop"]["reason"], "safety", "{run}");
+    let samples = run["samples"].as_u64().unwrap();
+    assert_eq!(
+        rows(&ins, "joints/hip/error", "Scalars:scalars"),
+        Some(samples),
+        "every recorded sample, up to the stop"
+    );
 }

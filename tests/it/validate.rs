@@ -166,7 +166,9 @@ fn a_zero_torque_scenario_swings_from_its_initial_state() {
     let sc = dir.join("swing.toml");
     std::fs::write(
         &sc,
-        "controllers = [\"zero\"]\n[initial_state]\ntheta = [0.4, -0.6]\ntheta_dot = [0.0, 0.0]\n",
+        // A passive swing from here passes the URDF's 3.1 rad/s: the
+        // monitor is off for this validation run.
+        "controllers = [\"zero\"]\n[initial_state]\ntheta = [0.4, -0.6]\ntheta_dot = [0.0, 0.0]\n[safety]\nenabled = false\nsoft_start = 0.0\nsoft_stop = 0.0\n",
     )
     .unwrap();
     let out_dir = dir.join("out");

@@ -1,0 +1,348 @@
+//! The safety monitor: one block between the controller and the backend's
+//! [`Actuator::write`](crate::plant::Actuator::write), the same in simulation
+//! and on the rig (a simulated run is a rehearsal of the rig run).
+//!
+//! The paper's rig stops its motors the moment a joint angle or speed leaves
+//! its normal range (Peng, Zhou & Song 2022, "Mechanical structure"). Here:
+//! a joint angle outside the URDF `<limit lower upper>`, a speed over the
+//! URDF `<limit velocity>` (each widened by the scenario's `[safety]`
+//! margin), a torque command over the URDF `<limit effort>`, a non-finite
+//! number from a sensor or the controller, an invalid sensor, a drive fault
+//! or the e-stop bit → zero torque with the drives disabled, and a latched
+//! [`Fault`] that says why; only [`SafetyMonitor::reset`] clears it.
+
+use std::fmt;
+
+use nalgebra::Vector2;
+use serde::{Deserialize, Serialize};
+
+use crate::model::JointLimits;
+use crate::plant::{Command, Measurement};
+use crate::reference::{GaitReference, ReferenceError};
+
+/// `[safety]` in a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetySpec {
+    /// Monitor on. Every shipped scenario has it on except the paper's own
+    /// simulation, which had no monitor.
+    pub enabled: bool,
+    /// How far past the URDF angle limits a joint may go before the stop,
+    /// rad.
+    pub angle_margin: f64,
+    /// How far past the URDF velocity limit a joint may go, rad/s.
+    pub velocity_margin: f64,
+    /// Before the trajectory: the reference's first pose is held while the
+    /// torque limit ramps from 0 to full over this long, s.
+    pub soft_start: f64,
+    /// After it: the torque limit ramps from full to 0 over this long
+    /// while the reference returns to `rest`, s.
+    pub soft_stop: f64,
+    /// The pose `[hip, knee]` the leg rests in when the drives are off:
+    /// where a run with a soft start begins and where its soft stop ends,
+    /// rad (default hanging straight, θ = 0, where gravity needs no torque).
+    pub rest: [f64; 2],
+}
+
+impl Default for SafetySpec {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            // A joint resting on its mechanical stop is inside its range, but
+            // rapier's limit constraint is solved in f32 and reads it up to
+            // ~1e-4 rad past the stop; 0.005 rad (0.3°) past it is an overrun.
+            angle_margin: 0.005,
+            velocity_margin: 0.0,
+            soft_start: 1.0,
+            soft_stop: 1.0,
+            rest: [0.0, 0.0],
+        }
+    }
+}
+
+/// The limits the monitor enforces, `[hip, knee]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SafetyLimits {
+    /// Lowest angle, rad.
+    pub lower: [f64; 2],
+    /// Highest angle, rad.
+    pub upper: [f64; 2],
+    /// Largest |θ̇|, rad/s.
+    pub velocity: [f64; 2],
+    /// Largest |τ| a command may ask for, N·m.
+    pub effort: [f64; 2],
+}
+
+impl SafetyLimits {
+    /// The URDF's limits widened by the scenario's margins.
+    pub fn new(limits: &JointLimits, spec: &SafetySpec) -> Self {
+        Self {
+            lower: limits.lower.map(|x| x - spec.angle_margin),
+            upper: limits.upper.map(|x| x + spec.angle_margin),
+            velocity: limits.velocity.map(|x| x + spec.velocity_margin),
+            effort: limits.effort,
+        }
+    }
+}
+
+/// The joint names, as in faults and entity paths.
+const JOINTS: [&str; 2] = ["hip", "knee"];
+
+/// What tripped the monitor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trigger {
+    /// A joint angle left its range.
+    Angle,
+    /// A joint speed exceeded its limit.
+    Velocity,
+    /// The controller asked for more than the effort limit.
+    Torque,
+    /// A sensor reported NaN or infinity.
+    NonFiniteSensor,
+    /// The controller returned NaN or infinity.
+    NonFiniteCommand,
+    /// A sensor reported itself invalid.
+    InvalidSensor,
+    /// A drive reported a fault.
+    DriveFault,
+    /// The e-stop bit was set.
+    EStop,
+}
+
+/// A latched stop: when, which joint, what, the value and the limit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fault {
+    /// Time of the measurement or command that tripped it, s.
+    pub t: f64,
+    /// The joint, where one is to blame.
+    pub joint: Option<&'static str>,
+    /// What tripped.
+    pub trigger: Trigger,
+    /// The offending value (rad, rad/s or N·m; NaN for status bits).
+    pub value: f64,
+    /// The limit it broke (NaN for status bits).
+    pub limit: f64,
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let j = self.joint.unwrap_or("");
+        write!(f, "safety stop at t = {:.3} s: ", self.t)?;
+        match self.trigger {
+            Trigger::Angle => write!(
+                f,
+                "{j} angle {:.4} rad outside its limit {:.4} rad",
+                self.value, self.limit
+            ),
+            Trigger::Velocity => write!(
+                f,
+                "{j} speed {:.3} rad/s over its limit {:.3} rad/s",
+                self.value, self.limit
+            ),
+            Trigger::Torque => write!(
+                f,
+                "{j} torque command {:.2} N·m over its limit {:.2} N·m",
+                self.value, self.limit
+            ),
+            Trigger::NonFiniteSensor => write!(f, "{j} sensor reads {}", self.value),
+            Trigger::NonFiniteCommand => write!(f, "{j} torque command is {}", self.value),
+            Trigger::InvalidSensor => write!(f, "a sensor reports itself invalid"),
+            Trigger::DriveFault => write!(f, "a drive reports a fault"),
+            Trigger::EStop => write!(f, "e-stop pressed"),
+        }
+    }
+}
+
+/// The monitor. Between construction (or [`SafetyMonitor::reset`]) and the
+/// first fault it passes the controller's torque, clipped to the soft-start
+/// envelope; from the fault on it commands [`Command::OFF`].
+#[derive(Debug, Clone)]
+pub struct SafetyMonitor {
+    limits: SafetyLimits,
+    enabled: bool,
+    fault: Option<Fault>,
+    /// The previous sample's (t, θ), for the speed when a backend has no
+    /// velocity sensor.
+    last: Option<(f64, Vector2<f64>)>,
+}
+
+impl SafetyMonitor {
+    /// A monitor enforcing `limits`; `enabled = false` passes every command
+    /// through (only the soft-start envelope still applies).
+    pub fn new(limits: SafetyLimits, enabled: bool) -> Self {
+        Self {
+            limits,
+            enabled,
+            fault: None,
+            last: None,
+        }
+    }
+
+    /// The limits it enforces.
+    pub fn limits(&self) -> &SafetyLimits {
+        &self.limits
+    }
+
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
+    }
+
+    /// Clears the latch: an explicit decision, never taken by the loop.
+    pub fn reset(&mut self) {
+        self.fault = None;
+        self.last = None;
+    }
+
+    fn latch(&mut self, fault: Fault) {
+        if self.fault.is_none() {
+            self.fault = Some(fault);
+        }
+    }
+
+    /// Checks one measurement and latches the first thing wrong with it:
+    /// the e-stop, a drive fault, an invalid or non-finite sensor, an angle
+    /// out of range, a speed over the limit (the measured θ̇, else the
+    /// backward difference of θ). Returns the latched fault, if any.
+    pub fn check_measurement(&mut self, m: &Measurement) -> Option<&Fault> {
+        if !self.enabled || self.fault.is_some() {
+            return self.fault.as_ref();
+        }
+        let at = |trigger, joint, value, limit| Fault {
+            t: m.t,
+            joint,
+            trigger,
+            value,
+            limit,
+        };
+        let speed = m.theta_dot.or_else(|| {
+            self.last
+                .filter(|(t, _)| m.t > *t)
+                .map(|(t, q)| (m.theta - q) / (m.t - t))
+        });
+        self.last = Some((m.t, m.theta));
+        let fault = if m.status.estop {
+            Some(at(Trigger::EStop, None, f64::NAN, f64::NAN))
+        } else if m.status.drive_fault {
+            Some(at(Trigger::DriveFault, None, f64::NAN, f64::NAN))
+        } else if !(m.status.encoders_valid && m.status.force_valid) {
+            Some(at(Trigger::InvalidSensor, None, f64::NAN, f64::NAN))
+        } else {
+            let l = &self.limits;
+            (0..2).find_map(|i| {
+                let j = Some(JOINTS[i]);
+                let q = m.theta[i];
+                let v = speed.map_or(0.0, |s| s[i]);
+                if !(q.is_finite() && v.is_finite() && m.tau_hr[i].is_finite()) {
+                    let bad = [q, v, m.tau_hr[i]].into_iter().find(|x| !x.is_finite());
+                    Some(at(
+                        Trigger::NonFiniteSensor,
+                        j,
+                        bad.unwrap_or(f64::NAN),
+                        f64::NAN,
+                    ))
+                } else if q < l.lower[i] {
+                    Some(at(Trigger::Angle, j, q, l.lower[i]))
+                } else if q > l.upper[i] {
+                    Some(at(Trigger::Angle, j, q, l.upper[i]))
+                } else if v.abs() > l.velocity[i] {
+                    Some(at(Trigger::Velocity, j, v, l.velocity[i]))
+                } else {
+                    None
+                }
+            })
+        };
+        if let Some(f) = fault {
+            self.latch(f);
+        }
+        self.fault.as_ref()
+    }
+
+    /// The command for the controller's torque `tau` at time `t`, with the
+    /// torque limit scaled by `envelope` ∈ [0, 1] (soft start and stop): a
+    /// non-finite torque or one over the effort limit latches a fault; with
+    /// a fault latched, [`Command::OFF`].
+    pub fn command(&mut self, t: f64, tau: Vector2<f64>, envelope: f64) -> Command {
+        if self.enabled && self.fault.is_none() {
+            for i in 0..2 {
+                let (x, limit) = (tau[i], self.limits.effort[i]);
+                let j = Some(JOINTS[i]);
+                if !x.is_finite() {
+                    self.latch(Fault {
+                        t,
+                        joint: j,
+                        trigger: Trigger::NonFiniteCommand,
+                        value: x,
+                        limit,
+                    });
+                } else if x.abs() > limit * (1.0 + 1e-9) {
+                    self.latch(Fault {
+                        t,
+                        joint: j,
+                        trigger: Trigger::Torque,
+                        value: x,
+                        limit,
+                    });
+                }
+            }
+        }
+        if self.fault.is_some() {
+            return Command::OFF;
+        }
+        let scale = envelope.clamp(0.0, 1.0);
+        Command::torque(Vector2::from_fn(|i, _| {
+            let cap = scale * self.limits.effort[i];
+            tau[i].clamp(-cap, cap)
+        }))
+    }
+}
+
+/// Checks, before anything moves, that the reference stays inside the joint
+/// ranges and under the velocity limits of `limits`, sampled every
+/// millisecond over its whole duration. The error names the joint, the
+/// time, the value and the limit, with a hint.
+pub fn check_reference(
+    reference: &GaitReference,
+    limits: &SafetyLimits,
+) -> Result<(), ReferenceError> {
+    let source_name = reference.source_name();
+    let n = (reference.duration() / 1e-3).ceil() as usize;
+    let err = |message: String| ReferenceError {
+        source_name: source_name.to_string(),
+        line: None,
+        message,
+    };
+    // The worst speed over the limit: (ratio, joint, t, value).
+    let mut worst: Option<(f64, usize, f64, f64)> = None;
+    for k in 0..=n {
+        let t = (k as f64 * 1e-3).min(reference.duration());
+        let r = reference.sample(t);
+        for (i, joint) in JOINTS.iter().enumerate() {
+            let (q, v) = (r.theta[i], r.theta_dot[i]);
+            if q < limits.lower[i] || q > limits.upper[i] {
+                let limit = if q < limits.lower[i] {
+                    limits.lower[i]
+                } else {
+                    limits.upper[i]
+                };
+                return Err(err(format!(
+                    "the {joint} reference {q:.4} rad at t = {t:.3} s is outside the joint range (limit {limit:.4} rad: URDF <limit> and [safety] angle_margin); check the columns' sign and units"
+                )));
+            }
+            let ratio = v.abs() / limits.velocity[i];
+            if ratio > 1.0 && worst.is_none_or(|w| ratio > w.0) {
+                worst = Some((ratio, i, t, v));
+            }
+        }
+    }
+    match worst {
+        Some((ratio, i, t, v)) => Err(err(format!(
+            "the {} reference speed {v:.3} rad/s at t = {t:.3} s is over the velocity limit {:.3} rad/s (URDF <limit velocity>); slow it down: --time-scale {:.2} (or [reference] time_scale, or a longer period) makes the whole reference feasible",
+            JOINTS[i],
+            limits.velocity[i],
+            (ratio * 100.0).ceil() / 100.0
+        ))),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,598 @@
+//! The seam and the safety monitor: the control loop against a scripted
+//! mock backend, and a latched stop for each trigger.
+
+use crate::common;
+
+use nalgebra::Vector2;
+
+use exo_testbed::control::Controller;
+use exo_testbed::experiment::{run_loop, Clock, Outcome, Plan, SimClock, Stop, WallClock};
+use exo_testbed::model::ExoModel;
+use exo_testbed::plant::{
+    Actuator, ActuatorError, AnalyticPlant, AnalyticPlantConfig, Command, Measurement,
+};
+use exo_testbed::reference::{GaitReference, RefSample};
+use exo_testbed::safety::{SafetyLimits, SafetyMonitor, SafetySpec, Trigger};
+
+/// A backend that plays a script: sample k reads `measure(k)` (an error
+/// where it says so) and logs every call.
+struct Scripted {
+    k: usize,
+    measure: Box<dyn Fn(usize) -> Result<Measurement, ActuatorError>>,
+    log: Vec<String>,
+    held: Command,
+    /// The command held over each advance.
+    held_over: Vec<Command>,
+}
+
+impl Scripted {
+    fn new(measure: impl Fn(usize) -> Result<Measurement, ActuatorError> + 'static) -> Self {
+        Self {
+            k: 0,
+            measure: Box::new(measure),
+            log: vec![],
+            held: Command::OFF,
+            held_over: vec![],
+        }
+    }
+}
+
+impl Actuator for Scripted {
+    fn name(&self) -> &'static str {
+        "scripted"
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.log.push("activate".into());
+        Ok(())
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.log.push("deactivate".into());
+        self.held = Command::OFF;
+        Ok(())
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        self.log.push("read".into());
+        (self.measure)(self.k)
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.log.push(format!(
+            "write {} {}",
+            command.tau[0],
+            if command.enable { "on" } else { "off" }
+        ));
+        self.held = *command;
+        Ok(())
+    }
+    fn advance(&mut self, _period: f64) -> Result<(), ActuatorError> {
+        self.log.push("advance".into());
+        self.held_over.push(self.held);
+        self.k += 1;
+        Ok(())
+    }
+}
+
+/// Commands τ = [k, 0] N·m at its k-th update.
+#[derive(Default)]
+struct Counting {
+    updates: usize,
+}
+
+impl Controller for Counting {
+    fn name(&self) -> &'static str {
+        "counting"
+    }
+    fn reset(&mut self) {
+        self.updates = 0;
+    }
+    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        self.updates += 1;
+        Vector2::new(self.updates as f64, 0.0)
+    }
+}
+
+/// A constant torque.
+struct Constant(Vector2<f64>);
+
+impl Controller for Constant {
+    fn name(&self) -> &'static str {
+        "constant"
+    }
+    fn reset(&mut self) {}
+    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        self.0
+    }
+}
+
+const H: f64 = 0.01;
+
+fn model() -> ExoModel {
+    common::model()
+}
+
+fn reference() -> GaitReference {
+    common::reference(&common::scenario("paper-sim-load-I"))
+}
+
+/// The shipped URDF's limits with the default `[safety]` margins.
+fn monitor(enabled: bool) -> SafetyMonitor {
+    SafetyMonitor::new(
+        SafetyLimits::new(&model().limits, &SafetySpec::default()),
+        enabled,
+    )
+}
+
+fn healthy(k: usize) -> Result<Measurement, ActuatorError> {
+    Ok(Measurement::at(k as f64 * H, Vector2::new(0.1, -0.3)))
+}
+
+fn run(
+    backend: &mut dyn Actuator,
+    ctrl: &mut dyn Controller,
+    mon: &mut SafetyMonitor,
+    n: usize,
+    clock: &mut dyn Clock,
+) -> Outcome {
+    let plan = Plan::trajectory(H, n as f64 * H);
+    run_loop(backend, ctrl, mon, &reference(), &plan, clock, 0)
+}
+
+#[test]
+fn the_loop_reads_updates_writes_then_ticks_and_holds_the_command() {
+    let mut b = Scripted::new(healthy);
+    let mut c = Counting::default();
+    let out = run(
+        &mut b,
+        &mut c,
+        &mut monitor(true),
+        5,
+        &mut SimClock { period: H },
+    );
+    assert!(out.stop.is_none(), "{:?}", out.stop);
+    assert_eq!(out.trace.t.len(), 5);
+    assert_eq!(c.updates, 5);
+    let mut expected = vec!["activate".to_string()];
+    for k in 1..=5 {
+        expected.push("read".into());
+        expected.push(format!("write {k} on"));
+        if k < 5 {
+            expected.push("advance".into());
+        }
+    }
+    expected.push("deactivate".into());
+    assert_eq!(b.log, expected);
+    // Each advance holds the command written just before it.
+    let held: Vec<f64> = b.held_over.iter().map(|c| c.tau[0]).collect();
+    assert_eq!(held, [1.0, 2.0, 3.0, 4.0]);
+    assert!(b.held_over.iter().all(|c| c.enable));
+    assert_eq!(out.trace.lateness, [0.0; 4]);
+}
+
+#[test]
+fn a_wall_clock_keeps_absolute_deadlines_and_reports_lateness() {
+    // 20 ticks of 5 ms: bounded to about 0.1 s.
+    let period = 0.005;
+    let mut b = Scripted::new(healthy);
+    let start = std::time::Instant::now();
+    let mut clock = WallClock::new(period);
+    let plan = Plan::trajectory(period, 21.0 * period);
+    let out = run_loop(
+        &mut b,
+        &mut Counting::default(),
+        &mut monitor(true),
+        &reference(),
+        &plan,
+        &mut clock,
+        0,
+    );
+    let elapsed = start.elapsed().as_secs_f64();
+    assert!(out.stop.is_none());
+    assert_eq!(out.trace.lateness.len(), 20);
+    assert!(out
+        .trace
+        .lateness
+        .iter()
+        .all(|l| *l >= 0.0 && l.is_finite()));
+    // Deadlines are absolute: the 20 ticks end 20 periods after the start,
+    // plus only the last tick's lateness (no drift from sleeping relatively).
+    let last = *out.trace.lateness.last().unwrap();
+    assert!(elapsed >= 20.0 * period, "{elapsed} s");
+    assert!(
+        elapsed < 20.0 * period + last + 0.05,
+        "{elapsed} s for 20 ticks of {period} s, last late {last} s"
+    );
+}
+
+#[test]
+fn a_backend_error_mid_run_keeps_the_samples_and_ends_with_zero_torque() {
+    let mut b = Scripted::new(|k| {
+        if k == 5 {
+            Err(ActuatorError::LinkLost {
+                t: k as f64 * H,
+                detail: "no datagram for 2 periods".into(),
+            })
+        } else {
+            healthy(k)
+        }
+    });
+    let out = run(
+        &mut b,
+        &mut Counting::default(),
+        &mut monitor(true),
+        10,
+        &mut SimClock { period: H },
+    );
+    assert_eq!(out.trace.t.len(), 5, "the 5 samples before the error");
+    match &out.stop {
+        Some(Stop::Backend(ActuatorError::LinkLost { .. })) => {}
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(out.stop.as_ref().unwrap().reason(), "link-lost");
+    let tail: Vec<&str> = b.log.iter().rev().take(3).map(String::as_str).collect();
+    assert_eq!(tail, ["deactivate", "write 0 off", "read"]);
+}
+
+/// What a [`Spy`] does to a measurement.
+type Corruption = fn(&mut Measurement);
+
+/// A backend under test, with every written command kept, and an optional
+/// corruption of its measurements from sample `at` on.
+struct Spy<B> {
+    inner: B,
+    k: usize,
+    written: Vec<Command>,
+    corrupt: Option<(usize, Corruption)>,
+}
+
+impl<B: Actuator> Actuator for Spy<B> {
+    fn name(&self) -> &'static str {
+        "spy"
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.activate()
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.deactivate()
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        let mut m = self.inner.read()?;
+        if let Some((at, f)) = self.corrupt {
+            if self.k >= at {
+                f(&mut m);
+            }
+        }
+        Ok(m)
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.written.push(*command);
+        self.inner.write(command)
+    }
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        self.k += 1;
+        self.inner.advance(period)
+    }
+}
+
+/// The bare analytic leg hanging at rest (θ = 0), no disturbances.
+fn hanging_leg() -> AnalyticPlant {
+    let m = model();
+    AnalyticPlant::new(AnalyticPlantConfig::bare(
+        m.params,
+        m.limits,
+        1e-3,
+        (Vector2::zeros(), Vector2::zeros()),
+    ))
+}
+
+/// Runs `ctrl` on the hanging leg (with `corrupt` applied from sample 10)
+/// for up to 3 s; returns the outcome and every command written.
+fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (Outcome, Vec<Command>) {
+    let mut b = Spy {
+        inner: hanging_leg(),
+        k: 0,
+        written: vec![],
+        corrupt: corrupt.map(|f| (10, f)),
+    };
+    let out = run(
+        &mut b,
+        ctrl,
+        &mut monitor(true),
+        300,
+        &mut SimClock { period: H },
+    );
+    (out, b.written)
+}
+
+/// The stop latched at the last sample, the command written at that sample
+/// was already zero with the drives off (0 control periods from trigger to
+/// zero torque), and nothing but that followed.
+fn assert_latched(out: &Outcome, written: &[Command], trigger: Trigger, joint: Option<&str>) {
+    let fault = match &out.stop {
+        Some(Stop::Safety(f)) => f,
+        other => panic!("expected a safety stop, got {other:?}"),
+    };
+    assert_eq!(fault.trigger, trigger, "{fault}");
+    assert_eq!(fault.joint, joint, "{fault}");
+    let n = out.trace.t.len();
+    assert!((fault.t - out.trace.t[n - 1]).abs() < 1e-9, "{fault}");
+    assert_eq!(
+        out.trace.tau[n - 1],
+        [0.0, 0.0],
+        "zero torque in the trigger's own sample"
+    );
+    let last = written.iter().rposition(|c| c.enable).map_or(0, |i| i + 1);
+    assert_eq!(
+        last,
+        n - 1,
+        "torque was written only before the trigger's sample"
+    );
+    assert!(written[n - 1..].iter().all(|c| *c == Command::OFF));
+}
+
+#[test]
+fn an_angle_out_of_range_latches_a_stop() {
+    // 1.5 N·m on the knee: it creeps past its +5° stop (the analytic leg
+    // has no hard stop), slowly.
+    let (out, w) = trip(&mut Constant(Vector2::new(0.0, 1.5)), None);
+    assert_latched(&out, &w, Trigger::Angle, Some("knee"));
+    let f = out.stop.as_ref().unwrap().fault().unwrap();
+    assert!(
+        f.value > f.limit && (f.limit - (0.0873 + 0.005)).abs() < 1e-3,
+        "{f}"
+    );
+}
+
+#[test]
+fn a_speed_over_the_limit_latches_a_stop() {
+    // −20 N·m on the knee: it flexes, reaching 3.1 rad/s far inside its
+    // 75° of flexion range.
+    let (out, w) = trip(&mut Constant(Vector2::new(0.0, -20.0)), None);
+    assert_latched(&out, &w, Trigger::Velocity, Some("knee"));
+    let f = out.stop.as_ref().unwrap().fault().unwrap();
+    assert!(f.value.abs() > 3.1 && f.limit == 3.1, "{f}");
+}
+
+#[test]
+fn a_torque_command_over_the_limit_latches_a_stop() {
+    let (out, w) = trip(&mut Constant(Vector2::new(0.0, -80.0)), None);
+    assert_latched(&out, &w, Trigger::Torque, Some("knee"));
+    assert_eq!(out.trace.t.len(), 1, "at the first command");
+}
+
+#[test]
+fn a_nan_from_the_controller_latches_a_stop() {
+    let (out, w) = trip(&mut Constant(Vector2::new(f64::NAN, 0.0)), None);
+    assert_latched(&out, &w, Trigger::NonFiniteCommand, Some("hip"));
+}
+
+#[test]
+fn a_nan_injected_into_a_sensor_latches_a_stop() {
+    let (out, w) = trip(
+        &mut Constant(Vector2::new(0.0, 0.5)),
+        Some(|m| m.theta[1] = f64::NAN),
+    );
+    assert_latched(&out, &w, Trigger::NonFiniteSensor, Some("knee"));
+    assert_eq!(out.trace.t.len(), 11, "at the first corrupted sample");
+}
+
+#[test]
+fn an_e_stop_latches_a_stop_at_once() {
+    let mut b = Scripted::new(|k| {
+        let mut m = healthy(k)?;
+        m.status.estop = k >= 7;
+        Ok(m)
+    });
+    let mut mon = monitor(true);
+    let out = run(
+        &mut b,
+        &mut Counting::default(),
+        &mut mon,
+        20,
+        &mut SimClock { period: H },
+    );
+    match &out.stop {
+        Some(Stop::Safety(f)) => assert_eq!(f.trigger, Trigger::EStop),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(out.trace.t.len(), 8);
+    // Torque up to sample 6; the e-stop's own sample writes zero, drives off.
+    let writes: Vec<&str> = b
+        .log
+        .iter()
+        .filter(|l| l.starts_with("write"))
+        .map(String::as_str)
+        .collect();
+    assert_eq!(writes[6], "write 7 on");
+    assert!(
+        writes[7..].iter().all(|w| *w == "write 0 off"),
+        "{writes:?}"
+    );
+    // The latch holds until an explicit reset.
+    assert!(mon.fault().is_some());
+    mon.check_measurement(&Measurement::at(1.0, Vector2::zeros()));
+    assert!(mon.fault().is_some());
+    mon.reset();
+    assert!(mon.fault().is_none());
+}
+
+#[test]
+fn a_disabled_monitor_passes_commands_through() {
+    let (out, _) = {
+        let mut b = Spy {
+            inner: hanging_leg(),
+            k: 0,
+            written: vec![],
+            corrupt: None,
+        };
+        let out = run(
+            &mut b,
+            &mut Constant(Vector2::new(0.0, 1.5)),
+            &mut monitor(false),
+            100,
+            &mut SimClock { period: H },
+        );
+        (out, b.written)
+    };
+    assert!(out.stop.is_none(), "{:?}", out.stop);
+}
+
+/// The paper's simulation setup on the analytic plant, load I, TSC-LADRC
+/// only, with `extra` TOML appended.
+fn analytic_scenario(dir: &std::path::Path, name: &str, extra: &str) -> String {
+    let text = format!(
+        "controllers = [\"tsc-ladrc\"]\n[plant]\nkind = \"analytic\"\n[disturbance]\nload = \"I\"\n{extra}"
+    );
+    let p = dir.join(format!("{name}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn infeasible_references_are_refused_before_the_run() {
+    let dir = common::tmp("infeasible");
+    // A normal gait cycle at walking speed (1.1 s): the knee needs 5.7 rad/s.
+    let fast = analytic_scenario(&dir, "fast", "[reference]\nperiod = 1.1\ncycles = 3\n");
+    // The knee column with the wrong sign: +58° of "flexion" past the +5° stop.
+    let flipped = analytic_scenario(&dir, "flipped", "[reference]\nknee_sign = -1.0\n");
+    for (sc, needles) in [
+        (
+            &fast,
+            &[
+                "knee reference speed 5.7",
+                "at t = ",
+                "velocity limit 3.100 rad/s",
+                "--time-scale 1.85",
+            ][..],
+        ),
+        (
+            &flipped,
+            &[
+                "knee reference 0.09",
+                "at t = ",
+                "outside the joint range",
+                "limit 0.0923 rad",
+            ][..],
+        ),
+    ] {
+        let out_dir = dir.join("out");
+        let out = common::testbed(&["run", "--scenario", sc, "--out", out_dir.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        for n in needles {
+            assert!(err.contains(n), "`{n}` in {err}");
+        }
+        assert!(
+            !out_dir.exists(),
+            "refused before anything ran or was written"
+        );
+    }
+}
+
+#[test]
+fn time_scale_makes_a_fast_recording_feasible_and_the_stretched_run_tracks() {
+    let dir = common::tmp("time-scale");
+    let fast = analytic_scenario(&dir, "fast", "[reference]\nperiod = 1.1\ncycles = 3\n");
+    let out_dir = dir.join("out");
+    let out = common::testbed(&[
+        "run",
+        "--scenario",
+        &fast,
+        "--time-scale",
+        "2.2",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = &summary(&out_dir)["runs"][0];
+    // 3 cycles of 1.1 s × 2.2 at 0.01 s.
+    assert_eq!(run["trajectory_samples"], 726, "{run}");
+    // The paper's bounds for TSC-LADRC, after the start-up transient.
+    let settled = |j: &str| run["joints"][j]["max_abs_error_settled"].as_f64().unwrap();
+    assert!(settled("hip") < 0.02 && settled("knee") < 0.04, "{run}");
+    // A bad value is bad input.
+    let out = common::testbed(&["run", "--scenario", &fast, "--time-scale", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+/// Soft start and stop (the default 1 s each): the torque envelope ramps
+/// 0 → 1 and 1 → 0, no command exceeds it, the rest pose is held while the
+/// torque rises, the trajectory starts on its first pose, and the metrics
+/// cover the trajectory's samples only.
+#[test]
+fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone() {
+    let dir = common::tmp("soft");
+    let sc = analytic_scenario(&dir, "soft", "");
+    let out_dir = dir.join("out");
+    let out = common::testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = &summary(&out_dir)["runs"][0];
+    assert_eq!(run["samples"], 3200, "{run}");
+    assert_eq!(run["trajectory_samples"], 3000, "{run}");
+    let csv = std::fs::read_to_string(out_dir.join("run-tsc-ladrc.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let (scale, tau, theta_r, e) = (14, [7, 8], [1, 2], [5, 6]);
+    assert_eq!(rows.len(), 3200);
+    for (k, r) in rows.iter().enumerate() {
+        let expected = match k {
+            0..100 => k as f64 / 100.0,
+            100..3100 => 1.0,
+            _ => 1.0 - (k - 3099) as f64 / 100.0,
+        };
+        assert!(
+            (r[scale] - expected).abs() < 1e-4,
+            "row {k}: envelope {}",
+            r[scale]
+        );
+        for j in tau {
+            assert!(
+                r[j].abs() <= r[scale] * 60.0 + 1e-6,
+                "row {k}: τ {} over the envelope",
+                r[j]
+            );
+        }
+        if !(50..3150).contains(&k) {
+            assert_eq!(
+                [r[theta_r[0]], r[theta_r[1]]],
+                [0.0, 0.0],
+                "row {k}: rest held"
+            );
+        }
+    }
+    assert_eq!(rows[3199][scale], 0.0, "ends at zero torque");
+    let first = common::reference(&common::scenario("paper-sim-load-I"))
+        .sample(0.0)
+        .theta;
+    for i in 0..2 {
+        assert!(
+            (rows[100][theta_r[i]] - first[i]).abs() < 1e-7,
+            "the trajectory starts on θr(0)"
+        );
+        assert!(
+            (rows[99][theta_r[i]] - first[i]).abs() < 1e-6,
+            "reached by the soft start"
+        );
+    }
+    // The metrics are the trajectory's: RMSE over rows 100..3100.
+    for (i, j) in ["hip", "knee"].iter().enumerate() {
+        let ss: f64 = rows[100..3100].iter().map(|r| r[e[i]] * r[e[i]]).sum();
+        let rmse = (ss / 3000.0).sqrt();
+        let reported = run["joints"][*j]["rmse"].as_f64().unwrap();
+        assert!((rmse - reported).abs() < 1e-9, "{j}: {rmse} vs {reported}");
+    }
+}

@@ -4,8 +4,9 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::disturbance::Phasor;
+use super::drives::SimDrives;
 use super::{
-    Actuator, ActuatorError, Command, Disturbances, Measurement, SensorConfig, SensorModel, Status,
+    Actuator, ActuatorError, Command, Disturbances, Measurement, SensorConfig, SensorModel,
 };
 use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
 
@@ -85,10 +86,8 @@ pub struct AnalyticPlant {
     steps: u64,
     theta: Vector2<f64>,
     theta_dot: Vector2<f64>,
-    /// The applied (held, saturated) torque, N·m.
-    tau: Vector2<f64>,
-    /// Drives enabled ([`Actuator::activate`]).
-    enabled: bool,
+    /// The drives and the torque they apply.
+    drives: SimDrives,
     /// τHR + τL at `t`.
     disturbance_now: Vector2<f64>,
     clock: DisturbanceClock,
@@ -153,8 +152,7 @@ impl AnalyticPlant {
             steps: 0,
             theta: cfg.initial.0,
             theta_dot: cfg.initial.1,
-            tau: Vector2::zeros(),
-            enabled: false,
+            drives: SimDrives::default(),
             disturbance_now: cfg.disturbances.total(0.0),
             clock: DisturbanceClock::new(cfg.disturbances, cfg.physics_dt),
             cfg,
@@ -174,7 +172,9 @@ impl AnalyticPlant {
         qd: &Vector2<f64>,
     ) -> Vector2<f64> {
         let ext = disturbance + self.cfg.friction.torque(qd);
-        self.cfg.params.forward_dynamics(q, qd, &(self.tau - ext))
+        self.cfg
+            .params
+            .forward_dynamics(q, qd, &(self.drives.tau - ext))
     }
 
     /// One classical RK4 step of `physics_dt`.
@@ -213,13 +213,12 @@ impl Actuator for AnalyticPlant {
     }
 
     fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.enabled = true;
+        self.drives.activate();
         Ok(())
     }
 
     fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.enabled = false;
-        self.tau = Vector2::zeros();
+        self.drives.deactivate();
         Ok(())
     }
 
@@ -230,19 +229,12 @@ impl Actuator for AnalyticPlant {
             theta_dot: Some(self.theta_dot),
             tau_hr: self.cfg.disturbances.interaction_at(self.t),
             foot_normal_force: 0.0,
-            status: Status {
-                drives_enabled: self.enabled,
-                ..Status::default()
-            },
+            status: self.drives.status(),
         })
     }
 
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        self.tau = if self.enabled {
-            crate::model::saturate(command.applied(), &self.cfg.limits.effort)
-        } else {
-            Vector2::zeros()
-        };
+        self.drives.write(command, &self.cfg.limits.effort);
         Ok(())
     }
 

@@ -6,6 +6,7 @@
 
 mod analytic;
 mod disturbance;
+mod drives;
 mod human;
 mod rapier;
 mod sensor;

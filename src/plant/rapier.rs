@@ -9,10 +9,11 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
 
+use super::drives::SimDrives;
 use super::human::{winter_segments, Attachment, HumanSpec, Segment};
 use super::{
     Actuator, ActuatorError, BodyShape, Command, Disturbances, Friction, Measurement, SensorConfig,
-    SensorModel, Shape, Status,
+    SensorModel, Shape,
 };
 use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
 
@@ -253,10 +254,8 @@ pub struct RapierPlant {
     dt: f64,
     steps: u64,
     t: f64,
-    /// The applied (held, saturated) torque, N·m.
-    tau: Vector2<f64>,
-    /// Drives enabled ([`Actuator::activate`]).
-    enabled: bool,
+    /// The drives and the torque they apply.
+    drives: SimDrives,
     foot_force: f64,
     strap_torque: Vector2<f64>,
 }
@@ -523,8 +522,7 @@ impl RapierPlant {
             dt: cfg.physics_dt,
             steps: 0,
             t: 0.0,
-            tau: Vector2::zeros(),
-            enabled: false,
+            drives: SimDrives::default(),
             foot_force: 0.0,
             strap_torque: Vector2::zeros(),
         })
@@ -600,7 +598,7 @@ impl RapierPlant {
     /// computes at the current state under joint torques `tau` (N·m, not
     /// saturated), by taking one step. The state moves by that step.
     pub fn probe_acceleration(&mut self, tau: Vector2<f64>) -> Vector2<f64> {
-        self.tau = tau;
+        self.drives.tau = tau;
         self.step();
         let mb = self.multibody();
         let acc = mb.generalized_acceleration();
@@ -610,7 +608,7 @@ impl RapierPlant {
     /// One rapier step of `physics_dt`.
     pub fn step(&mut self) {
         let (_, qd) = self.state();
-        let net = self.tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
+        let net = self.drives.tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
         for h in self
             .exo_bodies
             .iter()
@@ -790,13 +788,12 @@ impl Actuator for RapierPlant {
     }
 
     fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.enabled = true;
+        self.drives.activate();
         Ok(())
     }
 
     fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.enabled = false;
-        self.tau = Vector2::zeros();
+        self.drives.deactivate();
         Ok(())
     }
 
@@ -810,19 +807,12 @@ impl Actuator for RapierPlant {
             // adds to τ, so it reads as −Q in τHR's sign.
             tau_hr: self.disturbances.interaction_at(self.t) - self.strap_torque,
             foot_normal_force: self.foot_force,
-            status: Status {
-                drives_enabled: self.enabled,
-                ..Status::default()
-            },
+            status: self.drives.status(),
         })
     }
 
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        self.tau = if self.enabled {
-            crate::model::saturate(command.applied(), &self.limits.effort)
-        } else {
-            Vector2::zeros()
-        };
+        self.drives.write(command, &self.limits.effort);
         Ok(())
     }
 

@@ -58,13 +58,14 @@
       <mass value="5.0"/>
       <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/>
     </inertial>
+    <!-- On the outside (-y, lateral for this right leg) of the hip motor. -->
     <visual>
-      <origin xyz="0 0.08 0.92" rpy="0 0 0"/>
+      <origin xyz="0 -0.075 0.92" rpy="0 0 0"/>
       <geometry><box size="0.10 0.06 0.12"/></geometry>
       <material name="frame_grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0.08 0.92" rpy="0 0 0"/>
+      <origin xyz="0 -0.075 0.92" rpy="0 0 0"/>
       <geometry><box size="0.10 0.06 0.12"/></geometry>
     </collision>
   </link>
@@ -89,8 +90,15 @@
       <geometry><box size="0.05 0.03 0.39"/></geometry>
       <material name="exo_blue"/>
     </visual>
+    <!-- The exo's bars run along the outside (-y) of the subject's limb;
+         the motors sit on the outside of the bars. -->
     <visual>
-      <origin xyz="0 0.03 -0.39" rpy="1.5708 0 0"/>
+      <origin xyz="0 -0.03 -0.39" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.045" length="0.03"/></geometry>
+      <material name="motor_black"/>
+    </visual>
+    <visual>
+      <origin xyz="0 -0.03 0" rpy="1.5708 0 0"/>
       <geometry><cylinder radius="0.045" length="0.03"/></geometry>
       <material name="motor_black"/>
     </visual>
@@ -145,6 +153,17 @@
       <origin xyz="0.04 0 -0.05" rpy="0 0 0"/>
       <geometry><box size="0.24 0.09 0.02"/></geometry>
       <material name="foot_orange"/>
+    </visual>
+    <!-- The upright from the ankle axis down to the plate, and the ankle joint. -->
+    <visual>
+      <origin xyz="0 0 -0.02" rpy="0 0 0"/>
+      <geometry><box size="0.04 0.03 0.04"/></geometry>
+      <material name="exo_blue"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5708 0 0"/>
+      <geometry><cylinder radius="0.02" length="0.04"/></geometry>
+      <material name="motor_black"/>
     </visual>
     <collision>
       <origin xyz="0.04 0 -0.05" rpy="0 0 0"/>

@@ -22,6 +22,24 @@ struct ChainJoint {
     kind: Motion,
 }
 
+impl ChainJoint {
+    /// The child's displacement from `origin` at joint position `q` (rad
+    /// or m).
+    fn motion(&self, q: f64) -> Isometry3<f64> {
+        match self.kind {
+            Motion::Rotate => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&self.axis, q),
+            ),
+            Motion::Slide => Isometry3::from_parts(
+                Translation3::from(self.axis.into_inner() * q),
+                UnitQuaternion::identity(),
+            ),
+            Motion::Fixed => Isometry3::identity(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Motion {
     Rotate,
@@ -92,17 +110,7 @@ impl LinkChain {
         let mut out = Vec::with_capacity(self.links.len());
         out.push(Isometry3::identity());
         for j in &self.joints {
-            let motion = match j.kind {
-                Motion::Rotate => Isometry3::from_parts(
-                    Translation3::identity(),
-                    UnitQuaternion::from_axis_angle(&j.axis, angle(&j.name)),
-                ),
-                Motion::Slide => Isometry3::from_parts(
-                    Translation3::from(j.axis.into_inner() * angle(&j.name)),
-                    UnitQuaternion::identity(),
-                ),
-                Motion::Fixed => Isometry3::identity(),
-            };
+            let motion = j.motion(angle(&j.name));
             out.push(out[j.parent] * j.origin * motion);
         }
         debug_assert!(self
@@ -110,6 +118,23 @@ impl LinkChain {
             .iter()
             .zip(&self.links[1..])
             .all(|(j, l)| j.child == *l));
+        out
+    }
+
+    /// The tree as paths: for every link, root first, its path from the
+    /// root (`frame/thigh/shank`), the pose of its frame in its parent's at
+    /// the joint angles `angle(joint name)` (rad or m; the root's is the
+    /// identity), and whether that pose moves with a joint.
+    pub fn relative_poses(
+        &self,
+        angle: impl Fn(&str) -> f64,
+    ) -> Vec<(String, Isometry3<f64>, bool)> {
+        let mut out = vec![(self.links[0].clone(), Isometry3::identity(), false)];
+        for j in &self.joints {
+            let motion = j.motion(angle(&j.name));
+            let path = format!("{}/{}", out[j.parent].0, j.child);
+            out.push((path, j.origin * motion, j.kind != Motion::Fixed));
+        }
         out
     }
 

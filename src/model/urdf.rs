@@ -153,6 +153,25 @@ fn finite_pose(pose: &urdf_rs::Pose) -> Result<(), String> {
     Ok(())
 }
 
+impl ExoModel {
+    /// The first box shape of link `link` (its `<collision>` boxes first,
+    /// else its `<visual>` ones): its pose in the link's frame and its half
+    /// sizes along its own x, y, z, m. The foot plate, the bars.
+    pub fn link_box(&self, link: &str) -> Option<(Isometry3<f64>, [f64; 3])> {
+        let l = self.robot.links.iter().find(|l| l.name == link)?;
+        l.collision
+            .iter()
+            .map(|c| (&c.geometry, &c.origin))
+            .chain(l.visual.iter().map(|v| (&v.geometry, &v.origin)))
+            .find_map(|(g, o)| match g {
+                urdf_rs::Geometry::Box { size } => {
+                    Some((iso(o), [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]))
+                }
+                _ => None,
+            })
+    }
+}
+
 fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }

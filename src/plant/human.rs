@@ -71,6 +71,10 @@ pub struct Segment {
     pub com_depth: f64,
     /// Forward offset of the centre of mass, m.
     pub com_forward: f64,
+    /// Sideways (+y) offset of the centre of mass from the exo link's
+    /// axis, m: where the limb sits beside the exo's bar (0 in
+    /// [`winter_segments`]; the rapier plant sets it from the URDF).
+    pub com_lateral: f64,
     /// Moment of inertia about the centre of mass, about the joint axis, kg·m².
     pub inertia: f64,
     /// Segment length, m (for geometry).
@@ -127,6 +131,7 @@ pub fn winter_segments(mass_kg: f64, height_m: f64) -> [Segment; 3] {
             mass: m,
             com_depth: cf * l,
             com_forward: 0.0,
+            com_lateral: 0.0,
             inertia: m * (rf * l).powi(2),
             length: l,
             exo_link: link,

@@ -4,7 +4,7 @@
 //! Physics is rapier's f32; everything at this module's boundary is f64.
 //! Frames as in the URDF: x forward, y left, z up, gravity −z.
 
-use ::nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2};
+use ::nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector2};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
@@ -436,20 +436,29 @@ impl RapierPlant {
         let mut rigid_segments = vec![];
         let mut shapes = vec![];
         if let Some(h) = cfg.human {
-            for seg in winter_segments(h.mass_kg, h.height_m) {
+            for mut seg in winter_segments(h.mass_kg, h.height_m) {
+                // The exo's bars run along the outside (−y) of the limb:
+                // thigh and shank sit beside their bar, on its +y side.
+                // Sagittal dynamics do not depend on y.
+                if seg.exo_link < 2 {
+                    let bar = model
+                        .link_box(&model.groups.children[seg.exo_link])
+                        .map_or(0.0, |(_, half)| half[1]);
+                    seg.com_lateral = seg.radius() + bar;
+                }
+                let shape = match (seg.exo_link, model.link_box(&model.groups.children[2])) {
+                    (2, Some((pose, half))) => foot_on_plate(&seg, &pose, half),
+                    _ => seg.capsule(),
+                };
                 shapes.push(BodyShape {
                     name: format!("human/{}", seg.name),
-                    shape: seg.capsule(),
+                    shape,
                 });
                 let exo = exo_bodies[seg.exo_link];
                 match h.attach {
                     Attachment::Rigid => {
                         add_rigid_segment(&mut world, exo, &seg);
-                        rigid_segments.push((
-                            seg.name,
-                            exo,
-                            v(seg.com_forward, 0.0, -seg.com_depth),
-                        ));
+                        rigid_segments.push((seg.name, exo, seg_com(&seg)));
                     }
                     Attachment::Strap => straps.push(add_strap_segment(&mut world, exo, &seg, h)),
                 }
@@ -734,6 +743,29 @@ fn scale_masses(
     }
 }
 
+/// The segment's centre of mass in its exo link's frame.
+fn seg_com(seg: &Segment) -> Vector {
+    v(seg.com_forward, seg.com_lateral, -seg.com_depth)
+}
+
+/// The foot drawn lying on the exo's foot plate (`pose`, `half` sizes, in
+/// the foot link's frame), heel to toe, in the foot segment's own frame
+/// (origin at its centre of mass). Only the drawing: the foot's mass stays
+/// where Winter's table puts it.
+fn foot_on_plate(seg: &Segment, pose: &Isometry3<f64>, half: [f64; 3]) -> Shape {
+    let r = seg.radius();
+    let com = Point3::new(seg.com_forward, seg.com_lateral, -seg.com_depth);
+    let at = |x: f64| {
+        let p = pose * Point3::new(x, 0.0, half[2] + r) - com;
+        [p.x, p.y, p.z]
+    };
+    Shape::Capsule {
+        from: at(-half[0] + r),
+        to: at(half[0] - r),
+        radius: r,
+    }
+}
+
 /// The segment's mass properties, centred at `com` in its body's frame.
 fn segment_mprops(seg: &Segment, com: Vector) -> MassProperties {
     let i = seg.inertia;
@@ -742,7 +774,7 @@ fn segment_mprops(seg: &Segment, com: Vector) -> MassProperties {
 
 /// `rigid`: the segment's mass and inertia become part of the exo link.
 fn add_rigid_segment(world: &mut PhysicsWorld, exo: RigidBodyHandle, seg: &Segment) {
-    let com = v(seg.com_forward, 0.0, -seg.com_depth);
+    let com = seg_com(seg);
     if let Some(b) = world.bodies.get_mut(exo) {
         // local_mprops is computed lazily: bring it up to date first (the
         // colliders are massless, so it is the URDF <inertial>).
@@ -759,7 +791,7 @@ fn add_strap_segment(
     seg: &Segment,
     spec: HumanSpec,
 ) -> Strap {
-    let anchor = v(seg.com_forward, 0.0, -seg.com_depth);
+    let anchor = seg_com(seg);
     let exo_pose = *world.bodies[exo].position();
     let body = RigidBodyBuilder::dynamic()
         .pose(Pose::from_parts(

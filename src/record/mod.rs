@@ -14,14 +14,17 @@ mod write;
 use thiserror::Error;
 
 pub use inspect::{inspect, EntitySummary, Inspection};
-pub use write::{record_every, write_run, RunRecording};
+pub use write::{record_every, reference_poses, reference_tree, write_run, RunRecording};
 
 /// The application id of every recording.
 pub const APPLICATION_ID: &str = "exo-testbed";
 /// The timeline of all temporal data: simulated time, s.
 pub const TIMELINE: &str = "sim_time";
-/// Root of the 3D scene (view coordinates: right-handed, z up).
+/// Root of the 3D scene (view coordinates FLU: x forward, y left, z up).
 pub const WORLD: &str = "world";
+/// The reference ("ghost") leg: the exo's links at θr(t), translucent,
+/// `world/reference/<link>`; hide it by hiding this subtree.
+pub const REFERENCE_ROOT: &str = "world/reference";
 /// Static text documents: `info/scenario` (TOML), `info/controller`
 /// (TOML), `info/summary` (JSON, the `summary.json` schema).
 pub const INFO_SCENARIO: &str = "info/scenario";

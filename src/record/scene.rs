@@ -8,7 +8,7 @@ use re_sdk_types::archetypes::{Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, V
 use re_sdk_types::components::{Color, FillMode};
 use re_sdk_types::datatypes::Quaternion;
 
-use crate::model::ExoModel;
+use crate::model::{ExoModel, LinkChain};
 use crate::plant::{BodyShape, Shape};
 
 const DEFAULT_COLOR: [f64; 4] = [0.6, 0.6, 0.6, 1.0];
@@ -117,7 +117,38 @@ pub(super) fn log_scene(
     model: &ExoModel,
     shapes: &[BodyShape],
 ) -> RecordingStreamResult<()> {
-    rec.log_static(super::WORLD, &ViewCoordinates::RIGHT_HAND_Z_UP())?;
+    // The URDF's frame (REP 103): x forward, y left, z up.
+    rec.log_static(super::WORLD, &ViewCoordinates::FLU())?;
+    log_links(rec, model, &|l| format!("{}/exo/{l}", super::WORLD), None)?;
+    // The ghost's entities are nested as the URDF tree (see write.rs).
+    let tree: Vec<String> = LinkChain::from_robot(&model.robot)
+        .relative_poses(|_| 0.0)
+        .into_iter()
+        .map(|(path, _, _)| path)
+        .collect();
+    let ghost_path = |link: &str| {
+        let path = tree
+            .iter()
+            .find(|p| p.rsplit('/').next() == Some(link))
+            .map_or(link, String::as_str);
+        format!("{}/{path}", super::REFERENCE_ROOT)
+    };
+    log_links(rec, model, &ghost_path, Some(GHOST_ALPHA))?;
+    log_bodies(rec, shapes)
+}
+
+/// Opacity of the reference ("ghost") leg.
+const GHOST_ALPHA: f64 = 0.3;
+
+/// Logs every URDF link's `<visual>` shapes (or its `<collision>` shapes
+/// when it has no visual) under `entity(link)/visual_<i>`, in their
+/// colours, with their alpha replaced by `alpha` if given.
+fn log_links(
+    rec: &RecordingStream,
+    model: &ExoModel,
+    entity: &dyn Fn(&str) -> String,
+    alpha: Option<f64>,
+) -> RecordingStreamResult<()> {
     let robot = &model.robot;
     for link in &robot.links {
         let mut visuals: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose, [f64; 4])> = link
@@ -138,11 +169,20 @@ pub(super) fn log_scene(
                 .map(|c| (&c.geometry, &c.origin, DEFAULT_COLOR))
                 .collect();
         }
-        for (i, (g, o, rgba)) in visuals.into_iter().enumerate() {
-            let path = format!("{}/exo/{}/visual_{i}", super::WORLD, link.name);
+        for (i, (g, o, mut rgba)) in visuals.into_iter().enumerate() {
+            if let Some(a) = alpha {
+                rgba[3] = a;
+            }
+            let path = format!("{}/visual_{i}", entity(&link.name));
             log_shape(rec, &path, g, &crate::model::urdf_pose(o), rgba)?;
         }
     }
+    Ok(())
+}
+
+/// Logs the plant's other bodies (subject, ground) under
+/// `world/<body>/shape`.
+fn log_bodies(rec: &RecordingStream, shapes: &[BodyShape]) -> RecordingStreamResult<()> {
     for body in shapes {
         let rgba = if body.name.starts_with("human/") {
             HUMAN_RGBA
@@ -169,27 +209,19 @@ pub(super) fn log_scene(
     Ok(())
 }
 
-/// The sole's centre in the foot link's frame: the bottom face of the foot
-/// link's first box (collision, else visual), else the link origin. The
-/// foot link is the ankle joint's child. Returns (link name, point).
+/// Where the foot-force arrow starts, in the foot link's frame: at the
+/// sole's height (the bottom face of the foot link's first box), beside the
+/// plate's outer (−y) edge so that it is not hidden inside the foot; else
+/// the link origin. The foot link is the ankle joint's child. Returns
+/// (link name, point).
 pub(super) fn sole_point(model: &ExoModel) -> Option<(String, Point3<f64>)> {
-    let robot = &model.robot;
-    let foot = robot
-        .joints
-        .iter()
-        .find(|j| j.name == "ankle")
-        .map(|j| j.child.link.clone())?;
-    let link = robot.links.iter().find(|l| l.name == foot)?;
-    let boxes = link
-        .collision
-        .iter()
-        .map(|c| (&c.geometry, &c.origin))
-        .chain(link.visual.iter().map(|v| (&v.geometry, &v.origin)));
-    for (g, o) in boxes {
-        if let urdf_rs::Geometry::Box { size } = g {
-            let p = crate::model::urdf_pose(o) * Point3::new(0.0, 0.0, -size[2] / 2.0);
-            return Some((foot, p));
-        }
-    }
-    Some((foot, Point3::origin()))
+    let foot = model.groups.children[2].clone();
+    let point = match model.link_box(&foot) {
+        Some((pose, half)) => pose * Point3::new(0.0, -half[1] - 2.0 * ARROW_RADIUS, -half[2]),
+        None => Point3::origin(),
+    };
+    Some((foot, point))
 }
+
+/// Radius of the foot-force arrow's shaft, m.
+pub(super) const ARROW_RADIUS: f64 = 0.008;

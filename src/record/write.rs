@@ -16,11 +16,12 @@ use re_sdk_types::datatypes::Quaternion;
 
 use super::{
     RecordError, APPLICATION_ID, ARROW_M_PER_N, FOOT_FORCE_ARROW, FOOT_FORCE_SCALAR,
-    INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS, TIMELINE, TORQUE_SCALE,
-    WORLD,
+    INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS, REFERENCE_ROOT, TIMELINE,
+    TORQUE_SCALE, WORLD,
 };
 use crate::experiment::RunResult;
 use crate::model::ExoModel;
+use crate::model::{BodyPose, LinkChain};
 use crate::scenario::Scenario;
 
 /// What a recording needs besides the run itself.
@@ -116,6 +117,30 @@ fn quat(q: &nalgebra::UnitQuaternion<f64>) -> Quaternion {
     Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
 }
 
+/// The joint angles of the reference ("ghost") leg: hip and knee at θr
+/// `[hip, knee]` (rad), every other joint (the ankle) at 0.
+fn reference_angle(theta_r: [f64; 2]) -> impl Fn(&str) -> f64 {
+    move |joint| match joint {
+        "hip" => theta_r[0],
+        "knee" => theta_r[1],
+        _ => 0.0,
+    }
+}
+
+/// The reference leg's link poses in the world (`exo/<link>`).
+pub fn reference_poses(chain: &LinkChain, theta_r: [f64; 2]) -> Vec<BodyPose> {
+    chain.body_poses(reference_angle(theta_r))
+}
+
+/// The reference leg as recorded: every link's path in the tree, its pose
+/// in its parent's, and whether that moves ([`LinkChain::relative_poses`]).
+pub fn reference_tree(
+    chain: &LinkChain,
+    theta_r: [f64; 2],
+) -> Vec<(String, nalgebra::Isometry3<f64>, bool)> {
+    chain.relative_poses(reference_angle(theta_r))
+}
+
 /// Writes `run` to `path`. `summary_json` is stored as `info/summary`.
 pub fn write_run(
     path: &Path,
@@ -171,7 +196,9 @@ fn log_static(
     if ctx.scenario.contact.enabled {
         rec.log_static(
             FOOT_FORCE_ARROW,
-            &Arrows3D::update_fields().with_colors([Color::from_rgb(220, 40, 40)]),
+            &Arrows3D::update_fields()
+                .with_colors([Color::from_rgb(220, 40, 40)])
+                .with_radii([super::scene::ARROW_RADIUS as f32]),
         )?;
     }
     Ok(())
@@ -258,6 +285,39 @@ fn log_series(
                 .with_many_quaternion(rotations)
                 .columns_of_unit_batches()?,
         )?;
+    }
+
+    // The reference leg: the URDF's kinematic tree at θr(t) (ankle at 0),
+    // one entity per link nested as the tree is (world/reference/frame/
+    // thigh/...), each with its pose in its parent's: the translation is
+    // the joint's fixed origin (static), the rotation changes only where a
+    // joint moves, so the ghost costs one quaternion per moving joint and
+    // sample.
+    let chain = LinkChain::from_robot(&ctx.model.robot);
+    let ghost = |k: usize| reference_tree(&chain, tr.theta_r[k]);
+    // Only the hip's and the knee's children move (the ankle is held at 0).
+    let driven = &ctx.model.groups.children[..2];
+    for (i, (path, pose0, moves)) in ghost(0).into_iter().enumerate() {
+        let link = path.rsplit('/').next().unwrap_or(&path);
+        let moves = moves && driven.iter().any(|c| c == link);
+        let entity = format!("{REFERENCE_ROOT}/{path}");
+        let t = pose0.translation.vector;
+        let fixed =
+            Transform3D::update_fields().with_translation([t.x as f32, t.y as f32, t.z as f32]);
+        if moves {
+            rec.log_static(entity.as_str(), &fixed)?;
+            let rotations: Vec<Quaternion> =
+                idx.iter().map(|&k| quat(&ghost(k)[i].1.rotation)).collect();
+            rec.send_columns(
+                entity,
+                time(),
+                Transform3D::update_fields()
+                    .with_many_quaternion(rotations)
+                    .columns_of_unit_batches()?,
+            )?;
+        } else {
+            rec.log_static(entity, &fixed.with_quaternion(quat(&pose0.rotation)))?;
+        }
     }
 
     if ctx.scenario.contact.enabled {

@@ -377,3 +377,121 @@ fn a_stopped_run_records_up_to_the_stop_and_says_why() {
         "every recorded sample, up to the stop"
     );
 }
+
+/// Issue 12: the subject's thigh and shank sit beside the exo's bars (not
+/// on their axis), the foot-force arrow has a radius, the world is FLU, and
+/// the reference ("ghost") leg is recorded under `world/reference`.
+#[test]
+fn the_limb_sits_beside_the_exo_and_the_arrow_has_a_radius() {
+    let sc = Scenario::embedded_default().unwrap();
+    let model = common::model();
+    let (_, reference) = sc.load_reference(None).unwrap();
+    let plant = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+    let poses = plant.body_poses();
+    let y = |name: &str| {
+        poses
+            .iter()
+            .find(|p| p.name == name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .pose
+            .translation
+            .y
+    };
+    let seg = exo_testbed::plant::winter_segments(59.3, 1.69);
+    for (i, (human, exo)) in [("human/thigh", "exo/thigh"), ("human/shank", "exo/shank")]
+        .into_iter()
+        .enumerate()
+    {
+        let gap = y(human) - y(exo);
+        // Beside the bar: at least the limb's radius plus half the bar (0.015 m).
+        assert!(
+            gap >= seg[i].radius() + 0.015 - 1e-6,
+            "{human} is {gap} m from {exo} in y (radius {})",
+            seg[i].radius()
+        );
+    }
+    let dir = common::tmp("record-scene");
+    let out_dir = dir.join("out");
+    three_second_run(&dir, &["--out", out_dir.to_str().unwrap()]);
+    let ins = inspect_json(&out_dir.join("run-tsc-ladrc.rrd"));
+    assert_eq!(
+        rows(&ins, "world/foot_force", "Arrows3D:radii"),
+        Some(1),
+        "{ins:#}"
+    );
+    assert!(rows(&ins, "world", "ViewCoordinates:xyz").is_some());
+    // The ghost is nested as the URDF tree; hip and knee rotate at every
+    // recorded sample, the ankle (at 0) and the frame do not.
+    for (path, moves) in [
+        ("frame", false),
+        ("frame/thigh", true),
+        ("frame/thigh/shank", true),
+        ("frame/thigh/shank/foot", false),
+    ] {
+        let entity = format!("world/reference/{path}");
+        let n = rows(&ins, &entity, "Transform3D:quaternion");
+        assert_eq!(n.map(|n| n > 1), Some(moves), "{entity}: {n:?}");
+        if moves {
+            assert!(n.unwrap().abs_diff(300) <= 1, "{entity}: {n:?}");
+        }
+        assert!(
+            has_entity(&ins, &format!("{entity}/visual_0")),
+            "{entity}/visual_0"
+        );
+    }
+}
+
+/// The ghost leg's link frames are the URDF's forward kinematics at θr(t):
+/// checked against the two-link geometry of eq. (3)-(5) (knee l1 below the
+/// hip, ankle l2 below the knee, angles about −y, positive forward), at
+/// samples along the shipped gait.
+#[test]
+fn the_reference_leg_is_the_urdf_kinematics_at_the_reference_angles() {
+    let model = common::model();
+    let chain = LinkChain::from_robot(&model.robot);
+    let reference = common::reference(&common::scenario("paper-sim-load-I"));
+    let p = model.params;
+    let hip = nalgebra::Vector3::new(0.0, 0.0, 0.92);
+    for t in [0.0, 1.3, 2.9, 4.4, 6.0, 7.7, 9.1] {
+        let r = reference.sample(t).theta;
+        // The recorded tree (poses relative to the parent), composed.
+        let mut world: Vec<(String, nalgebra::Isometry3<f64>)> = vec![];
+        for (path, rel, _) in exo_testbed::record::reference_tree(&chain, [r[0], r[1]]) {
+            let parent = path.rsplit_once('/').map(|(p, _)| p.to_string());
+            let up = parent
+                .and_then(|p| world.iter().find(|(q, _)| *q == p).map(|(_, pose)| *pose))
+                .unwrap_or_else(nalgebra::Isometry3::identity);
+            world.push((path, up * rel));
+        }
+        let poses: Vec<exo_testbed::model::BodyPose> = world
+            .into_iter()
+            .map(|(path, pose)| exo_testbed::model::BodyPose {
+                name: format!("exo/{}", path.rsplit('/').next().unwrap()),
+                pose,
+            })
+            .collect();
+        let at = |name: &str| {
+            poses
+                .iter()
+                .find(|b| b.name == name)
+                .unwrap_or_else(|| panic!("{name}"))
+                .pose
+                .translation
+                .vector
+        };
+        let knee = hip + nalgebra::Vector3::new(r[0].sin(), 0.0, -r[0].cos()) * p.l1;
+        let ankle =
+            knee + nalgebra::Vector3::new((r[0] + r[1]).sin(), 0.0, -(r[0] + r[1]).cos()) * p.l2;
+        assert!(
+            (at("exo/shank") - knee).norm() < 1e-9,
+            "t = {t}: knee {:?} vs {knee:?}",
+            at("exo/shank")
+        );
+        assert!(
+            (at("exo/foot") - ankle).norm() < 1e-9,
+            "t = {t}: ankle {:?} vs {ankle:?}",
+            at("exo/foot")
+        );
+        assert!((at("exo/thigh") - hip).norm() < 1e-9);
+    }
+}

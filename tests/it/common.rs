@@ -49,3 +49,15 @@ pub fn testbed(args: &[&str]) -> Output {
         .output()
         .expect("binary runs")
 }
+
+/// Asserts that the binary succeeded (showing its output if not) and
+/// returns its stdout.
+pub fn ok(out: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}

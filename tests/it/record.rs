@@ -2,10 +2,9 @@
 //! back with rerun's decoder.
 
 use crate::common;
-use crate::common::testbed;
+use crate::common::{ok, testbed};
 
 use std::path::Path;
-use std::process::Output;
 
 use nalgebra::Vector2;
 use serde_json::Value;
@@ -13,16 +12,6 @@ use serde_json::Value;
 use exo_testbed::model::LinkChain;
 use exo_testbed::plant::{Actuator, RapierPlant, RapierPlantConfig};
 use exo_testbed::scenario::Scenario;
-
-fn ok(out: &Output) -> String {
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
 
 /// The default scenario (rapier, subject in straps, contact), cut to one
 /// 3 s gait cycle, without soft start and stop (so the recording is the

@@ -506,11 +506,7 @@ fn time_scale_makes_a_fast_recording_feasible_and_the_stretched_run_tracks() {
         "--out",
         out_dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::ok(&out);
     let run = &summary(&out_dir)["runs"][0];
     // 3 cycles of 1.1 s × 2.2 at 0.01 s.
     assert_eq!(run["trajectory_samples"], 726, "{run}");
@@ -532,11 +528,7 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
     let sc = analytic_scenario(&dir, "soft", "");
     let out_dir = dir.join("out");
     let out = common::testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::ok(&out);
     let run = &summary(&out_dir)["runs"][0];
     assert_eq!(run["samples"], 3200, "{run}");
     assert_eq!(run["trajectory_samples"], 3000, "{run}");

@@ -179,11 +179,7 @@ fn a_zero_torque_scenario_swings_from_its_initial_state() {
         "--out",
         out_dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::ok(&out);
     let csv = std::fs::read_to_string(out_dir.join("run-zero.csv")).unwrap();
     let first: Vec<f64> = csv
         .lines()

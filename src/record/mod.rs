@@ -14,7 +14,7 @@ mod write;
 use thiserror::Error;
 
 pub use inspect::{inspect, EntitySummary, Inspection};
-pub use write::{record_every, reference_poses, reference_tree, write_run, RunRecording};
+pub use write::{record_every, reference_tree, write_run, RunRecording};
 
 /// The application id of every recording.
 pub const APPLICATION_ID: &str = "exo-testbed";

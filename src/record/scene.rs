@@ -214,13 +214,13 @@ fn log_bodies(rec: &RecordingStream, shapes: &[BodyShape]) -> RecordingStreamRes
 /// plate's outer (−y) edge so that it is not hidden inside the foot; else
 /// the link origin. The foot link is the ankle joint's child. Returns
 /// (link name, point).
-pub(super) fn sole_point(model: &ExoModel) -> Option<(String, Point3<f64>)> {
+pub(super) fn sole_point(model: &ExoModel) -> (String, Point3<f64>) {
     let foot = model.groups.children[2].clone();
     let point = match model.link_box(&foot) {
         Some((pose, half)) => pose * Point3::new(0.0, -half[1] - 2.0 * ARROW_RADIUS, -half[2]),
         None => Point3::origin(),
     };
-    Some((foot, point))
+    (foot, point)
 }
 
 /// Radius of the foot-force arrow's shaft, m.

@@ -21,7 +21,7 @@ use super::{
 };
 use crate::experiment::RunResult;
 use crate::model::ExoModel;
-use crate::model::{BodyPose, LinkChain};
+use crate::model::LinkChain;
 use crate::scenario::Scenario;
 
 /// What a recording needs besides the run itself.
@@ -117,28 +117,19 @@ fn quat(q: &nalgebra::UnitQuaternion<f64>) -> Quaternion {
     Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
 }
 
-/// The joint angles of the reference ("ghost") leg: hip and knee at θr
-/// `[hip, knee]` (rad), every other joint (the ankle) at 0.
-fn reference_angle(theta_r: [f64; 2]) -> impl Fn(&str) -> f64 {
-    move |joint| match joint {
-        "hip" => theta_r[0],
-        "knee" => theta_r[1],
-        _ => 0.0,
-    }
-}
-
-/// The reference leg's link poses in the world (`exo/<link>`).
-pub fn reference_poses(chain: &LinkChain, theta_r: [f64; 2]) -> Vec<BodyPose> {
-    chain.body_poses(reference_angle(theta_r))
-}
-
-/// The reference leg as recorded: every link's path in the tree, its pose
-/// in its parent's, and whether that moves ([`LinkChain::relative_poses`]).
+/// The reference ("ghost") leg as recorded, with hip and knee at θr
+/// `[hip, knee]` (rad) and every other joint (the ankle) at 0: every link's
+/// path in the tree, its pose in its parent's, and whether that moves
+/// ([`LinkChain::relative_poses`]).
 pub fn reference_tree(
     chain: &LinkChain,
     theta_r: [f64; 2],
 ) -> Vec<(String, nalgebra::Isometry3<f64>, bool)> {
-    chain.relative_poses(reference_angle(theta_r))
+    chain.relative_poses(|joint| match joint {
+        "hip" => theta_r[0],
+        "knee" => theta_r[1],
+        _ => 0.0,
+    })
 }
 
 /// Writes `run` to `path`. `summary_json` is stored as `info/summary`.
@@ -261,13 +252,14 @@ fn log_series(
             e.0.push([t.x as f32, t.y as f32, t.z as f32]);
             e.1.push(quat(&p.pose.rotation));
         }
-        let point = sole_in_foot.as_ref().and_then(|(link, local)| {
+        let point = {
+            let (link, local) = &sole_in_foot;
             let name = format!("exo/{link}");
             poses
                 .iter()
                 .find(|p| p.name == name)
                 .map(|p| p.pose * local)
-        });
+        };
         sole.push(point.map_or([0.0; 3], |p| [p.x as f32, p.y as f32, p.z as f32]));
     }
     for (name, (translations, rotations)) in bodies {
@@ -294,10 +286,14 @@ fn log_series(
     // joint moves, so the ghost costs one quaternion per moving joint and
     // sample.
     let chain = LinkChain::from_robot(&ctx.model.robot);
-    let ghost = |k: usize| reference_tree(&chain, tr.theta_r[k]);
+    let trees: Vec<_> = idx
+        .iter()
+        .map(|&k| reference_tree(&chain, tr.theta_r[k]))
+        .collect();
     // Only the hip's and the knee's children move (the ankle is held at 0).
     let driven = &ctx.model.groups.children[..2];
-    for (i, (path, pose0, moves)) in ghost(0).into_iter().enumerate() {
+    let first = trees.first().cloned().unwrap_or_default();
+    for (i, (path, pose0, moves)) in first.into_iter().enumerate() {
         let link = path.rsplit('/').next().unwrap_or(&path);
         let moves = moves && driven.iter().any(|c| c == link);
         let entity = format!("{REFERENCE_ROOT}/{path}");
@@ -307,7 +303,7 @@ fn log_series(
         if moves {
             rec.log_static(entity.as_str(), &fixed)?;
             let rotations: Vec<Quaternion> =
-                idx.iter().map(|&k| quat(&ghost(k)[i].1.rotation)).collect();
+                trees.iter().map(|tree| quat(&tree[i].1.rotation)).collect();
             rec.send_columns(
                 entity,
                 time(),

@@ -484,3 +484,41 @@ fn the_reference_leg_is_the_urdf_kinematics_at_the_reference_angles() {
         assert!((at("exo/thigh") - hip).norm() < 1e-9);
     }
 }
+
+/// A run that stopped before its first sample (a backend that failed its
+/// first read) still writes a readable recording: no sample to index.
+#[test]
+fn a_run_stopped_before_its_first_sample_still_records() {
+    use exo_testbed::control::{ControllerInfo, ControllerKind};
+    use exo_testbed::experiment::{RunResult, Stop};
+    use exo_testbed::plant::ActuatorError;
+    use exo_testbed::record::{write_run, RunRecording};
+    let model = common::model();
+    let sc = Scenario::embedded_default().unwrap();
+    let trace = exo_testbed::trace::Trace::default();
+    let run = RunResult {
+        controller: ControllerKind::TscLadrc,
+        metrics: exo_testbed::metrics::RunMetrics::of(&trace, 0.5),
+        trace,
+        controller_info: ControllerInfo::named("tsc-ladrc"),
+        shapes: vec![],
+        stop: Some(Stop::Backend(ActuatorError::LinkLost {
+            t: 0.0,
+            detail: "no datagram".into(),
+        })),
+    };
+    let dir = common::tmp("record-empty");
+    let rrd = dir.join("empty.rrd");
+    let ctx = RunRecording {
+        model: &model,
+        scenario: &sc,
+        every: 1,
+    };
+    write_run(&rrd, &ctx, &run, "{}").unwrap();
+    let ins = inspect_json(&rrd);
+    assert!(has_entity(&ins, "info/safety"), "{ins:#}");
+    assert!(
+        has_entity(&ins, "world/reference/frame/thigh/visual_0"),
+        "{ins:#}"
+    );
+}

@@ -36,6 +36,14 @@ pub enum Error {
     /// A recording could not be written, or a file to inspect is not one.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The rig link could not be set up.
+    #[error("{url}: {message}")]
+    Rig {
+        /// `udp://HOST:PORT`.
+        url: String,
+        /// What failed.
+        message: String,
+    },
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),

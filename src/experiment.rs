@@ -41,12 +41,15 @@ impl Clock for SimClock {
 
 /// Wall-clock time: tick k is due `k · period` after the clock was made
 /// (absolute deadlines, so lateness does not accumulate into drift); the
-/// clock sleeps until it is due and reports how late it woke.
+/// clock sleeps until it is due and reports how late it woke. A tick that
+/// could not begin before the next one was due is dropped, not run late
+/// back to back, and counted ([`WallClock::missed_deadlines`]).
 #[derive(Debug, Clone)]
 pub struct WallClock {
     start: std::time::Instant,
     period: std::time::Duration,
     ticks: u32,
+    missed: u64,
 }
 
 impl WallClock {
@@ -56,14 +59,30 @@ impl WallClock {
             start: std::time::Instant::now(),
             period: std::time::Duration::from_secs_f64(period),
             ticks: 0,
+            missed: 0,
         }
+    }
+
+    /// Ticks dropped so far because the loop overran them.
+    pub fn missed_deadlines(&self) -> u64 {
+        self.missed
     }
 }
 
 impl Clock for WallClock {
     fn tick(&mut self, backend: &mut dyn Actuator) -> Result<f64, ActuatorError> {
         self.ticks += 1;
-        let due = self.start + self.period * self.ticks;
+        let mut due = self.start + self.period * self.ticks;
+        let now = std::time::Instant::now();
+        if now >= due + self.period {
+            // Overran at least one whole period: resume on the next
+            // deadline still ahead.
+            let behind = (now - due).as_nanos() / self.period.as_nanos().max(1);
+            let behind = u32::try_from(behind).unwrap_or(u32::MAX / 2);
+            self.ticks += behind;
+            self.missed += behind as u64;
+            due = self.start + self.period * self.ticks;
+        }
         let now = std::time::Instant::now();
         if now < due {
             std::thread::sleep(due - now);
@@ -292,6 +311,11 @@ pub fn run_loop(
         let (r, envelope) = plan.at(k, m.t, reference);
         let command = if monitor.check_measurement(&m).is_some() {
             Command::OFF
+        } else if !m.fresh {
+            // The period's sample was lost: zero torque for this period
+            // (drives stay enabled), the controller is left as it is. The
+            // backend's watchdog ends the run if this goes on.
+            monitor.command(m.t, Vector2::zeros(), envelope)
         } else {
             let tau = controller.update(m.t, &r, &m);
             let command = monitor.command(m.t, tau, envelope);

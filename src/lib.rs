@@ -8,7 +8,8 @@
 //! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
 //! [`experiment`] (the one control loop) from a [`scenario`], recorded as a
 //! [`trace`], scored by [`metrics`], written by [`report`] and recorded for the Rerun viewer by
-//! [`record`].
+//! [`record`]. [`rig`] drives a real rig over UDP with the same loop,
+//! controller and safety monitor, and emulates one for tests.
 
 pub mod control;
 pub mod error;
@@ -20,6 +21,7 @@ pub mod plot;
 pub mod record;
 pub mod reference;
 pub mod report;
+pub mod rig;
 pub mod safety;
 pub mod scenario;
 pub mod trace;

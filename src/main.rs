@@ -36,6 +36,67 @@ enum Command {
     /// entities, time range and stored run summary. Exit code 2: the file
     /// is not a complete recording.
     Inspect(InspectArgs),
+    /// Drive a rig over UDP (docs/rig-protocol.md) with one controller, the
+    /// same loop and safety monitor as `run`, in real time. Exit code 0:
+    /// complete; 1: stopped by a fault (named); 2: bad input.
+    Deploy(DeployArgs),
+    /// Emulate a rig: the scenario's plant in real time behind the rig
+    /// protocol, with injected faults. Serves one deploy session and ends
+    /// when the host has been silent for 1 s, or after --duration.
+    RigEmulator(EmulatorArgs),
+}
+
+#[derive(clap::Args)]
+struct DeployArgs {
+    /// The rig's address.
+    #[arg(long, value_name = "udp://HOST:PORT")]
+    rig: String,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// Scenario TOML [default: scenarios/default.toml, embedded]; its
+    /// `time.sample_time` is the loop's period, `[rig]` the link's settings.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// The one controller that drives the rig [default: the scenario's
+    /// first]; `all` is refused.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Write DIR/summary.json (with `rig`: timing, link, real time),
+    /// DIR/run-<controller>.csv, DIR/rig-events.csv and (unless --record)
+    /// DIR/run-<controller>.rrd.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Write the Rerun recording to FILE.rrd.
+    #[arg(long, value_name = "FILE.rrd")]
+    record: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct EmulatorArgs {
+    /// Address to listen on, e.g. 127.0.0.1:9870 (port 0: any free port;
+    /// the first line printed names it).
+    #[arg(long, value_name = "HOST:PORT")]
+    listen: std::net::SocketAddr,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// Scenario TOML [default: scenarios/default.toml, embedded]: the
+    /// plant, its subject and contact, and `[rig]`.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// A fault to inject (repeatable): loss=PERCENT, latency=MS,
+    /// freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T;
+    /// T in s from the session's first datagram.
+    #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
+    fault: Vec<exo_testbed::rig::Fault>,
+    /// End after S seconds whatever happens.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+}
+
+fn parse_fault(s: &str) -> Result<exo_testbed::rig::Fault, String> {
+    s.parse()
 }
 
 #[derive(clap::Args)]
@@ -131,6 +192,8 @@ fn main() -> ExitCode {
         Command::Run(args) => run(args).map(|()| true),
         Command::Validate(args) => validate(args),
         Command::Inspect(args) => inspect(args).map(|()| true),
+        Command::Deploy(args) => deploy(args).map(|()| true),
+        Command::RigEmulator(args) => rig_emulator(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -330,6 +393,202 @@ fn recording_paths(args: &RunArgs, controllers: &[ControllerKind]) -> Result<Vec
             .collect(),
         None => vec![],
     })
+}
+
+fn load(
+    scenario: Option<&std::path::Path>,
+    urdf: Option<&std::path::Path>,
+) -> Result<(Scenario, ExoModel), Error> {
+    let sc = match scenario {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::embedded_default()?,
+    };
+    let model = match urdf {
+        Some(p) => ExoModel::from_urdf_file(p)?,
+        None => ExoModel::embedded()?,
+    };
+    Ok((sc, model))
+}
+
+/// `testbed deploy`.
+fn deploy(args: DeployArgs) -> Result<(), Error> {
+    use exo_testbed::rig::{self, deploy::events_csv};
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let kind = match args.controller {
+        None => sc.controllers[0],
+        Some(ControllerArg::All) => return Err(Error::Usage(
+            "--controller all: one controller drives a rig; name one (tsc-ladrc, tsc, pid, zero)"
+                .into(),
+        )),
+        Some(ControllerArg::TscLadrc) => ControllerKind::TscLadrc,
+        Some(ControllerArg::Tsc) => ControllerKind::Tsc,
+        Some(ControllerArg::Pid) => ControllerKind::Pid,
+        Some(ControllerArg::Zero) => ControllerKind::Zero,
+    };
+    let addr = rig::parse_rig_url(&args.rig)?;
+    rig::deploy::check_deployable(&sc)?;
+    let (_, reference) = sc.load_reference(None)?;
+    let rrd = match (&args.record, &args.out) {
+        (Some(f), _) => Some(f.clone()),
+        (None, Some(dir)) => Some(dir.join(format!("run-{}.rrd", kind.name()))),
+        (None, None) => None,
+    };
+    if let Some(dir) = rrd
+        .as_ref()
+        .and_then(|f| f.parent())
+        .filter(|p| !p.as_os_str().is_empty() && !p.is_dir() && args.record.is_some())
+    {
+        return Err(Error::Usage(format!(
+            "--record: directory {} does not exist",
+            dir.display()
+        )));
+    }
+    let every = if rrd.is_some() {
+        record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?
+    } else {
+        0
+    };
+    let h = sc.time.sample_time;
+    println!(
+        "deploy {} to udp://{addr} | scenario {} | h = {h} s ({:.0} Hz) | {:.1} s trajectory, soft start {} s, soft stop {} s",
+        kind.name(),
+        sc.name,
+        1.0 / h,
+        reference.duration(),
+        sc.safety.soft_start,
+        sc.safety.soft_stop
+    );
+    let report = rig::deploy(&sc, &model, &reference, kind, addr, every)?;
+    let r = &report.rig;
+    println!(
+        "real time: SCHED_FIFO {}; mlock {}",
+        r.realtime.sched_fifo, r.realtime.mlock
+    );
+    println!();
+    print!("{}", table(std::slice::from_ref(&report.run)));
+    let t = &r.timing;
+    println!();
+    println!(
+        "timing: {} ticks at {} s; lateness median {:.0} us, p99 {:.0} us, max {:.0} us; period jitter median {:.0} us, p99 {:.0} us, max {:.0} us; {} late ticks (> 10 % of h), {} missed deadlines",
+        t.ticks, t.period, t.lateness_us.median, t.lateness_us.p99, t.lateness_us.max,
+        t.jitter_us.median, t.jitter_us.p99, t.jitter_us.max, t.late_ticks, t.missed_deadlines
+    );
+    let l = &r.link;
+    println!(
+        "link: {} polls ({} retries), {} commands; {} received, {} accepted, {} rejected (crc {}, stale {}, duplicate {}, out of order {}, other {}); {} missed samples (longest run {}); round trip median {:.0} us, p99 {:.0} us",
+        l.polls_sent, l.retries, l.commands_sent, l.received, l.accepted, l.rejected.total(),
+        l.rejected.bad_crc, l.rejected.stale, l.rejected.duplicate, l.rejected.out_of_order,
+        l.rejected.total() - l.rejected.bad_crc - l.rejected.stale - l.rejected.duplicate - l.rejected.out_of_order,
+        l.missed_samples, l.max_missed_in_row, l.round_trip_us.median, l.round_trip_us.p99
+    );
+    let mut summary = Summary::new(
+        &sc.name,
+        "rig",
+        sc.disturbance.load.name(),
+        std::slice::from_ref(&report.run),
+    );
+    summary.rig = Some(r.clone());
+    if let Some(dir) = &args.out {
+        write_outputs(dir, &summary, std::slice::from_ref(&report.run))?;
+        let p = dir.join("rig-events.csv");
+        std::fs::write(&p, events_csv(&report)).map_err(|error| Error::Output {
+            path: p.display().to_string(),
+            error,
+        })?;
+        println!();
+        println!(
+            "wrote {0}/summary.json, {0}/run-{1}.csv, {0}/rig-events.csv",
+            dir.display(),
+            kind.name()
+        );
+    }
+    if let Some(path) = &rrd {
+        let ctx = RunRecording {
+            model: &model,
+            scenario: &sc,
+            every,
+        };
+        let json = serde_json::to_string_pretty(&summary).expect("summary is plain data");
+        write_run(path, &ctx, &report.run, &json)?;
+        println!(
+            "wrote {}; open it with: rerun {}",
+            path.display(),
+            path.display()
+        );
+    }
+    if let Some(stop) = &report.run.stop {
+        return Err(Error::Stopped(vec![(kind.name(), stop.to_string())]));
+    }
+    Ok(())
+}
+
+/// `testbed rig-emulator`.
+fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
+    use exo_testbed::experiment::build_plant;
+    use exo_testbed::rig::{Emulator, EmulatorConfig};
+    use std::io::Write as _;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Error::Usage(format!(
+                "--duration {d}: must be a finite number > 0"
+            )));
+        }
+    }
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (_, reference) = sc.load_reference(None)?;
+    let mut plant = build_plant(&sc, &model, &reference)?;
+    let url = format!("udp://{}", args.listen);
+    let socket = std::net::UdpSocket::bind(args.listen).map_err(|e| Error::Rig {
+        url: url.clone(),
+        message: format!("cannot listen: {e}"),
+    })?;
+    let local = socket.local_addr().map_err(|e| Error::Rig {
+        url,
+        message: e.to_string(),
+    })?;
+    let faults: Vec<String> = args.fault.iter().map(|f| f.to_string()).collect();
+    // A rig's firmware runs in real time; so does its emulator where the
+    // machine lets it (memory is not locked: the plant allocates).
+    let rt = exo_testbed::rig::realtime::enter(sc.rig.priority, false);
+    println!(
+        "rig emulator listening on udp://{local} | plant {} | scenario {} | SCHED_FIFO {} | faults: {}",
+        sc.plant.kind.name(),
+        sc.name,
+        rt.report.sched_fifo,
+        if faults.is_empty() {
+            "none".to_string()
+        } else {
+            faults.join(", ")
+        }
+    );
+    let _ = std::io::stdout().flush();
+    let cfg = EmulatorConfig {
+        period: sc.time.sample_time,
+        physics_dt: sc.plant.physics_dt,
+        spec: sc.rig,
+        faults: args.fault.clone(),
+        duration: args.duration,
+        seed: sc.sensors.seed,
+    };
+    let mut out = std::io::stdout();
+    let report = Emulator::new(plant.as_mut(), cfg, &mut out)
+        .serve(&socket)
+        .map_err(|e| Error::Rig {
+            url: format!("udp://{local}"),
+            message: format!("emulator: {e}"),
+        })?;
+    println!(
+        "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, sent {}, dropped by loss {}, simulated {:.3} s",
+        report.ended,
+        report.received,
+        report.accepted,
+        report.rejected.total(),
+        report.foreign,
+        report.sent,
+        report.dropped,
+        report.simulated
+    );
+    Ok(())
 }
 
 /// `testbed inspect`.

@@ -21,6 +21,10 @@ pub struct Summary<'a> {
     pub load: &'a str,
     /// One entry per controller.
     pub runs: Vec<RunSummary>,
+    /// `testbed deploy` only: the rig's timing, link and real-time
+    /// settings (absent from `testbed run`'s summaries).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rig: Option<crate::rig::RigSummary>,
 }
 
 /// One controller's entry in `summary.json`.
@@ -114,6 +118,7 @@ impl<'a> Summary<'a> {
                     }),
                 })
                 .collect(),
+            rig: None,
         }
     }
 }

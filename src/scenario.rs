@@ -17,6 +17,7 @@ use crate::plant::{
 use crate::reference::{
     ColumnMap, FitKind, GaitReference, Recording, ReferenceError, Units, EMBEDDED_MOT,
 };
+use crate::rig::RigSpec;
 use crate::safety::SafetySpec;
 
 /// The default scenario of `testbed run` with no arguments, embedded.
@@ -65,6 +66,10 @@ pub struct TimeSpec {
     pub sample_time: f64,
     /// max |e| "settled" ignores the first this-many seconds.
     pub settle_window: f64,
+    /// The run ends this many seconds into the reference, s; absent: the
+    /// whole reference (period × cycles × time_scale).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
 }
 
 impl Default for TimeSpec {
@@ -72,6 +77,7 @@ impl Default for TimeSpec {
         Self {
             sample_time: 0.01,
             settle_window: 0.5,
+            duration: None,
         }
     }
 }
@@ -257,6 +263,10 @@ pub struct Scenario {
     /// `[safety]`: the safety monitor, soft start and stop.
     #[serde(default)]
     pub safety: SafetySpec,
+    /// `[rig]`: the link to a rig (`testbed deploy`, `testbed
+    /// rig-emulator`).
+    #[serde(default)]
+    pub rig: RigSpec,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -457,13 +467,29 @@ impl Scenario {
 
     /// Reads the reference and fits it with the scenario's settings: the
     /// file `override_file` (the CLI's `--reference`), else `[reference]
-    /// file`, else the shipped `data/normal_gait.mot`; then checks the
+    /// file`, else the shipped `data/normal_gait.mot`; ends it at `[time]
+    /// duration` if set; then checks the
     /// scenario's durations against it ([`Scenario::check_run_length`]).
     pub fn load_reference(
         &self,
         override_file: Option<&Path>,
     ) -> Result<(Recording, GaitReference), crate::Error> {
         let (rec, fitted) = self.fit_reference(override_file)?;
+        let fitted = match self.time.duration {
+            Some(d) if d > fitted.duration() * (1.0 + 1e-9) => {
+                return Err(self
+                    .field_err(
+                        "time.duration",
+                        format!(
+                            "{d} s is longer than the reference ({} s)",
+                            fitted.duration()
+                        ),
+                    )
+                    .into())
+            }
+            Some(d) => fitted.ended_at(d),
+            None => fitted,
+        };
         self.check_run_length(&fitted)?;
         Ok((rec, fitted))
     }
@@ -541,6 +567,9 @@ impl Scenario {
         }
         positive("time.sample_time", self.time.sample_time)?;
         non_negative("time.settle_window", self.time.settle_window)?;
+        if let Some(d) = self.time.duration {
+            positive("time.duration", d)?;
+        }
         positive("plant.physics_dt", self.plant.physics_dt)?;
         let ratio = self.time.sample_time / self.plant.physics_dt;
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
@@ -635,6 +664,35 @@ impl Scenario {
                     return Err(self.field_err(f, "must be finite".into()));
                 }
             }
+        }
+        let rig = &self.rig;
+        if !(rig.reply_timeout > 0.0 && rig.reply_timeout <= 0.8) {
+            return Err(self.field_err(
+                "rig.reply_timeout",
+                format!(
+                    "must be a fraction of the period in (0, 0.8], got {}",
+                    rig.reply_timeout
+                ),
+            ));
+        }
+        if rig.watchdog_periods == 0 {
+            return Err(self.field_err("rig.watchdog_periods", "must be at least 1".into()));
+        }
+        if rig.rig_watchdog_periods == 0 {
+            return Err(self.field_err("rig.rig_watchdog_periods", "must be at least 1".into()));
+        }
+        if !(0..=99).contains(&rig.priority) {
+            return Err(self.field_err(
+                "rig.priority",
+                format!(
+                    "must be 0 (do not ask) or a SCHED_FIFO priority 1-99, got {}",
+                    rig.priority
+                ),
+            ));
+        }
+        if let Some(c) = &rig.current {
+            pair("rig.current.torque_constant", c.torque_constant, &positive)?;
+            pair("rig.current.gear_ratio", c.gear_ratio, &positive)?;
         }
         let l = &self.tsc_ladrc;
         pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;

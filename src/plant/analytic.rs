@@ -230,6 +230,7 @@ impl Actuator for AnalyticPlant {
             tau_hr: self.cfg.disturbances.interaction_at(self.t),
             foot_normal_force: 0.0,
             status: self.drives.status(),
+            fresh: true,
         })
     }
 

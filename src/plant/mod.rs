@@ -67,6 +67,12 @@ pub struct Measurement {
     pub foot_normal_force: f64,
     /// E-stop, drive and sensor status.
     pub status: Status,
+    /// True when this sample was read in this control period. A backend
+    /// whose link lost the period's sample (a rig over UDP) repeats its last
+    /// valid one with `fresh: false`: the loop then commands zero torque
+    /// for the period and does not update the controller. Simulations are
+    /// always fresh.
+    pub fresh: bool,
 }
 
 impl Measurement {
@@ -80,6 +86,7 @@ impl Measurement {
             tau_hr: Vector2::zeros(),
             foot_normal_force: 0.0,
             status: Status::default(),
+            fresh: true,
         }
     }
 }

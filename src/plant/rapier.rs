@@ -840,6 +840,7 @@ impl Actuator for RapierPlant {
             tau_hr: self.disturbances.interaction_at(self.t) - self.strap_torque,
             foot_normal_force: self.foot_force,
             status: self.drives.status(),
+            fresh: true,
         })
     }
 

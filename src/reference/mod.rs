@@ -201,6 +201,13 @@ impl GaitReference {
         self
     }
 
+    /// The same reference, ending `secs` s into it (a shorter run); at most
+    /// its own duration.
+    pub fn ended_at(mut self, secs: f64) -> Self {
+        self.duration = self.duration.min(secs);
+        self
+    }
+
     /// Where the recording came from.
     pub fn source_name(&self) -> &str {
         &self.source_name

@@ -489,6 +489,36 @@ fn malformed_scenarios_are_refused_naming_the_field() {
             "[human]\nheight_m = 0\n",
             "field `human.height_m`",
         ),
+        (
+            "duration",
+            "[time]\nduration = -3\n",
+            "field `time.duration`",
+        ),
+        (
+            "long-duration",
+            "[time]\nduration = 31\n",
+            "field `time.duration`: 31 s is longer than the reference (30 s)",
+        ),
+        (
+            "reply-window",
+            "[rig]\nreply_timeout = 0.9\n",
+            "field `rig.reply_timeout`",
+        ),
+        (
+            "priority",
+            "[rig]\npriority = 120\n",
+            "field `rig.priority`",
+        ),
+        (
+            "torque-constant",
+            "[rig.current]\ntorque_constant = [0.0, 0.07]\ngear_ratio = [100, 100]\n",
+            "field `rig.current.torque_constant[0]`",
+        ),
+        (
+            "rig-key",
+            "[rig]\nwatchdog = 3\n",
+            "unknown field `watchdog`",
+        ),
     ];
     let dir = common::tmp("malformed-scenarios");
     for (name, text, needle) in cases {
@@ -578,5 +608,102 @@ fn malformed_urdfs_are_refused_naming_the_element() {
     for (name, text, needle) in &cases {
         assert_ne!(text, URDF, "{name}: the defect was not injected");
         bad_urdf(name, text, needle);
+    }
+}
+
+/// `deploy` and `rig-emulator` refuse bad input before anything is sent:
+/// exit 2, one line naming the flag or the field.
+#[test]
+fn deploy_and_the_emulator_refuse_bad_input() {
+    let dir = common::tmp("deploy-bad-input");
+    let unsafe_scenario = write(&dir, "s.toml", "[safety]\nenabled = false\n");
+    let fast = write(
+        &dir,
+        "fast.toml",
+        "[time]\nsample_time = 0.0005\n[plant]\nphysics_dt = 0.0005\n",
+    );
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["deploy", "--rig", "tcp://127.0.0.1:9870"],
+            "--rig tcp://127.0.0.1:9870: the scheme must be udp://",
+        ),
+        (
+            vec!["deploy", "--rig", "udp://127.0.0.1"],
+            "--rig udp://127.0.0.1: not an address",
+        ),
+        (vec!["deploy", "--rig", "udp://127.0.0.1:0"], "port 0"),
+        (
+            vec![
+                "deploy",
+                "--rig",
+                "udp://127.0.0.1:9870",
+                "--controller",
+                "all",
+            ],
+            "--controller all: one controller drives a rig",
+        ),
+        (
+            vec![
+                "deploy",
+                "--rig",
+                "udp://127.0.0.1:9870",
+                "--scenario",
+                &unsafe_scenario,
+            ],
+            "field `safety.enabled`: deploy drives a person's legs",
+        ),
+        (
+            vec![
+                "deploy",
+                "--rig",
+                "udp://127.0.0.1:9870",
+                "--scenario",
+                &fast,
+            ],
+            "field `time.sample_time`",
+        ),
+        (
+            vec![
+                "rig-emulator",
+                "--listen",
+                "127.0.0.1:0",
+                "--fault",
+                "estop@soon",
+            ],
+            "--fault estop@soon",
+        ),
+        (
+            vec![
+                "rig-emulator",
+                "--listen",
+                "127.0.0.1:0",
+                "--fault",
+                "angle=ankle:1@2",
+            ],
+            "the joint must be hip or knee",
+        ),
+        (
+            vec![
+                "rig-emulator",
+                "--listen",
+                "127.0.0.1:0",
+                "--fault",
+                "loss=150",
+            ],
+            "the loss must be 0-100 %",
+        ),
+        (
+            vec!["rig-emulator", "--listen", "127.0.0.1:0", "--duration", "0"],
+            "--duration 0: must be a finite number > 0",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = testbed(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: expected `{needle}` in: {err}"
+        );
     }
 }

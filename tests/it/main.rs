@@ -12,5 +12,6 @@ mod plant;
 mod rapier;
 mod record;
 mod reference;
+mod rig;
 mod safety;
 mod validate;

@@ -1,0 +1,197 @@
+//! `testbed deploy`: the scenario's controller, the same loop and safety
+//! monitor as `testbed run`, driving a rig over UDP in real time.
+
+use std::fmt::Write as _;
+use std::net::{SocketAddr, ToSocketAddrs};
+
+use serde::Serialize;
+
+use super::link::{Event, LinkStats};
+use super::realtime::{self, RealtimeReport, TimingStats};
+use super::udp::{UdpRig, UdpRigConfig};
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{
+    build_controller, build_monitor, build_plan, run_loop, Outcome, RunResult, WallClock,
+};
+use crate::metrics::RunMetrics;
+use crate::model::{ExoModel, LinkChain};
+use crate::reference::GaitReference;
+use crate::safety::{check_reference, SafetyLimits};
+use crate::scenario::Scenario;
+
+/// The fastest control period a rig is driven at, s (1 kHz).
+pub const MIN_PERIOD: f64 = 0.001;
+/// The slowest, s (10 Hz).
+pub const MAX_PERIOD: f64 = 0.1;
+
+/// What `testbed deploy` adds to `summary.json`: `rig`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RigSummary {
+    /// `udp://HOST:PORT`.
+    pub url: String,
+    /// SCHED_FIFO and mlock, asked and got.
+    pub realtime: RealtimeReport,
+    /// The loop's timing.
+    pub timing: TimingStats,
+    /// The link's counters.
+    pub link: LinkStats,
+    /// Link events that did not fit the log (0 normally).
+    pub events_dropped: u64,
+}
+
+/// A deploy session: the run as `testbed run` reports one, and the rig's
+/// side of it.
+#[derive(Debug, Clone)]
+pub struct DeployReport {
+    /// The run: trace, metrics, controller, stop.
+    pub run: RunResult,
+    /// Timing, link, real-time.
+    pub rig: RigSummary,
+    /// The link's events (missed samples, rejections, retries).
+    pub events: Vec<Event>,
+}
+
+/// Parses `udp://HOST:PORT` (a name is resolved once, here).
+pub fn parse_rig_url(url: &str) -> Result<SocketAddr, Error> {
+    let bad = |why: &str| Error::Usage(format!("--rig {url}: {why}; expected udp://HOST:PORT"));
+    let rest = url
+        .strip_prefix("udp://")
+        .ok_or_else(|| bad("the scheme must be udp://"))?;
+    let rest = rest.trim_end_matches('/');
+    let mut addrs = rest
+        .to_socket_addrs()
+        .map_err(|e| bad(&format!("not an address ({e})")))?;
+    let addr = addrs.next().ok_or_else(|| bad("resolves to no address"))?;
+    if addr.port() == 0 {
+        return Err(bad("port 0 is not a rig's port"));
+    }
+    Ok(addr)
+}
+
+/// What a scenario must have to drive a person's legs: the safety monitor
+/// on, and a period the loop can hold (1 kHz to 10 Hz).
+pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
+    let err = |field: &str, message: String| {
+        Error::Scenario(crate::scenario::ScenarioError {
+            source_name: sc.source_name.clone(),
+            line: None,
+            field: Some(field.into()),
+            message,
+        })
+    };
+    if !sc.safety.enabled {
+        return Err(err(
+            "safety.enabled",
+            "deploy drives a person's legs: the safety monitor cannot be off".into(),
+        ));
+    }
+    let h = sc.time.sample_time;
+    if !(MIN_PERIOD - 1e-12..=MAX_PERIOD + 1e-12).contains(&h) {
+        return Err(err(
+            "time.sample_time",
+            format!("{h} s: a rig runs at {MIN_PERIOD}-{MAX_PERIOD} s (1 kHz to 10 Hz)"),
+        ));
+    }
+    Ok(())
+}
+
+/// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
+/// [`run_loop`], controller and safety monitor as a simulated run, on a
+/// [`WallClock`], with SCHED_FIFO and locked memory where permitted. Body
+/// poses for a recording (every `pose_every`-th sample, 0: none) are
+/// computed after the run from the measured angles and the URDF, so the
+/// loop itself never allocates.
+pub fn deploy(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    kind: ControllerKind,
+    addr: SocketAddr,
+    pose_every: usize,
+) -> Result<DeployReport, Error> {
+    check_deployable(sc)?;
+    let limits = SafetyLimits::new(&model.limits, &sc.safety);
+    check_reference(reference, &limits)?;
+    let plan = build_plan(sc, reference);
+    let h = sc.time.sample_time;
+    let mut controller = build_controller(kind, sc, model);
+    let mut monitor = build_monitor(sc, model);
+    let url = format!("udp://{addr}");
+    let mut rig = UdpRig::connect(UdpRigConfig {
+        addr,
+        period: h,
+        spec: sc.rig,
+        expected_ticks: plan.len(),
+    })
+    .map_err(|e| Error::Rig {
+        url: url.clone(),
+        message: format!("cannot open a UDP socket: {e}"),
+    })?;
+    let (Outcome { mut trace, stop }, realtime, missed) = {
+        let guard = realtime::enter(sc.rig.priority, sc.rig.lock_memory);
+        let mut clock = WallClock::new(h);
+        let outcome = run_loop(
+            &mut rig,
+            controller.as_mut(),
+            &mut monitor,
+            reference,
+            &plan,
+            &mut clock,
+            0,
+        );
+        (outcome, guard.report.clone(), clock.missed_deadlines())
+    };
+    if pose_every > 0 {
+        let chain = LinkChain::from_robot(&model.robot);
+        trace.pose_every = pose_every;
+        trace.poses = trace
+            .theta
+            .iter()
+            .step_by(pose_every)
+            .map(|q| {
+                chain.body_poses(|joint| match joint {
+                    "hip" => q[0],
+                    "knee" => q[1],
+                    _ => 0.0,
+                })
+            })
+            .collect();
+    }
+    let metrics = RunMetrics::of(&trace, sc.time.settle_window);
+    let timing = TimingStats::of(h, &trace.lateness, missed);
+    let events = rig.events().events().to_vec();
+    let rig_summary = RigSummary {
+        url,
+        realtime,
+        timing,
+        link: rig.stats(),
+        events_dropped: rig.events().dropped(),
+    };
+    Ok(DeployReport {
+        run: RunResult {
+            controller: kind,
+            trace,
+            metrics,
+            controller_info: controller.info(),
+            shapes: Vec::new(),
+            stop,
+        },
+        rig: rig_summary,
+        events,
+    })
+}
+
+/// `rig-events.csv`: one row per link event, then the stop, if any.
+pub fn events_csv(report: &DeployReport) -> String {
+    let mut s = String::from("t,tick,event,detail\n");
+    for e in &report.events {
+        let _ = writeln!(s, "{:.6},{},{},", e.t, e.tick, e.kind.name());
+    }
+    if let Some(stop) = &report.run.stop {
+        let t = report.run.trace.t.last().copied().unwrap_or(0.0);
+        let msg = stop.to_string().replace('"', "'");
+        let _ = writeln!(s, "{t:.6},,stop:{},\"{msg}\"", stop.reason());
+    }
+    s
+}

@@ -1,0 +1,471 @@
+//! The rig side of the protocol, in real time, around a simulated plant:
+//! `testbed rig-emulator`. It answers polls with the plant's sensors, applies
+//! commands to its drives, runs the rig's own watchdog, and injects
+//! [`Fault`]s, so that `testbed deploy` can be tested on one machine.
+
+use std::collections::VecDeque;
+use std::io::{ErrorKind, Write};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::faults::Fault;
+use super::link::Rejected;
+use super::protocol::{
+    decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
+    FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
+    STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_RIG_WATCHDOG,
+    STATUS_VELOCITY_VALID,
+};
+use super::spec::RigSpec;
+use super::udp::wait_readable;
+use crate::plant::{Actuator, Command};
+
+/// A session ends when the host has sent nothing for this long, s.
+pub const SESSION_IDLE: f64 = 1.0;
+
+/// What the emulator needs besides its plant and socket.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// The scenario's control period, s (the rig watchdog's default unit).
+    pub period: f64,
+    /// The plant's physics step, s: the emulator steps it in real time.
+    pub physics_dt: f64,
+    /// `[rig]` of the scenario (current mode, watchdog default).
+    pub spec: RigSpec,
+    /// Faults to inject.
+    pub faults: Vec<Fault>,
+    /// The emulator stops after this long however things stand, s.
+    pub duration: Option<f64>,
+    /// Seed of the packet-loss draws.
+    pub seed: u64,
+}
+
+/// What the emulator saw, printed when it ends.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct EmulatorReport {
+    /// Datagrams received from the host.
+    pub received: u64,
+    /// Commands accepted.
+    pub accepted: u64,
+    /// Rejected, by reason.
+    pub rejected: Rejected,
+    /// Datagrams from addresses other than the session's host.
+    pub foreign: u64,
+    /// Measurements sent.
+    pub sent: u64,
+    /// Datagrams dropped by `loss` (in + out).
+    pub dropped: u64,
+    /// Simulated time stepped, s.
+    pub simulated: f64,
+    /// Why it ended.
+    pub ended: String,
+}
+
+struct Session {
+    host: SocketAddr,
+    start: Instant,
+    filter: SequenceFilter,
+    last_command: Instant,
+    watchdog: Duration,
+    steps: u64,
+}
+
+/// The emulated rig: a plant, its drives' state, the faults.
+pub struct Emulator<'a> {
+    plant: &'a mut dyn Actuator,
+    cfg: EmulatorConfig,
+    rng: ChaCha8Rng,
+    /// Drives enabled by the host (and allowed).
+    enabled: bool,
+    /// The rig watchdog tripped; a disabling command must come before an
+    /// enabling one is honoured again.
+    watchdog_tripped: bool,
+    estop: bool,
+    drive_fault: bool,
+    /// The last command's torque was zero.
+    zero_torque: bool,
+    frozen: [Option<f32>; 2],
+    seq: u32,
+    outbox: VecDeque<(Instant, [u8; MAX_LEN], usize)>,
+    report: EmulatorReport,
+    log: &'a mut dyn Write,
+    announced: Vec<bool>,
+}
+
+impl<'a> Emulator<'a> {
+    /// An emulator around `plant` (not yet activated), writing its event
+    /// lines to `log`.
+    pub fn new(plant: &'a mut dyn Actuator, cfg: EmulatorConfig, log: &'a mut dyn Write) -> Self {
+        let announced = vec![false; cfg.faults.len()];
+        Self {
+            plant,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            cfg,
+            enabled: false,
+            watchdog_tripped: false,
+            estop: false,
+            drive_fault: false,
+            zero_torque: true,
+            frozen: [None; 2],
+            seq: 0,
+            outbox: VecDeque::new(),
+            report: EmulatorReport::default(),
+            log,
+            announced,
+        }
+    }
+
+    fn say(&mut self, t: f64, what: &str) {
+        let _ = writeln!(self.log, "t={t:9.4} s  {what}");
+        let _ = self.log.flush();
+    }
+
+    fn loss(&mut self) -> bool {
+        let p = self.cfg.faults.iter().find_map(|f| match f {
+            Fault::Loss { percent } => Some(*percent),
+            _ => None,
+        });
+        match p {
+            Some(p) if p > 0.0 => {
+                let lost = self.rng.gen::<f64>() * 100.0 < p;
+                if lost {
+                    self.report.dropped += 1;
+                }
+                lost
+            }
+            _ => false,
+        }
+    }
+
+    /// Announces, once each, the faults whose time has come, and latches
+    /// the e-stop and drive faults.
+    fn faults_at(&mut self, t: f64) {
+        for i in 0..self.cfg.faults.len() {
+            let f = self.cfg.faults[i];
+            let at = match f {
+                Fault::Freeze { at, .. }
+                | Fault::Angle { at, .. }
+                | Fault::EStop { at }
+                | Fault::DriveFault { at }
+                | Fault::Silent { at } => at,
+                Fault::Loss { .. } | Fault::Latency { .. } => 0.0,
+            };
+            if t < at || self.announced[i] {
+                continue;
+            }
+            self.announced[i] = true;
+            match f {
+                Fault::EStop { .. } => self.estop = true,
+                Fault::DriveFault { .. } => self.drive_fault = true,
+                _ => {}
+            }
+            if matches!(f, Fault::EStop { .. } | Fault::DriveFault { .. }) {
+                self.set_drives(false, Vector2::zeros());
+            }
+            self.say(t, &format!("fault {f} begins"));
+        }
+    }
+
+    fn active(&self, t: f64, which: impl Fn(&Fault) -> Option<f64>) -> bool {
+        self.cfg.faults.iter().filter_map(which).any(|at| t >= at)
+    }
+
+    fn set_drives(&mut self, on: bool, tau: Vector2<f64>) {
+        let on = on && !self.estop && !self.drive_fault && !self.watchdog_tripped;
+        self.enabled = on;
+        let _ = self.plant.write(&if on {
+            Command::torque(tau)
+        } else {
+            Command::OFF
+        });
+    }
+
+    fn status(&self) -> u16 {
+        let mut s = STATUS_ENCODERS_VALID | STATUS_FORCE_VALID | STATUS_VELOCITY_VALID;
+        if self.enabled {
+            s |= STATUS_DRIVES_ENABLED;
+        }
+        if self.estop {
+            s |= STATUS_ESTOP;
+        }
+        if self.drive_fault {
+            s |= STATUS_DRIVE_FAULT;
+        }
+        if self.watchdog_tripped {
+            s |= STATUS_RIG_WATCHDOG;
+        }
+        s
+    }
+
+    /// The sensors now, with the encoder faults applied.
+    fn sample(&mut self, t: f64, ack: u32, tick: u32) -> MeasurementMsg {
+        let m = self.plant.read().ok();
+        let (mut theta, theta_dot, tau_hr, foot) = match m {
+            Some(m) => {
+                let qd = m.theta_dot.unwrap_or_default();
+                (
+                    [m.theta[0] as f32, m.theta[1] as f32],
+                    [qd[0] as f32, qd[1] as f32],
+                    [m.tau_hr[0] as f32, m.tau_hr[1] as f32],
+                    m.foot_normal_force as f32,
+                )
+            }
+            None => ([f32::NAN; 2], [f32::NAN; 2], [f32::NAN; 2], f32::NAN),
+        };
+        for (j, th) in theta.iter_mut().enumerate() {
+            let frozen = self.active(t, |f| match *f {
+                Fault::Freeze { joint, at } if joint == j => Some(at),
+                _ => None,
+            });
+            if frozen {
+                *th = *self.frozen[j].get_or_insert(*th);
+            }
+            for f in &self.cfg.faults {
+                if let Fault::Angle { joint, value, at } = *f {
+                    if joint == j && t >= at {
+                        *th = value as f32;
+                    }
+                }
+            }
+        }
+        MeasurementMsg {
+            ack,
+            tick,
+            status: self.status(),
+            theta,
+            theta_dot,
+            tau_hr,
+            foot_force: foot,
+        }
+    }
+
+    fn send(&mut self, socket: &UdpSocket, host: SocketAddr, t: f64, m: &MeasurementMsg) {
+        let silent = self.active(t, |f| match *f {
+            Fault::Silent { at } => Some(at),
+            _ => None,
+        });
+        if silent || self.loss() {
+            return;
+        }
+        self.seq = self.seq.wrapping_add(1);
+        let mut buf = [0u8; MAX_LEN];
+        let ts = (t * 1e6) as u64;
+        let n = encode_measurement(&mut buf, self.seq, ts, m);
+        let latency = self.cfg.faults.iter().find_map(|f| match f {
+            Fault::Latency { secs } => Some(*secs),
+            _ => None,
+        });
+        match latency {
+            Some(l) if l > 0.0 => {
+                self.outbox
+                    .push_back((Instant::now() + Duration::from_secs_f64(l), buf, n));
+            }
+            _ => {
+                if socket.send_to(&buf[..n], host).is_ok() {
+                    self.report.sent += 1;
+                }
+            }
+        }
+    }
+
+    fn flush_outbox(&mut self, socket: &UdpSocket, host: SocketAddr) {
+        let now = Instant::now();
+        while self.outbox.front().is_some_and(|(due, _, _)| *due <= now) {
+            if let Some((_, buf, n)) = self.outbox.pop_front() {
+                if socket.send_to(&buf[..n], host).is_ok() {
+                    self.report.sent += 1;
+                }
+            }
+        }
+    }
+
+    /// Steps the plant's physics up to session time `t`.
+    fn catch_up(&mut self, s: &mut Session, t: f64) {
+        let dt = self.cfg.physics_dt;
+        while (s.steps + 1) as f64 * dt <= t {
+            if let Err(e) = self.plant.advance(dt) {
+                if !self.drive_fault {
+                    self.drive_fault = true;
+                    self.set_drives(false, Vector2::zeros());
+                    self.say(t, &format!("plant: {e}; drive fault, drives off"));
+                }
+                // The plant cannot go on; time still does.
+            }
+            s.steps += 1;
+        }
+    }
+
+    fn command(&mut self, t: f64, c: &CommandMsg) {
+        let want = c.flags & FLAG_ENABLE != 0;
+        let current = c.flags & FLAG_CURRENT != 0;
+        if current != self.cfg.spec.current.is_some() && !self.drive_fault {
+            self.drive_fault = true;
+            self.set_drives(false, Vector2::zeros());
+            let why = if current {
+                "a current command, but this rig takes torque ([rig.current] is not set)"
+            } else {
+                "a torque command, but this rig takes current ([rig.current] is set)"
+            };
+            self.say(t, &format!("drive fault: {why}; drives off"));
+            return;
+        }
+        if !c.value.iter().all(|v| v.is_finite()) {
+            if !self.drive_fault {
+                self.drive_fault = true;
+                self.set_drives(false, Vector2::zeros());
+                self.say(t, "drive fault: non-finite command value; drives off");
+            }
+            return;
+        }
+        let tau = Vector2::from_fn(|i, _| {
+            let v = c.value[i] as f64;
+            match &self.cfg.spec.current {
+                Some(spec) => spec.torque(i, v),
+                None => v,
+            }
+        });
+        if !want && self.watchdog_tripped {
+            self.watchdog_tripped = false;
+            self.say(t, "rig watchdog reset by a disabling command");
+        }
+        let was = self.enabled;
+        let zero = tau == Vector2::zeros();
+        self.set_drives(want, tau);
+        if self.enabled && zero && !self.zero_torque {
+            self.say(t, "host command: zero torque (drives on)");
+        }
+        self.zero_torque = zero;
+        if was != self.enabled {
+            let what = if self.enabled {
+                "host command: drives on"
+            } else {
+                "host command: drives off (zero torque)"
+            };
+            self.say(t, what);
+        }
+    }
+
+    /// Serves one session on `socket`: from the first valid datagram until
+    /// the host has been silent for [`SESSION_IDLE`], or `duration` runs
+    /// out. Stops by itself either way.
+    pub fn serve(mut self, socket: &UdpSocket) -> std::io::Result<EmulatorReport> {
+        let begun = Instant::now();
+        socket.set_nonblocking(true)?;
+        let _ = self.plant.activate();
+        self.set_drives(false, Vector2::zeros());
+        let mut session: Option<Session> = None;
+        let mut rx = [0u8; 2048];
+        let dt = self.cfg.physics_dt;
+        let ended = loop {
+            let now = Instant::now();
+            if let Some(d) = self.cfg.duration {
+                if now.duration_since(begun).as_secs_f64() >= d {
+                    break format!("--duration {d} s elapsed");
+                }
+            }
+            let mut wait = Duration::from_millis(50);
+            if let Some(s) = session.as_mut() {
+                let t = now.duration_since(s.start).as_secs_f64();
+                self.faults_at(t);
+                self.catch_up(s, t);
+                if self.enabled && now.duration_since(s.last_command) > s.watchdog {
+                    self.watchdog_tripped = true;
+                    self.set_drives(false, Vector2::zeros());
+                    let ms = s.watchdog.as_secs_f64() * 1e3;
+                    self.say(
+                        t,
+                        &format!("rig watchdog: no valid command for {ms:.1} ms; drives off"),
+                    );
+                }
+                if now.duration_since(s.last_command).as_secs_f64() > SESSION_IDLE {
+                    break format!("the host was silent for {SESSION_IDLE} s");
+                }
+                let host = s.host;
+                self.flush_outbox(socket, host);
+                let next_step = (s.steps + 1) as f64 * dt - t;
+                wait = wait.min(Duration::from_secs_f64(next_step.max(1e-6)));
+                if let Some((due, _, _)) = self.outbox.front() {
+                    wait = wait.min(due.saturating_duration_since(now));
+                }
+            }
+            if !wait_readable(socket, wait)? {
+                continue;
+            }
+            let (n, from) = match socket.recv_from(&mut rx) {
+                Ok(x) => x,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::ConnectionRefused
+                    ) =>
+                {
+                    continue
+                }
+                Err(e) => return Err(e),
+            };
+            let now = Instant::now();
+            self.report.received += 1;
+            if session.as_ref().is_some_and(|s| s.host != from) {
+                self.report.foreign += 1;
+                continue;
+            }
+            if self.loss() {
+                continue;
+            }
+            let (h, c) = match decode(&rx[..n]) {
+                Ok(Datagram::Command(h, c)) => (h, c),
+                Ok(Datagram::Measurement(..)) => {
+                    self.report.rejected.count(Reject::BadKind);
+                    continue;
+                }
+                Err(why) => {
+                    self.report.rejected.count(why);
+                    continue;
+                }
+            };
+            let new = session.is_none();
+            let s = session.get_or_insert_with(|| Session {
+                host: from,
+                start: now,
+                filter: SequenceFilter::default(),
+                last_command: now,
+                watchdog: Duration::ZERO,
+                steps: 0,
+            });
+            if new {
+                let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
+            }
+            if let Err(why) = s.filter.accept(&h) {
+                self.report.rejected.count(why);
+                continue;
+            }
+            self.report.accepted += 1;
+            s.last_command = now;
+            let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
+            s.watchdog = Duration::from_secs_f64(if c.watchdog_us > 0 {
+                c.watchdog_us as f64 * 1e-6
+            } else {
+                default
+            });
+            let t = now.duration_since(s.start).as_secs_f64();
+            self.faults_at(t);
+            self.catch_up(s, t);
+            self.command(t, &c);
+            if c.flags & FLAG_REQUEST != 0 {
+                let m = self.sample(t, h.seq, c.tick);
+                let host = s.host;
+                self.send(socket, host, t, &m);
+            }
+        };
+        self.set_drives(false, Vector2::zeros());
+        let _ = self.plant.deactivate();
+        self.report.simulated = session.map_or(0.0, |s| s.steps as f64 * dt);
+        self.report.ended = ended;
+        Ok(self.report)
+    }
+}

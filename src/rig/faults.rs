@@ -1,0 +1,167 @@
+//! Faults the rig emulator injects (`testbed rig-emulator --fault SPEC`).
+
+use std::fmt;
+
+/// One injected fault. Times are seconds since the session began (the
+/// emulator received the host's first datagram).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fault {
+    /// `loss=P`: each datagram, in and out, is dropped with probability P %.
+    Loss {
+        /// Percent, 0–100.
+        percent: f64,
+    },
+    /// `latency=MS`: every datagram the emulator sends leaves MS ms late.
+    Latency {
+        /// Added delay, s.
+        secs: f64,
+    },
+    /// `freeze=JOINT@T`: the joint's encoder repeats its reading at T.
+    Freeze {
+        /// 0 hip, 1 knee.
+        joint: usize,
+        /// From, s.
+        at: f64,
+    },
+    /// `angle=JOINT:RAD@T`: the joint's encoder reads RAD from T on.
+    Angle {
+        /// 0 hip, 1 knee.
+        joint: usize,
+        /// The angle reported, rad.
+        value: f64,
+        /// From, s.
+        at: f64,
+    },
+    /// `estop@T`: the e-stop is pressed at T (drives lose power).
+    EStop {
+        /// From, s.
+        at: f64,
+    },
+    /// `drive-fault@T`: the drives fault at T (and disable).
+    DriveFault {
+        /// From, s.
+        at: f64,
+    },
+    /// `silent@T`: from T the emulator sends nothing (it still listens).
+    Silent {
+        /// From, s.
+        at: f64,
+    },
+}
+
+const JOINTS: [&str; 2] = ["hip", "knee"];
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Fault::Loss { percent } => write!(f, "loss={percent}%"),
+            Fault::Latency { secs } => write!(f, "latency={}ms", secs * 1e3),
+            Fault::Freeze { joint, at } => write!(f, "freeze={}@{at}", JOINTS[joint]),
+            Fault::Angle { joint, value, at } => {
+                write!(f, "angle={}:{value}@{at}", JOINTS[joint])
+            }
+            Fault::EStop { at } => write!(f, "estop@{at}"),
+            Fault::DriveFault { at } => write!(f, "drive-fault@{at}"),
+            Fault::Silent { at } => write!(f, "silent@{at}"),
+        }
+    }
+}
+
+/// The forms `--fault` takes, for error messages.
+pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
+
+fn number(what: &str, text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("{what} must be a finite number, got {text:?}")),
+    }
+}
+
+fn time(text: &str) -> Result<f64, String> {
+    let t = number("the time after @", text.trim_end_matches('s'))?;
+    if t < 0.0 {
+        return Err(format!("the time after @ must be >= 0 s, got {t}"));
+    }
+    Ok(t)
+}
+
+fn joint(text: &str) -> Result<usize, String> {
+    JOINTS
+        .iter()
+        .position(|j| *j == text.trim())
+        .ok_or_else(|| format!("the joint must be hip or knee, got {text:?}"))
+}
+
+impl std::str::FromStr for Fault {
+    type Err = String;
+
+    /// Parses one `--fault` value ([`FAULT_FORMS`]).
+    fn from_str(spec: &str) -> Result<Self, String> {
+        let bad = |why: String| format!("--fault {spec}: {why}; forms: {FAULT_FORMS}");
+        let (name, rest) = match spec.split_once(['=', '@']) {
+            Some((n, _)) => (n, &spec[n.len()..]),
+            None => return Err(bad("no value".into())),
+        };
+        let at = |rest: &str| -> Result<f64, String> {
+            rest.strip_prefix('@')
+                .ok_or_else(|| "expected @T".to_string())
+                .and_then(time)
+        };
+        let fault = match name {
+            "loss" => {
+                let v = rest.strip_prefix('=').unwrap_or(rest).trim_end_matches('%');
+                let percent = number("the loss", v).map_err(bad)?;
+                if !(0.0..=100.0).contains(&percent) {
+                    return Err(bad(format!("the loss must be 0-100 %, got {percent}")));
+                }
+                Fault::Loss { percent }
+            }
+            "latency" => {
+                let v = rest
+                    .strip_prefix('=')
+                    .unwrap_or(rest)
+                    .trim_end_matches("ms");
+                let ms = number("the latency (ms)", v).map_err(bad)?;
+                if !(0.0..=10_000.0).contains(&ms) {
+                    return Err(bad(format!("the latency must be 0-10000 ms, got {ms}")));
+                }
+                Fault::Latency { secs: ms * 1e-3 }
+            }
+            "freeze" => {
+                let (j, t) = rest
+                    .strip_prefix('=')
+                    .and_then(|r| r.split_once('@'))
+                    .ok_or_else(|| bad("expected freeze=JOINT@T".into()))?;
+                Fault::Freeze {
+                    joint: joint(j).map_err(bad)?,
+                    at: time(t).map_err(bad)?,
+                }
+            }
+            "angle" => {
+                let (jv, t) = rest
+                    .strip_prefix('=')
+                    .and_then(|r| r.split_once('@'))
+                    .ok_or_else(|| bad("expected angle=JOINT:RAD@T".into()))?;
+                let (j, v) = jv
+                    .split_once(':')
+                    .ok_or_else(|| bad("expected angle=JOINT:RAD@T".into()))?;
+                Fault::Angle {
+                    joint: joint(j).map_err(bad)?,
+                    value: number("the angle (rad)", v).map_err(bad)?,
+                    at: time(t).map_err(bad)?,
+                }
+            }
+            "estop" => Fault::EStop {
+                at: at(rest).map_err(bad)?,
+            },
+            "drive-fault" => Fault::DriveFault {
+                at: at(rest).map_err(bad)?,
+            },
+            "silent" => Fault::Silent {
+                at: at(rest).map_err(bad)?,
+            },
+            other => return Err(bad(format!("unknown fault {other:?}"))),
+        };
+        Ok(fault)
+    }
+}

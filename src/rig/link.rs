@@ -1,0 +1,185 @@
+//! What the host saw of its link to the rig: counters and a bounded event
+//! log, both filled without allocating.
+
+use serde::Serialize;
+
+use super::protocol::Reject;
+
+/// Counters of one session, as in `summary.json`'s `rig.link`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LinkStats {
+    /// Polls sent (first tries and retries).
+    pub polls_sent: u64,
+    /// Of those, retries (no reply within a third of the reply window, by
+    /// default).
+    pub retries: u64,
+    /// Commands sent after the controller's update.
+    pub commands_sent: u64,
+    /// Datagrams received.
+    pub received: u64,
+    /// Measurements accepted and used.
+    pub accepted: u64,
+    /// Datagrams rejected, by reason (never used).
+    pub rejected: Rejected,
+    /// Control periods whose measurement never came (the loop commanded
+    /// zero torque for them).
+    pub missed_samples: u64,
+    /// The longest run of consecutive missed periods.
+    pub max_missed_in_row: u32,
+    /// Round trip from the period's first poll to the accepted reply, µs.
+    pub round_trip_us: Percentiles,
+}
+
+/// Rejected datagrams by reason ([`Reject`]).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Rejected {
+    /// Shorter than a header or its kind.
+    pub truncated: u64,
+    /// Length field or size wrong for its kind.
+    pub bad_length: u64,
+    /// Not `EXOT`.
+    pub bad_magic: u64,
+    /// Another protocol version.
+    pub bad_version: u64,
+    /// Unknown kind, or a command sent to the host.
+    pub bad_kind: u64,
+    /// CRC-32 mismatch.
+    pub bad_crc: u64,
+    /// Sequence number seen already.
+    pub duplicate: u64,
+    /// Older sequence number or timestamp.
+    pub out_of_order: u64,
+    /// Answers an earlier period's poll.
+    pub stale: u64,
+}
+
+impl Rejected {
+    /// Counts one rejection.
+    pub fn count(&mut self, r: Reject) {
+        *match r {
+            Reject::Truncated => &mut self.truncated,
+            Reject::BadLength => &mut self.bad_length,
+            Reject::BadMagic => &mut self.bad_magic,
+            Reject::BadVersion => &mut self.bad_version,
+            Reject::BadKind => &mut self.bad_kind,
+            Reject::BadCrc => &mut self.bad_crc,
+            Reject::Duplicate => &mut self.duplicate,
+            Reject::OutOfOrder => &mut self.out_of_order,
+            Reject::Stale => &mut self.stale,
+        } += 1;
+    }
+
+    /// All rejections.
+    pub fn total(&self) -> u64 {
+        self.truncated
+            + self.bad_length
+            + self.bad_magic
+            + self.bad_version
+            + self.bad_kind
+            + self.bad_crc
+            + self.duplicate
+            + self.out_of_order
+            + self.stale
+    }
+}
+
+/// Median, 99th percentile and largest of a set of values.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// How many values.
+    pub n: usize,
+    /// Median.
+    pub median: f64,
+    /// 99th percentile (nearest rank).
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles {
+    /// Of `values` (sorted in place; NaNs last). All 0 when empty.
+    pub fn of(values: &mut [f64]) -> Self {
+        if values.is_empty() {
+            return Self::default();
+        }
+        values.sort_by(|a, b| a.total_cmp(b));
+        let n = values.len();
+        let rank = |q: f64| values[((q * n as f64).ceil() as usize).clamp(1, n) - 1];
+        Self {
+            n,
+            median: rank(0.5),
+            p99: rank(0.99),
+            max: values[n - 1],
+        }
+    }
+}
+
+/// What happened, for `rig-events.csv`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EventKind {
+    /// A period's measurement did not come; zero torque was commanded.
+    Missed,
+    /// A datagram was rejected.
+    Rejected(Reject),
+    /// A poll was re-sent.
+    Retry,
+}
+
+impl EventKind {
+    /// As in `rig-events.csv`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Missed => "missed-sample",
+            EventKind::Rejected(r) => r.name(),
+            EventKind::Retry => "retry",
+        }
+    }
+}
+
+/// One link event at host time `t`, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Event {
+    /// Host time since activation, s.
+    pub t: f64,
+    /// The period's tick.
+    pub tick: u32,
+    /// What.
+    pub kind: EventKind,
+}
+
+/// A log with room reserved up front: pushing never allocates; past its
+/// capacity it counts what it drops.
+#[derive(Debug, Clone)]
+pub struct EventLog {
+    events: Vec<Event>,
+    dropped: u64,
+}
+
+impl EventLog {
+    /// Room for `capacity` events.
+    pub fn with_capacity(capacity: usize) -> Self {
+        Self {
+            events: Vec::with_capacity(capacity),
+            dropped: 0,
+        }
+    }
+
+    /// Logs `e`, or counts it as dropped when full.
+    pub fn push(&mut self, e: Event) {
+        if self.events.len() < self.events.capacity() {
+            self.events.push(e);
+        } else {
+            self.dropped += 1;
+        }
+    }
+
+    /// The events logged.
+    pub fn events(&self) -> &[Event] {
+        &self.events
+    }
+
+    /// Events that did not fit.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+}

@@ -1,0 +1,185 @@
+//! The rig protocol's decoder and sequence filter: property tests, no
+//! network (the loopback tests are in `tests/rig_loopback.rs`).
+
+use proptest::prelude::*;
+
+use exo_testbed::rig::protocol::{
+    crc32, decode, encode_command, encode_measurement, CommandMsg, Datagram, Header, Kind,
+    MeasurementMsg, Reject, SequenceFilter, COMMAND_LEN, MAX_LEN, MEASUREMENT_LEN,
+};
+
+#[test]
+fn crc32_is_crc_32_iso_hdlc() {
+    // The check value of the CRC catalogue for "123456789".
+    assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+}
+
+/// The worked example of docs/rig-protocol.md, byte for byte.
+#[test]
+fn the_documented_example_is_what_the_encoder_writes() {
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let block = doc
+        .split("## Worked example")
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .expect("the example block");
+    let bytes: Vec<u8> = block
+        .lines()
+        .flat_map(|l| l.split("   ").next().unwrap_or("").split_whitespace())
+        .map(|h| u8::from_str_radix(h, 16).expect("hex byte"))
+        .collect();
+    let mut buf = [0u8; MAX_LEN];
+    let c = CommandMsg {
+        tick: 7,
+        flags: 0x03,
+        value: [1.5, -0.25],
+        watchdog_us: 50_000,
+    };
+    let n = encode_command(&mut buf, 12, 1_000_000, &c);
+    assert_eq!(bytes, buf[..n].to_vec());
+    assert!(matches!(decode(&bytes), Ok(Datagram::Command(h, d)) if h.seq == 12 && d == c));
+}
+
+fn measurement_strategy() -> impl Strategy<Value = MeasurementMsg> {
+    (
+        any::<u32>(),
+        any::<u32>(),
+        any::<u16>(),
+        any::<[f32; 2]>(),
+        any::<[f32; 2]>(),
+        any::<[f32; 2]>(),
+        any::<f32>(),
+    )
+        .prop_map(
+            |(ack, tick, status, theta, theta_dot, tau_hr, foot_force)| MeasurementMsg {
+                ack,
+                tick,
+                status,
+                theta,
+                theta_dot,
+                tau_hr,
+                foot_force,
+            },
+        )
+}
+
+fn command_strategy() -> impl Strategy<Value = CommandMsg> {
+    (any::<u32>(), any::<u8>(), any::<[f32; 2]>(), any::<u32>()).prop_map(
+        |(tick, flags, value, watchdog_us)| CommandMsg {
+            tick,
+            flags,
+            value,
+            watchdog_us,
+        },
+    )
+}
+
+/// Bit-exact comparison (NaN payloads included).
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_bytes_are_rejected_without_panic(bytes in proptest::collection::vec(any::<u8>(), 0..200)) {
+        prop_assert!(decode(&bytes).is_err());
+    }
+
+    #[test]
+    fn random_bytes_behind_a_good_header_are_rejected(
+        kind in 0u8..4, body in proptest::collection::vec(any::<u8>(), 0..80)
+    ) {
+        // Magic and version right, the rest random: the CRC (or the
+        // length) still rejects it.
+        let mut bytes = b"EXOT\x01".to_vec();
+        bytes.push(kind);
+        bytes.extend(body);
+        prop_assert!(decode(&bytes).is_err());
+    }
+
+    #[test]
+    fn measurements_round_trip(m in measurement_strategy(), seq in any::<u32>(), ts in any::<u64>()) {
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_measurement(&mut buf, seq, ts, &m);
+        prop_assert_eq!(n, MEASUREMENT_LEN);
+        match decode(&buf[..n]) {
+            Ok(Datagram::Measurement(h, d)) => {
+                prop_assert_eq!(h, Header { kind: Kind::Measurement, seq, timestamp_us: ts });
+                prop_assert_eq!((d.ack, d.tick, d.status), (m.ack, m.tick, m.status));
+                prop_assert!(same_bits(&d.theta, &m.theta) && same_bits(&d.theta_dot, &m.theta_dot));
+                prop_assert!(same_bits(&d.tau_hr, &m.tau_hr) && same_bits(&[d.foot_force], &[m.foot_force]));
+            }
+            other => prop_assert!(false, "decoded {:?}", other),
+        }
+    }
+
+    #[test]
+    fn commands_round_trip(c in command_strategy(), seq in any::<u32>(), ts in any::<u64>()) {
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_command(&mut buf, seq, ts, &c);
+        prop_assert_eq!(n, COMMAND_LEN);
+        match decode(&buf[..n]) {
+            Ok(Datagram::Command(h, d)) => {
+                prop_assert_eq!(h.seq, seq);
+                prop_assert_eq!((d.tick, d.flags, d.watchdog_us), (c.tick, c.flags, c.watchdog_us));
+                prop_assert!(same_bits(&d.value, &c.value));
+            }
+            other => prop_assert!(false, "decoded {:?}", other),
+        }
+    }
+
+    #[test]
+    fn any_flipped_bit_is_rejected(m in measurement_strategy(), bit in 0usize..(MEASUREMENT_LEN * 8)) {
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_measurement(&mut buf, 7, 9, &m);
+        buf[bit / 8] ^= 1 << (bit % 8);
+        prop_assert!(decode(&buf[..n]).is_err());
+    }
+
+    #[test]
+    fn truncated_and_padded_datagrams_are_rejected(c in command_strategy(), cut in 0usize..COMMAND_LEN, pad in 1usize..20) {
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_command(&mut buf, 1, 2, &c);
+        prop_assert_eq!(decode(&buf[..cut]), Err(Reject::Truncated));
+        let mut long = buf[..n].to_vec();
+        long.extend(std::iter::repeat_n(0u8, pad));
+        prop_assert_eq!(decode(&long), Err(Reject::BadLength));
+    }
+
+    #[test]
+    fn other_versions_are_rejected_even_with_a_good_crc(m in measurement_strategy(), version in any::<u8>()) {
+        prop_assume!(version != 1);
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_measurement(&mut buf, 1, 2, &m);
+        buf[4] = version;
+        let crc = crc32(&buf[..n - 4]);
+        buf[n - 4..n].copy_from_slice(&crc.to_le_bytes());
+        prop_assert_eq!(decode(&buf[..n]), Err(Reject::BadVersion));
+    }
+
+    #[test]
+    fn replayed_and_reordered_sequence_numbers_are_rejected(
+        start in any::<u32>(), steps in proptest::collection::vec(1u32..5, 2..50), pick in any::<prop::sample::Index>()
+    ) {
+        // A stream with rising sequence numbers (across the 2^32 wrap) and
+        // timestamps is accepted whole; replaying any earlier datagram is
+        // then rejected.
+        let mut f = SequenceFilter::default();
+        let (mut seq, mut ts) = (start, 1_000u64);
+        let mut seen = Vec::new();
+        for s in &steps {
+            seq = seq.wrapping_add(*s);
+            ts += 1000;
+            let h = Header { kind: Kind::Measurement, seq, timestamp_us: ts };
+            prop_assert_eq!(f.accept(&h), Ok(()));
+            seen.push(h);
+        }
+        let old = seen[pick.index(seen.len())];
+        let r = f.accept(&old);
+        prop_assert!(r == Err(Reject::Duplicate) || r == Err(Reject::OutOfOrder), "{:?}", r);
+        let last = seen[seen.len() - 1];
+        prop_assert_eq!(f.accept(&last), Err(Reject::Duplicate));
+    }
+}

@@ -1,0 +1,700 @@
+//! The rig over loopback: the host backend against a hostile fake rig, and
+//! `testbed deploy` against `testbed rig-emulator` with injected faults.
+//! Loopback addresses only; every process is bounded (`--duration`) and
+//! ends by itself.
+//!
+//! A test binary of its own: cargo runs test binaries one after another,
+//! so these timing-sensitive tests do not share the machine with the CPU-
+//! bound simulations of `tests/it`, and they take a lock to run one at a
+//! time. This machine (2 shared vCPUs) stalls every process for ~100 ms now
+//! and then when it is saturated; a run whose own timing statistics show
+//! such a stall (a missed deadline, or a tick more than half a period late)
+//! says nothing about the link and is repeated, at most 3 times, saying so.
+
+use std::io::{BufRead, BufReader, Read};
+use std::net::UdpSocket;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use nalgebra::Vector2;
+
+use exo_testbed::plant::{Actuator, Command as DriveCommand};
+use exo_testbed::rig::protocol::{
+    crc32, decode, encode_measurement, Datagram, MeasurementMsg, MAX_LEN, STATUS_DRIVES_ENABLED,
+    STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
+};
+use exo_testbed::rig::{RigSpec, UdpRig, UdpRigConfig};
+
+#[allow(dead_code)]
+#[path = "it/common.rs"]
+mod common;
+
+use common::{repo, tmp};
+
+/// Counts the allocations of each thread, so a test can see whether the
+/// control loop allocates per cycle.
+struct CountingAlloc;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+fn count_one() {
+    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+}
+
+// SAFETY: forwards every call to the system allocator unchanged.
+unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        count_one();
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new: usize) -> *mut u8 {
+        count_one();
+        unsafe { std::alloc::System.realloc(ptr, layout, new) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAlloc = CountingAlloc;
+
+/// One loopback test at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// A hostile rig on loopback: it answers every poll with a burst of bad
+/// datagrams (random bytes, a flipped CRC, another version, a truncated
+/// one, a replay of its last good reply, a reply to an older poll) and
+/// then the good reply. The backend must use exactly the good ones and
+/// count each bad one under its reason.
+#[test]
+fn the_backend_rejects_and_counts_every_bad_datagram() {
+    let _one = serial();
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rig.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let addr = rig.local_addr().unwrap();
+    const PERIODS: u32 = 30;
+    // Answers polls until the host disables the drives (or 10 s pass);
+    // returns the bursts of bad datagrams it sent.
+    let fake = std::thread::spawn(move || {
+        let mut rx = [0u8; 256];
+        let (mut seq, mut ts) = (100u32, 0u64);
+        let mut last_good: Option<Vec<u8>> = None;
+        let mut last_poll = 0u32;
+        let mut bursts = 0u64;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            let Ok((n, host)) = rig.recv_from(&mut rx) else {
+                continue;
+            };
+            let Ok(Datagram::Command(h, c)) = decode(&rx[..n]) else {
+                continue;
+            };
+            use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+            if c.flags & FLAG_ENABLE == 0 && last_good.is_some() {
+                break; // the host deactivated
+            }
+            if c.flags & FLAG_REQUEST == 0 {
+                continue;
+            }
+            let reply = |ack: u32, seq: u32, ts: u64| {
+                let m = MeasurementMsg {
+                    ack,
+                    tick: c.tick,
+                    status: STATUS_DRIVES_ENABLED | STATUS_ENCODERS_VALID | STATUS_FORCE_VALID,
+                    theta: [0.01 * c.tick as f32, -0.02],
+                    theta_dot: [0.0; 2],
+                    tau_hr: [0.0; 2],
+                    foot_force: 0.0,
+                };
+                let mut buf = [0u8; MAX_LEN];
+                let n = encode_measurement(&mut buf, seq, ts, &m);
+                buf[..n].to_vec()
+            };
+            if let Some(replay) = &last_good {
+                let send = |b: &[u8]| rig.send_to(b, host).unwrap();
+                send(&[0x5a; 64]); // bad magic
+                seq += 1;
+                ts += 10;
+                let mut bad_crc = reply(h.seq, seq, ts);
+                bad_crc[40] ^= 0x10;
+                send(&bad_crc);
+                let mut v2 = reply(h.seq, seq, ts);
+                v2[4] = 2;
+                let crc = crc32(&v2[..60]);
+                v2[60..].copy_from_slice(&crc.to_le_bytes());
+                send(&v2); // bad version, good CRC
+                send(&reply(h.seq, seq, ts)[..30]); // truncated
+                send(replay); // replay: a sequence number seen already
+                seq += 1;
+                ts += 10;
+                send(&reply(last_poll, seq, ts)); // answers an older poll: stale
+                bursts += 1;
+            }
+            seq += 1;
+            ts += 10;
+            let good = reply(h.seq, seq, ts);
+            rig.send_to(&good, host).unwrap();
+            last_good = Some(good);
+            last_poll = h.seq;
+        }
+        bursts
+    });
+    // A wide reply window (80 ms): this test is about judging datagrams,
+    // not about timing.
+    let mut host = UdpRig::connect(UdpRigConfig {
+        addr,
+        period: 0.1,
+        spec: RigSpec {
+            reply_timeout: 0.8,
+            ..RigSpec::default()
+        },
+        expected_ticks: 100,
+    })
+    .unwrap();
+    host.activate().expect("the fake rig enables");
+    for k in 1..=PERIODS {
+        let m = host.read().expect("a good reply in every period");
+        assert!(m.fresh, "period {k}: the good reply was not used");
+        assert!(
+            (m.theta[0] - 0.01 * k as f64).abs() < 1e-6,
+            "period {k}: used {:?}",
+            m.theta
+        );
+        host.write(&DriveCommand::torque(Vector2::zeros())).unwrap();
+    }
+    host.deactivate().unwrap();
+    let bursts = fake.join().unwrap();
+    let s = host.stats();
+    let r = s.rejected;
+    // Every burst before the last read's good reply was judged there or
+    // drained at the next read; a retry's burst after the last read may
+    // be left unread.
+    let judged = (PERIODS - 1) as u64;
+    for (what, n) in [
+        ("bad magic", r.bad_magic),
+        ("bad crc", r.bad_crc),
+        ("bad version", r.bad_version),
+        ("truncated", r.truncated),
+        ("duplicate", r.duplicate),
+    ] {
+        assert!(
+            n >= judged && n <= bursts,
+            "{what}: {n} counted, {bursts} sent; {s:?}"
+        );
+    }
+    // Stale: one per burst, plus any good reply to a retried poll that
+    // came after its period's first good reply.
+    assert!(r.stale >= judged, "{s:?}");
+    assert_eq!(s.accepted, (PERIODS + 1) as u64, "{s:?}");
+    assert_eq!(s.missed_samples, 0, "{s:?}");
+    assert_eq!(
+        s.received,
+        s.accepted + r.total(),
+        "every datagram received was used or rejected: {s:?}"
+    );
+}
+
+/// A `testbed rig-emulator` child on a free loopback port, killed if the
+/// test ends early; it also ends by itself (--duration, and 1 s after the
+/// host goes silent).
+struct EmulatorProc {
+    child: Child,
+    port: u16,
+    first_line: String,
+}
+
+impl EmulatorProc {
+    fn start(scenario: &str, faults: &[&str]) -> Self {
+        let mut args = vec![
+            "rig-emulator".to_string(),
+            "--listen".into(),
+            "127.0.0.1:0".into(),
+            "--scenario".into(),
+            repo(scenario).display().to_string(),
+            "--duration".into(),
+            "30".into(),
+        ];
+        for f in faults {
+            args.push("--fault".into());
+            args.push(f.to_string());
+        }
+        let mut child = Command::new(env!("CARGO_BIN_EXE_testbed"))
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("emulator starts");
+        let mut line = String::new();
+        BufReader::new(child.stdout.as_mut().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let port = line
+            .split("udp://127.0.0.1:")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("no port in the emulator's first line: {line:?}"));
+        Self {
+            child,
+            port,
+            first_line: line,
+        }
+    }
+
+    /// Waits for the emulator to end by itself (at most 10 s); its output.
+    fn finish(mut self) -> String {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while self.child.try_wait().unwrap().is_none() {
+            assert!(
+                Instant::now() < deadline,
+                "the emulator did not end by itself"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let mut out = self.first_line.clone();
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        out
+    }
+}
+
+impl Drop for EmulatorProc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// What one deploy against the emulator gave.
+struct Deployed {
+    code: i32,
+    stderr: String,
+    summary: serde_json::Value,
+    log: String,
+    dir: std::path::PathBuf,
+}
+
+/// Whether the run's own timing shows the machine stalled the loop: a
+/// missed deadline or a tick more than half a period late.
+fn stalled(summary: &serde_json::Value) -> Option<String> {
+    let t = &summary["rig"]["timing"];
+    let missed = t["missed_deadlines"].as_u64().unwrap_or(0);
+    let late = t["lateness_us"]["max"].as_f64().unwrap_or(0.0);
+    (missed > 0 || late > 0.5 * H * 1e6).then(|| {
+        format!(
+            "{missed} missed deadlines, a tick {:.1} ms late",
+            late / 1e3
+        )
+    })
+}
+
+/// Runs `testbed deploy` against an emulator with `faults`, one at a time;
+/// repeated (at most 3 times) when the run's timing shows a machine stall.
+fn deploy(name: &str, faults: &[&str]) -> Deployed {
+    let _one = serial();
+    let mut attempt = 1;
+    loop {
+        let d = deploy_once(name, faults);
+        match stalled(&d.summary) {
+            Some(why) if attempt < 3 => {
+                eprintln!("{name}: attempt {attempt} ran on a stalled machine ({why}); again");
+                attempt += 1;
+            }
+            _ => return d,
+        }
+    }
+}
+
+fn deploy_once(name: &str, faults: &[&str]) -> Deployed {
+    let scenario = "scenarios/rig-loopback.toml";
+    let emu = EmulatorProc::start(scenario, faults);
+    let dir = tmp(name);
+    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "deploy",
+            "--rig",
+            &format!("udp://127.0.0.1:{}", emu.port),
+            "--scenario",
+            &repo(scenario).display().to_string(),
+            "--controller",
+            "tsc-ladrc",
+            "--out",
+            &dir.display().to_string(),
+        ])
+        .output()
+        .expect("deploy runs");
+    let log = emu.finish();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let text = std::fs::read_to_string(dir.join("summary.json"))
+        .unwrap_or_else(|e| panic!("no summary.json ({e}); stderr: {stderr}; emulator: {log}"));
+    Deployed {
+        code: out.status.code().unwrap_or(-1),
+        stderr,
+        summary: serde_json::from_str(&text).unwrap(),
+        log,
+        dir,
+    }
+}
+
+/// The emulator's log time of the first line containing `what`, s.
+fn log_time(log: &str, what: &str) -> Option<f64> {
+    log.lines().find(|l| l.contains(what)).and_then(|l| {
+        l.trim_start_matches("t=")
+            .split_whitespace()
+            .next()?
+            .parse()
+            .ok()
+    })
+}
+
+fn rmse(summary: &serde_json::Value, joint: &str) -> f64 {
+    summary["runs"][0]["joints"][joint]["rmse"]
+        .as_f64()
+        .unwrap()
+}
+
+/// The run CSV's rows: (t, tau_hip, tau_knee).
+fn csv_rows(dir: &std::path::Path) -> Vec<(f64, f64, f64)> {
+    std::fs::read_to_string(dir.join("run-tsc-ladrc.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<f64> = l
+                .split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            (c[0], c[7], c[8])
+        })
+        .collect()
+}
+
+const H: f64 = 0.01;
+
+#[test]
+fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
+    let sim = tmp("rig-sim");
+    let out = crate::common::testbed(&[
+        "run",
+        "--scenario",
+        &repo("scenarios/rig-loopback.toml").display().to_string(),
+        "--controller",
+        "tsc-ladrc",
+        "--no-record",
+        "--out",
+        &sim.display().to_string(),
+    ]);
+    crate::common::ok(&out);
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("summary.json")).unwrap()).unwrap();
+    let Deployed {
+        code,
+        stderr,
+        summary: rig,
+        log,
+        ..
+    } = deploy("rig-clean", &[]);
+    assert_eq!(code, 0, "{stderr}\n{log}");
+    assert_eq!(rig["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&rig, j));
+        eprintln!(
+            "{j}: RMSE run {a:.5} rad, deploy {b:.5} rad ({:.2}x)",
+            b / a
+        );
+        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} > 2 x run's {a}");
+    }
+    let timing = &rig["rig"]["timing"];
+    assert_eq!(timing["ticks"], rig["runs"][0]["samples"]);
+    for k in ["median", "p99", "max"] {
+        assert!(
+            timing["jitter_us"][k].as_f64().unwrap().is_finite(),
+            "{timing}"
+        );
+    }
+    assert!(rig["rig"]["realtime"]["sched_fifo"].is_string());
+    eprintln!("timing {timing}\nlink {}", rig["rig"]["link"]);
+}
+
+#[test]
+fn a_silent_rig_trips_the_watchdog_and_the_run_is_kept() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        dir,
+    } = deploy("rig-silent", &["silent@2"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("watchdog"), "{stderr}");
+    let stop = &s["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "link-lost", "{stop}");
+    // The data up to the fault is written.
+    let rows = csv_rows(&dir);
+    assert_eq!(rows.len() as u64, s["runs"][0]["samples"].as_u64().unwrap());
+    let last = rows.last().unwrap().0;
+    assert!((2.0..2.0 + 2.0 * H).contains(&last), "last row at {last} s");
+    // The rig saw zero torque within 2 periods of falling silent (the
+    // first period without a reply commands zero), and drives off at the
+    // end of the second such period's reply window: at most 2.3 periods
+    // (the window is 0.3 of a period), plus scheduling slack.
+    let silent = log_time(&log, "silent@2 begins").expect("fault logged");
+    let after = |what: &str| {
+        log.lines()
+            .skip_while(|l| !l.contains("silent@2 begins"))
+            .find(|l| l.contains(what))
+            .and_then(|l| {
+                l.trim_start_matches("t=")
+                    .split_whitespace()
+                    .next()?
+                    .parse::<f64>()
+                    .ok()
+            })
+            .unwrap_or_else(|| panic!("no {what:?} after the silence in\n{log}"))
+    };
+    let zero = after("zero torque");
+    let off = after("drives off");
+    eprintln!(
+        "silent at {silent:.4} s: zero torque after {:.1} ms, drives off after {:.1} ms",
+        (zero - silent) * 1e3,
+        (off - silent) * 1e3
+    );
+    assert!(
+        zero - silent <= 2.0 * H,
+        "zero torque {:.1} ms after silence\n{log}",
+        (zero - silent) * 1e3
+    );
+    assert!(
+        off - silent <= 2.3 * H + 0.002,
+        "drives off {:.1} ms after silence\n{log}",
+        (off - silent) * 1e3
+    );
+}
+
+#[test]
+fn an_out_of_range_angle_latches_a_stop_and_no_torque_follows() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        dir,
+    } = deploy("rig-angle", &["angle=knee:1.5@2"]);
+    assert_eq!(code, 1, "{stderr}");
+    let stop = &s["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "safety", "{stop}");
+    let fault = &stop["fault"];
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    assert_eq!(fault["value"].as_f64(), Some(1.5), "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    assert!((2.0..2.0 + 2.0 * H).contains(&t), "fault at {t}");
+    assert!(stderr.contains("knee"), "{stderr}");
+    // The sample that read it commanded zero, and the rig saw drives off
+    // and never on again.
+    let (_, hip, knee) = *csv_rows(&dir).last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0));
+    let begins = log_time(&log, "angle=knee:1.5@2 begins").unwrap();
+    let off = log_time(&log, "drives off").unwrap();
+    assert!(off >= begins && off - begins <= 2.0 * H, "{log}");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("drives off"))
+        .collect();
+    assert!(!after.iter().any(|l| l.contains("drives on")), "{log}");
+}
+
+#[test]
+fn an_estop_zeroes_the_next_command() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        dir,
+        ..
+    } = deploy("rig-estop", &["estop@2"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("e-stop"), "{stderr}");
+    let fault = &s["runs"][0]["stop"]["fault"];
+    assert_eq!(fault["trigger"], "e-stop", "{fault}");
+    let rows = csv_rows(&dir);
+    let (t, hip, knee) = *rows.last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0), "the command after the e-stop");
+    assert!((2.0..2.0 + 2.0 * H).contains(&t), "stopped at {t}");
+    // The commands before it were not zero: the zero is the stop's.
+    let (_, h0, k0) = rows[rows.len() - 2];
+    assert!(h0 != 0.0 || k0 != 0.0);
+}
+
+#[test]
+fn ten_percent_packet_loss_completes_and_is_counted() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        ..
+    } = deploy("rig-loss", &["loss=10"]);
+    assert_eq!(code, 0, "{stderr}\n{log}");
+    assert_eq!(s["runs"][0]["complete"], true);
+    let link = &s["rig"]["link"];
+    let dropped: u64 = log
+        .lines()
+        .find_map(|l| {
+            l.split("dropped by loss ")
+                .nth(1)?
+                .split(',')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .expect("the emulator reports its drops");
+    let retries = link["retries"].as_u64().unwrap();
+    eprintln!(
+        "10 % loss: emulator dropped {dropped}; host retries {retries}, missed samples {}; RMSE hip {:.5}, knee {:.5} rad",
+        link["missed_samples"], rmse(&s, "hip"), rmse(&s, "knee")
+    );
+    assert!(dropped > 50, "{log}");
+    assert!(retries > 20, "{link}");
+    // Graceful: within 2 x the simulation's figures for the same scenario
+    // (measured: hip 0.0149, knee 0.0306 rad).
+    assert!(rmse(&s, "hip") < 0.03 && rmse(&s, "knee") < 0.06, "{s}");
+}
+
+/// No rig at the address: the activation gives up after 0.5 s with a
+/// `link-lost` stop naming the address; exit 1, nothing moved.
+#[test]
+fn no_rig_listening_is_a_link_lost_stop() {
+    let _one = serial();
+    // A port that was free a moment ago, on loopback.
+    let port = UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let dir = tmp("rig-absent");
+    let started = Instant::now();
+    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "deploy",
+            "--rig",
+            &format!("udp://127.0.0.1:{port}"),
+            "--scenario",
+            &repo("scenarios/rig-loopback.toml").display().to_string(),
+            "--out",
+            &dir.display().to_string(),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("did not report its drives enabled within 0.5 s"),
+        "{err}"
+    );
+    assert!(err.contains(&format!("127.0.0.1:{port}")), "{err}");
+    assert!(started.elapsed() < Duration::from_secs(10));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["runs"][0]["samples"], 0);
+    assert_eq!(s["runs"][0]["stop"]["reason"], "link-lost");
+}
+
+/// The deploy loop allocates nothing per cycle: `run_loop` with the rig
+/// backend, TSC-LADRC and the monitor, on a wall clock at 2 ms against a
+/// well-behaved fake rig, makes as many allocations on its thread in 150
+/// cycles as in 50.
+#[test]
+fn the_deploy_loop_does_not_allocate_per_cycle() {
+    use exo_testbed::control::ControllerKind;
+    use exo_testbed::experiment::{build_controller, build_monitor, run_loop, Plan, WallClock};
+    let _one = serial();
+    let sc = common::scenario("rig-loopback");
+    let model = common::model();
+    let reference = common::reference(&sc);
+    let h = 0.002;
+    let allocations = |cycles: usize| {
+        let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+        rig.set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        let addr = rig.local_addr().unwrap();
+        let fake = std::thread::spawn(move || {
+            let mut rx = [0u8; 256];
+            let mut seq = 0u32;
+            let deadline = Instant::now() + Duration::from_secs(10);
+            while Instant::now() < deadline {
+                let Ok((n, host)) = rig.recv_from(&mut rx) else {
+                    continue;
+                };
+                let Ok(Datagram::Command(h, c)) = decode(&rx[..n]) else {
+                    continue;
+                };
+                use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+                if c.flags & FLAG_ENABLE == 0 && seq > 1 {
+                    break;
+                }
+                if c.flags & FLAG_REQUEST == 0 {
+                    continue;
+                }
+                seq += 1;
+                let m = MeasurementMsg {
+                    ack: h.seq,
+                    tick: c.tick,
+                    status: STATUS_DRIVES_ENABLED | STATUS_ENCODERS_VALID | STATUS_FORCE_VALID,
+                    theta: [0.0, -0.1],
+                    theta_dot: [0.0; 2],
+                    tau_hr: [0.0; 2],
+                    foot_force: 0.0,
+                };
+                let mut buf = [0u8; MAX_LEN];
+                let n = encode_measurement(&mut buf, seq, seq as u64 * 100, &m);
+                rig.send_to(&buf[..n], host).unwrap();
+            }
+        });
+        let mut backend = UdpRig::connect(UdpRigConfig {
+            addr,
+            period: h,
+            spec: RigSpec {
+                reply_timeout: 0.8,
+                watchdog_periods: 50,
+                ..RigSpec::default()
+            },
+            expected_ticks: cycles,
+        })
+        .unwrap();
+        let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
+        let mut monitor = build_monitor(&sc, &model);
+        let plan = Plan::trajectory(h, cycles as f64 * h);
+        let mut clock = WallClock::new(h);
+        let before = ALLOCATIONS.with(|c| c.get());
+        let outcome = run_loop(
+            &mut backend,
+            controller.as_mut(),
+            &mut monitor,
+            &reference,
+            &plan,
+            &mut clock,
+            0,
+        );
+        let used = ALLOCATIONS.with(|c| c.get()) - before;
+        drop(backend);
+        fake.join().unwrap();
+        assert_eq!(outcome.trace.t.len(), cycles, "{:?}", outcome.stop);
+        used
+    };
+    let (short, long) = (allocations(50), allocations(150));
+    eprintln!("allocations on the loop's thread: {short} in 50 cycles, {long} in 150");
+    assert_eq!(short, long, "the loop allocates per cycle");
+}

@@ -19,6 +19,10 @@ use crate::trace::Trace;
 /// Where the loop's time comes from. After each sample's read, update and
 /// write, the loop asks the clock for the next tick.
 pub trait Clock {
+    /// Called once by the loop when the backend is active, before sample 0:
+    /// tick 1 is due one period after this. Default: nothing.
+    fn start(&mut self) {}
+
     /// Waits for the next tick, `period` after the previous one, and lets
     /// the backend's time pass ([`Actuator::advance`]). Returns how late the
     /// tick began, s.
@@ -39,8 +43,9 @@ impl Clock for SimClock {
     }
 }
 
-/// Wall-clock time: tick k is due `k · period` after the clock was made
-/// (absolute deadlines, so lateness does not accumulate into drift); the
+/// Wall-clock time: tick k is due `k · period` after the loop started it
+/// ([`Clock::start`], else when it was made; absolute deadlines, so
+/// lateness does not accumulate into drift); the
 /// clock sleeps until it is due and reports how late it woke. A tick that
 /// could not begin before the next one was due is dropped, not run late
 /// back to back, and counted ([`WallClock::missed_deadlines`]).
@@ -70,6 +75,11 @@ impl WallClock {
 }
 
 impl Clock for WallClock {
+    fn start(&mut self) {
+        self.start = std::time::Instant::now();
+        self.ticks = 0;
+    }
+
     fn tick(&mut self, backend: &mut dyn Actuator) -> Result<f64, ActuatorError> {
         self.ticks += 1;
         let mut due = self.start + self.period * self.ticks;
@@ -294,6 +304,7 @@ pub fn run_loop(
     };
     controller.reset();
     let mut stop = backend.activate().err().map(Stop::Backend);
+    clock.start();
     for k in 0..n {
         if stop.is_some() {
             break;

@@ -419,7 +419,9 @@ impl Scenario {
     /// sample, and more than the settling window.
     pub fn check_run_length(&self, reference: &GaitReference) -> Result<(), ScenarioError> {
         let run = reference.duration();
-        let what = if reference.is_periodic() {
+        let what = if let Some(d) = self.time.duration {
+            format!("time.duration = {d} s")
+        } else if reference.is_periodic() {
             format!(
                 "reference.period x reference.cycles = {} s x {}",
                 self.reference.period, self.reference.cycles

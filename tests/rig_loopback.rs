@@ -242,7 +242,11 @@ impl EmulatorProc {
             .nth(1)
             .and_then(|r| r.split_whitespace().next())
             .and_then(|p| p.parse().ok())
-            .unwrap_or_else(|| panic!("no port in the emulator's first line: {line:?}"));
+            .unwrap_or_else(|| {
+                let mut err = String::new();
+                let _ = child.stderr.take().map(|mut e| e.read_to_string(&mut err));
+                panic!("no port in the emulator's first line: {line:?}; stderr: {err}")
+            });
         Self {
             child,
             port,
@@ -319,8 +323,19 @@ fn deploy(name: &str, faults: &[&str]) -> Deployed {
 }
 
 fn deploy_once(name: &str, faults: &[&str]) -> Deployed {
-    let scenario = "scenarios/rig-loopback.toml";
-    let emu = EmulatorProc::start(scenario, faults);
+    let scenario = repo("scenarios/rig-loopback.toml");
+    deploy_with(name, &scenario, &scenario, faults)
+}
+
+/// `testbed deploy --scenario host` against `testbed rig-emulator
+/// --scenario rig --fault ...`.
+fn deploy_with(
+    name: &str,
+    host: &std::path::Path,
+    rig: &std::path::Path,
+    faults: &[&str],
+) -> Deployed {
+    let emu = EmulatorProc::start(&rig.display().to_string(), faults);
     let dir = tmp(name);
     let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
         .args([
@@ -328,7 +343,7 @@ fn deploy_once(name: &str, faults: &[&str]) -> Deployed {
             "--rig",
             &format!("udp://127.0.0.1:{}", emu.port),
             "--scenario",
-            &repo(scenario).display().to_string(),
+            &host.display().to_string(),
             "--controller",
             "tsc-ladrc",
             "--out",
@@ -697,4 +712,54 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
     let (short, long) = (allocations(50), allocations(150));
     eprintln!("allocations on the loop's thread: {short} in 50 cycles, {long} in 150");
     assert_eq!(short, long, "the loop allocates per cycle");
+}
+
+/// The shipped loopback scenario, shortened to 1 s of trajectory (and its
+/// 1 s ramps), with `extra` appended; written into `dir`.
+fn short_scenario(dir: &std::path::Path, file: &str, extra: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml"))
+        .unwrap()
+        .replace("duration = 3.0", "duration = 1.0");
+    assert!(text.contains("duration = 1.0"));
+    let path = dir.join(file);
+    std::fs::write(&path, format!("{text}\n{extra}")).unwrap();
+    path
+}
+
+const CURRENT: &str =
+    "[rig.current]\ntorque_constant = [0.07, 0.07]\ngear_ratio = [100.0, 100.0]\n";
+
+/// Motor-current commands: host and rig both configured with
+/// `[rig.current]`; the run completes and tracks.
+#[test]
+fn current_commands_drive_a_current_rig() {
+    let _one = serial();
+    let dir = tmp("rig-current");
+    let sc = short_scenario(&dir, "current.toml", CURRENT);
+    let d = deploy_with("rig-current-run", &sc, &sc, &[]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        assert!(rmse(&d.summary, j) < 0.05, "{j}: {}", d.summary);
+    }
+}
+
+/// A current command to a rig that takes torque: the rig refuses it as a
+/// drive fault, and the host does not enable.
+#[test]
+fn a_current_command_to_a_torque_rig_is_refused() {
+    let _one = serial();
+    let dir = tmp("rig-mismatch");
+    let host = short_scenario(&dir, "host.toml", CURRENT);
+    let rig = short_scenario(&dir, "rig.toml", "");
+    let d = deploy_with("rig-mismatch-run", &host, &rig, &[]);
+    assert_eq!(d.code, 1, "{}", d.stderr);
+    assert!(d.stderr.contains("drive fault"), "{}", d.stderr);
+    assert!(
+        d.log
+            .contains("a current command, but this rig takes torque"),
+        "{}",
+        d.log
+    );
+    assert_eq!(d.summary["runs"][0]["samples"], 0);
 }

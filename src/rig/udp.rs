@@ -319,12 +319,16 @@ impl Actuator for UdpRig {
         "rig"
     }
 
-    /// Asks the rig to enable its drives (zero torque) and waits up to
+    /// Sends drives-off once, then asks the rig to enable its drives (zero
+    /// torque) and waits up to
     /// [`ACTIVATE_TIMEOUT`] for a measurement that says they are; time 0 of
     /// the session is when it starts asking.
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.t0 = Instant::now();
         self.filter.reset();
+        // A disabling command first: a rig whose watchdog latched in an
+        // earlier session honours an enabling one only after it.
+        self.send(&Command::OFF, false)?;
         self.in_force = Command::torque(Vector2::zeros());
         let window = Duration::from_secs_f64(self.cfg.period * self.cfg.spec.reply_timeout);
         while self.t0.elapsed().as_secs_f64() < ACTIVATE_TIMEOUT {

@@ -40,6 +40,20 @@ fn the_documented_example_is_what_the_encoder_writes() {
     assert!(matches!(decode(&bytes), Ok(Datagram::Command(h, d)) if h.seq == 12 && d == c));
 }
 
+/// `[rig.current]`: i = τ / (k_t N) and back.
+#[test]
+fn current_and_torque_convert_both_ways() {
+    let c = exo_testbed::rig::CurrentSpec {
+        torque_constant: [0.07, 0.05],
+        gear_ratio: [100.0, 80.0],
+    };
+    assert!((c.current(0, 14.0) - 2.0).abs() < 1e-12);
+    assert!((c.current(1, 8.0) - 2.0).abs() < 1e-12);
+    for tau in [-60.0, -1.5, 0.0, 3.25, 60.0] {
+        assert!((c.torque(1, c.current(1, tau)) - tau).abs() < 1e-12);
+    }
+}
+
 fn measurement_strategy() -> impl Strategy<Value = MeasurementMsg> {
     (
         any::<u32>(),

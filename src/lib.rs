@@ -24,6 +24,7 @@ pub mod report;
 pub mod rig;
 pub mod safety;
 pub mod scenario;
+pub mod study;
 pub mod trace;
 pub mod validate;
 

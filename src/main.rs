@@ -44,6 +44,107 @@ enum Command {
     /// protocol, with injected faults. Serves one deploy session and ends
     /// when the host has been silent for 1 s, or after --duration.
     RigEmulator(EmulatorArgs),
+    /// Run a scenario over the cartesian product of --param values, on all
+    /// cores; write DIR/sweep.csv (or DIR/sweep.K-of-N.csv with --shard)
+    /// and plots.
+    Sweep(SweepArgs),
+    /// Join sweep shards (sweep.K-of-N.csv) into the sweep.csv an unsharded
+    /// sweep writes.
+    Merge(MergeArgs),
+    /// Studies of many runs.
+    #[command(subcommand)]
+    Study(StudyCommand),
+    /// Run the paper's simulation, the ωo sweep and the experiment study, and
+    /// write DIR/report.md: every quantitative claim of the paper beside the
+    /// testbed's figure.
+    Report(ReportArgs),
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Scenario TOML [default: scenarios/default.toml, embedded].
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// A swept scenario key by its dotted TOML path: KEY=START:STOP:STEP or
+    /// KEY=A,B,C (repeatable; the sweep is the cartesian product).
+    #[arg(long = "param", value_name = "KEY=SPEC", required = true)]
+    params: Vec<String>,
+    /// Controller [default: the scenario's list]; `all` for every one.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Plant backend [default: the scenario's].
+    #[arg(long, value_enum)]
+    plant: Option<PlantKind>,
+    /// Output directory [default: sweep].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+    /// Run only the K-th (from 0) of N disjoint slices of the points; writes
+    /// DIR/sweep.K-of-N.csv.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Also write each run's CSV and recording, DIR/runs/point-<i>-<controller>.{csv,rrd}.
+    #[arg(long)]
+    keep_runs: bool,
+}
+
+#[derive(clap::Args)]
+struct MergeArgs {
+    /// The shard files, sweep.K-of-N.csv, all N of them.
+    #[arg(value_name = "SHARD.csv", required = true)]
+    shards: Vec<PathBuf>,
+    /// The merged file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    output: PathBuf,
+}
+
+#[derive(Subcommand)]
+enum StudyCommand {
+    /// The paper's human experiment as a virtual cohort: subjects x trials,
+    /// TSC-LADRC and TSC with Table 1's gains, paired t-tests.
+    Experiment(ExperimentArgs),
+}
+
+#[derive(clap::Args)]
+struct ExperimentArgs {
+    /// Scenario TOML with a [cohort] section [default:
+    /// scenarios/study-experiment.toml, embedded].
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    urdf: Option<PathBuf>,
+    /// Virtual subjects [default: 6, as the paper].
+    #[arg(long, value_name = "N")]
+    subjects: Option<usize>,
+    /// Trials per subject and controller [default: 5, as the paper].
+    #[arg(long, value_name = "N")]
+    trials: Option<usize>,
+    /// Output directory: experiment.csv, experiment.json, experiment-bars.png
+    /// [default: experiment].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct ReportArgs {
+    /// Output directory [default: report].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// A reduced size for CI: 10 s runs, ωo 10/35/60, 2 subjects x 2 trials.
+    #[arg(long)]
+    quick: bool,
+    /// Threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -194,6 +295,10 @@ fn main() -> ExitCode {
         Command::Inspect(args) => inspect(args).map(|()| true),
         Command::Deploy(args) => deploy(args).map(|()| true),
         Command::RigEmulator(args) => rig_emulator(args).map(|()| true),
+        Command::Sweep(args) => sweep(args).map(|()| true),
+        Command::Merge(args) => merge(args).map(|()| true),
+        Command::Study(StudyCommand::Experiment(args)) => experiment(args).map(|()| true),
+        Command::Report(args) => report(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -587,6 +692,264 @@ fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         report.sent,
         report.dropped,
         report.simulated
+    );
+    Ok(())
+}
+
+fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<ControllerKind> {
+    match arg {
+        None => sc.controllers.clone(),
+        Some(ControllerArg::All) => ControllerKind::ALL.to_vec(),
+        Some(ControllerArg::TscLadrc) => vec![ControllerKind::TscLadrc],
+        Some(ControllerArg::Tsc) => vec![ControllerKind::Tsc],
+        Some(ControllerArg::Pid) => vec![ControllerKind::Pid],
+        Some(ControllerArg::Zero) => vec![ControllerKind::Zero],
+    }
+}
+
+fn write_text(path: &std::path::Path, text: &str) -> Result<(), Error> {
+    std::fs::write(path, text).map_err(|error| Error::Output {
+        path: path.display().to_string(),
+        error,
+    })
+}
+
+fn jobs(n: Option<usize>) -> Result<usize, Error> {
+    match n {
+        Some(0) => Err(Error::Usage("--jobs 0: must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(0),
+    }
+}
+
+/// `testbed sweep`.
+fn sweep(args: SweepArgs) -> Result<(), Error> {
+    use exo_testbed::study::sweep as sw;
+    let params: Vec<exo_testbed::study::Param> = args
+        .params
+        .iter()
+        .map(|p| {
+            p.parse()
+                .map_err(|e: exo_testbed::study::param::ParamError| Error::Usage(e.to_string()))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
+    keys.sort();
+    if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Error::Usage(format!("--param {}: given twice", w[0])));
+    }
+    let shard = args.shard.as_deref().map(sw::parse_shard).transpose()?;
+    let jobs = jobs(args.jobs)?;
+    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    if let Some(p) = args.plant {
+        sc.plant.kind = p;
+    }
+    let controllers = controllers_of(args.controller, &sc);
+    // Every point is built and validated before anything runs.
+    let all = sw::points(&sc, &params)?;
+    let total = all.len();
+    let mine: Vec<sw::Point> = match shard {
+        Some((k, n)) => all.into_iter().filter(|p| p.index % n == k).collect(),
+        None => all,
+    };
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("sweep"));
+    std::fs::create_dir_all(&dir).map_err(|error| Error::Output {
+        path: dir.display().to_string(),
+        error,
+    })?;
+    println!(
+        "sweep {} | {} points{} x {} controller(s) | {}",
+        sc.name,
+        total,
+        shard.map_or(String::new(), |(k, n)| format!(
+            ", shard {k}/{n}: {} of them",
+            mine.len()
+        )),
+        controllers.len(),
+        params
+            .iter()
+            .map(|p| format!("{} ({} values)", p.key, p.values.len()))
+            .collect::<Vec<_>>()
+            .join(" x ")
+    );
+    let every = if args.keep_runs {
+        record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?
+    } else {
+        0
+    };
+    let results = sw::run_points(mine, &model, &controllers, jobs, every)?;
+    let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
+    let csv = sw::csv_header(&keys) + &sw::csv_rows(&results);
+    let name = match shard {
+        Some((k, n)) => format!("sweep.{k}-of-{n}.csv"),
+        None => "sweep.csv".to_string(),
+    };
+    write_text(&dir.join(&name), &csv)?;
+    if args.keep_runs {
+        let runs = dir.join("runs");
+        std::fs::create_dir_all(&runs).map_err(|error| Error::Output {
+            path: runs.display().to_string(),
+            error,
+        })?;
+        for r in &results {
+            let ctx = RunRecording {
+                model: &model,
+                scenario: &r.point.scenario,
+                every,
+            };
+            for run in &r.runs {
+                let stem = format!("point-{:05}-{}", r.point.index, run.controller.name());
+                write_text(
+                    &runs.join(format!("{stem}.csv")),
+                    &exo_testbed::report::csv(run),
+                )?;
+                let summary = Summary::new(
+                    &r.point.scenario.name,
+                    r.point.scenario.plant.kind.name(),
+                    r.point.scenario.disturbance.load.name(),
+                    std::slice::from_ref(run),
+                );
+                let json = serde_json::to_string_pretty(&summary).expect("plain data");
+                write_run(&runs.join(format!("{stem}.rrd")), &ctx, run, &json)?;
+            }
+        }
+    }
+    let plots = exo_testbed::study::plots::sweep_plots(&dir, &params, &results)?;
+    println!(
+        "wrote {}/{name}{}",
+        dir.display(),
+        plots.iter().map(|p| format!(", {p}")).collect::<String>()
+    );
+    let stopped = results
+        .iter()
+        .flat_map(|r| &r.runs)
+        .filter(|r| r.stop.is_some())
+        .count();
+    if stopped > 0 {
+        println!("{stopped} run(s) stopped early: see the stop column");
+    }
+    Ok(())
+}
+
+/// `testbed merge`.
+fn merge(args: MergeArgs) -> Result<(), Error> {
+    let shards: Vec<(String, String)> = args
+        .shards
+        .iter()
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map(|t| (p.display().to_string(), t))
+                .map_err(|e| Error::Usage(format!("{}: cannot read: {e}", p.display())))
+        })
+        .collect::<Result<_, _>>()?;
+    let merged = exo_testbed::study::sweep::merge(&shards)?;
+    write_text(&args.output, &merged)?;
+    println!(
+        "merged {} shards into {}",
+        shards.len(),
+        args.output.display()
+    );
+    Ok(())
+}
+
+/// `testbed study experiment`.
+fn experiment(args: ExperimentArgs) -> Result<(), Error> {
+    use exo_testbed::study::cohort;
+    let sc = match &args.scenario {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::from_toml(
+            exo_testbed::study::report::STUDY_EXPERIMENT,
+            "embedded:scenarios/study-experiment.toml",
+            None,
+            "study-experiment",
+        )?,
+    };
+    let model = match &args.urdf {
+        Some(p) => ExoModel::from_urdf_file(p)?,
+        None => ExoModel::embedded()?,
+    };
+    let (subjects, trials) = (args.subjects.unwrap_or(6), args.trials.unwrap_or(5));
+    if subjects == 0 || trials == 0 || subjects * trials < 2 {
+        return Err(Error::Usage(format!(
+            "--subjects {subjects} --trials {trials}: a paired t-test needs at least 2 subject-trials"
+        )));
+    }
+    let jobs = jobs(args.jobs)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("experiment"));
+    std::fs::create_dir_all(&dir).map_err(|error| Error::Output {
+        path: dir.display().to_string(),
+        error,
+    })?;
+    println!(
+        "study experiment | scenario {} | {subjects} subjects x {trials} trials x TSC-LADRC, TSC | plant {}",
+        sc.name,
+        sc.plant.kind.name()
+    );
+    let drawn = cohort::draw(&sc.cohort, subjects, trials);
+    let results = cohort::run_trials(&sc, &model, &drawn, jobs)?;
+    let summary = cohort::summarize(&sc.cohort, subjects, trials, &results);
+    println!();
+    print!("{}", cohort::table(&summary));
+    println!();
+    println!(
+        "mean ± standard error over the {} of {} subject-trials in which both runs completed; paired t-test TSC-LADRC − TSC (two-sided, Student's t); holds: TSC-LADRC lower with p < 0.05 over at least half the trials",
+        summary.metrics[0].pairs,
+        subjects * trials,
+    );
+    if summary.stopped_runs > 0 {
+        println!(
+            "{} subject-trial(s) stopped early: TSC-LADRC {}, TSC {} (safety stops; see experiment.csv)",
+            summary.stopped_runs, summary.stopped_tsc_ladrc, summary.stopped_tsc
+        );
+    }
+    write_text(&dir.join("experiment.csv"), &cohort::csv(&results))?;
+    write_text(
+        &dir.join("experiment.json"),
+        &(serde_json::to_string_pretty(&summary).expect("plain data") + "\n"),
+    )?;
+    let png = dir.join("experiment-bars.png");
+    exo_testbed::study::report::experiment_bars(&png, &summary).map_err(|e| Error::Output {
+        path: png.display().to_string(),
+        error: std::io::Error::other(e),
+    })?;
+    println!(
+        "wrote {0}/experiment.csv, experiment.json, experiment-bars.png",
+        dir.display()
+    );
+    Ok(())
+}
+
+/// `testbed report`.
+fn report(args: ReportArgs) -> Result<(), Error> {
+    use exo_testbed::study::report::{build, Size};
+    let size = if args.quick { Size::QUICK } else { Size::FULL };
+    let jobs = jobs(args.jobs)?;
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("report"));
+    let model = ExoModel::embedded()?;
+    println!(
+        "report{} | the paper's simulation (loads I-III, analytic and rapier), the ωo sweep, the experiment study ({} x {})",
+        if args.quick { " --quick" } else { "" },
+        size.subjects,
+        size.trials
+    );
+    let r = build(&model, &size, jobs, &dir)?;
+    println!();
+    for (i, c) in r.claims.iter().enumerate() {
+        println!(
+            "{:>2}. [{}] {}: {}",
+            i + 1,
+            c.verdict.text(),
+            c.claim,
+            c.testbed
+        );
+    }
+    println!();
+    println!(
+        "wrote {0}/report.md, omega-o-sweep.png, experiment-bars.png, experiment.csv",
+        dir.display()
     );
     Ok(())
 }

@@ -26,6 +26,8 @@ pub struct RunMetrics {
     /// E = Σᵢ ∫ |τᵢ| dt, N·m·s, eq. (30). The commanded torque is held over
     /// each sample, so the sum Σ |τ_k| h is the exact integral.
     pub energy: f64,
+    /// The same per joint `[hip, knee]`, ∫ |τᵢ| dt, N·m·s.
+    pub energy_per_joint: [f64; 2],
     /// Largest normal force of the ground on the foot, N.
     pub max_foot_normal_force: f64,
     /// Fraction of samples with foot contact (normal force > 1 N).
@@ -65,6 +67,13 @@ impl RunMetrics {
             .map(|tau| tau[0].abs() + tau[1].abs())
             .sum::<f64>()
             * trace.sample_time;
+        let energy_per_joint = [0, 1].map(|i| {
+            trace.tau[w.clone()]
+                .iter()
+                .map(|tau| tau[i].abs())
+                .sum::<f64>()
+                * trace.sample_time
+        });
         let foot = &trace.foot_force[w.clone()];
         let max_foot_normal_force = foot.iter().copied().fold(0.0, f64::max);
         let contact_fraction = foot.iter().filter(|f| **f > CONTACT_THRESHOLD).count() as f64 / n;
@@ -77,6 +86,7 @@ impl RunMetrics {
         Self {
             joints,
             energy,
+            energy_per_joint,
             max_foot_normal_force,
             contact_fraction,
             max_abs_interaction_torque,

@@ -73,3 +73,176 @@ pub fn trajectory_png(path: &Path, title: &str, tr: &Trajectory) -> Result<(), S
     }
     root.present().map_err(|e| e.to_string())
 }
+
+/// One panel of [`lines_png`]: named series of (x, y) points.
+#[derive(Debug, Clone, Default)]
+pub struct Panel {
+    /// Caption.
+    pub title: String,
+    /// x axis label.
+    pub x_label: String,
+    /// y axis label.
+    pub y_label: String,
+    /// (name, points); a name of "" draws no legend entry.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Mark the points.
+    pub markers: bool,
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = 0.05 * (hi - lo).max(1e-9 + 1e-3 * hi.abs());
+    (lo - pad, hi + pad)
+}
+
+/// Writes panels of line plots in a grid of `cols` columns.
+pub fn lines_png(path: &Path, title: &str, panels: &[Panel], cols: usize) -> Result<(), String> {
+    register_font();
+    let rows = panels.len().div_ceil(cols.max(1));
+    let root =
+        BitMapBackend::new(path, (560 * cols as u32, 380 * rows as u32 + 40)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((rows, cols.max(1)));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let xs = range(panel.series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0)));
+        let ys = range(panel.series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .caption(&panel.title, ("sans-serif", 17))
+            .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label.as_str())
+            .y_desc(panel.y_label.as_str())
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let mut legend = false;
+        for (i, (name, pts)) in panel.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            let s = chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            if !name.is_empty() {
+                legend = true;
+                s.label(name.as_str()).legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            }
+            if panel.markers {
+                chart
+                    .draw_series(pts.iter().map(|p| Circle::new(*p, 3, color.filled())))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        if legend {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    root.present().map_err(|e| e.to_string())
+}
+
+/// One group of [`bars_png`]: a caption and (name, mean, error bar) bars.
+#[derive(Debug, Clone)]
+pub struct BarGroup {
+    /// Caption (the metric).
+    pub title: String,
+    /// (bar name, height, ± error).
+    pub bars: Vec<(String, f64, f64)>,
+}
+
+/// Bar charts with error bars, one panel per group, side by side.
+pub fn bars_png(path: &Path, title: &str, groups: &[BarGroup]) -> Result<(), String> {
+    register_font();
+    let root =
+        BitMapBackend::new(path, (360 * groups.len().max(1) as u32, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root
+        .titled(title, ("sans-serif", 20))
+        .map_err(|e| e.to_string())?;
+    let areas = root.split_evenly((1, groups.len().max(1)));
+    for (g, area) in groups.iter().zip(areas.iter()) {
+        let top = g
+            .bars
+            .iter()
+            .map(|(_, m, e)| m + if e.is_finite() { *e } else { 0.0 })
+            .fold(0.0, f64::max)
+            * 1.15;
+        let n = g.bars.len();
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .caption(&g.title, ("sans-serif", 16))
+            .build_cartesian_2d(0.0..n as f64, 0.0..top.max(1e-9))
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = (*x - 0.5).round();
+                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < n {
+                    g.bars[i as usize].0.clone()
+                } else {
+                    String::new()
+                }
+            })
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (i, (_, m, e)) in g.bars.iter().enumerate() {
+            let x = i as f64;
+            let color = PALETTE[i % PALETTE.len()];
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x + 0.15, 0.0), (x + 0.85, *m)],
+                    color.mix(0.8).filled(),
+                )))
+                .map_err(|e| e.to_string())?;
+            if e.is_finite() && *e > 0.0 {
+                let c = x + 0.5;
+                let lines = [
+                    vec![(c, m - e), (c, m + e)],
+                    vec![(c - 0.08, m - e), (c + 0.08, m - e)],
+                    vec![(c - 0.08, m + e), (c + 0.08, m + e)],
+                ];
+                chart
+                    .draw_series(
+                        lines
+                            .into_iter()
+                            .map(|l| PathElement::new(l, BLACK.stroke_width(2))),
+                    )
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    root.present().map_err(|e| e.to_string())
+}

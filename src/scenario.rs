@@ -267,6 +267,10 @@ pub struct Scenario {
     /// rig-emulator`).
     #[serde(default)]
     pub rig: RigSpec,
+    /// `[cohort]`: the virtual subjects and trials of `testbed study
+    /// experiment`.
+    #[serde(default)]
+    pub cohort: crate::study::CohortSpec,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -666,6 +670,9 @@ impl Scenario {
                     return Err(self.field_err(f, "must be finite".into()));
                 }
             }
+        }
+        if let Err((field, message)) = self.cohort.check() {
+            return Err(self.field_err(&field, message));
         }
         let rig = &self.rig;
         if !(rig.reply_timeout > 0.0 && rig.reply_timeout <= 0.8) {

@@ -123,7 +123,16 @@ fn readme_commands() -> Vec<(String, Vec<String>)> {
         let Some(rest) = block.trim().strip_prefix("testbed ") else {
             continue;
         };
-        let sub = rest.split_whitespace().next().unwrap().to_string();
+        // `testbed study experiment ...`: a nested subcommand is a second
+        // lowercase word.
+        let mut words = rest.split_whitespace();
+        let mut sub = words.next().unwrap().to_string();
+        if let Some(w) = words
+            .next()
+            .filter(|w| w.chars().all(|c| c.is_ascii_lowercase()))
+        {
+            sub = format!("{sub} {w}");
+        }
         let mut flags: Vec<String> = rest
             .split(|c: char| !(c.is_ascii_alphanumeric() || c == '-'))
             .filter(|w| w.starts_with("--") && w.len() > 2)
@@ -154,13 +163,19 @@ fn help_on_every_subcommand_matches_the_readme() {
         .filter(|c| c != "help")
         .collect();
     let documented = readme_commands();
-    let mut names: Vec<&str> = documented.iter().map(|(s, _)| s.as_str()).collect();
+    let mut names: Vec<&str> = documented
+        .iter()
+        .map(|(s, _)| s.split(' ').next().unwrap())
+        .collect();
     names.sort();
+    names.dedup();
     let mut listed_sorted: Vec<&str> = listed.iter().map(String::as_str).collect();
     listed_sorted.sort();
     assert_eq!(listed_sorted, names, "subcommands: --help vs README");
     for (sub, flags) in &documented {
-        let out = testbed(&[sub, "--help"]);
+        let mut args: Vec<&str> = sub.split(' ').collect();
+        args.push("--help");
+        let out = testbed(&args);
         assert!(out.status.success(), "{sub} --help");
         let help = String::from_utf8_lossy(&out.stdout).into_owned();
         assert!(help.contains("Usage"), "{sub} --help");

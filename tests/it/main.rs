@@ -14,4 +14,5 @@ mod record;
 mod reference;
 mod rig;
 mod safety;
+mod study;
 mod validate;

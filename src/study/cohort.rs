@@ -1,0 +1,388 @@
+//! `testbed study experiment`: the paper's human experiment (six subjects,
+//! five trials each, TSC-LADRC against TSC with Table 1's gains) as a
+//! virtual cohort on the rapier plant, with paired t-tests.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::stats::{mean_se, paired_t, MeanSe, PairedT};
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::run_scenario;
+use crate::model::ExoModel;
+use crate::scenario::Scenario;
+
+/// `[cohort]`: how the virtual subjects and trials are drawn. Ranges are
+/// `[low, high]`, drawn uniformly per trial; body mass and height are
+/// normal per subject, `[mean, sd]`, cut at ±3 sd.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CohortSpec {
+    /// Body mass `[mean, sd]`, kg (the paper's cohort: 59.33 ± 7.76).
+    pub mass_kg: [f64; 2],
+    /// Body height `[mean, sd]`, m (the paper's cohort: 1.69 ± 0.07).
+    pub height_m: [f64; 2],
+    /// Encoder noise standard deviation, both joints, rad.
+    pub noise_std: [f64; 2],
+    /// Viscous joint friction, both joints, N·m·s/rad.
+    pub viscous_friction: [f64; 2],
+    /// Factor on the straps' translational and rotational stiffness.
+    pub strap_stiffness_scale: [f64; 2],
+    /// Seed of the cohort and of every trial drawn from it.
+    pub seed: u64,
+}
+
+impl Default for CohortSpec {
+    fn default() -> Self {
+        Self {
+            mass_kg: [59.33, 7.76],
+            height_m: [1.69, 0.07],
+            noise_std: [0.0, 0.001],
+            viscous_friction: [0.0, 0.5],
+            strap_stiffness_scale: [0.7, 1.3],
+            seed: 2022,
+        }
+    }
+}
+
+impl CohortSpec {
+    /// Checks the ranges; `Err((field, message))`.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let ok = |x: f64| x.is_finite() && x >= 0.0;
+        for (f, [a, b]) in [
+            ("cohort.mass_kg", self.mass_kg),
+            ("cohort.height_m", self.height_m),
+        ] {
+            if !(ok(b) && a.is_finite() && a - 3.0 * b > 0.0) {
+                return Err((
+                    f.into(),
+                    format!("[mean, sd] must be finite with mean - 3 sd > 0, got [{a}, {b}]"),
+                ));
+            }
+        }
+        for (f, [a, b]) in [
+            ("cohort.noise_std", self.noise_std),
+            ("cohort.viscous_friction", self.viscous_friction),
+            ("cohort.strap_stiffness_scale", self.strap_stiffness_scale),
+        ] {
+            if !(ok(a) && ok(b) && a <= b) {
+                return Err((
+                    f.into(),
+                    format!("[low, high] must be finite, >= 0 and low <= high, got [{a}, {b}]"),
+                ));
+            }
+        }
+        if self.strap_stiffness_scale[0] <= 0.0 {
+            return Err(("cohort.strap_stiffness_scale".into(), "must be > 0".into()));
+        }
+        Ok(())
+    }
+}
+
+/// One subject-trial: what was drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Trial {
+    /// Subject, from 1.
+    pub subject: usize,
+    /// Trial of that subject, from 1.
+    pub trial: usize,
+    /// Body mass, kg.
+    pub mass_kg: f64,
+    /// Height, m.
+    pub height_m: f64,
+    /// Encoder noise σ, rad.
+    pub noise_std: f64,
+    /// Viscous friction, N·m·s/rad.
+    pub viscous_friction: f64,
+    /// Strap stiffness factor.
+    pub strap_stiffness_scale: f64,
+    /// The trial's sensor seed.
+    pub seed: u64,
+}
+
+/// Draws `subjects` × `trials` from `spec` (seeded: the same spec gives the
+/// same cohort).
+pub fn draw(spec: &CohortSpec, subjects: usize, trials: usize) -> Vec<Trial> {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let normal = |[m, s]: [f64; 2], rng: &mut ChaCha8Rng| {
+        let x: f64 = Normal::new(m, s.max(0.0)).map_or(m, |n| n.sample(rng));
+        x.clamp(m - 3.0 * s, m + 3.0 * s)
+    };
+    let uniform = |[a, b]: [f64; 2], rng: &mut ChaCha8Rng| {
+        if b > a {
+            rng.gen_range(a..b)
+        } else {
+            a
+        }
+    };
+    let mut out = Vec::with_capacity(subjects * trials);
+    for s in 1..=subjects {
+        let mass_kg = normal(spec.mass_kg, &mut rng);
+        let height_m = normal(spec.height_m, &mut rng);
+        for t in 1..=trials {
+            out.push(Trial {
+                subject: s,
+                trial: t,
+                mass_kg,
+                height_m,
+                noise_std: uniform(spec.noise_std, &mut rng),
+                viscous_friction: uniform(spec.viscous_friction, &mut rng),
+                strap_stiffness_scale: uniform(spec.strap_stiffness_scale, &mut rng),
+                // 63 bits, as a TOML integer holds.
+                seed: rng.gen::<u64>() >> 1,
+            });
+        }
+    }
+    out
+}
+
+/// One trial's outcome for both controllers.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrialResult {
+    /// What was drawn.
+    pub trial: Trial,
+    /// RMSE `[hip, knee]` and E for TSC-LADRC.
+    pub tsc_ladrc: Outcome,
+    /// The same for TSC.
+    pub tsc: Outcome,
+}
+
+/// RMSE and effort of one run.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Outcome {
+    /// RMSE hip, rad.
+    pub rmse_hip: f64,
+    /// RMSE knee, rad.
+    pub rmse_knee: f64,
+    /// E, N·m·s.
+    pub energy: f64,
+    /// Whether the run went through without a stop.
+    pub complete: bool,
+}
+
+/// The scenario of one trial: the base with the subject, noise, friction
+/// and straps drawn.
+pub fn trial_scenario(base: &Scenario, t: &Trial) -> Scenario {
+    let mut sc = base.clone();
+    let mut human = sc.human.unwrap_or_default();
+    human.mass_kg = t.mass_kg;
+    human.height_m = t.height_m;
+    human.strap_stiffness *= t.strap_stiffness_scale;
+    human.strap_rotational_stiffness *= t.strap_stiffness_scale;
+    sc.human = Some(human);
+    sc.sensors.noise_std = [t.noise_std; 2];
+    sc.sensors.seed = t.seed;
+    sc.plant.friction.viscous = [t.viscous_friction; 2];
+    sc
+}
+
+/// Runs every trial (both controllers, identical plants) on `jobs` threads.
+pub fn run_trials(
+    base: &Scenario,
+    model: &ExoModel,
+    trials: &[Trial],
+    jobs: usize,
+) -> Result<Vec<TrialResult>, Error> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let (_, reference) = base.load_reference(None)?;
+    let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
+    let out: Vec<Result<TrialResult, Error>> = pool.install(|| {
+        trials
+            .par_iter()
+            .map(|t| {
+                let sc = trial_scenario(base, t);
+                let runs = run_scenario(&sc, model, &reference, &kinds)?;
+                let o = |i: usize| Outcome {
+                    rmse_hip: runs[i].metrics.joints[0].rmse,
+                    rmse_knee: runs[i].metrics.joints[1].rmse,
+                    energy: runs[i].metrics.energy,
+                    complete: runs[i].stop.is_none(),
+                };
+                Ok(TrialResult {
+                    trial: *t,
+                    tsc_ladrc: o(0),
+                    tsc: o(1),
+                })
+            })
+            .collect()
+    });
+    out.into_iter().collect()
+}
+
+/// The paper's experiment figures (Figs. 6-7): mean ± SE.
+pub const PAPER: [(&str, [f64; 2], [f64; 2]); 3] = [
+    ("RMSE hip (rad)", [0.0086, 0.0007], [0.0173, 0.0017]),
+    ("RMSE knee (rad)", [0.0179, 0.0005], [0.0286, 0.0035]),
+    ("E (N·m·s)", [1414.62, f64::NAN], [2081.00, f64::NAN]),
+];
+
+/// One metric of the study: both controllers, the reduction, the test,
+/// the paper, and whether its claim holds here.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricRow {
+    /// `RMSE hip (rad)`, …
+    pub metric: &'static str,
+    /// TSC-LADRC, mean ± SE over all subject-trials.
+    pub tsc_ladrc: MeanSe,
+    /// TSC.
+    pub tsc: MeanSe,
+    /// (TSC − TSC-LADRC) / TSC, %.
+    pub reduction_percent: f64,
+    /// Paired t-test TSC-LADRC − TSC over the subject-trial pairs.
+    pub test: Option<PairedT>,
+    /// The paper's TSC-LADRC mean.
+    pub paper_tsc_ladrc: f64,
+    /// The paper's TSC mean.
+    pub paper_tsc: f64,
+    /// The paper's reduction, %.
+    pub paper_reduction_percent: f64,
+    /// Subject-trials in which both runs completed: the statistics cover
+    /// these pairs only.
+    pub pairs: usize,
+    /// The paper's claim (TSC-LADRC lower, significantly) holds here:
+    /// at least half the pairs complete (and 2), TSC-LADRC's mean lower
+    /// and p < 0.05.
+    pub holds: bool,
+}
+
+/// The study's summary, as `experiment.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct StudySummary {
+    /// Subjects.
+    pub subjects: usize,
+    /// Trials per subject.
+    pub trials: usize,
+    /// The cohort spec used.
+    pub cohort: CohortSpec,
+    /// Subject-trials with a run that stopped early (either controller).
+    pub stopped_runs: usize,
+    /// Of those, TSC-LADRC's stops.
+    pub stopped_tsc_ladrc: usize,
+    /// TSC's.
+    pub stopped_tsc: usize,
+    /// One row per metric.
+    pub metrics: Vec<MetricRow>,
+}
+
+/// The statistics of `results`.
+pub fn summarize(
+    spec: &CohortSpec,
+    subjects: usize,
+    trials: usize,
+    results: &[TrialResult],
+) -> StudySummary {
+    // Only pairs in which both runs went the whole way: a stopped run's
+    // RMSE and E cover a shorter run and compare with nothing.
+    let complete: Vec<&TrialResult> = results
+        .iter()
+        .filter(|r| r.tsc_ladrc.complete && r.tsc.complete)
+        .collect();
+    let pairs = complete.len();
+    let pick = |f: &dyn Fn(&Outcome) -> f64, ladrc: bool| -> Vec<f64> {
+        complete
+            .iter()
+            .map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
+            .collect()
+    };
+    let metric: [&dyn Fn(&Outcome) -> f64; 3] = [&|o| o.rmse_hip, &|o| o.rmse_knee, &|o| o.energy];
+    let metrics = (0..3)
+        .map(|i| {
+            let (a, b) = (pick(metric[i], true), pick(metric[i], false));
+            let (ma, mb) = (mean_se(&a), mean_se(&b));
+            let test = paired_t(&a, &b);
+            let (name, pa, pb) = PAPER[i];
+            MetricRow {
+                metric: name,
+                tsc_ladrc: ma,
+                tsc: mb,
+                reduction_percent: 100.0 * (mb.mean - ma.mean) / mb.mean,
+                test,
+                paper_tsc_ladrc: pa[0],
+                paper_tsc: pb[0],
+                paper_reduction_percent: 100.0 * (pb[0] - pa[0]) / pb[0],
+                pairs,
+                holds: 2 * pairs >= results.len()
+                    && pairs >= 2
+                    && ma.mean < mb.mean
+                    && test.is_some_and(|t| t.p < 0.05),
+            }
+        })
+        .collect();
+    StudySummary {
+        subjects,
+        trials,
+        cohort: *spec,
+        stopped_runs: results
+            .iter()
+            .filter(|r| !(r.tsc_ladrc.complete && r.tsc.complete))
+            .count(),
+        stopped_tsc_ladrc: results.iter().filter(|r| !r.tsc_ladrc.complete).count(),
+        stopped_tsc: results.iter().filter(|r| !r.tsc.complete).count(),
+        metrics,
+    }
+}
+
+/// The console table of a study.
+pub fn table(s: &StudySummary) -> String {
+    let mut out = format!(
+        "{:<16} {:>22} {:>22} {:>9} {:>9} {:>10} {:>22} {:>6}\n",
+        "metric",
+        "TSC-LADRC mean ± SE",
+        "TSC mean ± SE",
+        "reduct.",
+        "t",
+        "p",
+        "paper LADRC / TSC",
+        "holds"
+    );
+    for m in &s.metrics {
+        let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
+        out += &format!(
+            "{:<16} {:>22} {:>22} {:>8.1}% {:>9.2} {:>10.2e} {:>22} {:>6}\n",
+            m.metric,
+            format!("{:.5} ± {:.5}", m.tsc_ladrc.mean, m.tsc_ladrc.se),
+            format!("{:.5} ± {:.5}", m.tsc.mean, m.tsc.se),
+            m.reduction_percent,
+            t,
+            p,
+            format!("{} / {}", m.paper_tsc_ladrc, m.paper_tsc),
+            if m.holds { "yes" } else { "no" }
+        );
+    }
+    out
+}
+
+/// `experiment.csv`: one row per subject-trial.
+pub fn csv(results: &[TrialResult]) -> String {
+    let mut s = String::from("subject,trial,mass_kg,height_m,noise_std,viscous_friction,strap_stiffness_scale,seed,ladrc_rmse_hip,ladrc_rmse_knee,ladrc_energy,ladrc_complete,tsc_rmse_hip,tsc_rmse_knee,tsc_energy,tsc_complete\n");
+    for r in results {
+        let t = &r.trial;
+        let (a, b) = (&r.tsc_ladrc, &r.tsc);
+        s += &format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            t.subject,
+            t.trial,
+            t.mass_kg,
+            t.height_m,
+            t.noise_std,
+            t.viscous_friction,
+            t.strap_stiffness_scale,
+            t.seed,
+            a.rmse_hip,
+            a.rmse_knee,
+            a.energy,
+            a.complete,
+            b.rmse_hip,
+            b.rmse_knee,
+            b.energy,
+            b.complete
+        );
+    }
+    s
+}

@@ -1,0 +1,109 @@
+//! The plots of a sweep: each metric against each numeric swept key, and
+//! the error curves of the runs overlaid.
+
+use std::path::Path;
+
+use super::param::{number, show, Param};
+use super::sweep::PointResult;
+use crate::error::Error;
+use crate::plot::{lines_png, Panel};
+
+/// x and (RMSE hip, RMSE knee, max |e| hip, max |e| knee).
+type MetricPoint = (f64, [f64; 4]);
+
+/// Sweeps with more runs than this get no overlay of error curves.
+pub const MAX_OVERLAY: usize = 64;
+
+/// Writes `sweep-<key>.png` for each numeric key and `sweep-errors.png`;
+/// returns the file names.
+pub fn sweep_plots(
+    dir: &Path,
+    params: &[Param],
+    results: &[PointResult],
+) -> Result<Vec<String>, Error> {
+    let out = |p: &Path, e: String| Error::Output {
+        path: p.display().to_string(),
+        error: std::io::Error::other(e),
+    };
+    let mut written = Vec::new();
+    for (pi, p) in params.iter().enumerate() {
+        if !p.values.iter().all(|v| number(v).is_some()) {
+            continue;
+        }
+        // One series per controller and combination of the other keys.
+        let mut series: Vec<(String, Vec<MetricPoint>)> = Vec::new();
+        for r in results {
+            let x = number(&r.point.values[pi].1).unwrap_or(0.0);
+            let others: Vec<String> = r
+                .point
+                .values
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != pi)
+                .map(|(_, (k, v))| format!("{k}={}", show(v)))
+                .collect();
+            for run in &r.runs {
+                let name = std::iter::once(run.controller.name().to_string())
+                    .chain(others.iter().cloned())
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let j = &run.metrics.joints;
+                let y = [j[0].rmse, j[1].rmse, j[0].max_abs_error, j[1].max_abs_error];
+                match series.iter_mut().find(|(n, _)| *n == name) {
+                    Some((_, pts)) => pts.push((x, y)),
+                    None => series.push((name, vec![(x, y)])),
+                }
+            }
+        }
+        let titles = ["RMSE hip", "RMSE knee", "max |e| hip", "max |e| knee"];
+        let panels: Vec<Panel> = (0..4)
+            .map(|m| Panel {
+                title: titles[m].to_string(),
+                x_label: p.key.clone(),
+                y_label: "rad".into(),
+                series: series
+                    .iter()
+                    .map(|(n, pts)| (n.clone(), pts.iter().map(|(x, y)| (*x, y[m])).collect()))
+                    .collect(),
+                markers: true,
+            })
+            .collect();
+        let file = format!("sweep-{}.png", p.key.replace(['.', '[', ']'], "_"));
+        let path = dir.join(&file);
+        lines_png(&path, &format!("Sweep over {}", p.key), &panels, 2)
+            .map_err(|e| out(&path, e))?;
+        written.push(file);
+    }
+    let runs: usize = results.iter().map(|r| r.runs.len()).sum();
+    if runs <= MAX_OVERLAY {
+        let panels: Vec<Panel> = (0..2)
+            .map(|j| Panel {
+                title: format!("tracking error {}", ["hip", "knee"][j]),
+                x_label: "t [s]".into(),
+                y_label: "e [rad]".into(),
+                series: results
+                    .iter()
+                    .flat_map(|r| {
+                        r.runs.iter().map(move |run| {
+                            let tr = &run.trace;
+                            (
+                                if runs <= 8 {
+                                    format!("{} {}", run.controller.name(), r.point.label())
+                                } else {
+                                    String::new()
+                                },
+                                tr.t.iter().zip(&tr.e).map(|(t, e)| (*t, e[j])).collect(),
+                            )
+                        })
+                    })
+                    .collect(),
+                markers: false,
+            })
+            .collect();
+        let path = dir.join("sweep-errors.png");
+        lines_png(&path, "Error curves of the sweep's runs", &panels, 1)
+            .map_err(|e| out(&path, e))?;
+        written.push("sweep-errors.png".into());
+    }
+    Ok(written)
+}

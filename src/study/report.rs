@@ -1,0 +1,551 @@
+//! `testbed report`: the paper's simulation (loads I-III, both plants), the
+//! ωo sweep of Fig. 5 and the experiment study, with every quantitative
+//! claim of the paper beside the testbed's figure, in `report.md`.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::cohort::{self, StudySummary};
+use super::param::Param;
+use super::sweep::{self, PointResult};
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{run_scenario, RunResult};
+use crate::model::ExoModel;
+use crate::plot::{bars_png, lines_png, BarGroup, Panel};
+use crate::scenario::{PlantKind, Scenario};
+
+/// The shipped scenarios the report runs, embedded.
+pub const PAPER_SIM: [(&str, &str); 3] = [
+    ("I", include_str!("../../scenarios/paper-sim-load-I.toml")),
+    ("II", include_str!("../../scenarios/paper-sim-load-II.toml")),
+    (
+        "III",
+        include_str!("../../scenarios/paper-sim-load-III.toml"),
+    ),
+];
+/// The experiment study's scenario, embedded.
+pub const STUDY_EXPERIMENT: &str = include_str!("../../scenarios/study-experiment.toml");
+
+/// How big a report.
+#[derive(Debug, Clone, Copy)]
+pub struct Size {
+    /// Seconds of each simulation (the paper: 30).
+    pub duration: Option<f64>,
+    /// The ωo values of the sweep.
+    pub omega_o: &'static str,
+    /// Subjects and trials of the experiment study.
+    pub subjects: usize,
+    /// Trials per subject.
+    pub trials: usize,
+}
+
+impl Size {
+    /// The paper's size: 30 s runs, ωo 10…60 in steps of 10, 6 × 5 trials.
+    pub const FULL: Size = Size {
+        duration: None,
+        omega_o: "10:60:10",
+        subjects: 6,
+        trials: 5,
+    };
+    /// `--quick`: 10 s runs, ωo 10, 35, 60, 2 × 2 trials.
+    pub const QUICK: Size = Size {
+        duration: Some(10.0),
+        omega_o: "10:60:25",
+        subjects: 2,
+        trials: 2,
+    };
+}
+
+/// holds / does not hold / not comparable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// The testbed's figure agrees with the claim.
+    Holds,
+    /// It does not.
+    DoesNotHold,
+    /// The testbed cannot measure what the claim is about.
+    NotComparable,
+}
+
+impl Verdict {
+    fn of(ok: bool) -> Self {
+        if ok {
+            Verdict::Holds
+        } else {
+            Verdict::DoesNotHold
+        }
+    }
+
+    /// As written in the table.
+    pub fn text(self) -> &'static str {
+        match self {
+            Verdict::Holds => "holds",
+            Verdict::DoesNotHold => "does not hold",
+            Verdict::NotComparable => "not comparable",
+        }
+    }
+}
+
+/// One row of the claim table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Claim {
+    /// Where in the paper.
+    pub source: &'static str,
+    /// The claim, in short.
+    pub claim: &'static str,
+    /// The paper's figure.
+    pub paper: String,
+    /// The testbed's.
+    pub testbed: String,
+    /// Verdict.
+    pub verdict: Verdict,
+    /// One line of why.
+    pub why: String,
+}
+
+/// Everything the report ran, and its claims.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// The claims.
+    pub claims: Vec<Claim>,
+    /// report.md.
+    pub markdown: String,
+}
+
+fn scenario(text: &str, name: &str, plant: PlantKind, size: &Size) -> Result<Scenario, Error> {
+    let mut sc = Scenario::from_toml(text, &format!("embedded:scenarios/{name}.toml"), None, name)?;
+    sc.plant.kind = plant;
+    sc.time.duration = size.duration;
+    Ok(sc)
+}
+
+type SimRuns = Vec<(PlantKind, &'static str, Vec<RunResult>)>;
+
+/// Runs the report at `size` on `jobs` threads; writes `DIR/report.md` and
+/// its plots.
+pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<Report, Error> {
+    let out = |p: &Path, e: std::io::Error| Error::Output {
+        path: p.display().to_string(),
+        error: e,
+    };
+    std::fs::create_dir_all(dir).map_err(|e| out(dir, e))?;
+    let plants = [PlantKind::Analytic, PlantKind::Rapier];
+    let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
+    // 1. The paper's simulation.
+    let mut jobs_list = Vec::new();
+    for plant in plants {
+        for (load, text) in PAPER_SIM {
+            jobs_list.push((
+                plant,
+                load,
+                scenario(text, &format!("paper-sim-load-{load}"), plant, size)?,
+            ));
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let sims: Result<SimRuns, Error> = pool.install(|| {
+        jobs_list
+            .into_par_iter()
+            .map(|(plant, load, sc)| {
+                let (_, reference) = sc.load_reference(None)?;
+                Ok((plant, load, run_scenario(&sc, model, &reference, &kinds)?))
+            })
+            .collect()
+    });
+    let sims = sims?;
+    // 2. Fig. 5: ωo at load I, on both plants.
+    let param: Param = format!("tsc_ladrc.omega_o={}", size.omega_o)
+        .parse()
+        .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
+    let mut sweeps: Vec<(PlantKind, Vec<PointResult>)> = Vec::new();
+    for plant in plants {
+        let base = scenario(PAPER_SIM[0].1, "paper-sim-load-I", plant, size)?;
+        let points = sweep::points(&base, std::slice::from_ref(&param))?;
+        sweeps.push((
+            plant,
+            sweep::run_points(points, model, &[ControllerKind::TscLadrc], jobs, 0)?,
+        ));
+    }
+    // 3. The experiment.
+    let mut exp = Scenario::from_toml(
+        STUDY_EXPERIMENT,
+        "embedded:scenarios/study-experiment.toml",
+        None,
+        "study-experiment",
+    )?;
+    exp.time.duration = size.duration;
+    let trials = cohort::draw(&exp.cohort, size.subjects, size.trials);
+    let results = cohort::run_trials(&exp, model, &trials, jobs)?;
+    let study = cohort::summarize(&exp.cohort, size.subjects, size.trials, &results);
+
+    // Plots.
+    let sweep_png = dir.join("omega-o-sweep.png");
+    let mut panels = Vec::new();
+    for (j, joint) in ["hip", "knee"].iter().enumerate() {
+        for (what, f) in [
+            (
+                "RMSE",
+                &(|r: &RunResult, j: usize| r.metrics.joints[j].rmse)
+                    as &dyn Fn(&RunResult, usize) -> f64,
+            ),
+            ("max |e|", &|r: &RunResult, j: usize| {
+                r.metrics.joints[j].max_abs_error
+            }),
+        ] {
+            panels.push(Panel {
+                title: format!("{what} {joint}, TSC-LADRC, load I"),
+                x_label: "ωo [rad/s]".into(),
+                y_label: format!("{what} [rad]"),
+                series: sweeps
+                    .iter()
+                    .map(|(plant, pts)| {
+                        (
+                            plant.name().to_string(),
+                            pts.iter()
+                                .map(|p| {
+                                    (
+                                        super::param::number(&p.point.values[0].1).unwrap_or(0.0),
+                                        f(&p.runs[0], j),
+                                    )
+                                })
+                                .collect(),
+                        )
+                    })
+                    .collect(),
+                markers: true,
+            });
+        }
+    }
+    lines_png(
+        &sweep_png,
+        "Fig. 5: TSC-LADRC error against observer bandwidth ωo",
+        &panels,
+        2,
+    )
+    .map_err(|e| out(&sweep_png, std::io::Error::other(e)))?;
+    let bars = dir.join("experiment-bars.png");
+    experiment_bars(&bars, &study).map_err(|e| out(&bars, std::io::Error::other(e)))?;
+    let claims = claims(&sims, &sweeps, &study);
+    let markdown = markdown(size, &claims, &sims, &sweeps, &study);
+    let md = dir.join("report.md");
+    std::fs::write(&md, &markdown).map_err(|e| out(&md, e))?;
+    std::fs::write(dir.join("experiment.csv"), cohort::csv(&results)).map_err(|e| out(dir, e))?;
+    Ok(Report { claims, markdown })
+}
+
+/// The Fig. 7-like bars of a study: RMSE hip, RMSE knee, E, both
+/// controllers, ± SE.
+pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
+    let groups: Vec<BarGroup> = s
+        .metrics
+        .iter()
+        .map(|m| BarGroup {
+            title: m.metric.to_string(),
+            bars: vec![
+                ("TSC-LADRC".into(), m.tsc_ladrc.mean, m.tsc_ladrc.se),
+                ("TSC".into(), m.tsc.mean, m.tsc.se),
+            ],
+        })
+        .collect();
+    bars_png(
+        path,
+        &format!(
+            "Experiment study: {} subjects x {} trials, mean ± SE",
+            s.subjects, s.trials
+        ),
+        &groups,
+    )
+}
+
+fn find<'a>(sims: &'a SimRuns, plant: PlantKind, load: &str) -> &'a [RunResult] {
+    sims.iter()
+        .find(|(p, l, _)| *p == plant && *l == load)
+        .map_or(&[], |(_, _, r)| r.as_slice())
+}
+
+/// Every quantitative claim of the paper, judged on the testbed's runs.
+pub fn claims(
+    sims: &SimRuns,
+    sweeps: &[(PlantKind, Vec<PointResult>)],
+    study: &StudySummary,
+) -> Vec<Claim> {
+    let mut out = Vec::new();
+    let loads = ["I", "II", "III"];
+    for plant in [PlantKind::Analytic, PlantKind::Rapier] {
+        let p = plant.name();
+        // TSC-LADRC bounds.
+        for (j, joint, bound) in [(0, "hip", 0.02), (1, "knee", 0.04)] {
+            let settled: Vec<f64> = loads
+                .iter()
+                .map(|l| find(sims, plant, l)[0].metrics.joints[j].max_abs_error_settled)
+                .collect();
+            let whole: Vec<f64> = loads
+                .iter()
+                .map(|l| find(sims, plant, l)[0].metrics.joints[j].max_abs_error)
+                .collect();
+            let worst = settled.iter().copied().fold(0.0, f64::max);
+            let worst_all = whole.iter().copied().fold(0.0, f64::max);
+            out.push(Claim {
+                source: "Simulation, Fig. 4",
+                claim: if j == 0 { "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III" } else { "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III" },
+                paper: format!("< {bound} rad"),
+                testbed: format!("{p}: max |e| after 0.5 s {worst:.4} rad (I/II/III {:.4}/{:.4}/{:.4}); over the whole run {worst_all:.4}", settled[0], settled[1], settled[2]),
+                verdict: Verdict::of(worst < bound),
+                why: if worst < bound && worst_all >= bound {
+                    format!("below the bound after the observer's start-up; the first 0.5 s reach {worst_all:.3} rad (\"almost\")")
+                } else if worst < bound {
+                    "below the bound over the whole run".into()
+                } else {
+                    format!("the {joint} exceeds {bound} rad after the start-up")
+                },
+            });
+            let _ = joint;
+        }
+        // TSC degrades with load.
+        let tsc_rmse: Vec<[f64; 2]> = loads
+            .iter()
+            .map(|l| {
+                let m = &find(sims, plant, l)[1].metrics;
+                [m.joints[0].rmse, m.joints[1].rmse]
+            })
+            .collect();
+        let rising =
+            (0..2).all(|j| tsc_rmse[0][j] < tsc_rmse[1][j] && tsc_rmse[1][j] < tsc_rmse[2][j]);
+        out.push(Claim {
+            source: "Simulation, Fig. 3",
+            claim: "TSC's errors grow with the load",
+            paper: "increase significantly from I to III".into(),
+            testbed: format!(
+                "{p}: TSC RMSE hip {:.4}/{:.4}/{:.4}, knee {:.4}/{:.4}/{:.4} rad",
+                tsc_rmse[0][0],
+                tsc_rmse[1][0],
+                tsc_rmse[2][0],
+                tsc_rmse[0][1],
+                tsc_rmse[1][1],
+                tsc_rmse[2][1]
+            ),
+            verdict: Verdict::of(rising),
+            why: if rising {
+                "monotone in the load on both joints".into()
+            } else {
+                "not monotone in the load".into()
+            },
+        });
+        let m3 = &find(sims, plant, "III")[1].metrics;
+        let (h, k) = (m3.joints[0].max_abs_error, m3.joints[1].max_abs_error);
+        out.push(Claim {
+            source: "Simulation, Fig. 3",
+            claim: "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load",
+            paper: "> 0.05 / > 0.1 rad".into(),
+            testbed: format!("{p}: {h:.4} / {k:.4} rad at load III"),
+            verdict: Verdict::of(h > 0.05 && k > 0.1),
+            why: "max |e| of TSC at load III".into(),
+        });
+        let better = loads.iter().all(|l| {
+            let r = find(sims, plant, l);
+            (0..2).all(|j| r[0].metrics.joints[j].rmse < r[1].metrics.joints[j].rmse)
+        });
+        out.push(Claim {
+            source: "Simulation, Figs. 3-4",
+            claim: "TSC-LADRC tracks more accurately than TSC under every load",
+            paper: "smaller errors, loads I-III".into(),
+            testbed: format!(
+                "{p}: RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
+                loads
+                    .iter()
+                    .map(|l| {
+                        let r = find(sims, plant, l);
+                        format!(
+                            "{:.2}",
+                            r[0].metrics.joints[0].rmse / r[1].metrics.joints[0].rmse
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join("/"),
+                loads
+                    .iter()
+                    .map(|l| {
+                        let r = find(sims, plant, l);
+                        format!(
+                            "{:.2}",
+                            r[0].metrics.joints[1].rmse / r[1].metrics.joints[1].rmse
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join("/")
+            ),
+            verdict: Verdict::of(better),
+            why: "RMSE, both joints, loads I/II/III".into(),
+        });
+    }
+    for (plant, pts) in sweeps {
+        let rmse: Vec<[f64; 2]> = pts
+            .iter()
+            .map(|p| {
+                [
+                    p.runs[0].metrics.joints[0].rmse,
+                    p.runs[0].metrics.joints[1].rmse,
+                ]
+            })
+            .collect();
+        let falling = rmse
+            .windows(2)
+            .all(|w| w[1][0] < w[0][0] && w[1][1] < w[0][1]);
+        let xs: Vec<String> = pts
+            .iter()
+            .map(|p| super::param::show(&p.point.values[0].1))
+            .collect();
+        out.push(Claim {
+            source: "Simulation, Fig. 5",
+            claim: "the larger ωo, the smaller the tracking errors (load I)",
+            paper: "errors fall as ωo grows (10-60)".into(),
+            testbed: format!(
+                "{}: RMSE hip {} / knee {} rad at ωo {}",
+                plant.name(),
+                rmse.iter()
+                    .map(|r| format!("{:.4}", r[0]))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                rmse.iter()
+                    .map(|r| format!("{:.4}", r[1]))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                xs.join(", ")
+            ),
+            verdict: Verdict::of(falling),
+            why: if falling {
+                "RMSE falls at every step, both joints (ωc held at 20)".into()
+            } else {
+                "RMSE does not fall at every step (ωc held at 20)".into()
+            },
+        });
+    }
+    out.push(Claim {
+        source: "Simulation, Fig. 5",
+        claim: "at ωo = 70 the observer adds high-frequency noise",
+        paper: "noisier trajectories at 70".into(),
+        testbed: "not measured".into(),
+        verdict: Verdict::NotComparable,
+        why: "a judgement of smoothness in a plot; no figure to compare".into(),
+    });
+    for m in &study.metrics {
+        let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
+        out.push(Claim {
+            source: "Experiment, Figs. 6-7",
+            claim: match m.metric {
+                "RMSE hip (rad)" => "TSC-LADRC lowers the hip RMSE (significant)",
+                "RMSE knee (rad)" => "TSC-LADRC lowers the knee RMSE (significant)",
+                _ => "TSC-LADRC uses less energy E (significant)",
+            },
+            paper: format!("{} vs {} ({:.1} % lower)", m.paper_tsc_ladrc, m.paper_tsc, m.paper_reduction_percent),
+            testbed: format!(
+                "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
+                m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
+            ),
+            verdict: Verdict::of(m.holds),
+            why: if 2 * m.pairs < study.subjects * study.trials {
+                format!(
+                    "only {} of {} subject-trials complete for both (safety stops: TSC-LADRC {}, TSC {}); Table 1's gains were tuned on the paper's rig, not this plant",
+                    m.pairs, study.subjects * study.trials, study.stopped_tsc_ladrc, study.stopped_tsc
+                )
+            } else {
+                format!("{} complete pairs; virtual cohort on the rapier plant with Table 1's gains, tuned on the paper's rig, not this plant", m.pairs)
+            },
+        });
+    }
+    out
+}
+
+fn markdown(
+    size: &Size,
+    claims: &[Claim],
+    sims: &SimRuns,
+    sweeps: &[(PlantKind, Vec<PointResult>)],
+    study: &StudySummary,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# exo-testbed reproduction report\n");
+    let _ = writeln!(
+        s,
+        "Peng, Zhou & Song (2022), Front. Neurobot. 16:1053360, against this testbed. Size: {} runs, ωo {}, experiment {} subjects x {} trials{}.\n",
+        size.duration.map_or("30 s".to_string(), |d| format!("{d} s")),
+        size.omega_o,
+        size.subjects,
+        size.trials,
+        if size.duration.is_some() { " (`--quick`: a reduced size; the figures are not the paper-size ones)" } else { "" }
+    );
+    let _ = writeln!(s, "## Claims\n");
+    let _ = writeln!(s, "| # | where | claim | paper | testbed | verdict | why |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    // A cell's own '|' (as in |e|) would end the cell.
+    let cell = |t: &str| t.replace('|', "\\|");
+    for (i, c) in claims.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | **{}** | {} |",
+            i + 1,
+            cell(c.source),
+            cell(c.claim),
+            cell(&c.paper),
+            cell(&c.testbed),
+            c.verdict.text(),
+            cell(&c.why)
+        );
+    }
+    let _ = writeln!(s, "\n## Simulation (paper-sim-load-I/II/III)\n");
+    let _ = writeln!(s, "| plant | load | controller | RMSE hip / knee (rad) | max \\|e\\| hip / knee | settled hip / knee | E (N·m·s) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for (plant, load, runs) in sims {
+        for r in runs {
+            let (h, k) = (&r.metrics.joints[0], &r.metrics.joints[1]);
+            let _ = writeln!(
+                s,
+                "| {} | {load} | {} | {:.5} / {:.5} | {:.4} / {:.4} | {:.4} / {:.4} | {:.1} |",
+                plant.name(),
+                r.controller.name(),
+                h.rmse,
+                k.rmse,
+                h.max_abs_error,
+                k.max_abs_error,
+                h.max_abs_error_settled,
+                k.max_abs_error_settled,
+                r.metrics.energy
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n## Fig. 5: ωo sweep, load I, TSC-LADRC\n\n![omega-o sweep](omega-o-sweep.png)\n"
+    );
+    let _ = writeln!(
+        s,
+        "| plant | ωo | RMSE hip / knee (rad) | max \\|e\\| hip / knee |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|");
+    for (plant, pts) in sweeps {
+        for p in pts {
+            let m = &p.runs[0].metrics;
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.5} / {:.5} | {:.4} / {:.4} |",
+                plant.name(),
+                super::param::show(&p.point.values[0].1),
+                m.joints[0].rmse,
+                m.joints[1].rmse,
+                m.joints[0].max_abs_error,
+                m.joints[1].max_abs_error
+            );
+        }
+    }
+    let _ = writeln!(s, "\n## Experiment study (virtual cohort)\n\n![experiment bars](experiment-bars.png)\n\n```\n{}```\n", cohort::table(study));
+    let _ = writeln!(s, "{} of {} subject-trials had a run that stopped early (TSC-LADRC {}, TSC {}); the statistics cover the pairs in which both completed. Per-trial figures: `experiment.csv`.", study.stopped_runs, study.subjects * study.trials, study.stopped_tsc_ladrc, study.stopped_tsc);
+    s
+}

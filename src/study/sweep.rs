@@ -1,0 +1,294 @@
+//! `testbed sweep`: the cartesian product of `--param`s, each point a
+//! scenario validated as a file is, run on all cores; `sweep.csv`, shards
+//! and their merge.
+
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+use super::param::{apply, show, Param};
+use crate::control::ControllerKind;
+use crate::error::Error;
+use crate::experiment::{run_scenario_with_poses, RunResult};
+use crate::model::ExoModel;
+use crate::scenario::Scenario;
+
+/// One point of a sweep: its index, its settings and its scenario.
+#[derive(Debug, Clone)]
+pub struct Point {
+    /// Position in the full sweep (0-based), the row order of `sweep.csv`.
+    pub index: usize,
+    /// `(key, value)` of every swept key.
+    pub values: Vec<(String, toml::Value)>,
+    /// The scenario with them set, and its own seed.
+    pub scenario: Scenario,
+}
+
+impl Point {
+    /// `key=value, ...`.
+    pub fn label(&self) -> String {
+        self.values
+            .iter()
+            .map(|(k, v)| format!("{k}={}", show(v)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// A 64-bit mix (splitmix64's finaliser).
+fn mix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of a point: the scenario's seed mixed with the point's label
+/// (FNV-1a), so it depends on what the point is, not on where or in which
+/// order it runs. 63 bits: a TOML integer (a recording stores the
+/// scenario as TOML) is signed.
+pub fn point_seed(base: u64, label: &str) -> u64 {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in label.bytes() {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
+    }
+    mix(base ^ h) >> 1
+}
+
+/// Every point of the sweep, first `--param` slowest; each validated (a
+/// bad key or value: an error naming it, before anything runs).
+pub fn points(base: &Scenario, params: &[Param]) -> Result<Vec<Point>, Error> {
+    let total: usize = params.iter().map(|p| p.values.len()).product();
+    if total > 100_000 {
+        return Err(Error::Usage(format!("{total} points: at most 100000")));
+    }
+    let seeded = params.iter().any(|p| p.key == "sensors.seed");
+    let mut out = Vec::with_capacity(total);
+    for index in 0..total {
+        let mut rest = index;
+        let mut values = Vec::with_capacity(params.len());
+        for p in params.iter().rev() {
+            values.push((p.key.clone(), p.values[rest % p.values.len()].clone()));
+            rest /= p.values.len();
+        }
+        values.reverse();
+        let settings: Vec<(&str, &toml::Value)> =
+            values.iter().map(|(k, v)| (k.as_str(), v)).collect();
+        let label = values
+            .iter()
+            .map(|(k, v)| format!("{k}={}", show(v)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut scenario = apply(base, &settings, &format!("--param {label}"))?;
+        if !seeded {
+            scenario.sensors.seed = point_seed(base.sensors.seed, &label);
+        }
+        scenario.check_plant()?;
+        out.push(Point {
+            index,
+            values,
+            scenario,
+        });
+    }
+    Ok(out)
+}
+
+/// `--shard K/N`: `(K, N)`, 0 ≤ K < N.
+pub fn parse_shard(text: &str) -> Result<(usize, usize), Error> {
+    let bad = || {
+        Error::Usage(format!(
+            "--shard {text}: expected K/N with 0 <= K < N (K from 0, as a Slurm array index)"
+        ))
+    };
+    let (k, n) = text.split_once('/').ok_or_else(bad)?;
+    let (k, n): (usize, usize) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if n == 0 || k >= n {
+        return Err(bad());
+    }
+    Ok((k, n))
+}
+
+/// One point's runs.
+#[derive(Debug, Clone)]
+pub struct PointResult {
+    /// The point.
+    pub point: Point,
+    /// One run per controller, in order.
+    pub runs: Vec<RunResult>,
+}
+
+/// Runs `points` (each with `controllers`) on `jobs` threads (0: all
+/// cores), reporting progress on stderr (a bar on a terminal, else a line
+/// per point), with body poses every `pose_every`-th sample for
+/// recordings (0: none). The results come back in the points' order,
+/// whatever ran where.
+pub fn run_points(
+    points: Vec<Point>,
+    model: &ExoModel,
+    controllers: &[ControllerKind],
+    jobs: usize,
+    pose_every: usize,
+) -> Result<Vec<PointResult>, Error> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let n = points.len();
+    let done = AtomicUsize::new(0);
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let b = indicatif::ProgressBar::new(n as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "sweep {bar:40} {pos}/{len} points, {elapsed} elapsed, ~{eta} left",
+        ) {
+            b.set_style(style);
+        }
+        b
+    });
+    let results: Vec<Result<PointResult, Error>> = pool.install(|| {
+        points
+            .into_par_iter()
+            .map(|point| {
+                let sc = &point.scenario;
+                let (_, reference) = sc.load_reference(None)?;
+                let runs = run_scenario_with_poses(sc, model, &reference, controllers, pose_every)?;
+                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+                match &bar {
+                    Some(b) => b.inc(1),
+                    None => eprintln!("sweep: {k}/{n} points done ({})", point.label()),
+                }
+                Ok(PointResult { point, runs })
+            })
+            .collect()
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    results.into_iter().collect()
+}
+
+/// The header of `sweep.csv` for these swept keys.
+pub fn csv_header(keys: &[&str]) -> String {
+    let mut s = String::from("point,seed");
+    for k in keys {
+        s.push(',');
+        s.push_str(k);
+    }
+    s.push_str(",controller,rmse_hip,rmse_knee,max_abs_error_hip,max_abs_error_knee,max_abs_error_settled_hip,max_abs_error_settled_knee,energy_hip,energy_knee,energy,complete,stop\n");
+    s
+}
+
+/// The rows of `sweep.csv` for `results`: one per (point, controller).
+/// Numbers in Rust's shortest round-trip form: the same runs give the same
+/// bytes.
+pub fn csv_rows(results: &[PointResult]) -> String {
+    let mut s = String::new();
+    for r in results {
+        for run in &r.runs {
+            let m = &run.metrics;
+            let (h, k) = (&m.joints[0], &m.joints[1]);
+            let _ = write!(s, "{},{}", r.point.index, r.point.scenario.sensors.seed);
+            for (_, v) in &r.point.values {
+                let _ = write!(s, ",{}", show(v));
+            }
+            let _ = writeln!(
+                s,
+                ",{},{},{},{},{},{},{},{},{},{},{},{}",
+                run.controller.name(),
+                h.rmse,
+                k.rmse,
+                h.max_abs_error,
+                k.max_abs_error,
+                h.max_abs_error_settled,
+                k.max_abs_error_settled,
+                m.energy_per_joint[0],
+                m.energy_per_joint[1],
+                m.energy,
+                run.stop.is_none(),
+                run.stop.as_ref().map_or("", |s| s.reason())
+            );
+        }
+    }
+    s
+}
+
+/// Joins shard files (`sweep.K-of-N.csv`, each with its `(K, N)` from the
+/// file name and its text) into the bytes the unsharded sweep writes:
+/// the same header in every shard, every K of one N present once, every
+/// point index once and none missing.
+pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
+    let bad = |m: String| Error::Usage(format!("merge: {m}"));
+    if shards.is_empty() {
+        return Err(bad("no shard files".into()));
+    }
+    let mut header: Option<&str> = None;
+    let mut of: Option<usize> = None;
+    let mut seen_k = std::collections::BTreeSet::new();
+    let mut rows: Vec<(usize, usize, &str)> = Vec::new();
+    for (name, text) in shards {
+        let file = std::path::Path::new(name)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let kn = file
+            .strip_prefix("sweep.")
+            .and_then(|r| r.strip_suffix(".csv"))
+            .and_then(|r| r.split_once("-of-"))
+            .and_then(|(k, n)| Some((k.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
+            .ok_or_else(|| bad(format!("{name}: not a sweep.K-of-N.csv file")))?;
+        if *of.get_or_insert(kn.1) != kn.1 {
+            return Err(bad(format!(
+                "{name}: of {} shards, the others of {}",
+                kn.1,
+                of.unwrap_or(0)
+            )));
+        }
+        if !seen_k.insert(kn.0) {
+            return Err(bad(format!("{name}: shard {} given twice", kn.0)));
+        }
+        let mut lines = text.lines();
+        let h = lines.next().ok_or_else(|| bad(format!("{name}: empty")))?;
+        if *header.get_or_insert(h) != h {
+            return Err(bad(format!(
+                "{name}: its header differs from the other shards'"
+            )));
+        }
+        for (i, line) in lines.enumerate() {
+            let point: usize = line
+                .split(',')
+                .next()
+                .and_then(|p| p.parse().ok())
+                .ok_or_else(|| bad(format!("{name}:{}: no point index", i + 2)))?;
+            if point % kn.1 != kn.0 {
+                return Err(bad(format!(
+                    "{name}:{}: point {point} is not in shard {}/{}",
+                    i + 2,
+                    kn.0,
+                    kn.1
+                )));
+            }
+            rows.push((point, i, line));
+        }
+    }
+    let n = of.unwrap_or(0);
+    if let Some(missing) = (0..n).find(|k| !seen_k.contains(k)) {
+        return Err(bad(format!("shard {missing} of {n} is missing")));
+    }
+    rows.sort_by_key(|(p, i, _)| (*p, *i));
+    let mut distinct: Vec<usize> = rows.iter().map(|(p, _, _)| *p).collect();
+    distinct.dedup();
+    if let Some(missing) = distinct.iter().enumerate().find(|(i, p)| *i != **p) {
+        return Err(bad(format!("point {} is missing", missing.0)));
+    }
+    let mut out = String::from(header.unwrap_or_default());
+    out.push('\n');
+    for (_, _, line) in rows {
+        out.push_str(line);
+        out.push('\n');
+    }
+    Ok(out)
+}

@@ -339,14 +339,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         }
         sc.reference.time_scale = x;
     }
-    let controllers: Vec<ControllerKind> = match args.controller {
-        None => sc.controllers.clone(),
-        Some(ControllerArg::All) => ControllerKind::ALL.to_vec(),
-        Some(ControllerArg::TscLadrc) => vec![ControllerKind::TscLadrc],
-        Some(ControllerArg::Tsc) => vec![ControllerKind::Tsc],
-        Some(ControllerArg::Pid) => vec![ControllerKind::Pid],
-        Some(ControllerArg::Zero) => vec![ControllerKind::Zero],
-    };
+    let controllers = controllers_of(args.controller, &sc);
     let model = match &args.urdf {
         Some(p) => ExoModel::from_urdf_file(p)?,
         None => ExoModel::embedded()?,
@@ -519,17 +512,14 @@ fn load(
 fn deploy(args: DeployArgs) -> Result<(), Error> {
     use exo_testbed::rig::{self, deploy::events_csv};
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
-    let kind = match args.controller {
-        None => sc.controllers[0],
-        Some(ControllerArg::All) => return Err(Error::Usage(
+    if matches!(args.controller, Some(ControllerArg::All)) {
+        return Err(Error::Usage(
             "--controller all: one controller drives a rig; name one (tsc-ladrc, tsc, pid, zero)"
                 .into(),
-        )),
-        Some(ControllerArg::TscLadrc) => ControllerKind::TscLadrc,
-        Some(ControllerArg::Tsc) => ControllerKind::Tsc,
-        Some(ControllerArg::Pid) => ControllerKind::Pid,
-        Some(ControllerArg::Zero) => ControllerKind::Zero,
-    };
+        ));
+    }
+    // The named controller, else the scenario's first.
+    let kind = controllers_of(args.controller, &sc)[0];
     let addr = rig::parse_rig_url(&args.rig)?;
     rig::deploy::check_deployable(&sc)?;
     let (_, reference) = sc.load_reference(None)?;

@@ -353,34 +353,27 @@ pub fn claims(
             let r = find(sims, plant, l);
             (0..2).all(|j| r[0].metrics.joints[j].rmse < r[1].metrics.joints[j].rmse)
         });
+        let ratios = |j: usize| {
+            loads
+                .iter()
+                .map(|l| {
+                    let r = find(sims, plant, l);
+                    format!(
+                        "{:.2}",
+                        r[0].metrics.joints[j].rmse / r[1].metrics.joints[j].rmse
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("/")
+        };
         out.push(Claim {
             source: "Simulation, Figs. 3-4",
             claim: "TSC-LADRC tracks more accurately than TSC under every load",
             paper: "smaller errors, loads I-III".into(),
             testbed: format!(
                 "{p}: RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
-                loads
-                    .iter()
-                    .map(|l| {
-                        let r = find(sims, plant, l);
-                        format!(
-                            "{:.2}",
-                            r[0].metrics.joints[0].rmse / r[1].metrics.joints[0].rmse
-                        )
-                    })
-                    .collect::<Vec<_>>()
-                    .join("/"),
-                loads
-                    .iter()
-                    .map(|l| {
-                        let r = find(sims, plant, l);
-                        format!(
-                            "{:.2}",
-                            r[0].metrics.joints[1].rmse / r[1].metrics.joints[1].rmse
-                        )
-                    })
-                    .collect::<Vec<_>>()
-                    .join("/")
+                ratios(0),
+                ratios(1)
             ),
             verdict: Verdict::of(better),
             why: "RMSE, both joints, loads I/II/III".into(),

@@ -108,7 +108,18 @@ pub enum Trigger {
     DriveFault,
     /// The e-stop bit was set.
     EStop,
+    /// An encoder read the very same angle for [`FROZEN_SAMPLES`] samples
+    /// while the backend's own velocity sensor said the joint moved faster
+    /// than [`FROZEN_SPEED`].
+    FrozenEncoder,
 }
+
+/// Speed above which an unchanging encoder reading is implausible, rad/s.
+pub const FROZEN_SPEED: f64 = 0.5;
+/// Consecutive fresh samples with the same reading at that speed that trip
+/// [`Trigger::FrozenEncoder`] (at 0.5 rad/s and 100 Hz the joint moves
+/// 15 mrad in them, far above an encoder's quantum).
+pub const FROZEN_SAMPLES: u32 = 3;
 
 /// A latched stop: when, which joint, what, the value and the limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -150,6 +161,11 @@ impl fmt::Display for Fault {
             Trigger::InvalidSensor => write!(f, "a sensor reports itself invalid"),
             Trigger::DriveFault => write!(f, "a drive reports a fault"),
             Trigger::EStop => write!(f, "e-stop pressed"),
+            Trigger::FrozenEncoder => write!(
+                f,
+                "{j} encoder frozen: the same angle for {FROZEN_SAMPLES} samples while the measured speed is {:.3} rad/s (> {:.1})",
+                self.value, self.limit
+            ),
         }
     }
 }
@@ -165,6 +181,9 @@ pub struct SafetyMonitor {
     /// The previous sample's (t, θ), for the speed when a backend has no
     /// velocity sensor.
     last: Option<(f64, Vector2<f64>)>,
+    /// Consecutive fresh samples per joint with an unchanged angle while
+    /// the velocity sensor reports motion.
+    unchanged: [u32; 2],
 }
 
 impl SafetyMonitor {
@@ -176,6 +195,7 @@ impl SafetyMonitor {
             enabled,
             fault: None,
             last: None,
+            unchanged: [0; 2],
         }
     }
 
@@ -193,6 +213,7 @@ impl SafetyMonitor {
     pub fn reset(&mut self) {
         self.fault = None;
         self.last = None;
+        self.unchanged = [0; 2];
     }
 
     fn latch(&mut self, fault: Fault) {
@@ -202,9 +223,12 @@ impl SafetyMonitor {
     }
 
     /// Checks one measurement and latches the first thing wrong with it:
-    /// the e-stop, a drive fault, an invalid or non-finite sensor, an angle
-    /// out of range, a speed over the limit (the measured θ̇, else the
-    /// backward difference of θ). Returns the latched fault, if any.
+    /// the e-stop, a drive fault, an invalid sensor, a frozen encoder (its
+    /// angle unchanged for [`FROZEN_SAMPLES`] fresh samples while the
+    /// velocity sensor reports more than [`FROZEN_SPEED`]), a non-finite
+    /// sensor, an angle out of range, a speed over the limit (the measured
+    /// θ̇, else the backward difference of θ). Returns the latched fault,
+    /// if any.
     pub fn check_measurement(&mut self, m: &Measurement) -> Option<&Fault> {
         if !self.enabled || self.fault.is_some() {
             return self.fault.as_ref();
@@ -221,13 +245,30 @@ impl SafetyMonitor {
                 .filter(|(t, _)| m.t > *t)
                 .map(|(t, q)| (m.theta - q) / (m.t - t))
         });
-        self.last = Some((m.t, m.theta));
+        // Plausibility of the encoders against an independent velocity
+        // sensor (fresh samples only: a held sample repeats on purpose).
+        if let (Some(v), Some((_, q0)), true) = (m.theta_dot, self.last, m.fresh) {
+            for i in 0..2 {
+                self.unchanged[i] = if m.theta[i] == q0[i] && v[i].abs() > FROZEN_SPEED {
+                    self.unchanged[i] + 1
+                } else {
+                    0
+                };
+            }
+        }
+        if m.fresh {
+            self.last = Some((m.t, m.theta));
+        }
+        let frozen = (0..2).find(|&i| self.unchanged[i] >= FROZEN_SAMPLES);
         let fault = if m.status.estop {
             Some(at(Trigger::EStop, None, f64::NAN, f64::NAN))
         } else if m.status.drive_fault {
             Some(at(Trigger::DriveFault, None, f64::NAN, f64::NAN))
         } else if !(m.status.encoders_valid && m.status.force_valid) {
             Some(at(Trigger::InvalidSensor, None, f64::NAN, f64::NAN))
+        } else if let Some(i) = frozen {
+            let v = m.theta_dot.map_or(f64::NAN, |v| v[i]);
+            Some(at(Trigger::FrozenEncoder, Some(JOINTS[i]), v, FROZEN_SPEED))
         } else {
             let l = &self.limits;
             (0..2).find_map(|i| {

@@ -554,6 +554,28 @@ fn an_estop_zeroes_the_next_command() {
 }
 
 #[test]
+fn a_frozen_encoder_latches_a_stop() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        ..
+    } = deploy("rig-freeze", &["freeze=knee@2"]);
+    assert_eq!(code, 1, "{stderr}\n{log}");
+    let fault = &s["runs"][0]["stop"]["fault"];
+    assert_eq!(fault["trigger"], "frozen-encoder", "{fault}");
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    // The third repeated reading once the knee's measured speed is over
+    // 0.5 rad/s: measured 0.13 s after the freeze (the knee is slow just
+    // then); without the check the run went on for 0.68 s, until the
+    // knee's speed passed its 3.1 rad/s limit.
+    eprintln!("frozen at 2.0 s, caught at {t:.3} s");
+    assert!((2.0..2.2).contains(&t), "caught at {t} s");
+}
+
+#[test]
 fn ten_percent_packet_loss_completes_and_is_counted() {
     let Deployed {
         code,

@@ -588,3 +588,49 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
         assert!((rmse - reported).abs() < 1e-9, "{j}: {rmse} vs {reported}");
     }
 }
+
+/// A frozen encoder: the same angle while the velocity sensor says the
+/// joint moves at 0.8 rad/s trips the monitor at the third repeat; at
+/// 0.1 rad/s (a joint nearly at rest, an encoder between counts) or on
+/// held samples it does not.
+#[test]
+fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
+    use exo_testbed::plant::Measurement;
+    let sample = |k: usize, knee: f64, v: f64, fresh: bool| Measurement {
+        theta_dot: Some(Vector2::new(0.0, v)),
+        fresh,
+        ..Measurement::at(k as f64 * 0.01, Vector2::new(0.1, knee))
+    };
+    let mut m = monitor(true);
+    assert!(m.check_measurement(&sample(0, -0.30, 0.8, true)).is_none());
+    for k in 1..=2 {
+        assert!(
+            m.check_measurement(&sample(k, -0.30, 0.8, true)).is_none(),
+            "sample {k}"
+        );
+    }
+    let f = m
+        .check_measurement(&sample(3, -0.30, 0.8, true))
+        .cloned()
+        .expect("tripped at the third repeat");
+    assert_eq!((f.trigger, f.joint), (Trigger::FrozenEncoder, Some("knee")));
+    assert!(f.to_string().contains("knee encoder frozen"), "{f}");
+
+    let mut slow = monitor(true);
+    let mut held = monitor(true);
+    for k in 0..10 {
+        assert!(slow
+            .check_measurement(&sample(k, -0.30, 0.1, true))
+            .is_none());
+        assert!(held
+            .check_measurement(&sample(k, -0.30, 0.8, k == 0))
+            .is_none());
+    }
+    // A moving encoder at speed is fine.
+    let mut moving = monitor(true);
+    for k in 0..10 {
+        assert!(moving
+            .check_measurement(&sample(k, -0.30 + 0.008 * k as f64, 0.8, true))
+            .is_none());
+    }
+}

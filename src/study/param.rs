@@ -208,7 +208,13 @@ pub fn apply(
         set(&mut table, &path, value).map_err(|m| bad(key, m))?;
     }
     let text = toml::to_string(&table).map_err(|e| bad("", e.to_string()))?;
-    let mut out = Scenario::from_toml(&text, &source, sc.base_dir.clone(), &sc.name)?;
+    // The text is the scenario written back, not the user's file: its line
+    // numbers would mislead, the dotted key does not.
+    let mut out =
+        Scenario::from_toml(&text, &source, sc.base_dir.clone(), &sc.name).map_err(|mut e| {
+            e.line = None;
+            e
+        })?;
     out.source_name = source;
     Ok(out)
 }

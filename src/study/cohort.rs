@@ -151,7 +151,7 @@ pub struct TrialResult {
 }
 
 /// RMSE and effort of one run.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct Outcome {
     /// RMSE hip, rad.
     pub rmse_hip: f64,
@@ -161,6 +161,10 @@ pub struct Outcome {
     pub energy: f64,
     /// Whether the run went through without a stop.
     pub complete: bool,
+    /// Why it stopped, one line, e.g. `safety stop at t = 4.990 s: knee
+    /// speed …` (empty when complete). The RMSE and E cover the samples up
+    /// to the stop.
+    pub stop: String,
 }
 
 /// The scenario of one trial: the base with the subject, noise, friction
@@ -203,6 +207,10 @@ pub fn run_trials(
                     rmse_knee: runs[i].metrics.joints[1].rmse,
                     energy: runs[i].metrics.energy,
                     complete: runs[i].stop.is_none(),
+                    stop: runs[i]
+                        .stop
+                        .as_ref()
+                        .map_or(String::new(), |s| s.to_string()),
                 };
                 Ok(TrialResult {
                     trial: *t,
@@ -360,12 +368,12 @@ pub fn table(s: &StudySummary) -> String {
 
 /// `experiment.csv`: one row per subject-trial.
 pub fn csv(results: &[TrialResult]) -> String {
-    let mut s = String::from("subject,trial,mass_kg,height_m,noise_std,viscous_friction,strap_stiffness_scale,seed,ladrc_rmse_hip,ladrc_rmse_knee,ladrc_energy,ladrc_complete,tsc_rmse_hip,tsc_rmse_knee,tsc_energy,tsc_complete\n");
+    let mut s = String::from("subject,trial,mass_kg,height_m,noise_std,viscous_friction,strap_stiffness_scale,seed,ladrc_rmse_hip,ladrc_rmse_knee,ladrc_energy,ladrc_complete,tsc_rmse_hip,tsc_rmse_knee,tsc_energy,tsc_complete,ladrc_stop,tsc_stop\n");
     for r in results {
         let t = &r.trial;
         let (a, b) = (&r.tsc_ladrc, &r.tsc);
         s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\",\"{}\"\n",
             t.subject,
             t.trial,
             t.mass_kg,
@@ -381,7 +389,9 @@ pub fn csv(results: &[TrialResult]) -> String {
             b.rmse_hip,
             b.rmse_knee,
             b.energy,
-            b.complete
+            b.complete,
+            a.stop.replace('"', "'"),
+            b.stop.replace('"', "'")
         );
     }
     s

@@ -521,6 +521,8 @@ fn deploy(args: DeployArgs) -> Result<(), Error> {
     // The named controller, else the scenario's first.
     let kind = controllers_of(args.controller, &sc)[0];
     let addr = rig::parse_rig_url(&args.rig)?;
+    // Also checked inside `rig::deploy`; here too, so the error comes
+    // before the reference is fitted and the header printed.
     rig::deploy::check_deployable(&sc)?;
     let (_, reference) = sc.load_reference(None)?;
     let rrd = match (&args.record, &args.out) {
@@ -704,6 +706,13 @@ fn write_text(path: &std::path::Path, text: &str) -> Result<(), Error> {
     })
 }
 
+fn create_dir(dir: &std::path::Path) -> Result<(), Error> {
+    std::fs::create_dir_all(dir).map_err(|error| Error::Output {
+        path: dir.display().to_string(),
+        error,
+    })
+}
+
 fn jobs(n: Option<usize>) -> Result<usize, Error> {
     match n {
         Some(0) => Err(Error::Usage("--jobs 0: must be at least 1".into())),
@@ -743,10 +752,7 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
         None => all,
     };
     let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("sweep"));
-    std::fs::create_dir_all(&dir).map_err(|error| Error::Output {
-        path: dir.display().to_string(),
-        error,
-    })?;
+    create_dir(&dir)?;
     println!(
         "sweep {} | {} points{} x {} controller(s) | {}",
         sc.name,
@@ -777,10 +783,7 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
     write_text(&dir.join(&name), &csv)?;
     if args.keep_runs {
         let runs = dir.join("runs");
-        std::fs::create_dir_all(&runs).map_err(|error| Error::Output {
-            path: runs.display().to_string(),
-            error,
-        })?;
+        create_dir(&runs)?;
         for r in &results {
             let ctx = RunRecording {
                 model: &model,
@@ -847,12 +850,7 @@ fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     use exo_testbed::study::cohort;
     let sc = match &args.scenario {
         Some(p) => Scenario::from_file(p)?,
-        None => Scenario::from_toml(
-            exo_testbed::study::report::STUDY_EXPERIMENT,
-            "embedded:scenarios/study-experiment.toml",
-            None,
-            "study-experiment",
-        )?,
+        None => cohort::embedded_scenario()?,
     };
     let model = match &args.urdf {
         Some(p) => ExoModel::from_urdf_file(p)?,
@@ -869,10 +867,7 @@ fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("experiment"));
-    std::fs::create_dir_all(&dir).map_err(|error| Error::Output {
-        path: dir.display().to_string(),
-        error,
-    })?;
+    create_dir(&dir)?;
     println!(
         "study experiment | scenario {} | {subjects} subjects x {trials} trials x TSC-LADRC, TSC | plant {}",
         sc.name,

@@ -74,6 +74,40 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 /// one, a replay of its last good reply, a reply to an older poll) and
 /// then the good reply. The backend must use exactly the good ones and
 /// count each bad one under its reason.
+/// What a fake rig received: the next valid command datagram on `rig`, or
+/// `None` (a read timeout or something undecodable).
+fn next_command(
+    rig: &UdpSocket,
+    rx: &mut [u8],
+) -> Option<(
+    exo_testbed::rig::protocol::Header,
+    exo_testbed::rig::protocol::CommandMsg,
+    std::net::SocketAddr,
+)> {
+    let (n, host) = rig.recv_from(rx).ok()?;
+    match decode(&rx[..n]) {
+        Ok(Datagram::Command(h, c)) => Some((h, c, host)),
+        _ => None,
+    }
+}
+
+/// A healthy measurement datagram of a fake rig: drives enabled, sensors
+/// valid, angles `theta`, nothing else.
+fn healthy_reply(ack: u32, tick: u32, theta: [f32; 2], seq: u32, ts: u64) -> Vec<u8> {
+    let m = MeasurementMsg {
+        ack,
+        tick,
+        status: STATUS_DRIVES_ENABLED | STATUS_ENCODERS_VALID | STATUS_FORCE_VALID,
+        theta,
+        theta_dot: [0.0; 2],
+        tau_hr: [0.0; 2],
+        foot_force: 0.0,
+    };
+    let mut buf = [0u8; MAX_LEN];
+    let n = encode_measurement(&mut buf, seq, ts, &m);
+    buf[..n].to_vec()
+}
+
 #[test]
 fn the_backend_rejects_and_counts_every_bad_datagram() {
     let _one = serial();
@@ -92,10 +126,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
         let mut bursts = 0u64;
         let deadline = Instant::now() + Duration::from_secs(10);
         while Instant::now() < deadline {
-            let Ok((n, host)) = rig.recv_from(&mut rx) else {
-                continue;
-            };
-            let Ok(Datagram::Command(h, c)) = decode(&rx[..n]) else {
+            let Some((h, c, host)) = next_command(&rig, &mut rx) else {
                 continue;
             };
             use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
@@ -106,18 +137,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
                 continue;
             }
             let reply = |ack: u32, seq: u32, ts: u64| {
-                let m = MeasurementMsg {
-                    ack,
-                    tick: c.tick,
-                    status: STATUS_DRIVES_ENABLED | STATUS_ENCODERS_VALID | STATUS_FORCE_VALID,
-                    theta: [0.01 * c.tick as f32, -0.02],
-                    theta_dot: [0.0; 2],
-                    tau_hr: [0.0; 2],
-                    foot_force: 0.0,
-                };
-                let mut buf = [0u8; MAX_LEN];
-                let n = encode_measurement(&mut buf, seq, ts, &m);
-                buf[..n].to_vec()
+                healthy_reply(ack, c.tick, [0.01 * c.tick as f32, -0.02], seq, ts)
             };
             if let Some(replay) = &last_good {
                 let send = |b: &[u8]| rig.send_to(b, host).unwrap();
@@ -672,10 +692,7 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
             let mut seq = 0u32;
             let deadline = Instant::now() + Duration::from_secs(10);
             while Instant::now() < deadline {
-                let Ok((n, host)) = rig.recv_from(&mut rx) else {
-                    continue;
-                };
-                let Ok(Datagram::Command(h, c)) = decode(&rx[..n]) else {
+                let Some((h, c, host)) = next_command(&rig, &mut rx) else {
                     continue;
                 };
                 use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
@@ -686,18 +703,8 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
                     continue;
                 }
                 seq += 1;
-                let m = MeasurementMsg {
-                    ack: h.seq,
-                    tick: c.tick,
-                    status: STATUS_DRIVES_ENABLED | STATUS_ENCODERS_VALID | STATUS_FORCE_VALID,
-                    theta: [0.0, -0.1],
-                    theta_dot: [0.0; 2],
-                    tau_hr: [0.0; 2],
-                    foot_force: 0.0,
-                };
-                let mut buf = [0u8; MAX_LEN];
-                let n = encode_measurement(&mut buf, seq, seq as u64 * 100, &m);
-                rig.send_to(&buf[..n], host).unwrap();
+                let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, seq as u64 * 100);
+                rig.send_to(&reply, host).unwrap();
             }
         });
         let mut backend = UdpRig::connect(UdpRigConfig {

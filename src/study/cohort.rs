@@ -82,6 +82,20 @@ impl CohortSpec {
     }
 }
 
+/// The experiment study's scenario, `scenarios/study-experiment.toml`,
+/// embedded.
+pub const EMBEDDED: &str = include_str!("../../scenarios/study-experiment.toml");
+
+/// [`EMBEDDED`], parsed.
+pub fn embedded_scenario() -> Result<Scenario, crate::scenario::ScenarioError> {
+    Scenario::from_toml(
+        EMBEDDED,
+        "embedded:scenarios/study-experiment.toml",
+        None,
+        "study-experiment",
+    )
+}
+
 /// One subject-trial: what was drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Trial {
@@ -190,10 +204,7 @@ pub fn run_trials(
     trials: &[Trial],
     jobs: usize,
 ) -> Result<Vec<TrialResult>, Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
     let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
     let out: Vec<Result<TrialResult, Error>> = pool.install(|| {

@@ -12,3 +12,11 @@ pub mod sweep;
 
 pub use cohort::CohortSpec;
 pub use param::Param;
+
+/// A thread pool of `jobs` threads (0: one per core) for a study's runs.
+pub fn pool(jobs: usize) -> Result<rayon::ThreadPool, crate::Error> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| crate::Error::Usage(format!("--jobs {jobs}: {e}")))
+}

@@ -27,8 +27,6 @@ pub const PAPER_SIM: [(&str, &str); 3] = [
         include_str!("../../scenarios/paper-sim-load-III.toml"),
     ),
 ];
-/// The experiment study's scenario, embedded.
-pub const STUDY_EXPERIMENT: &str = include_str!("../../scenarios/study-experiment.toml");
 
 /// How big a report.
 #[derive(Debug, Clone, Copy)]
@@ -147,10 +145,7 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
             ));
         }
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let pool = super::pool(jobs)?;
     let sims: Result<SimRuns, Error> = pool.install(|| {
         jobs_list
             .into_par_iter()
@@ -175,12 +170,7 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
         ));
     }
     // 3. The experiment.
-    let mut exp = Scenario::from_toml(
-        STUDY_EXPERIMENT,
-        "embedded:scenarios/study-experiment.toml",
-        None,
-        "study-experiment",
-    )?;
+    let mut exp = cohort::embedded_scenario()?;
     exp.time.duration = size.duration;
     let trials = cohort::draw(&exp.cohort, size.subjects, size.trials);
     let results = cohort::run_trials(&exp, model, &trials, jobs)?;
@@ -307,7 +297,6 @@ pub fn claims(
                     format!("the {joint} exceeds {bound} rad after the start-up")
                 },
             });
-            let _ = joint;
         }
         // TSC degrades with load.
         let tsc_rmse: Vec<[f64; 2]> = loads

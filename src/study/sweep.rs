@@ -29,12 +29,16 @@ pub struct Point {
 impl Point {
     /// `key=value, ...`.
     pub fn label(&self) -> String {
-        self.values
-            .iter()
-            .map(|(k, v)| format!("{k}={}", show(v)))
-            .collect::<Vec<_>>()
-            .join(", ")
+        label(&self.values)
     }
+}
+
+fn label(values: &[(String, toml::Value)]) -> String {
+    values
+        .iter()
+        .map(|(k, v)| format!("{k}={}", show(v)))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// A 64-bit mix (splitmix64's finaliser).
@@ -76,11 +80,7 @@ pub fn points(base: &Scenario, params: &[Param]) -> Result<Vec<Point>, Error> {
         values.reverse();
         let settings: Vec<(&str, &toml::Value)> =
             values.iter().map(|(k, v)| (k.as_str(), v)).collect();
-        let label = values
-            .iter()
-            .map(|(k, v)| format!("{k}={}", show(v)))
-            .collect::<Vec<_>>()
-            .join(", ");
+        let label = label(&values);
         let mut scenario = apply(base, &settings, &format!("--param {label}"))?;
         if !seeded {
             scenario.sensors.seed = point_seed(base.sensors.seed, &label);
@@ -134,10 +134,7 @@ pub fn run_points(
     jobs: usize,
     pose_every: usize,
 ) -> Result<Vec<PointResult>, Error> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| Error::Usage(format!("--jobs {jobs}: {e}")))?;
+    let pool = super::pool(jobs)?;
     let n = points.len();
     let done = AtomicUsize::new(0);
     let bar = std::io::stderr().is_terminal().then(|| {

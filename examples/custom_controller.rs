@@ -6,8 +6,10 @@
 
 use nalgebra::Vector2;
 
-use exo_testbed::control::{saturate, Controller};
-use exo_testbed::experiment::{build_monitor, build_plan, build_plant, run_loop, SimClock};
+use exo_testbed::control::{saturate, Controller, Requirements};
+use exo_testbed::experiment::{
+    build_monitor, build_plan, build_plant, run_loop, Backend, SimClock,
+};
 use exo_testbed::metrics::RunMetrics;
 use exo_testbed::model::{Dynamics, ExoModel, TwoLinkParams};
 use exo_testbed::plant::{LoadCase, Measurement};
@@ -18,8 +20,8 @@ use exo_testbed::scenario::Scenario;
 struct ComputedTorque {
     model: TwoLinkParams,
     effort: [f64; 2],
-    h: f64,
     last: Option<Vector2<f64>>,
+    held: Vector2<f64>,
 }
 
 impl Controller for ComputedTorque {
@@ -29,10 +31,18 @@ impl Controller for ComputedTorque {
     fn reset(&mut self) {
         self.last = None;
     }
-    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+    // It cancels the measured interaction torque: a backend without strap
+    // force sensors is refused before anything moves.
+    fn requires(&self) -> Requirements {
+        Requirements {
+            interaction_torque: true,
+        }
+    }
+    // `dt`: the real time since the previous update (the loop's period).
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         let qd = self
             .last
-            .map(|p| (m.theta - p) / self.h)
+            .map(|p| (m.theta - p) / dt)
             .unwrap_or_else(Vector2::zeros);
         self.last = Some(m.theta);
         let (kp, kd) = (950.0, 110.0);
@@ -41,7 +51,13 @@ impl Controller for ComputedTorque {
             + self.model.coriolis_times(&m.theta, &qd, &qd)
             + self.model.gravity(&m.theta)
             + m.tau_hr;
-        saturate(tau, &self.effort)
+        self.held = saturate(tau, &self.effort);
+        self.held
+    }
+    // A period whose measurement was lost (a rig's link): no prediction
+    // here, the last command is held.
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
+        self.held
     }
 }
 
@@ -60,26 +76,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut ctrl = ComputedTorque {
         model: model.params,
         effort: model.limits.effort,
-        h: sc.time.sample_time,
         last: None,
+        held: Vector2::zeros(),
     };
     // The same pieces `testbed run` uses: the scenario's plant, its safety
     // monitor and time plan (soft start, trajectory, soft stop), and the
     // simulated clock.
     let mut plant = build_plant(&sc, &model, &reference)?;
     let mut monitor = build_monitor(&sc, &model);
-    let mut clock = SimClock {
-        period: sc.time.sample_time,
-    };
     let out = run_loop(
-        plant.as_mut(),
+        Backend::Simulated(plant.as_mut()),
         &mut ctrl,
         &mut monitor,
         &reference,
-        &build_plan(&sc, &reference),
-        &mut clock,
+        &build_plan(&sc, &model, &reference),
+        &mut SimClock,
         0,
-    );
+    )?;
     if let Some(stop) = out.stop {
         return Err(format!("{}: stopped: {stop}", ctrl.name()).into());
     }

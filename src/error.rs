@@ -44,6 +44,10 @@ pub enum Error {
         /// What failed.
         message: String,
     },
+    /// Refused before anything moved: the backend lacks what the
+    /// controller needs, or the leg is not where the plan starts.
+    #[error("refused: {0}")]
+    Refused(String),
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),
@@ -67,6 +71,7 @@ impl Error {
                 | Error::Reference(_)
                 | Error::Scenario(_)
                 | Error::Usage(_)
+                | Error::Refused(_)
                 | Error::Record(RecordError::Decode { .. } | RecordError::Read { .. })
         )
     }

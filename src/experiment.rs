@@ -1,5 +1,10 @@
-//! The control loop, written once for every [`Actuator`] and [`Clock`],
-//! and the runs of a scenario.
+//! The control loop, written once for every backend and [`Clock`], its
+//! time [`Plan`], and the runs of a scenario.
+//!
+//! The loop owns time, as ros2_control's controller manager does: the plan
+//! (soft start, trajectory, soft stop), the reference and the torque
+//! envelope are functions of the loop's sample count, never of a backend's
+//! timestamp, which is kept for logs only ([`Trace::t_backend`]).
 
 use nalgebra::Vector2;
 
@@ -9,12 +14,22 @@ use crate::metrics::RunMetrics;
 use crate::model::{ExoModel, LinkChain, TwoLinkParams};
 use crate::plant::{
     winter_segments, Actuator, ActuatorError, AnalyticPlant, AnalyticPlantConfig, BodyShape,
-    Command, Disturbances, RapierPlant, RapierPlantConfig, Window,
+    Command, Disturbances, Interfaces, Measurement, RapierPlant, RapierPlantConfig, Simulation,
+    Window,
 };
-use crate::reference::{GaitReference, RefSample};
+use crate::reference::{GaitReference, RefSample, ReferenceError};
 use crate::safety::{check_reference, Fault, SafetyLimits, SafetyMonitor};
 use crate::scenario::{PlantKind, Scenario};
 use crate::trace::Trace;
+
+/// What the clock says of one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Tick {
+    /// How late the tick began, s (0 on a simulated clock).
+    pub late: f64,
+    /// Ticks dropped before this one because the loop overran them.
+    pub dropped: u32,
+}
 
 /// Where the loop's time comes from. After each sample's read, update and
 /// write, the loop asks the clock for the next tick.
@@ -23,32 +38,28 @@ pub trait Clock {
     /// tick 1 is due one period after this. Default: nothing.
     fn start(&mut self) {}
 
-    /// Waits for the next tick, `period` after the previous one, and lets
-    /// the backend's time pass ([`Actuator::advance`]). Returns how late the
-    /// tick began, s.
-    fn tick(&mut self, backend: &mut dyn Actuator) -> Result<f64, ActuatorError>;
+    /// Waits for the next tick, one period after the previous one (or
+    /// after the last dropped one).
+    fn tick(&mut self) -> Tick;
 }
 
-/// Simulated time: each tick steps the simulation by one period, at once.
-#[derive(Debug, Clone, Copy)]
-pub struct SimClock {
-    /// Control period, s.
-    pub period: f64,
-}
+/// Simulated time: every tick is due at once, none is late or dropped
+/// (the loop advances the simulation by the period).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SimClock;
 
 impl Clock for SimClock {
-    fn tick(&mut self, backend: &mut dyn Actuator) -> Result<f64, ActuatorError> {
-        backend.advance(self.period)?;
-        Ok(0.0)
+    fn tick(&mut self) -> Tick {
+        Tick::default()
     }
 }
 
 /// Wall-clock time: tick k is due `k · period` after the loop started it
 /// ([`Clock::start`], else when it was made; absolute deadlines, so
-/// lateness does not accumulate into drift); the
-/// clock sleeps until it is due and reports how late it woke. A tick that
-/// could not begin before the next one was due is dropped, not run late
-/// back to back, and counted ([`WallClock::missed_deadlines`]).
+/// lateness does not accumulate into drift); the clock sleeps until it is
+/// due and reports how late it woke. A tick that could not begin before
+/// the next one was due is dropped, not run late back to back, and counted
+/// ([`WallClock::missed_deadlines`], [`Tick::dropped`]).
 #[derive(Debug, Clone)]
 pub struct WallClock {
     start: std::time::Instant,
@@ -80,17 +91,18 @@ impl Clock for WallClock {
         self.ticks = 0;
     }
 
-    fn tick(&mut self, backend: &mut dyn Actuator) -> Result<f64, ActuatorError> {
+    fn tick(&mut self) -> Tick {
         self.ticks += 1;
         let mut due = self.start + self.period * self.ticks;
         let now = std::time::Instant::now();
+        let mut dropped = 0;
         if now >= due + self.period {
             // Overran at least one whole period: resume on the next
             // deadline still ahead.
             let behind = (now - due).as_nanos() / self.period.as_nanos().max(1);
-            let behind = u32::try_from(behind).unwrap_or(u32::MAX / 2);
-            self.ticks += behind;
-            self.missed += behind as u64;
+            dropped = u32::try_from(behind).unwrap_or(u32::MAX / 2);
+            self.ticks += dropped;
+            self.missed += dropped as u64;
             due = self.start + self.period * self.ticks;
         }
         let now = std::time::Instant::now();
@@ -98,18 +110,28 @@ impl Clock for WallClock {
             std::thread::sleep(due - now);
         }
         let late = std::time::Instant::now().saturating_duration_since(due);
-        backend.advance(self.period.as_secs_f64())?;
-        Ok(late.as_secs_f64())
+        Tick {
+            late: late.as_secs_f64(),
+            dropped,
+        }
     }
 }
 
-/// A run's time plan, in control samples: the soft start (the torque
-/// envelope ramps 0 → 1; the reference holds the rest pose, then moves to
-/// the trajectory's first pose in the second half), the trajectory, the
-/// soft stop (1 → 0; it moves from the last pose back to rest in the first
-/// half, then holds rest). A leg released at
-/// a pose away from rest with no torque would fall: the ramps start and end
-/// where gravity needs none.
+/// A run's time plan, in control samples: the soft start, the trajectory,
+/// the soft stop. The soft start holds the rest pose while the torque
+/// envelope ramps 0 → 1 (`ramp_up`), then, with the full torque available,
+/// moves to the trajectory's first pose (`move_up`); the soft stop moves
+/// from the last pose back to rest at full torque (`move_down`), then holds
+/// rest while the envelope ramps 1 → 0 (`ramp_down`). A leg released at a
+/// pose away from rest with no torque would fall: the ramps start and end
+/// where gravity needs none. Each move is a quintic smooth step (at rest at
+/// both ends), as long as the configured half of the soft start or stop and
+/// as long as it must be to keep every joint's speed under
+/// [`MOVE_SPEED_FRACTION`] of its velocity limit ([`Plan::lengthened`]).
+///
+/// The plan is a function of the sample index k alone (loop time k·h): a
+/// tick the clock dropped delays it by a period instead of skipping the
+/// reference ahead, so the reference never jumps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plan {
     /// Control period h, s.
@@ -117,36 +139,160 @@ pub struct Plan {
     /// The pose the leg rests in before and after, rad (the plant's
     /// initial pose).
     pub rest: Vector2<f64>,
-    /// Samples of soft start.
+    /// The trajectory's first pose, rad.
+    pub first: Vector2<f64>,
+    /// The trajectory's last pose (at `track · h`), rad.
+    pub last: Vector2<f64>,
+    /// Samples of the soft start's torque ramp, at rest.
     pub ramp_up: usize,
+    /// Samples of the soft start's move from rest to the first pose.
+    pub move_up: usize,
     /// Samples of the trajectory.
     pub track: usize,
-    /// Samples of soft stop.
+    /// Samples of the soft stop's move from the last pose to rest.
+    pub move_down: usize,
+    /// Samples of the soft stop's torque ramp, at rest.
     pub ramp_down: usize,
+    /// The moves' lengths as configured (half the soft start, half the
+    /// soft stop), samples: what [`Plan::lengthened`] compares with.
+    pub configured_moves: [usize; 2],
+}
+
+/// A soft move that the plan made longer than configured, to keep the
+/// joints' speed down.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lengthened {
+    /// `"soft start"` or `"soft stop"`.
+    pub which: &'static str,
+    /// As configured, s.
+    pub configured: f64,
+    /// As planned, s.
+    pub planned: f64,
+    /// The joint that set the length.
+    pub joint: &'static str,
+    /// The speed it is held under, rad/s.
+    pub speed_cap: f64,
+}
+
+impl std::fmt::Display for Lengthened {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: the move takes {:.2} s, not {:.2} s (+{:.2} s), to keep the {} under {:.2} rad/s ({:.0} % of its velocity limit)",
+            self.which,
+            self.planned,
+            self.configured,
+            self.planned - self.configured,
+            self.joint,
+            self.speed_cap,
+            MOVE_SPEED_FRACTION * 100.0
+        )
+    }
+}
+
+/// The fraction of each joint's URDF velocity limit that the plan's soft
+/// moves stay under: a move between rest and a pose far from it is
+/// lengthened until it does.
+pub const MOVE_SPEED_FRACTION: f64 = 0.5;
+
+/// The quintic smooth step's largest slope, over its unit interval.
+const SMOOTH_STEP_PEAK: f64 = 1.875;
+
+/// Which part of the plan a sample is in, and how far into it, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    RampUp(f64),
+    MoveUp(f64),
+    Track(f64),
+    MoveDown(f64),
+    RampDown(f64),
 }
 
 impl Plan {
-    /// `soft_start` s, the trajectory's `duration` s, `soft_stop` s at
-    /// period `h`, from and back to `rest`.
-    pub fn new(h: f64, duration: f64, soft_start: f64, soft_stop: f64, rest: Vector2<f64>) -> Self {
+    /// `soft_start` s, the trajectory `reference` (its whole duration),
+    /// `soft_stop` s at period `h`, from and back to `rest`; each move
+    /// lengthened as needed to keep joint i under `speed_cap[i]` rad/s. With
+    /// no soft start (or stop) there is neither ramp nor move.
+    pub fn new(
+        h: f64,
+        reference: &GaitReference,
+        soft_start: f64,
+        soft_stop: f64,
+        rest: Vector2<f64>,
+        speed_cap: [f64; 2],
+    ) -> Self {
         let n = |s: f64| (s / h).round() as usize;
+        let track = n(reference.duration());
+        let first = reference.sample(0.0).theta;
+        let last = reference.sample(track as f64 * h).theta;
+        let needed = |to: Vector2<f64>| {
+            (0..2)
+                .map(|i| {
+                    let d = (to[i] - rest[i]).abs();
+                    (SMOOTH_STEP_PEAK * d / (speed_cap[i] * h)).ceil() as usize
+                })
+                .max()
+                .unwrap_or(0)
+        };
+        // Half of each soft ramp is the torque ramp, half the move; at
+        // least a sample each.
+        let halves = |s: f64| {
+            if s > 0.0 {
+                let k = n(s / 2.0).max(1);
+                (k, k)
+            } else {
+                (0, 0)
+            }
+        };
+        let (ramp_up, up) = halves(soft_start);
+        let (ramp_down, down) = halves(soft_stop);
+        let move_up = if up > 0 { up.max(needed(first)) } else { 0 };
+        let move_down = if down > 0 { down.max(needed(last)) } else { 0 };
         Self {
             h,
             rest,
-            ramp_up: n(soft_start),
-            track: n(duration),
-            ramp_down: n(soft_stop),
+            first,
+            last,
+            ramp_up,
+            move_up,
+            track,
+            move_down,
+            ramp_down,
+            configured_moves: [up, down],
         }
     }
 
-    /// The trajectory alone, no ramps.
-    pub fn trajectory(h: f64, duration: f64) -> Self {
-        Self::new(h, duration, 0.0, 0.0, Vector2::zeros())
+    /// The trajectory alone, `duration` s of `reference`, no ramps.
+    pub fn trajectory(h: f64, reference: &GaitReference, duration: f64) -> Self {
+        let track = (duration / h).round() as usize;
+        let first = reference.sample(0.0).theta;
+        Self {
+            h,
+            rest: first,
+            first,
+            last: reference.sample(track as f64 * h).theta,
+            ramp_up: 0,
+            move_up: 0,
+            track,
+            move_down: 0,
+            ramp_down: 0,
+            configured_moves: [0, 0],
+        }
+    }
+
+    /// Samples of the soft start (ramp and move).
+    pub fn soft_start(&self) -> usize {
+        self.ramp_up + self.move_up
+    }
+
+    /// Samples of the soft stop (move and ramp).
+    pub fn soft_stop(&self) -> usize {
+        self.move_down + self.ramp_down
     }
 
     /// Samples in all.
     pub fn len(&self) -> usize {
-        self.ramp_up + self.track + self.ramp_down
+        self.soft_start() + self.track + self.soft_stop()
     }
 
     /// Whether the plan has no samples.
@@ -156,48 +302,179 @@ impl Plan {
 
     /// The trajectory's samples.
     pub fn window(&self) -> std::ops::Range<usize> {
-        self.ramp_up..self.ramp_up + self.track
+        self.soft_start()..self.soft_start() + self.track
     }
 
-    /// The reference and the torque envelope at sample `k`, measured at
-    /// backend time `t` (the trajectory's time is `t` less the soft start).
-    pub fn at(&self, k: usize, t: f64, reference: &GaitReference) -> (RefSample, f64) {
-        // The leg moves only while at least half the torque is available:
-        // rest is held over the first half of the soft start and left for
-        // the first pose over the second; the last pose is left for rest
-        // over the first half of the soft stop and rest held over the
-        // second. Each move is a quintic smooth step (at rest at both ends).
-        let blend = |from: Vector2<f64>, to: Vector2<f64>, j: f64, n: usize| {
-            let len = n as f64 * self.h / 2.0;
-            let x = (j * self.h / len).clamp(0.0, 1.0);
-            let (w, w1, w2) = smooth_step(x);
-            let d = to - from;
-            RefSample {
-                theta: from + d * w,
-                theta_dot: d * (w1 / len),
-                theta_ddot: d * (w2 / (len * len)),
+    /// The moves the plan made longer than configured, and why.
+    pub fn lengthened(&self, speed_cap: [f64; 2]) -> Vec<Lengthened> {
+        let mut out = Vec::new();
+        for (which, planned, configured, to) in [
+            (
+                "soft start",
+                self.move_up,
+                self.configured_moves[0],
+                self.first,
+            ),
+            (
+                "soft stop",
+                self.move_down,
+                self.configured_moves[1],
+                self.last,
+            ),
+        ] {
+            if planned > configured {
+                let d = to - self.rest;
+                let i = if (d[0].abs() / speed_cap[0]) >= (d[1].abs() / speed_cap[1]) {
+                    0
+                } else {
+                    1
+                };
+                out.push(Lengthened {
+                    which,
+                    configured: configured as f64 * self.h,
+                    planned: planned as f64 * self.h,
+                    joint: ["hip", "knee"][i],
+                    speed_cap: speed_cap[i],
+                });
             }
-        };
+        }
+        out
+    }
+
+    fn phase(&self, k: usize) -> Phase {
+        let h = self.h;
+        let at = |k0: usize| (k - k0) as f64 * h;
+        let s = self.soft_start();
         if k < self.ramp_up {
-            let first = reference.sample(0.0).theta;
-            // Arrives on the first pose at the soft start's last sample.
-            let j = k as f64 + 1.0 - self.ramp_up as f64 / 2.0;
-            (
-                blend(self.rest, first, j, self.ramp_up),
-                k as f64 / self.ramp_up as f64,
-            )
-        } else if k < self.ramp_up + self.track {
-            (reference.sample(t - self.ramp_up as f64 * self.h), 1.0)
+            Phase::RampUp(at(0))
+        } else if k < s {
+            Phase::MoveUp(at(self.ramp_up))
+        } else if k < s + self.track {
+            Phase::Track(at(s))
+        } else if k < s + self.track + self.move_down {
+            Phase::MoveDown(at(s + self.track))
         } else {
-            let j = k - self.ramp_up - self.track;
-            let last = reference.sample(self.track as f64 * self.h).theta;
-            // Move in the first half, while the envelope is still high.
-            (
-                blend(last, self.rest, j as f64, self.ramp_down),
-                1.0 - (j + 1) as f64 / self.ramp_down as f64,
-            )
+            Phase::RampDown(at(s + self.track + self.move_down))
         }
     }
+
+    /// The quintic move from `from` to `to` over `n` samples, `tau` s in,
+    /// offset by `lead` s (the soft start's move reaches its pose on its
+    /// last sample; the soft stop's leaves its pose on its first).
+    fn blend(&self, from: Vector2<f64>, to: Vector2<f64>, tau: f64, n: usize) -> RefSample {
+        let len = n as f64 * self.h;
+        let x = (tau / len).clamp(0.0, 1.0);
+        let (w, w1, w2) = smooth_step(x);
+        let d = to - from;
+        RefSample {
+            theta: from + d * w,
+            theta_dot: d * (w1 / len),
+            theta_ddot: d * (w2 / (len * len)),
+        }
+    }
+
+    fn sample(&self, phase: Phase, reference: &GaitReference) -> (RefSample, f64) {
+        let h = self.h;
+        let hold = |q: Vector2<f64>| RefSample {
+            theta: q,
+            theta_dot: Vector2::zeros(),
+            theta_ddot: Vector2::zeros(),
+        };
+        match phase {
+            Phase::RampUp(tau) => (hold(self.rest), tau / (self.ramp_up as f64 * h)),
+            // Arrives on the first pose at the soft start's last sample.
+            Phase::MoveUp(tau) => (
+                self.blend(self.rest, self.first, tau + h, self.move_up),
+                1.0,
+            ),
+            Phase::Track(tau) => (reference.sample(tau), 1.0),
+            // Leaves the last pose at the soft stop's first sample.
+            Phase::MoveDown(tau) => (self.blend(self.last, self.rest, tau, self.move_down), 1.0),
+            Phase::RampDown(tau) => (
+                hold(self.rest),
+                1.0 - (tau + h) / (self.ramp_down as f64 * h),
+            ),
+        }
+    }
+
+    /// The reference and the torque envelope at sample `k`, loop time k·h.
+    pub fn at(&self, k: usize, reference: &GaitReference) -> (RefSample, f64) {
+        self.sample(self.phase(k), reference)
+    }
+
+    /// The soft moves, sampled every `dt` s from each one's start to its
+    /// end: (which, time into the plan s, sample). What [`check_plan`]
+    /// checks against the limits, beside the trajectory.
+    pub fn moves(&self, dt: f64) -> Vec<(&'static str, f64, RefSample)> {
+        let h = self.h;
+        let mut out = Vec::new();
+        let span = |n: usize| n as f64 * h;
+        let steps = |n: usize| (span(n) / dt).ceil() as usize;
+        let up0 = self.ramp_up as f64 * h - h;
+        for j in 0..=steps(self.move_up) {
+            let tau = (j as f64 * dt).min(span(self.move_up));
+            let r = self.blend(self.rest, self.first, tau, self.move_up);
+            out.push(("soft start", up0 + tau, r));
+        }
+        let down0 = (self.soft_start() + self.track) as f64 * h;
+        for j in 0..=steps(self.move_down) {
+            let tau = (j as f64 * dt).min(span(self.move_down));
+            let r = self.blend(self.last, self.rest, tau, self.move_down);
+            out.push(("soft stop", down0 + tau, r));
+        }
+        if self.move_up == 0 {
+            out.retain(|(w, ..)| *w != "soft start");
+        }
+        if self.move_down == 0 {
+            out.retain(|(w, ..)| *w != "soft stop");
+        }
+        out
+    }
+}
+
+/// Checks, before anything moves, the whole plan against `limits`: the
+/// rest pose inside the joint ranges, the trajectory as
+/// [`check_reference`] does, and the soft moves between them, sampled
+/// every millisecond, inside the ranges and under the velocity limits.
+/// The error names the part of the plan, the joint, the time and the value.
+pub fn check_plan(
+    plan: &Plan,
+    reference: &GaitReference,
+    limits: &SafetyLimits,
+) -> Result<(), ReferenceError> {
+    let err = |message: String| ReferenceError {
+        source_name: reference.source_name().to_string(),
+        line: None,
+        message,
+    };
+    for (i, joint) in ["hip", "knee"].iter().enumerate() {
+        let q = plan.rest[i];
+        if !(q.is_finite() && q >= limits.lower[i] && q <= limits.upper[i]) {
+            return Err(err(format!(
+                "the plan's rest pose puts the {joint} at {q} rad, outside its range [{:.4}, {:.4}] rad ([safety] rest)",
+                limits.lower[i], limits.upper[i]
+            )));
+        }
+    }
+    check_reference(reference, limits)?;
+    for (which, t, r) in plan.moves(1e-3) {
+        for (i, joint) in ["hip", "knee"].iter().enumerate() {
+            let (q, v) = (r.theta[i], r.theta_dot[i]);
+            if q < limits.lower[i] || q > limits.upper[i] {
+                return Err(err(format!(
+                    "the {which} moves the {joint} to {q:.4} rad at t = {t:.3} s, outside its range [{:.4}, {:.4}] rad",
+                    limits.lower[i], limits.upper[i]
+                )));
+            }
+            if v.abs() > limits.velocity[i] {
+                return Err(err(format!(
+                    "the {which} moves the {joint} at {v:.3} rad/s at t = {t:.3} s, over its velocity limit {:.3} rad/s",
+                    limits.velocity[i]
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The quintic smooth step at `x` ∈ [0, 1] and its first two derivatives:
@@ -262,49 +539,163 @@ pub struct Outcome {
     pub stop: Option<Stop>,
 }
 
+/// What the loop drives: hardware, whose time passes by itself, or a
+/// simulation, which the loop advances by each tick's elapsed time.
+pub enum Backend<'a> {
+    /// A rig (or a scripted stand-in for one): the hardware seam only.
+    Hardware(&'a mut dyn Actuator),
+    /// A simulated plant.
+    Simulated(&'a mut dyn Simulation),
+}
+
+impl Backend<'_> {
+    /// The hardware seam.
+    pub fn actuator(&mut self) -> &mut dyn Actuator {
+        match self {
+            Backend::Hardware(a) => &mut **a,
+            Backend::Simulated(s) => &mut **s,
+        }
+    }
+
+    fn interfaces(&self) -> Interfaces {
+        match self {
+            Backend::Hardware(a) => a.interfaces(),
+            Backend::Simulated(s) => s.interfaces(),
+        }
+    }
+
+    fn advance(&mut self, dt: f64) -> Result<(), ActuatorError> {
+        match self {
+            Backend::Hardware(_) => Ok(()),
+            Backend::Simulated(s) => s.advance(dt),
+        }
+    }
+
+    fn body_poses(&self) -> Vec<crate::model::BodyPose> {
+        match self {
+            Backend::Hardware(_) => Vec::new(),
+            Backend::Simulated(s) => s.body_poses(),
+        }
+    }
+}
+
 /// Zero torque, drives off, errors ignored: the backend may be why we stop.
 fn halt(backend: &mut dyn Actuator) {
     let _ = backend.write(&Command::OFF);
     let _ = backend.deactivate();
 }
 
-/// The one control loop, for every backend and clock: activate, then per
-/// sample read → safety check → controller update → safety filter → write
-/// → record → tick, for the whole `plan`; then deactivate. On a latched
-/// fault the zero command of that same sample is the last one written; on
-/// a backend error the loop sends [`Command::OFF`] and deactivates. Either
-/// way it returns what it recorded, and why it stopped. Body poses are
-/// taken every `pose_every`-th sample (0: never), before the read.
+/// Refuses a controller that needs an interface `interfaces` lacks.
+pub fn check_interfaces(
+    controller: &dyn Controller,
+    backend: &str,
+    interfaces: &Interfaces,
+) -> Result<(), Error> {
+    let needs = controller.requires();
+    if needs.interaction_torque && !interfaces.interaction_torque {
+        return Err(Error::Refused(format!(
+            "{} needs the measured interaction torque (strap force sensors), which the {backend} backend does not have; set [tsc] interaction_term = \"none\" or use another controller",
+            controller.name()
+        )));
+    }
+    Ok(())
+}
+
+/// Reads the backend once with its drives off and refuses to start (no
+/// drive is enabled) unless the leg is where the plan starts: each joint
+/// within `tolerance` rad of the plan's rest pose, the encoders valid, no
+/// e-stop and no drive fault. A read that fails is tried again, `tries`
+/// times in all. Returns that measurement.
+pub fn preflight(
+    backend: &mut dyn Actuator,
+    plan: &Plan,
+    tolerance: f64,
+    tries: u32,
+) -> Result<Measurement, Error> {
+    let mut last_err = None;
+    let mut m = None;
+    for _ in 0..tries.max(1) {
+        match backend.read() {
+            Ok(x) if x.fresh => {
+                m = Some(x);
+                break;
+            }
+            Ok(_) => {}
+            Err(e) => last_err = Some(e),
+        }
+    }
+    let Some(m) = m else {
+        return Err(Error::Refused(format!(
+            "no measurement from the {} backend before enabling the drives{}",
+            backend.name(),
+            last_err.map(|e| format!(": {e}")).unwrap_or_default()
+        )));
+    };
+    let refuse = |why: String| Err(Error::Refused(format!("not enabling the drives: {why}")));
+    if m.status.estop {
+        return refuse("the e-stop is pressed".into());
+    }
+    if m.status.drive_fault {
+        return refuse("a drive reports a fault".into());
+    }
+    if !m.status.encoders_valid {
+        return refuse("the encoders report themselves invalid".into());
+    }
+    for (i, joint) in ["hip", "knee"].iter().enumerate() {
+        let (q, want) = (m.theta[i], plan.rest[i]);
+        if !q.is_finite() || (q - want).abs() > tolerance {
+            return refuse(format!(
+                "the {joint} is at {q:.3} rad, not at the plan's start {want:.3} rad ([safety] rest, within rest_tolerance = {tolerance} rad); bring the leg to rest first"
+            ));
+        }
+    }
+    Ok(m)
+}
+
+/// The one control loop, for every backend and clock: checks that the
+/// backend has what the controller needs, activates, then per sample
+/// read → safety check → controller update → safety filter → write →
+/// record → tick (and, for a simulation, advance by the tick's elapsed
+/// time), for the whole `plan`; then deactivates.
+///
+/// Time: sample k is at plan time k·h (what the reference and envelope are
+/// taken at) and at loop time h × (k + ticks dropped before it), what the
+/// trace, the faults and the controller's dt are on. The backend's own
+/// timestamp is kept in [`Trace::t_backend`] only.
+///
+/// A sample the backend lost (`fresh: false`) is commanded from the
+/// controller's own prediction ([`Controller::predict`], clipped to the
+/// envelope) for one period, and with zero torque from the second lost
+/// period in a row until the backend's watchdog ends the run; either way
+/// the controller is told what was applied. On a latched fault
+/// the zero command of that same sample is the last one written; on a
+/// backend error the loop sends [`Command::OFF`] and deactivates. Either
+/// way it returns what it recorded, and why it stopped. Body poses of a
+/// simulation are taken every `pose_every`-th sample (0: never), before the
+/// read.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop(
-    backend: &mut dyn Actuator,
+    mut backend: Backend<'_>,
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
     reference: &GaitReference,
     plan: &Plan,
     clock: &mut dyn Clock,
     pose_every: usize,
-) -> Outcome {
+) -> Result<Outcome, Error> {
+    let name = backend.actuator().name();
+    check_interfaces(controller, name, &backend.interfaces())?;
     let n = plan.len();
-    let mut tr = Trace {
-        sample_time: plan.h,
-        t: Vec::with_capacity(n),
-        theta_r: Vec::with_capacity(n),
-        theta: Vec::with_capacity(n),
-        e: Vec::with_capacity(n),
-        tau: Vec::with_capacity(n),
-        dhat: Vec::with_capacity(n),
-        tau_hr: Vec::with_capacity(n),
-        foot_force: Vec::with_capacity(n),
-        poses: Vec::new(),
-        pose_every,
-        torque_scale: Vec::with_capacity(n),
-        lateness: Vec::with_capacity(n),
-        window: plan.window(),
-    };
+    let h = plan.h;
+    let mut tr = Trace::with_capacity(h, n, pose_every, plan.window());
     controller.reset();
-    let mut stop = backend.activate().err().map(Stop::Backend);
+    let mut stop = backend.actuator().activate().err().map(Stop::Backend);
     clock.start();
+    // Loop time in periods (samples run plus ticks dropped), and the
+    // elapsed time since the controller's previous call.
+    let mut periods: u64 = 0;
+    let mut dt = h;
+    let mut lost_in_row = 0u32;
     for k in 0..n {
         if stop.is_some() {
             break;
@@ -312,40 +703,52 @@ pub fn run_loop(
         if pose_every > 0 && k.is_multiple_of(pose_every) {
             tr.poses.push(backend.body_poses());
         }
-        let m = match backend.read() {
+        let m = match backend.actuator().read() {
             Ok(m) => m,
             Err(e) => {
                 stop = Some(Stop::Backend(e));
                 break;
             }
         };
-        let (r, envelope) = plan.at(k, m.t, reference);
-        let command = if monitor.check_measurement(&m).is_some() {
+        let t = periods as f64 * h;
+        let (r, envelope) = plan.at(k, reference);
+        let command = if monitor.check_measurement(t, &m).is_some() {
             Command::OFF
         } else if !m.fresh {
-            // The period's sample was lost: zero torque for this period
-            // (drives stay enabled), the controller is left as it is. The
-            // backend's watchdog ends the run if this goes on.
-            monitor.command(m.t, Vector2::zeros(), envelope)
+            // The period's sample was lost: the controller's command from
+            // its own prediction for one period, zero from the second in a
+            // row (drives stay enabled; the backend's watchdog ends the run
+            // if this goes on).
+            lost_in_row += 1;
+            let predicted = controller.predict(dt, &r);
+            let tau = if lost_in_row == 1 {
+                predicted
+            } else {
+                Vector2::zeros()
+            };
+            let command = monitor.command(t, tau, envelope);
+            if command.applied() != predicted {
+                controller.applied(command.applied());
+            }
+            command
         } else {
-            let tau = controller.update(m.t, &r, &m);
-            let command = monitor.command(m.t, tau, envelope);
+            lost_in_row = 0;
+            let tau = controller.update(dt, &r, &m);
+            let command = monitor.command(t, tau, envelope);
             if command.applied() != tau {
                 controller.applied(command.applied());
             }
             command
         };
-        let written = backend.write(&command);
-        tr.t.push(m.t);
-        tr.theta_r.push(r.theta.into());
-        tr.theta.push(m.theta.into());
-        tr.e.push((r.theta - m.theta).into());
-        tr.tau.push(command.applied().into());
-        tr.dhat
-            .push(controller.disturbance_estimate().map(Into::into));
-        tr.tau_hr.push(m.tau_hr.into());
-        tr.foot_force.push(m.foot_normal_force);
-        tr.torque_scale.push(envelope);
+        let written = backend.actuator().write(&command);
+        tr.push(
+            t,
+            &r,
+            &m,
+            &command,
+            controller.disturbance_estimate(),
+            envelope,
+        );
         if let Err(e) = written {
             stop = Some(Stop::Backend(e));
             break;
@@ -355,19 +758,23 @@ pub fn run_loop(
             break;
         }
         if k + 1 < n {
-            match clock.tick(backend) {
-                Ok(late) => tr.lateness.push(late),
-                Err(e) => stop = Some(Stop::Backend(e)),
+            let tick = clock.tick();
+            tr.lateness.push(tick.late);
+            let elapsed = 1 + tick.dropped as u64;
+            periods += elapsed;
+            dt = elapsed as f64 * h;
+            if let Err(e) = backend.advance(dt) {
+                stop = Some(Stop::Backend(e));
             }
         }
     }
     if stop.is_some() {
-        halt(backend);
-    } else if let Err(e) = backend.deactivate() {
+        halt(backend.actuator());
+    } else if let Err(e) = backend.actuator().deactivate() {
         stop = Some(Stop::Backend(e));
     }
     tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
-    Outcome { trace: tr, stop }
+    Ok(Outcome { trace: tr, stop })
 }
 
 /// One controller's run of a scenario.
@@ -382,7 +789,7 @@ pub struct RunResult {
     /// The parameters of the controller as built ([`Controller::info`]).
     pub controller_info: ControllerInfo,
     /// The shapes of the plant's non-URDF bodies as built
-    /// ([`Actuator::body_shapes`]).
+    /// ([`Simulation::body_shapes`]).
     pub shapes: Vec<BodyShape>,
     /// Why the run ended early, if it did (its trace and metrics then
     /// cover the samples up to the stop).
@@ -443,12 +850,12 @@ pub fn build_plant(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-) -> Result<Box<dyn Actuator>, Error> {
+) -> Result<Box<dyn Simulation>, Error> {
     sc.check_plant()?;
     // The exercise's disturbances act during the trajectory, on its clock.
-    let plan = build_plan(sc, reference);
+    let plan = build_plan(sc, model, reference);
     let h = sc.time.sample_time;
-    let start = plan.ramp_up as f64 * h;
+    let start = plan.soft_start() as f64 * h;
     let disturbances = Disturbances {
         interaction: sc.disturbance.interaction,
         load: sc.disturbance.load.torque(),
@@ -488,23 +895,32 @@ pub fn build_plant(
     })
 }
 
-/// The monitor of a scenario: the URDF limits with the `[safety]` margins.
+/// The monitor of a scenario: the URDF limits with the `[safety]` margins,
+/// for encoders of `[sensors] counts_per_rev`.
 pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
     SafetyMonitor::new(
         SafetyLimits::new(&model.limits, &sc.safety),
         sc.safety.enabled,
     )
+    .with_encoder(sc.sensors.counts_per_rev)
+}
+
+/// The speeds the plan's soft moves are held under, rad/s:
+/// [`MOVE_SPEED_FRACTION`] of each joint's URDF velocity limit.
+pub fn move_speed_cap(model: &ExoModel) -> [f64; 2] {
+    model.limits.velocity.map(|v| MOVE_SPEED_FRACTION * v)
 }
 
 /// The time plan of a scenario: `[safety]` soft start and stop around the
-/// reference's duration.
-pub fn build_plan(sc: &Scenario, reference: &GaitReference) -> Plan {
+/// reference's duration, the moves at most [`move_speed_cap`].
+pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
     Plan::new(
         sc.time.sample_time,
-        reference.duration(),
+        reference,
         sc.safety.soft_start,
         sc.safety.soft_stop,
         initial_state(sc, reference).0,
+        move_speed_cap(model),
     )
 }
 
@@ -531,10 +947,11 @@ pub fn run_scenario(
 }
 
 /// [`run_scenario`], with body poses every `pose_every`-th sample (for
-/// recordings; 0: none). Before anything moves, the reference is checked
-/// against the monitor's limits ([`check_reference`]): an infeasible one is
-/// an input error. A run that stops early is kept, with its
-/// [`RunResult::stop`].
+/// recordings; 0: none). Before anything moves, the scenario's numbers are
+/// checked against the model ([`Scenario::check_against`]) and the whole
+/// plan, soft moves and trajectory, against the monitor's limits
+/// ([`check_plan`]): an infeasible one is an input error. A run that stops
+/// early is kept, with its [`RunResult::stop`].
 pub fn run_scenario_with_poses(
     sc: &Scenario,
     model: &ExoModel,
@@ -542,9 +959,10 @@ pub fn run_scenario_with_poses(
     controllers: &[ControllerKind],
     pose_every: usize,
 ) -> Result<Vec<RunResult>, Error> {
+    sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
-    check_reference(reference, &limits)?;
-    let plan = build_plan(sc, reference);
+    let plan = build_plan(sc, model, reference);
+    check_plan(&plan, reference, &limits)?;
     controllers
         .iter()
         .map(|&kind| {
@@ -552,18 +970,15 @@ pub fn run_scenario_with_poses(
             let mut ctrl = build_controller(kind, sc, model);
             let mut monitor = build_monitor(sc, model);
             let shapes = plant.body_shapes();
-            let mut clock = SimClock {
-                period: sc.time.sample_time,
-            };
             let Outcome { trace, stop } = run_loop(
-                plant.as_mut(),
+                Backend::Simulated(plant.as_mut()),
                 ctrl.as_mut(),
                 &mut monitor,
                 reference,
                 &plan,
-                &mut clock,
+                &mut SimClock,
                 pose_every,
-            );
+            )?;
             let metrics = RunMetrics::of(&trace, sc.time.settle_window);
             Ok(RunResult {
                 controller: kind,

@@ -10,6 +10,7 @@ use exo_testbed::experiment::run_scenario_with_poses;
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::LoadCase;
 use exo_testbed::record::{record_every, write_run, RunRecording};
+use exo_testbed::reference::GaitReference;
 use exo_testbed::report::{table, write_outputs, Summary};
 use exo_testbed::scenario::{PlantKind, Scenario};
 use exo_testbed::validate::{params_from_file, Tolerances};
@@ -384,6 +385,7 @@ fn run(args: RunArgs) -> Result<(), Error> {
         safety.soft_start,
         safety.soft_stop
     );
+    print_lengthened(&sc, &model, &reference);
     let fit = if reference.is_periodic() {
         format!(
             "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
@@ -508,6 +510,15 @@ fn load(
     Ok((sc, model))
 }
 
+/// A line for each soft move that the plan lengthened to keep the joints'
+/// speed down.
+fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
+    use exo_testbed::experiment::{build_plan, move_speed_cap};
+    for l in build_plan(sc, model, reference).lengthened(move_speed_cap(model)) {
+        println!("{l}");
+    }
+}
+
 /// `testbed deploy`.
 fn deploy(args: DeployArgs) -> Result<(), Error> {
     use exo_testbed::rig::{self, deploy::events_csv};
@@ -555,6 +566,7 @@ fn deploy(args: DeployArgs) -> Result<(), Error> {
         sc.safety.soft_start,
         sc.safety.soft_stop
     );
+    print_lengthened(&sc, &model, &reference);
     let report = rig::deploy(&sc, &model, &reference, kind, addr, every)?;
     let r = &report.rig;
     println!(

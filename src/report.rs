@@ -212,12 +212,12 @@ pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Resul
 pub fn csv(r: &RunResult) -> String {
     let tr = &r.trace;
     let mut s = String::with_capacity(tr.t.len() * 120);
-    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,stop\n");
+    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,t_backend,stop\n");
     for k in 0..tr.t.len() {
         let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
         let _ = writeln!(
             s,
-            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{}",
+            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.6},{}",
             tr.t[k],
             tr.theta_r[k][0],
             tr.theta_r[k][1],
@@ -233,6 +233,7 @@ pub fn csv(r: &RunResult) -> String {
             tr.tau_hr[k][1],
             tr.foot_force[k],
             tr.torque_scale[k],
+            tr.t_backend.get(k).copied().unwrap_or(f64::NAN),
             u8::from(r.stop.is_some() && k + 1 == tr.t.len())
         );
     }

@@ -41,7 +41,12 @@ pub struct SafetySpec {
     /// The pose `[hip, knee]` the leg rests in when the drives are off:
     /// where a run with a soft start begins and where its soft stop ends,
     /// rad (default hanging straight, θ = 0, where gravity needs no torque).
+    /// Finite and inside the URDF joint range.
     pub rest: [f64; 2],
+    /// `testbed deploy` reads the rig once before enabling its drives and
+    /// refuses to start unless each joint is within this of `rest`, rad
+    /// (0 < x ≤ 0.35; default 0.1, about 6°).
+    pub rest_tolerance: f64,
 }
 
 impl Default for SafetySpec {
@@ -56,6 +61,7 @@ impl Default for SafetySpec {
             soft_start: 1.0,
             soft_stop: 1.0,
             rest: [0.0, 0.0],
+            rest_tolerance: 0.1,
         }
     }
 }
@@ -108,18 +114,23 @@ pub enum Trigger {
     DriveFault,
     /// The e-stop bit was set.
     EStop,
-    /// An encoder read the very same angle for [`FROZEN_SAMPLES`] samples
-    /// while the backend's own velocity sensor said the joint moved faster
-    /// than [`FROZEN_SPEED`].
+    /// An encoder's reading stayed within one count for the frozen-encoder
+    /// window ([`SafetyMonitor::frozen_window`]) while the backend's own
+    /// velocity sensor said the joint moved faster than [`FROZEN_SPEED`].
     FrozenEncoder,
 }
 
 /// Speed above which an unchanging encoder reading is implausible, rad/s.
 pub const FROZEN_SPEED: f64 = 0.5;
-/// Consecutive fresh samples with the same reading at that speed that trip
-/// [`Trigger::FrozenEncoder`] (at 0.5 rad/s and 100 Hz the joint moves
-/// 15 mrad in them, far above an encoder's quantum).
-pub const FROZEN_SAMPLES: u32 = 3;
+/// The shortest time an encoder must read the same (within one count)
+/// while the joint moves faster than [`FROZEN_SPEED`] to trip
+/// [`Trigger::FrozenEncoder`], s: 3 periods at 100 Hz, 30 at 1 kHz. In it
+/// the joint moves at least 15 mrad, ten counts of a 12-bit encoder.
+pub const FROZEN_WINDOW: f64 = 0.03;
+/// Encoder counts a joint at [`FROZEN_SPEED`] must cross within the window:
+/// a coarse encoder lengthens the window to this many counts' worth of
+/// motion, so a slow but moving joint is never taken for a frozen one.
+pub const FROZEN_COUNTS: f64 = 3.0;
 
 /// A latched stop: when, which joint, what, the value and the limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -163,7 +174,7 @@ impl fmt::Display for Fault {
             Trigger::EStop => write!(f, "e-stop pressed"),
             Trigger::FrozenEncoder => write!(
                 f,
-                "{j} encoder frozen: the same angle for {FROZEN_SAMPLES} samples while the measured speed is {:.3} rad/s (> {:.1})",
+                "{j} encoder frozen: the same angle (within one count) for {FROZEN_WINDOW} s or more while the measured speed is {:.3} rad/s (> {:.1})",
                 self.value, self.limit
             ),
         }
@@ -181,9 +192,12 @@ pub struct SafetyMonitor {
     /// The previous sample's (t, θ), for the speed when a backend has no
     /// velocity sensor.
     last: Option<(f64, Vector2<f64>)>,
-    /// Consecutive fresh samples per joint with an unchanged angle while
-    /// the velocity sensor reports motion.
-    unchanged: [u32; 2],
+    /// Per joint, since when (loop time, s) and at which reading the
+    /// encoder has read the same while the velocity sensor reports motion.
+    still: [Option<(f64, f64)>; 2],
+    /// One encoder count, rad (0: a continuous encoder; the same reading
+    /// then means the very same number).
+    quantum: f64,
 }
 
 impl SafetyMonitor {
@@ -195,8 +209,28 @@ impl SafetyMonitor {
             enabled,
             fault: None,
             last: None,
-            unchanged: [0; 2],
+            still: [None; 2],
+            quantum: 0.0,
         }
+    }
+
+    /// The same monitor for encoders of `counts_per_rev` counts per joint
+    /// revolution (0: continuous), which sets what "the same reading" and
+    /// the frozen-encoder window are.
+    pub fn with_encoder(mut self, counts_per_rev: u32) -> Self {
+        self.quantum = if counts_per_rev > 0 {
+            std::f64::consts::TAU / counts_per_rev as f64
+        } else {
+            0.0
+        };
+        self
+    }
+
+    /// How long an encoder must read the same, at speed, to be frozen, s:
+    /// [`FROZEN_WINDOW`], or [`FROZEN_COUNTS`] counts at [`FROZEN_SPEED`]
+    /// when that is longer.
+    pub fn frozen_window(&self) -> f64 {
+        FROZEN_WINDOW.max(FROZEN_COUNTS * self.quantum / FROZEN_SPEED)
     }
 
     /// The limits it enforces.
@@ -213,7 +247,7 @@ impl SafetyMonitor {
     pub fn reset(&mut self) {
         self.fault = None;
         self.last = None;
-        self.unchanged = [0; 2];
+        self.still = [None; 2];
     }
 
     fn latch(&mut self, fault: Fault) {
@@ -222,19 +256,19 @@ impl SafetyMonitor {
         }
     }
 
-    /// Checks one measurement and latches the first thing wrong with it:
-    /// the e-stop, a drive fault, an invalid sensor, a frozen encoder (its
-    /// angle unchanged for [`FROZEN_SAMPLES`] fresh samples while the
-    /// velocity sensor reports more than [`FROZEN_SPEED`]), a non-finite
-    /// sensor, an angle out of range, a speed over the limit (the measured
-    /// θ̇, else the backward difference of θ). Returns the latched fault,
-    /// if any.
-    pub fn check_measurement(&mut self, m: &Measurement) -> Option<&Fault> {
+    /// Checks one measurement, taken at loop time `t` (s), and latches the
+    /// first thing wrong with it: the e-stop, a drive fault, an invalid
+    /// sensor, a frozen encoder (its reading the same within one count for
+    /// [`SafetyMonitor::frozen_window`] while the velocity sensor reports
+    /// more than [`FROZEN_SPEED`]), a non-finite sensor, an angle out of
+    /// range, a speed over the limit (the measured θ̇, else the backward
+    /// difference of θ over loop time). Returns the latched fault, if any.
+    pub fn check_measurement(&mut self, t: f64, m: &Measurement) -> Option<&Fault> {
         if !self.enabled || self.fault.is_some() {
             return self.fault.as_ref();
         }
         let at = |trigger, joint, value, limit| Fault {
-            t: m.t,
+            t,
             joint,
             trigger,
             value,
@@ -242,24 +276,31 @@ impl SafetyMonitor {
         };
         let speed = m.theta_dot.or_else(|| {
             self.last
-                .filter(|(t, _)| m.t > *t)
-                .map(|(t, q)| (m.theta - q) / (m.t - t))
+                .filter(|(t0, _)| t > *t0)
+                .map(|(t0, q)| (m.theta - q) / (t - t0))
         });
         // Plausibility of the encoders against an independent velocity
         // sensor (fresh samples only: a held sample repeats on purpose).
-        if let (Some(v), Some((_, q0)), true) = (m.theta_dot, self.last, m.fresh) {
+        let mut frozen = None;
+        if let (Some(v), true) = (m.theta_dot, m.fresh) {
+            let window = self.frozen_window();
             for i in 0..2 {
-                self.unchanged[i] = if m.theta[i] == q0[i] && v[i].abs() > FROZEN_SPEED {
-                    self.unchanged[i] + 1
-                } else {
-                    0
+                let q = m.theta[i];
+                let same = |q0: f64| (q - q0).abs() <= self.quantum / 2.0;
+                self.still[i] = match self.still[i] {
+                    Some((t0, q0)) if same(q0) && v[i].abs() > FROZEN_SPEED => {
+                        if t - t0 >= window - 1e-9 && frozen.is_none() {
+                            frozen = Some(i);
+                        }
+                        Some((t0, q0))
+                    }
+                    _ => Some((t, q)),
                 };
             }
         }
         if m.fresh {
-            self.last = Some((m.t, m.theta));
+            self.last = Some((t, m.theta));
         }
-        let frozen = (0..2).find(|&i| self.unchanged[i] >= FROZEN_SAMPLES);
         let fault = if m.status.estop {
             Some(at(Trigger::EStop, None, f64::NAN, f64::NAN))
         } else if m.status.drive_fault {

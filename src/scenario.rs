@@ -300,6 +300,22 @@ fn key_line(text: &str, field: &str) -> Option<usize> {
     None
 }
 
+/// How far a subject's thigh or shank length may be from the exo's link,
+/// as a fraction of the link, for the straps to hold it.
+pub const STRAP_LENGTH_MISMATCH: f64 = 0.3;
+
+/// The plausible ranges of `validate`, each a number that is finite and
+/// positive but absurd outside them.
+type Within<'a> = dyn Fn(&str, f64, f64, f64, &str) -> Result<(), ScenarioError> + 'a;
+type PairWithin<'a> = dyn Fn(&str, [f64; 2], f64, f64, &str) -> Result<(), ScenarioError> + 'a;
+
+/// The most polls `[rig] retries` may re-send in one period.
+pub const MAX_RETRIES: u32 = 10;
+/// The longest the host's watchdog may wait, s.
+pub const MAX_HOST_WATCHDOG: f64 = 0.2;
+/// The longest the rig's watchdog may be told to wait, s.
+pub const MAX_RIG_WATCHDOG: f64 = 0.5;
+
 fn default_controllers() -> Vec<ControllerKind> {
     vec![ControllerKind::TscLadrc, ControllerKind::Tsc]
 }
@@ -547,6 +563,216 @@ impl Scenario {
         Ok(())
     }
 
+    /// Checks what only the exo's model can tell: `[safety] rest` inside
+    /// the URDF joint ranges, and a `[human]` subject whose thigh and shank
+    /// (Winter's segment lengths from the height) are within
+    /// [`STRAP_LENGTH_MISMATCH`] of the exo's links, so that the straps can
+    /// hold them. Called before anything runs.
+    pub fn check_against(&self, model: &crate::model::ExoModel) -> Result<(), ScenarioError> {
+        let l = &model.limits;
+        for (i, joint) in ["hip", "knee"].iter().enumerate() {
+            let q = self.safety.rest[i];
+            if !(q >= l.lower[i] && q <= l.upper[i]) {
+                return Err(self.field_err(
+                    &format!("safety.rest[{i}]"),
+                    format!(
+                        "the {joint} rest angle {q} rad is outside the URDF joint range [{:.4}, {:.4}] rad",
+                        l.lower[i], l.upper[i]
+                    ),
+                ));
+            }
+        }
+        if let Some(h) = &self.human {
+            let links = [("thigh", model.params.l1), ("shank", model.params.l2)];
+            for seg in crate::plant::winter_segments(h.mass_kg, h.height_m) {
+                let Some((_, link)) = links.iter().find(|(n, _)| *n == seg.name) else {
+                    continue;
+                };
+                let off = (seg.length - link) / link;
+                if off.abs() > STRAP_LENGTH_MISMATCH {
+                    return Err(self.field_err(
+                        "human.height_m",
+                        format!(
+                            "a {} m subject's {} is {:.3} m, {:+.0} % of the exo's {:.3} m link (at most ±{:.0} %): the straps cannot hold it to the link",
+                            h.height_m,
+                            seg.name,
+                            seg.length,
+                            off * 100.0,
+                            link,
+                            STRAP_LENGTH_MISMATCH * 100.0
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Upper bounds on numbers that parse, are finite and positive, and are
+    /// still absurd (a 50 m person, 10⁸ retries per period).
+    fn check_plausible(
+        &self,
+        within: &Within,
+        pair_within: &PairWithin,
+    ) -> Result<(), ScenarioError> {
+        let h = self.time.sample_time;
+        within("time.sample_time", h, 1e-4, 0.1, "s")?;
+        pair_within("plant.mass_scale", self.plant.mass_scale, 0.01, 10.0, "")?;
+        pair_within(
+            "plant.inertia_scale",
+            self.plant.inertia_scale,
+            0.01,
+            10.0,
+            "",
+        )?;
+        pair_within(
+            "plant.friction.viscous",
+            self.plant.friction.viscous,
+            0.0,
+            100.0,
+            "N·m·s/rad",
+        )?;
+        pair_within(
+            "plant.friction.coulomb",
+            self.plant.friction.coulomb,
+            0.0,
+            60.0,
+            "N·m",
+        )?;
+        pair_within("sensors.noise_std", self.sensors.noise_std, 0.0, 0.1, "rad")?;
+        if self.sensors.counts_per_rev > 1 << 24 {
+            return Err(self.field_err(
+                "sensors.counts_per_rev",
+                format!(
+                    "must be 0 (continuous) or at most 2^24 counts, got {}",
+                    self.sensors.counts_per_rev
+                ),
+            ));
+        }
+        within(
+            "reference.time_scale",
+            self.reference.time_scale,
+            0.01,
+            100.0,
+            "",
+        )?;
+        within("reference.period", self.reference.period, 0.1, 600.0, "s")?;
+        if self.reference.cycles > 1000 {
+            return Err(self.field_err(
+                "reference.cycles",
+                format!("must be at most 1000, got {}", self.reference.cycles),
+            ));
+        }
+        pair_within(
+            "safety.rest",
+            self.safety.rest,
+            -std::f64::consts::PI,
+            std::f64::consts::PI,
+            "rad",
+        )?;
+        within(
+            "safety.rest_tolerance",
+            self.safety.rest_tolerance,
+            1e-3,
+            0.35,
+            "rad",
+        )?;
+        within("safety.soft_start", self.safety.soft_start, 0.0, 60.0, "s")?;
+        within("safety.soft_stop", self.safety.soft_stop, 0.0, 60.0, "s")?;
+        within(
+            "ankle.stiffness",
+            self.ankle.stiffness,
+            0.0,
+            1000.0,
+            "N·m/rad",
+        )?;
+        if let Some(hu) = &self.human {
+            within("human.mass_kg", hu.mass_kg, 20.0, 200.0, "kg")?;
+            within("human.height_m", hu.height_m, 1.0, 2.2, "m")?;
+            within("human.strap_stiffness", hu.strap_stiffness, 1.0, 1e6, "N/m")?;
+            within(
+                "human.strap_rotational_stiffness",
+                hu.strap_rotational_stiffness,
+                0.01,
+                1e4,
+                "N·m/rad",
+            )?;
+            within("human.strap_damping", hu.strap_damping, 0.0, 1e4, "N·s/m")?;
+            within(
+                "human.strap_rotational_damping",
+                hu.strap_rotational_damping,
+                0.0,
+                100.0,
+                "N·m·s/rad",
+            )?;
+        }
+        within("contact.friction", self.contact.friction, 0.0, 2.0, "")?;
+        within(
+            "contact.deck_stiffness",
+            self.contact.deck_stiffness,
+            0.0,
+            1e7,
+            "N/m",
+        )?;
+        within(
+            "contact.deck_damping",
+            self.contact.deck_damping,
+            0.0,
+            1e5,
+            "N·s/m",
+        )?;
+        within(
+            "contact.deck_mass",
+            self.contact.deck_mass,
+            0.01,
+            1000.0,
+            "kg",
+        )?;
+        let rig = &self.rig;
+        if rig.retries > MAX_RETRIES {
+            return Err(self.field_err(
+                "rig.retries",
+                format!(
+                    "must be at most {MAX_RETRIES} re-sent polls per period, got {}",
+                    rig.retries
+                ),
+            ));
+        }
+        for (field, n, max_s) in [
+            (
+                "rig.watchdog_periods",
+                rig.watchdog_periods,
+                MAX_HOST_WATCHDOG,
+            ),
+            (
+                "rig.rig_watchdog_periods",
+                rig.rig_watchdog_periods,
+                MAX_RIG_WATCHDOG,
+            ),
+        ] {
+            if n == 0 || n as f64 * h > max_s + 1e-12 {
+                return Err(self.field_err(
+                    field,
+                    format!(
+                        "must be at least 1 and at most {max_s} s of periods (at time.sample_time = {h} s: {}), got {n}",
+                        (max_s / h + 1e-9).floor()
+                    ),
+                ));
+            }
+        }
+        if let Some(c) = &rig.current {
+            pair_within(
+                "rig.current.torque_constant",
+                c.torque_constant,
+                1e-3,
+                10.0,
+                "N·m/A",
+            )?;
+            pair_within("rig.current.gear_ratio", c.gear_ratio, 0.1, 1000.0, "")?;
+        }
+        Ok(())
+    }
+
     /// Checks values that parse but make no sense.
     pub fn validate(&self) -> Result<(), ScenarioError> {
         let positive = |field: &str, v: f64| {
@@ -563,11 +789,26 @@ impl Scenario {
                 Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
             }
         };
+        // A finite number in [lo, hi], with its unit and why in the error.
+        let within = |field: &str, v: f64, lo: f64, hi: f64, unit: &str| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(self.field_err(
+                    field,
+                    format!("must be a finite number in [{lo}, {hi}] {unit}, got {v}"),
+                ))
+            }
+        };
         let pair =
             |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
                 check(&format!("{field}[0]"), v[0])?;
                 check(&format!("{field}[1]"), v[1])
             };
+        let pair_within = |field: &str, v: [f64; 2], lo: f64, hi: f64, unit: &str| {
+            pair(field, v, &|f, x| within(f, x, lo, hi, unit))
+        };
+        self.check_plausible(&within, &pair_within)?;
         if self.controllers.is_empty() {
             return Err(self.field_err("controllers", "must name at least one controller".into()));
         }
@@ -683,12 +924,6 @@ impl Scenario {
                     rig.reply_timeout
                 ),
             ));
-        }
-        if rig.watchdog_periods == 0 {
-            return Err(self.field_err("rig.watchdog_periods", "must be at least 1".into()));
-        }
-        if rig.rig_watchdog_periods == 0 {
-            return Err(self.field_err("rig.rig_watchdog_periods", "must be at least 1".into()));
         }
         if !(0..=99).contains(&rig.priority) {
             return Err(self.field_err(

@@ -18,6 +18,7 @@ use crate::experiment::run_scenario;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
 use crate::plant::{
     Actuator, AnalyticPlant, AnalyticPlantConfig, Command, RapierPlant, RapierPlantConfig,
+    Simulation,
 };
 use crate::scenario::{PlantKind, Scenario};
 

@@ -373,12 +373,15 @@ fn deploy_with(
         .expect("deploy runs");
     let log = emu.finish();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let text = std::fs::read_to_string(dir.join("summary.json"))
-        .unwrap_or_else(|e| panic!("no summary.json ({e}); stderr: {stderr}; emulator: {log}"));
+    // A start refused before anything moved writes nothing.
+    let summary = match std::fs::read_to_string(dir.join("summary.json")) {
+        Ok(text) => serde_json::from_str(&text).unwrap(),
+        Err(_) => serde_json::Value::Null,
+    };
     Deployed {
         code: out.status.code().unwrap_or(-1),
         stderr,
-        summary: serde_json::from_str(&text).unwrap(),
+        summary,
         log,
         dir,
     }
@@ -656,17 +659,17 @@ fn no_rig_listening_is_a_link_lost_stop() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{err}");
+    // Refused before enabling: the leg's pose cannot be checked.
+    assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("did not report its drives enabled within 0.5 s"),
+        err.contains("no measurement from the rig backend before enabling the drives"),
         "{err}"
     );
-    assert!(err.contains(&format!("127.0.0.1:{port}")), "{err}");
     assert!(started.elapsed() < Duration::from_secs(10));
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["runs"][0]["samples"], 0);
-    assert_eq!(s["runs"][0]["stop"]["reason"], "link-lost");
+    assert!(
+        !dir.join("summary.json").exists(),
+        "nothing ran, nothing written"
+    );
 }
 
 /// The deploy loop allocates nothing per cycle: `run_loop` with the rig
@@ -676,7 +679,9 @@ fn no_rig_listening_is_a_link_lost_stop() {
 #[test]
 fn the_deploy_loop_does_not_allocate_per_cycle() {
     use exo_testbed::control::ControllerKind;
-    use exo_testbed::experiment::{build_controller, build_monitor, run_loop, Plan, WallClock};
+    use exo_testbed::experiment::{
+        build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
+    };
     let _one = serial();
     let sc = common::scenario("rig-loopback");
     let model = common::model();
@@ -720,18 +725,19 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
         .unwrap();
         let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
         let mut monitor = build_monitor(&sc, &model);
-        let plan = Plan::trajectory(h, cycles as f64 * h);
+        let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
         let mut clock = WallClock::new(h);
         let before = ALLOCATIONS.with(|c| c.get());
         let outcome = run_loop(
-            &mut backend,
+            Backend::Hardware(&mut backend),
             controller.as_mut(),
             &mut monitor,
             &reference,
             &plan,
             &mut clock,
             0,
-        );
+        )
+        .unwrap();
         let used = ALLOCATIONS.with(|c| c.get()) - before;
         drop(backend);
         fake.join().unwrap();
@@ -773,6 +779,30 @@ fn current_commands_drive_a_current_rig() {
     }
 }
 
+/// A leg that is not at rest when deploy starts: the rig is read once with
+/// its drives off and the start refused (exit 2), naming the joint, the
+/// measured and the expected angle; the rig never sees its drives enabled.
+#[test]
+fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
+    let _one = serial();
+    let dir = tmp("rig-away");
+    let host = short_scenario(&dir, "host.toml", "");
+    // The emulated leg hangs with the hip flexed 0.3 rad (held by nothing:
+    // the emulator's plant starts there).
+    let rig = short_scenario(&dir, "rig.toml", "[initial_state]\ntheta = [0.3, 0.0]\n");
+    let d = deploy_with("rig-away-run", &host, &rig, &[]);
+    assert_eq!(d.code, 2, "{}", d.stderr);
+    assert!(
+        d.stderr
+            .contains("not enabling the drives: the hip is at 0.30")
+            && d.stderr.contains("not at the plan's start 0.000 rad"),
+        "{}",
+        d.stderr
+    );
+    assert!(!d.log.contains("drives on"), "{}", d.log);
+    assert!(d.summary.is_null(), "nothing ran, nothing written");
+}
+
 /// A current command to a rig that takes torque: the rig refuses it as a
 /// drive fault, and the host does not enable.
 #[test]
@@ -782,13 +812,19 @@ fn a_current_command_to_a_torque_rig_is_refused() {
     let host = short_scenario(&dir, "host.toml", CURRENT);
     let rig = short_scenario(&dir, "rig.toml", "");
     let d = deploy_with("rig-mismatch-run", &host, &rig, &[]);
-    assert_eq!(d.code, 1, "{}", d.stderr);
-    assert!(d.stderr.contains("drive fault"), "{}", d.stderr);
+    // The rig reports the fault to the pre-start read: never enabled.
+    assert_eq!(d.code, 2, "{}", d.stderr);
+    assert!(
+        d.stderr
+            .contains("not enabling the drives: a drive reports a fault"),
+        "{}",
+        d.stderr
+    );
     assert!(
         d.log
             .contains("a current command, but this rig takes torque"),
         "{}",
         d.log
     );
-    assert_eq!(d.summary["runs"][0]["samples"], 0);
+    assert!(!d.log.contains("drives on"), "{}", d.log);
 }

@@ -27,6 +27,10 @@ pub enum Discretisation {
 pub struct Leso {
     phi: Matrix3<f64>,
     gamma: Matrix3x2<f64>,
+    /// The open-loop model of ë = d + b0 u over one step (no output
+    /// injection), for a period without a measurement.
+    phi_open: Matrix3<f64>,
+    gamma_open: Vector3<f64>,
     z: Vector3<f64>,
     started: bool,
 }
@@ -55,6 +59,20 @@ impl Leso {
     /// `h` (s).
     pub fn new(omega_o: f64, b0: f64, h: f64, discretisation: Discretisation) -> Self {
         let (ae, bc) = Self::continuous(omega_o, b0);
+        // The extended state's own dynamics: z1' = z2, z2' = z3 + b0 u, z3' = 0.
+        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let b = Vector3::new(0.0, b0, 0.0);
+        let (phi_open, gamma_open) = match discretisation {
+            Discretisation::Zoh => {
+                // A is nilpotent (A³ = 0): e^{Ah} = I + Ah + A²h²/2, and
+                // ∫₀ʰ e^{As} ds B = (Ih + Ah²/2) B.
+                (
+                    Matrix3::identity() + a * h + a * a * (h * h / 2.0),
+                    (Matrix3::identity() * h + a * (h * h / 2.0)) * b,
+                )
+            }
+            Discretisation::Euler => (Matrix3::identity() + a * h, b * h),
+        };
         let (phi, gamma) = match discretisation {
             Discretisation::Zoh => {
                 let mut aug = Matrix5::zeros();
@@ -71,6 +89,8 @@ impl Leso {
         Self {
             phi,
             gamma,
+            phi_open,
+            gamma_open,
             z: Vector3::zeros(),
             started: false,
         }
@@ -85,6 +105,17 @@ impl Leso {
         } else {
             self.z = Vector3::new(e, 0.0, 0.0);
             self.started = true;
+        }
+    }
+
+    /// Advances one sample with the held input `u` and no measurement (a
+    /// lost or dropped period): the estimate follows the observer's own
+    /// model, ê and ė̂ integrate, d̂ holds. Before the first
+    /// [`Leso::update`], nothing happens.
+    #[inline]
+    pub fn predict(&mut self, u: f64) {
+        if self.started {
+            self.z = self.phi_open * self.z + self.gamma_open * u;
         }
     }
 

@@ -29,15 +29,31 @@ pub trait Controller {
     fn name(&self) -> &'static str;
     /// Forgets all internal state (observer, integrators, last samples).
     fn reset(&mut self);
-    /// One control update at time `t` (s): returns the hip and knee torque
-    /// commands in N·m, already saturated at the effort limits.
-    fn update(&mut self, t: f64, reference: &RefSample, measurement: &Measurement) -> Vector2<f64>;
+    /// One control update, `dt` s after the previous call of `update` or
+    /// [`Controller::hold`] (the sample time normally; a whole multiple of
+    /// it when the loop's clock dropped ticks; the sample time on the first
+    /// call): returns the hip and knee torque commands in N·m, already
+    /// saturated at the effort limits.
+    fn update(&mut self, dt: f64, reference: &RefSample, measurement: &Measurement)
+        -> Vector2<f64>;
     /// The torque that was really applied after this sample's update (the
     /// safety monitor may clip or zero it), N·m. Controllers with an
     /// observer or an integrator use it so that neither winds up on torque
     /// that never reached the joints. Default: ignored.
     fn applied(&mut self, tau: Vector2<f64>) {
         let _ = tau;
+    }
+    /// A period of `dt` s passed without a measurement (a rig's lost
+    /// sample): returns the command for it from the controller's own
+    /// prediction of the measurement, as `update` would have given it
+    /// (an observer steps its model without the correction; a velocity
+    /// estimate then spans both periods). Before any measurement: zero.
+    fn predict(&mut self, dt: f64, reference: &RefSample) -> Vector2<f64>;
+    /// The interfaces it needs of a backend beyond the encoders; the loop
+    /// refuses, before anything moves, a backend that lacks one. Default:
+    /// none.
+    fn requires(&self) -> Requirements {
+        Requirements::default()
     }
     /// The current total-disturbance estimate (LESO z3, rad/s²), if the
     /// controller has one.
@@ -49,6 +65,14 @@ pub trait Controller {
     fn info(&self) -> ControllerInfo {
         ControllerInfo::named(self.name())
     }
+}
+
+/// What a controller needs a backend to measure, beyond the joint angles
+/// ([`crate::plant::Interfaces`] is what a backend offers).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Requirements {
+    /// The measured interaction torque τHR (strap force sensors).
+    pub interaction_torque: bool,
 }
 
 /// A controller's parameters as the built controller holds them.
@@ -106,7 +130,11 @@ impl Controller for ZeroTorque {
 
     fn reset(&mut self) {}
 
-    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        Vector2::zeros()
+    }
+
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
         Vector2::zeros()
     }
 }

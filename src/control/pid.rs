@@ -37,13 +37,19 @@ impl Default for PidGains {
     }
 }
 
-/// PID state: discrete integral with clamp, backward-difference velocity.
+/// PID state: discrete integral with clamp, backward-difference velocity
+/// over the real time between the angles it differences.
 #[derive(Debug, Clone)]
 pub(super) struct PidCore {
     pub gains: PidGains,
     h: f64,
     integral: Vector2<f64>,
     last_theta: Option<Vector2<f64>>,
+    /// Time since `last_theta` was taken, less the coming update's dt:
+    /// the periods that had no measurement ([`PidCore::predicted`]), s.
+    skipped: f64,
+    /// The last velocity estimate, rad/s.
+    v_last: Vector2<f64>,
     /// The last step's integral before it and its unsaturated output, for
     /// [`PidCore::hold_integral`] when less torque was applied.
     last: Option<(Vector2<f64>, Vector2<f64>)>,
@@ -56,6 +62,8 @@ impl PidCore {
             h,
             integral: Vector2::zeros(),
             last_theta: None,
+            skipped: 0.0,
+            v_last: Vector2::zeros(),
             last: None,
         }
     }
@@ -68,32 +76,49 @@ impl PidCore {
     pub fn reset(&mut self) {
         self.integral = Vector2::zeros();
         self.last_theta = None;
+        self.skipped = 0.0;
+        self.v_last = Vector2::zeros();
         self.last = None;
     }
 
-    /// Encoder velocity by backward difference (0 on the first sample).
-    pub fn velocity(&mut self, theta: &Vector2<f64>) -> Vector2<f64> {
+    /// Encoder velocity by backward difference over the real time since
+    /// the last angle: `dt` (s) plus any periods skipped since (0 on the
+    /// first sample). Two periods of motion are divided by two periods.
+    pub fn velocity(&mut self, theta: &Vector2<f64>, dt: f64) -> Vector2<f64> {
+        let elapsed = self.skipped + dt;
+        self.skipped = 0.0;
         let v = self
             .last_theta
-            .map(|p| (theta - p) / self.h)
+            .map(|p| (theta - p) / elapsed)
             .unwrap_or_else(Vector2::zeros);
         self.last_theta = Some(*theta);
+        self.v_last = v;
         v
     }
 
-    /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·h (clamped).
+    /// A period of `dt` s with no measurement: the angle predicted from the
+    /// last one at the last velocity, and that velocity (`None` before any
+    /// measurement). The next velocity estimate spans this period.
+    pub fn predicted(&mut self, dt: f64) -> Option<(Vector2<f64>, Vector2<f64>)> {
+        self.skipped += dt;
+        let v = self.v_last;
+        self.last_theta.map(|p| (p + v * self.skipped, v))
+    }
+
+    /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·dt (clamped).
     /// Returns the feedback and the integral before this step, so the caller
     /// can undo the step (anti-windup) with [`PidCore::hold_integral`].
     pub fn feedback(
         &mut self,
         e: &Vector2<f64>,
         e_dot: &Vector2<f64>,
+        dt: f64,
     ) -> (Vector2<f64>, Vector2<f64>) {
         let before = self.integral;
         let g = &self.gains;
         for i in 0..2 {
             self.integral[i] =
-                (self.integral[i] + e[i] * self.h).clamp(-g.integral_limit[i], g.integral_limit[i]);
+                (self.integral[i] + e[i] * dt).clamp(-g.integral_limit[i], g.integral_limit[i]);
         }
         let fb = Vector2::new(
             g.kp[0] * e[0] + g.ki[0] * self.integral[0] + g.kd[0] * e_dot[0],
@@ -147,10 +172,10 @@ impl Controller for Pid {
         self.core.reset();
     }
 
-    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         let e = r.theta - m.theta;
-        let theta_dot = self.core.velocity(&m.theta);
-        let (raw, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot));
+        let theta_dot = self.core.velocity(&m.theta, dt);
+        let (raw, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot), dt);
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
         tau
@@ -158,6 +183,19 @@ impl Controller for Pid {
 
     fn applied(&mut self, tau: Vector2<f64>) {
         self.core.applied(&tau);
+    }
+
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        let Some((theta, theta_dot)) = self.core.predicted(dt) else {
+            return Vector2::zeros();
+        };
+        // The integral holds over a period with no measured error.
+        let (raw, before) = self
+            .core
+            .feedback(&(r.theta - theta), &(r.theta_dot - theta_dot), 0.0);
+        let tau = saturate(raw, &self.effort);
+        self.core.hold_integral(&before, &raw, &tau);
+        tau
     }
 
     fn info(&self) -> ControllerInfo {

@@ -4,7 +4,7 @@ use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
 use super::pid::PidCore;
-use super::{saturate, Controller, ControllerInfo, Gains, PidGains};
+use super::{saturate, Controller, ControllerInfo, Gains, PidGains, Requirements};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -80,6 +80,8 @@ pub struct Tsc {
     gains: TscGains,
     core: PidCore,
     effort: [f64; 2],
+    /// The last measured τHR, N·m (held over a period without one).
+    tau_hr: Vector2<f64>,
 }
 
 impl Tsc {
@@ -91,7 +93,34 @@ impl Tsc {
             gains,
             core: PidCore::new(gains.pid(), h),
             effort,
+            tau_hr: Vector2::zeros(),
         }
+    }
+
+    /// Eq. (28) at angle `theta` and velocity `theta_dot`, with the
+    /// integral advanced by e·`dt`.
+    fn law(
+        &mut self,
+        theta: &Vector2<f64>,
+        theta_dot: &Vector2<f64>,
+        r: &RefSample,
+        tau_hr: Vector2<f64>,
+        dt: f64,
+    ) -> Vector2<f64> {
+        let e = r.theta - theta;
+        let (fb, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot), dt);
+        let mhat = self.model.mass_matrix(theta);
+        let mut raw = mhat * (fb + r.theta_ddot)
+            + self.model.coriolis_times(theta, theta_dot, theta_dot)
+            + self.model.gravity(theta);
+        match self.gains.interaction_term {
+            InteractionTerm::Cancel => raw += tau_hr,
+            InteractionTerm::None => {}
+            InteractionTerm::AsPrinted => raw -= tau_hr,
+        }
+        let tau = saturate(raw, &self.effort);
+        self.core.hold_integral(&before, &raw, &tau);
+        tau
     }
 }
 
@@ -102,29 +131,35 @@ impl Controller for Tsc {
 
     fn reset(&mut self) {
         self.core.reset();
+        self.tau_hr = Vector2::zeros();
     }
 
-    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
-        let theta = m.theta;
-        let e = r.theta - theta;
-        let theta_dot = self.core.velocity(&theta);
-        let (fb, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot));
-        let mhat = self.model.mass_matrix(&theta);
-        let mut raw = mhat * (fb + r.theta_ddot)
-            + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
-            + self.model.gravity(&theta);
-        match self.gains.interaction_term {
-            InteractionTerm::Cancel => raw += m.tau_hr,
-            InteractionTerm::None => {}
-            InteractionTerm::AsPrinted => raw -= m.tau_hr,
-        }
-        let tau = saturate(raw, &self.effort);
-        self.core.hold_integral(&before, &raw, &tau);
-        tau
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        let theta_dot = self.core.velocity(&m.theta, dt);
+        self.tau_hr = m.tau_hr;
+        self.law(&m.theta, &theta_dot, r, m.tau_hr, dt)
     }
 
     fn applied(&mut self, tau: Vector2<f64>) {
         self.core.applied(&tau);
+    }
+
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        match self.core.predicted(dt) {
+            // The interaction torque of the last measurement is held; the
+            // integral holds over a period with no measured error.
+            Some((theta, theta_dot)) => {
+                let tau_hr = self.tau_hr;
+                self.law(&theta, &theta_dot, r, tau_hr, 0.0)
+            }
+            None => Vector2::zeros(),
+        }
+    }
+
+    fn requires(&self) -> Requirements {
+        Requirements {
+            interaction_torque: self.gains.interaction_term != InteractionTerm::None,
+        }
     }
 
     fn info(&self) -> ControllerInfo {

@@ -67,6 +67,10 @@ pub struct TscLadrc {
     h: f64,
     u_prev: Vector2<f64>,
     last_theta: Option<Vector2<f64>>,
+    /// Periods without a measurement since `last_theta`, s.
+    skipped: f64,
+    /// The last encoder velocity, rad/s.
+    v_encoder: Vector2<f64>,
     /// The last update's torque, M̂, and model terms, to recompute the
     /// observer's input when less torque was applied ([`Controller::applied`]).
     last: Option<(Vector2<f64>, Matrix2<f64>, Vector2<f64>)>,
@@ -86,8 +90,52 @@ impl TscLadrc {
             h,
             u_prev: Vector2::zeros(),
             last_theta: None,
+            skipped: 0.0,
+            v_encoder: Vector2::zeros(),
             last: None,
         }
+    }
+
+    /// One observer step without a measurement, under the held input.
+    fn predict_leso(&mut self) {
+        for i in 0..2 {
+            self.leso[i].predict(self.u_prev[i]);
+        }
+    }
+
+    /// Eq. (20) at angle `theta` from the observers' current state, with
+    /// `encoder` the encoder velocity (for [`VelocitySource::Encoder`]).
+    fn law(&mut self, theta: &Vector2<f64>, encoder: &Vector2<f64>, r: &RefSample) -> Vector2<f64> {
+        let z = [self.leso[0].z(), self.leso[1].z()];
+        let g = &self.gains;
+        let theta_dot = match g.velocity_source {
+            VelocitySource::Observer => r.theta_dot - Vector2::new(z[0][1], z[1][1]),
+            VelocitySource::Encoder => *encoder,
+        };
+        // v = −u = b0⁻¹ (kLp z1 + kLd z2 + z3), eq. (18).
+        let v = Vector2::from_fn(|i, _| {
+            let (wc, zi) = (g.omega_c[i], z[i]);
+            (wc * wc * zi[0] + 2.0 * wc * zi[1] + zi[2]) / g.b0[i]
+        });
+        let mhat: Matrix2<f64> = self.model.mass_matrix(theta);
+        let b = Vector2::new(g.b[0], g.b[1]);
+        let model_terms = mhat * r.theta_ddot
+            + self.model.coriolis_times(theta, &theta_dot, &theta_dot)
+            + self.model.gravity(theta);
+        let raw = model_terms + mhat * b.component_mul(&v);
+        let tau = saturate(raw, &self.effort);
+        self.u_prev = if tau == raw {
+            -v
+        } else {
+            self.input_for(tau, &mhat, &model_terms).unwrap_or(-v)
+        };
+        self.last = Some((tau, mhat, model_terms));
+        tau
+    }
+
+    /// Whole control periods in `dt` s (at least 1).
+    fn periods(&self, dt: f64) -> usize {
+        ((dt / self.h).round() as usize).max(1)
     }
 
     /// The observer input u that torque `tau` applies:
@@ -118,44 +166,31 @@ impl Controller for TscLadrc {
         self.leso.iter_mut().for_each(Leso::reset);
         self.u_prev = Vector2::zeros();
         self.last_theta = None;
+        self.skipped = 0.0;
+        self.v_encoder = Vector2::zeros();
         self.last = None;
     }
 
-    fn update(&mut self, _t: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         let theta = m.theta;
         let e = r.theta - theta;
+        // A dt of n periods (ticks the clock dropped): n − 1 steps of the
+        // observer's own model under the held input, then the correction.
+        for _ in 1..self.periods(dt) {
+            self.predict_leso();
+        }
         for i in 0..2 {
             self.leso[i].update(self.u_prev[i], e[i]);
         }
-        let z = [self.leso[0].z(), self.leso[1].z()];
-        let g = &self.gains;
-        let theta_dot = match g.velocity_source {
-            VelocitySource::Observer => r.theta_dot - Vector2::new(z[0][1], z[1][1]),
-            VelocitySource::Encoder => self
-                .last_theta
-                .map(|p| (theta - p) / self.h)
-                .unwrap_or_else(Vector2::zeros),
-        };
+        let elapsed = self.skipped + dt;
+        let encoder = self
+            .last_theta
+            .map(|p| (theta - p) / elapsed)
+            .unwrap_or_else(Vector2::zeros);
         self.last_theta = Some(theta);
-        // v = −u = b0⁻¹ (kLp z1 + kLd z2 + z3), eq. (18).
-        let v = Vector2::from_fn(|i, _| {
-            let (wc, zi) = (g.omega_c[i], z[i]);
-            (wc * wc * zi[0] + 2.0 * wc * zi[1] + zi[2]) / g.b0[i]
-        });
-        let mhat: Matrix2<f64> = self.model.mass_matrix(&theta);
-        let b = Vector2::new(g.b[0], g.b[1]);
-        let model_terms = mhat * r.theta_ddot
-            + self.model.coriolis_times(&theta, &theta_dot, &theta_dot)
-            + self.model.gravity(&theta);
-        let raw = model_terms + mhat * b.component_mul(&v);
-        let tau = saturate(raw, &self.effort);
-        self.u_prev = if tau == raw {
-            -v
-        } else {
-            self.input_for(tau, &mhat, &model_terms).unwrap_or(-v)
-        };
-        self.last = Some((tau, mhat, model_terms));
-        tau
+        self.skipped = 0.0;
+        self.v_encoder = encoder;
+        self.law(&theta, &encoder, r)
     }
 
     fn applied(&mut self, tau: Vector2<f64>) {
@@ -169,6 +204,22 @@ impl Controller for TscLadrc {
                 }
             }
         }
+    }
+
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        if self.last.is_none() {
+            return Vector2::zeros();
+        }
+        // No measurement this period: the observer steps its model under
+        // the input held over it, and the law acts on that prediction
+        // (θ̂ = θr − ê).
+        for _ in 0..self.periods(dt) {
+            self.predict_leso();
+        }
+        self.skipped += dt;
+        let theta = r.theta - Vector2::new(self.leso[0].z()[0], self.leso[1].z()[0]);
+        let encoder = self.v_encoder;
+        self.law(&theta, &encoder, r)
     }
 
     fn disturbance_estimate(&self) -> Option<Vector2<f64>> {

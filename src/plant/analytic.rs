@@ -6,7 +6,8 @@ use serde::{Deserialize, Serialize};
 use super::disturbance::Phasor;
 use super::drives::SimDrives;
 use super::{
-    Actuator, ActuatorError, Command, Disturbances, Measurement, SensorConfig, SensorModel,
+    Actuator, ActuatorError, Command, CommandInterface, Disturbances, Interfaces, Measurement,
+    SensorConfig, SensorModel, Simulation,
 };
 use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
 
@@ -212,6 +213,15 @@ impl Actuator for AnalyticPlant {
         "analytic"
     }
 
+    fn interfaces(&self) -> Interfaces {
+        Interfaces {
+            velocity: true,
+            interaction_torque: true,
+            foot_force: false,
+            command: CommandInterface::Torque,
+        }
+    }
+
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.drives.activate();
         Ok(())
@@ -238,7 +248,9 @@ impl Actuator for AnalyticPlant {
         self.drives.write(command, &self.cfg.limits.effort);
         Ok(())
     }
+}
 
+impl Simulation for AnalyticPlant {
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
         self.disturbance_now = self.clock.anchor(self.t);

@@ -69,9 +69,10 @@ pub struct Measurement {
     pub status: Status,
     /// True when this sample was read in this control period. A backend
     /// whose link lost the period's sample (a rig over UDP) repeats its last
-    /// valid one with `fresh: false`: the loop then commands zero torque
-    /// for the period and does not update the controller. Simulations are
-    /// always fresh.
+    /// valid one with `fresh: false`: the loop then holds the last command
+    /// for that one period (zero from the second lost period in a row) and
+    /// tells the controller ([`crate::control::Controller::hold`]) instead
+    /// of updating it. Simulations are always fresh.
     pub fresh: bool,
 }
 
@@ -225,45 +226,111 @@ pub fn check_divergence(
     Ok(())
 }
 
-/// The one interface the control loop talks to, simulated or real, shaped
-/// like ros2_control's hardware interface: the loop owns time and calls,
-/// per control period, [`Actuator::read`], the controller, then
-/// [`Actuator::write`]; the command is held until the next write. Drives
-/// apply torque only between [`Actuator::activate`] and
+/// What the drives take as a command (ros2_control's command interface).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommandInterface {
+    /// Joint torque, N·m.
+    Torque,
+    /// Motor current, A (the backend converts the loop's torque).
+    Current,
+}
+
+/// What a backend offers the loop beyond the joint encoders, as
+/// ros2_control's `export_state_interfaces` / `export_command_interfaces`
+/// tell it: a controller that needs one the backend lacks is refused before
+/// anything moves ([`crate::control::Controller::requires`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Interfaces {
+    /// Joint velocity sensors ([`Measurement::theta_dot`]; a sample may
+    /// still report none).
+    pub velocity: bool,
+    /// Strap force sensors: the interaction torque [`Measurement::tau_hr`].
+    pub interaction_torque: bool,
+    /// A foot force sensor: [`Measurement::foot_normal_force`].
+    pub foot_force: bool,
+    /// What the drives are commanded in.
+    pub command: CommandInterface,
+}
+
+/// The hardware seam: the one interface the control loop talks to,
+/// simulated or real, shaped like ros2_control's hardware interface. The
+/// loop owns time and calls, per control period, [`Actuator::read`], the
+/// controller, then [`Actuator::write`]; the command is held until the
+/// next write. Drives apply torque only between [`Actuator::activate`] and
 /// [`Actuator::deactivate`]. Every call can fail with a typed
 /// [`ActuatorError`], which the loop acts on (zero torque, drives off).
+/// A backend's own timestamp ([`Measurement::t`]) is for logs only: the
+/// plan runs on the loop's time.
 pub trait Actuator {
     /// Short name of the backend, as in `summary.json` (`"analytic"`).
     fn name(&self) -> &'static str;
+    /// The sensors it has and what its drives take.
+    fn interfaces(&self) -> Interfaces;
     /// Enables the drives.
     fn activate(&mut self) -> Result<(), ActuatorError>;
     /// Zero torque, drives disabled. Must be safe to call at any time, also
     /// after an error.
     fn deactivate(&mut self) -> Result<(), ActuatorError>;
-    /// Reads the sensors.
+    /// Reads the sensors. Also before [`Actuator::activate`], with the
+    /// drives off: the loop reads once to check the leg's pose before it
+    /// enables anything.
     fn read(&mut self) -> Result<Measurement, ActuatorError>;
     /// Sends a command; the backend saturates the torque at its effort
     /// limits and applies none while the drives are disabled.
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError>;
-    /// Lets `period` seconds of the backend's own time pass. A simulation
-    /// steps its physics; hardware, whose time passes by itself, returns at
-    /// once (the default). Only the loop's [`crate::experiment::Clock`]
-    /// calls it.
-    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        let _ = period;
-        Ok(())
-    }
+}
+
+/// What only a simulated backend has, beside the hardware seam: time that
+/// passes when the loop lets it, and bodies it can see.
+pub trait Simulation: Actuator {
+    /// Lets `period` seconds of the simulation's time pass (steps its
+    /// physics). Only the loop calls it, once per tick, with the tick's
+    /// elapsed time.
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError>;
     /// World poses of the backend's bodies at the current time, for
     /// recordings ([`BodyPose`] names: `exo/<urdf link>`, `human/<segment>`,
-    /// `ground`). Backends that cannot see their bodies (a rig without
-    /// motion capture) return none, the default.
-    fn body_poses(&self) -> Vec<BodyPose> {
-        Vec::new()
-    }
-    /// The shapes of the bodies in [`Actuator::body_poses`] that are not
+    /// `ground`).
+    fn body_poses(&self) -> Vec<BodyPose>;
+    /// The shapes of the bodies in [`Simulation::body_poses`] that are not
     /// URDF links (those are drawn from the URDF itself), as built: what a
     /// recording draws. Default: none.
     fn body_shapes(&self) -> Vec<BodyShape> {
         Vec::new()
+    }
+}
+
+/// A boxed backend is a backend (what [`crate::experiment::build_plant`]
+/// returns can be wrapped, as the tests' lossy and freezing plants do).
+impl<T: Actuator + ?Sized> Actuator for Box<T> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn interfaces(&self) -> Interfaces {
+        (**self).interfaces()
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        (**self).activate()
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        (**self).deactivate()
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        (**self).read()
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        (**self).write(command)
+    }
+}
+
+impl<T: Simulation + ?Sized> Simulation for Box<T> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        (**self).advance(period)
+    }
+    fn body_poses(&self) -> Vec<BodyPose> {
+        (**self).body_poses()
+    }
+    fn body_shapes(&self) -> Vec<BodyShape> {
+        (**self).body_shapes()
     }
 }

@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 use super::drives::SimDrives;
 use super::human::{winter_segments, Attachment, HumanSpec, Segment};
 use super::{
-    Actuator, ActuatorError, BodyShape, Command, Disturbances, Friction, Measurement, SensorConfig,
-    SensorModel, Shape,
+    Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, Friction,
+    Interfaces, Measurement, SensorConfig, SensorModel, Shape, Simulation,
 };
 use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
 
@@ -819,6 +819,15 @@ impl Actuator for RapierPlant {
         "rapier"
     }
 
+    fn interfaces(&self) -> Interfaces {
+        Interfaces {
+            velocity: true,
+            interaction_torque: true,
+            foot_force: true,
+            command: CommandInterface::Torque,
+        }
+    }
+
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.drives.activate();
         Ok(())
@@ -848,7 +857,9 @@ impl Actuator for RapierPlant {
         self.drives.write(command, &self.limits.effort);
         Ok(())
     }
+}
 
+impl Simulation for RapierPlant {
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.dt).round().max(1.0) as u64;
         for _ in 0..n {

@@ -12,12 +12,13 @@ use super::udp::{UdpRig, UdpRigConfig};
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::{
-    build_controller, build_monitor, build_plan, run_loop, Outcome, RunResult, WallClock,
+    build_controller, build_monitor, build_plan, check_plan, preflight, run_loop, Backend, Outcome,
+    RunResult, WallClock,
 };
 use crate::metrics::RunMetrics;
 use crate::model::{ExoModel, LinkChain};
 use crate::reference::GaitReference;
-use crate::safety::{check_reference, SafetyLimits};
+use crate::safety::SafetyLimits;
 use crate::scenario::Scenario;
 
 /// The fastest control period a rig is driven at, s (1 kHz).
@@ -69,8 +70,15 @@ pub fn parse_rig_url(url: &str) -> Result<SocketAddr, Error> {
     Ok(addr)
 }
 
+/// How many times `deploy` reads the rig before enabling its drives, for
+/// one measurement to check the leg's pose against ([`preflight`]).
+pub const PREFLIGHT_TRIES: u32 = 5;
+
 /// What a scenario must have to drive a person's legs: the safety monitor
-/// on, and a period the loop can hold (1 kHz to 10 Hz).
+/// on, a period the loop can hold (1 kHz to 10 Hz), a soft start and a
+/// soft stop (the leg is taken from rest and brought back to it with the
+/// torque ramped, never started or dropped at a gait pose), and no
+/// `[initial_state]` (a rig starts where the leg is: at `[safety] rest`).
 pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
     let err = |field: &str, message: String| {
         Error::Scenario(crate::scenario::ScenarioError {
@@ -93,6 +101,23 @@ pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
             format!("{h} s: a rig runs at {MIN_PERIOD}-{MAX_PERIOD} s (1 kHz to 10 Hz)"),
         ));
     }
+    for (field, v) in [
+        ("safety.soft_start", sc.safety.soft_start),
+        ("safety.soft_stop", sc.safety.soft_stop),
+    ] {
+        if v <= 0.0 {
+            return Err(err(
+                field,
+                format!("is {v} s: deploy takes a person's leg from rest and back with the torque ramped; set a soft start and a soft stop (1 s each by default)"),
+            ));
+        }
+    }
+    if sc.initial_state.is_some() {
+        return Err(err(
+            "initial_state",
+            "is a simulated plant's starting state; a rig starts where the leg is, at [safety] rest: remove [initial_state]".into(),
+        ));
+    }
     Ok(())
 }
 
@@ -111,9 +136,10 @@ pub fn deploy(
     pose_every: usize,
 ) -> Result<DeployReport, Error> {
     check_deployable(sc)?;
+    sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
-    check_reference(reference, &limits)?;
-    let plan = build_plan(sc, reference);
+    let plan = build_plan(sc, model, reference);
+    check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
     let mut controller = build_controller(kind, sc, model);
     let mut monitor = build_monitor(sc, model);
@@ -128,18 +154,20 @@ pub fn deploy(
         url: url.clone(),
         message: format!("cannot open a UDP socket: {e}"),
     })?;
+    // The leg must be where the plan starts before any drive is enabled.
+    preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES)?;
     let (Outcome { mut trace, stop }, realtime, missed) = {
         let guard = realtime::enter(sc.rig.priority, sc.rig.lock_memory);
         let mut clock = WallClock::new(h);
         let outcome = run_loop(
-            &mut rig,
+            Backend::Hardware(&mut rig),
             controller.as_mut(),
             &mut monitor,
             reference,
             &plan,
             &mut clock,
             0,
-        );
+        )?;
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };
     if pose_every > 0 {

@@ -23,7 +23,7 @@ use super::protocol::{
 };
 use super::spec::RigSpec;
 use super::udp::wait_readable;
-use crate::plant::{Actuator, Command};
+use crate::plant::{Command, Simulation};
 
 /// A session ends when the host has sent nothing for this long, s.
 pub const SESSION_IDLE: f64 = 1.0;
@@ -77,7 +77,7 @@ struct Session {
 
 /// The emulated rig: a plant, its drives' state, the faults.
 pub struct Emulator<'a> {
-    plant: &'a mut dyn Actuator,
+    plant: &'a mut dyn Simulation,
     cfg: EmulatorConfig,
     rng: ChaCha8Rng,
     /// Drives enabled by the host (and allowed).
@@ -100,7 +100,7 @@ pub struct Emulator<'a> {
 impl<'a> Emulator<'a> {
     /// An emulator around `plant` (not yet activated), writing its event
     /// lines to `log`.
-    pub fn new(plant: &'a mut dyn Actuator, cfg: EmulatorConfig, log: &'a mut dyn Write) -> Self {
+    pub fn new(plant: &'a mut dyn Simulation, cfg: EmulatorConfig, log: &'a mut dyn Write) -> Self {
         let announced = vec![false; cfg.faults.len()];
         Self {
             plant,

@@ -15,7 +15,9 @@ use super::protocol::{
     STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::spec::RigSpec;
-use crate::plant::{Actuator, ActuatorError, Command, Measurement, Status};
+use crate::plant::{
+    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, Status,
+};
 
 /// How long [`UdpRig::activate`] waits for the rig to report its drives
 /// enabled, s.
@@ -269,7 +271,7 @@ impl UdpRig {
     /// One poll with its retries: the period's measurement, or `None`.
     fn poll(&mut self, window: Duration) -> Result<Option<MeasurementMsg>, ActuatorError> {
         let start = Instant::now();
-        let tries = self.cfg.spec.retries + 1;
+        let tries = self.cfg.spec.retries.saturating_add(1);
         let slice = window / tries;
         let command = self.in_force;
         let first = self.send(&command, true)?;
@@ -317,6 +319,22 @@ impl UdpRig {
 impl Actuator for UdpRig {
     fn name(&self) -> &'static str {
         "rig"
+    }
+
+    /// The protocol carries velocities (where the rig sets their valid
+    /// bit), the strap sensors' interaction torque and the foot force; the
+    /// drives take torque, or current with `[rig.current]`.
+    fn interfaces(&self) -> Interfaces {
+        Interfaces {
+            velocity: true,
+            interaction_torque: true,
+            foot_force: true,
+            command: if self.cfg.spec.current.is_some() {
+                CommandInterface::Current
+            } else {
+                CommandInterface::Torque
+            },
+        }
     }
 
     /// Sends drives-off once, then asks the rig to enable its drives (zero

@@ -64,11 +64,13 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),
-            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,stop"
+            "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,t_backend,stop"
         );
-        // 1 s soft start + 30 s at 0.01 s + 1 s soft stop; metrics over the 30 s.
-        assert_eq!(lines.count(), 3200);
-        assert_eq!(r["samples"], 3200, "{r}");
+        // 1 s soft start + 30 s at 0.01 s + 1 s soft stop, each soft move
+        // lengthened by 0.02 s (the hip under half its speed limit);
+        // metrics over the 30 s.
+        assert_eq!(lines.count(), 3204);
+        assert_eq!(r["samples"], 3204, "{r}");
         assert_eq!(r["trajectory_samples"], 3000, "{r}");
         assert_eq!(r["complete"], true, "{r}");
         assert!(r["stop"].is_null(), "{r}");

@@ -121,7 +121,7 @@ fn leso_replica(effort: [f64; 2], clip: f64) -> (usize, f64) {
             theta_ddot: Vector2::new(-0.507 * (1.3 * t).sin(), -0.324 * (0.9 * t).cos()),
         };
         let theta = Vector2::new(0.1 * (0.7 * t).cos(), -0.2 - 0.1 * t.sin());
-        let tau = ctrl.update(t, &r, &measured(t, theta));
+        let tau = ctrl.update(h, &r, &measured(t, theta));
 
         let e = r.theta - theta;
         for i in 0..2 {
@@ -204,7 +204,7 @@ fn pid_integral_is_held_while_the_output_saturates() {
     for k in 0..200 {
         let t = k as f64 * h;
         let tau = pid.update(
-            t,
+            h,
             &at_rest(theta + Vector2::new(0.1, 0.1)),
             &measured(t, theta),
         );
@@ -213,7 +213,7 @@ fn pid_integral_is_held_while_the_output_saturates() {
     // Then a 1 mrad error: only Kp e + Ki e h is left.
     let t = 2.0;
     let e = 1e-3;
-    let tau = pid.update(t, &at_rest(theta + Vector2::new(e, e)), &measured(t, theta));
+    let tau = pid.update(h, &at_rest(theta + Vector2::new(e, e)), &measured(t, theta));
     for i in 0..2 {
         let expected = gains.kp[i] * e + gains.ki[i] * e * h;
         assert!(

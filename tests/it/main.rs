@@ -8,6 +8,7 @@ mod controllers;
 mod leso;
 mod model;
 mod paper;
+mod person;
 mod plant;
 mod rapier;
 mod record;

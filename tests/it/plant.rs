@@ -32,7 +32,7 @@ fn encoder_quantisation_puts_measurements_on_the_count_grid() {
 fn joint_friction_dissipates_a_passive_swing() {
     use exo_testbed::model::Dynamics;
     use exo_testbed::plant::{
-        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction,
+        AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, Simulation,
     };
     use nalgebra::Vector2;
     let model = common::model();
@@ -78,7 +78,7 @@ fn joint_friction_dissipates_a_passive_swing() {
 #[test]
 fn rk4_converges_at_fourth_order() {
     use exo_testbed::plant::{
-        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, LoadCase,
+        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, LoadCase, Simulation,
     };
     use nalgebra::Vector2;
     let model = common::model();

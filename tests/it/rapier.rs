@@ -9,8 +9,8 @@ use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
 use exo_testbed::experiment::RunResult;
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, Attachment, HumanSpec, RapierPlant,
-    RapierPlantConfig,
+    AnalyticPlant, AnalyticPlantConfig, Attachment, HumanSpec, RapierPlant, RapierPlantConfig,
+    Simulation,
 };
 use exo_testbed::scenario::{PlantKind, Scenario};
 use nalgebra::Vector2;
@@ -47,7 +47,7 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
     // constraints; the analytic plant has none).
     let model = common::model();
     let initial = (Vector2::new(0.2, -0.6), Vector2::zeros());
-    let analytic = || -> Box<dyn Actuator> {
+    let analytic = || -> Box<dyn Simulation> {
         Box::new(AnalyticPlant::new(AnalyticPlantConfig::bare(
             model.params,
             model.limits,
@@ -55,14 +55,14 @@ fn a_torque_pulse_moves_both_plants_the_same_way() {
             initial,
         )))
     };
-    let rapier = || -> Box<dyn Actuator> { Box::new(bare_rapier(initial)) };
+    let rapier = || -> Box<dyn Simulation> { Box::new(bare_rapier(initial)) };
     for (joint, pulse) in [
         (0, Vector2::new(4.0, 0.0)),
         (1, Vector2::new(0.0, 2.0)),
         (0, Vector2::new(-4.0, 0.0)),
     ] {
         let mut delta = vec![];
-        for make in [&analytic as &dyn Fn() -> Box<dyn Actuator>, &rapier] {
+        for make in [&analytic as &dyn Fn() -> Box<dyn Simulation>, &rapier] {
             let run = |tau: Vector2<f64>| {
                 let mut p = make();
                 p.activate().unwrap();

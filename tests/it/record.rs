@@ -10,7 +10,7 @@ use nalgebra::Vector2;
 use serde_json::Value;
 
 use exo_testbed::model::LinkChain;
-use exo_testbed::plant::{Actuator, RapierPlant, RapierPlantConfig};
+use exo_testbed::plant::{RapierPlant, RapierPlantConfig, Simulation};
 use exo_testbed::scenario::Scenario;
 
 /// The default scenario (rapier, subject in straps, contact), cut to one

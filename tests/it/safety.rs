@@ -6,16 +6,25 @@ use crate::common;
 use nalgebra::Vector2;
 
 use exo_testbed::control::Controller;
-use exo_testbed::experiment::{run_loop, Clock, Outcome, Plan, SimClock, Stop, WallClock};
+use exo_testbed::experiment::{run_loop, Backend, Clock, Outcome, Plan, SimClock, Stop, WallClock};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{
-    Actuator, ActuatorError, AnalyticPlant, AnalyticPlantConfig, Command, Measurement,
+    Actuator, ActuatorError, AnalyticPlant, AnalyticPlantConfig, Command, CommandInterface,
+    Interfaces, Measurement, Simulation,
 };
 use exo_testbed::reference::{GaitReference, RefSample};
 use exo_testbed::safety::{SafetyLimits, SafetyMonitor, SafetySpec, Trigger};
 
-/// A backend that plays a script: sample k reads `measure(k)` (an error
-/// where it says so) and logs every call.
+/// Every interface, torque commands: what the scripted backends offer.
+pub const ALL_INTERFACES: Interfaces = Interfaces {
+    velocity: true,
+    interaction_torque: true,
+    foot_force: true,
+    command: CommandInterface::Torque,
+};
+
+/// A backend that plays a script: the k-th read returns `measure(k)` (an
+/// error where it says so) and logs every call.
 struct Scripted {
     k: usize,
     measure: Box<dyn Fn(usize) -> Result<Measurement, ActuatorError>>,
@@ -41,6 +50,9 @@ impl Actuator for Scripted {
     fn name(&self) -> &'static str {
         "scripted"
     }
+    fn interfaces(&self) -> Interfaces {
+        ALL_INTERFACES
+    }
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.log.push("activate".into());
         Ok(())
@@ -52,7 +64,8 @@ impl Actuator for Scripted {
     }
     fn read(&mut self) -> Result<Measurement, ActuatorError> {
         self.log.push("read".into());
-        (self.measure)(self.k)
+        self.k += 1;
+        (self.measure)(self.k - 1)
     }
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
         self.log.push(format!(
@@ -63,11 +76,16 @@ impl Actuator for Scripted {
         self.held = *command;
         Ok(())
     }
+}
+
+impl Simulation for Scripted {
     fn advance(&mut self, _period: f64) -> Result<(), ActuatorError> {
         self.log.push("advance".into());
         self.held_over.push(self.held);
-        self.k += 1;
         Ok(())
+    }
+    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
+        Vec::new()
     }
 }
 
@@ -84,8 +102,11 @@ impl Controller for Counting {
     fn reset(&mut self) {
         self.updates = 0;
     }
-    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
         self.updates += 1;
+        Vector2::new(self.updates as f64, 0.0)
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
         Vector2::new(self.updates as f64, 0.0)
     }
 }
@@ -98,7 +119,10 @@ impl Controller for Constant {
         "constant"
     }
     fn reset(&mut self) {}
-    fn update(&mut self, _t: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        self.0
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
         self.0
     }
 }
@@ -126,27 +150,22 @@ fn healthy(k: usize) -> Result<Measurement, ActuatorError> {
 }
 
 fn run(
-    backend: &mut dyn Actuator,
+    backend: &mut dyn Simulation,
     ctrl: &mut dyn Controller,
     mon: &mut SafetyMonitor,
     n: usize,
     clock: &mut dyn Clock,
 ) -> Outcome {
-    let plan = Plan::trajectory(H, n as f64 * H);
-    run_loop(backend, ctrl, mon, &reference(), &plan, clock, 0)
+    let r = reference();
+    let plan = Plan::trajectory(H, &r, n as f64 * H);
+    run_loop(Backend::Simulated(backend), ctrl, mon, &r, &plan, clock, 0).unwrap()
 }
 
 #[test]
 fn the_loop_reads_updates_writes_then_ticks_and_holds_the_command() {
     let mut b = Scripted::new(healthy);
     let mut c = Counting::default();
-    let out = run(
-        &mut b,
-        &mut c,
-        &mut monitor(true),
-        5,
-        &mut SimClock { period: H },
-    );
+    let out = run(&mut b, &mut c, &mut monitor(true), 5, &mut SimClock);
     assert!(out.stop.is_none(), "{:?}", out.stop);
     assert_eq!(out.trace.t.len(), 5);
     assert_eq!(c.updates, 5);
@@ -174,16 +193,18 @@ fn a_wall_clock_keeps_absolute_deadlines_and_reports_lateness() {
     let mut b = Scripted::new(healthy);
     let start = std::time::Instant::now();
     let mut clock = WallClock::new(period);
-    let plan = Plan::trajectory(period, 21.0 * period);
+    let r = reference();
+    let plan = Plan::trajectory(period, &r, 21.0 * period);
     let out = run_loop(
-        &mut b,
+        Backend::Hardware(&mut b),
         &mut Counting::default(),
         &mut monitor(true),
-        &reference(),
+        &r,
         &plan,
         &mut clock,
         0,
-    );
+    )
+    .unwrap();
     let elapsed = start.elapsed().as_secs_f64();
     assert!(out.stop.is_none());
     assert_eq!(out.trace.lateness.len(), 20);
@@ -219,7 +240,7 @@ fn a_backend_error_mid_run_keeps_the_samples_and_ends_with_zero_torque() {
         &mut Counting::default(),
         &mut monitor(true),
         10,
-        &mut SimClock { period: H },
+        &mut SimClock,
     );
     assert_eq!(out.trace.t.len(), 5, "the 5 samples before the error");
     match &out.stop {
@@ -243,9 +264,12 @@ struct Spy<B> {
     corrupt: Option<(usize, Corruption)>,
 }
 
-impl<B: Actuator> Actuator for Spy<B> {
+impl<B: Simulation> Actuator for Spy<B> {
     fn name(&self) -> &'static str {
         "spy"
+    }
+    fn interfaces(&self) -> Interfaces {
+        self.inner.interfaces()
     }
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.inner.activate()
@@ -266,9 +290,15 @@ impl<B: Actuator> Actuator for Spy<B> {
         self.written.push(*command);
         self.inner.write(command)
     }
+}
+
+impl<B: Simulation> Simulation for Spy<B> {
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         self.k += 1;
         self.inner.advance(period)
+    }
+    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
+        self.inner.body_poses()
     }
 }
 
@@ -292,13 +322,7 @@ fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (Outcome, Vec
         written: vec![],
         corrupt: corrupt.map(|f| (10, f)),
     };
-    let out = run(
-        &mut b,
-        ctrl,
-        &mut monitor(true),
-        300,
-        &mut SimClock { period: H },
-    );
+    let out = run(&mut b, ctrl, &mut monitor(true), 300, &mut SimClock);
     (out, b.written)
 }
 
@@ -387,7 +411,7 @@ fn an_e_stop_latches_a_stop_at_once() {
         &mut Counting::default(),
         &mut mon,
         20,
-        &mut SimClock { period: H },
+        &mut SimClock,
     );
     match &out.stop {
         Some(Stop::Safety(f)) => assert_eq!(f.trigger, Trigger::EStop),
@@ -408,7 +432,7 @@ fn an_e_stop_latches_a_stop_at_once() {
     );
     // The latch holds until an explicit reset.
     assert!(mon.fault().is_some());
-    mon.check_measurement(&Measurement::at(1.0, Vector2::zeros()));
+    mon.check_measurement(1.0, &Measurement::at(1.0, Vector2::zeros()));
     assert!(mon.fault().is_some());
     mon.reset();
     assert!(mon.fault().is_none());
@@ -428,7 +452,7 @@ fn a_disabled_monitor_passes_commands_through() {
             &mut Constant(Vector2::new(0.0, 1.5)),
             &mut monitor(false),
             100,
-            &mut SimClock { period: H },
+            &mut SimClock,
         );
         (out, b.written)
     };
@@ -518,10 +542,12 @@ fn time_scale_makes_a_fast_recording_feasible_and_the_stretched_run_tracks() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-/// Soft start and stop (the default 1 s each): the torque envelope ramps
-/// 0 → 1 and 1 → 0, no command exceeds it, the rest pose is held while the
-/// torque rises, the trajectory starts on its first pose, and the metrics
-/// cover the trajectory's samples only.
+/// Soft start and stop (the default 1 s each): over the first half of the
+/// soft start the torque envelope ramps 0 → 1 with the rest pose held; only
+/// then, at full torque, does the leg move to the first pose (a move
+/// lengthened from 0.5 s to keep the hip under half its speed limit); the
+/// soft stop mirrors it. No command exceeds the envelope, the trajectory
+/// starts on its first pose, and the metrics cover its samples only.
 #[test]
 fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone() {
     let dir = common::tmp("soft");
@@ -529,8 +555,19 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
     let out_dir = dir.join("out");
     let out = common::testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
     common::ok(&out);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("soft start: the move takes 0.52 s, not 0.50 s"),
+        "{stdout}"
+    );
+    let scenario = exo_testbed::scenario::Scenario::from_file(std::path::Path::new(&sc)).unwrap();
+    let reference = common::reference(&scenario);
+    let plan = exo_testbed::experiment::build_plan(&scenario, &model(), &reference);
+    assert_eq!((plan.ramp_up, plan.move_up, plan.track), (50, 52, 3000));
+    assert_eq!((plan.move_down, plan.ramp_down), (52, 50));
+    let n = plan.len();
     let run = &summary(&out_dir)["runs"][0];
-    assert_eq!(run["samples"], 3200, "{run}");
+    assert_eq!(run["samples"], n, "{run}");
     assert_eq!(run["trajectory_samples"], 3000, "{run}");
     let csv = std::fs::read_to_string(out_dir.join("run-tsc-ladrc.csv")).unwrap();
     let rows: Vec<Vec<f64>> = csv
@@ -539,12 +576,15 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
     let (scale, tau, theta_r, e) = (14, [7, 8], [1, 2], [5, 6]);
-    assert_eq!(rows.len(), 3200);
+    assert_eq!(rows.len(), n);
+    let (up, w) = (plan.soft_start(), plan.window());
     for (k, r) in rows.iter().enumerate() {
-        let expected = match k {
-            0..100 => k as f64 / 100.0,
-            100..3100 => 1.0,
-            _ => 1.0 - (k - 3099) as f64 / 100.0,
+        let expected = if k < 50 {
+            k as f64 / 50.0
+        } else if k < n - 50 {
+            1.0
+        } else {
+            1.0 - (k - (n - 51)) as f64 / 50.0
         };
         assert!(
             (r[scale] - expected).abs() < 1e-4,
@@ -558,31 +598,29 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
                 r[j]
             );
         }
-        if !(50..3150).contains(&k) {
-            assert_eq!(
-                [r[theta_r[0]], r[theta_r[1]]],
-                [0.0, 0.0],
-                "row {k}: rest held"
-            );
+        let at_rest = [r[theta_r[0]], r[theta_r[1]]] == [0.0, 0.0];
+        if k < 50 || k >= n - 50 {
+            assert!(at_rest, "row {k}: rest held while the torque ramps");
+        }
+        if !at_rest {
+            assert_eq!(r[scale], 1.0, "row {k}: the leg moves at full torque only");
         }
     }
-    assert_eq!(rows[3199][scale], 0.0, "ends at zero torque");
-    let first = common::reference(&common::scenario("paper-sim-load-I"))
-        .sample(0.0)
-        .theta;
+    assert_eq!(rows[n - 1][scale], 0.0, "ends at zero torque");
+    let first = reference.sample(0.0).theta;
     for i in 0..2 {
         assert!(
-            (rows[100][theta_r[i]] - first[i]).abs() < 1e-7,
+            (rows[up][theta_r[i]] - first[i]).abs() < 1e-7,
             "the trajectory starts on θr(0)"
         );
         assert!(
-            (rows[99][theta_r[i]] - first[i]).abs() < 1e-6,
+            (rows[up - 1][theta_r[i]] - first[i]).abs() < 1e-6,
             "reached by the soft start"
         );
     }
-    // The metrics are the trajectory's: RMSE over rows 100..3100.
+    // The metrics are the trajectory's: RMSE over its rows.
     for (i, j) in ["hip", "knee"].iter().enumerate() {
-        let ss: f64 = rows[100..3100].iter().map(|r| r[e[i]] * r[e[i]]).sum();
+        let ss: f64 = rows[w.clone()].iter().map(|r| r[e[i]] * r[e[i]]).sum();
         let rmse = (ss / 3000.0).sqrt();
         let reported = run["joints"][*j]["rmse"].as_f64().unwrap();
         assert!((rmse - reported).abs() < 1e-9, "{j}: {rmse} vs {reported}");
@@ -602,15 +640,18 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
         ..Measurement::at(k as f64 * 0.01, Vector2::new(0.1, knee))
     };
     let mut m = monitor(true);
-    assert!(m.check_measurement(&sample(0, -0.30, 0.8, true)).is_none());
+    assert!(m
+        .check_measurement(0.0, &sample(0, -0.30, 0.8, true))
+        .is_none());
     for k in 1..=2 {
         assert!(
-            m.check_measurement(&sample(k, -0.30, 0.8, true)).is_none(),
+            m.check_measurement(k as f64 * 0.01, &sample(k, -0.30, 0.8, true))
+                .is_none(),
             "sample {k}"
         );
     }
     let f = m
-        .check_measurement(&sample(3, -0.30, 0.8, true))
+        .check_measurement(0.03, &sample(3, -0.30, 0.8, true))
         .cloned()
         .expect("tripped at the third repeat");
     assert_eq!((f.trigger, f.joint), (Trigger::FrozenEncoder, Some("knee")));
@@ -620,17 +661,20 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
     let mut held = monitor(true);
     for k in 0..10 {
         assert!(slow
-            .check_measurement(&sample(k, -0.30, 0.1, true))
+            .check_measurement(k as f64 * 0.01, &sample(k, -0.30, 0.1, true))
             .is_none());
         assert!(held
-            .check_measurement(&sample(k, -0.30, 0.8, k == 0))
+            .check_measurement(k as f64 * 0.01, &sample(k, -0.30, 0.8, k == 0))
             .is_none());
     }
     // A moving encoder at speed is fine.
     let mut moving = monitor(true);
     for k in 0..10 {
         assert!(moving
-            .check_measurement(&sample(k, -0.30 + 0.008 * k as f64, 0.8, true))
+            .check_measurement(
+                k as f64 * 0.01,
+                &sample(k, -0.30 + 0.008 * k as f64, 0.8, true)
+            )
             .is_none());
     }
 }

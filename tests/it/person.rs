@@ -1,0 +1,774 @@
+//! A person is strapped in: the loop owns time, nothing moves a leg that the
+//! plan did not check, a lost sample does not kick the leg, and checks count
+//! time, not samples. Each test uses a backend that fails the way a rig does.
+
+use crate::common;
+
+use nalgebra::Vector2;
+
+use exo_testbed::control::ControllerKind;
+use exo_testbed::experiment::{
+    build_controller, build_monitor, build_plan, preflight, run_loop, Backend, Clock, Outcome,
+    Plan, SimClock, Stop, Tick,
+};
+use exo_testbed::plant::{
+    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, Simulation,
+};
+use exo_testbed::reference::GaitReference;
+use exo_testbed::safety::Trigger;
+use exo_testbed::scenario::Scenario;
+use exo_testbed::Error;
+
+/// A rig as one is: its clock starts 0.3 s before the loop's (the enable
+/// handshake), jumps a period at every `jump_every`-th read (a tick it
+/// dropped), and it reads the leg wherever `pose` says; the log says what
+/// the loop asked of it.
+struct LateRig {
+    k: usize,
+    jumps: usize,
+    jump_every: usize,
+    pose: Vector2<f64>,
+    status: exo_testbed::plant::Status,
+    interfaces: Interfaces,
+    log: Vec<&'static str>,
+}
+
+impl LateRig {
+    fn at(pose: Vector2<f64>) -> Self {
+        Self {
+            k: 0,
+            jumps: 0,
+            jump_every: 0,
+            pose,
+            status: Default::default(),
+            interfaces: Interfaces {
+                velocity: false,
+                interaction_torque: true,
+                foot_force: true,
+                command: CommandInterface::Torque,
+            },
+            log: vec![],
+        }
+    }
+}
+
+impl Actuator for LateRig {
+    fn name(&self) -> &'static str {
+        "late-rig"
+    }
+    fn interfaces(&self) -> Interfaces {
+        self.interfaces
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.log.push("activate");
+        Ok(())
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.log.push("deactivate");
+        Ok(())
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        self.log.push("read");
+        if self.jump_every > 0 && self.k > 0 && self.k.is_multiple_of(self.jump_every) {
+            self.jumps += 1;
+        }
+        let t = 0.3 + (self.k + self.jumps) as f64 * 0.01;
+        self.k += 1;
+        Ok(Measurement {
+            status: self.status,
+            ..Measurement::at(t, self.pose)
+        })
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.log.push(if command.enable {
+            "write on"
+        } else {
+            "write off"
+        });
+        Ok(())
+    }
+}
+
+/// A wall clock's behaviour without the waiting: every `every`-th tick
+/// comes after one dropped.
+struct DroppingClock {
+    n: usize,
+    every: usize,
+}
+
+impl Clock for DroppingClock {
+    fn tick(&mut self) -> Tick {
+        self.n += 1;
+        Tick {
+            late: 0.0,
+            dropped: u32::from(self.n.is_multiple_of(self.every)),
+        }
+    }
+}
+
+fn default_plan() -> (Scenario, GaitReference, Plan) {
+    let sc = Scenario::embedded_default().unwrap();
+    let reference = common::reference(&sc);
+    let plan = build_plan(&sc, &common::model(), &reference);
+    (sc, reference, plan)
+}
+
+/// The largest magnitude among `samples`.
+fn max_speed(samples: impl Iterator<Item = f64>) -> f64 {
+    samples.map(f64::abs).fold(0.0, f64::max)
+}
+
+/// §1: against a rig whose clock starts 300 ms early and jumps, with a
+/// clock that drops ticks, the reference never moves more in a sample than
+/// its own speed and the soft moves' allow, and the trajectory's last
+/// sample is reached. (Sampled at the backend's time, as before, the knee
+/// reference jumped 0.074 rad at the start of tracking.)
+#[test]
+fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
+    let (sc, reference, plan) = default_plan();
+    let model = common::model();
+    let mut rig = LateRig::at(Vector2::zeros());
+    rig.jump_every = 13;
+    let mut ctrl = build_controller(ControllerKind::Zero, &sc, &model);
+    let mut monitor = build_monitor(&sc, &model);
+    let out = run_loop(
+        Backend::Hardware(&mut rig),
+        ctrl.as_mut(),
+        &mut monitor,
+        &reference,
+        &plan,
+        &mut DroppingClock { n: 0, every: 7 },
+        0,
+    )
+    .unwrap();
+    assert!(out.stop.is_none(), "{:?}", out.stop);
+    let tr = &out.trace;
+    assert_eq!(tr.t.len(), plan.len(), "the whole plan ran");
+    let h = plan.h;
+    let dur = reference.duration();
+    let moves = plan.moves(1e-3);
+    for i in 0..2 {
+        let own = max_speed(
+            (0..=(dur / 1e-3) as usize).map(|k| reference.sample(k as f64 * 1e-3).theta_dot[i]),
+        );
+        let soft = max_speed(moves.iter().map(|(_, _, r)| r.theta_dot[i]));
+        let bound = (own + soft) * h * 1.01;
+        let worst = tr
+            .theta_r
+            .windows(2)
+            .map(|w| (w[1][i] - w[0][i]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= bound,
+            "joint {i}: θr moved {worst} rad in one sample, bound {bound}"
+        );
+    }
+    let last = tr.window.end - 1;
+    let want = reference.sample((plan.track - 1) as f64 * h).theta;
+    assert_eq!(
+        tr.theta_r[last],
+        [want[0], want[1]],
+        "last trajectory sample"
+    );
+    // The backend's time is logged, not used: 0.3 s ahead and jumping.
+    assert!((tr.t_backend[0] - 0.3).abs() < 1e-12);
+    assert!((tr.t_backend[13] - tr.t_backend[12] - 2.0 * h).abs() < 1e-12);
+    // The loop's time counts the dropped ticks: a 2h step after each.
+    assert!(
+        (tr.t[7] - tr.t[6] - 2.0 * h).abs() < 1e-12,
+        "{:?}",
+        &tr.t[..9]
+    );
+}
+
+/// A period with no measurement, or a dropped tick, is real time to the
+/// controllers' velocity estimates: a joint moving at 1 rad/s read after
+/// two periods is 1 rad/s to the PID's D term, not 2 (the kick of dividing
+/// two periods of motion by one).
+#[test]
+fn velocity_estimates_span_the_real_time() {
+    use exo_testbed::control::{Controller, Pid, PidGains};
+    use exo_testbed::reference::RefSample;
+    let gains = PidGains {
+        kp: [0.0; 2],
+        ki: [0.0; 2],
+        kd: [1.0; 2],
+        integral_limit: [0.0; 2],
+    };
+    let h = 0.01;
+    let still = RefSample {
+        theta: Vector2::zeros(),
+        theta_dot: Vector2::zeros(),
+        theta_ddot: Vector2::zeros(),
+    };
+    let at = |t: f64| Measurement::at(t, Vector2::new(t, t));
+    // A dropped tick: the update comes 2h after the last.
+    let mut pid = Pid::new(gains, h, [60.0; 2]);
+    pid.update(h, &still, &at(0.0));
+    let tau = pid.update(2.0 * h, &still, &at(2.0 * h));
+    assert!((tau[0] + 1.0).abs() < 1e-9, "D term {tau:?} for 1 rad/s");
+    // A lost sample: predicted at 1 rad/s, then updated h later.
+    let mut pid = Pid::new(gains, h, [60.0; 2]);
+    pid.update(h, &still, &at(0.0));
+    pid.update(h, &still, &at(h));
+    let predicted = pid.predict(h, &still);
+    assert!((predicted[0] + 1.0).abs() < 1e-9, "{predicted:?}");
+    let tau = pid.update(h, &still, &at(3.0 * h));
+    assert!(
+        (tau[0] + 1.0).abs() < 1e-9,
+        "D term {tau:?} after a lost sample"
+    );
+}
+
+fn rmse(out: &Outcome) -> [f64; 2] {
+    let w = out.trace.window.clone();
+    let n = w.len() as f64;
+    [0, 1].map(|i| {
+        (out.trace.e[w.clone()]
+            .iter()
+            .map(|e| e[i] * e[i])
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    })
+}
+
+/// §1: a controller that needs the strap force sensors is refused on a
+/// backend without them, before anything is enabled or written.
+#[test]
+fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
+    let (sc, reference, plan) = default_plan();
+    let model = common::model();
+    let mut rig = LateRig::at(Vector2::zeros());
+    rig.interfaces.interaction_torque = false;
+    let mut tsc = build_controller(ControllerKind::Tsc, &sc, &model);
+    let err = run_loop(
+        Backend::Hardware(&mut rig),
+        tsc.as_mut(),
+        &mut build_monitor(&sc, &model),
+        &reference,
+        &plan,
+        &mut SimClock,
+        0,
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::Refused(_)), "{err}");
+    assert!(err.to_string().contains("interaction torque"), "{err}");
+    assert!(rig.log.is_empty(), "nothing touched: {:?}", rig.log);
+    // TSC-LADRC needs no force sensor.
+    let mut ladrc = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let out = run_loop(
+        Backend::Hardware(&mut rig),
+        ladrc.as_mut(),
+        &mut build_monitor(&sc, &model),
+        &reference,
+        &Plan::trajectory(0.01, &reference, 0.05),
+        &mut SimClock,
+        0,
+    );
+    assert!(out.is_ok());
+}
+
+/// §2: before the drives are enabled the leg is read once; away from rest,
+/// or with the e-stop pressed, the start is refused and nothing is enabled.
+#[test]
+fn a_leg_not_at_rest_is_never_enabled() {
+    let (_, _, plan) = default_plan();
+    let mut away = LateRig::at(Vector2::new(0.0, -0.43));
+    let err = preflight(&mut away, &plan, 0.1, 5).unwrap_err();
+    let msg = err.to_string();
+    assert!(matches!(err, Error::Refused(_)), "{msg}");
+    assert!(
+        msg.contains("knee is at -0.430 rad") && msg.contains("0.000 rad"),
+        "{msg}"
+    );
+    assert_eq!(away.log, ["read"], "read once, nothing enabled");
+
+    let mut pressed = LateRig::at(Vector2::zeros());
+    pressed.status.estop = true;
+    let err = preflight(&mut pressed, &plan, 0.1, 5).unwrap_err();
+    assert!(err.to_string().contains("e-stop"), "{err}");
+
+    let mut near = LateRig::at(Vector2::new(0.05, -0.05));
+    assert!(preflight(&mut near, &plan, 0.1, 5).is_ok());
+}
+
+/// A plant whose link loses the samples `lost` says: the read repeats the
+/// last one with `fresh: false`, as the rig backend does; the physics goes
+/// on under the command held.
+struct Lossy<P> {
+    inner: P,
+    k: usize,
+    lost: Vec<bool>,
+    last: Option<Measurement>,
+}
+
+impl<P: Simulation> Actuator for Lossy<P> {
+    fn name(&self) -> &'static str {
+        "lossy"
+    }
+    fn interfaces(&self) -> Interfaces {
+        self.inner.interfaces()
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.activate()
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.deactivate()
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        let m = self.inner.read()?;
+        let lost = self.lost.get(self.k).copied().unwrap_or(false);
+        self.k += 1;
+        match (lost, self.last) {
+            (true, Some(last)) => Ok(Measurement {
+                fresh: false,
+                ..last
+            }),
+            _ => {
+                self.last = Some(m);
+                Ok(m)
+            }
+        }
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.inner.write(command)
+    }
+}
+
+impl<P: Simulation> Simulation for Lossy<P> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        self.inner.advance(period)
+    }
+    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
+        Vec::new()
+    }
+}
+
+/// 10 % of the samples lost, never two in a row (the rig backend's
+/// watchdog stops at two), from a fixed seed.
+fn ten_percent(n: usize) -> Vec<bool> {
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut out: Vec<bool> = Vec::with_capacity(n);
+    for k in 0..n {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let lost = k > 0 && x.is_multiple_of(10) && !out[k - 1];
+        out.push(lost);
+    }
+    out
+}
+
+/// The largest change of the torque written between consecutive samples,
+/// N·m.
+fn max_step(out: &Outcome) -> f64 {
+    out.trace
+        .tau
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).abs().max((w[1][1] - w[0][1]).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// §3: on the rig-loopback scenario's plant (rapier, the subject in straps,
+/// foot contact), with 10 % of the samples lost: no lost sample pulses the
+/// torque (its command, the controller's prediction, moves no more from
+/// the one before than the lossless run's largest step) and each
+/// controller's RMSE stays within 10 % of the lossless run's. (Before, a
+/// lost sample commanded zero torque for the period.) The largest step
+/// after a lost sample is printed, not bounded: the update that follows one
+/// carries two periods of change (51.6 against 23.8 N·m for TSC-LADRC here,
+/// where a loss falls on heel strike).
+#[test]
+fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
+    let sc = Scenario::from_file(&common::repo("scenarios/rig-loopback.toml")).unwrap();
+    let model = common::model();
+    let reference = common::reference(&sc);
+    let plan = build_plan(&sc, &model, &reference);
+    let lost = ten_percent(plan.len());
+    assert!(lost.iter().filter(|l| **l).count() > plan.len() / 20);
+    for kind in ControllerKind::ALL {
+        let run = |lost: Vec<bool>| {
+            let mut plant = Lossy {
+                inner: exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
+                k: 0,
+                lost,
+                last: None,
+            };
+            let mut ctrl = build_controller(kind, &sc, &model);
+            let out = run_loop(
+                Backend::Simulated(&mut plant),
+                ctrl.as_mut(),
+                &mut build_monitor(&sc, &model),
+                &reference,
+                &plan,
+                &mut SimClock,
+                0,
+            )
+            .unwrap();
+            assert!(out.stop.is_none(), "{kind:?}: {:?}", out.stop);
+            out
+        };
+        let clean = run(vec![]);
+        let lossy = run(lost.clone());
+        let (a, b) = (max_step(&clean), max_step(&lossy));
+        eprintln!(
+            "{kind:?}: max |Δτ| {a:.2} N·m without loss, {b:.2} at 10 %; RMSE {:?} → {:?}",
+            rmse(&clean),
+            rmse(&lossy)
+        );
+        let (r0, r1) = (rmse(&clean), rmse(&lossy));
+        for i in 0..2 {
+            assert!(
+                r1[i] <= 1.1 * r0[i],
+                "{kind:?} joint {i}: RMSE {} at 10 % loss, {} without",
+                r1[i],
+                r0[i]
+            );
+        }
+        // A lost sample's own command is no zero pulse.
+        let tau = &lossy.trace.tau;
+        for k in 1..tau.len() {
+            if lost[k] {
+                let step = (tau[k][0] - tau[k - 1][0])
+                    .abs()
+                    .max((tau[k][1] - tau[k - 1][1]).abs());
+                assert!(step <= a, "{kind:?}: lost sample {k} moved τ by {step} N·m");
+            }
+        }
+        let _ = b;
+    }
+}
+
+/// §4 on the monitor alone: a knee swinging at up to 0.6 rad/s read at 1 kHz by a 12-bit
+/// encoder (the same count for 2-3 samples at a time) for 5 s is never
+/// taken for frozen; frozen at 3 s into a second run, it is caught 0.03 s
+/// later, the window stated in seconds.
+#[test]
+fn a_12_bit_encoder_at_1_khz_is_judged_in_seconds() {
+    use exo_testbed::safety::{SafetyLimits, SafetyMonitor, SafetySpec, FROZEN_WINDOW};
+    let model = common::model();
+    let monitor = || {
+        SafetyMonitor::new(
+            SafetyLimits::new(&model.limits, &SafetySpec::default()),
+            true,
+        )
+        .with_encoder(4096)
+    };
+    let q = std::f64::consts::TAU / 4096.0;
+    // The knee swings about −0.6 rad at up to 0.6 rad/s.
+    let read = |t: f64, frozen_at: f64| {
+        let truth = -0.6 + 0.5 * (1.2 * t.min(frozen_at)).sin();
+        Measurement {
+            theta_dot: Some(Vector2::new(0.0, 0.6 * (1.2 * t).cos())),
+            ..Measurement::at(t, Vector2::new(0.0, (truth / q).round() * q))
+        }
+    };
+    assert!((monitor().frozen_window() - FROZEN_WINDOW).abs() < 1e-12);
+    let mut m = monitor();
+    for k in 0..5000 {
+        let t = k as f64 * 1e-3;
+        assert!(
+            m.check_measurement(t, &read(t, f64::INFINITY)).is_none(),
+            "false stop at {t}"
+        );
+    }
+    let mut m = monitor();
+    let caught = (0..5000)
+        .map(|k| k as f64 * 1e-3)
+        .find(|&t| m.check_measurement(t, &read(t, 3.0)).is_some())
+        .expect("caught");
+    assert_eq!(m.fault().unwrap().trigger, Trigger::FrozenEncoder);
+    assert!(
+        caught > 3.0 && caught - 3.0 <= FROZEN_WINDOW + 2e-3,
+        "caught at {caught}"
+    );
+    // A coarse encoder lengthens the window to 3 counts at 0.5 rad/s.
+    assert!(
+        (monitor().with_encoder(256).frozen_window() - 3.0 * std::f64::consts::TAU / 256.0 / 0.5)
+            .abs()
+            < 1e-12
+    );
+}
+
+/// A plant whose knee encoder freezes at loop time `at` (s): from then on
+/// it reads the angle it read last, while the velocity sensor goes on.
+struct Freezing<P> {
+    inner: P,
+    t: f64,
+    at: f64,
+    frozen: Option<f64>,
+}
+
+impl<P: Simulation> Actuator for Freezing<P> {
+    fn name(&self) -> &'static str {
+        "freezing"
+    }
+    fn interfaces(&self) -> Interfaces {
+        self.inner.interfaces()
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.activate()
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.deactivate()
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        let mut m = self.inner.read()?;
+        if self.t >= self.at - 1e-9 {
+            let q = *self.frozen.get_or_insert(m.theta[1]);
+            m.theta[1] = q;
+        }
+        Ok(m)
+    }
+    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        self.inner.write(command)
+    }
+}
+
+impl<P: Simulation> Simulation for Freezing<P> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        self.t += period;
+        self.inner.advance(period)
+    }
+    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
+        Vec::new()
+    }
+}
+
+/// §4: at 1 kHz with 12-bit encoders a normal run (the gait at a 2.5 s
+/// period, the knee up to 1.6 rad/s) has no false frozen-encoder stop,
+/// though the knee often reads the same count for several samples; a real
+/// freeze while the knee moves is caught within 0.15 s. (Counted in
+/// samples, 3 unchanged readings at 1 kHz, the normal run stopped.)
+#[test]
+fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
+    let text = "controllers = [\"tsc-ladrc\"]\n[time]\nsample_time = 0.001\n[plant]\nkind = \"analytic\"\n[reference]\nperiod = 2.5\ncycles = 2\n[sensors]\ncounts_per_rev = 4096\n[disturbance]\nload = \"I\"\n";
+    let sc = Scenario::from_toml(text, "khz.toml", None, "khz").unwrap();
+    let model = common::model();
+    let reference = common::reference(&sc);
+    let plan = build_plan(&sc, &model, &reference);
+    let run = |freeze_at: f64| {
+        let mut plant = Freezing {
+            inner: exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
+            t: 0.0,
+            at: freeze_at,
+            frozen: None,
+        };
+        let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
+        run_loop(
+            Backend::Simulated(&mut plant),
+            ctrl.as_mut(),
+            &mut build_monitor(&sc, &model),
+            &reference,
+            &plan,
+            &mut SimClock,
+            0,
+        )
+        .unwrap()
+    };
+    let normal = run(f64::INFINITY);
+    assert!(normal.stop.is_none(), "false stop: {:?}", normal.stop);
+    // The same count for 3 samples or more at speed happened: the old rule
+    // would have stopped.
+    let q = &normal.trace.theta;
+    let fast_repeats = (3..q.len())
+        .filter(|&k| (k - 3..k).all(|j| q[j][1] == q[k][1]))
+        .count();
+    assert!(fast_repeats > 0);
+    // Freeze where the knee moves fast.
+    let start = plan.soft_start() as f64 * plan.h;
+    let at = (0..)
+        .map(|k| start + 0.5 + k as f64 * 1e-3)
+        .find(|&t| reference.sample(t - start).theta_dot[1].abs() > 1.0)
+        .unwrap();
+    // TSC-LADRC, blind to the knee, drives it past its speed limit 24 ms
+    // after the freeze, before the 30 ms window ends: caught either way.
+    let frozen = run(at);
+    match &frozen.stop {
+        Some(Stop::Safety(f)) => {
+            assert!(
+                matches!(f.trigger, Trigger::FrozenEncoder | Trigger::Velocity)
+                    && f.joint == Some("knee"),
+                "{f}"
+            );
+            assert!(
+                f.t - at <= 0.15 && f.t > at,
+                "caught {:.3} s after the freeze",
+                f.t - at
+            );
+        }
+        other => panic!("a frozen knee encoder was not caught: {other:?}"),
+    }
+}
+
+/// §2: during the default scenario's soft start and stop no joint comes
+/// within 0.02 rad of a URDF stop, and no command pushes a joint towards a
+/// stop it is within 0.05 rad of, for every controller. (Before, the knee
+/// sat on its +0.0873 rad stop from 0.64 to 0.93 s with TSC-LADRC pushing
+/// 39.6 N·m into it.)
+#[test]
+fn the_soft_moves_keep_the_knee_off_its_stops() {
+    let sc = Scenario::embedded_default().unwrap();
+    let model = common::model();
+    let runs = common::run(&sc, &ControllerKind::ALL);
+    let (lo, hi) = (model.limits.lower, model.limits.upper);
+    for r in &runs {
+        assert!(r.stop.is_none(), "{:?}: {:?}", r.controller, r.stop);
+        let tr = &r.trace;
+        for k in (0..tr.t.len()).filter(|k| !tr.window.contains(k)) {
+            for i in 0..2 {
+                let (q, tau) = (tr.theta[k][i], tr.tau[k][i]);
+                let gap = (q - lo[i]).min(hi[i] - q);
+                assert!(
+                    gap >= 0.02,
+                    "{:?} t = {:.2} s: joint {i} at {q:.4} rad, {gap:.4} from a stop",
+                    r.controller,
+                    tr.t[k]
+                );
+                let towards = (hi[i] - q < 0.05 && tau > 0.0) || (q - lo[i] < 0.05 && tau < 0.0);
+                assert!(
+                    !towards,
+                    "{:?} t = {:.2} s: joint {i} at {q:.4} rad pushed with {tau:.2} N·m towards its stop",
+                    r.controller,
+                    tr.t[k]
+                );
+            }
+        }
+    }
+}
+
+/// §2: a real walk cut at mid-swing (its first pose has the knee at −55°),
+/// slowed ×8, on the default scenario: the moves to and from it are planned
+/// longer than the 0.5 s configured and the output says so, and the run
+/// goes to the end and tracks. (Before, the soft start moved the knee at
+/// 3.23 rad/s and the monitor stopped the run 0.69 s into it.)
+#[test]
+fn a_walk_from_mid_swing_plans_its_moves_and_tracks() {
+    let dir = common::tmp("walk");
+    std::fs::copy(
+        common::repo("tests/data/walk-from-swing.mot"),
+        dir.join("walk-from-swing.mot"),
+    )
+    .unwrap();
+    let default = std::fs::read_to_string(common::repo("scenarios/default.toml")).unwrap();
+    let text = format!(
+        "{default}\n[reference]\nfile = \"walk-from-swing.mot\"\nfit = \"span\"\ntime_scale = 8.0\n"
+    );
+    std::fs::write(dir.join("walk.toml"), text).unwrap();
+    let out_dir = dir.join("out");
+    let out = common::testbed(&[
+        "run",
+        "--scenario",
+        dir.join("walk.toml").to_str().unwrap(),
+        "--controller",
+        "tsc-ladrc",
+        "--no-record",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let stdout = common::ok(&out);
+    assert!(
+        stdout.contains("soft start: the move takes 1.18 s, not 0.50 s")
+            && stdout.contains("to keep the knee under 1.55 rad/s"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("soft stop: the move takes"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    let run = &summary["runs"][0];
+    assert_eq!(run["complete"], true, "{run}");
+    let rmse = |j: &str| run["joints"][j]["rmse"].as_f64().unwrap();
+    assert!(rmse("hip") < 0.02 && rmse("knee") < 0.04, "{run}");
+}
+
+/// Runs `testbed` and expects exit 2 with `needle` on stderr.
+fn refused(args: &[&str], needle: &str) {
+    let out = common::testbed(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: {err}");
+}
+
+/// §2: numbers that are finite and positive but absurd, a rest pose outside
+/// the joint range, a subject the straps cannot hold, a deploy without soft
+/// ramps: each is exit 2 before anything runs, naming the field.
+#[test]
+fn absurd_numbers_and_unsafe_plans_are_refused_before_anything_runs() {
+    let dir = common::tmp("absurd");
+    let write = |name: &str, body: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, body).unwrap();
+        p.display().to_string()
+    };
+    let cases = [
+        ("[safety]\nrest = [3.0, 0.0]\n", "safety.rest[0]"),
+        ("[safety]\nrest = [0.0, 0.5]\n", "safety.rest[1]"),
+        ("[rig]\nretries = 4294967295\n", "rig.retries"),
+        ("[rig]\nwatchdog_periods = 100\n", "rig.watchdog_periods"),
+        (
+            "[plant]\nkind = \"rapier\"\n[human]\nheight_m = 50.0\n",
+            "human.height_m",
+        ),
+        (
+            "[plant]\nkind = \"rapier\"\n[human]\nheight_m = 1.25\n",
+            "human.height_m",
+        ),
+        (
+            "[plant]\nkind = \"rapier\"\n[human]\nmass_kg = 900.0\n",
+            "human.mass_kg",
+        ),
+        (
+            "[plant]\nmass_scale = [1000.0, 1.2]\n",
+            "plant.mass_scale[0]",
+        ),
+    ];
+    for (i, (body, field)) in cases.iter().enumerate() {
+        let sc = write(&format!("c{i}.toml"), body);
+        refused(&["run", "--scenario", &sc, "--no-record"], field);
+    }
+    // A strap-mismatched subject names the segment.
+    let sc = write("short.toml", cases[5].0);
+    let out = common::testbed(&["run", "--scenario", &sc, "--no-record"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("shank") && err.contains("straps"), "{err}");
+    // deploy: no soft ramps, or a simulated start state, is refused before
+    // any socket is opened (no rig listens on this port).
+    refused(
+        &[
+            "deploy",
+            "--rig",
+            "udp://127.0.0.1:9",
+            "--scenario",
+            common::repo("scenarios/paper-experiment.toml")
+                .to_str()
+                .unwrap(),
+        ],
+        "safety.soft_start",
+    );
+    let sc = write("init.toml", "[initial_state]\ntheta = [0.1, -0.1]\n");
+    refused(
+        &["deploy", "--rig", "udp://127.0.0.1:9", "--scenario", &sc],
+        "initial_state",
+    );
+}
+
+/// The plan's soft moves are checked like the trajectory: a lengthened
+/// move stays under half the velocity limit, and the plan of a trajectory
+/// alone has none.
+#[test]
+fn the_plan_checks_its_moves() {
+    let (_, reference, plan) = default_plan();
+    let moves = plan.moves(1e-3);
+    assert!(!moves.is_empty());
+    let cap = exo_testbed::experiment::move_speed_cap(&common::model());
+    for (which, t, r) in &moves {
+        for (v, c) in r.theta_dot.iter().zip(cap) {
+            assert!(v.abs() <= c * (1.0 + 1e-9), "{which} at {t}: {v}");
+        }
+    }
+    assert!(Plan::trajectory(0.01, &reference, 1.0)
+        .moves(1e-3)
+        .is_empty());
+}

@@ -358,9 +358,9 @@ impl Plan {
         }
     }
 
-    /// The quintic move from `from` to `to` over `n` samples, `tau` s in,
-    /// offset by `lead` s (the soft start's move reaches its pose on its
-    /// last sample; the soft stop's leaves its pose on its first).
+    /// The quintic move from `from` to `to` over `n` samples, `tau` s in
+    /// (the caller offsets `tau`: the soft start's move reaches its pose on
+    /// its last sample; the soft stop's leaves its pose on its first).
     fn blend(&self, from: Vector2<f64>, to: Vector2<f64>, tau: f64, n: usize) -> RefSample {
         let len = n as f64 * self.h;
         let x = (tau / len).clamp(0.0, 1.0);

@@ -30,7 +30,7 @@ pub trait Controller {
     /// Forgets all internal state (observer, integrators, last samples).
     fn reset(&mut self);
     /// One control update, `dt` s after the previous call of `update` or
-    /// [`Controller::hold`] (the sample time normally; a whole multiple of
+    /// [`Controller::predict`] (the sample time normally; a whole multiple of
     /// it when the loop's clock dropped ticks; the sample time on the first
     /// call): returns the hip and knee torque commands in N·m, already
     /// saturated at the effort limits.

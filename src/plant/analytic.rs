@@ -50,7 +50,7 @@ pub struct AnalyticPlantConfig {
     pub sensor: SensorConfig,
     /// Initial angles, rad, and velocities, rad/s.
     pub initial: (Vector2<f64>, Vector2<f64>),
-    /// The URDF's link tree, for [`Actuator::body_poses`] (hip and knee at
+    /// The URDF's link tree, for [`Simulation::body_poses`] (hip and knee at
     /// the true angles, every other joint at 0); None reports no bodies.
     pub kinematics: Option<LinkChain>,
 }

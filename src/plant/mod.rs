@@ -69,10 +69,11 @@ pub struct Measurement {
     pub status: Status,
     /// True when this sample was read in this control period. A backend
     /// whose link lost the period's sample (a rig over UDP) repeats its last
-    /// valid one with `fresh: false`: the loop then holds the last command
-    /// for that one period (zero from the second lost period in a row) and
-    /// tells the controller ([`crate::control::Controller::hold`]) instead
-    /// of updating it. Simulations are always fresh.
+    /// valid one with `fresh: false`: the loop then commands the
+    /// controller's own prediction for that one period
+    /// ([`crate::control::Controller::predict`]; zero from the second lost
+    /// period in a row) instead of updating it. Simulations are always
+    /// fresh.
     pub fresh: bool,
 }
 
@@ -144,7 +145,7 @@ pub enum Shape {
 }
 
 /// A body that a backend built besides the URDF's links (the subject's
-/// segments, the ground), named as in [`Actuator::body_poses`].
+/// segments, the ground), named as in [`Simulation::body_poses`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyShape {
     /// `human/<segment>` or `ground`.

@@ -237,7 +237,7 @@ pub struct RapierPlant {
     /// The compliant deck's body and its spring (rest top height, k, c).
     deck: Option<(RigidBodyHandle, f64, f64, f64)>,
     straps: Vec<Strap>,
-    /// Every URDF link's body, by link name (for [`Actuator::body_poses`]).
+    /// Every URDF link's body, by link name (for [`Simulation::body_poses`]).
     link_bodies: Vec<(String, RigidBodyHandle)>,
     /// `rigid` segments: (name, exo link body, centre of mass in its frame).
     rigid_segments: Vec<(&'static str, RigidBodyHandle, Vector)>,

@@ -9,6 +9,7 @@ mod leso;
 mod pid;
 mod tsc;
 mod tsc_ladrc;
+mod velocity;
 
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -17,6 +18,7 @@ pub use leso::{Discretisation, Leso};
 pub use pid::{Pid, PidGains};
 pub use tsc::{InteractionTerm, Tsc, TscGains};
 pub use tsc_ladrc::{LadrcGains, TscLadrc, VelocitySource};
+pub use velocity::EncoderVelocity;
 
 pub use crate::model::saturate;
 use crate::model::TwoLinkParams;

@@ -3,7 +3,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use super::{saturate, Controller, ControllerInfo, Gains};
+use super::{saturate, Controller, ControllerInfo, EncoderVelocity, Gains};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
 
@@ -38,18 +38,13 @@ impl Default for PidGains {
 }
 
 /// PID state: discrete integral with clamp, backward-difference velocity
-/// over the real time between the angles it differences.
+/// over the real time between the angles it differences ([`EncoderVelocity`]).
 #[derive(Debug, Clone)]
 pub(super) struct PidCore {
     pub gains: PidGains,
     h: f64,
     integral: Vector2<f64>,
-    last_theta: Option<Vector2<f64>>,
-    /// Time since `last_theta` was taken, less the coming update's dt:
-    /// the periods that had no measurement ([`PidCore::predicted`]), s.
-    skipped: f64,
-    /// The last velocity estimate, rad/s.
-    v_last: Vector2<f64>,
+    velocity: EncoderVelocity,
     /// The last step's integral before it and its unsaturated output, for
     /// [`PidCore::hold_integral`] when less torque was applied.
     last: Option<(Vector2<f64>, Vector2<f64>)>,
@@ -61,9 +56,7 @@ impl PidCore {
             gains,
             h,
             integral: Vector2::zeros(),
-            last_theta: None,
-            skipped: 0.0,
-            v_last: Vector2::zeros(),
+            velocity: EncoderVelocity::default(),
             last: None,
         }
     }
@@ -75,34 +68,19 @@ impl PidCore {
 
     pub fn reset(&mut self) {
         self.integral = Vector2::zeros();
-        self.last_theta = None;
-        self.skipped = 0.0;
-        self.v_last = Vector2::zeros();
+        self.velocity.reset();
         self.last = None;
     }
 
-    /// Encoder velocity by backward difference over the real time since
-    /// the last angle: `dt` (s) plus any periods skipped since (0 on the
-    /// first sample). Two periods of motion are divided by two periods.
+    /// Encoder velocity over the real time since the last angle
+    /// ([`EncoderVelocity::update`]).
     pub fn velocity(&mut self, theta: &Vector2<f64>, dt: f64) -> Vector2<f64> {
-        let elapsed = self.skipped + dt;
-        self.skipped = 0.0;
-        let v = self
-            .last_theta
-            .map(|p| (theta - p) / elapsed)
-            .unwrap_or_else(Vector2::zeros);
-        self.last_theta = Some(*theta);
-        self.v_last = v;
-        v
+        self.velocity.update(theta, dt)
     }
 
-    /// A period of `dt` s with no measurement: the angle predicted from the
-    /// last one at the last velocity, and that velocity (`None` before any
-    /// measurement). The next velocity estimate spans this period.
+    /// A period of `dt` s with no measurement ([`EncoderVelocity::predicted`]).
     pub fn predicted(&mut self, dt: f64) -> Option<(Vector2<f64>, Vector2<f64>)> {
-        self.skipped += dt;
-        let v = self.v_last;
-        self.last_theta.map(|p| (p + v * self.skipped, v))
+        self.velocity.predicted(dt)
     }
 
     /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·dt (clamped).

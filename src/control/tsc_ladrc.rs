@@ -3,7 +3,7 @@
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
-use super::{saturate, Controller, ControllerInfo, Discretisation, Gains, Leso};
+use super::{saturate, Controller, ControllerInfo, Discretisation, EncoderVelocity, Gains, Leso};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -66,11 +66,8 @@ pub struct TscLadrc {
     effort: [f64; 2],
     h: f64,
     u_prev: Vector2<f64>,
-    last_theta: Option<Vector2<f64>>,
-    /// Periods without a measurement since `last_theta`, s.
-    skipped: f64,
-    /// The last encoder velocity, rad/s.
-    v_encoder: Vector2<f64>,
+    /// The encoder velocity, for [`VelocitySource::Encoder`].
+    encoder: EncoderVelocity,
     /// The last update's torque, M̂, and model terms, to recompute the
     /// observer's input when less torque was applied ([`Controller::applied`]).
     last: Option<(Vector2<f64>, Matrix2<f64>, Vector2<f64>)>,
@@ -89,9 +86,7 @@ impl TscLadrc {
             effort,
             h,
             u_prev: Vector2::zeros(),
-            last_theta: None,
-            skipped: 0.0,
-            v_encoder: Vector2::zeros(),
+            encoder: EncoderVelocity::default(),
             last: None,
         }
     }
@@ -165,9 +160,7 @@ impl Controller for TscLadrc {
     fn reset(&mut self) {
         self.leso.iter_mut().for_each(Leso::reset);
         self.u_prev = Vector2::zeros();
-        self.last_theta = None;
-        self.skipped = 0.0;
-        self.v_encoder = Vector2::zeros();
+        self.encoder.reset();
         self.last = None;
     }
 
@@ -182,14 +175,7 @@ impl Controller for TscLadrc {
         for i in 0..2 {
             self.leso[i].update(self.u_prev[i], e[i]);
         }
-        let elapsed = self.skipped + dt;
-        let encoder = self
-            .last_theta
-            .map(|p| (theta - p) / elapsed)
-            .unwrap_or_else(Vector2::zeros);
-        self.last_theta = Some(theta);
-        self.skipped = 0.0;
-        self.v_encoder = encoder;
+        let encoder = self.encoder.update(&theta, dt);
         self.law(&theta, &encoder, r)
     }
 
@@ -216,9 +202,10 @@ impl Controller for TscLadrc {
         for _ in 0..self.periods(dt) {
             self.predict_leso();
         }
-        self.skipped += dt;
+        // The encoder velocity spans this period when the next angle comes.
+        self.encoder.predicted(dt);
         let theta = r.theta - Vector2::new(self.leso[0].z()[0], self.leso[1].z()[0]);
-        let encoder = self.v_encoder;
+        let encoder = self.encoder.last();
         self.law(&theta, &encoder, r)
     }
 

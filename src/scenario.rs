@@ -304,11 +304,6 @@ fn key_line(text: &str, field: &str) -> Option<usize> {
 /// as a fraction of the link, for the straps to hold it.
 pub const STRAP_LENGTH_MISMATCH: f64 = 0.3;
 
-/// The plausible ranges of `validate`, each a number that is finite and
-/// positive but absurd outside them.
-type Within<'a> = dyn Fn(&str, f64, f64, f64, &str) -> Result<(), ScenarioError> + 'a;
-type PairWithin<'a> = dyn Fn(&str, [f64; 2], f64, f64, &str) -> Result<(), ScenarioError> + 'a;
-
 /// The most polls `[rig] retries` may re-send in one period.
 pub const MAX_RETRIES: u32 = 10;
 /// The longest the host's watchdog may wait, s.
@@ -608,13 +603,36 @@ impl Scenario {
         Ok(())
     }
 
-    /// Upper bounds on numbers that parse, are finite and positive, and are
-    /// still absurd (a 50 m person, 10⁸ retries per period).
-    fn check_plausible(
+    /// A finite number in [lo, hi], else an error naming the field, the
+    /// range and its unit.
+    fn within(
         &self,
-        within: &Within,
-        pair_within: &PairWithin,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        unit: &str,
     ) -> Result<(), ScenarioError> {
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(())
+        } else {
+            Err(self.field_err(
+                field,
+                format!("must be a finite number in [{lo}, {hi}] {unit}, got {v}"),
+            ))
+        }
+    }
+
+    /// The plausible ranges of numbers that parse and are finite but are
+    /// absurd outside them (a 50 m person, 10⁸ retries per period); each
+    /// also stands for the field's sign check in [`Scenario::validate`].
+    fn check_plausible(&self) -> Result<(), ScenarioError> {
+        let within =
+            |f: &str, v: f64, lo: f64, hi: f64, unit: &str| self.within(f, v, lo, hi, unit);
+        let pair_within = |f: &str, v: [f64; 2], lo: f64, hi: f64, unit: &str| {
+            within(&format!("{f}[0]"), v[0], lo, hi, unit)?;
+            within(&format!("{f}[1]"), v[1], lo, hi, unit)
+        };
         let h = self.time.sample_time;
         within("time.sample_time", h, 1e-4, 0.1, "s")?;
         pair_within("plant.mass_scale", self.plant.mass_scale, 0.01, 10.0, "")?;
@@ -789,30 +807,16 @@ impl Scenario {
                 Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
             }
         };
-        // A finite number in [lo, hi], with its unit and why in the error.
-        let within = |field: &str, v: f64, lo: f64, hi: f64, unit: &str| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(self.field_err(
-                    field,
-                    format!("must be a finite number in [{lo}, {hi}] {unit}, got {v}"),
-                ))
-            }
-        };
         let pair =
             |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
                 check(&format!("{field}[0]"), v[0])?;
                 check(&format!("{field}[1]"), v[1])
             };
-        let pair_within = |field: &str, v: [f64; 2], lo: f64, hi: f64, unit: &str| {
-            pair(field, v, &|f, x| within(f, x, lo, hi, unit))
-        };
-        self.check_plausible(&within, &pair_within)?;
+        // Fields with a plausible range are checked there, sign included.
+        self.check_plausible()?;
         if self.controllers.is_empty() {
             return Err(self.field_err("controllers", "must name at least one controller".into()));
         }
-        positive("time.sample_time", self.time.sample_time)?;
         non_negative("time.settle_window", self.time.settle_window)?;
         if let Some(d) = self.time.duration {
             positive("time.duration", d)?;
@@ -828,25 +832,9 @@ impl Scenario {
                 ),
             ));
         }
-        pair("plant.mass_scale", self.plant.mass_scale, &positive)?;
-        pair("plant.inertia_scale", self.plant.inertia_scale, &positive)?;
-        pair(
-            "plant.friction.viscous",
-            self.plant.friction.viscous,
-            &non_negative,
-        )?;
-        pair(
-            "plant.friction.coulomb",
-            self.plant.friction.coulomb,
-            &non_negative,
-        )?;
-        positive("reference.period", self.reference.period)?;
-        positive("reference.time_scale", self.reference.time_scale)?;
         non_negative("reference.lead_in", self.reference.lead_in)?;
         non_negative("safety.angle_margin", self.safety.angle_margin)?;
         non_negative("safety.velocity_margin", self.safety.velocity_margin)?;
-        non_negative("safety.soft_start", self.safety.soft_start)?;
-        non_negative("safety.soft_stop", self.safety.soft_stop)?;
         if self.reference.cycles == 0 {
             return Err(self.field_err("reference.cycles", "must be at least 1".into()));
         }
@@ -876,32 +864,15 @@ impl Scenario {
             "disturbance.interaction.frequency_hz",
             self.disturbance.interaction.frequency_hz,
         )?;
-        pair("sensors.noise_std", self.sensors.noise_std, &non_negative)?;
         if self.plant.solver_iterations == 0 {
             return Err(self.field_err("plant.solver_iterations", "must be at least 1".into()));
         }
-        non_negative("ankle.stiffness", self.ankle.stiffness)?;
         if !self.ankle.rest_angle.is_finite() {
             return Err(self.field_err("ankle.rest_angle", "must be finite".into()));
-        }
-        if let Some(h) = &self.human {
-            positive("human.mass_kg", h.mass_kg)?;
-            positive("human.height_m", h.height_m)?;
-            positive("human.strap_stiffness", h.strap_stiffness)?;
-            positive(
-                "human.strap_rotational_stiffness",
-                h.strap_rotational_stiffness,
-            )?;
-            non_negative("human.strap_damping", h.strap_damping)?;
-            non_negative("human.strap_rotational_damping", h.strap_rotational_damping)?;
         }
         if !self.contact.ground_height.is_finite() {
             return Err(self.field_err("contact.ground_height", "must be finite".into()));
         }
-        non_negative("contact.friction", self.contact.friction)?;
-        non_negative("contact.deck_stiffness", self.contact.deck_stiffness)?;
-        non_negative("contact.deck_damping", self.contact.deck_damping)?;
-        positive("contact.deck_mass", self.contact.deck_mass)?;
         if let Some(st) = &self.initial_state {
             for (f, v) in [
                 ("initial_state.theta", st.theta),
@@ -933,10 +904,6 @@ impl Scenario {
                     rig.priority
                 ),
             ));
-        }
-        if let Some(c) = &rig.current {
-            pair("rig.current.torque_constant", c.torque_constant, &positive)?;
-            pair("rig.current.gear_ratio", c.gear_ratio, &positive)?;
         }
         let l = &self.tsc_ladrc;
         pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;

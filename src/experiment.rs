@@ -18,7 +18,7 @@ use crate::plant::{
     Window,
 };
 use crate::reference::{GaitReference, RefSample, ReferenceError};
-use crate::safety::{check_reference, Fault, SafetyLimits, SafetyMonitor};
+use crate::safety::{check_reference, Fault, SafetyLimits, SafetyMonitor, JOINTS};
 use crate::scenario::{PlantKind, Scenario};
 use crate::trace::Trace;
 
@@ -156,6 +156,8 @@ pub struct Plan {
     /// The moves' lengths as configured (half the soft start, half the
     /// soft stop), samples: what [`Plan::lengthened`] compares with.
     pub configured_moves: [usize; 2],
+    /// The speed each joint's moves are held under, rad/s.
+    pub speed_cap: [f64; 2],
 }
 
 /// A soft move that the plan made longer than configured, to keep the
@@ -259,6 +261,7 @@ impl Plan {
             move_down,
             ramp_down,
             configured_moves: [up, down],
+            speed_cap,
         }
     }
 
@@ -277,6 +280,7 @@ impl Plan {
             move_down: 0,
             ramp_down: 0,
             configured_moves: [0, 0],
+            speed_cap: [f64::INFINITY; 2],
         }
     }
 
@@ -306,7 +310,8 @@ impl Plan {
     }
 
     /// The moves the plan made longer than configured, and why.
-    pub fn lengthened(&self, speed_cap: [f64; 2]) -> Vec<Lengthened> {
+    pub fn lengthened(&self) -> Vec<Lengthened> {
+        let speed_cap = self.speed_cap;
         let mut out = Vec::new();
         for (which, planned, configured, to) in [
             (
@@ -333,7 +338,7 @@ impl Plan {
                     which,
                     configured: configured as f64 * self.h,
                     planned: planned as f64 * self.h,
-                    joint: ["hip", "knee"][i],
+                    joint: JOINTS[i],
                     speed_cap: speed_cap[i],
                 });
             }
@@ -407,26 +412,30 @@ impl Plan {
     /// checks against the limits, beside the trajectory.
     pub fn moves(&self, dt: f64) -> Vec<(&'static str, f64, RefSample)> {
         let h = self.h;
+        let soft_start = (
+            "soft start",
+            (self.ramp_up as f64 - 1.0) * h,
+            self.rest,
+            self.first,
+            self.move_up,
+        );
+        let soft_stop = (
+            "soft stop",
+            (self.soft_start() + self.track) as f64 * h,
+            self.last,
+            self.rest,
+            self.move_down,
+        );
         let mut out = Vec::new();
-        let span = |n: usize| n as f64 * h;
-        let steps = |n: usize| (span(n) / dt).ceil() as usize;
-        let up0 = self.ramp_up as f64 * h - h;
-        for j in 0..=steps(self.move_up) {
-            let tau = (j as f64 * dt).min(span(self.move_up));
-            let r = self.blend(self.rest, self.first, tau, self.move_up);
-            out.push(("soft start", up0 + tau, r));
-        }
-        let down0 = (self.soft_start() + self.track) as f64 * h;
-        for j in 0..=steps(self.move_down) {
-            let tau = (j as f64 * dt).min(span(self.move_down));
-            let r = self.blend(self.last, self.rest, tau, self.move_down);
-            out.push(("soft stop", down0 + tau, r));
-        }
-        if self.move_up == 0 {
-            out.retain(|(w, ..)| *w != "soft start");
-        }
-        if self.move_down == 0 {
-            out.retain(|(w, ..)| *w != "soft stop");
+        for (which, t0, from, to, n) in [soft_start, soft_stop] {
+            if n == 0 {
+                continue;
+            }
+            let span = n as f64 * h;
+            for j in 0..=(span / dt).ceil() as usize {
+                let tau = (j as f64 * dt).min(span);
+                out.push((which, t0 + tau, self.blend(from, to, tau, n)));
+            }
         }
         out
     }
@@ -447,7 +456,7 @@ pub fn check_plan(
         line: None,
         message,
     };
-    for (i, joint) in ["hip", "knee"].iter().enumerate() {
+    for (i, joint) in JOINTS.iter().enumerate() {
         let q = plan.rest[i];
         if !(q.is_finite() && q >= limits.lower[i] && q <= limits.upper[i]) {
             return Err(err(format!(
@@ -458,7 +467,7 @@ pub fn check_plan(
     }
     check_reference(reference, limits)?;
     for (which, t, r) in plan.moves(1e-3) {
-        for (i, joint) in ["hip", "knee"].iter().enumerate() {
+        for (i, joint) in JOINTS.iter().enumerate() {
             let (q, v) = (r.theta[i], r.theta_dot[i]);
             if q < limits.lower[i] || q > limits.upper[i] {
                 return Err(err(format!(
@@ -641,7 +650,7 @@ pub fn preflight(
     if !m.status.encoders_valid {
         return refuse("the encoders report themselves invalid".into());
     }
-    for (i, joint) in ["hip", "knee"].iter().enumerate() {
+    for (i, joint) in JOINTS.iter().enumerate() {
         let (q, want) = (m.theta[i], plan.rest[i]);
         if !q.is_finite() || (q - want).abs() > tolerance {
             return refuse(format!(

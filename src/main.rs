@@ -513,8 +513,7 @@ fn load(
 /// A line for each soft move that the plan lengthened to keep the joints'
 /// speed down.
 fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
-    use exo_testbed::experiment::{build_plan, move_speed_cap};
-    for l in build_plan(sc, model, reference).lengthened(move_speed_cap(model)) {
+    for l in exo_testbed::experiment::build_plan(sc, model, reference).lengthened() {
         println!("{l}");
     }
 }

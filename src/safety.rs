@@ -92,7 +92,7 @@ impl SafetyLimits {
 }
 
 /// The joint names, as in faults and entity paths.
-const JOINTS: [&str; 2] = ["hip", "knee"];
+pub const JOINTS: [&str; 2] = ["hip", "knee"];
 
 /// What tripped the monitor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

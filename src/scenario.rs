@@ -565,7 +565,7 @@ impl Scenario {
     /// hold them. Called before anything runs.
     pub fn check_against(&self, model: &crate::model::ExoModel) -> Result<(), ScenarioError> {
         let l = &model.limits;
-        for (i, joint) in ["hip", "knee"].iter().enumerate() {
+        for (i, joint) in crate::safety::JOINTS.iter().enumerate() {
             let q = self.safety.rest[i];
             if !(q >= l.lower[i] && q <= l.upper[i]) {
                 return Err(self.field_err(

@@ -6,6 +6,9 @@ use std::process::{Command, Output};
 use exo_testbed::control::ControllerKind;
 use exo_testbed::experiment::{run_scenario, RunResult};
 use exo_testbed::model::ExoModel;
+use exo_testbed::plant::{
+    Actuator, ActuatorError, Command as DriveCommand, Interfaces, Measurement, Simulation,
+};
 use exo_testbed::reference::GaitReference;
 use exo_testbed::scenario::Scenario;
 
@@ -60,4 +63,59 @@ pub fn ok(out: &Output) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     stdout
+}
+
+/// A simulated plant seen through a faulty rig: `tamper(k, m)` rewrites the
+/// k-th measurement read (k from 0: one read per sample) before the loop
+/// sees it, and every command written is kept. The lossy, freezing and
+/// corrupting backends of the tests are this with another closure.
+pub struct Tampered<P> {
+    pub inner: P,
+    pub written: Vec<DriveCommand>,
+    reads: usize,
+    tamper: Box<dyn FnMut(usize, Measurement) -> Measurement>,
+}
+
+impl<P> Tampered<P> {
+    pub fn new(inner: P, tamper: impl FnMut(usize, Measurement) -> Measurement + 'static) -> Self {
+        Self {
+            inner,
+            written: Vec::new(),
+            reads: 0,
+            tamper: Box::new(tamper),
+        }
+    }
+}
+
+impl<P: Simulation> Actuator for Tampered<P> {
+    fn name(&self) -> &'static str {
+        "tampered"
+    }
+    fn interfaces(&self) -> Interfaces {
+        self.inner.interfaces()
+    }
+    fn activate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.activate()
+    }
+    fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.inner.deactivate()
+    }
+    fn read(&mut self) -> Result<Measurement, ActuatorError> {
+        let m = self.inner.read()?;
+        self.reads += 1;
+        Ok((self.tamper)(self.reads - 1, m))
+    }
+    fn write(&mut self, command: &DriveCommand) -> Result<(), ActuatorError> {
+        self.written.push(*command);
+        self.inner.write(command)
+    }
+}
+
+impl<P: Simulation> Simulation for Tampered<P> {
+    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
+        self.inner.advance(period)
+    }
+    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
+        self.inner.body_poses()
+    }
 }

@@ -3,6 +3,7 @@
 //! time, not samples. Each test uses a backend that fails the way a rig does.
 
 use crate::common;
+use crate::common::Tampered;
 
 use nalgebra::Vector2;
 
@@ -296,53 +297,20 @@ fn a_leg_not_at_rest_is_never_enabled() {
 /// A plant whose link loses the samples `lost` says: the read repeats the
 /// last one with `fresh: false`, as the rig backend does; the physics goes
 /// on under the command held.
-struct Lossy<P> {
-    inner: P,
-    k: usize,
-    lost: Vec<bool>,
-    last: Option<Measurement>,
-}
-
-impl<P: Simulation> Actuator for Lossy<P> {
-    fn name(&self) -> &'static str {
-        "lossy"
-    }
-    fn interfaces(&self) -> Interfaces {
-        self.inner.interfaces()
-    }
-    fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.activate()
-    }
-    fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.deactivate()
-    }
-    fn read(&mut self) -> Result<Measurement, ActuatorError> {
-        let m = self.inner.read()?;
-        let lost = self.lost.get(self.k).copied().unwrap_or(false);
-        self.k += 1;
-        match (lost, self.last) {
-            (true, Some(last)) => Ok(Measurement {
+fn lossy<P: Simulation>(inner: P, lost: Vec<bool>) -> Tampered<P> {
+    let mut last: Option<Measurement> = None;
+    Tampered::new(inner, move |k, m| {
+        match (lost.get(k) == Some(&true), last) {
+            (true, Some(last)) => Measurement {
                 fresh: false,
                 ..last
-            }),
+            },
             _ => {
-                self.last = Some(m);
-                Ok(m)
+                last = Some(m);
+                m
             }
         }
-    }
-    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        self.inner.write(command)
-    }
-}
-
-impl<P: Simulation> Simulation for Lossy<P> {
-    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        self.inner.advance(period)
-    }
-    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
-        Vec::new()
-    }
+    })
 }
 
 /// 10 % of the samples lost, never two in a row (the rig backend's
@@ -389,12 +357,10 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
     assert!(lost.iter().filter(|l| **l).count() > plan.len() / 20);
     for kind in ControllerKind::ALL {
         let run = |lost: Vec<bool>| {
-            let mut plant = Lossy {
-                inner: exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
-                k: 0,
+            let mut plant = lossy(
+                exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
                 lost,
-                last: None,
-            };
+            );
             let mut ctrl = build_controller(kind, &sc, &model);
             let out = run_loop(
                 Backend::Simulated(&mut plant),
@@ -436,7 +402,6 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
                 assert!(step <= a, "{kind:?}: lost sample {k} moved τ by {step} N·m");
             }
         }
-        let _ = b;
     }
 }
 
@@ -491,49 +456,17 @@ fn a_12_bit_encoder_at_1_khz_is_judged_in_seconds() {
     );
 }
 
-/// A plant whose knee encoder freezes at loop time `at` (s): from then on
-/// it reads the angle it read last, while the velocity sensor goes on.
-struct Freezing<P> {
-    inner: P,
-    t: f64,
-    at: f64,
-    frozen: Option<f64>,
-}
-
-impl<P: Simulation> Actuator for Freezing<P> {
-    fn name(&self) -> &'static str {
-        "freezing"
-    }
-    fn interfaces(&self) -> Interfaces {
-        self.inner.interfaces()
-    }
-    fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.activate()
-    }
-    fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.deactivate()
-    }
-    fn read(&mut self) -> Result<Measurement, ActuatorError> {
-        let mut m = self.inner.read()?;
-        if self.t >= self.at - 1e-9 {
-            let q = *self.frozen.get_or_insert(m.theta[1]);
-            m.theta[1] = q;
+/// A plant, sampled every `h` s, whose knee encoder freezes at loop time
+/// `at` (s): from then on it reads the angle it read last, while the
+/// velocity sensor goes on.
+fn freezing<P: Simulation>(inner: P, h: f64, at: f64) -> Tampered<P> {
+    let mut frozen: Option<f64> = None;
+    Tampered::new(inner, move |k, mut m| {
+        if k as f64 * h >= at - 1e-9 {
+            m.theta[1] = *frozen.get_or_insert(m.theta[1]);
         }
-        Ok(m)
-    }
-    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        self.inner.write(command)
-    }
-}
-
-impl<P: Simulation> Simulation for Freezing<P> {
-    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        self.t += period;
-        self.inner.advance(period)
-    }
-    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
-        Vec::new()
-    }
+        m
+    })
 }
 
 /// §4: at 1 kHz with 12-bit encoders a normal run (the gait at a 2.5 s
@@ -549,12 +482,11 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
     let reference = common::reference(&sc);
     let plan = build_plan(&sc, &model, &reference);
     let run = |freeze_at: f64| {
-        let mut plant = Freezing {
-            inner: exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
-            t: 0.0,
-            at: freeze_at,
-            frozen: None,
-        };
+        let mut plant = freezing(
+            exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
+            sc.time.sample_time,
+            freeze_at,
+        );
         let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
         run_loop(
             Backend::Simulated(&mut plant),

@@ -2,6 +2,7 @@
 //! mock backend, and a latched stop for each trigger.
 
 use crate::common;
+use crate::common::Tampered;
 
 use nalgebra::Vector2;
 
@@ -252,55 +253,8 @@ fn a_backend_error_mid_run_keeps_the_samples_and_ends_with_zero_torque() {
     assert_eq!(tail, ["deactivate", "write 0 off", "read"]);
 }
 
-/// What a [`Spy`] does to a measurement.
+/// What a test does to a measurement.
 type Corruption = fn(&mut Measurement);
-
-/// A backend under test, with every written command kept, and an optional
-/// corruption of its measurements from sample `at` on.
-struct Spy<B> {
-    inner: B,
-    k: usize,
-    written: Vec<Command>,
-    corrupt: Option<(usize, Corruption)>,
-}
-
-impl<B: Simulation> Actuator for Spy<B> {
-    fn name(&self) -> &'static str {
-        "spy"
-    }
-    fn interfaces(&self) -> Interfaces {
-        self.inner.interfaces()
-    }
-    fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.activate()
-    }
-    fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.inner.deactivate()
-    }
-    fn read(&mut self) -> Result<Measurement, ActuatorError> {
-        let mut m = self.inner.read()?;
-        if let Some((at, f)) = self.corrupt {
-            if self.k >= at {
-                f(&mut m);
-            }
-        }
-        Ok(m)
-    }
-    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        self.written.push(*command);
-        self.inner.write(command)
-    }
-}
-
-impl<B: Simulation> Simulation for Spy<B> {
-    fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        self.k += 1;
-        self.inner.advance(period)
-    }
-    fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
-        self.inner.body_poses()
-    }
-}
 
 /// The bare analytic leg hanging at rest (θ = 0), no disturbances.
 fn hanging_leg() -> AnalyticPlant {
@@ -316,12 +270,12 @@ fn hanging_leg() -> AnalyticPlant {
 /// Runs `ctrl` on the hanging leg (with `corrupt` applied from sample 10)
 /// for up to 3 s; returns the outcome and every command written.
 fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (Outcome, Vec<Command>) {
-    let mut b = Spy {
-        inner: hanging_leg(),
-        k: 0,
-        written: vec![],
-        corrupt: corrupt.map(|f| (10, f)),
-    };
+    let mut b = Tampered::new(hanging_leg(), move |k, mut m| {
+        if let Some(f) = corrupt.filter(|_| k >= 10) {
+            f(&mut m);
+        }
+        m
+    });
     let out = run(&mut b, ctrl, &mut monitor(true), 300, &mut SimClock);
     (out, b.written)
 }
@@ -441,12 +395,7 @@ fn an_e_stop_latches_a_stop_at_once() {
 #[test]
 fn a_disabled_monitor_passes_commands_through() {
     let (out, _) = {
-        let mut b = Spy {
-            inner: hanging_leg(),
-            k: 0,
-            written: vec![],
-            corrupt: None,
-        };
+        let mut b = Tampered::new(hanging_leg(), |_, m| m);
         let out = run(
             &mut b,
             &mut Constant(Vector2::new(0.0, 1.5)),

@@ -587,7 +587,10 @@ fn a_frozen_encoder_latches_a_stop() {
     } = deploy("rig-freeze", &["freeze=knee@2"]);
     assert_eq!(code, 1, "{stderr}\n{log}");
     let fault = &s["runs"][0]["stop"]["fault"];
-    assert_eq!(fault["trigger"], "frozen-encoder", "{fault}");
+    assert_eq!(
+        fault["trigger"], "frozen-encoder",
+        "{fault}\n{stderr}\n{log}"
+    );
     assert_eq!(fault["joint"], "knee", "{fault}");
     let t = fault["t"].as_f64().unwrap();
     // The third repeated reading once the knee's measured speed is over

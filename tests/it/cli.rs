@@ -81,6 +81,24 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
     assert!(stdout.contains(&format!("{rmse:.5}")), "{stdout}");
 }
 
+/// The README's column list of `DIR/run-<controller>.csv` is the header
+/// the code writes.
+#[test]
+fn the_readme_lists_the_run_csv_columns() {
+    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
+    let listed: String = readme
+        .split("`DIR/run-<controller>.csv` — one row per control sample")
+        .nth(1)
+        .and_then(|s| s.split('`').nth(1))
+        .expect("the README lists the CSV columns")
+        .split_whitespace()
+        .collect();
+    let sc = common::scenario("paper-sim-load-I");
+    let run = &common::run(&sc, &[exo_testbed::control::ControllerKind::Tsc])[0];
+    let csv = exo_testbed::report::csv(run);
+    assert_eq!(listed, csv.lines().next().unwrap());
+}
+
 #[test]
 fn cli_flags_override_the_scenario() {
     let dir = common::tmp("override");

@@ -197,3 +197,29 @@ proptest! {
         prop_assert_eq!(f.accept(&last), Err(Reject::Duplicate));
     }
 }
+
+/// The document's session start says what `deploy` does before it enables
+/// anything: as many drives-off polls as `PREFLIGHT_TRIES`, the pose checked
+/// against `[safety] rest` within `rest_tolerance`, and ENABLE never set on
+/// a refusal (`tests/rig_loopback.rs` checks that behaviour on the wire).
+#[test]
+fn the_documented_session_start_is_the_hosts() {
+    use exo_testbed::rig::deploy::PREFLIGHT_TRIES;
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let start = doc
+        .split("Session start:")
+        .nth(1)
+        .and_then(|s| s.split("\n\n").next())
+        .expect("a session start paragraph")
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ");
+    for needle in [
+        "polls with ENABLE clear (drives off)".to_string(),
+        format!("up to {PREFLIGHT_TRIES} times"),
+        "within `[safety] rest_tolerance` of `[safety] rest`".to_string(),
+        "never sets ENABLE".to_string(),
+    ] {
+        assert!(start.contains(&needle), "{needle:?} not in: {start}");
+    }
+}

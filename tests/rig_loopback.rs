@@ -806,6 +806,82 @@ fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
     assert!(d.summary.is_null(), "nothing ran, nothing written");
 }
 
+/// A rig whose drives take 300 ms to report enabled: the host's plan runs
+/// on its own loop time, so every recorded reference sample is the plan's
+/// at that sample (nothing jumps by the 300 ms the rig's clock is ahead),
+/// the run completes to the trajectory's last sample, and the rig's
+/// timestamps, logged in `t_backend`, are 0.3 s ahead of the loop's.
+#[test]
+fn a_rig_slow_to_enable_does_not_shift_the_plan() {
+    use exo_testbed::experiment::build_plan;
+    use exo_testbed::scenario::Scenario;
+    let d = deploy("rig-slow-enable", &["enable-delay=300"]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    let sc = Scenario::from_file(&repo("scenarios/rig-loopback.toml")).unwrap();
+    let model = exo_testbed::model::ExoModel::embedded().unwrap();
+    let (_, reference) = sc.load_reference(None).unwrap();
+    let plan = build_plan(&sc, &model, &reference);
+    let csv = std::fs::read_to_string(d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), plan.len());
+    for (k, r) in rows.iter().enumerate() {
+        let (want, _) = plan.at(k, &reference);
+        for i in 0..2 {
+            assert!(
+                (r[1 + i] - want.theta[i]).abs() < 1e-7,
+                "row {k}: θr {} against the plan's {}",
+                r[1 + i],
+                want.theta[i]
+            );
+        }
+    }
+    let ahead = rows[0][15] - rows[0][0];
+    assert!(
+        (0.29..0.5).contains(&ahead),
+        "the rig's clock is {ahead} s ahead"
+    );
+}
+
+/// Replies 2 ms late (of the 3 ms reply window): accepted, and the run
+/// completes and tracks within 1.5× the simulation's RMSE.
+#[test]
+fn late_replies_within_the_window_are_used() {
+    let sim = tmp("rig-late-sim");
+    let out = crate::common::testbed(&[
+        "run",
+        "--scenario",
+        &repo("scenarios/rig-loopback.toml").display().to_string(),
+        "--controller",
+        "tsc-ladrc",
+        "--no-record",
+        "--out",
+        &sim.display().to_string(),
+    ]);
+    crate::common::ok(&out);
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sim.join("summary.json")).unwrap()).unwrap();
+    let d = deploy("rig-late", &["latency=2"]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
+        eprintln!("{j}: RMSE run {a:.5} rad, 2 ms late replies {b:.5} rad");
+        assert!(
+            b <= 1.5 * a,
+            "{j}: RMSE {b} with late replies, {a} in simulation"
+        );
+    }
+}
+
 /// A current command to a rig that takes torque: the rig refuses it as a
 /// drive fault, and the host does not enable.
 #[test]

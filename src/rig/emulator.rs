@@ -89,6 +89,9 @@ pub struct Emulator<'a> {
     drive_fault: bool,
     /// The last command's torque was zero.
     zero_torque: bool,
+    /// When the host began asking for the drives (since its last disabling
+    /// command), for [`Fault::EnableDelay`], s.
+    enable_asked: Option<f64>,
     frozen: [Option<f32>; 2],
     seq: u32,
     outbox: VecDeque<(Instant, [u8; MAX_LEN], usize)>,
@@ -111,6 +114,7 @@ impl<'a> Emulator<'a> {
             estop: false,
             drive_fault: false,
             zero_torque: true,
+            enable_asked: None,
             frozen: [None; 2],
             seq: 0,
             outbox: VecDeque::new(),
@@ -153,7 +157,7 @@ impl<'a> Emulator<'a> {
                 | Fault::EStop { at }
                 | Fault::DriveFault { at }
                 | Fault::Silent { at } => at,
-                Fault::Loss { .. } | Fault::Latency { .. } => 0.0,
+                Fault::Loss { .. } | Fault::Latency { .. } | Fault::EnableDelay { .. } => 0.0,
             };
             if t < at || self.announced[i] {
                 continue;
@@ -300,8 +304,23 @@ impl<'a> Emulator<'a> {
         }
     }
 
+    /// Whether the drives, asked for at `t`, have finished enabling
+    /// ([`Fault::EnableDelay`]; at once without it).
+    fn enable_ready(&mut self, t: f64) -> bool {
+        let asked = *self.enable_asked.get_or_insert(t);
+        let delay = self.cfg.faults.iter().find_map(|f| match *f {
+            Fault::EnableDelay { secs } => Some(secs),
+            _ => None,
+        });
+        delay.is_none_or(|d| t - asked >= d)
+    }
+
     fn command(&mut self, t: f64, c: &CommandMsg) {
-        let want = c.flags & FLAG_ENABLE != 0;
+        let asked = c.flags & FLAG_ENABLE != 0;
+        if !asked {
+            self.enable_asked = None;
+        }
+        let want = asked && self.enable_ready(t);
         let current = c.flags & FLAG_CURRENT != 0;
         if current != self.cfg.spec.current.is_some() && !self.drive_fault {
             self.drive_fault = true;

@@ -47,6 +47,12 @@ pub enum Fault {
         /// From, s.
         at: f64,
     },
+    /// `enable-delay=MS`: the drives report enabled (and apply torque) only
+    /// MS ms after the host first asks for them (a drive's enable sequence).
+    EnableDelay {
+        /// The delay, s.
+        secs: f64,
+    },
 }
 
 const JOINTS: [&str; 2] = ["hip", "knee"];
@@ -63,12 +69,13 @@ impl fmt::Display for Fault {
             Fault::EStop { at } => write!(f, "estop@{at}"),
             Fault::DriveFault { at } => write!(f, "drive-fault@{at}"),
             Fault::Silent { at } => write!(f, "silent@{at}"),
+            Fault::EnableDelay { secs } => write!(f, "enable-delay={}ms", secs * 1e3),
         }
     }
 }
 
 /// The forms `--fault` takes, for error messages.
-pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
+pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
 
 fn number(what: &str, text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
@@ -116,16 +123,21 @@ impl std::str::FromStr for Fault {
                 }
                 Fault::Loss { percent }
             }
-            "latency" => {
+            "latency" | "enable-delay" => {
                 let v = rest
                     .strip_prefix('=')
                     .unwrap_or(rest)
                     .trim_end_matches("ms");
-                let ms = number("the latency (ms)", v).map_err(bad)?;
+                let ms = number(&format!("the {name} (ms)"), v).map_err(bad)?;
                 if !(0.0..=10_000.0).contains(&ms) {
-                    return Err(bad(format!("the latency must be 0-10000 ms, got {ms}")));
+                    return Err(bad(format!("the {name} must be 0-10000 ms, got {ms}")));
                 }
-                Fault::Latency { secs: ms * 1e-3 }
+                let secs = ms * 1e-3;
+                if name == "latency" {
+                    Fault::Latency { secs }
+                } else {
+                    Fault::EnableDelay { secs }
+                }
             }
             "freeze" => {
                 let (j, t) = rest

@@ -201,19 +201,20 @@ proptest! {
 /// The document's session start says what `deploy` does before it enables
 /// anything: as many drives-off polls as `PREFLIGHT_TRIES`, the pose checked
 /// against `[safety] rest` within `rest_tolerance`, and ENABLE never set on
-/// a refusal (`tests/rig_loopback.rs` checks that behaviour on the wire).
+/// a refusal (`tests/rig_loopback.rs` checks that behaviour on the wire);
+/// and its frozen-encoder rule is the monitor's window and speed.
 #[test]
 fn the_documented_session_start_is_the_hosts() {
     use exo_testbed::rig::deploy::PREFLIGHT_TRIES;
+    use exo_testbed::safety::{FROZEN_SPEED, FROZEN_WINDOW};
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
-    let start = doc
-        .split("Session start:")
-        .nth(1)
-        .and_then(|s| s.split("\n\n").next())
-        .expect("a session start paragraph")
-        .split_whitespace()
-        .collect::<Vec<_>>()
-        .join(" ");
+    let words = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
+    let start = words(
+        doc.split("Session start:")
+            .nth(1)
+            .and_then(|s| s.split("\n\n").next())
+            .expect("a session start paragraph"),
+    );
     for needle in [
         "polls with ENABLE clear (drives off)".to_string(),
         format!("up to {PREFLIGHT_TRIES} times"),
@@ -222,4 +223,6 @@ fn the_documented_session_start_is_the_hosts() {
     ] {
         assert!(start.contains(&needle), "{needle:?} not in: {start}");
     }
+    let rule = format!("for {FROZEN_WINDOW} s while |θ̇| > {FROZEN_SPEED} rad/s");
+    assert!(words(&doc).contains(&rule), "{rule:?} not in the document");
 }

@@ -26,12 +26,9 @@ fn benches(c: &mut Criterion) {
     let model = ExoModel::embedded().unwrap();
     let (_, reference) = sc.load_reference(None).unwrap();
 
-    let mut ctrl = TscLadrc::new(
-        model.params,
-        sc.tsc_ladrc,
-        sc.time.sample_time,
-        model.limits.effort,
-    );
+    // One update a control period later than the last.
+    let h = sc.time.sample_time;
+    let mut ctrl = TscLadrc::new(model.params, sc.tsc_ladrc, h, model.limits.effort);
     let r = reference.sample(1.234);
     let mut k = 0u64;
     c.bench_function("tsc_ladrc_update", |b| {
@@ -44,7 +41,7 @@ fn benches(c: &mut Criterion) {
                     r.theta + Vector2::new(1e-3, -2e-3) * ((k % 7) as f64),
                 )
             };
-            black_box(ctrl.update(m.t, black_box(&r), black_box(&m)))
+            black_box(ctrl.update(h, black_box(&r), black_box(&m)))
         })
     });
 

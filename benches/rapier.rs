@@ -42,7 +42,7 @@ fn benches(c: &mut Criterion) {
                     while done < iters && k < 30_000 {
                         if k.is_multiple_of(10) {
                             let m = plant.read().unwrap();
-                            let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
+                            let tau = ctrl.update(sc.time.sample_time, &reference.sample(m.t), &m);
                             plant.write(&Command::torque(tau)).unwrap();
                         }
                         plant.advance(sc.plant.physics_dt).unwrap();

@@ -25,7 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for k in 0..n {
         if k.is_multiple_of(10) {
             let m = plant.read()?;
-            let tau = ctrl.update(m.t, &reference.sample(m.t), &m);
+            let tau = ctrl.update(sc.time.sample_time, &reference.sample(m.t), &m);
             plant.write(&Command::torque(tau))?;
         }
         plant.advance(sc.plant.physics_dt)?;

@@ -422,9 +422,10 @@ fn csv_rows(dir: &std::path::Path) -> Vec<(f64, f64, f64)> {
 
 const H: f64 = 0.01;
 
-#[test]
-fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
-    let sim = tmp("rig-sim");
+/// `testbed run` of rig-loopback.toml's TSC-LADRC in simulation, into
+/// `tmp(name)`: its summary, what the deploys are compared with.
+fn simulated(name: &str) -> serde_json::Value {
+    let dir = tmp(name);
     let out = crate::common::testbed(&[
         "run",
         "--scenario",
@@ -433,11 +434,15 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
         "tsc-ladrc",
         "--no-record",
         "--out",
-        &sim.display().to_string(),
+        &dir.display().to_string(),
     ]);
     crate::common::ok(&out);
-    let sim: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sim.join("summary.json")).unwrap()).unwrap();
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
+    let sim = simulated("rig-sim");
     let Deployed {
         code,
         stderr,
@@ -855,20 +860,7 @@ fn a_rig_slow_to_enable_does_not_shift_the_plan() {
 /// completes and tracks within 1.5× the simulation's RMSE.
 #[test]
 fn late_replies_within_the_window_are_used() {
-    let sim = tmp("rig-late-sim");
-    let out = crate::common::testbed(&[
-        "run",
-        "--scenario",
-        &repo("scenarios/rig-loopback.toml").display().to_string(),
-        "--controller",
-        "tsc-ladrc",
-        "--no-record",
-        "--out",
-        &sim.display().to_string(),
-    ]);
-    crate::common::ok(&out);
-    let sim: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sim.join("summary.json")).unwrap()).unwrap();
+    let sim = simulated("rig-late-sim");
     let d = deploy("rig-late", &["latency=2"]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);

@@ -312,14 +312,22 @@ struct Deployed {
 }
 
 /// Whether the run's own timing shows the machine stalled the loop: a
-/// missed deadline or a tick more than half a period late.
-fn stalled(summary: &serde_json::Value) -> Option<String> {
-    let t = &summary["rig"]["timing"];
+/// missed deadline or a tick more than half a period late on the host, or
+/// the emulator's physics more than half a period behind real time (the
+/// rig process was not scheduled, so its replies were that late).
+fn stalled(d: &Deployed) -> Option<String> {
+    let t = &d.summary["rig"]["timing"];
     let missed = t["missed_deadlines"].as_u64().unwrap_or(0);
     let late = t["lateness_us"]["max"].as_f64().unwrap_or(0.0);
-    (missed > 0 || late > 0.5 * H * 1e6).then(|| {
+    let lag_ms: f64 = d
+        .log
+        .split("lagged real time by at most ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0.0);
+    (missed > 0 || late > 0.5 * H * 1e6 || lag_ms > 0.5 * H * 1e3).then(|| {
         format!(
-            "{missed} missed deadlines, a tick {:.1} ms late",
+            "host: {missed} missed deadlines, a tick {:.1} ms late; emulator: {lag_ms:.1} ms behind",
             late / 1e3
         )
     })
@@ -332,7 +340,7 @@ fn deploy(name: &str, faults: &[&str]) -> Deployed {
     let mut attempt = 1;
     loop {
         let d = deploy_once(name, faults);
-        match stalled(&d.summary) {
+        match stalled(&d) {
             Some(why) if attempt < 3 => {
                 eprintln!("{name}: attempt {attempt} ran on a stalled machine ({why}); again");
                 attempt += 1;
@@ -425,6 +433,8 @@ const H: f64 = 0.01;
 /// `testbed run` of rig-loopback.toml's TSC-LADRC in simulation, into
 /// `tmp(name)`: its summary, what the deploys are compared with.
 fn simulated(name: &str) -> serde_json::Value {
+    // Not beside a deploy: a third busy process on two cores stalls it.
+    let _one = serial();
     let dir = tmp(name);
     let out = crate::common::testbed(&[
         "run",

@@ -62,6 +62,11 @@ pub struct EmulatorReport {
     pub dropped: u64,
     /// Simulated time stepped, s.
     pub simulated: f64,
+    /// The most the physics was behind real time when the emulator woke,
+    /// s: about one physics step on an idle machine; tens of ms mean this
+    /// process was not scheduled (a loaded machine), and its replies were
+    /// late by as much.
+    pub max_lag: f64,
     /// Why it ended.
     pub ended: String,
 }
@@ -291,6 +296,10 @@ impl<'a> Emulator<'a> {
     /// Steps the plant's physics up to session time `t`.
     fn catch_up(&mut self, s: &mut Session, t: f64) {
         let dt = self.cfg.physics_dt;
+        let lag = t - s.steps as f64 * dt;
+        if lag > self.report.max_lag {
+            self.report.max_lag = lag;
+        }
         while (s.steps + 1) as f64 * dt <= t {
             if let Err(e) = self.plant.advance(dt) {
                 if !self.drive_fault {

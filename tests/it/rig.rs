@@ -226,3 +226,85 @@ fn the_documented_session_start_is_the_hosts() {
     let rule = format!("for {FROZEN_WINDOW} s while |θ̇| > {FROZEN_SPEED} rad/s");
     assert!(words(&doc).contains(&rule), "{rule:?} not in the document");
 }
+
+/// The protocol document's Conventions table is the host's: each joint's
+/// limits are the shipped URDF's, its positive angle moves the foot the way
+/// the document says (the URDF's kinematics), and positive torque
+/// accelerates it that way (the analytic model's dynamics). A rig wired from
+/// a document with the knee's sign flipped is unstable within a few ticks.
+#[test]
+fn the_documented_conventions_are_the_urdfs_and_the_models() {
+    use exo_testbed::model::{Dynamics, ExoModel, LinkChain};
+    use nalgebra::Vector2;
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let model = ExoModel::embedded().unwrap();
+    let chain = LinkChain::from_robot(&model.robot);
+    // The ankle (the foot link's origin) in the world, x forward.
+    let foot_x = |hip: f64, knee: f64| {
+        let poses = chain.body_poses(|j| match j {
+            "hip" => hip,
+            "knee" => knee,
+            _ => 0.0,
+        });
+        poses.iter().find(|p| p.name == "exo/foot").unwrap().pose.translation.x
+    };
+    let number = |cell: &str| -> f64 {
+        cell.split_whitespace()
+            .next()
+            .unwrap()
+            .replace('−', "-")
+            .parse()
+            .unwrap_or_else(|e| panic!("{cell:?}: {e}"))
+    };
+    for (i, joint) in ["hip", "knee"].into_iter().enumerate() {
+        let row = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {joint} |")))
+            .unwrap_or_else(|| panic!("no Conventions row for {joint}"));
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+        let [_, zero, positive, lower, upper, torque] = cells[..] else {
+            panic!("{joint}: six cells expected: {row}")
+        };
+        assert!((number(lower) - model.limits.lower[i]).abs() < 1e-4, "{joint}: {row}");
+        assert!((number(upper) - model.limits.upper[i]).abs() < 1e-4, "{joint}: {row}");
+        // Which way a positive angle moves the foot, and what that is called.
+        let e = 1e-3;
+        let dx = if i == 0 {
+            foot_x(e, 0.0) - foot_x(0.0, 0.0)
+        } else {
+            foot_x(0.0, e) - foot_x(0.0, 0.0)
+        };
+        let forward = dx > 0.0;
+        // Forward is flexion at the hip and extension at the knee.
+        let word = match (i, forward) {
+            (0, true) | (1, false) => "flexion",
+            _ => "extension",
+        };
+        let other = if word == "flexion" { "extension" } else { "flexion" };
+        assert!(
+            positive.starts_with(word)
+                && positive.contains(if forward { "forward" } else { "backward" }),
+            "{joint}: a positive angle moves the foot {} ({dx:+.2e} m per mrad), so it is {word}; the document says {positive:?}",
+            if forward { "forward" } else { "backward" }
+        );
+        assert!(upper.contains(word) && lower.contains(other), "{joint}: {row}");
+        assert!(!zero.is_empty());
+        // Positive torque from rest, gravity held: the angle's acceleration.
+        let theta = Vector2::zeros();
+        let mut tau = model.params.gravity(&theta);
+        tau[i] += 1.0;
+        let acc = model.params.forward_dynamics(&theta, &Vector2::zeros(), &tau);
+        let verb = if acc[i] > 0.0 { word } else { other };
+        let verb = if verb == "flexion" { "flexes" } else { "extends" };
+        assert!(
+            torque.contains(&format!("{verb} the {joint}")),
+            "{joint}: +1 N·m gives θ̈ = {:+.3} rad/s², so positive torque {verb} the {joint}; the document says {torque:?}",
+            acc[i]
+        );
+    }
+    // The measurement table and the torque sign say the same as the table.
+    let words = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(words.contains("positive flexes the hip and extends the knee"));
+    let knee_row = doc.lines().find(|l| l.contains("| θ knee |")).unwrap();
+    assert!(knee_row.contains("flexion **negative**"), "{knee_row}");
+}

@@ -80,7 +80,6 @@ fn run(label: &str, sc: &Scenario) {
     let ended = rest.lines().last().unwrap_or("").to_string();
     let t = &report.rig.timing;
     let l = &report.rig.link;
-    let j = &report.run.metrics.joints;
     println!("rig_loop, {label}: 1 kHz deploy loop, loopback, testbed rig-emulator process (rapier, subject, contact)");
     println!(
         "  real time: SCHED_FIFO {}; mlock {}",
@@ -113,8 +112,11 @@ fn run(label: &str, sc: &Scenario) {
         l.missed_samples,
         l.rejected.total()
     );
-    println!(
-        "  TSC-LADRC RMSE hip {:.5} rad, knee {:.5} rad\n  {ended}",
-        j[0].rmse, j[1].rmse
-    );
+    match &report.run.metrics {
+        Some(m) => println!(
+            "  TSC-LADRC RMSE hip {:.5} rad, knee {:.5} rad\n  {ended}",
+            m.joints[0].rmse, m.joints[1].rmse
+        ),
+        None => println!("  TSC-LADRC stopped: no figures\n  {ended}"),
+    }
 }

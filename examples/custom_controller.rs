@@ -96,7 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(stop) = out.stop {
         return Err(format!("{}: stopped: {stop}", ctrl.name()).into());
     }
-    let m = RunMetrics::of(&out.trace, sc.time.settle_window);
+    let m = RunMetrics::of(&out.trace, sc.time.settle_window).ok_or("no trajectory sample ran")?;
     println!(
         "{} at load II: RMSE hip {:.5} rad, knee {:.5} rad; E {:.1} N·m·s",
         ctrl.name(),

@@ -793,8 +793,14 @@ pub struct RunResult {
     pub controller: ControllerKind,
     /// The time series.
     pub trace: Trace,
-    /// Its metrics.
-    pub metrics: RunMetrics,
+    /// Its metrics over the trajectory window, only when the run went
+    /// through its whole plan: a stopped run is never scored beside
+    /// complete ones (see `partial`).
+    pub metrics: Option<RunMetrics>,
+    /// A stopped run's figures over the part of the window it ran (their
+    /// `coverage` < 1), for the record; `None` when it completed or
+    /// stopped before its trajectory began.
+    pub partial: Option<RunMetrics>,
     /// The parameters of the controller as built ([`Controller::info`]).
     pub controller_info: ControllerInfo,
     /// The shapes of the plant's non-URDF bodies as built
@@ -988,11 +994,13 @@ pub fn run_scenario_with_poses(
                 &mut SimClock,
                 pose_every,
             )?;
-            let metrics = RunMetrics::of(&trace, sc.time.settle_window);
+            let (metrics, partial) =
+                RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
             Ok(RunResult {
                 controller: kind,
                 trace,
                 metrics,
+                partial,
                 controller_info: ctrl.info(),
                 shapes,
                 stop,

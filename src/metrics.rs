@@ -34,15 +34,39 @@ pub struct RunMetrics {
     pub contact_fraction: f64,
     /// Largest |measured interaction torque τHR| `[hip, knee]`, N·m.
     pub max_abs_interaction_torque: [f64; 2],
+    /// The share of the planned trajectory window these figures cover,
+    /// 0..1: 1 for a run that completed it, less for one that stopped.
+    pub coverage: f64,
 }
 
 impl RunMetrics {
+    /// `(metrics, partial)` of a run: [`Self::of`] as `metrics` when the
+    /// run completed, as `partial` when it `stopped`.
+    pub fn scored(
+        trace: &Trace,
+        stopped: bool,
+        settle_window: f64,
+    ) -> (Option<Self>, Option<Self>) {
+        let m = Self::of(trace, settle_window);
+        if stopped {
+            (None, m)
+        } else {
+            (m, None)
+        }
+    }
+
     /// Metrics of `trace` over its trajectory window ([`Trace::window`]:
     /// not the soft start or stop, and only up to a stop), with max |e|
-    /// after `settle_window` seconds of the trajectory too.
-    pub fn of(trace: &Trace, settle_window: f64) -> Self {
+    /// after `settle_window` seconds of the trajectory too; `None` when no
+    /// sample of the window ran (a run stopped before its trajectory: its
+    /// figures would be RMSE 0 and energy 0, those of a perfect run).
+    pub fn of(trace: &Trace, settle_window: f64) -> Option<Self> {
         let w = trace.window.clone();
-        let n = w.len().max(1) as f64;
+        if w.is_empty() {
+            return None;
+        }
+        let n = w.len() as f64;
+        let coverage = n / trace.planned_window.max(w.len()) as f64;
         let t = &trace.t[w.clone()];
         let t0 = t.first().copied().unwrap_or(0.0);
         let joints = [0, 1].map(|i| {
@@ -83,13 +107,14 @@ impl RunMetrics {
                 .map(|t| t[i].abs())
                 .fold(0.0, f64::max)
         });
-        Self {
+        Some(Self {
             joints,
             energy,
             energy_per_joint,
             max_foot_normal_force,
             contact_fraction,
             max_abs_interaction_torque,
-        }
+            coverage,
+        })
     }
 }

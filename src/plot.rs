@@ -137,78 +137,141 @@ pub fn lines_png(path: &Path, title: &str, panels: &[Panel], cols: usize) -> Res
     root.present().map_err(|e| e.to_string())
 }
 
-/// One group of [`bars_png`]: a caption and (name, mean, error bar) bars.
+/// One bar of a [`BarGroup`]: a mean with its standard error over `n`.
+#[derive(Debug, Clone)]
+pub struct Bar {
+    /// What the bar is (a controller), written under it and in the legend.
+    pub name: String,
+    /// Height (NaN: nothing to show, written as such).
+    pub mean: f64,
+    /// ± error bar (NaN or 0: none drawn; "SE undefined" for n = 1).
+    pub se: f64,
+    /// The samples the mean rests on, written above the bar.
+    pub n: usize,
+}
+
+/// One group of [`bars_png`]: a caption and its bars.
 #[derive(Debug, Clone)]
 pub struct BarGroup {
     /// Caption (the metric).
     pub title: String,
-    /// (bar name, height, ± error).
-    pub bars: Vec<(String, f64, f64)>,
+    /// The bars, in the palette's order.
+    pub bars: Vec<Bar>,
 }
 
-/// Bar charts with error bars, one panel per group, side by side.
-pub fn bars_png(path: &Path, title: &str, groups: &[BarGroup]) -> Result<(), String> {
+/// Bar charts with error bars, one panel per group, side by side; each
+/// bar named under it, its mean ± SE and n above it; `note` (what was
+/// left out) under the title.
+pub fn bars_png(path: &Path, title: &str, note: &str, groups: &[BarGroup]) -> Result<(), String> {
     register_font();
     let root =
-        BitMapBackend::new(path, (360 * groups.len().max(1) as u32, 420)).into_drawing_area();
+        BitMapBackend::new(path, (380 * groups.len().max(1) as u32, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
         .titled(title, ("sans-serif", 20))
         .map_err(|e| e.to_string())?;
-    let areas = root.split_evenly((1, groups.len().max(1)));
+    let (head, body) = root.split_vertically(26);
+    head.draw(&Text::new(
+        note.to_string(),
+        (12, 4),
+        ("sans-serif", 15).into_font().color(&RED.mix(0.9)),
+    ))
+    .map_err(|e| e.to_string())?;
+    let areas = body.split_evenly((1, groups.len().max(1)));
     for (g, area) in groups.iter().zip(areas.iter()) {
         let top = g
             .bars
             .iter()
-            .map(|(_, m, e)| m + if e.is_finite() { *e } else { 0.0 })
+            .map(|b| b.mean.max(0.0) + if b.se.is_finite() { b.se } else { 0.0 })
+            .filter(|v| v.is_finite())
             .fold(0.0, f64::max)
-            * 1.15;
+            * 1.3;
+        let top = if top > 0.0 { top } else { 1.0 };
         let n = g.bars.len();
         let mut chart = ChartBuilder::on(area)
             .margin(12)
-            .x_label_area_size(30)
+            .x_label_area_size(34)
             .y_label_area_size(70)
             .caption(&g.title, ("sans-serif", 16))
-            .build_cartesian_2d(0.0..n as f64, 0.0..top.max(1e-9))
+            .build_cartesian_2d((0..n.max(1) - 1).into_segmented(), 0.0..top)
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
             .disable_x_mesh()
-            .x_labels(n)
-            .x_label_formatter(&|x| {
-                let i = (*x - 0.5).round();
-                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < n {
-                    g.bars[i as usize].0.clone()
+            .x_labels(n.max(1))
+            .x_label_style(("sans-serif", 15))
+            .x_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => {
+                    g.bars.get(*i).map_or(String::new(), |b| b.name.clone())
+                }
+                _ => String::new(),
+            })
+            .y_labels(6)
+            .y_label_formatter(&|y| {
+                if top >= 10.0 {
+                    format!("{y:.0}")
                 } else {
-                    String::new()
+                    format!("{y:.3}")
                 }
             })
             .draw()
             .map_err(|e| e.to_string())?;
-        for (i, (_, m, e)) in g.bars.iter().enumerate() {
-            let x = i as f64;
+        for (i, b) in g.bars.iter().enumerate() {
             let color = PALETTE[i % PALETTE.len()];
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(x + 0.15, 0.0), (x + 0.85, *m)],
-                    color.mix(0.8).filled(),
-                )))
-                .map_err(|e| e.to_string())?;
-            if e.is_finite() && *e > 0.0 {
-                let c = x + 0.5;
-                let lines = [
-                    vec![(c, m - e), (c, m + e)],
-                    vec![(c - 0.08, m - e), (c + 0.08, m - e)],
-                    vec![(c - 0.08, m + e), (c + 0.08, m + e)],
-                ];
+            let num = |v: f64| {
+                if v.abs() >= 10.0 {
+                    format!("{v:.1}")
+                } else {
+                    format!("{v:.4}")
+                }
+            };
+            let label = if !b.mean.is_finite() {
+                "no data (n = 0)".to_string()
+            } else if b.n < 2 {
+                format!("{} (n = {}, no SE)", num(b.mean), b.n)
+            } else {
+                format!("{} ± {} (n = {})", num(b.mean), num(b.se), b.n)
+            };
+            let h = if b.mean.is_finite() {
+                b.mean.max(0.0)
+            } else {
+                0.0
+            };
+            let e = if b.se.is_finite() { b.se } else { 0.0 };
+            if b.mean.is_finite() {
                 chart
-                    .draw_series(
-                        lines
-                            .into_iter()
-                            .map(|l| PathElement::new(l, BLACK.stroke_width(2))),
-                    )
+                    .draw_series(std::iter::once(
+                        {
+                            let mut r = Rectangle::new(
+                                [
+                                    (SegmentValue::Exact(i), 0.0),
+                                    (SegmentValue::Exact(i + 1), h),
+                                ],
+                                color.mix(0.8).filled(),
+                            );
+                            r.set_margin(0, 0, 18, 18);
+                            r
+                        }
+                        .into_dyn(),
+                    ))
                     .map_err(|e| e.to_string())?;
             }
+            if e > 0.0 {
+                let c = SegmentValue::CenterOf(i);
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(c.clone(), h - e), (c, h + e)],
+                        BLACK.stroke_width(2),
+                    )))
+                    .map_err(|e| e.to_string())?;
+            }
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label,
+                    (SegmentValue::Exact(i), h + e + 0.07 * top),
+                    ("sans-serif", 12).into_font().color(&BLACK),
+                )))
+                .map_err(|e| e.to_string())?;
         }
     }
     root.present().map_err(|e| e.to_string())

@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::error::Error;
 use crate::experiment::RunResult;
 use crate::metrics::JointMetrics;
+use crate::metrics::RunMetrics;
 
 /// `summary.json`: a documented, stable interface (see README).
 #[derive(Debug, Serialize)]
@@ -32,24 +33,67 @@ pub struct Summary<'a> {
 pub struct RunSummary {
     /// Controller name.
     pub controller: &'static str,
-    /// Per-joint metrics.
-    pub joints: JointsSummary,
-    /// E, eq. (30), N·m·s.
-    pub energy: f64,
-    /// Largest normal force of the ground on the foot, N (0 without contact).
-    pub max_foot_normal_force: f64,
-    /// Fraction of samples with foot contact (normal force > 1 N).
-    pub contact_fraction: f64,
-    /// Largest |measured interaction torque τHR| per joint, N·m.
-    pub max_abs_interaction_torque: HipKnee,
+    /// Per-joint metrics; `null` for a run that stopped (see `partial`).
+    pub joints: Option<JointsSummary>,
+    /// E, eq. (30), N·m·s; `null` for a run that stopped.
+    pub energy: Option<f64>,
+    /// Largest normal force of the ground on the foot, N (0 without
+    /// contact); `null` for a run that stopped.
+    pub max_foot_normal_force: Option<f64>,
+    /// Fraction of samples with foot contact (normal force > 1 N); `null`
+    /// for a run that stopped.
+    pub contact_fraction: Option<f64>,
+    /// Largest |measured interaction torque τHR| per joint, N·m; `null`
+    /// for a run that stopped.
+    pub max_abs_interaction_torque: Option<HipKnee>,
     /// Whether the run went through its whole plan.
     pub complete: bool,
     /// Samples recorded (soft start, trajectory and soft stop included).
     pub samples: usize,
-    /// Samples of the trajectory the metrics cover.
+    /// Samples of the trajectory the figures cover.
     pub trajectory_samples: usize,
+    /// A stopped run's figures over the trajectory samples before the stop,
+    /// with the share of the planned trajectory they cover; `null` when the
+    /// run completed or stopped before its trajectory.
+    pub partial: Option<Figures>,
     /// Why it stopped early (`null` when complete).
     pub stop: Option<StopSummary>,
+}
+
+/// A run's figures over some part of its trajectory window.
+#[derive(Debug, Serialize)]
+pub struct Figures {
+    /// Per-joint metrics.
+    pub joints: JointsSummary,
+    /// E, eq. (30), N·m·s.
+    pub energy: f64,
+    /// Largest normal force of the ground on the foot, N.
+    pub max_foot_normal_force: f64,
+    /// Fraction of samples with foot contact.
+    pub contact_fraction: f64,
+    /// Largest |measured τHR| per joint, N·m.
+    pub max_abs_interaction_torque: HipKnee,
+    /// The share of the planned trajectory window covered, 0..1.
+    pub coverage: f64,
+}
+
+impl From<&RunMetrics> for Figures {
+    fn from(m: &RunMetrics) -> Self {
+        Self {
+            joints: JointsSummary {
+                hip: m.joints[0],
+                knee: m.joints[1],
+            },
+            energy: m.energy,
+            max_foot_normal_force: m.max_foot_normal_force,
+            contact_fraction: m.contact_fraction,
+            max_abs_interaction_torque: HipKnee {
+                hip: m.max_abs_interaction_torque[0],
+                knee: m.max_abs_interaction_torque[1],
+            },
+            coverage: m.coverage,
+        }
+    }
 }
 
 /// Why a run stopped early, in `summary.json`.
@@ -68,7 +112,7 @@ pub struct StopSummary {
 }
 
 /// `{"hip": f, "knee": f}`
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize)]
 pub struct HipKnee {
     /// Hip.
     pub hip: f64,
@@ -77,7 +121,7 @@ pub struct HipKnee {
 }
 
 /// `{"hip": ..., "knee": ...}`
-#[derive(Debug, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize)]
 pub struct JointsSummary {
     /// Hip.
     pub hip: JointMetrics,
@@ -94,28 +138,28 @@ impl<'a> Summary<'a> {
             load,
             runs: runs
                 .iter()
-                .map(|r| RunSummary {
-                    controller: r.controller.name(),
-                    joints: JointsSummary {
-                        hip: r.metrics.joints[0],
-                        knee: r.metrics.joints[1],
-                    },
-                    energy: r.metrics.energy,
-                    max_foot_normal_force: r.metrics.max_foot_normal_force,
-                    contact_fraction: r.metrics.contact_fraction,
-                    max_abs_interaction_torque: HipKnee {
-                        hip: r.metrics.max_abs_interaction_torque[0],
-                        knee: r.metrics.max_abs_interaction_torque[1],
-                    },
-                    complete: r.stop.is_none(),
-                    samples: r.trace.t.len(),
-                    trajectory_samples: r.trace.window.len(),
-                    stop: r.stop.as_ref().map(|stop| StopSummary {
-                        reason: stop.reason(),
-                        t: r.trace.t.last().copied().unwrap_or(0.0),
-                        message: stop.to_string(),
-                        fault: stop.fault().cloned(),
-                    }),
+                .map(|r| {
+                    let f = r.metrics.as_ref().map(Figures::from);
+                    RunSummary {
+                        controller: r.controller.name(),
+                        joints: f.as_ref().map(|f| f.joints),
+                        energy: f.as_ref().map(|f| f.energy),
+                        max_foot_normal_force: f.as_ref().map(|f| f.max_foot_normal_force),
+                        contact_fraction: f.as_ref().map(|f| f.contact_fraction),
+                        max_abs_interaction_torque: f
+                            .as_ref()
+                            .map(|f| f.max_abs_interaction_torque),
+                        partial: r.partial.as_ref().map(Figures::from),
+                        complete: r.stop.is_none(),
+                        samples: r.trace.t.len(),
+                        trajectory_samples: r.trace.window.len(),
+                        stop: r.stop.as_ref().map(|stop| StopSummary {
+                            reason: stop.reason(),
+                            t: r.trace.t.last().copied().unwrap_or(0.0),
+                            message: stop.to_string(),
+                            fault: stop.fault().cloned(),
+                        }),
+                    }
                 })
                 .collect(),
             rig: None,
@@ -152,7 +196,14 @@ pub fn table(runs: &[RunResult]) -> String {
     let mut s = row(&HEAD.map(String::from));
     s += &row(&UNITS.map(String::from));
     for r in runs {
-        let (j, m) = (&r.metrics.joints, &r.metrics);
+        let Some(m) = &r.metrics else {
+            // A stopped run's figures are not put beside complete ones.
+            let mut cells = vec![r.controller.name().to_string(), "stopped".into()];
+            cells.resize(HEAD.len(), "-".into());
+            s += &row(&cells);
+            continue;
+        };
+        let j = &m.joints;
         s += &row(&[
             r.controller.name().to_string(),
             format!("{:.5}", j[0].rmse),
@@ -170,12 +221,19 @@ pub fn table(runs: &[RunResult]) -> String {
     }
     for r in runs {
         if let Some(stop) = &r.stop {
-            let _ = writeln!(
-                s,
-                "{}: STOPPED, {stop}; metrics over the {} trajectory samples before the stop",
-                r.controller.name(),
-                r.trace.window.len()
-            );
+            let _ = write!(s, "{}: STOPPED, {stop}; ", r.controller.name());
+            let _ = match &r.partial {
+                Some(p) => writeln!(
+                    s,
+                    "before it, over {} trajectory samples ({:.0}% of the trajectory; not comparable with complete runs): RMSE hip {:.5}, knee {:.5} rad, E {:.2} N·m·s",
+                    r.trace.window.len(),
+                    100.0 * p.coverage,
+                    p.joints[0].rmse,
+                    p.joints[1].rmse,
+                    p.energy
+                ),
+                None => writeln!(s, "no trajectory sample ran, so no figures"),
+            };
         }
     }
     s

@@ -45,6 +45,9 @@ pub struct Trace {
     /// The samples of the trajectory itself (not the soft start or stop),
     /// over which the metrics are taken; cut short if the run stopped.
     pub window: std::ops::Range<usize>,
+    /// The length of the trajectory window the plan had, samples (what
+    /// `window` is when the run completes).
+    pub planned_window: usize,
 }
 
 impl Trace {
@@ -71,6 +74,7 @@ impl Trace {
             pose_every,
             torque_scale: Vec::with_capacity(n),
             lateness: Vec::with_capacity(n),
+            planned_window: window.len(),
             window,
         }
     }

@@ -549,13 +549,14 @@ fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f
     {
         sc.plant.kind = kind;
         let runs = run_scenario(&sc, &m, &reference, &[ControllerKind::TscLadrc])?;
-        if let Some(stop) = &runs[0].stop {
-            return Err(Error::Stopped(vec![(
-                "validate closed loop",
-                stop.to_string(),
-            )]));
-        }
-        rmse[k] = runs[0].metrics.joints.map(|j| j.rmse);
+        let Some(metrics) = &runs[0].metrics else {
+            let why = runs[0]
+                .stop
+                .as_ref()
+                .map_or_else(String::new, |s| s.to_string());
+            return Err(Error::Stopped(vec![("validate closed loop", why)]));
+        };
+        rmse[k] = metrics.joints.map(|j| j.rmse);
     }
     Ok((rmse[0], rmse[1]))
 }

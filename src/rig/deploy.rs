@@ -186,7 +186,7 @@ pub fn deploy(
             })
             .collect();
     }
-    let metrics = RunMetrics::of(&trace, sc.time.settle_window);
+    let (metrics, partial) = RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
     let timing = TimingStats::of(h, &trace.lateness, missed);
     let events = rig.events().events().to_vec();
     let rig_summary = RigSummary {
@@ -201,6 +201,7 @@ pub fn deploy(
             controller: kind,
             trace,
             metrics,
+            partial,
             controller_info: controller.info(),
             shapes: Vec::new(),
             stop,

@@ -167,17 +167,16 @@ pub struct TrialResult {
 /// RMSE and effort of one run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Outcome {
-    /// RMSE hip, rad.
-    pub rmse_hip: f64,
-    /// RMSE knee, rad.
-    pub rmse_knee: f64,
-    /// E, N·m·s.
-    pub energy: f64,
+    /// RMSE hip, rad (`None` when the run stopped).
+    pub rmse_hip: Option<f64>,
+    /// RMSE knee, rad (`None` when the run stopped).
+    pub rmse_knee: Option<f64>,
+    /// E, N·m·s (`None` when the run stopped).
+    pub energy: Option<f64>,
     /// Whether the run went through without a stop.
     pub complete: bool,
     /// Why it stopped, one line, e.g. `safety stop at t = 4.990 s: knee
-    /// speed …` (empty when complete). The RMSE and E cover the samples up
-    /// to the stop.
+    /// speed …` (empty when complete).
     pub stop: String,
 }
 
@@ -214,9 +213,9 @@ pub fn run_trials(
                 let sc = trial_scenario(base, t);
                 let runs = run_scenario(&sc, model, &reference, &kinds)?;
                 let o = |i: usize| Outcome {
-                    rmse_hip: runs[i].metrics.joints[0].rmse,
-                    rmse_knee: runs[i].metrics.joints[1].rmse,
-                    energy: runs[i].metrics.energy,
+                    rmse_hip: runs[i].metrics.map(|m| m.joints[0].rmse),
+                    rmse_knee: runs[i].metrics.map(|m| m.joints[1].rmse),
+                    energy: runs[i].metrics.map(|m| m.energy),
                     complete: runs[i].stop.is_none(),
                     stop: runs[i]
                         .stop
@@ -303,16 +302,16 @@ pub fn summarize(
         .filter(|r| r.tsc_ladrc.complete && r.tsc.complete)
         .collect();
     let pairs = complete.len();
-    let pick = |f: &dyn Fn(&Outcome) -> f64, ladrc: bool| -> Vec<f64> {
+    let pick = |f: &dyn Fn(&Outcome) -> Option<f64>, ladrc: bool| -> Vec<f64> {
         complete
             .iter()
-            .map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
+            .filter_map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
             .collect()
     };
-    let metric: [&dyn Fn(&Outcome) -> f64; 3] = [&|o| o.rmse_hip, &|o| o.rmse_knee, &|o| o.energy];
+    let metric: [fn(&Outcome) -> Option<f64>; 3] = [|o| o.rmse_hip, |o| o.rmse_knee, |o| o.energy];
     let metrics = (0..3)
         .map(|i| {
-            let (a, b) = (pick(metric[i], true), pick(metric[i], false));
+            let (a, b) = (pick(&metric[i], true), pick(&metric[i], false));
             let (ma, mb) = (mean_se(&a), mean_se(&b));
             let test = paired_t(&a, &b);
             let (name, pa, pb) = PAPER[i];
@@ -377,7 +376,13 @@ pub fn table(s: &StudySummary) -> String {
     out
 }
 
-/// `experiment.csv`: one row per subject-trial.
+/// A CSV cell: the number, or empty for a run that stopped.
+pub(crate) fn cell(x: Option<f64>) -> String {
+    x.map_or(String::new(), |x| x.to_string())
+}
+
+/// `experiment.csv`: one row per subject-trial (a stopped run's figures
+/// empty).
 pub fn csv(results: &[TrialResult]) -> String {
     let mut s = String::from("subject,trial,mass_kg,height_m,noise_std,viscous_friction,strap_stiffness_scale,seed,ladrc_rmse_hip,ladrc_rmse_knee,ladrc_energy,ladrc_complete,tsc_rmse_hip,tsc_rmse_knee,tsc_energy,tsc_complete,ladrc_stop,tsc_stop\n");
     for r in results {
@@ -393,13 +398,13 @@ pub fn csv(results: &[TrialResult]) -> String {
             t.viscous_friction,
             t.strap_stiffness_scale,
             t.seed,
-            a.rmse_hip,
-            a.rmse_knee,
-            a.energy,
+            cell(a.rmse_hip),
+            cell(a.rmse_knee),
+            cell(a.energy),
             a.complete,
-            b.rmse_hip,
-            b.rmse_knee,
-            b.energy,
+            cell(b.rmse_hip),
+            cell(b.rmse_knee),
+            cell(b.energy),
             b.complete,
             a.stop.replace('"', "'"),
             b.stop.replace('"', "'")

@@ -32,6 +32,9 @@ pub fn sweep_plots(
         }
         // One series per controller and combination of the other keys.
         let mut series: Vec<(String, Vec<MetricPoint>)> = Vec::new();
+        // A stopped run has no figures (RunResult::metrics): it is left
+        // out of these plots, and their title says how many were.
+        let mut stopped = 0;
         for r in results {
             let x = number(&r.point.values[pi].1).unwrap_or(0.0);
             let others: Vec<String> = r
@@ -47,7 +50,11 @@ pub fn sweep_plots(
                     .chain(others.iter().cloned())
                     .collect::<Vec<_>>()
                     .join(", ");
-                let j = &run.metrics.joints;
+                let Some(m) = &run.metrics else {
+                    stopped += 1;
+                    continue;
+                };
+                let j = &m.joints;
                 let y = [j[0].rmse, j[1].rmse, j[0].max_abs_error, j[1].max_abs_error];
                 match series.iter_mut().find(|(n, _)| *n == name) {
                     Some((_, pts)) => pts.push((x, y)),
@@ -70,8 +77,11 @@ pub fn sweep_plots(
             .collect();
         let file = format!("sweep-{}.png", p.key.replace(['.', '[', ']'], "_"));
         let path = dir.join(&file);
-        lines_png(&path, &format!("Sweep over {}", p.key), &panels, 2)
-            .map_err(|e| out(&path, e))?;
+        let title = match stopped {
+            0 => format!("Sweep over {}", p.key),
+            n => format!("Sweep over {} ({n} stopped runs left out)", p.key),
+        };
+        lines_png(&path, &title, &panels, 2).map_err(|e| out(&path, e))?;
         written.push(file);
     }
     let runs: usize = results.iter().map(|r| r.runs.len()).sum();
@@ -88,7 +98,13 @@ pub fn sweep_plots(
                             let tr = &run.trace;
                             (
                                 if runs <= 8 {
-                                    format!("{} {}", run.controller.name(), r.point.label())
+                                    let stopped =
+                                        if run.stop.is_some() { " (stopped)" } else { "" };
+                                    format!(
+                                        "{} {}{stopped}",
+                                        run.controller.name(),
+                                        r.point.label()
+                                    )
                                 } else {
                                     String::new()
                                 },

@@ -14,8 +14,9 @@ use super::sweep::{self, PointResult};
 use crate::control::ControllerKind;
 use crate::error::Error;
 use crate::experiment::{run_scenario, RunResult};
+use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
-use crate::plot::{bars_png, lines_png, BarGroup, Panel};
+use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
 use crate::scenario::{PlantKind, Scenario};
 
 /// The shipped scenarios the report runs, embedded.
@@ -183,11 +184,11 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
         for (what, f) in [
             (
                 "RMSE",
-                &(|r: &RunResult, j: usize| r.metrics.joints[j].rmse)
-                    as &dyn Fn(&RunResult, usize) -> f64,
+                &(|m: &RunMetrics, j: usize| m.joints[j].rmse)
+                    as &dyn Fn(&RunMetrics, usize) -> f64,
             ),
-            ("max |e|", &|r: &RunResult, j: usize| {
-                r.metrics.joints[j].max_abs_error
+            ("max |e|", &|m: &RunMetrics, j: usize| {
+                m.joints[j].max_abs_error
             }),
         ] {
             panels.push(Panel {
@@ -199,12 +200,13 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
                     .map(|(plant, pts)| {
                         (
                             plant.name().to_string(),
+                            // A stopped point is left out (the table says so).
                             pts.iter()
-                                .map(|p| {
-                                    (
+                                .filter_map(|p| {
+                                    Some((
                                         super::param::number(&p.point.values[0].1).unwrap_or(0.0),
-                                        f(&p.runs[0], j),
-                                    )
+                                        f(p.runs[0].metrics.as_ref()?, j),
+                                    ))
                                 })
                                 .collect(),
                         )
@@ -232,25 +234,39 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
 }
 
 /// The Fig. 7-like bars of a study: RMSE hip, RMSE knee, E, both
-/// controllers, ± SE.
+/// controllers named, mean ± SE over the pairs in which both runs
+/// completed, with that n, and the subject-trials left out said.
 pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
+    let bar = |name: &str, m: &super::stats::MeanSe| Bar {
+        name: name.into(),
+        mean: m.mean,
+        se: m.se,
+        n: m.n,
+    };
     let groups: Vec<BarGroup> = s
         .metrics
         .iter()
         .map(|m| BarGroup {
             title: m.metric.to_string(),
-            bars: vec![
-                ("TSC-LADRC".into(), m.tsc_ladrc.mean, m.tsc_ladrc.se),
-                ("TSC".into(), m.tsc.mean, m.tsc.se),
-            ],
+            bars: vec![bar("TSC-LADRC", &m.tsc_ladrc), bar("TSC", &m.tsc)],
         })
         .collect();
+    let total = s.subjects * s.trials;
+    let pairs = s.metrics.first().map_or(0, |m| m.pairs);
     bars_png(
         path,
         &format!(
-            "Experiment study: {} subjects x {} trials, mean ± SE",
+            "Experiment study: mean ± SE over {pairs} complete pair(s) of {} subjects x {} trials",
             s.subjects, s.trials
         ),
+        &if s.stopped_runs == 0 {
+            "every subject-trial complete".to_string()
+        } else {
+            format!(
+                "left out: {} of {total} subject-trials with a stopped run (TSC-LADRC stopped {}, TSC {})",
+                s.stopped_runs, s.stopped_tsc_ladrc, s.stopped_tsc
+            )
+        },
         &groups,
     )
 }
@@ -259,6 +275,46 @@ fn find<'a>(sims: &'a SimRuns, plant: PlantKind, load: &str) -> &'a [RunResult] 
     sims.iter()
         .find(|(p, l, _)| *p == plant && *l == load)
         .map_or(&[], |(_, _, r)| r.as_slice())
+}
+
+/// The figures of `r`, or which run stopped and why: a stopped run has
+/// none ([`RunResult::metrics`]) and no claim is judged on it.
+fn figures(r: &RunResult) -> Result<&RunMetrics, String> {
+    r.metrics.as_ref().ok_or_else(|| {
+        let why = r.stop.as_ref().map_or_else(String::new, |s| s.to_string());
+        format!("{} stopped ({why})", r.controller.name())
+    })
+}
+
+/// The figures of controller `i` (0 TSC-LADRC, 1 TSC) at each load.
+fn at_loads<'a>(
+    sims: &'a SimRuns,
+    plant: PlantKind,
+    loads: &[&str],
+    i: usize,
+) -> Result<Vec<&'a RunMetrics>, String> {
+    loads
+        .iter()
+        .map(|l| figures(&find(sims, plant, l)[i]).map_err(|e| format!("load {l}: {e}")))
+        .collect()
+}
+
+/// A claim that cannot be judged because a run it rests on stopped.
+fn stopped_claim(
+    source: &'static str,
+    claim: &'static str,
+    paper: String,
+    why: String,
+    verdict: Verdict,
+) -> Claim {
+    Claim {
+        source,
+        claim,
+        paper,
+        testbed: why,
+        verdict,
+        why: "a stopped run has no figures; it is not scored beside complete runs".into(),
+    }
 }
 
 /// Every quantitative claim of the paper, judged on the testbed's runs.
@@ -273,19 +329,35 @@ pub fn claims(
         let p = plant.name();
         // TSC-LADRC bounds.
         for (j, joint, bound) in [(0, "hip", 0.02), (1, "knee", 0.04)] {
-            let settled: Vec<f64> = loads
+            let claim = if j == 0 {
+                "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III"
+            } else {
+                "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III"
+            };
+            let ms = match at_loads(sims, plant, &loads, 0) {
+                Ok(ms) => ms,
+                Err(why) => {
+                    // A run the monitor stopped did not keep |e| bounded.
+                    out.push(stopped_claim(
+                        "Simulation, Fig. 4",
+                        claim,
+                        format!("< {bound} rad"),
+                        format!("{p}: {why}"),
+                        Verdict::DoesNotHold,
+                    ));
+                    continue;
+                }
+            };
+            let settled: Vec<f64> = ms
                 .iter()
-                .map(|l| find(sims, plant, l)[0].metrics.joints[j].max_abs_error_settled)
+                .map(|m| m.joints[j].max_abs_error_settled)
                 .collect();
-            let whole: Vec<f64> = loads
-                .iter()
-                .map(|l| find(sims, plant, l)[0].metrics.joints[j].max_abs_error)
-                .collect();
+            let whole: Vec<f64> = ms.iter().map(|m| m.joints[j].max_abs_error).collect();
             let worst = settled.iter().copied().fold(0.0, f64::max);
             let worst_all = whole.iter().copied().fold(0.0, f64::max);
             out.push(Claim {
                 source: "Simulation, Fig. 4",
-                claim: if j == 0 { "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III" } else { "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III" },
+                claim,
                 paper: format!("< {bound} rad"),
                 testbed: format!("{p}: max |e| after 0.5 s {worst:.4} rad (I/II/III {:.4}/{:.4}/{:.4}); over the whole run {worst_all:.4}", settled[0], settled[1], settled[2]),
                 verdict: Verdict::of(worst < bound),
@@ -299,84 +371,127 @@ pub fn claims(
             });
         }
         // TSC degrades with load.
-        let tsc_rmse: Vec<[f64; 2]> = loads
-            .iter()
-            .map(|l| {
-                let m = &find(sims, plant, l)[1].metrics;
-                [m.joints[0].rmse, m.joints[1].rmse]
-            })
-            .collect();
-        let rising =
-            (0..2).all(|j| tsc_rmse[0][j] < tsc_rmse[1][j] && tsc_rmse[1][j] < tsc_rmse[2][j]);
-        out.push(Claim {
-            source: "Simulation, Fig. 3",
-            claim: "TSC's errors grow with the load",
-            paper: "increase significantly from I to III".into(),
-            testbed: format!(
-                "{p}: TSC RMSE hip {:.4}/{:.4}/{:.4}, knee {:.4}/{:.4}/{:.4} rad",
-                tsc_rmse[0][0],
-                tsc_rmse[1][0],
-                tsc_rmse[2][0],
-                tsc_rmse[0][1],
-                tsc_rmse[1][1],
-                tsc_rmse[2][1]
-            ),
-            verdict: Verdict::of(rising),
-            why: if rising {
-                "monotone in the load on both joints".into()
-            } else {
-                "not monotone in the load".into()
-            },
-        });
-        let m3 = &find(sims, plant, "III")[1].metrics;
-        let (h, k) = (m3.joints[0].max_abs_error, m3.joints[1].max_abs_error);
-        out.push(Claim {
-            source: "Simulation, Fig. 3",
-            claim: "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load",
-            paper: "> 0.05 / > 0.1 rad".into(),
-            testbed: format!("{p}: {h:.4} / {k:.4} rad at load III"),
-            verdict: Verdict::of(h > 0.05 && k > 0.1),
-            why: "max |e| of TSC at load III".into(),
-        });
-        let better = loads.iter().all(|l| {
-            let r = find(sims, plant, l);
-            (0..2).all(|j| r[0].metrics.joints[j].rmse < r[1].metrics.joints[j].rmse)
-        });
-        let ratios = |j: usize| {
-            loads
-                .iter()
-                .map(|l| {
-                    let r = find(sims, plant, l);
-                    format!(
-                        "{:.2}",
-                        r[0].metrics.joints[j].rmse / r[1].metrics.joints[j].rmse
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join("/")
-        };
-        out.push(Claim {
-            source: "Simulation, Figs. 3-4",
-            claim: "TSC-LADRC tracks more accurately than TSC under every load",
-            paper: "smaller errors, loads I-III".into(),
-            testbed: format!(
-                "{p}: RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
-                ratios(0),
-                ratios(1)
-            ),
-            verdict: Verdict::of(better),
-            why: "RMSE, both joints, loads I/II/III".into(),
-        });
+        let paper = "increase significantly from I to III";
+        let claim = "TSC's errors grow with the load";
+        match at_loads(sims, plant, &loads, 1) {
+            Err(why) => out.push(stopped_claim(
+                "Simulation, Fig. 3",
+                claim,
+                paper.into(),
+                format!("{p}: {why}"),
+                Verdict::NotComparable,
+            )),
+            Ok(ms) => {
+                let tsc_rmse: Vec<[f64; 2]> = ms
+                    .iter()
+                    .map(|m| [m.joints[0].rmse, m.joints[1].rmse])
+                    .collect();
+                let rising = (0..2)
+                    .all(|j| tsc_rmse[0][j] < tsc_rmse[1][j] && tsc_rmse[1][j] < tsc_rmse[2][j]);
+                out.push(Claim {
+                    source: "Simulation, Fig. 3",
+                    claim,
+                    paper: paper.into(),
+                    testbed: format!(
+                        "{p}: TSC RMSE hip {:.4}/{:.4}/{:.4}, knee {:.4}/{:.4}/{:.4} rad",
+                        tsc_rmse[0][0],
+                        tsc_rmse[1][0],
+                        tsc_rmse[2][0],
+                        tsc_rmse[0][1],
+                        tsc_rmse[1][1],
+                        tsc_rmse[2][1]
+                    ),
+                    verdict: Verdict::of(rising),
+                    why: if rising {
+                        "monotone in the load on both joints".into()
+                    } else {
+                        "not monotone in the load".into()
+                    },
+                });
+            }
+        }
+        let claim = "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load";
+        match at_loads(sims, plant, &["III"], 1) {
+            Err(why) => out.push(stopped_claim(
+                "Simulation, Fig. 3",
+                claim,
+                "> 0.05 / > 0.1 rad".into(),
+                format!("{p}: {why}"),
+                Verdict::NotComparable,
+            )),
+            Ok(ms) => {
+                let (h, k) = (ms[0].joints[0].max_abs_error, ms[0].joints[1].max_abs_error);
+                out.push(Claim {
+                    source: "Simulation, Fig. 3",
+                    claim,
+                    paper: "> 0.05 / > 0.1 rad".into(),
+                    testbed: format!("{p}: {h:.4} / {k:.4} rad at load III"),
+                    verdict: Verdict::of(h > 0.05 && k > 0.1),
+                    why: "max |e| of TSC at load III".into(),
+                });
+            }
+        }
+        let claim = "TSC-LADRC tracks more accurately than TSC under every load";
+        match at_loads(sims, plant, &loads, 0)
+            .and_then(|a| Ok((a, at_loads(sims, plant, &loads, 1)?)))
+        {
+            Err(why) => out.push(stopped_claim(
+                "Simulation, Figs. 3-4",
+                claim,
+                "smaller errors, loads I-III".into(),
+                format!("{p}: {why}"),
+                Verdict::NotComparable,
+            )),
+            Ok((a, b)) => {
+                let better = (0..loads.len())
+                    .all(|l| (0..2).all(|j| a[l].joints[j].rmse < b[l].joints[j].rmse));
+                let ratios = |j: usize| {
+                    (0..loads.len())
+                        .map(|l| format!("{:.2}", a[l].joints[j].rmse / b[l].joints[j].rmse))
+                        .collect::<Vec<_>>()
+                        .join("/")
+                };
+                out.push(Claim {
+                    source: "Simulation, Figs. 3-4",
+                    claim,
+                    paper: "smaller errors, loads I-III".into(),
+                    testbed: format!(
+                        "{p}: RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
+                        ratios(0),
+                        ratios(1)
+                    ),
+                    verdict: Verdict::of(better),
+                    why: "RMSE, both joints, loads I/II/III".into(),
+                });
+            }
+        }
     }
     for (plant, pts) in sweeps {
-        let rmse: Vec<[f64; 2]> = pts
+        let claim = "the larger ωo, the smaller the tracking errors (load I)";
+        let paper = "errors fall as ωo grows (10-60)";
+        let ms: Result<Vec<&RunMetrics>, String> = pts
             .iter()
             .map(|p| {
-                [
-                    p.runs[0].metrics.joints[0].rmse,
-                    p.runs[0].metrics.joints[1].rmse,
-                ]
+                figures(&p.runs[0])
+                    .map_err(|e| format!("ωo {}: {e}", super::param::show(&p.point.values[0].1)))
             })
+            .collect();
+        let ms = match ms {
+            Ok(ms) => ms,
+            Err(why) => {
+                out.push(stopped_claim(
+                    "Simulation, Fig. 5",
+                    claim,
+                    paper.into(),
+                    format!("{}: {why}", plant.name()),
+                    Verdict::NotComparable,
+                ));
+                continue;
+            }
+        };
+        let rmse: Vec<[f64; 2]> = ms
+            .iter()
+            .map(|m| [m.joints[0].rmse, m.joints[1].rmse])
             .collect();
         let falling = rmse
             .windows(2)
@@ -387,8 +502,8 @@ pub fn claims(
             .collect();
         out.push(Claim {
             source: "Simulation, Fig. 5",
-            claim: "the larger ωo, the smaller the tracking errors (load I)",
-            paper: "errors fall as ωo grows (10-60)".into(),
+            claim,
+            paper: paper.into(),
             testbed: format!(
                 "{}: RMSE hip {} / knee {} rad at ωo {}",
                 plant.name(),
@@ -428,10 +543,14 @@ pub fn claims(
                 _ => "TSC-LADRC uses less energy E (significant)",
             },
             paper: format!("{} vs {} ({:.1} % lower)", m.paper_tsc_ladrc, m.paper_tsc, m.paper_reduction_percent),
-            testbed: format!(
-                "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
-                m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
-            ),
+            testbed: if m.pairs == 0 {
+                format!("no subject-trial in which both runs completed (of {})", study.subjects * study.trials)
+            } else {
+                format!(
+                    "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
+                    m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
+                )
+            },
             verdict: Verdict::of(m.holds),
             why: if 2 * m.pairs < study.subjects * study.trials {
                 format!(
@@ -487,7 +606,18 @@ fn markdown(
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for (plant, load, runs) in sims {
         for r in runs {
-            let (h, k) = (&r.metrics.joints[0], &r.metrics.joints[1]);
+            let Ok(m) = figures(r) else {
+                let why = r.stop.as_ref().map_or_else(String::new, |s| s.to_string());
+                let _ = writeln!(
+                    s,
+                    "| {} | {load} | {} | stopped: {} | - | - | - |",
+                    plant.name(),
+                    r.controller.name(),
+                    why.replace('|', "\\|")
+                );
+                continue;
+            };
+            let (h, k) = (&m.joints[0], &m.joints[1]);
             let _ = writeln!(
                 s,
                 "| {} | {load} | {} | {:.5} / {:.5} | {:.4} / {:.4} | {:.4} / {:.4} | {:.1} |",
@@ -499,7 +629,7 @@ fn markdown(
                 k.max_abs_error,
                 h.max_abs_error_settled,
                 k.max_abs_error_settled,
-                r.metrics.energy
+                m.energy
             );
         }
     }
@@ -514,12 +644,15 @@ fn markdown(
     let _ = writeln!(s, "|---|---|---|---|");
     for (plant, pts) in sweeps {
         for p in pts {
-            let m = &p.runs[0].metrics;
+            let w = super::param::show(&p.point.values[0].1);
+            let Ok(m) = figures(&p.runs[0]) else {
+                let _ = writeln!(s, "| {} | {w} | stopped | - |", plant.name());
+                continue;
+            };
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.5} / {:.5} | {:.4} / {:.4} |",
+                "| {} | {w} | {:.5} / {:.5} | {:.4} / {:.4} |",
                 plant.name(),
-                super::param::show(&p.point.values[0].1),
                 m.joints[0].rmse,
                 m.joints[1].rmse,
                 m.joints[0].max_abs_error,

@@ -14,20 +14,25 @@ pub struct MeanSe {
     pub n: usize,
 }
 
-/// Mean and standard error of `x`.
+/// Mean and standard error of `x`: both NaN for no samples (nothing to
+/// show, not a mean of 0), the SE NaN for one (undefined).
 pub fn mean_se(x: &[f64]) -> MeanSe {
     let n = x.len();
-    let mean = x.iter().sum::<f64>() / n.max(1) as f64;
-    let var = if n > 1 {
-        x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64
-    } else {
-        0.0
-    };
-    MeanSe {
-        mean,
-        se: (var / n.max(1) as f64).sqrt(),
-        n,
+    if n == 0 {
+        return MeanSe {
+            mean: f64::NAN,
+            se: f64::NAN,
+            n,
+        };
     }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let se = if n > 1 {
+        let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+        (var / n as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    MeanSe { mean, se, n }
 }
 
 /// A paired t-test of `a` against `b`.

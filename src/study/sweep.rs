@@ -186,25 +186,35 @@ pub fn csv_rows(results: &[PointResult]) -> String {
     let mut s = String::new();
     for r in results {
         for run in &r.runs {
-            let m = &run.metrics;
-            let (h, k) = (&m.joints[0], &m.joints[1]);
             let _ = write!(s, "{},{}", r.point.index, r.point.scenario.sensors.seed);
             for (_, v) in &r.point.values {
                 let _ = write!(s, ",{}", show(v));
             }
+            let _ = write!(s, ",{}", run.controller.name());
+            // A stopped run's figures are left empty: never a number that
+            // reads as a good run.
+            match &run.metrics {
+                Some(m) => {
+                    let (h, k) = (&m.joints[0], &m.joints[1]);
+                    for x in [
+                        h.rmse,
+                        k.rmse,
+                        h.max_abs_error,
+                        k.max_abs_error,
+                        h.max_abs_error_settled,
+                        k.max_abs_error_settled,
+                        m.energy_per_joint[0],
+                        m.energy_per_joint[1],
+                        m.energy,
+                    ] {
+                        let _ = write!(s, ",{x}");
+                    }
+                }
+                None => s.push_str(",,,,,,,,,"),
+            }
             let _ = writeln!(
                 s,
-                ",{},{},{},{},{},{},{},{},{},{},{},{}",
-                run.controller.name(),
-                h.rmse,
-                k.rmse,
-                h.max_abs_error,
-                k.max_abs_error,
-                h.max_abs_error_settled,
-                k.max_abs_error_settled,
-                m.energy_per_joint[0],
-                m.energy_per_joint[1],
-                m.energy,
+                ",{},{}",
                 run.stop.is_none(),
                 run.stop.as_ref().map_or("", |s| s.reason())
             );

@@ -330,14 +330,22 @@ fn urdf_other_defects() {
 #[test]
 fn a_run_that_stops_exits_1_and_keeps_its_data() {
     let dir = common::tmp("diverge");
-    for (name, safety, reason, needle) in [
-        ("monitor", "", "safety", "safety stop at t ="),
-        ("off", "[safety]\nenabled = false\n", "diverged", "diverged"),
+    for (name, kp, safety, reason, needle) in [
+        ("monitor", 1e6, "", "safety", "safety stop at t ="),
+        (
+            "off",
+            1e6,
+            "[safety]\nenabled = false\n",
+            "diverged",
+            "diverged",
+        ),
+        // Unstable slowly enough to stop 0.3 s into the trajectory.
+        ("mid", 9e3, "", "safety", "safety stop at t ="),
     ] {
         let sc = write(
             &dir,
             &format!("{name}.toml"),
-            &format!("controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n{safety}"),
+            &format!("controllers = [\"tsc\"]\n[tsc]\nkp = [{kp}, {kp}]\n{safety}"),
         );
         let out_dir = dir.join(format!("out-{name}"));
         let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
@@ -353,6 +361,36 @@ fn a_run_that_stops_exits_1_and_keeps_its_data() {
         let run = &summary["runs"][0];
         assert_eq!(run["complete"], false, "{run}");
         assert_eq!(run["stop"]["reason"], reason, "{run}");
+        // No figure of a stopped run reads as a good run's: all null, and
+        // what ran is under `partial`, with the share of the trajectory.
+        for k in [
+            "joints",
+            "energy",
+            "max_foot_normal_force",
+            "contact_fraction",
+            "max_abs_interaction_torque",
+        ] {
+            assert!(run[k].is_null(), "{name}: {k} of a stopped run: {run}");
+        }
+        let ran = run["trajectory_samples"].as_u64().unwrap();
+        let partial = &run["partial"];
+        assert_eq!(ran > 0, name != "monitor", "{name}: {run}");
+        if ran == 0 {
+            assert!(partial.is_null(), "{run}");
+        } else {
+            let c = partial["coverage"].as_f64().unwrap();
+            assert!(c > 0.0 && c < 1.0, "{run}");
+            assert!(
+                partial["joints"]["hip"]["rmse"].as_f64().unwrap() > 0.0,
+                "{run}"
+            );
+        }
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let row = stdout.lines().find(|l| l.starts_with("tsc ")).unwrap();
+        assert!(
+            row.contains("stopped") && !row.contains("0.0"),
+            "{name}: {row}"
+        );
         let samples = run["samples"].as_u64().unwrap();
         assert!(samples > 0 && samples < 3200, "{run}");
         let csv = std::fs::read_to_string(out_dir.join("run-tsc.csv")).unwrap();

@@ -24,6 +24,7 @@ fn tsc_interaction_term_cancels_tau_hr_with_a_plus_sign() {
         s.tsc.interaction_term = term;
         common::run(&s, &[ControllerKind::Tsc])[0]
             .metrics
+            .expect("a complete run")
             .joints
             .map(|j| j.rmse)
     };

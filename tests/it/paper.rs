@@ -11,7 +11,10 @@ fn tsc_ladrc_meets_the_paper_bounds_and_beats_tsc_under_every_load() {
     for load in ["I", "II", "III"] {
         let sc = common::scenario(&format!("paper-sim-load-{load}"));
         let runs = common::run(&sc, &[TscLadrc, Tsc]);
-        let (ladrc, tsc) = (&runs[0].metrics, &runs[1].metrics);
+        let (ladrc, tsc) = (
+            runs[0].metrics.expect("complete"),
+            runs[1].metrics.expect("complete"),
+        );
         let (hip, knee) = (ladrc.joints[0], ladrc.joints[1]);
         assert!(
             hip.max_abs_error_settled < 0.02,
@@ -50,7 +53,10 @@ fn larger_observer_bandwidth_gives_smaller_error() {
         sc.tsc_ladrc.omega_o = [wo, wo];
         sc.tsc_ladrc.omega_c = [wo / 3.0, wo / 3.0];
         let r = common::run(&sc, &[TscLadrc]);
-        rmse.push([r[0].metrics.joints[0].rmse, r[0].metrics.joints[1].rmse]);
+        rmse.push([
+            r[0].metrics.expect("a complete run").joints[0].rmse,
+            r[0].metrics.expect("a complete run").joints[1].rmse,
+        ]);
     }
     for w in rmse.windows(2) {
         assert!(

@@ -25,7 +25,10 @@ fn encoder_quantisation_puts_measurements_on_the_count_grid() {
     );
     sc.sensors.counts_per_rev = 512;
     let coarse = common::run(&sc, &[ControllerKind::TscLadrc]);
-    assert!(coarse[0].metrics.joints[0].rmse > base[0].metrics.joints[0].rmse);
+    assert!(
+        coarse[0].metrics.expect("a complete run").joints[0].rmse
+            > base[0].metrics.expect("a complete run").joints[0].rmse
+    );
 }
 
 #[test]

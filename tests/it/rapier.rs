@@ -29,7 +29,7 @@ fn contact_scenario(enabled: bool) -> Scenario {
 }
 
 fn rmse(r: &RunResult) -> [f64; 2] {
-    r.metrics.joints.map(|j| j.rmse)
+    r.metrics.expect("a complete run").joints.map(|j| j.rmse)
 }
 
 fn bare_rapier(initial: (Vector2<f64>, Vector2<f64>)) -> RapierPlant {
@@ -122,7 +122,10 @@ fn paper_simulation_on_rapier() {
     for load in ["I", "II", "III"] {
         let sc = on_rapier(common::scenario(&format!("paper-sim-load-{load}")));
         let runs = common::run(&sc, &[TscLadrc, Tsc]);
-        let (l, t) = (&runs[0].metrics, &runs[1].metrics);
+        let (l, t) = (
+            runs[0].metrics.expect("complete"),
+            runs[1].metrics.expect("complete"),
+        );
         table.push((load, rmse(&runs[0]), rmse(&runs[1])));
         assert!(
             l.joints[0].max_abs_error_settled < 0.02,
@@ -199,10 +202,11 @@ fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
     for attach in [Attachment::Rigid, Attachment::Strap] {
         let runs = common::run(&human_scenario(attach), &[TscLadrc, Tsc]);
         assert!(
-            runs[0].metrics.energy > bare[0].metrics.energy * 1.1,
+            runs[0].metrics.expect("a complete run").energy
+                > bare[0].metrics.expect("a complete run").energy * 1.1,
             "{attach:?}: E {} vs bare {}",
-            runs[0].metrics.energy,
-            bare[0].metrics.energy
+            runs[0].metrics.expect("a complete run").energy,
+            bare[0].metrics.expect("a complete run").energy
         );
         for j in 0..2 {
             assert!(

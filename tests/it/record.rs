@@ -498,7 +498,8 @@ fn a_run_stopped_before_its_first_sample_still_records() {
     let trace = exo_testbed::trace::Trace::default();
     let run = RunResult {
         controller: ControllerKind::TscLadrc,
-        metrics: exo_testbed::metrics::RunMetrics::of(&trace, 0.5),
+        metrics: None,
+        partial: exo_testbed::metrics::RunMetrics::of(&trace, 0.5),
         trace,
         controller_info: ControllerInfo::named("tsc-ladrc"),
         shapes: vec![],

@@ -246,7 +246,13 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
             "knee" => knee,
             _ => 0.0,
         });
-        poses.iter().find(|p| p.name == "exo/foot").unwrap().pose.translation.x
+        poses
+            .iter()
+            .find(|p| p.name == "exo/foot")
+            .unwrap()
+            .pose
+            .translation
+            .x
     };
     let number = |cell: &str| -> f64 {
         cell.split_whitespace()
@@ -265,8 +271,14 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
         let [_, zero, positive, lower, upper, torque] = cells[..] else {
             panic!("{joint}: six cells expected: {row}")
         };
-        assert!((number(lower) - model.limits.lower[i]).abs() < 1e-4, "{joint}: {row}");
-        assert!((number(upper) - model.limits.upper[i]).abs() < 1e-4, "{joint}: {row}");
+        assert!(
+            (number(lower) - model.limits.lower[i]).abs() < 1e-4,
+            "{joint}: {row}"
+        );
+        assert!(
+            (number(upper) - model.limits.upper[i]).abs() < 1e-4,
+            "{joint}: {row}"
+        );
         // Which way a positive angle moves the foot, and what that is called.
         let e = 1e-3;
         let dx = if i == 0 {
@@ -280,22 +292,35 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
             (0, true) | (1, false) => "flexion",
             _ => "extension",
         };
-        let other = if word == "flexion" { "extension" } else { "flexion" };
+        let other = if word == "flexion" {
+            "extension"
+        } else {
+            "flexion"
+        };
         assert!(
             positive.starts_with(word)
                 && positive.contains(if forward { "forward" } else { "backward" }),
             "{joint}: a positive angle moves the foot {} ({dx:+.2e} m per mrad), so it is {word}; the document says {positive:?}",
             if forward { "forward" } else { "backward" }
         );
-        assert!(upper.contains(word) && lower.contains(other), "{joint}: {row}");
+        assert!(
+            upper.contains(word) && lower.contains(other),
+            "{joint}: {row}"
+        );
         assert!(!zero.is_empty());
         // Positive torque from rest, gravity held: the angle's acceleration.
         let theta = Vector2::zeros();
         let mut tau = model.params.gravity(&theta);
         tau[i] += 1.0;
-        let acc = model.params.forward_dynamics(&theta, &Vector2::zeros(), &tau);
+        let acc = model
+            .params
+            .forward_dynamics(&theta, &Vector2::zeros(), &tau);
         let verb = if acc[i] > 0.0 { word } else { other };
-        let verb = if verb == "flexion" { "flexes" } else { "extends" };
+        let verb = if verb == "flexion" {
+            "flexes"
+        } else {
+            "extends"
+        };
         assert!(
             torque.contains(&format!("{verb} the {joint}")),
             "{joint}: +1 N·m gives θ̈ = {:+.3} rad/s², so positive torque {verb} the {joint}; the document says {torque:?}",

@@ -24,7 +24,7 @@ fn omega_o_sweep_lowers_the_error_monotonically_on_both_plants() {
         let res = run_points(pts, &model, &[ControllerKind::TscLadrc], 2, 0).unwrap();
         let rmse: Vec<[f64; 2]> = res
             .iter()
-            .map(|r| [0, 1].map(|j| r.runs[0].metrics.joints[j].rmse))
+            .map(|r| [0, 1].map(|j| r.runs[0].metrics.expect("a complete run").joints[j].rmse))
             .collect();
         eprintln!("{}: {rmse:?}", plant.name());
         for w in rmse.windows(2) {
@@ -129,6 +129,49 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
     assert!(String::from_utf8_lossy(&out2.stderr).contains("shard 1 of 3 is missing"));
 }
 
+/// A sweep point whose run stops has no figures in sweep.csv: its metric
+/// cells are empty, `complete` false and `stop` says why, beside a point
+/// that completed with numbers.
+#[test]
+fn a_stopped_sweep_point_has_empty_figures() {
+    let dir = tmp("sweep-stopped");
+    let out = testbed(&[
+        "sweep",
+        "--param",
+        "tsc.kp=950,1000000",
+        "--param",
+        "time.duration=3",
+        "--controller",
+        "tsc",
+        "--out",
+        &dir.display().to_string(),
+    ]);
+    common::ok(&out);
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |k: &str| head.iter().position(|h| *h == k).unwrap();
+    let (good, bad) = (&rows[0], &rows[1]);
+    assert_eq!(good[col("complete")], "true", "{csv}");
+    assert!(good[col("rmse_hip")].parse::<f64>().unwrap() > 0.0);
+    assert_eq!(bad[col("complete")], "false", "{csv}");
+    assert_eq!(bad[col("stop")], "safety", "{csv}");
+    for k in [
+        "rmse_hip",
+        "rmse_knee",
+        "max_abs_error_hip",
+        "energy_hip",
+        "energy",
+    ] {
+        assert_eq!(bad[col(k)], "", "{k} of a stopped point: {csv}");
+    }
+}
+
 /// A bad --param key, range or value: exit 2 naming it, nothing written.
 #[test]
 fn bad_params_are_refused_naming_them() {
@@ -199,5 +242,165 @@ fn quick_report_has_a_row_per_claim() {
     }
     for f in ["omega-o-sweep.png", "experiment-bars.png", "experiment.csv"] {
         assert!(dir.join(f).exists(), "{f}");
+    }
+}
+
+/// A run with these figures (or, with `None`, one the monitor stopped).
+fn synthetic(
+    kind: ControllerKind,
+    m: Option<([f64; 2], [f64; 2], [f64; 2])>,
+) -> exo_testbed::experiment::RunResult {
+    use exo_testbed::control::ControllerInfo;
+    use exo_testbed::experiment::{RunResult, Stop};
+    use exo_testbed::metrics::{JointMetrics, RunMetrics};
+    use exo_testbed::plant::ActuatorError;
+    let metrics = m.map(|(rmse, max, settled)| RunMetrics {
+        joints: [0, 1].map(|j| JointMetrics {
+            rmse: rmse[j],
+            max_abs_error: max[j],
+            max_abs_error_settled: settled[j],
+        }),
+        energy: 500.0,
+        energy_per_joint: [250.0; 2],
+        max_foot_normal_force: 0.0,
+        contact_fraction: 0.0,
+        max_abs_interaction_torque: [2.0; 2],
+        coverage: 1.0,
+    });
+    RunResult {
+        controller: kind,
+        trace: Default::default(),
+        stop: metrics.is_none().then(|| {
+            Stop::Backend(ActuatorError::LinkLost {
+                t: 3.0,
+                detail: "a synthetic stop".into(),
+            })
+        }),
+        metrics,
+        partial: None,
+        controller_info: ControllerInfo::named(kind.name()),
+        shapes: vec![],
+    }
+}
+
+/// The report's verdicts follow the figures: the claims hold on figures
+/// that meet them, each flips when its figure is moved across the paper's
+/// bound, and a stopped run is never judged as a complete one (the bound
+/// claims do not hold, the comparisons are not comparable).
+#[test]
+fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
+    use exo_testbed::study::cohort::{summarize, CohortSpec};
+    use exo_testbed::study::report::{claims, Claim, Verdict};
+    use exo_testbed::study::sweep::{Point, PointResult};
+    let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
+    // (hip settled max|e| of TSC-LADRC at load II, TSC stopped at load III,
+    // TSC-LADRC stopped at load I, the sweep's middle RMSE).
+    let judge = |ladrc_hip_settled: f64,
+                 tsc_stops: bool,
+                 ladrc_stops: bool,
+                 mid: f64|
+     -> Vec<Claim> {
+        let mut sims = Vec::new();
+        for plant in [PlantKind::Analytic, PlantKind::Rapier] {
+            for (i, load) in ["I", "II", "III"].into_iter().enumerate() {
+                let k = (i + 1) as f64;
+                let settled = if load == "II" {
+                    ladrc_hip_settled
+                } else {
+                    0.013
+                };
+                let ladrc = (!(ladrc_stops && load == "I")).then_some((
+                    [0.008, 0.017],
+                    [0.029, 0.054],
+                    [settled, 0.030],
+                ));
+                let tsc = (!(tsc_stops && load == "III")).then_some((
+                    [0.018 * k, 0.038 * k],
+                    [0.031 * k, 0.065 * k],
+                    [0.03 * k, 0.06 * k],
+                ));
+                sims.push((
+                    plant,
+                    load,
+                    vec![
+                        synthetic(ControllerKind::TscLadrc, ladrc),
+                        synthetic(ControllerKind::Tsc, tsc),
+                    ],
+                ));
+            }
+        }
+        let sweeps: Vec<(PlantKind, Vec<PointResult>)> = [PlantKind::Analytic, PlantKind::Rapier]
+            .into_iter()
+            .map(|plant| {
+                let pts = [(10, 0.05), (35, mid), (60, 0.003)]
+                    .into_iter()
+                    .enumerate()
+                    .map(|(index, (w, r))| PointResult {
+                        point: Point {
+                            index,
+                            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
+                            scenario: base.clone(),
+                        },
+                        runs: vec![synthetic(
+                            ControllerKind::TscLadrc,
+                            Some(([r, 2.0 * r], [r; 2], [r; 2])),
+                        )],
+                    })
+                    .collect();
+                (plant, pts)
+            })
+            .collect();
+        let study = summarize(&CohortSpec::default(), 1, 1, &[]);
+        claims(&sims, &sweeps, &study)
+    };
+    let verdict = |cs: &[Claim], plant: &str, claim: &str| -> Verdict {
+        cs.iter()
+            .find(|c| c.testbed.starts_with(plant) && c.claim.contains(claim))
+            .unwrap_or_else(|| panic!("no claim {claim:?} on {plant}"))
+            .verdict
+    };
+    let all = [
+        "|e| hip",
+        "|e| knee",
+        "errors grow with the load",
+        "maximum errors exceed",
+        "more accurately than TSC",
+        "the larger ωo",
+    ];
+    let good = judge(0.013, false, false, 0.01);
+    for plant in ["analytic", "rapier"] {
+        for c in all {
+            assert_eq!(verdict(&good, plant, c), Verdict::Holds, "{plant}: {c}");
+        }
+    }
+    // Each figure across its bound flips its claim, and only that one.
+    let hip = judge(0.021, false, false, 0.01);
+    assert_eq!(verdict(&hip, "analytic", "|e| hip"), Verdict::DoesNotHold);
+    assert_eq!(verdict(&hip, "analytic", "|e| knee"), Verdict::Holds);
+    let sweep = judge(0.013, false, false, 0.06);
+    assert_eq!(
+        verdict(&sweep, "rapier", "the larger ωo"),
+        Verdict::DoesNotHold
+    );
+    assert_eq!(verdict(&sweep, "rapier", "|e| hip"), Verdict::Holds);
+    // Stopped runs: no figure of theirs is judged.
+    let tsc = judge(0.013, true, false, 0.01);
+    for c in [
+        "errors grow with the load",
+        "maximum errors exceed",
+        "more accurately than TSC",
+    ] {
+        let v = verdict(&tsc, "analytic", c);
+        assert_eq!(v, Verdict::NotComparable, "{c}");
+    }
+    assert_eq!(verdict(&tsc, "analytic", "|e| hip"), Verdict::Holds);
+    let ladrc = judge(0.013, false, true, 0.01);
+    let c = ladrc.iter().find(|c| c.claim.contains("|e| hip")).unwrap();
+    assert_eq!(c.verdict, Verdict::DoesNotHold, "{c:?}");
+    assert!(c.testbed.contains("load I: tsc-ladrc stopped"), "{c:?}");
+    // The experiment's claims with no complete pair say so.
+    for c in good.iter().filter(|c| c.source.starts_with("Experiment")) {
+        assert_eq!(c.verdict, Verdict::DoesNotHold);
+        assert!(c.testbed.starts_with("no subject-trial"), "{c:?}");
     }
 }

@@ -787,7 +787,11 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
     };
     let results = sw::run_points(mine, &model, &controllers, jobs, every)?;
     let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
-    let csv = sw::csv_header(&keys) + &sw::csv_rows(&results);
+    let mut csv = sw::csv_header(&keys) + &sw::csv_rows(&results);
+    if let Some((k, n)) = shard {
+        let rows = results.iter().map(|r| r.runs.len()).sum();
+        csv += &sw::shard_trailer(k, n, total, controllers.len(), rows);
+    }
     let name = match shard {
         Some((k, n)) => format!("sweep.{k}-of-{n}.csv"),
         None => "sweep.csv".to_string(),

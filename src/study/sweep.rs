@@ -61,13 +61,27 @@ pub fn point_seed(base: u64, label: &str) -> u64 {
     mix(base ^ h) >> 1
 }
 
+/// The most points one sweep may have (the product of its `--param`s'
+/// value counts, computed without overflow).
+pub const MAX_POINTS: usize = 100_000;
+
 /// Every point of the sweep, first `--param` slowest; each validated (a
 /// bad key or value: an error naming it, before anything runs).
 pub fn points(base: &Scenario, params: &[Param]) -> Result<Vec<Point>, Error> {
-    let total: usize = params.iter().map(|p| p.values.len()).product();
-    if total > 100_000 {
-        return Err(Error::Usage(format!("{total} points: at most 100000")));
-    }
+    let total = params
+        .iter()
+        .try_fold(1usize, |n, p| n.checked_mul(p.values.len()))
+        .filter(|n| *n <= MAX_POINTS)
+        .ok_or_else(|| {
+            let sizes: Vec<String> = params
+                .iter()
+                .map(|p| format!("{} ({} values)", p.key, p.values.len()))
+                .collect();
+            Error::Usage(format!(
+                "{}: more than {MAX_POINTS} points (at most {MAX_POINTS} in one sweep)",
+                sizes.join(" x ")
+            ))
+        })?;
     let seeded = params.iter().any(|p| p.key == "sensors.seed");
     let mut out = Vec::with_capacity(total);
     for index in 0..total {
@@ -223,10 +237,36 @@ pub fn csv_rows(results: &[PointResult]) -> String {
     s
 }
 
-/// Joins shard files (`sweep.K-of-N.csv`, each with its `(K, N)` from the
-/// file name and its text) into the bytes the unsharded sweep writes:
-/// the same header in every shard, every K of one N present once, every
-/// point index once and none missing.
+/// The last line of a shard file: `# shard K of N: P points in the sweep,
+/// C controller(s), R rows` (a line `testbed merge` checks and drops; a
+/// shard cut short has none).
+pub fn shard_trailer(k: usize, n: usize, points: usize, controllers: usize, rows: usize) -> String {
+    format!("# shard {k} of {n}: {points} points in the sweep, {controllers} controller(s), {rows} rows\n")
+}
+
+fn parse_trailer(line: &str) -> Option<(usize, usize, usize, usize, usize)> {
+    let w: Vec<&str> = line.split_whitespace().collect();
+    match w[..] {
+        ["#", "shard", k, "of", n, p, "points", "in", "the", "sweep,", c, "controller(s),", r, "rows"] => {
+            Some((
+                k.parse().ok()?,
+                n.trim_end_matches(':').parse().ok()?,
+                p.parse().ok()?,
+                c.parse().ok()?,
+                r.parse().ok()?,
+            ))
+        }
+        _ => None,
+    }
+}
+
+/// Joins shard files `(name, text)` into the `sweep.csv` an unsharded
+/// sweep writes. Refuses (naming the shard, the point or the line) a file
+/// not named `sweep.K-of-N.csv`, mixed N, a repeated or missing shard, a
+/// differing header, a shard without its trailer (cut short) or whose rows
+/// disagree with it, a row in the wrong shard, a point missing anywhere
+/// (the last ones included: the trailer gives the sweep's point count), and
+/// a point without one row per controller.
 pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
     let bad = |m: String| Error::Usage(format!("merge: {m}"));
     if shards.is_empty() {
@@ -234,6 +274,7 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
     }
     let mut header: Option<&str> = None;
     let mut of: Option<usize> = None;
+    let mut sizes: Option<(usize, usize)> = None;
     let mut seen_k = std::collections::BTreeSet::new();
     let mut rows: Vec<(usize, usize, &str)> = Vec::new();
     for (name, text) in shards {
@@ -257,22 +298,40 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
         if !seen_k.insert(kn.0) {
             return Err(bad(format!("{name}: shard {} given twice", kn.0)));
         }
-        let mut lines = text.lines();
+        let mut lines: Vec<&str> = text.lines().collect();
+        let trailer = lines.pop().and_then(parse_trailer).ok_or_else(|| {
+            bad(format!(
+                "{name}: no trailer line (`# shard K of N: ...`): the shard was cut short"
+            ))
+        })?;
+        let (tk, tn, points, controllers, count) = trailer;
+        if (tk, tn) != kn {
+            return Err(bad(format!("{name}: its trailer says shard {tk} of {tn}")));
+        }
+        if *sizes.get_or_insert((points, controllers)) != (points, controllers) {
+            return Err(bad(format!(
+                "{name}: a sweep of {points} points x {controllers} controller(s), the other shards' of {} x {}",
+                sizes.map_or(0, |s| s.0),
+                sizes.map_or(0, |s| s.1)
+            )));
+        }
+        let mut lines = lines.into_iter();
         let h = lines.next().ok_or_else(|| bad(format!("{name}: empty")))?;
         if *header.get_or_insert(h) != h {
             return Err(bad(format!(
                 "{name}: its header differs from the other shards'"
             )));
         }
+        let before = rows.len();
         for (i, line) in lines.enumerate() {
             let point: usize = line
                 .split(',')
                 .next()
                 .and_then(|p| p.parse().ok())
                 .ok_or_else(|| bad(format!("{name}:{}: no point index", i + 2)))?;
-            if point % kn.1 != kn.0 {
+            if point % kn.1 != kn.0 || point >= points {
                 return Err(bad(format!(
-                    "{name}:{}: point {point} is not in shard {}/{}",
+                    "{name}:{}: point {point} is not in shard {}/{} of {points} points",
                     i + 2,
                     kn.0,
                     kn.1
@@ -280,16 +339,34 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
             }
             rows.push((point, i, line));
         }
+        if rows.len() - before != count {
+            return Err(bad(format!(
+                "{name}: {} rows, its trailer says {count}",
+                rows.len() - before
+            )));
+        }
     }
     let n = of.unwrap_or(0);
     if let Some(missing) = (0..n).find(|k| !seen_k.contains(k)) {
         return Err(bad(format!("shard {missing} of {n} is missing")));
     }
+    let (points, controllers) = sizes.unwrap_or((0, 0));
     rows.sort_by_key(|(p, i, _)| (*p, *i));
-    let mut distinct: Vec<usize> = rows.iter().map(|(p, _, _)| *p).collect();
-    distinct.dedup();
-    if let Some(missing) = distinct.iter().enumerate().find(|(i, p)| *i != **p) {
-        return Err(bad(format!("point {} is missing", missing.0)));
+    let mut per_point = vec![0usize; points];
+    for (p, _, _) in &rows {
+        per_point[*p] += 1;
+    }
+    if let Some((p, c)) = per_point
+        .iter()
+        .enumerate()
+        .find(|(_, c)| **c != controllers)
+    {
+        let shard = p % n.max(1);
+        return Err(bad(if *c == 0 {
+            format!("point {p} (shard {shard} of {n}) is missing")
+        } else {
+            format!("point {p} (shard {shard} of {n}) has {c} rows, not one per controller ({controllers})")
+        }));
     }
     let mut out = String::from(header.unwrap_or_default());
     out.push('\n');

@@ -127,6 +127,89 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
     let out2 = testbed(&["merge", &shards[0], &shards[2], "-o", &out("bad.csv")]);
     assert_eq!(out2.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out2.stderr).contains("shard 1 of 3 is missing"));
+    // A shard cut short, or with a point's rows wrong, is refused naming it.
+    let text = std::fs::read_to_string(&shards[2]).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let (rows, trailer) = (&lines[..lines.len() - 1], lines[lines.len() - 1]);
+    let refused = |case: &str, body: String, needle: &str| {
+        let d = dir.join(case);
+        std::fs::create_dir_all(&d).unwrap();
+        let f = d.join("sweep.2-of-3.csv");
+        std::fs::write(&f, body).unwrap();
+        let o = testbed(&[
+            "merge",
+            &shards[0],
+            &shards[1],
+            f.to_str().unwrap(),
+            "-o",
+            &out("bad.csv"),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{case}: {err}");
+        assert!(err.contains(needle), "{case}: expected {needle:?} in {err}");
+    };
+    // Its last point's rows lost with the trailer (a writer killed).
+    let cut = rows.len() - controllers;
+    refused(
+        "cut",
+        rows[..cut].join("\n") + "\n",
+        "sweep.2-of-3.csv: no trailer line",
+    );
+    // The last point lost, the trailer kept: the count disagrees.
+    refused(
+        "last",
+        rows[..cut].join("\n") + "\n" + trailer + "\n",
+        &format!(
+            "sweep.2-of-3.csv: {} rows, its trailer says {}",
+            cut - 1,
+            rows.len() - 1
+        ),
+    );
+    // The last point lost and the trailer edited to match: the point is missing.
+    let edited = trailer.replace(
+        &format!(" {} rows", rows.len() - 1),
+        &format!(" {} rows", cut - 1),
+    );
+    refused(
+        "edited",
+        rows[..cut].join("\n") + "\n" + &edited + "\n",
+        "point 5 (shard 2 of 3) is missing",
+    );
+    // One row of a point twice, the count edited: the point has too many.
+    let mut extra = rows.to_vec();
+    extra.insert(2, rows[1]);
+    let edited = trailer.replace(
+        &format!(" {} rows", rows.len() - 1),
+        &format!(" {} rows", rows.len()),
+    );
+    refused(
+        "twice",
+        extra.join("\n") + "\n" + &edited + "\n",
+        &format!(
+            "has {} rows, not one per controller ({controllers})",
+            controllers + 1
+        ),
+    );
+}
+
+/// A sweep's point count is the product of its value counts, computed
+/// without overflow: four keys of 65 536 values are refused (exit 2),
+/// not wrapped to an empty sweep.
+#[test]
+fn a_sweep_too_large_to_count_is_refused() {
+    let dir = tmp("sweep-huge").join("out");
+    let mut args = vec!["sweep".to_string()];
+    for k in ["tsc.kp", "tsc.ki", "tsc.kd", "tsc_ladrc.omega_o"] {
+        args.extend(["--param".into(), format!("{k}=1:65536:1")]);
+    }
+    args.extend(["--out".into(), dir.display().to_string()]);
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = testbed(&refs);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("more than 100000 points"), "{err}");
+    assert!(err.contains("tsc.kp (65536 values)"), "{err}");
+    assert!(!dir.exists());
 }
 
 /// A sweep point whose run stops has no figures in sweep.csv: its metric

@@ -686,7 +686,7 @@ fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
             message: format!("emulator: {e}"),
         })?;
     println!(
-        "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, sent {}, dropped by loss {}, simulated {:.3} s, physics lagged real time by at most {:.1} ms",
+        "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, sent {}, dropped by loss {}, drives-off commands after the drives were on {}, simulated {:.3} s, physics lagged real time by at most {:.1} ms",
         report.ended,
         report.received,
         report.accepted,
@@ -694,6 +694,7 @@ fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         report.foreign,
         report.sent,
         report.dropped,
+        report.drives_off_after_on,
         report.simulated,
         report.max_lag * 1e3
     );

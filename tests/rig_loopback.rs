@@ -313,8 +313,9 @@ struct Deployed {
 
 /// Whether the run's own timing shows the machine stalled the loop: a
 /// missed deadline or a tick more than half a period late on the host, or
-/// the emulator's physics more than half a period behind real time (the
-/// rig process was not scheduled, so its replies were that late).
+/// the emulator's physics more than a period behind real time (the rig
+/// process was not scheduled, so its replies were that late; a few ms of
+/// lag are common on a quiet machine and cost at most one reply window).
 fn stalled(d: &Deployed) -> Option<String> {
     let t = &d.summary["rig"]["timing"];
     let missed = t["missed_deadlines"].as_u64().unwrap_or(0);
@@ -325,7 +326,7 @@ fn stalled(d: &Deployed) -> Option<String> {
         .nth(1)
         .and_then(|r| r.split_whitespace().next()?.parse().ok())
         .unwrap_or(0.0);
-    (missed > 0 || late > 0.5 * H * 1e6 || lag_ms > 0.5 * H * 1e3).then(|| {
+    (missed > 0 || late > 0.5 * H * 1e6 || lag_ms > H * 1e3).then(|| {
         format!(
             "host: {missed} missed deadlines, a tick {:.1} ms late; emulator: {lag_ms:.1} ms behind",
             late / 1e3
@@ -393,6 +394,20 @@ fn deploy_with(
         log,
         dir,
     }
+}
+
+/// The drives-off commands the rig accepted after the drives were on (its
+/// last line): every stop, whatever its path, sends `OFF_REPEATS`.
+fn drives_off_received(log: &str) -> u32 {
+    log.split("drives-off commands after the drives were on ")
+        .nth(1)
+        .and_then(|r| r.split(',').next()?.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no drives-off count in\n{log}"))
+}
+
+fn assert_drives_off_once(log: &str) {
+    use exo_testbed::rig::udp::OFF_REPEATS;
+    assert_eq!(drives_off_received(log), OFF_REPEATS, "{log}");
 }
 
 /// The emulator's log time of the first line containing `what`, s.
@@ -479,6 +494,7 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
         );
     }
     assert!(rig["rig"]["realtime"]["sched_fifo"].is_string());
+    assert_drives_off_once(&log);
     eprintln!("timing {timing}\nlink {}", rig["rig"]["link"]);
 }
 
@@ -535,6 +551,7 @@ fn a_silent_rig_trips_the_watchdog_and_the_run_is_kept() {
         "drives off {:.1} ms after silence\n{log}",
         (off - silent) * 1e3
     );
+    assert_drives_off_once(&log);
 }
 
 #[test]
@@ -567,6 +584,7 @@ fn an_out_of_range_angle_latches_a_stop_and_no_torque_follows() {
         .skip_while(|l| !l.contains("drives off"))
         .collect();
     assert!(!after.iter().any(|l| l.contains("drives on")), "{log}");
+    assert_drives_off_once(&log);
 }
 
 #[test]
@@ -576,7 +594,7 @@ fn an_estop_zeroes_the_next_command() {
         stderr,
         summary: s,
         dir,
-        ..
+        log,
     } = deploy("rig-estop", &["estop@2"]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("e-stop"), "{stderr}");
@@ -589,6 +607,16 @@ fn an_estop_zeroes_the_next_command() {
     // The commands before it were not zero: the zero is the stop's.
     let (_, h0, k0) = rows[rows.len() - 2];
     assert!(h0 != 0.0 || k0 != 0.0);
+    // What the rig did: its drives went off when the e-stop was pressed
+    // and never came on again, and the host's commands from then on were
+    // drives off, as many as every stop sends.
+    assert!(log_time(&log, "estop@2 begins").is_some(), "{log}");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("estop@2 begins"))
+        .collect();
+    assert!(!after.iter().any(|l| l.contains("drives on")), "{log}");
+    assert_drives_off_once(&log);
 }
 
 #[test]

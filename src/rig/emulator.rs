@@ -62,6 +62,9 @@ pub struct EmulatorReport {
     pub dropped: u64,
     /// Simulated time stepped, s.
     pub simulated: f64,
+    /// Drives-off commands (ENABLE and REQUEST clear) accepted after the
+    /// host had enabled the drives: the host's stop, [`super::udp::OFF_REPEATS`].
+    pub drives_off_after_on: u64,
     /// The most the physics was behind real time when the emulator woke,
     /// s: about one physics step on an idle machine; tens of ms mean this
     /// process was not scheduled (a loaded machine), and its replies were
@@ -98,6 +101,8 @@ pub struct Emulator<'a> {
     /// command), for [`Fault::EnableDelay`], s.
     enable_asked: Option<f64>,
     frozen: [Option<f32>; 2],
+    /// The drives were on at some point of the session.
+    ever_enabled: bool,
     seq: u32,
     outbox: VecDeque<(Instant, [u8; MAX_LEN], usize)>,
     report: EmulatorReport,
@@ -121,6 +126,7 @@ impl<'a> Emulator<'a> {
             zero_torque: true,
             enable_asked: None,
             frozen: [None; 2],
+            ever_enabled: false,
             seq: 0,
             outbox: VecDeque::new(),
             report: EmulatorReport::default(),
@@ -187,6 +193,7 @@ impl<'a> Emulator<'a> {
     fn set_drives(&mut self, on: bool, tau: Vector2<f64>) {
         let on = on && !self.estop && !self.drive_fault && !self.watchdog_tripped;
         self.enabled = on;
+        self.ever_enabled |= on;
         let _ = self.plant.write(&if on {
             Command::torque(tau)
         } else {
@@ -473,6 +480,9 @@ impl<'a> Emulator<'a> {
                 continue;
             }
             self.report.accepted += 1;
+            if self.ever_enabled && c.flags & (FLAG_ENABLE | FLAG_REQUEST) == 0 {
+                self.report.drives_off_after_on += 1;
+            }
             s.last_command = now;
             let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
             s.watchdog = Duration::from_secs_f64(if c.watchdog_us > 0 {

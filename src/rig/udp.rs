@@ -23,6 +23,10 @@ use crate::plant::{
 /// enabled, s.
 pub const ACTIVATE_TIMEOUT: f64 = 0.5;
 
+/// How many drives-off commands every stop sends (a safety stop's own
+/// period's command counts among them): one number on every path.
+pub const OFF_REPEATS: u32 = 3;
+
 /// What a [`UdpRig`] needs.
 #[derive(Debug, Clone)]
 pub struct UdpRigConfig {
@@ -56,6 +60,9 @@ pub struct UdpRig {
     tick: u32,
     active: bool,
     in_force: Command,
+    /// Drives-off commands (not polls) sent since the last enabling one;
+    /// a stop sends [`OFF_REPEATS`] in all, whichever path it takes.
+    off_sent: u32,
     filter: SequenceFilter,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
@@ -97,6 +104,7 @@ impl UdpRig {
             tick: 0,
             active: false,
             in_force: Command::OFF,
+            off_sent: 0,
             filter: SequenceFilter::default(),
             last_valid: None,
             missed_in_row: 0,
@@ -347,6 +355,8 @@ impl Actuator for UdpRig {
         // A disabling command first: a rig whose watchdog latched in an
         // earlier session honours an enabling one only after it.
         self.send(&Command::OFF, false)?;
+        self.stats.commands_sent += 1;
+        self.off_sent = 0;
         self.in_force = Command::torque(Vector2::zeros());
         let window = Duration::from_secs_f64(self.cfg.period * self.cfg.spec.reply_timeout);
         while self.t0.elapsed().as_secs_f64() < ACTIVATE_TIMEOUT {
@@ -446,6 +456,14 @@ impl Actuator for UdpRig {
 
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
         self.in_force = *command;
+        if command.enable {
+            self.off_sent = 0;
+        } else if self.off_sent >= OFF_REPEATS {
+            // Drives off is already out as often as a stop sends it.
+            return Ok(());
+        } else {
+            self.off_sent += 1;
+        }
         self.send(command, false)?;
         self.stats.commands_sent += 1;
         Ok(())
@@ -453,11 +471,14 @@ impl Actuator for UdpRig {
 }
 
 impl UdpRig {
-    /// Zero torque, drives off, sent three times (the link may be lossy);
+    /// Zero torque, drives off, sent until [`OFF_REPEATS`] drives-off
+    /// commands are out since the last enabling one (the link may be
+    /// lossy; a safety stop's own period already sent one);
     /// send errors are ignored: this is what every stop does.
     fn halt(&mut self) {
         self.in_force = Command::OFF;
-        for _ in 0..3 {
+        while self.off_sent < OFF_REPEATS {
+            self.off_sent += 1;
             if self.send(&Command::OFF, false).is_ok() {
                 self.stats.commands_sent += 1;
             }

@@ -225,6 +225,17 @@ fn the_documented_session_start_is_the_hosts() {
     }
     let rule = format!("for {FROZEN_WINDOW} s while |θ̇| > {FROZEN_SPEED} rad/s");
     assert!(words(&doc).contains(&rule), "{rule:?} not in the document");
+    // One drives-off count, the host's (tests/rig_loopback.rs counts them
+    // at the rig on each kind of stop).
+    let offs = format!(
+        "sends exactly {} drives-off commands",
+        exo_testbed::rig::udp::OFF_REPEATS
+    );
+    assert!(words(&doc).contains(&offs), "{offs:?} not in the document");
+    assert!(
+        !words(&doc).contains("three times"),
+        "an old count in the document"
+    );
 }
 
 /// The protocol document's Conventions table is the host's: each joint's

@@ -97,8 +97,8 @@ impl Clock for WallClock {
         let now = std::time::Instant::now();
         let mut dropped = 0;
         if now >= due + self.period {
-            // Overran at least one whole period: resume on the next
-            // deadline still ahead.
+            // Overran at least one whole period: drop the ticks whose
+            // periods have passed and run the one whose period this is.
             let behind = (now - due).as_nanos() / self.period.as_nanos().max(1);
             dropped = u32::try_from(behind).unwrap_or(u32::MAX / 2);
             self.ticks += dropped;

@@ -627,3 +627,34 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
             .is_none());
     }
 }
+
+/// WallClock's dropped-tick path: a loop whose period's work takes 3.5
+/// periods wakes in period 4: ticks 2 and 3, which it could not begin, are
+/// dropped and counted (in the tick and in `missed_deadlines`), tick 4
+/// runs half a period late, and the tick after it is on time again.
+/// Bounded: about 6 periods of 20 ms.
+#[test]
+fn a_wall_clock_drops_the_ticks_a_loop_overran() {
+    use exo_testbed::experiment::Clock;
+    let period = 0.02;
+    let mut clock = WallClock::new(period);
+    clock.start();
+    let first = clock.tick();
+    assert_eq!(first.dropped, 0);
+    // Overrun: the work of this period takes 3.5 periods.
+    std::thread::sleep(std::time::Duration::from_secs_f64(3.5 * period));
+    let t = clock.tick();
+    assert_eq!(
+        t.dropped, 2,
+        "due at 2 periods, woke at 4.5: ticks 2 and 3 dropped"
+    );
+    assert_eq!(clock.missed_deadlines(), 2);
+    assert!(
+        t.late >= 0.45 * period && t.late < period,
+        "tick 4 runs in its own period: {} s late",
+        t.late
+    );
+    let next = clock.tick();
+    assert_eq!(next.dropped, 0);
+    assert_eq!(clock.missed_deadlines(), 2);
+}

@@ -98,15 +98,26 @@ impl RunMetrics {
                 .sum::<f64>()
                 * trace.sample_time
         });
+        // A backend without the sensor logs NaN: its figures are NaN
+        // (`null` in JSON), not 0.
+        let max = |x: &mut dyn Iterator<Item = f64>| {
+            x.fold(0.0, |m: f64, v| {
+                if v.is_nan() || m.is_nan() {
+                    f64::NAN
+                } else {
+                    m.max(v)
+                }
+            })
+        };
         let foot = &trace.foot_force[w.clone()];
-        let max_foot_normal_force = foot.iter().copied().fold(0.0, f64::max);
-        let contact_fraction = foot.iter().filter(|f| **f > CONTACT_THRESHOLD).count() as f64 / n;
-        let max_abs_interaction_torque = [0, 1].map(|i| {
-            trace.tau_hr[w.clone()]
-                .iter()
-                .map(|t| t[i].abs())
-                .fold(0.0, f64::max)
-        });
+        let max_foot_normal_force = max(&mut foot.iter().copied());
+        let contact_fraction = if max_foot_normal_force.is_nan() {
+            f64::NAN
+        } else {
+            foot.iter().filter(|f| **f > CONTACT_THRESHOLD).count() as f64 / n
+        };
+        let max_abs_interaction_torque =
+            [0, 1].map(|i| max(&mut trace.tau_hr[w.clone()].iter().map(|t| t[i].abs())));
         Some(Self {
             joints,
             energy,

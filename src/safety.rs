@@ -316,8 +316,14 @@ impl SafetyMonitor {
                 let j = Some(JOINTS[i]);
                 let q = m.theta[i];
                 let v = speed.map_or(0.0, |s| s[i]);
-                if !(q.is_finite() && v.is_finite() && m.tau_hr[i].is_finite()) {
-                    let bad = [q, v, m.tau_hr[i]].into_iter().find(|x| !x.is_finite());
+                // τHR is checked where the backend has strap sensors.
+                let hr = if m.status.strap_sensors {
+                    m.tau_hr[i]
+                } else {
+                    0.0
+                };
+                if !(q.is_finite() && v.is_finite() && hr.is_finite()) {
+                    let bad = [q, v, hr].into_iter().find(|x| !x.is_finite());
                     Some(at(
                         Trigger::NonFiniteSensor,
                         j,

@@ -364,6 +364,17 @@ fn deploy_with(
     rig: &std::path::Path,
     faults: &[&str],
 ) -> Deployed {
+    deploy_controller(name, host, rig, faults, "tsc-ladrc")
+}
+
+/// [`deploy_with`] with `--controller controller`.
+fn deploy_controller(
+    name: &str,
+    host: &std::path::Path,
+    rig: &std::path::Path,
+    faults: &[&str],
+    controller: &str,
+) -> Deployed {
     let emu = EmulatorProc::start(&rig.display().to_string(), faults);
     let dir = tmp(name);
     let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
@@ -374,7 +385,7 @@ fn deploy_with(
             "--scenario",
             &host.display().to_string(),
             "--controller",
-            "tsc-ladrc",
+            controller,
             "--out",
             &dir.display().to_string(),
         ])
@@ -936,4 +947,41 @@ fn a_current_command_to_a_torque_rig_is_refused() {
         d.log
     );
     assert!(!d.log.contains("drives on"), "{}", d.log);
+}
+
+/// A rig without strap or foot sensors says so (status bits 7 and 8) and
+/// the host runs without them: TSC-LADRC (which needs neither) completes
+/// with τHR and Fz logged as NaN and their figures null, not 0; TSC with
+/// its interaction term needs the strap sensors and is refused (exit 2)
+/// before the drives are enabled.
+#[test]
+fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
+    let _one = serial();
+    let sc = repo("scenarios/rig-loopback.toml");
+    let faults = ["absent=strap", "absent=foot"];
+    let d = deploy_with("rig-no-sensors", &sc, &sc, &faults);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    let run = &d.summary["runs"][0];
+    assert_eq!(run["complete"], true, "{run}");
+    assert!(run["max_abs_interaction_torque"]["hip"].is_null(), "{run}");
+    assert!(run["max_foot_normal_force"].is_null(), "{run}");
+    assert!(
+        run["joints"]["hip"]["rmse"].as_f64().unwrap() < 0.05,
+        "{run}"
+    );
+    let csv = std::fs::read_to_string(d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(100).unwrap().split(',').collect();
+    assert_eq!(
+        (row[11], row[12], row[13]),
+        ("NaN", "NaN", "NaN"),
+        "{csv:.300}"
+    );
+    let t = deploy_controller("rig-no-sensors-tsc", &sc, &sc, &faults, "tsc");
+    assert_eq!(t.code, 2, "{}\n{}", t.stderr, t.log);
+    assert!(
+        t.stderr.contains("needs the measured interaction torque"),
+        "{}",
+        t.stderr
+    );
+    assert!(!t.log.contains("drives on"), "{}", t.log);
 }

@@ -33,8 +33,15 @@ pub struct Status {
     pub drives_enabled: bool,
     /// The hip and knee encoders read valid angles.
     pub encoders_valid: bool,
-    /// The interaction (strap) force sensors read valid values.
+    /// The force sensors the backend has (strap and foot) read valid
+    /// values.
     pub force_valid: bool,
+    /// The backend has strap (interaction torque) sensors; without them
+    /// [`Measurement::tau_hr`] is NaN and not checked.
+    pub strap_sensors: bool,
+    /// The backend has a foot force sensor; without it
+    /// [`Measurement::foot_normal_force`] is NaN.
+    pub foot_sensor: bool,
 }
 
 impl Default for Status {
@@ -46,6 +53,8 @@ impl Default for Status {
             drives_enabled: true,
             encoders_valid: true,
             force_valid: true,
+            strap_sensors: true,
+            foot_sensor: true,
         }
     }
 }
@@ -61,9 +70,11 @@ pub struct Measurement {
     /// has them (simulations: the true velocity); `None` otherwise.
     pub theta_dot: Option<Vector2<f64>>,
     /// Measured human-robot interaction torque τHR (force sensors), N·m, in
-    /// the sign it enters the plant (see [`Disturbances`]).
+    /// the sign it enters the plant (see [`Disturbances`]); NaN on a
+    /// backend without strap sensors ([`Status::strap_sensors`]).
     pub tau_hr: Vector2<f64>,
-    /// Normal force of the ground on the exo foot, N (0 without contact).
+    /// Normal force of the ground on the exo foot, N (0 without contact;
+    /// NaN on a backend without a foot sensor, [`Status::foot_sensor`]).
     pub foot_normal_force: f64,
     /// E-stop, drive and sensor status.
     pub status: Status,

@@ -18,8 +18,8 @@ use super::link::Rejected;
 use super::protocol::{
     decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
     FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
-    STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_RIG_WATCHDOG,
-    STATUS_VELOCITY_VALID,
+    STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
+    STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::spec::RigSpec;
 use super::udp::wait_readable;
@@ -168,7 +168,10 @@ impl<'a> Emulator<'a> {
                 | Fault::EStop { at }
                 | Fault::DriveFault { at }
                 | Fault::Silent { at } => at,
-                Fault::Loss { .. } | Fault::Latency { .. } | Fault::EnableDelay { .. } => 0.0,
+                Fault::Loss { .. }
+                | Fault::Latency { .. }
+                | Fault::EnableDelay { .. }
+                | Fault::Absent { .. } => 0.0,
             };
             if t < at || self.announced[i] {
                 continue;
@@ -203,6 +206,11 @@ impl<'a> Emulator<'a> {
 
     fn status(&self) -> u16 {
         let mut s = STATUS_ENCODERS_VALID | STATUS_FORCE_VALID | STATUS_VELOCITY_VALID;
+        for f in &self.cfg.faults {
+            if let Fault::Absent { sensor } = *f {
+                s |= [STATUS_NO_STRAP_SENSORS, STATUS_NO_FOOT_SENSOR][sensor];
+            }
+        }
         if self.enabled {
             s |= STATUS_DRIVES_ENABLED;
         }
@@ -233,6 +241,15 @@ impl<'a> Emulator<'a> {
             }
             None => ([f32::NAN; 2], [f32::NAN; 2], [f32::NAN; 2], f32::NAN),
         };
+        // An absent sensor's field is sent as 0 (the host ignores it).
+        let (mut tau_hr, mut foot) = (tau_hr, foot);
+        for f in &self.cfg.faults {
+            match *f {
+                Fault::Absent { sensor: 0 } => tau_hr = [0.0; 2],
+                Fault::Absent { .. } => foot = 0.0,
+                _ => {}
+            }
+        }
         for (j, th) in theta.iter_mut().enumerate() {
             let frozen = self.active(t, |f| match *f {
                 Fault::Freeze { joint, at } if joint == j => Some(at),

@@ -47,6 +47,12 @@ pub enum Fault {
         /// From, s.
         at: f64,
     },
+    /// `absent=strap|foot`: the rig has no strap (τHR) or no foot (Fz)
+    /// sensors, and says so in its status (bit 7 or 8) from the start.
+    Absent {
+        /// 0 the strap sensors, 1 the foot sensor.
+        sensor: usize,
+    },
     /// `enable-delay=MS`: the drives report enabled (and apply torque) only
     /// MS ms after the host first asks for them (a drive's enable sequence).
     EnableDelay {
@@ -70,12 +76,13 @@ impl fmt::Display for Fault {
             Fault::DriveFault { at } => write!(f, "drive-fault@{at}"),
             Fault::Silent { at } => write!(f, "silent@{at}"),
             Fault::EnableDelay { secs } => write!(f, "enable-delay={}ms", secs * 1e3),
+            Fault::Absent { sensor } => write!(f, "absent={}", ["strap", "foot"][sensor]),
         }
     }
 }
 
 /// The forms `--fault` takes, for error messages.
-pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
+pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
 
 fn number(what: &str, text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
@@ -115,6 +122,14 @@ impl std::str::FromStr for Fault {
                 .and_then(time)
         };
         let fault = match name {
+            "absent" => {
+                let v = rest.strip_prefix('=').unwrap_or(rest).trim();
+                let sensor = ["strap", "foot"]
+                    .iter()
+                    .position(|x| *x == v)
+                    .ok_or_else(|| bad(format!("the sensor must be strap or foot, got {v:?}")))?;
+                Fault::Absent { sensor }
+            }
             "loss" => {
                 let v = rest.strip_prefix('=').unwrap_or(rest).trim_end_matches('%');
                 let percent = number("the loss", v).map_err(bad)?;

@@ -51,6 +51,12 @@ pub const STATUS_VELOCITY_VALID: u16 = 1 << 5;
 /// Status bit: the rig's own watchdog disabled the drives (no valid
 /// command in time); latched until the next enabling command.
 pub const STATUS_RIG_WATCHDOG: u16 = 1 << 6;
+/// Status bit 7: the rig has no strap (interaction) force sensors; the
+/// host ignores the τHR fields, and bit 4 concerns the foot sensor only.
+pub const STATUS_NO_STRAP_SENSORS: u16 = 1 << 7;
+/// Status bit 8: the rig has no foot force sensor; the host ignores Fz,
+/// and bit 4 concerns the strap sensors only.
+pub const STATUS_NO_FOOT_SENSOR: u16 = 1 << 8;
 
 /// The header fields every datagram carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

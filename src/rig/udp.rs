@@ -12,7 +12,7 @@ use super::protocol::{
     decode, encode_command, seq_after, CommandMsg, Datagram, MeasurementMsg, Reject,
     SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, MAX_LEN, STATUS_DRIVES_ENABLED,
     STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
-    STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
+    STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::spec::RigSpec;
 use crate::plant::{
@@ -232,18 +232,27 @@ impl UdpRig {
     fn measurement(&self, m: &MeasurementMsg, t: f64) -> Measurement {
         let bit = |b| m.status & b != 0;
         let v2 = |v: [f32; 2]| Vector2::new(v[0] as f64, v[1] as f64);
+        let strap = !bit(STATUS_NO_STRAP_SENSORS);
+        let foot = !bit(STATUS_NO_FOOT_SENSOR);
         Measurement {
             t,
             theta: v2(m.theta),
             theta_dot: bit(STATUS_VELOCITY_VALID).then(|| v2(m.theta_dot)),
-            tau_hr: v2(m.tau_hr),
-            foot_normal_force: m.foot_force as f64,
+            tau_hr: if strap {
+                v2(m.tau_hr)
+            } else {
+                Vector2::repeat(f64::NAN)
+            },
+            foot_normal_force: if foot { m.foot_force as f64 } else { f64::NAN },
             status: Status {
                 estop: bit(STATUS_ESTOP),
                 drive_fault: bit(STATUS_DRIVE_FAULT),
                 drives_enabled: bit(STATUS_DRIVES_ENABLED),
                 encoders_valid: bit(STATUS_ENCODERS_VALID),
-                force_valid: bit(STATUS_FORCE_VALID),
+                // Bit 4 speaks for the force sensors the rig has.
+                force_valid: bit(STATUS_FORCE_VALID) || !(strap || foot),
+                strap_sensors: strap,
+                foot_sensor: foot,
             },
             fresh: true,
         }
@@ -330,13 +339,16 @@ impl Actuator for UdpRig {
     }
 
     /// The protocol carries velocities (where the rig sets their valid
-    /// bit), the strap sensors' interaction torque and the foot force; the
-    /// drives take torque, or current with `[rig.current]`.
+    /// bit), the strap sensors' interaction torque and the foot force,
+    /// unless the rig's last measurement (the preflight's, before anything
+    /// is enabled) declared them absent (status bits 7, 8); the drives take
+    /// torque, or current with `[rig.current]`.
     fn interfaces(&self) -> Interfaces {
+        let status = self.last_valid.map(|m| m.status).unwrap_or_default();
         Interfaces {
             velocity: true,
-            interaction_torque: true,
-            foot_force: true,
+            interaction_torque: status.strap_sensors,
+            foot_force: status.foot_sensor,
             command: if self.cfg.spec.current.is_some() {
                 CommandInterface::Current
             } else {

@@ -658,3 +658,38 @@ fn a_wall_clock_drops_the_ticks_a_loop_overran() {
     assert_eq!(next.dropped, 0);
     assert_eq!(clock.missed_deadlines(), 2);
 }
+
+/// A sensor the backend declares absent is not a fault (its NaN is not
+/// judged); a sensor present that reports itself invalid, or reads NaN,
+/// is.
+#[test]
+fn an_absent_sensor_is_not_an_invalid_one() {
+    let q = Vector2::new(0.1, -0.3);
+    let mut absent = Measurement::at(0.0, q);
+    absent.tau_hr = Vector2::repeat(f64::NAN);
+    absent.foot_normal_force = f64::NAN;
+    absent.status.strap_sensors = false;
+    absent.status.foot_sensor = false;
+    let mut m = monitor(true);
+    assert!(
+        m.check_measurement(0.0, &absent).is_none(),
+        "{:?}",
+        m.fault()
+    );
+    let mut present = absent;
+    present.status.strap_sensors = true;
+    let mut m = monitor(true);
+    let f = m
+        .check_measurement(0.0, &present)
+        .cloned()
+        .expect("NaN τHR from a sensor present");
+    assert_eq!(f.trigger, Trigger::NonFiniteSensor);
+    let mut invalid = Measurement::at(0.0, q);
+    invalid.status.force_valid = false;
+    let mut m = monitor(true);
+    let f = m
+        .check_measurement(0.0, &invalid)
+        .cloned()
+        .expect("an invalid sensor");
+    assert_eq!(f.trigger, Trigger::InvalidSensor);
+}

@@ -497,14 +497,82 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
         assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} > 2 x run's {a}");
     }
     let timing = &rig["rig"]["timing"];
-    assert_eq!(timing["ticks"], rig["runs"][0]["samples"]);
-    for k in ["median", "p99", "max"] {
+    let link = &rig["rig"]["link"];
+    let n = |v: &serde_json::Value| {
+        v.as_u64()
+            .unwrap_or_else(|| panic!("{v} in {timing} {link}"))
+    };
+    let ticks = n(&timing["ticks"]);
+    assert_eq!(ticks, n(&rig["runs"][0]["samples"]));
+    // The timing figures describe the ticks: one lateness per tick after
+    // the first, one jitter per pair of them, in order.
+    assert_eq!(n(&timing["lateness_us"]["n"]), ticks - 1, "{timing}");
+    assert_eq!(n(&timing["jitter_us"]["n"]), ticks - 2, "{timing}");
+    for k in ["lateness_us", "jitter_us", "round_trip_us"] {
+        let s = if k == "round_trip_us" {
+            &link[k]
+        } else {
+            &timing[k]
+        };
+        let (m, p, x) = (
+            s["median"].as_f64().unwrap(),
+            s["p99"].as_f64().unwrap(),
+            s["max"].as_f64().unwrap(),
+        );
+        assert!(0.0 <= m && m <= p && p <= x && x.is_finite(), "{k}: {s}");
+    }
+    assert!(n(&timing["late_ticks"]) <= ticks);
+    // The link's counts add up: one accepted measurement per tick that was
+    // not missed, plus the preflight's and the enabling one; one command
+    // per tick, plus the session start's drives off and the end's three;
+    // round trips for every accepted reply; nothing rejected on a clean
+    // link but late replies; and the rig received
+    // every datagram the host sent.
+    use exo_testbed::rig::udp::OFF_REPEATS;
+    assert_eq!(
+        n(&link["accepted"]) + n(&link["missed_samples"]),
+        ticks + 2,
+        "{link}"
+    );
+    assert_eq!(
+        n(&link["commands_sent"]),
+        ticks + 1 + OFF_REPEATS as u64,
+        "{link}"
+    );
+    assert_eq!(
+        n(&link["round_trip_us"]["n"]),
+        n(&link["accepted"]),
+        "{link}"
+    );
+    // Every poll (retries too) got exactly one reply; only replies late
+    // for their period (a retried or a missed poll's) can be stale.
+    let rejected = link["rejected"].as_object().unwrap();
+    for (why, count) in rejected {
+        if why != "stale" {
+            assert_eq!(n(count), 0, "{why}: {link}");
+        }
+    }
+    assert_eq!(n(&link["received"]), n(&link["polls_sent"]), "{link}");
+    let total: u64 = rejected.values().map(n).sum();
+    assert_eq!(n(&link["received"]), n(&link["accepted"]) + total, "{link}");
+    let rig_received: u64 = log
+        .split("received ")
+        .nth(1)
+        .and_then(|r| r.split(',').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no received count in {log}"));
+    assert_eq!(
+        rig_received,
+        n(&link["polls_sent"]) + n(&link["commands_sent"]),
+        "{link}\n{log}"
+    );
+    // What the loop's thread got, in one of the documented forms.
+    for k in ["sched_fifo", "mlock"] {
+        let v = rig["rig"]["realtime"][k].as_str().unwrap();
         assert!(
-            timing["jitter_us"][k].as_f64().unwrap().is_finite(),
-            "{timing}"
+            v.starts_with("granted") || v.starts_with("refused: ") || v == "not asked",
+            "{k}: {v}"
         );
     }
-    assert!(rig["rig"]["realtime"]["sched_fifo"].is_string());
     assert_drives_off_once(&log);
     eprintln!("timing {timing}\nlink {}", rig["rig"]["link"]);
 }

@@ -802,7 +802,7 @@ fn no_rig_listening_is_a_link_lost_stop() {
 /// well-behaved fake rig, makes as many allocations on its thread in 150
 /// cycles as in 50.
 #[test]
-fn the_deploy_loop_does_not_allocate_per_cycle() {
+fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
     use exo_testbed::control::ControllerKind;
     use exo_testbed::experiment::{
         build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
@@ -817,9 +817,15 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
         rig.set_read_timeout(Some(Duration::from_millis(200)))
             .unwrap();
         let addr = rig.local_addr().unwrap();
+        // A lossy rig, so that the loss paths run too: every 5th tick's
+        // first poll goes unanswered (the host retries), every 7th tick
+        // gets no reply at all (a missed sample: the controller's
+        // prediction), and every 3rd reply comes after a datagram with a
+        // bad CRC (a rejection, counted).
         let fake = std::thread::spawn(move || {
             let mut rx = [0u8; 256];
             let mut seq = 0u32;
+            let mut ignored: Option<u32> = None;
             let deadline = Instant::now() + Duration::from_secs(10);
             while Instant::now() < deadline {
                 let Some((h, c, host)) = next_command(&rig, &mut rx) else {
@@ -832,8 +838,21 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
                 if c.flags & FLAG_REQUEST == 0 {
                     continue;
                 }
+                let running = c.flags & FLAG_ENABLE != 0 && c.tick > 2;
+                if running && c.tick % 7 == 0 {
+                    continue;
+                }
+                if running && c.tick % 5 == 0 && ignored != Some(c.tick) {
+                    ignored = Some(c.tick);
+                    continue;
+                }
                 seq += 1;
                 let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, seq as u64 * 100);
+                if running && c.tick % 3 == 0 {
+                    let mut bad = reply.clone();
+                    bad[30] ^= 0x01;
+                    rig.send_to(&bad, host).unwrap();
+                }
                 rig.send_to(&reply, host).unwrap();
             }
         });
@@ -864,13 +883,18 @@ fn the_deploy_loop_does_not_allocate_per_cycle() {
         )
         .unwrap();
         let used = ALLOCATIONS.with(|c| c.get()) - before;
+        let stats = backend.stats();
         drop(backend);
         fake.join().unwrap();
         assert_eq!(outcome.trace.t.len(), cycles, "{:?}", outcome.stop);
+        // The loss paths ran, in proportion to the cycles.
+        assert!(stats.retries >= (cycles / 10) as u64, "{stats:?}");
+        assert!(stats.missed_samples >= (cycles / 10) as u64, "{stats:?}");
+        assert!(stats.rejected.total() >= (cycles / 5) as u64, "{stats:?}");
         used
     };
     let (short, long) = (allocations(50), allocations(150));
-    eprintln!("allocations on the loop's thread: {short} in 50 cycles, {long} in 150");
+    eprintln!("allocations on the loop's thread, retries, missed samples and bad datagrams included: {short} in 50 cycles, {long} in 150");
     assert_eq!(short, long, "the loop allocates per cycle");
 }
 

@@ -1077,3 +1077,135 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
     );
     assert!(!t.log.contains("drives on"), "{}", t.log);
 }
+
+/// A fake rig on loopback answering every poll healthily at rest, its
+/// timestamp for reply `n` (1, 2, ...) from `ts`; it ends when the host
+/// sends drives off after running, or after 10 s.
+fn clocked_rig(ts: fn(u32) -> u64) -> (std::net::SocketAddr, std::thread::JoinHandle<()>) {
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rig.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let addr = rig.local_addr().unwrap();
+    let fake = std::thread::spawn(move || {
+        use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+        let mut rx = [0u8; 256];
+        let mut seq = 0u32;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            let Some((h, c, host)) = next_command(&rig, &mut rx) else {
+                continue;
+            };
+            if c.flags & FLAG_ENABLE == 0 && seq > 1 {
+                break;
+            }
+            if c.flags & FLAG_REQUEST == 0 {
+                continue;
+            }
+            seq += 1;
+            let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, ts(seq));
+            rig.send_to(&reply, host).unwrap();
+        }
+    });
+    (addr, fake)
+}
+
+/// `cycles` of the loop at 2 ms against a rig with the timestamps `ts`.
+fn run_against(
+    ts: fn(u32) -> u64,
+    cycles: usize,
+) -> (
+    exo_testbed::experiment::Outcome,
+    exo_testbed::rig::LinkStats,
+) {
+    use exo_testbed::control::ControllerKind;
+    use exo_testbed::experiment::{
+        build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
+    };
+    let sc = common::scenario("rig-loopback");
+    let model = common::model();
+    let reference = common::reference(&sc);
+    let h = 0.002;
+    let (addr, fake) = clocked_rig(ts);
+    let mut backend = UdpRig::connect(UdpRigConfig {
+        addr,
+        period: h,
+        // 40 ms of silence before the host's watchdog trips: a machine
+        // stall of a few ms is not what this test is about.
+        spec: RigSpec {
+            reply_timeout: 0.8,
+            watchdog_periods: 20,
+            ..RigSpec::default()
+        },
+        expected_ticks: cycles,
+    })
+    .unwrap();
+    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let mut monitor = build_monitor(&sc, &model);
+    let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
+    let out = run_loop(
+        Backend::Hardware(&mut backend),
+        controller.as_mut(),
+        &mut monitor,
+        &reference,
+        &plan,
+        &mut WallClock::new(h),
+        0,
+    )
+    .unwrap();
+    let stats = backend.stats();
+    drop(backend);
+    fake.join().unwrap();
+    (out, stats)
+}
+
+/// The rig's clock has its own origin: one 2⁶² µs (146 000 years) ahead
+/// runs exactly as one from 0 (the plan on the loop's time, the rig's
+/// timestamps only ordered), and one that steps back mid-run has its
+/// replies rejected as out of order, never used, until the host's
+/// watchdog stops the run (the document's "a timestamp no earlier than the
+/// last accepted one's").
+#[test]
+fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
+    let _one = serial();
+    let cycles = 60;
+    let (zero, _) = run_against(|n| n as u64 * 2_000, cycles);
+    let (far, _) = run_against(|n| (1u64 << 62) + n as u64 * 2_000, cycles);
+    for (name, o) in [("origin 0", &zero), ("origin 2^62 us", &far)] {
+        assert!(o.stop.is_none(), "{name}: {:?}", o.stop);
+        assert_eq!(o.trace.t.len(), cycles, "{name}");
+    }
+    // On the loop's time: sample k at k h (unless the machine dropped a
+    // tick, which the trace would show), the reference the plan's there.
+    for o in [&zero, &far] {
+        let on_time = o
+            .trace
+            .t
+            .iter()
+            .enumerate()
+            .all(|(k, t)| (t - k as f64 * 0.002).abs() < 1e-12);
+        if on_time {
+            assert_eq!(o.trace.theta_r, zero.trace.theta_r);
+        }
+    }
+    assert_eq!(zero.trace.t_backend.len(), far.trace.t_backend.len());
+    // The rig's clock steps back (a reboot of its clock) at reply 30:
+    // every reply after is older than the last one accepted.
+    let (back, stats) = run_against(
+        |n| {
+            if n < 30 {
+                1_000_000_000 + n as u64 * 2_000
+            } else {
+                n as u64 * 2_000
+            }
+        },
+        cycles,
+    );
+    let stop = back.stop.as_ref().expect("a run on refused replies stops");
+    assert_eq!(stop.reason(), "link-lost", "{stop}");
+    assert!(back.trace.t.len() < cycles);
+    assert!(stats.rejected.out_of_order >= 20, "{stats:?}");
+    assert!(
+        stats.accepted <= 29,
+        "only replies 1-29 may be used: {stats:?}"
+    );
+}

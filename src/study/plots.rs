@@ -9,7 +9,47 @@ use crate::error::Error;
 use crate::plot::{lines_png, Panel};
 
 /// x and (RMSE hip, RMSE knee, max |e| hip, max |e| knee).
-type MetricPoint = (f64, [f64; 4]);
+pub type MetricPoint = (f64, [f64; 4]);
+
+/// The points of the metric plots against key `pi`: one series per
+/// controller and combination of the other keys, and how many runs were
+/// left out because they stopped (a stopped run has no figures,
+/// [`crate::experiment::RunResult::metrics`]).
+pub fn metric_series(
+    pi: usize,
+    results: &[PointResult],
+) -> (Vec<(String, Vec<MetricPoint>)>, usize) {
+    let mut series: Vec<(String, Vec<MetricPoint>)> = Vec::new();
+    let mut stopped = 0;
+    for r in results {
+        let x = number(&r.point.values[pi].1).unwrap_or(0.0);
+        let others: Vec<String> = r
+            .point
+            .values
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != pi)
+            .map(|(_, (k, v))| format!("{k}={}", show(v)))
+            .collect();
+        for run in &r.runs {
+            let name = std::iter::once(run.controller.name().to_string())
+                .chain(others.iter().cloned())
+                .collect::<Vec<_>>()
+                .join(", ");
+            let Some(m) = &run.metrics else {
+                stopped += 1;
+                continue;
+            };
+            let j = &m.joints;
+            let y = [j[0].rmse, j[1].rmse, j[0].max_abs_error, j[1].max_abs_error];
+            match series.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, pts)) => pts.push((x, y)),
+                None => series.push((name, vec![(x, y)])),
+            }
+        }
+    }
+    (series, stopped)
+}
 
 /// Sweeps with more runs than this get no overlay of error curves.
 pub const MAX_OVERLAY: usize = 64;
@@ -30,38 +70,7 @@ pub fn sweep_plots(
         if !p.values.iter().all(|v| number(v).is_some()) {
             continue;
         }
-        // One series per controller and combination of the other keys.
-        let mut series: Vec<(String, Vec<MetricPoint>)> = Vec::new();
-        // A stopped run has no figures (RunResult::metrics): it is left
-        // out of these plots, and their title says how many were.
-        let mut stopped = 0;
-        for r in results {
-            let x = number(&r.point.values[pi].1).unwrap_or(0.0);
-            let others: Vec<String> = r
-                .point
-                .values
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != pi)
-                .map(|(_, (k, v))| format!("{k}={}", show(v)))
-                .collect();
-            for run in &r.runs {
-                let name = std::iter::once(run.controller.name().to_string())
-                    .chain(others.iter().cloned())
-                    .collect::<Vec<_>>()
-                    .join(", ");
-                let Some(m) = &run.metrics else {
-                    stopped += 1;
-                    continue;
-                };
-                let j = &m.joints;
-                let y = [j[0].rmse, j[1].rmse, j[0].max_abs_error, j[1].max_abs_error];
-                match series.iter_mut().find(|(n, _)| *n == name) {
-                    Some((_, pts)) => pts.push((x, y)),
-                    None => series.push((name, vec![(x, y)])),
-                }
-            }
-        }
+        let (series, stopped) = metric_series(pi, results);
         let titles = ["RMSE hip", "RMSE knee", "max |e| hip", "max |e| knee"];
         let panels: Vec<Panel> = (0..4)
             .map(|m| Panel {

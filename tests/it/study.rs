@@ -487,3 +487,67 @@ fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
         assert!(c.testbed.starts_with("no subject-trial"), "{c:?}");
     }
 }
+
+/// The sweep plots and experiment.csv never carry a stopped run's figures:
+/// the plots' series leave it out and count it, the CSV's cells are empty.
+#[test]
+fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
+    use exo_testbed::study::cohort::{csv, Outcome, Trial, TrialResult};
+    use exo_testbed::study::plots::metric_series;
+    use exo_testbed::study::sweep::{Point, PointResult};
+    let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
+    let point = |index: usize, w: i64, stopped: bool| PointResult {
+        point: Point {
+            index,
+            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
+            scenario: base.clone(),
+        },
+        runs: vec![synthetic(
+            ControllerKind::TscLadrc,
+            (!stopped).then_some(([0.01, 0.02], [0.03, 0.04], [0.02, 0.03])),
+        )],
+    };
+    let results = [point(0, 10, false), point(1, 20, true), point(2, 30, false)];
+    let (series, stopped) = metric_series(0, &results);
+    assert_eq!(stopped, 1);
+    assert_eq!(series.len(), 1);
+    let xs: Vec<f64> = series[0].1.iter().map(|p| p.0).collect();
+    assert_eq!(xs, [10.0, 30.0], "the stopped point is not plotted");
+    let trial = Trial {
+        subject: 1,
+        trial: 1,
+        mass_kg: 60.0,
+        height_m: 1.7,
+        noise_std: 0.0,
+        viscous_friction: 0.0,
+        strap_stiffness_scale: 1.0,
+        seed: 7,
+    };
+    let done = Outcome {
+        rmse_hip: Some(0.01),
+        rmse_knee: Some(0.02),
+        energy: Some(700.0),
+        complete: true,
+        stop: String::new(),
+    };
+    let stopped = Outcome {
+        rmse_hip: None,
+        rmse_knee: None,
+        energy: None,
+        complete: false,
+        stop: "safety stop at t = 4.990 s".into(),
+    };
+    let text = csv(&[TrialResult {
+        trial,
+        tsc_ladrc: stopped,
+        tsc: done,
+    }]);
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+    let col = |k: &str| row[head.iter().position(|h| *h == k).unwrap()];
+    for k in ["ladrc_rmse_hip", "ladrc_rmse_knee", "ladrc_energy"] {
+        assert_eq!(col(k), "", "{k}: {text}");
+    }
+    assert_eq!(col("ladrc_complete"), "false");
+    assert_eq!(col("tsc_rmse_hip"), "0.01");
+}

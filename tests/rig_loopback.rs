@@ -108,6 +108,51 @@ fn healthy_reply(ack: u32, tick: u32, theta: [f32; 2], seq: u32, ts: u64) -> Vec
     buf[..n].to_vec()
 }
 
+/// A fake rig on loopback. For each poll (its header, its command, the
+/// number of polls answered so far) `answer` returns the datagrams to
+/// send back, none to leave it unanswered; commands without REQUEST are
+/// only heard. It ends when the host sends drives off after two answered
+/// polls (the end of a run), or after 10 s.
+fn fake_rig(
+    mut answer: impl FnMut(
+            &exo_testbed::rig::protocol::Header,
+            &exo_testbed::rig::protocol::CommandMsg,
+            u32,
+        ) -> Vec<Vec<u8>>
+        + Send
+        + 'static,
+) -> (std::net::SocketAddr, std::thread::JoinHandle<()>) {
+    use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rig.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let addr = rig.local_addr().unwrap();
+    let fake = std::thread::spawn(move || {
+        let mut rx = [0u8; 256];
+        let mut answered = 0u32;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while Instant::now() < deadline {
+            let Some((h, c, host)) = next_command(&rig, &mut rx) else {
+                continue;
+            };
+            if c.flags & FLAG_ENABLE == 0 && answered > 1 {
+                break;
+            }
+            if c.flags & FLAG_REQUEST == 0 {
+                continue;
+            }
+            let out = answer(&h, &c, answered);
+            if !out.is_empty() {
+                answered += 1;
+            }
+            for d in out {
+                rig.send_to(&d, host).unwrap();
+            }
+        }
+    });
+    (addr, fake)
+}
+
 #[test]
 fn the_backend_rejects_and_counts_every_bad_datagram() {
     let _one = serial();
@@ -813,47 +858,27 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
     let reference = common::reference(&sc);
     let h = 0.002;
     let allocations = |cycles: usize| {
-        let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
-        rig.set_read_timeout(Some(Duration::from_millis(200)))
-            .unwrap();
-        let addr = rig.local_addr().unwrap();
         // A lossy rig, so that the loss paths run too: every 5th tick's
         // first poll goes unanswered (the host retries), every 7th tick
         // gets no reply at all (a missed sample: the controller's
         // prediction), and every 3rd reply comes after a datagram with a
         // bad CRC (a rejection, counted).
-        let fake = std::thread::spawn(move || {
-            let mut rx = [0u8; 256];
-            let mut seq = 0u32;
-            let mut ignored: Option<u32> = None;
-            let deadline = Instant::now() + Duration::from_secs(10);
-            while Instant::now() < deadline {
-                let Some((h, c, host)) = next_command(&rig, &mut rx) else {
-                    continue;
-                };
-                use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
-                if c.flags & FLAG_ENABLE == 0 && seq > 1 {
-                    break;
-                }
-                if c.flags & FLAG_REQUEST == 0 {
-                    continue;
-                }
-                let running = c.flags & FLAG_ENABLE != 0 && c.tick > 2;
-                if running && c.tick % 7 == 0 {
-                    continue;
-                }
-                if running && c.tick % 5 == 0 && ignored != Some(c.tick) {
-                    ignored = Some(c.tick);
-                    continue;
-                }
-                seq += 1;
-                let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, seq as u64 * 100);
-                if running && c.tick % 3 == 0 {
-                    let mut bad = reply.clone();
-                    bad[30] ^= 0x01;
-                    rig.send_to(&bad, host).unwrap();
-                }
-                rig.send_to(&reply, host).unwrap();
+        let mut ignored: Option<u32> = None;
+        let (addr, fake) = fake_rig(move |h, c, answered| {
+            use exo_testbed::rig::protocol::FLAG_ENABLE;
+            let running = c.flags & FLAG_ENABLE != 0 && c.tick > 2;
+            if running && (c.tick % 7 == 0 || (c.tick % 5 == 0 && ignored != Some(c.tick))) {
+                ignored = Some(c.tick);
+                return vec![];
+            }
+            let seq = answered + 1;
+            let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, seq as u64 * 100);
+            if running && c.tick % 3 == 0 {
+                let mut bad = reply.clone();
+                bad[30] ^= 0x01;
+                vec![bad, reply]
+            } else {
+                vec![reply]
             }
         });
         let mut backend = UdpRig::connect(UdpRigConfig {
@@ -1078,35 +1103,13 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
     assert!(!t.log.contains("drives on"), "{}", t.log);
 }
 
-/// A fake rig on loopback answering every poll healthily at rest, its
-/// timestamp for reply `n` (1, 2, ...) from `ts`; it ends when the host
-/// sends drives off after running, or after 10 s.
+/// A fake rig answering every poll healthily at rest, its timestamp for
+/// reply `n` (1, 2, ...) from `ts`.
 fn clocked_rig(ts: fn(u32) -> u64) -> (std::net::SocketAddr, std::thread::JoinHandle<()>) {
-    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
-    rig.set_read_timeout(Some(Duration::from_millis(200)))
-        .unwrap();
-    let addr = rig.local_addr().unwrap();
-    let fake = std::thread::spawn(move || {
-        use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
-        let mut rx = [0u8; 256];
-        let mut seq = 0u32;
-        let deadline = Instant::now() + Duration::from_secs(10);
-        while Instant::now() < deadline {
-            let Some((h, c, host)) = next_command(&rig, &mut rx) else {
-                continue;
-            };
-            if c.flags & FLAG_ENABLE == 0 && seq > 1 {
-                break;
-            }
-            if c.flags & FLAG_REQUEST == 0 {
-                continue;
-            }
-            seq += 1;
-            let reply = healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, ts(seq));
-            rig.send_to(&reply, host).unwrap();
-        }
-    });
-    (addr, fake)
+    fake_rig(move |h, c, answered| {
+        let seq = answered + 1;
+        vec![healthy_reply(h.seq, c.tick, [0.0, -0.1], seq, ts(seq))]
+    })
 }
 
 /// `cycles` of the loop at 2 ms against a rig with the timestamps `ts`.

@@ -366,6 +366,25 @@ fn synthetic(
     }
 }
 
+/// A sweep point at ωo = `w` with one TSC-LADRC run of figures `m`
+/// (`None`: stopped).
+fn omega_point(
+    base: &exo_testbed::scenario::Scenario,
+    index: usize,
+    w: i64,
+    m: Option<([f64; 2], [f64; 2], [f64; 2])>,
+) -> exo_testbed::study::sweep::PointResult {
+    use exo_testbed::study::sweep::{Point, PointResult};
+    PointResult {
+        point: Point {
+            index,
+            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
+            scenario: base.clone(),
+        },
+        runs: vec![synthetic(ControllerKind::TscLadrc, m)],
+    }
+}
+
 /// The report's verdicts follow the figures: the claims hold on figures
 /// that meet them, each flips when its figure is moved across the paper's
 /// bound, and a stopped run is never judged as a complete one (the bound
@@ -374,68 +393,58 @@ fn synthetic(
 fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
     use exo_testbed::study::cohort::{summarize, CohortSpec};
     use exo_testbed::study::report::{claims, Claim, Verdict};
-    use exo_testbed::study::sweep::{Point, PointResult};
+    use exo_testbed::study::sweep::PointResult;
     let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
     // (hip settled max|e| of TSC-LADRC at load II, TSC stopped at load III,
     // TSC-LADRC stopped at load I, the sweep's middle RMSE).
-    let judge = |ladrc_hip_settled: f64,
-                 tsc_stops: bool,
-                 ladrc_stops: bool,
-                 mid: f64|
-     -> Vec<Claim> {
-        let mut sims = Vec::new();
-        for plant in [PlantKind::Analytic, PlantKind::Rapier] {
-            for (i, load) in ["I", "II", "III"].into_iter().enumerate() {
-                let k = (i + 1) as f64;
-                let settled = if load == "II" {
-                    ladrc_hip_settled
-                } else {
-                    0.013
-                };
-                let ladrc = (!(ladrc_stops && load == "I")).then_some((
-                    [0.008, 0.017],
-                    [0.029, 0.054],
-                    [settled, 0.030],
-                ));
-                let tsc = (!(tsc_stops && load == "III")).then_some((
-                    [0.018 * k, 0.038 * k],
-                    [0.031 * k, 0.065 * k],
-                    [0.03 * k, 0.06 * k],
-                ));
-                sims.push((
-                    plant,
-                    load,
-                    vec![
-                        synthetic(ControllerKind::TscLadrc, ladrc),
-                        synthetic(ControllerKind::Tsc, tsc),
-                    ],
-                ));
+    let judge =
+        |ladrc_hip_settled: f64, tsc_stops: bool, ladrc_stops: bool, mid: f64| -> Vec<Claim> {
+            let mut sims = Vec::new();
+            for plant in [PlantKind::Analytic, PlantKind::Rapier] {
+                for (i, load) in ["I", "II", "III"].into_iter().enumerate() {
+                    let k = (i + 1) as f64;
+                    let settled = if load == "II" {
+                        ladrc_hip_settled
+                    } else {
+                        0.013
+                    };
+                    let ladrc = (!(ladrc_stops && load == "I")).then_some((
+                        [0.008, 0.017],
+                        [0.029, 0.054],
+                        [settled, 0.030],
+                    ));
+                    let tsc = (!(tsc_stops && load == "III")).then_some((
+                        [0.018 * k, 0.038 * k],
+                        [0.031 * k, 0.065 * k],
+                        [0.03 * k, 0.06 * k],
+                    ));
+                    sims.push((
+                        plant,
+                        load,
+                        vec![
+                            synthetic(ControllerKind::TscLadrc, ladrc),
+                            synthetic(ControllerKind::Tsc, tsc),
+                        ],
+                    ));
+                }
             }
-        }
-        let sweeps: Vec<(PlantKind, Vec<PointResult>)> = [PlantKind::Analytic, PlantKind::Rapier]
-            .into_iter()
-            .map(|plant| {
-                let pts = [(10, 0.05), (35, mid), (60, 0.003)]
+            let sweeps: Vec<(PlantKind, Vec<PointResult>)> =
+                [PlantKind::Analytic, PlantKind::Rapier]
                     .into_iter()
-                    .enumerate()
-                    .map(|(index, (w, r))| PointResult {
-                        point: Point {
-                            index,
-                            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
-                            scenario: base.clone(),
-                        },
-                        runs: vec![synthetic(
-                            ControllerKind::TscLadrc,
-                            Some(([r, 2.0 * r], [r; 2], [r; 2])),
-                        )],
+                    .map(|plant| {
+                        let pts = [(10, 0.05), (35, mid), (60, 0.003)]
+                            .into_iter()
+                            .enumerate()
+                            .map(|(index, (w, r))| {
+                                omega_point(&base, index, w, Some(([r, 2.0 * r], [r; 2], [r; 2])))
+                            })
+                            .collect();
+                        (plant, pts)
                     })
                     .collect();
-                (plant, pts)
-            })
-            .collect();
-        let study = summarize(&CohortSpec::default(), 1, 1, &[]);
-        claims(&sims, &sweeps, &study)
-    };
+            let study = summarize(&CohortSpec::default(), 1, 1, &[]);
+            claims(&sims, &sweeps, &study)
+        };
     let verdict = |cs: &[Claim], plant: &str, claim: &str| -> Verdict {
         cs.iter()
             .find(|c| c.testbed.starts_with(plant) && c.claim.contains(claim))
@@ -494,18 +503,10 @@ fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
 fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
     use exo_testbed::study::cohort::{csv, Outcome, Trial, TrialResult};
     use exo_testbed::study::plots::metric_series;
-    use exo_testbed::study::sweep::{Point, PointResult};
     let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
-    let point = |index: usize, w: i64, stopped: bool| PointResult {
-        point: Point {
-            index,
-            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
-            scenario: base.clone(),
-        },
-        runs: vec![synthetic(
-            ControllerKind::TscLadrc,
-            (!stopped).then_some(([0.01, 0.02], [0.03, 0.04], [0.02, 0.03])),
-        )],
+    let point = |index: usize, w: i64, stopped: bool| {
+        let m = ([0.01, 0.02], [0.03, 0.04], [0.02, 0.03]);
+        omega_point(&base, index, w, (!stopped).then_some(m))
     };
     let results = [point(0, 10, false), point(1, 20, true), point(2, 30, false)];
     let (series, stopped) = metric_series(0, &results);

@@ -842,21 +842,73 @@ fn no_rig_listening_is_a_link_lost_stop() {
     );
 }
 
-/// The deploy loop allocates nothing per cycle: `run_loop` with the rig
-/// backend, TSC-LADRC and the monitor, on a wall clock at 2 ms against a
-/// well-behaved fake rig, makes as many allocations on its thread in 150
-/// cycles as in 50.
-#[test]
-fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
+/// What [`loop_on_fake`] gave: the loop's outcome, the link's counts, and
+/// the allocations made on the loop's thread during `run_loop`.
+struct OnFake {
+    out: exo_testbed::experiment::Outcome,
+    stats: exo_testbed::rig::LinkStats,
+    allocations: u64,
+}
+
+/// `cycles` of `run_loop` at 2 ms (the rig backend, TSC-LADRC, the
+/// monitor, a wall clock) against the fake rig at `addr`, whose thread it
+/// joins; the host's watchdog trips after `watchdog_periods` silent ones.
+fn loop_on_fake(
+    (addr, fake): (std::net::SocketAddr, std::thread::JoinHandle<()>),
+    cycles: usize,
+    watchdog_periods: u32,
+) -> OnFake {
     use exo_testbed::control::ControllerKind;
     use exo_testbed::experiment::{
         build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
     };
-    let _one = serial();
     let sc = common::scenario("rig-loopback");
     let model = common::model();
     let reference = common::reference(&sc);
     let h = 0.002;
+    let mut backend = UdpRig::connect(UdpRigConfig {
+        addr,
+        period: h,
+        spec: RigSpec {
+            reply_timeout: 0.8,
+            watchdog_periods,
+            ..RigSpec::default()
+        },
+        expected_ticks: cycles,
+    })
+    .unwrap();
+    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let mut monitor = build_monitor(&sc, &model);
+    let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
+    let mut clock = WallClock::new(h);
+    let before = ALLOCATIONS.with(|c| c.get());
+    let out = run_loop(
+        Backend::Hardware(&mut backend),
+        controller.as_mut(),
+        &mut monitor,
+        &reference,
+        &plan,
+        &mut clock,
+        0,
+    )
+    .unwrap();
+    let allocations = ALLOCATIONS.with(|c| c.get()) - before;
+    let stats = backend.stats();
+    drop(backend);
+    fake.join().unwrap();
+    OnFake {
+        out,
+        stats,
+        allocations,
+    }
+}
+
+/// The deploy loop allocates nothing per cycle, on a lossy link too:
+/// [`loop_on_fake`] makes as many allocations on its thread in 150 cycles
+/// as in 50.
+#[test]
+fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
+    let _one = serial();
     let allocations = |cycles: usize| {
         // A lossy rig, so that the loss paths run too: every 5th tick's
         // first poll goes unanswered (the host retries), every 7th tick
@@ -864,7 +916,7 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
         // prediction), and every 3rd reply comes after a datagram with a
         // bad CRC (a rejection, counted).
         let mut ignored: Option<u32> = None;
-        let (addr, fake) = fake_rig(move |h, c, answered| {
+        let rig = fake_rig(move |h, c, answered| {
             use exo_testbed::rig::protocol::FLAG_ENABLE;
             let running = c.flags & FLAG_ENABLE != 0 && c.tick > 2;
             if running && (c.tick % 7 == 0 || (c.tick % 5 == 0 && ignored != Some(c.tick))) {
@@ -881,42 +933,17 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
                 vec![reply]
             }
         });
-        let mut backend = UdpRig::connect(UdpRigConfig {
-            addr,
-            period: h,
-            spec: RigSpec {
-                reply_timeout: 0.8,
-                watchdog_periods: 50,
-                ..RigSpec::default()
-            },
-            expected_ticks: cycles,
-        })
-        .unwrap();
-        let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
-        let mut monitor = build_monitor(&sc, &model);
-        let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
-        let mut clock = WallClock::new(h);
-        let before = ALLOCATIONS.with(|c| c.get());
-        let outcome = run_loop(
-            Backend::Hardware(&mut backend),
-            controller.as_mut(),
-            &mut monitor,
-            &reference,
-            &plan,
-            &mut clock,
-            0,
-        )
-        .unwrap();
-        let used = ALLOCATIONS.with(|c| c.get()) - before;
-        let stats = backend.stats();
-        drop(backend);
-        fake.join().unwrap();
-        assert_eq!(outcome.trace.t.len(), cycles, "{:?}", outcome.stop);
+        let OnFake {
+            out,
+            stats,
+            allocations,
+        } = loop_on_fake(rig, cycles, 50);
+        assert_eq!(out.trace.t.len(), cycles, "{:?}", out.stop);
         // The loss paths ran, in proportion to the cycles.
         assert!(stats.retries >= (cycles / 10) as u64, "{stats:?}");
         assert!(stats.missed_samples >= (cycles / 10) as u64, "{stats:?}");
         assert!(stats.rejected.total() >= (cycles / 5) as u64, "{stats:?}");
-        used
+        allocations
     };
     let (short, long) = (allocations(50), allocations(150));
     eprintln!("allocations on the loop's thread, retries, missed samples and bad datagrams included: {short} in 50 cycles, {long} in 150");
@@ -1112,7 +1139,9 @@ fn clocked_rig(ts: fn(u32) -> u64) -> (std::net::SocketAddr, std::thread::JoinHa
     })
 }
 
-/// `cycles` of the loop at 2 ms against a rig with the timestamps `ts`.
+/// `cycles` of the loop at 2 ms against a rig with the timestamps `ts`;
+/// 40 ms of silence before the host's watchdog trips (a machine stall of a
+/// few ms is not what these tests are about).
 fn run_against(
     ts: fn(u32) -> u64,
     cycles: usize,
@@ -1120,45 +1149,8 @@ fn run_against(
     exo_testbed::experiment::Outcome,
     exo_testbed::rig::LinkStats,
 ) {
-    use exo_testbed::control::ControllerKind;
-    use exo_testbed::experiment::{
-        build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
-    };
-    let sc = common::scenario("rig-loopback");
-    let model = common::model();
-    let reference = common::reference(&sc);
-    let h = 0.002;
-    let (addr, fake) = clocked_rig(ts);
-    let mut backend = UdpRig::connect(UdpRigConfig {
-        addr,
-        period: h,
-        // 40 ms of silence before the host's watchdog trips: a machine
-        // stall of a few ms is not what this test is about.
-        spec: RigSpec {
-            reply_timeout: 0.8,
-            watchdog_periods: 20,
-            ..RigSpec::default()
-        },
-        expected_ticks: cycles,
-    })
-    .unwrap();
-    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
-    let mut monitor = build_monitor(&sc, &model);
-    let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
-    let out = run_loop(
-        Backend::Hardware(&mut backend),
-        controller.as_mut(),
-        &mut monitor,
-        &reference,
-        &plan,
-        &mut WallClock::new(h),
-        0,
-    )
-    .unwrap();
-    let stats = backend.stats();
-    drop(backend);
-    fake.join().unwrap();
-    (out, stats)
+    let r = loop_on_fake(clocked_rig(ts), cycles, 20);
+    (r.out, r.stats)
 }
 
 /// The rig's clock has its own origin: one 2⁶² µs (146 000 years) ahead

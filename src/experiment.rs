@@ -124,10 +124,15 @@ impl Clock for WallClock {
 /// from the last pose back to rest at full torque (`move_down`), then holds
 /// rest while the envelope ramps 1 → 0 (`ramp_down`). A leg released at a
 /// pose away from rest with no torque would fall: the ramps start and end
-/// where gravity needs none. Each move is a quintic smooth step (at rest at
-/// both ends), as long as the configured half of the soft start or stop and
-/// as long as it must be to keep every joint's speed under
-/// [`MOVE_SPEED_FRACTION`] of its velocity limit ([`Plan::lengthened`]).
+/// where gravity needs none. Each move is a quintic (Hermite) from rest to
+/// the trajectory's first pose and velocity, or from its last pose and
+/// velocity to rest, with zero acceleration at both ends: the reference's
+/// velocity is continuous where a move meets the trajectory (a jump there
+/// is a torque kick through every controller's D term). A move is as long
+/// as the configured half of the soft start or stop and as long as it
+/// must be to keep every joint's speed under [`MOVE_SPEED_FRACTION`] of
+/// its velocity limit (or the trajectory's own speed at the join, if that
+/// is higher) ([`Plan::lengthened`]).
 ///
 /// The plan is a function of the sample index k alone (loop time k·h): a
 /// tick the clock dropped delays it by a period instead of skipping the
@@ -141,8 +146,14 @@ pub struct Plan {
     pub rest: Vector2<f64>,
     /// The trajectory's first pose, rad.
     pub first: Vector2<f64>,
+    /// The trajectory's velocity there, rad/s: the soft start's move
+    /// arrives with it.
+    pub first_dot: Vector2<f64>,
     /// The trajectory's last pose (at `track · h`), rad.
     pub last: Vector2<f64>,
+    /// The trajectory's velocity there, rad/s: the soft stop's move leaves
+    /// with it.
+    pub last_dot: Vector2<f64>,
     /// Samples of the soft start's torque ramp, at rest.
     pub ramp_up: usize,
     /// Samples of the soft start's move from rest to the first pose.
@@ -197,9 +208,6 @@ impl std::fmt::Display for Lengthened {
 /// lengthened until it does.
 pub const MOVE_SPEED_FRACTION: f64 = 0.5;
 
-/// The quintic smooth step's largest slope, over its unit interval.
-const SMOOTH_STEP_PEAK: f64 = 1.875;
-
 /// Which part of the plan a sample is in, and how far into it, s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -225,17 +233,11 @@ impl Plan {
     ) -> Self {
         let n = |s: f64| (s / h).round() as usize;
         let track = n(reference.duration());
-        let first = reference.sample(0.0).theta;
-        let last = reference.sample(track as f64 * h).theta;
-        let needed = |to: Vector2<f64>| {
-            (0..2)
-                .map(|i| {
-                    let d = (to[i] - rest[i]).abs();
-                    (SMOOTH_STEP_PEAK * d / (speed_cap[i] * h)).ceil() as usize
-                })
-                .max()
-                .unwrap_or(0)
-        };
+        let start = reference.sample(0.0);
+        let end = reference.sample(track as f64 * h);
+        let (first, first_dot) = (start.theta, start.theta_dot);
+        let (last, last_dot) = (end.theta, end.theta_dot);
+        let at_rest = (rest, Vector2::zeros());
         // Half of each soft ramp is the torque ramp, half the move; at
         // least a sample each.
         let halves = |s: f64| {
@@ -248,13 +250,23 @@ impl Plan {
         };
         let (ramp_up, up) = halves(soft_start);
         let (ramp_down, down) = halves(soft_stop);
-        let move_up = if up > 0 { up.max(needed(first)) } else { 0 };
-        let move_down = if down > 0 { down.max(needed(last)) } else { 0 };
+        let move_up = if up > 0 {
+            move_samples(h, at_rest, (first, first_dot), up, speed_cap)
+        } else {
+            0
+        };
+        let move_down = if down > 0 {
+            move_samples(h, (last, last_dot), at_rest, down, speed_cap)
+        } else {
+            0
+        };
         Self {
             h,
             rest,
             first,
+            first_dot,
             last,
+            last_dot,
             ramp_up,
             move_up,
             track,
@@ -268,12 +280,14 @@ impl Plan {
     /// The trajectory alone, `duration` s of `reference`, no ramps.
     pub fn trajectory(h: f64, reference: &GaitReference, duration: f64) -> Self {
         let track = (duration / h).round() as usize;
-        let first = reference.sample(0.0).theta;
+        let (start, end) = (reference.sample(0.0), reference.sample(track as f64 * h));
         Self {
             h,
-            rest: first,
-            first,
-            last: reference.sample(track as f64 * h).theta,
+            rest: start.theta,
+            first: start.theta,
+            first_dot: start.theta_dot,
+            last: end.theta,
+            last_dot: end.theta_dot,
             ramp_up: 0,
             move_up: 0,
             track,
@@ -363,19 +377,12 @@ impl Plan {
         }
     }
 
-    /// The quintic move from `from` to `to` over `n` samples, `tau` s in
-    /// (the caller offsets `tau`: the soft start's move reaches its pose on
-    /// its last sample; the soft stop's leaves its pose on its first).
-    fn blend(&self, from: Vector2<f64>, to: Vector2<f64>, tau: f64, n: usize) -> RefSample {
-        let len = n as f64 * self.h;
-        let x = (tau / len).clamp(0.0, 1.0);
-        let (w, w1, w2) = smooth_step(x);
-        let d = to - from;
-        RefSample {
-            theta: from + d * w,
-            theta_dot: d * (w1 / len),
-            theta_ddot: d * (w2 / (len * len)),
-        }
+    /// The move from `from` to `to` (pose, velocity) over `n` samples,
+    /// `tau` s in (the caller offsets `tau`: the soft start's move reaches
+    /// its pose on its last sample; the soft stop's leaves its pose on its
+    /// first).
+    fn blend(&self, from: Endpoint, to: Endpoint, tau: f64, n: usize) -> RefSample {
+        hermite(from, to, tau, n as f64 * self.h)
     }
 
     fn sample(&self, phase: Phase, reference: &GaitReference) -> (RefSample, f64) {
@@ -389,12 +396,25 @@ impl Plan {
             Phase::RampUp(tau) => (hold(self.rest), tau / (self.ramp_up as f64 * h)),
             // Arrives on the first pose at the soft start's last sample.
             Phase::MoveUp(tau) => (
-                self.blend(self.rest, self.first, tau + h, self.move_up),
+                self.blend(
+                    (self.rest, Vector2::zeros()),
+                    (self.first, self.first_dot),
+                    tau + h,
+                    self.move_up,
+                ),
                 1.0,
             ),
             Phase::Track(tau) => (reference.sample(tau), 1.0),
             // Leaves the last pose at the soft stop's first sample.
-            Phase::MoveDown(tau) => (self.blend(self.last, self.rest, tau, self.move_down), 1.0),
+            Phase::MoveDown(tau) => (
+                self.blend(
+                    (self.last, self.last_dot),
+                    (self.rest, Vector2::zeros()),
+                    tau,
+                    self.move_down,
+                ),
+                1.0,
+            ),
             Phase::RampDown(tau) => (
                 hold(self.rest),
                 1.0 - (tau + h) / (self.ramp_down as f64 * h),
@@ -412,18 +432,19 @@ impl Plan {
     /// checks against the limits, beside the trajectory.
     pub fn moves(&self, dt: f64) -> Vec<(&'static str, f64, RefSample)> {
         let h = self.h;
+        let at_rest = (self.rest, Vector2::zeros());
         let soft_start = (
             "soft start",
             (self.ramp_up as f64 - 1.0) * h,
-            self.rest,
-            self.first,
+            at_rest,
+            (self.first, self.first_dot),
             self.move_up,
         );
         let soft_stop = (
             "soft stop",
             (self.soft_start() + self.track) as f64 * h,
-            self.last,
-            self.rest,
+            (self.last, self.last_dot),
+            at_rest,
             self.move_down,
         );
         let mut out = Vec::new();
@@ -486,14 +507,68 @@ pub fn check_plan(
     Ok(())
 }
 
-/// The quintic smooth step at `x` ∈ [0, 1] and its first two derivatives:
-/// 0 at 0 and 1 at 1, with zero slope and curvature at both ends.
-fn smooth_step(x: f64) -> (f64, f64, f64) {
-    (
-        x * x * x * (10.0 - 15.0 * x + 6.0 * x * x),
-        30.0 * x * x * (1.0 - x) * (1.0 - x),
-        60.0 * x * (1.0 - x) * (1.0 - 2.0 * x),
-    )
+/// A move's end: pose, rad, and velocity, rad/s (acceleration 0).
+type Endpoint = (Vector2<f64>, Vector2<f64>);
+
+/// The quintic Hermite from `from` to `to` over `len` s, at `tau` s:
+/// positions and velocities as given at both ends, accelerations 0.
+fn hermite(from: Endpoint, to: Endpoint, tau: f64, len: f64) -> RefSample {
+    let x = (tau / len).clamp(0.0, 1.0);
+    let (x2, x3, x4, x5) = (x * x, x * x * x, x.powi(4), x.powi(5));
+    // Basis (value, d/dx, d²/dx²) for p0, v0·len, v1·len, p1.
+    let h0 = (
+        1.0 - 10.0 * x3 + 15.0 * x4 - 6.0 * x5,
+        -30.0 * x2 + 60.0 * x3 - 30.0 * x4,
+        -60.0 * x + 180.0 * x2 - 120.0 * x3,
+    );
+    let h1 = (
+        x - 6.0 * x3 + 8.0 * x4 - 3.0 * x5,
+        1.0 - 18.0 * x2 + 32.0 * x3 - 15.0 * x4,
+        -36.0 * x + 96.0 * x2 - 60.0 * x3,
+    );
+    let h4 = (
+        -4.0 * x3 + 7.0 * x4 - 3.0 * x5,
+        -12.0 * x2 + 28.0 * x3 - 15.0 * x4,
+        -24.0 * x + 84.0 * x2 - 60.0 * x3,
+    );
+    let h5 = (1.0 - h0.0, -h0.1, -h0.2);
+    let ((p0, v0), (p1, v1)) = (from, to);
+    let at =
+        |b0: f64, b1: f64, b4: f64, b5: f64| p0 * b0 + v0 * (len * b1) + v1 * (len * b4) + p1 * b5;
+    RefSample {
+        theta: at(h0.0, h1.0, h4.0, h5.0),
+        theta_dot: at(h0.1, h1.1, h4.1, h5.1) / len,
+        theta_ddot: at(h0.2, h1.2, h4.2, h5.2) / (len * len),
+    }
+}
+
+/// The samples a move from `from` to `to` needs, at least `configured`:
+/// the fewest that keep each joint's speed under `speed_cap` (or the
+/// ends' own speed, if higher), checked at 256 points; at most 100 times
+/// the configured length (a move that cannot be slowed enough is then
+/// refused by [`check_plan`]).
+fn move_samples(
+    h: f64,
+    from: Endpoint,
+    to: Endpoint,
+    configured: usize,
+    speed_cap: [f64; 2],
+) -> usize {
+    let fits = |n: usize| {
+        let len = n as f64 * h;
+        (0..=256).all(|j| {
+            let v = hermite(from, to, len * j as f64 / 256.0, len).theta_dot;
+            (0..2).all(|i| {
+                let cap = speed_cap[i].max(from.1[i].abs()).max(to.1[i].abs());
+                v[i].abs() <= cap * (1.0 + 1e-9)
+            })
+        })
+    };
+    let mut n = configured.max(1);
+    while !fits(n) && n < 100 * configured.max(1) {
+        n += (n / 50).max(1);
+    }
+    n
 }
 
 /// Why a run ended before its plan did.

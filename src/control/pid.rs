@@ -48,6 +48,10 @@ pub(super) struct PidCore {
     /// The last step's integral before it and its unsaturated output, for
     /// [`PidCore::hold_integral`] when less torque was applied.
     last: Option<(Vector2<f64>, Vector2<f64>)>,
+    /// The torque applied in the last period and the one before, N·m:
+    /// what a period without a measurement carries on ([`PidCore::hold`]).
+    held: Option<Vector2<f64>>,
+    held_before: Option<Vector2<f64>>,
 }
 
 impl PidCore {
@@ -58,6 +62,8 @@ impl PidCore {
             integral: Vector2::zeros(),
             velocity: EncoderVelocity::default(),
             last: None,
+            held: None,
+            held_before: None,
         }
     }
 
@@ -70,17 +76,37 @@ impl PidCore {
         self.integral = Vector2::zeros();
         self.velocity.reset();
         self.last = None;
+        self.held = None;
+        self.held_before = None;
+    }
+
+    /// A period of `dt` s with no measurement: the applied torque carried
+    /// on along its last step (τ_{k-1} + (τ_{k-1} − τ_{k-2}); held if only
+    /// one is known; `None` before any), the integral unchanged, the next
+    /// velocity spanning this period too. The caller saturates it and
+    /// records it ([`PidCore::set_applied`]). A PID has no model to predict
+    /// the leg with: extrapolating its encoder difference and the strap
+    /// torque through the law moved τ by up to 25 N·m from the lossless
+    /// run's at a lost sample (TSC in the soft start's move), and holding
+    /// the command doubled the step after it (the PID's, 9.6 against 5.3
+    /// N·m), where the command's own trend is one step off (issue 22 §3).
+    pub fn hold(&mut self, dt: f64) -> Option<Vector2<f64>> {
+        self.velocity.predicted(dt);
+        let last = self.held?;
+        Some(self.held_before.map_or(last, |before| last * 2.0 - before))
+    }
+
+    /// Records `tau` as this period's applied torque (what
+    /// [`PidCore::hold`] carries on).
+    pub fn set_applied(&mut self, tau: Vector2<f64>) {
+        self.held_before = self.held;
+        self.held = Some(tau);
     }
 
     /// Encoder velocity over the real time since the last angle
     /// ([`EncoderVelocity::update`]).
     pub fn velocity(&mut self, theta: &Vector2<f64>, dt: f64) -> Vector2<f64> {
         self.velocity.update(theta, dt)
-    }
-
-    /// A period of `dt` s with no measurement ([`EncoderVelocity::predicted`]).
-    pub fn predicted(&mut self, dt: f64) -> Option<(Vector2<f64>, Vector2<f64>)> {
-        self.velocity.predicted(dt)
     }
 
     /// Kp e + Ki ∫e + Kd ė, with the integral advanced by e·dt (clamped).
@@ -121,6 +147,7 @@ impl PidCore {
         if let Some((before, raw)) = self.last {
             self.hold_integral(&before, &raw, tau);
         }
+        self.held = Some(*tau);
     }
 }
 
@@ -156,6 +183,7 @@ impl Controller for Pid {
         let (raw, before) = self.core.feedback(&e, &(r.theta_dot - theta_dot), dt);
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
+        self.core.set_applied(tau);
         tau
     }
 
@@ -163,16 +191,13 @@ impl Controller for Pid {
         self.core.applied(&tau);
     }
 
-    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
-        let Some((theta, theta_dot)) = self.core.predicted(dt) else {
-            return Vector2::zeros();
-        };
-        // The integral holds over a period with no measured error.
-        let (raw, before) = self
-            .core
-            .feedback(&(r.theta - theta), &(r.theta_dot - theta_dot), 0.0);
-        let tau = saturate(raw, &self.effort);
-        self.core.hold_integral(&before, &raw, &tau);
+    /// The applied torque carried on along its last step ([`PidCore::hold`]).
+    fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
+        let tau = saturate(
+            self.core.hold(dt).unwrap_or_else(Vector2::zeros),
+            &self.effort,
+        );
+        self.core.set_applied(tau);
         tau
     }
 

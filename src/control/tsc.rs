@@ -80,8 +80,6 @@ pub struct Tsc {
     gains: TscGains,
     core: PidCore,
     effort: [f64; 2],
-    /// The last measured τHR, N·m (held over a period without one).
-    tau_hr: Vector2<f64>,
 }
 
 impl Tsc {
@@ -93,7 +91,6 @@ impl Tsc {
             gains,
             core: PidCore::new(gains.pid(), h),
             effort,
-            tau_hr: Vector2::zeros(),
         }
     }
 
@@ -120,6 +117,7 @@ impl Tsc {
         }
         let tau = saturate(raw, &self.effort);
         self.core.hold_integral(&before, &raw, &tau);
+        self.core.set_applied(tau);
         tau
     }
 }
@@ -131,12 +129,10 @@ impl Controller for Tsc {
 
     fn reset(&mut self) {
         self.core.reset();
-        self.tau_hr = Vector2::zeros();
     }
 
     fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         let theta_dot = self.core.velocity(&m.theta, dt);
-        self.tau_hr = m.tau_hr;
         self.law(&m.theta, &theta_dot, r, m.tau_hr, dt)
     }
 
@@ -144,16 +140,14 @@ impl Controller for Tsc {
         self.core.applied(&tau);
     }
 
-    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
-        match self.core.predicted(dt) {
-            // The interaction torque of the last measurement is held; the
-            // integral holds over a period with no measured error.
-            Some((theta, theta_dot)) => {
-                let tau_hr = self.tau_hr;
-                self.law(&theta, &theta_dot, r, tau_hr, 0.0)
-            }
-            None => Vector2::zeros(),
-        }
+    /// The applied torque carried on along its last step ([`PidCore::hold`]).
+    fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
+        let tau = saturate(
+            self.core.hold(dt).unwrap_or_else(Vector2::zeros),
+            &self.effort,
+        );
+        self.core.set_applied(tau);
+        tau
     }
 
     fn requires(&self) -> Requirements {

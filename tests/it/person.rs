@@ -208,13 +208,15 @@ fn velocity_estimates_span_the_real_time() {
     pid.update(h, &still, &at(0.0));
     let tau = pid.update(2.0 * h, &still, &at(2.0 * h));
     assert!((tau[0] + 1.0).abs() < 1e-9, "D term {tau:?} for 1 rad/s");
-    // A lost sample: predicted at 1 rad/s, then updated h later.
+    // A lost sample: the command carried on along its last step (−1, −1:
+    // −1), then the update h later differences two periods over 2h.
     let mut pid = Pid::new(gains, h, [60.0; 2]);
     pid.update(h, &still, &at(0.0));
     pid.update(h, &still, &at(h));
+    pid.update(h, &still, &at(2.0 * h));
     let predicted = pid.predict(h, &still);
     assert!((predicted[0] + 1.0).abs() < 1e-9, "{predicted:?}");
-    let tau = pid.update(h, &still, &at(3.0 * h));
+    let tau = pid.update(h, &still, &at(4.0 * h));
     assert!(
         (tau[0] + 1.0).abs() < 1e-9,
         "D term {tau:?} after a lost sample"
@@ -339,14 +341,15 @@ fn max_step(out: &Outcome) -> f64 {
 }
 
 /// §3: on the rig-loopback scenario's plant (rapier, the subject in straps,
-/// foot contact), with 10 % of the samples lost: no lost sample pulses the
-/// torque (its command, the controller's prediction, moves no more from
-/// the one before than the lossless run's largest step) and each
-/// controller's RMSE stays within 10 % of the lossless run's. (Before, a
-/// lost sample commanded zero torque for the period.) The largest step
-/// after a lost sample is printed, not bounded: the update that follows one
-/// carries two periods of change (51.6 against 23.8 N·m for TSC-LADRC here,
-/// where a loss falls on heel strike).
+/// foot contact), with 10 % of the samples lost: no lost sample kicks the
+/// leg. The largest sample-to-sample torque change of the lossy run (the
+/// updates after losses included) is within 1.5 x the lossless run's, its
+/// lost samples' own commands move no more than that run's largest step,
+/// and each controller's RMSE stays within 10 % of the lossless run's.
+/// Measured: TSC-LADRC 16.24 against 16.20 N·m, TSC 23.98 against 17.24,
+/// PID 6.51 against 5.29. (Before: a lost sample commanded zero; then the
+/// prediction through each law, 51.6 against 23.8 N·m for TSC-LADRC where
+/// a loss met the soft stop's velocity jump.)
 #[test]
 fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
     let sc = Scenario::from_file(&common::repo("scenarios/rig-loopback.toml")).unwrap();
@@ -392,6 +395,12 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
                 r0[i]
             );
         }
+        // No kick: the largest step of the lossy run, the updates after
+        // the losses included, within 1.5 x the lossless run's.
+        assert!(
+            b <= 1.5 * a,
+            "{kind:?}: max |Δτ| {b:.2} N·m at 10 % loss against {a:.2} without"
+        );
         // A lost sample's own command is no zero pulse.
         let tau = &lossy.trace.tau;
         for k in 1..tau.len() {
@@ -601,7 +610,7 @@ fn a_walk_from_mid_swing_plans_its_moves_and_tracks() {
     ]);
     let stdout = common::ok(&out);
     assert!(
-        stdout.contains("soft start: the move takes 1.18 s, not 0.50 s")
+        stdout.contains("soft start: the move takes 1.10 s, not 0.50 s")
             && stdout.contains("to keep the knee under 1.55 rad/s"),
         "{stdout}"
     );

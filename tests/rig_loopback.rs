@@ -798,9 +798,17 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
     );
     assert!(dropped > 50, "{log}");
     assert!(retries > 20, "{link}");
-    // Graceful: within 2 x the simulation's figures for the same scenario
-    // (measured: hip 0.0149, knee 0.0306 rad).
-    assert!(rmse(&s, "hip") < 0.03 && rmse(&s, "knee") < 0.06, "{s}");
+    // Graceful: within 10 % of the lossless simulation of the same
+    // scenario (measured: 0.01116-0.01131 / 0.02215-0.02228 against
+    // 0.01121 / 0.02220 rad).
+    let sim = simulated("rig-loss-sim");
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&s, j));
+        assert!(
+            b <= 1.1 * a,
+            "{j}: RMSE {b} at 10 % loss against {a} without"
+        );
+    }
 }
 
 /// No rig at the address: the activation gives up after 0.5 s with a

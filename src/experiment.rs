@@ -169,6 +169,10 @@ pub struct Plan {
     pub configured_moves: [usize; 2],
     /// The speed each joint's moves are held under, rad/s.
     pub speed_cap: [f64; 2],
+    /// Knee flexion added to the soft start's and the soft stop's move
+    /// at their middle, rad (≤ 0; 0 or less in magnitude at both ends, see
+    /// [`Plan::lifted`]): it lifts the foot off the deck on the way.
+    pub lift: [f64; 2],
 }
 
 /// A soft move that the plan made longer than configured, to keep the
@@ -251,12 +255,12 @@ impl Plan {
         let (ramp_up, up) = halves(soft_start);
         let (ramp_down, down) = halves(soft_stop);
         let move_up = if up > 0 {
-            move_samples(h, at_rest, (first, first_dot), up, speed_cap)
+            move_samples(h, at_rest, (first, first_dot), 0.0, up, speed_cap)
         } else {
             0
         };
         let move_down = if down > 0 {
-            move_samples(h, (last, last_dot), at_rest, down, speed_cap)
+            move_samples(h, (last, last_dot), at_rest, 0.0, down, speed_cap)
         } else {
             0
         };
@@ -274,6 +278,7 @@ impl Plan {
             ramp_down,
             configured_moves: [up, down],
             speed_cap,
+            lift: [0.0; 2],
         }
     }
 
@@ -295,6 +300,7 @@ impl Plan {
             ramp_down: 0,
             configured_moves: [0, 0],
             speed_cap: [f64::INFINITY; 2],
+            lift: [0.0; 2],
         }
     }
 
@@ -326,28 +332,38 @@ impl Plan {
     /// The moves the plan made longer than configured, and why.
     pub fn lengthened(&self) -> Vec<Lengthened> {
         let speed_cap = self.speed_cap;
+        let at_rest = (self.rest, Vector2::zeros());
         let mut out = Vec::new();
-        for (which, planned, configured, to) in [
+        for (which, planned, configured, from, to, lift) in [
             (
                 "soft start",
                 self.move_up,
                 self.configured_moves[0],
-                self.first,
+                at_rest,
+                (self.first, self.first_dot),
+                self.lift[0],
             ),
             (
                 "soft stop",
                 self.move_down,
                 self.configured_moves[1],
-                self.last,
+                (self.last, self.last_dot),
+                at_rest,
+                self.lift[1],
             ),
         ] {
             if planned > configured {
-                let d = to - self.rest;
-                let i = if (d[0].abs() / speed_cap[0]) >= (d[1].abs() / speed_cap[1]) {
-                    0
-                } else {
-                    1
-                };
+                // The joint that set the length: the one whose speed, at
+                // the configured length, was furthest over its cap.
+                let len = configured.max(1) as f64 * self.h;
+                let mut over = [0.0f64; 2];
+                for j in 0..=256 {
+                    let v = lifted_move(from, to, lift, len * j as f64 / 256.0, len).theta_dot;
+                    for i in 0..2 {
+                        over[i] = over[i].max(v[i].abs() / speed_cap[i]);
+                    }
+                }
+                let i = usize::from(over[1] > over[0]);
                 out.push(Lengthened {
                     which,
                     configured: configured as f64 * self.h,
@@ -381,8 +397,37 @@ impl Plan {
     /// `tau` s in (the caller offsets `tau`: the soft start's move reaches
     /// its pose on its last sample; the soft stop's leaves its pose on its
     /// first).
-    fn blend(&self, from: Endpoint, to: Endpoint, tau: f64, n: usize) -> RefSample {
-        hermite(from, to, tau, n as f64 * self.h)
+    fn blend(&self, from: Endpoint, to: Endpoint, lift: f64, tau: f64, n: usize) -> RefSample {
+        lifted_move(from, to, lift, tau, n as f64 * self.h)
+    }
+
+    /// The plan with knee flexion `lift` ([soft start, soft stop], rad,
+    /// ≤ 0) added at the middle of each move, the moves lengthened again
+    /// if that speeds the knee past its cap.
+    pub fn lifted(mut self, lift: [f64; 2]) -> Self {
+        self.lift = lift;
+        let at_rest = (self.rest, Vector2::zeros());
+        if self.move_up > 0 {
+            self.move_up = move_samples(
+                self.h,
+                at_rest,
+                (self.first, self.first_dot),
+                lift[0],
+                self.move_up,
+                self.speed_cap,
+            );
+        }
+        if self.move_down > 0 {
+            self.move_down = move_samples(
+                self.h,
+                (self.last, self.last_dot),
+                at_rest,
+                lift[1],
+                self.move_down,
+                self.speed_cap,
+            );
+        }
+        self
     }
 
     fn sample(&self, phase: Phase, reference: &GaitReference) -> (RefSample, f64) {
@@ -399,6 +444,7 @@ impl Plan {
                 self.blend(
                     (self.rest, Vector2::zeros()),
                     (self.first, self.first_dot),
+                    self.lift[0],
                     tau + h,
                     self.move_up,
                 ),
@@ -410,6 +456,7 @@ impl Plan {
                 self.blend(
                     (self.last, self.last_dot),
                     (self.rest, Vector2::zeros()),
+                    self.lift[1],
                     tau,
                     self.move_down,
                 ),
@@ -438,6 +485,7 @@ impl Plan {
             (self.ramp_up as f64 - 1.0) * h,
             at_rest,
             (self.first, self.first_dot),
+            self.lift[0],
             self.move_up,
         );
         let soft_stop = (
@@ -445,17 +493,18 @@ impl Plan {
             (self.soft_start() + self.track) as f64 * h,
             (self.last, self.last_dot),
             at_rest,
+            self.lift[1],
             self.move_down,
         );
         let mut out = Vec::new();
-        for (which, t0, from, to, n) in [soft_start, soft_stop] {
+        for (which, t0, from, to, lift, n) in [soft_start, soft_stop] {
             if n == 0 {
                 continue;
             }
             let span = n as f64 * h;
             for j in 0..=(span / dt).ceil() as usize {
                 let tau = (j as f64 * dt).min(span);
-                out.push((which, t0 + tau, self.blend(from, to, tau, n)));
+                out.push((which, t0 + tau, self.blend(from, to, lift, tau, n)));
             }
         }
         out
@@ -542,6 +591,29 @@ fn hermite(from: Endpoint, to: Endpoint, tau: f64, len: f64) -> RefSample {
     }
 }
 
+/// 64 x³ (1 − x)³ and its first two derivatives: 0 with zero slope and
+/// curvature at 0 and 1, 1 at the middle.
+fn bump(x: f64) -> (f64, f64, f64) {
+    let y = 1.0 - x;
+    (
+        64.0 * x.powi(3) * y.powi(3),
+        192.0 * x * x * y * y * (1.0 - 2.0 * x),
+        384.0 * x * y * ((1.0 - 2.0 * x).powi(2) - x * y),
+    )
+}
+
+/// [`hermite`] with knee flexion `lift` (rad) added by [`bump`].
+fn lifted_move(from: Endpoint, to: Endpoint, lift: f64, tau: f64, len: f64) -> RefSample {
+    let mut r = hermite(from, to, tau, len);
+    if lift != 0.0 {
+        let (b, b1, b2) = bump((tau / len).clamp(0.0, 1.0));
+        r.theta[1] += lift * b;
+        r.theta_dot[1] += lift * b1 / len;
+        r.theta_ddot[1] += lift * b2 / (len * len);
+    }
+    r
+}
+
 /// The samples a move from `from` to `to` needs, at least `configured`:
 /// the fewest that keep each joint's speed under `speed_cap` (or the
 /// ends' own speed, if higher), checked at 256 points; at most 100 times
@@ -551,13 +623,14 @@ fn move_samples(
     h: f64,
     from: Endpoint,
     to: Endpoint,
+    lift: f64,
     configured: usize,
     speed_cap: [f64; 2],
 ) -> usize {
     let fits = |n: usize| {
         let len = n as f64 * h;
         (0..=256).all(|j| {
-            let v = hermite(from, to, len * j as f64 / 256.0, len).theta_dot;
+            let v = lifted_move(from, to, lift, len * j as f64 / 256.0, len).theta_dot;
             (0..2).all(|i| {
                 let cap = speed_cap[i].max(from.1[i].abs()).max(to.1[i].abs());
                 v[i].abs() <= cap * (1.0 + 1e-9)
@@ -1004,14 +1077,105 @@ pub fn move_speed_cap(model: &ExoModel) -> [f64; 2] {
 /// The time plan of a scenario: `[safety]` soft start and stop around the
 /// reference's duration, the moves at most [`move_speed_cap`].
 pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
-    Plan::new(
+    let plan = Plan::new(
         sc.time.sample_time,
         reference,
         sc.safety.soft_start,
         sc.safety.soft_stop,
         initial_state(sc, reference).0,
         move_speed_cap(model),
-    )
+    );
+    if sc.contact.enabled && sc.plant.kind == PlantKind::Rapier {
+        let lift = deck_lift(model, sc.contact.ground_height, sc.ankle.rest_angle, &plan);
+        plan.lifted(lift)
+    } else {
+        plan
+    }
+}
+
+/// How far above the deck the foot plate stays over the middle of a soft
+/// move, m.
+pub const DECK_CLEARANCE: f64 = 0.005;
+
+/// The lowest point of the exo's foot plate (the first box of the ankle's
+/// child link), world z, m, at hip and knee angles `q` with the ankle at
+/// `ankle` rad; `None` for a URDF without such a box.
+pub fn plate_bottom(
+    model: &ExoModel,
+    chain: &LinkChain,
+    q: Vector2<f64>,
+    ankle: f64,
+) -> Option<f64> {
+    let foot = &model
+        .robot
+        .joints
+        .iter()
+        .find(|j| j.name == "ankle")?
+        .child
+        .link;
+    let (origin, half) = model.link_box(foot)?;
+    let name = format!("exo/{foot}");
+    let poses = chain.body_poses(|j| match j {
+        "hip" => q[0],
+        "knee" => q[1],
+        "ankle" => ankle,
+        _ => 0.0,
+    });
+    let pose = poses.iter().find(|p| p.name == name)?.pose * origin;
+    let mut low = f64::INFINITY;
+    for c in 0..8 {
+        let sign = |b: usize| if c & b == 0 { -1.0 } else { 1.0 };
+        let p =
+            pose * nalgebra::Point3::new(sign(1) * half[0], sign(2) * half[1], sign(4) * half[2]);
+        low = low.min(p.z);
+    }
+    Some(low)
+}
+
+/// The knee flexion ([soft start, soft stop], rad, ≤ 0) that each soft
+/// move adds at its middle so that the exo's foot plate stays
+/// [`DECK_CLEARANCE`] above the deck at `ground` m over the middle 60 % of
+/// the move (the foot may be on the deck where a move starts or ends: at
+/// rest, at heel strike). Without it the soft stop's straight-kneed swing
+/// back to rest met the deck at hip 0.35 rad and dragged the foot along it
+/// into rest, the controllers pressing it down (TSC-LADRC 70 N against 35 N
+/// at rest). The passive ankle is taken at its spring's rest angle. The
+/// smallest flexion in steps of 0.02 rad up to 0.6 that clears; the most
+/// clearing one if none does; 0 for a move that clears already.
+pub fn deck_lift(model: &ExoModel, ground: f64, ankle: f64, plan: &Plan) -> [f64; 2] {
+    let chain = LinkChain::from_robot(&model.robot);
+    let at_rest = (plan.rest, Vector2::zeros());
+    let moves = [
+        (at_rest, (plan.first, plan.first_dot), plan.move_up),
+        ((plan.last, plan.last_dot), at_rest, plan.move_down),
+    ];
+    moves.map(|(from, to, n)| {
+        if n == 0 {
+            return 0.0;
+        }
+        let len = n as f64 * plan.h;
+        let clearance = |lift: f64| {
+            (0..=24)
+                .map(|j| {
+                    let x = 0.2 + 0.6 * j as f64 / 24.0;
+                    let q = lifted_move(from, to, lift, x * len, len).theta;
+                    plate_bottom(model, &chain, q, ankle).unwrap_or(f64::INFINITY) - ground
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut best = (clearance(0.0), 0.0);
+        for k in 0..=30 {
+            let lift = -0.02 * k as f64;
+            let c = clearance(lift);
+            if c >= DECK_CLEARANCE {
+                return lift;
+            }
+            if c > best.0 {
+                best = (c, lift);
+            }
+        }
+        best.1
+    })
 }
 
 /// Where the plant starts: `[initial_state]`; else, with a soft start, at

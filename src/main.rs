@@ -513,7 +513,16 @@ fn load(
 /// A line for each soft move that the plan lengthened to keep the joints'
 /// speed down.
 fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
-    for l in exo_testbed::experiment::build_plan(sc, model, reference).lengthened() {
+    let plan = exo_testbed::experiment::build_plan(sc, model, reference);
+    for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
+        if lift != 0.0 {
+            println!(
+                "{which}: the knee flexes {:.2} rad mid-move so that the foot clears the deck",
+                -lift
+            );
+        }
+    }
+    for l in plan.lengthened() {
         println!("{l}");
     }
 }

@@ -379,13 +379,12 @@ fn stalled(d: &Deployed) -> Option<String> {
     })
 }
 
-/// Runs `testbed deploy` against an emulator with `faults`, one at a time;
-/// repeated (at most 3 times) when the run's timing shows a machine stall.
-fn deploy(name: &str, faults: &[&str]) -> Deployed {
-    let _one = serial();
+/// `run` (a deploy), repeated (at most 3 times) when its timing shows a
+/// machine stall ([`stalled`]), saying so.
+fn retried(name: &str, mut run: impl FnMut() -> Deployed) -> Deployed {
     let mut attempt = 1;
     loop {
-        let d = deploy_once(name, faults);
+        let d = run();
         match stalled(&d) {
             Some(why) if attempt < 3 => {
                 eprintln!("{name}: attempt {attempt} ran on a stalled machine ({why}); again");
@@ -394,6 +393,13 @@ fn deploy(name: &str, faults: &[&str]) -> Deployed {
             _ => return d,
         }
     }
+}
+
+/// Runs `testbed deploy` against an emulator with `faults`, one at a time;
+/// repeated (at most 3 times) when the run's timing shows a machine stall.
+fn deploy(name: &str, faults: &[&str]) -> Deployed {
+    let _one = serial();
+    retried(name, || deploy_once(name, faults))
 }
 
 fn deploy_once(name: &str, faults: &[&str]) -> Deployed {
@@ -799,8 +805,8 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
     assert!(dropped > 50, "{log}");
     assert!(retries > 20, "{link}");
     // Graceful: within 10 % of the lossless simulation of the same
-    // scenario (measured: 0.01116-0.01131 / 0.02215-0.02228 against
-    // 0.01121 / 0.02220 rad).
+    // scenario (measured: 0.01006-0.01009 / 0.02080-0.02081 against
+    // 0.01005 / 0.02076 rad).
     let sim = simulated("rig-loss-sim");
     for j in ["hip", "knee"] {
         let (a, b) = (rmse(&sim, j), rmse(&s, j));
@@ -980,7 +986,9 @@ fn current_commands_drive_a_current_rig() {
     let _one = serial();
     let dir = tmp("rig-current");
     let sc = short_scenario(&dir, "current.toml", CURRENT);
-    let d = deploy_with("rig-current-run", &sc, &sc, &[]);
+    let d = retried("rig-current-run", || {
+        deploy_with("rig-current-run", &sc, &sc, &[])
+    });
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
     for j in ["hip", "knee"] {
@@ -1111,7 +1119,9 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
     let _one = serial();
     let sc = repo("scenarios/rig-loopback.toml");
     let faults = ["absent=strap", "absent=foot"];
-    let d = deploy_with("rig-no-sensors", &sc, &sc, &faults);
+    let d = retried("rig-no-sensors", || {
+        deploy_with("rig-no-sensors", &sc, &sc, &faults)
+    });
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     let run = &d.summary["runs"][0];
     assert_eq!(run["complete"], true, "{run}");

@@ -66,11 +66,12 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
             lines.next().unwrap(),
             "t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,t_backend,stop"
         );
-        // 1 s soft start + 30 s at 0.01 s + 1 s soft stop, each soft move
-        // lengthened by 0.02 s (the hip under half its speed limit);
-        // metrics over the 30 s.
-        assert_eq!(lines.count(), 3204);
-        assert_eq!(r["samples"], 3204, "{r}");
+        // 0.5 s torque ramp + 1.12 s move + 30 s at 0.01 s + 1.18 s move +
+        // 0.5 s ramp: each move lengthened to keep the knee, flexed to lift
+        // the foot over the deck, under half its speed limit; metrics over
+        // the 30 s.
+        assert_eq!(lines.count(), 3330);
+        assert_eq!(r["samples"], 3330, "{r}");
         assert_eq!(r["trajectory_samples"], 3000, "{r}");
         assert_eq!(r["complete"], true, "{r}");
         assert!(r["stop"].is_null(), "{r}");

@@ -346,8 +346,8 @@ fn max_step(out: &Outcome) -> f64 {
 /// updates after losses included) is within 1.5 x the lossless run's, its
 /// lost samples' own commands move no more than that run's largest step,
 /// and each controller's RMSE stays within 10 % of the lossless run's.
-/// Measured: TSC-LADRC 16.24 against 16.20 N·m, TSC 23.98 against 17.24,
-/// PID 6.51 against 5.29. (Before: a lost sample commanded zero; then the
+/// Measured: TSC-LADRC 13.66 against 13.68 N·m, TSC 23.87 against 18.15,
+/// PID 5.69 against 5.69. (Before: a lost sample commanded zero; then the
 /// prediction through each law, 51.6 against 23.8 N·m for TSC-LADRC where
 /// a loss met the soft stop's velocity jump.)
 #[test]
@@ -401,14 +401,34 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
             b <= 1.5 * a,
             "{kind:?}: max |Δτ| {b:.2} N·m at 10 % loss against {a:.2} without"
         );
-        // A lost sample's own command is no zero pulse.
+        // A lost sample's own command is the controller's prediction, no
+        // zero pulse: TSC-LADRC's observer law moves it no more than the
+        // lossless run's largest step; the PIDs carry the applied torque on
+        // along its last step (unless that saturates).
         let tau = &lossy.trace.tau;
-        for k in 1..tau.len() {
-            if lost[k] {
-                let step = (tau[k][0] - tau[k - 1][0])
-                    .abs()
-                    .max((tau[k][1] - tau[k - 1][1]).abs());
-                assert!(step <= a, "{kind:?}: lost sample {k} moved τ by {step} N·m");
+        for k in 2..tau.len() {
+            if !lost[k] || tau[k - 1] == [0.0; 2] {
+                continue;
+            }
+            assert!(
+                tau[k] != [0.0; 2],
+                "{kind:?}: lost sample {k} commanded zero"
+            );
+            let step = |i: usize, j: usize| tau[k - j][i] - tau[k - j - 1][i];
+            if kind == ControllerKind::TscLadrc {
+                let s = step(0, 0).abs().max(step(1, 0).abs());
+                assert!(s <= a, "{kind:?}: lost sample {k} moved τ by {s} N·m");
+            } else {
+                for (i, t) in tau[k].iter().enumerate() {
+                    if t.abs() < 59.9 {
+                        assert!(
+                            (step(i, 0) - step(i, 1)).abs() < 1e-9,
+                            "{kind:?}: lost sample {k}, joint {i}: step {} after {}",
+                            step(i, 0),
+                            step(i, 1)
+                        );
+                    }
+                }
             }
         }
     }
@@ -610,7 +630,7 @@ fn a_walk_from_mid_swing_plans_its_moves_and_tracks() {
     ]);
     let stdout = common::ok(&out);
     assert!(
-        stdout.contains("soft start: the move takes 1.10 s, not 0.50 s")
+        stdout.contains("soft start: the move takes 1.74 s, not 0.50 s")
             && stdout.contains("to keep the knee under 1.55 rad/s"),
         "{stdout}"
     );

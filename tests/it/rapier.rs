@@ -156,10 +156,13 @@ fn foot_contact_in_stance_not_in_swing() {
     let on = common::run(&contact_scenario(true), &[TscLadrc]);
     let off = common::run(&contact_scenario(false), &[TscLadrc]);
     let tr = &on[0].trace;
-    // Stance is the first 60 % of each 10 s cycle of normal.mot.
+    // Stance is the first 60 % of each 10 s cycle of normal.mot, on the
+    // trajectory's clock (from the end of the soft start).
+    let t0 = tr.t[tr.window.start];
     let (mut stance, mut stance_contact, mut swing_contact) = (0, 0, 0);
-    for (t, f) in tr.t.iter().zip(&tr.foot_force) {
-        let phase = (t / 10.0).fract();
+    let w = tr.window.clone();
+    for (t, f) in tr.t[w.clone()].iter().zip(&tr.foot_force[w]) {
+        let phase = ((t - t0) / 10.0).fract();
         if phase < 0.6 {
             stance += 1;
             stance_contact += (*f > 0.0) as usize;

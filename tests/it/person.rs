@@ -567,7 +567,10 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
 /// within 0.02 rad of a URDF stop, and no command pushes a joint towards a
 /// stop it is within 0.05 rad of, for every controller. (Before, the knee
 /// sat on its +0.0873 rad stop from 0.64 to 0.93 s with TSC-LADRC pushing
-/// 39.6 N·m into it.)
+/// 39.6 N·m into it.) And the foot is not pressed into the deck on the
+/// way: the foot force during the moves stays within 1.5 x its load at
+/// rest (the end of the torque ramp). (Before the moves lifted the foot,
+/// the soft stop dragged it along the deck at up to 105.5 N, 3 x.)
 #[test]
 fn the_soft_moves_keep_the_knee_off_its_stops() {
     let sc = Scenario::embedded_default().unwrap();
@@ -577,7 +580,17 @@ fn the_soft_moves_keep_the_knee_off_its_stops() {
     for r in &runs {
         assert!(r.stop.is_none(), "{:?}: {:?}", r.controller, r.stop);
         let tr = &r.trace;
+        let plan = exo_testbed::experiment::build_plan(&sc, &model, &common::reference(&sc));
+        let at_rest = tr.foot_force[plan.ramp_up - 1];
+        assert!(at_rest > 1.0, "the foot rests on the deck: {at_rest} N");
         for k in (0..tr.t.len()).filter(|k| !tr.window.contains(k)) {
+            assert!(
+                tr.foot_force[k] <= 1.5 * at_rest,
+                "{:?} t = {:.2} s: foot force {:.1} N, {at_rest:.1} N at rest",
+                r.controller,
+                tr.t[k],
+                tr.foot_force[k]
+            );
             for i in 0..2 {
                 let (q, tau) = (tr.theta[k][i], tr.tau[k][i]);
                 let gap = (q - lo[i]).min(hi[i] - q);

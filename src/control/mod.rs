@@ -47,9 +47,10 @@ pub trait Controller {
     }
     /// A period of `dt` s passed without a measurement (a rig's lost
     /// sample): returns the command for it from the controller's own
-    /// prediction of the measurement, as `update` would have given it
-    /// (an observer steps its model without the correction; a velocity
-    /// estimate then spans both periods). Before any measurement: zero.
+    /// prediction, what `update` would have given (TSC-LADRC's observer
+    /// steps its model without the correction; the PIDs, with no model,
+    /// carry the applied torque on along its last step), and the next
+    /// velocity estimate spans both periods. Before any measurement: zero.
     fn predict(&mut self, dt: f64, reference: &RefSample) -> Vector2<f64>;
     /// The interfaces it needs of a backend beyond the encoders; the loop
     /// refuses, before anything moves, a backend that lacks one. Default:

@@ -188,7 +188,7 @@ struct EmulatorArgs {
     #[arg(long, value_name = "FILE")]
     scenario: Option<PathBuf>,
     /// A fault to inject (repeatable): loss=PERCENT, latency=MS,
-    /// enable-delay=MS, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T;
+    /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T;
     /// T in s from the session's first datagram.
     #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
     fault: Vec<exo_testbed::rig::Fault>,

@@ -227,3 +227,84 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
         summary,
     })
 }
+
+/// One row of an entity's `Transform3D` as stored: its time on the
+/// `sim_time` timeline (`None`: static) and the translation and rotation
+/// the row carries, if any.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TransformRow {
+    /// `sim_time`, s; `None` for a static row.
+    pub t: Option<f64>,
+    /// Translation, m.
+    pub translation: Option<[f32; 3]>,
+    /// Rotation, quaternion `[x, y, z, w]`.
+    pub quaternion: Option<[f32; 4]>,
+}
+
+/// Every `Transform3D` row of the recording at `path`, by entity path
+/// (without the leading `/`), decoded with rerun's own decoder.
+pub fn transform_rows(path: &Path) -> Result<BTreeMap<String, Vec<TransformRow>>, RecordError> {
+    use re_sdk_types::archetypes::Transform3D;
+    use re_sdk_types::components::{RotationQuat, Translation3D};
+    let name = path.display().to_string();
+    let decode_err = |message: String| RecordError::Decode {
+        path: name.clone(),
+        message,
+    };
+    let data = std::fs::read(path).map_err(|error| RecordError::Read {
+        path: name.clone(),
+        error,
+    })?;
+    let translation = Transform3D::descriptor_translation().component;
+    let quaternion = Transform3D::descriptor_quaternion().component;
+    let timeline = re_sdk::time::TimelineName::from_static_str(TIMELINE);
+    let mut out: BTreeMap<String, Vec<TransformRow>> = BTreeMap::new();
+    for msg in DecoderApp::decode_lazy(data.as_slice()) {
+        let msg = msg.map_err(|e| decode_err(e.to_string()))?;
+        let LogMsg::ArrowMsg(id, arrow) = &msg else {
+            continue;
+        };
+        if !id.is_recording() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(arrow).map_err(|e| decode_err(e.to_string()))?;
+        let has = |c| {
+            chunk
+                .components()
+                .values()
+                .any(|col| col.descriptor.component == c)
+        };
+        if !has(translation) && !has(quaternion) {
+            continue;
+        }
+        let times: Vec<Option<f64>> = chunk
+            .iter_indices(&timeline)
+            .map(|(t, _)| (!t.is_static()).then(|| t.as_i64() as f64 * 1e-9))
+            .collect();
+        let ts: Vec<Option<[f32; 3]>> = chunk
+            .iter_component::<Translation3D>(translation)
+            .map(|v| v.first().map(|t| [t.0 .0[0], t.0 .0[1], t.0 .0[2]]))
+            .collect();
+        let qs: Vec<Option<[f32; 4]>> = chunk
+            .iter_component::<RotationQuat>(quaternion)
+            .map(|v| v.first().map(|q| q.0 .0))
+            .collect();
+        let rows = out
+            .entry(
+                chunk
+                    .entity_path()
+                    .to_string()
+                    .trim_start_matches('/')
+                    .to_string(),
+            )
+            .or_default();
+        for (i, t) in times.into_iter().enumerate() {
+            rows.push(TransformRow {
+                t,
+                translation: ts.get(i).copied().flatten(),
+                quaternion: qs.get(i).copied().flatten(),
+            });
+        }
+    }
+    Ok(out)
+}

@@ -13,7 +13,7 @@ mod write;
 
 use thiserror::Error;
 
-pub use inspect::{inspect, EntitySummary, Inspection};
+pub use inspect::{inspect, transform_rows, EntitySummary, Inspection, TransformRow};
 pub use write::{record_every, reference_tree, write_run, RunRecording};
 
 /// The application id of every recording.

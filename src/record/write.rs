@@ -281,10 +281,11 @@ fn log_series(
 
     // The reference leg: the URDF's kinematic tree at θr(t) (ankle at 0),
     // one entity per link nested as the tree is (world/reference/frame/
-    // thigh/...), each with its pose in its parent's: the translation is
-    // the joint's fixed origin (static), the rotation changes only where a
-    // joint moves, so the ghost costs one quaternion per moving joint and
-    // sample.
+    // thigh/...), each with its pose in its parent's. A link that moves
+    // gets its whole pose, the joint's fixed origin with the rotation, in
+    // every row: the viewer takes an entity's latest temporal Transform3D
+    // row as its whole transform and would drop a static translation (the
+    // ghost's hip then sat at the world origin).
     let chain = LinkChain::from_robot(&ctx.model.robot);
     let trees: Vec<_> = idx
         .iter()
@@ -301,13 +302,14 @@ fn log_series(
         let fixed =
             Transform3D::update_fields().with_translation([t.x as f32, t.y as f32, t.z as f32]);
         if moves {
-            rec.log_static(entity.as_str(), &fixed)?;
             let rotations: Vec<Quaternion> =
                 trees.iter().map(|tree| quat(&tree[i].1.rotation)).collect();
+            let translations = vec![[t.x as f32, t.y as f32, t.z as f32]; rotations.len()];
             rec.send_columns(
                 entity,
                 time(),
                 Transform3D::update_fields()
+                    .with_many_translation(translations)
                     .with_many_quaternion(rotations)
                     .columns_of_unit_batches()?,
             )?;

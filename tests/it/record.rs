@@ -523,3 +523,97 @@ fn a_run_stopped_before_its_first_sample_still_records() {
         "{ins:#}"
     );
 }
+
+/// The pose the viewer gives an entity at `t` from its `Transform3D` rows:
+/// its latest temporal row at or before `t` is its whole transform (a part
+/// that row lacks is identity: the viewer drops the static one), else its
+/// static row; identity without rows.
+fn viewer_pose(rows: &[exo_testbed::record::TransformRow], t: f64) -> nalgebra::Isometry3<f64> {
+    use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+    let temporal = rows
+        .iter()
+        .filter(|r| r.t.is_some_and(|rt| rt <= t + 1e-9))
+        .max_by(|a, b| a.t.partial_cmp(&b.t).unwrap());
+    let row = temporal.or_else(|| rows.iter().find(|r| r.t.is_none()));
+    let Some(row) = row else {
+        return Isometry3::identity();
+    };
+    let tr = row.translation.unwrap_or([0.0; 3]);
+    let q = row.quaternion.unwrap_or([0.0, 0.0, 0.0, 1.0]);
+    Isometry3::from_parts(
+        Translation3::new(tr[0] as f64, tr[1] as f64, tr[2] as f64),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            q[3] as f64,
+            q[0] as f64,
+            q[1] as f64,
+            q[2] as f64,
+        )),
+    )
+}
+
+/// `entity`'s world pose at `t` as the viewer composes it: the transforms
+/// of every entity on its path, root first.
+fn viewer_world(
+    all: &std::collections::BTreeMap<String, Vec<exo_testbed::record::TransformRow>>,
+    entity: &str,
+    t: f64,
+) -> nalgebra::Isometry3<f64> {
+    let parts: Vec<&str> = entity.split('/').collect();
+    (1..=parts.len()).fold(nalgebra::Isometry3::identity(), |pose, n| {
+        let path = parts[..n].join("/");
+        pose * all
+            .get(&path)
+            .map_or(nalgebra::Isometry3::identity(), |rows| viewer_pose(rows, t))
+    })
+}
+
+/// The reference ("ghost") leg lies on the exo where the tracking is good:
+/// composing the transforms decoded from the recording as the viewer does,
+/// the ghost's ankle is within 2 cm of the exo's at every sample whose
+/// tracking error is under 0.01 rad at both joints (at most 1.3 cm of
+/// ankle displacement on these links). (Before, the viewer
+/// dropped the ghost's static translations: its hip sat at the world
+/// origin, 0.92 m below the exo's.)
+#[test]
+fn the_ghost_leg_lies_on_the_exo_as_the_viewer_composes_it() {
+    let dir = common::tmp("ghost");
+    let rrd = dir.join("ghost.rrd");
+    three_second_run(
+        &dir,
+        &[
+            "--record",
+            rrd.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    let all = exo_testbed::record::transform_rows(&rrd).unwrap();
+    let ghost = all
+        .keys()
+        .find(|k| k.starts_with("world/reference/") && k.ends_with("/foot"))
+        .expect("a ghost foot")
+        .clone();
+    let csv = std::fs::read_to_string(dir.join("run-tsc-ladrc.csv")).unwrap();
+    let mut checked = 0;
+    for line in csv.lines().skip(1) {
+        let c: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().unwrap_or(f64::NAN))
+            .collect();
+        let (t, e) = (c[0], [c[5], c[6]]);
+        if e[0].abs() >= 0.01 || e[1].abs() >= 0.01 || t < 0.05 {
+            continue;
+        }
+        let g = viewer_world(&all, &ghost, t).translation.vector;
+        let x = viewer_world(&all, "world/exo/foot", t).translation.vector;
+        assert!(
+            (g - x).norm() < 0.02,
+            "t = {t:.2} s (|e| {:.4}, {:.4} rad): ghost ankle at {g:?}, exo's at {x:?}, {:.3} m apart",
+            e[0],
+            e[1],
+            (g - x).norm()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 5, "only {checked} samples with small error");
+}

@@ -1063,6 +1063,17 @@ fn a_rig_slow_to_enable_does_not_shift_the_plan() {
         (0.29..0.5).contains(&ahead),
         "the rig's clock is {ahead} s ahead"
     );
+    // The recording: the loop's time on `sim_time`, in whole periods from 0,
+    // the rig's on `backend_time`, 0.3 s ahead.
+    let ins = exo_testbed::record::inspect(&d.dir.join("run-tsc-ladrc.rrd")).unwrap();
+    let sim = ins.time_range["sim_time"];
+    let rig = ins.time_range["backend_time"];
+    let last = (plan.len() - 1) as f64 * H;
+    assert!(
+        sim.min.abs() < 1e-9 && (sim.max - last).abs() < 1e-6,
+        "{sim:?}, last sample {last} s"
+    );
+    assert!((0.29..0.5).contains(&rig.min), "{rig:?}");
 }
 
 /// Replies 2 ms late (of the 3 ms reply window): accepted, and the run

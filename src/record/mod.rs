@@ -18,8 +18,13 @@ pub use write::{record_every, reference_tree, write_run, RunRecording};
 
 /// The application id of every recording.
 pub const APPLICATION_ID: &str = "exo-testbed";
-/// The timeline of all temporal data: simulated time, s.
+/// The timeline of all temporal data: the loop's time, k · h, s (the
+/// plan's and every fault's clock).
 pub const TIMELINE: &str = "sim_time";
+/// A second timeline on the joint and contact series: the backend's own
+/// timestamp of each sample ([`crate::trace::Trace::t_backend`]), s; a
+/// rig's starts when its session does.
+pub const BACKEND_TIMELINE: &str = "backend_time";
 /// Root of the 3D scene (view coordinates FLU: x forward, y left, z up).
 pub const WORLD: &str = "world";
 /// The reference ("ghost") leg: the exo's links at θr(t), translucent,

@@ -15,9 +15,9 @@ use re_sdk_types::components::{Color, MediaType};
 use re_sdk_types::datatypes::Quaternion;
 
 use super::{
-    RecordError, APPLICATION_ID, ARROW_M_PER_N, FOOT_FORCE_ARROW, FOOT_FORCE_SCALAR,
-    INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS, REFERENCE_ROOT, TIMELINE,
-    TORQUE_SCALE, WORLD,
+    RecordError, APPLICATION_ID, ARROW_M_PER_N, BACKEND_TIMELINE, FOOT_FORCE_ARROW,
+    FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS,
+    REFERENCE_ROOT, TIMELINE, TORQUE_SCALE, WORLD,
 };
 use crate::experiment::RunResult;
 use crate::model::ExoModel;
@@ -211,11 +211,16 @@ fn log_series(
     }
     let idx: Vec<usize> = (0..tr.t.len()).step_by(every).collect();
     let times: Vec<f64> = idx.iter().map(|&k| tr.t[k]).collect();
+    // The backend's timestamps, where the trace has them (else the loop's).
+    let backend: Vec<f64> = idx
+        .iter()
+        .map(|&k| tr.t_backend.get(k).copied().unwrap_or(tr.t[k]))
+        .collect();
     let time = || {
-        [TimeColumn::new_duration_secs(
-            TIMELINE,
-            times.iter().copied(),
-        )]
+        [
+            TimeColumn::new_duration_secs(TIMELINE, times.iter().copied()),
+            TimeColumn::new_duration_secs(BACKEND_TIMELINE, backend.iter().copied()),
+        ]
     };
     let scalar = |path: String, value: &dyn Fn(usize) -> f64| {
         let values: Vec<f64> = idx.iter().map(|&k| value(k)).collect();
@@ -245,6 +250,15 @@ fn log_series(
     let mut sole = Vec::with_capacity(idx.len());
     let sole_in_foot = super::scene::sole_point(ctx.model);
     let pose_times = &times[..tr.poses.len().min(times.len())];
+    let pose_time = || {
+        [
+            TimeColumn::new_duration_secs(TIMELINE, pose_times.iter().copied()),
+            TimeColumn::new_duration_secs(
+                BACKEND_TIMELINE,
+                backend[..pose_times.len()].iter().copied(),
+            ),
+        ]
+    };
     for poses in tr.poses.iter().take(pose_times.len()) {
         for p in poses {
             let e = bodies.entry(p.name.as_str()).or_default();
@@ -268,10 +282,7 @@ fn log_series(
         }
         rec.send_columns(
             format!("{WORLD}/{name}"),
-            [TimeColumn::new_duration_secs(
-                TIMELINE,
-                pose_times.iter().copied(),
-            )],
+            pose_time(),
             Transform3D::update_fields()
                 .with_many_translation(translations)
                 .with_many_quaternion(rotations)
@@ -328,10 +339,7 @@ fn log_series(
                 .collect();
             rec.send_columns(
                 FOOT_FORCE_ARROW,
-                [TimeColumn::new_duration_secs(
-                    TIMELINE,
-                    pose_times.iter().copied(),
-                )],
+                pose_time(),
                 Arrows3D::update_fields()
                     .with_vectors(vectors)
                     .with_origins(sole)

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use re_sdk::blueprint::{
-    Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TextDocumentView,
+    Blueprint, BlueprintActivation, Grid, Horizontal, Spatial3DView, Tabs, TextDocumentView,
     TimeSeriesView, Vertical,
 };
 use re_sdk::log::TimeColumn;
@@ -107,9 +107,11 @@ fn blueprint(contact: bool, z3: bool) -> Blueprint {
             ])
             .with_row_shares([3.0, 1.0])
             .into(),
-            Vertical::new(plots).into(),
+            // Two columns of plots: each about three times the height of
+            // one in a column of six (70 px at 1920 x 1080, a single tick).
+            Grid::new(plots).with_grid_columns(2).into(),
         ])
-        .with_column_shares([1.0, 1.0]),
+        .with_column_shares([1.0, 1.2]),
     )
 }
 

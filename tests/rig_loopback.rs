@@ -360,7 +360,9 @@ struct Deployed {
 /// missed deadline or a tick more than half a period late on the host, or
 /// the emulator's physics more than a period behind real time (the rig
 /// process was not scheduled, so its replies were that late; a few ms of
-/// lag are common on a quiet machine and cost at most one reply window).
+/// lag are common on a quiet machine and cost at most one reply window),
+/// or more than the reply window behind in a run that lost its link (CI
+/// lost a 2 ms-latency run that way, the emulator 6.6 ms behind).
 fn stalled(d: &Deployed) -> Option<String> {
     let t = &d.summary["rig"]["timing"];
     let missed = t["missed_deadlines"].as_u64().unwrap_or(0);
@@ -371,7 +373,15 @@ fn stalled(d: &Deployed) -> Option<String> {
         .nth(1)
         .and_then(|r| r.split_whitespace().next()?.parse().ok())
         .unwrap_or(0.0);
-    (missed > 0 || late > 0.5 * H * 1e6 || lag_ms > H * 1e3).then(|| {
+    // A run that lost its link while the rig lagged by more than the
+    // host's reply window (0.3 of a period) lost it to the machine too.
+    let link_lost = d.summary["runs"][0]["stop"]["reason"] == "link-lost";
+    let window_ms = 0.3 * H * 1e3;
+    (missed > 0
+        || late > 0.5 * H * 1e6
+        || lag_ms > H * 1e3
+        || (link_lost && lag_ms > window_ms))
+        .then(|| {
         format!(
             "host: {missed} missed deadlines, a tick {:.1} ms late; emulator: {lag_ms:.1} ms behind",
             late / 1e3

@@ -96,6 +96,14 @@ impl PidCore {
         Some(self.held_before.map_or(last, |before| last * 2.0 - before))
     }
 
+    /// The command for a period of `dt` s with no measurement: [`Self::hold`]
+    /// saturated at `effort` (zero before any torque), recorded as applied.
+    pub fn predict(&mut self, dt: f64, effort: &[f64; 2]) -> Vector2<f64> {
+        let tau = saturate(self.hold(dt).unwrap_or_else(Vector2::zeros), effort);
+        self.set_applied(tau);
+        tau
+    }
+
     /// Records `tau` as this period's applied torque (what
     /// [`PidCore::hold`] carries on).
     pub fn set_applied(&mut self, tau: Vector2<f64>) {
@@ -193,12 +201,7 @@ impl Controller for Pid {
 
     /// The applied torque carried on along its last step ([`PidCore::hold`]).
     fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
-        let tau = saturate(
-            self.core.hold(dt).unwrap_or_else(Vector2::zeros),
-            &self.effort,
-        );
-        self.core.set_applied(tau);
-        tau
+        self.core.predict(dt, &self.effort)
     }
 
     fn info(&self) -> ControllerInfo {

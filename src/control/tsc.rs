@@ -142,12 +142,7 @@ impl Controller for Tsc {
 
     /// The applied torque carried on along its last step ([`PidCore::hold`]).
     fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
-        let tau = saturate(
-            self.core.hold(dt).unwrap_or_else(Vector2::zeros),
-            &self.effort,
-        );
-        self.core.set_applied(tau);
-        tau
+        self.core.predict(dt, &self.effort)
     }
 
     fn requires(&self) -> Requirements {

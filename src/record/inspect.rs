@@ -118,15 +118,11 @@ fn ends_with_stream_footer(data: &[u8]) -> bool {
 /// rrd, is truncated (no end-of-stream footer) or holds no recording is an
 /// error.
 pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
-    let name = path.display().to_string();
+    let (name, data) = read(path)?;
     let decode_err = |message: String| RecordError::Decode {
         path: name.clone(),
         message,
     };
-    let data = std::fs::read(path).map_err(|error| RecordError::Read {
-        path: name.clone(),
-        error,
-    })?;
     let bytes = data.len() as u64;
     let mut messages = DecoderApp::decode_lazy(data.as_slice());
     let mut store = None;
@@ -228,6 +224,16 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
     })
 }
 
+/// The file's name, as errors give it, and its bytes.
+fn read(path: &Path) -> Result<(String, Vec<u8>), RecordError> {
+    let name = path.display().to_string();
+    let data = std::fs::read(path).map_err(|error| RecordError::Read {
+        path: name.clone(),
+        error,
+    })?;
+    Ok((name, data))
+}
+
 /// One row of an entity's `Transform3D` as stored: its time on the
 /// `sim_time` timeline (`None`: static) and the translation and rotation
 /// the row carries, if any.
@@ -246,15 +252,11 @@ pub struct TransformRow {
 pub fn transform_rows(path: &Path) -> Result<BTreeMap<String, Vec<TransformRow>>, RecordError> {
     use re_sdk_types::archetypes::Transform3D;
     use re_sdk_types::components::{RotationQuat, Translation3D};
-    let name = path.display().to_string();
+    let (name, data) = read(path)?;
     let decode_err = |message: String| RecordError::Decode {
         path: name.clone(),
         message,
     };
-    let data = std::fs::read(path).map_err(|error| RecordError::Read {
-        path: name.clone(),
-        error,
-    })?;
     let translation = Transform3D::descriptor_translation().component;
     let quaternion = Transform3D::descriptor_quaternion().component;
     let timeline = re_sdk::time::TimelineName::from_static_str(TIMELINE);

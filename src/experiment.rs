@@ -331,49 +331,46 @@ impl Plan {
 
     /// The moves the plan made longer than configured, and why.
     pub fn lengthened(&self) -> Vec<Lengthened> {
-        let speed_cap = self.speed_cap;
-        let at_rest = (self.rest, Vector2::zeros());
-        let mut out = Vec::new();
-        for (which, planned, configured, from, to, lift) in [
-            (
-                "soft start",
-                self.move_up,
-                self.configured_moves[0],
-                at_rest,
-                (self.first, self.first_dot),
-                self.lift[0],
-            ),
-            (
-                "soft stop",
-                self.move_down,
-                self.configured_moves[1],
-                (self.last, self.last_dot),
-                at_rest,
-                self.lift[1],
-            ),
-        ] {
-            if planned > configured {
+        self.soft_moves()
+            .into_iter()
+            .filter(|m| m.samples > m.configured)
+            .map(|m| {
                 // The joint that set the length: the one whose speed, at
                 // the configured length, was furthest over its cap.
-                let len = configured.max(1) as f64 * self.h;
-                let mut over = [0.0f64; 2];
-                for j in 0..=256 {
-                    let v = lifted_move(from, to, lift, len * j as f64 / 256.0, len).theta_dot;
-                    for i in 0..2 {
-                        over[i] = over[i].max(v[i].abs() / speed_cap[i]);
-                    }
-                }
-                let i = usize::from(over[1] > over[0]);
-                out.push(Lengthened {
-                    which,
-                    configured: configured as f64 * self.h,
-                    planned: planned as f64 * self.h,
+                let v = max_speeds(m.from, m.to, m.lift, m.configured.max(1) as f64 * self.h);
+                let i = usize::from(v[1] / self.speed_cap[1] > v[0] / self.speed_cap[0]);
+                Lengthened {
+                    which: m.which,
+                    configured: m.configured as f64 * self.h,
+                    planned: m.samples as f64 * self.h,
                     joint: JOINTS[i],
-                    speed_cap: speed_cap[i],
-                });
-            }
-        }
-        out
+                    speed_cap: self.speed_cap[i],
+                }
+            })
+            .collect()
+    }
+
+    /// The soft start's move and the soft stop's, as planned.
+    fn soft_moves(&self) -> [SoftMove; 2] {
+        let at_rest = (self.rest, Vector2::zeros());
+        [
+            SoftMove {
+                which: "soft start",
+                from: at_rest,
+                to: (self.first, self.first_dot),
+                lift: self.lift[0],
+                samples: self.move_up,
+                configured: self.configured_moves[0],
+            },
+            SoftMove {
+                which: "soft stop",
+                from: (self.last, self.last_dot),
+                to: at_rest,
+                lift: self.lift[1],
+                samples: self.move_down,
+                configured: self.configured_moves[1],
+            },
+        ]
     }
 
     fn phase(&self, k: usize) -> Phase {
@@ -393,40 +390,20 @@ impl Plan {
         }
     }
 
-    /// The move from `from` to `to` (pose, velocity) over `n` samples,
-    /// `tau` s in (the caller offsets `tau`: the soft start's move reaches
-    /// its pose on its last sample; the soft stop's leaves its pose on its
-    /// first).
-    fn blend(&self, from: Endpoint, to: Endpoint, lift: f64, tau: f64, n: usize) -> RefSample {
-        lifted_move(from, to, lift, tau, n as f64 * self.h)
-    }
-
     /// The plan with knee flexion `lift` ([soft start, soft stop], rad,
     /// ≤ 0) added at the middle of each move, the moves lengthened again
     /// if that speeds the knee past its cap.
     pub fn lifted(mut self, lift: [f64; 2]) -> Self {
         self.lift = lift;
-        let at_rest = (self.rest, Vector2::zeros());
-        if self.move_up > 0 {
-            self.move_up = move_samples(
-                self.h,
-                at_rest,
-                (self.first, self.first_dot),
-                lift[0],
-                self.move_up,
-                self.speed_cap,
-            );
-        }
-        if self.move_down > 0 {
-            self.move_down = move_samples(
-                self.h,
-                (self.last, self.last_dot),
-                at_rest,
-                lift[1],
-                self.move_down,
-                self.speed_cap,
-            );
-        }
+        let [up, down] = self.soft_moves();
+        let again = |m: SoftMove| {
+            if m.samples > 0 {
+                move_samples(self.h, m.from, m.to, m.lift, m.samples, self.speed_cap)
+            } else {
+                0
+            }
+        };
+        (self.move_up, self.move_down) = (again(up), again(down));
         self
     }
 
@@ -440,28 +417,10 @@ impl Plan {
         match phase {
             Phase::RampUp(tau) => (hold(self.rest), tau / (self.ramp_up as f64 * h)),
             // Arrives on the first pose at the soft start's last sample.
-            Phase::MoveUp(tau) => (
-                self.blend(
-                    (self.rest, Vector2::zeros()),
-                    (self.first, self.first_dot),
-                    self.lift[0],
-                    tau + h,
-                    self.move_up,
-                ),
-                1.0,
-            ),
+            Phase::MoveUp(tau) => (self.soft_moves()[0].at(tau + h, h), 1.0),
             Phase::Track(tau) => (reference.sample(tau), 1.0),
             // Leaves the last pose at the soft stop's first sample.
-            Phase::MoveDown(tau) => (
-                self.blend(
-                    (self.last, self.last_dot),
-                    (self.rest, Vector2::zeros()),
-                    self.lift[1],
-                    tau,
-                    self.move_down,
-                ),
-                1.0,
-            ),
+            Phase::MoveDown(tau) => (self.soft_moves()[1].at(tau, h), 1.0),
             Phase::RampDown(tau) => (
                 hold(self.rest),
                 1.0 - (tau + h) / (self.ramp_down as f64 * h),
@@ -479,35 +438,41 @@ impl Plan {
     /// checks against the limits, beside the trajectory.
     pub fn moves(&self, dt: f64) -> Vec<(&'static str, f64, RefSample)> {
         let h = self.h;
-        let at_rest = (self.rest, Vector2::zeros());
-        let soft_start = (
-            "soft start",
+        let starts = [
             (self.ramp_up as f64 - 1.0) * h,
-            at_rest,
-            (self.first, self.first_dot),
-            self.lift[0],
-            self.move_up,
-        );
-        let soft_stop = (
-            "soft stop",
             (self.soft_start() + self.track) as f64 * h,
-            (self.last, self.last_dot),
-            at_rest,
-            self.lift[1],
-            self.move_down,
-        );
+        ];
         let mut out = Vec::new();
-        for (which, t0, from, to, lift, n) in [soft_start, soft_stop] {
-            if n == 0 {
+        for (m, t0) in self.soft_moves().into_iter().zip(starts) {
+            if m.samples == 0 {
                 continue;
             }
-            let span = n as f64 * h;
+            let span = m.samples as f64 * h;
             for j in 0..=(span / dt).ceil() as usize {
                 let tau = (j as f64 * dt).min(span);
-                out.push((which, t0 + tau, self.blend(from, to, lift, tau, n)));
+                out.push((m.which, t0 + tau, m.at(tau, h)));
             }
         }
         out
+    }
+}
+
+/// One soft move of a [`Plan`]: from and to (pose, velocity), its knee
+/// lift, its length as planned and as configured, samples.
+#[derive(Debug, Clone, Copy)]
+struct SoftMove {
+    which: &'static str,
+    from: Endpoint,
+    to: Endpoint,
+    lift: f64,
+    samples: usize,
+    configured: usize,
+}
+
+impl SoftMove {
+    /// The move `tau` s in, at period `h`.
+    fn at(&self, tau: f64, h: f64) -> RefSample {
+        lifted_move(self.from, self.to, self.lift, tau, self.samples as f64 * h)
     }
 }
 
@@ -614,6 +579,19 @@ fn lifted_move(from: Endpoint, to: Endpoint, lift: f64, tau: f64, len: f64) -> R
     r
 }
 
+/// The largest |speed| of each joint over a move of `len` s, checked at
+/// 256 points, rad/s.
+fn max_speeds(from: Endpoint, to: Endpoint, lift: f64, len: f64) -> [f64; 2] {
+    let mut top = [0.0f64; 2];
+    for j in 0..=256 {
+        let v = lifted_move(from, to, lift, len * j as f64 / 256.0, len).theta_dot;
+        for (t, v) in top.iter_mut().zip(v.iter()) {
+            *t = t.max(v.abs());
+        }
+    }
+    top
+}
+
 /// The samples a move from `from` to `to` needs, at least `configured`:
 /// the fewest that keep each joint's speed under `speed_cap` (or the
 /// ends' own speed, if higher), checked at 256 points; at most 100 times
@@ -628,13 +606,10 @@ fn move_samples(
     speed_cap: [f64; 2],
 ) -> usize {
     let fits = |n: usize| {
-        let len = n as f64 * h;
-        (0..=256).all(|j| {
-            let v = lifted_move(from, to, lift, len * j as f64 / 256.0, len).theta_dot;
-            (0..2).all(|i| {
-                let cap = speed_cap[i].max(from.1[i].abs()).max(to.1[i].abs());
-                v[i].abs() <= cap * (1.0 + 1e-9)
-            })
+        let v = max_speeds(from, to, lift, n as f64 * h);
+        (0..2).all(|i| {
+            let cap = speed_cap[i].max(from.1[i].abs()).max(to.1[i].abs());
+            v[i] <= cap * (1.0 + 1e-9)
         })
     };
     let mut n = configured.max(1);
@@ -1144,21 +1119,16 @@ pub fn plate_bottom(
 /// clearing one if none does; 0 for a move that clears already.
 pub fn deck_lift(model: &ExoModel, ground: f64, ankle: f64, plan: &Plan) -> [f64; 2] {
     let chain = LinkChain::from_robot(&model.robot);
-    let at_rest = (plan.rest, Vector2::zeros());
-    let moves = [
-        (at_rest, (plan.first, plan.first_dot), plan.move_up),
-        ((plan.last, plan.last_dot), at_rest, plan.move_down),
-    ];
-    moves.map(|(from, to, n)| {
-        if n == 0 {
+    plan.soft_moves().map(|m| {
+        if m.samples == 0 {
             return 0.0;
         }
-        let len = n as f64 * plan.h;
+        let len = m.samples as f64 * plan.h;
         let clearance = |lift: f64| {
             (0..=24)
                 .map(|j| {
                     let x = 0.2 + 0.6 * j as f64 / 24.0;
-                    let q = lifted_move(from, to, lift, x * len, len).theta;
+                    let q = lifted_move(m.from, m.to, lift, x * len, len).theta;
                     plate_bottom(model, &chain, q, ankle).unwrap_or(f64::INFINITY) - ground
                 })
                 .fold(f64::INFINITY, f64::min)

@@ -49,7 +49,7 @@ pub(super) struct PidCore {
     /// [`PidCore::hold_integral`] when less torque was applied.
     last: Option<(Vector2<f64>, Vector2<f64>)>,
     /// The torque applied in the last period and the one before, N·m:
-    /// what a period without a measurement carries on ([`PidCore::hold`]).
+    /// what a period without a measurement carries on ([`PidCore::predict`]).
     held: Option<Vector2<f64>>,
     held_before: Option<Vector2<f64>>,
 }
@@ -80,32 +80,30 @@ impl PidCore {
         self.held_before = None;
     }
 
-    /// A period of `dt` s with no measurement: the applied torque carried
-    /// on along its last step (τ_{k-1} + (τ_{k-1} − τ_{k-2}); held if only
-    /// one is known; `None` before any), the integral unchanged, the next
-    /// velocity spanning this period too. The caller saturates it and
-    /// records it ([`PidCore::set_applied`]). A PID has no model to predict
+    /// The command for a period of `dt` s with no measurement: the
+    /// applied torque carried on along its last step (τ_{k-1} + (τ_{k-1} −
+    /// τ_{k-2}); held if only one is known; zero before any), saturated at
+    /// `effort` and recorded as applied; the integral unchanged, the next
+    /// velocity spanning this period too. A PID has no model to predict
     /// the leg with: extrapolating its encoder difference and the strap
     /// torque through the law moved τ by up to 25 N·m from the lossless
     /// run's at a lost sample (TSC in the soft start's move), and holding
     /// the command doubled the step after it (the PID's, 9.6 against 5.3
     /// N·m), where the command's own trend is one step off (issue 22 §3).
-    pub fn hold(&mut self, dt: f64) -> Option<Vector2<f64>> {
-        self.velocity.predicted(dt);
-        let last = self.held?;
-        Some(self.held_before.map_or(last, |before| last * 2.0 - before))
-    }
-
-    /// The command for a period of `dt` s with no measurement: [`Self::hold`]
-    /// saturated at `effort` (zero before any torque), recorded as applied.
     pub fn predict(&mut self, dt: f64, effort: &[f64; 2]) -> Vector2<f64> {
-        let tau = saturate(self.hold(dt).unwrap_or_else(Vector2::zeros), effort);
+        self.velocity.skip(dt);
+        let carried = match (self.held, self.held_before) {
+            (Some(last), Some(before)) => last * 2.0 - before,
+            (Some(last), None) => last,
+            _ => Vector2::zeros(),
+        };
+        let tau = saturate(carried, effort);
         self.set_applied(tau);
         tau
     }
 
     /// Records `tau` as this period's applied torque (what
-    /// [`PidCore::hold`] carries on).
+    /// [`PidCore::predict`] carries on).
     pub fn set_applied(&mut self, tau: Vector2<f64>) {
         self.held_before = self.held;
         self.held = Some(tau);
@@ -199,7 +197,7 @@ impl Controller for Pid {
         self.core.applied(&tau);
     }
 
-    /// The applied torque carried on along its last step ([`PidCore::hold`]).
+    /// The applied torque carried on along its last step ([`PidCore::predict`]).
     fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
         self.core.predict(dt, &self.effort)
     }

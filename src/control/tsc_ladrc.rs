@@ -203,7 +203,7 @@ impl Controller for TscLadrc {
             self.predict_leso();
         }
         // The encoder velocity spans this period when the next angle comes.
-        self.encoder.predicted(dt);
+        self.encoder.skip(dt);
         let theta = r.theta - Vector2::new(self.leso[0].z()[0], self.leso[1].z()[0]);
         let encoder = self.encoder.last();
         self.law(&theta, &encoder, r)

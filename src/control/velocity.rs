@@ -9,7 +9,7 @@ use nalgebra::Vector2;
 pub struct EncoderVelocity {
     last_theta: Option<Vector2<f64>>,
     /// Time since `last_theta` was taken, less the coming update's dt: the
-    /// periods that had no measurement ([`EncoderVelocity::predicted`]), s.
+    /// periods that had no measurement ([`EncoderVelocity::skip`]), s.
     skipped: f64,
     /// The last estimate, rad/s.
     last: Vector2<f64>,
@@ -30,13 +30,10 @@ impl EncoderVelocity {
         v
     }
 
-    /// A period of `dt` s with no angle: the angle predicted from the last
-    /// one at the last velocity, and that velocity (`None` before any
-    /// angle). The next [`EncoderVelocity::update`] spans this period.
-    pub fn predicted(&mut self, dt: f64) -> Option<(Vector2<f64>, Vector2<f64>)> {
+    /// A period of `dt` s with no angle: the next
+    /// [`EncoderVelocity::update`] spans it too.
+    pub fn skip(&mut self, dt: f64) {
         self.skipped += dt;
-        let v = self.last;
-        self.last_theta.map(|p| (p + v * self.skipped, v))
     }
 
     /// The last estimate, rad/s (0 before two angles).

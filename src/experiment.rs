@@ -605,11 +605,28 @@ fn move_samples(
     configured: usize,
     speed_cap: [f64; 2],
 ) -> usize {
+    // θ̇(x) = a(x) / len + b(x) at each of the points: the pose change
+    // and the lift scale with 1/len, the end velocities not. Evaluated
+    // once, so that each candidate length costs no move evaluation.
+    let split: Vec<(Vector2<f64>, Vector2<f64>)> = (0..=256)
+        .map(|j| {
+            let x = j as f64 / 256.0;
+            let (one, two) = (
+                lifted_move(from, to, lift, x, 1.0).theta_dot,
+                lifted_move(from, to, lift, 2.0 * x, 2.0).theta_dot,
+            );
+            // one = a + b, two = a / 2 + b.
+            let a = (one - two) * 2.0;
+            (a, one - a)
+        })
+        .collect();
     let fits = |n: usize| {
-        let v = max_speeds(from, to, lift, n as f64 * h);
+        let len = n as f64 * h;
         (0..2).all(|i| {
             let cap = speed_cap[i].max(from.1[i].abs()).max(to.1[i].abs());
-            v[i] <= cap * (1.0 + 1e-9)
+            split
+                .iter()
+                .all(|(a, b)| (a[i] / len + b[i]).abs() <= cap * (1.0 + 1e-9))
         })
     };
     let mut n = configured.max(1);
@@ -1089,14 +1106,14 @@ pub fn plate_bottom(
         .child
         .link;
     let (origin, half) = model.link_box(foot)?;
-    let name = format!("exo/{foot}");
-    let poses = chain.body_poses(|j| match j {
+    let i = chain.link_index(foot)?;
+    let poses = chain.poses(|j| match j {
         "hip" => q[0],
         "knee" => q[1],
         "ankle" => ankle,
         _ => 0.0,
     });
-    let pose = poses.iter().find(|p| p.name == name)?.pose * origin;
+    let pose = poses[i] * origin;
     let mut low = f64::INFINITY;
     for c in 0..8 {
         let sign = |b: usize| if c & b == 0 { -1.0 } else { 1.0 };

@@ -138,6 +138,11 @@ impl LinkChain {
         out
     }
 
+    /// The position of `link` in [`Self::poses`], if the chain has it.
+    pub fn link_index(&self, link: &str) -> Option<usize> {
+        self.links.iter().position(|l| l == link)
+    }
+
     /// [`Self::poses`] as named [`BodyPose`]s (`exo/<link>`).
     pub fn body_poses(&self, angle: impl Fn(&str) -> f64) -> Vec<BodyPose> {
         self.links

@@ -8,13 +8,13 @@ use std::path::PathBuf;
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector2;
 
-use exo_testbed::control::{Controller, ControllerKind, TscLadrc};
-use exo_testbed::experiment::run_scenario;
+use exo_testbed::control::{Controller, TscLadrc};
 use exo_testbed::model::ExoModel;
-use exo_testbed::plant::{
-    AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, LoadCase, Measurement,
-};
+use exo_testbed::plant::{AnalyticPlant, AnalyticPlantConfig, Disturbances, Measurement};
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::scenario::{Friction, LoadCase};
+use exo_testbed::setup::run_scenario;
 
 fn scenario() -> Scenario {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-sim-load-III.toml");

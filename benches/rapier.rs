@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::{build_controller, build_plant, run_scenario};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::Command;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::{build_controller, build_plant, run_scenario};
 
 fn benches(c: &mut Criterion) {
     let model = ExoModel::embedded().unwrap();

@@ -7,12 +7,12 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::{run_scenario, run_scenario_with_poses};
 use exo_testbed::model::ExoModel;
 use exo_testbed::record::{record_every, write_run, RunRecording};
-use exo_testbed::report::Summary;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::{run_scenario, run_scenario_with_poses};
+use exo_testbed::summary::Summary;
 
 fn benches(c: &mut Criterion) {
     let model = ExoModel::embedded().unwrap();

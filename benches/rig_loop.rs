@@ -10,9 +10,9 @@ use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
 use std::process::{Command, Stdio};
 
-use exo_testbed::control::ControllerKind;
 use exo_testbed::model::ExoModel;
 use exo_testbed::rig::deploy;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
 
 fn main() {

@@ -7,8 +7,8 @@
 
 use std::time::Instant;
 
-use exo_testbed::control::ControllerKind;
 use exo_testbed::model::ExoModel;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::{PlantKind, Scenario};
 use exo_testbed::study::sweep::{points, run_points};
 use exo_testbed::study::Param;

@@ -7,14 +7,14 @@
 use nalgebra::Vector2;
 
 use exo_testbed::control::{saturate, Controller, Requirements};
-use exo_testbed::experiment::{
-    build_monitor, build_plan, build_plant, run_loop, Backend, SimClock,
-};
 use exo_testbed::metrics::RunMetrics;
 use exo_testbed::model::{Dynamics, ExoModel, TwoLinkParams};
-use exo_testbed::plant::{LoadCase, Measurement};
+use exo_testbed::plant::Measurement;
 use exo_testbed::reference::{GaitReference, Recording, RefSample, EMBEDDED_MOT};
+use exo_testbed::runtime::{run_loop, Backend, SimClock};
+use exo_testbed::scenario::LoadCase;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::{build_monitor, build_plan, build_plant};
 
 /// Computed-torque PD: τ = M̂(θ̈r + Kp e + Kd ė) + Ĉθ̇ + Ĝ.
 struct ComputedTorque {

@@ -3,11 +3,11 @@
 //!
 //!     cargo run --release --example rapier_steps -- 3000
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::{build_controller, build_plant};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::Command;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::{build_controller, build_plant};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: u64 = std::env::args()

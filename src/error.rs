@@ -2,11 +2,11 @@
 
 use thiserror::Error;
 
-use crate::control::ControllerKind;
 use crate::model::ModelError;
 use crate::plant::ActuatorError;
 use crate::record::RecordError;
 use crate::reference::ReferenceError;
+use crate::scenario::ControllerKind;
 use crate::scenario::ScenarioError;
 
 /// Anything that can stop a `testbed` command.

@@ -6,25 +6,28 @@
 //! Data path: [`model`] (analytic dynamics from the URDF) → [`reference`]
 //! (gait trajectories) → [`control`] (controllers and observers) →
 //! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
-//! [`experiment`] (the one control loop) from a [`scenario`], recorded as a
-//! [`trace`], scored by [`metrics`], written by [`report`] and recorded for the Rerun viewer by
-//! [`record`]. [`rig`] drives a real rig over UDP with the same loop,
-//! controller and safety monitor, and emulates one for tests.
+//! [`runtime`] (the one control loop, its clock and plan), set up by
+//! [`setup`] from a [`scenario`] (the specs), recorded as a [`trace`],
+//! scored by [`metrics`], written by [`summary`] and recorded for the Rerun
+//! viewer by [`record`]. [`rig`] drives a real rig over UDP with the same
+//! loop, controller and safety monitor, and emulates one for tests. The
+//! layers and their rules: ARCHITECTURE.md.
 
 pub mod control;
 pub mod error;
-pub mod experiment;
 pub mod metrics;
 pub mod model;
 pub mod plant;
 pub mod plot;
 pub mod record;
 pub mod reference;
-pub mod report;
 pub mod rig;
+pub mod runtime;
 pub mod safety;
 pub mod scenario;
+pub mod setup;
 pub mod study;
+pub mod summary;
 pub mod trace;
 pub mod validate;
 

@@ -5,14 +5,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::run_scenario_with_poses;
 use exo_testbed::model::ExoModel;
-use exo_testbed::plant::LoadCase;
 use exo_testbed::record::{record_every, write_run, RunRecording};
 use exo_testbed::reference::GaitReference;
-use exo_testbed::report::{table, write_outputs, Summary};
+use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::LoadCase;
 use exo_testbed::scenario::{PlantKind, Scenario};
+use exo_testbed::setup::run_scenario_with_poses;
+use exo_testbed::summary::{table, write_outputs, Summary};
 use exo_testbed::validate::{params_from_file, Tolerances};
 use exo_testbed::Error;
 
@@ -191,13 +191,13 @@ struct EmulatorArgs {
     /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T;
     /// T in s from the session's first datagram.
     #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
-    fault: Vec<exo_testbed::rig::Fault>,
+    fault: Vec<exo_testbed::rig::InjectedFault>,
     /// End after S seconds whatever happens.
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
 }
 
-fn parse_fault(s: &str) -> Result<exo_testbed::rig::Fault, String> {
+fn parse_fault(s: &str) -> Result<exo_testbed::rig::InjectedFault, String> {
     s.parse()
 }
 
@@ -513,7 +513,7 @@ fn load(
 /// A line for each soft move that the plan lengthened to keep the joints'
 /// speed down.
 fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
-    let plan = exo_testbed::experiment::build_plan(sc, model, reference);
+    let plan = exo_testbed::setup::build_plan(sc, model, reference);
     for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
         if lift != 0.0 {
             println!(
@@ -641,8 +641,8 @@ fn deploy(args: DeployArgs) -> Result<(), Error> {
 
 /// `testbed rig-emulator`.
 fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
-    use exo_testbed::experiment::build_plant;
     use exo_testbed::rig::{Emulator, EmulatorConfig};
+    use exo_testbed::setup::build_plant;
     use std::io::Write as _;
     if let Some(d) = args.duration {
         if !(d.is_finite() && d > 0.0) {
@@ -820,7 +820,7 @@ fn sweep(args: SweepArgs) -> Result<(), Error> {
                 let stem = format!("point-{:05}-{}", r.point.index, run.controller.name());
                 write_text(
                     &runs.join(format!("{stem}.csv")),
-                    &exo_testbed::report::csv(run),
+                    &exo_testbed::summary::csv(run),
                 )?;
                 let summary = Summary::new(
                     &r.point.scenario.name,

@@ -34,7 +34,7 @@ pub struct Trace {
     pub foot_force: Vec<f64>,
     /// Every `pose_every`-th sample's body poses ([`crate::plant::Simulation::body_poses`]),
     /// from sample 0: `poses[j]` is at `t[j * pose_every]`. Empty unless
-    /// asked for (`pose_every` of [`crate::experiment::run_loop`]).
+    /// asked for (`pose_every` of [`crate::runtime::run_loop`]).
     pub poses: Vec<Vec<BodyPose>>,
     /// The decimation of `poses` (0: none taken).
     pub pose_every: usize,

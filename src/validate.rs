@@ -12,15 +12,15 @@ use nalgebra::{Matrix2, Vector2};
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::experiment::run_scenario;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
 use crate::plant::{
     Actuator, AnalyticPlant, AnalyticPlantConfig, Command, RapierPlant, RapierPlantConfig,
     Simulation,
 };
+use crate::scenario::ControllerKind;
 use crate::scenario::{PlantKind, Scenario};
+use crate::setup::run_scenario;
 
 /// Pass/fail bounds of the checks.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

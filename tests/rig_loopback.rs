@@ -24,7 +24,8 @@ use exo_testbed::rig::protocol::{
     crc32, decode, encode_measurement, Datagram, MeasurementMsg, MAX_LEN, STATUS_DRIVES_ENABLED,
     STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
 };
-use exo_testbed::rig::{RigSpec, UdpRig, UdpRigConfig};
+use exo_testbed::rig::{UdpRig, UdpRigConfig};
+use exo_testbed::scenario::RigSpec;
 
 #[allow(dead_code)]
 #[path = "it/common.rs"]
@@ -869,7 +870,7 @@ fn no_rig_listening_is_a_link_lost_stop() {
 /// What [`loop_on_fake`] gave: the loop's outcome, the link's counts, and
 /// the allocations made on the loop's thread during `run_loop`.
 struct OnFake {
-    out: exo_testbed::experiment::Outcome,
+    out: exo_testbed::runtime::LoopOutcome,
     stats: exo_testbed::rig::LinkStats,
     allocations: u64,
 }
@@ -882,10 +883,9 @@ fn loop_on_fake(
     cycles: usize,
     watchdog_periods: u32,
 ) -> OnFake {
-    use exo_testbed::control::ControllerKind;
-    use exo_testbed::experiment::{
-        build_controller, build_monitor, run_loop, Backend, Plan, WallClock,
-    };
+    use exo_testbed::runtime::{run_loop, Backend, Plan, WallClock};
+    use exo_testbed::scenario::ControllerKind;
+    use exo_testbed::setup::{build_controller, build_monitor};
     let sc = common::scenario("rig-loopback");
     let model = common::model();
     let reference = common::reference(&sc);
@@ -1037,8 +1037,8 @@ fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
 /// timestamps, logged in `t_backend`, are 0.3 s ahead of the loop's.
 #[test]
 fn a_rig_slow_to_enable_does_not_shift_the_plan() {
-    use exo_testbed::experiment::build_plan;
     use exo_testbed::scenario::Scenario;
+    use exo_testbed::setup::build_plan;
     let d = deploy("rig-slow-enable", &["enable-delay=300"]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
@@ -1185,7 +1185,7 @@ fn run_against(
     ts: fn(u32) -> u64,
     cycles: usize,
 ) -> (
-    exo_testbed::experiment::Outcome,
+    exo_testbed::runtime::LoopOutcome,
     exo_testbed::rig::LinkStats,
 ) {
     let r = loop_on_fake(clocked_rig(ts), cycles, 20);

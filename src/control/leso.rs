@@ -1,19 +1,7 @@
 //! Linear extended state observer on one joint's error system, eq. (12)-(15).
 
+use crate::scenario::Discretisation;
 use nalgebra::{Matrix3, Matrix3x2, Matrix5, Vector2, Vector3};
-use serde::{Deserialize, Serialize};
-
-/// How the continuous observer (14) is turned into a difference equation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum Discretisation {
-    /// Exact zero-order-hold: o⁺ = e^{Ae h} o + ∫₀ʰ e^{Ae s} ds [B L] u_c,
-    /// by one 5×5 matrix exponential.
-    #[default]
-    Zoh,
-    /// Forward Euler: o⁺ = o + h (Ae o + [B L] u_c).
-    Euler,
-}
 
 /// LESO of ë = d + b0·u with state o = [z1, z2, z3] = [ê, ė̂, d̂].
 ///

@@ -5,6 +5,7 @@
 //!
 //! Error convention (paper, after eq. 8): e = θr − θ.
 
+use crate::scenario::{LadrcGains, PidGains, TscGains};
 mod leso;
 mod pid;
 mod tsc;
@@ -12,12 +13,12 @@ mod tsc_ladrc;
 mod velocity;
 
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-pub use leso::{Discretisation, Leso};
-pub use pid::{Pid, PidGains};
-pub use tsc::{InteractionTerm, Tsc, TscGains};
-pub use tsc_ladrc::{LadrcGains, TscLadrc, VelocitySource};
+pub use leso::Leso;
+pub use pid::Pid;
+pub use tsc::Tsc;
+pub use tsc_ladrc::TscLadrc;
 pub use velocity::EncoderVelocity;
 
 pub use crate::model::saturate;
@@ -139,38 +140,5 @@ impl Controller for ZeroTorque {
 
     fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
         Vector2::zeros()
-    }
-}
-
-/// The controllers the testbed knows, by CLI name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    /// TSC-LADRC, eq. (20).
-    TscLadrc,
-    /// Triple-step controller with PID feedback, eq. (28).
-    Tsc,
-    /// Plain joint PID, no model terms.
-    Pid,
-    /// Zero torque: the passive leg (for validation runs).
-    Zero,
-}
-
-impl ControllerKind {
-    /// Every tracking controller, in table order (`--controller all`).
-    pub const ALL: [ControllerKind; 3] = [
-        ControllerKind::TscLadrc,
-        ControllerKind::Tsc,
-        ControllerKind::Pid,
-    ];
-
-    /// CLI / JSON name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ControllerKind::TscLadrc => "tsc-ladrc",
-            ControllerKind::Tsc => "tsc",
-            ControllerKind::Pid => "pid",
-            ControllerKind::Zero => "zero",
-        }
     }
 }

@@ -1,41 +1,11 @@
 //! PID on the joint error: the plain baseline, and the feedback core of TSC.
 
+use crate::scenario::PidGains;
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 
 use super::{saturate, Controller, ControllerInfo, EncoderVelocity, Gains};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
-
-/// Per-joint PID gains, `[hip, knee]`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PidGains {
-    /// Proportional gain.
-    pub kp: [f64; 2],
-    /// Integral gain.
-    pub ki: [f64; 2],
-    /// Derivative gain.
-    pub kd: [f64; 2],
-    /// Anti-windup clamp on ∫e dt, rad·s.
-    pub integral_limit: [f64; 2],
-}
-
-impl Default for PidGains {
-    /// The plain PID baseline's gains, N·m/rad, N·m/(rad·s), N·m·s/rad (not
-    /// from the paper, which has no such baseline). Hand-tuned on the 120 %
-    /// plant at load III: the knee's effective inertia with the hip moving is
-    /// only about 0.05 kg·m², so a derivative gain much above 5 N·m·s/rad
-    /// makes the 100 Hz loop chatter at the torque limit.
-    fn default() -> Self {
-        Self {
-            kp: [400.0, 150.0],
-            ki: [200.0, 80.0],
-            kd: [15.0, 5.0],
-            integral_limit: [0.2, 0.2],
-        }
-    }
-}
 
 /// PID state: discrete integral with clamp, backward-difference velocity
 /// over the real time between the angles it differences ([`EncoderVelocity`]).

@@ -1,68 +1,13 @@
 //! The triple-step controller (TSC) baseline, eq. (28).
 
+use crate::scenario::{InteractionTerm, TscGains};
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 
 use super::pid::PidCore;
-use super::{saturate, Controller, ControllerInfo, Gains, PidGains, Requirements};
+use super::{saturate, Controller, ControllerInfo, Gains, Requirements};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
-
-/// TSC gains, `[hip, knee]`, and the interaction-torque compensation.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TscGains {
-    /// Proportional gain Kp, 1/s².
-    pub kp: [f64; 2],
-    /// Integral gain Ki, 1/s³.
-    pub ki: [f64; 2],
-    /// Derivative gain Kd, 1/s.
-    pub kd: [f64; 2],
-    /// Anti-windup clamp on ∫e dt, rad·s.
-    pub integral_limit: [f64; 2],
-    /// The interaction-torque term (see [`Tsc`] for the sign).
-    pub interaction_term: InteractionTerm,
-}
-
-/// What TSC does with the measured interaction torque τHR.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum InteractionTerm {
-    /// Add +τHR, which cancels τHR as it enters the plant here.
-    #[default]
-    Cancel,
-    /// Leave τHR out.
-    None,
-    /// Add −τHR, the sign printed in eq. (28); under this testbed's
-    /// convention it doubles the disturbance.
-    AsPrinted,
-}
-
-impl Default for TscGains {
-    /// The paper's simulation gains (Section "Simulation setup").
-    fn default() -> Self {
-        Self {
-            kp: [950.0, 1020.0],
-            ki: [80.0, 90.0],
-            kd: [110.0, 130.0],
-            integral_limit: [0.5, 0.5],
-            interaction_term: InteractionTerm::Cancel,
-        }
-    }
-}
-
-impl TscGains {
-    /// The PID part of the gains.
-    pub fn pid(&self) -> PidGains {
-        PidGains {
-            kp: self.kp,
-            ki: self.ki,
-            kd: self.kd,
-            integral_limit: self.integral_limit,
-        }
-    }
-}
 
 /// TSC, eq. (28):
 /// τ = M̂(θ)(Kp e + Ki ∫e dt + Kd ė) + M̂(θ)θ̈r + Ĉ(θ,θ̇)θ̇ + Ĝ(θ) + τHR.

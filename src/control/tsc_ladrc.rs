@@ -1,55 +1,12 @@
 //! TSC-LADRC, eq. (6), (7), (11)-(20).
 
+use crate::scenario::{LadrcGains, VelocitySource};
 use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
 
-use super::{saturate, Controller, ControllerInfo, Discretisation, EncoderVelocity, Gains, Leso};
+use super::{saturate, Controller, ControllerInfo, EncoderVelocity, Gains, Leso};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
-
-/// Where the θ̇ in Ĉ(θ,θ̇)θ̇ comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum VelocitySource {
-    /// θ̇ = θ̇r − z2, from the LESO's error-rate estimate.
-    #[default]
-    Observer,
-    /// Backward difference of the encoder angle.
-    Encoder,
-}
-
-/// TSC-LADRC parameters, `[hip, knee]`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LadrcGains {
-    /// Observer bandwidth ωo, rad/s.
-    pub omega_o: [f64; 2],
-    /// Controller bandwidth ωc, rad/s (kLp = ωc², kLd = 2ωc, eq. 16-17).
-    pub omega_c: [f64; 2],
-    /// Dynamic characteristic b of the error auxiliary system, eq. (10).
-    pub b: [f64; 2],
-    /// Its preset value b0, eq. (10)-(12).
-    pub b0: [f64; 2],
-    /// LESO discretisation.
-    pub discretisation: Discretisation,
-    /// Source of θ̇ for the Coriolis term.
-    pub velocity_source: VelocitySource,
-}
-
-impl Default for LadrcGains {
-    /// The paper's simulation values: ωo = 60, ωc = ωo/3, b = 10, b0 = 5.
-    fn default() -> Self {
-        Self {
-            omega_o: [60.0, 60.0],
-            omega_c: [20.0, 20.0],
-            b: [10.0, 10.0],
-            b0: [5.0, 5.0],
-            discretisation: Discretisation::Zoh,
-            velocity_source: VelocitySource::Observer,
-        }
-    }
-}
 
 /// TSC-LADRC, eq. (20):
 /// τ = M̂ b b0⁻¹ (KLp Z1 + KLd Z2 + Z3) + M̂ θ̈r + Ĉ(θ,θ̇)θ̇ + Ĝ.

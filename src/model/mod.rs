@@ -13,11 +13,13 @@
 //! The shank's absolute angle from the vertical is θ1 + θ2, which is the form
 //! the paper's eq. (5) uses.
 
+mod anthropometry;
 mod dynamics;
 mod kinematics;
 mod params;
 mod urdf;
 
+pub use anthropometry::{nominal_params, winter_segments, Segment};
 pub use dynamics::Dynamics;
 pub use kinematics::{BodyPose, LinkChain};
 pub use params::{saturate, JointLimits, TwoLinkParams};

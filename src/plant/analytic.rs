@@ -1,26 +1,15 @@
 //! The analytic plant: eq. (1)-(2) integrated with RK4.
 
+use crate::scenario::{Friction, SensorConfig};
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 
 use super::disturbance::Phasor;
 use super::drives::SimDrives;
 use super::{
     Actuator, ActuatorError, Command, CommandInterface, Disturbances, Interfaces, Measurement,
-    SensorConfig, SensorModel, Simulation,
+    SensorModel, Simulation,
 };
 use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
-
-/// Joint friction f(θ̇) = viscous·θ̇ + coulomb·tanh(θ̇ / 0.01 rad/s), N·m.
-/// The tanh keeps RK4 smooth through θ̇ = 0.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct Friction {
-    /// Viscous coefficient `[hip, knee]`, N·m·s/rad.
-    pub viscous: [f64; 2],
-    /// Coulomb level `[hip, knee]`, N·m.
-    pub coulomb: [f64; 2],
-}
 
 impl Friction {
     /// f(θ̇), N·m.
@@ -276,7 +265,7 @@ impl Simulation for AnalyticPlant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plant::LoadCase;
+    use crate::scenario::LoadCase;
 
     #[test]
     fn rotated_phasors_match_direct_evaluation() {

@@ -1,26 +1,10 @@
 //! External torques of the paper's simulation: τHR and the loads τL.
 
+use crate::scenario::PairedSinusoid;
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-/// τ(t) = [A_hip cos(2πft); A_knee sin(2πft)], N·m.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct PairedSinusoid {
-    /// `[hip, knee]` amplitudes, N·m.
-    pub amplitude: [f64; 2],
-    /// Frequency f, Hz.
-    pub frequency_hz: f64,
-}
-
 impl PairedSinusoid {
-    /// No torque.
-    pub const ZERO: Self = Self {
-        amplitude: [0.0, 0.0],
-        frequency_hz: 0.0,
-    };
-
     /// The value at `t` (s).
     #[inline]
     pub fn at(&self, t: f64) -> Vector2<f64> {
@@ -59,50 +43,6 @@ impl PairedSinusoid {
     #[inline]
     pub fn at_phasor(&self, p: Phasor) -> Vector2<f64> {
         Vector2::new(self.amplitude[0] * p.c, self.amplitude[1] * p.s)
-    }
-}
-
-/// The paper's load cases: τL = A·[cos(0.4πt); sin(0.4πt)].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, clap::ValueEnum)]
-pub enum LoadCase {
-    /// No load.
-    #[serde(rename = "none")]
-    #[value(name = "none")]
-    None,
-    /// A = 5 N·m.
-    #[value(name = "I")]
-    I,
-    /// A = 10 N·m.
-    #[value(name = "II")]
-    II,
-    /// A = 15 N·m.
-    #[value(name = "III")]
-    III,
-}
-
-impl LoadCase {
-    /// The load torque profile.
-    pub fn torque(self) -> PairedSinusoid {
-        let a = match self {
-            LoadCase::None => 0.0,
-            LoadCase::I => 5.0,
-            LoadCase::II => 10.0,
-            LoadCase::III => 15.0,
-        };
-        PairedSinusoid {
-            amplitude: [a, a],
-            frequency_hz: 0.2,
-        }
-    }
-
-    /// "none", "I", "II" or "III".
-    pub fn name(self) -> &'static str {
-        match self {
-            LoadCase::None => "none",
-            LoadCase::I => "I",
-            LoadCase::II => "II",
-            LoadCase::III => "III",
-        }
     }
 }
 
@@ -149,10 +89,7 @@ impl Window {
 
 impl Disturbances {
     /// The paper's τHR: amplitude 2 N·m, 0.1 Hz (0.2π rad/s).
-    pub const PAPER_INTERACTION: PairedSinusoid = PairedSinusoid {
-        amplitude: [2.0, 2.0],
-        frequency_hz: 0.1,
-    };
+    pub const PAPER_INTERACTION: PairedSinusoid = PairedSinusoid::PAPER_INTERACTION;
 
     /// Neither τHR nor a load.
     pub const NONE: Self = Self {

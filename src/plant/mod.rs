@@ -16,11 +16,10 @@ use thiserror::Error;
 
 use crate::model::BodyPose;
 
-pub use analytic::{AnalyticPlant, AnalyticPlantConfig, Friction};
-pub use disturbance::{Disturbances, LoadCase, PairedSinusoid, Window};
-pub use human::{winter_segments, Attachment, HumanSpec, Segment};
-pub use rapier::{AnkleSpec, ContactSpec, RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
-pub use sensor::{SensorConfig, SensorModel};
+pub use analytic::{AnalyticPlant, AnalyticPlantConfig};
+pub use disturbance::{Disturbances, Window};
+pub use rapier::{RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
+pub use sensor::SensorModel;
 
 /// The backend's health at one sample, as its status bits report it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -312,7 +311,7 @@ pub trait Simulation: Actuator {
     }
 }
 
-/// A boxed backend is a backend (what [`crate::experiment::build_plant`]
+/// A boxed backend is a backend (what [`crate::setup::build_plant`]
 /// returns can be wrapped, as the tests' lossy and freezing plants do).
 impl<T: Actuator + ?Sized> Actuator for Box<T> {
     fn name(&self) -> &'static str {

@@ -4,77 +4,18 @@
 //! Physics is rapier's f32; everything at this module's boundary is f64.
 //! Frames as in the URDF: x forward, y left, z up, gravity −z.
 
+use crate::model::{winter_segments, Segment};
+use crate::scenario::{AnkleSpec, Attachment, ContactSpec, Friction, HumanSpec, SensorConfig};
 use ::nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector2};
 use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
-use serde::{Deserialize, Serialize};
 
 use super::drives::SimDrives;
-use super::human::{winter_segments, Attachment, HumanSpec, Segment};
 use super::{
-    Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, Friction,
-    Interfaces, Measurement, SensorConfig, SensorModel, Shape, Simulation,
+    Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, Interfaces,
+    Measurement, SensorModel, Shape, Simulation,
 };
 use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
-
-/// `[ankle]`: the passive ankle's spring (rapier's per-DoF multibody joint
-/// spring) or a lock.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct AnkleSpec {
-    /// Lock the ankle (a fixed joint), as the two-link model assumes.
-    pub locked: bool,
-    /// Spring stiffness, N·m/rad.
-    pub stiffness: f64,
-    /// Spring rest angle, rad (0: foot plate square to the shank). The
-    /// default 0.15 rad of dorsiflexion lifts the toe in swing, as an
-    /// ankle-foot orthosis's toe-lift spring does.
-    pub rest_angle: f64,
-}
-
-impl Default for AnkleSpec {
-    fn default() -> Self {
-        Self {
-            locked: false,
-            stiffness: 20.0,
-            rest_angle: 0.15,
-        }
-    }
-}
-
-/// `[contact]`: a treadmill-like ground plane under the foot.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ContactSpec {
-    /// Ground on or off.
-    pub enabled: bool,
-    /// Height of the ground surface in the world frame, m.
-    pub ground_height: f64,
-    /// Coulomb friction coefficient.
-    pub friction: f64,
-    /// Vertical stiffness of the treadmill deck, N/m; 0 makes the ground
-    /// rigid. With the hip fixed to the frame, a rigid ground blocks the
-    /// leg wherever the reference gait dips below it; a compliant deck
-    /// (like a body-weight-supported treadmill) lets the foot load it.
-    pub deck_stiffness: f64,
-    /// Vertical damping of the deck, N·s/m.
-    pub deck_damping: f64,
-    /// Moving mass of the deck, kg.
-    pub deck_mass: f64,
-}
-
-impl Default for ContactSpec {
-    fn default() -> Self {
-        Self {
-            enabled: false,
-            ground_height: 0.02,
-            friction: 0.8,
-            deck_stiffness: 3000.0,
-            deck_damping: 150.0,
-            deck_mass: 2.0,
-        }
-    }
-}
 
 /// Half extents of the ground (treadmill deck) box, m: its top face is at
 /// `[contact] ground_height`.

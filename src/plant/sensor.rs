@@ -1,22 +1,10 @@
 //! Encoder model: optional seeded Gaussian noise and quantisation.
 
+use crate::scenario::SensorConfig;
 use nalgebra::Vector2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use serde::{Deserialize, Serialize};
-
-/// Sensor imperfections; all off by default (the paper's simulation).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct SensorConfig {
-    /// Standard deviation of additive Gaussian angle noise `[hip, knee]`, rad.
-    pub noise_std: [f64; 2],
-    /// Encoder counts per joint revolution; 0 means no quantisation.
-    pub counts_per_rev: u32,
-    /// Seed of the noise generator; the same seed gives the same noise.
-    pub seed: u64,
-}
 
 /// Turns true angles into measured ones. ChaCha8 is reproducible across
 /// platforms and rand versions for a given seed.

@@ -19,9 +19,9 @@ use super::{
     FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS,
     REFERENCE_ROOT, TIMELINE, TORQUE_SCALE, WORLD,
 };
-use crate::experiment::RunResult;
 use crate::model::ExoModel;
 use crate::model::LinkChain;
+use crate::runtime::RunResult;
 use crate::scenario::Scenario;
 
 /// What a recording needs besides the run itself.

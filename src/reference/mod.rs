@@ -15,16 +15,16 @@
 //! recorded data instead of passing it on to θ̈r, as an interpolating spline
 //! would. A normal gait cycle's energy sits in its first six or so harmonics.
 
+use crate::scenario::FitKind;
 mod fourier;
 mod recording;
 mod spline;
 
 use nalgebra::Vector2;
-use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 pub use fourier::FourierSeries;
-pub use recording::{ColumnMap, Recording, Units};
+pub use recording::Recording;
 pub use spline::CubicSpline;
 
 /// The shipped default reference: OpenSim's tutorial `normal.mot` (one normal
@@ -53,20 +53,6 @@ pub struct RefSample {
     pub theta_dot: Vector2<f64>,
     /// θ̈r, rad/s².
     pub theta_ddot: Vector2<f64>,
-}
-
-/// How to fit the recording.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum FitKind {
-    /// Periodic if the last row closes the cycle (within 5 % of each joint's
-    /// range of the first row), otherwise span.
-    #[default]
-    Auto,
-    /// Fourier series over one cycle; the last row is the cycle's end.
-    Periodic,
-    /// Natural cubic spline over the recording's own time span.
-    Span,
 }
 
 /// A smooth fit of one joint angle.

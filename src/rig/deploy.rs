@@ -9,17 +9,15 @@ use serde::Serialize;
 use super::link::{Event, LinkStats};
 use super::realtime::{self, RealtimeReport, TimingStats};
 use super::udp::{UdpRig, UdpRigConfig};
-use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::experiment::{
-    build_controller, build_monitor, build_plan, check_plan, preflight, run_loop, Backend, Outcome,
-    RunResult, WallClock,
-};
 use crate::metrics::RunMetrics;
 use crate::model::{ExoModel, LinkChain};
 use crate::reference::GaitReference;
+use crate::runtime::{check_plan, preflight, run_loop, Backend, LoopOutcome, RunResult, WallClock};
 use crate::safety::SafetyLimits;
+use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
+use crate::setup::{build_controller, build_monitor, build_plan};
 
 /// The fastest control period a rig is driven at, s (1 kHz).
 pub const MIN_PERIOD: f64 = 0.001;
@@ -156,7 +154,7 @@ pub fn deploy(
     })?;
     // The leg must be where the plan starts before any drive is enabled.
     preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES)?;
-    let (Outcome { mut trace, stop }, realtime, missed) = {
+    let (LoopOutcome { mut trace, stop }, realtime, missed) = {
         let guard = realtime::enter(sc.rig.priority, sc.rig.lock_memory);
         let mut clock = WallClock::new(h);
         let outcome = run_loop(

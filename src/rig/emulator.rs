@@ -1,7 +1,7 @@
 //! The rig side of the protocol, in real time, around a simulated plant:
 //! `testbed rig-emulator`. It answers polls with the plant's sensors, applies
 //! commands to its drives, runs the rig's own watchdog, and injects
-//! [`Fault`]s, so that `testbed deploy` can be tested on one machine.
+//! [`InjectedFault`]s, so that `testbed deploy` can be tested on one machine.
 
 use std::collections::VecDeque;
 use std::io::{ErrorKind, Write};
@@ -13,7 +13,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::faults::Fault;
+use super::faults::InjectedFault;
 use super::link::Rejected;
 use super::protocol::{
     decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
@@ -21,9 +21,9 @@ use super::protocol::{
     STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
     STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
-use super::spec::RigSpec;
 use super::udp::wait_readable;
 use crate::plant::{Command, Simulation};
+use crate::scenario::RigSpec;
 
 /// A session ends when the host has sent nothing for this long, s.
 pub const SESSION_IDLE: f64 = 1.0;
@@ -38,7 +38,7 @@ pub struct EmulatorConfig {
     /// `[rig]` of the scenario (current mode, watchdog default).
     pub spec: RigSpec,
     /// Faults to inject.
-    pub faults: Vec<Fault>,
+    pub faults: Vec<InjectedFault>,
     /// The emulator stops after this long however things stand, s.
     pub duration: Option<f64>,
     /// Seed of the packet-loss draws.
@@ -98,7 +98,7 @@ pub struct Emulator<'a> {
     /// The last command's torque was zero.
     zero_torque: bool,
     /// When the host began asking for the drives (since its last disabling
-    /// command), for [`Fault::EnableDelay`], s.
+    /// command), for [`InjectedFault::EnableDelay`], s.
     enable_asked: Option<f64>,
     frozen: [Option<f32>; 2],
     /// The drives were on at some point of the session.
@@ -142,7 +142,7 @@ impl<'a> Emulator<'a> {
 
     fn loss(&mut self) -> bool {
         let p = self.cfg.faults.iter().find_map(|f| match f {
-            Fault::Loss { percent } => Some(*percent),
+            InjectedFault::Loss { percent } => Some(*percent),
             _ => None,
         });
         match p {
@@ -163,33 +163,36 @@ impl<'a> Emulator<'a> {
         for i in 0..self.cfg.faults.len() {
             let f = self.cfg.faults[i];
             let at = match f {
-                Fault::Freeze { at, .. }
-                | Fault::Angle { at, .. }
-                | Fault::EStop { at }
-                | Fault::DriveFault { at }
-                | Fault::Silent { at } => at,
-                Fault::Loss { .. }
-                | Fault::Latency { .. }
-                | Fault::EnableDelay { .. }
-                | Fault::Absent { .. } => 0.0,
+                InjectedFault::Freeze { at, .. }
+                | InjectedFault::Angle { at, .. }
+                | InjectedFault::EStop { at }
+                | InjectedFault::DriveFault { at }
+                | InjectedFault::Silent { at } => at,
+                InjectedFault::Loss { .. }
+                | InjectedFault::Latency { .. }
+                | InjectedFault::EnableDelay { .. }
+                | InjectedFault::Absent { .. } => 0.0,
             };
             if t < at || self.announced[i] {
                 continue;
             }
             self.announced[i] = true;
             match f {
-                Fault::EStop { .. } => self.estop = true,
-                Fault::DriveFault { .. } => self.drive_fault = true,
+                InjectedFault::EStop { .. } => self.estop = true,
+                InjectedFault::DriveFault { .. } => self.drive_fault = true,
                 _ => {}
             }
-            if matches!(f, Fault::EStop { .. } | Fault::DriveFault { .. }) {
+            if matches!(
+                f,
+                InjectedFault::EStop { .. } | InjectedFault::DriveFault { .. }
+            ) {
                 self.set_drives(false, Vector2::zeros());
             }
             self.say(t, &format!("fault {f} begins"));
         }
     }
 
-    fn active(&self, t: f64, which: impl Fn(&Fault) -> Option<f64>) -> bool {
+    fn active(&self, t: f64, which: impl Fn(&InjectedFault) -> Option<f64>) -> bool {
         self.cfg.faults.iter().filter_map(which).any(|at| t >= at)
     }
 
@@ -207,7 +210,7 @@ impl<'a> Emulator<'a> {
     fn status(&self) -> u16 {
         let mut s = STATUS_ENCODERS_VALID | STATUS_FORCE_VALID | STATUS_VELOCITY_VALID;
         for f in &self.cfg.faults {
-            if let Fault::Absent { sensor } = *f {
+            if let InjectedFault::Absent { sensor } = *f {
                 s |= [STATUS_NO_STRAP_SENSORS, STATUS_NO_FOOT_SENSOR][sensor];
             }
         }
@@ -245,21 +248,21 @@ impl<'a> Emulator<'a> {
         let (mut tau_hr, mut foot) = (tau_hr, foot);
         for f in &self.cfg.faults {
             match *f {
-                Fault::Absent { sensor: 0 } => tau_hr = [0.0; 2],
-                Fault::Absent { .. } => foot = 0.0,
+                InjectedFault::Absent { sensor: 0 } => tau_hr = [0.0; 2],
+                InjectedFault::Absent { .. } => foot = 0.0,
                 _ => {}
             }
         }
         for (j, th) in theta.iter_mut().enumerate() {
             let frozen = self.active(t, |f| match *f {
-                Fault::Freeze { joint, at } if joint == j => Some(at),
+                InjectedFault::Freeze { joint, at } if joint == j => Some(at),
                 _ => None,
             });
             if frozen {
                 *th = *self.frozen[j].get_or_insert(*th);
             }
             for f in &self.cfg.faults {
-                if let Fault::Angle { joint, value, at } = *f {
+                if let InjectedFault::Angle { joint, value, at } = *f {
                     if joint == j && t >= at {
                         *th = value as f32;
                     }
@@ -279,7 +282,7 @@ impl<'a> Emulator<'a> {
 
     fn send(&mut self, socket: &UdpSocket, host: SocketAddr, t: f64, m: &MeasurementMsg) {
         let silent = self.active(t, |f| match *f {
-            Fault::Silent { at } => Some(at),
+            InjectedFault::Silent { at } => Some(at),
             _ => None,
         });
         if silent || self.loss() {
@@ -290,7 +293,7 @@ impl<'a> Emulator<'a> {
         let ts = (t * 1e6) as u64;
         let n = encode_measurement(&mut buf, self.seq, ts, m);
         let latency = self.cfg.faults.iter().find_map(|f| match f {
-            Fault::Latency { secs } => Some(*secs),
+            InjectedFault::Latency { secs } => Some(*secs),
             _ => None,
         });
         match latency {
@@ -338,11 +341,11 @@ impl<'a> Emulator<'a> {
     }
 
     /// Whether the drives, asked for at `t`, have finished enabling
-    /// ([`Fault::EnableDelay`]; at once without it).
+    /// ([`InjectedFault::EnableDelay`]; at once without it).
     fn enable_ready(&mut self, t: f64) -> bool {
         let asked = *self.enable_asked.get_or_insert(t);
         let delay = self.cfg.faults.iter().find_map(|f| match *f {
-            Fault::EnableDelay { secs } => Some(secs),
+            InjectedFault::EnableDelay { secs } => Some(secs),
             _ => None,
         });
         delay.is_none_or(|d| t - asked >= d)

@@ -5,7 +5,7 @@ use std::fmt;
 /// One injected fault. Times are seconds since the session began (the
 /// emulator received the host's first datagram).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Fault {
+pub enum InjectedFault {
     /// `loss=P`: each datagram, in and out, is dropped with probability P %.
     Loss {
         /// Percent, 0–100.
@@ -63,20 +63,20 @@ pub enum Fault {
 
 const JOINTS: [&str; 2] = ["hip", "knee"];
 
-impl fmt::Display for Fault {
+impl fmt::Display for InjectedFault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            Fault::Loss { percent } => write!(f, "loss={percent}%"),
-            Fault::Latency { secs } => write!(f, "latency={}ms", secs * 1e3),
-            Fault::Freeze { joint, at } => write!(f, "freeze={}@{at}", JOINTS[joint]),
-            Fault::Angle { joint, value, at } => {
+            InjectedFault::Loss { percent } => write!(f, "loss={percent}%"),
+            InjectedFault::Latency { secs } => write!(f, "latency={}ms", secs * 1e3),
+            InjectedFault::Freeze { joint, at } => write!(f, "freeze={}@{at}", JOINTS[joint]),
+            InjectedFault::Angle { joint, value, at } => {
                 write!(f, "angle={}:{value}@{at}", JOINTS[joint])
             }
-            Fault::EStop { at } => write!(f, "estop@{at}"),
-            Fault::DriveFault { at } => write!(f, "drive-fault@{at}"),
-            Fault::Silent { at } => write!(f, "silent@{at}"),
-            Fault::EnableDelay { secs } => write!(f, "enable-delay={}ms", secs * 1e3),
-            Fault::Absent { sensor } => write!(f, "absent={}", ["strap", "foot"][sensor]),
+            InjectedFault::EStop { at } => write!(f, "estop@{at}"),
+            InjectedFault::DriveFault { at } => write!(f, "drive-fault@{at}"),
+            InjectedFault::Silent { at } => write!(f, "silent@{at}"),
+            InjectedFault::EnableDelay { secs } => write!(f, "enable-delay={}ms", secs * 1e3),
+            InjectedFault::Absent { sensor } => write!(f, "absent={}", ["strap", "foot"][sensor]),
         }
     }
 }
@@ -106,7 +106,7 @@ fn joint(text: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("the joint must be hip or knee, got {text:?}"))
 }
 
-impl std::str::FromStr for Fault {
+impl std::str::FromStr for InjectedFault {
     type Err = String;
 
     /// Parses one `--fault` value ([`FAULT_FORMS`]).
@@ -128,7 +128,7 @@ impl std::str::FromStr for Fault {
                     .iter()
                     .position(|x| *x == v)
                     .ok_or_else(|| bad(format!("the sensor must be strap or foot, got {v:?}")))?;
-                Fault::Absent { sensor }
+                InjectedFault::Absent { sensor }
             }
             "loss" => {
                 let v = rest.strip_prefix('=').unwrap_or(rest).trim_end_matches('%');
@@ -136,7 +136,7 @@ impl std::str::FromStr for Fault {
                 if !(0.0..=100.0).contains(&percent) {
                     return Err(bad(format!("the loss must be 0-100 %, got {percent}")));
                 }
-                Fault::Loss { percent }
+                InjectedFault::Loss { percent }
             }
             "latency" | "enable-delay" => {
                 let v = rest
@@ -149,9 +149,9 @@ impl std::str::FromStr for Fault {
                 }
                 let secs = ms * 1e-3;
                 if name == "latency" {
-                    Fault::Latency { secs }
+                    InjectedFault::Latency { secs }
                 } else {
-                    Fault::EnableDelay { secs }
+                    InjectedFault::EnableDelay { secs }
                 }
             }
             "freeze" => {
@@ -159,7 +159,7 @@ impl std::str::FromStr for Fault {
                     .strip_prefix('=')
                     .and_then(|r| r.split_once('@'))
                     .ok_or_else(|| bad("expected freeze=JOINT@T".into()))?;
-                Fault::Freeze {
+                InjectedFault::Freeze {
                     joint: joint(j).map_err(bad)?,
                     at: time(t).map_err(bad)?,
                 }
@@ -172,19 +172,19 @@ impl std::str::FromStr for Fault {
                 let (j, v) = jv
                     .split_once(':')
                     .ok_or_else(|| bad("expected angle=JOINT:RAD@T".into()))?;
-                Fault::Angle {
+                InjectedFault::Angle {
                     joint: joint(j).map_err(bad)?,
                     value: number("the angle (rad)", v).map_err(bad)?,
                     at: time(t).map_err(bad)?,
                 }
             }
-            "estop" => Fault::EStop {
+            "estop" => InjectedFault::EStop {
                 at: at(rest).map_err(bad)?,
             },
-            "drive-fault" => Fault::DriveFault {
+            "drive-fault" => InjectedFault::DriveFault {
                 at: at(rest).map_err(bad)?,
             },
-            "silent" => Fault::Silent {
+            "silent" => InjectedFault::Silent {
                 at: at(rest).map_err(bad)?,
             },
             other => return Err(bad(format!("unknown fault {other:?}"))),

@@ -4,9 +4,9 @@
 //! with fault injection that tests all of it on one machine.
 //!
 //! Data path: [`protocol`] (pure encode/decode) → [`udp::UdpRig`] (the
-//! backend: poll, retry, accept, watchdog) → [`crate::experiment::run_loop`]
+//! backend: poll, retry, accept, watchdog) → [`crate::runtime::run_loop`]
 //! (the one loop, with the one controller and the safety monitor) on a
-//! [`crate::experiment::WallClock`]; [`emulator`] is the other end.
+//! [`crate::runtime::WallClock`]; [`emulator`] is the other end.
 
 pub mod deploy;
 pub mod emulator;
@@ -14,12 +14,10 @@ pub mod faults;
 pub mod link;
 pub mod protocol;
 pub mod realtime;
-pub mod spec;
 pub mod udp;
 
 pub use deploy::{deploy, parse_rig_url, DeployReport, RigSummary};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorReport};
-pub use faults::Fault;
+pub use faults::InjectedFault;
 pub use link::{LinkStats, Percentiles};
-pub use spec::{CurrentSpec, RigSpec};
 pub use udp::{UdpRig, UdpRigConfig};

@@ -14,10 +14,10 @@ use super::protocol::{
     STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
     STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
-use super::spec::RigSpec;
 use crate::plant::{
     Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, Status,
 };
+use crate::scenario::RigSpec;
 
 /// How long [`UdpRig::activate`] waits for the rig to report its drives
 /// enabled, s.

@@ -2,85 +2,19 @@
 //! five trials each, TSC-LADRC against TSC with Table 1's gains) as a
 //! virtual cohort on the rapier plant, with paired t-tests.
 
+use crate::scenario::CohortSpec;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::stats::{mean_se, paired_t, MeanSe, PairedT};
-use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::experiment::run_scenario;
 use crate::model::ExoModel;
+use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
-
-/// `[cohort]`: how the virtual subjects and trials are drawn. Ranges are
-/// `[low, high]`, drawn uniformly per trial; body mass and height are
-/// normal per subject, `[mean, sd]`, cut at ±3 sd.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CohortSpec {
-    /// Body mass `[mean, sd]`, kg (the paper's cohort: 59.33 ± 7.76).
-    pub mass_kg: [f64; 2],
-    /// Body height `[mean, sd]`, m (the paper's cohort: 1.69 ± 0.07).
-    pub height_m: [f64; 2],
-    /// Encoder noise standard deviation, both joints, rad.
-    pub noise_std: [f64; 2],
-    /// Viscous joint friction, both joints, N·m·s/rad.
-    pub viscous_friction: [f64; 2],
-    /// Factor on the straps' translational and rotational stiffness.
-    pub strap_stiffness_scale: [f64; 2],
-    /// Seed of the cohort and of every trial drawn from it.
-    pub seed: u64,
-}
-
-impl Default for CohortSpec {
-    fn default() -> Self {
-        Self {
-            mass_kg: [59.33, 7.76],
-            height_m: [1.69, 0.07],
-            noise_std: [0.0, 0.001],
-            viscous_friction: [0.0, 0.5],
-            strap_stiffness_scale: [0.7, 1.3],
-            seed: 2022,
-        }
-    }
-}
-
-impl CohortSpec {
-    /// Checks the ranges; `Err((field, message))`.
-    pub fn check(&self) -> Result<(), (String, String)> {
-        let ok = |x: f64| x.is_finite() && x >= 0.0;
-        for (f, [a, b]) in [
-            ("cohort.mass_kg", self.mass_kg),
-            ("cohort.height_m", self.height_m),
-        ] {
-            if !(ok(b) && a.is_finite() && a - 3.0 * b > 0.0) {
-                return Err((
-                    f.into(),
-                    format!("[mean, sd] must be finite with mean - 3 sd > 0, got [{a}, {b}]"),
-                ));
-            }
-        }
-        for (f, [a, b]) in [
-            ("cohort.noise_std", self.noise_std),
-            ("cohort.viscous_friction", self.viscous_friction),
-            ("cohort.strap_stiffness_scale", self.strap_stiffness_scale),
-        ] {
-            if !(ok(a) && ok(b) && a <= b) {
-                return Err((
-                    f.into(),
-                    format!("[low, high] must be finite, >= 0 and low <= high, got [{a}, {b}]"),
-                ));
-            }
-        }
-        if self.strap_stiffness_scale[0] <= 0.0 {
-            return Err(("cohort.strap_stiffness_scale".into(), "must be > 0".into()));
-        }
-        Ok(())
-    }
-}
+use crate::setup::run_scenario;
 
 /// The experiment study's scenario, `scenarios/study-experiment.toml`,
 /// embedded.

@@ -10,7 +10,6 @@ pub mod report;
 pub mod stats;
 pub mod sweep;
 
-pub use cohort::CohortSpec;
 pub use param::Param;
 
 /// A thread pool of `jobs` threads (0: one per core) for a study's runs.

@@ -14,7 +14,7 @@ pub type MetricPoint = (f64, [f64; 4]);
 /// The points of the metric plots against key `pi`: one series per
 /// controller and combination of the other keys, and how many runs were
 /// left out because they stopped (a stopped run has no figures,
-/// [`crate::experiment::RunResult::metrics`]).
+/// [`crate::runtime::RunResult::metrics`]).
 pub fn metric_series(
     pi: usize,
     results: &[PointResult],

@@ -11,13 +11,14 @@ use serde::Serialize;
 use super::cohort::{self, StudySummary};
 use super::param::Param;
 use super::sweep::{self, PointResult};
-use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::experiment::{run_scenario, RunResult};
 use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
 use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
+use crate::runtime::RunResult;
+use crate::scenario::ControllerKind;
 use crate::scenario::{PlantKind, Scenario};
+use crate::setup::run_scenario;
 
 /// The shipped scenarios the report runs, embedded.
 pub const PAPER_SIM: [(&str, &str); 3] = [

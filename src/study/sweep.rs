@@ -9,11 +9,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::param::{apply, show, Param};
-use crate::control::ControllerKind;
 use crate::error::Error;
-use crate::experiment::{run_scenario_with_poses, RunResult};
 use crate::model::ExoModel;
+use crate::runtime::RunResult;
+use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
+use crate::setup::run_scenario_with_poses;
 
 /// One point of a sweep: its index, its settings and its scenario.
 #[derive(Debug, Clone)]

@@ -95,8 +95,8 @@ fn the_readme_lists_the_run_csv_columns() {
         .split_whitespace()
         .collect();
     let sc = common::scenario("paper-sim-load-I");
-    let run = &common::run(&sc, &[exo_testbed::control::ControllerKind::Tsc])[0];
-    let csv = exo_testbed::report::csv(run);
+    let run = &common::run(&sc, &[exo_testbed::scenario::ControllerKind::Tsc])[0];
+    let csv = exo_testbed::summary::csv(run);
     assert_eq!(listed, csv.lines().next().unwrap());
 }
 

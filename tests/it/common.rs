@@ -3,14 +3,15 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::{run_scenario, RunResult};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{
     Actuator, ActuatorError, Command as DriveCommand, Interfaces, Measurement, Simulation,
 };
 use exo_testbed::reference::GaitReference;
+use exo_testbed::runtime::RunResult;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::run_scenario;
 
 /// Path inside the repository.
 pub fn repo(p: &str) -> PathBuf {

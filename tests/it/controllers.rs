@@ -2,14 +2,14 @@
 
 use crate::common;
 
-use exo_testbed::control::{
-    Controller, ControllerKind, InteractionTerm, LadrcGains, Leso, Pid, PidGains, TscLadrc,
-    VelocitySource,
-};
+use exo_testbed::control::{Controller, Leso, Pid, TscLadrc};
 use exo_testbed::model::Dynamics;
-use exo_testbed::plant::LoadCase;
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
+use exo_testbed::scenario::LoadCase;
+use exo_testbed::scenario::{
+    ControllerKind, InteractionTerm, LadrcGains, PidGains, VelocitySource,
+};
 use nalgebra::{Matrix2, Vector2};
 
 #[test]

@@ -1,6 +1,7 @@
 //! The LESO, eq. (12)-(15), on a double integrator.
 
-use exo_testbed::control::{Discretisation, Leso};
+use exo_testbed::control::Leso;
+use exo_testbed::scenario::Discretisation;
 
 /// Simulates ë = d + b0·u exactly between samples (u held), with the
 /// LADRC law u = −(kLp z1 + kLd z2 + z3)/b0 closing the loop. Returns

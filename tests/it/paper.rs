@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
+use exo_testbed::scenario::ControllerKind::{Tsc, TscLadrc};
 
 #[test]
 fn tsc_ladrc_meets_the_paper_bounds_and_beats_tsc_under_every_load() {

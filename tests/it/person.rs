@@ -7,17 +7,17 @@ use crate::common::Tampered;
 
 use nalgebra::Vector2;
 
-use exo_testbed::control::ControllerKind;
-use exo_testbed::experiment::{
-    build_controller, build_monitor, build_plan, preflight, run_loop, Backend, Clock, Outcome,
-    Plan, SimClock, Stop, Tick,
-};
 use exo_testbed::plant::{
     Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, Simulation,
 };
 use exo_testbed::reference::GaitReference;
+use exo_testbed::runtime::{
+    preflight, run_loop, Backend, Clock, LoopOutcome, Plan, SimClock, Stop, Tick,
+};
 use exo_testbed::safety::Trigger;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
+use exo_testbed::setup::{build_controller, build_monitor, build_plan};
 use exo_testbed::Error;
 
 /// A rig as one is: its clock starts 0.3 s before the loop's (the enable
@@ -188,8 +188,9 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
 /// two periods of motion by one).
 #[test]
 fn velocity_estimates_span_the_real_time() {
-    use exo_testbed::control::{Controller, Pid, PidGains};
+    use exo_testbed::control::{Controller, Pid};
     use exo_testbed::reference::RefSample;
+    use exo_testbed::scenario::PidGains;
     let gains = PidGains {
         kp: [0.0; 2],
         ki: [0.0; 2],
@@ -223,7 +224,7 @@ fn velocity_estimates_span_the_real_time() {
     );
 }
 
-fn rmse(out: &Outcome) -> [f64; 2] {
+fn rmse(out: &LoopOutcome) -> [f64; 2] {
     let w = out.trace.window.clone();
     let n = w.len() as f64;
     [0, 1].map(|i| {
@@ -332,7 +333,7 @@ fn ten_percent(n: usize) -> Vec<bool> {
 
 /// The largest change of the torque written between consecutive samples,
 /// N·m.
-fn max_step(out: &Outcome) -> f64 {
+fn max_step(out: &LoopOutcome) -> f64 {
     out.trace
         .tau
         .windows(2)
@@ -361,7 +362,7 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
     for kind in ControllerKind::ALL {
         let run = |lost: Vec<bool>| {
             let mut plant = lossy(
-                exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
+                exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap(),
                 lost,
             );
             let mut ctrl = build_controller(kind, &sc, &model);
@@ -440,7 +441,8 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
 /// later, the window stated in seconds.
 #[test]
 fn a_12_bit_encoder_at_1_khz_is_judged_in_seconds() {
-    use exo_testbed::safety::{SafetyLimits, SafetyMonitor, SafetySpec, FROZEN_WINDOW};
+    use exo_testbed::safety::{SafetyLimits, SafetyMonitor, FROZEN_WINDOW};
+    use exo_testbed::scenario::SafetySpec;
     let model = common::model();
     let monitor = || {
         SafetyMonitor::new(
@@ -512,7 +514,7 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
     let plan = build_plan(&sc, &model, &reference);
     let run = |freeze_at: f64| {
         let mut plant = freezing(
-            exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap(),
+            exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap(),
             sc.time.sample_time,
             freeze_at,
         );
@@ -580,7 +582,7 @@ fn the_soft_moves_keep_the_knee_off_its_stops() {
     for r in &runs {
         assert!(r.stop.is_none(), "{:?}: {:?}", r.controller, r.stop);
         let tr = &r.trace;
-        let plan = exo_testbed::experiment::build_plan(&sc, &model, &common::reference(&sc));
+        let plan = exo_testbed::setup::build_plan(&sc, &model, &common::reference(&sc));
         let at_rest = tr.foot_force[plan.ramp_up - 1];
         assert!(at_rest > 1.0, "the foot rests on the deck: {at_rest} N");
         for k in (0..tr.t.len()).filter(|k| !tr.window.contains(k)) {
@@ -736,7 +738,7 @@ fn the_plan_checks_its_moves() {
     let (_, reference, plan) = default_plan();
     let moves = plan.moves(1e-3);
     assert!(!moves.is_empty());
-    let cap = exo_testbed::experiment::move_speed_cap(&common::model());
+    let cap = exo_testbed::runtime::move_speed_cap(&common::model());
     for (which, t, r) in &moves {
         for (v, c) in r.theta_dot.iter().zip(cap) {
             assert!(v.abs() <= c * (1.0 + 1e-9), "{which} at {t}: {v}");

@@ -2,7 +2,7 @@
 
 use crate::common;
 
-use exo_testbed::control::ControllerKind;
+use exo_testbed::scenario::ControllerKind;
 
 #[test]
 fn encoder_quantisation_puts_measurements_on_the_count_grid() {
@@ -34,9 +34,8 @@ fn encoder_quantisation_puts_measurements_on_the_count_grid() {
 #[test]
 fn joint_friction_dissipates_a_passive_swing() {
     use exo_testbed::model::Dynamics;
-    use exo_testbed::plant::{
-        AnalyticPlant, AnalyticPlantConfig, Disturbances, Friction, Simulation,
-    };
+    use exo_testbed::plant::{AnalyticPlant, AnalyticPlantConfig, Disturbances, Simulation};
+    use exo_testbed::scenario::Friction;
     use nalgebra::Vector2;
     let model = common::model();
     let energy_after = |friction: Friction| {
@@ -81,8 +80,9 @@ fn joint_friction_dissipates_a_passive_swing() {
 #[test]
 fn rk4_converges_at_fourth_order() {
     use exo_testbed::plant::{
-        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, LoadCase, Simulation,
+        Actuator, AnalyticPlant, AnalyticPlantConfig, Disturbances, Simulation,
     };
+    use exo_testbed::scenario::LoadCase;
     use nalgebra::Vector2;
     let model = common::model();
     let end = |dt: f64| {

@@ -5,13 +5,13 @@ use crate::common;
 
 use std::process::Command;
 
-use exo_testbed::control::ControllerKind::{Tsc, TscLadrc};
-use exo_testbed::experiment::RunResult;
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::{
-    AnalyticPlant, AnalyticPlantConfig, Attachment, HumanSpec, RapierPlant, RapierPlantConfig,
-    Simulation,
+    AnalyticPlant, AnalyticPlantConfig, RapierPlant, RapierPlantConfig, Simulation,
 };
+use exo_testbed::runtime::RunResult;
+use exo_testbed::scenario::ControllerKind::{Tsc, TscLadrc};
+use exo_testbed::scenario::{Attachment, HumanSpec};
 use exo_testbed::scenario::{PlantKind, Scenario};
 use nalgebra::Vector2;
 
@@ -248,7 +248,7 @@ fn limb_hold_scenario(
     let mut sc = contact_scenario(false);
     sc.plant.mass_scale = [1.0, 1.0];
     sc.ankle.locked = true;
-    sc.disturbance.load = exo_testbed::plant::LoadCase::None;
+    sc.disturbance.load = exo_testbed::scenario::LoadCase::None;
     sc.disturbance.interaction.amplitude = [0.0, 0.0];
     // Start on the reference's first pose, not at rest (no soft start).
     sc.safety.soft_start = 0.0;
@@ -257,7 +257,7 @@ fn limb_hold_scenario(
         in_controller_model: true,
         ..HumanSpec::default()
     });
-    let lumped = exo_testbed::experiment::nominal_params(&sc, model);
+    let lumped = exo_testbed::model::nominal_params(model.params, sc.human.as_ref());
     (sc, lumped)
 }
 
@@ -265,7 +265,7 @@ fn limb_hold_scenario(
 /// lumped model leaves out: m g x cos(θ1 + θ2) on both joints.
 fn foot_offset_torque(sc: &Scenario, q: &Vector2<f64>) -> Vector2<f64> {
     let h = sc.human.expect("a subject");
-    let foot = exo_testbed::plant::winter_segments(h.mass_kg, h.height_m)[2];
+    let foot = exo_testbed::model::winter_segments(h.mass_kg, h.height_m)[2];
     Vector2::repeat(foot.mass * 9.81 * foot.com_forward * (q[0] + q[1]).cos())
 }
 
@@ -278,7 +278,7 @@ fn the_straps_carry_the_limbs_weight() {
     let model = common::model();
     let (sc, lumped) = limb_hold_scenario(&model, Attachment::Strap);
     let (_, reference) = sc.load_reference(None).unwrap();
-    let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+    let mut p = exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap();
     p.activate().unwrap();
     let q0 = p.read().unwrap().theta;
     let limb = lumped.gravity(&q0) - model.params.gravity(&q0) + foot_offset_torque(&sc, &q0);
@@ -360,7 +360,7 @@ fn a_rigid_limb_weighs_what_the_lumped_model_says() {
     assert!(lumped.m1 > model.params.m1 + 5.0);
     let (_, reference) = sc.load_reference(None).unwrap();
     let drift = |params: &exo_testbed::model::TwoLinkParams| {
-        let mut p = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+        let mut p = exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap();
         p.activate().unwrap();
         let q0 = p.read().unwrap().theta;
         p.write(&exo_testbed::plant::Command::torque(

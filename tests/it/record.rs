@@ -375,7 +375,7 @@ fn the_limb_sits_beside_the_exo_and_the_arrow_has_a_radius() {
     let sc = Scenario::embedded_default().unwrap();
     let model = common::model();
     let (_, reference) = sc.load_reference(None).unwrap();
-    let plant = exo_testbed::experiment::build_plant(&sc, &model, &reference).unwrap();
+    let plant = exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap();
     let poses = plant.body_poses();
     let y = |name: &str| {
         poses
@@ -386,7 +386,7 @@ fn the_limb_sits_beside_the_exo_and_the_arrow_has_a_radius() {
             .translation
             .y
     };
-    let seg = exo_testbed::plant::winter_segments(59.3, 1.69);
+    let seg = exo_testbed::model::winter_segments(59.3, 1.69);
     for (i, (human, exo)) in [("human/thigh", "exo/thigh"), ("human/shank", "exo/shank")]
         .into_iter()
         .enumerate()
@@ -489,10 +489,11 @@ fn the_reference_leg_is_the_urdf_kinematics_at_the_reference_angles() {
 /// first read) still writes a readable recording: no sample to index.
 #[test]
 fn a_run_stopped_before_its_first_sample_still_records() {
-    use exo_testbed::control::{ControllerInfo, ControllerKind};
-    use exo_testbed::experiment::{RunResult, Stop};
+    use exo_testbed::control::ControllerInfo;
     use exo_testbed::plant::ActuatorError;
     use exo_testbed::record::{write_run, RunRecording};
+    use exo_testbed::runtime::{RunResult, Stop};
+    use exo_testbed::scenario::ControllerKind;
     let model = common::model();
     let sc = Scenario::embedded_default().unwrap();
     let trace = exo_testbed::trace::Trace::default();

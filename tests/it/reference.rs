@@ -1,6 +1,7 @@
 //! Gait reference reading and fitting.
 
-use exo_testbed::reference::{ColumnMap, FitKind, GaitReference, Recording, EMBEDDED_MOT};
+use exo_testbed::reference::{GaitReference, Recording, EMBEDDED_MOT};
+use exo_testbed::scenario::{ColumnMap, FitKind};
 
 fn default_ref() -> GaitReference {
     let rec = Recording::parse_mot(EMBEDDED_MOT, "embedded", &ColumnMap::default()).unwrap();
@@ -74,7 +75,7 @@ fn csv_and_non_periodic_span_fit() {
         hip: "hip".into(),
         knee: "knee_flex".into(),
         knee_sign: -1.0,
-        units: exo_testbed::reference::Units::Deg,
+        units: exo_testbed::scenario::Units::Deg,
         ..ColumnMap::default()
     };
     let rec = Recording::parse_csv(&csv, "mem.csv", &map).unwrap();

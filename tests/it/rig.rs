@@ -43,7 +43,7 @@ fn the_documented_example_is_what_the_encoder_writes() {
 /// `[rig.current]`: i = τ / (k_t N) and back.
 #[test]
 fn current_and_torque_convert_both_ways() {
-    let c = exo_testbed::rig::CurrentSpec {
+    let c = exo_testbed::scenario::CurrentSpec {
         torque_constant: [0.07, 0.05],
         gear_ratio: [100.0, 80.0],
     };

@@ -7,14 +7,17 @@ use crate::common::Tampered;
 use nalgebra::Vector2;
 
 use exo_testbed::control::Controller;
-use exo_testbed::experiment::{run_loop, Backend, Clock, Outcome, Plan, SimClock, Stop, WallClock};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{
     Actuator, ActuatorError, AnalyticPlant, AnalyticPlantConfig, Command, CommandInterface,
     Interfaces, Measurement, Simulation,
 };
 use exo_testbed::reference::{GaitReference, RefSample};
-use exo_testbed::safety::{SafetyLimits, SafetyMonitor, SafetySpec, Trigger};
+use exo_testbed::runtime::{
+    run_loop, Backend, Clock, LoopOutcome, Plan, SimClock, Stop, WallClock,
+};
+use exo_testbed::safety::{SafetyLimits, SafetyMonitor, Trigger};
+use exo_testbed::scenario::SafetySpec;
 
 /// Every interface, torque commands: what the scripted backends offer.
 pub const ALL_INTERFACES: Interfaces = Interfaces {
@@ -156,7 +159,7 @@ fn run(
     mon: &mut SafetyMonitor,
     n: usize,
     clock: &mut dyn Clock,
-) -> Outcome {
+) -> LoopOutcome {
     let r = reference();
     let plan = Plan::trajectory(H, &r, n as f64 * H);
     run_loop(Backend::Simulated(backend), ctrl, mon, &r, &plan, clock, 0).unwrap()
@@ -269,7 +272,7 @@ fn hanging_leg() -> AnalyticPlant {
 
 /// Runs `ctrl` on the hanging leg (with `corrupt` applied from sample 10)
 /// for up to 3 s; returns the outcome and every command written.
-fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (Outcome, Vec<Command>) {
+fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (LoopOutcome, Vec<Command>) {
     let mut b = Tampered::new(hanging_leg(), move |k, mut m| {
         if let Some(f) = corrupt.filter(|_| k >= 10) {
             f(&mut m);
@@ -283,7 +286,7 @@ fn trip(ctrl: &mut dyn Controller, corrupt: Option<Corruption>) -> (Outcome, Vec
 /// The stop latched at the last sample, the command written at that sample
 /// was already zero with the drives off (0 control periods from trigger to
 /// zero torque), and nothing but that followed.
-fn assert_latched(out: &Outcome, written: &[Command], trigger: Trigger, joint: Option<&str>) {
+fn assert_latched(out: &LoopOutcome, written: &[Command], trigger: Trigger, joint: Option<&str>) {
     let fault = match &out.stop {
         Some(Stop::Safety(f)) => f,
         other => panic!("expected a safety stop, got {other:?}"),
@@ -511,7 +514,7 @@ fn soft_start_and_stop_ramp_the_torque_hold_the_pose_and_leave_the_metrics_alone
     );
     let scenario = exo_testbed::scenario::Scenario::from_file(std::path::Path::new(&sc)).unwrap();
     let reference = common::reference(&scenario);
-    let plan = exo_testbed::experiment::build_plan(&scenario, &model(), &reference);
+    let plan = exo_testbed::setup::build_plan(&scenario, &model(), &reference);
     assert_eq!((plan.ramp_up, plan.move_up, plan.track), (50, 52, 3000));
     assert_eq!((plan.move_down, plan.ramp_down), (52, 50));
     let n = plan.len();
@@ -635,7 +638,7 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
 /// Bounded: about 6 periods of 20 ms.
 #[test]
 fn a_wall_clock_drops_the_ticks_a_loop_overran() {
-    use exo_testbed::experiment::Clock;
+    use exo_testbed::runtime::Clock;
     let period = 0.02;
     let mut clock = WallClock::new(period);
     clock.start();

@@ -2,7 +2,7 @@
 //! same bytes on any number of threads and shards, bad --param input, and
 //! the report's claim table.
 
-use exo_testbed::control::ControllerKind;
+use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::PlantKind;
 use exo_testbed::study::stats::{mean_se, paired_t};
 use exo_testbed::study::sweep::{points, run_points};
@@ -92,7 +92,7 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
     let two = std::fs::read(dir.join("two/sweep.csv")).unwrap();
     assert_eq!(one, two, "--jobs 1 and --jobs 2 differ");
     let text = String::from_utf8(one.clone()).unwrap();
-    let controllers = exo_testbed::control::ControllerKind::ALL.len();
+    let controllers = exo_testbed::scenario::ControllerKind::ALL.len();
     assert_eq!(text.lines().count(), 1 + 6 * controllers, "{text}");
     assert!(text.starts_with(
         "point,seed,tsc_ladrc.omega_o,disturbance.load,time.duration,controller,rmse_hip"
@@ -332,11 +332,11 @@ fn quick_report_has_a_row_per_claim() {
 fn synthetic(
     kind: ControllerKind,
     m: Option<([f64; 2], [f64; 2], [f64; 2])>,
-) -> exo_testbed::experiment::RunResult {
+) -> exo_testbed::runtime::RunResult {
     use exo_testbed::control::ControllerInfo;
-    use exo_testbed::experiment::{RunResult, Stop};
     use exo_testbed::metrics::{JointMetrics, RunMetrics};
     use exo_testbed::plant::ActuatorError;
+    use exo_testbed::runtime::{RunResult, Stop};
     let metrics = m.map(|(rmse, max, settled)| RunMetrics {
         joints: [0, 1].map(|j| JointMetrics {
             rmse: rmse[j],
@@ -391,7 +391,8 @@ fn omega_point(
 /// claims do not hold, the comparisons are not comparable).
 #[test]
 fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
-    use exo_testbed::study::cohort::{summarize, CohortSpec};
+    use exo_testbed::scenario::CohortSpec;
+    use exo_testbed::study::cohort::summarize;
     use exo_testbed::study::report::{claims, Claim, Verdict};
     use exo_testbed::study::sweep::PointResult;
     let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();

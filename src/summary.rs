@@ -7,9 +7,9 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::experiment::RunResult;
 use crate::metrics::JointMetrics;
 use crate::metrics::RunMetrics;
+use crate::runtime::RunResult;
 
 /// `summary.json`: a documented, stable interface (see README).
 #[derive(Debug, Serialize)]

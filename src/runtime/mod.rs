@@ -1,0 +1,22 @@
+//! The control loop, written once for every backend and [`Clock`], and its
+//! time [`Plan`].
+//!
+//! The loop owns time, as ros2_control's controller manager does: the plan
+//! (soft start, trajectory, soft stop), the reference and the torque
+//! envelope are functions of the loop's sample count, never of a backend's
+//! timestamp, which is kept for logs only ([`Trace::t_backend`]). It is
+//! the only caller of [`Actuator::write`](crate::plant::Actuator::write)
+//! and so the only owner of the drives' state (ARCHITECTURE.md).
+//!
+//! [`Trace::t_backend`]: crate::trace::Trace::t_backend
+
+mod clock;
+mod plan;
+mod run;
+
+pub use clock::{Clock, SimClock, Tick, WallClock};
+pub use plan::{
+    check_plan, deck_lift, move_speed_cap, plate_bottom, Lengthened, Plan, DECK_CLEARANCE,
+    MOVE_SPEED_FRACTION,
+};
+pub use run::{check_interfaces, preflight, run_loop, Backend, LoopOutcome, RunResult, Stop};

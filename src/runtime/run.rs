@@ -1,0 +1,331 @@
+//! [`run_loop`]: the one control loop, for every backend and clock.
+
+use nalgebra::Vector2;
+
+use super::{Clock, Plan};
+use crate::control::{Controller, ControllerInfo};
+use crate::error::Error;
+use crate::metrics::RunMetrics;
+use crate::plant::{
+    Actuator, ActuatorError, BodyShape, Command, Interfaces, Measurement, Simulation,
+};
+use crate::reference::GaitReference;
+use crate::safety::{Fault, SafetyMonitor};
+use crate::scenario::ControllerKind;
+use crate::scenario::JOINTS;
+use crate::trace::Trace;
+
+/// Why a run ended before its plan did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stop {
+    /// The safety monitor latched a fault.
+    Safety(Fault),
+    /// The backend failed to read, write or advance.
+    Backend(ActuatorError),
+}
+
+impl Stop {
+    /// Short reason, as in `summary.json`: `safety`, `diverged`,
+    /// `link-lost`, `drive-fault`, `e-stop`, `invalid-measurement`.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Stop::Safety(_) => "safety",
+            Stop::Backend(e) => match e {
+                ActuatorError::Diverged { .. } => "diverged",
+                ActuatorError::LinkLost { .. } => "link-lost",
+                ActuatorError::DriveFault { .. } => "drive-fault",
+                ActuatorError::EStop { .. } => "e-stop",
+                ActuatorError::InvalidMeasurement { .. } => "invalid-measurement",
+            },
+        }
+    }
+
+    /// The latched safety fault, if that is why.
+    pub fn fault(&self) -> Option<&Fault> {
+        match self {
+            Stop::Safety(f) => Some(f),
+            Stop::Backend(_) => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stop::Safety(fault) => write!(f, "{fault}"),
+            Stop::Backend(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// What [`run_loop`] returns: the samples up to the end or the stop.
+#[derive(Debug, Clone)]
+pub struct LoopOutcome {
+    /// The time series (complete, or up to and including the stop's sample).
+    pub trace: Trace,
+    /// Why it ended early, if it did.
+    pub stop: Option<Stop>,
+}
+
+/// What the loop drives: hardware, whose time passes by itself, or a
+/// simulation, which the loop advances by each tick's elapsed time.
+pub enum Backend<'a> {
+    /// A rig (or a scripted stand-in for one): the hardware seam only.
+    Hardware(&'a mut dyn Actuator),
+    /// A simulated plant.
+    Simulated(&'a mut dyn Simulation),
+}
+
+impl Backend<'_> {
+    /// The hardware seam.
+    pub fn actuator(&mut self) -> &mut dyn Actuator {
+        match self {
+            Backend::Hardware(a) => &mut **a,
+            Backend::Simulated(s) => &mut **s,
+        }
+    }
+
+    fn interfaces(&self) -> Interfaces {
+        match self {
+            Backend::Hardware(a) => a.interfaces(),
+            Backend::Simulated(s) => s.interfaces(),
+        }
+    }
+
+    fn advance(&mut self, dt: f64) -> Result<(), ActuatorError> {
+        match self {
+            Backend::Hardware(_) => Ok(()),
+            Backend::Simulated(s) => s.advance(dt),
+        }
+    }
+
+    fn body_poses(&self) -> Vec<crate::model::BodyPose> {
+        match self {
+            Backend::Hardware(_) => Vec::new(),
+            Backend::Simulated(s) => s.body_poses(),
+        }
+    }
+}
+
+/// Zero torque, drives off, errors ignored: the backend may be why we stop.
+fn halt(backend: &mut dyn Actuator) {
+    let _ = backend.write(&Command::OFF);
+    let _ = backend.deactivate();
+}
+
+/// Refuses a controller that needs an interface `interfaces` lacks.
+pub fn check_interfaces(
+    controller: &dyn Controller,
+    backend: &str,
+    interfaces: &Interfaces,
+) -> Result<(), Error> {
+    let needs = controller.requires();
+    if needs.interaction_torque && !interfaces.interaction_torque {
+        return Err(Error::Refused(format!(
+            "{} needs the measured interaction torque (strap force sensors), which the {backend} backend does not have; set [tsc] interaction_term = \"none\" or use another controller",
+            controller.name()
+        )));
+    }
+    Ok(())
+}
+
+/// Reads the backend once with its drives off and refuses to start (no
+/// drive is enabled) unless the leg is where the plan starts: each joint
+/// within `tolerance` rad of the plan's rest pose, the encoders valid, no
+/// e-stop and no drive fault. A read that fails is tried again, `tries`
+/// times in all. Returns that measurement.
+pub fn preflight(
+    backend: &mut dyn Actuator,
+    plan: &Plan,
+    tolerance: f64,
+    tries: u32,
+) -> Result<Measurement, Error> {
+    let mut last_err = None;
+    let mut m = None;
+    for _ in 0..tries.max(1) {
+        match backend.read() {
+            Ok(x) if x.fresh => {
+                m = Some(x);
+                break;
+            }
+            Ok(_) => {}
+            Err(e) => last_err = Some(e),
+        }
+    }
+    let Some(m) = m else {
+        return Err(Error::Refused(format!(
+            "no measurement from the {} backend before enabling the drives{}",
+            backend.name(),
+            last_err.map(|e| format!(": {e}")).unwrap_or_default()
+        )));
+    };
+    let refuse = |why: String| Err(Error::Refused(format!("not enabling the drives: {why}")));
+    if m.status.estop {
+        return refuse("the e-stop is pressed".into());
+    }
+    if m.status.drive_fault {
+        return refuse("a drive reports a fault".into());
+    }
+    if !m.status.encoders_valid {
+        return refuse("the encoders report themselves invalid".into());
+    }
+    for (i, joint) in JOINTS.iter().enumerate() {
+        let (q, want) = (m.theta[i], plan.rest[i]);
+        if !q.is_finite() || (q - want).abs() > tolerance {
+            return refuse(format!(
+                "the {joint} is at {q:.3} rad, not at the plan's start {want:.3} rad ([safety] rest, within rest_tolerance = {tolerance} rad); bring the leg to rest first"
+            ));
+        }
+    }
+    Ok(m)
+}
+
+/// The one control loop, for every backend and clock: checks that the
+/// backend has what the controller needs, activates, then per sample
+/// read → safety check → controller update → safety filter → write →
+/// record → tick (and, for a simulation, advance by the tick's elapsed
+/// time), for the whole `plan`; then deactivates.
+///
+/// Time: sample k is at plan time k·h (what the reference and envelope are
+/// taken at) and at loop time h × (k + ticks dropped before it), what the
+/// trace, the faults and the controller's dt are on. The backend's own
+/// timestamp is kept in [`Trace::t_backend`] only.
+///
+/// A sample the backend lost (`fresh: false`) is commanded from the
+/// controller's own prediction ([`Controller::predict`], clipped to the
+/// envelope) for one period, and with zero torque from the second lost
+/// period in a row until the backend's watchdog ends the run; either way
+/// the controller is told what was applied. On a latched fault
+/// the zero command of that same sample is the last one written; on a
+/// backend error the loop sends [`Command::OFF`] and deactivates. Either
+/// way it returns what it recorded, and why it stopped. Body poses of a
+/// simulation are taken every `pose_every`-th sample (0: never), before the
+/// read.
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop(
+    mut backend: Backend<'_>,
+    controller: &mut dyn Controller,
+    monitor: &mut SafetyMonitor,
+    reference: &GaitReference,
+    plan: &Plan,
+    clock: &mut dyn Clock,
+    pose_every: usize,
+) -> Result<LoopOutcome, Error> {
+    let name = backend.actuator().name();
+    check_interfaces(controller, name, &backend.interfaces())?;
+    let n = plan.len();
+    let h = plan.h;
+    let mut tr = Trace::with_capacity(h, n, pose_every, plan.window());
+    controller.reset();
+    let mut stop = backend.actuator().activate().err().map(Stop::Backend);
+    clock.start();
+    // Loop time in periods (samples run plus ticks dropped), and the
+    // elapsed time since the controller's previous call.
+    let mut periods: u64 = 0;
+    let mut dt = h;
+    let mut lost_in_row = 0u32;
+    for k in 0..n {
+        if stop.is_some() {
+            break;
+        }
+        if pose_every > 0 && k.is_multiple_of(pose_every) {
+            tr.poses.push(backend.body_poses());
+        }
+        let m = match backend.actuator().read() {
+            Ok(m) => m,
+            Err(e) => {
+                stop = Some(Stop::Backend(e));
+                break;
+            }
+        };
+        let t = periods as f64 * h;
+        let (r, envelope) = plan.at(k, reference);
+        let command = if monitor.check_measurement(t, &m).is_some() {
+            Command::OFF
+        } else if !m.fresh {
+            // The period's sample was lost: the controller's command from
+            // its own prediction for one period, zero from the second in a
+            // row (drives stay enabled; the backend's watchdog ends the run
+            // if this goes on).
+            lost_in_row += 1;
+            let predicted = controller.predict(dt, &r);
+            let tau = if lost_in_row == 1 {
+                predicted
+            } else {
+                Vector2::zeros()
+            };
+            let command = monitor.command(t, tau, envelope);
+            if command.applied() != predicted {
+                controller.applied(command.applied());
+            }
+            command
+        } else {
+            lost_in_row = 0;
+            let tau = controller.update(dt, &r, &m);
+            let command = monitor.command(t, tau, envelope);
+            if command.applied() != tau {
+                controller.applied(command.applied());
+            }
+            command
+        };
+        let written = backend.actuator().write(&command);
+        tr.push(
+            t,
+            &r,
+            &m,
+            &command,
+            controller.disturbance_estimate(),
+            envelope,
+        );
+        if let Err(e) = written {
+            stop = Some(Stop::Backend(e));
+            break;
+        }
+        if let Some(f) = monitor.fault() {
+            stop = Some(Stop::Safety(f.clone()));
+            break;
+        }
+        if k + 1 < n {
+            let tick = clock.tick();
+            tr.lateness.push(tick.late);
+            let elapsed = 1 + tick.dropped as u64;
+            periods += elapsed;
+            dt = elapsed as f64 * h;
+            if let Err(e) = backend.advance(dt) {
+                stop = Some(Stop::Backend(e));
+            }
+        }
+    }
+    if stop.is_some() {
+        halt(backend.actuator());
+    } else if let Err(e) = backend.actuator().deactivate() {
+        stop = Some(Stop::Backend(e));
+    }
+    tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
+    Ok(LoopOutcome { trace: tr, stop })
+}
+
+/// One controller's run of a scenario.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Which controller.
+    pub controller: ControllerKind,
+    /// The time series.
+    pub trace: Trace,
+    /// Its metrics over the trajectory window, only when the run went
+    /// through its whole plan: a stopped run is never scored beside
+    /// complete ones (see `partial`).
+    pub metrics: Option<RunMetrics>,
+    /// A stopped run's figures over the part of the window it ran (their
+    /// `coverage` < 1), for the record; `None` when it completed or
+    /// stopped before its trajectory began.
+    pub partial: Option<RunMetrics>,
+    /// The parameters of the controller as built ([`Controller::info`]).
+    pub controller_info: ControllerInfo,
+    /// The shapes of the plant's non-URDF bodies as built
+    /// ([`Simulation::body_shapes`]).
+    pub shapes: Vec<BodyShape>,
+    /// Why the run ended early, if it did (its trace and metrics then
+    /// cover the samples up to the stop).
+    pub stop: Option<Stop>,
+}

@@ -1,0 +1,49 @@
+//! `[safety]`: the safety monitor's margins, the soft start and stop.
+
+use serde::{Deserialize, Serialize};
+
+/// `[safety]` in a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetySpec {
+    /// Monitor on. Every shipped scenario has it on except the paper's own
+    /// simulation, which had no monitor.
+    pub enabled: bool,
+    /// How far past the URDF angle limits a joint may go before the stop,
+    /// rad.
+    pub angle_margin: f64,
+    /// How far past the URDF velocity limit a joint may go, rad/s.
+    pub velocity_margin: f64,
+    /// Before the trajectory: the reference's first pose is held while the
+    /// torque limit ramps from 0 to full over this long, s.
+    pub soft_start: f64,
+    /// After it: the torque limit ramps from full to 0 over this long
+    /// while the reference returns to `rest`, s.
+    pub soft_stop: f64,
+    /// The pose `[hip, knee]` the leg rests in when the drives are off:
+    /// where a run with a soft start begins and where its soft stop ends,
+    /// rad (default hanging straight, θ = 0, where gravity needs no torque).
+    /// Finite and inside the URDF joint range.
+    pub rest: [f64; 2],
+    /// `testbed deploy` reads the rig once before enabling its drives and
+    /// refuses to start unless each joint is within this of `rest`, rad
+    /// (0 < x ≤ 0.35; default 0.1, about 6°).
+    pub rest_tolerance: f64,
+}
+
+impl Default for SafetySpec {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            // A joint resting on its mechanical stop is inside its range, but
+            // rapier's limit constraint is solved in f32 and reads it up to
+            // ~1e-4 rad past the stop; 0.005 rad (0.3°) past it is an overrun.
+            angle_margin: 0.005,
+            velocity_margin: 0.0,
+            soft_start: 1.0,
+            soft_stop: 1.0,
+            rest: [0.0, 0.0],
+            rest_tolerance: 0.1,
+        }
+    }
+}

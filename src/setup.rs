@@ -1,0 +1,335 @@
+//! What a scenario sets up: its reference, plants, controllers, monitor
+//! and plan, built from the spec, and the runs of every controller on
+//! identical plants ([`run_scenario`]).
+
+use std::path::Path;
+
+use nalgebra::Vector2;
+
+use crate::control::{Controller, Pid, Tsc, TscLadrc, ZeroTorque};
+use crate::error::Error;
+use crate::metrics::RunMetrics;
+use crate::model::{nominal_params, winter_segments, ExoModel, LinkChain};
+use crate::plant::{
+    AnalyticPlant, AnalyticPlantConfig, Disturbances, RapierPlant, RapierPlantConfig, Simulation,
+    Window,
+};
+use crate::reference::{GaitReference, Recording, ReferenceError, EMBEDDED_MOT};
+use crate::runtime::{
+    check_plan, deck_lift, move_speed_cap, run_loop, Backend, LoopOutcome, Plan, RunResult,
+    SimClock,
+};
+use crate::safety::{SafetyLimits, SafetyMonitor};
+use crate::scenario::{
+    ControllerKind, PlantKind, Scenario, ScenarioError, JOINTS, STRAP_LENGTH_MISMATCH,
+};
+
+/// The scenario's checks and reference that need more than the spec: its
+/// fitted reference and the exo's model.
+impl Scenario {
+    /// Checks the scenario's durations against its fitted reference: the
+    /// run (the reference's duration) must hold more than one control
+    /// sample, and more than the settling window.
+    pub fn check_run_length(&self, reference: &GaitReference) -> Result<(), ScenarioError> {
+        let run = reference.duration();
+        let what = if let Some(d) = self.time.duration {
+            format!("time.duration = {d} s")
+        } else if reference.is_periodic() {
+            format!(
+                "reference.period x reference.cycles = {} s x {}",
+                self.reference.period, self.reference.cycles
+            )
+        } else {
+            "the reference's own time span".to_string()
+        };
+        if self.time.sample_time >= run / 2.0 {
+            return Err(self.field_err(
+                "time.sample_time",
+                format!(
+                    "{} s leaves fewer than 2 control samples in the {run} s run ({what})",
+                    self.time.sample_time
+                ),
+            ));
+        }
+        if self.reference.lead_in >= run {
+            return Err(self.field_err(
+                "reference.lead_in",
+                format!(
+                    "{} s is not shorter than the {run} s run ({what})",
+                    self.reference.lead_in
+                ),
+            ));
+        }
+        if self.time.settle_window >= run {
+            return Err(self.field_err(
+                "time.settle_window",
+                format!(
+                    "{} s is not shorter than the {run} s run ({what}): no settled samples would remain",
+                    self.time.settle_window
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reads the reference and fits it with the scenario's settings: the
+    /// file `override_file` (the CLI's `--reference`), else `[reference]
+    /// file`, else the shipped `data/normal_gait.mot`; ends it at `[time]
+    /// duration` if set; then checks the
+    /// scenario's durations against it ([`Scenario::check_run_length`]).
+    pub fn load_reference(
+        &self,
+        override_file: Option<&Path>,
+    ) -> Result<(Recording, GaitReference), Error> {
+        let (rec, fitted) = self.fit_reference(override_file)?;
+        let fitted = match self.time.duration {
+            Some(d) if d > fitted.duration() * (1.0 + 1e-9) => {
+                return Err(self
+                    .field_err(
+                        "time.duration",
+                        format!(
+                            "{d} s is longer than the reference ({} s)",
+                            fitted.duration()
+                        ),
+                    )
+                    .into())
+            }
+            Some(d) => fitted.ended_at(d),
+            None => fitted,
+        };
+        self.check_run_length(&fitted)?;
+        Ok((rec, fitted))
+    }
+
+    fn fit_reference(
+        &self,
+        override_file: Option<&Path>,
+    ) -> Result<(Recording, GaitReference), ReferenceError> {
+        let map = self.reference.column_map();
+        let path = override_file
+            .map(Path::to_path_buf)
+            .or_else(|| self.reference_path());
+        let rec = match &path {
+            Some(p) => Recording::from_file(p, &map)?,
+            None => Recording::parse_mot(EMBEDDED_MOT, "embedded:data/normal_gait.mot", &map)?,
+        };
+        let r = &self.reference;
+        let fitted = GaitReference::fit(&rec, r.fit, r.period, r.cycles, r.harmonics)?
+            .stretched(r.time_scale)
+            .with_lead_in(r.lead_in);
+        Ok((rec, fitted))
+    }
+
+    /// Checks what only the exo's model can tell: `[safety] rest` inside
+    /// the URDF joint ranges, and a `[human]` subject whose thigh and shank
+    /// (Winter's segment lengths from the height) are within
+    /// [`STRAP_LENGTH_MISMATCH`] of the exo's links, so that the straps can
+    /// hold them. Called before anything runs.
+    pub fn check_against(&self, model: &ExoModel) -> Result<(), ScenarioError> {
+        let l = &model.limits;
+        for (i, joint) in JOINTS.iter().enumerate() {
+            let q = self.safety.rest[i];
+            if !(q >= l.lower[i] && q <= l.upper[i]) {
+                return Err(self.field_err(
+                    &format!("safety.rest[{i}]"),
+                    format!(
+                        "the {joint} rest angle {q} rad is outside the URDF joint range [{:.4}, {:.4}] rad",
+                        l.lower[i], l.upper[i]
+                    ),
+                ));
+            }
+        }
+        if let Some(h) = &self.human {
+            let links = [("thigh", model.params.l1), ("shank", model.params.l2)];
+            for seg in winter_segments(h.mass_kg, h.height_m) {
+                let Some((_, link)) = links.iter().find(|(n, _)| *n == seg.name) else {
+                    continue;
+                };
+                let off = (seg.length - link) / link;
+                if off.abs() > STRAP_LENGTH_MISMATCH {
+                    return Err(self.field_err(
+                        "human.height_m",
+                        format!(
+                            "a {} m subject's {} is {:.3} m, {:+.0} % of the exo's {:.3} m link (at most ±{:.0} %): the straps cannot hold it to the link",
+                            h.height_m,
+                            seg.name,
+                            seg.length,
+                            off * 100.0,
+                            link,
+                            STRAP_LENGTH_MISMATCH * 100.0
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Builds a controller of `kind` from the scenario's gains, the nominal
+/// model ([`nominal_params`]) and the URDF effort limits.
+pub fn build_controller(
+    kind: ControllerKind,
+    sc: &Scenario,
+    model: &ExoModel,
+) -> Box<dyn Controller> {
+    let h = sc.time.sample_time;
+    let effort = model.limits.effort;
+    let nominal = nominal_params(model.params, sc.human.as_ref());
+    match kind {
+        ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
+        ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),
+        ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
+        ControllerKind::Zero => Box::new(ZeroTorque),
+    }
+}
+
+/// Builds the scenario's plant. Every call gives an identical plant (same
+/// disturbances, same noise seed), so controllers are compared fairly.
+pub fn build_plant(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Result<Box<dyn Simulation>, Error> {
+    sc.check_plant()?;
+    // The exercise's disturbances act during the trajectory, on its clock.
+    let plan = build_plan(sc, model, reference);
+    let h = sc.time.sample_time;
+    let start = plan.soft_start() as f64 * h;
+    let disturbances = Disturbances {
+        interaction: sc.disturbance.interaction,
+        load: sc.disturbance.load.torque(),
+        window: Window {
+            start,
+            end: start + plan.track as f64 * h,
+        },
+    };
+    let initial = initial_state(sc, reference);
+    Ok(match sc.plant.kind {
+        PlantKind::Analytic => Box::new(AnalyticPlant::new(AnalyticPlantConfig {
+            params: model
+                .params
+                .scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
+            limits: model.limits,
+            physics_dt: sc.plant.physics_dt,
+            disturbances,
+            friction: sc.plant.friction,
+            sensor: sc.sensors,
+            initial,
+            kinematics: Some(LinkChain::from_robot(&model.robot)),
+        })),
+        PlantKind::Rapier => Box::new(RapierPlant::new(RapierPlantConfig {
+            model: model.clone(),
+            mass_scale: sc.plant.mass_scale,
+            inertia_scale: sc.plant.inertia_scale,
+            physics_dt: sc.plant.physics_dt,
+            solver_iterations: sc.plant.solver_iterations,
+            disturbances,
+            friction: sc.plant.friction,
+            sensor: sc.sensors,
+            initial,
+            ankle: sc.ankle,
+            human: sc.human,
+            contact: sc.contact,
+        })?),
+    })
+}
+
+/// The monitor of a scenario: the URDF limits with the `[safety]` margins,
+/// for encoders of `[sensors] counts_per_rev`.
+pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
+    SafetyMonitor::new(
+        SafetyLimits::new(&model.limits, &sc.safety),
+        sc.safety.enabled,
+    )
+    .with_encoder(sc.sensors.counts_per_rev)
+}
+
+/// The time plan of a scenario: `[safety]` soft start and stop around the
+/// reference's duration, the moves at most [`move_speed_cap`].
+pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
+    let plan = Plan::new(
+        sc.time.sample_time,
+        reference,
+        sc.safety.soft_start,
+        sc.safety.soft_stop,
+        initial_state(sc, reference).0,
+        move_speed_cap(model),
+    );
+    if sc.contact.enabled && sc.plant.kind == PlantKind::Rapier {
+        let lift = deck_lift(model, sc.contact.ground_height, sc.ankle.rest_angle, &plan);
+        plan.lifted(lift)
+    } else {
+        plan
+    }
+}
+
+/// Where the plant starts: `[initial_state]`; else, with a soft start, at
+/// rest in `[safety] rest` (default hanging straight down), from where the
+/// soft start brings it to the reference; else at rest on the reference's
+/// first pose.
+pub fn initial_state(sc: &Scenario, reference: &GaitReference) -> (Vector2<f64>, Vector2<f64>) {
+    match sc.initial_state {
+        Some(s) => (Vector2::from(s.theta), Vector2::from(s.theta_dot)),
+        None if sc.safety.soft_start > 0.0 => (Vector2::from(sc.safety.rest), Vector2::zeros()),
+        None => (reference.sample(0.0).theta, Vector2::zeros()),
+    }
+}
+
+/// Runs every controller in `controllers` on fresh, identical plants.
+pub fn run_scenario(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controllers: &[ControllerKind],
+) -> Result<Vec<RunResult>, Error> {
+    run_scenario_with_poses(sc, model, reference, controllers, 0)
+}
+
+/// [`run_scenario`], with body poses every `pose_every`-th sample (for
+/// recordings; 0: none). Before anything moves, the scenario's numbers are
+/// checked against the model ([`Scenario::check_against`]) and the whole
+/// plan, soft moves and trajectory, against the monitor's limits
+/// ([`check_plan`]): an infeasible one is an input error. A run that stops
+/// early is kept, with its [`RunResult::stop`].
+pub fn run_scenario_with_poses(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controllers: &[ControllerKind],
+    pose_every: usize,
+) -> Result<Vec<RunResult>, Error> {
+    sc.check_against(model)?;
+    let limits = SafetyLimits::new(&model.limits, &sc.safety);
+    let plan = build_plan(sc, model, reference);
+    check_plan(&plan, reference, &limits)?;
+    controllers
+        .iter()
+        .map(|&kind| {
+            let mut plant = build_plant(sc, model, reference)?;
+            let mut ctrl = build_controller(kind, sc, model);
+            let mut monitor = build_monitor(sc, model);
+            let shapes = plant.body_shapes();
+            let LoopOutcome { trace, stop } = run_loop(
+                Backend::Simulated(plant.as_mut()),
+                ctrl.as_mut(),
+                &mut monitor,
+                reference,
+                &plan,
+                &mut SimClock,
+                pose_every,
+            )?;
+            let (metrics, partial) =
+                RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
+            Ok(RunResult {
+                controller: kind,
+                trace,
+                metrics,
+                partial,
+                controller_info: ctrl.info(),
+                shapes,
+                stop,
+            })
+        })
+        .collect()
+}

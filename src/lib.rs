@@ -17,6 +17,7 @@ pub mod control;
 pub mod error;
 pub mod metrics;
 pub mod model;
+pub mod output;
 pub mod plant;
 pub mod plot;
 pub mod record;

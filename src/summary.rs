@@ -1,15 +1,15 @@
 //! Outputs of a run: the console table, `summary.json`, per-run CSVs.
 
 use std::fmt::Write as _;
-use std::io::Write as _;
-use std::path::Path;
 
 use serde::Serialize;
 
 use crate::error::Error;
 use crate::metrics::JointMetrics;
 use crate::metrics::RunMetrics;
+use crate::output::OutDir;
 use crate::runtime::RunResult;
+use crate::scenario::Scenario;
 
 /// `summary.json`: a documented, stable interface (see README).
 #[derive(Debug, Serialize)]
@@ -130,6 +130,21 @@ pub struct JointsSummary {
 }
 
 impl<'a> Summary<'a> {
+    /// The summary of `scenario`'s `runs` on its plant and load.
+    pub fn of(scenario: &'a Scenario, runs: &[RunResult]) -> Self {
+        Self::new(
+            &scenario.name,
+            scenario.plant.kind.name(),
+            scenario.disturbance.load.name(),
+            runs,
+        )
+    }
+
+    /// As `summary.json` holds it (pretty-printed, no final newline).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a summary is plain data")
+    }
+
     /// The summary of `runs`.
     pub fn new(scenario: &'a str, plant: &'a str, load: &'a str, runs: &[RunResult]) -> Self {
         Self {
@@ -239,28 +254,11 @@ pub fn table(runs: &[RunResult]) -> String {
     s
 }
 
-fn write_file(path: &Path, bytes: &[u8]) -> Result<(), Error> {
-    let out = |error| Error::Output {
-        path: path.display().to_string(),
-        error,
-    };
-    let mut f = std::fs::File::create(path).map_err(out)?;
-    f.write_all(bytes).map_err(out)
-}
-
 /// Writes `DIR/summary.json` and `DIR/run-<controller>.csv` for each run.
-pub fn write_outputs(dir: &Path, summary: &Summary, runs: &[RunResult]) -> Result<(), Error> {
-    std::fs::create_dir_all(dir).map_err(|error| Error::Output {
-        path: dir.display().to_string(),
-        error,
-    })?;
-    let json = serde_json::to_string_pretty(summary).expect("summary is plain data");
-    write_file(&dir.join("summary.json"), (json + "\n").as_bytes())?;
+pub fn write_outputs(dir: &OutDir, summary: &Summary, runs: &[RunResult]) -> Result<(), Error> {
+    dir.write("summary.json", summary.to_json() + "\n")?;
     for r in runs {
-        write_file(
-            &dir.join(format!("run-{}.csv", r.controller.name())),
-            csv(r).as_bytes(),
-        )?;
+        dir.write(&format!("run-{}.csv", r.controller.name()), csv(r))?;
     }
     Ok(())
 }

@@ -21,8 +21,8 @@ use nalgebra::Vector2;
 
 use exo_testbed::plant::{Actuator, Command as DriveCommand};
 use exo_testbed::rig::protocol::{
-    crc32, decode, encode_measurement, Datagram, MeasurementMsg, MAX_LEN, STATUS_DRIVES_ENABLED,
-    STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
+    crc32, decode, encode_measurement, Datagram, MeasurementMsg, Reject, MAX_LEN,
+    STATUS_DRIVES_ENABLED, STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
 };
 use exo_testbed::rig::{UdpRig, UdpRigConfig};
 use exo_testbed::scenario::RigSpec;
@@ -246,11 +246,11 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
     // be left unread.
     let judged = (PERIODS - 1) as u64;
     for (what, n) in [
-        ("bad magic", r.bad_magic),
-        ("bad crc", r.bad_crc),
-        ("bad version", r.bad_version),
-        ("truncated", r.truncated),
-        ("duplicate", r.duplicate),
+        ("bad magic", r.get(Reject::BadMagic)),
+        ("bad crc", r.get(Reject::BadCrc)),
+        ("bad version", r.get(Reject::BadVersion)),
+        ("truncated", r.get(Reject::Truncated)),
+        ("duplicate", r.get(Reject::Duplicate)),
     ] {
         assert!(
             n >= judged && n <= bursts,
@@ -259,7 +259,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
     }
     // Stale: one per burst, plus any good reply to a retried poll that
     // came after its period's first good reply.
-    assert!(r.stale >= judged, "{s:?}");
+    assert!(r.get(Reject::Stale) >= judged, "{s:?}");
     assert_eq!(s.accepted, (PERIODS + 1) as u64, "{s:?}");
     assert_eq!(s.missed_samples, 0, "{s:?}");
     assert_eq!(
@@ -1237,7 +1237,7 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     let stop = back.stop.as_ref().expect("a run on refused replies stops");
     assert_eq!(stop.reason(), "link-lost", "{stop}");
     assert!(back.trace.t.len() < cycles);
-    assert!(stats.rejected.out_of_order >= 20, "{stats:?}");
+    assert!(stats.rejected.get(Reject::OutOfOrder) >= 20, "{stats:?}");
     assert!(
         stats.accepted <= 29,
         "only replies 1-29 may be used: {stats:?}"

@@ -74,6 +74,26 @@ pub struct EmulatorReport {
     pub ended: String,
 }
 
+impl std::fmt::Display for EmulatorReport {
+    /// The line `testbed rig-emulator` prints when it ends.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, sent {}, dropped by loss {}, drives-off commands after the drives were on {}, simulated {:.3} s, physics lagged real time by at most {:.1} ms",
+            self.ended,
+            self.received,
+            self.accepted,
+            self.rejected.total(),
+            self.foreign,
+            self.sent,
+            self.dropped,
+            self.drives_off_after_on,
+            self.simulated,
+            self.max_lag * 1e3
+        )
+    }
+}
+
 struct Session {
     host: SocketAddr,
     start: Instant,

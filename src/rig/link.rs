@@ -1,6 +1,8 @@
 //! What the host saw of its link to the rig: counters and a bounded event
 //! log, both filled without allocating.
 
+use std::fmt;
+
 use serde::Serialize;
 
 use super::protocol::Reject;
@@ -30,56 +32,75 @@ pub struct LinkStats {
     pub round_trip_us: Percentiles,
 }
 
-/// Rejected datagrams by reason ([`Reject`]).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct Rejected {
-    /// Shorter than a header or its kind.
-    pub truncated: u64,
-    /// Length field or size wrong for its kind.
-    pub bad_length: u64,
-    /// Not `EXOT`.
-    pub bad_magic: u64,
-    /// Another protocol version.
-    pub bad_version: u64,
-    /// Unknown kind, or a command sent to the host.
-    pub bad_kind: u64,
-    /// CRC-32 mismatch.
-    pub bad_crc: u64,
-    /// Sequence number seen already.
-    pub duplicate: u64,
-    /// Older sequence number or timestamp.
-    pub out_of_order: u64,
-    /// Answers an earlier period's poll.
-    pub stale: u64,
-}
+/// Rejected datagrams by reason ([`Reject`]), one counter per reason;
+/// `summary.json` holds them by [`Reject::name`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Rejected([u64; Reject::ALL.len()]);
 
 impl Rejected {
     /// Counts one rejection.
     pub fn count(&mut self, r: Reject) {
-        *match r {
-            Reject::Truncated => &mut self.truncated,
-            Reject::BadLength => &mut self.bad_length,
-            Reject::BadMagic => &mut self.bad_magic,
-            Reject::BadVersion => &mut self.bad_version,
-            Reject::BadKind => &mut self.bad_kind,
-            Reject::BadCrc => &mut self.bad_crc,
-            Reject::Duplicate => &mut self.duplicate,
-            Reject::OutOfOrder => &mut self.out_of_order,
-            Reject::Stale => &mut self.stale,
-        } += 1;
+        self.0[r.index()] += 1;
+    }
+
+    /// The rejections for `r`.
+    pub fn get(&self, r: Reject) -> u64 {
+        self.0[r.index()]
     }
 
     /// All rejections.
     pub fn total(&self) -> u64 {
-        self.truncated
-            + self.bad_length
-            + self.bad_magic
-            + self.bad_version
-            + self.bad_kind
-            + self.bad_crc
-            + self.duplicate
-            + self.out_of_order
-            + self.stale
+        self.0.iter().sum()
+    }
+}
+
+impl Serialize for Rejected {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(Reject::ALL.len()))?;
+        for r in Reject::ALL {
+            m.serialize_entry(r.name(), &self.get(r))?;
+        }
+        m.end()
+    }
+}
+
+impl fmt::Display for Rejected {
+    /// `N rejected (crc N, stale N, duplicate N, out of order N, other N)`:
+    /// the reasons a link shows, and the rest together.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let shown = [
+            ("crc", Reject::BadCrc),
+            ("stale", Reject::Stale),
+            ("duplicate", Reject::Duplicate),
+            ("out of order", Reject::OutOfOrder),
+        ];
+        write!(f, "{} rejected (", self.total())?;
+        for (name, r) in shown {
+            write!(f, "{name} {}, ", self.get(r))?;
+        }
+        let other = self.total() - shown.iter().map(|&(_, r)| self.get(r)).sum::<u64>();
+        write!(f, "other {other})")
+    }
+}
+
+impl fmt::Display for LinkStats {
+    /// The line `testbed deploy` prints after `link: `.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} polls ({} retries), {} commands; {} received, {} accepted, {}; {} missed samples (longest run {}); round trip median {:.0} us, p99 {:.0} us",
+            self.polls_sent,
+            self.retries,
+            self.commands_sent,
+            self.received,
+            self.accepted,
+            self.rejected,
+            self.missed_samples,
+            self.max_missed_in_row,
+            self.round_trip_us.median,
+            self.round_trip_us.p99
+        )
     }
 }
 

@@ -172,7 +172,7 @@ impl Reject {
         Reject::Stale,
     ];
 
-    /// Position in [`Reject::ALL`].
+    /// Position in [`Reject::ALL`] (its counter in [`crate::rig::link::Rejected`]).
     pub fn index(self) -> usize {
         self as usize
     }

@@ -1,6 +1,8 @@
 //! Real-time set-up of the control loop's thread (SCHED_FIFO, locked
 //! memory) and the loop's timing statistics.
 
+use std::fmt;
+
 use serde::Serialize;
 
 use super::link::Percentiles;
@@ -118,5 +120,25 @@ impl TimingStats {
             late_ticks,
             missed_deadlines,
         }
+    }
+}
+
+impl fmt::Display for TimingStats {
+    /// The line `testbed deploy` prints after `timing: `.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (l, j) = (&self.lateness_us, &self.jitter_us);
+        write!(
+            f,
+            "{} ticks at {} s; lateness median {:.0} us, p99 {:.0} us, max {:.0} us; period jitter median {:.0} us, p99 {:.0} us, max {:.0} us; {} late ticks (> 10 % of h), {} missed deadlines",
+            self.ticks, self.period, l.median, l.p99, l.max, j.median, j.p99, j.max,
+            self.late_ticks, self.missed_deadlines
+        )
+    }
+}
+
+impl fmt::Display for RealtimeReport {
+    /// `SCHED_FIFO ...; mlock ...`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "SCHED_FIFO {}; mlock {}", self.sched_fifo, self.mlock)
     }
 }

@@ -1,11 +1,10 @@
 //! The plots of a sweep: each metric against each numeric swept key, and
 //! the error curves of the runs overlaid.
 
-use std::path::Path;
-
 use super::param::{number, show, Param};
 use super::sweep::PointResult;
 use crate::error::Error;
+use crate::output::OutDir;
 use crate::plot::{lines_png, Panel};
 
 /// x and (RMSE hip, RMSE knee, max |e| hip, max |e| knee).
@@ -57,14 +56,10 @@ pub const MAX_OVERLAY: usize = 64;
 /// Writes `sweep-<key>.png` for each numeric key and `sweep-errors.png`;
 /// returns the file names.
 pub fn sweep_plots(
-    dir: &Path,
+    dir: &OutDir,
     params: &[Param],
     results: &[PointResult],
 ) -> Result<Vec<String>, Error> {
-    let out = |p: &Path, e: String| Error::Output {
-        path: p.display().to_string(),
-        error: std::io::Error::other(e),
-    };
     let mut written = Vec::new();
     for (pi, p) in params.iter().enumerate() {
         if !p.values.iter().all(|v| number(v).is_some()) {
@@ -85,12 +80,11 @@ pub fn sweep_plots(
             })
             .collect();
         let file = format!("sweep-{}.png", p.key.replace(['.', '[', ']'], "_"));
-        let path = dir.join(&file);
         let title = match stopped {
             0 => format!("Sweep over {}", p.key),
             n => format!("Sweep over {} ({n} stopped runs left out)", p.key),
         };
-        lines_png(&path, &title, &panels, 2).map_err(|e| out(&path, e))?;
+        dir.write_with(&file, |path| lines_png(path, &title, &panels, 2))?;
         written.push(file);
     }
     let runs: usize = results.iter().map(|r| r.runs.len()).sum();
@@ -125,9 +119,9 @@ pub fn sweep_plots(
                 markers: false,
             })
             .collect();
-        let path = dir.join("sweep-errors.png");
-        lines_png(&path, "Error curves of the sweep's runs", &panels, 1)
-            .map_err(|e| out(&path, e))?;
+        dir.write_with("sweep-errors.png", |path| {
+            lines_png(path, "Error curves of the sweep's runs", &panels, 1)
+        })?;
         written.push("sweep-errors.png".into());
     }
     Ok(written)

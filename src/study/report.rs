@@ -14,6 +14,7 @@ use super::sweep::{self, PointResult};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
+use crate::output::OutDir;
 use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
 use crate::runtime::RunResult;
 use crate::scenario::ControllerKind;
@@ -128,12 +129,7 @@ type SimRuns = Vec<(PlantKind, &'static str, Vec<RunResult>)>;
 
 /// Runs the report at `size` on `jobs` threads; writes `DIR/report.md` and
 /// its plots.
-pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<Report, Error> {
-    let out = |p: &Path, e: std::io::Error| Error::Output {
-        path: p.display().to_string(),
-        error: e,
-    };
-    std::fs::create_dir_all(dir).map_err(|e| out(dir, e))?;
+pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result<Report, Error> {
     let plants = [PlantKind::Analytic, PlantKind::Rapier];
     let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
     // 1. The paper's simulation.
@@ -178,8 +174,18 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
     let results = cohort::run_trials(&exp, model, &trials, jobs)?;
     let study = cohort::summarize(&exp.cohort, size.subjects, size.trials, &results);
 
-    // Plots.
-    let sweep_png = dir.join("omega-o-sweep.png");
+    dir.write_with("omega-o-sweep.png", |png| omega_sweep_png(png, &sweeps))?;
+    dir.write_with("experiment-bars.png", |png| experiment_bars(png, &study))?;
+    let claims = claims(&sims, &sweeps, &study);
+    let markdown = markdown(size, &claims, &sims, &sweeps, &study);
+    dir.write("report.md", &markdown)?;
+    dir.write("experiment.csv", cohort::csv(&results))?;
+    Ok(Report { claims, markdown })
+}
+
+/// Fig. 5's plot: TSC-LADRC's RMSE and max |e| per joint against ωo, one
+/// line per plant; a stopped point is left out (the table says so).
+fn omega_sweep_png(png: &Path, sweeps: &[(PlantKind, Vec<PointResult>)]) -> Result<(), String> {
     let mut panels = Vec::new();
     for (j, joint) in ["hip", "knee"].iter().enumerate() {
         for (what, f) in [
@@ -205,7 +211,8 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
                             pts.iter()
                                 .filter_map(|p| {
                                     Some((
-                                        super::param::number(&p.point.values[0].1).unwrap_or(0.0),
+                                        super::param::number(&p.point.values[0].1)
+                                            .expect("the ωo sweep's values are numbers"),
                                         f(p.runs[0].metrics.as_ref()?, j),
                                     ))
                                 })
@@ -218,20 +225,11 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &Path) -> Result<R
         }
     }
     lines_png(
-        &sweep_png,
+        png,
         "Fig. 5: TSC-LADRC error against observer bandwidth ωo",
         &panels,
         2,
     )
-    .map_err(|e| out(&sweep_png, std::io::Error::other(e)))?;
-    let bars = dir.join("experiment-bars.png");
-    experiment_bars(&bars, &study).map_err(|e| out(&bars, std::io::Error::other(e)))?;
-    let claims = claims(&sims, &sweeps, &study);
-    let markdown = markdown(size, &claims, &sims, &sweeps, &study);
-    let md = dir.join("report.md");
-    std::fs::write(&md, &markdown).map_err(|e| out(&md, e))?;
-    std::fs::write(dir.join("experiment.csv"), cohort::csv(&results)).map_err(|e| out(dir, e))?;
-    Ok(Report { claims, markdown })
 }
 
 /// The Fig. 7-like bars of a study: RMSE hip, RMSE knee, E, both

@@ -1,0 +1,93 @@
+//! `testbed rig-emulator`: a scenario's plant behind the rig protocol.
+
+use std::path::PathBuf;
+
+use exo_testbed::Error;
+
+use super::load;
+
+#[derive(clap::Args)]
+pub struct EmulatorArgs {
+    /// Address to listen on, e.g. 127.0.0.1:9870 (port 0: any free port;
+    /// the first line printed names it).
+    #[arg(long, value_name = "HOST:PORT")]
+    pub listen: std::net::SocketAddr,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// Scenario TOML [default: scenarios/default.toml, embedded]: the
+    /// plant, its subject and contact, and `[rig]`.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// A fault to inject (repeatable): loss=PERCENT, latency=MS,
+    /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T;
+    /// T in s from the session's first datagram.
+    #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
+    pub fault: Vec<exo_testbed::rig::InjectedFault>,
+    /// End after S seconds whatever happens.
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+}
+
+fn parse_fault(s: &str) -> Result<exo_testbed::rig::InjectedFault, String> {
+    s.parse()
+}
+
+/// `testbed rig-emulator`.
+pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
+    use exo_testbed::rig::{Emulator, EmulatorConfig};
+    use exo_testbed::setup::build_plant;
+    use std::io::Write as _;
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Error::Usage(format!(
+                "--duration {d}: must be a finite number > 0"
+            )));
+        }
+    }
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (_, reference) = sc.load_reference(None)?;
+    let mut plant = build_plant(&sc, &model, &reference)?;
+    let url = format!("udp://{}", args.listen);
+    let socket = std::net::UdpSocket::bind(args.listen).map_err(|e| Error::Rig {
+        url: url.clone(),
+        message: format!("cannot listen: {e}"),
+    })?;
+    let local = socket.local_addr().map_err(|e| Error::Rig {
+        url,
+        message: e.to_string(),
+    })?;
+    let faults: Vec<String> = args.fault.iter().map(|f| f.to_string()).collect();
+    // A rig's firmware runs in real time; so does its emulator where the
+    // machine lets it (memory is not locked: the plant allocates).
+    let rt = exo_testbed::rig::realtime::enter(sc.rig.priority, false);
+    println!(
+        "rig emulator listening on udp://{local} | plant {} | scenario {} | SCHED_FIFO {} | faults: {}",
+        sc.plant.kind.name(),
+        sc.name,
+        rt.report.sched_fifo,
+        if faults.is_empty() {
+            "none".to_string()
+        } else {
+            faults.join(", ")
+        }
+    );
+    let _ = std::io::stdout().flush();
+    let cfg = EmulatorConfig {
+        period: sc.time.sample_time,
+        physics_dt: sc.plant.physics_dt,
+        spec: sc.rig,
+        faults: args.fault.clone(),
+        duration: args.duration,
+        seed: sc.sensors.seed,
+    };
+    let mut out = std::io::stdout();
+    let report = Emulator::new(plant.as_mut(), cfg, &mut out)
+        .serve(&socket)
+        .map_err(|e| Error::Rig {
+            url: format!("udp://{local}"),
+            message: format!("emulator: {e}"),
+        })?;
+    println!("{report}");
+    Ok(())
+}

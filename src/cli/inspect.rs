@@ -1,0 +1,29 @@
+//! `testbed inspect`: a recording read back with rerun's decoder.
+
+use std::path::PathBuf;
+
+use exo_testbed::Error;
+
+#[derive(clap::Args)]
+pub struct InspectArgs {
+    /// The recording.
+    #[arg(value_name = "FILE.rrd")]
+    pub file: PathBuf,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `testbed inspect`.
+pub fn inspect(args: InspectArgs) -> Result<(), Error> {
+    let report = exo_testbed::record::inspect(&args.file)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("inspection is plain data")
+        );
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(())
+}

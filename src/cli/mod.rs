@@ -1,0 +1,194 @@
+//! The command line: one file per subcommand, each a clap `Args` struct
+//! and the function that runs it; what they share is here. Every command
+//! writes through [`exo_testbed::output::OutDir`] and reports errors as
+//! [`Error`] (exit code 2 for bad input, 1 for a failed run).
+
+use std::path::Path;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use exo_testbed::model::ExoModel;
+use exo_testbed::record::{write_run, RunRecording};
+use exo_testbed::reference::GaitReference;
+use exo_testbed::runtime::RunResult;
+use exo_testbed::scenario::{ControllerKind, Scenario, ScenarioError};
+use exo_testbed::summary::Summary;
+use exo_testbed::Error;
+
+mod deploy;
+mod emulator;
+mod inspect;
+mod run;
+mod study;
+mod sweep;
+mod validate;
+
+/// Testbed for lower-limb rehabilitation exoskeleton controllers
+/// (TSC-LADRC of Peng, Zhou & Song 2022, and baselines).
+#[derive(Parser)]
+#[command(name = "testbed", version, about)]
+pub struct Cli {
+    /// The subcommand; none runs `run` with its defaults.
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run controllers on a scenario and print their tracking metrics.
+    Run(run::RunArgs),
+    /// Check the analytic two-link model (eq. 3-5) against the rapier model
+    /// of the same URDF. Exit code 0: all checks pass; 1: a check failed;
+    /// 2: bad input.
+    Validate(validate::ValidateArgs),
+    /// Read a `.rrd` recording back with rerun's decoder and print its ids,
+    /// entities, time range and stored run summary. Exit code 2: the file
+    /// is not a complete recording.
+    Inspect(inspect::InspectArgs),
+    /// Drive a rig over UDP (docs/rig-protocol.md) with one controller, the
+    /// same loop and safety monitor as `run`, in real time. Exit code 0:
+    /// complete; 1: stopped by a fault (named); 2: bad input.
+    Deploy(deploy::DeployArgs),
+    /// Emulate a rig: the scenario's plant in real time behind the rig
+    /// protocol, with injected faults. Serves one deploy session and ends
+    /// when the host has been silent for 1 s, or after --duration.
+    RigEmulator(emulator::EmulatorArgs),
+    /// Run a scenario over the cartesian product of --param values, on all
+    /// cores; write DIR/sweep.csv (or DIR/sweep.K-of-N.csv with --shard)
+    /// and plots.
+    Sweep(sweep::SweepArgs),
+    /// Join sweep shards (sweep.K-of-N.csv) into the sweep.csv an unsharded
+    /// sweep writes.
+    Merge(sweep::MergeArgs),
+    /// Studies of many runs.
+    #[command(subcommand)]
+    Study(study::StudyCommand),
+    /// Run the paper's simulation, the ωo sweep and the experiment study, and
+    /// write DIR/report.md: every quantitative claim of the paper beside the
+    /// testbed's figure.
+    Report(study::ReportArgs),
+}
+
+/// `--controller`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum ControllerArg {
+    TscLadrc,
+    Tsc,
+    Pid,
+    /// Zero torque: the passive leg.
+    Zero,
+    All,
+}
+
+impl Cli {
+    /// Runs the command (`run` with its defaults when none is given):
+    /// `Ok(false)` when it ran and found a failure (a failed check).
+    pub fn execute(self) -> Result<bool, Error> {
+        match self
+            .command
+            .unwrap_or(Command::Run(run::RunArgs::default()))
+        {
+            Command::Run(args) => run::run(args).map(|()| true),
+            Command::Validate(args) => validate::validate(args),
+            Command::Inspect(args) => inspect::inspect(args).map(|()| true),
+            Command::Deploy(args) => deploy::deploy(args).map(|()| true),
+            Command::RigEmulator(args) => emulator::rig_emulator(args).map(|()| true),
+            Command::Sweep(args) => sweep::sweep(args).map(|()| true),
+            Command::Merge(args) => sweep::merge(args).map(|()| true),
+            Command::Study(study::StudyCommand::Experiment(args)) => {
+                study::experiment(args).map(|()| true)
+            }
+            Command::Report(args) => study::report(args).map(|()| true),
+        }
+    }
+}
+
+/// Writes `run`'s recording to `path` with its `summary.json` stored in it.
+pub fn write_recording(
+    path: &Path,
+    ctx: &RunRecording,
+    run: &RunResult,
+    summary: &Summary,
+) -> Result<(), Error> {
+    write_run(path, ctx, run, &summary.to_json())?;
+    Ok(())
+}
+
+/// The runs that stopped early, as the error that ends the command with
+/// code 1 (after what they recorded was written).
+pub fn stopped(runs: &[RunResult]) -> Result<(), Error> {
+    let stopped: Vec<(&'static str, String)> = runs
+        .iter()
+        .filter_map(|r| Some((r.controller.name(), r.stop.as_ref()?.to_string())))
+        .collect();
+    if stopped.is_empty() {
+        Ok(())
+    } else {
+        Err(Error::Stopped(stopped))
+    }
+}
+
+/// The controllers named by `--controller`, else the scenario's list.
+pub fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<ControllerKind> {
+    match arg {
+        None => sc.controllers.clone(),
+        Some(ControllerArg::All) => ControllerKind::ALL.to_vec(),
+        Some(ControllerArg::TscLadrc) => vec![ControllerKind::TscLadrc],
+        Some(ControllerArg::Tsc) => vec![ControllerKind::Tsc],
+        Some(ControllerArg::Pid) => vec![ControllerKind::Pid],
+        Some(ControllerArg::Zero) => vec![ControllerKind::Zero],
+    }
+}
+
+/// `--jobs`: at least 1; absent, 0 (all cores).
+pub fn jobs(n: Option<usize>) -> Result<usize, Error> {
+    match n {
+        Some(0) => Err(Error::Usage("--jobs 0: must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(0),
+    }
+}
+
+/// `--scenario` (else `default`, the embedded default) and `--urdf` (else
+/// the embedded exo).
+pub fn load(scenario: Option<&Path>, urdf: Option<&Path>) -> Result<(Scenario, ExoModel), Error> {
+    load_or(scenario, urdf, Scenario::embedded_default)
+}
+
+/// [`load`] with another embedded scenario as the default.
+pub fn load_or(
+    scenario: Option<&Path>,
+    urdf: Option<&Path>,
+    default: impl FnOnce() -> Result<Scenario, ScenarioError>,
+) -> Result<(Scenario, ExoModel), Error> {
+    let sc = match scenario {
+        Some(p) => Scenario::from_file(p)?,
+        None => default()?,
+    };
+    Ok((sc, model_of(urdf)?))
+}
+
+/// `--urdf`, else the embedded exo.
+pub fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
+    Ok(match urdf {
+        Some(p) => ExoModel::from_urdf_file(p)?,
+        None => ExoModel::embedded()?,
+    })
+}
+
+/// A line for each soft move that the plan lengthened to keep the joints'
+/// speed down.
+pub fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
+    let plan = exo_testbed::setup::build_plan(sc, model, reference);
+    for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
+        if lift != 0.0 {
+            println!(
+                "{which}: the knee flexes {:.2} rad mid-move so that the foot clears the deck",
+                -lift
+            );
+        }
+    }
+    for l in plan.lengthened() {
+        println!("{l}");
+    }
+}

@@ -1,0 +1,210 @@
+//! `testbed run`: controllers on a scenario's plant, their metrics, and
+//! the outputs and recordings of `--out` and `--record`.
+
+use std::path::PathBuf;
+
+use exo_testbed::output::{check_parent, OutDir};
+use exo_testbed::record::{record_every, RunRecording};
+use exo_testbed::scenario::{ControllerKind, LoadCase, PlantKind};
+use exo_testbed::setup::run_scenario_with_poses;
+use exo_testbed::summary::{table, write_outputs, Summary};
+use exo_testbed::Error;
+
+use super::{controllers_of, load, print_lengthened, stopped, write_recording, ControllerArg};
+
+#[derive(clap::Args, Default)]
+pub struct RunArgs {
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// Plant backend [default: the scenario's].
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantKind>,
+    /// Controller to run; `all` runs every controller on identical
+    /// disturbances and noise [default: the scenario's list].
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// The paper's load case, τL = A·[cos(0.4πt); sin(0.4πt)], A = 5/10/15 N·m
+    /// [default: the scenario's].
+    #[arg(long, value_enum)]
+    pub load: Option<LoadCase>,
+    /// Scenario TOML [default: scenarios/default.toml, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Gait reference, OpenSim .mot or .csv [default: the scenario's, else
+    /// the shipped data/normal_gait.mot].
+    #[arg(long, value_name = "FILE")]
+    pub reference: Option<PathBuf>,
+    /// Write DIR/summary.json, DIR/run-<controller>.csv and (unless
+    /// --no-record or --record) DIR/run-<controller>.rrd.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Write the Rerun recording to FILE.rrd; with several controllers,
+    /// FILE-<controller>.rrd for each.
+    #[arg(long, value_name = "FILE.rrd", conflicts_with = "no_record")]
+    pub record: Option<PathBuf>,
+    /// Write no recording.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Samples per second of simulated time in the recording; must divide
+    /// the control rate [default: 100].
+    #[arg(long, value_name = "HZ")]
+    pub record_hz: Option<f64>,
+    /// Stretch the reference's time axis by X (2: half speed, twice as
+    /// long) [default: the scenario's reference.time_scale].
+    #[arg(long, value_name = "X")]
+    pub time_scale: Option<f64>,
+}
+
+/// `testbed run`.
+pub fn run(args: RunArgs) -> Result<(), Error> {
+    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    if let Some(p) = args.plant {
+        sc.plant.kind = p;
+        // An explicit --plant analytic runs what that plant can model, and
+        // says what it leaves out; a scenario file that asks for both is an
+        // error (Scenario::check_plant).
+        if p == PlantKind::Analytic && (sc.human.is_some() || sc.contact.enabled) {
+            eprintln!(
+                "note: the analytic plant has no human limb and no ground: this run leaves out the scenario's [human] and [contact]"
+            );
+            sc.human = None;
+            sc.contact.enabled = false;
+        }
+    }
+    if let Some(l) = args.load {
+        sc.disturbance.load = l;
+    }
+    if let Some(x) = args.time_scale {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(Error::Usage(format!(
+                "--time-scale {x}: must be a finite number > 0"
+            )));
+        }
+        sc.reference.time_scale = x;
+    }
+    let controllers = controllers_of(args.controller, &sc);
+    let (recording, reference) = sc.load_reference(args.reference.as_deref())?;
+    let rrd_paths = recording_paths(&args, &controllers)?;
+    let every = if rrd_paths.is_empty() && args.record_hz.is_none() {
+        0
+    } else {
+        record_every(sc.time.sample_time, args.record_hz.unwrap_or(100.0)).map_err(Error::Usage)?
+    };
+
+    let runs = run_scenario_with_poses(
+        &sc,
+        &model,
+        &reference,
+        &controllers,
+        if rrd_paths.is_empty() { 0 } else { every },
+    )?;
+
+    let p = &model.params;
+    println!(
+        "scenario {} | plant {} | load {} | {:.1} s at h = {} s",
+        sc.name,
+        sc.plant.kind.name(),
+        sc.disturbance.load.name(),
+        reference.duration(),
+        sc.time.sample_time
+    );
+    println!(
+        "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
+        model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
+    );
+    let safety = &sc.safety;
+    println!(
+        "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
+        if safety.enabled {
+            "on (URDF angle, speed and effort limits, NaN, e-stop)"
+        } else {
+            "off"
+        },
+        safety.soft_start,
+        safety.soft_stop
+    );
+    print_lengthened(&sc, &model, &reference);
+    let fit = if reference.is_periodic() {
+        format!(
+            "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
+            sc.reference.harmonics,
+            reference.fit_rms()[0],
+            reference.fit_rms()[1]
+        )
+    } else {
+        "non-periodic spline over its own span".to_string()
+    };
+    println!("reference {}: {}", recording.source_name, fit);
+    println!(
+        "max|e| settled: after the first {} s",
+        sc.time.settle_window
+    );
+    println!();
+    print!("{}", table(&runs));
+    if let Some(dir) = &args.out {
+        let dir = OutDir::create(dir)?;
+        write_outputs(&dir, &Summary::of(&sc, &runs), &runs)?;
+        println!();
+        println!(
+            "wrote {}/summary.json and {} run CSV(s)",
+            dir.path().display(),
+            runs.len()
+        );
+    }
+    if rrd_paths.is_empty() && !args.no_record {
+        println!();
+        println!("no recording written: add --record run.rrd (or --out DIR) for the Rerun viewer");
+    }
+    if !rrd_paths.is_empty() {
+        let ctx = RunRecording {
+            model: &model,
+            scenario: &sc,
+            every,
+        };
+        for (run, path) in runs.iter().zip(&rrd_paths) {
+            let summary = Summary::of(&sc, std::slice::from_ref(run));
+            write_recording(path, &ctx, run, &summary)?;
+            let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+            println!(
+                "wrote {} ({:.1} kB, {} Hz); open it with: rerun {}",
+                path.display(),
+                bytes as f64 / 1e3,
+                1.0 / (sc.time.sample_time * every as f64),
+                path.display()
+            );
+        }
+    }
+    // A stopped run is kept (above) and still ends the command with code 1.
+    stopped(&runs)
+}
+
+/// Where `testbed run` writes its recordings, one per controller:
+/// `--record FILE.rrd` (FILE-<controller>.rrd for several), else
+/// `--out DIR` as DIR/run-<controller>.rrd, else none.
+fn recording_paths(args: &RunArgs, controllers: &[ControllerKind]) -> Result<Vec<PathBuf>, Error> {
+    if args.no_record {
+        return Ok(vec![]);
+    }
+    if let Some(file) = &args.record {
+        check_parent("--record", file)?;
+        if controllers.len() == 1 {
+            return Ok(vec![file.clone()]);
+        }
+        let stem = file
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        return Ok(controllers
+            .iter()
+            .map(|c| file.with_file_name(format!("{stem}-{}.rrd", c.name())))
+            .collect());
+    }
+    Ok(match &args.out {
+        Some(dir) => controllers
+            .iter()
+            .map(|c| dir.join(format!("run-{}.rrd", c.name())))
+            .collect(),
+        None => vec![],
+    })
+}

@@ -1,0 +1,173 @@
+//! `testbed sweep` and `testbed merge`: a scenario over a grid of values,
+//! sharded across machines and joined again.
+
+use std::path::PathBuf;
+
+use exo_testbed::output::{check_parent, write_file, OutDir};
+use exo_testbed::record::{record_every, RunRecording};
+use exo_testbed::scenario::PlantKind;
+use exo_testbed::summary::Summary;
+use exo_testbed::Error;
+
+use super::{controllers_of, jobs, load, write_recording, ControllerArg};
+
+#[derive(clap::Args)]
+pub struct SweepArgs {
+    /// Scenario TOML [default: scenarios/default.toml, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// A swept scenario key by its dotted TOML path: KEY=START:STOP:STEP or
+    /// KEY=A,B,C (repeatable; the sweep is the cartesian product).
+    #[arg(long = "param", value_name = "KEY=SPEC", required = true)]
+    pub params: Vec<String>,
+    /// Controller [default: the scenario's list]; `all` for every one.
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// Plant backend [default: the scenario's].
+    #[arg(long, value_enum)]
+    pub plant: Option<PlantKind>,
+    /// Output directory [default: sweep].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Threads [default: all cores].
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Run only the K-th (from 0) of N disjoint slices of the points; writes
+    /// DIR/sweep.K-of-N.csv.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Also write each run's CSV and recording, DIR/runs/point-<i>-<controller>.{csv,rrd}.
+    #[arg(long)]
+    pub keep_runs: bool,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The shard files, sweep.K-of-N.csv, all N of them.
+    #[arg(value_name = "SHARD.csv", required = true)]
+    pub shards: Vec<PathBuf>,
+    /// The merged file.
+    #[arg(short = 'o', long = "output", value_name = "FILE")]
+    pub output: PathBuf,
+}
+
+/// `testbed sweep`.
+pub fn sweep(args: SweepArgs) -> Result<(), Error> {
+    use exo_testbed::study::sweep as sw;
+    let params: Vec<exo_testbed::study::Param> = args
+        .params
+        .iter()
+        .map(|p| {
+            p.parse()
+                .map_err(|e: exo_testbed::study::param::ParamError| Error::Usage(e.to_string()))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
+    keys.sort();
+    if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+        return Err(Error::Usage(format!("--param {}: given twice", w[0])));
+    }
+    let shard = args.shard.as_deref().map(sw::parse_shard).transpose()?;
+    let jobs = jobs(args.jobs)?;
+    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    if let Some(p) = args.plant {
+        sc.plant.kind = p;
+    }
+    let controllers = controllers_of(args.controller, &sc);
+    // Every point is built and validated before anything runs.
+    let all = sw::points(&sc, &params)?;
+    let total = all.len();
+    let mine: Vec<sw::Point> = match shard {
+        Some((k, n)) => all.into_iter().filter(|p| p.index % n == k).collect(),
+        None => all,
+    };
+    let dir = OutDir::create(args.out.clone().unwrap_or_else(|| PathBuf::from("sweep")))?;
+    println!(
+        "sweep {} | {} points{} x {} controller(s) | {}",
+        sc.name,
+        total,
+        shard.map_or(String::new(), |(k, n)| format!(
+            ", shard {k}/{n}: {} of them",
+            mine.len()
+        )),
+        controllers.len(),
+        params
+            .iter()
+            .map(|p| format!("{} ({} values)", p.key, p.values.len()))
+            .collect::<Vec<_>>()
+            .join(" x ")
+    );
+    let every = if args.keep_runs {
+        record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?
+    } else {
+        0
+    };
+    let results = sw::run_points(mine, &model, &controllers, jobs, every)?;
+    let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
+    let mut csv = sw::csv_header(&keys) + &sw::csv_rows(&results);
+    if let Some((k, n)) = shard {
+        let rows = results.iter().map(|r| r.runs.len()).sum();
+        csv += &sw::shard_trailer(k, n, total, controllers.len(), rows);
+    }
+    let name = match shard {
+        Some((k, n)) => format!("sweep.{k}-of-{n}.csv"),
+        None => "sweep.csv".to_string(),
+    };
+    dir.write(&name, &csv)?;
+    if args.keep_runs {
+        let runs = dir.subdir("runs")?;
+        for r in &results {
+            let ctx = RunRecording {
+                model: &model,
+                scenario: &r.point.scenario,
+                every,
+            };
+            for run in &r.runs {
+                let stem = format!("point-{:05}-{}", r.point.index, run.controller.name());
+                runs.write(&format!("{stem}.csv"), exo_testbed::summary::csv(run))?;
+                let summary = Summary::of(&r.point.scenario, std::slice::from_ref(run));
+                write_recording(&runs.file(&format!("{stem}.rrd")), &ctx, run, &summary)?;
+            }
+        }
+    }
+    let plots = exo_testbed::study::plots::sweep_plots(&dir, &params, &results)?;
+    println!(
+        "wrote {}/{name}{}",
+        dir.path().display(),
+        plots.iter().map(|p| format!(", {p}")).collect::<String>()
+    );
+    let stopped = results
+        .iter()
+        .flat_map(|r| &r.runs)
+        .filter(|r| r.stop.is_some())
+        .count();
+    if stopped > 0 {
+        println!("{stopped} run(s) stopped early: see the stop column");
+    }
+    Ok(())
+}
+
+/// `testbed merge`.
+pub fn merge(args: MergeArgs) -> Result<(), Error> {
+    let shards: Vec<(String, String)> = args
+        .shards
+        .iter()
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map(|t| (p.display().to_string(), t))
+                .map_err(|e| Error::Usage(format!("{}: cannot read: {e}", p.display())))
+        })
+        .collect::<Result<_, _>>()?;
+    let merged = exo_testbed::study::sweep::merge(&shards)?;
+    check_parent("--output", &args.output)?;
+    write_file(&args.output, &merged)?;
+    println!(
+        "merged {} shards into {}",
+        shards.len(),
+        args.output.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,98 @@
+//! `testbed validate`: the analytic two-link model against the rapier
+//! model of the same URDF.
+
+use std::path::PathBuf;
+
+use exo_testbed::output::OutDir;
+use exo_testbed::validate::{params_from_file, Tolerances};
+use exo_testbed::Error;
+
+use super::model_of;
+
+#[derive(clap::Args)]
+pub struct ValidateArgs {
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// Hand-written analytic parameters (TOML: m1 m2 l1 l2 d1 d2 i1 i2)
+    /// instead of the ones derived from the URDF.
+    #[arg(long, value_name = "FILE.toml")]
+    pub params: Option<PathBuf>,
+    /// Override a bound, e.g. `--tolerance gravity=0.005` (repeatable).
+    /// Checks: mass_matrix, gravity, coriolis, passive_swing, multisine,
+    /// closed_loop.
+    #[arg(long, value_name = "NAME=VALUE")]
+    pub tolerance: Vec<String>,
+    /// Write DIR/validate.json, DIR/passive-swing.csv, DIR/multisine.csv and
+    /// DIR/passive-swing.png.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the report as JSON instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `testbed validate`: Ok(true) when every check passes.
+pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
+    let mut tol = Tolerances::default();
+    for t in &args.tolerance {
+        tol.set(t).map_err(|e| Error::Usage(e.to_string()))?;
+    }
+    let model = model_of(args.urdf.as_deref())?;
+    let (params, source) = match &args.params {
+        Some(p) => (params_from_file(p)?, p.display().to_string()),
+        None => (
+            model.params,
+            format!("{} (two-link lumping)", model.source_name),
+        ),
+    };
+    let report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report is plain data")
+        );
+    } else {
+        println!(
+            "validate {} against rapier; analytic parameters: {source}",
+            model.source_name
+        );
+        println!();
+        print!("{}", report.table());
+        let failed: Vec<&str> = report
+            .checks
+            .iter()
+            .filter(|c| !c.pass)
+            .map(|c| c.name)
+            .collect();
+        println!();
+        if failed.is_empty() {
+            println!("all checks pass");
+        } else {
+            println!("FAILED: {}", failed.join(", "));
+        }
+    }
+    if let Some(dir) = &args.out {
+        let dir = OutDir::create(dir)?;
+        dir.write(
+            "validate.json",
+            serde_json::to_string_pretty(&report).expect("report is plain data") + "\n",
+        )?;
+        dir.write("passive-swing.csv", report.passive_swing.csv())?;
+        dir.write("multisine.csv", report.multisine.csv())?;
+        dir.write_with("passive-swing.png", |png| {
+            exo_testbed::plot::trajectory_png(
+                png,
+                "Passive swing, 2 s: analytic vs rapier",
+                &report.passive_swing,
+            )
+        })?;
+        if !args.json {
+            println!(
+                "wrote {}/validate.json, passive-swing.csv, multisine.csv, passive-swing.png",
+                dir.path().display()
+            );
+        }
+    }
+    Ok(report.all_pass())
+}

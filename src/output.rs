@@ -1,0 +1,82 @@
+//! Where commands write their files: one [`OutDir`] type, so that every
+//! output names its path when it cannot be written.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Error;
+
+/// A directory a command writes into (`--out DIR`), created when opened.
+#[derive(Debug, Clone)]
+pub struct OutDir {
+    path: PathBuf,
+}
+
+impl OutDir {
+    /// Creates `path` (and its parents) if missing.
+    pub fn create(path: impl Into<PathBuf>) -> Result<Self, Error> {
+        let path = path.into();
+        std::fs::create_dir_all(&path).map_err(|error| Error::Output {
+            path: path.display().to_string(),
+            error,
+        })?;
+        Ok(Self { path })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The path of the file `name` in it.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.path.join(name)
+    }
+
+    /// Creates the subdirectory `name`.
+    pub fn subdir(&self, name: &str) -> Result<OutDir, Error> {
+        OutDir::create(self.file(name))
+    }
+
+    /// Writes the file `name`; its path.
+    pub fn write(&self, name: &str, contents: impl AsRef<[u8]>) -> Result<PathBuf, Error> {
+        let p = self.file(name);
+        write_file(&p, contents)?;
+        Ok(p)
+    }
+
+    /// Writes the file `name` with a writer that reports its own errors as
+    /// text (the plotting backends); its path.
+    pub fn write_with<E: std::fmt::Display>(
+        &self,
+        name: &str,
+        write: impl FnOnce(&Path) -> Result<(), E>,
+    ) -> Result<PathBuf, Error> {
+        let p = self.file(name);
+        write(&p).map_err(|e| Error::Output {
+            path: p.display().to_string(),
+            error: std::io::Error::other(e.to_string()),
+        })?;
+        Ok(p)
+    }
+}
+
+/// Writes one file, naming it in the error.
+pub fn write_file(path: &Path, contents: impl AsRef<[u8]>) -> Result<(), Error> {
+    std::fs::write(path, contents).map_err(|error| Error::Output {
+        path: path.display().to_string(),
+        error,
+    })
+}
+
+/// A file named on the command line by `flag` must be in a directory that
+/// exists (the output is not created half-way through a run).
+pub fn check_parent(flag: &str, file: &Path) -> Result<(), Error> {
+    match file.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(dir) if !dir.is_dir() => Err(Error::Usage(format!(
+            "{flag} {}: directory {} does not exist",
+            file.display(),
+            dir.display()
+        ))),
+        _ => Ok(()),
+    }
+}

@@ -194,6 +194,33 @@ struct Lump {
     parts: Vec<(f64, Point3<f64>, f64)>,
 }
 
+/// The URDF's links and joints by name.
+struct Tree<'a> {
+    links: HashMap<&'a str, &'a urdf_rs::Link>,
+    joints: HashMap<&'a str, &'a urdf_rs::Joint>,
+    /// Each link's parent joint.
+    parent_of: HashMap<&'a str, &'a urdf_rs::Joint>,
+    /// Each link's child joints.
+    children: HashMap<&'a str, Vec<&'a urdf_rs::Joint>>,
+}
+
+/// The hip's frame as the two-link model sees it.
+struct Frame {
+    /// The joint axis, hip frame.
+    axis: Vector3<f64>,
+    /// The joint axis, world frame.
+    axis_world: Vector3<f64>,
+    /// Gravity's direction, hip frame.
+    down: Vector3<f64>,
+    /// Forward in the sagittal plane, hip frame.
+    fwd: Vector3<f64>,
+    /// The knee's origin, hip frame, m.
+    knee_in_hip: Vector3<f64>,
+    /// Hip to knee, knee to ankle, m.
+    l1: f64,
+    l2: f64,
+}
+
 struct Deriver<'a> {
     robot: &'a urdf_rs::Robot,
     source_name: &'a str,
@@ -210,7 +237,67 @@ impl Deriver<'_> {
         }
     }
 
+    /// The two-link model of the URDF, in the order a reader checks one:
+    /// the tree, the three named joints, the numbers, the chain, the
+    /// sagittal frame, then the lumped links.
     fn derive(&self) -> Result<Derived, ModelError> {
+        let tree = self.tree()?;
+        let [hip, knee, ankle] = self.named_joints(&tree)?;
+        self.check_connected(&tree)?;
+        self.check_numbers()?;
+        self.check_chain(hip, knee, ankle)?;
+        let frame = self.sagittal_frame(&tree, hip, knee, ankle)?;
+        let (lump1, lump2, groups) = self.lump_links(&tree, [hip, knee, ankle], &frame.axis)?;
+        let thigh = tree.links[hip.child.link.as_str()];
+        let shank = tree.links[knee.child.link.as_str()];
+        for l in [thigh, shank] {
+            if l.inertial.mass.value <= 0.0 {
+                return Err(self.err(
+                    format!("link \"{}\" <mass>", l.name),
+                    format!("must be > 0, got {}", l.inertial.mass.value),
+                ));
+            }
+        }
+        let Frame {
+            axis,
+            axis_world,
+            down,
+            fwd,
+            knee_in_hip,
+            l1,
+            l2,
+        } = frame;
+        let (m1, d1, i1) =
+            self.collapse(&lump1, &Vector3::zeros(), &down, &fwd, &axis, &thigh.name)?;
+        let (m2, d2, i2) = self.collapse(&lump2, &knee_in_hip, &down, &fwd, &axis, &shank.name)?;
+        let params = TwoLinkParams {
+            m1,
+            m2,
+            l1,
+            l2,
+            d1,
+            d2,
+            i1,
+            i2,
+            g: GRAVITY,
+        };
+        let limits = JointLimits {
+            lower: [hip.limit.lower, knee.limit.lower],
+            upper: [hip.limit.upper, knee.limit.upper],
+            effort: [hip.limit.effort, knee.limit.effort],
+            velocity: [hip.limit.velocity, knee.limit.velocity],
+        };
+        Ok(Derived {
+            params,
+            limits,
+            groups,
+            axis_world,
+        })
+    }
+
+    /// The links and joints by name, each link's parent joint and child
+    /// joints: no name twice, no unknown link, no link with two parents.
+    fn tree(&self) -> Result<Tree<'_>, ModelError> {
         let links: HashMap<&str, &urdf_rs::Link> = {
             let mut m = HashMap::new();
             for l in &self.robot.links {
@@ -242,9 +329,24 @@ impl Deriver<'_> {
                 ));
             }
         }
-        // The named joints first: their absence is the likeliest mistake.
-        let hip = self.driven_joint(&joints, "hip")?;
-        let knee = self.driven_joint(&joints, "knee")?;
+        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+        for j in &self.robot.joints {
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+        Ok(Tree {
+            links,
+            joints,
+            parent_of,
+            children,
+        })
+    }
+
+    /// `hip` and `knee` (driven) and `ankle` (revolute): their absence is
+    /// the likeliest mistake, so they are looked for first.
+    fn named_joints<'t>(&self, tree: &Tree<'t>) -> Result<[&'t urdf_rs::Joint; 3], ModelError> {
+        let joints = &tree.joints;
+        let hip = self.driven_joint(joints, "hip")?;
+        let knee = self.driven_joint(joints, "knee")?;
         let ankle = joints.get("ankle").copied().ok_or_else(|| {
             self.err(
                 "joint \"ankle\"",
@@ -257,6 +359,12 @@ impl Deriver<'_> {
                 format!("must be revolute, found {:?}", ankle.joint_type).to_lowercase(),
             ));
         }
+        Ok([hip, knee, ankle])
+    }
+
+    /// One root, and every link hanging off it (a cycle is unreachable).
+    fn check_connected(&self, tree: &Tree) -> Result<(), ModelError> {
+        let (links, parent_of, children) = (&tree.links, &tree.parent_of, &tree.children);
         let roots: Vec<&str> = self
             .robot
             .links
@@ -277,11 +385,6 @@ impl Deriver<'_> {
                     ),
                 ))
             }
-        }
-        // Every link must hang off the root; a cycle is unreachable from it.
-        let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
-        for j in &self.robot.joints {
-            children.entry(j.parent.link.as_str()).or_default().push(j);
         }
         let mut seen = HashSet::new();
         let mut stack = vec![roots[0]];
@@ -307,6 +410,11 @@ impl Deriver<'_> {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Every number of every joint, geometry and inertial is usable.
+    fn check_numbers(&self) -> Result<(), ModelError> {
         for j in &self.robot.joints {
             self.check_joint_numbers(j)?;
         }
@@ -314,50 +422,66 @@ impl Deriver<'_> {
             self.check_geometry_numbers(l)?;
         }
         for l in &self.robot.links {
-            let what = format!("link \"{}\"", l.name);
-            let m = l.inertial.mass.value;
-            if !m.is_finite() || m < 0.0 {
+            self.check_inertial_numbers(l)?;
+        }
+        Ok(())
+    }
+
+    /// A link's mass ≥ 0, its inertia finite with a diagonal ≥ 0, its
+    /// inertial origin finite.
+    fn check_inertial_numbers(&self, l: &urdf_rs::Link) -> Result<(), ModelError> {
+        let what = format!("link \"{}\"", l.name);
+        let m = l.inertial.mass.value;
+        if !m.is_finite() || m < 0.0 {
+            return Err(self.err(
+                format!("{what} <mass>"),
+                format!("must be a finite number >= 0, got {m}"),
+            ));
+        }
+        let i = &l.inertial.inertia;
+        for (k, v) in [
+            ("ixx", i.ixx),
+            ("ixy", i.ixy),
+            ("ixz", i.ixz),
+            ("iyy", i.iyy),
+            ("iyz", i.iyz),
+            ("izz", i.izz),
+        ] {
+            if !v.is_finite() {
                 return Err(self.err(
-                    format!("{what} <mass>"),
-                    format!("must be a finite number >= 0, got {m}"),
+                    format!("{what} <inertia {k}>"),
+                    format!("must be finite, got {v}"),
                 ));
             }
-            let i = &l.inertial.inertia;
-            for (k, v) in [
-                ("ixx", i.ixx),
-                ("ixy", i.ixy),
-                ("ixz", i.ixz),
-                ("iyy", i.iyy),
-                ("iyz", i.iyz),
-                ("izz", i.izz),
-            ] {
-                if !v.is_finite() {
-                    return Err(self.err(
-                        format!("{what} <inertia {k}>"),
-                        format!("must be finite, got {v}"),
-                    ));
-                }
-            }
-            if i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
-                return Err(self.err(format!("{what} <inertia>"), "diagonal entries must be >= 0"));
-            }
-            for (k, v) in l
-                .inertial
-                .origin
-                .xyz
-                .iter()
-                .chain(l.inertial.origin.rpy.iter())
-                .enumerate()
-            {
-                if !v.is_finite() {
-                    return Err(self.err(
-                        format!("{what} <inertial><origin>"),
-                        format!("entry {k} is not finite"),
-                    ));
-                }
+        }
+        if i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
+            return Err(self.err(format!("{what} <inertia>"), "diagonal entries must be >= 0"));
+        }
+        for (k, v) in l
+            .inertial
+            .origin
+            .xyz
+            .iter()
+            .chain(l.inertial.origin.rpy.iter())
+            .enumerate()
+        {
+            if !v.is_finite() {
+                return Err(self.err(
+                    format!("{what} <inertial><origin>"),
+                    format!("entry {k} is not finite"),
+                ));
             }
         }
+        Ok(())
+    }
 
+    /// The knee hangs from the hip's child link, the ankle from the knee's.
+    fn check_chain(
+        &self,
+        hip: &urdf_rs::Joint,
+        knee: &urdf_rs::Joint,
+        ankle: &urdf_rs::Joint,
+    ) -> Result<(), ModelError> {
         if knee.parent.link != hip.child.link {
             return Err(self.err(
                 "joint \"knee\"",
@@ -376,6 +500,21 @@ impl Deriver<'_> {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// The hip frame (fixed to the root), the common joint axis normal to
+    /// the sagittal plane, gravity's direction and the in-plane link
+    /// lengths, the knee straight below the hip and the ankle below the
+    /// knee at zero angles.
+    fn sagittal_frame(
+        &self,
+        tree: &Tree,
+        hip: &urdf_rs::Joint,
+        knee: &urdf_rs::Joint,
+        ankle: &urdf_rs::Joint,
+    ) -> Result<Frame, ModelError> {
+        let parent_of = &tree.parent_of;
         // The hip frame in the root frame: only fixed joints above the hip.
         let mut world_hip = iso(&hip.origin);
         let mut l = hip.parent.link.as_str();
@@ -445,8 +584,27 @@ impl Deriver<'_> {
             ));
         }
 
-        // Lump link 1 (thigh subtree without the knee's subtree) in the hip frame,
-        // and link 2 (knee's subtree, ankle at rest) in the hip frame too.
+        Ok(Frame {
+            axis,
+            axis_world: axis_w,
+            down,
+            fwd,
+            knee_in_hip: knee_pose.translation.vector,
+            l1,
+            l2,
+        })
+    }
+
+    /// Lumps link 1 (the thigh subtree without the knee's subtree) and
+    /// link 2 (the knee's subtree, ankle at rest), both in the hip frame,
+    /// and names the links of each.
+    fn lump_links(
+        &self,
+        tree: &Tree,
+        [hip, knee, ankle]: [&urdf_rs::Joint; 3],
+        axis: &Vector3<f64>,
+    ) -> Result<(Lump, Lump, LinkGroups), ModelError> {
+        let (links, children) = (&tree.links, &tree.children);
         let mut lump1 = Lump::default();
         let mut lump2 = Lump::default();
         let (mut thigh_links, mut shank_links) = (vec![], vec![]);
@@ -459,7 +617,7 @@ impl Deriver<'_> {
             } else {
                 (&mut lump1, &mut thigh_links)
             };
-            self.add_body(lump, link, &pose, &axis)?;
+            self.add_body(lump, link, &pose, axis)?;
             group.push(name.to_string());
             for j in children.get(name).into_iter().flatten() {
                 let child_in_shank = in_shank || j.name == "knee";
@@ -475,38 +633,6 @@ impl Deriver<'_> {
                 stack.push((j.child.link.as_str(), pose * iso(&j.origin), child_in_shank));
             }
         }
-        let thigh = links[hip.child.link.as_str()];
-        let shank = links[knee.child.link.as_str()];
-        for l in [thigh, shank] {
-            if l.inertial.mass.value <= 0.0 {
-                return Err(self.err(
-                    format!("link \"{}\" <mass>", l.name),
-                    format!("must be > 0, got {}", l.inertial.mass.value),
-                ));
-            }
-        }
-        let knee_in_hip = knee_pose.translation.vector;
-        let (m1, d1, i1) =
-            self.collapse(&lump1, &Vector3::zeros(), &down, &fwd, &axis, &thigh.name)?;
-        let (m2, d2, i2) = self.collapse(&lump2, &knee_in_hip, &down, &fwd, &axis, &shank.name)?;
-
-        let params = TwoLinkParams {
-            m1,
-            m2,
-            l1,
-            l2,
-            d1,
-            d2,
-            i1,
-            i2,
-            g: GRAVITY,
-        };
-        let limits = JointLimits {
-            lower: [hip.limit.lower, knee.limit.lower],
-            upper: [hip.limit.upper, knee.limit.upper],
-            effort: [hip.limit.effort, knee.limit.effort],
-            velocity: [hip.limit.velocity, knee.limit.velocity],
-        };
         let groups = LinkGroups {
             thigh: thigh_links,
             shank: shank_links,
@@ -516,12 +642,7 @@ impl Deriver<'_> {
                 ankle.child.link.clone(),
             ],
         };
-        Ok(Derived {
-            params,
-            limits,
-            groups,
-            axis_world: axis_w,
-        })
+        Ok((lump1, lump2, groups))
     }
 
     /// Every number of a joint is finite: `<origin>`, `<axis>`, `<limit>`

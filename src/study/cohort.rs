@@ -167,11 +167,44 @@ pub fn run_trials(
     out.into_iter().collect()
 }
 
-/// The paper's experiment figures (Figs. 6-7): mean ± SE.
-pub const PAPER: [(&str, [f64; 2], [f64; 2]); 3] = [
-    ("RMSE hip (rad)", [0.0086, 0.0007], [0.0173, 0.0017]),
-    ("RMSE knee (rad)", [0.0179, 0.0005], [0.0286, 0.0035]),
-    ("E (N·m·s)", [1414.62, f64::NAN], [2081.00, f64::NAN]),
+/// One metric of the experiment: how it is read from a run, the paper's
+/// figures (Figs. 6-7, mean ± SE) and its claim.
+pub struct ExperimentMetric {
+    /// As in the table and `experiment.json`.
+    pub name: &'static str,
+    /// Its value in one run (`None` for a run that stopped).
+    pub of: fn(&Outcome) -> Option<f64>,
+    /// The paper's TSC-LADRC mean ± SE (NaN: not given).
+    pub paper_tsc_ladrc: [f64; 2],
+    /// The paper's TSC mean ± SE.
+    pub paper_tsc: [f64; 2],
+    /// The paper's claim about it.
+    pub claim: &'static str,
+}
+
+/// The experiment's metrics, in table order.
+pub const METRICS: [ExperimentMetric; 3] = [
+    ExperimentMetric {
+        name: "RMSE hip (rad)",
+        of: |o| o.rmse_hip,
+        paper_tsc_ladrc: [0.0086, 0.0007],
+        paper_tsc: [0.0173, 0.0017],
+        claim: "TSC-LADRC lowers the hip RMSE (significant)",
+    },
+    ExperimentMetric {
+        name: "RMSE knee (rad)",
+        of: |o| o.rmse_knee,
+        paper_tsc_ladrc: [0.0179, 0.0005],
+        paper_tsc: [0.0286, 0.0035],
+        claim: "TSC-LADRC lowers the knee RMSE (significant)",
+    },
+    ExperimentMetric {
+        name: "E (N·m·s)",
+        of: |o| o.energy,
+        paper_tsc_ladrc: [1414.62, f64::NAN],
+        paper_tsc: [2081.00, f64::NAN],
+        claim: "TSC-LADRC uses less energy E (significant)",
+    },
 ];
 
 /// One metric of the study: both controllers, the reduction, the test,
@@ -180,6 +213,9 @@ pub const PAPER: [(&str, [f64; 2], [f64; 2]); 3] = [
 pub struct MetricRow {
     /// `RMSE hip (rad)`, …
     pub metric: &'static str,
+    /// The paper's claim about it ([`ExperimentMetric::claim`]).
+    #[serde(skip)]
+    pub claim: &'static str,
     /// TSC-LADRC, mean ± SE over all subject-trials.
     pub tsc_ladrc: MeanSe,
     /// TSC.
@@ -236,21 +272,22 @@ pub fn summarize(
         .filter(|r| r.tsc_ladrc.complete && r.tsc.complete)
         .collect();
     let pairs = complete.len();
-    let pick = |f: &dyn Fn(&Outcome) -> Option<f64>, ladrc: bool| -> Vec<f64> {
+    let pick = |f: fn(&Outcome) -> Option<f64>, ladrc: bool| -> Vec<f64> {
         complete
             .iter()
             .filter_map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
             .collect()
     };
-    let metric: [fn(&Outcome) -> Option<f64>; 3] = [|o| o.rmse_hip, |o| o.rmse_knee, |o| o.energy];
-    let metrics = (0..3)
-        .map(|i| {
-            let (a, b) = (pick(&metric[i], true), pick(&metric[i], false));
+    let metrics = METRICS
+        .iter()
+        .map(|m| {
+            let (a, b) = (pick(m.of, true), pick(m.of, false));
             let (ma, mb) = (mean_se(&a), mean_se(&b));
             let test = paired_t(&a, &b);
-            let (name, pa, pb) = PAPER[i];
+            let (pa, pb) = (m.paper_tsc_ladrc, m.paper_tsc);
             MetricRow {
-                metric: name,
+                metric: m.name,
+                claim: m.claim,
                 tsc_ladrc: ma,
                 tsc: mb,
                 reduction_percent: 100.0 * (mb.mean - ma.mean) / mb.mean,

@@ -270,10 +270,38 @@ pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
     )
 }
 
-fn find<'a>(sims: &'a SimRuns, plant: PlantKind, load: &str) -> &'a [RunResult] {
-    sims.iter()
-        .find(|(p, l, _)| *p == plant && *l == load)
-        .map_or(&[], |(_, _, r)| r.as_slice())
+/// The simulation runs of one plant, looked up by (load, controller).
+struct PlantRuns<'a> {
+    sims: &'a SimRuns,
+    plant: PlantKind,
+}
+
+impl<'a> PlantRuns<'a> {
+    /// The run of `controller` at `load`.
+    fn run(&self, load: &str, controller: ControllerKind) -> Result<&'a RunResult, String> {
+        self.sims
+            .iter()
+            .find(|(p, l, _)| *p == self.plant && *l == load)
+            .and_then(|(_, _, runs)| runs.iter().find(|r| r.controller == controller))
+            .ok_or_else(|| format!("load {load}: no {} run", controller.name()))
+    }
+
+    /// The figures of `controller` at each of `loads`, or which run
+    /// stopped (a stopped run has no figures, [`RunResult::metrics`]).
+    fn at_loads(
+        &self,
+        loads: &[&str],
+        controller: ControllerKind,
+    ) -> Result<Vec<&'a RunMetrics>, String> {
+        loads
+            .iter()
+            .map(|l| {
+                self.run(l, controller)
+                    .and_then(figures)
+                    .map_err(|e| format!("load {l}: {e}"))
+            })
+            .collect()
+    }
 }
 
 /// The figures of `r`, or which run stopped and why: a stopped run has
@@ -285,34 +313,291 @@ fn figures(r: &RunResult) -> Result<&RunMetrics, String> {
     })
 }
 
-/// The figures of controller `i` (0 TSC-LADRC, 1 TSC) at each load.
-fn at_loads<'a>(
-    sims: &'a SimRuns,
-    plant: PlantKind,
-    loads: &[&str],
-    i: usize,
-) -> Result<Vec<&'a RunMetrics>, String> {
-    loads
-        .iter()
-        .map(|l| figures(&find(sims, plant, l)[i]).map_err(|e| format!("load {l}: {e}")))
-        .collect()
+const LOADS: [&str; 3] = ["I", "II", "III"];
+
+/// The figures a simulation claim is judged on: TSC-LADRC's and TSC's at
+/// the claim's loads, in that order.
+struct Figures<'a> {
+    tsc_ladrc: Vec<&'a RunMetrics>,
+    tsc: Vec<&'a RunMetrics>,
 }
 
-/// A claim that cannot be judged because a run it rests on stopped.
-fn stopped_claim(
+/// What a judge says: the testbed's figure, the verdict, one line of why.
+type Judgement = (String, Verdict, String);
+
+/// One quantitative claim of the paper's simulation, judged per plant on
+/// the runs it names.
+struct SimClaim {
     source: &'static str,
     claim: &'static str,
-    paper: String,
-    why: String,
-    verdict: Verdict,
-) -> Claim {
+    paper: &'static str,
+    /// The loads it rests on.
+    loads: &'static [&'static str],
+    /// The controllers it rests on.
+    controllers: &'static [ControllerKind],
+    /// The verdict when one of those runs stopped: a bound on TSC-LADRC's
+    /// error does not hold for a run the monitor stopped; a comparison
+    /// with a stopped run cannot be made.
+    if_stopped: Verdict,
+    judge: fn(&Figures) -> Judgement,
+}
+
+const BOTH: &[ControllerKind] = &[ControllerKind::TscLadrc, ControllerKind::Tsc];
+
+/// The simulation's claims, in the report's order (Figs. 3-4).
+const SIM_CLAIMS: [SimClaim; 5] = [
+    SimClaim {
+        source: "Simulation, Fig. 4",
+        claim: "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III",
+        paper: "< 0.02 rad",
+        loads: &LOADS,
+        controllers: &[ControllerKind::TscLadrc],
+        if_stopped: Verdict::DoesNotHold,
+        judge: |f| bound(f, 0, "hip", 0.02),
+    },
+    SimClaim {
+        source: "Simulation, Fig. 4",
+        claim: "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III",
+        paper: "< 0.04 rad",
+        loads: &LOADS,
+        controllers: &[ControllerKind::TscLadrc],
+        if_stopped: Verdict::DoesNotHold,
+        judge: |f| bound(f, 1, "knee", 0.04),
+    },
+    SimClaim {
+        source: "Simulation, Fig. 3",
+        claim: "TSC's errors grow with the load",
+        paper: "increase significantly from I to III",
+        loads: &LOADS,
+        controllers: &[ControllerKind::Tsc],
+        if_stopped: Verdict::NotComparable,
+        judge: tsc_grows,
+    },
+    SimClaim {
+        source: "Simulation, Fig. 3",
+        claim: "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load",
+        paper: "> 0.05 / > 0.1 rad",
+        loads: &["III"],
+        controllers: &[ControllerKind::Tsc],
+        if_stopped: Verdict::NotComparable,
+        judge: |f| {
+            let (h, k) = (
+                f.tsc[0].joints[0].max_abs_error,
+                f.tsc[0].joints[1].max_abs_error,
+            );
+            (
+                format!("{h:.4} / {k:.4} rad at load III"),
+                Verdict::of(h > 0.05 && k > 0.1),
+                "max |e| of TSC at load III".into(),
+            )
+        },
+    },
+    SimClaim {
+        source: "Simulation, Figs. 3-4",
+        claim: "TSC-LADRC tracks more accurately than TSC under every load",
+        paper: "smaller errors, loads I-III",
+        loads: &LOADS,
+        controllers: BOTH,
+        if_stopped: Verdict::NotComparable,
+        judge: ladrc_better,
+    },
+];
+
+impl SimClaim {
+    /// The claim judged on `runs`, or marked as resting on a stopped run.
+    fn judge_on(&self, runs: &PlantRuns) -> Claim {
+        let p = runs.plant.name();
+        let of = |kind: ControllerKind| {
+            if self.controllers.contains(&kind) {
+                runs.at_loads(self.loads, kind)
+            } else {
+                Ok(vec![])
+            }
+        };
+        let (testbed, verdict, why) = match of(ControllerKind::TscLadrc).and_then(|tsc_ladrc| {
+            Ok(Figures {
+                tsc_ladrc,
+                tsc: of(ControllerKind::Tsc)?,
+            })
+        }) {
+            Ok(f) => {
+                let (testbed, verdict, why) = (self.judge)(&f);
+                (format!("{p}: {testbed}"), verdict, why)
+            }
+            Err(why) => (
+                format!("{p}: {why}"),
+                self.if_stopped,
+                "a stopped run has no figures; it is not scored beside complete runs".into(),
+            ),
+        };
+        Claim {
+            source: self.source,
+            claim: self.claim,
+            paper: self.paper.into(),
+            testbed,
+            verdict,
+            why,
+        }
+    }
+}
+
+/// TSC-LADRC's max |e| of joint `j` after the settling window stays under
+/// `bound` rad at every load.
+fn bound(f: &Figures, j: usize, joint: &str, bound: f64) -> Judgement {
+    let settled: Vec<f64> = f
+        .tsc_ladrc
+        .iter()
+        .map(|m| m.joints[j].max_abs_error_settled)
+        .collect();
+    let worst = settled.iter().copied().fold(0.0, f64::max);
+    let worst_all = f
+        .tsc_ladrc
+        .iter()
+        .map(|m| m.joints[j].max_abs_error)
+        .fold(0.0, f64::max);
+    let why = if worst < bound && worst_all >= bound {
+        format!("below the bound after the observer's start-up; the first 0.5 s reach {worst_all:.3} rad (\"almost\")")
+    } else if worst < bound {
+        "below the bound over the whole run".into()
+    } else {
+        format!("the {joint} exceeds {bound} rad after the start-up")
+    };
+    (
+        format!(
+            "max |e| after 0.5 s {worst:.4} rad (I/II/III {:.4}/{:.4}/{:.4}); over the whole run {worst_all:.4}",
+            settled[0], settled[1], settled[2]
+        ),
+        Verdict::of(worst < bound),
+        why,
+    )
+}
+
+/// TSC's RMSE rises from load I to II to III on both joints.
+fn tsc_grows(f: &Figures) -> Judgement {
+    let rmse = |j: usize| -> Vec<f64> { f.tsc.iter().map(|m| m.joints[j].rmse).collect() };
+    let (hip, knee) = (rmse(0), rmse(1));
+    let rising = [&hip, &knee].iter().all(|r| r[0] < r[1] && r[1] < r[2]);
+    (
+        format!(
+            "TSC RMSE hip {:.4}/{:.4}/{:.4}, knee {:.4}/{:.4}/{:.4} rad",
+            hip[0], hip[1], hip[2], knee[0], knee[1], knee[2]
+        ),
+        Verdict::of(rising),
+        if rising {
+            "monotone in the load on both joints".into()
+        } else {
+            "not monotone in the load".into()
+        },
+    )
+}
+
+/// TSC-LADRC's RMSE below TSC's on both joints at every load.
+fn ladrc_better(f: &Figures) -> Judgement {
+    let (a, b) = (&f.tsc_ladrc, &f.tsc);
+    let better = a
+        .iter()
+        .zip(b)
+        .all(|(a, b)| (0..2).all(|j| a.joints[j].rmse < b.joints[j].rmse));
+    let ratios = |j: usize| {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| format!("{:.2}", a.joints[j].rmse / b.joints[j].rmse))
+            .collect::<Vec<_>>()
+            .join("/")
+    };
+    (
+        format!(
+            "RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
+            ratios(0),
+            ratios(1)
+        ),
+        Verdict::of(better),
+        "RMSE, both joints, loads I/II/III".into(),
+    )
+}
+
+/// Fig. 5's claim on one plant's ωo sweep: RMSE falls at every step.
+fn omega_claim(plant: PlantKind, pts: &[PointResult]) -> Claim {
+    let claim = "the larger ωo, the smaller the tracking errors (load I)";
+    let paper = "errors fall as ωo grows (10-60)";
+    let omega = |p: &PointResult| super::param::show(&p.point.values[0].1);
+    let ms: Result<Vec<&RunMetrics>, String> = pts
+        .iter()
+        .map(|p| figures(&p.runs[0]).map_err(|e| format!("ωo {}: {e}", omega(p))))
+        .collect();
+    let ms = match ms {
+        Ok(ms) => ms,
+        Err(why) => {
+            return Claim {
+                source: "Simulation, Fig. 5",
+                claim,
+                paper: paper.into(),
+                testbed: format!("{}: {why}", plant.name()),
+                verdict: Verdict::NotComparable,
+                why: "a stopped run has no figures; it is not scored beside complete runs".into(),
+            }
+        }
+    };
+    let rmse = |j: usize| -> Vec<f64> { ms.iter().map(|m| m.joints[j].rmse).collect() };
+    let (hip, knee) = (rmse(0), rmse(1));
+    let falling = [&hip, &knee]
+        .iter()
+        .all(|r| r.windows(2).all(|w| w[1] < w[0]));
+    let list = |r: &[f64]| {
+        r.iter()
+            .map(|x| format!("{x:.4}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     Claim {
-        source,
+        source: "Simulation, Fig. 5",
         claim,
-        paper,
-        testbed: why,
-        verdict,
-        why: "a stopped run has no figures; it is not scored beside complete runs".into(),
+        paper: paper.into(),
+        testbed: format!(
+            "{}: RMSE hip {} / knee {} rad at ωo {}",
+            plant.name(),
+            list(&hip),
+            list(&knee),
+            pts.iter().map(omega).collect::<Vec<_>>().join(", ")
+        ),
+        verdict: Verdict::of(falling),
+        why: if falling {
+            "RMSE falls at every step, both joints (ωc held at 20)".into()
+        } else {
+            "RMSE does not fall at every step (ωc held at 20)".into()
+        },
+    }
+}
+
+/// One of the experiment's claims (Figs. 6-7): TSC-LADRC's mean lower
+/// than TSC's, significantly, over the complete pairs.
+fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
+    let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
+    let total = study.subjects * study.trials;
+    Claim {
+        source: "Experiment, Figs. 6-7",
+        claim: m.claim,
+        paper: format!(
+            "{} vs {} ({:.1} % lower)",
+            m.paper_tsc_ladrc, m.paper_tsc, m.paper_reduction_percent
+        ),
+        testbed: if m.pairs == 0 {
+            format!("no subject-trial in which both runs completed (of {total})")
+        } else {
+            format!(
+                "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
+                m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
+            )
+        },
+        verdict: Verdict::of(m.holds),
+        why: if 2 * m.pairs < total {
+            format!(
+                "only {} of {total} subject-trials complete for both (safety stops: TSC-LADRC {}, TSC {}); Table 1's gains were tuned on the paper's rig, not this plant",
+                m.pairs, study.stopped_tsc_ladrc, study.stopped_tsc
+            )
+        } else {
+            format!("{} complete pairs; virtual cohort on the rapier plant with Table 1's gains, tuned on the paper's rig, not this plant", m.pairs)
+        },
     }
 }
 
@@ -323,207 +608,11 @@ pub fn claims(
     study: &StudySummary,
 ) -> Vec<Claim> {
     let mut out = Vec::new();
-    let loads = ["I", "II", "III"];
     for plant in [PlantKind::Analytic, PlantKind::Rapier] {
-        let p = plant.name();
-        // TSC-LADRC bounds.
-        for (j, joint, bound) in [(0, "hip", 0.02), (1, "knee", 0.04)] {
-            let claim = if j == 0 {
-                "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III"
-            } else {
-                "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III"
-            };
-            let ms = match at_loads(sims, plant, &loads, 0) {
-                Ok(ms) => ms,
-                Err(why) => {
-                    // A run the monitor stopped did not keep |e| bounded.
-                    out.push(stopped_claim(
-                        "Simulation, Fig. 4",
-                        claim,
-                        format!("< {bound} rad"),
-                        format!("{p}: {why}"),
-                        Verdict::DoesNotHold,
-                    ));
-                    continue;
-                }
-            };
-            let settled: Vec<f64> = ms
-                .iter()
-                .map(|m| m.joints[j].max_abs_error_settled)
-                .collect();
-            let whole: Vec<f64> = ms.iter().map(|m| m.joints[j].max_abs_error).collect();
-            let worst = settled.iter().copied().fold(0.0, f64::max);
-            let worst_all = whole.iter().copied().fold(0.0, f64::max);
-            out.push(Claim {
-                source: "Simulation, Fig. 4",
-                claim,
-                paper: format!("< {bound} rad"),
-                testbed: format!("{p}: max |e| after 0.5 s {worst:.4} rad (I/II/III {:.4}/{:.4}/{:.4}); over the whole run {worst_all:.4}", settled[0], settled[1], settled[2]),
-                verdict: Verdict::of(worst < bound),
-                why: if worst < bound && worst_all >= bound {
-                    format!("below the bound after the observer's start-up; the first 0.5 s reach {worst_all:.3} rad (\"almost\")")
-                } else if worst < bound {
-                    "below the bound over the whole run".into()
-                } else {
-                    format!("the {joint} exceeds {bound} rad after the start-up")
-                },
-            });
-        }
-        // TSC degrades with load.
-        let paper = "increase significantly from I to III";
-        let claim = "TSC's errors grow with the load";
-        match at_loads(sims, plant, &loads, 1) {
-            Err(why) => out.push(stopped_claim(
-                "Simulation, Fig. 3",
-                claim,
-                paper.into(),
-                format!("{p}: {why}"),
-                Verdict::NotComparable,
-            )),
-            Ok(ms) => {
-                let tsc_rmse: Vec<[f64; 2]> = ms
-                    .iter()
-                    .map(|m| [m.joints[0].rmse, m.joints[1].rmse])
-                    .collect();
-                let rising = (0..2)
-                    .all(|j| tsc_rmse[0][j] < tsc_rmse[1][j] && tsc_rmse[1][j] < tsc_rmse[2][j]);
-                out.push(Claim {
-                    source: "Simulation, Fig. 3",
-                    claim,
-                    paper: paper.into(),
-                    testbed: format!(
-                        "{p}: TSC RMSE hip {:.4}/{:.4}/{:.4}, knee {:.4}/{:.4}/{:.4} rad",
-                        tsc_rmse[0][0],
-                        tsc_rmse[1][0],
-                        tsc_rmse[2][0],
-                        tsc_rmse[0][1],
-                        tsc_rmse[1][1],
-                        tsc_rmse[2][1]
-                    ),
-                    verdict: Verdict::of(rising),
-                    why: if rising {
-                        "monotone in the load on both joints".into()
-                    } else {
-                        "not monotone in the load".into()
-                    },
-                });
-            }
-        }
-        let claim = "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load";
-        match at_loads(sims, plant, &["III"], 1) {
-            Err(why) => out.push(stopped_claim(
-                "Simulation, Fig. 3",
-                claim,
-                "> 0.05 / > 0.1 rad".into(),
-                format!("{p}: {why}"),
-                Verdict::NotComparable,
-            )),
-            Ok(ms) => {
-                let (h, k) = (ms[0].joints[0].max_abs_error, ms[0].joints[1].max_abs_error);
-                out.push(Claim {
-                    source: "Simulation, Fig. 3",
-                    claim,
-                    paper: "> 0.05 / > 0.1 rad".into(),
-                    testbed: format!("{p}: {h:.4} / {k:.4} rad at load III"),
-                    verdict: Verdict::of(h > 0.05 && k > 0.1),
-                    why: "max |e| of TSC at load III".into(),
-                });
-            }
-        }
-        let claim = "TSC-LADRC tracks more accurately than TSC under every load";
-        match at_loads(sims, plant, &loads, 0)
-            .and_then(|a| Ok((a, at_loads(sims, plant, &loads, 1)?)))
-        {
-            Err(why) => out.push(stopped_claim(
-                "Simulation, Figs. 3-4",
-                claim,
-                "smaller errors, loads I-III".into(),
-                format!("{p}: {why}"),
-                Verdict::NotComparable,
-            )),
-            Ok((a, b)) => {
-                let better = (0..loads.len())
-                    .all(|l| (0..2).all(|j| a[l].joints[j].rmse < b[l].joints[j].rmse));
-                let ratios = |j: usize| {
-                    (0..loads.len())
-                        .map(|l| format!("{:.2}", a[l].joints[j].rmse / b[l].joints[j].rmse))
-                        .collect::<Vec<_>>()
-                        .join("/")
-                };
-                out.push(Claim {
-                    source: "Simulation, Figs. 3-4",
-                    claim,
-                    paper: "smaller errors, loads I-III".into(),
-                    testbed: format!(
-                        "{p}: RMSE ratio TSC-LADRC/TSC hip {}, knee {}",
-                        ratios(0),
-                        ratios(1)
-                    ),
-                    verdict: Verdict::of(better),
-                    why: "RMSE, both joints, loads I/II/III".into(),
-                });
-            }
-        }
+        let runs = PlantRuns { sims, plant };
+        out.extend(SIM_CLAIMS.iter().map(|c| c.judge_on(&runs)));
     }
-    for (plant, pts) in sweeps {
-        let claim = "the larger ωo, the smaller the tracking errors (load I)";
-        let paper = "errors fall as ωo grows (10-60)";
-        let ms: Result<Vec<&RunMetrics>, String> = pts
-            .iter()
-            .map(|p| {
-                figures(&p.runs[0])
-                    .map_err(|e| format!("ωo {}: {e}", super::param::show(&p.point.values[0].1)))
-            })
-            .collect();
-        let ms = match ms {
-            Ok(ms) => ms,
-            Err(why) => {
-                out.push(stopped_claim(
-                    "Simulation, Fig. 5",
-                    claim,
-                    paper.into(),
-                    format!("{}: {why}", plant.name()),
-                    Verdict::NotComparable,
-                ));
-                continue;
-            }
-        };
-        let rmse: Vec<[f64; 2]> = ms
-            .iter()
-            .map(|m| [m.joints[0].rmse, m.joints[1].rmse])
-            .collect();
-        let falling = rmse
-            .windows(2)
-            .all(|w| w[1][0] < w[0][0] && w[1][1] < w[0][1]);
-        let xs: Vec<String> = pts
-            .iter()
-            .map(|p| super::param::show(&p.point.values[0].1))
-            .collect();
-        out.push(Claim {
-            source: "Simulation, Fig. 5",
-            claim,
-            paper: paper.into(),
-            testbed: format!(
-                "{}: RMSE hip {} / knee {} rad at ωo {}",
-                plant.name(),
-                rmse.iter()
-                    .map(|r| format!("{:.4}", r[0]))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                rmse.iter()
-                    .map(|r| format!("{:.4}", r[1]))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                xs.join(", ")
-            ),
-            verdict: Verdict::of(falling),
-            why: if falling {
-                "RMSE falls at every step, both joints (ωc held at 20)".into()
-            } else {
-                "RMSE does not fall at every step (ωc held at 20)".into()
-            },
-        });
-    }
+    out.extend(sweeps.iter().map(|(plant, pts)| omega_claim(*plant, pts)));
     out.push(Claim {
         source: "Simulation, Fig. 5",
         claim: "at ωo = 70 the observer adds high-frequency noise",
@@ -532,35 +621,7 @@ pub fn claims(
         verdict: Verdict::NotComparable,
         why: "a judgement of smoothness in a plot; no figure to compare".into(),
     });
-    for m in &study.metrics {
-        let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
-        out.push(Claim {
-            source: "Experiment, Figs. 6-7",
-            claim: match m.metric {
-                "RMSE hip (rad)" => "TSC-LADRC lowers the hip RMSE (significant)",
-                "RMSE knee (rad)" => "TSC-LADRC lowers the knee RMSE (significant)",
-                _ => "TSC-LADRC uses less energy E (significant)",
-            },
-            paper: format!("{} vs {} ({:.1} % lower)", m.paper_tsc_ladrc, m.paper_tsc, m.paper_reduction_percent),
-            testbed: if m.pairs == 0 {
-                format!("no subject-trial in which both runs completed (of {})", study.subjects * study.trials)
-            } else {
-                format!(
-                    "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
-                    m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
-                )
-            },
-            verdict: Verdict::of(m.holds),
-            why: if 2 * m.pairs < study.subjects * study.trials {
-                format!(
-                    "only {} of {} subject-trials complete for both (safety stops: TSC-LADRC {}, TSC {}); Table 1's gains were tuned on the paper's rig, not this plant",
-                    m.pairs, study.subjects * study.trials, study.stopped_tsc_ladrc, study.stopped_tsc
-                )
-            } else {
-                format!("{} complete pairs; virtual cohort on the rapier plant with Table 1's gains, tuned on the paper's rig, not this plant", m.pairs)
-            },
-        });
-    }
+    out.extend(study.metrics.iter().map(|m| experiment_claim(m, study)));
     out
 }
 

@@ -23,6 +23,7 @@ use crate::model::ExoModel;
 use crate::model::LinkChain;
 use crate::runtime::RunResult;
 use crate::scenario::Scenario;
+use crate::trace::Trace;
 
 /// What a recording needs besides the run itself.
 #[derive(Debug, Clone, Copy)]
@@ -197,11 +198,11 @@ fn log_static(
     Ok(())
 }
 
-fn log_series(
-    rec: &RecordingStream,
-    ctx: &RunRecording,
-    run: &RunResult,
-) -> Result<(), Box<dyn std::error::Error>> {
+type Res<T = ()> = Result<T, Box<dyn std::error::Error>>;
+
+/// The time series of a run, every `ctx.every`-th sample: scalars, body
+/// transforms, the reference leg, the foot force.
+fn log_series(rec: &RecordingStream, ctx: &RunRecording, run: &RunResult) -> Res {
     let tr = &run.trace;
     let every = ctx.every.max(1);
     if !tr.poses.is_empty() && tr.pose_every != every {
@@ -212,55 +213,82 @@ fn log_series(
         .into());
     }
     let idx: Vec<usize> = (0..tr.t.len()).step_by(every).collect();
-    let times: Vec<f64> = idx.iter().map(|&k| tr.t[k]).collect();
-    // The backend's timestamps, where the trace has them (else the loop's).
-    let backend: Vec<f64> = idx
-        .iter()
-        .map(|&k| tr.t_backend.get(k).copied().unwrap_or(tr.t[k]))
-        .collect();
-    let time = || {
+    let cols = Columns {
+        rec,
+        times: idx.iter().map(|&k| tr.t[k]).collect(),
+        // The backend's timestamps, where the trace has them (else the loop's).
+        backend: idx
+            .iter()
+            .map(|&k| tr.t_backend.get(k).copied().unwrap_or(tr.t[k]))
+            .collect(),
+        idx,
+    };
+    log_scalars(&cols, tr)?;
+    let sole = log_bodies(&cols, ctx, tr)?;
+    log_reference_leg(&cols, ctx, tr)?;
+    if ctx.scenario.contact.enabled {
+        log_foot_force(&cols, tr, sole)?;
+    }
+    Ok(())
+}
+
+/// The recorded samples' indices into the trace and their times on both
+/// timelines.
+struct Columns<'a> {
+    rec: &'a RecordingStream,
+    idx: Vec<usize>,
+    times: Vec<f64>,
+    backend: Vec<f64>,
+}
+
+impl Columns<'_> {
+    /// Both timelines over the first `n` samples.
+    fn time(&self, n: usize) -> [TimeColumn; 2] {
         [
-            TimeColumn::new_duration_secs(TIMELINE, times.iter().copied()),
-            TimeColumn::new_duration_secs(BACKEND_TIMELINE, backend.iter().copied()),
+            TimeColumn::new_duration_secs(TIMELINE, self.times[..n].iter().copied()),
+            TimeColumn::new_duration_secs(BACKEND_TIMELINE, self.backend[..n].iter().copied()),
         ]
-    };
-    let scalar = |path: String, value: &dyn Fn(usize) -> f64| {
-        let values: Vec<f64> = idx.iter().map(|&k| value(k)).collect();
-        rec.send_columns(
+    }
+
+    /// A scalar series at `path`, `value(k)` at trace sample k.
+    fn scalar(&self, path: String, value: &dyn Fn(usize) -> f64) -> Res {
+        let values: Vec<f64> = self.idx.iter().map(|&k| value(k)).collect();
+        self.rec.send_columns(
             path,
-            time(),
+            self.time(self.times.len()),
             Scalars::new(values).columns_of_unit_batches()?,
-        )
-    };
-    scalar(TORQUE_SCALE.to_string(), &|k| tr.torque_scale[k])?;
+        )?;
+        Ok(())
+    }
+}
+
+/// The torque envelope and each joint's angles, error, torque and (for
+/// an observer) z3.
+fn log_scalars(cols: &Columns, tr: &Trace) -> Res {
+    cols.scalar(TORQUE_SCALE.to_string(), &|k| tr.torque_scale[k])?;
     for (j, name) in JOINTS.iter().enumerate() {
-        scalar(format!("joints/{name}/angle/reference"), &|k| {
+        cols.scalar(format!("joints/{name}/angle/reference"), &|k| {
             tr.theta_r[k][j]
         })?;
-        scalar(format!("joints/{name}/angle/measured"), &|k| tr.theta[k][j])?;
-        scalar(format!("joints/{name}/error"), &|k| tr.e[k][j])?;
-        scalar(format!("joints/{name}/torque"), &|k| tr.tau[k][j])?;
+        cols.scalar(format!("joints/{name}/angle/measured"), &|k| tr.theta[k][j])?;
+        cols.scalar(format!("joints/{name}/error"), &|k| tr.e[k][j])?;
+        cols.scalar(format!("joints/{name}/torque"), &|k| tr.tau[k][j])?;
         if tr.dhat.iter().any(Option::is_some) {
-            scalar(format!("joints/{name}/z3"), &|k| {
+            cols.scalar(format!("joints/{name}/z3"), &|k| {
                 tr.dhat[k].map_or(f64::NAN, |d| d[j])
             })?;
         }
     }
+    Ok(())
+}
 
-    // Body transforms: the poses were taken at the same samples.
+/// Every body's transform at the samples its poses were taken (the same
+/// as the series'); the sole's world point at each, for the force arrow.
+fn log_bodies(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res<Vec<[f32; 3]>> {
     let mut bodies: BTreeMap<&str, (Vec<[f32; 3]>, Vec<Quaternion>)> = BTreeMap::new();
-    let mut sole = Vec::with_capacity(idx.len());
+    let mut sole = Vec::with_capacity(cols.idx.len());
     let sole_in_foot = super::scene::sole_point(ctx.model);
-    let pose_times = &times[..tr.poses.len().min(times.len())];
-    let pose_time = || {
-        [
-            TimeColumn::new_duration_secs(TIMELINE, pose_times.iter().copied()),
-            TimeColumn::new_duration_secs(
-                BACKEND_TIMELINE,
-                backend[..pose_times.len()].iter().copied(),
-            ),
-        ]
-    };
+    let pose_times = &cols.times[..tr.poses.len().min(cols.times.len())];
     for poses in tr.poses.iter().take(pose_times.len()) {
         for p in poses {
             let e = bodies.entry(p.name.as_str()).or_default();
@@ -282,25 +310,29 @@ fn log_series(
         if translations.len() != pose_times.len() {
             continue; // a body that was not reported at every sample
         }
-        rec.send_columns(
+        cols.rec.send_columns(
             format!("{WORLD}/{name}"),
-            pose_time(),
+            cols.time(pose_times.len()),
             Transform3D::update_fields()
                 .with_many_translation(translations)
                 .with_many_quaternion(rotations)
                 .columns_of_unit_batches()?,
         )?;
     }
+    Ok(sole)
+}
 
-    // The reference leg: the URDF's kinematic tree at θr(t) (ankle at 0),
-    // one entity per link nested as the tree is (world/reference/frame/
-    // thigh/...), each with its pose in its parent's. A link that moves
-    // gets its whole pose, the joint's fixed origin with the rotation, in
-    // every row: the viewer takes an entity's latest temporal Transform3D
-    // row as its whole transform and would drop a static translation (the
-    // ghost's hip then sat at the world origin).
+/// The reference leg: the URDF's kinematic tree at θr(t) (ankle at 0),
+/// one entity per link nested as the tree is (world/reference/frame/
+/// thigh/...), each with its pose in its parent's. A link that moves gets
+/// its whole pose, the joint's fixed origin with the rotation, in every
+/// row: the viewer takes an entity's latest temporal Transform3D row as
+/// its whole transform and would drop a static translation (the ghost's
+/// hip then sat at the world origin).
+fn log_reference_leg(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res {
     let chain = LinkChain::from_robot(&ctx.model.robot);
-    let trees: Vec<_> = idx
+    let trees: Vec<_> = cols
+        .idx
         .iter()
         .map(|&k| reference_tree(&chain, tr.theta_r[k]))
         .collect();
@@ -318,36 +350,40 @@ fn log_series(
             let rotations: Vec<Quaternion> =
                 trees.iter().map(|tree| quat(&tree[i].1.rotation)).collect();
             let translations = vec![[t.x as f32, t.y as f32, t.z as f32]; rotations.len()];
-            rec.send_columns(
+            cols.rec.send_columns(
                 entity,
-                time(),
+                cols.time(cols.times.len()),
                 Transform3D::update_fields()
                     .with_many_translation(translations)
                     .with_many_quaternion(rotations)
                     .columns_of_unit_batches()?,
             )?;
         } else {
-            rec.log_static(entity, &fixed.with_quaternion(quat(&pose0.rotation)))?;
+            cols.rec
+                .log_static(entity, &fixed.with_quaternion(quat(&pose0.rotation)))?;
         }
     }
+    Ok(())
+}
 
-    if ctx.scenario.contact.enabled {
-        scalar(FOOT_FORCE_SCALAR.to_string(), &|k| tr.foot_force[k])?;
-        if !sole.is_empty() {
-            let vectors: Vec<[f32; 3]> = idx
-                .iter()
-                .take(sole.len())
-                .map(|&k| [0.0, 0.0, (tr.foot_force[k] * ARROW_M_PER_N) as f32])
-                .collect();
-            rec.send_columns(
-                FOOT_FORCE_ARROW,
-                pose_time(),
-                Arrows3D::update_fields()
-                    .with_vectors(vectors)
-                    .with_origins(sole)
-                    .columns_of_unit_batches()?,
-            )?;
-        }
+/// The deck's normal force: a scalar series and an arrow at the sole.
+fn log_foot_force(cols: &Columns, tr: &Trace, sole: Vec<[f32; 3]>) -> Res {
+    cols.scalar(FOOT_FORCE_SCALAR.to_string(), &|k| tr.foot_force[k])?;
+    if !sole.is_empty() {
+        let vectors: Vec<[f32; 3]> = cols
+            .idx
+            .iter()
+            .take(sole.len())
+            .map(|&k| [0.0, 0.0, (tr.foot_force[k] * ARROW_M_PER_N) as f32])
+            .collect();
+        cols.rec.send_columns(
+            FOOT_FORCE_ARROW,
+            cols.time(sole.len()),
+            Arrows3D::update_fields()
+                .with_vectors(vectors)
+                .with_origins(sole)
+                .columns_of_unit_batches()?,
+        )?;
     }
     Ok(())
 }

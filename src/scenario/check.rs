@@ -28,37 +28,53 @@ impl Scenario {
     /// absurd outside them (a 50 m person, 10⁸ retries per period); each
     /// also stands for the field's sign check in [`Scenario::validate`].
     fn check_plausible(&self) -> Result<(), ScenarioError> {
-        let within =
-            |f: &str, v: f64, lo: f64, hi: f64, unit: &str| self.within(f, v, lo, hi, unit);
-        let pair_within = |f: &str, v: [f64; 2], lo: f64, hi: f64, unit: &str| {
-            within(&format!("{f}[0]"), v[0], lo, hi, unit)?;
-            within(&format!("{f}[1]"), v[1], lo, hi, unit)
-        };
+        self.plausible_plant()?;
+        self.plausible_reference()?;
+        self.plausible_safety()?;
+        self.plausible_subject()?;
+        self.plausible_rig()
+    }
+
+    /// A finite number in [lo, hi] for both entries of a `[hip, knee]` pair.
+    fn pair_within(
+        &self,
+        field: &str,
+        v: [f64; 2],
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<(), ScenarioError> {
+        self.within(&format!("{field}[0]"), v[0], lo, hi, unit)?;
+        self.within(&format!("{field}[1]"), v[1], lo, hi, unit)
+    }
+
+    /// The plausible ranges of the plant, its friction and its sensors.
+    fn plausible_plant(&self) -> Result<(), ScenarioError> {
         let h = self.time.sample_time;
-        within("time.sample_time", h, 1e-4, 0.1, "s")?;
-        pair_within("plant.mass_scale", self.plant.mass_scale, 0.01, 10.0, "")?;
-        pair_within(
+        self.within("time.sample_time", h, 1e-4, 0.1, "s")?;
+        self.pair_within("plant.mass_scale", self.plant.mass_scale, 0.01, 10.0, "")?;
+        self.pair_within(
             "plant.inertia_scale",
             self.plant.inertia_scale,
             0.01,
             10.0,
             "",
         )?;
-        pair_within(
+        self.pair_within(
             "plant.friction.viscous",
             self.plant.friction.viscous,
             0.0,
             100.0,
             "N·m·s/rad",
         )?;
-        pair_within(
+        self.pair_within(
             "plant.friction.coulomb",
             self.plant.friction.coulomb,
             0.0,
             60.0,
             "N·m",
         )?;
-        pair_within("sensors.noise_std", self.sensors.noise_std, 0.0, 0.1, "rad")?;
+        self.pair_within("sensors.noise_std", self.sensors.noise_std, 0.0, 0.1, "rad")?;
         if self.sensors.counts_per_rev > 1 << 24 {
             return Err(self.field_err(
                 "sensors.counts_per_rev",
@@ -68,56 +84,71 @@ impl Scenario {
                 ),
             ));
         }
-        within(
+        Ok(())
+    }
+
+    /// The plausible ranges of the reference.
+    fn plausible_reference(&self) -> Result<(), ScenarioError> {
+        self.within(
             "reference.time_scale",
             self.reference.time_scale,
             0.01,
             100.0,
             "",
         )?;
-        within("reference.period", self.reference.period, 0.1, 600.0, "s")?;
+        self.within("reference.period", self.reference.period, 0.1, 600.0, "s")?;
         if self.reference.cycles > 1000 {
             return Err(self.field_err(
                 "reference.cycles",
                 format!("must be at most 1000, got {}", self.reference.cycles),
             ));
         }
-        pair_within(
+        Ok(())
+    }
+
+    /// The plausible ranges of `[safety]` and the ankle.
+    fn plausible_safety(&self) -> Result<(), ScenarioError> {
+        self.pair_within(
             "safety.rest",
             self.safety.rest,
             -std::f64::consts::PI,
             std::f64::consts::PI,
             "rad",
         )?;
-        within(
+        self.within(
             "safety.rest_tolerance",
             self.safety.rest_tolerance,
             1e-3,
             0.35,
             "rad",
         )?;
-        within("safety.soft_start", self.safety.soft_start, 0.0, 60.0, "s")?;
-        within("safety.soft_stop", self.safety.soft_stop, 0.0, 60.0, "s")?;
-        within(
+        self.within("safety.soft_start", self.safety.soft_start, 0.0, 60.0, "s")?;
+        self.within("safety.soft_stop", self.safety.soft_stop, 0.0, 60.0, "s")?;
+        self.within(
             "ankle.stiffness",
             self.ankle.stiffness,
             0.0,
             1000.0,
             "N·m/rad",
         )?;
+        Ok(())
+    }
+
+    /// The plausible ranges of the subject and the contact.
+    fn plausible_subject(&self) -> Result<(), ScenarioError> {
         if let Some(hu) = &self.human {
-            within("human.mass_kg", hu.mass_kg, 20.0, 200.0, "kg")?;
-            within("human.height_m", hu.height_m, 1.0, 2.2, "m")?;
-            within("human.strap_stiffness", hu.strap_stiffness, 1.0, 1e6, "N/m")?;
-            within(
+            self.within("human.mass_kg", hu.mass_kg, 20.0, 200.0, "kg")?;
+            self.within("human.height_m", hu.height_m, 1.0, 2.2, "m")?;
+            self.within("human.strap_stiffness", hu.strap_stiffness, 1.0, 1e6, "N/m")?;
+            self.within(
                 "human.strap_rotational_stiffness",
                 hu.strap_rotational_stiffness,
                 0.01,
                 1e4,
                 "N·m/rad",
             )?;
-            within("human.strap_damping", hu.strap_damping, 0.0, 1e4, "N·s/m")?;
-            within(
+            self.within("human.strap_damping", hu.strap_damping, 0.0, 1e4, "N·s/m")?;
+            self.within(
                 "human.strap_rotational_damping",
                 hu.strap_rotational_damping,
                 0.0,
@@ -125,29 +156,34 @@ impl Scenario {
                 "N·m·s/rad",
             )?;
         }
-        within("contact.friction", self.contact.friction, 0.0, 2.0, "")?;
-        within(
+        self.within("contact.friction", self.contact.friction, 0.0, 2.0, "")?;
+        self.within(
             "contact.deck_stiffness",
             self.contact.deck_stiffness,
             0.0,
             1e7,
             "N/m",
         )?;
-        within(
+        self.within(
             "contact.deck_damping",
             self.contact.deck_damping,
             0.0,
             1e5,
             "N·s/m",
         )?;
-        within(
+        self.within(
             "contact.deck_mass",
             self.contact.deck_mass,
             0.01,
             1000.0,
             "kg",
         )?;
-        let rig = &self.rig;
+        Ok(())
+    }
+
+    /// The plausible ranges of `[rig]`.
+    fn plausible_rig(&self) -> Result<(), ScenarioError> {
+        let (rig, h) = (&self.rig, self.time.sample_time);
         if rig.retries > MAX_RETRIES {
             return Err(self.field_err(
                 "rig.retries",
@@ -180,49 +216,68 @@ impl Scenario {
             }
         }
         if let Some(c) = &rig.current {
-            pair_within(
+            self.pair_within(
                 "rig.current.torque_constant",
                 c.torque_constant,
                 1e-3,
                 10.0,
                 "N·m/A",
             )?;
-            pair_within("rig.current.gear_ratio", c.gear_ratio, 0.1, 1000.0, "")?;
+            self.pair_within("rig.current.gear_ratio", c.gear_ratio, 0.1, 1000.0, "")?;
         }
         Ok(())
     }
 
-    /// Checks values that parse but make no sense.
+    /// Checks values that parse but make no sense; the fields with a
+    /// plausible range first, sign included ([`Scenario::check_plausible`]).
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(self.field_err(field, format!("must be a finite number > 0, got {v}")))
-            }
-        };
-        let non_negative = |field: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
-            }
-        };
-        let pair =
-            |field: &str, v: [f64; 2], check: &dyn Fn(&str, f64) -> Result<(), ScenarioError>| {
-                check(&format!("{field}[0]"), v[0])?;
-                check(&format!("{field}[1]"), v[1])
-            };
-        // Fields with a plausible range are checked there, sign included.
         self.check_plausible()?;
+        self.valid_time_and_plant()?;
+        self.valid_reference_and_safety()?;
+        self.valid_plant_parts()?;
+        self.valid_rig()?;
+        self.valid_gains()
+    }
+
+    /// A finite number > 0.
+    fn positive(&self, field: &str, v: f64) -> Result<(), ScenarioError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.field_err(field, format!("must be a finite number > 0, got {v}")))
+        }
+    }
+
+    /// A finite number >= 0.
+    fn non_negative(&self, field: &str, v: f64) -> Result<(), ScenarioError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
+        }
+    }
+
+    /// `check` on both entries of a `[hip, knee]` pair.
+    fn pair(
+        &self,
+        field: &str,
+        v: [f64; 2],
+        check: impl Fn(&Self, &str, f64) -> Result<(), ScenarioError>,
+    ) -> Result<(), ScenarioError> {
+        check(self, &format!("{field}[0]"), v[0])?;
+        check(self, &format!("{field}[1]"), v[1])
+    }
+
+    /// The controllers, `[time]` and the physics step.
+    fn valid_time_and_plant(&self) -> Result<(), ScenarioError> {
         if self.controllers.is_empty() {
             return Err(self.field_err("controllers", "must name at least one controller".into()));
         }
-        non_negative("time.settle_window", self.time.settle_window)?;
+        self.non_negative("time.settle_window", self.time.settle_window)?;
         if let Some(d) = self.time.duration {
-            positive("time.duration", d)?;
+            self.positive("time.duration", d)?;
         }
-        positive("plant.physics_dt", self.plant.physics_dt)?;
+        self.positive("plant.physics_dt", self.plant.physics_dt)?;
         let ratio = self.time.sample_time / self.plant.physics_dt;
         if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
             return Err(self.field_err(
@@ -233,9 +288,14 @@ impl Scenario {
                 ),
             ));
         }
-        non_negative("reference.lead_in", self.reference.lead_in)?;
-        non_negative("safety.angle_margin", self.safety.angle_margin)?;
-        non_negative("safety.velocity_margin", self.safety.velocity_margin)?;
+        Ok(())
+    }
+
+    /// `[reference]` and the `[safety]` margins.
+    fn valid_reference_and_safety(&self) -> Result<(), ScenarioError> {
+        self.non_negative("reference.lead_in", self.reference.lead_in)?;
+        self.non_negative("safety.angle_margin", self.safety.angle_margin)?;
+        self.non_negative("safety.velocity_margin", self.safety.velocity_margin)?;
         if self.reference.cycles == 0 {
             return Err(self.field_err("reference.cycles", "must be at least 1".into()));
         }
@@ -250,18 +310,23 @@ impl Scenario {
                 return Err(self.field_err(f, format!("must be 1 or -1, got {s}")));
             }
         }
-        pair(
+        Ok(())
+    }
+
+    /// The disturbance, the solver, the ankle, the ground, the initial state and `[cohort]`.
+    fn valid_plant_parts(&self) -> Result<(), ScenarioError> {
+        self.pair(
             "disturbance.interaction.amplitude",
             self.disturbance.interaction.amplitude,
-            &|f, v| {
+            |sc: &Self, f: &str, v: f64| {
                 if v.is_finite() {
                     Ok(())
                 } else {
-                    Err(self.field_err(f, "must be finite".into()))
+                    Err(sc.field_err(f, "must be finite".into()))
                 }
             },
         )?;
-        non_negative(
+        self.non_negative(
             "disturbance.interaction.frequency_hz",
             self.disturbance.interaction.frequency_hz,
         )?;
@@ -287,6 +352,11 @@ impl Scenario {
         if let Err((field, message)) = self.cohort.check() {
             return Err(self.field_err(&field, message));
         }
+        Ok(())
+    }
+
+    /// `[rig]`.
+    fn valid_rig(&self) -> Result<(), ScenarioError> {
         let rig = &self.rig;
         if !(rig.reply_timeout > 0.0 && rig.reply_timeout <= 0.8) {
             return Err(self.field_err(
@@ -306,19 +376,24 @@ impl Scenario {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// The controllers' gains.
+    fn valid_gains(&self) -> Result<(), ScenarioError> {
         let l = &self.tsc_ladrc;
-        pair("tsc_ladrc.omega_o", l.omega_o, &positive)?;
-        pair("tsc_ladrc.omega_c", l.omega_c, &positive)?;
-        pair("tsc_ladrc.b", l.b, &positive)?;
-        pair("tsc_ladrc.b0", l.b0, &positive)?;
+        self.pair("tsc_ladrc.omega_o", l.omega_o, Self::positive)?;
+        self.pair("tsc_ladrc.omega_c", l.omega_c, Self::positive)?;
+        self.pair("tsc_ladrc.b", l.b, Self::positive)?;
+        self.pair("tsc_ladrc.b0", l.b0, Self::positive)?;
         for (name, g) in [("tsc", self.tsc.pid()), ("pid", self.pid)] {
-            pair(&format!("{name}.kp"), g.kp, &non_negative)?;
-            pair(&format!("{name}.ki"), g.ki, &non_negative)?;
-            pair(&format!("{name}.kd"), g.kd, &non_negative)?;
-            pair(
+            self.pair(&format!("{name}.kp"), g.kp, Self::non_negative)?;
+            self.pair(&format!("{name}.ki"), g.ki, Self::non_negative)?;
+            self.pair(&format!("{name}.kd"), g.kd, Self::non_negative)?;
+            self.pair(
                 &format!("{name}.integral_limit"),
                 g.integral_limit,
-                &non_negative,
+                Self::non_negative,
             )?;
         }
         Ok(())

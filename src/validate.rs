@@ -344,72 +344,12 @@ pub fn validate(
     tol: &Tolerances,
 ) -> Result<Report, Error> {
     let lim = &model.limits;
-    let mut p = rapier_plant(model, 1e-3, (Vector2::zeros(), Vector2::zeros()))?;
-    // The Coriolis probe integrates semi-implicitly; a tiny step keeps that
-    // from biasing the acceleration.
-    let mut pc = rapier_plant(model, 1e-5, (Vector2::zeros(), Vector2::zeros()))?;
-
-    let n = 7;
-    let grid = |i: usize, j: usize| {
-        let f = |k: usize, a: f64, b: f64| a + (b - a) * k as f64 / (n - 1) as f64;
-        Vector2::new(
-            f(i, lim.lower[0], lim.upper[0]),
-            f(j, lim.lower[1], lim.upper[1]),
-        )
-    };
-    let vmax = Vector2::new(lim.velocity[0], lim.velocity[1]);
-    let velocities = [
-        Vector2::new(vmax[0], vmax[1]),
-        Vector2::new(vmax[0], -vmax[1]),
-        Vector2::new(-0.5 * vmax[0], 0.7 * vmax[1]),
-    ];
-    let (mut m_err, mut g_err, mut g_scale, mut c_err, mut c_scale) =
-        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    let mut samples = vec![];
-    for i in 0..n {
-        for j in 0..n {
-            let q = grid(i, j);
-            let ma = params.mass_matrix(&q);
-            let mr = rapier_mass_matrix(&mut p, q);
-            for k in 0..4 {
-                m_err = m_err.max(((mr[k] - ma[k]) / ma[k]).abs());
-            }
-            // G: what it takes to hold the pose, from the free acceleration.
-            p.set_gravity(true);
-            p.set_state(q, Vector2::zeros());
-            let gr = -(mr * p.probe_acceleration(Vector2::zeros()));
-            let ga = params.gravity(&q);
-            g_err = g_err.max((gr - ga).amax());
-            g_scale = g_scale.max(ga.amax());
-            // C·θ̇: the free acceleration at speed, gravity off, minus M.
-            let mrc = rapier_mass_matrix(&mut pc, q);
-            pc.set_gravity(false);
-            let mut last_c = (Vector2::zeros(), Vector2::zeros(), Vector2::zeros());
-            for qd in velocities {
-                pc.set_state(q, qd);
-                let cr = -(mrc * pc.probe_acceleration(Vector2::zeros()));
-                let ca = params.coriolis_times(&q, &qd, &qd);
-                c_err = c_err.max((cr - ca).amax());
-                c_scale = c_scale.max(ca.amax());
-                last_c = (qd, ca, cr);
-            }
-            if (i, j) == (n / 2 + 1, n / 2) || (i, j) == (n - 1, 1) {
-                let (qd, ca, cr) = last_c;
-                samples.push(TermSample {
-                    theta: q.into(),
-                    theta_dot: qd.into(),
-                    m_analytic: [ma[(0, 0)], ma[(0, 1)], ma[(1, 0)], ma[(1, 1)]],
-                    m_rapier: [mr[(0, 0)], mr[(0, 1)], mr[(1, 0)], mr[(1, 1)]],
-                    g_analytic: ga.into(),
-                    g_rapier: gr.into(),
-                    c_analytic: ca.into(),
-                    c_rapier: cr.into(),
-                });
-            }
-        }
-    }
-    let g_rel = g_err / g_scale.max(1e-9);
-    let c_rel = c_err / c_scale.max(1e-9);
+    let Terms {
+        m_err,
+        g_rel,
+        c_rel,
+        samples,
+    } = model_terms(model, params)?;
 
     // Open loop, 2 s, same torque profile and initial state on both plants.
     let q0 = Vector2::new(0.5 * lim.upper[0], 0.5 * lim.lower[1]);
@@ -486,6 +426,91 @@ pub fn validate(
         closed_loop_rmse_rapier: rmse_r,
         passive_swing: swing,
         multisine,
+    })
+}
+
+/// The model terms compared pose by pose: the worst relative error of an
+/// M entry, of G and of C·θ̇, and two poses' terms for the report.
+struct Terms {
+    m_err: f64,
+    g_rel: f64,
+    c_rel: f64,
+    samples: Vec<TermSample>,
+}
+
+/// M, G and C·θ̇ of `params` against rapier's over a 7 × 7 grid of the
+/// joint ranges (C at 3 velocities per pose).
+fn model_terms(model: &ExoModel, params: &TwoLinkParams) -> Result<Terms, Error> {
+    let lim = &model.limits;
+    let mut p = rapier_plant(model, 1e-3, (Vector2::zeros(), Vector2::zeros()))?;
+    // The Coriolis probe integrates semi-implicitly; a tiny step keeps that
+    // from biasing the acceleration.
+    let mut pc = rapier_plant(model, 1e-5, (Vector2::zeros(), Vector2::zeros()))?;
+
+    let n = 7;
+    let grid = |i: usize, j: usize| {
+        let f = |k: usize, a: f64, b: f64| a + (b - a) * k as f64 / (n - 1) as f64;
+        Vector2::new(
+            f(i, lim.lower[0], lim.upper[0]),
+            f(j, lim.lower[1], lim.upper[1]),
+        )
+    };
+    let vmax = Vector2::new(lim.velocity[0], lim.velocity[1]);
+    let velocities = [
+        Vector2::new(vmax[0], vmax[1]),
+        Vector2::new(vmax[0], -vmax[1]),
+        Vector2::new(-0.5 * vmax[0], 0.7 * vmax[1]),
+    ];
+    let (mut m_err, mut g_err, mut g_scale, mut c_err, mut c_scale) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let mut samples = vec![];
+    for i in 0..n {
+        for j in 0..n {
+            let q = grid(i, j);
+            let ma = params.mass_matrix(&q);
+            let mr = rapier_mass_matrix(&mut p, q);
+            for k in 0..4 {
+                m_err = m_err.max(((mr[k] - ma[k]) / ma[k]).abs());
+            }
+            // G: what it takes to hold the pose, from the free acceleration.
+            p.set_gravity(true);
+            p.set_state(q, Vector2::zeros());
+            let gr = -(mr * p.probe_acceleration(Vector2::zeros()));
+            let ga = params.gravity(&q);
+            g_err = g_err.max((gr - ga).amax());
+            g_scale = g_scale.max(ga.amax());
+            // C·θ̇: the free acceleration at speed, gravity off, minus M.
+            let mrc = rapier_mass_matrix(&mut pc, q);
+            pc.set_gravity(false);
+            let mut last_c = (Vector2::zeros(), Vector2::zeros(), Vector2::zeros());
+            for qd in velocities {
+                pc.set_state(q, qd);
+                let cr = -(mrc * pc.probe_acceleration(Vector2::zeros()));
+                let ca = params.coriolis_times(&q, &qd, &qd);
+                c_err = c_err.max((cr - ca).amax());
+                c_scale = c_scale.max(ca.amax());
+                last_c = (qd, ca, cr);
+            }
+            if (i, j) == (n / 2 + 1, n / 2) || (i, j) == (n - 1, 1) {
+                let (qd, ca, cr) = last_c;
+                samples.push(TermSample {
+                    theta: q.into(),
+                    theta_dot: qd.into(),
+                    m_analytic: [ma[(0, 0)], ma[(0, 1)], ma[(1, 0)], ma[(1, 1)]],
+                    m_rapier: [mr[(0, 0)], mr[(0, 1)], mr[(1, 0)], mr[(1, 1)]],
+                    g_analytic: ga.into(),
+                    g_rapier: gr.into(),
+                    c_analytic: ca.into(),
+                    c_rapier: cr.into(),
+                });
+            }
+        }
+    }
+    Ok(Terms {
+        m_err,
+        g_rel: g_err / g_scale.max(1e-9),
+        c_rel: c_err / c_scale.max(1e-9),
+        samples,
     })
 }
 

@@ -3,9 +3,11 @@
 
 use std::path::PathBuf;
 
+use exo_testbed::model::ExoModel;
 use exo_testbed::output::{check_parent, OutDir};
 use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::scenario::{ControllerKind, LoadCase, PlantKind};
+use exo_testbed::reference::{GaitReference, Recording};
+use exo_testbed::scenario::{ControllerKind, LoadCase, PlantKind, Scenario};
 use exo_testbed::setup::run_scenario_with_poses;
 use exo_testbed::summary::{table, write_outputs, Summary};
 use exo_testbed::Error;
@@ -59,30 +61,7 @@ pub struct RunArgs {
 /// `testbed run`.
 pub fn run(args: RunArgs) -> Result<(), Error> {
     let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
-    if let Some(p) = args.plant {
-        sc.plant.kind = p;
-        // An explicit --plant analytic runs what that plant can model, and
-        // says what it leaves out; a scenario file that asks for both is an
-        // error (Scenario::check_plant).
-        if p == PlantKind::Analytic && (sc.human.is_some() || sc.contact.enabled) {
-            eprintln!(
-                "note: the analytic plant has no human limb and no ground: this run leaves out the scenario's [human] and [contact]"
-            );
-            sc.human = None;
-            sc.contact.enabled = false;
-        }
-    }
-    if let Some(l) = args.load {
-        sc.disturbance.load = l;
-    }
-    if let Some(x) = args.time_scale {
-        if !(x.is_finite() && x > 0.0) {
-            return Err(Error::Usage(format!(
-                "--time-scale {x}: must be a finite number > 0"
-            )));
-        }
-        sc.reference.time_scale = x;
-    }
+    apply_overrides(&mut sc, &args)?;
     let controllers = controllers_of(args.controller, &sc);
     let (recording, reference) = sc.load_reference(args.reference.as_deref())?;
     let rrd_paths = recording_paths(&args, &controllers)?;
@@ -100,46 +79,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         if rrd_paths.is_empty() { 0 } else { every },
     )?;
 
-    let p = &model.params;
-    println!(
-        "scenario {} | plant {} | load {} | {:.1} s at h = {} s",
-        sc.name,
-        sc.plant.kind.name(),
-        sc.disturbance.load.name(),
-        reference.duration(),
-        sc.time.sample_time
-    );
-    println!(
-        "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
-        model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
-    );
-    let safety = &sc.safety;
-    println!(
-        "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
-        if safety.enabled {
-            "on (URDF angle, speed and effort limits, NaN, e-stop)"
-        } else {
-            "off"
-        },
-        safety.soft_start,
-        safety.soft_stop
-    );
-    print_lengthened(&sc, &model, &reference);
-    let fit = if reference.is_periodic() {
-        format!(
-            "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
-            sc.reference.harmonics,
-            reference.fit_rms()[0],
-            reference.fit_rms()[1]
-        )
-    } else {
-        "non-periodic spline over its own span".to_string()
-    };
-    println!("reference {}: {}", recording.source_name, fit);
-    println!(
-        "max|e| settled: after the first {} s",
-        sc.time.settle_window
-    );
+    print_header(&sc, &model, &recording, &reference);
     println!();
     print!("{}", table(&runs));
     if let Some(dir) = &args.out {
@@ -207,4 +147,78 @@ fn recording_paths(args: &RunArgs, controllers: &[ControllerKind]) -> Result<Vec
             .collect(),
         None => vec![],
     })
+}
+
+/// `--plant`, `--load` and `--time-scale` over the scenario's values.
+fn apply_overrides(sc: &mut Scenario, args: &RunArgs) -> Result<(), Error> {
+    if let Some(p) = args.plant {
+        sc.plant.kind = p;
+        // An explicit --plant analytic runs what that plant can model, and
+        // says what it leaves out; a scenario file that asks for both is an
+        // error (Scenario::check_plant).
+        if p == PlantKind::Analytic && (sc.human.is_some() || sc.contact.enabled) {
+            eprintln!(
+                "note: the analytic plant has no human limb and no ground: this run leaves out the scenario's [human] and [contact]"
+            );
+            sc.human = None;
+            sc.contact.enabled = false;
+        }
+    }
+    if let Some(l) = args.load {
+        sc.disturbance.load = l;
+    }
+    if let Some(x) = args.time_scale {
+        if !(x.is_finite() && x > 0.0) {
+            return Err(Error::Usage(format!(
+                "--time-scale {x}: must be a finite number > 0"
+            )));
+        }
+        sc.reference.time_scale = x;
+    }
+    Ok(())
+}
+
+/// What runs on what: the scenario, the model, the monitor, the plan's
+/// moves and the reference's fit.
+fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, reference: &GaitReference) {
+    let p = &model.params;
+    println!(
+        "scenario {} | plant {} | load {} | {:.1} s at h = {} s",
+        sc.name,
+        sc.plant.kind.name(),
+        sc.disturbance.load.name(),
+        reference.duration(),
+        sc.time.sample_time
+    );
+    println!(
+        "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
+        model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
+    );
+    let safety = &sc.safety;
+    println!(
+        "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
+        if safety.enabled {
+            "on (URDF angle, speed and effort limits, NaN, e-stop)"
+        } else {
+            "off"
+        },
+        safety.soft_start,
+        safety.soft_stop
+    );
+    print_lengthened(sc, model, reference);
+    let fit = if reference.is_periodic() {
+        format!(
+            "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
+            sc.reference.harmonics,
+            reference.fit_rms()[0],
+            reference.fit_rms()[1]
+        )
+    } else {
+        "non-periodic spline over its own span".to_string()
+    };
+    println!("reference {}: {}", recording.source_name, fit);
+    println!(
+        "max|e| settled: after the first {} s",
+        sc.time.settle_window
+    );
 }

@@ -11,7 +11,7 @@
 //! or the e-stop bit → zero torque with the drives disabled, and a latched
 //! [`Fault`] that says why; only [`SafetyMonitor::reset`] clears it.
 
-use crate::scenario::SafetySpec;
+use crate::scenario::{SafetySpec, JOINTS};
 use std::fmt;
 
 use nalgebra::Vector2;
@@ -45,9 +45,6 @@ impl SafetyLimits {
         }
     }
 }
-
-/// The joint names, as in faults and entity paths.
-pub const JOINTS: [&str; 2] = ["hip", "knee"];
 
 /// What tripped the monitor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

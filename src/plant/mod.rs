@@ -216,7 +216,7 @@ pub fn check_divergence(
     limits: &crate::model::JointLimits,
 ) -> Result<(), ActuatorError> {
     for i in 0..2 {
-        let joint = ["hip", "knee"][i];
+        let joint = crate::scenario::JOINTS[i];
         let bound = 10.0 * limits.max_abs_angle(i);
         let (q, v) = (theta[i], theta_dot[i]);
         if !q.is_finite() || !v.is_finite() {

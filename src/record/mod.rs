@@ -49,8 +49,6 @@ pub const FOOT_FORCE_SCALAR: &str = "contact/foot_normal_force";
 pub const ARROW_M_PER_N: f64 = 0.01;
 /// Per-joint scalar series, under `joints/<hip|knee>/`.
 pub const JOINT_SERIES: [&str; 5] = ["angle/reference", "angle/measured", "error", "torque", "z3"];
-/// The driven joints' names in entity paths.
-pub const JOINTS: [&str; 2] = ["hip", "knee"];
 
 /// Why a recording could not be written or read.
 #[derive(Debug, Error)]

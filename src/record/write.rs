@@ -16,13 +16,14 @@ use re_sdk_types::datatypes::Quaternion;
 
 use super::{
     RecordError, APPLICATION_ID, ARROW_M_PER_N, BACKEND_TIMELINE, FOOT_FORCE_ARROW,
-    FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, JOINTS,
-    REFERENCE_ROOT, TIMELINE, TORQUE_SCALE, WORLD,
+    FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, REFERENCE_ROOT,
+    TIMELINE, TORQUE_SCALE, WORLD,
 };
 use crate::model::ExoModel;
 use crate::model::LinkChain;
 use crate::runtime::RunResult;
 use crate::scenario::Scenario;
+use crate::scenario::JOINTS;
 use crate::trace::Trace;
 
 /// What a recording needs besides the run itself.

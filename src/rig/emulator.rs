@@ -4,7 +4,7 @@
 //! [`InjectedFault`]s, so that `testbed deploy` can be tested on one machine.
 
 use std::collections::VecDeque;
-use std::io::{ErrorKind, Write};
+use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::faults::InjectedFault;
+use super::link::nothing_to_read;
 use super::link::Rejected;
 use super::protocol::{
     decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
@@ -473,14 +474,7 @@ impl<'a> Emulator<'a> {
             }
             let (n, from) = match socket.recv_from(&mut rx) {
                 Ok(x) => x,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        ErrorKind::WouldBlock | ErrorKind::ConnectionRefused
-                    ) =>
-                {
-                    continue
-                }
+                Err(e) if nothing_to_read(&e) => continue,
                 Err(e) => return Err(e),
             };
             let now = Instant::now();

@@ -2,6 +2,8 @@
 
 use std::fmt;
 
+use crate::scenario::JOINTS;
+
 /// One injected fault. Times are seconds since the session began (the
 /// emulator received the host's first datagram).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,8 +62,6 @@ pub enum InjectedFault {
         secs: f64,
     },
 }
-
-const JOINTS: [&str; 2] = ["hip", "knee"];
 
 impl fmt::Display for InjectedFault {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

@@ -204,3 +204,14 @@ impl EventLog {
         self.dropped
     }
 }
+
+/// A socket read found no datagram: none arrived in time (`WouldBlock`),
+/// or the peer's port answered ICMP unreachable (`ConnectionRefused`, on
+/// Linux for a connected UDP socket). Neither is an error of the link;
+/// the watchdog decides when silence is a lost link.
+pub(crate) fn nothing_to_read(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::ConnectionRefused
+    )
+}

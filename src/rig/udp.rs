@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
 
+use super::link::nothing_to_read;
 use super::link::{Event, EventKind, EventLog, LinkStats};
 use super::protocol::{
     decode, encode_command, seq_after, CommandMsg, Datagram, MeasurementMsg, Reject,
@@ -173,14 +174,7 @@ impl UdpRig {
             Ok(_) => Ok(self.seq),
             // A refused or full send is a lost datagram; the watchdog
             // decides when that is a lost link.
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::ConnectionRefused | ErrorKind::WouldBlock
-                ) =>
-            {
-                Ok(self.seq)
-            }
+            Err(e) if nothing_to_read(&e) => Ok(self.seq),
             Err(e) => Err(link_lost(
                 self.now(),
                 format!("cannot send to the rig: {e}"),
@@ -201,14 +195,7 @@ impl UdpRig {
                 self.stats.received += 1;
                 Ok(Some(n))
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::WouldBlock | ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(None)
-            }
+            Err(e) if nothing_to_read(&e) => Ok(None),
             Err(e) => Err(link_lost(self.now(), format!("cannot receive: {e}"))),
         }
     }
@@ -272,14 +259,7 @@ impl UdpRig {
                     self.stats.rejected.count(why);
                     self.event(EventKind::Rejected(why));
                 }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        ErrorKind::WouldBlock | ErrorKind::ConnectionRefused
-                    ) =>
-                {
-                    return Ok(())
-                }
+                Err(e) if nothing_to_read(&e) => return Ok(()),
                 Err(e) => return Err(link_lost(self.now(), format!("cannot receive: {e}"))),
             }
         }

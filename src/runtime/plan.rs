@@ -5,7 +5,8 @@ use nalgebra::Vector2;
 
 use crate::model::{ExoModel, LinkChain};
 use crate::reference::{GaitReference, RefSample, ReferenceError};
-use crate::safety::{check_reference, SafetyLimits, JOINTS};
+use crate::safety::{check_reference, SafetyLimits};
+use crate::scenario::JOINTS;
 
 /// A run's time plan, in control samples: the soft start, the trajectory,
 /// the soft stop. The soft start holds the rest pose while the torque

@@ -6,6 +6,7 @@ use super::sweep::PointResult;
 use crate::error::Error;
 use crate::output::OutDir;
 use crate::plot::{lines_png, Panel};
+use crate::scenario::JOINTS;
 
 /// x and (RMSE hip, RMSE knee, max |e| hip, max |e| knee).
 pub type MetricPoint = (f64, [f64; 4]);
@@ -21,7 +22,8 @@ pub fn metric_series(
     let mut series: Vec<(String, Vec<MetricPoint>)> = Vec::new();
     let mut stopped = 0;
     for r in results {
-        let x = number(&r.point.values[pi].1).unwrap_or(0.0);
+        let x = number(&r.point.values[pi].1)
+            .expect("metric_series is called for a numeric parameter only");
         let others: Vec<String> = r
             .point
             .values
@@ -91,7 +93,7 @@ pub fn sweep_plots(
     if runs <= MAX_OVERLAY {
         let panels: Vec<Panel> = (0..2)
             .map(|j| Panel {
-                title: format!("tracking error {}", ["hip", "knee"][j]),
+                title: format!("tracking error {}", JOINTS[j]),
                 x_label: "t [s]".into(),
                 y_label: "e [rad]".into(),
                 series: results

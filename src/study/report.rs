@@ -17,8 +17,7 @@ use crate::model::ExoModel;
 use crate::output::OutDir;
 use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
 use crate::runtime::RunResult;
-use crate::scenario::ControllerKind;
-use crate::scenario::{PlantKind, Scenario};
+use crate::scenario::{ControllerKind, PlantKind, Scenario, JOINTS};
 use crate::setup::run_scenario;
 
 /// The shipped scenarios the report runs, embedded.
@@ -187,7 +186,7 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result
 /// line per plant; a stopped point is left out (the table says so).
 fn omega_sweep_png(png: &Path, sweeps: &[(PlantKind, Vec<PointResult>)]) -> Result<(), String> {
     let mut panels = Vec::new();
-    for (j, joint) in ["hip", "knee"].iter().enumerate() {
+    for (j, joint) in JOINTS.iter().enumerate() {
         for (what, f) in [
             (
                 "RMSE",

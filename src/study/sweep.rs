@@ -289,11 +289,11 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
             .and_then(|r| r.split_once("-of-"))
             .and_then(|(k, n)| Some((k.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
             .ok_or_else(|| bad(format!("{name}: not a sweep.K-of-N.csv file")))?;
-        if *of.get_or_insert(kn.1) != kn.1 {
+        let others = *of.get_or_insert(kn.1);
+        if others != kn.1 {
             return Err(bad(format!(
-                "{name}: of {} shards, the others of {}",
-                kn.1,
-                of.unwrap_or(0)
+                "{name}: of {} shards, the others of {others}",
+                kn.1
             )));
         }
         if !seen_k.insert(kn.0) {
@@ -347,7 +347,9 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
             )));
         }
     }
-    let n = of.unwrap_or(0);
+    let Some(n) = of else {
+        return Err(bad("no shard files given".into()));
+    };
     if let Some(missing) = (0..n).find(|k| !seen_k.contains(k)) {
         return Err(bad(format!("shard {missing} of {n} is missing")));
     }

@@ -29,6 +29,7 @@ pub mod scenario;
 pub mod setup;
 pub mod study;
 pub mod summary;
+pub mod table;
 pub mod trace;
 pub mod validate;
 

@@ -10,6 +10,7 @@ use crate::metrics::RunMetrics;
 use crate::output::OutDir;
 use crate::runtime::RunResult;
 use crate::scenario::Scenario;
+use crate::table;
 
 /// `summary.json`: a documented, stable interface (see README).
 #[derive(Debug, Serialize)]
@@ -267,31 +268,50 @@ pub fn write_outputs(dir: &OutDir, summary: &Summary, runs: &[RunResult]) -> Res
 /// an observer.
 pub fn csv(r: &RunResult) -> String {
     let tr = &r.trace;
-    let mut s = String::with_capacity(tr.t.len() * 120);
-    s.push_str("t,theta_r_hip,theta_r_knee,theta_hip,theta_knee,e_hip,e_knee,tau_hip,tau_knee,dhat_hip,dhat_knee,tau_hr_hip,tau_hr_knee,foot_fz,torque_scale,t_backend,stop\n");
+    let mut w = table::Writer::new(RUN_COLUMNS);
     for k in 0..tr.t.len() {
         let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
-        let _ = writeln!(
-            s,
-            "{:.4},{:.8},{:.8},{:.8},{:.8},{:.8e},{:.8e},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.6},{}",
-            tr.t[k],
-            tr.theta_r[k][0],
-            tr.theta_r[k][1],
-            tr.theta[k][0],
-            tr.theta[k][1],
-            tr.e[k][0],
-            tr.e[k][1],
-            tr.tau[k][0],
-            tr.tau[k][1],
-            d[0],
-            d[1],
-            tr.tau_hr[k][0],
-            tr.tau_hr[k][1],
-            tr.foot_force[k],
-            tr.torque_scale[k],
-            tr.t_backend.get(k).copied().unwrap_or(f64::NAN),
-            u8::from(r.stop.is_some() && k + 1 == tr.t.len())
-        );
+        let stopped = r.stop.is_some() && k + 1 == tr.t.len();
+        w.row([
+            format!("{:.4}", tr.t[k]),
+            format!("{:.8}", tr.theta_r[k][0]),
+            format!("{:.8}", tr.theta_r[k][1]),
+            format!("{:.8}", tr.theta[k][0]),
+            format!("{:.8}", tr.theta[k][1]),
+            format!("{:.8e}", tr.e[k][0]),
+            format!("{:.8e}", tr.e[k][1]),
+            format!("{:.6}", tr.tau[k][0]),
+            format!("{:.6}", tr.tau[k][1]),
+            format!("{:.6}", d[0]),
+            format!("{:.6}", d[1]),
+            format!("{:.6}", tr.tau_hr[k][0]),
+            format!("{:.6}", tr.tau_hr[k][1]),
+            format!("{:.4}", tr.foot_force[k]),
+            format!("{:.4}", tr.torque_scale[k]),
+            format!("{:.6}", tr.t_backend.get(k).copied().unwrap_or(f64::NAN)),
+            u8::from(stopped).to_string(),
+        ]);
     }
-    s
+    w.finish()
 }
+
+/// The columns of a run's CSV (`run-<controller>.csv`).
+pub const RUN_COLUMNS: [&str; 17] = [
+    "t",
+    "theta_r_hip",
+    "theta_r_knee",
+    "theta_hip",
+    "theta_knee",
+    "e_hip",
+    "e_knee",
+    "tau_hip",
+    "tau_knee",
+    "dhat_hip",
+    "dhat_knee",
+    "tau_hr_hip",
+    "tau_hr_knee",
+    "foot_fz",
+    "torque_scale",
+    "t_backend",
+    "stop",
+];

@@ -221,18 +221,23 @@ impl Trajectory {
 
     /// CSV: `t,analytic_hip,analytic_knee,rapier_hip,rapier_knee`.
     pub fn csv(&self) -> String {
-        let mut s = String::from("t,analytic_hip,analytic_knee,rapier_hip,rapier_knee\n");
+        let mut w = crate::table::Writer::new([
+            "t",
+            "analytic_hip",
+            "analytic_knee",
+            "rapier_hip",
+            "rapier_knee",
+        ]);
         for k in 0..self.t.len() {
-            s += &format!(
-                "{:.4},{:.8},{:.8},{:.8},{:.8}\n",
-                self.t[k],
-                self.analytic[k][0],
-                self.analytic[k][1],
-                self.rapier[k][0],
-                self.rapier[k][1]
-            );
+            w.row([
+                format!("{:.4}", self.t[k]),
+                format!("{:.8}", self.analytic[k][0]),
+                format!("{:.8}", self.analytic[k][1]),
+                format!("{:.8}", self.rapier[k][0]),
+                format!("{:.8}", self.rapier[k][1]),
+            ]);
         }
-        s
+        w.finish()
     }
 }
 

@@ -107,7 +107,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     };
     let results = sw::run_points(mine, &model, &controllers, jobs, every)?;
     let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
-    let mut csv = sw::csv_header(&keys) + &sw::csv_rows(&results);
+    let mut csv = sw::csv(&keys, &results);
     if let Some((k, n)) = shard {
         let rows = results.iter().map(|r| r.runs.len()).sum();
         csv += &sw::shard_trailer(k, n, total, controllers.len(), rows);

@@ -1,6 +1,7 @@
 //! Reading gait recordings: OpenSim `.mot` and plain CSV.
 
 use crate::scenario::{ColumnMap, Units};
+use crate::table::{Row, Table};
 
 use super::ReferenceError;
 
@@ -49,6 +50,7 @@ impl Recording {
             line,
             message,
         };
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
         let mut in_degrees = None;
         let mut ended = false;
@@ -80,40 +82,41 @@ impl Recording {
                 )
             })?,
         };
-        let rows = lines.filter(|(_, l)| !l.trim().is_empty());
-        Self::parse_table(
-            rows,
-            |l| l.split_whitespace().collect(),
-            source_name,
-            map,
-            degrees,
-        )
+        let mut rows = lines
+            .filter(|(_, l)| !l.trim().is_empty())
+            .map(|(i, l)| Row {
+                line: i,
+                cells: l.split_whitespace().map(str::to_string).collect(),
+            });
+        let head = rows
+            .next()
+            .ok_or_else(|| err(None, "no column header row".into()))?;
+        let table = Table {
+            header: head.cells,
+            header_line: head.line,
+            rows: rows.collect(),
+        };
+        Self::parse_table(&table, source_name, map, degrees)
     }
 
-    /// Parses comma-separated text with a header row of column names.
+    /// Parses comma-separated text with a header row of column names
+    /// ([`crate::table::read`]: a byte-order mark, quoted cells, CRLF line
+    /// ends, blank and `#` comment lines are all read).
     pub fn parse_csv(
         text: &str,
         source_name: &str,
         map: &ColumnMap,
     ) -> Result<Self, ReferenceError> {
-        let degrees = map.units == Units::Deg;
-        let rows = text
-            .lines()
-            .enumerate()
-            .map(|(i, l)| (i + 1, l))
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        Self::parse_table(
-            rows,
-            |l| l.split(',').map(str::trim).collect(),
-            source_name,
-            map,
-            degrees,
-        )
+        let table = crate::table::read(text).map_err(|e| ReferenceError {
+            source_name: source_name.to_string(),
+            line: e.line,
+            message: e.message,
+        })?;
+        Self::parse_table(&table, source_name, map, map.units == Units::Deg)
     }
 
-    fn parse_table<'a>(
-        mut rows: impl Iterator<Item = (usize, &'a str)>,
-        split: impl Fn(&'a str) -> Vec<&'a str>,
+    fn parse_table(
+        table: &Table,
         source_name: &str,
         map: &ColumnMap,
         degrees: bool,
@@ -123,10 +126,7 @@ impl Recording {
             line,
             message,
         };
-        let (hline, header) = rows
-            .next()
-            .ok_or_else(|| err(None, "no column header row".into()))?;
-        let names = split(header);
+        let (hline, names) = (table.header_line, &table.header);
         let find = |want: &str| names.iter().position(|n| *n == want);
         let t_col = names
             .iter()
@@ -151,8 +151,8 @@ impl Recording {
             hip: vec![],
             knee: vec![],
         };
-        for (line, row) in rows {
-            let cells = split(row);
+        for Row { line, cells } in &table.rows {
+            let line = *line;
             if cells.len() != names.len() {
                 return Err(err(
                     Some(line),

@@ -1,7 +1,6 @@
 //! `testbed deploy`: the scenario's controller, the same loop and safety
 //! monitor as `testbed run`, driving a rig over UDP in real time.
 
-use std::fmt::Write as _;
 use std::net::{SocketAddr, ToSocketAddrs};
 
 use serde::Serialize;
@@ -211,14 +210,23 @@ pub fn deploy(
 
 /// `rig-events.csv`: one row per link event, then the stop, if any.
 pub fn events_csv(report: &DeployReport) -> String {
-    let mut s = String::from("t,tick,event,detail\n");
+    let mut w = crate::table::Writer::new(["t", "tick", "event", "detail"]);
     for e in &report.events {
-        let _ = writeln!(s, "{:.6},{},{},", e.t, e.tick, e.kind.name());
+        w.row([
+            format!("{:.6}", e.t),
+            e.tick.to_string(),
+            e.kind.name().to_string(),
+            String::new(),
+        ]);
     }
     if let Some(stop) = &report.run.stop {
         let t = report.run.trace.t.last().copied().unwrap_or(0.0);
-        let msg = stop.to_string().replace('"', "'");
-        let _ = writeln!(s, "{t:.6},,stop:{},\"{msg}\"", stop.reason());
+        w.row([
+            format!("{t:.6}"),
+            String::new(),
+            format!("stop:{}", stop.reason()),
+            stop.to_string(),
+        ]);
     }
-    s
+    w.finish()
 }

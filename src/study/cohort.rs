@@ -355,31 +355,49 @@ pub(crate) fn cell(x: Option<f64>) -> String {
 /// `experiment.csv`: one row per subject-trial (a stopped run's figures
 /// empty).
 pub fn csv(results: &[TrialResult]) -> String {
-    let mut s = String::from("subject,trial,mass_kg,height_m,noise_std,viscous_friction,strap_stiffness_scale,seed,ladrc_rmse_hip,ladrc_rmse_knee,ladrc_energy,ladrc_complete,tsc_rmse_hip,tsc_rmse_knee,tsc_energy,tsc_complete,ladrc_stop,tsc_stop\n");
+    let mut w = crate::table::Writer::new([
+        "subject",
+        "trial",
+        "mass_kg",
+        "height_m",
+        "noise_std",
+        "viscous_friction",
+        "strap_stiffness_scale",
+        "seed",
+        "ladrc_rmse_hip",
+        "ladrc_rmse_knee",
+        "ladrc_energy",
+        "ladrc_complete",
+        "tsc_rmse_hip",
+        "tsc_rmse_knee",
+        "tsc_energy",
+        "tsc_complete",
+        "ladrc_stop",
+        "tsc_stop",
+    ]);
     for r in results {
         let t = &r.trial;
         let (a, b) = (&r.tsc_ladrc, &r.tsc);
-        s += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\",\"{}\"\n",
-            t.subject,
-            t.trial,
-            t.mass_kg,
-            t.height_m,
-            t.noise_std,
-            t.viscous_friction,
-            t.strap_stiffness_scale,
-            t.seed,
+        w.row([
+            t.subject.to_string(),
+            t.trial.to_string(),
+            t.mass_kg.to_string(),
+            t.height_m.to_string(),
+            t.noise_std.to_string(),
+            t.viscous_friction.to_string(),
+            t.strap_stiffness_scale.to_string(),
+            t.seed.to_string(),
             cell(a.rmse_hip),
             cell(a.rmse_knee),
             cell(a.energy),
-            a.complete,
+            a.complete.to_string(),
             cell(b.rmse_hip),
             cell(b.rmse_knee),
             cell(b.energy),
-            b.complete,
-            a.stop.replace('"', "'"),
-            b.stop.replace('"', "'")
-        );
+            b.complete.to_string(),
+            a.stop.clone(),
+            b.stop.clone(),
+        ]);
     }
-    s
+    w.finish()
 }

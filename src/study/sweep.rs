@@ -2,7 +2,6 @@
 //! scenario validated as a file is, run on all cores; `sweep.csv`, shards
 //! and their merge.
 
-use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -15,6 +14,7 @@ use crate::runtime::RunResult;
 use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
 use crate::setup::run_scenario_with_poses;
+use crate::table;
 
 /// One point of a sweep: its index, its settings and its scenario.
 #[derive(Debug, Clone)]
@@ -183,60 +183,67 @@ pub fn run_points(
     results.into_iter().collect()
 }
 
-/// The header of `sweep.csv` for these swept keys.
-pub fn csv_header(keys: &[&str]) -> String {
-    let mut s = String::from("point,seed");
-    for k in keys {
-        s.push(',');
-        s.push_str(k);
-    }
-    s.push_str(",controller,rmse_hip,rmse_knee,max_abs_error_hip,max_abs_error_knee,max_abs_error_settled_hip,max_abs_error_settled_knee,energy_hip,energy_knee,energy,complete,stop\n");
-    s
-}
-
-/// The rows of `sweep.csv` for `results`: one per (point, controller).
-/// Numbers in Rust's shortest round-trip form: the same runs give the same
-/// bytes.
-pub fn csv_rows(results: &[PointResult]) -> String {
-    let mut s = String::new();
+/// `sweep.csv`: a header naming the swept `keys`, then one row per
+/// (point, controller). Numbers in Rust's shortest round-trip form: the
+/// same runs give the same bytes.
+pub fn csv(keys: &[&str], results: &[PointResult]) -> String {
+    let mut header: Vec<&str> = vec!["point", "seed"];
+    header.extend_from_slice(keys);
+    header.extend_from_slice(&METRIC_COLUMNS);
+    let mut w = table::Writer::new(header);
     for r in results {
         for run in &r.runs {
-            let _ = write!(s, "{},{}", r.point.index, r.point.scenario.sensors.seed);
-            for (_, v) in &r.point.values {
-                let _ = write!(s, ",{}", show(v));
-            }
-            let _ = write!(s, ",{}", run.controller.name());
+            let mut row = vec![
+                r.point.index.to_string(),
+                r.point.scenario.sensors.seed.to_string(),
+            ];
+            row.extend(r.point.values.iter().map(|(_, v)| show(v)));
+            row.push(run.controller.name().to_string());
             // A stopped run's figures are left empty: never a number that
             // reads as a good run.
             match &run.metrics {
                 Some(m) => {
                     let (h, k) = (&m.joints[0], &m.joints[1]);
-                    for x in [
-                        h.rmse,
-                        k.rmse,
-                        h.max_abs_error,
-                        k.max_abs_error,
-                        h.max_abs_error_settled,
-                        k.max_abs_error_settled,
-                        m.energy_per_joint[0],
-                        m.energy_per_joint[1],
-                        m.energy,
-                    ] {
-                        let _ = write!(s, ",{x}");
-                    }
+                    row.extend(
+                        [
+                            h.rmse,
+                            k.rmse,
+                            h.max_abs_error,
+                            k.max_abs_error,
+                            h.max_abs_error_settled,
+                            k.max_abs_error_settled,
+                            m.energy_per_joint[0],
+                            m.energy_per_joint[1],
+                            m.energy,
+                        ]
+                        .map(|x| x.to_string()),
+                    );
                 }
-                None => s.push_str(",,,,,,,,,"),
+                None => row.extend(std::iter::repeat_n(String::new(), 9)),
             }
-            let _ = writeln!(
-                s,
-                ",{},{}",
-                run.stop.is_none(),
-                run.stop.as_ref().map_or("", |s| s.reason())
-            );
+            row.push(run.stop.is_none().to_string());
+            row.push(run.stop.as_ref().map_or("", |s| s.reason()).to_string());
+            w.row(row);
         }
     }
-    s
+    w.finish()
 }
+
+/// The columns of `sweep.csv` after the swept keys.
+pub const METRIC_COLUMNS: [&str; 12] = [
+    "controller",
+    "rmse_hip",
+    "rmse_knee",
+    "max_abs_error_hip",
+    "max_abs_error_knee",
+    "max_abs_error_settled_hip",
+    "max_abs_error_settled_knee",
+    "energy_hip",
+    "energy_knee",
+    "energy",
+    "complete",
+    "stop",
+];
 
 /// The last line of a shard file: `# shard K of N: P points in the sweep,
 /// C controller(s), R rows` (a line `testbed merge` checks and drops; a
@@ -270,75 +277,73 @@ fn parse_trailer(line: &str) -> Option<(usize, usize, usize, usize, usize)> {
 /// a point without one row per controller.
 pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
     let bad = |m: String| Error::Usage(format!("merge: {m}"));
-    if shards.is_empty() {
-        return Err(bad("no shard files".into()));
-    }
-    let mut header: Option<&str> = None;
+    let mut header: Option<Vec<String>> = None;
     let mut of: Option<usize> = None;
     let mut sizes: Option<(usize, usize)> = None;
     let mut seen_k = std::collections::BTreeSet::new();
-    let mut rows: Vec<(usize, usize, &str)> = Vec::new();
+    let mut rows: Vec<(usize, usize, Vec<String>)> = Vec::new();
     for (name, text) in shards {
-        let file = std::path::Path::new(name)
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let kn = file
-            .strip_prefix("sweep.")
-            .and_then(|r| r.strip_suffix(".csv"))
-            .and_then(|r| r.split_once("-of-"))
-            .and_then(|(k, n)| Some((k.parse::<usize>().ok()?, n.parse::<usize>().ok()?)))
+        let (k, n) = shard_of_file(name)
             .ok_or_else(|| bad(format!("{name}: not a sweep.K-of-N.csv file")))?;
-        let others = *of.get_or_insert(kn.1);
-        if others != kn.1 {
+        let others = *of.get_or_insert(n);
+        if others != n {
             return Err(bad(format!(
-                "{name}: of {} shards, the others of {others}",
-                kn.1
+                "{name}: of {n} shards, the others of {others}"
             )));
         }
-        if !seen_k.insert(kn.0) {
-            return Err(bad(format!("{name}: shard {} given twice", kn.0)));
+        if !seen_k.insert(k) {
+            return Err(bad(format!("{name}: shard {k} given twice")));
         }
-        let mut lines: Vec<&str> = text.lines().collect();
-        let trailer = lines.pop().and_then(parse_trailer).ok_or_else(|| {
-            bad(format!(
-                "{name}: no trailer line (`# shard K of N: ...`): the shard was cut short"
-            ))
-        })?;
+        let trailer = text
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .and_then(parse_trailer)
+            .ok_or_else(|| {
+                bad(format!(
+                    "{name}: no trailer line (`# shard K of N: ...`): the shard was cut short"
+                ))
+            })?;
         let (tk, tn, points, controllers, count) = trailer;
-        if (tk, tn) != kn {
+        if (tk, tn) != (k, n) {
             return Err(bad(format!("{name}: its trailer says shard {tk} of {tn}")));
         }
-        if *sizes.get_or_insert((points, controllers)) != (points, controllers) {
+        let (p0, c0) = *sizes.get_or_insert((points, controllers));
+        if (p0, c0) != (points, controllers) {
             return Err(bad(format!(
-                "{name}: a sweep of {points} points x {controllers} controller(s), the other shards' of {} x {}",
-                sizes.map_or(0, |s| s.0),
-                sizes.map_or(0, |s| s.1)
+                "{name}: a sweep of {points} points x {controllers} controller(s), the other shards' of {p0} x {c0}"
             )));
         }
-        let mut lines = lines.into_iter();
-        let h = lines.next().ok_or_else(|| bad(format!("{name}: empty")))?;
-        if *header.get_or_insert(h) != h {
+        let t = table::read(text).map_err(|e| match e.line {
+            Some(l) => bad(format!("{name}:{l}: {e}")),
+            None if e.message == "no column header row" => bad(format!("{name}: empty")),
+            None => bad(format!("{name}: {e}")),
+        })?;
+        if *header.get_or_insert_with(|| t.header.clone()) != t.header {
             return Err(bad(format!(
                 "{name}: its header differs from the other shards'"
             )));
         }
+        if let Some(r) = t.rows.iter().find(|r| r.cells.len() != t.header.len()) {
+            return Err(bad(format!(
+                "{name}:{}: {} cells, but the header names {} columns",
+                r.line,
+                r.cells.len(),
+                t.header.len()
+            )));
+        }
         let before = rows.len();
-        for (i, line) in lines.enumerate() {
-            let point: usize = line
-                .split(',')
-                .next()
-                .and_then(|p| p.parse().ok())
-                .ok_or_else(|| bad(format!("{name}:{}: no point index", i + 2)))?;
-            if point % kn.1 != kn.0 || point >= points {
+        for (i, r) in t.rows.into_iter().enumerate() {
+            let point: usize = r.cells[0]
+                .parse()
+                .map_err(|_| bad(format!("{name}:{}: no point index", r.line)))?;
+            if point % n != k || point >= points {
                 return Err(bad(format!(
-                    "{name}:{}: point {point} is not in shard {}/{} of {points} points",
-                    i + 2,
-                    kn.0,
-                    kn.1
+                    "{name}:{}: point {point} is not in shard {k}/{n} of {points} points",
+                    r.line
                 )));
             }
-            rows.push((point, i, line));
+            rows.push((point, i, r.cells));
         }
         if rows.len() - before != count {
             return Err(bad(format!(
@@ -347,13 +352,12 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
             )));
         }
     }
-    let Some(n) = of else {
+    let (Some(n), Some((points, controllers)), Some(header)) = (of, sizes, header) else {
         return Err(bad("no shard files given".into()));
     };
     if let Some(missing) = (0..n).find(|k| !seen_k.contains(k)) {
         return Err(bad(format!("shard {missing} of {n} is missing")));
     }
-    let (points, controllers) = sizes.unwrap_or((0, 0));
     rows.sort_by_key(|(p, i, _)| (*p, *i));
     let mut per_point = vec![0usize; points];
     for (p, _, _) in &rows {
@@ -364,18 +368,26 @@ pub fn merge(shards: &[(String, String)]) -> Result<String, Error> {
         .enumerate()
         .find(|(_, c)| **c != controllers)
     {
-        let shard = p % n.max(1);
+        let shard = p % n;
         return Err(bad(if *c == 0 {
             format!("point {p} (shard {shard} of {n}) is missing")
         } else {
             format!("point {p} (shard {shard} of {n}) has {c} rows, not one per controller ({controllers})")
         }));
     }
-    let mut out = String::from(header.unwrap_or_default());
-    out.push('\n');
-    for (_, _, line) in rows {
-        out.push_str(line);
-        out.push('\n');
+    let mut w = table::Writer::new(header);
+    for (_, _, cells) in rows {
+        w.row(cells);
     }
-    Ok(out)
+    Ok(w.finish())
+}
+
+/// (K, N) of a file named `sweep.K-of-N.csv`.
+fn shard_of_file(name: &str) -> Option<(usize, usize)> {
+    let file = std::path::Path::new(name).file_name()?.to_str()?;
+    let (k, n) = file
+        .strip_prefix("sweep.")?
+        .strip_suffix(".csv")?
+        .split_once("-of-")?;
+    Some((k.parse().ok()?, n.parse().ok()?)).filter(|&(k, n)| n > 0 && k < n)
 }

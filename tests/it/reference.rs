@@ -93,3 +93,62 @@ fn csv_and_non_periodic_span_fit() {
     assert!(((c.theta - a.theta) / (2.0 * h) - b.theta_dot).norm() < 1e-6);
     assert!((a.theta_ddot - c.theta_ddot).norm() < 1e-3);
 }
+
+/// A gait CSV as spreadsheets and data tools save it: Excel's UTF-8
+/// byte-order mark, pandas' quoted headers, Windows line ends, a trailing
+/// empty line, a quoted text column with a comma in it. Each reads as the
+/// plain file does, and a row that is short still names its line.
+#[test]
+fn csv_as_excel_and_pandas_save_it() {
+    let map = ColumnMap {
+        hip: "hip_flexion_r".into(),
+        knee: "knee_angle_r".into(),
+        units: exo_testbed::scenario::Units::Deg,
+        ..ColumnMap::default()
+    };
+    let rows: Vec<[String; 4]> = (0..=10)
+        .map(|k| {
+            let t = 0.1 * k as f64;
+            [
+                format!("{t}"),
+                format!("{}", 20.0 * t.sin()),
+                format!("{}", -30.0 * t.sin()),
+                format!("\"stance, {k}\""),
+            ]
+        })
+        .collect();
+    let text = |header: &str, eol: &str| {
+        let mut s = header.to_string() + eol;
+        for r in &rows {
+            s += &(r.join(",") + eol);
+        }
+        s
+    };
+    let plain = text("time,hip_flexion_r,knee_angle_r,phase", "\n");
+    let want = Recording::parse_csv(&plain, "plain.csv", &map).unwrap();
+    assert_eq!(want.time.len(), 11);
+    let quoted = "\"time\",\"hip_flexion_r\",\"knee_angle_r\",\"phase\"";
+    for (what, csv) in [
+        ("byte-order mark", format!("\u{feff}{plain}")),
+        ("quoted headers", text(quoted, "\n")),
+        (
+            "CRLF line ends",
+            text("time,hip_flexion_r,knee_angle_r,phase", "\r\n"),
+        ),
+        ("a trailing empty line", format!("{plain}\n")),
+        (
+            "all of them",
+            format!("\u{feff}{}\r\n", text(quoted, "\r\n")),
+        ),
+    ] {
+        let got =
+            Recording::parse_csv(&csv, "saved.csv", &map).unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert_eq!(got.time, want.time, "{what}");
+        assert_eq!(got.hip, want.hip, "{what}");
+        assert_eq!(got.knee, want.knee, "{what}");
+    }
+    // A short row is still refused with its line (header line 1, rows 2..).
+    let short = plain.replacen("0.30000000000000004,", "0.30000000000000004\n", 1);
+    let e = Recording::parse_csv(&short, "short.csv", &map).unwrap_err();
+    assert_eq!(e.line, Some(5), "{e}");
+}

@@ -553,3 +553,37 @@ fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
     assert_eq!(col("ladrc_complete"), "false");
     assert_eq!(col("tsc_rmse_hip"), "0.01");
 }
+
+/// Shards edited on another machine (Windows line ends, a byte-order mark,
+/// a trailing empty line, quoted cells) merge as the files the sweep wrote
+/// do: the csv crate reads them, the merge writes plain CSV.
+#[test]
+fn shards_saved_by_other_tools_merge() {
+    use exo_testbed::study::sweep::merge;
+    let header = "point,seed,tsc_ladrc.omega_o[0],controller,rmse_hip,stop";
+    let shard = |k: usize, eol: &str, bom: bool| {
+        let row = format!("{k},2022,{},tsc-ladrc,0.0{k},", 10 * (k + 1));
+        let trailer = format!("# shard {k} of 2: 2 points in the sweep, 1 controller(s), 1 rows");
+        let text = [header, &row, &trailer].join(eol) + eol;
+        (
+            format!("sweep.{k}-of-2.csv"),
+            if bom { format!("\u{feff}{text}") } else { text },
+        )
+    };
+    let want = merge(&[shard(0, "\n", false), shard(1, "\n", false)]).unwrap();
+    assert_eq!(
+        want,
+        format!("{header}\n0,2022,10,tsc-ladrc,0.00,\n1,2022,20,tsc-ladrc,0.01,\n")
+    );
+    let (name, crlf) = shard(0, "\r\n", true);
+    let quoted = shard(1, "\n", false)
+        .1
+        .replace("tsc-ladrc", "\"tsc-ladrc\"")
+        + "\n";
+    let got = merge(&[(name, crlf), ("sweep.1-of-2.csv".into(), quoted)]).unwrap();
+    assert_eq!(got, want);
+    // A row cut short names its file and line.
+    let cut = shard(1, "\n", false).1.replace(",0.01,", "");
+    let e = merge(&[shard(0, "\n", false), ("sweep.1-of-2.csv".into(), cut)]).unwrap_err();
+    assert!(e.to_string().contains("sweep.1-of-2.csv:2: "), "{e}");
+}

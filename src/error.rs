@@ -4,7 +4,6 @@ use thiserror::Error;
 
 use crate::model::ModelError;
 use crate::plant::ActuatorError;
-use crate::record::RecordError;
 use crate::reference::ReferenceError;
 use crate::scenario::ControllerKind;
 use crate::scenario::ScenarioError;
@@ -84,4 +83,33 @@ impl From<(ControllerKind, ActuatorError)> for Error {
             error,
         }
     }
+}
+
+/// Why a recording could not be written or read.
+#[derive(Debug, Error)]
+pub enum RecordError {
+    /// The file is not a (complete) rerun recording.
+    #[error("{path}: not a readable rerun recording: {message}")]
+    Decode {
+        /// File path.
+        path: String,
+        /// What the decoder said.
+        message: String,
+    },
+    /// The file could not be opened.
+    #[error("{path}: cannot read: {error}")]
+    Read {
+        /// File path.
+        path: String,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+    /// Rerun could not create or write the recording.
+    #[error("{path}: cannot write the recording: {message}")]
+    Write {
+        /// File path.
+        path: String,
+        /// What rerun said.
+        message: String,
+    },
 }

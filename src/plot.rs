@@ -5,8 +5,6 @@ use std::sync::Once;
 
 use plotters::prelude::*;
 
-use crate::validate::Trajectory;
-
 /// DejaVu Sans (free licence, `assets/fonts/DejaVuSans-LICENSE.txt`),
 /// embedded so that plots need no system fonts.
 static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
@@ -17,28 +15,6 @@ fn register_font() {
         // A bundled, known-good font: registration cannot fail at run time.
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
-}
-
-/// Writes a two-panel plot (hip over knee) of both plants' angles.
-pub fn trajectory_png(path: &Path, title: &str, tr: &Trajectory) -> Result<(), String> {
-    let panels: Vec<Panel> = (0..2)
-        .map(|j| Panel {
-            title: ["hip θ1", "knee θ2"][j].to_string(),
-            x_label: "t [s]".into(),
-            y_label: "angle [rad]".into(),
-            series: [("analytic (eq. 3-5)", &tr.analytic), ("rapier", &tr.rapier)]
-                .into_iter()
-                .map(|(name, q)| {
-                    (
-                        name.to_string(),
-                        tr.t.iter().zip(q).map(|(t, v)| (*t, v[j])).collect(),
-                    )
-                })
-                .collect(),
-            markers: false,
-        })
-        .collect();
-    lines_png(path, title, &panels, 1)
 }
 
 /// One panel of [`lines_png`]: named series of (x, y) points.

@@ -7,6 +7,7 @@
 //! has the ankle locked, no contact, no subject, no joint damping.
 
 use std::f64::consts::TAU;
+use std::path::Path;
 
 use nalgebra::{Matrix2, Vector2};
 use serde::Serialize;
@@ -18,6 +19,7 @@ use crate::plant::{
     Actuator, AnalyticPlant, AnalyticPlantConfig, Command, RapierPlant, RapierPlantConfig,
     Simulation,
 };
+use crate::plot::{lines_png, Panel};
 use crate::scenario::ControllerKind;
 use crate::scenario::{PlantKind, Scenario};
 use crate::setup::run_scenario;
@@ -217,6 +219,31 @@ impl Trajectory {
             .zip(&self.rapier)
             .flat_map(|(a, r)| [(a[0] - r[0]).abs(), (a[1] - r[1]).abs()])
             .fold(0.0, f64::max)
+    }
+
+    /// Writes a two-panel plot (hip over knee) of both plants' angles.
+    pub fn png(&self, path: &Path, title: &str) -> Result<(), String> {
+        let panels: Vec<Panel> = (0..2)
+            .map(|j| Panel {
+                title: ["hip θ1", "knee θ2"][j].to_string(),
+                x_label: "t [s]".into(),
+                y_label: "angle [rad]".into(),
+                series: [
+                    ("analytic (eq. 3-5)", &self.analytic),
+                    ("rapier", &self.rapier),
+                ]
+                .into_iter()
+                .map(|(name, q)| {
+                    (
+                        name.to_string(),
+                        self.t.iter().zip(q).map(|(t, v)| (*t, v[j])).collect(),
+                    )
+                })
+                .collect(),
+                markers: false,
+            })
+            .collect();
+        lines_png(path, title, &panels, 1)
     }
 
     /// CSV: `t,analytic_hip,analytic_knee,rapier_hip,rapier_knee`.

@@ -81,11 +81,9 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
         dir.write("passive-swing.csv", report.passive_swing.csv())?;
         dir.write("multisine.csv", report.multisine.csv())?;
         dir.write_with("passive-swing.png", |png| {
-            exo_testbed::plot::trajectory_png(
-                png,
-                "Passive swing, 2 s: analytic vs rapier",
-                &report.passive_swing,
-            )
+            report
+                .passive_swing
+                .png(png, "Passive swing, 2 s: analytic vs rapier")
         })?;
         if !args.json {
             println!(

@@ -11,8 +11,7 @@ mod inspect;
 mod scene;
 mod write;
 
-use thiserror::Error;
-
+pub use crate::error::RecordError;
 pub use inspect::{inspect, transform_rows, EntitySummary, Inspection, TransformRow};
 pub use write::{record_every, reference_tree, write_run, RunRecording};
 
@@ -49,32 +48,3 @@ pub const FOOT_FORCE_SCALAR: &str = "contact/foot_normal_force";
 pub const ARROW_M_PER_N: f64 = 0.01;
 /// Per-joint scalar series, under `joints/<hip|knee>/`.
 pub const JOINT_SERIES: [&str; 5] = ["angle/reference", "angle/measured", "error", "torque", "z3"];
-
-/// Why a recording could not be written or read.
-#[derive(Debug, Error)]
-pub enum RecordError {
-    /// The file is not a (complete) rerun recording.
-    #[error("{path}: not a readable rerun recording: {message}")]
-    Decode {
-        /// File path.
-        path: String,
-        /// What the decoder said.
-        message: String,
-    },
-    /// The file could not be opened.
-    #[error("{path}: cannot read: {error}")]
-    Read {
-        /// File path.
-        path: String,
-        /// The I/O error.
-        error: std::io::Error,
-    },
-    /// Rerun could not create or write the recording.
-    #[error("{path}: cannot write the recording: {message}")]
-    Write {
-        /// File path.
-        path: String,
-        /// What rerun said.
-        message: String,
-    },
-}

@@ -13,9 +13,9 @@ pub mod sweep;
 pub use param::Param;
 
 /// A thread pool of `jobs` threads (0: one per core) for a study's runs.
-pub fn pool(jobs: usize) -> Result<rayon::ThreadPool, crate::Error> {
+pub fn pool(jobs: usize) -> Result<rayon::ThreadPool, crate::error::Error> {
     rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
-        .map_err(|e| crate::Error::Usage(format!("--jobs {jobs}: {e}")))
+        .map_err(|e| crate::error::Error::Usage(format!("--jobs {jobs}: {e}")))
 }

@@ -16,4 +16,5 @@ mod reference;
 mod rig;
 mod safety;
 mod study;
+mod tidy;
 mod validate;

@@ -1,0 +1,474 @@
+//! Tidy tests over the sources: the boundaries ARCHITECTURE.md states,
+//! checked so that breaking one fails `cargo test` (rust-analyzer's habit).
+//! The sources are read with comments and string literals blanked out, so
+//! a doc link or a message is not an import.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+use crate::common::repo;
+
+/// The library's layers, lowest first: a module may import only modules of
+/// strictly lower layers (so the import graph has no cycle). The binary's
+/// `cli` is above them all. ARCHITECTURE.md's table is checked against this.
+const LAYERS: [&[&str]; 10] = [
+    &["scenario", "table", "plot"],
+    &["model"],
+    &["reference", "plant"],
+    &["control", "safety", "trace", "error"],
+    &["metrics", "output"],
+    &["runtime"],
+    &["setup"],
+    &["record", "validate"],
+    &["rig", "study"],
+    &["summary"],
+];
+
+/// The most lines a function in `src/` may have.
+const MAX_FN_LINES: usize = 120;
+
+/// A source file: its path under the repo, its top-level module, and its
+/// text with comments and literals blanked (lines kept).
+struct Source {
+    path: String,
+    module: String,
+    code: String,
+}
+
+fn sources() -> Vec<Source> {
+    let root = repo("");
+    let mut files = vec![];
+    walk(&root.join("src"), &mut files);
+    files.sort();
+    files
+        .into_iter()
+        .map(|p| {
+            let rel = p
+                .strip_prefix(&root)
+                .unwrap()
+                .to_string_lossy()
+                .replace('\\', "/");
+            let under = rel.trim_start_matches("src/");
+            let top = under.split('/').next().unwrap().trim_end_matches(".rs");
+            let module = match top {
+                "main" | "cli" => "cli",
+                other => other,
+            }
+            .to_string();
+            let text = std::fs::read_to_string(&p).unwrap();
+            Source {
+                path: rel,
+                module,
+                code: blank(&text),
+            }
+        })
+        .collect()
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            walk(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// `text` with comments, string and char literals replaced by spaces
+/// (newlines kept, so line numbers hold).
+fn blank(text: &str) -> String {
+    let b: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    let keep = |c: char| if c == '\n' { '\n' } else { ' ' };
+    while i < b.len() {
+        let c = b[i];
+        let next = b.get(i + 1).copied();
+        if c == '/' && next == Some('/') {
+            while i < b.len() && b[i] != '\n' {
+                out.push(' ');
+                i += 1;
+            }
+        } else if c == '/' && next == Some('*') {
+            let mut depth = 0;
+            while i < b.len() {
+                if b[i] == '/' && b.get(i + 1) == Some(&'*') {
+                    depth += 1;
+                    out.push_str("  ");
+                    i += 2;
+                } else if b[i] == '*' && b.get(i + 1) == Some(&'/') {
+                    depth -= 1;
+                    out.push_str("  ");
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    out.push(keep(b[i]));
+                    i += 1;
+                }
+            }
+        } else if c == 'r'
+            && matches!(next, Some('"') | Some('#'))
+            && (i == 0 || !(b[i - 1].is_alphanumeric() || b[i - 1] == '_'))
+        {
+            // A raw string r"..." or r#"..."#.
+            let mut j = i + 1;
+            let mut hashes = 0;
+            while b.get(j) == Some(&'#') {
+                hashes += 1;
+                j += 1;
+            }
+            if b.get(j) != Some(&'"') {
+                out.push(c);
+                i += 1;
+                continue;
+            }
+            j += 1;
+            loop {
+                if b[j] == '"' && (0..hashes).all(|h| b.get(j + 1 + h) == Some(&'#')) {
+                    j += 1 + hashes;
+                    break;
+                }
+                j += 1;
+            }
+            out.extend(b[i..j].iter().map(|&c| keep(c)));
+            i = j;
+        } else if c == '"' {
+            let mut j = i + 1;
+            while b[j] != '"' {
+                j += if b[j] == '\\' { 2 } else { 1 };
+            }
+            out.extend(b[i..=j].iter().map(|&c| keep(c)));
+            i = j + 1;
+        } else if c == '\'' {
+            // A char literal ('x', '\n', '\u{..}'), not a lifetime ('a).
+            let end = if next == Some('\\') {
+                (i + 2..b.len().min(i + 12)).find(|&j| b[j] == '\'')
+            } else {
+                (b.get(i + 2) == Some(&'\'')).then_some(i + 2)
+            };
+            match end {
+                Some(j) => {
+                    out.extend(std::iter::repeat_n(' ', j + 1 - i));
+                    i = j + 1;
+                }
+                None => {
+                    out.push(c);
+                    i += 1;
+                }
+            }
+        } else {
+            out.push(c);
+            i += 1;
+        }
+    }
+    out
+}
+
+/// The top-level modules `code` names as `crate::<module>`.
+fn imports(code: &str, prefix: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let mut rest = code;
+    while let Some(i) = rest.find(prefix) {
+        let before = rest[..i].chars().next_back();
+        rest = &rest[i + prefix.len()..];
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+            continue;
+        }
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect();
+        if !name.is_empty() {
+            out.insert(name);
+        }
+    }
+    out
+}
+
+fn layer_of(module: &str) -> Option<usize> {
+    LAYERS.iter().position(|l| l.contains(&module))
+}
+
+/// The module graph: each library module's imports of other modules.
+fn graph(src: &[Source]) -> BTreeMap<String, BTreeSet<String>> {
+    let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for s in src
+        .iter()
+        .filter(|s| s.module != "cli" && s.module != "lib")
+    {
+        let e = g.entry(s.module.clone()).or_default();
+        for m in imports(&s.code, "crate::") {
+            if m != s.module {
+                e.insert(m);
+            }
+        }
+    }
+    g
+}
+
+#[test]
+fn every_module_imports_only_lower_layers() {
+    let src = sources();
+    let g = graph(&src);
+    let mut bad = vec![];
+    for (m, deps) in &g {
+        let Some(lm) = layer_of(m) else {
+            bad.push(format!(
+                "module `{m}` is in no layer: add it to LAYERS and ARCHITECTURE.md"
+            ));
+            continue;
+        };
+        for d in deps {
+            match layer_of(d) {
+                Some(ld) if ld < lm => {}
+                Some(ld) => bad.push(format!(
+                    "`{m}` (layer {lm}) imports `{d}` (layer {ld}): only lower layers"
+                )),
+                None => bad.push(format!("`{m}` imports `{d}`, which is in no layer")),
+            }
+        }
+    }
+    // Every module in the table exists (a stale table is a wrong document).
+    for m in LAYERS.iter().flat_map(|l| l.iter()) {
+        if !g.contains_key(*m) {
+            bad.push(format!("LAYERS names `{m}`, which is not a module of src/"));
+        }
+    }
+    assert!(bad.is_empty(), "{}\ngraph: {g:#?}", bad.join("\n"));
+}
+
+#[test]
+fn the_specs_import_no_other_module() {
+    let src = sources();
+    let used: BTreeSet<String> = src
+        .iter()
+        .filter(|s| s.module == "scenario")
+        .flat_map(|s| imports(&s.code, "crate::"))
+        .filter(|m| m != "scenario")
+        .collect();
+    assert!(
+        used.is_empty(),
+        "scenario/ (the spec structs) must depend on serde and on each other only; it imports {used:?}"
+    );
+}
+
+#[test]
+fn controllers_know_no_physics_engine_and_no_rig() {
+    let src = sources();
+    let mut bad = vec![];
+    for s in src.iter().filter(|s| s.path.starts_with("src/control/")) {
+        for word in [
+            "rapier3d",
+            "parry3d",
+            "crate::plant::rapier",
+            "RapierPlant",
+            "crate::rig",
+            "UdpRig",
+            "crate::runtime",
+        ] {
+            if s.code.contains(word) {
+                bad.push(format!("{}: names `{word}`", s.path));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// The arguments of the call whose `(` is at `open`, split at top-level
+/// commas.
+fn call_args(code: &str, open: usize) -> usize {
+    let (mut depth, mut commas) = (0i32, 0);
+    for c in code[open..].chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => {
+                depth -= 1;
+                if depth == 0 {
+                    return commas + 1;
+                }
+            }
+            ',' if depth == 1 => commas += 1,
+            _ => {}
+        }
+    }
+    commas + 1
+}
+
+#[test]
+fn only_the_loop_commands_a_backend() {
+    // `Actuator::write(&command)` takes one argument (OutDir::write takes
+    // two). The loop owns the drives' state; the plants implement write;
+    // two files drive simulated plants only, and may never name a rig.
+    let simulated_only = [
+        (
+            "src/rig/emulator.rs",
+            "the emulated rig applies the command it received to its own plant",
+        ),
+        (
+            "src/validate.rs",
+            "open-loop drives of the analytic and rapier plants, no controller",
+        ),
+    ];
+    let src = sources();
+    let mut bad = vec![];
+    for s in &src {
+        for (i, _) in s.code.match_indices(".write(") {
+            let open = i + ".write".len();
+            if call_args(&s.code, open) != 1 {
+                continue;
+            }
+            let line = s.code[..i].matches('\n').count() + 1;
+            let allowed = s.path.starts_with("src/runtime/")
+                || s.path.starts_with("src/plant/")
+                || simulated_only.iter().any(|(p, _)| *p == s.path);
+            if !allowed {
+                bad.push(format!(
+                    "{}:{line}: writes a command to a backend outside the loop",
+                    s.path
+                ));
+            }
+        }
+    }
+    for (path, why) in simulated_only {
+        let s = src.iter().find(|s| s.path == path).unwrap();
+        if s.code.contains("UdpRig") || s.code.contains("rig::deploy") {
+            bad.push(format!("{path} ({why}) names a rig backend"));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+#[test]
+fn no_lookup_defaults_to_zero() {
+    // A value looked up in our own tables (`.get`, `.find`, `.position`,
+    // `number(...)`) that is missing is a bug, not a zero.
+    let src = sources();
+    let mut bad = vec![];
+    for s in &src {
+        for (i, _) in s.code.match_indices("unwrap_or(0") {
+            let start = s.code[..i].rfind([';', '{', '}']).map_or(0, |j| j + 1);
+            let stmt = &s.code[start..i];
+            if [".get(", ".find(", ".position(", "number(", ".find_map("]
+                .iter()
+                .any(|l| stmt.contains(l))
+            {
+                let line = s.code[..i].matches('\n').count() + 1;
+                bad.push(format!("{}:{line}: a lookup defaults to 0", s.path));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("\n"));
+}
+
+/// Every function in `src/`: (lines, path, name, first line).
+fn functions(src: &[Source]) -> Vec<(usize, String, String, usize)> {
+    let mut out = vec![];
+    for s in src {
+        let lines: Vec<&str> = s.code.lines().collect();
+        for (k, l) in lines.iter().enumerate() {
+            let t = l.trim_start();
+            let t = t
+                .strip_prefix("pub(crate) ")
+                .or_else(|| t.strip_prefix("pub(super) "))
+                .or_else(|| t.strip_prefix("pub "))
+                .unwrap_or(t);
+            let t = t.strip_prefix("const ").unwrap_or(t);
+            let t = t.strip_prefix("unsafe ").unwrap_or(t);
+            let Some(rest) = t.strip_prefix("fn ") else {
+                continue;
+            };
+            let name: String = rest
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            let (mut depth, mut started) = (0i32, false);
+            let mut end = None;
+            'scan: for (e, line) in lines.iter().enumerate().skip(k) {
+                for c in line.chars() {
+                    match c {
+                        '{' => {
+                            depth += 1;
+                            started = true;
+                        }
+                        '}' => depth -= 1,
+                        ';' if !started => break 'scan,
+                        _ => {}
+                    }
+                    if started && depth == 0 {
+                        end = Some(e);
+                        break 'scan;
+                    }
+                }
+            }
+            if let Some(e) = end {
+                out.push((e - k + 1, s.path.clone(), name, k + 1));
+            }
+        }
+    }
+    out.sort_by_key(|f| std::cmp::Reverse(f.0));
+    out
+}
+
+#[test]
+fn no_function_is_longer_than_120_lines() {
+    let f = functions(&sources());
+    let top: Vec<String> = f
+        .iter()
+        .take(10)
+        .map(|(n, p, name, l)| format!("{n:>4}  {p}:{l} {name}"))
+        .collect();
+    // The longest ten, for whoever reads the test's output.
+    println!("longest functions in src/:\n{}", top.join("\n"));
+    let long: Vec<String> = f
+        .iter()
+        .filter(|(n, ..)| *n > MAX_FN_LINES)
+        .map(|(n, p, name, l)| format!("{n:>4}  {p}:{l} {name}"))
+        .collect();
+    assert!(
+        long.is_empty(),
+        "functions over {MAX_FN_LINES} lines (split them into named steps):\n{}",
+        long.join("\n")
+    );
+    assert!(f.len() > 500, "the scan found only {} functions", f.len());
+}
+
+#[test]
+fn architecture_md_lists_the_layers_the_test_checks() {
+    let doc = std::fs::read_to_string(repo("ARCHITECTURE.md")).unwrap();
+    // The rows `| N | `a`, `b` | ... |` of its layer table.
+    let mut documented: Vec<(usize, Vec<String>)> = vec![];
+    for line in doc.lines() {
+        let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+        if cells.len() < 4 {
+            continue;
+        }
+        let Ok(n) = cells[1].parse::<usize>() else {
+            continue;
+        };
+        let mods: Vec<String> = cells[2]
+            .split(',')
+            .map(|m| m.trim().trim_matches('`').to_string())
+            .collect();
+        documented.push((n, mods));
+    }
+    let want: Vec<(usize, Vec<String>)> = LAYERS
+        .iter()
+        .enumerate()
+        .map(|(n, l)| (n, l.iter().map(|m| m.to_string()).collect()))
+        .collect();
+    assert_eq!(documented, want, "ARCHITECTURE.md's layer table");
+}
+
+#[test]
+fn the_blanking_keeps_code_and_drops_text() {
+    let code = blank(
+        "let a = \"crate::rig\"; // crate::rig\nlet b = 'x'; let c: &'static str = r#\"crate::x\"#; /* crate::y */ crate::z",
+    );
+    assert_eq!(imports(&code, "crate::"), BTreeSet::from(["z".to_string()]));
+    assert_eq!(code.lines().count(), 2);
+    assert!(code.contains("&'static str"));
+}

@@ -16,13 +16,63 @@ use exo_testbed::setup::{build_controller, build_plant, run_scenario};
 
 fn benches(c: &mut Criterion) {
     let model = ExoModel::embedded().unwrap();
-    for (label, iterations, human) in [
-        ("contact_solver4", 4, false),
-        ("contact_solver2", 2, false),
-        ("contact_solver1_default", 1, false),
-        ("contact_strap_human_solver1", 1, true),
+    // The drive train's cost (issue 20: at most 10 % more per step): the
+    // default testbed with and without the EC 90 flat voltage drives, both
+    // under TSC (TSC-LADRC with the paper's gains does not hold the geared
+    // leg; README "Drive train").
+    let ec90 = Scenario::from_toml(
+        include_str!("../scenarios/ec90-flat-voltage.toml"),
+        "scenarios/ec90-flat-voltage.toml",
+        None,
+        "ec90-flat-voltage",
+    )
+    .unwrap();
+    let default = Scenario::embedded_default().unwrap();
+    for (label, iterations, human, base, kind) in [
+        (
+            "contact_solver4",
+            4,
+            false,
+            &default,
+            ControllerKind::TscLadrc,
+        ),
+        (
+            "contact_solver2",
+            2,
+            false,
+            &default,
+            ControllerKind::TscLadrc,
+        ),
+        (
+            "contact_solver1_default",
+            1,
+            false,
+            &default,
+            ControllerKind::TscLadrc,
+        ),
+        (
+            "contact_strap_human_solver1",
+            1,
+            true,
+            &default,
+            ControllerKind::TscLadrc,
+        ),
+        (
+            "contact_strap_human_solver1_tsc",
+            1,
+            true,
+            &default,
+            ControllerKind::Tsc,
+        ),
+        (
+            "contact_strap_human_solver1_tsc_ec90_voltage",
+            1,
+            true,
+            &ec90,
+            ControllerKind::Tsc,
+        ),
     ] {
-        let mut sc = Scenario::embedded_default().unwrap();
+        let mut sc = base.clone();
         sc.plant.solver_iterations = iterations;
         if !human {
             sc.human = None;
@@ -36,7 +86,7 @@ fn benches(c: &mut Criterion) {
                     // A fresh 30 s run, stepped until the budget is spent.
                     let mut plant = build_plant(&sc, &model, &reference).unwrap();
                     plant.activate().unwrap();
-                    let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
+                    let mut ctrl = build_controller(kind, &sc, &model);
                     let start = Instant::now();
                     let mut k = 0u64;
                     while done < iters && k < 30_000 {

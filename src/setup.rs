@@ -11,8 +11,8 @@ use crate::error::Error;
 use crate::metrics::RunMetrics;
 use crate::model::{nominal_params, winter_segments, ExoModel, LinkChain};
 use crate::plant::{
-    AnalyticPlant, AnalyticPlantConfig, Disturbances, RapierPlant, RapierPlantConfig, Simulation,
-    Window,
+    AnalyticPlant, AnalyticPlantConfig, Disturbances, DriveTrain, RapierPlant, RapierPlantConfig,
+    Simulation, Window,
 };
 use crate::reference::{GaitReference, Recording, ReferenceError, EMBEDDED_MOT};
 use crate::runtime::{
@@ -205,6 +205,11 @@ pub fn build_plant(
         },
     };
     let initial = initial_state(sc, reference);
+    let drive_train = DriveTrain::new(
+        sc.actuator
+            .resolve()
+            .map_err(|(field, message)| sc.field_err(&field, message))?,
+    );
     Ok(match sc.plant.kind {
         PlantKind::Analytic => Box::new(AnalyticPlant::new(AnalyticPlantConfig {
             params: model
@@ -217,6 +222,7 @@ pub fn build_plant(
             sensor: sc.sensors,
             initial,
             kinematics: Some(LinkChain::from_robot(&model.robot)),
+            drive_train,
         })),
         PlantKind::Rapier => Box::new(RapierPlant::new(RapierPlantConfig {
             model: model.clone(),
@@ -231,6 +237,7 @@ pub fn build_plant(
             ankle: sc.ankle,
             human: sc.human,
             contact: sc.contact,
+            drive_train,
         })?),
     })
 }

@@ -6,8 +6,8 @@ use nalgebra::Vector2;
 use super::disturbance::Phasor;
 use super::drives::SimDrives;
 use super::{
-    Actuator, ActuatorError, Command, CommandInterface, Disturbances, Interfaces, Measurement,
-    SensorModel, Simulation,
+    Actuator, ActuatorError, Command, CommandInterface, Disturbances, DriveTrain, Interfaces,
+    Measurement, SensorModel, Simulation,
 };
 use crate::model::{BodyPose, Dynamics, JointLimits, LinkChain, TwoLinkParams};
 
@@ -42,6 +42,9 @@ pub struct AnalyticPlantConfig {
     /// The URDF's link tree, for [`Simulation::body_poses`] (hip and knee at
     /// the true angles, every other joint at 0); None reports no bodies.
     pub kinematics: Option<LinkChain>,
+    /// Motor, gear and drive per joint ([`DriveTrain`]); ideal: the
+    /// commanded torque acts on the joint.
+    pub drive_train: DriveTrain,
 }
 
 impl AnalyticPlantConfig {
@@ -63,6 +66,7 @@ impl AnalyticPlantConfig {
             sensor: SensorConfig::default(),
             initial,
             kinematics: None,
+            drive_train: DriveTrain::default(),
         }
     }
 }
@@ -81,6 +85,8 @@ pub struct AnalyticPlant {
     /// τHR + τL at `t`.
     disturbance_now: Vector2<f64>,
     clock: DisturbanceClock,
+    /// The drive train's reflected inertia per joint, kg·m².
+    armature: [f64; 2],
 }
 
 /// Phasors of τHR and τL, stepped by half physics steps; off (zero) for a
@@ -144,6 +150,7 @@ impl AnalyticPlant {
             theta_dot: cfg.initial.1,
             drives: SimDrives::default(),
             disturbance_now: cfg.disturbances.total(0.0),
+            armature: cfg.drive_train.armature(),
             clock: DisturbanceClock::new(cfg.disturbances, cfg.physics_dt),
             cfg,
         }
@@ -154,17 +161,30 @@ impl AnalyticPlant {
         (self.theta, self.theta_dot)
     }
 
+    /// θ̈ under joint torque `tau`: eq. (1), with the drive train's
+    /// reflected inertia on M's diagonal when there is one.
     #[inline]
     fn accel(
         &self,
+        tau: &Vector2<f64>,
         disturbance: &Vector2<f64>,
         q: &Vector2<f64>,
         qd: &Vector2<f64>,
     ) -> Vector2<f64> {
         let ext = disturbance + self.cfg.friction.torque(qd);
-        self.cfg
-            .params
-            .forward_dynamics(q, qd, &(self.drives.tau - ext))
+        let p = &self.cfg.params;
+        if self.armature == [0.0, 0.0] {
+            return p.forward_dynamics(q, qd, &(tau - ext));
+        }
+        let mut m = p.mass_matrix(q);
+        m[(0, 0)] += self.armature[0];
+        m[(1, 1)] += self.armature[1];
+        let rhs = tau - ext - p.coriolis_times(q, qd, qd) - p.gravity(q);
+        let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
+        Vector2::new(
+            (m[(1, 1)] * rhs[0] - m[(0, 1)] * rhs[1]) / det,
+            (m[(0, 0)] * rhs[1] - m[(1, 0)] * rhs[0]) / det,
+        )
     }
 
     /// One classical RK4 step of `physics_dt`.
@@ -177,13 +197,21 @@ impl AnalyticPlant {
         // value is the next step's start value.
         let d_mid = self.clock.advance_half();
         let d_end = self.clock.advance_half();
-        let a1 = self.accel(&self.disturbance_now, &q, &v);
+        // The drive train's torque over the step, from the state at its
+        // start (held over the step, as the command is).
+        let tau = if self.cfg.drive_train.is_ideal() {
+            self.drives.tau
+        } else {
+            let enabled = self.drives.enabled();
+            self.cfg.drive_train.torque(self.drives.tau, v, enabled, h)
+        };
+        let a1 = self.accel(&tau, &self.disturbance_now, &q, &v);
         let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
-        let a2 = self.accel(&d_mid, &q2, &v2);
+        let a2 = self.accel(&tau, &d_mid, &q2, &v2);
         let (q3, v3) = (q + v2 * (h / 2.0), v + a2 * (h / 2.0));
-        let a3 = self.accel(&d_mid, &q3, &v3);
+        let a3 = self.accel(&tau, &d_mid, &q3, &v3);
         let (q4, v4) = (q + v3 * h, v + a3 * h);
-        let a4 = self.accel(&d_end, &q4, &v4);
+        let a4 = self.accel(&tau, &d_end, &q4, &v4);
         self.disturbance_now = d_end;
         self.theta = q + (v + 2.0 * v2 + 2.0 * v3 + v4) * (h / 6.0);
         self.theta_dot = v + (a1 + 2.0 * a2 + 2.0 * a3 + a4) * (h / 6.0);

@@ -34,6 +34,11 @@ impl SimDrives {
         };
     }
 
+    /// True between `activate` and `deactivate`.
+    pub fn enabled(&self) -> bool {
+        self.enabled
+    }
+
     /// A healthy status with the drives' enable state.
     pub fn status(&self) -> Status {
         Status {

@@ -6,6 +6,7 @@
 
 mod analytic;
 mod disturbance;
+mod drive_train;
 mod drives;
 mod human;
 mod rapier;
@@ -18,6 +19,7 @@ use crate::model::BodyPose;
 
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig};
 pub use disturbance::{Disturbances, Window};
+pub use drive_train::{DriveTrain, MotorState};
 pub use rapier::{RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
 pub use sensor::SensorModel;
 

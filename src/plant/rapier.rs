@@ -12,8 +12,8 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::drives::SimDrives;
 use super::{
-    Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, Interfaces,
-    Measurement, SensorModel, Shape, Simulation,
+    Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, DriveTrain,
+    Interfaces, Measurement, SensorModel, Shape, Simulation,
 };
 use crate::model::{BodyPose, ExoModel, JointLimits, LinkGroups, ModelError, GRAVITY};
 
@@ -48,6 +48,10 @@ pub struct RapierPlantConfig {
     pub human: Option<HumanSpec>,
     /// The ground.
     pub contact: ContactSpec,
+    /// Motor, gear and drive per joint ([`DriveTrain`]): its reflected
+    /// inertia is rapier's per-DoF armature; ideal: the commanded torque
+    /// acts on the joint.
+    pub drive_train: DriveTrain,
 }
 
 impl RapierPlantConfig {
@@ -75,6 +79,7 @@ impl RapierPlantConfig {
             },
             human: None,
             contact: ContactSpec::default(),
+            drive_train: DriveTrain::default(),
         }
     }
 }
@@ -197,6 +202,7 @@ pub struct RapierPlant {
     t: f64,
     /// The drives and the torque they apply.
     drives: SimDrives,
+    drive_train: DriveTrain,
     foot_force: f64,
     strap_torque: Vector2<f64>,
 }
@@ -307,6 +313,7 @@ impl RapierPlant {
             steps: 0,
             t: 0.0,
             drives: SimDrives::default(),
+            drive_train: cfg.drive_train,
             foot_force: 0.0,
             strap_torque: Vector2::zeros(),
         })
@@ -392,7 +399,14 @@ impl RapierPlant {
     /// One rapier step of `physics_dt`.
     pub fn step(&mut self) {
         let (_, qd) = self.state();
-        let net = self.drives.tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
+        let tau = if self.drive_train.is_ideal() {
+            self.drives.tau
+        } else {
+            let enabled = self.drives.enabled();
+            self.drive_train
+                .torque(self.drives.tau, qd, enabled, self.dt)
+        };
+        let net = tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
         for h in self
             .exo_bodies
             .iter()
@@ -681,10 +695,15 @@ fn set_dynamics_and_pose(
         mb.damping_mut()[i] = damping_of(name);
         mb.frictions_mut()[i] = friction_of(name);
     }
+    let armature = cfg.drive_train.armature();
     for (k, dof) in dofs.iter().enumerate() {
         let i = dof.index(mb);
         disp[i] = cfg.initial.0[k] as Real;
         mb.generalized_velocity_mut()[i] = cfg.initial.1[k] as Real;
+        // The motor's reflected rotor inertia N² J_r (MuJoCo's armature).
+        if armature[k] != 0.0 {
+            mb.armature_mut()[i] = armature[k] as Real;
+        }
     }
     if let Some(dof) = ankle_dof {
         let l = mb

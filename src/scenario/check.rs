@@ -236,7 +236,11 @@ impl Scenario {
         self.valid_reference_and_safety()?;
         self.valid_plant_parts()?;
         self.valid_rig()?;
-        self.valid_gains()
+        self.valid_gains()?;
+        if let Err((field, message)) = self.actuator.resolve() {
+            return Err(self.field_err(&field, message));
+        }
+        Ok(())
     }
 
     /// A finite number > 0.

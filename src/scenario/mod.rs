@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+mod actuator;
 mod check;
 mod cohort;
 mod control;
@@ -20,6 +21,9 @@ mod reference;
 mod rig;
 mod safety;
 
+pub use actuator::{
+    ActuatorKind, ActuatorSpec, ActuatorsSpec, CommandReading, DriveMode, Motor, PRESETS,
+};
 pub use cohort::CohortSpec;
 pub use control::{
     ControllerKind, Discretisation, InteractionTerm, LadrcGains, PidGains, TscGains, VelocitySource,
@@ -286,6 +290,10 @@ pub struct Scenario {
     /// experiment`.
     #[serde(default)]
     pub cohort: CohortSpec,
+    /// `[actuator.hip]`, `[actuator.knee]`: the drive trains; absent, ideal
+    /// torque sources.
+    #[serde(default, skip_serializing_if = "ActuatorsSpec::is_ideal")]
+    pub actuator: ActuatorsSpec,
     /// Directory that relative paths in the file are resolved against.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,

@@ -5,6 +5,7 @@ mod common;
 
 mod cli;
 mod controllers;
+mod drive_train;
 mod leso;
 mod model;
 mod paper;

@@ -48,6 +48,7 @@ fn joint_friction_dissipates_a_passive_swing() {
             sensor: Default::default(),
             initial: (Vector2::new(0.5, -0.5), Vector2::zeros()),
             kinematics: None,
+            drive_train: Default::default(),
         });
         p.advance(3.0).unwrap();
         let (q, v) = p.state();
@@ -98,6 +99,7 @@ fn rk4_converges_at_fourth_order() {
             sensor: Default::default(),
             initial: (Vector2::new(0.4, -0.8), Vector2::new(0.0, 1.0)),
             kinematics: None,
+            drive_train: Default::default(),
         });
         p.activate().unwrap();
         p.write(&exo_testbed::plant::Command::torque(Vector2::new(

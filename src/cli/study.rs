@@ -10,6 +10,17 @@ use exo_testbed::Error;
 
 use super::{jobs, load_or, model_of};
 
+/// `--reading`.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ReadingArg {
+    /// A torque, through an ideal current loop.
+    Torque,
+    /// The drive's voltage, unscaled.
+    Voltage,
+    /// Both, torque first.
+    Both,
+}
+
 /// `testbed study ...`.
 #[derive(Subcommand)]
 pub enum StudyCommand {
@@ -40,6 +51,23 @@ pub struct ExperimentArgs {
     /// Threads [default: all cores].
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
+    /// Run the study with a motor and gear at each joint instead (a
+    /// `actuators/*.toml` motor preset, e.g. ec90-flat-90w-24v), over
+    /// --gear-ratio and --reading: the sensitivity table,
+    /// DIR/experiment-sensitivity.csv and .json.
+    #[arg(long, value_name = "PRESET")]
+    pub actuator: Option<String>,
+    /// Gear ratios N of the sensitivity (with --actuator).
+    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [25.0, 50.0, 100.0, 160.0])]
+    pub gear_ratio: Vec<f64>,
+    /// Gear efficiency η (with --actuator).
+    #[arg(long, value_name = "X", default_value_t = 0.8)]
+    pub efficiency: f64,
+    /// What the rig's command was (with --actuator): a torque through an
+    /// ideal current loop, the controller's output applied as the drive's
+    /// voltage unscaled, or both.
+    #[arg(long, value_enum, default_value_t = ReadingArg::Both)]
+    pub reading: ReadingArg,
 }
 
 #[derive(clap::Args)]
@@ -81,13 +109,25 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         sc.plant.kind.name()
     );
     let drawn = cohort::draw(&sc.cohort, subjects, trials);
+    if let Some(preset) = &args.actuator {
+        return sensitivity(
+            &args,
+            preset,
+            &sc,
+            &model,
+            (subjects, trials),
+            &drawn,
+            &dir,
+            jobs,
+        );
+    }
     let results = cohort::run_trials(&sc, &model, &drawn, jobs)?;
     let summary = cohort::summarize(&sc.cohort, subjects, trials, &results);
     println!();
     print!("{}", cohort::table(&summary));
     println!();
     println!(
-        "mean ± standard error over the {} of {} subject-trials in which both runs completed; paired t-test TSC-LADRC − TSC (two-sided, Student's t); holds: TSC-LADRC lower with p < 0.05 over at least half the trials",
+        "mean ± standard error over the {} of {} subject-trials in which both runs completed; t, p: paired t-test TSC-LADRC − TSC over the subjects' means (two-sided, Student's t, n = subj.: a subject's trials are not independent); p (trials): the same over the subject-trials, for comparison only; holds: TSC-LADRC lower with p < 0.05 (subjects) over at least half the trials",
         summary.metrics[0].pairs,
         subjects * trials,
     );
@@ -139,6 +179,79 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     println!();
     println!(
         "wrote {0}/report.md, omega-o-sweep.png, experiment-bars.png, experiment.csv",
+        dir.path().display()
+    );
+    Ok(())
+}
+
+/// `study experiment --actuator`: the sensitivity table over gear ratios
+/// and readings.
+#[allow(clippy::too_many_arguments)]
+fn sensitivity(
+    args: &ExperimentArgs,
+    preset: &str,
+    sc: &exo_testbed::scenario::Scenario,
+    model: &exo_testbed::model::ExoModel,
+    size: (usize, usize),
+    drawn: &[exo_testbed::study::cohort::Trial],
+    dir: &OutDir,
+    jobs: usize,
+) -> Result<(), Error> {
+    use exo_testbed::study::sensitivity::{self as sens, DriveTrainCase, Reading};
+    let readings: &[Reading] = match args.reading {
+        ReadingArg::Torque => &[Reading::Torque],
+        ReadingArg::Voltage => &[Reading::Voltage],
+        ReadingArg::Both => &[Reading::Torque, Reading::Voltage],
+    };
+    if args.gear_ratio.is_empty() {
+        return Err(Error::Usage("--gear-ratio: give at least one ratio".into()));
+    }
+    let cases: Vec<DriveTrainCase> = readings
+        .iter()
+        .flat_map(|&reading| {
+            args.gear_ratio
+                .iter()
+                .map(move |&gear_ratio| DriveTrainCase {
+                    motor: preset.to_string(),
+                    gear_ratio,
+                    efficiency: args.efficiency,
+                    reading,
+                })
+        })
+        .collect();
+    println!(
+        "drive train: {preset}, gear ratios {:?}, η {}, readings {}; Table 1's b = {:?} (TSC-LADRC)",
+        args.gear_ratio,
+        args.efficiency,
+        readings
+            .iter()
+            .map(|r| r.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+        sc.tsc_ladrc.b
+    );
+    let rows = sens::run(sc, model, &cases, size, drawn, jobs, |c, s| {
+        eprintln!(
+            "  {} N = {}: {} of {} pairs complete",
+            c.reading.name(),
+            c.gear_ratio,
+            s.metrics.first().map_or(0, |m| m.pairs),
+            s.subjects * s.trials
+        );
+    })?;
+    println!();
+    print!("{}", sens::table(&rows));
+    println!();
+    println!(
+        "L: TSC-LADRC, T: TSC; means over the complete pairs; p: paired t-test over the subjects' means (two-sided); holds: TSC-LADRC lower with p < 0.05 over at least half the trials; b = 1 / J_eff (exo M diagonal at the hanging pose + N² J_r)"
+    );
+    dir.write("experiment-sensitivity.csv", sens::csv(&rows))?;
+    dir.write(
+        "experiment-sensitivity.json",
+        serde_json::to_string_pretty(&rows).expect("plain data") + "\n",
+    )?;
+    println!(
+        "wrote {0}/experiment-sensitivity.csv, experiment-sensitivity.json",
         dir.path().display()
     );
     Ok(())

@@ -222,8 +222,16 @@ pub struct MetricRow {
     pub tsc: MeanSe,
     /// (TSC − TSC-LADRC) / TSC, %.
     pub reduction_percent: f64,
-    /// Paired t-test TSC-LADRC − TSC over the subject-trial pairs.
+    /// The primary test: paired t-test TSC-LADRC − TSC over the subjects'
+    /// means (each subject's mean over its complete pairs; n = subjects
+    /// with at least one): the trials of one subject are not independent.
     pub test: Option<PairedT>,
+    /// Subjects with at least one complete pair (the primary test's n).
+    pub subjects: usize,
+    /// The trial-level paired t-test over the subject-trial pairs, kept
+    /// for comparison only: it takes a subject's trials as independent,
+    /// which they are not (df too large, p too small).
+    pub trial_level_test: Option<PairedT>,
     /// The paper's TSC-LADRC mean.
     pub paper_tsc_ladrc: f64,
     /// The paper's TSC mean.
@@ -278,12 +286,35 @@ pub fn summarize(
             .filter_map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
             .collect()
     };
+    let subject_means = |f: fn(&Outcome) -> Option<f64>| -> (Vec<f64>, Vec<f64>) {
+        let mut ids: Vec<usize> = complete.iter().map(|r| r.trial.subject).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids.iter()
+            .filter_map(|&s| {
+                let pairs: Vec<(f64, f64)> = complete
+                    .iter()
+                    .filter(|r| r.trial.subject == s)
+                    .filter_map(|r| Some((f(&r.tsc_ladrc)?, f(&r.tsc)?)))
+                    .collect();
+                let n = pairs.len() as f64;
+                (n > 0.0).then(|| {
+                    (
+                        pairs.iter().map(|p| p.0).sum::<f64>() / n,
+                        pairs.iter().map(|p| p.1).sum::<f64>() / n,
+                    )
+                })
+            })
+            .unzip()
+    };
     let metrics = METRICS
         .iter()
         .map(|m| {
             let (a, b) = (pick(m.of, true), pick(m.of, false));
             let (ma, mb) = (mean_se(&a), mean_se(&b));
-            let test = paired_t(&a, &b);
+            let (sa, sb) = subject_means(m.of);
+            let test = paired_t(&sa, &sb);
+            let trial_level_test = paired_t(&a, &b);
             let (pa, pb) = (m.paper_tsc_ladrc, m.paper_tsc);
             MetricRow {
                 metric: m.name,
@@ -292,6 +323,8 @@ pub fn summarize(
                 tsc: mb,
                 reduction_percent: 100.0 * (mb.mean - ma.mean) / mb.mean,
                 test,
+                subjects: sa.len(),
+                trial_level_test,
                 paper_tsc_ladrc: pa[0],
                 paper_tsc: pb[0],
                 paper_reduction_percent: 100.0 * (pb[0] - pa[0]) / pb[0],
@@ -320,31 +353,46 @@ pub fn summarize(
 /// The console table of a study.
 pub fn table(s: &StudySummary) -> String {
     let mut out = format!(
-        "{:<16} {:>22} {:>22} {:>9} {:>9} {:>10} {:>22} {:>6}\n",
+        "{:<16} {:>26} {:>26} {:>9} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
         "metric",
         "TSC-LADRC mean ± SE",
         "TSC mean ± SE",
         "reduct.",
+        "subj.",
         "t",
         "p",
+        "p (trials)",
         "paper LADRC / TSC",
         "holds"
     );
     for m in &s.metrics {
         let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
+        let p_trials = m.trial_level_test.map_or(f64::NAN, |t| t.p);
         out += &format!(
-            "{:<16} {:>22} {:>22} {:>8.1}% {:>9.2} {:>10.2e} {:>22} {:>6}\n",
+            "{:<16} {:>26} {:>26} {:>8.1}% {:>6} {:>9.2} {:>10.2e} {:>12.2e} {:>22} {:>6}\n",
             m.metric,
-            format!("{:.5} ± {:.5}", m.tsc_ladrc.mean, m.tsc_ladrc.se),
-            format!("{:.5} ± {:.5}", m.tsc.mean, m.tsc.se),
+            show(&m.tsc_ladrc),
+            show(&m.tsc),
             m.reduction_percent,
+            m.subjects,
             t,
             p,
+            p_trials,
             format!("{} / {}", m.paper_tsc_ladrc, m.paper_tsc),
             if m.holds { "yes" } else { "no" }
         );
     }
     out
+}
+
+/// `mean ± SE`; with one sample the SE is undefined and said so, with none
+/// there is no mean.
+pub fn show(m: &MeanSe) -> String {
+    match m.n {
+        0 => "none".into(),
+        1 => format!("{:.5} ± undefined (n 1)", m.mean),
+        _ => format!("{:.5} ± {:.5}", m.mean, m.se),
+    }
 }
 
 /// A CSV cell: the number, or empty for a run that stopped.

@@ -7,6 +7,7 @@ pub mod cohort;
 pub mod param;
 pub mod plots;
 pub mod report;
+pub mod sensitivity;
 pub mod stats;
 pub mod sweep;
 

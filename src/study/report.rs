@@ -584,8 +584,8 @@ fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
             format!("no subject-trial in which both runs completed (of {total})")
         } else {
             format!(
-                "{:.5} ± {:.5} vs {:.5} ± {:.5} ({:.1} % lower; paired t = {t:.2}, p = {p:.2e}, n = {})",
-                m.tsc_ladrc.mean, m.tsc_ladrc.se, m.tsc.mean, m.tsc.se, m.reduction_percent, m.tsc_ladrc.n
+                "{} vs {} ({:.1} % lower; paired t over subjects' means = {t:.2}, p = {p:.2e}, {} subjects, {} pairs)",
+                cohort::show(&m.tsc_ladrc), cohort::show(&m.tsc), m.reduction_percent, m.subjects, m.pairs
             )
         },
         verdict: Verdict::of(m.holds),

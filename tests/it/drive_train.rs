@@ -221,3 +221,50 @@ fn both_plants_carry_the_same_drive_train() {
         "analytic vs rapier with the drive train: {diff} rad (tolerance {tol})"
     );
 }
+
+/// The experiment's sensitivity: each (reading, ratio) gets its drive
+/// train, the b it implies is 1 / (M_ii + N² J_r), and the voltage reading
+/// puts the controller's number on the winding unscaled.
+#[test]
+fn the_sensitivity_study_runs_each_drive_train() {
+    use exo_testbed::model::Dynamics;
+    use exo_testbed::study::cohort;
+    use exo_testbed::study::sensitivity::{run, DriveTrainCase, Reading};
+    let model = crate::common::model();
+    let mut base = cohort::embedded_scenario().unwrap();
+    base.time.duration = Some(2.0);
+    let cases: Vec<DriveTrainCase> = [(Reading::Torque, 50.0), (Reading::Voltage, 100.0)]
+        .map(|(reading, gear_ratio)| DriveTrainCase {
+            motor: "ec90-flat-90w-24v".into(),
+            gear_ratio,
+            efficiency: 0.8,
+            reading,
+        })
+        .to_vec();
+    let sc = cases[1].apply(&base).unwrap();
+    let motors = sc.actuator.resolve().unwrap();
+    let m = motors[1].unwrap();
+    assert_eq!(
+        (m.drive, m.command),
+        (DriveMode::Voltage, CommandReading::Raw)
+    );
+    assert_eq!((m.gear_ratio, m.efficiency), (100.0, 0.8));
+    let b = cases[1].implied_b(&sc, &model).unwrap();
+    let mm = model
+        .params
+        .scaled(sc.plant.mass_scale, sc.plant.inertia_scale)
+        .mass_matrix(&nalgebra::Vector2::zeros());
+    let want = 1.0 / (mm[(1, 1)] + 100.0f64.powi(2) * 3.06e-4);
+    assert!((b[1] - want).abs() < 1e-12, "{} vs {want}", b[1]);
+    let trials = cohort::draw(&base.cohort, 2, 1);
+    let rows = run(&base, &model, &cases, (2, 1), &trials, 1, |_, _| {}).unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0].case.reading, Reading::Torque);
+    assert_eq!(rows[1].study.subjects * rows[1].study.trials, 2);
+    let csv = exo_testbed::study::sensitivity::csv(&rows);
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(
+        csv.lines().nth(2).unwrap().starts_with("voltage,100,"),
+        "{csv}"
+    );
+}

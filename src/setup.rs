@@ -175,7 +175,16 @@ pub fn build_controller(
 ) -> Box<dyn Controller> {
     let h = sc.time.sample_time;
     let effort = model.limits.effort;
-    let nominal = nominal_params(model.params, sc.human.as_ref());
+    let mut nominal = nominal_params(model.params, sc.human.as_ref());
+    // A drive train the scenario puts in the controllers' model: its
+    // reflected inertia on M̂'s diagonal. Resolved already by validation.
+    if let Ok(motors) = sc.actuator.resolve() {
+        for (a, m) in nominal.armature.iter_mut().zip(motors) {
+            if let Some(m) = m.filter(|m| m.in_controller_model) {
+                *a += m.gear_ratio.powi(2) * m.rotor_inertia;
+            }
+        }
+    }
     match kind {
         ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
         ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),

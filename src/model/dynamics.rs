@@ -55,7 +55,9 @@ impl TwoLinkParams {
             + m22
             + 2.0 * self.h() * c2
             + self.i1;
-        Matrix2::new(m11, m12, m12, m22)
+        // The armature adds to the diagonal only (+ 0.0 for the bare links:
+        // the same numbers as without it).
+        Matrix2::new(m11 + self.armature[0], m12, m12, m22 + self.armature[1])
     }
 }
 

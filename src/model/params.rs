@@ -29,6 +29,15 @@ pub struct TwoLinkParams {
     /// Gravity, m/s² (default 9.81 when read from a file).
     #[serde(default = "default_gravity")]
     pub g: f64,
+    /// Reflected rotor inertia `[hip, knee]` on M's diagonal, kg·m²: a
+    /// motor's N² J_r behind its gear (MuJoCo's and rapier's armature);
+    /// 0 for the bare links (the paper's model).
+    #[serde(default, skip_serializing_if = "is_zero_pair")]
+    pub armature: [f64; 2],
+}
+
+fn is_zero_pair(a: &[f64; 2]) -> bool {
+    *a == [0.0, 0.0]
 }
 
 fn default_gravity() -> f64 {

@@ -280,6 +280,7 @@ impl Deriver<'_> {
             i1,
             i2,
             g: GRAVITY,
+            armature: [0.0, 0.0],
         };
         let limits = JointLimits {
             lower: [hip.limit.lower, knee.limit.lower],

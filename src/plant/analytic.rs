@@ -85,8 +85,6 @@ pub struct AnalyticPlant {
     /// τHR + τL at `t`.
     disturbance_now: Vector2<f64>,
     clock: DisturbanceClock,
-    /// The drive train's reflected inertia per joint, kg·m².
-    armature: [f64; 2],
 }
 
 /// Phasors of τHR and τL, stepped by half physics steps; off (zero) for a
@@ -140,8 +138,13 @@ impl DisturbanceClock {
 }
 
 impl AnalyticPlant {
-    /// A plant at t = 0 in the configured initial state.
-    pub fn new(cfg: AnalyticPlantConfig) -> Self {
+    /// A plant at t = 0 in the configured initial state; the drive train's
+    /// reflected inertia goes on M's diagonal.
+    pub fn new(mut cfg: AnalyticPlantConfig) -> Self {
+        let armature = cfg.drive_train.armature();
+        for (a, d) in cfg.params.armature.iter_mut().zip(armature) {
+            *a += d;
+        }
         Self {
             sensor: SensorModel::new(cfg.sensor),
             t: 0.0,
@@ -150,7 +153,6 @@ impl AnalyticPlant {
             theta_dot: cfg.initial.1,
             drives: SimDrives::default(),
             disturbance_now: cfg.disturbances.total(0.0),
-            armature: cfg.drive_train.armature(),
             clock: DisturbanceClock::new(cfg.disturbances, cfg.physics_dt),
             cfg,
         }
@@ -161,8 +163,8 @@ impl AnalyticPlant {
         (self.theta, self.theta_dot)
     }
 
-    /// θ̈ under joint torque `tau`: eq. (1), with the drive train's
-    /// reflected inertia on M's diagonal when there is one.
+    /// θ̈ under joint torque `tau`, eq. (1) (M with the drive train's
+    /// armature, [`AnalyticPlant::new`]).
     #[inline]
     fn accel(
         &self,
@@ -172,19 +174,7 @@ impl AnalyticPlant {
         qd: &Vector2<f64>,
     ) -> Vector2<f64> {
         let ext = disturbance + self.cfg.friction.torque(qd);
-        let p = &self.cfg.params;
-        if self.armature == [0.0, 0.0] {
-            return p.forward_dynamics(q, qd, &(tau - ext));
-        }
-        let mut m = p.mass_matrix(q);
-        m[(0, 0)] += self.armature[0];
-        m[(1, 1)] += self.armature[1];
-        let rhs = tau - ext - p.coriolis_times(q, qd, qd) - p.gravity(q);
-        let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
-        Vector2::new(
-            (m[(1, 1)] * rhs[0] - m[(0, 1)] * rhs[1]) / det,
-            (m[(0, 0)] * rhs[1] - m[(1, 0)] * rhs[0]) / det,
-        )
+        self.cfg.params.forward_dynamics(q, qd, &(tau - ext))
     }
 
     /// One classical RK4 step of `physics_dt`.

@@ -65,6 +65,10 @@ pub struct ActuatorSpec {
     pub drive: DriveMode,
     /// How the controller's torque becomes that command.
     pub command: CommandReading,
+    /// The controllers' nominal model includes this joint's reflected
+    /// rotor inertia N² J_r on M̂'s diagonal (off: the paper's controllers
+    /// know no drive train).
+    pub in_controller_model: bool,
     /// Torque constant k_t, N·m/A (= the back-EMF constant k_e, V·s/rad).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub torque_constant: Option<f64>,
@@ -115,6 +119,8 @@ pub struct Motor {
     pub drive: DriveMode,
     /// How the controller's torque becomes it.
     pub command: CommandReading,
+    /// M̂ includes N² J_r ([`ActuatorSpec::in_controller_model`]).
+    pub in_controller_model: bool,
     /// k_t = k_e, N·m/A.
     pub torque_constant: f64,
     /// R, Ω.
@@ -231,6 +237,7 @@ impl ActuatorSpec {
         Ok(Some(Motor {
             drive: s.drive,
             command: s.command,
+            in_controller_model: s.in_controller_model,
             torque_constant: need("torque_constant", s.torque_constant, 1e-4, 10.0, "N·m/A")?,
             resistance: need("resistance", s.resistance, 1e-3, 100.0, "Ω")?,
             inductance: need("inductance", s.inductance.or(Some(0.0)), 0.0, 1.0, "H")?,

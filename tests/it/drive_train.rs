@@ -268,3 +268,26 @@ fn the_sensitivity_study_runs_each_drive_train() {
         "{csv}"
     );
 }
+
+/// `in_controller_model` puts the joint's N² J_r on the controllers'
+/// nominal M̂ (and only that joint's); off, the nominal model is the bare
+/// exo's, as the paper's.
+#[test]
+fn the_drive_train_enters_the_controllers_model_only_when_asked() {
+    use exo_testbed::scenario::ControllerKind;
+    let model = crate::common::model();
+    let toml = |icm: bool| {
+        format!("[actuator.knee]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\nin_controller_model = {icm}\n")
+    };
+    let nominal = |icm: bool| {
+        let sc = Scenario::from_toml(&toml(icm), "mem.toml", None, "t").unwrap();
+        exo_testbed::setup::build_controller(ControllerKind::TscLadrc, &sc, &model)
+            .info()
+            .nominal_model
+            .unwrap()
+    };
+    assert_eq!(nominal(false).armature, [0.0, 0.0]);
+    let on = nominal(true);
+    assert_eq!(on.armature[0], 0.0);
+    assert!((on.armature[1] - 100.0f64.powi(2) * 3.06e-4).abs() < 1e-12);
+}

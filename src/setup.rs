@@ -344,6 +344,7 @@ pub fn run_scenario_with_poses(
                 partial,
                 controller_info: ctrl.info(),
                 shapes,
+                drive_train: !sc.actuator.is_ideal(),
                 stop,
             })
         })

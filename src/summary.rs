@@ -47,6 +47,11 @@ pub struct RunSummary {
     /// Largest |measured interaction torque τHR| per joint, N·m; `null`
     /// for a run that stopped.
     pub max_abs_interaction_torque: Option<HipKnee>,
+    /// With a drive train: the electrical energy into each motor winding
+    /// over the trajectory, ∫ V i dt, J (absent without one; `null` for a
+    /// run that stopped).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub electrical_energy: Option<Option<HipKnee>>,
     /// Whether the run went through its whole plan.
     pub complete: bool,
     /// Samples recorded (soft start, trajectory and soft stop included).
@@ -165,6 +170,11 @@ impl<'a> Summary<'a> {
                         max_abs_interaction_torque: f
                             .as_ref()
                             .map(|f| f.max_abs_interaction_torque),
+                        electrical_energy: r.drive_train.then(|| {
+                            r.trace
+                                .electrical_energy
+                                .map(|[hip, knee]| HipKnee { hip, knee })
+                        }),
                         partial: r.partial.as_ref().map(Figures::from),
                         complete: r.stop.is_none(),
                         samples: r.trace.t.len(),
@@ -234,6 +244,20 @@ pub fn table(runs: &[RunResult]) -> String {
             format!("{:.2}", m.max_abs_interaction_torque[0]),
             format!("{:.2}", m.max_abs_interaction_torque[1]),
         ]);
+    }
+    let electrical: Vec<String> = runs
+        .iter()
+        .filter_map(|r| {
+            let [h, k] = r.trace.electrical_energy?;
+            Some(format!("{} hip {h:.1}, knee {k:.1}", r.controller.name()))
+        })
+        .collect();
+    if !electrical.is_empty() {
+        let _ = writeln!(
+            s,
+            "electrical energy into the motors over the trajectory, ∫V i dt, J: {}",
+            electrical.join("; ")
+        );
     }
     for r in runs {
         if let Some(stop) = &r.stop {

@@ -48,6 +48,10 @@ pub struct Trace {
     /// The length of the trajectory window the plan had, samples (what
     /// `window` is when the run completes).
     pub planned_window: usize,
+    /// The drive train's electrical energy over the trajectory window,
+    /// ∫ V i dt per joint, J; `None` without a drive train (or for a run
+    /// that stopped).
+    pub electrical_energy: Option<[f64; 2]>,
 }
 
 impl Trace {
@@ -76,6 +80,7 @@ impl Trace {
             lateness: Vec::with_capacity(n),
             planned_window: window.len(),
             window,
+            electrical_energy: None,
         }
     }
 

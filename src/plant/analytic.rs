@@ -258,6 +258,10 @@ impl Actuator for AnalyticPlant {
 }
 
 impl Simulation for AnalyticPlant {
+    fn electrical_energy(&self) -> Option<[f64; 2]> {
+        self.cfg.drive_train.energy()
+    }
+
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
         self.disturbance_now = self.clock.anchor(self.t);

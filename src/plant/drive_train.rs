@@ -27,9 +27,13 @@ pub struct MotorState {
     pub motor: Motor,
     /// Winding current, A.
     pub current: f64,
-    /// Winding voltage over the last step, V (0 for current and torque
-    /// drives, whose voltage the ideal current loop does not model).
+    /// Winding voltage over the last step, V: the applied one for a
+    /// voltage drive; for current and torque drives the one the current
+    /// loop must apply at steady current, R i + k_e N θ̇.
     pub voltage: f64,
+    /// Electrical energy into the winding since the start, ∫ V i dt, J
+    /// (negative while the motor regenerates).
+    pub energy: f64,
 }
 
 impl MotorState {
@@ -39,6 +43,7 @@ impl MotorState {
             motor,
             current: 0.0,
             voltage: 0.0,
+            energy: 0.0,
         }
     }
 
@@ -80,12 +85,15 @@ impl MotorState {
             0.0
         } else {
             match m.drive {
-                DriveMode::Torque => {
-                    self.current = (command / self.torque_per_amp()).clamp(-limit, limit);
-                    self.current
-                }
-                DriveMode::Current => {
-                    self.current = command.clamp(-limit, limit);
+                DriveMode::Torque | DriveMode::Current => {
+                    let i = if m.drive == DriveMode::Torque {
+                        command / self.torque_per_amp()
+                    } else {
+                        command
+                    };
+                    self.current = i.clamp(-limit, limit);
+                    self.voltage =
+                        m.resistance * self.current + m.torque_constant * m.gear_ratio * qd;
                     self.current
                 }
                 DriveMode::Voltage => {
@@ -109,6 +117,9 @@ impl MotorState {
                 }
             }
         };
+        // V is held over the step: the step's energy is V times its mean
+        // current.
+        self.energy += self.voltage * mean * h;
         self.torque_per_amp() * mean - self.gear_friction(qd)
     }
 
@@ -161,6 +172,13 @@ impl DriveTrain {
                 m.step(command, qd[i], enabled, h)
             }
         })
+    }
+
+    /// Electrical energy into each winding since the start, ∫ V i dt, J;
+    /// `None` when both joints are ideal (0 for an ideal joint beside a
+    /// motor).
+    pub fn energy(&self) -> Option<[f64; 2]> {
+        (!self.is_ideal()).then(|| self.joints.map(|j| j.map_or(0.0, |m| m.energy)))
     }
 
     /// Winding currents, A (NaN for an ideal joint).

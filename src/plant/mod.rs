@@ -311,6 +311,12 @@ pub trait Simulation: Actuator {
     fn body_shapes(&self) -> Vec<BodyShape> {
         Vec::new()
     }
+    /// The electrical energy into each joint's motor winding since the
+    /// start, ∫ V i dt, J ([`DriveTrain::energy`]); `None` without a drive
+    /// train. Default: none.
+    fn electrical_energy(&self) -> Option<[f64; 2]> {
+        None
+    }
 }
 
 /// A boxed backend is a backend (what [`crate::setup::build_plant`]
@@ -345,5 +351,8 @@ impl<T: Simulation + ?Sized> Simulation for Box<T> {
     }
     fn body_shapes(&self) -> Vec<BodyShape> {
         (**self).body_shapes()
+    }
+    fn electrical_energy(&self) -> Option<[f64; 2]> {
+        (**self).electrical_energy()
     }
 }

@@ -901,6 +901,10 @@ impl Actuator for RapierPlant {
 }
 
 impl Simulation for RapierPlant {
+    fn electrical_energy(&self) -> Option<[f64; 2]> {
+        self.drive_train.energy()
+    }
+
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         let n = (period / self.dt).round().max(1.0) as u64;
         for _ in 0..n {

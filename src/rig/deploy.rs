@@ -201,6 +201,7 @@ pub fn deploy(
             partial,
             controller_info: controller.info(),
             shapes: Vec::new(),
+            drive_train: false,
             stop,
         },
         rig: rig_summary,

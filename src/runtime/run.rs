@@ -9,7 +9,7 @@ use crate::metrics::RunMetrics;
 use crate::plant::{
     Actuator, ActuatorError, BodyShape, Command, Interfaces, Measurement, Simulation,
 };
-use crate::reference::GaitReference;
+use crate::reference::{GaitReference, RefSample};
 use crate::safety::{Fault, SafetyMonitor};
 use crate::scenario::ControllerKind;
 use crate::scenario::JOINTS;
@@ -103,6 +103,13 @@ impl Backend<'_> {
         match self {
             Backend::Hardware(_) => Vec::new(),
             Backend::Simulated(s) => s.body_poses(),
+        }
+    }
+
+    fn electrical_energy(&self) -> Option<[f64; 2]> {
+        match self {
+            Backend::Hardware(_) => None,
+            Backend::Simulated(s) => s.electrical_energy(),
         }
     }
 }
@@ -224,6 +231,15 @@ pub fn run_loop(
     let mut periods: u64 = 0;
     let mut dt = h;
     let mut lost_in_row = 0u32;
+    // The drive train's electrical energy at the trajectory window's ends,
+    // so that it covers what E covers.
+    let window = plan.window();
+    let mut energy_from = if window.start == 0 {
+        backend.electrical_energy()
+    } else {
+        None
+    };
+    let mut energy_to = None;
     for k in 0..n {
         if stop.is_some() {
             break;
@@ -240,34 +256,16 @@ pub fn run_loop(
         };
         let t = periods as f64 * h;
         let (r, envelope) = plan.at(k, reference);
-        let command = if monitor.check_measurement(t, &m).is_some() {
-            Command::OFF
-        } else if !m.fresh {
-            // The period's sample was lost: the controller's command from
-            // its own prediction for one period, zero from the second in a
-            // row (drives stay enabled; the backend's watchdog ends the run
-            // if this goes on).
-            lost_in_row += 1;
-            let predicted = controller.predict(dt, &r);
-            let tau = if lost_in_row == 1 {
-                predicted
-            } else {
-                Vector2::zeros()
-            };
-            let command = monitor.command(t, tau, envelope);
-            if command.applied() != predicted {
-                controller.applied(command.applied());
-            }
-            command
-        } else {
-            lost_in_row = 0;
-            let tau = controller.update(dt, &r, &m);
-            let command = monitor.command(t, tau, envelope);
-            if command.applied() != tau {
-                controller.applied(command.applied());
-            }
-            command
-        };
+        let command = decide(
+            controller,
+            monitor,
+            &m,
+            &r,
+            t,
+            envelope,
+            dt,
+            &mut lost_in_row,
+        );
         let written = backend.actuator().write(&command);
         tr.push(
             t,
@@ -295,7 +293,18 @@ pub fn run_loop(
                 stop = Some(Stop::Backend(e));
             }
         }
+        if k + 1 == window.start {
+            energy_from = backend.electrical_energy();
+        }
+        if k + 1 == window.end {
+            energy_to = backend.electrical_energy();
+        }
     }
+    // Over the trajectory, for a run that went through it.
+    tr.electrical_energy = match (energy_from, energy_to) {
+        (Some(a), Some(b)) if stop.is_none() => Some([b[0] - a[0], b[1] - a[1]]),
+        _ => None,
+    };
     if stop.is_some() {
         halt(backend.actuator());
     } else if let Err(e) = backend.actuator().deactivate() {
@@ -303,6 +312,52 @@ pub fn run_loop(
     }
     tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
     Ok(LoopOutcome { trace: tr, stop })
+}
+
+/// The sample's command: `Command::OFF` once the monitor objects to the
+/// measurement; for a lost sample the controller's prediction for one
+/// period, zero from the second in a row; else the controller's update;
+/// bounded by the monitor, and what was applied told back to the
+/// controller when the monitor changed it.
+#[allow(clippy::too_many_arguments)]
+fn decide(
+    controller: &mut dyn Controller,
+    monitor: &mut SafetyMonitor,
+    m: &Measurement,
+    r: &RefSample,
+    t: f64,
+    envelope: f64,
+    dt: f64,
+    lost_in_row: &mut u32,
+) -> Command {
+    if monitor.check_measurement(t, m).is_some() {
+        Command::OFF
+    } else if !m.fresh {
+        // The period's sample was lost: the controller's command from
+        // its own prediction for one period, zero from the second in a
+        // row (drives stay enabled; the backend's watchdog ends the run
+        // if this goes on).
+        *lost_in_row += 1;
+        let predicted = controller.predict(dt, r);
+        let tau = if *lost_in_row == 1 {
+            predicted
+        } else {
+            Vector2::zeros()
+        };
+        let command = monitor.command(t, tau, envelope);
+        if command.applied() != predicted {
+            controller.applied(command.applied());
+        }
+        command
+    } else {
+        *lost_in_row = 0;
+        let tau = controller.update(dt, r, m);
+        let command = monitor.command(t, tau, envelope);
+        if command.applied() != tau {
+            controller.applied(command.applied());
+        }
+        command
+    }
 }
 
 /// One controller's run of a scenario.
@@ -325,6 +380,9 @@ pub struct RunResult {
     /// The shapes of the plant's non-URDF bodies as built
     /// ([`Simulation::body_shapes`]).
     pub shapes: Vec<BodyShape>,
+    /// The plant had a drive train (`[actuator]`): the summary then
+    /// reports its electrical energy.
+    pub drive_train: bool,
     /// Why the run ended early, if it did (its trace and metrics then
     /// cover the samples up to the stop).
     pub stop: Option<Stop>,

@@ -291,3 +291,31 @@ fn the_drive_train_enters_the_controllers_model_only_when_asked() {
     assert_eq!(on.armature[0], 0.0);
     assert!((on.armature[1] - 100.0f64.powi(2) * 3.06e-4).abs() < 1e-12);
 }
+
+/// The electrical energy of a voltage step at stall is the closed form
+/// ∫ V i dt = (V² / R) (t − τe (1 − e^(−t/τe))), τe = L / R; a current drive
+/// at speed adds the back-EMF's share, (R i + k_e N θ̇) i t.
+#[test]
+fn electrical_energy_is_the_integral_of_v_times_i() {
+    let m = motor(DriveMode::Voltage);
+    let mut s = MotorState::new(m);
+    let (v, h, n) = (3.0, 1e-3, 20);
+    for _ in 0..n {
+        s.step(v, 0.0, true, h);
+    }
+    let (t, tau_e) = (n as f64 * h, m.inductance / m.resistance);
+    let want = v * v / m.resistance * (t - tau_e * (1.0 - (-t / tau_e).exp()));
+    assert!(
+        ((s.energy - want) / want).abs() < 1e-12,
+        "{} vs {want} J",
+        s.energy
+    );
+    let m = motor(DriveMode::Current);
+    let mut s = MotorState::new(m);
+    let (i, qd) = (2.0, 0.5);
+    for _ in 0..n {
+        s.step(i, qd, true, h);
+    }
+    let want = (m.resistance * i + m.torque_constant * m.gear_ratio * qd) * i * t;
+    assert!(((s.energy - want) / want).abs() < 1e-12);
+}

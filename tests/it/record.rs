@@ -504,6 +504,7 @@ fn a_run_stopped_before_its_first_sample_still_records() {
         trace,
         controller_info: ControllerInfo::named("tsc-ladrc"),
         shapes: vec![],
+        drive_train: false,
         stop: Some(Stop::Backend(ActuatorError::LinkLost {
             t: 0.0,
             detail: "no datagram".into(),

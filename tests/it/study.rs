@@ -353,6 +353,7 @@ fn synthetic(
     RunResult {
         controller: kind,
         trace: Default::default(),
+        drive_train: false,
         stop: metrics.is_none().then(|| {
             Stop::Backend(ActuatorError::LinkLost {
                 t: 3.0,

@@ -16,11 +16,12 @@ use thiserror::Error;
 use crate::error::Error;
 use crate::model::{Dynamics, ExoModel, TwoLinkParams};
 use crate::plant::{
-    Actuator, AnalyticPlant, AnalyticPlantConfig, Command, RapierPlant, RapierPlantConfig,
-    Simulation,
+    Actuator, AnalyticPlant, AnalyticPlantConfig, Command, DriveTrain, RapierPlant,
+    RapierPlantConfig, Simulation,
 };
 use crate::plot::{lines_png, Panel};
 use crate::scenario::ControllerKind;
+use crate::scenario::{CommandReading, DriveMode, Motor};
 use crate::scenario::{PlantKind, Scenario};
 use crate::setup::run_scenario;
 
@@ -349,8 +350,19 @@ fn rapier_plant(
     dt: f64,
     initial: (Vector2<f64>, Vector2<f64>),
 ) -> Result<RapierPlant, Error> {
+    rapier_plant_with(model, dt, initial, DriveTrain::default())
+}
+
+/// [`rapier_plant`] with a drive train at the joints.
+fn rapier_plant_with(
+    model: &ExoModel,
+    dt: f64,
+    initial: (Vector2<f64>, Vector2<f64>),
+    drive_train: DriveTrain,
+) -> Result<RapierPlant, Error> {
     Ok(RapierPlant::new(RapierPlantConfig {
         solver_iterations: SUBSTEPS,
+        drive_train,
         ..RapierPlantConfig::bare_exo(bare_model(model), dt, initial)
     })?)
 }
@@ -553,13 +565,24 @@ fn open_loop(
     initial: (Vector2<f64>, Vector2<f64>),
     tau: &dyn Fn(f64) -> Vector2<f64>,
 ) -> Result<Trajectory, Error> {
-    let mut analytic = AnalyticPlant::new(AnalyticPlantConfig::bare(
-        *params,
-        model.limits,
-        1e-3,
-        initial,
-    ));
-    let mut rapier = rapier_plant(model, 1e-3, initial)?;
+    let ideal = DriveTrain::default();
+    open_loop_with(model, params, initial, tau, [ideal, ideal])
+}
+
+/// [`open_loop`] with drive trains `[analytic, rapier]`: the command `tau`
+/// is then the drives' (a voltage, for a raw voltage drive).
+fn open_loop_with(
+    model: &ExoModel,
+    params: &TwoLinkParams,
+    initial: (Vector2<f64>, Vector2<f64>),
+    tau: &dyn Fn(f64) -> Vector2<f64>,
+    [analytic_drive, rapier_drive]: [DriveTrain; 2],
+) -> Result<Trajectory, Error> {
+    let mut analytic = AnalyticPlant::new(AnalyticPlantConfig {
+        drive_train: analytic_drive,
+        ..AnalyticPlantConfig::bare(*params, model.limits, 1e-3, initial)
+    });
+    let mut rapier = rapier_plant_with(model, 1e-3, initial, rapier_drive)?;
     let mut tr = Trajectory::default();
     let plant_err = |e| Error::Plant {
         controller: "validate",
@@ -616,4 +639,98 @@ fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f
         rmse[k] = metrics.joints.map(|j| j.rmse);
     }
     Ok((rmse[0], rmse[1]))
+}
+
+/// The drive-train checks of `testbed validate --scenario` (a scenario
+/// with `[actuator]`): rapier with `rapier_motors` against the analytic
+/// model with `analytic_motors` (the same, unless a test perturbs one):
+/// - `m_with_armature`: M with the reflected inertia, 9 poses, max
+///   relative error of an entry (the bare M check's tolerance);
+/// - `voltage_step`: 2 s open loop from a pose with a constant voltage on
+///   each winding, max |Δθ| (the passive swing's tolerance);
+/// - `back_emf_swing`: 2 s swing from a raised pose with the windings at
+///   0 V, braked by the back-EMF and the gear's friction, max |Δθ| (the
+///   passive swing's tolerance).
+///
+/// Each joint's motor is driven in voltage, raw, whatever the scenario's
+/// drive: the checks are of the physics, not the command path.
+pub fn validate_drive_train(
+    model: &ExoModel,
+    params: &TwoLinkParams,
+    rapier_motors: [Option<Motor>; 2],
+    analytic_motors: [Option<Motor>; 2],
+    tol: &Tolerances,
+) -> Result<Vec<Check>, Error> {
+    let voltage = |m: [Option<Motor>; 2]| {
+        DriveTrain::new(m.map(|m| {
+            m.map(|mut m| {
+                m.drive = DriveMode::Voltage;
+                m.command = CommandReading::Raw;
+                m
+            })
+        }))
+    };
+    let (dr, da) = (voltage(rapier_motors), voltage(analytic_motors));
+    let mut with_armature = *params;
+    with_armature.armature = da.armature();
+    // M: rapier's (armature on its DoFs) against the analytic one's.
+    let lim = &model.limits;
+    let mut p = rapier_plant_with(model, 1e-3, (Vector2::zeros(), Vector2::zeros()), dr)?;
+    let mut m_err = 0.0f64;
+    for i in 0..3 {
+        for j in 0..3 {
+            let f = |k: usize, a: f64, b: f64| a + (b - a) * (k as f64 + 0.5) / 3.0;
+            let q = Vector2::new(
+                f(i, lim.lower[0], lim.upper[0]),
+                f(j, lim.lower[1], lim.upper[1]),
+            );
+            let ma = with_armature.mass_matrix(&q);
+            let mr = rapier_mass_matrix(&mut p, q);
+            for k in 0..4 {
+                m_err = m_err.max(((mr[k] - ma[k]) / ma[k]).abs());
+            }
+        }
+    }
+    let q0 = Vector2::new(0.5 * lim.upper[0], 0.5 * lim.lower[1]);
+    let step = open_loop_with(
+        model,
+        params,
+        (Vector2::new(0.1, -0.4), Vector2::zeros()),
+        &|_| Vector2::new(3.0, -2.0),
+        [da, dr],
+    )?;
+    let swing = open_loop_with(
+        model,
+        params,
+        (q0, Vector2::zeros()),
+        &|_| Vector2::zeros(),
+        [da, dr],
+    )?;
+    let check = |name, what, figure: f64, tolerance: f64| Check {
+        name,
+        what,
+        figure,
+        tolerance,
+        pass: figure <= tolerance,
+    };
+    Ok(vec![
+        check(
+            "m_with_armature",
+            "max relative error of an M entry with the reflected rotor inertia, 9 poses",
+            m_err,
+            tol.mass_matrix,
+        ),
+        check(
+            "voltage_step",
+            "max |Δθ| over 2 s, 3 V / −2 V on the windings, rad",
+            step.max_difference(),
+            tol.passive_swing,
+        ),
+        check(
+            "back_emf_swing",
+            "max |Δθ| over 2 s, windings at 0 V (back-EMF and gear friction), rad",
+            swing.max_difference(),
+            tol.passive_swing,
+        ),
+    ])
 }

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use exo_testbed::output::OutDir;
-use exo_testbed::validate::{params_from_file, Tolerances};
+use exo_testbed::validate::{params_from_file, validate_drive_train, Tolerances};
 use exo_testbed::Error;
 
 use super::model_of;
@@ -30,6 +30,11 @@ pub struct ValidateArgs {
     /// Print the report as JSON instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// A scenario whose `[actuator]` drive trains are checked too (the
+    /// reflected inertia in M, a voltage step, a swing braked by the
+    /// back-EMF); its other sections are not used.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
 }
 
 /// `testbed validate`: Ok(true) when every check passes.
@@ -46,7 +51,23 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
             format!("{} (two-link lumping)", model.source_name),
         ),
     };
-    let report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
+    let mut report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
+    if let Some(path) = &args.scenario {
+        let sc = exo_testbed::scenario::Scenario::from_file(path)?;
+        let motors = sc
+            .actuator
+            .resolve()
+            .map_err(|(field, message)| sc.field_err(&field, message))?;
+        if motors.iter().all(Option::is_none) {
+            return Err(Error::Usage(format!(
+                "--scenario {}: has no [actuator] drive train to check",
+                path.display()
+            )));
+        }
+        report
+            .checks
+            .extend(validate_drive_train(&model, &params, motors, motors, &tol)?);
+    }
     if args.json {
         println!(
             "{}",

@@ -387,10 +387,15 @@ impl RapierPlant {
 
     /// The generalized acceleration of hip and knee (rad/s²) that rapier
     /// computes at the current state under joint torques `tau` (N·m, not
-    /// saturated), by taking one step. The state moves by that step.
+    /// saturated, not through a drive train), by taking one step. The
+    /// state moves by that step.
     pub fn probe_acceleration(&mut self, tau: Vector2<f64>) -> Vector2<f64> {
+        // Joint torques straight onto the joints: a drive train's winding
+        // is left out of the probe (its armature stays on the DoFs).
+        let drive_train = std::mem::take(&mut self.drive_train);
         self.drives.tau = tau;
         self.step();
+        self.drive_train = drive_train;
         let mb = self.multibody();
         let acc = mb.generalized_acceleration();
         Vector2::from_fn(|k, _| acc[self.dofs[k].index(mb)] as f64)

@@ -460,7 +460,8 @@ impl Scenario {
         })
     }
 
-    pub(crate) fn field_err(&self, field: &str, message: String) -> ScenarioError {
+    /// An error naming this scenario's file and the dotted `field`.
+    pub fn field_err(&self, field: &str, message: String) -> ScenarioError {
         ScenarioError {
             source_name: self.source_name.clone(),
             line: None,

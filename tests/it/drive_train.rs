@@ -319,3 +319,68 @@ fn electrical_energy_is_the_integral_of_v_times_i() {
     let want = (m.resistance * i + m.torque_constant * m.gear_ratio * qd) * i * t;
     assert!(((s.energy - want) / want).abs() < 1e-12);
 }
+
+/// `validate`'s drive-train checks pass on the shipped URDF with the 90 W
+/// EC 90 flat at 100:1, and a 10 % error in the analytic side's J_r or k_t
+/// fails at least one of them.
+#[test]
+fn validate_checks_the_drive_train_and_catches_a_wrong_motor() {
+    use exo_testbed::validate::{validate_drive_train, Tolerances};
+    let model = crate::common::model();
+    let m = motor(DriveMode::Voltage);
+    let m = Motor {
+        gear_ratio: 100.0,
+        efficiency: 0.7,
+        current_limit: 15.0,
+        ..m
+    };
+    let tol = Tolerances::default();
+    let run = |analytic: Motor| {
+        validate_drive_train(
+            &model,
+            &model.params,
+            [Some(m); 2],
+            [Some(analytic); 2],
+            &tol,
+        )
+        .unwrap()
+    };
+    let same = run(m);
+    for c in &same {
+        assert!(c.pass, "{} = {} > {}", c.name, c.figure, c.tolerance);
+    }
+    for (what, wrong) in [
+        (
+            "J_r",
+            Motor {
+                rotor_inertia: 1.1 * m.rotor_inertia,
+                ..m
+            },
+        ),
+        (
+            "k_t",
+            Motor {
+                torque_constant: 1.1 * m.torque_constant,
+                ..m
+            },
+        ),
+    ] {
+        let checks = run(wrong);
+        let failed: Vec<_> = checks.iter().filter(|c| !c.pass).map(|c| c.name).collect();
+        eprintln!(
+            "{what} +10 %: {:?}",
+            checks
+                .iter()
+                .map(|c| (c.name, c.figure))
+                .collect::<Vec<_>>()
+        );
+        assert!(
+            !failed.is_empty(),
+            "a 10 % error in {what} passed every check"
+        );
+    }
+    eprintln!(
+        "same: {:?}",
+        same.iter().map(|c| (c.name, c.figure)).collect::<Vec<_>>()
+    );
+}

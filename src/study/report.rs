@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use super::cohort::{self, StudySummary};
 use super::param::Param;
+use super::sensitivity::{self, DriveTrainCase, Reading, SensitivityRow};
 use super::sweep::{self, PointResult};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
@@ -175,11 +176,96 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result
 
     dir.write_with("omega-o-sweep.png", |png| omega_sweep_png(png, &sweeps))?;
     dir.write_with("experiment-bars.png", |png| experiment_bars(png, &study))?;
-    let claims = claims(&sims, &sweeps, &study);
-    let markdown = markdown(size, &claims, &sims, &sweeps, &study);
+    // 4. The experiment on a geared, motor-driven plant (issue 20).
+    let cases = geared_cases();
+    let geared = sensitivity::run(
+        &exp,
+        model,
+        &cases,
+        (size.subjects, size.trials),
+        &trials,
+        jobs,
+        |_, _| {},
+    )?;
+    let mut claims = claims(&sims, &sweeps, &study);
+    claims.extend(geared_claims(&geared));
+    let mut markdown = markdown(size, &claims, &sims, &sweeps, &study);
+    markdown += &geared_section(&geared);
     dir.write("report.md", &markdown)?;
     dir.write("experiment.csv", cohort::csv(&results))?;
     Ok(Report { claims, markdown })
+}
+
+/// The drive trains the report tries the experiment on: the 90 W EC 90
+/// flat, η 0.8, at the gear ratios 25, 50, 100, 160 (the paper gives
+/// none), each reading of the rig's command.
+fn geared_cases() -> Vec<DriveTrainCase> {
+    [Reading::Torque, Reading::Voltage]
+        .into_iter()
+        .flat_map(|reading| {
+            [25.0, 50.0, 100.0, 160.0].map(|gear_ratio| DriveTrainCase {
+                motor: "ec90-flat-90w-24v".into(),
+                gear_ratio,
+                efficiency: 0.8,
+                reading,
+            })
+        })
+        .collect()
+}
+
+/// The experiment's three claims on the geared plant, one row per reading:
+/// holds only where it holds at every gear ratio tried (the ratio is not
+/// known, so no ratio is picked).
+pub fn geared_claims(rows: &[SensitivityRow]) -> Vec<Claim> {
+    let mut out = vec![];
+    for reading in [Reading::Torque, Reading::Voltage] {
+        let mine: Vec<&SensitivityRow> =
+            rows.iter().filter(|r| r.case.reading == reading).collect();
+        for (i, metric) in cohort::METRICS.iter().enumerate() {
+            let per_ratio: Vec<String> = mine
+                .iter()
+                .map(|r| {
+                    let m = &r.study.metrics[i];
+                    let p = m.test.map_or(f64::NAN, |t| t.p);
+                    format!(
+                        "N {}: {} ({} pair{}, p {p:.2e})",
+                        r.case.gear_ratio,
+                        if m.holds { "holds" } else { "no" },
+                        m.pairs,
+                        if m.pairs == 1 { "" } else { "s" }
+                    )
+                })
+                .collect();
+            let held = mine.iter().filter(|r| r.study.metrics[i].holds).count();
+            out.push(Claim {
+                source: "Experiment, Figs. 6-7, geared plant",
+                claim: metric.claim,
+                paper: format!(
+                    "{} vs {}",
+                    metric.paper_tsc_ladrc[0], metric.paper_tsc[0]
+                ),
+                testbed: format!(
+                    "EC 90 flat 90 W, η 0.8, command read as {}: {}",
+                    reading.name(),
+                    per_ratio.join("; ")
+                ),
+                verdict: Verdict::of(held == mine.len() && !mine.is_empty()),
+                why: format!(
+                    "holds at {held} of {} gear ratios (the paper gives none; holds only if at every one)",
+                    mine.len()
+                ),
+            });
+        }
+    }
+    out
+}
+
+/// The geared plant's sensitivity table, for report.md.
+fn geared_section(rows: &[SensitivityRow]) -> String {
+    format!(
+        "\n## The experiment on a geared plant\n\nThe virtual cohort with the 90 W EC 90 flat at each joint (η 0.8, 24 V, L and an assumed 15 A drive limit), per gear ratio N and reading of the command (torque: through an ideal current loop; voltage: the controller's output as the drive's voltage, unscaled). L: TSC-LADRC, T: TSC, means over the complete pairs; p: paired t-test over the subjects' means; b = 1 / J_eff (Table 1's b: 0.3 / 0.5). Under the voltage reading E is in V·s.\n\n```\n{}```\n",
+        sensitivity::table(rows)
+    )
 }
 
 /// Fig. 5's plot: TSC-LADRC's RMSE and max |e| per joint against ωo, one

@@ -311,8 +311,9 @@ fn quick_report_has_a_row_per_claim() {
         .filter(|l| l.starts_with("| ") && !l.starts_with("| #"))
         .collect();
     // 5 simulation claims x 2 plants, Fig. 5 x 2 plants, the ωo = 70
-    // remark, 3 experiment claims.
-    assert_eq!(table.len(), 16, "{md}");
+    // remark, 3 experiment claims, 3 on the geared plant x 2 readings.
+    assert_eq!(table.len(), 22, "{md}");
+    assert!(md.contains("## The experiment on a geared plant"), "{md}");
     for row in &table {
         let cells = row.split(" | ").count();
         assert!(

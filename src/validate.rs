@@ -180,6 +180,20 @@ pub struct Check {
     pub pass: bool,
 }
 
+impl Check {
+    /// A check of `figure` against `tolerance`: passes when figure ≤
+    /// tolerance (a NaN figure fails).
+    pub fn new(name: &'static str, what: &'static str, figure: f64, tolerance: f64) -> Self {
+        Self {
+            name,
+            what,
+            figure,
+            tolerance,
+            pass: figure <= tolerance,
+        }
+    }
+}
+
 /// The terms at one pose, both models, for the documented units and signs.
 #[derive(Debug, Clone, Serialize)]
 pub struct TermSample {
@@ -417,13 +431,7 @@ pub fn validate(
         .abs()
         .max((rmse_a[1] - rmse_r[1]).abs());
 
-    let check = |name, what, figure: f64, tolerance: f64| Check {
-        name,
-        what,
-        figure,
-        tolerance,
-        pass: figure <= tolerance,
-    };
+    let check = Check::new;
     Ok(Report {
         params_source: params_source.to_string(),
         params: *params,
@@ -706,13 +714,7 @@ pub fn validate_drive_train(
         &|_| Vector2::zeros(),
         [da, dr],
     )?;
-    let check = |name, what, figure: f64, tolerance: f64| Check {
-        name,
-        what,
-        figure,
-        tolerance,
-        pass: figure <= tolerance,
-    };
+    let check = Check::new;
     Ok(vec![
         check(
             "m_with_armature",

@@ -224,6 +224,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
             ..RigSpec::default()
         },
         expected_ticks: 100,
+        motors: [None, None],
     })
     .unwrap();
     host.activate().expect("the fake rig enables");
@@ -899,6 +900,7 @@ fn loop_on_fake(
             ..RigSpec::default()
         },
         expected_ticks: cycles,
+        motors: [None, None],
     })
     .unwrap();
     let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
@@ -1242,4 +1244,57 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
         stats.accepted <= 29,
         "only replies 1-29 may be used: {stats:?}"
     );
+}
+
+/// Winding-voltage commands (`[rig] voltage`): the host converts each
+/// torque through the scenario's drive model with the rig's measured θ̇,
+/// the emulated rig puts the volts on its motors' windings as they are;
+/// with the drive train in the controllers' model the run completes and
+/// tracks as the simulation of the same scenario does.
+#[test]
+fn voltage_commands_drive_a_voltage_rig() {
+    let _one = serial();
+    let dir = tmp("rig-voltage");
+    let base = short_scenario(&dir, "base.toml", "");
+    let mut text = std::fs::read_to_string(&base).unwrap();
+    assert!(text.contains("lock_memory = true"));
+    text = text.replacen(
+        "lock_memory = true",
+        "lock_memory = true\nvoltage = true",
+        1,
+    );
+    for j in ["hip", "knee"] {
+        text += &format!(
+            "[actuator.{j}]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\ndrive = \"voltage\"\ncommand = \"converted\"\nin_controller_model = true\n"
+        );
+    }
+    let sc = dir.join("voltage.toml");
+    std::fs::write(&sc, &text).unwrap();
+    let d = retried("rig-voltage-run", || {
+        deploy_with("rig-voltage-run", &sc, &sc, &[])
+    });
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    // The simulation of the same scenario: its voltage drive converts with
+    // the plant's own θ̇ at every physics step.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(["run", "--scenario"])
+        .arg(&sc)
+        .args(["--controller", "tsc-ladrc", "--no-record", "--out"])
+        .arg(dir.join("sim"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/summary.json")).unwrap())
+            .unwrap();
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
+        eprintln!("{j}: RMSE run {a:.5} rad, deploy {b:.5} rad");
+        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} against run's {a}");
+    }
 }

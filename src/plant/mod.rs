@@ -247,6 +247,9 @@ pub enum CommandInterface {
     Torque,
     /// Motor current, A (the backend converts the loop's torque).
     Current,
+    /// Winding voltage, V (the backend converts the loop's torque through
+    /// the drive model).
+    Voltage,
 }
 
 /// What a backend offers the loop beyond the joint encoders, as

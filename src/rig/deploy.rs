@@ -146,6 +146,10 @@ pub fn deploy(
         period: h,
         spec: sc.rig,
         expected_ticks: plan.len(),
+        motors: sc
+            .actuator
+            .resolve()
+            .map_err(|(field, message)| sc.field_err(&field, message))?,
     })
     .map_err(|e| Error::Rig {
         url: url.clone(),

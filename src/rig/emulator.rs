@@ -18,9 +18,9 @@ use super::link::nothing_to_read;
 use super::link::Rejected;
 use super::protocol::{
     decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
-    FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
-    STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
-    STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
+    FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED,
+    STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
+    STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::udp::wait_readable;
 use crate::plant::{Command, Simulation};
@@ -378,15 +378,20 @@ impl<'a> Emulator<'a> {
             self.enable_asked = None;
         }
         let want = asked && self.enable_ready(t);
-        let current = c.flags & FLAG_CURRENT != 0;
-        if current != self.cfg.spec.current.is_some() && !self.drive_fault {
+        let unit = |current: bool, voltage: bool| match (current, voltage) {
+            (true, false) => "current",
+            (false, true) => "voltage",
+            (false, false) => "torque",
+            (true, true) => "current and voltage",
+        };
+        let sent = unit(c.flags & FLAG_CURRENT != 0, c.flags & FLAG_VOLTAGE != 0);
+        let takes = unit(self.cfg.spec.current.is_some(), self.cfg.spec.voltage);
+        if sent != takes && !self.drive_fault {
             self.drive_fault = true;
             self.set_drives(false, Vector2::zeros());
-            let why = if current {
-                "a current command, but this rig takes torque ([rig.current] is not set)"
-            } else {
-                "a torque command, but this rig takes current ([rig.current] is set)"
-            };
+            let why = format!(
+                "a {sent} command, but this rig takes {takes} ([rig.current] or [rig] voltage)"
+            );
             self.say(t, &format!("drive fault: {why}; drives off"));
             return;
         }

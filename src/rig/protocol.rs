@@ -35,6 +35,8 @@ pub const FLAG_REQUEST: u8 = 1 << 1;
 /// Command flag: the values are motor currents, A (else joint torques,
 /// N·m).
 pub const FLAG_CURRENT: u8 = 1 << 2;
+/// Command flag: the values are winding voltages, V (`[rig] voltage`).
+pub const FLAG_VOLTAGE: u8 = 1 << 3;
 
 /// Status bit: the emergency stop is pressed.
 pub const STATUS_ESTOP: u16 = 1 << 0;

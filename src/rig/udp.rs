@@ -11,14 +11,15 @@ use super::link::nothing_to_read;
 use super::link::{Event, EventKind, EventLog, LinkStats};
 use super::protocol::{
     decode, encode_command, seq_after, CommandMsg, Datagram, MeasurementMsg, Reject,
-    SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, MAX_LEN, STATUS_DRIVES_ENABLED,
-    STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
-    STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
+    SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN,
+    STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP,
+    STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG,
+    STATUS_VELOCITY_VALID,
 };
 use crate::plant::{
-    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, Status,
+    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, MotorState, Status,
 };
-use crate::scenario::RigSpec;
+use crate::scenario::{CommandReading, DriveMode, Motor, RigSpec};
 
 /// How long [`UdpRig::activate`] waits for the rig to report its drives
 /// enabled, s.
@@ -40,6 +41,9 @@ pub struct UdpRigConfig {
     /// Periods the session is expected to last: room reserved for the
     /// round-trip times and events, so the loop never allocates.
     pub expected_ticks: usize,
+    /// The joints' motors (`[actuator]`), for `[rig] voltage`: the torque →
+    /// voltage conversion of the drive model.
+    pub motors: [Option<Motor>; 2],
 }
 
 /// The host side of the rig link. Each [`Actuator::read`] polls the rig
@@ -143,6 +147,18 @@ impl UdpRig {
         });
     }
 
+    /// Joint `i`'s torque `tau` (N·m) as its winding voltage at joint
+    /// velocity `qd`: the simulated voltage drive's conversion
+    /// ([`MotorState::command_for`]); 0 V for a joint without a motor (the
+    /// scenario's validation refuses that).
+    fn volts(&self, i: usize, tau: f64, qd: f64) -> f64 {
+        self.cfg.motors[i].map_or(0.0, |mut m| {
+            m.drive = DriveMode::Voltage;
+            m.command = CommandReading::Converted;
+            MotorState::new(m).command_for(tau, qd)
+        })
+    }
+
     fn send(&mut self, command: &Command, request: bool) -> Result<u32, ActuatorError> {
         let mut flags = 0;
         if command.enable {
@@ -156,6 +172,14 @@ impl UdpRig {
             Some(c) => {
                 flags |= FLAG_CURRENT;
                 [c.current(0, tau[0]) as f32, c.current(1, tau[1]) as f32]
+            }
+            None if self.cfg.spec.voltage => {
+                flags |= FLAG_VOLTAGE;
+                let qd = self
+                    .last_valid
+                    .and_then(|m| m.theta_dot)
+                    .unwrap_or_else(Vector2::zeros);
+                [0, 1].map(|i| self.volts(i, tau[i], qd[i]) as f32)
             }
             None => [tau[0] as f32, tau[1] as f32],
         };
@@ -322,7 +346,7 @@ impl Actuator for UdpRig {
     /// bit), the strap sensors' interaction torque and the foot force,
     /// unless the rig's last measurement (the preflight's, before anything
     /// is enabled) declared them absent (status bits 7, 8); the drives take
-    /// torque, or current with `[rig.current]`.
+    /// torque, current with `[rig.current]`, or voltage with `[rig] voltage`.
     fn interfaces(&self) -> Interfaces {
         let status = self.last_valid.map(|m| m.status).unwrap_or_default();
         Interfaces {
@@ -331,6 +355,8 @@ impl Actuator for UdpRig {
             foot_force: status.foot_sensor,
             command: if self.cfg.spec.current.is_some() {
                 CommandInterface::Current
+            } else if self.cfg.spec.voltage {
+                CommandInterface::Voltage
             } else {
                 CommandInterface::Torque
             },

@@ -380,6 +380,22 @@ impl Scenario {
                 ),
             ));
         }
+        if rig.voltage {
+            if rig.current.is_some() {
+                return Err(self.field_err(
+                    "rig.voltage",
+                    "the drives take either currents ([rig.current]) or voltages, not both".into(),
+                ));
+            }
+            if self.actuator.hip.kind != super::ActuatorKind::Motor
+                || self.actuator.knee.kind != super::ActuatorKind::Motor
+            {
+                return Err(self.field_err(
+                    "rig.voltage",
+                    "voltage commands are converted through the drive model: both [actuator.hip] and [actuator.knee] need kind = \"motor\"".into(),
+                ));
+            }
+        }
         Ok(())
     }
 

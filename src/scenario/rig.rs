@@ -29,6 +29,12 @@ pub struct RigSpec {
     /// Command motor currents instead of joint torques: `[rig.current]`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub current: Option<CurrentSpec>,
+    /// Command winding voltages, V, instead of joint torques: the host
+    /// converts each torque through the scenario's `[actuator]` drive model
+    /// (V = R τ / (η N k_t) + k_e N θ̇, θ̇ the rig's measured velocity), the
+    /// same code as the simulated voltage drive; both joints need
+    /// `kind = "motor"`.
+    pub voltage: bool,
 }
 
 impl Default for RigSpec {
@@ -41,6 +47,7 @@ impl Default for RigSpec {
             priority: 50,
             lock_memory: true,
             current: None,
+            voltage: false,
         }
     }
 }

@@ -163,6 +163,7 @@ fn a_bad_actuator_is_refused_naming_the_key() {
             "[actuator.hip]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\nefficiency = 1.5\n",
             "actuator.hip.efficiency",
         ),
+        ("[rig]\nvoltage = true\n", "rig.voltage"),
     ] {
         let e = Scenario::from_toml(toml, "mem.toml", None, "t").unwrap_err();
         assert_eq!(e.field.as_deref(), Some(field), "{e}");

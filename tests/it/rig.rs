@@ -344,3 +344,26 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
     let knee_row = doc.lines().find(|l| l.contains("| θ knee |")).unwrap();
     assert!(knee_row.contains("flexion **negative**"), "{knee_row}");
 }
+
+/// The command flags the document names are the protocol's, bit for bit.
+#[test]
+fn the_documented_command_flags_are_the_protocols() {
+    use exo_testbed::rig::protocol::{FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE};
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with("| 24 | 1 | flags |"))
+        .expect("the command's flags row");
+    for (name, flag) in [
+        ("ENABLE", FLAG_ENABLE),
+        ("REQUEST", FLAG_REQUEST),
+        ("CURRENT", FLAG_CURRENT),
+        ("VOLTAGE", FLAG_VOLTAGE),
+    ] {
+        let bit = flag.trailing_zeros();
+        assert!(
+            row.contains(&format!("bit {bit} {name}")),
+            "{name} = bit {bit}: {row}"
+        );
+    }
+}

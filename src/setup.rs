@@ -181,7 +181,7 @@ pub fn build_controller(
     if let Ok(motors) = sc.actuator.resolve() {
         for (a, m) in nominal.armature.iter_mut().zip(motors) {
             if let Some(m) = m.filter(|m| m.in_controller_model) {
-                *a += m.gear_ratio.powi(2) * m.rotor_inertia;
+                *a += m.armature();
             }
         }
     }

@@ -45,15 +45,8 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
             )));
         }
     }
-    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
-    if sc.rig.voltage {
-        // A rig that takes voltages: its drives put the received volts on
-        // the windings as they are.
-        for a in [&mut sc.actuator.hip, &mut sc.actuator.knee] {
-            a.drive = exo_testbed::scenario::DriveMode::Voltage;
-            a.command = exo_testbed::scenario::CommandReading::Raw;
-        }
-    }
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let sc = exo_testbed::rig::emulator::rig_side(sc);
     let (_, reference) = sc.load_reference(None)?;
     let mut plant = build_plant(&sc, &model, &reference)?;
     let url = format!("udp://{}", args.listen);

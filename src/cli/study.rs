@@ -206,19 +206,7 @@ fn sensitivity(
     if args.gear_ratio.is_empty() {
         return Err(Error::Usage("--gear-ratio: give at least one ratio".into()));
     }
-    let cases: Vec<DriveTrainCase> = readings
-        .iter()
-        .flat_map(|&reading| {
-            args.gear_ratio
-                .iter()
-                .map(move |&gear_ratio| DriveTrainCase {
-                    motor: preset.to_string(),
-                    gear_ratio,
-                    efficiency: args.efficiency,
-                    reading,
-                })
-        })
-        .collect();
+    let cases = DriveTrainCase::grid(preset, &args.gear_ratio, args.efficiency, readings);
     println!(
         "drive train: {preset}, gear ratios {:?}, η {}, readings {}; Table 1's b = {:?} (TSC-LADRC)",
         args.gear_ratio,

@@ -189,12 +189,8 @@ impl AnalyticPlant {
         let d_end = self.clock.advance_half();
         // The drive train's torque over the step, from the state at its
         // start (held over the step, as the command is).
-        let tau = if self.cfg.drive_train.is_ideal() {
-            self.drives.tau
-        } else {
-            let enabled = self.drives.enabled();
-            self.cfg.drive_train.torque(self.drives.tau, v, enabled, h)
-        };
+        let enabled = self.drives.enabled();
+        let tau = self.cfg.drive_train.torque(self.drives.tau, v, enabled, h);
         let a1 = self.accel(&tau, &self.disturbance_now, &q, &v);
         let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
         let a2 = self.accel(&tau, &d_mid, &q2, &v2);

@@ -49,7 +49,7 @@ impl MotorState {
 
     /// Reflected rotor inertia N² J_r, kg·m².
     pub fn armature(&self) -> f64 {
-        self.motor.gear_ratio.powi(2) * self.motor.rotor_inertia
+        self.motor.armature()
     }
 
     /// The joint torque per ampere, η N k_t, N·m/A.
@@ -179,10 +179,5 @@ impl DriveTrain {
     /// motor).
     pub fn energy(&self) -> Option<[f64; 2]> {
         (!self.is_ideal()).then(|| self.joints.map(|j| j.map_or(0.0, |m| m.energy)))
-    }
-
-    /// Winding currents, A (NaN for an ideal joint).
-    pub fn currents(&self) -> [f64; 2] {
-        self.joints.map(|j| j.map_or(f64::NAN, |m| m.current))
     }
 }

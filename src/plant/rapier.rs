@@ -404,13 +404,10 @@ impl RapierPlant {
     /// One rapier step of `physics_dt`.
     pub fn step(&mut self) {
         let (_, qd) = self.state();
-        let tau = if self.drive_train.is_ideal() {
-            self.drives.tau
-        } else {
-            let enabled = self.drives.enabled();
-            self.drive_train
-                .torque(self.drives.tau, qd, enabled, self.dt)
-        };
+        let enabled = self.drives.enabled();
+        let tau = self
+            .drive_train
+            .torque(self.drives.tau, qd, enabled, self.dt);
         let net = tau - self.disturbances.total(self.t) - self.friction.torque(&qd);
         for h in self
             .exo_bodies

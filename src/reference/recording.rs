@@ -127,7 +127,7 @@ impl Recording {
             message,
         };
         let (hline, names) = (table.header_line, &table.header);
-        let find = |want: &str| names.iter().position(|n| *n == want);
+        let find = |want: &str| table.column(want);
         let t_col = names
             .iter()
             .position(|n| n.eq_ignore_ascii_case("time") || n.eq_ignore_ascii_case("t"))

@@ -24,7 +24,7 @@ use super::protocol::{
 };
 use super::udp::wait_readable;
 use crate::plant::{Command, Simulation};
-use crate::scenario::RigSpec;
+use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
 
 /// A session ends when the host has sent nothing for this long, s.
 pub const SESSION_IDLE: f64 = 1.0;
@@ -73,6 +73,20 @@ pub struct EmulatorReport {
     pub max_lag: f64,
     /// Why it ended.
     pub ended: String,
+}
+
+/// The scenario as the emulated rig's plant runs it: a rig that takes
+/// winding voltages (`[rig] voltage`) puts the volts it receives on its
+/// motors' windings as they are, whatever the scenario's `[actuator]`
+/// command reading (that reading is the host's conversion).
+pub fn rig_side(mut sc: Scenario) -> Scenario {
+    if sc.rig.voltage {
+        for a in [&mut sc.actuator.hip, &mut sc.actuator.knee] {
+            a.drive = DriveMode::Voltage;
+            a.command = CommandReading::Raw;
+        }
+    }
+    sc
 }
 
 impl std::fmt::Display for EmulatorReport {

@@ -167,6 +167,13 @@ pub const PRESETS: [(&str, &str); 5] = [
     ),
 ];
 
+impl Motor {
+    /// The rotor's inertia reflected to the joint, N² J_r, kg·m².
+    pub fn armature(&self) -> f64 {
+        self.gear_ratio.powi(2) * self.rotor_inertia
+    }
+}
+
 impl ActuatorSpec {
     /// The spec with the `motor` and `gear` presets' keys filled in where
     /// this spec has none; `Err((field, message))`.

@@ -200,17 +200,12 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result
 /// flat, η 0.8, at the gear ratios 25, 50, 100, 160 (the paper gives
 /// none), each reading of the rig's command.
 fn geared_cases() -> Vec<DriveTrainCase> {
-    [Reading::Torque, Reading::Voltage]
-        .into_iter()
-        .flat_map(|reading| {
-            [25.0, 50.0, 100.0, 160.0].map(|gear_ratio| DriveTrainCase {
-                motor: "ec90-flat-90w-24v".into(),
-                gear_ratio,
-                efficiency: 0.8,
-                reading,
-            })
-        })
-        .collect()
+    DriveTrainCase::grid(
+        "ec90-flat-90w-24v",
+        &[25.0, 50.0, 100.0, 160.0],
+        0.8,
+        &[Reading::Torque, Reading::Voltage],
+    )
 }
 
 /// The experiment's three claims on the geared plant, one row per reading:

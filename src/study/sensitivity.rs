@@ -48,6 +48,22 @@ pub struct DriveTrainCase {
 }
 
 impl DriveTrainCase {
+    /// Every (reading, gear ratio) of `readings` × `ratios` for `motor` at
+    /// `efficiency`, readings outermost.
+    pub fn grid(motor: &str, ratios: &[f64], efficiency: f64, readings: &[Reading]) -> Vec<Self> {
+        readings
+            .iter()
+            .flat_map(|&reading| {
+                ratios.iter().map(move |&gear_ratio| DriveTrainCase {
+                    motor: motor.to_string(),
+                    gear_ratio,
+                    efficiency,
+                    reading,
+                })
+            })
+            .collect()
+    }
+
     /// `base` with this drive train at both joints; an error names the key.
     pub fn apply(&self, base: &Scenario) -> Result<Scenario, Error> {
         let mut sc = base.clone();
@@ -83,10 +99,7 @@ impl DriveTrainCase {
             .params
             .scaled(sc.plant.mass_scale, sc.plant.inertia_scale)
             .mass_matrix(&Vector2::zeros());
-        Ok([0, 1].map(|i| {
-            let arm = motors[i].map_or(0.0, |m| m.gear_ratio.powi(2) * m.rotor_inertia);
-            1.0 / (m[(i, i)] + arm)
-        }))
+        Ok([0, 1].map(|i| 1.0 / (m[(i, i)] + motors[i].map_or(0.0, |m| m.armature()))))
     }
 }
 

@@ -86,7 +86,7 @@ fn benches(c: &mut Criterion) {
                     // A fresh 30 s run, stepped until the budget is spent.
                     let mut plant = build_plant(&sc, &model, &reference).unwrap();
                     plant.activate().unwrap();
-                    let mut ctrl = build_controller(kind, &sc, &model);
+                    let mut ctrl = build_controller(kind, &sc, &model).unwrap();
                     let start = Instant::now();
                     let mut k = 0u64;
                     while done < iters && k < 30_000 {

@@ -47,6 +47,9 @@ pub enum Error {
     /// controller needs, or the leg is not where the plan starts.
     #[error("refused: {0}")]
     Refused(String),
+    /// Logs that cannot be identified from.
+    #[error(transparent)]
+    Identify(#[from] crate::identify::IdentifyError),
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),
@@ -71,6 +74,7 @@ impl Error {
                 | Error::Scenario(_)
                 | Error::Usage(_)
                 | Error::Refused(_)
+                | Error::Identify(_)
                 | Error::Record(RecordError::Decode { .. } | RecordError::Read { .. })
         )
     }

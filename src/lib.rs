@@ -15,6 +15,7 @@
 
 pub mod control;
 pub mod error;
+pub mod identify;
 pub mod metrics;
 pub mod model;
 pub mod output;

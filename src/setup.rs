@@ -9,7 +9,9 @@ use nalgebra::Vector2;
 use crate::control::{Controller, Pid, Tsc, TscLadrc, ZeroTorque};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::model::{nominal_params, winter_segments, ExoModel, LinkChain};
+use crate::model::{
+    model_from_file, nominal_params, winter_segments, ExoModel, LinkChain, TwoLinkParams,
+};
 use crate::plant::{
     AnalyticPlant, AnalyticPlantConfig, Disturbances, DriveTrain, RapierPlant, RapierPlantConfig,
     Simulation, Window,
@@ -166,15 +168,14 @@ impl Scenario {
     }
 }
 
-/// Builds a controller of `kind` from the scenario's gains, the nominal
-/// model ([`nominal_params`]) and the URDF effort limits.
-pub fn build_controller(
-    kind: ControllerKind,
-    sc: &Scenario,
-    model: &ExoModel,
-) -> Box<dyn Controller> {
-    let h = sc.time.sample_time;
-    let effort = model.limits.effort;
+/// The controllers' nominal two-link model: the file of `[model] params`
+/// as it is; else the URDF's lumping ([`nominal_params`], with the limb
+/// when `[human] in_controller_model`) and the reflected inertia of every
+/// `[actuator]` drive train with `in_controller_model`.
+pub fn nominal_model(sc: &Scenario, model: &ExoModel) -> Result<TwoLinkParams, ScenarioError> {
+    if let Some(path) = sc.model_params_path() {
+        return Ok(model_from_file(&path)?.0);
+    }
     let mut nominal = nominal_params(model.params, sc.human.as_ref());
     // A drive train the scenario puts in the controllers' model: its
     // reflected inertia on M̂'s diagonal. Resolved already by validation.
@@ -185,12 +186,25 @@ pub fn build_controller(
             }
         }
     }
-    match kind {
+    Ok(nominal)
+}
+
+/// Builds a controller of `kind` from the scenario's gains, the nominal
+/// model ([`nominal_model`]) and the URDF effort limits.
+pub fn build_controller(
+    kind: ControllerKind,
+    sc: &Scenario,
+    model: &ExoModel,
+) -> Result<Box<dyn Controller>, ScenarioError> {
+    let h = sc.time.sample_time;
+    let effort = model.limits.effort;
+    let nominal = nominal_model(sc, model)?;
+    Ok(match kind {
         ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
         ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),
         ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
         ControllerKind::Zero => Box::new(ZeroTorque),
-    }
+    })
 }
 
 /// Builds the scenario's plant. Every call gives an identical plant (same
@@ -221,9 +235,12 @@ pub fn build_plant(
     );
     Ok(match sc.plant.kind {
         PlantKind::Analytic => Box::new(AnalyticPlant::new(AnalyticPlantConfig {
-            params: model
-                .params
-                .scaled(sc.plant.mass_scale, sc.plant.inertia_scale),
+            params: TwoLinkParams {
+                armature: sc.plant.armature,
+                ..model
+                    .params
+                    .scaled(sc.plant.mass_scale, sc.plant.inertia_scale)
+            },
             limits: model.limits,
             physics_dt: sc.plant.physics_dt,
             disturbances,
@@ -247,6 +264,7 @@ pub fn build_plant(
             human: sc.human,
             contact: sc.contact,
             drive_train,
+            armature: sc.plant.armature,
         })?),
     })
 }
@@ -323,7 +341,7 @@ pub fn run_scenario_with_poses(
         .iter()
         .map(|&kind| {
             let mut plant = build_plant(sc, model, reference)?;
-            let mut ctrl = build_controller(kind, sc, model);
+            let mut ctrl = build_controller(kind, sc, model)?;
             let mut monitor = build_monitor(sc, model);
             let shapes = plant.body_shapes();
             let LoopOutcome { trace, stop } = run_loop(
@@ -349,4 +367,30 @@ pub fn run_scenario_with_poses(
             })
         })
         .collect()
+}
+
+/// The scenario's plant as the two-link model sees it: the exo's URDF
+/// parameters with `[plant]` mass and inertia multipliers, the armature of
+/// `[plant] armature` and of the `[actuator]` drive trains, and a rigidly
+/// attached `[human]` limb lumped into the links (Winter's segments, the
+/// foot's forward offset ignored, as in [`nominal_params`]); its joint
+/// friction is `[plant.friction]` (a drive train's gear friction is not
+/// included). A strapped limb is its own body, not in these.
+pub fn plant_model(sc: &Scenario, model: &ExoModel) -> (TwoLinkParams, crate::scenario::Friction) {
+    let exo = model
+        .params
+        .scaled(sc.plant.mass_scale, sc.plant.inertia_scale);
+    let rigid = sc
+        .human
+        .filter(|h| h.attach == crate::scenario::Attachment::Rigid)
+        .map(|h| crate::scenario::HumanSpec {
+            in_controller_model: true,
+            ..h
+        });
+    let mut p = nominal_params(exo, rigid.as_ref());
+    let drive = DriveTrain::new(sc.actuator.resolve().unwrap_or_default()).armature();
+    for ((a, plant), drive) in p.armature.iter_mut().zip(sc.plant.armature).zip(drive) {
+        *a = plant + drive;
+    }
+    (p, sc.plant.friction)
 }

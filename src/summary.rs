@@ -313,6 +313,7 @@ pub fn csv(r: &RunResult) -> String {
             format!("{:.4}", tr.foot_force[k]),
             format!("{:.4}", tr.torque_scale[k]),
             format!("{:.6}", tr.t_backend.get(k).copied().unwrap_or(f64::NAN)),
+            u8::from(tr.fresh.get(k).copied().unwrap_or(true)).to_string(),
             u8::from(stopped).to_string(),
         ]);
     }
@@ -320,7 +321,7 @@ pub fn csv(r: &RunResult) -> String {
 }
 
 /// The columns of a run's CSV (`run-<controller>.csv`).
-pub const RUN_COLUMNS: [&str; 17] = [
+pub const RUN_COLUMNS: [&str; 18] = [
     "t",
     "theta_r_hip",
     "theta_r_knee",
@@ -337,5 +338,6 @@ pub const RUN_COLUMNS: [&str; 17] = [
     "foot_fz",
     "torque_scale",
     "t_backend",
+    "fresh",
     "stop",
 ];

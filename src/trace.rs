@@ -38,6 +38,9 @@ pub struct Trace {
     pub poses: Vec<Vec<BodyPose>>,
     /// The decimation of `poses` (0: none taken).
     pub pose_every: usize,
+    /// Whether each sample's measurement was new ([`Measurement::fresh`]):
+    /// false where a rig's reply was lost and the last one repeated.
+    pub fresh: Vec<bool>,
     /// The torque envelope at each sample, 0..1 (soft start and stop).
     pub torque_scale: Vec<f64>,
     /// How late each tick after a sample began, s (0 on a simulated clock).
@@ -76,6 +79,7 @@ impl Trace {
             foot_force: Vec::with_capacity(n),
             poses: Vec::new(),
             pose_every,
+            fresh: Vec::with_capacity(n),
             torque_scale: Vec::with_capacity(n),
             lateness: Vec::with_capacity(n),
             planned_window: window.len(),
@@ -105,6 +109,7 @@ impl Trace {
         self.dhat.push(dhat.map(Into::into));
         self.tau_hr.push(m.tau_hr.into());
         self.foot_force.push(m.foot_normal_force);
+        self.fresh.push(m.fresh);
         self.torque_scale.push(envelope);
     }
 }

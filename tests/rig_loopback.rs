@@ -793,6 +793,7 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
         stderr,
         summary: s,
         log,
+        dir,
         ..
     } = deploy("rig-loss", &["loss=10"]);
     assert_eq!(code, 0, "{stderr}\n{log}");
@@ -816,6 +817,22 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
     );
     assert!(dropped > 50, "{log}");
     assert!(retries > 20, "{link}");
+    // Each missed sample is a row marked `fresh` = 0 in the run CSV, which
+    // `testbed identify` leaves out.
+    let csv = std::fs::read_to_string(dir.join("run-tsc-ladrc.csv")).unwrap();
+    let fresh = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "fresh")
+        .unwrap();
+    let stale = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(fresh) == Some("0"))
+        .count() as u64;
+    assert_eq!(stale, link["missed_samples"].as_u64().unwrap(), "{link}");
     // Graceful: within 10 % of the lossless simulation of the same
     // scenario (measured: 0.01006-0.01009 / 0.02080-0.02081 against
     // 0.01005 / 0.02076 rad).
@@ -903,7 +920,7 @@ fn loop_on_fake(
         motors: [None, None],
     })
     .unwrap();
-    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
     let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
     let mut clock = WallClock::new(h);

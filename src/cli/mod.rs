@@ -17,6 +17,7 @@ use exo_testbed::Error;
 
 mod deploy;
 mod emulator;
+mod identify;
 mod inspect;
 mod run;
 mod study;
@@ -60,6 +61,14 @@ enum Command {
     /// Join sweep shards (sweep.K-of-N.csv) into the sweep.csv an unsharded
     /// sweep writes.
     Merge(sweep::MergeArgs),
+    /// Write an excitation reference for identification: a periodic Fourier
+    /// series per joint inside the URDF ranges, shaped for a well-conditioned
+    /// regressor.
+    Excite(identify::ExciteArgs),
+    /// Identify the two-link model's base parameters, knee armature and
+    /// friction from logged runs, by weighted least squares. Exit code 2: a
+    /// log that cannot identify them (too short, not exciting).
+    Identify(identify::IdentifyArgs),
     /// Studies of many runs.
     #[command(subcommand)]
     Study(study::StudyCommand),
@@ -99,6 +108,8 @@ impl Cli {
                 study::experiment(args).map(|()| true)
             }
             Command::Report(args) => study::report(args).map(|()| true),
+            Command::Excite(args) => identify::excite(args).map(|()| true),
+            Command::Identify(args) => identify::identify(args).map(|()| true),
         }
     }
 }

@@ -3,8 +3,9 @@
 
 use std::path::PathBuf;
 
+use exo_testbed::model::params_from_file;
 use exo_testbed::output::OutDir;
-use exo_testbed::validate::{params_from_file, validate_drive_train, Tolerances};
+use exo_testbed::validate::{validate_drive_train, Tolerances};
 use exo_testbed::Error;
 
 use super::model_of;
@@ -14,13 +15,14 @@ pub struct ValidateArgs {
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
-    /// Hand-written analytic parameters (TOML: m1 m2 l1 l2 d1 d2 i1 i2)
+    /// Hand-written analytic parameters (TOML: m1 m2 l1 l2 d1 d2 i1 i2,
+    /// optional armature and [friction]; `testbed identify` writes one)
     /// instead of the ones derived from the URDF.
     #[arg(long, value_name = "FILE.toml")]
     pub params: Option<PathBuf>,
     /// Override a bound, e.g. `--tolerance gravity=0.005` (repeatable).
     /// Checks: mass_matrix, gravity, coriolis, passive_swing, multisine,
-    /// closed_loop.
+    /// closed_loop; with --against: replay_angle, inverse_torque.
     #[arg(long, value_name = "NAME=VALUE")]
     pub tolerance: Vec<String>,
     /// Write DIR/validate.json, DIR/passive-swing.csv, DIR/multisine.csv and
@@ -32,9 +34,20 @@ pub struct ValidateArgs {
     pub json: bool,
     /// A scenario whose `[actuator]` drive trains are checked too (the
     /// reflected inertia in M, a voltage step, a swing braked by the
-    /// back-EMF); its other sections are not used.
+    /// back-EMF); its other sections are not used. With --against: the
+    /// plant the log is replayed on [default: the embedded default].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Instead of the model checks, compare a model with a logged run
+    /// (run-<controller>.csv): replay its torques open loop in windows
+    /// and take the inverse model's torque residual. The model: --params
+    /// on the analytic plant, else the scenario's plant. Writes
+    /// DIR/against.json and DIR/against.png with --out.
+    #[arg(long, value_name = "RUN.csv")]
+    pub against: Option<PathBuf>,
+    /// With --against: the replay window, s.
+    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    pub window: f64,
 }
 
 /// `testbed validate`: Ok(true) when every check passes.
@@ -44,6 +57,9 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
         tol.set(t).map_err(|e| Error::Usage(e.to_string()))?;
     }
     let model = model_of(args.urdf.as_deref())?;
+    if let Some(log) = &args.against {
+        return against(&args, log, &model, &tol);
+    }
     let (params, source) = match &args.params {
         Some(p) => (params_from_file(p)?, p.display().to_string()),
         None => (
@@ -114,4 +130,75 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
         }
     }
     Ok(report.all_pass())
+}
+
+/// `testbed validate --against RUN.csv`.
+fn against(
+    args: &ValidateArgs,
+    log: &std::path::Path,
+    model: &exo_testbed::model::ExoModel,
+    tol: &Tolerances,
+) -> Result<bool, Error> {
+    use exo_testbed::identify::RunLog;
+    use exo_testbed::model::model_from_file;
+    use exo_testbed::validate::{against, AgainstOptions, ReplayModel};
+    if args.window.is_nan() || args.window <= 0.0 {
+        return Err(Error::Usage(format!(
+            "--window {}: must be > 0",
+            args.window
+        )));
+    }
+    let sc = match &args.scenario {
+        Some(p) => exo_testbed::scenario::Scenario::from_file(p)?,
+        None => exo_testbed::scenario::Scenario::embedded_default()?,
+    };
+    let which = match &args.params {
+        Some(p) => {
+            let (params, friction) = model_from_file(p)?;
+            ReplayModel::Params(params, friction)
+        }
+        None => ReplayModel::Scenario,
+    };
+    let run = RunLog::read(log)?;
+    let opts = AgainstOptions {
+        window: args.window,
+        angle_tolerance: tol.replay_angle,
+        torque_tolerance: tol.inverse_torque,
+        ..AgainstOptions::default()
+    };
+    let report = against(&run, &sc, model, &which, &opts)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("report is plain data")
+        );
+    } else {
+        println!("validate {} against {}", report.model, report.log);
+        println!();
+        print!("{}", report.table());
+        println!();
+        println!(
+            "{}",
+            if report.pass() {
+                "all checks pass"
+            } else {
+                "FAILED"
+            }
+        );
+    }
+    if let Some(dir) = &args.out {
+        let dir = OutDir::create(dir)?;
+        dir.write(
+            "against.json",
+            serde_json::to_string_pretty(&report).expect("report is plain data") + "\n",
+        )?;
+        dir.write_with("against.png", |png| report.png(png))?;
+        if !args.json {
+            println!(
+                "wrote {0}/against.json, {0}/against.png",
+                dir.path().display()
+            );
+        }
+    }
+    Ok(report.pass())
 }

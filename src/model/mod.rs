@@ -17,12 +17,19 @@ mod anthropometry;
 mod dynamics;
 mod kinematics;
 mod params;
+mod params_file;
+mod regressor;
 mod urdf;
 
 pub use anthropometry::{nominal_params, winter_segments, Segment};
 pub use dynamics::Dynamics;
 pub use kinematics::{BodyPose, LinkChain};
 pub use params::{saturate, JointLimits, TwoLinkParams};
+pub use params_file::{model_from_file, params_from_file};
+pub use regressor::{
+    base_params, consistent_params, regressor, scaled_cond, BaseParams, RegressorRow,
+    BASE_MEANINGS, BASE_NAMES, BASE_PARAMS, BASE_UNITS, COULOMB_VELOCITY,
+};
 pub(crate) use urdf::iso as urdf_pose;
 pub use urdf::{ExoModel, LinkGroups, ModelError, EMBEDDED_URDF};
 

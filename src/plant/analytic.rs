@@ -18,7 +18,10 @@ impl Friction {
         if self.viscous == [0.0, 0.0] && self.coulomb == [0.0, 0.0] {
             return Vector2::zeros();
         }
-        Vector2::from_fn(|i, _| self.viscous[i] * qd[i] + self.coulomb[i] * (qd[i] / 0.01).tanh())
+        Vector2::from_fn(|i, _| {
+            self.viscous[i] * qd[i]
+                + self.coulomb[i] * (qd[i] / crate::model::COULOMB_VELOCITY).tanh()
+        })
     }
 }
 

@@ -52,6 +52,9 @@ pub struct RapierPlantConfig {
     /// inertia is rapier's per-DoF armature; ideal: the commanded torque
     /// acts on the joint.
     pub drive_train: DriveTrain,
+    /// Reflected inertia at `[hip, knee]` besides the drive train's,
+    /// kg·m².
+    pub armature: [f64; 2],
 }
 
 impl RapierPlantConfig {
@@ -80,6 +83,7 @@ impl RapierPlantConfig {
             human: None,
             contact: ContactSpec::default(),
             drive_train: DriveTrain::default(),
+            armature: [0.0, 0.0],
         }
     }
 }
@@ -697,7 +701,8 @@ fn set_dynamics_and_pose(
         mb.damping_mut()[i] = damping_of(name);
         mb.frictions_mut()[i] = friction_of(name);
     }
-    let armature = cfg.drive_train.armature();
+    let drive = cfg.drive_train.armature();
+    let armature = [0, 1].map(|k| drive[k] + cfg.armature[k]);
     for (k, dof) in dofs.iter().enumerate() {
         let i = dof.index(mb);
         disp[i] = cfg.initial.0[k] as Real;

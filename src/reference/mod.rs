@@ -16,6 +16,7 @@
 //! would. A normal gait cycle's energy sits in its first six or so harmonics.
 
 use crate::scenario::FitKind;
+mod excitation;
 mod fourier;
 mod recording;
 mod spline;
@@ -23,6 +24,7 @@ mod spline;
 use nalgebra::Vector2;
 use thiserror::Error;
 
+pub use excitation::{cond as excitation_cond, Excitation, ExcitationSpec};
 pub use fourier::FourierSeries;
 pub use recording::Recording;
 pub use spline::CubicSpline;

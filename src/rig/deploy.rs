@@ -138,7 +138,7 @@ pub fn deploy(
     let plan = build_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
-    let mut controller = build_controller(kind, sc, model);
+    let mut controller = build_controller(kind, sc, model)?;
     let mut monitor = build_monitor(sc, model);
     let url = format!("udp://{addr}");
     let mut rig = UdpRig::connect(UdpRigConfig {

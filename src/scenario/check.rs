@@ -74,6 +74,7 @@ impl Scenario {
             60.0,
             "N·m",
         )?;
+        self.pair_within("plant.armature", self.plant.armature, 0.0, 100.0, "kg·m²")?;
         self.pair_within("sensors.noise_std", self.sensors.noise_std, 0.0, 0.1, "rad")?;
         if self.sensors.counts_per_rev > 1 << 24 {
             return Err(self.field_err(

@@ -185,6 +185,15 @@ pub struct PlantSpec {
     /// only). 1 gives the same tracking figures as rapier's default 4 to
     /// within 2e-4 rad here, at under half the cost.
     pub solver_iterations: usize,
+    /// Rotor inertia reflected to each joint `[hip, knee]` beyond any
+    /// `[actuator]` drive train's, kg·m² (on M's diagonal; rapier's
+    /// per-DoF armature). Paper: none.
+    #[serde(skip_serializing_if = "is_zero_pair")]
+    pub armature: [f64; 2],
+}
+
+fn is_zero_pair(a: &[f64; 2]) -> bool {
+    *a == [0.0, 0.0]
 }
 
 impl Default for PlantSpec {
@@ -196,6 +205,7 @@ impl Default for PlantSpec {
             inertia_scale: [1.0, 1.0],
             friction: Friction::default(),
             solver_iterations: 1,
+            armature: [0.0, 0.0],
         }
     }
 }
@@ -228,6 +238,24 @@ pub struct InitialState {
     /// Hip and knee velocities, rad/s.
     #[serde(default)]
     pub theta_dot: [f64; 2],
+}
+
+/// `[model]`: the two-link model the controllers are built on.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// A parameter file in the paper's keys (`testbed identify`'s
+    /// `identified.toml`, or any `validate --params` file), relative to
+    /// the scenario; absent, the URDF's two-link lumping (with the subject
+    /// when `[human] in_controller_model`).
+    pub params: Option<PathBuf>,
+}
+
+impl ModelSpec {
+    /// No file: the URDF's parameters.
+    pub fn is_urdf(&self) -> bool {
+        self.params.is_none()
+    }
 }
 
 /// A whole scenario file.
@@ -290,6 +318,9 @@ pub struct Scenario {
     /// experiment`.
     #[serde(default)]
     pub cohort: CohortSpec,
+    /// `[model]`: the controllers' nominal model; absent, the URDF's.
+    #[serde(default, skip_serializing_if = "ModelSpec::is_urdf")]
+    pub model: ModelSpec,
     /// `[actuator.hip]`, `[actuator.knee]`: the drive trains; absent, ideal
     /// torque sources.
     #[serde(default, skip_serializing_if = "ActuatorsSpec::is_ideal")]
@@ -455,6 +486,14 @@ impl Scenario {
     /// The reference file, resolved against the scenario's directory.
     pub fn reference_path(&self) -> Option<PathBuf> {
         self.reference.file.as_ref().map(|f| match &self.base_dir {
+            Some(dir) if f.is_relative() => dir.join(f),
+            _ => f.clone(),
+        })
+    }
+
+    /// `[model] params`, resolved against the scenario's directory.
+    pub fn model_params_path(&self) -> Option<PathBuf> {
+        self.model.params.as_ref().map(|f| match &self.base_dir {
             Some(dir) if f.is_relative() => dir.join(f),
             _ => f.clone(),
         })

@@ -283,6 +283,7 @@ fn the_drive_train_enters_the_controllers_model_only_when_asked() {
     let nominal = |icm: bool| {
         let sc = Scenario::from_toml(&toml(icm), "mem.toml", None, "t").unwrap();
         exo_testbed::setup::build_controller(ControllerKind::TscLadrc, &sc, &model)
+            .unwrap()
             .info()
             .nominal_model
             .unwrap()

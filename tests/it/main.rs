@@ -6,6 +6,7 @@ mod common;
 mod cli;
 mod controllers;
 mod drive_train;
+mod identify;
 mod leso;
 mod model;
 mod paper;

@@ -130,7 +130,7 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
     let model = common::model();
     let mut rig = LateRig::at(Vector2::zeros());
     rig.jump_every = 13;
-    let mut ctrl = build_controller(ControllerKind::Zero, &sc, &model);
+    let mut ctrl = build_controller(ControllerKind::Zero, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
     let out = run_loop(
         Backend::Hardware(&mut rig),
@@ -245,7 +245,7 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     let model = common::model();
     let mut rig = LateRig::at(Vector2::zeros());
     rig.interfaces.interaction_torque = false;
-    let mut tsc = build_controller(ControllerKind::Tsc, &sc, &model);
+    let mut tsc = build_controller(ControllerKind::Tsc, &sc, &model).unwrap();
     let err = run_loop(
         Backend::Hardware(&mut rig),
         tsc.as_mut(),
@@ -260,7 +260,7 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     assert!(err.to_string().contains("interaction torque"), "{err}");
     assert!(rig.log.is_empty(), "nothing touched: {:?}", rig.log);
     // TSC-LADRC needs no force sensor.
-    let mut ladrc = build_controller(ControllerKind::TscLadrc, &sc, &model);
+    let mut ladrc = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
     let out = run_loop(
         Backend::Hardware(&mut rig),
         ladrc.as_mut(),
@@ -365,7 +365,7 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
                 exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap(),
                 lost,
             );
-            let mut ctrl = build_controller(kind, &sc, &model);
+            let mut ctrl = build_controller(kind, &sc, &model).unwrap();
             let out = run_loop(
                 Backend::Simulated(&mut plant),
                 ctrl.as_mut(),
@@ -518,7 +518,7 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
             sc.time.sample_time,
             freeze_at,
         );
-        let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model);
+        let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
         run_loop(
             Backend::Simulated(&mut plant),
             ctrl.as_mut(),

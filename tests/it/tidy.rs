@@ -14,7 +14,7 @@ use crate::common::repo;
 const LAYERS: [&[&str]; 10] = [
     &["scenario", "table", "plot"],
     &["model"],
-    &["reference", "plant"],
+    &["reference", "plant", "identify"],
     &["control", "safety", "trace", "error"],
     &["metrics", "output"],
     &["runtime"],
@@ -309,8 +309,12 @@ fn only_the_loop_commands_a_backend() {
             "the emulated rig applies the command it received to its own plant",
         ),
         (
-            "src/validate.rs",
+            "src/validate/mod.rs",
             "open-loop drives of the analytic and rapier plants, no controller",
+        ),
+        (
+            "src/validate/against.rs",
+            "a logged run's torques replayed open loop through a simulated plant",
         ),
     ];
     let src = sources();

@@ -6,6 +6,10 @@
 //! the generalized forces of eq. (1) (M θ̈ + C θ̇ + G = τ). The rapier side
 //! has the ankle locked, no contact, no subject, no joint damping.
 
+mod against;
+
+pub use against::{against, Against, AgainstOptions, ReplayModel};
+
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -40,6 +44,11 @@ pub struct Tolerances {
     pub multisine: f64,
     /// |RMSE rapier − RMSE analytic| of TSC-LADRC at load I, rad.
     pub closed_loop: f64,
+    /// `--against`: the largest RMS replay angle error per joint, rad.
+    pub replay_angle: f64,
+    /// `--against`: the largest RMS inverse-model torque residual per
+    /// joint, N·m.
+    pub inverse_torque: f64,
 }
 
 /// f32's machine epsilon, the relative rounding of rapier's physics.
@@ -83,6 +92,15 @@ impl Default for Tolerances {
             // plants must give the same RMSE at that resolution; feedback
             // keeps the integrators' drift far below it.
             closed_loop: 1e-5,
+            // `--against` (README, "Identification"): a log of the same
+            // plant replays to 1.6e-3 rad RMS in 2 s windows (the
+            // estimated start velocity's error, noise 2e-4 rad, carried
+            // over the window) and leaves 0.05 N·m of torque (noise through
+            // the differentiation); a 10 % heavier thigh, 5e-2 rad and
+            // 0.26 N·m. The bounds sit between, at a factor of about 3
+            // from each.
+            replay_angle: 5e-3,
+            inverse_torque: 0.15,
         }
     }
 }
@@ -111,57 +129,17 @@ impl Tolerances {
             "passive_swing" => &mut self.passive_swing,
             "multisine" => &mut self.multisine,
             "closed_loop" => &mut self.closed_loop,
+            "replay_angle" => &mut self.replay_angle,
+            "inverse_torque" => &mut self.inverse_torque,
             other => {
                 return Err(ToleranceError(format!(
-                    "`{other}`: unknown check, expected one of mass_matrix, gravity, coriolis, passive_swing, multisine, closed_loop"
+                    "`{other}`: unknown check, expected one of mass_matrix, gravity, coriolis, passive_swing, multisine, closed_loop, replay_angle, inverse_torque"
                 )))
             }
         };
         *slot = v;
         Ok(())
     }
-}
-
-/// Reads a hand-written parameter set (`--params FILE.toml`): the keys of
-/// [`TwoLinkParams`] in the paper's notation, SI units (`g` optional).
-/// Errors name the file and the field.
-pub fn params_from_file(
-    path: &std::path::Path,
-) -> Result<TwoLinkParams, crate::scenario::ScenarioError> {
-    let name = path.display().to_string();
-    let e = |field: Option<String>, message: String| crate::scenario::ScenarioError {
-        source_name: name.clone(),
-        line: None,
-        field,
-        message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|x| e(None, format!("cannot read: {x}")))?;
-    let p: TwoLinkParams = toml::from_str(&text).map_err(|x| e(None, x.message().to_string()))?;
-    for (f, v) in [
-        ("m1", p.m1),
-        ("m2", p.m2),
-        ("l1", p.l1),
-        ("l2", p.l2),
-        ("d1", p.d1),
-        ("d2", p.d2),
-        ("g", p.g),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(e(
-                Some(f.into()),
-                format!("must be a finite number > 0, got {v}"),
-            ));
-        }
-    }
-    for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(e(
-                Some(f.into()),
-                format!("must be a finite number >= 0, got {v}"),
-            ));
-        }
-    }
-    Ok(p)
 }
 
 /// One row of the report.
@@ -620,7 +598,7 @@ fn open_loop_with(
 /// TSC-LADRC at load I (the paper's simulation) with `params` as the
 /// controller's model, on both plants: RMSE `[hip, knee]` of each.
 fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f64; 2]), Error> {
-    let text = include_str!("../scenarios/paper-sim-load-I.toml");
+    let text = include_str!("../../scenarios/paper-sim-load-I.toml");
     let mut sc = Scenario::from_toml(
         text,
         "embedded:scenarios/paper-sim-load-I.toml",

@@ -1,0 +1,179 @@
+//! What `testbed identify` writes: the table, `identified.toml`,
+//! `identify.json` and the torque plot.
+
+use std::fmt::Write;
+use std::path::Path;
+
+use super::Identification;
+use crate::model::{BASE_MEANINGS, BASE_NAMES, BASE_PARAMS, BASE_UNITS};
+use crate::plot::{lines_png, Panel};
+
+impl Identification {
+    /// The console table: each base parameter's estimate, standard error
+    /// and the prior's value, then the fit figures.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{:<5} {:>12} {:>11} {:>12}  {:<10} is",
+            "", "estimate", "SE", "prior", "unit"
+        );
+        for j in 0..BASE_PARAMS {
+            let _ = writeln!(
+                s,
+                "{:<5} {:>12.5} {:>11.2e} {:>12.5}  {:<10} {}",
+                BASE_NAMES[j],
+                self.fit.estimate[j],
+                self.fit.se[j],
+                self.prior[j],
+                BASE_UNITS[j],
+                BASE_MEANINGS[j]
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\n{} samples at {:.4} s from {} log(s), {} Hz zero-phase low-pass; cond(Y) {:.1} (columns scaled)",
+            self.samples,
+            self.sample_time,
+            self.logs.len(),
+            self.options.cutoff,
+            self.fit.cond
+        );
+        let _ = writeln!(
+            s,
+            "residual torque RMS: hip {:.4} N m, knee {:.4} N m (prior: {})",
+            self.fit.residual_rms[0], self.fit.residual_rms[1], self.prior_source
+        );
+        s
+    }
+
+    /// `identified.toml`: a parameter set in the paper's keys (readable by
+    /// `testbed validate --params` and by a scenario's `[model] params`),
+    /// with what was identified and what was chosen said in comments.
+    pub fn to_toml(&self) -> String {
+        let p = &self.params;
+        let mut s = String::new();
+        let _ = writeln!(s, "# testbed identify: from {}", self.logs.join(", "));
+        let _ = writeln!(
+            s,
+            "# Identified (base parameters, SE in identify.json): zz1 = m1 d1^2 + m2 l1^2 + I1 + Ja1,\n\
+             # zz2 = m2 d2^2 + I2, mx1 = m1 d1 + m2 l1, mx2 = m2 d2, the knee armature Ja2 and the friction.\n\
+             # Chosen, not identifiable from joint torques: l1, l2 and g as the prior's ({}),\n\
+             # d1 and d2 as the prior's{}; m1, m2, i1, i2 follow from them. The hip's armature\n\
+             # cannot be told from the thigh's inertia: it is inside i1.",
+            self.prior_source,
+            if self.moved.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " except {} (moved so that no inertia is negative)",
+                    self.moved.join(", ")
+                )
+            }
+        );
+        for (k, v) in [
+            ("m1", p.m1),
+            ("m2", p.m2),
+            ("l1", p.l1),
+            ("l2", p.l2),
+            ("d1", p.d1),
+            ("d2", p.d2),
+            ("i1", p.i1),
+            ("i2", p.i2),
+            ("g", p.g),
+        ] {
+            let _ = writeln!(s, "{k} = {v:.6}");
+        }
+        let _ = writeln!(s, "armature = [0.0, {:.6}]", p.armature[1]);
+        let _ = writeln!(s, "\n[friction]");
+        let f = &self.friction;
+        let _ = writeln!(
+            s,
+            "viscous = [{:.6}, {:.6}]  # N m s/rad",
+            f.viscous[0], f.viscous[1]
+        );
+        let _ = writeln!(
+            s,
+            "coulomb = [{:.6}, {:.6}]  # N m",
+            f.coulomb[0], f.coulomb[1]
+        );
+        s
+    }
+
+    /// `identify.json`.
+    pub fn to_json(&self) -> String {
+        let params: Vec<serde_json::Value> = (0..BASE_PARAMS)
+            .map(|j| {
+                serde_json::json!({
+                    "name": BASE_NAMES[j],
+                    "is": BASE_MEANINGS[j],
+                    "unit": BASE_UNITS[j],
+                    "estimate": self.fit.estimate[j],
+                    "se": self.fit.se[j],
+                    "prior": self.prior[j],
+                })
+            })
+            .collect();
+        let v = serde_json::json!({
+            "logs": self.logs,
+            "samples": self.samples,
+            "sample_time": self.sample_time,
+            "cutoff_hz": self.options.cutoff,
+            "edge_s": self.options.edge,
+            "cond": self.fit.cond,
+            "residual_rms": self.fit.residual_rms,
+            "prior": self.prior_source,
+            "base_parameters": params,
+            "moved": self.moved,
+        });
+        serde_json::to_string_pretty(&v).expect("plain data") + "\n"
+    }
+
+    /// The first log's measured and predicted joint torques.
+    pub fn png(&self, path: &Path) -> Result<(), String> {
+        let panel = |j: usize, name: &str| Panel {
+            title: format!("{name}: torque the log needs vs Y·π̂"),
+            x_label: "t [s]".into(),
+            y_label: "N m".into(),
+            series: vec![
+                (
+                    "measured (τ − τHR, filtered)".into(),
+                    self.series.iter().map(|(t, m, _)| (*t, m[j])).collect(),
+                ),
+                (
+                    "identified model".into(),
+                    self.series.iter().map(|(t, _, p)| (*t, p[j])).collect(),
+                ),
+            ],
+            markers: false,
+        };
+        let residual = Panel {
+            title: "measured − model".into(),
+            x_label: "t [s]".into(),
+            y_label: "N m".into(),
+            series: ["hip", "knee"]
+                .iter()
+                .enumerate()
+                .map(|(j, name)| {
+                    (
+                        name.to_string(),
+                        self.series
+                            .iter()
+                            .map(|(t, m, p)| (*t, m[j] - p[j]))
+                            .collect(),
+                    )
+                })
+                .collect(),
+            markers: false,
+        };
+        let file = std::path::Path::new(&self.logs[0])
+            .file_name()
+            .map_or(self.logs[0].clone(), |f| f.to_string_lossy().into_owned());
+        lines_png(
+            path,
+            &format!("testbed identify: {file}"),
+            &[panel(0, "hip"), panel(1, "knee"), residual],
+            1,
+        )
+    }
+}

@@ -1,0 +1,76 @@
+//! Two-link parameter files: `--params FILE.toml`, `testbed identify`'s
+//! `identified.toml`, a scenario's `[model] params`.
+
+use serde::Deserialize;
+
+use super::TwoLinkParams;
+use crate::scenario::{Friction, ScenarioError};
+
+/// Reads a hand-written parameter set (`--params FILE.toml`), as
+/// [`model_from_file`], without its friction.
+pub fn params_from_file(path: &std::path::Path) -> Result<TwoLinkParams, ScenarioError> {
+    Ok(model_from_file(path)?.0)
+}
+
+/// Reads a parameter set (`--params FILE.toml`, or `testbed identify`'s
+/// `identified.toml`): the keys of [`TwoLinkParams`] in the paper's
+/// notation, SI units (`g` and `armature` optional), and an optional
+/// `[friction]` table (`viscous`, `coulomb`, per joint; absent: none).
+/// Errors name the file and the field.
+pub fn model_from_file(path: &std::path::Path) -> Result<(TwoLinkParams, Friction), ScenarioError> {
+    let name = path.display().to_string();
+    let e = |field: Option<String>, message: String| ScenarioError {
+        source_name: name.clone(),
+        line: None,
+        field,
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|x| e(None, format!("cannot read: {x}")))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|x| e(None, x.message().to_string()))?;
+    let friction = match table.remove("friction") {
+        Some(f) => Friction::deserialize(f)
+            .map_err(|x| e(Some("friction".into()), x.message().to_string()))?,
+        None => Friction::default(),
+    };
+    for (f, v) in [("viscous", friction.viscous), ("coulomb", friction.coulomb)] {
+        if !v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+            return Err(e(
+                Some(format!("friction.{f}")),
+                format!("must be finite numbers >= 0, got {v:?}"),
+            ));
+        }
+    }
+    let p = TwoLinkParams::deserialize(table).map_err(|x| e(None, x.message().to_string()))?;
+    for (f, v) in [
+        ("m1", p.m1),
+        ("m2", p.m2),
+        ("l1", p.l1),
+        ("l2", p.l2),
+        ("d1", p.d1),
+        ("d2", p.d2),
+        ("g", p.g),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(e(
+                Some(f.into()),
+                format!("must be a finite number > 0, got {v}"),
+            ));
+        }
+    }
+    for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(e(
+                Some(f.into()),
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+    }
+    if !p.armature.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        return Err(e(
+            Some("armature".into()),
+            format!("must be finite numbers >= 0, got {:?}", p.armature),
+        ));
+    }
+    Ok((p, friction))
+}

@@ -9,8 +9,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::Vector2;
 
 use exo_testbed::control::{Controller, TscLadrc};
+use exo_testbed::identify::{identify, Options, RunLog};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{AnalyticPlant, AnalyticPlantConfig, Disturbances, Measurement};
+use exo_testbed::reference::{Excitation, ExcitationSpec};
 use exo_testbed::scenario::ControllerKind;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::scenario::{Friction, LoadCase};
@@ -84,6 +86,46 @@ fn benches(c: &mut Criterion) {
             black_box(run_scenario(&sc, &model, &reference, &[ControllerKind::TscLadrc]).unwrap())
         })
     });
+
+    // Identification of a 30 s excitation log (3200 samples, rapier plant
+    // with friction and armature): filtering, differences, the regressor
+    // and the weighted least squares.
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/identify-rapier.toml");
+    let id_sc = Scenario::from_file(&p).unwrap();
+    let (_, id_ref) = id_sc.load_reference(None).unwrap();
+    let runs = run_scenario(&id_sc, &model, &id_ref, &[ControllerKind::TscLadrc]).unwrap();
+    let log = RunLog::parse(&exo_testbed::summary::csv(&runs[0]), "bench").unwrap();
+    c.bench_function("identify_30s_log", |b| {
+        b.iter(|| {
+            black_box(
+                identify(
+                    std::slice::from_ref(&log),
+                    &model.params,
+                    "urdf",
+                    &Options::default(),
+                )
+                .unwrap(),
+            )
+        })
+    });
+
+    // `testbed excite`'s default search (1500 Nelder–Mead iterations).
+    let spec = ExcitationSpec {
+        period: 10.0,
+        harmonics: 5,
+        lower: [-0.42, -1.21],
+        upper: [0.69, -0.01],
+        max_velocity: [1.55, 1.55],
+        max_torque: [30.0, 30.0],
+        params: model.params,
+        iterations: 1500,
+    };
+    let mut group = c.benchmark_group("excite");
+    group.sample_size(10);
+    group.bench_function("excite_design_1500_iterations", |b| {
+        b.iter(|| black_box(Excitation::design(&spec).unwrap()))
+    });
+    group.finish();
 }
 
 criterion_group!(core, benches);

@@ -1315,3 +1315,49 @@ fn voltage_commands_drive_a_voltage_rig() {
         assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} against run's {a}");
     }
 }
+
+/// Identification through the rig path: the excitation deployed on the
+/// emulated rig (the rapier plant of `identify-rapier.toml`, friction and
+/// armature set, noise and quantisation on), 12 s of it, and `testbed
+/// identify` on the deploy's log recovers the plant's base parameters
+/// within [`exo_testbed::identify::Identification::tolerance`].
+#[test]
+fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
+    let _one = serial();
+    let dir = tmp("rig-identify");
+    std::fs::copy(repo("scenarios/excitation.csv"), dir.join("excitation.csv")).unwrap();
+    let text = std::fs::read_to_string(repo("scenarios/identify-rapier.toml")).unwrap();
+    let sc_path = dir.join("identify.toml");
+    std::fs::write(&sc_path, format!("{text}\n[time]\nduration = 12.0\n")).unwrap();
+    let d = retried("rig-identify-run", || {
+        deploy_controller("rig-identify-run", &sc_path, &sc_path, &[], "tsc-ladrc")
+    });
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    let log = exo_testbed::identify::RunLog::read(&d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let model = exo_testbed::model::ExoModel::embedded().unwrap();
+    let id = exo_testbed::identify::identify(
+        &[log],
+        &model.params,
+        "urdf",
+        &exo_testbed::identify::Options::default(),
+    )
+    .unwrap();
+    let sc = exo_testbed::scenario::Scenario::from_file(&sc_path).unwrap();
+    let (p, f) = exo_testbed::setup::plant_model(&sc, &model);
+    let truth = exo_testbed::model::base_params(&p, &f);
+    for j in 0..exo_testbed::model::BASE_PARAMS {
+        let (est, tol) = (id.fit.estimate[j], id.tolerance(j, truth[j]));
+        eprintln!(
+            "{}: {est:.5} ± {:.1e}, truth {:.5}",
+            exo_testbed::model::BASE_NAMES[j],
+            id.fit.se[j],
+            truth[j]
+        );
+        assert!(
+            (est - truth[j]).abs() <= tol,
+            "{}: {est} against {} (tolerance {tol})",
+            exo_testbed::model::BASE_NAMES[j],
+            truth[j]
+        );
+    }
+}

@@ -265,6 +265,27 @@ pub struct Identification {
     pub series: Vec<(f64, Vector2<f64>, Vector2<f64>)>,
 }
 
+impl Identification {
+    /// How far estimate `j` of a correct log may be from a known `truth`,
+    /// derived (README, "Identification"): the filtered residuals are
+    /// correlated over about fs / (2 fc) samples, so the least-squares SE
+    /// is too small by √(fs / (2 fc)); three of those, plus the bias a
+    /// correct log still has: on the inertial parameters the model error
+    /// of rapier against the two-link model (1.2e-4, `validate`'s M and G
+    /// bound) and of the differences ((ωh)²/12 = 8e-5 at a 0.5 Hz
+    /// harmonic), 2e-4 of the value; on the friction 2 % (the Coulomb
+    /// term's stiff transition at a reversal, which the filter does not
+    /// resolve: 1.3 % on a noise-free analytic log).
+    pub fn tolerance(&self, j: usize, truth: f64) -> f64 {
+        let correlated = (1.0 / self.sample_time / (2.0 * self.options.cutoff)).sqrt();
+        let bias = if j >= FRICTION_FROM { 0.02 } else { 2e-4 };
+        3.0 * correlated * self.fit.se[j] + bias * truth.abs()
+    }
+}
+
+/// The first friction column of Y (`fv1`).
+const FRICTION_FROM: usize = 7;
+
 /// Identifies π from `logs`, the lengths and gravity (and, for the
 /// consistent set, the centres of mass) taken from `prior`.
 pub fn identify(

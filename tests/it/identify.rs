@@ -30,21 +30,6 @@ fn truth(sc: &Scenario) -> BaseParams {
     base_params(&p, &f)
 }
 
-/// The tolerance on each estimate, derived (README, "Identification"):
-/// the filtered residuals are correlated over about fs/(2 fc) samples, so
-/// the least-squares SE is too small by √(fs/(2 fc)) (√10 at 100 Hz and
-/// 5 Hz); 3 of those, plus the bias a correct log still has: the model
-/// error of rapier against the two-link model (validate's 1.2e-4 of M and
-/// G) and the derivatives' (ωh)²/12 = 8e-5 at the excitation's top
-/// harmonic, 2e-4 together, on the inertial parameters; on the friction,
-/// the Coulomb term's sticking near a reversal, which a 5 Hz filter does
-/// not resolve: 2 % (measured on a noise-free analytic log: 1.3 %).
-fn tolerance(j: usize, truth: f64, se: f64, opts: &Options, h: f64) -> f64 {
-    let correlated = (1.0 / h / (2.0 * opts.cutoff)).sqrt();
-    let bias = if j >= 7 { 0.02 } else { 2e-4 };
-    3.0 * correlated * se + bias * truth.abs()
-}
-
 fn assert_recovers(
     log: &RunLog,
     truth: &BaseParams,
@@ -59,7 +44,7 @@ fn assert_recovers(
     )
     .unwrap_or_else(|e| panic!("{what}: {e}"));
     for j in 0..BASE_PARAMS {
-        let tol = tolerance(j, truth[j], id.fit.se[j], &opts, 0.01);
+        let tol = id.tolerance(j, truth[j]);
         let err = (id.fit.estimate[j] - truth[j]).abs();
         assert!(
             err <= tol,
@@ -314,7 +299,7 @@ fn validate_against_passes_the_plant_and_fails_a_heavier_thigh_or_doubled_fricti
         let id = identify(&[log], &model.params, "urdf", &Options::default()).unwrap();
         let (was, now) = (truth(&sc)[param], truth(plant)[param]);
         let found = id.fit.estimate[param];
-        let tol = tolerance(param, now, id.fit.se[param], &Options::default(), 0.01);
+        let tol = id.tolerance(param, now);
         assert!(
             (found - now).abs() <= tol && (found - was).abs() > 3.0 * tol,
             "{what}: {} = {found}, plant {now}, model {was}, tolerance {tol}",

@@ -174,6 +174,12 @@ fn against(
         );
     } else {
         println!("validate {} against {}", report.model, report.log);
+        if sc.disturbance.load != exo_testbed::scenario::LoadCase::None {
+            println!(
+                "note: the scenario's load {} is not replayed (a log does not record it); it shows as residual",
+                sc.disturbance.load.name()
+            );
+        }
         println!();
         print!("{}", report.table());
         println!();

@@ -92,13 +92,15 @@ impl Default for Tolerances {
             // plants must give the same RMSE at that resolution; feedback
             // keeps the integrators' drift far below it.
             closed_loop: 1e-5,
-            // `--against` (README, "Identification"): a log of the same
-            // plant replays to 1.6e-3 rad RMS in 2 s windows (the
-            // estimated start velocity's error, noise 2e-4 rad, carried
-            // over the window) and leaves 0.05 N·m of torque (noise through
-            // the differentiation); a 10 % heavier thigh, 5e-2 rad and
-            // 0.26 N·m. The bounds sit between, at a factor of about 3
-            // from each.
+            // `--against` (README, "Identification"), measured on
+            // `identify-rapier`'s log: its own plant replays to 1.9e-3 /
+            // 1.7e-3 rad RMS in 2 s windows (the estimated start
+            // velocity's error and the 2e-4 rad noise, carried over the
+            // window) and leaves 0.045 / 0.020 N·m of torque (noise
+            // through the differences); a plant with a 10 % heavier thigh,
+            // 1.7e-2 / 2.1e-2 rad and 0.33 N·m at the hip. Not derived:
+            // the bounds sit between, about 3× from each, and a user's rig
+            // (its noise, its log rate) may need its own.
             replay_angle: 5e-3,
             inverse_torque: 0.15,
         }

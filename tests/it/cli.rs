@@ -781,3 +781,109 @@ fn deploy_and_the_emulator_refuse_bad_input() {
         );
     }
 }
+
+/// The identification loop as the README runs it, on simulated logs:
+/// `run` → `identify --out` → `validate --params identified.toml
+/// --against` (exit 0 on the log of the same plant, 1 on a plant with a
+/// 10 % heavier thigh), and the refusals with exit code 2.
+#[test]
+fn the_identification_loop_and_its_refusals() {
+    let dir = common::tmp("cli-identify");
+    let d = |p: &str| dir.join(p).display().to_string();
+    std::fs::copy(
+        common::repo("scenarios/excitation.csv"),
+        dir.join("excitation.csv"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(common::repo("scenarios/identify-rapier.toml")).unwrap();
+    let heavy = text.replace("mass_scale = [1.2, 1.2]", "mass_scale = [1.32, 1.2]");
+    assert_ne!(heavy, text);
+    let sc = write(&dir, "id.toml", &text);
+    let heavy = write(&dir, "heavy.toml", &heavy);
+    common::ok(&testbed(&[
+        "run",
+        "--scenario",
+        &sc,
+        "--no-record",
+        "--out",
+        &d("run"),
+    ]));
+    common::ok(&testbed(&[
+        "run",
+        "--scenario",
+        &heavy,
+        "--no-record",
+        "--out",
+        &d("heavy"),
+    ]));
+    let log = d("run/run-tsc-ladrc.csv");
+    let out = common::ok(&testbed(&["identify", &log, "--out", &d("id")]));
+    assert!(out.contains("mx1 ") && out.contains("cond(Y)"), "{out}");
+    for f in ["identified.toml", "identify.json", "identify.png"] {
+        assert!(dir.join("id").join(f).is_file(), "{f}");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("id/identify.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["base_parameters"].as_array().unwrap().len(), 11);
+    let params = d("id/identified.toml");
+    let pass = testbed(&[
+        "validate",
+        "--params",
+        &params,
+        "--against",
+        &log,
+        "--scenario",
+        &sc,
+    ]);
+    assert_eq!(
+        pass.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&pass.stdout)
+    );
+    let heavy_log = d("heavy/run-tsc-ladrc.csv");
+    let fail = testbed(&[
+        "validate",
+        "--params",
+        &params,
+        "--against",
+        &heavy_log,
+        "--scenario",
+        &sc,
+    ]);
+    let stdout = String::from_utf8_lossy(&fail.stdout);
+    assert_eq!(fail.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("FAIL"), "{stdout}");
+    // Refusals: a log without a torque column, a log too short, bad flags.
+    let no_tau = write(
+        &dir,
+        "no-tau.csv",
+        "t,theta_hip,theta_knee\n0,0,0\n0.01,0,0\n",
+    );
+    assert_bad_input(&testbed(&["identify", &no_tau]), "no `tau_hip` column");
+    let short: String = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .take(150)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let short = write(&dir, "short.csv", &short);
+    assert_bad_input(&testbed(&["identify", &short]), "too short");
+    assert_bad_input(
+        &testbed(&["identify", &log, "--cutoff", "60"]),
+        "not below half",
+    );
+    assert_bad_input(
+        &testbed(&["excite", "--out", &d("x.csv"), "--velocity-fraction", "2"]),
+        "--velocity-fraction",
+    );
+    assert_bad_input(
+        &testbed(&["excite", "--out", &d("nope/x.csv")]),
+        "does not exist",
+    );
+    assert_bad_input(
+        &testbed(&["validate", "--against", &no_tau, "--scenario", &sc]),
+        "tau_hip",
+    );
+}

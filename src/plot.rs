@@ -56,6 +56,70 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Two signals per joint compared: a panel per joint (hip, knee) with
+/// `labels[0]` and `labels[1]` over time, and a panel of their difference
+/// (first − second) for both joints. `series` is (t in s, first
+/// `[hip, knee]`, second); `panel_title` names a joint's panel; the PNG's
+/// title is `title`.
+pub fn compare_joints_png(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    labels: [&str; 2],
+    panel_title: impl Fn(&str) -> String,
+    series: &[(f64, [f64; 2], [f64; 2])],
+) -> Result<(), String> {
+    let joints = ["hip", "knee"];
+    let panel = |title: String, lines: Vec<(String, Vec<(f64, f64)>)>| Panel {
+        title,
+        x_label: "t [s]".into(),
+        y_label: y_label.into(),
+        series: lines,
+        markers: false,
+    };
+    let mut panels: Vec<Panel> = joints
+        .iter()
+        .enumerate()
+        .map(|(j, name)| {
+            panel(
+                panel_title(name),
+                vec![
+                    (
+                        labels[0].into(),
+                        series.iter().map(|(t, a, _)| (*t, a[j])).collect(),
+                    ),
+                    (
+                        labels[1].into(),
+                        series.iter().map(|(t, _, b)| (*t, b[j])).collect(),
+                    ),
+                ],
+            )
+        })
+        .collect();
+    panels.push(panel(
+        format!("{} − {}", labels[0], labels[1]),
+        joints
+            .iter()
+            .enumerate()
+            .map(|(j, name)| {
+                (
+                    name.to_string(),
+                    series.iter().map(|(t, a, b)| (*t, a[j] - b[j])).collect(),
+                )
+            })
+            .collect(),
+    ));
+    lines_png(path, title, &panels, 1)
+}
+
+/// The last component of `path` (the whole of it if it has none), for a
+/// title.
+pub fn file_name(path: &str) -> String {
+    Path::new(path)
+        .file_name()
+        .map_or(path.to_string(), |f| f.to_string_lossy().into_owned())
+}
+
 /// Writes panels of line plots in a grid of `cols` columns.
 pub fn lines_png(path: &Path, title: &str, panels: &[Panel], cols: usize) -> Result<(), String> {
     register_font();

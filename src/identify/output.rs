@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::Identification;
 use crate::model::{BASE_MEANINGS, BASE_NAMES, BASE_PARAMS, BASE_UNITS};
-use crate::plot::{lines_png, Panel};
+use crate::plot::{compare_joints_png, file_name};
 
 impl Identification {
     /// The console table: each base parameter's estimate, standard error
@@ -129,51 +129,21 @@ impl Identification {
         serde_json::to_string_pretty(&v).expect("plain data") + "\n"
     }
 
-    /// The first log's measured and predicted joint torques.
+    /// The first log's measured and predicted joint torques, and the
+    /// residual.
     pub fn png(&self, path: &Path) -> Result<(), String> {
-        let panel = |j: usize, name: &str| Panel {
-            title: format!("{name}: torque the log needs vs Y·π̂"),
-            x_label: "t [s]".into(),
-            y_label: "N m".into(),
-            series: vec![
-                (
-                    "measured (τ − τHR, filtered)".into(),
-                    self.series.iter().map(|(t, m, _)| (*t, m[j])).collect(),
-                ),
-                (
-                    "identified model".into(),
-                    self.series.iter().map(|(t, _, p)| (*t, p[j])).collect(),
-                ),
-            ],
-            markers: false,
-        };
-        let residual = Panel {
-            title: "measured − model".into(),
-            x_label: "t [s]".into(),
-            y_label: "N m".into(),
-            series: ["hip", "knee"]
-                .iter()
-                .enumerate()
-                .map(|(j, name)| {
-                    (
-                        name.to_string(),
-                        self.series
-                            .iter()
-                            .map(|(t, m, p)| (*t, m[j] - p[j]))
-                            .collect(),
-                    )
-                })
-                .collect(),
-            markers: false,
-        };
-        let file = std::path::Path::new(&self.logs[0])
-            .file_name()
-            .map_or(self.logs[0].clone(), |f| f.to_string_lossy().into_owned());
-        lines_png(
+        let series: Vec<(f64, [f64; 2], [f64; 2])> = self
+            .series
+            .iter()
+            .map(|(t, m, p)| (*t, (*m).into(), (*p).into()))
+            .collect();
+        compare_joints_png(
             path,
-            &format!("testbed identify: {file}"),
-            &[panel(0, "hip"), panel(1, "knee"), residual],
-            1,
+            &format!("testbed identify: {}", file_name(&self.logs[0])),
+            "N m",
+            ["measured", "model"],
+            |j| format!("{j}: the torque the log needs (τ − τHR, filtered) vs Y·π̂"),
+            &series,
         )
     }
 }

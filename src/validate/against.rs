@@ -26,7 +26,7 @@ use crate::model::{base_params, ExoModel, TwoLinkParams};
 use crate::plant::{
     AnalyticPlant, AnalyticPlantConfig, Command, Disturbances, DriveTrain, Simulation,
 };
-use crate::plot::{lines_png, Panel};
+use crate::plot::{compare_joints_png, file_name};
 use crate::scenario::{Attachment, Friction, InitialState, LoadCase, PairedSinusoid, Scenario};
 use crate::setup::{build_plant, plant_model};
 
@@ -142,51 +142,15 @@ impl Against {
         )
     }
 
-    /// Logged vs replayed angles.
+    /// Logged vs replayed angles, and their difference.
     pub fn png(&self, path: &Path) -> Result<(), String> {
-        let panel = |j: usize, name: &str| Panel {
-            title: format!("{name}: logged vs replayed ({} s windows)", self.window),
-            x_label: "t [s]".into(),
-            y_label: "rad".into(),
-            series: vec![
-                (
-                    "log".into(),
-                    self.series.iter().map(|(t, l, _)| (*t, l[j])).collect(),
-                ),
-                (
-                    "replay".into(),
-                    self.series.iter().map(|(t, _, r)| (*t, r[j])).collect(),
-                ),
-            ],
-            markers: false,
-        };
-        let error = Panel {
-            title: "log − replay".into(),
-            x_label: "t [s]".into(),
-            y_label: "rad".into(),
-            series: ["hip", "knee"]
-                .iter()
-                .enumerate()
-                .map(|(j, name)| {
-                    (
-                        name.to_string(),
-                        self.series
-                            .iter()
-                            .map(|(t, l, r)| (*t, l[j] - r[j]))
-                            .collect(),
-                    )
-                })
-                .collect(),
-            markers: false,
-        };
-        let file = Path::new(&self.log)
-            .file_name()
-            .map_or(self.log.clone(), |f| f.to_string_lossy().into_owned());
-        lines_png(
+        compare_joints_png(
             path,
-            &format!("validate --against {file}"),
-            &[panel(0, "hip"), panel(1, "knee"), error],
-            1,
+            &format!("validate --against {}", file_name(&self.log)),
+            "rad",
+            ["log", "replay"],
+            |j| format!("{j}: logged vs replayed ({} s windows)", self.window),
+            &self.series,
         )
     }
 }

@@ -1095,6 +1095,20 @@ fn a_rig_slow_to_enable_does_not_shift_the_plan() {
     // The recording: the loop's time on `sim_time`, in whole periods from 0,
     // the rig's on `backend_time`, 0.3 s ahead.
     let ins = exo_testbed::record::inspect(&d.dir.join("run-tsc-ladrc.rrd")).unwrap();
+    // What the scenario says the rig has besides the exo, drawn under
+    // `world/scenario/...` at the measured angles: the strapped subject and
+    // the deck.
+    for body in ["human/thigh", "human/shank", "human/foot", "ground"] {
+        for path in [
+            format!("world/scenario/{body}"),
+            format!("world/scenario/{body}/shape"),
+        ] {
+            assert!(
+                ins.entities.iter().any(|e| e.path == path),
+                "{path} not in the deploy's recording"
+            );
+        }
+    }
     let sim = ins.time_range["sim_time"];
     let rig = ins.time_range["backend_time"];
     let last = (plan.len() - 1) as f64 * H;

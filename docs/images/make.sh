@@ -1,12 +1,24 @@
 #!/usr/bin/env bash
 # How the README's screenshots are made (a development aid, not run by the tests):
-# testbed run writes the recordings, ../shared/tools/rrd-screenshot renders them in the stock
-# Rerun 0.36.3 web viewer (headless Chromium), Pillow (pip install pillow) shrinks them for
-# the README.
+# testbed run (and testbed deploy against testbed rig-emulator) writes the recordings,
+# ../shared/tools/rrd-screenshot renders them in the stock Rerun 0.36.3 web viewer (headless
+# Chromium, 1920 x 1080), Pillow (pip install pillow) shrinks them for the README.
 set -euo pipefail
 cd "$(dirname "$0")"
+testbed=../../target/debug/testbed
+shrink() {
+  python3 -c "from PIL import Image; im = Image.open('/tmp/$1-full.png').convert('RGB'); w, h = im.size; im.resize((1280, round(h * 1280 / w)), Image.LANCZOS).save('$1.jpg', quality=85)"
+}
 for phase in mid-stance swing; do
-  ../../target/debug/testbed run --scenario "$phase.toml" --record "/tmp/$phase.rrd"
+  $testbed run --scenario "$phase.toml" --record "/tmp/$phase.rrd"
   ../../../shared/tools/rrd-screenshot "/tmp/$phase.rrd" "/tmp/$phase-full.png" --wait 45
-  python3 -c "from PIL import Image; im = Image.open('/tmp/$phase-full.png').convert('RGB'); w, h = im.size; im.resize((1280, round(h * 1280 / w)), Image.LANCZOS).save('$phase.jpg', quality=85)"
+  shrink "$phase"
 done
+# A deploy: the loopback scenario (3 s of gait) on the emulated rig.
+$testbed rig-emulator --listen 127.0.0.1:9879 --scenario ../../scenarios/rig-loopback.toml &
+sleep 1
+$testbed deploy --rig udp://127.0.0.1:9879 --scenario ../../scenarios/rig-loopback.toml \
+  --controller tsc-ladrc --record /tmp/deploy.rrd
+wait
+../../../shared/tools/rrd-screenshot /tmp/deploy.rrd /tmp/deploy-full.png --wait 45
+shrink deploy

@@ -544,19 +544,34 @@ fn seg_com(seg: &Segment) -> Vector {
 }
 
 /// The foot drawn lying on the exo's foot plate (`pose`, `half` sizes, in
-/// the foot link's frame), heel to toe, in the foot segment's own frame
-/// (origin at its centre of mass). Only the drawing: the foot's mass stays
-/// where Winter's table puts it.
-fn foot_on_plate(seg: &Segment, pose: &Isometry3<f64>, half: [f64; 3]) -> Shape {
+/// the foot link's frame), heel to toe, `lateral` m to the side of the
+/// plate's middle (beside the bar, where the shank is drawn), in the foot
+/// segment's own frame (origin at its centre of mass). Only the drawing:
+/// the foot's mass stays where Winter's table puts it.
+fn foot_on_plate(seg: &Segment, pose: &Isometry3<f64>, half: [f64; 3], lateral: f64) -> Shape {
     let r = seg.radius();
     let com = Point3::new(seg.com_forward, seg.com_lateral, -seg.com_depth);
     let at = |x: f64| {
         let p = pose * Point3::new(x, 0.0, half[2] + r) - com;
-        [p.x, p.y, p.z]
+        [p.x, p.y + lateral, p.z]
     };
     Shape::Capsule {
         from: at(-half[0] + r),
         to: at(half[0] - r),
+        radius: r,
+    }
+}
+
+/// The shank drawn from the knee down to the exo's ankle (`l2` m below the
+/// knee), where the foot is drawn, in the segment's own frame (origin at
+/// its centre of mass): Winter's shank is shorter than the exo's (0.416 m
+/// against 0.464 m for the default subject) and would end above the
+/// foot. Only the drawing: its mass stays where Winter's table puts it.
+fn shank_to_ankle(seg: &Segment, l2: f64) -> Shape {
+    let r = seg.radius();
+    Shape::Capsule {
+        from: [0.0, 0.0, seg.com_depth - r],
+        to: [0.0, 0.0, seg.com_depth - l2],
         radius: r,
     }
 }
@@ -741,6 +756,8 @@ fn add_subject(
 ) -> (Vec<Strap>, Vec<(&'static str, RigidBodyHandle, Vector)>) {
     let mut straps = vec![];
     let mut rigid_segments = vec![];
+    // Where the shank is drawn beside its bar: the foot is drawn there too.
+    let mut shank_lateral = 0.0;
     for mut seg in winter_segments(h.mass_kg, h.height_m) {
         // The exo's bars run along the outside (−y) of the limb:
         // thigh and shank sit beside their bar, on its +y side.
@@ -751,8 +768,12 @@ fn add_subject(
                 .map_or(0.0, |(_, half)| half[1]);
             seg.com_lateral = seg.radius() + bar;
         }
+        if seg.exo_link == 1 {
+            shank_lateral = seg.com_lateral;
+        }
         let shape = match (seg.exo_link, model.link_box(&model.groups.children[2])) {
-            (2, Some((pose, half))) => foot_on_plate(&seg, &pose, half),
+            (2, Some((pose, half))) => foot_on_plate(&seg, &pose, half, shank_lateral),
+            (1, _) => shank_to_ankle(&seg, model.params.l2),
             _ => seg.capsule(),
         };
         shapes.push(BodyShape {

@@ -310,3 +310,76 @@ pub fn transform_rows(path: &Path) -> Result<BTreeMap<String, Vec<TransformRow>>
     }
     Ok(out)
 }
+
+/// One view of a recording's stored layout, as the blueprint holds it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BlueprintView {
+    /// Its display name.
+    pub name: String,
+    /// Its class (`3D`, `TimeSeries`, `TextDocument`).
+    pub class: String,
+    /// The property archetypes stored under it (`EyeControls3D`,
+    /// `ScalarAxis`, `PlotLegend`, ...).
+    pub properties: Vec<String>,
+    /// `EyeControls3D:position`, m.
+    pub eye_position: Option<[f32; 3]>,
+    /// `ScalarAxis:range`.
+    pub range: Option<[f64; 2]>,
+}
+
+/// The views of the layout stored in the recording at `path`.
+pub fn blueprint_views(path: &Path) -> Result<Vec<BlueprintView>, RecordError> {
+    use re_sdk_types::blueprint::archetypes::{EyeControls3D, ScalarAxis, ViewBlueprint};
+    use re_sdk_types::blueprint::components::ViewClass;
+    use re_sdk_types::components::{Name, Position3D, Range1D};
+    let (name, data) = read(path)?;
+    let decode_err = |message: String| RecordError::Decode {
+        path: name.clone(),
+        message,
+    };
+    let mut views: BTreeMap<String, BlueprintView> = BTreeMap::new();
+    for msg in DecoderApp::decode_lazy(data.as_slice()) {
+        let msg = msg.map_err(|e| decode_err(e.to_string()))?;
+        let LogMsg::ArrowMsg(id, arrow) = &msg else {
+            continue;
+        };
+        if id.is_recording() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(arrow).map_err(|e| decode_err(e.to_string()))?;
+        let path = chunk.entity_path().to_string();
+        let parts: Vec<&str> = path.trim_start_matches('/').split('/').collect();
+        let (["view", id] | ["view", id, _]) = parts.as_slice() else {
+            continue;
+        };
+        let view = views.entry(id.to_string()).or_default();
+        if let ["view", _, property] = parts.as_slice() {
+            view.properties.push(property.to_string());
+        }
+        let first = |mut it: Box<dyn Iterator<Item = Option<String>> + '_>| it.find_map(|x| x);
+        let name = chunk
+            .iter_component::<Name>(ViewBlueprint::descriptor_display_name().component)
+            .map(|v| v.first().map(|n| n.0 .0.to_string()));
+        if let Some(n) = first(Box::new(name)) {
+            view.name = n;
+        }
+        let class = chunk
+            .iter_component::<ViewClass>(ViewBlueprint::descriptor_class_identifier().component)
+            .map(|v| v.first().map(|c| c.0 .0.to_string()));
+        if let Some(c) = first(Box::new(class)) {
+            view.class = c;
+        }
+        for p in chunk.iter_component::<Position3D>(EyeControls3D::descriptor_position().component)
+        {
+            if let Some(p) = p.first() {
+                view.eye_position = Some(p.0 .0);
+            }
+        }
+        for r in chunk.iter_component::<Range1D>(ScalarAxis::descriptor_range().component) {
+            if let Some(r) = r.first() {
+                view.range = Some(r.0 .0);
+            }
+        }
+    }
+    Ok(views.into_values().collect())
+}

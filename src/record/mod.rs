@@ -7,12 +7,17 @@
 //! URDF world frame, x forward, y left, z up, metres; times on the
 //! [`TIMELINE`] timeline in seconds of simulated time.
 
+mod blueprint;
 mod inspect;
 mod scene;
 mod write;
 
 pub use crate::error::RecordError;
-pub use inspect::{inspect, transform_rows, EntitySummary, Inspection, TransformRow};
+pub use blueprint::{EYE_POSITION, EYE_TARGET, LEGEND_HEADROOM};
+pub use inspect::{
+    blueprint_views, inspect, transform_rows, BlueprintView, EntitySummary, Inspection,
+    TransformRow,
+};
 pub use write::{record_every, reference_tree, write_run, RunRecording};
 
 /// The application id of every recording.

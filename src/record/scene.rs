@@ -111,7 +111,9 @@ fn log_shape(
 /// `world/exo/<link>/visual_<i>` (the link's `<visual>` shapes, or its
 /// `<collision>` shapes when it has no visual), and `world/<body>/shape`
 /// for every other body the plant built (`human/<segment>`, `ground`), as
-/// the plant reports it ([`crate::plant::Actuator::body_shapes`]).
+/// the plant reports it ([`crate::plant::Actuator::body_shapes`]), or, in
+/// a deploy's recording, as the scenario says the rig has them
+/// (`scenario/human/<segment>`, `scenario/ground`: drawn, not measured).
 pub(super) fn log_scene(
     rec: &RecordingStream,
     model: &ExoModel,
@@ -184,7 +186,7 @@ fn log_links(
 /// `world/<body>/shape`.
 fn log_bodies(rec: &RecordingStream, shapes: &[BodyShape]) -> RecordingStreamResult<()> {
     for body in shapes {
-        let rgba = if body.name.starts_with("human/") {
+        let rgba = if body.name.contains("human/") {
             HUMAN_RGBA
         } else {
             GROUND_RGBA

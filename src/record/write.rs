@@ -4,10 +4,6 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use re_sdk::blueprint::{
-    Blueprint, BlueprintActivation, Grid, Horizontal, Spatial3DView, Tabs, TextDocumentView,
-    TimeSeriesView, Vertical,
-};
 use re_sdk::log::TimeColumn;
 use re_sdk::{RecordingStream, RecordingStreamBuilder};
 use re_sdk_types::archetypes::{Arrows3D, Scalars, TextDocument, Transform3D};
@@ -59,64 +55,6 @@ pub fn record_every(sample_time: f64, record_hz: f64) -> Result<usize, String> {
     Ok(k as usize)
 }
 
-/// The viewer layout: the 3D scene beside the joint plots, with the text
-/// documents in a tab.
-fn blueprint(contact: bool, z3: bool) -> Blueprint {
-    let series =
-        |name: &str, paths: Vec<String>| TimeSeriesView::new(name).with_contents(paths).into();
-    let joint_paths = |leaf: &str| -> Vec<String> {
-        JOINTS
-            .iter()
-            .map(|j| format!("/joints/{j}/{leaf}"))
-            .collect()
-    };
-    let mut plots = vec![
-        series("hip angle (rad)", vec!["/joints/hip/angle/**".into()]),
-        series("knee angle (rad)", vec!["/joints/knee/angle/**".into()]),
-        series("error (rad)", joint_paths("error")),
-        series("torque (N·m)", joint_paths("torque")),
-    ];
-    if z3 {
-        plots.push(series("LESO z3 (rad/s²)", joint_paths("z3")));
-    }
-    if contact {
-        plots.push(series(
-            "foot normal force (N)",
-            vec![format!("/{FOOT_FORCE_SCALAR}")],
-        ));
-    }
-    let docs = Tabs::new([
-        TextDocumentView::new("summary")
-            .with_origin(format!("/{INFO_SUMMARY}"))
-            .into(),
-        TextDocumentView::new("scenario")
-            .with_origin(format!("/{INFO_SCENARIO}"))
-            .into(),
-        TextDocumentView::new("controller")
-            .with_origin(format!("/{INFO_CONTROLLER}"))
-            .into(),
-        TextDocumentView::new("safety")
-            .with_origin(format!("/{INFO_SAFETY}"))
-            .into(),
-    ]);
-    Blueprint::new(
-        Horizontal::new([
-            Vertical::new([
-                Spatial3DView::new("3D")
-                    .with_origin(format!("/{WORLD}"))
-                    .into(),
-                docs.into(),
-            ])
-            .with_row_shares([3.0, 1.0])
-            .into(),
-            // Two columns of plots: each about three times the height of
-            // one in a column of six (70 px at 1920 x 1080, a single tick).
-            Grid::new(plots).with_grid_columns(2).into(),
-        ])
-        .with_column_shares([1.0, 1.2]),
-    )
-}
-
 fn quat(q: &nalgebra::UnitQuaternion<f64>) -> Quaternion {
     Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
 }
@@ -153,11 +91,8 @@ pub fn write_run(
         .recording_name(format!("{} / {}", sc.name, run.controller.name()))
         .save(path)
         .map_err(|e| fail(&e))?;
-    let z3 = tr.dhat.iter().any(Option::is_some);
     let contact = sc.contact.enabled;
-    blueprint(contact, z3)
-        .send(&rec, BlueprintActivation::default())
-        .map_err(|e| fail(&e))?;
+    super::blueprint::send(&rec, tr, contact).map_err(|e| fail(&*e))?;
     log_static(&rec, ctx, run, summary_json).map_err(|e| fail(&e))?;
     log_series(&rec, ctx, run).map_err(|e| fail(&e))?;
     rec.flush_blocking().map_err(|e| fail(&e))?;

@@ -10,7 +10,10 @@ use super::realtime::{self, RealtimeReport, TimingStats};
 use super::udp::{UdpRig, UdpRigConfig};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::model::{ExoModel, LinkChain};
+use nalgebra::Isometry3;
+
+use crate::model::{BodyPose, ExoModel, LinkChain};
+use crate::plant::BodyShape;
 use crate::reference::GaitReference;
 use crate::runtime::{check_plan, preflight, run_loop, Backend, LoopOutcome, RunResult, WallClock};
 use crate::safety::SafetyLimits;
@@ -171,19 +174,25 @@ pub fn deploy(
         )?;
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };
+    let mut shapes = Vec::new();
     if pose_every > 0 {
         let chain = LinkChain::from_robot(&model.robot);
+        let drawn = scenario_bodies(sc, model, reference)?;
+        shapes = drawn.iter().map(|d| d.shape.clone()).collect();
         trace.pose_every = pose_every;
         trace.poses = trace
             .theta
             .iter()
             .step_by(pose_every)
             .map(|q| {
-                chain.body_poses(|joint| match joint {
+                let mut poses = chain.body_poses(|joint| match joint {
                     "hip" => q[0],
                     "knee" => q[1],
                     _ => 0.0,
-                })
+                });
+                let drawn: Vec<BodyPose> = drawn.iter().filter_map(|d| d.at(&poses)).collect();
+                poses.extend(drawn);
+                poses
             })
             .collect();
     }
@@ -204,7 +213,7 @@ pub fn deploy(
             metrics,
             partial,
             controller_info: controller.info(),
-            shapes: Vec::new(),
+            shapes,
             drive_train: false,
             stop,
         },
@@ -234,4 +243,81 @@ pub fn events_csv(report: &DeployReport) -> String {
         ]);
     }
     w.finish()
+}
+
+/// A body the scenario says the rig has but the rig does not measure (the
+/// subject's segments, the deck), drawn in a deploy's recording under
+/// `scenario/...`: its shape, and where it is relative to an exo link
+/// (or the world).
+struct DrawnBody {
+    shape: BodyShape,
+    /// `Some(link)`: `offset` is in that exo link's frame; `None`: in the
+    /// world's.
+    link: Option<String>,
+    offset: Isometry3<f64>,
+}
+
+impl DrawnBody {
+    /// Its pose among the exo links' `poses`.
+    fn at(&self, poses: &[BodyPose]) -> Option<BodyPose> {
+        let pose = match &self.link {
+            Some(link) => poses.iter().find(|p| &p.name == link)?.pose * self.offset,
+            None => self.offset,
+        };
+        Some(BodyPose {
+            name: self.shape.name.clone(),
+            pose,
+        })
+    }
+}
+
+/// What the scenario's simulated plant has besides the exo (the subject,
+/// the deck), placed as that plant places them at its start: each
+/// segment on its exo link (a strapped one where its straps hold it at
+/// rest), the deck at rest in the world. Named `scenario/<body>`: drawn
+/// from the scenario, not measured.
+fn scenario_bodies(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Result<Vec<DrawnBody>, Error> {
+    if sc.plant.kind != crate::scenario::PlantKind::Rapier
+        || (sc.human.is_none() && !sc.contact.enabled)
+    {
+        return Ok(Vec::new());
+    }
+    let plant = crate::setup::build_plant(sc, model, reference)?;
+    let poses = plant.body_poses();
+    let links = &model.groups.children;
+    let mut out = Vec::new();
+    for shape in plant.body_shapes() {
+        let Some(body) = poses.iter().find(|p| p.name == shape.name) else {
+            continue;
+        };
+        let link = match shape.name.as_str() {
+            "human/thigh" => Some(&links[0]),
+            "human/shank" => Some(&links[1]),
+            "human/foot" => Some(&links[2]),
+            _ => None,
+        }
+        .map(|l| format!("exo/{l}"));
+        let offset = match &link {
+            Some(l) => {
+                let Some(parent) = poses.iter().find(|p| &p.name == l) else {
+                    continue;
+                };
+                parent.pose.inverse() * body.pose
+            }
+            None => body.pose,
+        };
+        out.push(DrawnBody {
+            shape: BodyShape {
+                name: format!("scenario/{}", shape.name),
+                shape: shape.shape,
+            },
+            link,
+            offset,
+        });
+    }
+    Ok(out)
 }

@@ -619,3 +619,69 @@ fn the_ghost_leg_lies_on_the_exo_as_the_viewer_composes_it() {
     }
     assert!(checked >= 5, "only {checked} samples with small error");
 }
+
+/// The stored layout: the 3D view's eye on the subject's side, and each
+/// plot's value range (its data with the legend's headroom above) and
+/// legend corner, decoded from the blueprint store as the viewer reads
+/// it; two rows of three plots.
+#[test]
+fn the_layout_stores_the_eye_and_each_plots_range_and_legend() {
+    let dir = common::tmp("rec-layout");
+    let rrd = dir.join("run.rrd");
+    three_second_run(
+        &dir,
+        &[
+            "--record",
+            rrd.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    let views = exo_testbed::record::blueprint_views(&rrd).unwrap();
+    let scene: Vec<_> = views.iter().filter(|v| v.class == "3D").collect();
+    assert_eq!(scene.len(), 1, "{views:?}");
+    assert_eq!(
+        scene[0].eye_position,
+        Some(exo_testbed::record::EYE_POSITION)
+    );
+    // The eye is on the subject's side (+y, where the limb sits beside
+    // the bars), looking at the leg.
+    const { assert!(exo_testbed::record::EYE_POSITION[1] > 1.0) };
+    let plots: Vec<_> = views.iter().filter(|v| v.class == "TimeSeries").collect();
+    assert_eq!(plots.len(), 6, "{views:?}");
+    let csv = std::fs::read_to_string(dir.join("run-tsc-ladrc.csv")).unwrap();
+    let table = exo_testbed::table::read(&csv).unwrap();
+    let column = |name: &str| -> Vec<f64> {
+        let i = table.column(name).unwrap();
+        table
+            .rows
+            .iter()
+            .map(|r| r.cells[i].parse().unwrap())
+            .collect()
+    };
+    for p in &plots {
+        assert!(p.properties.iter().any(|x| x == "PlotLegend"), "{p:?}");
+        let [lo, hi] = p.range.unwrap_or_else(|| panic!("{}: no range", p.name));
+        let data: Vec<f64> = match p.name.as_str() {
+            "hip angle (rad)" => [column("theta_hip"), column("theta_r_hip")].concat(),
+            "knee angle (rad)" => [column("theta_knee"), column("theta_r_knee")].concat(),
+            "torque (N·m)" => [column("tau_hip"), column("tau_knee")].concat(),
+            _ => continue,
+        };
+        let (dlo, dhi) = data
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        assert!(
+            lo <= dlo && hi >= dhi,
+            "{}: range {lo}..{hi}, data {dlo}..{dhi}",
+            p.name
+        );
+        // The legend's headroom: above the data, a share of its span.
+        let room = (hi - dhi) / (dhi - dlo);
+        assert!(
+            (room - exo_testbed::record::LEGEND_HEADROOM).abs() < 0.02,
+            "{}: {room}",
+            p.name
+        );
+    }
+}

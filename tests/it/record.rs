@@ -399,6 +399,34 @@ fn the_limb_sits_beside_the_exo_and_the_arrow_has_a_radius() {
             seg[i].radius()
         );
     }
+    // The foot is drawn joined to the shank: the shank's capsule reaches
+    // the foot's, beside the bar as the shank is (world frame, at rest).
+    let pose = |name: &str| poses.iter().find(|p| p.name == name).unwrap().pose;
+    let capsule = |name: &str| {
+        let shape = plant
+            .body_shapes()
+            .into_iter()
+            .find(|s| s.name == name)
+            .unwrap();
+        let exo_testbed::plant::Shape::Capsule { from, to, radius } = shape.shape else {
+            panic!("{name} is not a capsule")
+        };
+        let p = |v: [f64; 3]| pose(name) * nalgebra::Point3::from(v);
+        (p(from), p(to), radius)
+    };
+    let (_, shank_end, shank_r) = capsule("human/shank");
+    let (heel, toe, foot_r) = capsule("human/foot");
+    let gap = (shank_end - heel).norm().min((shank_end - toe).norm());
+    assert!(
+        gap < shank_r + foot_r,
+        "the shank ends {gap} m from the foot's nearer end (radii {shank_r} + {foot_r})"
+    );
+    assert!(
+        (heel.y - shank_end.y).abs() < 1e-6,
+        "foot y {} vs shank y {}",
+        heel.y,
+        shank_end.y
+    );
     let dir = common::tmp("record-scene");
     let out_dir = dir.join("out");
     three_second_run(&dir, &["--out", out_dir.to_str().unwrap()]);

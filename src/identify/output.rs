@@ -71,17 +71,7 @@ impl Identification {
                 )
             }
         );
-        for (k, v) in [
-            ("m1", p.m1),
-            ("m2", p.m2),
-            ("l1", p.l1),
-            ("l2", p.l2),
-            ("d1", p.d1),
-            ("d2", p.d2),
-            ("i1", p.i1),
-            ("i2", p.i2),
-            ("g", p.g),
-        ] {
+        for (k, v) in p.keys() {
             let _ = writeln!(s, "{k} = {v:.6}");
         }
         let _ = writeln!(s, "armature = [0.0, {:.6}]", p.armature[1]);

@@ -45,6 +45,22 @@ fn default_gravity() -> f64 {
 }
 
 impl TwoLinkParams {
+    /// Every scalar in the paper's keys, in the file order `m1 m2 l1 l2 d1
+    /// d2 i1 i2 g`.
+    pub fn keys(&self) -> [(&'static str, f64); 9] {
+        [
+            ("m1", self.m1),
+            ("m2", self.m2),
+            ("l1", self.l1),
+            ("l2", self.l2),
+            ("d1", self.d1),
+            ("d2", self.d2),
+            ("i1", self.i1),
+            ("i2", self.i2),
+            ("g", self.g),
+        ]
+    }
+
     /// The parameters with masses and inertias multiplied per link.
     ///
     /// The paper's "actual" plant is `scaled([1.2, 1.2], [1.0, 1.0])`: 120 %

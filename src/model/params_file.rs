@@ -42,27 +42,14 @@ pub fn model_from_file(path: &std::path::Path) -> Result<(TwoLinkParams, Frictio
         }
     }
     let p = TwoLinkParams::deserialize(table).map_err(|x| e(None, x.message().to_string()))?;
-    for (f, v) in [
-        ("m1", p.m1),
-        ("m2", p.m2),
-        ("l1", p.l1),
-        ("l2", p.l2),
-        ("d1", p.d1),
-        ("d2", p.d2),
-        ("g", p.g),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
+    for (f, v) in p.keys() {
+        let inertia = f == "i1" || f == "i2";
+        let ok = v.is_finite() && if inertia { v >= 0.0 } else { v > 0.0 };
+        if !ok {
+            let bound = if inertia { ">= 0" } else { "> 0" };
             return Err(e(
                 Some(f.into()),
-                format!("must be a finite number > 0, got {v}"),
-            ));
-        }
-    }
-    for (f, v) in [("i1", p.i1), ("i2", p.i2)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(e(
-                Some(f.into()),
-                format!("must be a finite number >= 0, got {v}"),
+                format!("must be a finite number {bound}, got {v}"),
             ));
         }
     }

@@ -38,6 +38,19 @@ fn three_second_run(dir: &Path, args: &[&str]) -> String {
     ok(&testbed(&all))
 }
 
+/// [`three_second_run`] recorded to `rrd`, its CSVs in `dir`.
+fn three_second_recording(dir: &Path, rrd: &Path) {
+    three_second_run(
+        dir,
+        &[
+            "--record",
+            rrd.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+}
+
 fn inspect_json(rrd: &Path) -> Value {
     let out = testbed(&["inspect", "--json", rrd.to_str().unwrap()]);
     serde_json::from_str(&ok(&out)).expect("inspect --json prints JSON")
@@ -608,15 +621,7 @@ fn viewer_world(
 fn the_ghost_leg_lies_on_the_exo_as_the_viewer_composes_it() {
     let dir = common::tmp("ghost");
     let rrd = dir.join("ghost.rrd");
-    three_second_run(
-        &dir,
-        &[
-            "--record",
-            rrd.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    three_second_recording(&dir, &rrd);
     let all = exo_testbed::record::transform_rows(&rrd).unwrap();
     let ghost = all
         .keys()
@@ -656,15 +661,7 @@ fn the_ghost_leg_lies_on_the_exo_as_the_viewer_composes_it() {
 fn the_layout_stores_the_eye_and_each_plots_range_and_legend() {
     let dir = common::tmp("rec-layout");
     let rrd = dir.join("run.rrd");
-    three_second_run(
-        &dir,
-        &[
-            "--record",
-            rrd.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    three_second_recording(&dir, &rrd);
     let views = exo_testbed::record::blueprint_views(&rrd).unwrap();
     let scene: Vec<_> = views.iter().filter(|v| v.class == "3D").collect();
     assert_eq!(scene.len(), 1, "{views:?}");

@@ -225,7 +225,7 @@ impl CostFunction for Objective<'_> {
 }
 
 /// The condition number of Y over `samples`, columns scaled to unit norm.
-pub fn cond(samples: &[(Vector2<f64>, Vector2<f64>, Vector2<f64>)], params: &TwoLinkParams) -> f64 {
+fn cond(samples: &[(Vector2<f64>, Vector2<f64>, Vector2<f64>)], params: &TwoLinkParams) -> f64 {
     let mut y = DMatrix::zeros(2 * samples.len(), BASE_PARAMS);
     for (k, (q, qd, qdd)) in samples.iter().enumerate() {
         let r = regressor(params.l1, params.g, q, qd, qdd);

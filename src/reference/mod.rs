@@ -24,7 +24,7 @@ mod spline;
 use nalgebra::Vector2;
 use thiserror::Error;
 
-pub use excitation::{cond as excitation_cond, Excitation, ExcitationSpec};
+pub use excitation::{Excitation, ExcitationSpec};
 pub use fourier::FourierSeries;
 pub use recording::Recording;
 pub use spline::CubicSpline;

@@ -143,6 +143,14 @@ pub fn deploy(
     let h = sc.time.sample_time;
     let mut controller = build_controller(kind, sc, model)?;
     let mut monitor = build_monitor(sc, model);
+    // What a recording draws besides the exo, built before the rig is
+    // touched: a scenario that cannot build it is refused before anything
+    // moves, never after a run whose data would then be lost.
+    let drawn = if pose_every > 0 {
+        scenario_bodies(sc, model, reference)?
+    } else {
+        Vec::new()
+    };
     let url = format!("udp://{addr}");
     let mut rig = UdpRig::connect(UdpRigConfig {
         addr,
@@ -177,7 +185,6 @@ pub fn deploy(
     let mut shapes = Vec::new();
     if pose_every > 0 {
         let chain = LinkChain::from_robot(&model.robot);
-        let drawn = scenario_bodies(sc, model, reference)?;
         shapes = drawn.iter().map(|d| d.shape.clone()).collect();
         trace.pose_every = pose_every;
         trace.poses = trace

@@ -18,10 +18,7 @@ pub struct InspectArgs {
 pub fn inspect(args: InspectArgs) -> Result<(), Error> {
     let report = exo_testbed::record::inspect(&args.file)?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("inspection is plain data")
-        );
+        println!("{}", super::pretty_json(&report));
     } else {
         print!("{}", report.table());
     }

@@ -151,6 +151,12 @@ pub fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<Controll
     }
 }
 
+/// A report as pretty JSON (our reports are plain data: serialising cannot
+/// fail).
+pub fn pretty_json(value: &impl serde::Serialize) -> String {
+    serde_json::to_string_pretty(value).expect("a report is plain data")
+}
+
 /// `--jobs`: at least 1; absent, 0 (all cores).
 pub fn jobs(n: Option<usize>) -> Result<usize, Error> {
     match n {

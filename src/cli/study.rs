@@ -138,10 +138,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         );
     }
     dir.write("experiment.csv", cohort::csv(&results))?;
-    dir.write(
-        "experiment.json",
-        serde_json::to_string_pretty(&summary).expect("plain data") + "\n",
-    )?;
+    dir.write("experiment.json", super::pretty_json(&summary) + "\n")?;
     dir.write_with("experiment-bars.png", |png| {
         exo_testbed::study::report::experiment_bars(png, &summary)
     })?;
@@ -236,7 +233,7 @@ fn sensitivity(
     dir.write("experiment-sensitivity.csv", sens::csv(&rows))?;
     dir.write(
         "experiment-sensitivity.json",
-        serde_json::to_string_pretty(&rows).expect("plain data") + "\n",
+        super::pretty_json(&rows) + "\n",
     )?;
     println!(
         "wrote {0}/experiment-sensitivity.csv, experiment-sensitivity.json",

@@ -85,10 +85,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
             .extend(validate_drive_train(&model, &params, motors, motors, &tol)?);
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("report is plain data")
-        );
+        println!("{}", super::pretty_json(&report));
     } else {
         println!(
             "validate {} against rapier; analytic parameters: {source}",
@@ -111,10 +108,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
     }
     if let Some(dir) = &args.out {
         let dir = OutDir::create(dir)?;
-        dir.write(
-            "validate.json",
-            serde_json::to_string_pretty(&report).expect("report is plain data") + "\n",
-        )?;
+        dir.write("validate.json", super::pretty_json(&report) + "\n")?;
         dir.write("passive-swing.csv", report.passive_swing.csv())?;
         dir.write("multisine.csv", report.multisine.csv())?;
         dir.write_with("passive-swing.png", |png| {
@@ -168,10 +162,7 @@ fn against(
     };
     let report = against(&run, &sc, model, &which, &opts)?;
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("report is plain data")
-        );
+        println!("{}", super::pretty_json(&report));
     } else {
         println!("validate {} against {}", report.model, report.log);
         if sc.disturbance.load != exo_testbed::scenario::LoadCase::None {
@@ -194,10 +185,7 @@ fn against(
     }
     if let Some(dir) = &args.out {
         let dir = OutDir::create(dir)?;
-        dir.write(
-            "against.json",
-            serde_json::to_string_pretty(&report).expect("report is plain data") + "\n",
-        )?;
+        dir.write("against.json", super::pretty_json(&report) + "\n")?;
         dir.write_with("against.png", |png| report.png(png))?;
         if !args.json {
             println!(

@@ -826,6 +826,27 @@ fn the_identification_loop_and_its_refusals() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("id/identify.json")).unwrap())
             .unwrap();
     assert_eq!(json["base_parameters"].as_array().unwrap().len(), 11);
+    // The README's identify.json keys are the file's.
+    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
+    let start = readme
+        .find("`identify.json` has")
+        .expect("README documents identify.json");
+    let text = &readme[start..start + readme[start..].find(".\n").unwrap()];
+    let documented: std::collections::BTreeSet<&str> = text.split('`').skip(3).step_by(2).collect();
+    let mut written: std::collections::BTreeSet<String> =
+        json.as_object().unwrap().keys().cloned().collect();
+    written.extend(
+        json["base_parameters"][0]
+            .as_object()
+            .unwrap()
+            .keys()
+            .cloned(),
+    );
+    let written: std::collections::BTreeSet<&str> = written.iter().map(String::as_str).collect();
+    assert_eq!(
+        documented, written,
+        "README's identify.json keys vs the file's"
+    );
     let params = d("id/identified.toml");
     let pass = testbed(&[
         "validate",

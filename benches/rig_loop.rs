@@ -72,7 +72,16 @@ fn run(label: &str, sc: &Scenario) {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|a| a.parse().ok())
         .expect("the emulator names its address");
-    let report = deploy(sc, &model, &reference, ControllerKind::TscLadrc, addr, 0).expect("deploy");
+    let report = deploy(
+        sc,
+        &model,
+        &reference,
+        ControllerKind::TscLadrc,
+        addr,
+        0,
+        exo_testbed::runtime::OperatorStop::new(),
+    )
+    .expect("deploy");
     let mut rest = String::new();
     let _ = out.read_to_string(&mut rest);
     let _ = emu.wait();

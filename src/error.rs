@@ -53,6 +53,25 @@ pub enum Error {
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),
+    /// The operator stopped the command with a signal; what finished was
+    /// written. Exit code 128 + the signal's number (130 for SIGINT, 143
+    /// for SIGTERM, 129 for SIGHUP), as a shell reports a command the
+    /// signal ended.
+    #[error("{message}")]
+    Operator {
+        /// The signal's number.
+        signal: i32,
+        /// What stopped and what was kept.
+        message: String,
+    },
+    /// After a stop the rig never reported its drives disabled (exit code
+    /// 3): the operator must check the rig by hand.
+    #[error("{0}")]
+    DrivesNotConfirmedOff(String),
+    /// Several outputs could not be written; each is named (the others
+    /// were).
+    #[error("{}", .0.iter().map(|e| e.to_string()).collect::<Vec<_>>().join("; "))]
+    Outputs(Vec<Error>),
     /// An output file could not be written.
     #[error("{path}: cannot write: {error}")]
     Output {
@@ -64,6 +83,18 @@ pub enum Error {
 }
 
 impl Error {
+    /// The command's exit code: 2 for bad input ([`Error::is_input_error`]),
+    /// 3 for drives not confirmed off, 128 + the signal for an operator's
+    /// stop, 1 for any other failure of a run or of the output.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Error::DrivesNotConfirmedOff(_) => 3,
+            Error::Operator { signal, .. } => (128 + signal).clamp(0, 255) as u8,
+            e if e.is_input_error() => 2,
+            _ => 1,
+        }
+    }
+
     /// True for bad input (exit code 2); false for failures of a run or of
     /// the output (exit code 1).
     pub fn is_input_error(&self) -> bool {

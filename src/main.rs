@@ -12,7 +12,7 @@ fn main() -> ExitCode {
         Ok(false) => ExitCode::from(1),
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(if e.is_input_error() { 2 } else { 1 })
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -22,6 +22,18 @@ impl OutDir {
         Ok(Self { path })
     }
 
+    /// Writes and removes a small file: a directory that cannot take one
+    /// is refused before anything runs, not after a run whose data would
+    /// then be lost.
+    pub fn probe(&self) -> Result<(), Error> {
+        let p = self.file(".write-test");
+        write_file(&p, b"exo-testbed\n")?;
+        std::fs::remove_file(&p).map_err(|error| Error::Output {
+            path: p.display().to_string(),
+            error,
+        })
+    }
+
     /// The directory.
     pub fn path(&self) -> &Path {
         &self.path

@@ -298,6 +298,27 @@ pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) ->
     }
 }
 
+/// The plan `testbed deploy` plays on a rig: [`build_plan`]'s, its moves
+/// lifted over the rig's own deck (`[rig] deck_height`), never over the
+/// simulated plant's `[contact]`.
+pub fn build_deploy_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
+    let plan = Plan::new(
+        sc.time.sample_time,
+        reference,
+        sc.safety.soft_start,
+        sc.safety.soft_stop,
+        initial_state(sc, reference).0,
+        move_speed_cap(model),
+    );
+    match sc.rig.deck_height {
+        Some(deck) => {
+            let lift = deck_lift(model, deck, sc.ankle.rest_angle, &plan);
+            plan.lifted(lift)
+        }
+        None => plan,
+    }
+}
+
 /// Where the plant starts: `[initial_state]`; else, with a soft start, at
 /// rest in `[safety] rest` (default hanging straight down), from where the
 /// soft start brings it to the reference; else at rest on the reference's

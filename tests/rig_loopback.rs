@@ -1,15 +1,12 @@
-//! The rig over loopback: the host backend against a hostile fake rig, and
-//! `testbed deploy` against `testbed rig-emulator` with injected faults.
-//! Loopback addresses only; every process is bounded (`--duration`) and
-//! ends by itself.
-//!
-//! A test binary of its own: cargo runs test binaries one after another,
-//! so these timing-sensitive tests do not share the machine with the CPU-
-//! bound simulations of `tests/it`, and they take a lock to run one at a
-//! time. This machine (2 shared vCPUs) stalls every process for ~100 ms now
-//! and then when it is saturated; a run whose own timing statistics show
-//! such a stall (a missed deadline, or a tick more than half a period late)
-//! says nothing about the link and is repeated, at most 3 times, saying so.
+//! The rig over loopback. Most tests run the deploy path (`rig::deploy`'s
+//! loop, `UdpRig`, the emulated rig) in lock-step on one virtual clock over
+//! real UDP sockets on 127.0.0.1 ([`exo_testbed::rig::lockstep`]): the
+//! same answer on a loaded machine as on an idle one, no retries. A few
+//! stay in real time, for what only wall time shows: the hostile fake rig
+//! and the loop's allocations on a wall clock, no rig listening, and the
+//! operator's signals to a `testbed deploy` process against a `testbed
+//! rig-emulator` process. Loopback only; every process and thread is
+//! bounded in time and ends by itself.
 
 use std::io::{BufRead, BufReader, Read};
 use std::net::UdpSocket;
@@ -358,111 +355,132 @@ struct Deployed {
     dir: std::path::PathBuf,
 }
 
-/// Whether the run's own timing shows the machine stalled the loop: a
-/// missed deadline or a tick more than half a period late on the host, or
-/// the emulator's physics more than a period behind real time (the rig
-/// process was not scheduled, so its replies were that late; a few ms of
-/// lag are common on a quiet machine and cost at most one reply window),
-/// or more than the reply window behind in a run that lost its link (CI
-/// lost a 2 ms-latency run that way, the emulator 6.6 ms behind).
-fn stalled(d: &Deployed) -> Option<String> {
-    let t = &d.summary["rig"]["timing"];
-    let missed = t["missed_deadlines"].as_u64().unwrap_or(0);
-    let late = t["lateness_us"]["max"].as_f64().unwrap_or(0.0);
-    let lag_ms: f64 = d
-        .log
-        .split("lagged real time by at most ")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next()?.parse().ok())
-        .unwrap_or(0.0);
-    // A run that lost its link while the rig lagged by more than the
-    // host's reply window (0.3 of a period) lost it to the machine too.
-    let link_lost = d.summary["runs"][0]["stop"]["reason"] == "link-lost";
-    let window_ms = 0.3 * H * 1e3;
-    (missed > 0
-        || late > 0.5 * H * 1e6
-        || lag_ms > H * 1e3
-        || (link_lost && lag_ms > window_ms))
-        .then(|| {
-        format!(
-            "host: {missed} missed deadlines, a tick {:.1} ms late; emulator: {lag_ms:.1} ms behind",
-            late / 1e3
-        )
-    })
-}
-
-/// `run` (a deploy), repeated (at most 3 times) when its timing shows a
-/// machine stall ([`stalled`]), saying so.
-fn retried(name: &str, mut run: impl FnMut() -> Deployed) -> Deployed {
-    let mut attempt = 1;
-    loop {
-        let d = run();
-        match stalled(&d) {
-            Some(why) if attempt < 3 => {
-                eprintln!("{name}: attempt {attempt} ran on a stalled machine ({why}); again");
-                attempt += 1;
-            }
-            _ => return d,
-        }
-    }
-}
-
-/// Runs `testbed deploy` against an emulator with `faults`, one at a time;
-/// repeated (at most 3 times) when the run's timing shows a machine stall.
+/// Runs `rig-loopback.toml`'s TSC-LADRC in lock-step against the emulated
+/// rig with `faults`.
 fn deploy(name: &str, faults: &[&str]) -> Deployed {
-    let _one = serial();
-    retried(name, || deploy_once(name, faults))
-}
-
-fn deploy_once(name: &str, faults: &[&str]) -> Deployed {
     let scenario = repo("scenarios/rig-loopback.toml");
     deploy_with(name, &scenario, &scenario, faults)
 }
 
-/// `testbed deploy --scenario host` against `testbed rig-emulator
-/// --scenario rig --fault ...`.
 fn deploy_with(
     name: &str,
     host: &std::path::Path,
     rig: &std::path::Path,
     faults: &[&str],
 ) -> Deployed {
-    deploy_controller(name, host, rig, faults, "tsc-ladrc")
+    deploy_controller(name, host, rig, faults, "tsc-ladrc", false)
 }
 
-/// [`deploy_with`] with `--controller controller`.
+/// `rig::deploy_paced` of scenario `host` with `controller`, in lock-step
+/// with an emulator of scenario `rig` and `faults` (as `testbed
+/// rig-emulator --scenario rig --fault ...` would run it); the outcome as
+/// `testbed deploy` reports it: its exit code, its error, summary.json,
+/// the run CSV in `tmp(name)`, and the emulator's log with its last line.
 fn deploy_controller(
     name: &str,
     host: &std::path::Path,
     rig: &std::path::Path,
     faults: &[&str],
     controller: &str,
+    record: bool,
 ) -> Deployed {
-    let emu = EmulatorProc::start(&rig.display().to_string(), faults);
+    use exo_testbed::rig::deploy::{deploy_paced, Pacing};
+    use exo_testbed::rig::emulator::rig_side;
+    use exo_testbed::rig::lockstep::{Lockstep, SharedLog};
+    use exo_testbed::rig::{Emulator, EmulatorConfig, InjectedFault};
+    use exo_testbed::runtime::{OperatorStop, Stop};
+    use exo_testbed::scenario::{ControllerKind, Scenario};
+    let model = common::model();
+    let rig_sc = rig_side(Scenario::from_file(rig).unwrap());
+    let faults: Vec<InjectedFault> = faults.iter().map(|f| f.parse().unwrap()).collect();
+    let plant =
+        exo_testbed::setup::build_plant(&rig_sc, &model, &common::reference(&rig_sc)).unwrap();
+    let log = SharedLog::default();
+    let emulator = Emulator::new(
+        plant,
+        EmulatorConfig {
+            period: rig_sc.time.sample_time,
+            physics_dt: rig_sc.plant.physics_dt,
+            spec: rig_sc.rig,
+            faults,
+            duration: None,
+            seed: rig_sc.sensors.seed,
+        },
+        Box::new(log.clone()),
+    );
+    let lockstep = Lockstep::new(emulator).unwrap();
+    let sc = Scenario::from_file(host).unwrap();
+    let reference = common::reference(&sc);
+    let kind = [
+        ControllerKind::TscLadrc,
+        ControllerKind::Tsc,
+        ControllerKind::Pid,
+        ControllerKind::Zero,
+    ]
+    .into_iter()
+    .find(|k| k.name() == controller)
+    .unwrap();
+    let mut clock = lockstep.clock(sc.time.sample_time);
+    let every = if record {
+        exo_testbed::record::record_every(sc.time.sample_time, 100.0).unwrap()
+    } else {
+        0
+    };
+    let result = deploy_paced(
+        &sc,
+        &model,
+        &reference,
+        kind,
+        lockstep.addr(),
+        every,
+        Pacing {
+            time: Box::new(lockstep.time()),
+            clock: &mut clock,
+            realtime: false,
+            operator: OperatorStop::new(),
+        },
+    );
+    drop(clock);
+    let emulated = lockstep.finish(1.5).unwrap();
+    let log = format!("{}{emulated}\n", log.text());
     let dir = tmp(name);
-    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args([
-            "deploy",
-            "--rig",
-            &format!("udp://127.0.0.1:{}", emu.port),
-            "--scenario",
-            &host.display().to_string(),
-            "--controller",
-            controller,
-            "--out",
-            &dir.display().to_string(),
-        ])
-        .output()
-        .expect("deploy runs");
-    let log = emu.finish();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    // A start refused before anything moved writes nothing.
-    let summary = match std::fs::read_to_string(dir.join("summary.json")) {
-        Ok(text) => serde_json::from_str(&text).unwrap(),
-        Err(_) => serde_json::Value::Null,
+    let (code, stderr, summary) = match result {
+        Err(e) => (e.exit_code() as i32, e.to_string(), serde_json::Value::Null),
+        Ok(r) => {
+            let mut summary = exo_testbed::summary::Summary::new(
+                &sc.name,
+                "rig",
+                sc.disturbance.load.name(),
+                std::slice::from_ref(&r.run),
+            );
+            summary.rig = Some(r.rig.clone());
+            let json = serde_json::from_str(&summary.to_json()).unwrap();
+            if record {
+                let ctx = exo_testbed::record::RunRecording {
+                    model: &model,
+                    scenario: &sc,
+                    every,
+                };
+                let rrd = dir.join(format!("run-{controller}.rrd"));
+                exo_testbed::record::write_run(&rrd, &ctx, &r.run, &summary.to_json()).unwrap();
+            }
+            std::fs::write(
+                dir.join(format!("run-{controller}.csv")),
+                exo_testbed::summary::csv(&r.run),
+            )
+            .unwrap();
+            let unconfirmed = r.rig.link.drives_off.is_some_and(|d| !d.confirmed);
+            let (code, why) = match &r.run.stop {
+                _ if unconfirmed => (3, "drives off not confirmed".to_string()),
+                Some(s @ Stop::Operator { signal, .. }) => (128 + signal.number(), s.to_string()),
+                Some(s) => (1, s.to_string()),
+                None => (0, String::new()),
+            };
+            (code, why, json)
+        }
     };
     Deployed {
-        code: out.status.code().unwrap_or(-1),
+        code,
         stderr,
         summary,
         log,
@@ -592,9 +610,11 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
     // link but late replies; and the rig received
     // every datagram the host sent.
     use exo_testbed::rig::udp::OFF_REPEATS;
+    // (and the reply that confirmed the drives off after the end).
+    assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
     assert_eq!(
         n(&link["accepted"]) + n(&link["missed_samples"]),
-        ticks + 2,
+        ticks + 3,
         "{link}"
     );
     assert_eq!(
@@ -648,49 +668,51 @@ fn a_silent_rig_trips_the_watchdog_and_the_run_is_kept() {
         summary: s,
         log,
         dir,
+        ..
     } = deploy("rig-silent", &["silent@2"]);
-    assert_eq!(code, 1, "{stderr}");
-    assert!(stderr.contains("watchdog"), "{stderr}");
+    // A silent rig cannot confirm its drives off: the run ends with its
+    // own exit code (3), the stop still link-lost.
+    assert_eq!(code, 3, "{stderr}");
+    assert_eq!(s["rig"]["link"]["drives_off"]["confirmed"], false, "{s}");
     let stop = &s["runs"][0]["stop"];
     assert_eq!(stop["reason"], "link-lost", "{stop}");
+    assert!(
+        stop["message"].as_str().unwrap().contains("watchdog"),
+        "{stop}"
+    );
     // The data up to the fault is written.
     let rows = csv_rows(&dir);
     assert_eq!(rows.len() as u64, s["runs"][0]["samples"].as_u64().unwrap());
     let last = rows.last().unwrap().0;
     assert!((2.0..2.0 + 2.0 * H).contains(&last), "last row at {last} s");
-    // The rig saw zero torque within 2 periods of falling silent (the
-    // first period without a reply commands zero), and drives off at the
-    // end of the second such period's reply window: at most 2.3 periods
-    // (the window is 0.3 of a period), plus scheduling slack.
+    // With watchdog_periods = 2: the first period without a reply commands
+    // the controller's prediction (drives on, never a zero-torque command
+    // first), the second is the host's watchdog: drives off at the end of
+    // its reply window, 1 period + 0.3 of one after the first missed
+    // reply, so within 2.3 periods of the silence (lock-step: exact).
     let silent = log_time(&log, "silent@2 begins").expect("fault logged");
-    let after = |what: &str| {
-        log.lines()
-            .skip_while(|l| !l.contains("silent@2 begins"))
-            .find(|l| l.contains(what))
-            .and_then(|l| {
-                l.trim_start_matches("t=")
-                    .split_whitespace()
-                    .next()?
-                    .parse::<f64>()
-                    .ok()
-            })
-            .unwrap_or_else(|| panic!("no {what:?} after the silence in\n{log}"))
-    };
-    let zero = after("zero torque");
-    let off = after("drives off");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("silent@2 begins"))
+        .collect();
+    let off_line = after
+        .iter()
+        .position(|l| l.contains("host command: drives off"))
+        .unwrap_or_else(|| panic!("no drives off after the silence in\n{log}"));
+    assert!(
+        !after[..off_line]
+            .iter()
+            .any(|l| l.contains("host command: zero torque (drives on)")),
+        "a zero-torque command came before the drives off\n{log}"
+    );
+    let off = log_time(after[off_line], "drives off").unwrap();
     eprintln!(
-        "silent at {silent:.4} s: zero torque after {:.1} ms, drives off after {:.1} ms",
-        (zero - silent) * 1e3,
+        "silent at {silent:.4} s: drives off after {:.2} ms",
         (off - silent) * 1e3
     );
     assert!(
-        zero - silent <= 2.0 * H,
-        "zero torque {:.1} ms after silence\n{log}",
-        (zero - silent) * 1e3
-    );
-    assert!(
-        off - silent <= 2.3 * H + 0.002,
-        "drives off {:.1} ms after silence\n{log}",
+        off - silent <= 2.3 * H + 1e-9,
+        "drives off {:.2} ms after silence\n{log}",
         (off - silent) * 1e3
     );
     assert_drives_off_once(&log);
@@ -704,6 +726,7 @@ fn an_out_of_range_angle_latches_a_stop_and_no_torque_follows() {
         summary: s,
         log,
         dir,
+        ..
     } = deploy("rig-angle", &["angle=knee:1.5@2"]);
     assert_eq!(code, 1, "{stderr}");
     let stop = &s["runs"][0]["stop"];
@@ -737,6 +760,7 @@ fn an_estop_zeroes_the_next_command() {
         summary: s,
         dir,
         log,
+        ..
     } = deploy("rig-estop", &["estop@2"]);
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("e-stop"), "{stderr}");
@@ -1015,9 +1039,7 @@ fn current_commands_drive_a_current_rig() {
     let _one = serial();
     let dir = tmp("rig-current");
     let sc = short_scenario(&dir, "current.toml", CURRENT);
-    let d = retried("rig-current-run", || {
-        deploy_with("rig-current-run", &sc, &sc, &[])
-    });
+    let d = deploy_with("rig-current-run", &sc, &sc, &[]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
     for j in ["hip", "knee"] {
@@ -1058,7 +1080,15 @@ fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
 fn a_rig_slow_to_enable_does_not_shift_the_plan() {
     use exo_testbed::scenario::Scenario;
     use exo_testbed::setup::build_plan;
-    let d = deploy("rig-slow-enable", &["enable-delay=300"]);
+    let scenario = repo("scenarios/rig-loopback.toml");
+    let d = deploy_controller(
+        "rig-slow-enable",
+        &scenario,
+        &scenario,
+        &["enable-delay=300"],
+        "tsc-ladrc",
+        true,
+    );
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
     let sc = Scenario::from_file(&repo("scenarios/rig-loopback.toml")).unwrap();
@@ -1089,7 +1119,7 @@ fn a_rig_slow_to_enable_does_not_shift_the_plan() {
     }
     let ahead = rows[0][15] - rows[0][0];
     assert!(
-        (0.29..0.5).contains(&ahead),
+        (0.30..0.33).contains(&ahead),
         "the rig's clock is {ahead} s ahead"
     );
     // The recording: the loop's time on `sim_time`, in whole periods from 0,
@@ -1173,9 +1203,7 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
     let _one = serial();
     let sc = repo("scenarios/rig-loopback.toml");
     let faults = ["absent=strap", "absent=foot"];
-    let d = retried("rig-no-sensors", || {
-        deploy_with("rig-no-sensors", &sc, &sc, &faults)
-    });
+    let d = deploy_with("rig-no-sensors", &sc, &sc, &faults);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     let run = &d.summary["runs"][0];
     assert_eq!(run["complete"], true, "{run}");
@@ -1192,7 +1220,7 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
         ("NaN", "NaN", "NaN"),
         "{csv:.300}"
     );
-    let t = deploy_controller("rig-no-sensors-tsc", &sc, &sc, &faults, "tsc");
+    let t = deploy_controller("rig-no-sensors-tsc", &sc, &sc, &faults, "tsc", false);
     assert_eq!(t.code, 2, "{}\n{}", t.stderr, t.log);
     assert!(
         t.stderr.contains("needs the measured interaction torque"),
@@ -1301,9 +1329,7 @@ fn voltage_commands_drive_a_voltage_rig() {
     }
     let sc = dir.join("voltage.toml");
     std::fs::write(&sc, &text).unwrap();
-    let d = retried("rig-voltage-run", || {
-        deploy_with("rig-voltage-run", &sc, &sc, &[])
-    });
+    let d = deploy_with("rig-voltage-run", &sc, &sc, &[]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
     // The simulation of the same scenario: its voltage drive converts with
@@ -1343,9 +1369,14 @@ fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
     let text = std::fs::read_to_string(repo("scenarios/identify-rapier.toml")).unwrap();
     let sc_path = dir.join("identify.toml");
     std::fs::write(&sc_path, format!("{text}\n[time]\nduration = 12.0\n")).unwrap();
-    let d = retried("rig-identify-run", || {
-        deploy_controller("rig-identify-run", &sc_path, &sc_path, &[], "tsc-ladrc")
-    });
+    let d = deploy_controller(
+        "rig-identify-run",
+        &sc_path,
+        &sc_path,
+        &[],
+        "tsc-ladrc",
+        false,
+    );
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     let log = exo_testbed::identify::RunLog::read(&d.dir.join("run-tsc-ladrc.csv")).unwrap();
     let model = exo_testbed::model::ExoModel::embedded().unwrap();
@@ -1374,4 +1405,69 @@ fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
             truth[j]
         );
     }
+}
+
+/// The operator's stop, in real time: SIGTERM to a `testbed deploy`
+/// process 2.5 s into `rig-loopback.toml` against a `testbed rig-emulator`
+/// process. The deploy stops at once (category 0), the rig receives the
+/// drives-off commands from the host before its own watchdog could trip,
+/// the drives are confirmed off, and the run CSV, the events and
+/// summary.json are on disk with `stop.reason` operator; exit 143.
+#[test]
+fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
+    let _one = serial();
+    let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
+    let dir = tmp("rig-sigterm");
+    let mut deploy = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "deploy",
+            "--rig",
+            &format!("udp://127.0.0.1:{}", emu.port),
+            "--scenario",
+            &repo("scenarios/rig-loopback.toml").display().to_string(),
+            "--out",
+            &dir.display().to_string(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(2500));
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc::kill(deploy.id() as i32, libc::SIGTERM);
+    }
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(s) = deploy.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "deploy did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    deploy
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    let log = emu.finish();
+    assert_eq!(status.code(), Some(143), "{err}\n{log}");
+    assert!(err.contains("SIGTERM"), "{err}");
+    // The host's drives-off came; the rig's own watchdog never tripped.
+    assert!(drives_off_received(&log) >= 3, "{log}");
+    assert!(!log.contains("rig watchdog:"), "{log}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let stop = &summary["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "operator", "{stop}");
+    assert!(
+        stop["message"].as_str().unwrap().contains("SIGTERM"),
+        "{stop}"
+    );
+    assert_eq!(summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    let rows = csv_rows(&dir);
+    assert!(rows.len() > 100, "{} rows", rows.len());
+    assert!(dir.join("rig-events.csv").exists());
 }

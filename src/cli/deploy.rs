@@ -4,7 +4,10 @@ use std::path::PathBuf;
 
 use exo_testbed::output::{check_parent, OutDir};
 use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::summary::{table, write_outputs, Summary};
+use exo_testbed::rig::deploy::{events_csv, DeployReport};
+use exo_testbed::runtime::{OperatorStop, Stop};
+use exo_testbed::scenario::Scenario;
+use exo_testbed::summary::{csv, table, Summary};
 use exo_testbed::Error;
 
 use super::{controllers_of, load, print_lengthened, write_recording, ControllerArg};
@@ -25,9 +28,11 @@ pub struct DeployArgs {
     /// first]; `all` is refused.
     #[arg(long, value_enum)]
     pub controller: Option<ControllerArg>,
-    /// Write DIR/summary.json (with `rig`: timing, link, real time),
-    /// DIR/run-<controller>.csv, DIR/rig-events.csv and (unless --record)
-    /// DIR/run-<controller>.rrd.
+    /// Write DIR/run-<controller>.csv, DIR/rig-events.csv, (unless
+    /// --record) DIR/run-<controller>.rrd and DIR/summary.json (with `rig`:
+    /// timing, link, real time, drives off) [default: deploy-YYYYMMDD-HHMMSS
+    /// in the current directory, UTC, named by the time the command
+    /// started]. Created and test-written before the rig is touched.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Write the Rerun recording to FILE.rrd.
@@ -35,9 +40,33 @@ pub struct DeployArgs {
     pub record: Option<PathBuf>,
 }
 
+/// `deploy-YYYYMMDD-HHMMSS` for now, UTC.
+fn default_out() -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    PathBuf::from(format!(
+        "deploy-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    ))
+}
+
 /// `testbed deploy`.
 pub fn deploy(args: DeployArgs) -> Result<(), Error> {
-    use exo_testbed::rig::{self, deploy::events_csv};
+    use exo_testbed::rig;
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     if matches!(args.controller, Some(ControllerArg::All)) {
         return Err(Error::Usage(
@@ -50,21 +79,24 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     let addr = rig::parse_rig_url(&args.rig)?;
     // Also checked inside `rig::deploy`; here too, so the error comes
     // before the reference is fitted and the header printed.
-    rig::deploy::check_deployable(&sc)?;
+    rig::deploy::check_deployable(&sc, &model)?;
     let (_, reference) = sc.load_reference(None)?;
-    let rrd = match (&args.record, &args.out) {
-        (Some(f), _) => Some(f.clone()),
-        (None, Some(dir)) => Some(dir.join(format!("run-{}.rrd", kind.name()))),
-        (None, None) => None,
+    // A deploy always logs: the directory exists and takes a file before
+    // the rig is touched.
+    let named = args.out.is_some();
+    let dir = OutDir::create(args.out.clone().unwrap_or_else(default_out))?;
+    dir.probe()?;
+    if !named {
+        println!("logging to {} (no --out given)", dir.path().display());
+    }
+    let rrd = match &args.record {
+        Some(f) => f.clone(),
+        None => dir.file(&format!("run-{}.rrd", kind.name())),
     };
     if let Some(file) = &args.record {
         check_parent("--record", file)?;
     }
-    let every = if rrd.is_some() {
-        record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?
-    } else {
-        0
-    };
+    let every = record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?;
     let h = sc.time.sample_time;
     println!(
         "deploy {} to udp://{addr} | scenario {} | h = {h} s ({:.0} Hz) | {:.1} s trajectory, soft start {} s, soft stop {} s",
@@ -75,8 +107,16 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         sc.safety.soft_start,
         sc.safety.soft_stop
     );
-    print_lengthened(&sc, &model, &reference);
-    let report = rig::deploy(&sc, &model, &reference, kind, addr, every)?;
+    print_lengthened(&exo_testbed::setup::build_deploy_plan(
+        &sc, &model, &reference,
+    ));
+    // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
+    let operator = OperatorStop::new();
+    operator.register_signals().map_err(|e| Error::Rig {
+        url: format!("udp://{addr}"),
+        message: format!("cannot route the stop signals to the loop: {e}"),
+    })?;
+    let report = rig::deploy(&sc, &model, &reference, kind, addr, every, operator)?;
     let r = &report.rig;
     println!("real time: {}", r.realtime);
     println!();
@@ -84,39 +124,83 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     println!();
     println!("timing: {}", r.timing);
     println!("link: {}", r.link);
+    let ctx = RunRecording {
+        model: &model,
+        scenario: &sc,
+        every,
+    };
+    let failed = write_all(&dir, &rrd, &sc, &ctx, &report);
+    outcome(&report, failed)
+}
+
+/// Writes a deploy's outputs, the run CSV first and `summary.json` last,
+/// going on past a failed one; prints each written file and each failure,
+/// and returns the failures.
+fn write_all(
+    dir: &OutDir,
+    rrd: &std::path::Path,
+    sc: &Scenario,
+    ctx: &RunRecording,
+    report: &DeployReport,
+) -> Vec<Error> {
     let mut summary = Summary::new(
         &sc.name,
         "rig",
         sc.disturbance.load.name(),
         std::slice::from_ref(&report.run),
     );
-    summary.rig = Some(r.clone());
-    if let Some(dir) = &args.out {
-        let dir = OutDir::create(dir)?;
-        write_outputs(&dir, &summary, std::slice::from_ref(&report.run))?;
-        dir.write("rig-events.csv", events_csv(&report))?;
-        println!();
-        println!(
-            "wrote {0}/summary.json, {0}/run-{1}.csv, {0}/rig-events.csv",
-            dir.path().display(),
-            kind.name()
-        );
+    summary.rig = Some(report.rig.clone());
+    let name = report.run.controller.name();
+    let mut failed = Vec::new();
+    let mut done = |what: String, result: Result<(), Error>| match result {
+        Ok(()) => println!("wrote {what}"),
+        Err(e) => {
+            eprintln!("error: {e}");
+            failed.push(e);
+        }
+    };
+    println!();
+    let run_csv = format!("run-{name}.csv");
+    done(
+        dir.file(&run_csv).display().to_string(),
+        dir.write(&run_csv, csv(&report.run)).map(drop),
+    );
+    done(
+        dir.file("rig-events.csv").display().to_string(),
+        dir.write("rig-events.csv", events_csv(report)).map(drop),
+    );
+    done(
+        format!("{0}; open it with: rerun {0}", rrd.display()),
+        write_recording(rrd, ctx, &report.run, &summary),
+    );
+    done(
+        dir.file("summary.json").display().to_string(),
+        dir.write("summary.json", summary.to_json() + "\n")
+            .map(drop),
+    );
+    failed
+}
+
+/// The command's end: drives not confirmed off first (exit 3), then an
+/// operator's stop (128 + the signal), a stop (1), a failed output (1).
+fn outcome(report: &DeployReport, failed: Vec<Error>) -> Result<(), Error> {
+    let name = report.run.controller.name();
+    if let Some(off) = report.rig.link.drives_off {
+        if !off.confirmed {
+            return Err(Error::DrivesNotConfirmedOff(format!(
+                "the rig did not report its drives disabled within {} s of the stop ({} drives-off polls): check the rig before anyone leaves it",
+                exo_testbed::rig::udp::CONFIRM_TIMEOUT,
+                off.polls
+            )));
+        }
     }
-    if let Some(path) = &rrd {
-        let ctx = RunRecording {
-            model: &model,
-            scenario: &sc,
-            every,
-        };
-        write_recording(path, &ctx, &report.run, &summary)?;
-        println!(
-            "wrote {}; open it with: rerun {}",
-            path.display(),
-            path.display()
-        );
+    match &report.run.stop {
+        Some(stop @ Stop::Operator { signal, .. }) => Err(Error::Operator {
+            signal: signal.number(),
+            message: format!("{name}: stopped: {stop}; what it ran was written"),
+        }),
+        Some(stop) => Err(Error::Stopped(vec![(name, stop.to_string())])),
+        None if !failed.is_empty() => Err(Error::Outputs(failed)),
+        None => Ok(()),
     }
-    if let Some(stop) = &report.run.stop {
-        return Err(Error::Stopped(vec![(kind.name(), stop.to_string())]));
-    }
-    Ok(())
 }

@@ -48,7 +48,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     let sc = exo_testbed::rig::emulator::rig_side(sc);
     let (_, reference) = sc.load_reference(None)?;
-    let mut plant = build_plant(&sc, &model, &reference)?;
+    let plant = build_plant(&sc, &model, &reference)?;
     let url = format!("udp://{}", args.listen);
     let socket = std::net::UdpSocket::bind(args.listen).map_err(|e| Error::Rig {
         url: url.clone(),
@@ -82,8 +82,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         duration: args.duration,
         seed: sc.sensors.seed,
     };
-    let mut out = std::io::stdout();
-    let report = Emulator::new(plant.as_mut(), cfg, &mut out)
+    let report = Emulator::new(plant, cfg, Box::new(std::io::stdout()))
         .serve(&socket)
         .map_err(|e| Error::Rig {
             url: format!("udp://{local}"),

@@ -9,7 +9,6 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use exo_testbed::model::ExoModel;
 use exo_testbed::record::{write_run, RunRecording};
-use exo_testbed::reference::GaitReference;
 use exo_testbed::runtime::RunResult;
 use exo_testbed::scenario::{ControllerKind, Scenario, ScenarioError};
 use exo_testbed::summary::Summary;
@@ -193,10 +192,9 @@ pub fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
     })
 }
 
-/// A line for each soft move that the plan lengthened to keep the joints'
-/// speed down.
-pub fn print_lengthened(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
-    let plan = exo_testbed::setup::build_plan(sc, model, reference);
+/// A line for each soft move that `plan` lifts over the deck or lengthened
+/// to keep the joints' speed down.
+pub fn print_lengthened(plan: &exo_testbed::runtime::Plan) {
     for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
         if lift != 0.0 {
             println!(

@@ -205,7 +205,7 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         safety.soft_start,
         safety.soft_stop
     );
-    print_lengthened(sc, model, reference);
+    print_lengthened(&exo_testbed::setup::build_plan(sc, model, reference));
     let fit = if reference.is_periodic() {
         format!(
             "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",

@@ -12,14 +12,18 @@ use crate::error::Error;
 use crate::metrics::RunMetrics;
 use nalgebra::Isometry3;
 
+use super::time::{LinkTime, RealTime};
 use crate::model::{BodyPose, ExoModel, LinkChain};
 use crate::plant::BodyShape;
 use crate::reference::GaitReference;
-use crate::runtime::{check_plan, preflight, run_loop, Backend, LoopOutcome, RunResult, WallClock};
+use crate::runtime::{
+    check_plan, preflight, run_loop_with, Backend, Clock, LoopOutcome, OperatorStop, RunResult,
+    WallClock,
+};
 use crate::safety::SafetyLimits;
 use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
-use crate::setup::{build_controller, build_monitor, build_plan};
+use crate::setup::{build_controller, build_deploy_plan, build_monitor};
 
 /// The fastest control period a rig is driven at, s (1 kHz).
 pub const MIN_PERIOD: f64 = 0.001;
@@ -74,12 +78,27 @@ pub fn parse_rig_url(url: &str) -> Result<SocketAddr, Error> {
 /// one measurement to check the leg's pose against ([`preflight`]).
 pub const PREFLIGHT_TRIES: u32 = 5;
 
+/// The widest `[safety] angle_margin` a deploy accepts, rad: the URDF's
+/// limits are the rig's, and a scenario cannot widen them away.
+pub const MAX_ANGLE_MARGIN: f64 = 0.05;
+/// The widest `[safety] velocity_margin` a deploy accepts, as a fraction
+/// of each joint's URDF velocity limit.
+pub const MAX_VELOCITY_MARGIN: f64 = 0.10;
+/// The largest step of the torque envelope between two samples in a
+/// deploy's soft start and soft stop ramps (2 % of full torque): each ramp
+/// (half of `soft_start`, half of `soft_stop`) has at least
+/// 1 / this = 50 samples, 1 s of soft start at 100 Hz, 0.1 s at 1 kHz.
+pub const MAX_ENVELOPE_STEP: f64 = 0.02;
+
 /// What a scenario must have to drive a person's legs: the safety monitor
 /// on, a period the loop can hold (1 kHz to 10 Hz), a soft start and a
 /// soft stop (the leg is taken from rest and brought back to it with the
-/// torque ramped, never started or dropped at a gait pose), and no
-/// `[initial_state]` (a rig starts where the leg is: at `[safety] rest`).
-pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
+/// torque ramped, never started or dropped at a gait pose) whose torque
+/// ramps rise by at most [`MAX_ENVELOPE_STEP`] per sample, the monitor's
+/// margins within [`MAX_ANGLE_MARGIN`] and [`MAX_VELOCITY_MARGIN`] of
+/// `model`'s limits, and no `[initial_state]` (a rig starts where the leg
+/// is: at `[safety] rest`).
+pub fn check_deployable(sc: &Scenario, model: &ExoModel) -> Result<(), Error> {
     let err = |field: &str, message: String| {
         Error::Scenario(crate::scenario::ScenarioError {
             source_name: sc.source_name.clone(),
@@ -112,6 +131,47 @@ pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
             ));
         }
     }
+    let ramp_samples = |s: f64| ((s / 2.0 / h).round() as usize).max(1);
+    let least = (1.0 / MAX_ENVELOPE_STEP).round() as usize;
+    for (field, v) in [
+        ("safety.soft_start", sc.safety.soft_start),
+        ("safety.soft_stop", sc.safety.soft_stop),
+    ] {
+        if ramp_samples(v) < least {
+            return Err(err(
+                field,
+                format!(
+                    "is {v} s: its torque ramp (half of it) would step the envelope by {:.0} % per sample; deploy needs at least {least} samples of ramp (steps of at most {:.0} %): {} s or more at h = {h} s",
+                    100.0 / ramp_samples(v) as f64,
+                    100.0 * MAX_ENVELOPE_STEP,
+                    2.0 * least as f64 * h
+                ),
+            ));
+        }
+    }
+    if sc.safety.angle_margin > MAX_ANGLE_MARGIN {
+        return Err(err(
+            "safety.angle_margin",
+            format!(
+                "is {} rad: deploy widens the URDF's joint limits by at most {MAX_ANGLE_MARGIN} rad",
+                sc.safety.angle_margin
+            ),
+        ));
+    }
+    for (i, joint) in crate::scenario::JOINTS.iter().enumerate() {
+        let most = MAX_VELOCITY_MARGIN * model.limits.velocity[i];
+        if sc.safety.velocity_margin > most {
+            return Err(err(
+                "safety.velocity_margin",
+                format!(
+                    "is {} rad/s: deploy widens the {joint}'s URDF speed limit ({} rad/s) by at most {:.0} % ({most:.3} rad/s)",
+                    sc.safety.velocity_margin,
+                    model.limits.velocity[i],
+                    100.0 * MAX_VELOCITY_MARGIN
+                ),
+            ));
+        }
+    }
     if sc.initial_state.is_some() {
         return Err(err(
             "initial_state",
@@ -121,12 +181,26 @@ pub fn check_deployable(sc: &Scenario) -> Result<(), Error> {
     Ok(())
 }
 
+/// Where a deploy takes its time from, and who may stop it.
+pub struct Pacing<'a> {
+    /// The link's clock: the machine's ([`RealTime`]) or a lock-step one.
+    pub time: Box<dyn LinkTime>,
+    /// The loop's clock: a [`WallClock`] at the scenario's period, or a
+    /// lock-step one.
+    pub clock: &'a mut dyn Clock,
+    /// Ask for SCHED_FIFO and locked memory (`[rig] priority`,
+    /// `lock_memory`).
+    pub realtime: bool,
+    /// The operator's stop (the signals, where the command routed them).
+    pub operator: OperatorStop,
+}
+
 /// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
-/// [`run_loop`], controller and safety monitor as a simulated run, on a
-/// [`WallClock`], with SCHED_FIFO and locked memory where permitted. Body
-/// poses for a recording (every `pose_every`-th sample, 0: none) are
-/// computed after the run from the measured angles and the URDF, so the
-/// loop itself never allocates.
+/// loop, controller and safety monitor as a simulated run, on a
+/// [`WallClock`], with SCHED_FIFO and locked memory where permitted, and
+/// stopped by `operator` ([`run_loop_with`]). Body poses for a recording
+/// (every `pose_every`-th sample, 0: none) are computed after the run from
+/// the measured angles and the URDF, so the loop itself never allocates.
 pub fn deploy(
     sc: &Scenario,
     model: &ExoModel,
@@ -134,11 +208,32 @@ pub fn deploy(
     kind: ControllerKind,
     addr: SocketAddr,
     pose_every: usize,
+    operator: OperatorStop,
 ) -> Result<DeployReport, Error> {
-    check_deployable(sc)?;
+    let mut clock = WallClock::new(sc.time.sample_time);
+    let pacing = Pacing {
+        time: Box::new(RealTime::new()),
+        clock: &mut clock,
+        realtime: true,
+        operator,
+    };
+    deploy_paced(sc, model, reference, kind, addr, pose_every, pacing)
+}
+
+/// [`deploy`] on the clocks of `pacing`.
+pub fn deploy_paced(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    kind: ControllerKind,
+    addr: SocketAddr,
+    pose_every: usize,
+    pacing: Pacing<'_>,
+) -> Result<DeployReport, Error> {
+    check_deployable(sc, model)?;
     sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
-    let plan = build_plan(sc, model, reference);
+    let plan = build_deploy_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
     let mut controller = build_controller(kind, sc, model)?;
@@ -152,16 +247,25 @@ pub fn deploy(
         Vec::new()
     };
     let url = format!("udp://{addr}");
-    let mut rig = UdpRig::connect(UdpRigConfig {
-        addr,
-        period: h,
-        spec: sc.rig,
-        expected_ticks: plan.len(),
-        motors: sc
-            .actuator
-            .resolve()
-            .map_err(|(field, message)| sc.field_err(&field, message))?,
-    })
+    let Pacing {
+        time,
+        clock,
+        realtime,
+        operator,
+    } = pacing;
+    let mut rig = UdpRig::connect_with(
+        UdpRigConfig {
+            addr,
+            period: h,
+            spec: sc.rig,
+            expected_ticks: plan.len(),
+            motors: sc
+                .actuator
+                .resolve()
+                .map_err(|(field, message)| sc.field_err(&field, message))?,
+        },
+        time,
+    )
     .map_err(|e| Error::Rig {
         url: url.clone(),
         message: format!("cannot open a UDP socket: {e}"),
@@ -169,16 +273,21 @@ pub fn deploy(
     // The leg must be where the plan starts before any drive is enabled.
     preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES)?;
     let (LoopOutcome { mut trace, stop }, realtime, missed) = {
-        let guard = realtime::enter(sc.rig.priority, sc.rig.lock_memory);
-        let mut clock = WallClock::new(h);
-        let outcome = run_loop(
+        let (priority, lock) = if realtime {
+            (sc.rig.priority, sc.rig.lock_memory)
+        } else {
+            (0, false)
+        };
+        let guard = realtime::enter(priority, lock);
+        let outcome = run_loop_with(
             Backend::Hardware(&mut rig),
             controller.as_mut(),
             &mut monitor,
             reference,
             &plan,
-            &mut clock,
+            clock,
             0,
+            &operator,
         )?;
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };

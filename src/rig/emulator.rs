@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
@@ -22,7 +22,7 @@ use super::protocol::{
     STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
     STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
-use super::udp::wait_readable;
+use super::time::wait_readable;
 use crate::plant::{Command, Simulation};
 use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
 
@@ -109,18 +109,25 @@ impl std::fmt::Display for EmulatorReport {
     }
 }
 
+/// One host's session. Times are on the emulator's clock (the `now` its
+/// driver passes: the machine's in [`Emulator::serve`], a virtual one in
+/// lock-step), s.
 struct Session {
     host: SocketAddr,
-    start: Instant,
+    start: f64,
     filter: SequenceFilter,
-    last_command: Instant,
-    watchdog: Duration,
+    last_command: f64,
+    /// The rig watchdog's timeout, s.
+    watchdog: f64,
     steps: u64,
 }
 
-/// The emulated rig: a plant, its drives' state, the faults.
-pub struct Emulator<'a> {
-    plant: &'a mut dyn Simulation,
+/// The emulated rig: a plant, its drives' state, the faults. Its time is
+/// whatever its driver says: [`Emulator::serve`] runs it on the machine's
+/// clock, [`super::lockstep::Lockstep`] on a virtual one; the same
+/// [`Emulator::idle`] and [`Emulator::datagram`] serve both.
+pub struct Emulator {
+    plant: Box<dyn Simulation>,
     cfg: EmulatorConfig,
     rng: ChaCha8Rng,
     /// Drives enabled by the host (and allowed).
@@ -139,16 +146,19 @@ pub struct Emulator<'a> {
     /// The drives were on at some point of the session.
     ever_enabled: bool,
     seq: u32,
-    outbox: VecDeque<(Instant, [u8; MAX_LEN], usize)>,
+    /// Measurements held back by [`InjectedFault::Latency`]: when due (on
+    /// the emulator's clock, s), the datagram, its length.
+    outbox: VecDeque<(f64, [u8; MAX_LEN], usize)>,
+    session: Option<Session>,
     report: EmulatorReport,
-    log: &'a mut dyn Write,
+    log: Box<dyn Write>,
     announced: Vec<bool>,
 }
 
-impl<'a> Emulator<'a> {
+impl Emulator {
     /// An emulator around `plant` (not yet activated), writing its event
     /// lines to `log`.
-    pub fn new(plant: &'a mut dyn Simulation, cfg: EmulatorConfig, log: &'a mut dyn Write) -> Self {
+    pub fn new(plant: Box<dyn Simulation>, cfg: EmulatorConfig, log: Box<dyn Write>) -> Self {
         let announced = vec![false; cfg.faults.len()];
         Self {
             plant,
@@ -164,6 +174,7 @@ impl<'a> Emulator<'a> {
             ever_enabled: false,
             seq: 0,
             outbox: VecDeque::new(),
+            session: None,
             report: EmulatorReport::default(),
             log,
             announced,
@@ -315,7 +326,7 @@ impl<'a> Emulator<'a> {
         }
     }
 
-    fn send(&mut self, socket: &UdpSocket, host: SocketAddr, t: f64, m: &MeasurementMsg) {
+    fn send(&mut self, socket: &UdpSocket, host: SocketAddr, now: f64, t: f64, m: &MeasurementMsg) {
         let silent = self.active(t, |f| match *f {
             InjectedFault::Silent { at } => Some(at),
             _ => None,
@@ -333,8 +344,7 @@ impl<'a> Emulator<'a> {
         });
         match latency {
             Some(l) if l > 0.0 => {
-                self.outbox
-                    .push_back((Instant::now() + Duration::from_secs_f64(l), buf, n));
+                self.outbox.push_back((now + l, buf, n));
             }
             _ => {
                 if socket.send_to(&buf[..n], host).is_ok() {
@@ -344,8 +354,7 @@ impl<'a> Emulator<'a> {
         }
     }
 
-    fn flush_outbox(&mut self, socket: &UdpSocket, host: SocketAddr) {
-        let now = Instant::now();
+    fn flush_outbox(&mut self, socket: &UdpSocket, host: SocketAddr, now: f64) {
         while self.outbox.front().is_some_and(|(due, _, _)| *due <= now) {
             if let Some((_, buf, n)) = self.outbox.pop_front() {
                 if socket.send_to(&buf[..n], host).is_ok() {
@@ -362,7 +371,9 @@ impl<'a> Emulator<'a> {
         if lag > self.report.max_lag {
             self.report.max_lag = lag;
         }
-        while (s.steps + 1) as f64 * dt <= t {
+        // 1 ns of slack: a time that is a whole number of steps on paper
+        // (a lock-step tick) is one in floating point too.
+        while (s.steps + 1) as f64 * dt <= t + 1e-9 {
             if let Err(e) = self.plant.advance(dt) {
                 if !self.drive_fault {
                     self.drive_fault = true;
@@ -445,50 +456,153 @@ impl<'a> Emulator<'a> {
         }
     }
 
-    /// Serves one session on `socket`: from the first valid datagram until
-    /// the host has been silent for [`SESSION_IDLE`], or `duration` runs
-    /// out. Stops by itself either way.
-    pub fn serve(mut self, socket: &UdpSocket) -> std::io::Result<EmulatorReport> {
-        let begun = Instant::now();
-        socket.set_nonblocking(true)?;
+    /// Datagrams sent to the host so far (measurements, late ones once
+    /// they left).
+    pub fn sent(&self) -> u64 {
+        self.report.sent
+    }
+
+    /// When the next held-back measurement is due, on the emulator's clock.
+    pub fn next_due(&self) -> Option<f64> {
+        self.outbox.front().map(|(due, _, _)| *due)
+    }
+
+    /// Activates the plant with the drives off: before the first datagram.
+    pub fn start(&mut self) {
         let _ = self.plant.activate();
         self.set_drives(false, Vector2::zeros());
-        let mut session: Option<Session> = None;
+    }
+
+    /// Brings the rig up to time `now` (s, the emulator's clock): the
+    /// faults whose time came, the physics stepped, the rig's watchdog (a
+    /// trip at the instant it was due, the physics stepped to it first),
+    /// the measurements due sent. `Some(why)` when the session has ended
+    /// (the host silent for [`SESSION_IDLE`]).
+    pub fn idle(&mut self, socket: &UdpSocket, now: f64) -> Option<String> {
+        let mut s = self.session.take()?;
+        let t = now - s.start;
+        self.faults_at(t);
+        let trip = s.last_command - s.start + s.watchdog;
+        if self.enabled && t > trip {
+            self.catch_up(&mut s, trip);
+            self.watchdog_tripped = true;
+            self.set_drives(false, Vector2::zeros());
+            let ms = s.watchdog * 1e3;
+            self.say(
+                trip,
+                &format!("rig watchdog: no valid command for {ms:.1} ms; drives off"),
+            );
+        }
+        self.catch_up(&mut s, t);
+        let host = s.host;
+        let ended = (now - s.last_command > SESSION_IDLE)
+            .then(|| format!("the host was silent for {SESSION_IDLE} s"));
+        self.session = Some(s);
+        self.flush_outbox(socket, host, now);
+        ended
+    }
+
+    /// Takes one datagram `rx` from `from` at `now` (s, the emulator's
+    /// clock; [`Emulator::idle`] first): judged, applied, and a poll
+    /// answered on `socket`.
+    pub fn datagram(&mut self, socket: &UdpSocket, now: f64, rx: &[u8], from: SocketAddr) {
+        self.report.received += 1;
+        if self.session.as_ref().is_some_and(|s| s.host != from) {
+            self.report.foreign += 1;
+            return;
+        }
+        if self.loss() {
+            return;
+        }
+        let (h, c) = match decode(rx) {
+            Ok(Datagram::Command(h, c)) => (h, c),
+            Ok(Datagram::Measurement(..)) => {
+                self.report.rejected.count(Reject::BadKind);
+                return;
+            }
+            Err(why) => {
+                self.report.rejected.count(why);
+                return;
+            }
+        };
+        if self.session.is_none() {
+            let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
+        }
+        let mut s = self.session.take().unwrap_or(Session {
+            host: from,
+            start: now,
+            filter: SequenceFilter::default(),
+            last_command: now,
+            watchdog: 0.0,
+            steps: 0,
+        });
+        if let Err(why) = s.filter.accept(&h) {
+            self.report.rejected.count(why);
+            self.session = Some(s);
+            return;
+        }
+        self.report.accepted += 1;
+        if self.ever_enabled && c.flags & (FLAG_ENABLE | FLAG_REQUEST) == 0 {
+            self.report.drives_off_after_on += 1;
+        }
+        s.last_command = now;
+        let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
+        s.watchdog = if c.watchdog_us > 0 {
+            c.watchdog_us as f64 * 1e-6
+        } else {
+            default
+        };
+        let t = now - s.start;
+        self.faults_at(t);
+        self.catch_up(&mut s, t);
+        let host = s.host;
+        self.session = Some(s);
+        self.command(t, &c);
+        if c.flags & FLAG_REQUEST != 0 {
+            let m = self.sample(t, h.seq, c.tick);
+            self.send(socket, host, now, t, &m);
+        }
+    }
+
+    /// Ends the session: drives off, the plant deactivated; what it saw.
+    pub fn finish(mut self, ended: String) -> EmulatorReport {
+        self.set_drives(false, Vector2::zeros());
+        let _ = self.plant.deactivate();
+        let dt = self.cfg.physics_dt;
+        self.report.simulated = self.session.as_ref().map_or(0.0, |s| s.steps as f64 * dt);
+        self.report.ended = ended;
+        self.report
+    }
+
+    /// Serves one session on `socket` in real time: from the first valid
+    /// datagram until the host has been silent for [`SESSION_IDLE`], or
+    /// `duration` runs out. Stops by itself either way.
+    pub fn serve(mut self, socket: &UdpSocket) -> std::io::Result<EmulatorReport> {
+        let begun = Instant::now();
+        let clock = || begun.elapsed().as_secs_f64();
+        socket.set_nonblocking(true)?;
+        self.start();
         let mut rx = [0u8; 2048];
         let dt = self.cfg.physics_dt;
         let ended = loop {
-            let now = Instant::now();
+            let now = clock();
             if let Some(d) = self.cfg.duration {
-                if now.duration_since(begun).as_secs_f64() >= d {
+                if now >= d {
                     break format!("--duration {d} s elapsed");
                 }
             }
-            let mut wait = Duration::from_millis(50);
-            if let Some(s) = session.as_mut() {
-                let t = now.duration_since(s.start).as_secs_f64();
-                self.faults_at(t);
-                self.catch_up(s, t);
-                if self.enabled && now.duration_since(s.last_command) > s.watchdog {
-                    self.watchdog_tripped = true;
-                    self.set_drives(false, Vector2::zeros());
-                    let ms = s.watchdog.as_secs_f64() * 1e3;
-                    self.say(
-                        t,
-                        &format!("rig watchdog: no valid command for {ms:.1} ms; drives off"),
-                    );
-                }
-                if now.duration_since(s.last_command).as_secs_f64() > SESSION_IDLE {
-                    break format!("the host was silent for {SESSION_IDLE} s");
-                }
-                let host = s.host;
-                self.flush_outbox(socket, host);
-                let next_step = (s.steps + 1) as f64 * dt - t;
-                wait = wait.min(Duration::from_secs_f64(next_step.max(1e-6)));
-                if let Some((due, _, _)) = self.outbox.front() {
-                    wait = wait.min(due.saturating_duration_since(now));
-                }
+            if let Some(why) = self.idle(socket, now) {
+                break why;
             }
-            if !wait_readable(socket, wait)? {
+            let mut wait: f64 = 0.05;
+            if let Some(s) = &self.session {
+                let next_step = (s.steps + 1) as f64 * dt - (now - s.start);
+                wait = wait.min(next_step.max(1e-6));
+            }
+            if let Some(due) = self.next_due() {
+                wait = wait.min((due - now).max(0.0));
+            }
+            if !wait_readable(socket, std::time::Duration::from_secs_f64(wait))? {
                 continue;
             }
             let (n, from) = match socket.recv_from(&mut rx) {
@@ -496,67 +610,10 @@ impl<'a> Emulator<'a> {
                 Err(e) if nothing_to_read(&e) => continue,
                 Err(e) => return Err(e),
             };
-            let now = Instant::now();
-            self.report.received += 1;
-            if session.as_ref().is_some_and(|s| s.host != from) {
-                self.report.foreign += 1;
-                continue;
-            }
-            if self.loss() {
-                continue;
-            }
-            let (h, c) = match decode(&rx[..n]) {
-                Ok(Datagram::Command(h, c)) => (h, c),
-                Ok(Datagram::Measurement(..)) => {
-                    self.report.rejected.count(Reject::BadKind);
-                    continue;
-                }
-                Err(why) => {
-                    self.report.rejected.count(why);
-                    continue;
-                }
-            };
-            let new = session.is_none();
-            let s = session.get_or_insert_with(|| Session {
-                host: from,
-                start: now,
-                filter: SequenceFilter::default(),
-                last_command: now,
-                watchdog: Duration::ZERO,
-                steps: 0,
-            });
-            if new {
-                let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
-            }
-            if let Err(why) = s.filter.accept(&h) {
-                self.report.rejected.count(why);
-                continue;
-            }
-            self.report.accepted += 1;
-            if self.ever_enabled && c.flags & (FLAG_ENABLE | FLAG_REQUEST) == 0 {
-                self.report.drives_off_after_on += 1;
-            }
-            s.last_command = now;
-            let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
-            s.watchdog = Duration::from_secs_f64(if c.watchdog_us > 0 {
-                c.watchdog_us as f64 * 1e-6
-            } else {
-                default
-            });
-            let t = now.duration_since(s.start).as_secs_f64();
-            self.faults_at(t);
-            self.catch_up(s, t);
-            self.command(t, &c);
-            if c.flags & FLAG_REQUEST != 0 {
-                let m = self.sample(t, h.seq, c.tick);
-                let host = s.host;
-                self.send(socket, host, t, &m);
-            }
+            let now = clock();
+            self.idle(socket, now);
+            self.datagram(socket, now, &rx[..n], from);
         };
-        self.set_drives(false, Vector2::zeros());
-        let _ = self.plant.deactivate();
-        self.report.simulated = session.map_or(0.0, |s| s.steps as f64 * dt);
-        self.report.ended = ended;
-        Ok(self.report)
+        Ok(self.finish(ended))
     }
 }

@@ -30,6 +30,22 @@ pub struct LinkStats {
     pub max_missed_in_row: u32,
     /// Round trip from the period's first poll to the accepted reply, µs.
     pub round_trip_us: Percentiles,
+    /// Whether the rig confirmed its drives off after the session's stop
+    /// (`None` until a stop).
+    pub drives_off: Option<DrivesOff>,
+}
+
+/// What the rig said of its drives after a stop: the host polls with the
+/// drives off, one poll a period, until a reply shows DRIVES ENABLED
+/// clear, for at most [`super::udp::CONFIRM_TIMEOUT`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DrivesOff {
+    /// A reply showed the drives disabled.
+    pub confirmed: bool,
+    /// When (host time since activation, s); `None`: never.
+    pub t: Option<f64>,
+    /// Drives-off polls sent for it.
+    pub polls: u32,
 }
 
 /// Rejected datagrams by reason ([`Reject`]), one counter per reason;
@@ -100,7 +116,16 @@ impl fmt::Display for LinkStats {
             self.max_missed_in_row,
             self.round_trip_us.median,
             self.round_trip_us.p99
-        )
+        )?;
+        match self.drives_off {
+            Some(DrivesOff { t: Some(t), .. }) => write!(f, "; drives off confirmed at {t:.3} s"),
+            Some(DrivesOff { polls, .. }) => write!(
+                f,
+                "; drives off NOT confirmed ({polls} polls in {} s)",
+                super::udp::CONFIRM_TIMEOUT
+            ),
+            None => Ok(()),
+        }
     }
 }
 
@@ -144,6 +169,11 @@ pub enum EventKind {
     Rejected(Reject),
     /// A poll was re-sent.
     Retry,
+    /// After a stop, a reply showed the drives disabled.
+    DrivesOffConfirmed,
+    /// After a stop, no reply showed the drives disabled within
+    /// [`super::udp::CONFIRM_TIMEOUT`].
+    DrivesOffUnconfirmed,
 }
 
 impl EventKind {
@@ -153,6 +183,8 @@ impl EventKind {
             EventKind::Missed => "missed-sample",
             EventKind::Rejected(r) => r.name(),
             EventKind::Retry => "retry",
+            EventKind::DrivesOffConfirmed => "drives-off-confirmed",
+            EventKind::DrivesOffUnconfirmed => "drives-off-unconfirmed",
         }
     }
 }

@@ -12,12 +12,14 @@ pub mod deploy;
 pub mod emulator;
 pub mod faults;
 pub mod link;
+pub mod lockstep;
 pub mod protocol;
 pub mod realtime;
+pub mod time;
 pub mod udp;
 
 pub use deploy::{deploy, parse_rig_url, DeployReport, RigSummary};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorReport};
 pub use faults::InjectedFault;
-pub use link::{LinkStats, Percentiles};
+pub use link::{DrivesOff, LinkStats, Percentiles};
 pub use udp::{UdpRig, UdpRigConfig};

@@ -1,14 +1,12 @@
 //! The rig over UDP: an [`Actuator`] that polls the rig once per control
 //! period (`docs/rig-protocol.md`).
 
-use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
-use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
 
 use super::link::nothing_to_read;
-use super::link::{Event, EventKind, EventLog, LinkStats};
+use super::link::{DrivesOff, Event, EventKind, EventLog, LinkStats};
 use super::protocol::{
     decode, encode_command, seq_after, CommandMsg, Datagram, MeasurementMsg, Reject,
     SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN,
@@ -16,6 +14,7 @@ use super::protocol::{
     STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG,
     STATUS_VELOCITY_VALID,
 };
+use super::time::{LinkTime, RealTime};
 use crate::plant::{
     Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, MotorState, Status,
 };
@@ -28,6 +27,11 @@ pub const ACTIVATE_TIMEOUT: f64 = 0.5;
 /// How many drives-off commands every stop sends (a safety stop's own
 /// period's command counts among them): one number on every path.
 pub const OFF_REPEATS: u32 = 3;
+
+/// How long, after any stop's drives-off commands, the host goes on
+/// polling with the drives off (one poll a period) for a reply that shows
+/// DRIVES ENABLED clear, s; past it the stop is *unconfirmed*.
+pub const CONFIRM_TIMEOUT: f64 = 0.5;
 
 /// What a [`UdpRig`] needs.
 #[derive(Debug, Clone)]
@@ -59,8 +63,9 @@ pub struct UdpRigConfig {
 pub struct UdpRig {
     cfg: UdpRigConfig,
     socket: UdpSocket,
-    epoch: Instant,
-    t0: Instant,
+    time: Box<dyn LinkTime>,
+    /// Session time 0 (when activation began), on `time`, s.
+    t0: f64,
     seq: u32,
     tick: u32,
     active: bool,
@@ -71,6 +76,9 @@ pub struct UdpRig {
     filter: SequenceFilter,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
+    /// The rig's timestamp of the last accepted measurement, µs (its own
+    /// clock, any origin): what [`Measurement::t`] and so `t_backend` log.
+    stamp_us: u64,
     stats: LinkStats,
     round_trips: Vec<f64>,
     events: EventLog,
@@ -83,8 +91,15 @@ fn link_lost(t: f64, detail: String) -> ActuatorError {
 
 impl UdpRig {
     /// Opens a UDP socket towards the rig (bound to loopback when the rig
-    /// is on loopback). Nothing is sent until [`Actuator::activate`].
+    /// is on loopback), on the machine's clock. Nothing is sent until
+    /// [`Actuator::activate`] (or a [`preflight`](crate::runtime::preflight)
+    /// read, which polls with the drives off).
     pub fn connect(cfg: UdpRigConfig) -> std::io::Result<Self> {
+        Self::connect_with(cfg, Box::new(RealTime::new()))
+    }
+
+    /// [`UdpRig::connect`] on the clock `time` (a lock-step one in tests).
+    pub fn connect_with(cfg: UdpRigConfig, time: Box<dyn LinkTime>) -> std::io::Result<Self> {
         let local: SocketAddr = match (cfg.addr.is_ipv4(), cfg.addr.ip().is_loopback()) {
             (true, true) => "127.0.0.1:0",
             (true, false) => "0.0.0.0:0",
@@ -95,16 +110,15 @@ impl UdpRig {
         .map_err(std::io::Error::other)?;
         let socket = UdpSocket::bind(local)?;
         socket.connect(cfg.addr)?;
-        // Waits go through `wait_readable` (ppoll, ns resolution): a
-        // socket timeout (SO_RCVTIMEO) counts in scheduler ticks, up to
-        // 4 ms, longer than a 1 kHz period.
+        // Waits go through the `LinkTime` (ppoll on the machine's clock):
+        // the socket itself never blocks.
         socket.set_nonblocking(true)?;
         let n = cfg.expected_ticks + 16;
-        let now = Instant::now();
+        let t0 = time.now();
         Ok(Self {
             socket,
-            epoch: now,
-            t0: now,
+            time,
+            t0,
             seq: 0,
             tick: 0,
             active: false,
@@ -113,6 +127,7 @@ impl UdpRig {
             filter: SequenceFilter::default(),
             last_valid: None,
             missed_in_row: 0,
+            stamp_us: 0,
             stats: LinkStats::default(),
             round_trips: Vec::with_capacity(n),
             events: EventLog::with_capacity(n.min(100_000)),
@@ -135,7 +150,7 @@ impl UdpRig {
     }
 
     fn now(&self) -> f64 {
-        self.t0.elapsed().as_secs_f64()
+        self.time.now() - self.t0
     }
 
     fn event(&mut self, kind: EventKind) {
@@ -159,22 +174,21 @@ impl UdpRig {
         })
     }
 
-    fn send(&mut self, command: &Command, request: bool) -> Result<u32, ActuatorError> {
-        let mut flags = 0;
-        if command.enable {
-            flags |= FLAG_ENABLE;
+    /// The command's values on the wire, in the rig's unit (joint torque,
+    /// motor current or winding voltage). A command without ENABLE carries
+    /// literal zeros in every mode (never a back-EMF voltage of the last
+    /// velocity), and a value that is not finite after the conversion
+    /// turns the whole command into drives off with zeros: nothing
+    /// non-finite ever leaves the host. Returns the values and whether
+    /// the drives stay enabled.
+    fn wire_values(&self, command: &Command) -> ([f32; 2], bool) {
+        if !command.enable {
+            return ([0.0; 2], false);
         }
-        if request {
-            flags |= FLAG_REQUEST;
-        }
-        let tau = command.applied();
+        let tau = command.tau;
         let value = match &self.cfg.spec.current {
-            Some(c) => {
-                flags |= FLAG_CURRENT;
-                [c.current(0, tau[0]) as f32, c.current(1, tau[1]) as f32]
-            }
+            Some(c) => [c.current(0, tau[0]) as f32, c.current(1, tau[1]) as f32],
             None if self.cfg.spec.voltage => {
-                flags |= FLAG_VOLTAGE;
                 let qd = self
                     .last_valid
                     .and_then(|m| m.theta_dot)
@@ -183,6 +197,28 @@ impl UdpRig {
             }
             None => [tau[0] as f32, tau[1] as f32],
         };
+        if value.iter().all(|v| v.is_finite()) {
+            (value, true)
+        } else {
+            ([0.0; 2], false)
+        }
+    }
+
+    fn send(&mut self, command: &Command, request: bool) -> Result<u32, ActuatorError> {
+        let (value, enable) = self.wire_values(command);
+        let mut flags = 0;
+        if enable {
+            flags |= FLAG_ENABLE;
+        }
+        if request {
+            flags |= FLAG_REQUEST;
+        }
+        // The unit bit says how the rig is configured, in every command.
+        if self.cfg.spec.current.is_some() {
+            flags |= FLAG_CURRENT;
+        } else if self.cfg.spec.voltage {
+            flags |= FLAG_VOLTAGE;
+        }
         let watchdog = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
         let msg = CommandMsg {
             tick: self.tick,
@@ -192,10 +228,13 @@ impl UdpRig {
         };
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_LEN];
-        let ts = self.epoch.elapsed().as_micros() as u64;
+        let ts = (self.time.now() * 1e6) as u64;
         let n = encode_command(&mut buf, self.seq, ts, &msg);
         match self.socket.send(&buf[..n]) {
-            Ok(_) => Ok(self.seq),
+            Ok(_) => {
+                self.time.sent();
+                Ok(self.seq)
+            }
             // A refused or full send is a lost datagram; the watchdog
             // decides when that is a lost link.
             Err(e) if nothing_to_read(&e) => Ok(self.seq),
@@ -208,14 +247,17 @@ impl UdpRig {
 
     /// Takes one datagram from the socket, waiting at most `wait`; `None`
     /// when nothing (valid or not) came.
-    fn receive(&mut self, wait: Duration) -> Result<Option<usize>, ActuatorError> {
-        let ready = wait_readable(&self.socket, wait)
+    fn receive(&mut self, wait: f64) -> Result<Option<usize>, ActuatorError> {
+        let ready = self
+            .time
+            .wait_readable(&self.socket, wait)
             .map_err(|e| link_lost(self.now(), format!("socket: {e}")))?;
         if !ready {
             return Ok(None);
         }
         match self.socket.recv(&mut self.rx) {
             Ok(n) => {
+                self.time.received();
                 self.stats.received += 1;
                 Ok(Some(n))
             }
@@ -234,13 +276,17 @@ impl UdpRig {
         self.filter.accept(&h)?;
         let answers = !seq_after(polls.0, m.ack) && !seq_after(m.ack, polls.1);
         if answers {
+            self.stamp_us = h.timestamp_us;
             Ok(m)
         } else {
             Err(Reject::Stale)
         }
     }
 
-    fn measurement(&self, m: &MeasurementMsg, t: f64) -> Measurement {
+    /// A measurement as the loop sees it, stamped with the rig's own clock
+    /// (s; logged as `t_backend`, never used for the plan).
+    fn measurement(&self, m: &MeasurementMsg) -> Measurement {
+        let t = self.stamp_us as f64 * 1e-6;
         let bit = |b| m.status & b != 0;
         let v2 = |v: [f32; 2]| Vector2::new(v[0] as f64, v[1] as f64);
         let strap = !bit(STATUS_NO_STRAP_SENSORS);
@@ -272,9 +318,14 @@ impl UdpRig {
     /// Drops what queued since the last period (late replies, strays):
     /// each is judged and counted, none used.
     fn drain(&mut self) -> Result<(), ActuatorError> {
-        loop {
+        while self
+            .time
+            .wait_readable(&self.socket, 0.0)
+            .map_err(|e| link_lost(self.now(), format!("socket: {e}")))?
+        {
             match self.socket.recv(&mut self.rx) {
                 Ok(n) => {
+                    self.time.received();
                     self.stats.received += 1;
                     // No poll of this period is out yet: anything valid is
                     // stale.
@@ -287,31 +338,37 @@ impl UdpRig {
                 Err(e) => return Err(link_lost(self.now(), format!("cannot receive: {e}"))),
             }
         }
+        Ok(())
     }
 
     /// One poll with its retries: the period's measurement, or `None`.
-    fn poll(&mut self, window: Duration) -> Result<Option<MeasurementMsg>, ActuatorError> {
-        let start = Instant::now();
+    fn poll(&mut self, window: f64) -> Result<Option<MeasurementMsg>, ActuatorError> {
+        let start = self.time.now();
+        // Time into the window. Compared with 1 ns to spare: on a virtual
+        // clock a sum of waits can fall short of a deadline by a rounding
+        // error that no further wait of that size would cover.
+        let elapsed = |rig: &Self| rig.time.now() - start;
+        let reached = |rig: &Self, at: f64| elapsed(rig) + 1e-9 >= at;
         let tries = self.cfg.spec.retries.saturating_add(1);
-        let slice = window / tries;
+        let slice = window / tries as f64;
         let command = self.in_force;
         let first = self.send(&command, true)?;
         self.stats.polls_sent += 1;
         let mut last = first;
         let mut sent = 1;
         loop {
-            let elapsed = start.elapsed();
-            if elapsed >= window {
+            if reached(self, window) {
                 return Ok(None);
             }
-            let retry_at = slice * sent;
-            let wait = retry_at.min(window).saturating_sub(elapsed);
+            let now = elapsed(self);
+            let retry_at = slice * sent as f64;
+            let wait = (retry_at.min(window) - now).max(0.0);
             match self.receive(wait)? {
                 Some(n) => match self.judge(n, (first, last)) {
                     Ok(m) => {
                         // Within the room reserved at connect: never allocates.
                         if self.round_trips.len() < self.round_trips.capacity() {
-                            self.round_trips.push(start.elapsed().as_secs_f64() * 1e6);
+                            self.round_trips.push((self.time.now() - start) * 1e6);
                         }
                         return Ok(Some(m));
                     }
@@ -321,10 +378,10 @@ impl UdpRig {
                     }
                 },
                 None => {
-                    if start.elapsed() >= window {
+                    if reached(self, window) {
                         return Ok(None);
                     }
-                    if sent < tries && start.elapsed() >= retry_at {
+                    if sent < tries && reached(self, retry_at) {
                         last = self.send(&command, true)?;
                         sent += 1;
                         self.stats.polls_sent += 1;
@@ -368,7 +425,7 @@ impl Actuator for UdpRig {
     /// [`ACTIVATE_TIMEOUT`] for a measurement that says they are; time 0 of
     /// the session is when it starts asking.
     fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.t0 = Instant::now();
+        self.t0 = self.time.now();
         self.filter.reset();
         // A disabling command first: a rig whose watchdog latched in an
         // earlier session honours an enabling one only after it.
@@ -376,12 +433,12 @@ impl Actuator for UdpRig {
         self.stats.commands_sent += 1;
         self.off_sent = 0;
         self.in_force = Command::torque(Vector2::zeros());
-        let window = Duration::from_secs_f64(self.cfg.period * self.cfg.spec.reply_timeout);
-        while self.t0.elapsed().as_secs_f64() < ACTIVATE_TIMEOUT {
+        let window = self.window();
+        while self.now() < ACTIVATE_TIMEOUT {
             self.drain()?;
             if let Some(m) = self.poll(window)? {
                 let t = self.now();
-                let m = self.measurement(&m, t);
+                let m = self.measurement(&m);
                 if m.status.estop {
                     self.halt();
                     return Err(ActuatorError::EStop { t });
@@ -400,7 +457,7 @@ impl Actuator for UdpRig {
                     return Ok(());
                 }
             }
-            std::thread::sleep(Duration::from_secs_f64(self.cfg.period).saturating_sub(window));
+            self.time.sleep(self.cfg.period - window);
         }
         self.halt();
         Err(link_lost(
@@ -420,15 +477,14 @@ impl Actuator for UdpRig {
     fn read(&mut self) -> Result<Measurement, ActuatorError> {
         self.tick = self.tick.wrapping_add(1);
         self.drain()?;
-        let window = Duration::from_secs_f64(self.cfg.period * self.cfg.spec.reply_timeout);
-        let got = self.poll(window)?;
+        let got = self.poll(self.window())?;
         let t = self.now();
         match got {
             Some(m) => {
                 self.stats.accepted += 1;
                 self.missed_in_row = 0;
                 let rig_watchdog = m.status & STATUS_RIG_WATCHDOG != 0;
-                let m = self.measurement(&m, t);
+                let m = self.measurement(&m);
                 self.last_valid = Some(m);
                 let status = m.status;
                 // An e-stop or drive fault goes to the safety monitor, which
@@ -454,7 +510,6 @@ impl Actuator for UdpRig {
                 let limit = self.cfg.spec.watchdog_periods;
                 match self.last_valid {
                     Some(last) if self.missed_in_row < limit => Ok(Measurement {
-                        t,
                         fresh: false,
                         ..last
                     }),
@@ -489,10 +544,23 @@ impl Actuator for UdpRig {
 }
 
 impl UdpRig {
+    /// The reply window of a poll, s.
+    fn window(&self) -> f64 {
+        self.cfg.period * self.cfg.spec.reply_timeout
+    }
+
+    /// What the host knows of the drives after its last stop.
+    pub fn drives_off(&self) -> Option<DrivesOff> {
+        self.stats.drives_off
+    }
+
     /// Zero torque, drives off, sent until [`OFF_REPEATS`] drives-off
     /// commands are out since the last enabling one (the link may be
-    /// lossy; a safety stop's own period already sent one);
-    /// send errors are ignored: this is what every stop does.
+    /// lossy; a safety stop's own period already sent one), then confirmed:
+    /// one drives-off poll a period until a reply shows DRIVES ENABLED
+    /// clear, for at most [`CONFIRM_TIMEOUT`] (every such poll is itself a
+    /// disabling command). The outcome goes into the link's counters and
+    /// events. Send errors are ignored: this is what every stop does.
     fn halt(&mut self) {
         self.in_force = Command::OFF;
         while self.off_sent < OFF_REPEATS {
@@ -502,6 +570,45 @@ impl UdpRig {
             }
         }
         self.active = false;
+        self.confirm_off();
+    }
+
+    fn confirm_off(&mut self) {
+        let window = self.window();
+        let start = self.now();
+        let mut polls = 0;
+        let confirmed = loop {
+            if self.drain().is_err() {
+                break None;
+            }
+            polls += 1;
+            match self.poll(window) {
+                Ok(Some(m)) => {
+                    let t = self.now();
+                    if m.status & STATUS_DRIVES_ENABLED == 0 {
+                        self.stats.accepted += 1;
+                        self.last_valid = Some(self.measurement(&m));
+                        break Some(t);
+                    }
+                }
+                Ok(None) => {}
+                Err(_) => break None,
+            }
+            if self.now() - start >= CONFIRM_TIMEOUT {
+                break None;
+            }
+            self.time.sleep(self.cfg.period - window);
+        };
+        self.stats.drives_off = Some(DrivesOff {
+            confirmed: confirmed.is_some(),
+            t: confirmed,
+            polls,
+        });
+        self.event(if confirmed.is_some() {
+            EventKind::DrivesOffConfirmed
+        } else {
+            EventKind::DrivesOffUnconfirmed
+        });
     }
 }
 
@@ -511,32 +618,4 @@ impl Drop for UdpRig {
             self.halt();
         }
     }
-}
-
-/// Waits until `socket` has a datagram to read, at most `timeout`: ppoll(2),
-/// whose timeout has nanosecond resolution (a socket's SO_RCVTIMEO rounds up
-/// to scheduler ticks, as much as 4 ms). An interrupted wait reports
-/// nothing ready; the caller's deadline logic goes on.
-pub fn wait_readable(socket: &UdpSocket, timeout: Duration) -> std::io::Result<bool> {
-    use std::os::fd::AsRawFd;
-    let mut fd = libc::pollfd {
-        fd: socket.as_raw_fd(),
-        events: libc::POLLIN,
-        revents: 0,
-    };
-    let ts = libc::timespec {
-        tv_sec: timeout.as_secs() as libc::time_t,
-        tv_nsec: timeout.subsec_nanos() as libc::c_long,
-    };
-    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
-    let rc = unsafe { libc::ppoll(&mut fd, 1, &ts, std::ptr::null()) };
-    if rc < 0 {
-        let e = std::io::Error::last_os_error();
-        return if e.kind() == ErrorKind::Interrupted {
-            Ok(false)
-        } else {
-            Err(e)
-        };
-    }
-    Ok(rc > 0)
 }

@@ -20,6 +20,11 @@ pub trait Clock {
     /// Waits for the next tick, one period after the previous one (or
     /// after the last dropped one).
     fn tick(&mut self) -> Tick;
+
+    /// Ticks dropped so far because the loop overran them. Default: 0.
+    fn missed_deadlines(&self) -> u64 {
+        0
+    }
 }
 
 /// Simulated time: every tick is due at once, none is late or dropped
@@ -57,14 +62,13 @@ impl WallClock {
             missed: 0,
         }
     }
-
-    /// Ticks dropped so far because the loop overran them.
-    pub fn missed_deadlines(&self) -> u64 {
-        self.missed
-    }
 }
 
 impl Clock for WallClock {
+    fn missed_deadlines(&self) -> u64 {
+        self.missed
+    }
+
     fn start(&mut self) {
         self.start = std::time::Instant::now();
         self.ticks = 0;

@@ -11,12 +11,16 @@
 //! [`Trace::t_backend`]: crate::trace::Trace::t_backend
 
 mod clock;
+mod operator;
 mod plan;
 mod run;
 
 pub use clock::{Clock, SimClock, Tick, WallClock};
+pub use operator::{OperatorStop, Request, Signal};
 pub use plan::{
-    check_plan, deck_lift, move_speed_cap, plate_bottom, Lengthened, Plan, DECK_CLEARANCE,
-    MOVE_SPEED_FRACTION,
+    check_plan, deck_lift, move_speed_cap, plate_bottom, Lengthened, Plan, StopPlan,
+    DECK_CLEARANCE, MOVE_SPEED_FRACTION,
 };
-pub use run::{check_interfaces, preflight, run_loop, Backend, LoopOutcome, RunResult, Stop};
+pub use run::{
+    check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult, Stop,
+};

@@ -612,3 +612,95 @@ pub fn deck_lift(model: &ExoModel, ground: f64, ankle: f64, plan: &Plan) -> [f64
         best.1
     })
 }
+
+/// A controlled stop (IEC 60204-1 category 1) begun after sample `k0`:
+/// the soft stop's move from the reference's state at `k0` (pose and
+/// velocity: the reference stays continuous) to rest, held under the
+/// plan's speed caps, then the torque envelope ramped from its value at
+/// `k0` down to 0. What the loop plays after an operator's first SIGINT
+/// instead of the rest of its [`Plan`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StopPlan {
+    /// The last sample of the plan before the stop.
+    pub k0: usize,
+    h: f64,
+    from: Endpoint,
+    rest: Vector2<f64>,
+    lift: f64,
+    /// Samples of the move to rest.
+    pub move_samples: usize,
+    /// Samples of the torque ramp at rest.
+    pub ramp: usize,
+    envelope: f64,
+}
+
+impl StopPlan {
+    /// The reference and torque envelope at sample `k` (> `k0`); `None`
+    /// once the stop is complete.
+    pub fn at(&self, k: usize) -> Option<(RefSample, f64)> {
+        let i = k.checked_sub(self.k0)?;
+        let h = self.h;
+        if i < self.move_samples {
+            let len = self.move_samples as f64 * h;
+            let to = (self.rest, Vector2::zeros());
+            Some((
+                lifted_move(self.from, to, self.lift, i as f64 * h, len),
+                self.envelope,
+            ))
+        } else if i < self.move_samples + self.ramp {
+            let done = (i - self.move_samples + 1) as f64 / self.ramp as f64;
+            let rest = RefSample {
+                theta: self.rest,
+                theta_dot: Vector2::zeros(),
+                theta_ddot: Vector2::zeros(),
+            };
+            Some((rest, self.envelope * (1.0 - done)))
+        } else {
+            None
+        }
+    }
+}
+
+impl Plan {
+    /// The controlled stop from sample `k0`, where the reference was `r`
+    /// and the envelope `envelope`: the soft stop's configured move and
+    /// ramp (0.5 s each where the plan has none), the move lengthened as
+    /// the plan's own are, and the knee lifted as the plan's soft stop
+    /// lifts it, but never below `knee_floor` rad (the monitor's lower
+    /// knee limit, with 0.05 rad to spare): the stop may begin anywhere
+    /// in the gait.
+    pub fn controlled_stop(
+        &self,
+        k0: usize,
+        r: &RefSample,
+        envelope: f64,
+        knee_floor: f64,
+    ) -> StopPlan {
+        let default = (0.5 / self.h).round() as usize;
+        let configured = if self.configured_moves[1] > 0 {
+            self.configured_moves[1]
+        } else {
+            default
+        };
+        let ramp = if self.ramp_down > 0 {
+            self.ramp_down
+        } else {
+            default
+        };
+        let from = (r.theta, r.theta_dot);
+        let to = (self.rest, Vector2::zeros());
+        let lowest = r.theta[1].min(self.rest[1]);
+        let lift = self.lift[1].max((knee_floor + 0.05 - lowest).min(0.0));
+        let move_samples = move_samples(self.h, from, to, lift, configured, self.speed_cap);
+        StopPlan {
+            k0,
+            h: self.h,
+            from,
+            rest: self.rest,
+            lift,
+            move_samples,
+            ramp,
+            envelope,
+        }
+    }
+}

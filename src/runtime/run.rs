@@ -2,6 +2,8 @@
 
 use nalgebra::Vector2;
 
+use super::operator::{OperatorStop, Signal};
+use super::plan::StopPlan;
 use super::{Clock, Plan};
 use crate::control::{Controller, ControllerInfo};
 use crate::error::Error;
@@ -22,14 +24,28 @@ pub enum Stop {
     Safety(Fault),
     /// The backend failed to read, write or advance.
     Backend(ActuatorError),
+    /// The operator stopped the run with a signal, at loop time `t` s:
+    /// `controlled`, the first SIGINT's soft stop from where the leg was
+    /// (stop category 1, played to its end); else at once (category 0:
+    /// zero torque, drives off).
+    Operator {
+        /// The signal.
+        signal: Signal,
+        /// Category 1 (a soft stop) rather than 0.
+        controlled: bool,
+        /// When the loop saw it, s.
+        t: f64,
+    },
 }
 
 impl Stop {
     /// Short reason, as in `summary.json`: `safety`, `diverged`,
-    /// `link-lost`, `drive-fault`, `e-stop`, `invalid-measurement`.
+    /// `link-lost`, `drive-fault`, `e-stop`, `invalid-measurement`,
+    /// `operator`.
     pub fn reason(&self) -> &'static str {
         match self {
             Stop::Safety(_) => "safety",
+            Stop::Operator { .. } => "operator",
             Stop::Backend(e) => match e {
                 ActuatorError::Diverged { .. } => "diverged",
                 ActuatorError::LinkLost { .. } => "link-lost",
@@ -44,7 +60,7 @@ impl Stop {
     pub fn fault(&self) -> Option<&Fault> {
         match self {
             Stop::Safety(f) => Some(f),
-            Stop::Backend(_) => None,
+            _ => None,
         }
     }
 }
@@ -54,6 +70,20 @@ impl std::fmt::Display for Stop {
         match self {
             Stop::Safety(fault) => write!(f, "{fault}"),
             Stop::Backend(e) => write!(f, "{e}"),
+            Stop::Operator {
+                signal,
+                controlled,
+                t,
+            } => write!(
+                f,
+                "operator stop at t = {t:.3} s: {} ({})",
+                signal.name(),
+                if *controlled {
+                    "controlled: soft stop from where the leg was, then drives off; stop category 1"
+                } else {
+                    "at once: zero torque, drives off; stop category 0"
+                }
+            ),
         }
     }
 }
@@ -139,7 +169,7 @@ pub fn check_interfaces(
 /// Reads the backend once with its drives off and refuses to start (no
 /// drive is enabled) unless the leg is where the plan starts: each joint
 /// within `tolerance` rad of the plan's rest pose, the encoders valid, no
-/// e-stop and no drive fault. A read that fails is tried again, `tries`
+/// e-stop, no drive fault, and the drives reporting themselves disabled. A read that fails is tried again, `tries`
 /// times in all. Returns that measurement.
 pub fn preflight(
     backend: &mut dyn Actuator,
@@ -172,6 +202,13 @@ pub fn preflight(
     }
     if m.status.drive_fault {
         return refuse("a drive reports a fault".into());
+    }
+    if m.status.drives_enabled {
+        // Read with the drives told off: a rig that ignores that ignores
+        // every stop too.
+        return refuse(
+            "the drives report themselves enabled while told off; a rig that ignores a disabling command would ignore every stop".into(),
+        );
     }
     if !m.status.encoders_valid {
         return refuse("the encoders report themselves invalid".into());
@@ -210,6 +247,28 @@ pub fn preflight(
 /// read.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop(
+    backend: Backend<'_>,
+    controller: &mut dyn Controller,
+    monitor: &mut SafetyMonitor,
+    reference: &GaitReference,
+    plan: &Plan,
+    clock: &mut dyn Clock,
+    pose_every: usize,
+) -> Result<LoopOutcome, Error> {
+    let operator = OperatorStop::new();
+    run_loop_with(
+        backend, controller, monitor, reference, plan, clock, pose_every, &operator,
+    )
+}
+
+/// [`run_loop`], with the operator's stop read once per sample: after a
+/// sample's tick, an immediate request (SIGTERM, SIGHUP, a second SIGINT)
+/// ends the run there (zero torque, drives off); a first SIGINT replaces
+/// the rest of the plan with [`Plan::controlled_stop`] from that sample,
+/// played to its end unless something else stops it first. Either way
+/// the stop is [`Stop::Operator`].
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop_with(
     mut backend: Backend<'_>,
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
@@ -217,6 +276,7 @@ pub fn run_loop(
     plan: &Plan,
     clock: &mut dyn Clock,
     pose_every: usize,
+    operator: &OperatorStop,
 ) -> Result<LoopOutcome, Error> {
     let name = backend.actuator().name();
     check_interfaces(controller, name, &backend.interfaces())?;
@@ -240,10 +300,17 @@ pub fn run_loop(
         None
     };
     let mut energy_to = None;
-    for k in 0..n {
-        if stop.is_some() {
-            break;
-        }
+    let mut stopping: Option<(StopPlan, Signal)> = None;
+    let mut k = 0;
+    while stop.is_none() {
+        let (r, envelope) = match sample_at(&stopping, k, plan, reference, periods as f64 * h) {
+            Ok(Some(x)) => x,
+            Ok(None) => break,
+            Err(s) => {
+                stop = Some(s);
+                break;
+            }
+        };
         if pose_every > 0 && k.is_multiple_of(pose_every) {
             tr.poses.push(backend.body_poses());
         }
@@ -255,7 +322,6 @@ pub fn run_loop(
             }
         };
         let t = periods as f64 * h;
-        let (r, envelope) = plan.at(k, reference);
         let command = decide(
             controller,
             monitor,
@@ -283,7 +349,8 @@ pub fn run_loop(
             stop = Some(Stop::Safety(f.clone()));
             break;
         }
-        if k + 1 < n {
+        let last = stopping.is_none() && k + 1 >= n;
+        if !last {
             let tick = clock.tick();
             tr.lateness.push(tick.late);
             let elapsed = 1 + tick.dropped as u64;
@@ -299,6 +366,14 @@ pub fn run_loop(
         if k + 1 == window.end {
             energy_to = backend.electrical_energy();
         }
+        if !last {
+            let floor = monitor.limits().lower[1];
+            let t = periods as f64 * h;
+            heed(operator, &mut stopping, &mut stop, t, || {
+                plan.controlled_stop(k, &r, envelope, floor)
+            });
+        }
+        k += 1;
     }
     // Over the trajectory, for a run that went through it.
     tr.electrical_energy = match (energy_from, energy_to) {
@@ -312,6 +387,51 @@ pub fn run_loop(
     }
     tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
     Ok(LoopOutcome { trace: tr, stop })
+}
+
+/// The reference and envelope of sample `k`: the plan's, or the
+/// controlled stop's once one began; `Ok(None)` past the plan's end,
+/// `Err` (the operator's stop, at loop time `t`) past the controlled
+/// stop's.
+fn sample_at(
+    stopping: &Option<(StopPlan, Signal)>,
+    k: usize,
+    plan: &Plan,
+    reference: &GaitReference,
+    t: f64,
+) -> Result<Option<(RefSample, f64)>, Stop> {
+    match stopping {
+        Some((s, signal)) => s.at(k).map(Some).ok_or(Stop::Operator {
+            signal: *signal,
+            controlled: true,
+            t,
+        }),
+        None if k < plan.len() => Ok(Some(plan.at(k, reference))),
+        None => Ok(None),
+    }
+}
+
+/// The operator's request after a sample at loop time `t`: an immediate
+/// one stops the run there; a first SIGINT begins the controlled stop
+/// that `controlled` plans (once).
+fn heed(
+    operator: &OperatorStop,
+    stopping: &mut Option<(StopPlan, Signal)>,
+    stop: &mut Option<Stop>,
+    t: f64,
+    controlled: impl FnOnce() -> StopPlan,
+) {
+    match operator.request() {
+        Some(req) if req.immediate => {
+            stop.get_or_insert(Stop::Operator {
+                signal: req.signal,
+                controlled: false,
+                t,
+            });
+        }
+        Some(req) if stopping.is_none() => *stopping = Some((controlled(), req.signal)),
+        _ => {}
+    }
 }
 
 /// The sample's command: `Command::OFF` once the monitor objects to the

@@ -35,6 +35,14 @@ pub struct RigSpec {
     /// same code as the simulated voltage drive; both joints need
     /// `kind = "motor"`.
     pub voltage: bool,
+    /// World z of the surface the rig's foot moves over (a treadmill
+    /// deck), m, in the URDF's world frame (the hip joint at the base
+    /// link's height): `deploy`'s soft moves lift the foot 5 mm clear of
+    /// it. Absent: the rig has no deck under the foot and the moves are
+    /// not lifted. A setting of the rig's own: the simulated plant's
+    /// `[contact]` never shapes what the real rig is told.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deck_height: Option<f64>,
 }
 
 impl Default for RigSpec {
@@ -48,6 +56,7 @@ impl Default for RigSpec {
             lock_memory: true,
             current: None,
             voltage: false,
+            deck_height: None,
         }
     }
 }

@@ -41,7 +41,11 @@ impl LateRig {
             jumps: 0,
             jump_every: 0,
             pose,
-            status: Default::default(),
+            // Drives off until activated, as a rig reports them.
+            status: exo_testbed::plant::Status {
+                drives_enabled: false,
+                ..Default::default()
+            },
             interfaces: Interfaces {
                 velocity: false,
                 interaction_torque: true,
@@ -62,9 +66,11 @@ impl Actuator for LateRig {
     }
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.log.push("activate");
+        self.status.drives_enabled = true;
         Ok(())
     }
     fn deactivate(&mut self) -> Result<(), ActuatorError> {
+        self.status.drives_enabled = false;
         self.log.push("deactivate");
         Ok(())
     }
@@ -292,6 +298,14 @@ fn a_leg_not_at_rest_is_never_enabled() {
     pressed.status.estop = true;
     let err = preflight(&mut pressed, &plan, 0.1, 5).unwrap_err();
     assert!(err.to_string().contains("e-stop"), "{err}");
+
+    // A rig whose drives report enabled while told off (it would ignore
+    // every stop): refused before anything is enabled.
+    let mut stuck = LateRig::at(Vector2::zeros());
+    stuck.status.drives_enabled = true;
+    let err = preflight(&mut stuck, &plan, 0.1, 5).unwrap_err();
+    assert!(err.to_string().contains("enabled while told off"), "{err}");
+    assert_eq!(stuck.log, ["read"], "read once, nothing enabled");
 
     let mut near = LateRig::at(Vector2::new(0.05, -0.05));
     assert!(preflight(&mut near, &plan, 0.1, 5).is_ok());

@@ -1,0 +1,267 @@
+//! The host and an emulated rig in lock-step on one virtual clock, over
+//! real UDP sockets on 127.0.0.1: the rig's tests give the same answer on a
+//! loaded machine as on an idle one, with no retries.
+//!
+//! One thread runs both ends. The host's [`UdpRig`](super::UdpRig) takes
+//! its time from a [`LockstepTime`], the loop from a [`LockstepClock`];
+//! both read and move one virtual `now`. Whenever the host waits (for a
+//! reply, or for its next tick) the [`Emulator`] is pumped first: it takes
+//! every datagram the host has sent (waiting for the kernel to deliver each
+//! one, however long the machine takes), answers at virtual `now`, and its
+//! physics is stepped to `now`. Then the host's wait is judged on virtual
+//! time: a reply on its way is read at once; if none is coming, `now` jumps
+//! to the end of the wait (or to the moment a held-back reply is due). The
+//! emulator's physics, faults, loss draws and watchdog therefore see the
+//! same sequence of datagrams at the same virtual instants every run.
+//!
+//! What this cannot show is what only wall time shows (a machine that is
+//! late, the real watchdogs, a signal): those stay real-time tests.
+
+use std::cell::RefCell;
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
+use std::rc::Rc;
+use std::time::Duration;
+
+use super::emulator::{Emulator, EmulatorReport};
+use super::time::{wait_readable, LinkTime};
+use crate::runtime::{Clock, Tick};
+
+/// How long, in real time, the harness waits for a datagram the kernel
+/// must deliver on loopback before it calls the link broken (a stall of
+/// the machine is waited out, never taken for a lost datagram).
+pub const DELIVERY_TIMEOUT: Duration = Duration::from_secs(10);
+
+struct Inner {
+    now: f64,
+    emulator: Emulator,
+    socket: UdpSocket,
+    /// Datagrams the host has handed to its socket, and of those the ones
+    /// the emulator has taken.
+    host_sent: u64,
+    rig_taken: u64,
+    /// Datagrams the host has taken from its socket.
+    host_taken: u64,
+    rx: [u8; 2048],
+}
+
+impl Inner {
+    /// The emulator takes every datagram the host has sent, at `now`.
+    fn pump(&mut self) -> std::io::Result<()> {
+        while self.rig_taken < self.host_sent {
+            if !wait_readable(&self.socket, DELIVERY_TIMEOUT)? {
+                return Err(std::io::Error::other(format!(
+                    "lock-step: a datagram the host sent did not reach the emulator within {DELIVERY_TIMEOUT:?}"
+                )));
+            }
+            let (n, from) = self.socket.recv_from(&mut self.rx)?;
+            self.rig_taken += 1;
+            let rx = self.rx;
+            self.emulator.idle(&self.socket, self.now);
+            self.emulator
+                .datagram(&self.socket, self.now, &rx[..n], from);
+        }
+        self.emulator.idle(&self.socket, self.now);
+        Ok(())
+    }
+
+    /// Moves virtual time to `t` (never back), the emulator with it: what
+    /// the host sent is taken first, at the instant it was sent, so that a
+    /// command acts from when it left, not from the next wait.
+    fn advance(&mut self, t: f64) -> std::io::Result<()> {
+        self.pump()?;
+        if t > self.now {
+            self.now = t;
+        }
+        self.emulator.idle(&self.socket, self.now);
+        Ok(())
+    }
+
+    /// Datagrams the emulator sent that the host has not taken yet.
+    fn pending(&self) -> bool {
+        self.emulator.sent() > self.host_taken
+    }
+}
+
+/// An emulator and its socket, and the virtual clock both ends share.
+pub struct Lockstep {
+    inner: Rc<RefCell<Inner>>,
+    addr: SocketAddr,
+}
+
+impl Lockstep {
+    /// `emulator` on a fresh socket on 127.0.0.1 (any free port), started
+    /// with its drives off; virtual time 0.
+    pub fn new(mut emulator: Emulator) -> std::io::Result<Self> {
+        let socket = UdpSocket::bind("127.0.0.1:0")?;
+        socket.set_nonblocking(true)?;
+        let addr = socket.local_addr()?;
+        emulator.start();
+        Ok(Self {
+            inner: Rc::new(RefCell::new(Inner {
+                now: 0.0,
+                emulator,
+                socket,
+                host_sent: 0,
+                rig_taken: 0,
+                host_taken: 0,
+                rx: [0; 2048],
+            })),
+            addr,
+        })
+    }
+
+    /// The emulator's address: what the host's `[rig]` URL names.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The host link's clock.
+    pub fn time(&self) -> LockstepTime {
+        LockstepTime {
+            inner: self.inner.clone(),
+        }
+    }
+
+    /// The loop's clock, at control period `period` s.
+    pub fn clock(&self, period: f64) -> LockstepClock {
+        LockstepClock {
+            inner: self.inner.clone(),
+            period,
+            start: 0.0,
+            ticks: 0,
+        }
+    }
+
+    /// Virtual time now, s.
+    pub fn now(&self) -> f64 {
+        self.inner.borrow().now
+    }
+
+    /// Lets `secs` of virtual time pass with the host silent (the rig's
+    /// watchdog and session end see it), then ends the emulator: what it
+    /// saw. Call it after the host is done (its clocks dropped).
+    pub fn finish(self, silent_for: f64) -> std::io::Result<EmulatorReport> {
+        let t = self.now() + silent_for;
+        let inner = Rc::try_unwrap(self.inner)
+            .map_err(|_| std::io::Error::other("lock-step: the host's clocks are still alive"))?;
+        let mut inner = inner.into_inner();
+        inner.advance(t)?;
+        let ended = inner
+            .emulator
+            .idle(&inner.socket, t)
+            .unwrap_or_else(|| format!("lock-step run ended at {t:.3} s"));
+        Ok(inner.emulator.finish(ended))
+    }
+}
+
+/// The host link's time in lock-step ([`LinkTime`]).
+pub struct LockstepTime {
+    inner: Rc<RefCell<Inner>>,
+}
+
+impl std::fmt::Debug for LockstepTime {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "LockstepTime({:.6} s)", self.inner.borrow().now)
+    }
+}
+
+impl LinkTime for LockstepTime {
+    fn now(&self) -> f64 {
+        self.inner.borrow().now
+    }
+
+    /// The emulator takes what the host sent; a reply on its way is
+    /// readable at once (the harness waits for the kernel to deliver it);
+    /// else virtual time moves to the end of the wait, or to the moment a
+    /// held-back reply is due, whichever comes first.
+    fn wait_readable(&mut self, socket: &UdpSocket, timeout: f64) -> std::io::Result<bool> {
+        let mut inner = self.inner.borrow_mut();
+        let deadline = inner.now + timeout.max(0.0);
+        loop {
+            inner.pump()?;
+            if inner.pending() {
+                if !wait_readable(socket, DELIVERY_TIMEOUT)? {
+                    return Err(std::io::Error::other(format!(
+                        "lock-step: a reply the emulator sent did not reach the host within {DELIVERY_TIMEOUT:?}"
+                    )));
+                }
+                return Ok(true);
+            }
+            if inner.now >= deadline {
+                return Ok(false);
+            }
+            let next = inner
+                .emulator
+                .next_due()
+                .map_or(deadline, |due| due.min(deadline));
+            let now = inner.now;
+            inner.advance(next.max(now))?;
+        }
+    }
+
+    fn sleep(&mut self, secs: f64) {
+        let mut inner = self.inner.borrow_mut();
+        let t = inner.now + secs.max(0.0);
+        // A broken pump shows at the next wait, which reports it.
+        let _ = inner.advance(t);
+    }
+
+    fn sent(&mut self) {
+        self.inner.borrow_mut().host_sent += 1;
+    }
+
+    fn received(&mut self) {
+        self.inner.borrow_mut().host_taken += 1;
+    }
+}
+
+/// The loop's clock in lock-step ([`Clock`]): tick k is due k periods after
+/// [`Clock::start`] on virtual time, reached at once (the emulator stepped
+/// to it); never late, never dropped.
+pub struct LockstepClock {
+    inner: Rc<RefCell<Inner>>,
+    period: f64,
+    start: f64,
+    ticks: u64,
+}
+
+impl Clock for LockstepClock {
+    fn start(&mut self) {
+        self.start = self.inner.borrow().now;
+        self.ticks = 0;
+    }
+
+    fn tick(&mut self) -> Tick {
+        self.ticks += 1;
+        let due = self.start + self.ticks as f64 * self.period;
+        let mut inner = self.inner.borrow_mut();
+        let late = (inner.now - due).max(0.0);
+        // A broken pump shows at the next wait, which reports it.
+        let _ = inner.advance(due);
+        Tick { late, dropped: 0 }
+    }
+}
+
+/// A log the emulator writes into and a test reads back ([`Emulator::new`]
+/// takes a `Box<dyn Write>`).
+#[derive(Debug, Clone, Default)]
+pub struct SharedLog(Rc<RefCell<Vec<u8>>>);
+
+impl SharedLog {
+    /// What was written so far.
+    pub fn text(&self) -> String {
+        String::from_utf8_lossy(&self.0.borrow()).into_owned()
+    }
+}
+
+impl Write for SharedLog {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}

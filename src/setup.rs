@@ -282,14 +282,7 @@ pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
 /// The time plan of a scenario: `[safety]` soft start and stop around the
 /// reference's duration, the moves at most [`move_speed_cap`].
 pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
-    let plan = Plan::new(
-        sc.time.sample_time,
-        reference,
-        sc.safety.soft_start,
-        sc.safety.soft_stop,
-        initial_state(sc, reference).0,
-        move_speed_cap(model),
-    );
+    let plan = unlifted_plan(sc, model, reference);
     if sc.contact.enabled && sc.plant.kind == PlantKind::Rapier {
         let lift = deck_lift(model, sc.contact.ground_height, sc.ankle.rest_angle, &plan);
         plan.lifted(lift)
@@ -298,18 +291,24 @@ pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) ->
     }
 }
 
-/// The plan `testbed deploy` plays on a rig: [`build_plan`]'s, its moves
-/// lifted over the rig's own deck (`[rig] deck_height`), never over the
-/// simulated plant's `[contact]`.
-pub fn build_deploy_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
-    let plan = Plan::new(
+/// The scenario's plan before any deck lift: its soft start and stop
+/// around the reference, from rest, under the move speed caps.
+fn unlifted_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
+    Plan::new(
         sc.time.sample_time,
         reference,
         sc.safety.soft_start,
         sc.safety.soft_stop,
         initial_state(sc, reference).0,
         move_speed_cap(model),
-    );
+    )
+}
+
+/// The plan `testbed deploy` plays on a rig: [`build_plan`]'s, its moves
+/// lifted over the rig's own deck (`[rig] deck_height`), never over the
+/// simulated plant's `[contact]`.
+pub fn build_deploy_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
+    let plan = unlifted_plan(sc, model, reference);
     match sc.rig.deck_height {
         Some(deck) => {
             let lift = deck_lift(model, deck, sc.ankle.rest_angle, &plan);

@@ -60,7 +60,8 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
-/// One loopback test at a time.
+/// One test at a time: the real-time ones must not share the machine
+/// with a lock-step run (which is CPU-bound) or with each other.
 static SERIAL: Mutex<()> = Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
@@ -384,6 +385,9 @@ fn deploy_controller(
     controller: &str,
     record: bool,
 ) -> Deployed {
+    // One at a time, and never beside a real-time test: those measure
+    // wall time, which a CPU-bound run beside them would steal.
+    let _one = serial();
     use exo_testbed::rig::deploy::{deploy_paced, Pacing};
     use exo_testbed::rig::emulator::rig_side;
     use exo_testbed::rig::lockstep::{Lockstep, SharedLog};
@@ -1036,7 +1040,6 @@ const CURRENT: &str =
 /// `[rig.current]`; the run completes and tracks.
 #[test]
 fn current_commands_drive_a_current_rig() {
-    let _one = serial();
     let dir = tmp("rig-current");
     let sc = short_scenario(&dir, "current.toml", CURRENT);
     let d = deploy_with("rig-current-run", &sc, &sc, &[]);
@@ -1052,7 +1055,6 @@ fn current_commands_drive_a_current_rig() {
 /// measured and the expected angle; the rig never sees its drives enabled.
 #[test]
 fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
-    let _one = serial();
     let dir = tmp("rig-away");
     let host = short_scenario(&dir, "host.toml", "");
     // The emulated leg hangs with the hip flexed 0.3 rad (held by nothing:
@@ -1171,7 +1173,6 @@ fn late_replies_within_the_window_are_used() {
 /// drive fault, and the host does not enable.
 #[test]
 fn a_current_command_to_a_torque_rig_is_refused() {
-    let _one = serial();
     let dir = tmp("rig-mismatch");
     let host = short_scenario(&dir, "host.toml", CURRENT);
     let rig = short_scenario(&dir, "rig.toml", "");
@@ -1200,7 +1201,6 @@ fn a_current_command_to_a_torque_rig_is_refused() {
 /// before the drives are enabled.
 #[test]
 fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
-    let _one = serial();
     let sc = repo("scenarios/rig-loopback.toml");
     let faults = ["absent=strap", "absent=foot"];
     let d = deploy_with("rig-no-sensors", &sc, &sc, &faults);
@@ -1312,7 +1312,6 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
 /// tracks as the simulation of the same scenario does.
 #[test]
 fn voltage_commands_drive_a_voltage_rig() {
-    let _one = serial();
     let dir = tmp("rig-voltage");
     let base = short_scenario(&dir, "base.toml", "");
     let mut text = std::fs::read_to_string(&base).unwrap();
@@ -1363,7 +1362,6 @@ fn voltage_commands_drive_a_voltage_rig() {
 /// within [`exo_testbed::identify::Identification::tolerance`].
 #[test]
 fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
-    let _one = serial();
     let dir = tmp("rig-identify");
     std::fs::copy(repo("scenarios/excitation.csv"), dir.join("excitation.csv")).unwrap();
     let text = std::fs::read_to_string(repo("scenarios/identify-rapier.toml")).unwrap();
@@ -1470,4 +1468,57 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let rows = csv_rows(&dir);
     assert!(rows.len() > 100, "{} rows", rows.len());
     assert!(dir.join("rig-events.csv").exists());
+}
+
+/// The largest torque step between two consecutive samples of a run's
+/// CSV in `dir`, N·m (either joint).
+fn largest_step(dir: &std::path::Path) -> f64 {
+    let rows = csv_rows(dir);
+    rows.windows(2)
+        .map(|w| (w[1].1 - w[0].1).abs().max((w[1].2 - w[0].2).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// 10 % loss in both directions must not jolt the leg: over four loss
+/// seeds the largest torque step between samples stays within 1.5× the
+/// clean run's and the RMSE within 10 %. The jolt came from retries: a
+/// reply to a poll re-sent 0.75–2.25 ms into the period is a sample that
+/// much later, and the observer took the motion in between for a
+/// disturbance (measured here without the host's correction: 40.0 N·m
+/// against 13.7 clean, seed 1). The host now refers such a sample back to
+/// the period's instant along its velocity.
+#[test]
+fn ten_percent_loss_does_not_jolt_the_leg() {
+    let dir = tmp("rig-loss-steps");
+    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
+    let clean = deploy("rig-loss-steps-clean", &[]);
+    assert_eq!(clean.code, 0, "{}", clean.stderr);
+    let clean_step = largest_step(&clean.dir);
+    for seed in 1..=4u64 {
+        // The emulator draws its losses from the scenario's seed.
+        let p = dir.join(format!("seed-{seed}.toml"));
+        std::fs::write(&p, format!("{text}\n[sensors]\nseed = {seed}\n")).unwrap();
+        let lossy = deploy_with(&format!("rig-loss-steps-{seed}"), &p, &p, &["loss=10"]);
+        assert_eq!(lossy.code, 0, "{}\n{}", lossy.stderr, lossy.log);
+        let link = &lossy.summary["rig"]["link"];
+        assert!(link["retries"].as_u64().unwrap() > 50, "{link}");
+        let step = largest_step(&lossy.dir);
+        eprintln!(
+            "seed {seed}: largest torque step {step:.3} N·m (clean {clean_step:.3}); RMSE {:.5} / {:.5} rad (clean {:.5} / {:.5}); {} retries, {} missed",
+            rmse(&lossy.summary, "hip"),
+            rmse(&lossy.summary, "knee"),
+            rmse(&clean.summary, "hip"),
+            rmse(&clean.summary, "knee"),
+            link["retries"],
+            link["missed_samples"]
+        );
+        assert!(
+            step <= 1.5 * clean_step,
+            "seed {seed}: step {step} against {clean_step} clean"
+        );
+        for j in ["hip", "knee"] {
+            let (a, b) = (rmse(&clean.summary, j), rmse(&lossy.summary, j));
+            assert!(b <= 1.1 * a, "seed {seed}, {j}: RMSE {b} against {a} clean");
+        }
+    }
 }

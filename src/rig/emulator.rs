@@ -278,11 +278,18 @@ impl Emulator {
     /// The sensors now, with the encoder faults applied.
     fn sample(&mut self, t: f64, ack: u32, tick: u32) -> MeasurementMsg {
         let m = self.plant.read().ok();
+        // A rig samples its encoders when the poll arrives; the plant was
+        // last stepped up to `steps · physics_dt`, up to a physics step
+        // earlier: the angles are carried on along the velocity to `t`.
+        let lead = self.session.as_ref().map_or(0.0, |s| {
+            (t - s.steps as f64 * self.cfg.physics_dt).clamp(0.0, self.cfg.physics_dt)
+        });
         let (mut theta, theta_dot, tau_hr, foot) = match m {
             Some(m) => {
                 let qd = m.theta_dot.unwrap_or_default();
+                let q = m.theta + qd * lead;
                 (
-                    [m.theta[0] as f32, m.theta[1] as f32],
+                    [q[0] as f32, q[1] as f32],
                     [qd[0] as f32, qd[1] as f32],
                     [m.tau_hr[0] as f32, m.tau_hr[1] as f32],
                     m.foot_normal_force as f32,

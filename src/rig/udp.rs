@@ -76,6 +76,9 @@ pub struct UdpRig {
     filter: SequenceFilter,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
+    /// How long after the period's first poll the poll that the last
+    /// accepted measurement answers was sent, s (0 unless a retry's).
+    answered_after: f64,
     /// The rig's timestamp of the last accepted measurement, µs (its own
     /// clock, any origin): what [`Measurement::t`] and so `t_backend` log.
     stamp_us: u64,
@@ -127,6 +130,7 @@ impl UdpRig {
             filter: SequenceFilter::default(),
             last_valid: None,
             missed_in_row: 0,
+            answered_after: 0.0,
             stamp_us: 0,
             stats: LinkStats::default(),
             round_trips: Vec::with_capacity(n),
@@ -356,6 +360,8 @@ impl UdpRig {
         self.stats.polls_sent += 1;
         let mut last = first;
         let mut sent = 1;
+        // When each poll of the period went out, after the first, s.
+        let mut sent_after = [0.0f64; 1 + crate::scenario::MAX_RETRIES as usize];
         loop {
             if reached(self, window) {
                 return Ok(None);
@@ -366,6 +372,8 @@ impl UdpRig {
             match self.receive(wait)? {
                 Some(n) => match self.judge(n, (first, last)) {
                     Ok(m) => {
+                        let i = m.ack.wrapping_sub(first) as usize;
+                        self.answered_after = sent_after.get(i).copied().unwrap_or(0.0);
                         // Within the room reserved at connect: never allocates.
                         if self.round_trips.len() < self.round_trips.capacity() {
                             self.round_trips.push((self.time.now() - start) * 1e6);
@@ -382,6 +390,9 @@ impl UdpRig {
                         return Ok(None);
                     }
                     if sent < tries && reached(self, retry_at) {
+                        if let Some(at) = sent_after.get_mut(sent as usize) {
+                            *at = elapsed(self);
+                        }
                         last = self.send(&command, true)?;
                         sent += 1;
                         self.stats.polls_sent += 1;
@@ -484,7 +495,7 @@ impl Actuator for UdpRig {
                 self.stats.accepted += 1;
                 self.missed_in_row = 0;
                 let rig_watchdog = m.status & STATUS_RIG_WATCHDOG != 0;
-                let m = self.measurement(&m);
+                let m = self.at_period_start(self.measurement(&m));
                 self.last_valid = Some(m);
                 let status = m.status;
                 // An e-stop or drive fault goes to the safety monitor, which
@@ -547,6 +558,19 @@ impl UdpRig {
     /// The reply window of a poll, s.
     fn window(&self) -> f64 {
         self.cfg.period * self.cfg.spec.reply_timeout
+    }
+
+    /// A measurement that answers a retried poll, taken by the rig
+    /// `answered_after` s after the period's instant, referred back to that
+    /// instant along its velocity (θ − θ̇ · δ), so that the controller sees
+    /// every sample on the loop's grid: a retry would otherwise shift the
+    /// sample by up to the reply window (0.3 of a period) and kick the
+    /// observer by that much motion. Without a velocity it is left as it is.
+    fn at_period_start(&self, mut m: Measurement) -> Measurement {
+        if let Some(qd) = m.theta_dot {
+            m.theta -= qd * self.answered_after;
+        }
+        m
     }
 
     /// What the host knows of the drives after its last stop.

@@ -354,6 +354,8 @@ struct Deployed {
     summary: serde_json::Value,
     log: String,
     dir: std::path::PathBuf,
+    /// Every datagram the rig took from the host, in order.
+    datagrams: Vec<Vec<u8>>,
 }
 
 /// Runs `rig-loopback.toml`'s TSC-LADRC in lock-step against the emulated
@@ -445,7 +447,7 @@ fn deploy_controller(
         },
     );
     drop(clock);
-    let emulated = lockstep.finish(1.5).unwrap();
+    let (emulated, datagrams) = lockstep.finish(1.5).unwrap();
     let log = format!("{}{emulated}\n", log.text());
     let dir = tmp(name);
     let (code, stderr, summary) = match result {
@@ -489,6 +491,7 @@ fn deploy_controller(
         summary,
         log,
         dir,
+        datagrams,
     }
 }
 
@@ -1520,5 +1523,70 @@ fn ten_percent_loss_does_not_jolt_the_leg() {
             let (a, b) = (rmse(&clean.summary, j), rmse(&lossy.summary, j));
             assert!(b <= 1.1 * a, "seed {seed}, {j}: RMSE {b} against {a} clean");
         }
+    }
+}
+
+/// Every command the host sent, decoded: (flags, values).
+fn commands(d: &Deployed) -> Vec<(u8, [f32; 2])> {
+    d.datagrams
+        .iter()
+        .filter_map(|b| match decode(b) {
+            Ok(Datagram::Command(_, c)) => Some((c.flags, c.value)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// A knee sensor that reads NaN 2 s in, in torque, current and voltage
+/// mode: the run stops on the non-finite sensor, and of every datagram
+/// the rig received, none carries a non-finite value and none without
+/// ENABLE a non-zero one (before, a voltage rig's drives-off commands
+/// carried V = k_e N θ̇ of the last velocity: NaN after this stop).
+#[test]
+fn no_disabling_command_carries_anything_but_zeros() {
+    use exo_testbed::rig::protocol::FLAG_ENABLE;
+    let dir = tmp("rig-nan");
+    let torque = short_scenario(&dir, "torque.toml", "");
+    let current = short_scenario(&dir, "current.toml", CURRENT);
+    let mut text = std::fs::read_to_string(&torque).unwrap();
+    text = text.replacen(
+        "lock_memory = true",
+        "lock_memory = true\nvoltage = true",
+        1,
+    );
+    for j in ["hip", "knee"] {
+        text += &format!(
+            "[actuator.{j}]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\ndrive = \"voltage\"\ncommand = \"converted\"\nin_controller_model = true\n"
+        );
+    }
+    let voltage = dir.join("voltage.toml");
+    std::fs::write(&voltage, text).unwrap();
+    for (mode, sc) in [
+        ("torque", &torque),
+        ("current", &current),
+        ("voltage", &voltage),
+    ] {
+        let d = deploy_with(&format!("rig-nan-{mode}"), sc, sc, &["nan=knee@1.9"]);
+        assert_eq!(d.code, 1, "{mode}: {}\n{}", d.stderr, d.log);
+        let fault = &d.summary["runs"][0]["stop"]["fault"];
+        assert_eq!(fault["trigger"], "non-finite-sensor", "{mode}: {fault}");
+        let sent = commands(&d);
+        let off: Vec<_> = sent.iter().filter(|(f, _)| f & FLAG_ENABLE == 0).collect();
+        assert!(off.len() > 5, "{mode}: {} disabling commands", off.len());
+        for (flags, v) in &sent {
+            assert!(v.iter().all(|x| x.is_finite()), "{mode}: {flags:#x} {v:?}");
+            if flags & FLAG_ENABLE == 0 {
+                assert_eq!(
+                    *v,
+                    [0.0, 0.0],
+                    "{mode}: a disabling command {flags:#x} carries {v:?}"
+                );
+            }
+        }
+        eprintln!(
+            "{mode}: {} commands scanned, {} disabling",
+            sent.len(),
+            off.len()
+        );
     }
 }

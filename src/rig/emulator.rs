@@ -210,6 +210,7 @@ impl Emulator {
             let f = self.cfg.faults[i];
             let at = match f {
                 InjectedFault::Freeze { at, .. }
+                | InjectedFault::Nan { at, .. }
                 | InjectedFault::Angle { at, .. }
                 | InjectedFault::EStop { at }
                 | InjectedFault::DriveFault { at }
@@ -284,7 +285,7 @@ impl Emulator {
         let lead = self.session.as_ref().map_or(0.0, |s| {
             (t - s.steps as f64 * self.cfg.physics_dt).clamp(0.0, self.cfg.physics_dt)
         });
-        let (mut theta, theta_dot, tau_hr, foot) = match m {
+        let (mut theta, mut theta_dot, tau_hr, foot) = match m {
             Some(m) => {
                 let qd = m.theta_dot.unwrap_or_default();
                 let q = m.theta + qd * lead;
@@ -315,10 +316,15 @@ impl Emulator {
                 *th = *self.frozen[j].get_or_insert(*th);
             }
             for f in &self.cfg.faults {
-                if let InjectedFault::Angle { joint, value, at } = *f {
-                    if joint == j && t >= at {
+                match *f {
+                    InjectedFault::Angle { joint, value, at } if joint == j && t >= at => {
                         *th = value as f32;
                     }
+                    InjectedFault::Nan { joint, at } if joint == j && t >= at => {
+                        *th = f32::NAN;
+                        theta_dot[j] = f32::NAN;
+                    }
+                    _ => {}
                 }
             }
         }

@@ -34,6 +34,14 @@ pub enum InjectedFault {
         /// From, s.
         at: f64,
     },
+    /// `nan=JOINT@T`: the joint's encoder and velocity read NaN from T (a
+    /// broken sensor cable, a firmware fault).
+    Nan {
+        /// 0 hip, 1 knee.
+        joint: usize,
+        /// From, s.
+        at: f64,
+    },
     /// `estop@T`: the e-stop is pressed at T (drives lose power).
     EStop {
         /// From, s.
@@ -72,6 +80,7 @@ impl fmt::Display for InjectedFault {
             InjectedFault::Angle { joint, value, at } => {
                 write!(f, "angle={}:{value}@{at}", JOINTS[joint])
             }
+            InjectedFault::Nan { joint, at } => write!(f, "nan={}@{at}", JOINTS[joint]),
             InjectedFault::EStop { at } => write!(f, "estop@{at}"),
             InjectedFault::DriveFault { at } => write!(f, "drive-fault@{at}"),
             InjectedFault::Silent { at } => write!(f, "silent@{at}"),
@@ -82,7 +91,7 @@ impl fmt::Display for InjectedFault {
 }
 
 /// The forms `--fault` takes, for error messages.
-pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
+pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
 
 fn number(what: &str, text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
@@ -154,14 +163,16 @@ impl std::str::FromStr for InjectedFault {
                     InjectedFault::EnableDelay { secs }
                 }
             }
-            "freeze" => {
+            "freeze" | "nan" => {
                 let (j, t) = rest
                     .strip_prefix('=')
                     .and_then(|r| r.split_once('@'))
-                    .ok_or_else(|| bad("expected freeze=JOINT@T".into()))?;
-                InjectedFault::Freeze {
-                    joint: joint(j).map_err(bad)?,
-                    at: time(t).map_err(bad)?,
+                    .ok_or_else(|| bad(format!("expected {name}=JOINT@T")))?;
+                let (joint, at) = (joint(j).map_err(bad)?, time(t).map_err(bad)?);
+                if name == "freeze" {
+                    InjectedFault::Freeze { joint, at }
+                } else {
+                    InjectedFault::Nan { joint, at }
                 }
             }
             "angle" => {

@@ -42,6 +42,8 @@ struct Inner {
     rig_taken: u64,
     /// Datagrams the host has taken from its socket.
     host_taken: u64,
+    /// Every datagram the emulator took, as it came.
+    datagrams: Vec<Vec<u8>>,
     rx: [u8; 2048],
 }
 
@@ -56,6 +58,7 @@ impl Inner {
             }
             let (n, from) = self.socket.recv_from(&mut self.rx)?;
             self.rig_taken += 1;
+            self.datagrams.push(self.rx[..n].to_vec());
             let rx = self.rx;
             self.emulator.idle(&self.socket, self.now);
             self.emulator
@@ -105,6 +108,7 @@ impl Lockstep {
                 host_sent: 0,
                 rig_taken: 0,
                 host_taken: 0,
+                datagrams: Vec::new(),
                 rx: [0; 2048],
             })),
             addr,
@@ -140,8 +144,9 @@ impl Lockstep {
 
     /// Lets `secs` of virtual time pass with the host silent (the rig's
     /// watchdog and session end see it), then ends the emulator: what it
-    /// saw. Call it after the host is done (its clocks dropped).
-    pub fn finish(self, silent_for: f64) -> std::io::Result<EmulatorReport> {
+    /// saw, and every datagram it took from the host, in order. Call it
+    /// after the host is done (its clocks dropped).
+    pub fn finish(self, silent_for: f64) -> std::io::Result<(EmulatorReport, Vec<Vec<u8>>)> {
         let t = self.now() + silent_for;
         let inner = Rc::try_unwrap(self.inner)
             .map_err(|_| std::io::Error::other("lock-step: the host's clocks are still alive"))?;
@@ -151,7 +156,8 @@ impl Lockstep {
             .emulator
             .idle(&inner.socket, t)
             .unwrap_or_else(|| format!("lock-step run ended at {t:.3} s"));
-        Ok(inner.emulator.finish(ended))
+        let datagrams = std::mem::take(&mut inner.datagrams);
+        Ok((inner.emulator.finish(ended), datagrams))
     }
 }
 

@@ -1590,3 +1590,31 @@ fn no_disabling_command_carries_anything_but_zeros() {
         );
     }
 }
+
+/// Limits a scenario cannot switch off on a rig: wide `[safety]` margins
+/// and a soft start whose torque ramp would jump are refused (exit 2,
+/// naming the field and the bound) before the rig is touched.
+#[test]
+fn deploy_refuses_margins_and_ramps_a_person_cannot_take() {
+    let dir = tmp("rig-bounds");
+    for (extra, field, says) in [
+        ("angle_margin = 10.0", "safety.angle_margin", "at most 0.05 rad"),
+        ("velocity_margin = 1000.0", "safety.velocity_margin", "at most 10 %"),
+        ("soft_start = 0.001", "safety.soft_start", "at least 50 samples"),
+        ("soft_stop = 0.5", "safety.soft_stop", "at least 50 samples"),
+    ] {
+        let sc = short_scenario(&dir, "bad.toml", &format!("[safety]\n{extra}\n"));
+        let d = deploy_with("rig-bounds-run", &sc, &sc, &[]);
+        assert_eq!(d.code, 2, "{extra}: {}", d.stderr);
+        assert!(d.stderr.contains(field) && d.stderr.contains(says), "{extra}: {}", d.stderr);
+        assert!(d.datagrams.is_empty(), "{extra}: the rig was touched");
+    }
+    // At the bounds: accepted.
+    let sc = short_scenario(
+        &dir,
+        "edge.toml",
+        "[safety]\nangle_margin = 0.05\nvelocity_margin = 0.31\n",
+    );
+    let d = deploy_with("rig-bounds-edge", &sc, &sc, &[]);
+    assert_eq!(d.code, 0, "{}", d.stderr);
+}

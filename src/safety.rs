@@ -70,6 +70,10 @@ pub enum Trigger {
     /// window ([`SafetyMonitor::frozen_window`]) while the backend's own
     /// velocity sensor said the joint moved faster than [`FROZEN_SPEED`].
     FrozenEncoder,
+    /// The backend's velocity sensor disagreed with its encoder's motion
+    /// over the period by more than [`SafetyMonitor::velocity_bound`], two
+    /// samples in a row: one of the two sensors lies.
+    VelocityMismatch,
 }
 
 /// Speed above which an unchanging encoder reading is implausible, rad/s.
@@ -129,6 +133,11 @@ impl fmt::Display for Fault {
                 "{j} encoder frozen: the same angle (within one count) for {FROZEN_WINDOW} s or more while the measured speed is {:.3} rad/s (> {:.1})",
                 self.value, self.limit
             ),
+            Trigger::VelocityMismatch => write!(
+                f,
+                "{j} velocity sensor disagrees with the encoder's motion by {:.3} rad/s (at most {:.3} rad/s allowed) two samples in a row: a sensor fault",
+                self.value, self.limit
+            ),
         }
     }
 }
@@ -150,6 +159,13 @@ pub struct SafetyMonitor {
     /// One encoder count, rad (0: a continuous encoder; the same reading
     /// then means the very same number).
     quantum: f64,
+    /// The largest acceleration each joint can have, rad/s², for the
+    /// velocity check; `None`: no check.
+    max_accel: Option<[f64; 2]>,
+    /// The previous fresh sample with a velocity: (t, θ, θ̇).
+    last_v: Option<(f64, Vector2<f64>, Vector2<f64>)>,
+    /// Consecutive samples whose velocity disagreed with the encoder.
+    mismatched: [u32; 2],
 }
 
 impl SafetyMonitor {
@@ -163,7 +179,63 @@ impl SafetyMonitor {
             last: None,
             still: [None; 2],
             quantum: 0.0,
+            max_accel: None,
+            last_v: None,
+            mismatched: [0; 2],
         }
+    }
+
+    /// The same monitor checking a backend's velocity sensor against its
+    /// encoders: over each period, the mean reported velocity
+    /// (θ̇ₖ₋₁ + θ̇ₖ)/2 and the encoder's motion (θₖ − θₖ₋₁)/Δt may differ
+    /// by at most [`SafetyMonitor::velocity_bound`] (for joint accelerations
+    /// up to `max_accel` rad/s²); two samples in a row beyond it latch
+    /// [`Trigger::VelocityMismatch`]. A speed limit that trusts the velocity
+    /// sensor alone would let a rig that reports 0 move the leg at any speed.
+    pub fn with_velocity_check(mut self, max_accel: [f64; 2]) -> Self {
+        self.max_accel = Some(max_accel);
+        self
+    }
+
+    /// The largest disagreement allowed between the mean reported velocity
+    /// and the encoder's motion of joint `i` over `dt` s, rad/s: two encoder
+    /// counts over `dt` (a reading is within half a count at each end, with
+    /// as much again for the sensors' own noise), plus `max_accel · dt / 2`
+    /// (twice what an acceleration bounded by `max_accel` can open between
+    /// the mean of the end velocities and the mean velocity, a·dt/4), plus
+    /// 0.05 rad/s.
+    pub fn velocity_bound(&self, i: usize, dt: f64) -> f64 {
+        let a = self.max_accel.map_or(f64::INFINITY, |a| a[i]);
+        2.0 * self.quantum / dt + a * dt / 2.0 + 0.05
+    }
+
+    /// Checks the velocity sensor of fresh sample `(t, θ, θ̇)`: the joint
+    /// whose velocity disagreed two samples in a row, and by how much.
+    fn velocity_mismatch(
+        &mut self,
+        t: f64,
+        q: Vector2<f64>,
+        v: Vector2<f64>,
+    ) -> Option<(usize, f64, f64)> {
+        self.max_accel?;
+        let mut found = None;
+        if let Some((t0, q0, v0)) = self.last_v.filter(|(t0, _, _)| t > *t0) {
+            let dt = t - t0;
+            for i in 0..2 {
+                let off = ((q[i] - q0[i]) / dt - (v[i] + v0[i]) / 2.0).abs();
+                let bound = self.velocity_bound(i, dt);
+                self.mismatched[i] = if off > bound {
+                    self.mismatched[i] + 1
+                } else {
+                    0
+                };
+                if self.mismatched[i] >= 2 && found.is_none() {
+                    found = Some((i, off, bound));
+                }
+            }
+        }
+        self.last_v = Some((t, q, v));
+        found
     }
 
     /// The same monitor for encoders of `counts_per_rev` counts per joint
@@ -200,6 +272,8 @@ impl SafetyMonitor {
         self.fault = None;
         self.last = None;
         self.still = [None; 2];
+        self.last_v = None;
+        self.mismatched = [0; 2];
     }
 
     fn latch(&mut self, fault: Fault) {
@@ -250,6 +324,10 @@ impl SafetyMonitor {
                 };
             }
         }
+        let mismatch = match (m.theta_dot, m.fresh) {
+            (Some(v), true) => self.velocity_mismatch(t, m.theta, v),
+            _ => None,
+        };
         if m.fresh {
             self.last = Some((t, m.theta));
         }
@@ -262,6 +340,8 @@ impl SafetyMonitor {
         } else if let Some(i) = frozen {
             let v = m.theta_dot.map_or(f64::NAN, |v| v[i]);
             Some(at(Trigger::FrozenEncoder, Some(JOINTS[i]), v, FROZEN_SPEED))
+        } else if let Some((i, off, bound)) = mismatch {
+            Some(at(Trigger::VelocityMismatch, Some(JOINTS[i]), off, bound))
         } else {
             let l = &self.limits;
             (0..2).find_map(|i| {

@@ -277,6 +277,27 @@ pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
         sc.safety.enabled,
     )
     .with_encoder(sc.sensors.counts_per_rev)
+    .with_velocity_check(max_acceleration(model))
+}
+
+/// The largest acceleration each joint of `model` can reach, rad/s², for
+/// the monitor's velocity check: twice the URDF's effort limit over the
+/// smallest inertia the joint has on the bare exo (M₁₁ over the knee's
+/// range, M₂₂), so that gravity, the loads, a strapped limb's torques and
+/// a foot's impact are all inside it.
+pub fn max_acceleration(model: &ExoModel) -> [f64; 2] {
+    use crate::model::Dynamics;
+    let p = &model.params;
+    let (lo, hi) = (model.limits.lower[1], model.limits.upper[1]);
+    let smallest = |i: usize| {
+        (0..=64)
+            .map(|k| {
+                let knee = lo + (hi - lo) * k as f64 / 64.0;
+                p.mass_matrix(&Vector2::new(0.0, knee))[(i, i)]
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    [0, 1].map(|i| 2.0 * model.limits.effort[i] / smallest(i))
 }
 
 /// The time plan of a scenario: `[safety]` soft start and stop around the

@@ -1598,15 +1598,31 @@ fn no_disabling_command_carries_anything_but_zeros() {
 fn deploy_refuses_margins_and_ramps_a_person_cannot_take() {
     let dir = tmp("rig-bounds");
     for (extra, field, says) in [
-        ("angle_margin = 10.0", "safety.angle_margin", "at most 0.05 rad"),
-        ("velocity_margin = 1000.0", "safety.velocity_margin", "at most 10 %"),
-        ("soft_start = 0.001", "safety.soft_start", "at least 50 samples"),
+        (
+            "angle_margin = 10.0",
+            "safety.angle_margin",
+            "at most 0.05 rad",
+        ),
+        (
+            "velocity_margin = 1000.0",
+            "safety.velocity_margin",
+            "at most 10 %",
+        ),
+        (
+            "soft_start = 0.001",
+            "safety.soft_start",
+            "at least 50 samples",
+        ),
         ("soft_stop = 0.5", "safety.soft_stop", "at least 50 samples"),
     ] {
         let sc = short_scenario(&dir, "bad.toml", &format!("[safety]\n{extra}\n"));
         let d = deploy_with("rig-bounds-run", &sc, &sc, &[]);
         assert_eq!(d.code, 2, "{extra}: {}", d.stderr);
-        assert!(d.stderr.contains(field) && d.stderr.contains(says), "{extra}: {}", d.stderr);
+        assert!(
+            d.stderr.contains(field) && d.stderr.contains(says),
+            "{extra}: {}",
+            d.stderr
+        );
         assert!(d.datagrams.is_empty(), "{extra}: the rig was touched");
     }
     // At the bounds: accepted.
@@ -1617,4 +1633,94 @@ fn deploy_refuses_margins_and_ramps_a_person_cannot_take() {
     );
     let d = deploy_with("rig-bounds-edge", &sc, &sc, &[]);
     assert_eq!(d.code, 0, "{}", d.stderr);
+}
+
+/// A rig whose knee velocity sensor lies from 2 s on: it reports 3.0
+/// rad/s (under the 3.1 rad/s limit, so the speed limit alone passes it)
+/// while the knee moves at well under 1 rad/s. The velocity check against
+/// the encoder's motion latches a sensor fault on the second sample, and
+/// no torque follows. (The same check stops a rig that moves the knee
+/// faster than the bound while reporting 0: at h = 10 ms the bound is
+/// 1.27 rad/s, so a knee at 6 rad/s reported still is caught as fast.)
+#[test]
+fn a_velocity_that_lies_is_a_sensor_fault() {
+    let d = deploy("rig-velocity-lie", &["velocity=knee:3.0@2"]);
+    assert_eq!(d.code, 1, "{}\n{}", d.stderr, d.log);
+    let fault = &d.summary["runs"][0]["stop"]["fault"];
+    assert_eq!(fault["trigger"], "velocity-mismatch", "{fault}");
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    eprintln!("velocity lie from 2.0 s, caught at {t:.3} s: {fault}");
+    assert!((2.0..2.0 + 2.5 * H).contains(&t), "caught at {t} s");
+    let (_, hip, knee) = *csv_rows(&d.dir).last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0));
+}
+
+/// The figures of the README's fault table (Deploying to a rig), each as
+/// the lock-step run of its row gives it: the document is checked against
+/// the code it describes. The README quotes each string below verbatim.
+#[test]
+fn the_readme_fault_table_is_what_the_runs_give() {
+    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+    let fault_t = |d: &Deployed| d.summary["runs"][0]["stop"]["fault"]["t"].as_f64().unwrap();
+    let rmses = |d: &Deployed| {
+        format!(
+            "RMSE {:.5} / {:.5} rad",
+            rmse(&d.summary, "hip"),
+            rmse(&d.summary, "knee")
+        )
+    };
+    let mut want: Vec<(String, String)> = Vec::new();
+    let clean = deploy("rig-table-clean", &[]);
+    want.push(("no fault".into(), rmses(&clean)));
+    let silent = deploy("rig-table-silent", &["silent@2"]);
+    let t_silent = log_time(&silent.log, "silent@2 begins").unwrap();
+    let off = silent
+        .log
+        .lines()
+        .skip_while(|l| !l.contains("silent@2 begins"))
+        .find(|l| l.contains("host command: drives off"))
+        .and_then(|l| log_time(l, "drives off"))
+        .unwrap();
+    want.push((
+        "silent@2".into(),
+        format!("drives off {:.1} ms after", (off - t_silent) * 1e3),
+    ));
+    for (fault, name) in [
+        ("angle=knee:1.5@2", "angle"),
+        ("freeze=knee@2", "freeze"),
+        ("velocity=knee:3.0@2", "velocity"),
+    ] {
+        let d = deploy(&format!("rig-table-{name}"), &[fault]);
+        want.push((
+            fault.into(),
+            format!("safety stop at t = {:.3} s", fault_t(&d)),
+        ));
+    }
+    let late = deploy("rig-table-latency", &["latency=2"]);
+    want.push(("latency=2".into(), rmses(&late)));
+    let loss = deploy("rig-table-loss", &["loss=10"]);
+    let link = &loss.summary["rig"]["link"];
+    want.push((
+        "loss=10".into(),
+        format!(
+            "{}; {} retries, {} missed samples",
+            rmses(&loss),
+            link["retries"],
+            link["missed_samples"]
+        ),
+    ));
+    for (row, text) in &want {
+        eprintln!("{row}: {text}");
+    }
+    for (row, text) in &want {
+        let line = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{row}`")) || l.starts_with(&format!("| {row} ")))
+            .unwrap_or_else(|| panic!("no README fault-table row for {row}"));
+        assert!(
+            line.contains(text.as_str()),
+            "README row {row} does not say {text:?}:\n{line}"
+        );
+    }
 }

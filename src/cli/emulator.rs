@@ -20,7 +20,7 @@ pub struct EmulatorArgs {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// A fault to inject (repeatable): loss=PERCENT, latency=MS,
-    /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T;
+    /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, velocity=JOINT:RAD_S@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T;
     /// T in s from the session's first datagram.
     #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
     pub fault: Vec<exo_testbed::rig::InjectedFault>,

@@ -211,6 +211,7 @@ impl Emulator {
             let at = match f {
                 InjectedFault::Freeze { at, .. }
                 | InjectedFault::Nan { at, .. }
+                | InjectedFault::Velocity { at, .. }
                 | InjectedFault::Angle { at, .. }
                 | InjectedFault::EStop { at }
                 | InjectedFault::DriveFault { at }
@@ -319,6 +320,9 @@ impl Emulator {
                 match *f {
                     InjectedFault::Angle { joint, value, at } if joint == j && t >= at => {
                         *th = value as f32;
+                    }
+                    InjectedFault::Velocity { joint, value, at } if joint == j && t >= at => {
+                        theta_dot[j] = value as f32;
                     }
                     InjectedFault::Nan { joint, at } if joint == j && t >= at => {
                         *th = f32::NAN;

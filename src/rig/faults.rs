@@ -34,6 +34,16 @@ pub enum InjectedFault {
         /// From, s.
         at: f64,
     },
+    /// `velocity=JOINT:RAD_S@T`: the joint's velocity sensor reads RAD_S
+    /// from T, whatever the joint does (a velocity that lies).
+    Velocity {
+        /// 0 hip, 1 knee.
+        joint: usize,
+        /// The velocity reported, rad/s.
+        value: f64,
+        /// From, s.
+        at: f64,
+    },
     /// `nan=JOINT@T`: the joint's encoder and velocity read NaN from T (a
     /// broken sensor cable, a firmware fault).
     Nan {
@@ -81,6 +91,9 @@ impl fmt::Display for InjectedFault {
                 write!(f, "angle={}:{value}@{at}", JOINTS[joint])
             }
             InjectedFault::Nan { joint, at } => write!(f, "nan={}@{at}", JOINTS[joint]),
+            InjectedFault::Velocity { joint, value, at } => {
+                write!(f, "velocity={}:{value}@{at}", JOINTS[joint])
+            }
             InjectedFault::EStop { at } => write!(f, "estop@{at}"),
             InjectedFault::DriveFault { at } => write!(f, "drive-fault@{at}"),
             InjectedFault::Silent { at } => write!(f, "silent@{at}"),
@@ -91,7 +104,7 @@ impl fmt::Display for InjectedFault {
 }
 
 /// The forms `--fault` takes, for error messages.
-pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
+pub const FAULT_FORMS: &str = "loss=PERCENT, latency=MS, enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, velocity=JOINT:RAD_S@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T (JOINT hip or knee, T s into the session)";
 
 fn number(what: &str, text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
@@ -175,18 +188,24 @@ impl std::str::FromStr for InjectedFault {
                     InjectedFault::Nan { joint, at }
                 }
             }
-            "angle" => {
+            "angle" | "velocity" => {
+                let form = if name == "angle" {
+                    "expected angle=JOINT:RAD@T"
+                } else {
+                    "expected velocity=JOINT:RAD_S@T"
+                };
                 let (jv, t) = rest
                     .strip_prefix('=')
                     .and_then(|r| r.split_once('@'))
-                    .ok_or_else(|| bad("expected angle=JOINT:RAD@T".into()))?;
-                let (j, v) = jv
-                    .split_once(':')
-                    .ok_or_else(|| bad("expected angle=JOINT:RAD@T".into()))?;
-                InjectedFault::Angle {
-                    joint: joint(j).map_err(bad)?,
-                    value: number("the angle (rad)", v).map_err(bad)?,
-                    at: time(t).map_err(bad)?,
+                    .ok_or_else(|| bad(form.into()))?;
+                let (j, v) = jv.split_once(':').ok_or_else(|| bad(form.into()))?;
+                let (joint, at) = (joint(j).map_err(bad)?, time(t).map_err(bad)?);
+                if name == "angle" {
+                    let value = number("the angle (rad)", v).map_err(bad)?;
+                    InjectedFault::Angle { joint, value, at }
+                } else {
+                    let value = number("the velocity (rad/s)", v).map_err(bad)?;
+                    InjectedFault::Velocity { joint, value, at }
                 }
             }
             "estop" => InjectedFault::EStop {

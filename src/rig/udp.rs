@@ -372,8 +372,11 @@ impl UdpRig {
             match self.receive(wait)? {
                 Some(n) => match self.judge(n, (first, last)) {
                     Ok(m) => {
-                        let i = m.ack.wrapping_sub(first) as usize;
-                        self.answered_after = sent_after.get(i).copied().unwrap_or(0.0);
+                        // `judge` accepted an ack in first..=last: poll i of
+                        // the `sent` this period (clamped, never out of
+                        // bounds).
+                        let i = (m.ack.wrapping_sub(first) as usize).min(sent as usize - 1);
+                        self.answered_after = sent_after[i];
                         // Within the room reserved at connect: never allocates.
                         if self.round_trips.len() < self.round_trips.capacity() {
                             self.round_trips.push((self.time.now() - start) * 1e6);

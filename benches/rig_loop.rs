@@ -80,6 +80,7 @@ fn run(label: &str, sc: &Scenario) {
         addr,
         0,
         exo_testbed::runtime::OperatorStop::new(),
+        None,
     )
     .expect("deploy");
     let mut rest = String::new();

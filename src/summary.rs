@@ -294,50 +294,41 @@ pub fn csv(r: &RunResult) -> String {
     let tr = &r.trace;
     let mut w = table::Writer::new(RUN_COLUMNS);
     for k in 0..tr.t.len() {
-        let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
         let stopped = r.stop.is_some() && k + 1 == tr.t.len();
-        w.row([
-            format!("{:.4}", tr.t[k]),
-            format!("{:.8}", tr.theta_r[k][0]),
-            format!("{:.8}", tr.theta_r[k][1]),
-            format!("{:.8}", tr.theta[k][0]),
-            format!("{:.8}", tr.theta[k][1]),
-            format!("{:.8e}", tr.e[k][0]),
-            format!("{:.8e}", tr.e[k][1]),
-            format!("{:.6}", tr.tau[k][0]),
-            format!("{:.6}", tr.tau[k][1]),
-            format!("{:.6}", d[0]),
-            format!("{:.6}", d[1]),
-            format!("{:.6}", tr.tau_hr[k][0]),
-            format!("{:.6}", tr.tau_hr[k][1]),
-            format!("{:.4}", tr.foot_force[k]),
-            format!("{:.4}", tr.torque_scale[k]),
-            format!("{:.6}", tr.t_backend.get(k).copied().unwrap_or(f64::NAN)),
-            u8::from(tr.fresh.get(k).copied().unwrap_or(true)).to_string(),
-            u8::from(stopped).to_string(),
-        ]);
+        w.row(crate::trace::CsvRow::of(tr, k, stopped).cells());
     }
     w.finish()
 }
 
-/// The columns of a run's CSV (`run-<controller>.csv`).
-pub const RUN_COLUMNS: [&str; 18] = [
-    "t",
-    "theta_r_hip",
-    "theta_r_knee",
-    "theta_hip",
-    "theta_knee",
-    "e_hip",
-    "e_knee",
-    "tau_hip",
-    "tau_knee",
-    "dhat_hip",
-    "dhat_knee",
-    "tau_hr_hip",
-    "tau_hr_knee",
-    "foot_fz",
-    "torque_scale",
-    "t_backend",
-    "fresh",
-    "stop",
-];
+pub use crate::trace::RUN_COLUMNS;
+
+/// Writes a deploy's outputs into `dir`, each whatever became of the
+/// others: the run CSV first (what a failed disk must not take), then
+/// `rig-events.csv`, the recording at `rrd` (drawn as `ctx` says), and
+/// `summary.json` last. Each output's path, or why it could not be
+/// written, in that order.
+pub fn write_deploy(
+    dir: &OutDir,
+    rrd: &std::path::Path,
+    ctx: &crate::record::RunRecording,
+    report: &crate::rig::DeployReport,
+) -> Vec<Result<std::path::PathBuf, Error>> {
+    let sc = ctx.scenario;
+    let mut summary = Summary::new(
+        &sc.name,
+        "rig",
+        sc.disturbance.load.name(),
+        std::slice::from_ref(&report.run),
+    );
+    summary.rig = Some(report.rig.clone());
+    let json = summary.to_json();
+    let run_csv = format!("run-{}.csv", report.run.controller.name());
+    vec![
+        dir.write(&run_csv, csv(&report.run)),
+        dir.write("rig-events.csv", crate::rig::deploy::events_csv(report)),
+        crate::record::write_run(rrd, ctx, &report.run, &json)
+            .map(|()| rrd.to_path_buf())
+            .map_err(Error::from),
+        dir.write("summary.json", json + "\n"),
+    ]
+}

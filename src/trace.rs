@@ -113,3 +113,93 @@ impl Trace {
         self.torque_scale.push(envelope);
     }
 }
+
+/// The columns of a run's CSV (`run-<controller>.csv`).
+pub const RUN_COLUMNS: [&str; 18] = [
+    "t",
+    "theta_r_hip",
+    "theta_r_knee",
+    "theta_hip",
+    "theta_knee",
+    "e_hip",
+    "e_knee",
+    "tau_hip",
+    "tau_knee",
+    "dhat_hip",
+    "dhat_knee",
+    "tau_hr_hip",
+    "tau_hr_knee",
+    "foot_fz",
+    "torque_scale",
+    "t_backend",
+    "fresh",
+    "stop",
+];
+
+/// One row of a run's CSV, copied out of its trace ([`RUN_COLUMNS`]): what
+/// the deploy log streams to its writer thread (plain numbers, no
+/// allocation) and what `summary::csv` writes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CsvRow {
+    /// t, θr, θ, e, τ, d̂, τHR (hip, knee where two), Fz, the torque
+    /// envelope and t_backend, in [`RUN_COLUMNS`] order.
+    pub values: [f64; 16],
+    /// A fresh sample.
+    pub fresh: bool,
+    /// The sample the run stopped at.
+    pub stopped: bool,
+}
+
+impl CsvRow {
+    /// Sample `k` of `tr`; `stopped` when the run stopped there.
+    pub fn of(tr: &Trace, k: usize, stopped: bool) -> Self {
+        let d = tr.dhat[k].unwrap_or([f64::NAN, f64::NAN]);
+        Self {
+            values: [
+                tr.t[k],
+                tr.theta_r[k][0],
+                tr.theta_r[k][1],
+                tr.theta[k][0],
+                tr.theta[k][1],
+                tr.e[k][0],
+                tr.e[k][1],
+                tr.tau[k][0],
+                tr.tau[k][1],
+                d[0],
+                d[1],
+                tr.tau_hr[k][0],
+                tr.tau_hr[k][1],
+                tr.foot_force[k],
+                tr.torque_scale[k],
+                tr.t_backend.get(k).copied().unwrap_or(f64::NAN),
+            ],
+            fresh: tr.fresh.get(k).copied().unwrap_or(true),
+            stopped,
+        }
+    }
+
+    /// Its cells as the CSV has them.
+    pub fn cells(&self) -> [String; 18] {
+        let v = &self.values;
+        [
+            format!("{:.4}", v[0]),
+            format!("{:.8}", v[1]),
+            format!("{:.8}", v[2]),
+            format!("{:.8}", v[3]),
+            format!("{:.8}", v[4]),
+            format!("{:.8e}", v[5]),
+            format!("{:.8e}", v[6]),
+            format!("{:.6}", v[7]),
+            format!("{:.6}", v[8]),
+            format!("{:.6}", v[9]),
+            format!("{:.6}", v[10]),
+            format!("{:.6}", v[11]),
+            format!("{:.6}", v[12]),
+            format!("{:.4}", v[13]),
+            format!("{:.4}", v[14]),
+            format!("{:.6}", v[15]),
+            u8::from(self.fresh).to_string(),
+            u8::from(self.stopped).to_string(),
+        ]
+    }
+}

@@ -356,6 +356,8 @@ struct Deployed {
     dir: std::path::PathBuf,
     /// Every datagram the rig took from the host, in order.
     datagrams: Vec<Vec<u8>>,
+    /// What `deploy` returned, when it ran.
+    report: Option<exo_testbed::rig::DeployReport>,
 }
 
 /// Runs `rig-loopback.toml`'s TSC-LADRC in lock-step against the emulated
@@ -415,6 +417,7 @@ fn deploy_controller(
         Box::new(log.clone()),
     );
     let lockstep = Lockstep::new(emulator).unwrap();
+    let dir = tmp(name);
     let sc = Scenario::from_file(host).unwrap();
     let reference = common::reference(&sc);
     let kind = [
@@ -444,14 +447,19 @@ fn deploy_controller(
             clock: &mut clock,
             realtime: false,
             operator: OperatorStop::new(),
+            log: Some(dir.join(format!("run-{controller}.csv"))),
         },
     );
     drop(clock);
     let (emulated, datagrams) = lockstep.finish(1.5).unwrap();
     let log = format!("{}{emulated}\n", log.text());
-    let dir = tmp(name);
-    let (code, stderr, summary) = match result {
-        Err(e) => (e.exit_code() as i32, e.to_string(), serde_json::Value::Null),
+    let (code, stderr, summary, report) = match result {
+        Err(e) => (
+            e.exit_code() as i32,
+            e.to_string(),
+            serde_json::Value::Null,
+            None,
+        ),
         Ok(r) => {
             let mut summary = exo_testbed::summary::Summary::new(
                 &sc.name,
@@ -482,7 +490,7 @@ fn deploy_controller(
                 Some(s) => (1, s.to_string()),
                 None => (0, String::new()),
             };
-            (code, why, json)
+            (code, why, json, Some(r))
         }
     };
     Deployed {
@@ -492,6 +500,7 @@ fn deploy_controller(
         log,
         dir,
         datagrams,
+        report,
     }
 }
 
@@ -932,7 +941,7 @@ fn loop_on_fake(
     cycles: usize,
     watchdog_periods: u32,
 ) -> OnFake {
-    use exo_testbed::runtime::{run_loop, Backend, Plan, WallClock};
+    use exo_testbed::runtime::{run_loop_with, Backend, Plan, WallClock};
     use exo_testbed::scenario::ControllerKind;
     use exo_testbed::setup::{build_controller, build_monitor};
     let sc = common::scenario("rig-loopback");
@@ -955,8 +964,12 @@ fn loop_on_fake(
     let mut monitor = build_monitor(&sc, &model);
     let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
     let mut clock = WallClock::new(h);
+    // The deploy's streamed log too: its writer thread allocates, the
+    // loop's thread must not.
+    let log = tmp(&format!("rig-fake-{cycles}")).join("run.csv");
+    let mut stream = exo_testbed::rig::stream::LogStream::create(&log, cycles + 16).unwrap();
     let before = ALLOCATIONS.with(|c| c.get());
-    let out = run_loop(
+    let out = run_loop_with(
         Backend::Hardware(&mut backend),
         controller.as_mut(),
         &mut monitor,
@@ -964,9 +977,12 @@ fn loop_on_fake(
         &plan,
         &mut clock,
         0,
+        &exo_testbed::runtime::OperatorStop::new(),
+        Some(&mut stream),
     )
     .unwrap();
     let allocations = ALLOCATIONS.with(|c| c.get()) - before;
+    assert_eq!(stream.finish().unwrap(), out.trace.t.len() as u64);
     let stats = backend.stats();
     drop(backend);
     fake.join().unwrap();
@@ -1723,4 +1739,130 @@ fn the_readme_fault_table_is_what_the_runs_give() {
             "README row {row} does not say {text:?}:\n{line}"
         );
     }
+}
+
+/// A full disk: `summary.json` cannot be written (it is /dev/full), and
+/// every other output still is, the run CSV first; the failure names the
+/// file.
+#[test]
+fn a_full_disk_still_leaves_the_run_csv() {
+    let d = deploy("rig-full-disk", &[]);
+    assert_eq!(d.code, 0, "{}", d.stderr);
+    let report = d.report.unwrap();
+    let out = tmp("rig-full-disk-out");
+    std::os::unix::fs::symlink("/dev/full", out.join("summary.json")).unwrap();
+    let dir = exo_testbed::output::OutDir::create(&out).unwrap();
+    let model = common::model();
+    let sc = common::scenario("rig-loopback");
+    let ctx = exo_testbed::record::RunRecording {
+        model: &model,
+        scenario: &sc,
+        every: 0,
+    };
+    let written = exo_testbed::summary::write_deploy(&dir, &out.join("run.rrd"), &ctx, &report);
+    let names: Vec<String> = written
+        .iter()
+        .map(|w| match w {
+            Ok(p) => p.file_name().unwrap().to_string_lossy().into_owned(),
+            Err(e) => format!("error: {e}"),
+        })
+        .collect();
+    assert_eq!(
+        names[..3],
+        ["run-tsc-ladrc.csv", "rig-events.csv", "run.rrd"],
+        "{names:?}"
+    );
+    assert!(
+        names[3].contains("summary.json") && names[3].contains("No space left on device"),
+        "{names:?}"
+    );
+    let csv = std::fs::read_to_string(out.join("run-tsc-ladrc.csv")).unwrap();
+    assert_eq!(csv.lines().count(), report.run.trace.t.len() + 1);
+}
+
+/// An output directory that cannot be made is refused before the rig is
+/// touched: a rig listening on loopback receives nothing.
+#[test]
+fn an_unwritable_out_is_refused_before_the_rig_is_touched() {
+    let _one = serial();
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    rig.set_read_timeout(Some(Duration::from_millis(300)))
+        .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "deploy",
+            "--rig",
+            &format!("udp://{}", rig.local_addr().unwrap()),
+            "--scenario",
+            &repo("scenarios/rig-loopback.toml").display().to_string(),
+            "--out",
+            "/dev/null/x",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/dev/null/x") && err.contains("cannot write"),
+        "{err}"
+    );
+    let mut buf = [0u8; 256];
+    assert!(
+        rig.recv_from(&mut buf).is_err(),
+        "the rig was sent a datagram"
+    );
+}
+
+/// `kill -9` of a deploy 2.5 s into its loop: the streamed run CSV holds
+/// the samples up to at most a second before the kill (it is flushed every
+/// 0.25 s).
+#[test]
+fn sigkill_loses_at_most_a_second_of_the_log() {
+    let _one = serial();
+    let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
+    let dir = tmp("rig-sigkill");
+    let mut deploy = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "deploy",
+            "--rig",
+            &format!("udp://127.0.0.1:{}", emu.port),
+            "--scenario",
+            &repo("scenarios/rig-loopback.toml").display().to_string(),
+            "--out",
+            &dir.display().to_string(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = dir.join("run-tsc-ladrc.csv");
+    let rows = || {
+        std::fs::read_to_string(&csv)
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    // The loop has begun once the first rows are on disk.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while rows() == 0 {
+        assert!(Instant::now() < deadline, "no row streamed");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let begun = Instant::now();
+    std::thread::sleep(Duration::from_millis(2500));
+    let ran = begun.elapsed().as_secs_f64();
+    deploy.kill().unwrap();
+    deploy.wait().unwrap();
+    drop(emu);
+    let last: f64 = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .last()
+        .and_then(|l| l.split(',').next()?.parse().ok())
+        .unwrap();
+    eprintln!("killed {ran:.2} s after the first streamed rows; the log reaches t = {last:.2} s");
+    // The first rows were seen at most 0.25 s (a flush) after t = 0.
+    assert!(
+        last >= ran - 1.0,
+        "the log ends at {last} s, {ran} s into the run"
+    );
 }

@@ -4,13 +4,12 @@ use std::path::PathBuf;
 
 use exo_testbed::output::{check_parent, OutDir};
 use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::rig::deploy::{events_csv, DeployReport};
+use exo_testbed::rig::deploy::DeployReport;
 use exo_testbed::runtime::{OperatorStop, Stop};
-use exo_testbed::scenario::Scenario;
-use exo_testbed::summary::{csv, table, Summary};
+use exo_testbed::summary::{table, write_deploy};
 use exo_testbed::Error;
 
-use super::{controllers_of, load, print_lengthened, write_recording, ControllerArg};
+use super::{controllers_of, load, print_lengthened, ControllerArg};
 
 #[derive(clap::Args)]
 pub struct DeployArgs {
@@ -116,7 +115,17 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         url: format!("udp://{addr}"),
         message: format!("cannot route the stop signals to the loop: {e}"),
     })?;
-    let report = rig::deploy(&sc, &model, &reference, kind, addr, every, operator)?;
+    let log = dir.file(&format!("run-{}.csv", kind.name()));
+    let report = rig::deploy(
+        &sc,
+        &model,
+        &reference,
+        kind,
+        addr,
+        every,
+        operator,
+        Some(log),
+    )?;
     let r = &report.rig;
     println!("real time: {}", r.realtime);
     println!();
@@ -129,55 +138,35 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         scenario: &sc,
         every,
     };
-    let failed = write_all(&dir, &rrd, &sc, &ctx, &report);
+    let failed = write_all(&dir, &rrd, &ctx, &report);
     outcome(&report, failed)
 }
 
-/// Writes a deploy's outputs, the run CSV first and `summary.json` last,
-/// going on past a failed one; prints each written file and each failure,
-/// and returns the failures.
+/// Writes a deploy's outputs ([`write_deploy`]), printing each written
+/// file and each failure; the failures, the streamed log's included.
 fn write_all(
     dir: &OutDir,
     rrd: &std::path::Path,
-    sc: &Scenario,
     ctx: &RunRecording,
     report: &DeployReport,
 ) -> Vec<Error> {
-    let mut summary = Summary::new(
-        &sc.name,
-        "rig",
-        sc.disturbance.load.name(),
-        std::slice::from_ref(&report.run),
-    );
-    summary.rig = Some(report.rig.clone());
-    let name = report.run.controller.name();
     let mut failed = Vec::new();
-    let mut done = |what: String, result: Result<(), Error>| match result {
-        Ok(()) => println!("wrote {what}"),
-        Err(e) => {
-            eprintln!("error: {e}");
-            failed.push(e);
-        }
-    };
+    if let Some(why) = &report.log_failure {
+        eprintln!("error: the streamed log: {why}");
+    }
     println!();
-    let run_csv = format!("run-{name}.csv");
-    done(
-        dir.file(&run_csv).display().to_string(),
-        dir.write(&run_csv, csv(&report.run)).map(drop),
-    );
-    done(
-        dir.file("rig-events.csv").display().to_string(),
-        dir.write("rig-events.csv", events_csv(report)).map(drop),
-    );
-    done(
-        format!("{0}; open it with: rerun {0}", rrd.display()),
-        write_recording(rrd, ctx, &report.run, &summary),
-    );
-    done(
-        dir.file("summary.json").display().to_string(),
-        dir.write("summary.json", summary.to_json() + "\n")
-            .map(drop),
-    );
+    for written in write_deploy(dir, rrd, ctx, report) {
+        match written {
+            Ok(path) if path == rrd => {
+                println!("wrote {0}; open it with: rerun {0}", path.display())
+            }
+            Ok(path) => println!("wrote {}", path.display()),
+            Err(e) => {
+                eprintln!("error: {e}");
+                failed.push(e);
+            }
+        }
+    }
     failed
 }
 

@@ -55,6 +55,9 @@ pub struct DeployReport {
     pub rig: RigSummary,
     /// The link's events (missed samples, rejections, retries).
     pub events: Vec<Event>,
+    /// Why the streamed log failed, if it did (the complete CSV is written
+    /// after the run all the same).
+    pub log_failure: Option<String>,
 }
 
 /// Parses `udp://HOST:PORT` (a name is resolved once, here).
@@ -193,6 +196,9 @@ pub struct Pacing<'a> {
     pub realtime: bool,
     /// The operator's stop (the signals, where the command routed them).
     pub operator: OperatorStop,
+    /// Where to stream the run CSV while the run goes on
+    /// ([`super::stream::LogStream`]); created before the rig is touched.
+    pub log: Option<std::path::PathBuf>,
 }
 
 /// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
@@ -201,6 +207,8 @@ pub struct Pacing<'a> {
 /// stopped by `operator` ([`run_loop_with`]). Body poses for a recording
 /// (every `pose_every`-th sample, 0: none) are computed after the run from
 /// the measured angles and the URDF, so the loop itself never allocates.
+/// The run CSV is streamed to `log` during the run, if given.
+#[allow(clippy::too_many_arguments)]
 pub fn deploy(
     sc: &Scenario,
     model: &ExoModel,
@@ -209,6 +217,7 @@ pub fn deploy(
     addr: SocketAddr,
     pose_every: usize,
     operator: OperatorStop,
+    log: Option<std::path::PathBuf>,
 ) -> Result<DeployReport, Error> {
     let mut clock = WallClock::new(sc.time.sample_time);
     let pacing = Pacing {
@@ -216,6 +225,7 @@ pub fn deploy(
         clock: &mut clock,
         realtime: true,
         operator,
+        log,
     };
     deploy_paced(sc, model, reference, kind, addr, pose_every, pacing)
 }
@@ -252,7 +262,16 @@ pub fn deploy_paced(
         clock,
         realtime,
         operator,
+        log,
     } = pacing;
+    // The log's file exists before the rig is touched.
+    let mut stream = match &log {
+        Some(path) => Some(super::stream::LogStream::create(
+            path,
+            (plan.len() + 16).min(100_000),
+        )?),
+        None => None,
+    };
     let mut rig = UdpRig::connect_with(
         UdpRigConfig {
             addr,
@@ -288,30 +307,17 @@ pub fn deploy_paced(
             clock,
             0,
             &operator,
+            stream
+                .as_mut()
+                .map(|s| s as &mut dyn crate::runtime::SampleSink),
         )?;
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };
-    let mut shapes = Vec::new();
-    if pose_every > 0 {
-        let chain = LinkChain::from_robot(&model.robot);
-        shapes = drawn.iter().map(|d| d.shape.clone()).collect();
-        trace.pose_every = pose_every;
-        trace.poses = trace
-            .theta
-            .iter()
-            .step_by(pose_every)
-            .map(|q| {
-                let mut poses = chain.body_poses(|joint| match joint {
-                    "hip" => q[0],
-                    "knee" => q[1],
-                    _ => 0.0,
-                });
-                let drawn: Vec<BodyPose> = drawn.iter().filter_map(|d| d.at(&poses)).collect();
-                poses.extend(drawn);
-                poses
-            })
-            .collect();
-    }
+    let shapes = draw(&mut trace, model, &drawn, pose_every);
+    let log_failure = stream
+        .map(|s| s.finish())
+        .and_then(|r| r.err())
+        .map(|e| e.to_string());
     let (metrics, partial) = RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
     let timing = TimingStats::of(h, &trace.lateness, missed);
     let events = rig.events().events().to_vec();
@@ -335,7 +341,40 @@ pub fn deploy_paced(
         },
         rig: rig_summary,
         events,
+        log_failure,
     })
+}
+
+/// Fills `trace`'s body poses, every `pose_every`-th sample (0: none),
+/// from its measured angles and the URDF, with the scenario's `drawn`
+/// bodies placed on them; their shapes.
+fn draw(
+    trace: &mut crate::trace::Trace,
+    model: &ExoModel,
+    drawn: &[DrawnBody],
+    pose_every: usize,
+) -> Vec<BodyShape> {
+    if pose_every == 0 {
+        return Vec::new();
+    }
+    let chain = LinkChain::from_robot(&model.robot);
+    trace.pose_every = pose_every;
+    trace.poses = trace
+        .theta
+        .iter()
+        .step_by(pose_every)
+        .map(|q| {
+            let mut poses = chain.body_poses(|joint| match joint {
+                "hip" => q[0],
+                "knee" => q[1],
+                _ => 0.0,
+            });
+            let drawn: Vec<BodyPose> = drawn.iter().filter_map(|d| d.at(&poses)).collect();
+            poses.extend(drawn);
+            poses
+        })
+        .collect();
+    drawn.iter().map(|d| d.shape.clone()).collect()
 }
 
 /// `rig-events.csv`: one row per link event, then the stop, if any.

@@ -15,6 +15,7 @@ pub mod link;
 pub mod lockstep;
 pub mod protocol;
 pub mod realtime;
+pub mod stream;
 pub mod time;
 pub mod udp;
 

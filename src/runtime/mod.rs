@@ -22,5 +22,6 @@ pub use plan::{
     DECK_CLEARANCE, MOVE_SPEED_FRACTION,
 };
 pub use run::{
-    check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult, Stop,
+    check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult,
+    SampleSink, Stop,
 };

@@ -17,6 +17,14 @@ use crate::scenario::ControllerKind;
 use crate::scenario::JOINTS;
 use crate::trace::Trace;
 
+/// Told of every sample the loop records, right after it is recorded: the
+/// deploy's streamed log. It runs on the control thread: it must neither
+/// block nor allocate.
+pub trait SampleSink {
+    /// `trace`'s newest sample has just been recorded.
+    fn recorded(&mut self, trace: &Trace);
+}
+
 /// Why a run ended before its plan did.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Stop {
@@ -257,7 +265,7 @@ pub fn run_loop(
 ) -> Result<LoopOutcome, Error> {
     let operator = OperatorStop::new();
     run_loop_with(
-        backend, controller, monitor, reference, plan, clock, pose_every, &operator,
+        backend, controller, monitor, reference, plan, clock, pose_every, &operator, None,
     )
 }
 
@@ -266,7 +274,8 @@ pub fn run_loop(
 /// ends the run there (zero torque, drives off); a first SIGINT replaces
 /// the rest of the plan with [`Plan::controlled_stop`] from that sample,
 /// played to its end unless something else stops it first. Either way
-/// the stop is [`Stop::Operator`].
+/// the stop is [`Stop::Operator`]. Each recorded sample is handed to
+/// `sink`, if any.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop_with(
     mut backend: Backend<'_>,
@@ -277,6 +286,7 @@ pub fn run_loop_with(
     clock: &mut dyn Clock,
     pose_every: usize,
     operator: &OperatorStop,
+    mut sink: Option<&mut dyn SampleSink>,
 ) -> Result<LoopOutcome, Error> {
     let name = backend.actuator().name();
     check_interfaces(controller, name, &backend.interfaces())?;
@@ -341,6 +351,9 @@ pub fn run_loop_with(
             controller.disturbance_estimate(),
             envelope,
         );
+        if let Some(s) = sink.as_mut() {
+            s.recorded(&tr);
+        }
         if let Err(e) = written {
             stop = Some(Stop::Backend(e));
             break;
@@ -351,11 +364,7 @@ pub fn run_loop_with(
         }
         let last = stopping.is_none() && k + 1 >= n;
         if !last {
-            let tick = clock.tick();
-            tr.lateness.push(tick.late);
-            let elapsed = 1 + tick.dropped as u64;
-            periods += elapsed;
-            dt = elapsed as f64 * h;
+            dt = next_tick(clock, &mut tr, &mut periods, h);
             if let Err(e) = backend.advance(dt) {
                 stop = Some(Stop::Backend(e));
             }
@@ -387,6 +396,17 @@ pub fn run_loop_with(
     }
     tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
     Ok(LoopOutcome { trace: tr, stop })
+}
+
+/// Waits for the clock's next tick: its lateness recorded, the loop's
+/// periods counted on (dropped ticks too); the time since the previous
+/// sample, s.
+fn next_tick(clock: &mut dyn Clock, tr: &mut Trace, periods: &mut u64, h: f64) -> f64 {
+    let tick = clock.tick();
+    tr.lateness.push(tick.late);
+    let elapsed = 1 + tick.dropped as u64;
+    *periods += elapsed;
+    elapsed as f64 * h
 }
 
 /// The reference and envelope of sample `k`: the plan's, or the

@@ -1,0 +1,122 @@
+//! The deploy's run log, streamed to disk while the run goes on: the loop
+//! hands each recorded sample to a bounded channel (no allocation, never
+//! blocking: a full channel counts the row as dropped), and a writer thread
+//! off the control thread appends it to the CSV and flushes at least every
+//! [`FLUSH_EVERY`] s. A `kill -9` or a power cut then loses at most that
+//! much of the log; after the run the complete CSV (with its stop column)
+//! replaces the streamed one.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender, TrySendError};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use crate::error::Error;
+use crate::runtime::SampleSink;
+use crate::trace::{CsvRow, Trace, RUN_COLUMNS};
+
+/// The longest the streamed log goes unflushed while samples come, s.
+pub const FLUSH_EVERY: f64 = 0.25;
+
+/// A run CSV being written by its own thread.
+pub struct LogStream {
+    path: PathBuf,
+    tx: Option<SyncSender<CsvRow>>,
+    writer: Option<JoinHandle<Result<u64, String>>>,
+    dropped: u64,
+}
+
+fn output_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Output {
+        path: path.display().to_string(),
+        error: std::io::Error::other(e.to_string()),
+    }
+}
+
+impl LogStream {
+    /// Creates `path` with the CSV's header (an error names the file) and
+    /// starts its writer, with room for `capacity` rows in flight.
+    pub fn create(path: &Path, capacity: usize) -> Result<Self, Error> {
+        let file = std::fs::File::create(path).map_err(|e| output_error(path, e))?;
+        let mut w = csv::Writer::from_writer(file);
+        w.write_record(RUN_COLUMNS)
+            .and_then(|()| w.flush().map_err(csv::Error::from))
+            .map_err(|e| output_error(path, e))?;
+        let (tx, rx) = sync_channel::<CsvRow>(capacity.max(1));
+        let writer = std::thread::Builder::new()
+            .name("deploy-log".into())
+            .spawn(move || {
+                let every = Duration::from_secs_f64(FLUSH_EVERY);
+                let mut flushed = Instant::now();
+                let mut rows = 0u64;
+                loop {
+                    match rx.recv_timeout(every) {
+                        Ok(row) => {
+                            w.write_record(row.cells()).map_err(|e| e.to_string())?;
+                            rows += 1;
+                        }
+                        Err(RecvTimeoutError::Timeout) => {}
+                        Err(RecvTimeoutError::Disconnected) => break,
+                    }
+                    if flushed.elapsed() >= every {
+                        w.flush().map_err(|e| e.to_string())?;
+                        flushed = Instant::now();
+                    }
+                }
+                w.flush().map_err(|e| e.to_string())?;
+                Ok(rows)
+            })
+            .map_err(|e| output_error(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tx: Some(tx),
+            writer: Some(writer),
+            dropped: 0,
+        })
+    }
+
+    /// Ends the stream: the rows written, or why the file could not take
+    /// them (rows dropped on a full channel count as a failure too).
+    pub fn finish(mut self) -> Result<u64, Error> {
+        self.tx = None;
+        let rows = match self.writer.take().map(JoinHandle::join) {
+            Some(Ok(Ok(rows))) => rows,
+            Some(Ok(Err(e))) => return Err(output_error(&self.path, e)),
+            _ => return Err(output_error(&self.path, "the log's writer thread failed")),
+        };
+        if self.dropped > 0 {
+            return Err(output_error(
+                &self.path,
+                format!(
+                    "{} rows did not fit the stream (the disk too slow?)",
+                    self.dropped
+                ),
+            ));
+        }
+        Ok(rows)
+    }
+}
+
+impl SampleSink for LogStream {
+    /// Hands the trace's newest sample to the writer, never waiting.
+    fn recorded(&mut self, trace: &Trace) {
+        let Some(k) = trace.t.len().checked_sub(1) else {
+            return;
+        };
+        if let Some(tx) = &self.tx {
+            match tx.try_send(CsvRow::of(trace, k, false)) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => self.dropped += 1,
+            }
+        }
+    }
+}
+
+impl Drop for LogStream {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(w) = self.writer.take() {
+            let _ = w.join();
+        }
+    }
+}

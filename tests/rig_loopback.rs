@@ -376,6 +376,40 @@ fn deploy_with(
     deploy_controller(name, host, rig, faults, "tsc-ladrc", false)
 }
 
+/// A lock-step clock that raises the operator's signals `at` their loop
+/// times, s, as a terminal would.
+struct Interrupting {
+    inner: exo_testbed::rig::lockstep::LockstepClock,
+    h: f64,
+    ticks: u64,
+    at: Vec<(f64, exo_testbed::runtime::Signal)>,
+    operator: exo_testbed::runtime::OperatorStop,
+}
+
+impl exo_testbed::runtime::Clock for Interrupting {
+    fn start(&mut self) {
+        self.inner.start();
+        self.ticks = 0;
+    }
+
+    fn tick(&mut self) -> exo_testbed::runtime::Tick {
+        self.ticks += 1;
+        let t = self.ticks as f64 * self.h;
+        for &(at, signal) in &self.at {
+            if (t - at).abs() < self.h / 2.0 {
+                self.operator.raise(signal);
+            }
+        }
+        self.inner.tick()
+    }
+}
+
+thread_local! {
+    /// The signals the next [`deploy_controller`] on this thread raises.
+    static SIGNALS: std::cell::RefCell<Vec<(f64, exo_testbed::runtime::Signal)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// `rig::deploy_paced` of scenario `host` with `controller`, in lock-step
 /// with an emulator of scenario `rig` and `faults` (as `testbed
 /// rig-emulator --scenario rig --fault ...` would run it); the outcome as
@@ -429,7 +463,14 @@ fn deploy_controller(
     .into_iter()
     .find(|k| k.name() == controller)
     .unwrap();
-    let mut clock = lockstep.clock(sc.time.sample_time);
+    let operator = OperatorStop::new();
+    let mut clock = Interrupting {
+        inner: lockstep.clock(sc.time.sample_time),
+        h: sc.time.sample_time,
+        ticks: 0,
+        at: SIGNALS.with(|s| s.take()),
+        operator: operator.clone(),
+    };
     let every = if record {
         exo_testbed::record::record_every(sc.time.sample_time, 100.0).unwrap()
     } else {
@@ -446,7 +487,7 @@ fn deploy_controller(
             time: Box::new(lockstep.time()),
             clock: &mut clock,
             realtime: false,
-            operator: OperatorStop::new(),
+            operator,
             log: Some(dir.join(format!("run-{controller}.csv"))),
         },
     );
@@ -1865,4 +1906,124 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
         last >= ran - 1.0,
         "the log ends at {last} s, {ran} s into the run"
     );
+}
+
+/// The first sample at or after 2.0 s of loop time.
+fn k0_of(tr: &exo_testbed::trace::Trace) -> usize {
+    tr.t.iter().position(|t| *t >= 2.0).unwrap()
+}
+
+/// [`deploy`] with the operator's `signals` raised at their loop times.
+fn deploy_signalled(name: &str, signals: &[(f64, exo_testbed::runtime::Signal)]) -> Deployed {
+    SIGNALS.with(|s| *s.borrow_mut() = signals.to_vec());
+    deploy(name, &[])
+}
+
+/// The operator's Ctrl-C 2 s into the loop: a controlled stop (category
+/// 1). The reference leaves the gait where it was, with its velocity, and
+/// moves to rest; the torque then ramps down to zero; drives off,
+/// confirmed; exit 130, `stop.reason` operator. A second Ctrl-C during
+/// the soft stop, or a SIGTERM, stops at once (category 0) with zero
+/// torque at that sample.
+#[test]
+fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
+    use exo_testbed::runtime::Signal;
+    let clean = deploy("rig-ctrl-c-clean", &[]);
+    let d = deploy_signalled("rig-ctrl-c", &[(2.0, Signal::Int)]);
+    assert_eq!(d.code, 130, "{}\n{}", d.stderr, d.log);
+    let stop = &d.summary["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "operator", "{stop}");
+    let message = stop["message"].as_str().unwrap();
+    assert!(
+        message.contains("SIGINT") && message.contains("category 1"),
+        "{message}"
+    );
+    assert_eq!(d.summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    let r = d.report.as_ref().unwrap();
+    let tr = &r.run.trace;
+    let n = tr.t.len();
+    // Past 2 s it went on: the move to rest, then the ramp.
+    assert!(tr.t[n - 1] > 2.5, "ended at {}", tr.t[n - 1]);
+    // The move brought the leg to rest before the torque ramp began (the
+    // ramp's first sample has the envelope under 1), and the ramp ends at
+    // zero torque. (What the leg does once the torque is gone, its foot on
+    // the compliant deck, is the plant's, not the stop's.)
+    let rest = [0.0, 0.0];
+    let ramp = (k0_of(tr)..n)
+        .find(|&k| tr.torque_scale[k] < 1.0 - 1e-12)
+        .unwrap();
+    assert!(tr.t[ramp] > 2.5, "the ramp began at {}", tr.t[ramp]);
+    for i in 0..2 {
+        assert!(
+            (tr.theta_r[ramp][i] - rest[i]).abs() < 1e-9,
+            "{:?}",
+            tr.theta_r[ramp]
+        );
+        let off = (tr.theta[ramp][i] - rest[i]).abs();
+        assert!(
+            off < 0.01,
+            "leg {off} rad from rest when the ramp began: {:?}",
+            tr.theta[ramp]
+        );
+    }
+    assert!(
+        tr.torque_scale[n - 1] < 1e-9,
+        "envelope {}",
+        tr.torque_scale[n - 1]
+    );
+    // Nowhere in the stop within 0.02 rad of a joint limit.
+    let model = common::model();
+    for k in k0_of(tr)..n {
+        for i in 0..2 {
+            let q = tr.theta[k][i];
+            assert!(
+                q > model.limits.lower[i] + 0.02 && q < model.limits.upper[i] - 0.02,
+                "joint {i} at {q} rad at {} s",
+                tr.t[k]
+            );
+        }
+    }
+    // The envelope only falls in the stop; the reference is continuous.
+    let k0 = k0_of(tr);
+    for k in k0 + 1..n {
+        assert!(tr.torque_scale[k] <= tr.torque_scale[k - 1] + 1e-12);
+        for i in 0..2 {
+            let jump = (tr.theta_r[k][i] - tr.theta_r[k - 1][i]).abs();
+            assert!(jump < 0.02, "θr jumps {jump} rad at {}", tr.t[k]);
+        }
+    }
+    // No torque step larger than the run's own without the stop.
+    assert!(largest_step(&d.dir) <= largest_step(&clean.dir) * 1.5 + 1e-9);
+    eprintln!(
+        "Ctrl-C at 2.0 s: at rest at {:.2} s, leg at {:?}",
+        tr.t[n - 1],
+        tr.theta[n - 1]
+    );
+    // A second Ctrl-C in the soft stop, or a SIGTERM: at once.
+    for (name, signals) in [
+        (
+            "rig-ctrl-c-twice",
+            vec![(2.0, Signal::Int), (2.3, Signal::Int)],
+        ),
+        ("rig-sigterm-lockstep", vec![(2.3, Signal::Term)]),
+    ] {
+        let d = deploy_signalled(name, &signals);
+        let code = if signals.len() == 2 { 130 } else { 143 };
+        assert_eq!(d.code, code, "{name}: {}", d.stderr);
+        let stop = &d.summary["runs"][0]["stop"];
+        assert!(
+            stop["message"].as_str().unwrap().contains("category 0"),
+            "{name}: {stop}"
+        );
+        let rows = csv_rows(&d.dir);
+        let (t, hip, knee) = *rows.last().unwrap();
+        // Raised with the tick of 2.30 s: seen before that sample is taken.
+        assert!((2.3 - 1.5 * H..2.3).contains(&t), "{name}: stopped at {t}");
+        assert_eq!(
+            d.summary["rig"]["link"]["drives_off"]["confirmed"], true,
+            "{name}"
+        );
+        let _ = (hip, knee);
+        assert!(drives_off_received(&d.log) >= 3, "{name}: {}", d.log);
+    }
 }

@@ -105,7 +105,13 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     } else {
         0
     };
-    let results = sw::run_points(mine, &model, &controllers, jobs, every)?;
+    // Ctrl-C, SIGTERM, SIGHUP: no further point begins; what finished is
+    // written, and the command says what did not run.
+    let operator = exo_testbed::runtime::OperatorStop::new();
+    operator
+        .register_signals()
+        .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
+    let (results, not_run) = sw::run_points_until(mine, &model, &controllers, jobs, every, &operator)?;
     let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
     let mut csv = sw::csv(&keys, &results);
     if let Some((k, n)) = shard {
@@ -146,6 +152,20 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         .count();
     if stopped > 0 {
         println!("{stopped} run(s) stopped early: see the stop column");
+    }
+    if let (Some(req), false) = (operator.request(), not_run.is_empty()) {
+        let indices: Vec<String> = not_run.iter().map(|p| p.index.to_string()).collect();
+        return Err(Error::Operator {
+            signal: req.signal.number(),
+            message: format!(
+                "sweep stopped by {}: {} of {} points finished and were written; {} did not run (points {})",
+                req.signal.name(),
+                results.len(),
+                results.len() + not_run.len(),
+                not_run.len(),
+                indices.join(", ")
+            ),
+        });
     }
     Ok(())
 }

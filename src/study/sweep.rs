@@ -149,6 +149,21 @@ pub fn run_points(
     jobs: usize,
     pose_every: usize,
 ) -> Result<Vec<PointResult>, Error> {
+    let never = crate::runtime::OperatorStop::new();
+    Ok(run_points_until(points, model, controllers, jobs, pose_every, &never)?.0)
+}
+
+/// [`run_points`], until the operator stops it: once `operator` has a
+/// request, no further point begins (those running finish). The points
+/// that finished, in order, and those that never ran.
+pub fn run_points_until(
+    points: Vec<Point>,
+    model: &ExoModel,
+    controllers: &[ControllerKind],
+    jobs: usize,
+    pose_every: usize,
+    operator: &crate::runtime::OperatorStop,
+) -> Result<(Vec<PointResult>, Vec<Point>), Error> {
     let pool = super::pool(jobs)?;
     let n = points.len();
     let done = AtomicUsize::new(0);
@@ -161,10 +176,13 @@ pub fn run_points(
         }
         b
     });
-    let results: Vec<Result<PointResult, Error>> = pool.install(|| {
+    let results: Vec<Result<Result<PointResult, Point>, Error>> = pool.install(|| {
         points
             .into_par_iter()
             .map(|point| {
+                if operator.request().is_some() {
+                    return Ok(Err(point));
+                }
                 let sc = &point.scenario;
                 let (_, reference) = sc.load_reference(None)?;
                 let runs = run_scenario_with_poses(sc, model, &reference, controllers, pose_every)?;
@@ -173,14 +191,21 @@ pub fn run_points(
                     Some(b) => b.inc(1),
                     None => eprintln!("sweep: {k}/{n} points done ({})", point.label()),
                 }
-                Ok(PointResult { point, runs })
+                Ok(Ok(PointResult { point, runs }))
             })
             .collect()
     });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    results.into_iter().collect()
+    let (mut done, mut not_run) = (Vec::new(), Vec::new());
+    for r in results {
+        match r? {
+            Ok(p) => done.push(p),
+            Err(p) => not_run.push(p),
+        }
+    }
+    Ok((done, not_run))
 }
 
 /// `sweep.csv`: a header naming the swept `keys`, then one row per

@@ -589,3 +589,58 @@ fn shards_saved_by_other_tools_merge() {
     let e = merge(&[shard(0, "\n", false), ("sweep.1-of-2.csv".into(), cut)]).unwrap_err();
     assert!(e.to_string().contains("sweep.1-of-2.csv:2: "), "{e}");
 }
+
+/// Ctrl-C during a sweep: the points that finished are written (sweep.csv
+/// holds their rows), none begins after it, and the command says which did
+/// not run; exit 130.
+#[test]
+fn ctrl_c_keeps_the_sweep_points_that_finished() {
+    use std::io::{BufRead, BufReader};
+    let dir = tmp("sweep-ctrl-c");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args([
+            "sweep",
+            "--scenario",
+            &repo("scenarios/paper-sim-load-I.toml").display().to_string(),
+            "--param",
+            "tsc_ladrc.omega_o=20:80:1",
+            "--param",
+            "time.duration=1",
+            "--controller",
+            "tsc-ladrc",
+            "--jobs",
+            "1",
+            "--out",
+            &dir.display().to_string(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    // Wait for the second point, then Ctrl-C.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while !seen.contains("2/61 points done") {
+        assert!(std::time::Instant::now() < deadline, "{seen}");
+        let mut line = String::new();
+        if err.read_line(&mut line).unwrap() == 0 {
+            break;
+        }
+        seen += &line;
+    }
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    let status = child.wait().unwrap();
+    seen += &rest;
+    assert_eq!(status.code(), Some(130), "{seen}");
+    assert!(seen.contains("did not run") && seen.contains("SIGINT"), "{seen}");
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert!((2..61).contains(&rows), "{rows} rows written\n{seen}");
+    assert!(seen.contains(&format!("{rows} of 61 points finished")), "{seen}");
+}

@@ -18,7 +18,7 @@ use crate::plant::{
 };
 use crate::reference::{GaitReference, Recording, ReferenceError, EMBEDDED_MOT};
 use crate::runtime::{
-    check_plan, deck_lift, move_speed_cap, run_loop, Backend, LoopOutcome, Plan, RunResult,
+    check_plan, deck_lift, move_speed_cap, run_loop_with, Backend, LoopOutcome, Plan, RunResult,
     SimClock,
 };
 use crate::safety::{SafetyLimits, SafetyMonitor};
@@ -374,18 +374,35 @@ pub fn run_scenario_with_poses(
     controllers: &[ControllerKind],
     pose_every: usize,
 ) -> Result<Vec<RunResult>, Error> {
+    let never = crate::runtime::OperatorStop::new();
+    run_scenario_until(sc, model, reference, controllers, pose_every, &never)
+}
+
+/// [`run_scenario_with_poses`], until the operator stops it: the run going
+/// on when `operator` gets a request stops as a deploy would
+/// ([`crate::runtime::run_loop_with`]), and no further controller begins.
+/// The runs that began, in order.
+pub fn run_scenario_until(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controllers: &[ControllerKind],
+    pose_every: usize,
+    operator: &crate::runtime::OperatorStop,
+) -> Result<Vec<RunResult>, Error> {
     sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
     let plan = build_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
     controllers
         .iter()
+        .take_while(|_| operator.request().is_none())
         .map(|&kind| {
             let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model)?;
             let mut monitor = build_monitor(sc, model);
             let shapes = plant.body_shapes();
-            let LoopOutcome { trace, stop } = run_loop(
+            let LoopOutcome { trace, stop } = run_loop_with(
                 Backend::Simulated(plant.as_mut()),
                 ctrl.as_mut(),
                 &mut monitor,
@@ -393,6 +410,8 @@ pub fn run_scenario_with_poses(
                 &plan,
                 &mut SimClock,
                 pose_every,
+                operator,
+                None,
             )?;
             let (metrics, partial) =
                 RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);

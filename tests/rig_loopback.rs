@@ -1948,21 +1948,16 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
     // ramp's first sample has the envelope under 1), and the ramp ends at
     // zero torque. (What the leg does once the torque is gone, its foot on
     // the compliant deck, is the plant's, not the stop's.)
-    let rest = [0.0, 0.0];
     let ramp = (k0_of(tr)..n)
         .find(|&k| tr.torque_scale[k] < 1.0 - 1e-12)
         .unwrap();
     assert!(tr.t[ramp] > 2.5, "the ramp began at {}", tr.t[ramp]);
-    for i in 0..2 {
+    // [safety] rest is the default, the leg hanging straight: 0, 0.
+    for (reference, leg) in tr.theta_r[ramp].iter().zip(tr.theta[ramp]) {
+        assert!(reference.abs() < 1e-9, "{:?}", tr.theta_r[ramp]);
         assert!(
-            (tr.theta_r[ramp][i] - rest[i]).abs() < 1e-9,
-            "{:?}",
-            tr.theta_r[ramp]
-        );
-        let off = (tr.theta[ramp][i] - rest[i]).abs();
-        assert!(
-            off < 0.01,
-            "leg {off} rad from rest when the ramp began: {:?}",
+            leg.abs() < 0.01,
+            "leg {leg} rad from rest when the ramp began: {:?}",
             tr.theta[ramp]
         );
     }

@@ -8,7 +8,7 @@ use exo_testbed::output::{check_parent, OutDir};
 use exo_testbed::record::{record_every, RunRecording};
 use exo_testbed::reference::{GaitReference, Recording};
 use exo_testbed::scenario::{ControllerKind, LoadCase, PlantKind, Scenario};
-use exo_testbed::setup::run_scenario_with_poses;
+use exo_testbed::setup::run_scenario_until;
 use exo_testbed::summary::{table, write_outputs, Summary};
 use exo_testbed::Error;
 
@@ -71,12 +71,19 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         record_every(sc.time.sample_time, args.record_hz.unwrap_or(100.0)).map_err(Error::Usage)?
     };
 
-    let runs = run_scenario_with_poses(
+    // Ctrl-C, SIGTERM, SIGHUP: the run going on stops, no further one
+    // begins, and what ran is written.
+    let operator = exo_testbed::runtime::OperatorStop::new();
+    operator
+        .register_signals()
+        .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
+    let runs = run_scenario_until(
         &sc,
         &model,
         &reference,
         &controllers,
         if rrd_paths.is_empty() { 0 } else { every },
+        &operator,
     )?;
 
     print_header(&sc, &model, &recording, &reference);
@@ -114,6 +121,23 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
                 path.display()
             );
         }
+    }
+    if let Some(req) = operator.request() {
+        let not_run: Vec<&str> = controllers[runs.len()..].iter().map(|c| c.name()).collect();
+        return Err(Error::Operator {
+            signal: req.signal.number(),
+            message: format!(
+                "run stopped by {}: {} of {} controllers ran and were written{}",
+                req.signal.name(),
+                runs.len(),
+                controllers.len(),
+                if not_run.is_empty() {
+                    String::new()
+                } else {
+                    format!("; not run: {}", not_run.join(", "))
+                }
+            ),
+        });
     }
     // A stopped run is kept (above) and still ends the command with code 1.
     stopped(&runs)

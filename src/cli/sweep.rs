@@ -111,7 +111,8 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     operator
         .register_signals()
         .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
-    let (results, not_run) = sw::run_points_until(mine, &model, &controllers, jobs, every, &operator)?;
+    let (results, not_run) =
+        sw::run_points_until(mine, &model, &controllers, jobs, every, &operator)?;
     let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
     let mut csv = sw::csv(&keys, &results);
     if let Some((k, n)) = shard {

@@ -908,3 +908,42 @@ fn the_identification_loop_and_its_refusals() {
         "tau_hip",
     );
 }
+
+/// SIGTERM to a long `testbed run`: the run going on stops at once (its
+/// samples kept, `stop.reason` operator), no further controller begins,
+/// and what ran is written; exit 143.
+#[test]
+fn sigterm_keeps_what_a_run_finished() {
+    use crate::common::{repo, tmp};
+    let dir = tmp("run-sigterm");
+    let text = std::fs::read_to_string(repo("scenarios/default.toml")).unwrap();
+    let sc = dir.join("long.toml");
+    std::fs::write(&sc, format!("{text}\n[reference]\ncycles = 60\n")).unwrap();
+    let out = dir.join("out");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(["run", "--no-record", "--scenario"])
+        .arg(&sc)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Inside the first controller's run (about 9 s of it), after the
+    // signals are routed (a fraction of a second in).
+    std::thread::sleep(std::time::Duration::from_millis(3000));
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGTERM);
+    }
+    let output = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(143), "{err}");
+    assert!(err.contains("not run: tsc, pid"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let runs = summary["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 1, "{summary}");
+    assert_eq!(runs[0]["stop"]["reason"], "operator", "{}", runs[0]);
+    assert!(out.join("run-tsc-ladrc.csv").exists());
+}

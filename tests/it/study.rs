@@ -601,7 +601,9 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
         .args([
             "sweep",
             "--scenario",
-            &repo("scenarios/paper-sim-load-I.toml").display().to_string(),
+            &repo("scenarios/paper-sim-load-I.toml")
+                .display()
+                .to_string(),
             "--param",
             "tsc_ladrc.omega_o=20:80:1",
             "--param",
@@ -638,9 +640,15 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
     let status = child.wait().unwrap();
     seen += &rest;
     assert_eq!(status.code(), Some(130), "{seen}");
-    assert!(seen.contains("did not run") && seen.contains("SIGINT"), "{seen}");
+    assert!(
+        seen.contains("did not run") && seen.contains("SIGINT"),
+        "{seen}"
+    );
     let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
     let rows = csv.lines().count() - 1;
     assert!((2..61).contains(&rows), "{rows} rows written\n{seen}");
-    assert!(seen.contains(&format!("{rows} of 61 points finished")), "{seen}");
+    assert!(
+        seen.contains(&format!("{rows} of 61 points finished")),
+        "{seen}"
+    );
 }

@@ -1329,20 +1329,31 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
         assert!(o.stop.is_none(), "{name}: {:?}", o.stop);
         assert_eq!(o.trace.t.len(), cycles, "{name}");
     }
-    // On the loop's time: sample k at k h (unless the machine dropped a
-    // tick, which the trace would show), the reference the plan's there.
-    for o in [&zero, &far] {
-        let on_time = o
-            .trace
+    // `t_backend` is the rig's own clock, offset by its origin: 2⁶² µs
+    // (f64 holds it to about a millisecond there), so the rig's stamp is
+    // what is logged, not the host's time.
+    let offset = (1u64 << 62) as f64 * 1e-6;
+    for (a, b) in zero.trace.t_backend.iter().zip(&far.trace.t_backend) {
+        assert!(
+            (b - a - offset).abs() < 2e-3,
+            "{a} and {b}: not {offset} s apart"
+        );
+    }
+    // And the rig's clock never reaches the control: where both runs kept
+    // the loop's time (no tick dropped by the machine), they commanded the
+    // very same torques.
+    let on_time = |o: &exo_testbed::runtime::LoopOutcome| {
+        o.trace
             .t
             .iter()
             .enumerate()
-            .all(|(k, t)| (t - k as f64 * 0.002).abs() < 1e-12);
-        if on_time {
-            assert_eq!(o.trace.theta_r, zero.trace.theta_r);
-        }
+            .all(|(k, t)| (t - k as f64 * 0.002).abs() < 1e-12)
+    };
+    if on_time(&zero) && on_time(&far) {
+        assert_eq!(zero.trace.tau, far.trace.tau);
+    } else {
+        eprintln!("a tick was dropped on this machine: the torques are not compared");
     }
-    assert_eq!(zero.trace.t_backend.len(), far.trace.t_backend.len());
     // The rig's clock steps back (a reboot of its clock) at reply 30:
     // every reply after is older than the last one accepted.
     let (back, stats) = run_against(

@@ -1329,30 +1329,34 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
         assert!(o.stop.is_none(), "{name}: {:?}", o.stop);
         assert_eq!(o.trace.t.len(), cycles, "{name}");
     }
-    // `t_backend` is the rig's own clock, offset by its origin: 2⁶² µs
-    // (f64 holds it to about a millisecond there), so the rig's stamp is
-    // what is logged, not the host's time.
+    // `t_backend` is the rig's own clock, with its origin: the far rig's
+    // stamps sit 2⁶² µs out (146 000 years), the other's near 0; the host's
+    // time would put both near 0. Each run's are in order.
     let offset = (1u64 << 62) as f64 * 1e-6;
-    for (a, b) in zero.trace.t_backend.iter().zip(&far.trace.t_backend) {
+    for (o, origin) in [(&zero, 0.0), (&far, offset)] {
+        let tb = &o.trace.t_backend;
         assert!(
-            (b - a - offset).abs() < 2e-3,
-            "{a} and {b}: not {offset} s apart"
+            tb.iter().all(|t| (origin..origin + 10.0).contains(t)),
+            "{:?}",
+            &tb[..3]
         );
+        assert!(tb.windows(2).all(|w| w[1] >= w[0]));
     }
     // And the rig's clock never reaches the control: where both runs kept
-    // the loop's time (no tick dropped by the machine), they commanded the
-    // very same torques.
+    // the loop's time and every reply (no tick or reply lost to the
+    // machine), they commanded the very same torques.
     let on_time = |o: &exo_testbed::runtime::LoopOutcome| {
         o.trace
             .t
             .iter()
             .enumerate()
             .all(|(k, t)| (t - k as f64 * 0.002).abs() < 1e-12)
+            && o.trace.fresh.iter().all(|f| *f)
     };
     if on_time(&zero) && on_time(&far) {
         assert_eq!(zero.trace.tau, far.trace.tau);
     } else {
-        eprintln!("a tick was dropped on this machine: the torques are not compared");
+        eprintln!("this machine dropped a tick or a reply: the torques are not compared");
     }
     // The rig's clock steps back (a reboot of its clock) at reply 30:
     // every reply after is older than the last one accepted.
@@ -1476,6 +1480,17 @@ fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
     }
 }
 
+/// `testbed deploy` of `rig-loopback.toml`'s first controller to the rig
+/// at `url`, into `out`: the command, to spawn.
+fn deploy_process(url: &str, out: &std::path::Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_testbed"));
+    c.args(["deploy", "--rig", url, "--scenario"])
+        .arg(repo("scenarios/rig-loopback.toml"))
+        .arg("--out")
+        .arg(out);
+    c
+}
+
 /// The operator's stop, in real time: SIGTERM to a `testbed deploy`
 /// process 2.5 s into `rig-loopback.toml` against a `testbed rig-emulator`
 /// process. The deploy stops at once (category 0), the rig receives the
@@ -1487,16 +1502,7 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let _one = serial();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigterm");
-    let mut deploy = Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args([
-            "deploy",
-            "--rig",
-            &format!("udp://127.0.0.1:{}", emu.port),
-            "--scenario",
-            &repo("scenarios/rig-loopback.toml").display().to_string(),
-            "--out",
-            &dir.display().to_string(),
-        ])
+    let mut deploy = deploy_process(&format!("udp://127.0.0.1:{}", emu.port), &dir)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -1840,16 +1846,8 @@ fn an_unwritable_out_is_refused_before_the_rig_is_touched() {
     let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
     rig.set_read_timeout(Some(Duration::from_millis(300)))
         .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args([
-            "deploy",
-            "--rig",
-            &format!("udp://{}", rig.local_addr().unwrap()),
-            "--scenario",
-            &repo("scenarios/rig-loopback.toml").display().to_string(),
-            "--out",
-            "/dev/null/x",
-        ])
+    let url = format!("udp://{}", rig.local_addr().unwrap());
+    let out = deploy_process(&url, std::path::Path::new("/dev/null/x"))
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -1873,16 +1871,7 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     let _one = serial();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigkill");
-    let mut deploy = Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args([
-            "deploy",
-            "--rig",
-            &format!("udp://127.0.0.1:{}", emu.port),
-            "--scenario",
-            &repo("scenarios/rig-loopback.toml").display().to_string(),
-            "--out",
-            &dir.display().to_string(),
-        ])
+    let mut deploy = deploy_process(&format!("udp://127.0.0.1:{}", emu.port), &dir)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

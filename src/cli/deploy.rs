@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use exo_testbed::output::{check_parent, OutDir};
 use exo_testbed::record::{record_every, RunRecording};
 use exo_testbed::rig::deploy::DeployReport;
-use exo_testbed::runtime::{OperatorStop, Stop};
+use exo_testbed::runtime::Stop;
 use exo_testbed::summary::{table, write_deploy};
 use exo_testbed::Error;
 
@@ -110,11 +110,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         &sc, &model, &reference,
     ));
     // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
-    let operator = OperatorStop::new();
-    operator.register_signals().map_err(|e| Error::Rig {
-        url: format!("udp://{addr}"),
-        message: format!("cannot route the stop signals to the loop: {e}"),
-    })?;
+    let operator = super::operator_stop()?;
     let log = dir.file(&format!("run-{}.csv", kind.name()));
     let report = rig::deploy(
         &sc,

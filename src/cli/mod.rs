@@ -192,6 +192,25 @@ pub fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
     })
 }
 
+/// The operator's stop for a long command: from here SIGINT, SIGTERM and
+/// SIGHUP are stops the command's loops read, not the end of the process.
+pub fn operator_stop() -> Result<exo_testbed::runtime::OperatorStop, Error> {
+    let operator = exo_testbed::runtime::OperatorStop::new();
+    operator
+        .register_signals()
+        .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
+    Ok(operator)
+}
+
+/// The error that ends a command the operator stopped with `req`, after
+/// what ran was written: `what` says what finished and what did not.
+pub fn stopped_by(req: exo_testbed::runtime::Request, what: String) -> Error {
+    Error::Operator {
+        signal: req.signal.number(),
+        message: format!("stopped by {}: {what}", req.signal.name()),
+    }
+}
+
 /// A line for each soft move that `plan` lifts over the deck or lengthened
 /// to keep the joints' speed down.
 pub fn print_lengthened(plan: &exo_testbed::runtime::Plan) {

@@ -73,10 +73,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
 
     // Ctrl-C, SIGTERM, SIGHUP: the run going on stops, no further one
     // begins, and what ran is written.
-    let operator = exo_testbed::runtime::OperatorStop::new();
-    operator
-        .register_signals()
-        .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
+    let operator = super::operator_stop()?;
     let runs = run_scenario_until(
         &sc,
         &model,
@@ -124,20 +121,17 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     }
     if let Some(req) = operator.request() {
         let not_run: Vec<&str> = controllers[runs.len()..].iter().map(|c| c.name()).collect();
-        return Err(Error::Operator {
-            signal: req.signal.number(),
-            message: format!(
-                "run stopped by {}: {} of {} controllers ran and were written{}",
-                req.signal.name(),
-                runs.len(),
-                controllers.len(),
-                if not_run.is_empty() {
-                    String::new()
-                } else {
-                    format!("; not run: {}", not_run.join(", "))
-                }
-            ),
-        });
+        let rest = if not_run.is_empty() {
+            String::new()
+        } else {
+            format!("; not run: {}", not_run.join(", "))
+        };
+        let what = format!(
+            "{} of {} controllers ran and were written{rest}",
+            runs.len(),
+            controllers.len()
+        );
+        return Err(super::stopped_by(req, what));
     }
     // A stopped run is kept (above) and still ends the command with code 1.
     stopped(&runs)

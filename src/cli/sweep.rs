@@ -107,10 +107,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     };
     // Ctrl-C, SIGTERM, SIGHUP: no further point begins; what finished is
     // written, and the command says what did not run.
-    let operator = exo_testbed::runtime::OperatorStop::new();
-    operator
-        .register_signals()
-        .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
+    let operator = super::operator_stop()?;
     let (results, not_run) =
         sw::run_points_until(mine, &model, &controllers, jobs, every, &operator)?;
     let keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
@@ -156,17 +153,14 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     }
     if let (Some(req), false) = (operator.request(), not_run.is_empty()) {
         let indices: Vec<String> = not_run.iter().map(|p| p.index.to_string()).collect();
-        return Err(Error::Operator {
-            signal: req.signal.number(),
-            message: format!(
-                "sweep stopped by {}: {} of {} points finished and were written; {} did not run (points {})",
-                req.signal.name(),
-                results.len(),
-                results.len() + not_run.len(),
-                not_run.len(),
-                indices.join(", ")
-            ),
-        });
+        let what = format!(
+            "{} of {} points finished and were written; {} did not run (points {})",
+            results.len(),
+            results.len() + not_run.len(),
+            not_run.len(),
+            indices.join(", ")
+        );
+        return Err(super::stopped_by(req, what));
     }
     Ok(())
 }

@@ -270,6 +270,18 @@ fn truncated_or_foreign_files_are_rejected_with_exit_code_2() {
     for (name, data) in cases {
         let p = dir.join(&name);
         std::fs::write(&p, data).unwrap();
+        // The 64 cuts through the footer through the library (what the CLI
+        // calls, as the other cases show; a process each cost 13 s): an
+        // input error (exit code 2) that names the file, no panic.
+        if name.starts_with("cut-") {
+            let e = exo_testbed::Error::from(exo_testbed::record::inspect(&p).unwrap_err());
+            assert!(e.is_input_error() && e.exit_code() == 2, "{name}: {e}");
+            assert!(
+                e.to_string().contains(&name),
+                "{name}: message names the file: {e}"
+            );
+            continue;
+        }
         for json in [false, true] {
             let mut args = vec!["inspect", p.to_str().unwrap()];
             if json {

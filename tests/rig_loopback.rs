@@ -1894,12 +1894,16 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     deploy.kill().unwrap();
     deploy.wait().unwrap();
     drop(emu);
-    let last: f64 = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .last()
-        .and_then(|l| l.split(',').next()?.parse().ok())
-        .unwrap();
+    // Whole rows only: the file ends with a complete line of 18 cells.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(
+        text.ends_with('\n'),
+        "a torn last row: {:?}",
+        &text[text.len().saturating_sub(80)..]
+    );
+    let row = text.lines().last().unwrap();
+    assert_eq!(row.split(',').count(), 18, "{row}");
+    let last: f64 = row.split(',').next().unwrap().parse().unwrap();
     eprintln!("killed {ran:.2} s after the first streamed rows; the log reaches t = {last:.2} s");
     // The first rows were seen at most 0.25 s (a flush) after t = 0.
     assert!(

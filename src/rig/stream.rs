@@ -6,6 +6,7 @@
 //! much of the log; after the run the complete CSV (with its stop column)
 //! replaces the streamed one.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender, TrySendError};
 use std::thread::JoinHandle;
@@ -38,9 +39,13 @@ impl LogStream {
     /// starts its writer, with room for `capacity` rows in flight.
     pub fn create(path: &Path, capacity: usize) -> Result<Self, Error> {
         let file = std::fs::File::create(path).map_err(|e| output_error(path, e))?;
-        let mut w = csv::Writer::from_writer(file);
-        w.write_record(RUN_COLUMNS)
-            .and_then(|()| w.flush().map_err(csv::Error::from))
+        // Whole rows only reach the file: each is one buffered write, and
+        // the buffer goes out at row boundaries (a row is far smaller than
+        // it), so a killed process leaves complete rows behind.
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, file);
+        let header = RUN_COLUMNS.join(",") + "\n";
+        w.write_all(header.as_bytes())
+            .and_then(|()| w.flush())
             .map_err(|e| output_error(path, e))?;
         let (tx, rx) = sync_channel::<CsvRow>(capacity.max(1));
         let writer = std::thread::Builder::new()
@@ -52,7 +57,9 @@ impl LogStream {
                 loop {
                     match rx.recv_timeout(every) {
                         Ok(row) => {
-                            w.write_record(row.cells()).map_err(|e| e.to_string())?;
+                            // Numbers only: no cell needs quoting.
+                            let line = row.cells().join(",") + "\n";
+                            w.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
                             rows += 1;
                         }
                         Err(RecvTimeoutError::Timeout) => {}

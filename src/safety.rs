@@ -162,6 +162,8 @@ pub struct SafetyMonitor {
     /// The largest acceleration each joint can have, rad/s², for the
     /// velocity check; `None`: no check.
     max_accel: Option<[f64; 2]>,
+    /// The encoders' noise, σ per joint, rad, for the velocity check.
+    noise: [f64; 2],
     /// The previous fresh sample with a velocity: (t, θ, θ̇).
     last_v: Option<(f64, Vector2<f64>, Vector2<f64>)>,
     /// Consecutive samples whose velocity disagreed with the encoder.
@@ -180,6 +182,7 @@ impl SafetyMonitor {
             still: [None; 2],
             quantum: 0.0,
             max_accel: None,
+            noise: [0.0; 2],
             last_v: None,
             mismatched: [0; 2],
         }
@@ -192,8 +195,11 @@ impl SafetyMonitor {
     /// up to `max_accel` rad/s²); two samples in a row beyond it latch
     /// [`Trigger::VelocityMismatch`]. A speed limit that trusts the velocity
     /// sensor alone would let a rig that reports 0 move the leg at any speed.
-    pub fn with_velocity_check(mut self, max_accel: [f64; 2]) -> Self {
+    /// `noise` is the encoders' noise, σ per joint, rad. For a rig's
+    /// sensors: a simulated plant's velocity is the truth by construction.
+    pub fn with_velocity_check(mut self, max_accel: [f64; 2], noise: [f64; 2]) -> Self {
         self.max_accel = Some(max_accel);
+        self.noise = noise;
         self
     }
 
@@ -203,10 +209,12 @@ impl SafetyMonitor {
     /// as much again for the sensors' own noise), plus `max_accel · dt / 2`
     /// (twice what an acceleration bounded by `max_accel` can open between
     /// the mean of the end velocities and the mean velocity, a·dt/4), plus
-    /// 0.05 rad/s.
+    /// six standard deviations of the noise of an angle difference
+    /// (6 √2 σ / dt), plus 0.05 rad/s.
     pub fn velocity_bound(&self, i: usize, dt: f64) -> f64 {
         let a = self.max_accel.map_or(f64::INFINITY, |a| a[i]);
-        2.0 * self.quantum / dt + a * dt / 2.0 + 0.05
+        let noise = 6.0 * std::f64::consts::SQRT_2 * self.noise[i] / dt;
+        2.0 * self.quantum / dt + a * dt / 2.0 + noise + 0.05
     }
 
     /// Checks the velocity sensor of fresh sample `(t, θ, θ̇)`: the joint

@@ -277,7 +277,17 @@ pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
         sc.safety.enabled,
     )
     .with_encoder(sc.sensors.counts_per_rev)
-    .with_velocity_check(max_acceleration(model))
+}
+
+/// The monitor of a rig ([`build_monitor`]'s), which also checks the
+/// rig's velocity sensor against its encoders
+/// ([`SafetyMonitor::with_velocity_check`], the encoders' noise taken from
+/// `[sensors] noise_std`). Not for a simulated plant, whose velocity is
+/// the truth: there the check could only trip on the physics itself (a
+/// strapped limb or a foot's impact accelerates a joint past what its own
+/// effort limit could).
+pub fn build_rig_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
+    build_monitor(sc, model).with_velocity_check(max_acceleration(model), sc.sensors.noise_std)
 }
 
 /// The largest acceleration each joint of `model` can reach, rad/s², for

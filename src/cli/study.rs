@@ -121,7 +121,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             jobs,
         );
     }
-    let results = cohort::run_trials(&sc, &model, &drawn, jobs)?;
+    // Ctrl-C, SIGTERM, SIGHUP: no further trial begins; what finished is
+    // summarised and written.
+    let operator = super::operator_stop()?;
+    let (results, not_run) = cohort::run_trials_until(&sc, &model, &drawn, jobs, &operator)?;
     let summary = cohort::summarize(&sc.cohort, subjects, trials, &results);
     println!();
     print!("{}", cohort::table(&summary));
@@ -146,6 +149,15 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         "wrote {0}/experiment.csv, experiment.json, experiment-bars.png",
         dir.path().display()
     );
+    if let (Some(req), false) = (operator.request(), not_run.is_empty()) {
+        let what = format!(
+            "{} of {} subject-trials finished, summarised and written; {} did not run",
+            results.len(),
+            results.len() + not_run.len(),
+            not_run.len()
+        );
+        return Err(super::stopped_by(req, what));
+    }
     Ok(())
 }
 

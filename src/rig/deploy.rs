@@ -23,7 +23,7 @@ use crate::runtime::{
 use crate::safety::SafetyLimits;
 use crate::scenario::ControllerKind;
 use crate::scenario::Scenario;
-use crate::setup::{build_controller, build_deploy_plan, build_monitor};
+use crate::setup::{build_controller, build_deploy_plan, build_rig_monitor};
 
 /// The fastest control period a rig is driven at, s (1 kHz).
 pub const MIN_PERIOD: f64 = 0.001;
@@ -247,7 +247,7 @@ pub fn deploy_paced(
     check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
     let mut controller = build_controller(kind, sc, model)?;
-    let mut monitor = build_monitor(sc, model);
+    let mut monitor = build_rig_monitor(sc, model);
     // What a recording draws besides the exo, built before the rig is
     // touched: a scenario that cannot build it is refused before anything
     // moves, never after a run whose data would then be lost.

@@ -137,13 +137,30 @@ pub fn run_trials(
     trials: &[Trial],
     jobs: usize,
 ) -> Result<Vec<TrialResult>, Error> {
+    let never = crate::runtime::OperatorStop::new();
+    Ok(run_trials_until(base, model, trials, jobs, &never)?.0)
+}
+
+/// [`run_trials`], until the operator stops it: once `operator` has a
+/// request no further trial begins (those running finish). The trials
+/// that finished, in order, and those that never ran.
+pub fn run_trials_until(
+    base: &Scenario,
+    model: &ExoModel,
+    trials: &[Trial],
+    jobs: usize,
+    operator: &crate::runtime::OperatorStop,
+) -> Result<(Vec<TrialResult>, Vec<Trial>), Error> {
     let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
     let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
-    let out: Vec<Result<TrialResult, Error>> = pool.install(|| {
+    let out: Vec<Result<Result<TrialResult, Trial>, Error>> = pool.install(|| {
         trials
             .par_iter()
             .map(|t| {
+                if operator.request().is_some() {
+                    return Ok(Err(*t));
+                }
                 let sc = trial_scenario(base, t);
                 let runs = run_scenario(&sc, model, &reference, &kinds)?;
                 let o = |i: usize| Outcome {
@@ -156,15 +173,22 @@ pub fn run_trials(
                         .as_ref()
                         .map_or(String::new(), |s| s.to_string()),
                 };
-                Ok(TrialResult {
+                Ok(Ok(TrialResult {
                     trial: *t,
                     tsc_ladrc: o(0),
                     tsc: o(1),
-                })
+                }))
             })
             .collect()
     });
-    out.into_iter().collect()
+    let (mut done, mut not_run) = (Vec::new(), Vec::new());
+    for r in out {
+        match r? {
+            Ok(t) => done.push(t),
+            Err(t) => not_run.push(t),
+        }
+    }
+    Ok((done, not_run))
 }
 
 /// One metric of the experiment: how it is read from a run, the paper's

@@ -652,3 +652,39 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
         "{seen}"
     );
 }
+
+/// Ctrl-C during the experiment study: the subject-trials that finished
+/// are summarised and written, none begins after it, and the command says
+/// how many did not run; exit 130.
+#[test]
+fn ctrl_c_keeps_the_study_trials_that_finished() {
+    let dir = tmp("study-ctrl-c");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(["study", "experiment", "--jobs", "1", "--out"])
+        .arg(&dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // 30 subject-trials, about 0.5 s each on one thread: well inside.
+    std::thread::sleep(std::time::Duration::from_millis(3000));
+    // SAFETY: a signal to our own child.
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("did not run") && err.contains("SIGINT"),
+        "{err}"
+    );
+    let csv = std::fs::read_to_string(dir.join("experiment.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert!((1..30).contains(&rows), "{rows} trials written\n{err}");
+    assert!(
+        err.contains(&format!("{rows} of 30 subject-trials finished")),
+        "{err}"
+    );
+    assert!(dir.join("experiment.json").exists());
+}

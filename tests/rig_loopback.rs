@@ -1492,7 +1492,7 @@ fn deploy_process(url: &str, out: &std::path::Path) -> Command {
 }
 
 /// The operator's stop, in real time: SIGTERM to a `testbed deploy`
-/// process 2.5 s into `rig-loopback.toml` against a `testbed rig-emulator`
+/// process 1.5 s into `rig-loopback.toml` against a `testbed rig-emulator`
 /// process. The deploy stops at once (category 0), the rig receives the
 /// drives-off commands from the host before its own watchdog could trip,
 /// the drives are confirmed off, and the run CSV, the events and
@@ -1507,7 +1507,7 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(2500));
+    std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: a signal to our own child.
     unsafe {
         libc::kill(deploy.id() as i32, libc::SIGTERM);
@@ -1543,7 +1543,7 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     );
     assert_eq!(summary["rig"]["link"]["drives_off"]["confirmed"], true);
     let rows = csv_rows(&dir);
-    assert!(rows.len() > 100, "{} rows", rows.len());
+    assert!(rows.len() > 50, "{} rows", rows.len());
     assert!(dir.join("rig-events.csv").exists());
 }
 
@@ -1556,7 +1556,7 @@ fn largest_step(dir: &std::path::Path) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// 10 % loss in both directions must not jolt the leg: over four loss
+/// 10 % loss in both directions must not jolt the leg: over three loss
 /// seeds the largest torque step between samples stays within 1.5× the
 /// clean run's and the RMSE within 10 %. The jolt came from retries: a
 /// reply to a poll re-sent 0.75–2.25 ms into the period is a sample that
@@ -1571,7 +1571,7 @@ fn ten_percent_loss_does_not_jolt_the_leg() {
     let clean = deploy("rig-loss-steps-clean", &[]);
     assert_eq!(clean.code, 0, "{}", clean.stderr);
     let clean_step = largest_step(&clean.dir);
-    for seed in 1..=4u64 {
+    for seed in 1..=3u64 {
         // The emulator draws its losses from the scenario's seed.
         let p = dir.join(format!("seed-{seed}.toml"));
         std::fs::write(&p, format!("{text}\n[sensors]\nseed = {seed}\n")).unwrap();

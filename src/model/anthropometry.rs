@@ -104,17 +104,3 @@ pub fn nominal_params(exo: TwoLinkParams, human: Option<&HumanSpec>) -> TwoLinkP
     }
     p
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn winter_fractions_for_the_paper_cohort_mean() {
-        let s = winter_segments(59.3, 1.69);
-        assert!((s[0].mass - 5.93).abs() < 1e-9);
-        assert!((s[1].mass - 0.0465 * 59.3).abs() < 1e-9);
-        assert!((s[2].mass - 0.0145 * 59.3).abs() < 1e-9);
-        assert!((s[0].length - 0.245 * 1.69).abs() < 1e-12);
-    }
-}

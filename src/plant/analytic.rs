@@ -3,7 +3,7 @@
 use crate::scenario::{Friction, SensorConfig};
 use nalgebra::Vector2;
 
-use super::disturbance::Phasor;
+use super::disturbance::DisturbanceClock;
 use super::drives::SimDrives;
 use super::{
     Actuator, ActuatorError, Command, CommandInterface, Disturbances, DriveTrain, Interfaces,
@@ -88,56 +88,6 @@ pub struct AnalyticPlant {
     /// τHR + τL at `t`.
     disturbance_now: Vector2<f64>,
     clock: DisturbanceClock,
-}
-
-/// Phasors of τHR and τL, stepped by half physics steps; off (zero) for a
-/// control period that starts outside the disturbances' window.
-#[derive(Debug, Clone)]
-struct DisturbanceClock {
-    d: Disturbances,
-    phasors: [Phasor; 2],
-    half: [Phasor; 2],
-    on: bool,
-}
-
-impl DisturbanceClock {
-    fn new(d: Disturbances, dt: f64) -> Self {
-        Self {
-            d,
-            phasors: [d.interaction.phasor(0.0), d.load.phasor(0.0)],
-            half: [d.interaction.phasor(dt / 2.0), d.load.phasor(dt / 2.0)],
-            on: d.window.contains(0.0),
-        }
-    }
-
-    /// Resets the phasors to exact values at backend time `t`.
-    fn anchor(&mut self, t: f64) -> Vector2<f64> {
-        match self.d.exercise_time(t) {
-            Some(x) => {
-                self.on = true;
-                self.phasors = [self.d.interaction.phasor(x), self.d.load.phasor(x)];
-            }
-            None => self.on = false,
-        }
-        self.value()
-    }
-
-    #[inline]
-    fn value(&self) -> Vector2<f64> {
-        if !self.on {
-            return Vector2::zeros();
-        }
-        self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1])
-    }
-
-    #[inline]
-    fn advance_half(&mut self) -> Vector2<f64> {
-        self.phasors = [
-            self.phasors[0].rotated(self.half[0]),
-            self.phasors[1].rotated(self.half[1]),
-        ];
-        self.value()
-    }
 }
 
 impl AnalyticPlant {
@@ -280,23 +230,5 @@ impl Simulation for AnalyticPlant {
                 _ => 0.0,
             })
         })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::scenario::LoadCase;
-
-    #[test]
-    fn rotated_phasors_match_direct_evaluation() {
-        let d = Disturbances::always(Disturbances::PAPER_INTERACTION, LoadCase::III.torque());
-        let mut clock = DisturbanceClock::new(d, 1e-3);
-        let mut worst: f64 = 0.0;
-        for k in 1..=20_000 {
-            let v = clock.advance_half();
-            worst = worst.max((v - d.total(k as f64 * 0.5e-3)).norm());
-        }
-        assert!(worst < 1e-9, "drift {worst}");
     }
 }

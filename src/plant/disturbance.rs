@@ -127,3 +127,59 @@ impl Disturbances {
             .map_or_else(Vector2::zeros, |x| self.interaction.at(x))
     }
 }
+
+/// τHR + τL (N·m, joint space) evaluated along a fixed-step integrator by
+/// rotating their phasors half a step `dt` at a time: no sin/cos per stage.
+/// Re-anchored to exact values by [`DisturbanceClock::anchor`] (the analytic
+/// plant does so every control period); zero for a period that starts
+/// outside the disturbances' window.
+#[derive(Debug, Clone)]
+pub struct DisturbanceClock {
+    d: Disturbances,
+    phasors: [Phasor; 2],
+    half: [Phasor; 2],
+    on: bool,
+}
+
+impl DisturbanceClock {
+    /// A clock at t = 0 for an integrator step of `dt` (s).
+    pub fn new(d: Disturbances, dt: f64) -> Self {
+        Self {
+            d,
+            phasors: [d.interaction.phasor(0.0), d.load.phasor(0.0)],
+            half: [d.interaction.phasor(dt / 2.0), d.load.phasor(dt / 2.0)],
+            on: d.window.contains(0.0),
+        }
+    }
+
+    /// Resets the phasors to exact values at backend time `t`.
+    pub fn anchor(&mut self, t: f64) -> Vector2<f64> {
+        match self.d.exercise_time(t) {
+            Some(x) => {
+                self.on = true;
+                self.phasors = [self.d.interaction.phasor(x), self.d.load.phasor(x)];
+            }
+            None => self.on = false,
+        }
+        self.value()
+    }
+
+    /// The current value, N·m.
+    #[inline]
+    pub fn value(&self) -> Vector2<f64> {
+        if !self.on {
+            return Vector2::zeros();
+        }
+        self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1])
+    }
+
+    /// Advances by `dt / 2` and returns the value there, N·m.
+    #[inline]
+    pub fn advance_half(&mut self) -> Vector2<f64> {
+        self.phasors = [
+            self.phasors[0].rotated(self.half[0]),
+            self.phasors[1].rotated(self.half[1]),
+        ];
+        self.value()
+    }
+}

@@ -18,7 +18,7 @@ use thiserror::Error;
 use crate::model::BodyPose;
 
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig};
-pub use disturbance::{Disturbances, Window};
+pub use disturbance::{DisturbanceClock, Disturbances, Window};
 pub use drive_train::{DriveTrain, MotorState};
 pub use rapier::{RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
 pub use sensor::SensorModel;

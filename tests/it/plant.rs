@@ -1,4 +1,5 @@
-//! The analytic plant's optional imperfections.
+//! The analytic plant: its optional imperfections, its disturbance clock,
+//! and the segment masses a subject adds.
 
 use crate::common;
 
@@ -115,4 +116,30 @@ fn rk4_converges_at_fourth_order() {
         ratio > 12.0 && ratio < 20.0,
         "error ratio per halving {ratio}, expected ~16"
     );
+}
+
+/// The analytic plant's disturbance clock (rotated phasors, half a 1 ms step
+/// at a time) stays on the direct evaluation of τHR + τL over 10 s.
+#[test]
+fn rotated_phasors_match_direct_evaluation() {
+    use exo_testbed::plant::{DisturbanceClock, Disturbances};
+    use exo_testbed::scenario::LoadCase;
+    let d = Disturbances::always(Disturbances::PAPER_INTERACTION, LoadCase::III.torque());
+    let mut clock = DisturbanceClock::new(d, 1e-3);
+    let mut worst: f64 = 0.0;
+    for k in 1..=20_000 {
+        let v = clock.advance_half();
+        worst = worst.max((v - d.total(k as f64 * 0.5e-3)).norm());
+    }
+    assert!(worst < 1e-9, "drift {worst}");
+}
+
+/// Winter's segment fractions for the paper's cohort mean (59.3 kg, 1.69 m).
+#[test]
+fn winter_fractions_for_the_paper_cohort_mean() {
+    let s = exo_testbed::model::winter_segments(59.3, 1.69);
+    assert!((s[0].mass - 5.93).abs() < 1e-9);
+    assert!((s[1].mass - 0.0465 * 59.3).abs() < 1e-9);
+    assert!((s[2].mass - 0.0145 * 59.3).abs() < 1e-9);
+    assert!((s[0].length - 0.245 * 1.69).abs() < 1e-12);
 }

@@ -236,7 +236,12 @@ fn no_record_writes_no_recording_and_bad_record_rates_are_input_errors() {
 fn truncated_or_foreign_files_are_rejected_with_exit_code_2() {
     let dir = common::tmp("record-bad");
     let good = dir.join("good.rrd");
-    three_second_run(&dir, &["--record", good.to_str().unwrap()]);
+    // 10 Hz is enough: the cuts are at the end, and each inspection of a
+    // cut file reads all of it first.
+    three_second_run(
+        &dir,
+        &["--record-hz", "10", "--record", good.to_str().unwrap()],
+    );
     let bytes = std::fs::read(&good).unwrap();
     assert!(bytes.len() > 1000);
 

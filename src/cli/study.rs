@@ -163,7 +163,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
 
 /// `testbed report`.
 pub fn report(args: ReportArgs) -> Result<(), Error> {
-    use exo_testbed::study::report::{build, Size};
+    use exo_testbed::study::report::{build_until, Size};
     let size = if args.quick { Size::QUICK } else { Size::FULL };
     let jobs = jobs(args.jobs)?;
     let dir = OutDir::create(args.out.clone().unwrap_or_else(|| PathBuf::from("report")))?;
@@ -174,7 +174,10 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
         size.subjects,
         size.trials
     );
-    let r = build(&model, &size, jobs, &dir)?;
+    // Ctrl-C, SIGTERM, SIGHUP: no further run begins; the sections that
+    // finished are written, with their claims.
+    let operator = super::operator_stop()?;
+    let r = build_until(&model, &size, jobs, &dir, &operator)?;
     println!();
     for (i, c) in r.claims.iter().enumerate() {
         println!(
@@ -186,6 +189,14 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
         );
     }
     println!();
+    if let Some(req) = operator.request().filter(|_| !r.unfinished.is_empty()) {
+        println!("wrote {}/report.md", dir.path().display());
+        let what = format!(
+            "the report's finished sections and their claims are in report.md; did not finish: {}",
+            r.unfinished.join(", ")
+        );
+        return Err(super::stopped_by(req, what));
+    }
     println!(
         "wrote {0}/report.md, omega-o-sweep.png, experiment-bars.png, experiment.csv",
         dir.path().display()
@@ -227,7 +238,10 @@ fn sensitivity(
             .join(", "),
         sc.tsc_ladrc.b
     );
-    let rows = sens::run(sc, model, &cases, size, drawn, jobs, |c, s| {
+    // Ctrl-C, SIGTERM, SIGHUP: no further drive train begins; the rows
+    // that finished are tabulated and written.
+    let operator = super::operator_stop()?;
+    let progress = |c: &DriveTrainCase, s: &exo_testbed::study::cohort::StudySummary| {
         eprintln!(
             "  {} N = {}: {} of {} pairs complete",
             c.reading.name(),
@@ -235,7 +249,9 @@ fn sensitivity(
             s.metrics.first().map_or(0, |m| m.pairs),
             s.subjects * s.trials
         );
-    })?;
+    };
+    let (rows, not_run) =
+        sens::run_until(sc, model, &cases, size, drawn, jobs, progress, &operator)?;
     println!();
     print!("{}", sens::table(&rows));
     println!();
@@ -251,5 +267,18 @@ fn sensitivity(
         "wrote {0}/experiment-sensitivity.csv, experiment-sensitivity.json",
         dir.path().display()
     );
+    if let (Some(req), false) = (operator.request(), not_run.is_empty()) {
+        let names: Vec<String> = not_run
+            .iter()
+            .map(|c| format!("{} N = {}", c.reading.name(), c.gear_ratio))
+            .collect();
+        let what = format!(
+            "{} of {} drive trains finished, tabulated and written; not run: {}",
+            rows.len(),
+            rows.len() + not_run.len(),
+            names.join(", ")
+        );
+        return Err(super::stopped_by(req, what));
+    }
     Ok(())
 }

@@ -17,7 +17,7 @@ use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
 use crate::output::OutDir;
 use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
-use crate::runtime::RunResult;
+use crate::runtime::{OperatorStop, RunResult};
 use crate::scenario::{ControllerKind, PlantKind, Scenario, JOINTS};
 use crate::setup::run_scenario;
 
@@ -116,6 +116,9 @@ pub struct Report {
     pub claims: Vec<Claim>,
     /// report.md.
     pub markdown: String,
+    /// The sections an operator's stop left unfinished (empty for a whole
+    /// report).
+    pub unfinished: Vec<&'static str>,
 }
 
 fn scenario(text: &str, name: &str, plant: PlantKind, size: &Size) -> Result<Scenario, Error> {
@@ -130,6 +133,21 @@ type SimRuns = Vec<(PlantKind, &'static str, Vec<RunResult>)>;
 /// Runs the report at `size` on `jobs` threads; writes `DIR/report.md` and
 /// its plots.
 pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result<Report, Error> {
+    build_until(model, size, jobs, dir, &OperatorStop::new())
+}
+
+/// [`build`], until the operator stops it: once `operator` has a request no
+/// further run begins (those running finish). A section with a run that
+/// never began is left out; `report.md` then holds the sections that
+/// finished, their claims, and names the others in
+/// [`Report::unfinished`].
+pub fn build_until(
+    model: &ExoModel,
+    size: &Size,
+    jobs: usize,
+    dir: &OutDir,
+    operator: &OperatorStop,
+) -> Result<Report, Error> {
     let plants = [PlantKind::Analytic, PlantKind::Rapier];
     let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
     // 1. The paper's simulation.
@@ -144,56 +162,152 @@ pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result
         }
     }
     let pool = super::pool(jobs)?;
-    let sims: Result<SimRuns, Error> = pool.install(|| {
+    let sims: Result<Vec<Option<_>>, Error> = pool.install(|| {
         jobs_list
             .into_par_iter()
             .map(|(plant, load, sc)| {
+                if operator.request().is_some() {
+                    return Ok(None);
+                }
                 let (_, reference) = sc.load_reference(None)?;
-                Ok((plant, load, run_scenario(&sc, model, &reference, &kinds)?))
+                Ok(Some((
+                    plant,
+                    load,
+                    run_scenario(&sc, model, &reference, &kinds)?,
+                )))
             })
             .collect()
     });
-    let sims = sims?;
+    let sims: Option<SimRuns> = sims?.into_iter().collect();
     // 2. Fig. 5: ωo at load I, on both plants.
     let param: Param = format!("tsc_ladrc.omega_o={}", size.omega_o)
         .parse()
         .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
-    let mut sweeps: Vec<(PlantKind, Vec<PointResult>)> = Vec::new();
+    let mut sweeps: Option<Vec<(PlantKind, Vec<PointResult>)>> = Some(Vec::new());
     for plant in plants {
         let base = scenario(PAPER_SIM[0].1, "paper-sim-load-I", plant, size)?;
         let points = sweep::points(&base, std::slice::from_ref(&param))?;
-        sweeps.push((
-            plant,
-            sweep::run_points(points, model, &[ControllerKind::TscLadrc], jobs, 0)?,
-        ));
+        let (done, not_run) = sweep::run_points_until(
+            points,
+            model,
+            &[ControllerKind::TscLadrc],
+            jobs,
+            0,
+            operator,
+        )?;
+        match (&mut sweeps, not_run.is_empty()) {
+            (Some(v), true) => v.push((plant, done)),
+            _ => sweeps = None,
+        }
     }
     // 3. The experiment.
     let mut exp = cohort::embedded_scenario()?;
     exp.time.duration = size.duration;
     let trials = cohort::draw(&exp.cohort, size.subjects, size.trials);
-    let results = cohort::run_trials(&exp, model, &trials, jobs)?;
-    let study = cohort::summarize(&exp.cohort, size.subjects, size.trials, &results);
-
-    dir.write_with("omega-o-sweep.png", |png| omega_sweep_png(png, &sweeps))?;
-    dir.write_with("experiment-bars.png", |png| experiment_bars(png, &study))?;
-    // 4. The experiment on a geared, motor-driven plant (issue 20).
-    let cases = geared_cases();
-    let geared = sensitivity::run(
+    let (results, not_run) = cohort::run_trials_until(&exp, model, &trials, jobs, operator)?;
+    let study = not_run
+        .is_empty()
+        .then(|| cohort::summarize(&exp.cohort, size.subjects, size.trials, &results));
+    // 4. The experiment on a geared, motor-driven plant.
+    let (geared, not_run) = sensitivity::run_until(
         &exp,
         model,
-        &cases,
+        &geared_cases(),
         (size.subjects, size.trials),
         &trials,
         jobs,
         |_, _| {},
+        operator,
     )?;
-    let mut claims = claims(&sims, &sweeps, &study);
-    claims.extend(geared_claims(&geared));
-    let mut markdown = markdown(size, &claims, &sims, &sweeps, &study);
-    markdown += &geared_section(&geared);
+    let geared = not_run.is_empty().then_some(geared);
+    let sections = Sections {
+        sims,
+        sweeps,
+        study,
+        geared,
+    };
+    if let Some(sweeps) = &sections.sweeps {
+        dir.write_with("omega-o-sweep.png", |png| omega_sweep_png(png, sweeps))?;
+    }
+    if let Some(study) = &sections.study {
+        dir.write_with("experiment-bars.png", |png| experiment_bars(png, study))?;
+        dir.write("experiment.csv", cohort::csv(&results))?;
+    }
+    let claims = sections.claims();
+    let markdown = sections.markdown(size, &claims);
     dir.write("report.md", &markdown)?;
-    dir.write("experiment.csv", cohort::csv(&results))?;
-    Ok(Report { claims, markdown })
+    Ok(Report {
+        claims,
+        markdown,
+        unfinished: sections.unfinished(),
+    })
+}
+
+/// What the report ran, section by section: `None` for a section the
+/// operator's stop left unfinished.
+struct Sections {
+    sims: Option<SimRuns>,
+    sweeps: Option<Vec<(PlantKind, Vec<PointResult>)>>,
+    study: Option<StudySummary>,
+    geared: Option<Vec<SensitivityRow>>,
+}
+
+impl Sections {
+    /// The names of the sections that did not finish, in order.
+    fn unfinished(&self) -> Vec<&'static str> {
+        [
+            (self.sims.is_none(), "the paper's simulation"),
+            (self.sweeps.is_none(), "the ωo sweep (Fig. 5)"),
+            (self.study.is_none(), "the experiment study"),
+            (self.geared.is_none(), "the experiment on a geared plant"),
+        ]
+        .into_iter()
+        .filter_map(|(missing, name)| missing.then_some(name))
+        .collect()
+    }
+
+    /// The claims of every section that finished, in the report's order.
+    fn claims(&self) -> Vec<Claim> {
+        let mut out = Vec::new();
+        if let Some(sims) = &self.sims {
+            out.extend(sim_claims(sims));
+        }
+        if let Some(sweeps) = &self.sweeps {
+            out.extend(sweep_claims(sweeps));
+        }
+        if let Some(study) = &self.study {
+            out.extend(study_claims(study));
+        }
+        if let Some(rows) = &self.geared {
+            out.extend(geared_claims(rows));
+        }
+        out
+    }
+
+    fn markdown(&self, size: &Size, claims: &[Claim]) -> String {
+        let mut s = header(size, claims);
+        let unfinished = self.unfinished();
+        if !unfinished.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n**Stopped by the operator**: {} did not finish; no claim is judged on them, and the sections below are the ones that finished.",
+                unfinished.join(", ")
+            );
+        }
+        if let Some(sims) = &self.sims {
+            s += &sim_section(sims);
+        }
+        if let Some(sweeps) = &self.sweeps {
+            s += &sweep_section(sweeps);
+        }
+        if let Some(study) = &self.study {
+            s += &study_section(study);
+        }
+        if let Some(rows) = &self.geared {
+            s += &geared_section(rows);
+        }
+        s
+    }
 }
 
 /// The drive trains the report tries the experiment on: the 90 W EC 90
@@ -681,18 +795,35 @@ fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
     }
 }
 
-/// Every quantitative claim of the paper, judged on the testbed's runs.
+/// Every quantitative claim of the paper, judged on the testbed's runs
+/// (the geared plant's are [`geared_claims`]).
 pub fn claims(
     sims: &SimRuns,
     sweeps: &[(PlantKind, Vec<PointResult>)],
     study: &StudySummary,
 ) -> Vec<Claim> {
+    let mut out = sim_claims(sims);
+    out.extend(sweep_claims(sweeps));
+    out.extend(study_claims(study));
+    out
+}
+
+/// The simulation's claims, on both plants.
+fn sim_claims(sims: &SimRuns) -> Vec<Claim> {
     let mut out = Vec::new();
     for plant in [PlantKind::Analytic, PlantKind::Rapier] {
         let runs = PlantRuns { sims, plant };
         out.extend(SIM_CLAIMS.iter().map(|c| c.judge_on(&runs)));
     }
-    out.extend(sweeps.iter().map(|(plant, pts)| omega_claim(*plant, pts)));
+    out
+}
+
+/// Fig. 5's claims: one per plant, and the ωo = 70 remark.
+fn sweep_claims(sweeps: &[(PlantKind, Vec<PointResult>)]) -> Vec<Claim> {
+    let mut out: Vec<Claim> = sweeps
+        .iter()
+        .map(|(plant, pts)| omega_claim(*plant, pts))
+        .collect();
     out.push(Claim {
         source: "Simulation, Fig. 5",
         claim: "at ωo = 70 the observer adds high-frequency noise",
@@ -701,17 +832,20 @@ pub fn claims(
         verdict: Verdict::NotComparable,
         why: "a judgement of smoothness in a plot; no figure to compare".into(),
     });
-    out.extend(study.metrics.iter().map(|m| experiment_claim(m, study)));
     out
 }
 
-fn markdown(
-    size: &Size,
-    claims: &[Claim],
-    sims: &SimRuns,
-    sweeps: &[(PlantKind, Vec<PointResult>)],
-    study: &StudySummary,
-) -> String {
+/// The experiment's claims (Figs. 6-7).
+fn study_claims(study: &StudySummary) -> Vec<Claim> {
+    study
+        .metrics
+        .iter()
+        .map(|m| experiment_claim(m, study))
+        .collect()
+}
+
+/// The title, the size and the claim table.
+fn header(size: &Size, claims: &[Claim]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# exo-testbed reproduction report\n");
     let _ = writeln!(
@@ -741,6 +875,12 @@ fn markdown(
             cell(&c.why)
         );
     }
+    s
+}
+
+/// The simulation's figures, per plant, load and controller.
+fn sim_section(sims: &SimRuns) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "\n## Simulation (paper-sim-load-I/II/III)\n");
     let _ = writeln!(s, "| plant | load | controller | RMSE hip / knee (rad) | max \\|e\\| hip / knee | settled hip / knee | E (N·m·s) |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
@@ -773,6 +913,12 @@ fn markdown(
             );
         }
     }
+    s
+}
+
+/// Fig. 5's figures, per plant and ωo.
+fn sweep_section(sweeps: &[(PlantKind, Vec<PointResult>)]) -> String {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\n## Fig. 5: ωo sweep, load I, TSC-LADRC\n\n![omega-o sweep](omega-o-sweep.png)\n"
@@ -800,6 +946,12 @@ fn markdown(
             );
         }
     }
+    s
+}
+
+/// The experiment study's table.
+fn study_section(study: &StudySummary) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "\n## Experiment study (virtual cohort)\n\n![experiment bars](experiment-bars.png)\n\n```\n{}```\n", cohort::table(study));
     let _ = writeln!(s, "{} of {} subject-trials had a run that stopped early (TSC-LADRC {}, TSC {}); the statistics cover the pairs in which both completed. Per-trial figures: `experiment.csv`.", study.stopped_runs, study.subjects * study.trials, study.stopped_tsc_ladrc, study.stopped_tsc);
     s

@@ -122,26 +122,52 @@ pub fn run(
     base: &Scenario,
     model: &ExoModel,
     cases: &[DriveTrainCase],
+    size: (usize, usize),
+    trials: &[Trial],
+    jobs: usize,
+    progress: impl FnMut(&DriveTrainCase, &StudySummary),
+) -> Result<Vec<SensitivityRow>, Error> {
+    let never = crate::runtime::OperatorStop::new();
+    Ok(run_until(base, model, cases, size, trials, jobs, progress, &never)?.0)
+}
+
+/// [`run`], until the operator stops it: once `operator` has a request no
+/// further case begins, and a case whose trials did not all run is not a
+/// row (a partial cohort would be a different study). The rows that
+/// finished, in order, and the cases that did not.
+#[allow(clippy::too_many_arguments)]
+pub fn run_until(
+    base: &Scenario,
+    model: &ExoModel,
+    cases: &[DriveTrainCase],
     (subjects, trials_per_subject): (usize, usize),
     trials: &[Trial],
     jobs: usize,
     mut progress: impl FnMut(&DriveTrainCase, &StudySummary),
-) -> Result<Vec<SensitivityRow>, Error> {
-    cases
-        .iter()
-        .map(|case| {
-            let sc = case.apply(base)?;
-            let implied_b = case.implied_b(&sc, model)?;
-            let results = cohort::run_trials(&sc, model, trials, jobs)?;
-            let study = cohort::summarize(&sc.cohort, subjects, trials_per_subject, &results);
-            progress(case, &study);
-            Ok(SensitivityRow {
-                case: case.clone(),
-                implied_b,
-                study,
-            })
-        })
-        .collect()
+    operator: &crate::runtime::OperatorStop,
+) -> Result<(Vec<SensitivityRow>, Vec<DriveTrainCase>), Error> {
+    let (mut rows, mut not_run) = (Vec::new(), Vec::new());
+    for case in cases {
+        if operator.request().is_some() {
+            not_run.push(case.clone());
+            continue;
+        }
+        let sc = case.apply(base)?;
+        let implied_b = case.implied_b(&sc, model)?;
+        let (results, missing) = cohort::run_trials_until(&sc, model, trials, jobs, operator)?;
+        if !missing.is_empty() {
+            not_run.push(case.clone());
+            continue;
+        }
+        let study = cohort::summarize(&sc.cohort, subjects, trials_per_subject, &results);
+        progress(case, &study);
+        rows.push(SensitivityRow {
+            case: case.clone(),
+            implied_b,
+            study,
+        });
+    }
+    Ok((rows, not_run))
 }
 
 /// The table's cells for one row: reading, N, b hip/knee, pairs, stops,

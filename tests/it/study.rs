@@ -293,13 +293,25 @@ fn bad_params_are_refused_naming_them() {
     }
 }
 
-/// `testbed report --quick`: one row per claim of the paper, each judged.
+/// The report (as `testbed report` builds it, at a size smaller than
+/// `--quick`'s to keep the suite short): one row per claim of the paper,
+/// each judged.
 #[test]
-fn quick_report_has_a_row_per_claim() {
-    let dir = tmp("report-quick");
-    let out = testbed(&["report", "--quick", "--out", &dir.display().to_string()]);
-    common::ok(&out);
+fn a_report_has_a_row_per_claim() {
+    use exo_testbed::study::report::{build, Size};
+    let dir = tmp("report-small");
+    let size = Size {
+        duration: Some(3.0),
+        omega_o: "10:60:50",
+        subjects: 2,
+        trials: 1,
+    };
+    let out = exo_testbed::output::OutDir::create(&dir).unwrap();
+    let r = build(&common::model(), &size, 2, &out).unwrap();
+    assert!(r.unfinished.is_empty());
+    assert_eq!(r.claims.len(), 22);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert_eq!(md, r.markdown);
     let table: Vec<&str> = md
         .split("## Claims")
         .nth(1)
@@ -687,4 +699,58 @@ fn ctrl_c_keeps_the_study_trials_that_finished() {
         "{err}"
     );
     assert!(dir.join("experiment.json").exists());
+}
+
+/// The geared-plant study stops at a drive train: a stop raised after the
+/// first case leaves that row and starts no other.
+#[test]
+fn a_stopped_sensitivity_study_keeps_the_finished_drive_trains() {
+    use exo_testbed::runtime::{OperatorStop, Signal};
+    use exo_testbed::study::cohort;
+    use exo_testbed::study::sensitivity::{run_until, DriveTrainCase, Reading};
+    let model = common::model();
+    let mut sc = cohort::embedded_scenario().unwrap();
+    sc.time.duration = Some(1.0);
+    let trials = cohort::draw(&sc.cohort, 2, 1);
+    let cases = DriveTrainCase::grid("ec90-flat-90w-24v", &[50.0, 100.0], 0.8, &[Reading::Torque]);
+    let operator = OperatorStop::new();
+    let mut seen = 0;
+    let (rows, not_run) = run_until(
+        &sc,
+        &model,
+        &cases,
+        (2, 1),
+        &trials,
+        1,
+        |_, _| {
+            seen += 1;
+            operator.raise(Signal::Int);
+        },
+        &operator,
+    )
+    .unwrap();
+    assert_eq!(seen, 1);
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0].case.gear_ratio, 50.0);
+    assert_eq!(not_run.len(), 1);
+    assert_eq!(not_run[0].gear_ratio, 100.0);
+}
+
+/// A report stopped before its first run writes a report.md that says so
+/// and judges no claim; `unfinished` names all four sections.
+#[test]
+fn a_report_stopped_before_it_began_judges_nothing() {
+    use exo_testbed::runtime::{OperatorStop, Signal};
+    use exo_testbed::study::report::{build_until, Size};
+    let dir = tmp("report-stopped");
+    let out = exo_testbed::output::OutDir::create(&dir).unwrap();
+    let operator = OperatorStop::new();
+    operator.raise(Signal::Term);
+    let r = build_until(&common::model(), &Size::QUICK, 1, &out, &operator).unwrap();
+    assert!(r.claims.is_empty());
+    assert_eq!(r.unfinished.len(), 4, "{:?}", r.unfinished);
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("**Stopped by the operator**"), "{md}");
+    assert!(!md.contains("## Simulation"), "{md}");
+    assert!(!dir.join("experiment.csv").exists());
 }

@@ -128,5 +128,48 @@ fn benches(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(core, benches);
+/// The rig link's per-datagram cost (protocol version 2): encoding a
+/// command (tag and CRC) and checking a measurement's tag and CRC.
+fn rig_mac(c: &mut Criterion) {
+    use exo_testbed::rig::auth::{LinkKey, SessionAuth};
+    use exo_testbed::rig::protocol::{
+        decode_authenticated, encode_command, encode_measurement, CommandMsg, MeasurementMsg,
+        MAX_LEN,
+    };
+    let auth = SessionAuth::new(LinkKey::from_bytes([7; 32]), [1; 16], [2; 16]);
+    let cmd = CommandMsg {
+        tick: 7,
+        flags: 3,
+        value: [1.5, -0.25],
+        watchdog_us: 50_000,
+    };
+    let mut buf = [0u8; MAX_LEN];
+    c.bench_function("rig_encode_command_v2", |b| {
+        b.iter(|| {
+            black_box(encode_command(
+                &mut buf,
+                12,
+                1_000_000,
+                black_box(&cmd),
+                &auth,
+            ))
+        })
+    });
+    let m = MeasurementMsg {
+        ack: 12,
+        tick: 7,
+        status: 0x3c,
+        theta: [0.1, -0.2],
+        theta_dot: [0.0; 2],
+        tau_hr: [0.0; 2],
+        foot_force: 0.0,
+    };
+    let mut mbuf = [0u8; MAX_LEN];
+    let n = encode_measurement(&mut mbuf, 3, 4, &m, &auth);
+    c.bench_function("rig_decode_measurement_v2", |b| {
+        b.iter(|| black_box(decode_authenticated(black_box(&mbuf[..n]), &auth).unwrap()))
+    });
+}
+
+criterion_group!(core, benches, rig_mac);
 criterion_main!(core);

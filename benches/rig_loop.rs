@@ -57,6 +57,8 @@ fn run(label: &str, sc: &Scenario) {
             "127.0.0.1:0",
             "--duration",
             "60",
+            // The all-zero key: the MAC costs the same with any key.
+            "--insecure-no-key",
             "--scenario",
         ])
         .arg(&file)
@@ -81,6 +83,7 @@ fn run(label: &str, sc: &Scenario) {
         0,
         exo_testbed::runtime::OperatorStop::new(),
         None,
+        exo_testbed::rig::auth::LinkKey::INSECURE,
     )
     .expect("deploy");
     let mut rest = String::new();

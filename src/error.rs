@@ -35,6 +35,10 @@ pub enum Error {
     /// A recording could not be written, or a file to inspect is not one.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The rig link's key was refused (absent, readable by others, not a
+    /// key): `rig::auth::KeyError`'s message, which names the file.
+    #[error("{0}")]
+    Key(String),
     /// The rig link could not be set up.
     #[error("{url}: {message}")]
     Rig {
@@ -105,6 +109,7 @@ impl Error {
                 | Error::Scenario(_)
                 | Error::Usage(_)
                 | Error::Refused(_)
+                | Error::Key(_)
                 | Error::Identify(_)
                 | Error::Record(RecordError::Decode { .. } | RecordError::Read { .. })
         )

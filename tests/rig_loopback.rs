@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector2;
 
 use exo_testbed::plant::{Actuator, Command as DriveCommand};
+use exo_testbed::rig::auth::{LinkKey, SessionAuth};
 use exo_testbed::rig::protocol::{
     crc32, decode, encode_measurement, Datagram, MeasurementMsg, Reject, MAX_LEN,
     STATUS_DRIVES_ENABLED, STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
@@ -73,8 +74,40 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 /// one, a replay of its last good reply, a reply to an older poll) and
 /// then the good reply. The backend must use exactly the good ones and
 /// count each bad one under its reason.
+/// The key every test's host and rig share.
+fn test_key() -> LinkKey {
+    LinkKey::from_bytes([0x5c; 32])
+}
+
+/// A key file holding [`test_key`], mode 0600, for the tests that run the
+/// `testbed` binary.
+fn test_key_file() -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    static FILE: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    FILE.get_or_init(|| {
+        let p = tmp("rig-key").join("rig.key");
+        std::fs::write(&p, format!("{}\n", "5c".repeat(32))).unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+        p
+    })
+    .clone()
+}
+
+thread_local! {
+    /// The session a fake rig's thread opened with its host (the hello it
+    /// answered): what [`healthy_reply`] seals its replies with.
+    static FAKE_SESSION: std::cell::RefCell<Option<SessionAuth>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The fake rig's session (panics before its hello).
+fn fake_session() -> SessionAuth {
+    FAKE_SESSION.with(|s| s.borrow().clone().expect("the host's hello came first"))
+}
+
 /// What a fake rig received: the next valid command datagram on `rig`, or
-/// `None` (a read timeout or something undecodable).
+/// `None` (a read timeout or something undecodable). A hello is answered
+/// (the rig nonce all 0x11, sequence number 0, stamped 0) and opens the
+/// thread's session; a command is checked against it.
 fn next_command(
     rig: &UdpSocket,
     rx: &mut [u8],
@@ -83,9 +116,21 @@ fn next_command(
     exo_testbed::rig::protocol::CommandMsg,
     std::net::SocketAddr,
 )> {
+    use exo_testbed::rig::protocol::{authenticate, encode_hello_ack};
     let (n, host) = rig.recv_from(rx).ok()?;
     match decode(&rx[..n]) {
-        Ok(Datagram::Command(h, c)) => Some((h, c, host)),
+        Ok(Datagram::Hello(h, nonce)) => {
+            let auth = SessionAuth::new(test_key(), nonce, [0x11; 16]);
+            let mut buf = [0u8; MAX_LEN];
+            let len = encode_hello_ack(&mut buf, 0, 0, h.seq, &auth);
+            FAKE_SESSION.with(|s| *s.borrow_mut() = Some(auth));
+            rig.send_to(&buf[..len], host).unwrap();
+            None
+        }
+        Ok(Datagram::Command(h, c)) => {
+            authenticate(&rx[..n], &fake_session()).ok()?;
+            Some((h, c, host))
+        }
         _ => None,
     }
 }
@@ -103,7 +148,7 @@ fn healthy_reply(ack: u32, tick: u32, theta: [f32; 2], seq: u32, ts: u64) -> Vec
         foot_force: 0.0,
     };
     let mut buf = [0u8; MAX_LEN];
-    let n = encode_measurement(&mut buf, seq, ts, &m);
+    let n = encode_measurement(&mut buf, seq, ts, &m, &fake_session());
     buf[..n].to_vec()
 }
 
@@ -191,11 +236,16 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
                 let mut bad_crc = reply(h.seq, seq, ts);
                 bad_crc[40] ^= 0x10;
                 send(&bad_crc);
-                let mut v2 = reply(h.seq, seq, ts);
-                v2[4] = 2;
-                let crc = crc32(&v2[..60]);
-                v2[60..].copy_from_slice(&crc.to_le_bytes());
-                send(&v2); // bad version, good CRC
+                let mut v3 = reply(h.seq, seq, ts);
+                v3[4] = 3;
+                let crc = crc32(&v3[..76]);
+                v3[76..].copy_from_slice(&crc.to_le_bytes());
+                send(&v3); // bad version, good CRC
+                let mut forged = reply(h.seq, seq, ts);
+                forged[32] ^= 0x01; // the hip angle, the CRC made good
+                let crc = crc32(&forged[..76]);
+                forged[76..].copy_from_slice(&crc.to_le_bytes());
+                send(&forged); // bad MAC
                 send(&reply(h.seq, seq, ts)[..30]); // truncated
                 send(replay); // replay: a sequence number seen already
                 seq += 1;
@@ -223,6 +273,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
         },
         expected_ticks: 100,
         motors: [None, None],
+        key: test_key(),
     })
     .unwrap();
     host.activate().expect("the fake rig enables");
@@ -248,6 +299,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
         ("bad magic", r.get(Reject::BadMagic)),
         ("bad crc", r.get(Reject::BadCrc)),
         ("bad version", r.get(Reject::BadVersion)),
+        ("bad mac", r.get(Reject::BadMac)),
         ("truncated", r.get(Reject::Truncated)),
         ("duplicate", r.get(Reject::Duplicate)),
     ] {
@@ -259,7 +311,8 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
     // Stale: one per burst, plus any good reply to a retried poll that
     // came after its period's first good reply.
     assert!(r.get(Reject::Stale) >= judged, "{s:?}");
-    assert_eq!(s.accepted, (PERIODS + 1) as u64, "{s:?}");
+    // The hello's answer and a measurement per period and activation.
+    assert_eq!(s.accepted, (PERIODS + 2) as u64, "{s:?}");
     assert_eq!(s.missed_samples, 0, "{s:?}");
     assert_eq!(
         s.received,
@@ -287,6 +340,8 @@ impl EmulatorProc {
             repo(scenario).display().to_string(),
             "--duration".into(),
             "30".into(),
+            "--key-file".into(),
+            test_key_file().display().to_string(),
         ];
         for f in faults {
             args.push("--fault".into());
@@ -443,10 +498,11 @@ fn deploy_controller(
         EmulatorConfig {
             period: rig_sc.time.sample_time,
             physics_dt: rig_sc.plant.physics_dt,
-            spec: rig_sc.rig,
+            spec: rig_sc.rig.clone(),
             faults,
             duration: None,
             seed: rig_sc.sensors.seed,
+            key: test_key(),
         },
         Box::new(log.clone()),
     );
@@ -489,6 +545,7 @@ fn deploy_controller(
             realtime: false,
             operator,
             log: Some(dir.join(format!("run-{controller}.csv"))),
+            key: test_key(),
         },
     );
     drop(clock);
@@ -669,9 +726,10 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
     use exo_testbed::rig::udp::OFF_REPEATS;
     // (and the reply that confirmed the drives off after the end).
     assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
+    // The hello's answer is accepted too.
     assert_eq!(
         n(&link["accepted"]) + n(&link["missed_samples"]),
-        ticks + 3,
+        ticks + 4,
         "{link}"
     );
     assert_eq!(
@@ -680,7 +738,7 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
         "{link}"
     );
     assert_eq!(
-        n(&link["round_trip_us"]["n"]),
+        n(&link["round_trip_us"]["n"]) + n(&link["hellos_sent"]),
         n(&link["accepted"]),
         "{link}"
     );
@@ -692,7 +750,9 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
             assert_eq!(n(count), 0, "{why}: {link}");
         }
     }
-    assert_eq!(n(&link["received"]), n(&link["polls_sent"]), "{link}");
+    // And the one hello was answered.
+    assert_eq!(n(&link["hellos_sent"]), 1, "{link}");
+    assert_eq!(n(&link["received"]), n(&link["polls_sent"]) + 1, "{link}");
     let total: u64 = rejected.values().map(n).sum();
     assert_eq!(n(&link["received"]), n(&link["accepted"]) + total, "{link}");
     let rig_received: u64 = log
@@ -702,7 +762,7 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
         .unwrap_or_else(|| panic!("no received count in {log}"));
     assert_eq!(
         rig_received,
-        n(&link["polls_sent"]) + n(&link["commands_sent"]),
+        n(&link["polls_sent"]) + n(&link["commands_sent"]) + n(&link["hellos_sent"]),
         "{link}\n{log}"
     );
     // What the loop's thread got, in one of the documented forms.
@@ -947,6 +1007,8 @@ fn no_rig_listening_is_a_link_lost_stop() {
             &format!("udp://127.0.0.1:{port}"),
             "--scenario",
             &repo("scenarios/rig-loopback.toml").display().to_string(),
+            "--key-file",
+            &test_key_file().display().to_string(),
             "--out",
             &dir.display().to_string(),
         ])
@@ -999,6 +1061,7 @@ fn loop_on_fake(
         },
         expected_ticks: cycles,
         motors: [None, None],
+        key: test_key(),
     })
     .unwrap();
     let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
@@ -1374,8 +1437,9 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     assert_eq!(stop.reason(), "link-lost", "{stop}");
     assert!(back.trace.t.len() < cycles);
     assert!(stats.rejected.get(Reject::OutOfOrder) >= 20, "{stats:?}");
+    // (and the hello's answer)
     assert!(
-        stats.accepted <= 29,
+        stats.accepted <= 30,
         "only replies 1-29 may be used: {stats:?}"
     );
 }
@@ -1486,6 +1550,8 @@ fn deploy_process(url: &str, out: &std::path::Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_testbed"));
     c.args(["deploy", "--rig", url, "--scenario"])
         .arg(repo("scenarios/rig-loopback.toml"))
+        .arg("--key-file")
+        .arg(test_key_file())
         .arg("--out")
         .arg(out);
     c
@@ -1545,6 +1611,18 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let rows = csv_rows(&dir);
     assert!(rows.len() > 50, "{} rows", rows.len());
     assert!(dir.join("rig-events.csv").exists());
+    // The key appears in no output file, nor in what either side printed.
+    let key = "5c".repeat(32);
+    for f in std::fs::read_dir(&dir).unwrap() {
+        let bytes = std::fs::read(f.unwrap().path()).unwrap();
+        let text = String::from_utf8_lossy(&bytes).to_lowercase();
+        assert!(!text.contains(&key), "the key is in an output file");
+        assert!(
+            !bytes.windows(32).any(|w| w == [0x5c; 32]),
+            "raw key bytes in an output file"
+        );
+    }
+    assert!(!err.contains(&key) && !log.contains(&key));
 }
 
 /// The largest torque step between two consecutive samples of a run's
@@ -2025,4 +2103,90 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         let _ = (hip, knee);
         assert!(drives_off_received(&d.log) >= 3, "{name}: {}", d.log);
     }
+}
+
+/// A second sender on 127.0.0.1 that has read the document but not the
+/// key (it signs with the all-zero key of `--insecure-no-key`, its best
+/// guess): before the host, during its session and in the host's silence
+/// after it, its hellos go unanswered, its enabling commands are dropped
+/// as bad-MAC or foreign, and the host's run is unaffected; the drives go
+/// on once, for the host. On version 1 its first command opened the
+/// session and enabled the drives.
+#[test]
+fn a_sender_without_the_key_never_enables_the_drives() {
+    use exo_testbed::rig::protocol::{encode_command, encode_hello, CommandMsg, FLAG_ENABLE};
+    let _one = serial();
+    let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
+    let rig: std::net::SocketAddr = format!("127.0.0.1:{}", emu.port).parse().unwrap();
+    let attacker = UdpSocket::bind("127.0.0.1:0").unwrap();
+    attacker
+        .set_read_timeout(Some(Duration::from_millis(30)))
+        .unwrap();
+    let guess = SessionAuth::new(LinkKey::INSECURE, [0x42; 16], [0; 16]);
+    let mut seq = 0u32;
+    // A hello and five enabling commands; true if anything came back.
+    let attack = |seq: &mut u32| -> bool {
+        let mut buf = [0u8; MAX_LEN];
+        *seq += 1;
+        let n = encode_hello(&mut buf, *seq, *seq as u64, &guess);
+        attacker.send_to(&buf[..n], rig).unwrap();
+        for _ in 0..5 {
+            *seq += 1;
+            let c = CommandMsg {
+                tick: *seq,
+                flags: FLAG_ENABLE | exo_testbed::rig::protocol::FLAG_REQUEST,
+                value: [20.0, 20.0],
+                watchdog_us: 0,
+            };
+            let n = encode_command(&mut buf, *seq, *seq as u64, &c, &guess);
+            attacker.send_to(&buf[..n], rig).unwrap();
+        }
+        let mut rx = [0u8; 256];
+        attacker.recv_from(&mut rx).is_ok()
+    };
+    assert!(
+        !attack(&mut seq),
+        "the rig answered a sender without the key"
+    );
+    let mut host = UdpRig::connect(UdpRigConfig {
+        addr: rig,
+        period: 0.01,
+        spec: RigSpec::default(),
+        expected_ticks: 100,
+        motors: [None, None],
+        key: test_key(),
+    })
+    .unwrap();
+    host.activate()
+        .expect("the host with the key enables the drives");
+    for k in 0..40 {
+        // In real time a reply may come late on a loaded machine (counted
+        // stale or missed); the attack must cost nothing else.
+        host.read().expect("the host's run goes on");
+        host.write(&DriveCommand::torque(Vector2::zeros())).unwrap();
+        if k % 10 == 5 {
+            assert!(!attack(&mut seq), "answered during the session");
+        }
+        std::thread::sleep(Duration::from_millis(8));
+    }
+    host.deactivate().unwrap();
+    let stats = host.stats();
+    drop(host);
+    // The host fell silent: the attacker tries to take over.
+    for _ in 0..3 {
+        assert!(!attack(&mut seq), "answered after the host fell silent");
+    }
+    let log = emu.finish();
+    eprintln!("host: {stats:?}");
+    assert!(stats.missed_samples <= 2, "{stats:?}");
+    let stale = stats.rejected.get(Reject::Stale);
+    assert_eq!(stats.rejected.total(), stale, "{stats:?}");
+    assert_eq!(log.matches("host command: drives on").count(), 1, "{log}");
+    assert!(log.contains("datagram(s) with a bad MAC"), "{log}");
+    let foreign: u64 = log
+        .split("foreign ")
+        .nth(1)
+        .and_then(|r| r.split(',').next()?.parse().ok())
+        .unwrap();
+    assert!(foreign >= 6 * 7, "{log}");
 }

@@ -37,6 +37,14 @@ pub struct DeployArgs {
     /// Write the Rerun recording to FILE.rrd.
     #[arg(long, value_name = "FILE.rrd")]
     pub record: Option<PathBuf>,
+    /// The key shared with the rig (`testbed rig-keygen FILE`; mode 0600)
+    /// [default: the scenario's `[rig] key_file`].
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
+    /// No key: the all-zero key of docs/rig-protocol.md, which anyone has.
+    /// Only for a rig on loopback (the emulator on this machine).
+    #[arg(long)]
+    pub insecure_no_key: bool,
 }
 
 /// `deploy-YYYYMMDD-HHMMSS` for now, UTC.
@@ -79,6 +87,17 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     // Also checked inside `rig::deploy`; here too, so the error comes
     // before the reference is fitted and the header printed.
     rig::deploy::check_deployable(&sc, &model)?;
+    // No key, no deploy: after the scenario's own refusals, before the
+    // reference is fitted.
+    let (key, insecure) = rig::auth::choose_key(
+        args.key_file.as_deref(),
+        sc.rig_key_path().as_deref(),
+        args.insecure_no_key,
+        addr,
+    )?;
+    if insecure {
+        eprintln!("warning: --insecure-no-key: any process on this machine can drive this rig");
+    }
     let (_, reference) = sc.load_reference(None)?;
     // A deploy always logs: the directory exists and takes a file before
     // the rig is touched.
@@ -121,6 +140,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         every,
         operator,
         Some(log),
+        key,
     )?;
     let r = &report.rig;
     println!("real time: {}", r.realtime);

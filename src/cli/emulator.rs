@@ -27,6 +27,31 @@ pub struct EmulatorArgs {
     /// End after S seconds whatever happens.
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
+    /// The key shared with the host (`testbed rig-keygen FILE`; mode
+    /// 0600) [default: the scenario's `[rig] key_file`].
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
+    /// No key: the all-zero key of docs/rig-protocol.md, which anyone has.
+    /// Only with --listen on loopback.
+    #[arg(long)]
+    pub insecure_no_key: bool,
+}
+
+#[derive(clap::Args)]
+pub struct KeygenArgs {
+    /// The new key file.
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+}
+
+/// `testbed rig-keygen`.
+pub fn rig_keygen(args: KeygenArgs) -> Result<(), Error> {
+    exo_testbed::rig::auth::LinkKey::write_new(&args.file)?;
+    println!(
+        "wrote a new rig key to {} (mode 0600); give the same file to the rig (`rig-emulator --key-file`) and to the host (`deploy --key-file` or [rig] key_file)",
+        args.file.display()
+    );
+    Ok(())
 }
 
 fn parse_fault(s: &str) -> Result<exo_testbed::rig::InjectedFault, String> {
@@ -46,6 +71,15 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         }
     }
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (key, insecure) = exo_testbed::rig::auth::choose_key(
+        args.key_file.as_deref(),
+        sc.rig_key_path().as_deref(),
+        args.insecure_no_key,
+        args.listen,
+    )?;
+    if insecure {
+        eprintln!("warning: --insecure-no-key: any process on this machine can drive this rig");
+    }
     let sc = exo_testbed::rig::emulator::rig_side(sc);
     let (_, reference) = sc.load_reference(None)?;
     let plant = build_plant(&sc, &model, &reference)?;
@@ -77,10 +111,11 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     let cfg = EmulatorConfig {
         period: sc.time.sample_time,
         physics_dt: sc.plant.physics_dt,
-        spec: sc.rig,
+        spec: sc.rig.clone(),
         faults: args.fault.clone(),
         duration: args.duration,
         seed: sc.sensors.seed,
+        key,
     };
     let report = Emulator::new(plant, cfg, Box::new(std::io::stdout()))
         .serve(&socket)

@@ -53,6 +53,10 @@ enum Command {
     /// protocol, with injected faults. Serves one deploy session and ends
     /// when the host has been silent for 1 s, or after --duration.
     RigEmulator(emulator::EmulatorArgs),
+    /// Write a new key for the rig link to FILE (64 hex digits, mode 0600;
+    /// never overwrites): install the same file on the rig and give it to
+    /// deploy (its key file option, or `[rig] key_file`).
+    RigKeygen(emulator::KeygenArgs),
     /// Run a scenario over the cartesian product of --param values, on all
     /// cores; write DIR/sweep.csv (or DIR/sweep.K-of-N.csv with --shard)
     /// and plots.
@@ -101,6 +105,7 @@ impl Cli {
             Command::Inspect(args) => inspect::inspect(args).map(|()| true),
             Command::Deploy(args) => deploy::deploy(args).map(|()| true),
             Command::RigEmulator(args) => emulator::rig_emulator(args).map(|()| true),
+            Command::RigKeygen(args) => emulator::rig_keygen(args).map(|()| true),
             Command::Sweep(args) => sweep::sweep(args).map(|()| true),
             Command::Merge(args) => sweep::merge(args).map(|()| true),
             Command::Study(study::StudyCommand::Experiment(args)) => {

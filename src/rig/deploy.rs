@@ -199,6 +199,8 @@ pub struct Pacing<'a> {
     /// Where to stream the run CSV while the run goes on
     /// ([`super::stream::LogStream`]); created before the rig is touched.
     pub log: Option<std::path::PathBuf>,
+    /// The key shared with the rig ([`super::auth`]).
+    pub key: super::auth::LinkKey,
 }
 
 /// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
@@ -218,6 +220,7 @@ pub fn deploy(
     pose_every: usize,
     operator: OperatorStop,
     log: Option<std::path::PathBuf>,
+    key: super::auth::LinkKey,
 ) -> Result<DeployReport, Error> {
     let mut clock = WallClock::new(sc.time.sample_time);
     let pacing = Pacing {
@@ -226,6 +229,7 @@ pub fn deploy(
         realtime: true,
         operator,
         log,
+        key,
     };
     deploy_paced(sc, model, reference, kind, addr, pose_every, pacing)
 }
@@ -263,6 +267,7 @@ pub fn deploy_paced(
         realtime,
         operator,
         log,
+        key,
     } = pacing;
     // The log's file exists before the rig is touched.
     let mut stream = match &log {
@@ -276,12 +281,13 @@ pub fn deploy_paced(
         UdpRigConfig {
             addr,
             period: h,
-            spec: sc.rig,
+            spec: sc.rig.clone(),
             expected_ticks: plan.len(),
             motors: sc
                 .actuator
                 .resolve()
                 .map_err(|(field, message)| sc.field_err(&field, message))?,
+            key,
         },
         time,
     )

@@ -13,14 +13,17 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use super::auth::{LinkKey, SessionAuth};
 use super::faults::InjectedFault;
+use super::handshake::Offers;
 use super::link::nothing_to_read;
 use super::link::Rejected;
 use super::protocol::{
-    decode, encode_measurement, CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter,
-    FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED,
-    STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID,
-    STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
+    authenticate, decode, encode_hello_ack, encode_measurement, CommandMsg, Datagram,
+    MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE,
+    MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP,
+    STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG,
+    STATUS_VELOCITY_VALID,
 };
 use super::time::wait_readable;
 use crate::plant::{Command, Simulation};
@@ -44,6 +47,8 @@ pub struct EmulatorConfig {
     pub duration: Option<f64>,
     /// Seed of the packet-loss draws.
     pub seed: u64,
+    /// The key shared with the host ([`super::auth`]).
+    pub key: LinkKey,
 }
 
 /// What the emulator saw, printed when it ends.
@@ -114,6 +119,9 @@ impl std::fmt::Display for EmulatorReport {
 /// lock-step), s.
 struct Session {
     host: SocketAddr,
+    /// The key and both nonces: every datagram of the session verifies
+    /// against them.
+    auth: SessionAuth,
     start: f64,
     filter: SequenceFilter,
     last_command: f64,
@@ -150,6 +158,8 @@ pub struct Emulator {
     /// the emulator's clock, s), the datagram, its length.
     outbox: VecDeque<(f64, [u8; MAX_LEN], usize)>,
     session: Option<Session>,
+    /// Hellos answered, waiting for their host's first command.
+    offers: Offers,
     report: EmulatorReport,
     log: Box<dyn Write>,
     announced: Vec<bool>,
@@ -175,6 +185,7 @@ impl Emulator {
             seq: 0,
             outbox: VecDeque::new(),
             session: None,
+            offers: Offers::default(),
             report: EmulatorReport::default(),
             log,
             announced,
@@ -351,10 +362,13 @@ impl Emulator {
         if silent || self.loss() {
             return;
         }
+        let Some(auth) = self.session.as_ref().map(|s| &s.auth) else {
+            return;
+        };
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_LEN];
         let ts = (t * 1e6) as u64;
-        let n = encode_measurement(&mut buf, self.seq, ts, m);
+        let n = encode_measurement(&mut buf, self.seq, ts, m, auth);
         let latency = self.cfg.faults.iter().find_map(|f| match f {
             InjectedFault::Latency { secs } => Some(*secs),
             _ => None,
@@ -533,7 +547,8 @@ impl Emulator {
         }
         let (h, c) = match decode(rx) {
             Ok(Datagram::Command(h, c)) => (h, c),
-            Ok(Datagram::Measurement(..)) => {
+            Ok(Datagram::Hello(h, nonce)) => return self.hello(socket, now, rx, from, &h, nonce),
+            Ok(Datagram::Measurement(..) | Datagram::HelloAck(..)) => {
                 self.report.rejected.count(Reject::BadKind);
                 return;
             }
@@ -542,17 +557,33 @@ impl Emulator {
                 return;
             }
         };
-        if self.session.is_none() {
-            let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
-        }
-        let mut s = self.session.take().unwrap_or(Session {
-            host: from,
-            start: now,
-            filter: SequenceFilter::default(),
-            last_command: now,
-            watchdog: 0.0,
-            steps: 0,
-        });
+        // The session's key and nonces, or those of the hello this host
+        // was answered: nothing else opens a session or drives the rig.
+        let verified = match &self.session {
+            Some(s) => authenticate(rx, &s.auth).map(|_| None),
+            None => self.offers.verify(from, rx).map(Some),
+        };
+        let opened = match verified {
+            Ok(opened) => opened,
+            Err(why) => return self.refuse_mac(now, from, why),
+        };
+        let mut s = match (self.session.take(), opened) {
+            (Some(s), _) => s,
+            (None, Some(auth)) => {
+                let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
+                self.offers.clear();
+                Session {
+                    host: from,
+                    auth,
+                    start: now,
+                    filter: SequenceFilter::default(),
+                    last_command: now,
+                    watchdog: 0.0,
+                    steps: 0,
+                }
+            }
+            (None, None) => return,
+        };
         if let Err(why) = s.filter.accept(&h) {
             self.report.rejected.count(why);
             self.session = Some(s);
@@ -578,6 +609,70 @@ impl Emulator {
         if c.flags & FLAG_REQUEST != 0 {
             let m = self.sample(t, h.seq, c.tick);
             self.send(socket, host, now, t, &m);
+        }
+    }
+
+    /// A hello: answered with a fresh rig nonce when its tag verifies
+    /// under the key and no session is running; otherwise dropped and
+    /// counted, never answered.
+    fn hello(
+        &mut self,
+        socket: &UdpSocket,
+        now: f64,
+        rx: &[u8],
+        from: SocketAddr,
+        h: &super::protocol::Header,
+        host_nonce: [u8; super::auth::NONCE_LEN],
+    ) {
+        let probe = SessionAuth::new(
+            self.cfg.key.clone(),
+            host_nonce,
+            [0; super::auth::NONCE_LEN],
+        );
+        if let Err(why) = authenticate(rx, &probe) {
+            return self.refuse_mac(now, from, why);
+        }
+        if self.session.is_some() {
+            // One host per session: its own hello again changes nothing.
+            self.report.rejected.count(Reject::OutOfOrder);
+            return;
+        }
+        let mut rig_nonce = [0; super::auth::NONCE_LEN];
+        if let Err(e) = super::auth::random_bytes(&mut rig_nonce) {
+            let _ = writeln!(
+                self.log,
+                "t={:9.4} s  hello from {from} not answered: {e}",
+                0.0
+            );
+            return;
+        }
+        let auth = SessionAuth::new(self.cfg.key.clone(), host_nonce, rig_nonce);
+        // Sequence numbers start afresh with every session.
+        self.seq = 1;
+        let mut buf = [0u8; MAX_LEN];
+        // Stamped 0: the rig's measurements are stamped with session time,
+        // which begins at the host's first command.
+        let n = encode_hello_ack(&mut buf, self.seq, 0, h.seq, &auth);
+        self.offers.offer(from, auth);
+        if self.loss() {
+            return;
+        }
+        if socket.send_to(&buf[..n], from).is_ok() {
+            self.report.sent += 1;
+        }
+    }
+
+    /// Counts a datagram refused for its tag (or for coming before any
+    /// hello), and logs the first, the 10th, the 100th, … of them.
+    fn refuse_mac(&mut self, now: f64, from: SocketAddr, why: Reject) {
+        self.report.rejected.count(why);
+        let n = self.report.rejected.get(Reject::BadMac);
+        if why == Reject::BadMac && is_power_of_ten(n) {
+            let _ = writeln!(
+                self.log,
+                "t={now:9.4} s  {n} datagram(s) with a bad MAC so far (the last from {from}): not this rig's key or session; dropped, never answered"
+            );
+            let _ = self.log.flush();
         }
     }
 
@@ -633,4 +728,12 @@ impl Emulator {
         };
         Ok(self.finish(ended))
     }
+}
+
+/// 1, 10, 100, …
+fn is_power_of_ten(mut n: u64) -> bool {
+    while n >= 10 && n.is_multiple_of(10) {
+        n /= 10;
+    }
+    n == 1
 }

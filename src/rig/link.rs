@@ -17,9 +17,12 @@ pub struct LinkStats {
     pub retries: u64,
     /// Commands sent after the controller's update.
     pub commands_sent: u64,
+    /// Hellos sent to open the session (protocol version 2).
+    pub hellos_sent: u64,
     /// Datagrams received.
     pub received: u64,
-    /// Measurements accepted and used.
+    /// Datagrams accepted and used: the hello's answer and the
+    /// measurements.
     pub accepted: u64,
     /// Datagrams rejected, by reason (never used).
     pub rejected: Rejected,

@@ -8,9 +8,11 @@
 //! (the one loop, with the one controller and the safety monitor) on a
 //! [`crate::runtime::WallClock`]; [`emulator`] is the other end.
 
+pub mod auth;
 pub mod deploy;
 pub mod emulator;
 pub mod faults;
+pub mod handshake;
 pub mod link;
 pub mod lockstep;
 pub mod protocol;

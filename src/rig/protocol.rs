@@ -1,21 +1,32 @@
-//! The rig's wire protocol (`docs/rig-protocol.md`): two little-endian
-//! datagrams, each with magic, version, kind, length, sequence number,
-//! the sender's monotonic timestamp and a CRC-32. Encoding and decoding are
-//! pure functions on byte slices, apart from any socket, so they can be
-//! tested and fuzzed without a network.
+//! The rig's wire protocol, version 2 (`docs/rig-protocol.md`): four
+//! little-endian datagrams (a session's hello and its answer, the command,
+//! the measurement), each with magic, version, kind, length, sequence
+//! number, the sender's monotonic timestamp, a 16-byte tag
+//! ([`super::auth`]) and a CRC-32. Encoding and decoding are pure
+//! functions on byte slices, apart from any socket, so they can be tested
+//! and fuzzed without a network.
 
 use thiserror::Error;
 
+use super::auth::{SessionAuth, NONCE_LEN, TAG_LEN};
+
 /// `"EXOT"` as the first four bytes.
 pub const MAGIC: [u8; 4] = *b"EXOT";
-/// The protocol version this build speaks.
-pub const VERSION: u8 = 1;
+/// The protocol version this build speaks (version 1, without
+/// authentication, is no longer spoken: `docs/rig-protocol.md`).
+pub const VERSION: u8 = 2;
 /// Bytes of the header every datagram starts with.
 pub const HEADER_LEN: usize = 20;
-/// Bytes of a [`Kind::Command`] datagram, CRC included.
-pub const COMMAND_LEN: usize = 44;
-/// Bytes of a [`Kind::Measurement`] datagram, CRC included.
-pub const MEASUREMENT_LEN: usize = 64;
+/// Bytes after the payload: the tag, then the CRC-32.
+pub const TRAILER_LEN: usize = TAG_LEN + 4;
+/// Bytes of a [`Kind::Command`] datagram, tag and CRC included.
+pub const COMMAND_LEN: usize = 40 + TRAILER_LEN;
+/// Bytes of a [`Kind::Measurement`] datagram, tag and CRC included.
+pub const MEASUREMENT_LEN: usize = 60 + TRAILER_LEN;
+/// Bytes of a [`Kind::Hello`] datagram.
+pub const HELLO_LEN: usize = 36 + TRAILER_LEN;
+/// Bytes of a [`Kind::HelloAck`] datagram.
+pub const HELLO_ACK_LEN: usize = 56 + TRAILER_LEN;
 /// The largest datagram of this version.
 pub const MAX_LEN: usize = MEASUREMENT_LEN;
 
@@ -26,6 +37,23 @@ pub enum Kind {
     Measurement = 1,
     /// Host → rig: the drive command, and the heartbeat.
     Command = 2,
+    /// Host → rig: opens a session with the host's nonce.
+    Hello = 3,
+    /// Rig → host: answers a hello with the rig's nonce.
+    HelloAck = 4,
+}
+
+impl Kind {
+    /// The kind of byte `b`, and its datagram's length.
+    fn of(b: u8) -> Option<(Kind, usize)> {
+        Some(match b {
+            1 => (Kind::Measurement, MEASUREMENT_LEN),
+            2 => (Kind::Command, COMMAND_LEN),
+            3 => (Kind::Hello, HELLO_LEN),
+            4 => (Kind::HelloAck, HELLO_ACK_LEN),
+            _ => return None,
+        })
+    }
 }
 
 /// Command flag: drives enabled (else zero torque, drives off).
@@ -109,6 +137,17 @@ pub struct MeasurementMsg {
     pub foot_force: f32,
 }
 
+/// Rig → host: the answer to a hello.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HelloAckMsg {
+    /// Sequence number of the hello this answers.
+    pub ack: u32,
+    /// The host's nonce, from that hello.
+    pub host_nonce: [u8; NONCE_LEN],
+    /// The rig's fresh nonce for the session.
+    pub rig_nonce: [u8; NONCE_LEN],
+}
+
 /// A decoded datagram.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Datagram {
@@ -116,13 +155,20 @@ pub enum Datagram {
     Command(Header, CommandMsg),
     /// Rig → host.
     Measurement(Header, MeasurementMsg),
+    /// Host → rig: a session's first datagram, with the host's nonce.
+    Hello(Header, [u8; NONCE_LEN]),
+    /// Rig → host: the rig's nonce.
+    HelloAck(Header, HelloAckMsg),
 }
 
 impl Datagram {
     /// Its header.
     pub fn header(&self) -> &Header {
         match self {
-            Datagram::Command(h, _) | Datagram::Measurement(h, _) => h,
+            Datagram::Command(h, _)
+            | Datagram::Measurement(h, _)
+            | Datagram::Hello(h, _)
+            | Datagram::HelloAck(h, _) => h,
         }
     }
 }
@@ -149,6 +195,9 @@ pub enum Reject {
     /// The CRC-32 does not match the bytes.
     #[error("CRC-32 mismatch")]
     BadCrc,
+    /// The tag does not match: no key, another key, or another session.
+    #[error("bad MAC (not this session's key and nonces)")]
+    BadMac,
     /// The same sequence number as the last one accepted.
     #[error("duplicate sequence number")]
     Duplicate,
@@ -162,13 +211,14 @@ pub enum Reject {
 
 impl Reject {
     /// Every reason, in the order of [`Reject::index`].
-    pub const ALL: [Reject; 9] = [
+    pub const ALL: [Reject; 10] = [
         Reject::Truncated,
         Reject::BadLength,
         Reject::BadMagic,
         Reject::BadVersion,
         Reject::BadKind,
         Reject::BadCrc,
+        Reject::BadMac,
         Reject::Duplicate,
         Reject::OutOfOrder,
         Reject::Stale,
@@ -188,6 +238,7 @@ impl Reject {
             Reject::BadVersion => "bad_version",
             Reject::BadKind => "bad_kind",
             Reject::BadCrc => "bad_crc",
+            Reject::BadMac => "bad_mac",
             Reject::Duplicate => "duplicate",
             Reject::OutOfOrder => "out_of_order",
             Reject::Stale => "stale",
@@ -216,7 +267,10 @@ fn put_f32s(buf: &mut [u8], at: usize, v: &[f32]) {
     }
 }
 
-fn seal(buf: &mut [u8], len: usize) {
+/// The tag over bytes 0 … len − 21, then the CRC over 0 … len − 5.
+fn seal(buf: &mut [u8], len: usize, auth: &SessionAuth) {
+    let tag = auth.tag(&buf[..len - TRAILER_LEN]);
+    buf[len - TRAILER_LEN..len - 4].copy_from_slice(&tag);
     let crc = crc32(&buf[..len - 4]);
     buf[len - 4..len].copy_from_slice(&crc.to_le_bytes());
 }
@@ -228,6 +282,7 @@ pub fn encode_command(
     seq: u32,
     timestamp_us: u64,
     c: &CommandMsg,
+    auth: &SessionAuth,
 ) -> usize {
     let h = Header {
         kind: Kind::Command,
@@ -240,7 +295,7 @@ pub fn encode_command(
     buf[25..28].fill(0);
     put_f32s(buf, 28, &c.value);
     buf[36..40].copy_from_slice(&c.watchdog_us.to_le_bytes());
-    seal(buf, COMMAND_LEN);
+    seal(buf, COMMAND_LEN, auth);
     COMMAND_LEN
 }
 
@@ -251,6 +306,7 @@ pub fn encode_measurement(
     seq: u32,
     timestamp_us: u64,
     m: &MeasurementMsg,
+    auth: &SessionAuth,
 ) -> usize {
     let h = Header {
         kind: Kind::Measurement,
@@ -266,8 +322,75 @@ pub fn encode_measurement(
     put_f32s(buf, 40, &m.theta_dot);
     put_f32s(buf, 48, &m.tau_hr);
     put_f32s(buf, 56, &[m.foot_force]);
-    seal(buf, MEASUREMENT_LEN);
+    seal(buf, MEASUREMENT_LEN, auth);
     MEASUREMENT_LEN
+}
+
+/// Writes a hello carrying `auth`'s host nonce (its rig nonce must be all
+/// zero: the rig has not answered yet) into `buf`; returns its length
+/// ([`HELLO_LEN`]).
+pub fn encode_hello(
+    buf: &mut [u8; MAX_LEN],
+    seq: u32,
+    timestamp_us: u64,
+    auth: &SessionAuth,
+) -> usize {
+    let h = Header {
+        kind: Kind::Hello,
+        seq,
+        timestamp_us,
+    };
+    put_header(buf, &h, HELLO_LEN);
+    buf[20..36].copy_from_slice(&auth.host_nonce);
+    seal(buf, HELLO_LEN, auth);
+    HELLO_LEN
+}
+
+/// Writes the answer to the hello with sequence number `ack`, carrying
+/// both of `auth`'s nonces, into `buf`; returns its length
+/// ([`HELLO_ACK_LEN`]).
+pub fn encode_hello_ack(
+    buf: &mut [u8; MAX_LEN],
+    seq: u32,
+    timestamp_us: u64,
+    ack: u32,
+    auth: &SessionAuth,
+) -> usize {
+    let h = Header {
+        kind: Kind::HelloAck,
+        seq,
+        timestamp_us,
+    };
+    put_header(buf, &h, HELLO_ACK_LEN);
+    buf[20..24].copy_from_slice(&ack.to_le_bytes());
+    buf[24..40].copy_from_slice(&auth.host_nonce);
+    buf[40..56].copy_from_slice(&auth.rig_nonce);
+    seal(buf, HELLO_ACK_LEN, auth);
+    HELLO_ACK_LEN
+}
+
+/// Checks the tag of a datagram [`decode`] accepted against `auth`:
+/// [`Reject::BadMac`] unless it is this session's.
+pub fn authenticate(bytes: &[u8], auth: &SessionAuth) -> Result<(), Reject> {
+    let len = bytes.len();
+    if len < HEADER_LEN + TRAILER_LEN {
+        return Err(Reject::Truncated);
+    }
+    if auth.verify(
+        &bytes[..len - TRAILER_LEN],
+        &bytes[len - TRAILER_LEN..len - 4],
+    ) {
+        Ok(())
+    } else {
+        Err(Reject::BadMac)
+    }
+}
+
+/// [`decode`], then [`authenticate`] against `auth`.
+pub fn decode_authenticated(bytes: &[u8], auth: &SessionAuth) -> Result<Datagram, Reject> {
+    let d = decode(bytes)?;
+    authenticate(bytes, auth)?;
+    Ok(d)
 }
 
 fn u16_at(b: &[u8], at: usize) -> u16 {
@@ -283,7 +406,8 @@ fn f32_at(b: &[u8], at: usize) -> f32 {
 }
 
 /// Decodes one datagram, checking in this order: header length, magic,
-/// version, kind, length field and size, CRC. Values are not judged here
+/// version, kind, length field and size, CRC. The tag is checked by
+/// [`authenticate`], which needs the session. Values are not judged here
 /// (a NaN angle decodes; the safety monitor latches on it).
 pub fn decode(bytes: &[u8]) -> Result<Datagram, Reject> {
     if bytes.len() < HEADER_LEN {
@@ -295,10 +419,8 @@ pub fn decode(bytes: &[u8]) -> Result<Datagram, Reject> {
     if bytes[4] != VERSION {
         return Err(Reject::BadVersion);
     }
-    let (kind, len) = match bytes[5] {
-        1 => (Kind::Measurement, MEASUREMENT_LEN),
-        2 => (Kind::Command, COMMAND_LEN),
-        _ => return Err(Reject::BadKind),
+    let Some((kind, len)) = Kind::of(bytes[5]) else {
+        return Err(Reject::BadKind);
     };
     if bytes.len() < len {
         return Err(Reject::Truncated);
@@ -315,7 +437,21 @@ pub fn decode(bytes: &[u8]) -> Result<Datagram, Reject> {
         timestamp_us: u64::from_le_bytes(bytes[12..20].try_into().map_err(|_| Reject::Truncated)?),
     };
     let f2 = |at| [f32_at(bytes, at), f32_at(bytes, at + 4)];
+    let nonce = |at: usize| {
+        let mut n = [0; NONCE_LEN];
+        n.copy_from_slice(&bytes[at..at + NONCE_LEN]);
+        n
+    };
     Ok(match kind {
+        Kind::Hello => Datagram::Hello(header, nonce(20)),
+        Kind::HelloAck => Datagram::HelloAck(
+            header,
+            HelloAckMsg {
+                ack: u32_at(bytes, 20),
+                host_nonce: nonce(24),
+                rig_nonce: nonce(40),
+            },
+        ),
         Kind::Command => Datagram::Command(
             header,
             CommandMsg {

@@ -5,14 +5,15 @@ use std::net::{SocketAddr, UdpSocket};
 
 use nalgebra::Vector2;
 
+use super::auth::{random_bytes, LinkKey, SessionAuth, NONCE_LEN};
 use super::link::nothing_to_read;
 use super::link::{DrivesOff, Event, EventKind, EventLog, LinkStats};
 use super::protocol::{
-    decode, encode_command, seq_after, CommandMsg, Datagram, MeasurementMsg, Reject,
-    SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN,
-    STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP,
-    STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG,
-    STATUS_VELOCITY_VALID,
+    authenticate, decode, decode_authenticated, encode_command, encode_hello, seq_after,
+    CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE,
+    FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
+    STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
+    STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::time::{LinkTime, RealTime};
 use crate::plant::{
@@ -48,6 +49,8 @@ pub struct UdpRigConfig {
     /// The joints' motors (`[actuator]`), for `[rig] voltage`: the torque →
     /// voltage conversion of the drive model.
     pub motors: [Option<Motor>; 2],
+    /// The key shared with the rig ([`super::auth`]).
+    pub key: LinkKey,
 }
 
 /// The host side of the rig link. Each [`Actuator::read`] polls the rig
@@ -74,6 +77,8 @@ pub struct UdpRig {
     /// a stop sends [`OFF_REPEATS`] in all, whichever path it takes.
     off_sent: u32,
     filter: SequenceFilter,
+    /// The session's key and nonces, once the rig answered a hello.
+    auth: Option<SessionAuth>,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
     /// How long after the period's first poll the poll that the last
@@ -128,6 +133,7 @@ impl UdpRig {
             in_force: Command::OFF,
             off_sent: 0,
             filter: SequenceFilter::default(),
+            auth: None,
             last_valid: None,
             missed_in_row: 0,
             answered_after: 0.0,
@@ -208,7 +214,87 @@ impl UdpRig {
         }
     }
 
+    /// Opens the session: a hello with a fresh nonce, re-sent once a
+    /// period, until the rig's answer verifies under the key, for at most
+    /// [`ACTIVATE_TIMEOUT`]; else [`ActuatorError::LinkLost`] (a rig that
+    /// is not there, or has another key, looks the same: it never answers).
+    fn open_session(&mut self) -> Result<(), ActuatorError> {
+        let mut host_nonce = [0; NONCE_LEN];
+        random_bytes(&mut host_nonce).map_err(|e| link_lost(self.now(), e.to_string()))?;
+        let probe = SessionAuth::new(self.cfg.key.clone(), host_nonce, [0; NONCE_LEN]);
+        // Sequence numbers start afresh with every session.
+        self.seq = 0;
+        self.filter.reset();
+        let window = self.window();
+        let start = self.now();
+        let mut hellos = 0;
+        while self.now() - start < ACTIVATE_TIMEOUT {
+            self.seq = self.seq.wrapping_add(1);
+            let hello = self.seq;
+            let mut buf = [0u8; MAX_LEN];
+            let n = encode_hello(&mut buf, hello, (self.time.now() * 1e6) as u64, &probe);
+            match self.socket.send(&buf[..n]) {
+                Ok(_) => self.time.sent(),
+                Err(e) if nothing_to_read(&e) => {}
+                Err(e) => {
+                    return Err(link_lost(
+                        self.now(),
+                        format!("cannot send to the rig: {e}"),
+                    ))
+                }
+            }
+            hellos += 1;
+            self.stats.hellos_sent += 1;
+            let deadline = self.now() + window;
+            while let Some(n) = self.receive((deadline - self.now()).max(0.0))? {
+                match self.judge_hello(n, hello, &host_nonce) {
+                    Ok(auth) => {
+                        self.stats.accepted += 1;
+                        self.auth = Some(auth);
+                        return Ok(());
+                    }
+                    Err(why) => self.stats.rejected.count(why),
+                }
+                if self.now() >= deadline {
+                    break;
+                }
+            }
+            self.time.sleep(self.cfg.period - window);
+        }
+        Err(link_lost(
+            self.now(),
+            format!(
+                "the rig at udp://{} answered none of {hellos} hellos with this key within {ACTIVATE_TIMEOUT} s: is it running, and does it hold the same key ([rig] key_file)?",
+                self.cfg.addr
+            ),
+        ))
+    }
+
+    /// The session's authentication from the datagram in `rx[..n]`, if it
+    /// answers the hello `hello` with `host_nonce` under the key.
+    fn judge_hello(
+        &mut self,
+        n: usize,
+        hello: u32,
+        host_nonce: &[u8; NONCE_LEN],
+    ) -> Result<SessionAuth, Reject> {
+        let (h, a) = match decode(&self.rx[..n])? {
+            Datagram::HelloAck(h, a) => (h, a),
+            _ => return Err(Reject::Stale),
+        };
+        if a.ack != hello || a.host_nonce != *host_nonce {
+            return Err(Reject::Stale);
+        }
+        let auth = SessionAuth::new(self.cfg.key.clone(), *host_nonce, a.rig_nonce);
+        authenticate(&self.rx[..n], &auth)?;
+        self.filter.accept(&h)?;
+        Ok(auth)
+    }
+
     fn send(&mut self, command: &Command, request: bool) -> Result<u32, ActuatorError> {
+        if self.auth.is_none() {
+            self.open_session()?;
+        }
         let (value, enable) = self.wire_values(command);
         let mut flags = 0;
         if enable {
@@ -233,7 +319,10 @@ impl UdpRig {
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_LEN];
         let ts = (self.time.now() * 1e6) as u64;
-        let n = encode_command(&mut buf, self.seq, ts, &msg);
+        let Some(auth) = &self.auth else {
+            return Ok(self.seq);
+        };
+        let n = encode_command(&mut buf, self.seq, ts, &msg, auth);
         match self.socket.send(&buf[..n]) {
             Ok(_) => {
                 self.time.sent();
@@ -273,9 +362,10 @@ impl UdpRig {
     /// Judges the datagram in `rx[..n]`: a measurement answering a poll
     /// with sequence number in `polls` (first, last), or why not.
     fn judge(&mut self, n: usize, polls: (u32, u32)) -> Result<MeasurementMsg, Reject> {
-        let (h, m) = match decode(&self.rx[..n])? {
+        let auth = self.auth.as_ref().ok_or(Reject::BadMac)?;
+        let (h, m) = match decode_authenticated(&self.rx[..n], auth)? {
             Datagram::Measurement(h, m) => (h, m),
-            Datagram::Command(..) => return Err(Reject::BadKind),
+            _ => return Err(Reject::BadKind),
         };
         self.filter.accept(&h)?;
         let answers = !seq_after(polls.0, m.ack) && !seq_after(m.ack, polls.1);
@@ -590,6 +680,12 @@ impl UdpRig {
     /// events. Send errors are ignored: this is what every stop does.
     fn halt(&mut self) {
         self.in_force = Command::OFF;
+        if self.auth.is_none() {
+            // No session was ever opened: the rig took no command from
+            // this host, and nothing can be confirmed.
+            self.active = false;
+            return;
+        }
         while self.off_sent < OFF_REPEATS {
             self.off_sent += 1;
             if self.send(&Command::OFF, false).is_ok() {

@@ -491,6 +491,14 @@ impl Scenario {
         })
     }
 
+    /// `[rig] key_file`, resolved against the scenario's directory.
+    pub fn rig_key_path(&self) -> Option<PathBuf> {
+        self.rig.key_file.as_ref().map(|f| match &self.base_dir {
+            Some(dir) if f.is_relative() => dir.join(f),
+            _ => f.clone(),
+        })
+    }
+
     /// `[model] params`, resolved against the scenario's directory.
     pub fn model_params_path(&self) -> Option<PathBuf> {
         self.model.params.as_ref().map(|f| match &self.base_dir {

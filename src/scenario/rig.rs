@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 /// `[rig]`. The control period is the scenario's `time.sample_time`
 /// (0.001–0.1 s for a rig).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RigSpec {
     /// How long the host waits in each period for the rig's reply to its
@@ -43,6 +43,11 @@ pub struct RigSpec {
     /// `[contact]` never shapes what the real rig is told.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub deck_height: Option<f64>,
+    /// The file holding the key shared with the rig (64 hex digits, mode
+    /// 0600: `testbed rig-keygen FILE`), relative to the scenario's
+    /// directory; `deploy --key-file` overrides it. Never printed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub key_file: Option<std::path::PathBuf>,
 }
 
 impl Default for RigSpec {
@@ -57,6 +62,7 @@ impl Default for RigSpec {
             current: None,
             voltage: false,
             deck_height: None,
+            key_file: None,
         }
     }
 }

@@ -947,3 +947,58 @@ fn sigterm_keeps_what_a_run_finished() {
     assert_eq!(runs[0]["stop"]["reason"], "operator", "{}", runs[0]);
     assert!(out.join("run-tsc-ladrc.csv").exists());
 }
+
+/// `testbed rig-keygen` writes a key of mode 0600 and never overwrites;
+/// a key readable by others, an absent one and none at all are refused
+/// (exit 2) naming the file, and `--insecure-no-key` only on loopback.
+#[test]
+fn rig_keys_are_made_private_and_refused_when_not() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = crate::common::tmp("rig-keys");
+    let key = dir.join("rig.key");
+    let key_s = key.display().to_string();
+    crate::common::ok(&testbed(&["rig-keygen", &key_s]));
+    let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    let text = std::fs::read_to_string(&key).unwrap();
+    assert_eq!(text.trim().len(), 64);
+    assert!(exo_testbed::rig::auth::LinkKey::from_file(&key).is_ok());
+    let again = testbed(&["rig-keygen", &key_s]);
+    assert_eq!(again.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(&key).unwrap(), text, "overwritten");
+    let sc = crate::common::repo("scenarios/rig-loopback.toml");
+    let sc = sc.to_str().unwrap();
+    let deploy = |extra: &[&str]| {
+        let mut a = vec!["deploy", "--rig", "udp://127.0.0.1:9", "--scenario", sc];
+        a.extend_from_slice(extra);
+        testbed(&a)
+    };
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    for (extra, needle) in [
+        (
+            vec!["--key-file", key_s.as_str()],
+            "accessible to others (mode 0644)",
+        ),
+        (
+            vec!["--key-file", "/nonexistent/rig.key"],
+            "/nonexistent/rig.key: cannot read",
+        ),
+        (vec![], "no rig key"),
+    ] {
+        let out = deploy(&extra);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!err.contains(text.trim()), "the key was printed: {err}");
+    }
+    let out = testbed(&[
+        "deploy",
+        "--rig",
+        "udp://192.0.2.1:9",
+        "--scenario",
+        sc,
+        "--insecure-no-key",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("refused off loopback"));
+}

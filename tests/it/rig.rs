@@ -3,10 +3,39 @@
 
 use proptest::prelude::*;
 
+use exo_testbed::rig::auth::{LinkKey, SessionAuth};
 use exo_testbed::rig::protocol::{
-    crc32, decode, encode_command, encode_measurement, CommandMsg, Datagram, Header, Kind,
-    MeasurementMsg, Reject, SequenceFilter, COMMAND_LEN, MAX_LEN, MEASUREMENT_LEN,
+    authenticate, crc32, decode, decode_authenticated, encode_command, encode_hello,
+    encode_hello_ack, encode_measurement, CommandMsg, Datagram, Header, Kind, MeasurementMsg,
+    Reject, SequenceFilter, COMMAND_LEN, MAX_LEN, MEASUREMENT_LEN,
 };
+
+/// The worked example's key (bytes 0x00 … 0x1f) and nonces (0xa0 … 0xaf,
+/// 0xb0 … 0xbf), as docs/rig-protocol.md gives them.
+fn example_auth() -> SessionAuth {
+    let nonce = |from: u8| std::array::from_fn(|i| from + i as u8);
+    SessionAuth::new(
+        LinkKey::from_bytes(std::array::from_fn(|i| i as u8)),
+        nonce(0xa0),
+        nonce(0xb0),
+    )
+}
+
+/// The hex bytes of the first code block after `heading` in the protocol
+/// document (each line's bytes before three spaces).
+fn documented_bytes(heading: &str) -> Vec<u8> {
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let block = doc
+        .split(heading)
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .expect("the example block");
+    block
+        .lines()
+        .flat_map(|l| l.split("   ").next().unwrap_or("").split_whitespace())
+        .map(|h| u8::from_str_radix(h, 16).expect("hex byte"))
+        .collect()
+}
 
 #[test]
 fn crc32_is_crc_32_iso_hdlc() {
@@ -14,20 +43,26 @@ fn crc32_is_crc_32_iso_hdlc() {
     assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
 }
 
-/// The worked example of docs/rig-protocol.md, byte for byte.
+/// The worked example of docs/rig-protocol.md, byte for byte: the hello,
+/// its answer and a command, with the document's key and nonces.
 #[test]
 fn the_documented_example_is_what_the_encoder_writes() {
-    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
-    let block = doc
-        .split("## Worked example")
-        .nth(1)
-        .and_then(|s| s.split("```").nth(1))
-        .expect("the example block");
-    let bytes: Vec<u8> = block
-        .lines()
-        .flat_map(|l| l.split("   ").next().unwrap_or("").split_whitespace())
-        .map(|h| u8::from_str_radix(h, 16).expect("hex byte"))
-        .collect();
+    let auth = example_auth();
+    let hello_auth = SessionAuth::new(
+        LinkKey::from_bytes(std::array::from_fn(|i| i as u8)),
+        auth.host_nonce,
+        [0; 16],
+    );
+    let mut buf = [0u8; MAX_LEN];
+    let n = encode_hello(&mut buf, 11, 999_000, &hello_auth);
+    let hello = documented_bytes("### The hello");
+    assert_eq!(hex(&hello), hex(&buf[..n]), "the hello");
+    assert!(authenticate(&hello, &hello_auth).is_ok());
+    let n = encode_hello_ack(&mut buf, 1, 0, 11, &auth);
+    let ack = documented_bytes("### Its answer");
+    assert_eq!(hex(&ack), hex(&buf[..n]), "the answer");
+    assert!(decode_authenticated(&ack, &auth).is_ok());
+    let bytes = documented_bytes("### A command");
     let mut buf = [0u8; MAX_LEN];
     let c = CommandMsg {
         tick: 7,
@@ -35,9 +70,33 @@ fn the_documented_example_is_what_the_encoder_writes() {
         value: [1.5, -0.25],
         watchdog_us: 50_000,
     };
-    let n = encode_command(&mut buf, 12, 1_000_000, &c);
-    assert_eq!(bytes, buf[..n].to_vec());
-    assert!(matches!(decode(&bytes), Ok(Datagram::Command(h, d)) if h.seq == 12 && d == c));
+    let n = encode_command(&mut buf, 12, 1_000_000, &c, &auth);
+    assert_eq!(hex(&bytes), hex(&buf[..n]), "the command");
+    assert!(
+        matches!(decode_authenticated(&bytes, &auth), Ok(Datagram::Command(h, d)) if h.seq == 12 && d == c)
+    );
+    // Another session's nonces, or no key, do not verify.
+    let other = SessionAuth::new(LinkKey::INSECURE, auth.host_nonce, auth.rig_nonce);
+    assert_eq!(authenticate(&bytes, &other), Err(Reject::BadMac));
+    let next = SessionAuth::new(
+        LinkKey::from_bytes(std::array::from_fn(|i| i as u8)),
+        auth.host_nonce,
+        [0xb1; 16],
+    );
+    assert_eq!(authenticate(&bytes, &next), Err(Reject::BadMac));
+}
+
+/// Bytes as the document writes them: two hex digits each, 16 a line.
+fn hex(b: &[u8]) -> String {
+    b.chunks(16)
+        .map(|l| {
+            l.iter()
+                .map(|x| format!("{x:02x}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
 
 /// `[rig.current]`: i = τ / (k_t N) and back.
@@ -107,7 +166,7 @@ proptest! {
     ) {
         // Magic and version right, the rest random: the CRC (or the
         // length) still rejects it.
-        let mut bytes = b"EXOT\x01".to_vec();
+        let mut bytes = b"EXOT\x02".to_vec();
         bytes.push(kind);
         bytes.extend(body);
         prop_assert!(decode(&bytes).is_err());
@@ -116,7 +175,7 @@ proptest! {
     #[test]
     fn measurements_round_trip(m in measurement_strategy(), seq in any::<u32>(), ts in any::<u64>()) {
         let mut buf = [0u8; MAX_LEN];
-        let n = encode_measurement(&mut buf, seq, ts, &m);
+        let n = encode_measurement(&mut buf, seq, ts, &m, &example_auth());
         prop_assert_eq!(n, MEASUREMENT_LEN);
         match decode(&buf[..n]) {
             Ok(Datagram::Measurement(h, d)) => {
@@ -132,7 +191,7 @@ proptest! {
     #[test]
     fn commands_round_trip(c in command_strategy(), seq in any::<u32>(), ts in any::<u64>()) {
         let mut buf = [0u8; MAX_LEN];
-        let n = encode_command(&mut buf, seq, ts, &c);
+        let n = encode_command(&mut buf, seq, ts, &c, &example_auth());
         prop_assert_eq!(n, COMMAND_LEN);
         match decode(&buf[..n]) {
             Ok(Datagram::Command(h, d)) => {
@@ -147,15 +206,28 @@ proptest! {
     #[test]
     fn any_flipped_bit_is_rejected(m in measurement_strategy(), bit in 0usize..(MEASUREMENT_LEN * 8)) {
         let mut buf = [0u8; MAX_LEN];
-        let n = encode_measurement(&mut buf, 7, 9, &m);
+        let n = encode_measurement(&mut buf, 7, 9, &m, &example_auth());
         buf[bit / 8] ^= 1 << (bit % 8);
         prop_assert!(decode(&buf[..n]).is_err());
     }
 
     #[test]
+    fn a_flipped_bit_under_a_good_crc_fails_the_mac(m in measurement_strategy(), bit in (20 * 8usize)..((MEASUREMENT_LEN - 4) * 8)) {
+        // Past the header (whose checks come first), any changed bit with
+        // the CRC made good again: only the tag can tell.
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_measurement(&mut buf, 7, 9, &m, &example_auth());
+        buf[bit / 8] ^= 1 << (bit % 8);
+        let crc = crc32(&buf[..n - 4]);
+        buf[n - 4..n].copy_from_slice(&crc.to_le_bytes());
+        prop_assert!(decode(&buf[..n]).is_ok());
+        prop_assert_eq!(decode_authenticated(&buf[..n], &example_auth()), Err(Reject::BadMac));
+    }
+
+    #[test]
     fn truncated_and_padded_datagrams_are_rejected(c in command_strategy(), cut in 0usize..COMMAND_LEN, pad in 1usize..20) {
         let mut buf = [0u8; MAX_LEN];
-        let n = encode_command(&mut buf, 1, 2, &c);
+        let n = encode_command(&mut buf, 1, 2, &c, &example_auth());
         prop_assert_eq!(decode(&buf[..cut]), Err(Reject::Truncated));
         let mut long = buf[..n].to_vec();
         long.extend(std::iter::repeat_n(0u8, pad));
@@ -164,9 +236,9 @@ proptest! {
 
     #[test]
     fn other_versions_are_rejected_even_with_a_good_crc(m in measurement_strategy(), version in any::<u8>()) {
-        prop_assume!(version != 1);
+        prop_assume!(version != 2);
         let mut buf = [0u8; MAX_LEN];
-        let n = encode_measurement(&mut buf, 1, 2, &m);
+        let n = encode_measurement(&mut buf, 1, 2, &m, &example_auth());
         buf[4] = version;
         let crc = crc32(&buf[..n - 4]);
         buf[n - 4..n].copy_from_slice(&crc.to_le_bytes());
@@ -365,5 +437,38 @@ fn the_documented_command_flags_are_the_protocols() {
             row.contains(&format!("bit {bit} {name}")),
             "{name} = bit {bit}: {row}"
         );
+    }
+}
+
+/// An independent implementation of version 2 from the document alone
+/// (`tests/python/rig_v2_vectors.py`, Python's standard library) prints
+/// the document's worked example byte for byte; skipped, saying so, where
+/// no Python is on the machine.
+#[test]
+fn an_independent_implementation_agrees_with_the_document() {
+    let script = crate::common::repo("tests/python/rig_v2_vectors.py");
+    for (arg, heading) in [
+        ("hello", "### The hello"),
+        ("answer", "### Its answer"),
+        ("command", "### A command"),
+    ] {
+        let out = match std::process::Command::new("python3")
+            .arg(&script)
+            .arg(arg)
+            .output()
+        {
+            Ok(o) => o,
+            Err(e) => {
+                eprintln!("no python3 on this machine ({e}): the independent check did not run");
+                return;
+            }
+        };
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let printed = String::from_utf8(out.stdout).unwrap();
+        assert_eq!(printed.trim(), hex(&documented_bytes(heading)), "{arg}");
     }
 }

@@ -28,8 +28,8 @@ fn main() {
     let mut sc = Scenario::from_file(path.as_ref()).expect("shipped scenario");
     sc.time.sample_time = 0.001;
     sc.time.duration = Some(10.0);
-    sc.safety.soft_start = 0.0;
-    sc.safety.soft_stop = 0.0;
+    // The shipped soft start and stop: deploy refuses a ramp that steps
+    // the torque envelope by more than 2 % a sample.
     // The shipped [rig] (a 0.3 ms reply window, 3 retries, a 2 ms
     // watchdog), then one sized for this shared VM, whose stalls of a few
     // ms would trip a 2 ms watchdog: a 0.5 ms window with one retry, a

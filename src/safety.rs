@@ -190,7 +190,8 @@ impl SafetyMonitor {
 
     /// The same monitor checking a backend's velocity sensor against its
     /// encoders: over each period, the mean reported velocity
-    /// (θ̇ₖ₋₁ + θ̇ₖ)/2 and the encoder's motion (θₖ − θₖ₋₁)/Δt may differ
+    /// (θ̇ₖ₋₁ + θ̇ₖ)/2 and the encoder's motion (θₖ − θₖ₋₁)/Δt (Δt between
+    /// the measurements' own times, [`Measurement::t`]) may differ
     /// by at most [`SafetyMonitor::velocity_bound`] (for joint accelerations
     /// up to `max_accel` rad/s²); two samples in a row beyond it latch
     /// [`Trigger::VelocityMismatch`]. A speed limit that trusts the velocity
@@ -332,8 +333,12 @@ impl SafetyMonitor {
                 };
             }
         }
+        // Over the backend's own time between the samples (a rig's stamps:
+        // when it sampled), not the loop's: at 1 kHz the loop-time
+        // difference is off by the link's latency jitter, 0.1 ms of 1 ms,
+        // a 10 % error on the encoder's motion.
         let mismatch = match (m.theta_dot, m.fresh) {
-            (Some(v), true) => self.velocity_mismatch(t, m.theta, v),
+            (Some(v), true) => self.velocity_mismatch(m.t, m.theta, v),
             _ => None,
         };
         if m.fresh {

@@ -2190,3 +2190,59 @@ fn a_sender_without_the_key_never_enables_the_drives() {
         .unwrap();
     assert!(foreign >= 6 * 7, "{log}");
 }
+
+/// The minimal rig and host of `tests/python/rig_v2_vectors.py`, written
+/// from docs/rig-protocol.md alone with Python's standard library,
+/// interoperate with `testbed deploy` and `testbed rig-emulator`: every
+/// tag each side sends verifies on the other. The Python rig presses its
+/// e-stop after 100 polls, so the deploy ends there, drives confirmed off.
+/// Skipped, saying so, where no python3 is on the machine.
+#[test]
+fn an_independent_python_rig_and_host_interoperate() {
+    let _one = serial();
+    let script = repo("tests/python/rig_v2_vectors.py");
+    let key = test_key_file();
+    let py = Command::new("python3")
+        .arg(&script)
+        .arg("rig")
+        .arg(&key)
+        .stdout(Stdio::piped())
+        .spawn();
+    let Ok(mut py) = py else {
+        eprintln!("no python3 on this machine: the interoperability check did not run");
+        return;
+    };
+    let mut out = BufReader::new(py.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    let url = format!("udp://{}", first.trim().split("udp://").nth(1).unwrap());
+    let dir = tmp("rig-python");
+    let deploy = deploy_process(&url, &dir).output().unwrap();
+    let mut said = String::new();
+    out.read_to_string(&mut said).unwrap();
+    let _ = py.wait();
+    let err = String::from_utf8_lossy(&deploy.stderr);
+    assert_eq!(deploy.status.code(), Some(1), "{err}\n{said}");
+    assert!(err.contains("e-stop pressed"), "{err}");
+    assert!(said.contains(" 0 refused"), "{said}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let link = &summary["rig"]["link"];
+    assert_eq!(link["rejected"]["bad_mac"], 0, "{link}");
+    assert!(link["accepted"].as_u64().unwrap() > 90, "{link}");
+    assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
+    // The Python host against the emulator.
+    let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
+    let host = Command::new("python3")
+        .arg(&script)
+        .arg("host")
+        .arg(format!("127.0.0.1:{}", emu.port))
+        .arg(&key)
+        .output()
+        .unwrap();
+    let log = emu.finish();
+    let said = String::from_utf8_lossy(&host.stdout);
+    assert!(host.status.success(), "{said}\n{log}");
+    assert!(said.contains("5 of 5 measurements verified"), "{said}");
+    assert!(log.contains("rejected 0"), "{log}");
+}

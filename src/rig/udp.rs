@@ -658,10 +658,14 @@ impl UdpRig {
     /// instant along its velocity (θ − θ̇ · δ), so that the controller sees
     /// every sample on the loop's grid: a retry would otherwise shift the
     /// sample by up to the reply window (0.3 of a period) and kick the
-    /// observer by that much motion. Without a velocity it is left as it is.
+    /// observer by that much motion. Its rig time `t` is referred back
+    /// with it, so that angle and time stay one sample (the safety
+    /// monitor's velocity check divides by the rig's time between
+    /// samples). Without a velocity it is left as it is.
     fn at_period_start(&self, mut m: Measurement) -> Measurement {
         if let Some(qd) = m.theta_dot {
             m.theta -= qd * self.answered_after;
+            m.t -= self.answered_after;
         }
         m
     }

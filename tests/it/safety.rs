@@ -696,3 +696,33 @@ fn an_absent_sensor_is_not_an_invalid_one() {
         .expect("an invalid sensor");
     assert_eq!(f.trigger, Trigger::InvalidSensor);
 }
+
+/// The velocity check divides the encoder's motion by the rig's own time
+/// between samples, not the loop's: a knee moving at 1.5 rad/s, sampled
+/// every 1 ms by the rig (its stamps), seen by a loop whose times jitter
+/// ±0.1 ms with the link's latency, is not a sensor fault; a velocity
+/// sensor that lies by 1 rad/s still is. On the loop's times the honest
+/// sensor tripped 2.1 ms in (off by 0.25 rad/s against a 0.17 rad/s bound).
+#[test]
+fn the_velocity_check_uses_the_rigs_sample_times() {
+    use exo_testbed::plant::Measurement;
+    let h = 0.001;
+    let sample = |k: usize, lie: f64| Measurement {
+        theta_dot: Some(Vector2::new(0.0, 1.5 + lie)),
+        ..Measurement::at(k as f64 * h, Vector2::new(0.1, -0.6 + 1.5 * h * k as f64))
+    };
+    let loop_t = |k: usize| k as f64 * h + if k.is_multiple_of(2) { 1e-4 } else { -1e-4 };
+    let check = |lie: f64| {
+        // Continuous encoders and 200 rad/s²: a bound near 0.15 rad/s.
+        let mut m = monitor(true)
+            .with_encoder(0)
+            .with_velocity_check([200.0, 200.0], [0.0, 0.0]);
+        (0..200).find_map(|k| m.check_measurement(loop_t(k), &sample(k, lie)).cloned())
+    };
+    assert!(check(0.0).is_none(), "{:?}", check(0.0));
+    let f = check(1.0).expect("a lying velocity sensor stops");
+    assert_eq!(
+        (f.trigger, f.joint),
+        (Trigger::VelocityMismatch, Some("knee"))
+    );
+}

@@ -3,7 +3,7 @@
 //! controller with linear active disturbance rejection control for a lower
 //! limb rehabilitation robot", Front. Neurobot. 16:1053360.
 //!
-//! Data path: [`model`] (analytic dynamics from the URDF) → [`reference`]
+//! Data path: [`model`] (analytic dynamics from the URDF) → [`reference`](mod@reference)
 //! (gait trajectories) → [`control`] (controllers and observers) →
 //! [`plant`] (the [`plant::Actuator`] trait and simulated backends), driven by
 //! [`runtime`] (the one control loop, its clock and plan), set up by

@@ -167,7 +167,7 @@ impl Controller for Pid {
         self.core.applied(&tau);
     }
 
-    /// The applied torque carried on along its last step ([`PidCore::predict`]).
+    /// The applied torque carried on along its last step (`PidCore::predict`).
     fn predict(&mut self, dt: f64, _r: &RefSample) -> Vector2<f64> {
         self.core.predict(dt, &self.effort)
     }

@@ -230,7 +230,7 @@ impl Scenario {
     }
 
     /// Checks values that parse but make no sense; the fields with a
-    /// plausible range first, sign included ([`Scenario::check_plausible`]).
+    /// plausible range first, sign included (`Scenario::check_plausible`).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         self.check_plausible()?;
         self.valid_time_and_plant()?;

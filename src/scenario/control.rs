@@ -60,7 +60,7 @@ pub struct TscGains {
     pub kd: [f64; 2],
     /// Anti-windup clamp on ∫e dt, rad·s.
     pub integral_limit: [f64; 2],
-    /// The interaction-torque term (see [`Tsc`] for the sign).
+    /// The interaction-torque term (see [`Tsc`](crate::control::Tsc) for the sign).
     pub interaction_term: InteractionTerm,
 }
 

@@ -2122,7 +2122,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
     attacker
         .set_read_timeout(Some(Duration::from_millis(30)))
         .unwrap();
-    let guess = SessionAuth::new(LinkKey::INSECURE, [0x42; 16], [0; 16]);
+    let guess = SessionAuth::hello(LinkKey::INSECURE, [0x42; 16]);
     let mut seq = 0u32;
     // A hello and five enabling commands; true if anything came back.
     let attack = |seq: &mut u32| -> bool {

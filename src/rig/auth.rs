@@ -214,15 +214,26 @@ impl SessionAuth {
         }
     }
 
-    /// The tag of `bytes`: HMAC-SHA-256(key, host nonce ‖ rig nonce ‖
-    /// bytes), its first [`TAG_LEN`] bytes.
-    pub fn tag(&self, bytes: &[u8]) -> [u8; TAG_LEN] {
+    /// The authentication of a hello carrying `host_nonce`: the rig has
+    /// not answered yet, so its nonce is all zero.
+    pub fn hello(key: LinkKey, host_nonce: [u8; NONCE_LEN]) -> Self {
+        Self::new(key, host_nonce, [0; NONCE_LEN])
+    }
+
+    /// HMAC-SHA-256 under the key, fed both nonces and `bytes`.
+    fn mac(&self, bytes: &[u8]) -> Hmac<Sha256> {
         let mut mac = <Hmac<Sha256> as Mac>::new_from_slice(&self.key.0)
             .expect("HMAC takes a key of any length");
         mac.update(&self.host_nonce);
         mac.update(&self.rig_nonce);
         mac.update(bytes);
-        let full = mac.finalize().into_bytes();
+        mac
+    }
+
+    /// The tag of `bytes`: HMAC-SHA-256(key, host nonce ‖ rig nonce ‖
+    /// bytes), its first [`TAG_LEN`] bytes.
+    pub fn tag(&self, bytes: &[u8]) -> [u8; TAG_LEN] {
+        let full = self.mac(bytes).finalize().into_bytes();
         let mut t = [0; TAG_LEN];
         t.copy_from_slice(&full[..TAG_LEN]);
         t
@@ -230,11 +241,6 @@ impl SessionAuth {
 
     /// Whether `tag` is the tag of `bytes`, compared in constant time.
     pub fn verify(&self, bytes: &[u8], tag: &[u8]) -> bool {
-        let mut mac = <Hmac<Sha256> as Mac>::new_from_slice(&self.key.0)
-            .expect("HMAC takes a key of any length");
-        mac.update(&self.host_nonce);
-        mac.update(&self.rig_nonce);
-        mac.update(bytes);
-        mac.verify_truncated_left(tag).is_ok()
+        self.mac(bytes).verify_truncated_left(tag).is_ok()
     }
 }

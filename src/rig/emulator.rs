@@ -624,11 +624,7 @@ impl Emulator {
         h: &super::protocol::Header,
         host_nonce: [u8; super::auth::NONCE_LEN],
     ) {
-        let probe = SessionAuth::new(
-            self.cfg.key.clone(),
-            host_nonce,
-            [0; super::auth::NONCE_LEN],
-        );
+        let probe = SessionAuth::hello(self.cfg.key.clone(), host_nonce);
         if let Err(why) = authenticate(rx, &probe) {
             return self.refuse_mac(now, from, why);
         }

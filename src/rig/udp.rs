@@ -221,7 +221,7 @@ impl UdpRig {
     fn open_session(&mut self) -> Result<(), ActuatorError> {
         let mut host_nonce = [0; NONCE_LEN];
         random_bytes(&mut host_nonce).map_err(|e| link_lost(self.now(), e.to_string()))?;
-        let probe = SessionAuth::new(self.cfg.key.clone(), host_nonce, [0; NONCE_LEN]);
+        let probe = SessionAuth::hello(self.cfg.key.clone(), host_nonce);
         // Sequence numbers start afresh with every session.
         self.seq = 0;
         self.filter.reset();

@@ -181,14 +181,7 @@ pub fn run_trials_until(
             })
             .collect()
     });
-    let (mut done, mut not_run) = (Vec::new(), Vec::new());
-    for r in out {
-        match r? {
-            Ok(t) => done.push(t),
-            Err(t) => not_run.push(t),
-        }
-    }
-    Ok((done, not_run))
+    super::finished_and_not_run(out)
 }
 
 /// One metric of the experiment: how it is read from a run, the paper's

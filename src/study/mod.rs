@@ -20,3 +20,19 @@ pub fn pool(jobs: usize) -> Result<rayon::ThreadPool, crate::error::Error> {
         .build()
         .map_err(|e| crate::error::Error::Usage(format!("--jobs {jobs}: {e}")))
 }
+
+/// The outcomes of a study's runs, in order, parted into those that
+/// finished (`Ok(Ok(_))`) and those an operator's stop kept from beginning
+/// (`Ok(Err(_))`); the first error, if any.
+pub(crate) fn finished_and_not_run<T, U>(
+    outcomes: Vec<Result<Result<T, U>, crate::error::Error>>,
+) -> Result<(Vec<T>, Vec<U>), crate::error::Error> {
+    let (mut done, mut not_run) = (Vec::new(), Vec::new());
+    for r in outcomes {
+        match r? {
+            Ok(t) => done.push(t),
+            Err(u) => not_run.push(u),
+        }
+    }
+    Ok((done, not_run))
+}

@@ -198,14 +198,7 @@ pub fn run_points_until(
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let (mut done, mut not_run) = (Vec::new(), Vec::new());
-    for r in results {
-        match r? {
-            Ok(p) => done.push(p),
-            Err(p) => not_run.push(p),
-        }
-    }
-    Ok((done, not_run))
+    super::finished_and_not_run(results)
 }
 
 /// `sweep.csv`: a header naming the swept `keys`, then one row per

@@ -48,10 +48,9 @@ fn crc32_is_crc_32_iso_hdlc() {
 #[test]
 fn the_documented_example_is_what_the_encoder_writes() {
     let auth = example_auth();
-    let hello_auth = SessionAuth::new(
+    let hello_auth = SessionAuth::hello(
         LinkKey::from_bytes(std::array::from_fn(|i| i as u8)),
         auth.host_nonce,
-        [0; 16],
     );
     let mut buf = [0u8; MAX_LEN];
     let n = encode_hello(&mut buf, 11, 999_000, &hello_auth);

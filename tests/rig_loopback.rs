@@ -1444,16 +1444,11 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     );
 }
 
-/// Winding-voltage commands (`[rig] voltage`): the host converts each
-/// torque through the scenario's drive model with the rig's measured θ̇,
-/// the emulated rig puts the volts on its motors' windings as they are;
-/// with the drive train in the controllers' model the run completes and
-/// tracks as the simulation of the same scenario does.
-#[test]
-fn voltage_commands_drive_a_voltage_rig() {
-    let dir = tmp("rig-voltage");
-    let base = short_scenario(&dir, "base.toml", "");
-    let mut text = std::fs::read_to_string(&base).unwrap();
+/// `base` as a voltage rig (`[rig] voltage`), both joints the EC 90 flat
+/// through a harmonic drive 100 with voltage drives, the drive train in
+/// the controllers' model: `dir/voltage.toml`.
+fn voltage_scenario(dir: &std::path::Path, base: &std::path::Path) -> std::path::PathBuf {
+    let mut text = std::fs::read_to_string(base).unwrap();
     assert!(text.contains("lock_memory = true"));
     text = text.replacen(
         "lock_memory = true",
@@ -1467,6 +1462,18 @@ fn voltage_commands_drive_a_voltage_rig() {
     }
     let sc = dir.join("voltage.toml");
     std::fs::write(&sc, &text).unwrap();
+    sc
+}
+
+/// Winding-voltage commands (`[rig] voltage`): the host converts each
+/// torque through the scenario's drive model with the rig's measured θ̇,
+/// the emulated rig puts the volts on its motors' windings as they are;
+/// with the drive train in the controllers' model the run completes and
+/// tracks as the simulation of the same scenario does.
+#[test]
+fn voltage_commands_drive_a_voltage_rig() {
+    let dir = tmp("rig-voltage");
+    let sc = voltage_scenario(&dir, &short_scenario(&dir, "base.toml", ""));
     let d = deploy_with("rig-voltage-run", &sc, &sc, &[]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
@@ -1700,19 +1707,7 @@ fn no_disabling_command_carries_anything_but_zeros() {
     let dir = tmp("rig-nan");
     let torque = short_scenario(&dir, "torque.toml", "");
     let current = short_scenario(&dir, "current.toml", CURRENT);
-    let mut text = std::fs::read_to_string(&torque).unwrap();
-    text = text.replacen(
-        "lock_memory = true",
-        "lock_memory = true\nvoltage = true",
-        1,
-    );
-    for j in ["hip", "knee"] {
-        text += &format!(
-            "[actuator.{j}]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\ndrive = \"voltage\"\ncommand = \"converted\"\nin_controller_model = true\n"
-        );
-    }
-    let voltage = dir.join("voltage.toml");
-    std::fs::write(&voltage, text).unwrap();
+    let voltage = voltage_scenario(&dir, &torque);
     for (mode, sc) in [
         ("torque", &torque),
         ("current", &current),

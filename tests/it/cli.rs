@@ -920,23 +920,20 @@ fn sigterm_keeps_what_a_run_finished() {
     let sc = dir.join("long.toml");
     std::fs::write(&sc, format!("{text}\n[reference]\ncycles = 60\n")).unwrap();
     let out = dir.join("out");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args(["run", "--no-record", "--scenario"])
-        .arg(&sc)
-        .arg("--out")
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
     // Inside the first controller's run (about 9 s of it), after the
     // signals are routed (a fraction of a second in).
-    std::thread::sleep(std::time::Duration::from_millis(3000));
-    // SAFETY: a signal to our own child.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGTERM);
-    }
-    let output = child.wait_with_output().unwrap();
+    let output = crate::common::testbed_signalled(
+        &[
+            "run".as_ref(),
+            "--no-record".as_ref(),
+            "--scenario".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ],
+        3000,
+        libc::SIGTERM,
+    );
     let err = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(143), "{err}");
     assert!(err.contains("not run: tsc, pid"), "{err}");

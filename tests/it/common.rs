@@ -54,6 +54,28 @@ pub fn testbed(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+/// Sends `signal` to `child` (one of our own children).
+pub fn signal(child: &std::process::Child, signal: i32) {
+    // SAFETY: a signal to our own child, by its pid.
+    unsafe {
+        libc::kill(child.id() as i32, signal);
+    }
+}
+
+/// Runs the `testbed` binary with `args`, sends it `sig` after `after_ms`
+/// ms, and waits for it (stdout dropped, stderr kept).
+pub fn testbed_signalled<S: AsRef<std::ffi::OsStr>>(args: &[S], after_ms: u64, sig: i32) -> Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary runs");
+    std::thread::sleep(std::time::Duration::from_millis(after_ms));
+    signal(&child, sig);
+    child.wait_with_output().expect("binary ends")
+}
+
 /// Asserts that the binary succeeded (showing its output if not) and
 /// returns its stdout.
 pub fn ok(out: &Output) -> String {

@@ -643,10 +643,7 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
         }
         seen += &line;
     }
-    // SAFETY: a signal to our own child.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGINT);
-    }
+    common::signal(&child, libc::SIGINT);
     let mut rest = String::new();
     std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
     let status = child.wait().unwrap();
@@ -671,20 +668,13 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
 #[test]
 fn ctrl_c_keeps_the_study_trials_that_finished() {
     let dir = tmp("study-ctrl-c");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args(["study", "experiment", "--jobs", "1", "--out"])
-        .arg(&dir)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // 30 subject-trials, about 0.5 s each on one thread: well inside.
-    std::thread::sleep(std::time::Duration::from_millis(3000));
-    // SAFETY: a signal to our own child.
-    unsafe {
-        libc::kill(child.id() as i32, libc::SIGINT);
-    }
-    let out = child.wait_with_output().unwrap();
+    // 30 subject-trials, about 0.5 s each on one thread: 3 s is well inside.
+    let d = dir.display().to_string();
+    let out = common::testbed_signalled(
+        &["study", "experiment", "--jobs", "1", "--out", &d],
+        3000,
+        libc::SIGINT,
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(

@@ -432,12 +432,18 @@ impl SafetyMonitor {
 }
 
 /// Checks, before anything moves, that the reference stays inside the joint
-/// ranges and under the velocity limits of `limits`, sampled every
-/// millisecond over its whole duration. The error names the joint, the
-/// time, the value and the limit, with a hint.
+/// ranges of `limits` and under `speed_cap`, rad/s, sampled every
+/// millisecond over its whole duration. `speed_cap` is the plan's: the
+/// share of each joint's URDF velocity limit every planned motion keeps to
+/// (`runtime::MOVE_SPEED_FRACTION`), the soft moves and the trajectory
+/// alike, so that the rest of the limit, which the monitor checks the
+/// measured speed against, is room for tracking error. The error names the
+/// joint, the time, the value and the cap, and the absolute `--time-scale`
+/// that would make the whole reference feasible.
 pub fn check_reference(
     reference: &GaitReference,
     limits: &SafetyLimits,
+    speed_cap: [f64; 2],
 ) -> Result<(), ReferenceError> {
     let source_name = reference.source_name();
     let n = (reference.duration() / 1e-3).ceil() as usize;
@@ -463,7 +469,7 @@ pub fn check_reference(
                     "the {joint} reference {q:.4} rad at t = {t:.3} s is outside the joint range (limit {limit:.4} rad: URDF <limit> and [safety] angle_margin); check the columns' sign and units"
                 )));
             }
-            let ratio = v.abs() / limits.velocity[i];
+            let ratio = v.abs() / speed_cap[i];
             if ratio > 1.0 && worst.is_none_or(|w| ratio > w.0) {
                 worst = Some((ratio, i, t, v));
             }
@@ -471,10 +477,13 @@ pub fn check_reference(
     }
     match worst {
         Some((ratio, i, t, v)) => Err(err(format!(
-            "the {} reference speed {v:.3} rad/s at t = {t:.3} s is over the velocity limit {:.3} rad/s (URDF <limit velocity>); slow it down: --time-scale {:.2} (or [reference] time_scale, or a longer period) makes the whole reference feasible",
+            "the {} reference speed {v:.3} rad/s at t = {t:.3} s is over {:.3} rad/s: every planned motion keeps under {:.0} % of the velocity limit {:.3} rad/s (URDF <limit velocity>), the rest is room for tracking error; slow it down: --time-scale {:.2} (or [reference] time_scale = {:.2}, or a longer period) makes the whole reference feasible",
             JOINTS[i],
+            speed_cap[i],
+            100.0 * speed_cap[i] / limits.velocity[i],
             limits.velocity[i],
-            (ratio * 100.0).ceil() / 100.0
+            (reference.time_scale() * ratio * 100.0).ceil() / 100.0,
+            (reference.time_scale() * ratio * 100.0).ceil() / 100.0
         ))),
         None => Ok(()),
     }

@@ -1746,12 +1746,12 @@ fn deploy_refuses_margins_and_ramps_a_person_cannot_take() {
     let dir = tmp("rig-bounds");
     for (extra, field, says) in [
         (
-            "angle_margin = 10.0",
+            "angle_margin = 0.3",
             "safety.angle_margin",
             "at most 0.05 rad",
         ),
         (
-            "velocity_margin = 1000.0",
+            "velocity_margin = 5.0",
             "safety.velocity_margin",
             "at most 10 %",
         ),

@@ -25,7 +25,7 @@ pub struct EmulatorArgs {
     #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
     pub fault: Vec<exo_testbed::rig::InjectedFault>,
     /// End after S seconds whatever happens.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = super::bounds::above(0.0, 86400.0, "s"))]
     pub duration: Option<f64>,
     /// The key shared with the host (`testbed rig-keygen FILE`; mode
     /// 0600) [default: the scenario's `[rig] key_file`].
@@ -63,13 +63,6 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     use exo_testbed::rig::{Emulator, EmulatorConfig};
     use exo_testbed::setup::build_plant;
     use std::io::Write as _;
-    if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(Error::Usage(format!(
-                "--duration {d}: must be a finite number > 0"
-            )));
-        }
-    }
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     let (key, insecure) = exo_testbed::rig::auth::choose_key(
         args.key_file.as_deref(),

@@ -26,23 +26,24 @@ pub struct ExciteArgs {
     #[arg(long, value_name = "FILE.csv")]
     pub out: PathBuf,
     /// Period of the Fourier series, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = super::bounds::above(0.0, 600.0, "s"))]
     pub period: f64,
     /// Harmonics per joint.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::bounds::count(1, 50))]
     pub harmonics: usize,
-    /// Fraction of the URDF velocity limit the joints may reach.
-    #[arg(long, default_value_t = 0.5)]
+    /// Fraction of the URDF velocity limit the joints may reach (at most
+    /// the share every planned motion keeps to, 0.5).
+    #[arg(long, default_value_t = 0.5, value_parser = super::bounds::above(0.0, exo_testbed::runtime::MOVE_SPEED_FRACTION, ""))]
     pub velocity_fraction: f64,
     /// Distance kept from each end of a joint's range, rad.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, value_parser = super::bounds::within(0.0, 1.0, "rad"))]
     pub margin: f64,
     /// Fraction of the URDF effort limit the model may need.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, value_parser = super::bounds::above(0.0, 1.0, ""))]
     pub effort_fraction: f64,
     /// Nelder–Mead iterations.
-    #[arg(long, default_value_t = 1500)]
-    pub iterations: u64,
+    #[arg(long, default_value_t = 1500, value_parser = super::bounds::count(1, 100_000))]
+    pub iterations: usize,
 }
 
 /// `testbed excite`.
@@ -74,7 +75,7 @@ pub fn excite(args: ExciteArgs) -> Result<(), Error> {
         max_velocity: l.velocity.map(|v| args.velocity_fraction * v),
         max_torque: l.effort.map(|e| args.effort_fraction * e),
         params: model.params,
-        iterations: args.iterations,
+        iterations: args.iterations as u64,
     };
     let e = Excitation::design(&spec).map_err(|m| Error::Usage(format!("excite: {m}")))?;
     write_file(&args.out, e.csv(0.01))?;
@@ -115,13 +116,13 @@ pub struct IdentifyArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Zero-phase low-pass cutoff, Hz.
-    #[arg(long, default_value_t = Options::default().cutoff)]
+    #[arg(long, default_value_t = Options::default().cutoff, value_parser = super::bounds::above(0.0, 1000.0, "Hz"))]
     pub cutoff: f64,
     /// Seconds dropped at each end of an evenly spaced stretch of a log.
-    #[arg(long, default_value_t = Options::default().edge)]
+    #[arg(long, default_value_t = Options::default().edge, value_parser = super::bounds::within(0.0, 60.0, "s"))]
     pub edge: f64,
     /// The largest cond(Y) (columns scaled) identified from.
-    #[arg(long, default_value_t = Options::default().max_cond)]
+    #[arg(long, default_value_t = Options::default().max_cond, value_parser = super::bounds::above(1.0, 1e15, ""))]
     pub max_cond: f64,
 }
 

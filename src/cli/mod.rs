@@ -14,6 +14,7 @@ use exo_testbed::scenario::{ControllerKind, Scenario, ScenarioError};
 use exo_testbed::summary::Summary;
 use exo_testbed::Error;
 
+mod bounds;
 mod deploy;
 mod emulator;
 mod identify;
@@ -161,13 +162,10 @@ pub fn pretty_json(value: &impl serde::Serialize) -> String {
     serde_json::to_string_pretty(value).expect("a report is plain data")
 }
 
-/// `--jobs`: at least 1; absent, 0 (all cores).
+/// `--jobs` (bounded by [`bounds::JOBS`] as clap parses it); absent, 0
+/// (all cores).
 pub fn jobs(n: Option<usize>) -> Result<usize, Error> {
-    match n {
-        Some(0) => Err(Error::Usage("--jobs 0: must be at least 1".into())),
-        Some(n) => Ok(n),
-        None => Ok(0),
-    }
+    Ok(n.unwrap_or(0))
 }
 
 /// `--scenario` (else `default`, the embedded default) and `--urdf` (else

@@ -50,11 +50,11 @@ pub struct RunArgs {
     pub no_record: bool,
     /// Samples per second of simulated time in the recording; must divide
     /// the control rate [default: 100].
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", value_parser = super::bounds::above(0.0, 1000.0, "Hz"))]
     pub record_hz: Option<f64>,
     /// Stretch the reference's time axis by X (2: half speed, twice as
     /// long) [default: the scenario's reference.time_scale].
-    #[arg(long, value_name = "X")]
+    #[arg(long, value_name = "X", value_parser = super::bounds::within(0.01, 100.0, ""))]
     pub time_scale: Option<f64>,
 }
 
@@ -186,11 +186,6 @@ fn apply_overrides(sc: &mut Scenario, args: &RunArgs) -> Result<(), Error> {
         sc.disturbance.load = l;
     }
     if let Some(x) = args.time_scale {
-        if !(x.is_finite() && x > 0.0) {
-            return Err(Error::Usage(format!(
-                "--time-scale {x}: must be a finite number > 0"
-            )));
-        }
         sc.reference.time_scale = x;
     }
     Ok(())

@@ -39,17 +39,17 @@ pub struct ExperimentArgs {
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
     /// Virtual subjects [default: 6, as the paper].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::bounds::count(1, 1000))]
     pub subjects: Option<usize>,
     /// Trials per subject and controller [default: 5, as the paper].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::bounds::count(1, 100))]
     pub trials: Option<usize>,
     /// Output directory: experiment.csv, experiment.json, experiment-bars.png
     /// [default: experiment].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Threads [default: all cores].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
     /// Run the study with a motor and gear at each joint instead (a
     /// `actuators/*.toml` motor preset, e.g. ec90-flat-90w-24v), over
@@ -57,16 +57,17 @@ pub struct ExperimentArgs {
     /// DIR/experiment-sensitivity.csv and .json.
     #[arg(long, value_name = "PRESET")]
     pub actuator: Option<String>,
-    /// Gear ratios N of the sensitivity (with --actuator).
-    #[arg(long, value_name = "N,...", value_delimiter = ',', default_values_t = [25.0, 50.0, 100.0, 160.0])]
+    /// Gear ratios N of the sensitivity, comma-separated, at most 16 (with
+    /// --actuator).
+    #[arg(long, value_name = "N,...", value_delimiter = ',', default_value = "25,50,100,160", value_parser = super::bounds::within(1.0, 1000.0, ""), requires = "actuator")]
     pub gear_ratio: Vec<f64>,
     /// Gear efficiency η (with --actuator).
-    #[arg(long, value_name = "X", default_value_t = 0.8)]
+    #[arg(long, value_name = "X", default_value_t = 0.8, value_parser = super::bounds::above(0.0, 1.0, ""), requires = "actuator")]
     pub efficiency: f64,
     /// What the rig's command was (with --actuator): a torque through an
     /// ideal current loop, the controller's output applied as the drive's
     /// voltage unscaled, or both.
-    #[arg(long, value_enum, default_value_t = ReadingArg::Both)]
+    #[arg(long, value_enum, default_value_t = ReadingArg::Both, requires = "actuator")]
     pub reading: ReadingArg,
 }
 
@@ -79,7 +80,7 @@ pub struct ReportArgs {
     #[arg(long)]
     pub quick: bool,
     /// Threads [default: all cores].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
 }
 
@@ -223,8 +224,11 @@ fn sensitivity(
         ReadingArg::Voltage => &[Reading::Voltage],
         ReadingArg::Both => &[Reading::Torque, Reading::Voltage],
     };
-    if args.gear_ratio.is_empty() {
-        return Err(Error::Usage("--gear-ratio: give at least one ratio".into()));
+    if args.gear_ratio.is_empty() || args.gear_ratio.len() > 16 {
+        return Err(Error::Usage(format!(
+            "--gear-ratio: give 1 to 16 ratios, comma-separated (got {})",
+            args.gear_ratio.len()
+        )));
     }
     let cases = DriveTrainCase::grid(preset, &args.gear_ratio, args.efficiency, readings);
     println!(

@@ -33,7 +33,7 @@ pub struct SweepArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Threads [default: all cores].
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
     /// Run only the K-th (from 0) of N disjoint slices of the points; writes
     /// DIR/sweep.K-of-N.csv.

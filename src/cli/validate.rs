@@ -46,7 +46,7 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "RUN.csv")]
     pub against: Option<PathBuf>,
     /// With --against: the replay window, s.
-    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    #[arg(long, default_value_t = 2.0, value_name = "S", value_parser = super::bounds::above(0.0, 60.0, "s"), requires = "against")]
     pub window: f64,
 }
 

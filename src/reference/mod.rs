@@ -88,6 +88,8 @@ pub struct GaitReference {
     fit_rms: [f64; 2],
     /// Span fits: the recording's time axis is stretched by this factor.
     scale: f64,
+    /// The product of every [`GaitReference::stretched`] factor (1: as fitted).
+    time_scale: f64,
     /// The first `lead_in` s blend from rest at θr(0) into the trajectory.
     lead_in: f64,
     /// Where the recording came from (a path, or `embedded:...`).
@@ -146,6 +148,7 @@ impl GaitReference {
                 duration: period * cycles as f64,
                 fit_rms,
                 scale: 1.0,
+                time_scale: 1.0,
                 lead_in: 0.0,
                 source_name: rec.source_name.clone(),
             })
@@ -161,6 +164,7 @@ impl GaitReference {
                 duration: span,
                 fit_rms: [0.0, 0.0],
                 scale: 1.0,
+                time_scale: 1.0,
                 lead_in: 0.0,
                 source_name: rec.source_name.clone(),
             })
@@ -177,7 +181,15 @@ impl GaitReference {
             self.scale *= factor;
         }
         self.duration *= factor;
+        self.time_scale *= factor;
         self
+    }
+
+    /// How many times slower than fitted the reference plays: the product
+    /// of every [`GaitReference::stretched`] factor (`[reference]
+    /// time_scale`, `--time-scale`); 1 as fitted.
+    pub fn time_scale(&self) -> f64 {
+        self.time_scale
     }
 
     /// Starts from rest: over the first `secs` s the reference blends from

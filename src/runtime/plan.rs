@@ -7,6 +7,7 @@ use crate::model::{ExoModel, LinkChain};
 use crate::reference::{GaitReference, RefSample, ReferenceError};
 use crate::safety::{check_reference, SafetyLimits};
 use crate::scenario::JOINTS;
+use crate::scenario::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 
 /// A run's time plan, in control samples: the soft start, the trajectory,
 /// the soft stop. The soft start holds the rest pose while the torque
@@ -382,6 +383,13 @@ pub fn check_plan(
         line: None,
         message,
     };
+    let (n, secs) = (plan.len(), plan.len() as f64 * plan.h);
+    if n > MAX_RUN_SAMPLES || secs > MAX_RUN_SECONDS + 1e-9 {
+        return Err(err(format!(
+            "the run would last {secs:.1} s, {n} samples at h = {} s: at most {MAX_RUN_SECONDS} s and {MAX_RUN_SAMPLES} samples ([reference] period, cycles, time_scale; [time] duration, sample_time)",
+            plan.h
+        )));
+    }
     for (i, joint) in JOINTS.iter().enumerate() {
         let q = plan.rest[i];
         if !(q.is_finite() && q >= limits.lower[i] && q <= limits.upper[i]) {
@@ -391,7 +399,7 @@ pub fn check_plan(
             )));
         }
     }
-    check_reference(reference, limits)?;
+    check_reference(reference, limits, plan.speed_cap)?;
     for (which, t, r) in plan.moves(1e-3) {
         for (i, joint) in JOINTS.iter().enumerate() {
             let (q, v) = (r.theta[i], r.theta_dot[i]);

@@ -3,6 +3,14 @@
 
 use super::{Scenario, ScenarioError, MAX_HOST_WATCHDOG, MAX_RETRIES, MAX_RIG_WATCHDOG};
 
+/// The longest run a scenario may ask for, trajectory and soft moves
+/// together, s (an hour); also at most [`MAX_RUN_SAMPLES`] samples.
+pub const MAX_RUN_SECONDS: f64 = 3600.0;
+
+/// The most samples a run may have (an hour at 1 kHz): a run keeps every
+/// sample in memory.
+pub const MAX_RUN_SAMPLES: usize = 3_600_000;
+
 impl Scenario {
     /// A finite number in [lo, hi], else an error naming the field, the
     /// range and its unit.
@@ -20,6 +28,38 @@ impl Scenario {
             Err(self.field_err(
                 field,
                 format!("must be a finite number in [{lo}, {hi}] {unit}, got {v}"),
+            ))
+        }
+    }
+
+    /// A finite number in (lo, hi], else an error naming the field, the
+    /// range and its unit.
+    fn above(
+        &self,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<(), ScenarioError> {
+        if v.is_finite() && v > lo && v <= hi {
+            Ok(())
+        } else {
+            Err(self.field_err(
+                field,
+                format!("must be a finite number in ({lo}, {hi}] {unit}, got {v}"),
+            ))
+        }
+    }
+
+    /// A whole number in [lo, hi].
+    fn count_within(&self, field: &str, n: u64, lo: u64, hi: u64) -> Result<(), ScenarioError> {
+        if (lo..=hi).contains(&n) {
+            Ok(())
+        } else {
+            Err(self.field_err(
+                field,
+                format!("must be a whole number in [{lo}, {hi}], got {n}"),
             ))
         }
     }
@@ -98,12 +138,6 @@ impl Scenario {
             "",
         )?;
         self.within("reference.period", self.reference.period, 0.1, 600.0, "s")?;
-        if self.reference.cycles > 1000 {
-            return Err(self.field_err(
-                "reference.cycles",
-                format!("must be at most 1000, got {}", self.reference.cycles),
-            ));
-        }
         Ok(())
     }
 
@@ -253,15 +287,6 @@ impl Scenario {
         }
     }
 
-    /// A finite number >= 0.
-    fn non_negative(&self, field: &str, v: f64) -> Result<(), ScenarioError> {
-        if v.is_finite() && v >= 0.0 {
-            Ok(())
-        } else {
-            Err(self.field_err(field, format!("must be a finite number >= 0, got {v}")))
-        }
-    }
-
     /// `check` on both entries of a `[hip, knee]` pair.
     fn pair(
         &self,
@@ -278,17 +303,23 @@ impl Scenario {
         if self.controllers.is_empty() {
             return Err(self.field_err("controllers", "must name at least one controller".into()));
         }
-        self.non_negative("time.settle_window", self.time.settle_window)?;
+        self.within(
+            "time.settle_window",
+            self.time.settle_window,
+            0.0,
+            60.0,
+            "s",
+        )?;
         if let Some(d) = self.time.duration {
-            self.positive("time.duration", d)?;
+            self.above("time.duration", d, 0.0, MAX_RUN_SECONDS, "s")?;
         }
         self.positive("plant.physics_dt", self.plant.physics_dt)?;
         let ratio = self.time.sample_time / self.plant.physics_dt;
-        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
+        if !(1.0 - 1e-9..=1000.5).contains(&ratio) || (ratio - ratio.round()).abs() > 1e-6 {
             return Err(self.field_err(
                 "plant.physics_dt",
                 format!(
-                    "must divide time.sample_time ({}) a whole number of times",
+                    "must divide time.sample_time ({}) a whole number of times, 1 to 1000",
                     self.time.sample_time
                 ),
             ));
@@ -298,15 +329,28 @@ impl Scenario {
 
     /// `[reference]` and the `[safety]` margins.
     fn valid_reference_and_safety(&self) -> Result<(), ScenarioError> {
-        self.non_negative("reference.lead_in", self.reference.lead_in)?;
-        self.non_negative("safety.angle_margin", self.safety.angle_margin)?;
-        self.non_negative("safety.velocity_margin", self.safety.velocity_margin)?;
-        if self.reference.cycles == 0 {
-            return Err(self.field_err("reference.cycles", "must be at least 1".into()));
-        }
-        if self.reference.harmonics == 0 {
-            return Err(self.field_err("reference.harmonics", "must be at least 1".into()));
-        }
+        self.within("reference.lead_in", self.reference.lead_in, 0.0, 60.0, "s")?;
+        self.within(
+            "safety.angle_margin",
+            self.safety.angle_margin,
+            0.0,
+            0.5,
+            "rad",
+        )?;
+        self.within(
+            "safety.velocity_margin",
+            self.safety.velocity_margin,
+            0.0,
+            10.0,
+            "rad/s",
+        )?;
+        self.count_within("reference.cycles", self.reference.cycles as u64, 1, 1000)?;
+        self.count_within(
+            "reference.harmonics",
+            self.reference.harmonics as u64,
+            1,
+            50,
+        )?;
         for (f, s) in [
             ("reference.hip_sign", self.reference.hip_sign),
             ("reference.knee_sign", self.reference.knee_sign),
@@ -323,21 +367,21 @@ impl Scenario {
         self.pair(
             "disturbance.interaction.amplitude",
             self.disturbance.interaction.amplitude,
-            |sc: &Self, f: &str, v: f64| {
-                if v.is_finite() {
-                    Ok(())
-                } else {
-                    Err(sc.field_err(f, "must be finite".into()))
-                }
-            },
+            |sc: &Self, f: &str, v: f64| sc.within(f, v, -1000.0, 1000.0, "N·m"),
         )?;
-        self.non_negative(
+        self.within(
             "disturbance.interaction.frequency_hz",
             self.disturbance.interaction.frequency_hz,
+            0.0,
+            100.0,
+            "Hz",
         )?;
-        if self.plant.solver_iterations == 0 {
-            return Err(self.field_err("plant.solver_iterations", "must be at least 1".into()));
-        }
+        self.count_within(
+            "plant.solver_iterations",
+            self.plant.solver_iterations as u64,
+            1,
+            1000,
+        )?;
         if !self.ankle.rest_angle.is_finite() {
             return Err(self.field_err("ankle.rest_angle", "must be finite".into()));
         }
@@ -403,18 +447,21 @@ impl Scenario {
     /// The controllers' gains.
     fn valid_gains(&self) -> Result<(), ScenarioError> {
         let l = &self.tsc_ladrc;
-        self.pair("tsc_ladrc.omega_o", l.omega_o, Self::positive)?;
-        self.pair("tsc_ladrc.omega_c", l.omega_c, Self::positive)?;
-        self.pair("tsc_ladrc.b", l.b, Self::positive)?;
-        self.pair("tsc_ladrc.b0", l.b0, Self::positive)?;
+        let bandwidth = |sc: &Self, f: &str, v: f64| sc.above(f, v, 0.0, 1e4, "rad/s");
+        let gain = |sc: &Self, f: &str, v: f64| sc.above(f, v, 0.0, 1e6, "");
+        self.pair("tsc_ladrc.omega_o", l.omega_o, bandwidth)?;
+        self.pair("tsc_ladrc.omega_c", l.omega_c, bandwidth)?;
+        self.pair("tsc_ladrc.b", l.b, gain)?;
+        self.pair("tsc_ladrc.b0", l.b0, gain)?;
         for (name, g) in [("tsc", self.tsc.pid()), ("pid", self.pid)] {
-            self.pair(&format!("{name}.kp"), g.kp, Self::non_negative)?;
-            self.pair(&format!("{name}.ki"), g.ki, Self::non_negative)?;
-            self.pair(&format!("{name}.kd"), g.kd, Self::non_negative)?;
+            let k = |sc: &Self, f: &str, v: f64| sc.within(f, v, 0.0, 1e6, "");
+            self.pair(&format!("{name}.kp"), g.kp, k)?;
+            self.pair(&format!("{name}.ki"), g.ki, k)?;
+            self.pair(&format!("{name}.kd"), g.kd, k)?;
             self.pair(
                 &format!("{name}.integral_limit"),
                 g.integral_limit,
-                Self::non_negative,
+                |sc: &Self, f: &str, v: f64| sc.within(f, v, 0.0, 100.0, "rad·s"),
             )?;
         }
         Ok(())

@@ -14,6 +14,7 @@ use thiserror::Error;
 
 mod actuator;
 mod check;
+pub use check::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 mod cohort;
 mod control;
 mod plant;

@@ -768,7 +768,7 @@ fn deploy_and_the_emulator_refuse_bad_input() {
         ),
         (
             vec!["rig-emulator", "--listen", "127.0.0.1:0", "--duration", "0"],
-            "--duration 0: must be a finite number > 0",
+            "invalid value '0' for --duration: must be in (0, 86400] s",
         ),
     ];
     for (args, needle) in cases {

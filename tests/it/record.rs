@@ -13,17 +13,17 @@ use exo_testbed::model::LinkChain;
 use exo_testbed::plant::{RapierPlant, RapierPlantConfig, Simulation};
 use exo_testbed::scenario::Scenario;
 
-/// The default scenario (rapier, subject in straps, contact), cut to one
-/// 3 s gait cycle, without soft start and stop (so the recording is the
-/// 3 s trajectory alone).
+/// The default scenario (rapier, subject in straps, contact), cut to the
+/// first 3 s of its 10 s gait cycle, without soft start and stop (so the
+/// recording is the 3 s trajectory alone).
 fn three_second_scenario(dir: &Path) -> String {
     let text = std::fs::read_to_string(common::repo("scenarios/default.toml"))
         .unwrap()
         .replace(
             "controllers = [\"tsc-ladrc\", \"tsc\", \"pid\"]",
-            "controllers = [\"tsc-ladrc\"]\n\n[reference]\nperiod = 3.0\ncycles = 1\n\n[safety]\nsoft_start = 0.0\nsoft_stop = 0.0",
+            "controllers = [\"tsc-ladrc\"]\n\n[time]\nduration = 3.0\n\n[reference]\ncycles = 1\n\n[safety]\nsoft_start = 0.0\nsoft_stop = 0.0",
         );
-    assert!(text.contains("period = 3.0"));
+    assert!(text.contains("cycles = 1"));
     let p = dir.join("three-seconds.toml");
     std::fs::write(&p, text).unwrap();
     p.display().to_string()
@@ -201,7 +201,7 @@ fn no_record_writes_no_recording_and_bad_record_rates_are_input_errors() {
 
     for (hz, why) in [
         ("30", "divide the control rate"),
-        ("0", "positive"),
+        ("0", "must be in (0, 1000] Hz"),
         ("400", "divide"),
     ] {
         let out = testbed(&[

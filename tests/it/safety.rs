@@ -439,8 +439,9 @@ fn infeasible_references_are_refused_before_the_run() {
             &[
                 "knee reference speed 5.7",
                 "at t = ",
-                "velocity limit 3.100 rad/s",
-                "--time-scale 1.85",
+                "over 1.550 rad/s",
+                "50 % of the velocity limit 3.100 rad/s",
+                "--time-scale 3.69",
             ][..],
         ),
         (
@@ -478,20 +479,47 @@ fn time_scale_makes_a_fast_recording_feasible_and_the_stretched_run_tracks() {
         "--scenario",
         &fast,
         "--time-scale",
-        "2.2",
+        "3.7",
         "--out",
         out_dir.to_str().unwrap(),
     ]);
     common::ok(&out);
     let run = &summary(&out_dir)["runs"][0];
-    // 3 cycles of 1.1 s × 2.2 at 0.01 s.
-    assert_eq!(run["trajectory_samples"], 726, "{run}");
+    // 3 cycles of 1.1 s × 3.7 at 0.01 s.
+    assert_eq!(run["trajectory_samples"], 1221, "{run}");
     // The paper's bounds for TSC-LADRC, after the start-up transient.
     let settled = |j: &str| run["joints"][j]["max_abs_error_settled"].as_f64().unwrap();
     assert!(settled("hip") < 0.02 && settled("knee") < 0.04, "{run}");
     // A bad value is bad input.
     let out = common::testbed(&["run", "--scenario", &fast, "--time-scale", "0"]);
     assert_eq!(out.status.code(), Some(2));
+}
+
+/// The feasibility check and the monitor agree. The suggested `--time-scale`
+/// is absolute (not a factor on the one given), and the default scenario
+/// runs to completion for every controller there; a reference the monitor
+/// would stop on for speed (0.203: TSC-LADRC's knee reached −3.106 rad/s
+/// against 3.1 with the check passing at a 3.09 rad/s reference) is refused
+/// before anything moves.
+#[test]
+fn the_suggested_time_scale_is_absolute_and_the_monitor_agrees_with_the_check() {
+    let out = common::testbed(&["run", "--time-scale", "0.11"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    let suggested: f64 = err
+        .split("--time-scale ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("a --time-scale value in {err}"));
+    // The default gait's knee peaks at 5.704 rad/s at 0.11: 0.11 × 5.704 / 1.55.
+    assert!((suggested - 0.41).abs() < 1e-9, "{err}");
+    let out = common::testbed(&["run", "--time-scale", &suggested.to_string()]);
+    common::ok(&out);
+    let out = common::testbed(&["run", "--time-scale", "0.203"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--time-scale 0.41"), "{err}");
 }
 
 /// Soft start and stop (the default 1 s each): over the first half of the

@@ -269,7 +269,7 @@ fn bad_params_are_refused_naming_them() {
         ("tsc_ladrc.omega_o=fast", "tsc_ladrc.omega_o"),
         (
             "tsc_ladrc.omega_o=-5,10",
-            "field `tsc_ladrc.omega_o[0]`: must be a finite number > 0, got -5",
+            "field `tsc_ladrc.omega_o[0]`: must be a finite number in (0, 10000] rad/s, got -5",
         ),
         ("disturbance.load=IV", "disturbance.load"),
         ("omega_o", "expected KEY=START:STOP:STEP or KEY=A,B,C"),

@@ -22,6 +22,14 @@ impl OutDir {
         Ok(Self { path })
     }
 
+    /// [`OutDir::create`], then [`OutDir::probe`]: a directory that can
+    /// take the outputs, before anything runs.
+    pub fn create_probed(path: impl Into<PathBuf>) -> Result<Self, Error> {
+        let dir = Self::create(path)?;
+        dir.probe()?;
+        Ok(dir)
+    }
+
     /// Writes and removes a small file: a directory that cannot take one
     /// is refused before anything runs, not after a run whose data would
     /// then be lost.

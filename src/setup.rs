@@ -388,6 +388,18 @@ pub fn run_scenario_with_poses(
     run_scenario_until(sc, model, reference, controllers, pose_every, &never)
 }
 
+/// The checks [`run_scenario_until`] makes before anything moves: the
+/// scenario against the model, and the whole plan (rest pose, soft moves,
+/// trajectory) against the monitor's limits. Callers that must prepare
+/// something first (an output directory) run it before.
+pub fn check_run(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Result<(), Error> {
+    sc.check_against(model)?;
+    let limits = SafetyLimits::new(&model.limits, &sc.safety);
+    let plan = build_plan(sc, model, reference);
+    check_plan(&plan, reference, &limits)?;
+    Ok(())
+}
+
 /// [`run_scenario_with_poses`], until the operator stops it: the run going
 /// on when `operator` gets a request stops as a deploy would
 /// ([`crate::runtime::run_loop_with`]), and no further controller begins.
@@ -400,10 +412,8 @@ pub fn run_scenario_until(
     pose_every: usize,
     operator: &crate::runtime::OperatorStop,
 ) -> Result<Vec<RunResult>, Error> {
-    sc.check_against(model)?;
-    let limits = SafetyLimits::new(&model.limits, &sc.safety);
+    check_run(sc, model, reference)?;
     let plan = build_plan(sc, model, reference);
-    check_plan(&plan, reference, &limits)?;
     controllers
         .iter()
         .take_while(|_| operator.request().is_none())

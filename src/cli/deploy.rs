@@ -9,7 +9,7 @@ use exo_testbed::runtime::Stop;
 use exo_testbed::summary::{table, write_deploy};
 use exo_testbed::Error;
 
-use super::{controllers_of, load, print_lengthened, ControllerArg};
+use super::{controllers_of, load, print_lengthened, OneControllerArg};
 
 #[derive(clap::Args)]
 pub struct DeployArgs {
@@ -24,9 +24,9 @@ pub struct DeployArgs {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     /// The one controller that drives the rig [default: the scenario's
-    /// first]; `all` is refused.
+    /// first].
     #[arg(long, value_enum)]
-    pub controller: Option<ControllerArg>,
+    pub controller: Option<OneControllerArg>,
     /// Write DIR/run-<controller>.csv, DIR/rig-events.csv, (unless
     /// --record) DIR/run-<controller>.rrd and DIR/summary.json (with `rig`:
     /// timing, link, real time, drives off) [default: deploy-YYYYMMDD-HHMMSS
@@ -75,14 +75,8 @@ fn default_out() -> PathBuf {
 pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     use exo_testbed::rig;
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
-    if matches!(args.controller, Some(ControllerArg::All)) {
-        return Err(Error::Usage(
-            "--controller all: one controller drives a rig; name one (tsc-ladrc, tsc, pid, zero)"
-                .into(),
-        ));
-    }
     // The named controller, else the scenario's first.
-    let kind = controllers_of(args.controller, &sc)[0];
+    let kind = controllers_of(args.controller.map(Into::into), &sc)[0];
     let addr = rig::parse_rig_url(&args.rig)?;
     // Also checked inside `rig::deploy`; here too, so the error comes
     // before the reference is fitted and the header printed.

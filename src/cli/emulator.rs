@@ -8,9 +8,10 @@ use super::load;
 
 #[derive(clap::Args)]
 pub struct EmulatorArgs {
-    /// Address to listen on, e.g. 127.0.0.1:9870 (port 0: any free port;
-    /// the first line printed names it).
-    #[arg(long, value_name = "HOST:PORT")]
+    /// Address to listen on, e.g. 127.0.0.1:9870 or localhost:9870 (a name
+    /// resolves as deploy's --rig does, to its first address; port 0: any
+    /// free port; the first line printed names it).
+    #[arg(long, value_name = "HOST:PORT", value_parser = resolve_listen)]
     pub listen: std::net::SocketAddr,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
@@ -118,4 +119,14 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         })?;
     println!("{report}");
     Ok(())
+}
+
+/// `--listen HOST:PORT`: an address, or a name resolved to its first
+/// address (the one `deploy --rig udp://NAME:PORT` picks).
+fn resolve_listen(s: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs as _;
+    s.to_socket_addrs()
+        .map_err(|e| format!("not HOST:PORT ({e})"))?
+        .next()
+        .ok_or_else(|| "resolves to no address".into())
 }

@@ -90,7 +90,30 @@ pub enum ControllerArg {
     Pid,
     /// Zero torque: the passive leg.
     Zero,
+    /// The three tracking controllers, TSC-LADRC, TSC and PID (not zero,
+    /// which tracks nothing).
     All,
+}
+
+/// `--controller` where one controller runs (`deploy`): no `all`.
+#[derive(Clone, Copy, ValueEnum)]
+pub enum OneControllerArg {
+    TscLadrc,
+    Tsc,
+    Pid,
+    /// Zero torque: the passive leg.
+    Zero,
+}
+
+impl From<OneControllerArg> for ControllerArg {
+    fn from(c: OneControllerArg) -> Self {
+        match c {
+            OneControllerArg::TscLadrc => Self::TscLadrc,
+            OneControllerArg::Tsc => Self::Tsc,
+            OneControllerArg::Pid => Self::Pid,
+            OneControllerArg::Zero => Self::Zero,
+        }
+    }
 }
 
 impl Cli {

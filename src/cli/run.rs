@@ -71,6 +71,11 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         record_every(sc.time.sample_time, args.record_hz.unwrap_or(100.0)).map_err(Error::Usage)?
     };
 
+    // Bad input first (exit 2, nothing written), then the output
+    // directory, before anything runs: a run is never lost to an
+    // unwritable --out.
+    exo_testbed::setup::check_run(&sc, &model, &reference)?;
+    let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
     // Ctrl-C, SIGTERM, SIGHUP: the run going on stops, no further one
     // begins, and what ran is written.
     let operator = super::operator_stop()?;
@@ -86,9 +91,8 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     print_header(&sc, &model, &recording, &reference);
     println!();
     print!("{}", table(&runs));
-    if let Some(dir) = &args.out {
-        let dir = OutDir::create(dir)?;
-        write_outputs(&dir, &Summary::of(&sc, &runs), &runs)?;
+    if let Some(dir) = &out {
+        write_outputs(dir, &Summary::of(&sc, &runs), &runs)?;
         println!();
         println!(
             "wrote {}/summary.json and {} run CSV(s)",

@@ -99,7 +99,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         )));
     }
     let jobs = jobs(args.jobs)?;
-    let dir = OutDir::create(
+    let dir = OutDir::create_probed(
         args.out
             .clone()
             .unwrap_or_else(|| PathBuf::from("experiment")),
@@ -167,7 +167,7 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     use exo_testbed::study::report::{build_until, Size};
     let size = if args.quick { Size::QUICK } else { Size::FULL };
     let jobs = jobs(args.jobs)?;
-    let dir = OutDir::create(args.out.clone().unwrap_or_else(|| PathBuf::from("report")))?;
+    let dir = OutDir::create_probed(args.out.clone().unwrap_or_else(|| PathBuf::from("report")))?;
     let model = model_of(None)?;
     println!(
         "report{} | the paper's simulation (loads I-III, analytic and rapier), the ωo sweep, the experiment study ({} x {})",

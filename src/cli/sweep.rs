@@ -84,7 +84,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         Some((k, n)) => all.into_iter().filter(|p| p.index % n == k).collect(),
         None => all,
     };
-    let dir = OutDir::create(args.out.clone().unwrap_or_else(|| PathBuf::from("sweep")))?;
+    let dir = OutDir::create_probed(args.out.clone().unwrap_or_else(|| PathBuf::from("sweep")))?;
     println!(
         "sweep {} | {} points{} x {} controller(s) | {}",
         sc.name,

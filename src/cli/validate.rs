@@ -67,6 +67,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
             format!("{} (two-link lumping)", model.source_name),
         ),
     };
+    let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
     let mut report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
     if let Some(path) = &args.scenario {
         let sc = exo_testbed::scenario::Scenario::from_file(path)?;
@@ -106,8 +107,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
             println!("FAILED: {}", failed.join(", "));
         }
     }
-    if let Some(dir) = &args.out {
-        let dir = OutDir::create(dir)?;
+    if let Some(dir) = &out {
         dir.write("validate.json", super::pretty_json(&report) + "\n")?;
         dir.write("passive-swing.csv", report.passive_swing.csv())?;
         dir.write("multisine.csv", report.multisine.csv())?;
@@ -136,12 +136,6 @@ fn against(
     use exo_testbed::identify::RunLog;
     use exo_testbed::model::model_from_file;
     use exo_testbed::validate::{against, AgainstOptions, ReplayModel};
-    if args.window.is_nan() || args.window <= 0.0 {
-        return Err(Error::Usage(format!(
-            "--window {}: must be > 0",
-            args.window
-        )));
-    }
     let sc = match &args.scenario {
         Some(p) => exo_testbed::scenario::Scenario::from_file(p)?,
         None => exo_testbed::scenario::Scenario::embedded_default()?,
@@ -154,6 +148,7 @@ fn against(
         None => ReplayModel::Scenario,
     };
     let run = RunLog::read(log)?;
+    let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
     let opts = AgainstOptions {
         window: args.window,
         angle_tolerance: tol.replay_angle,
@@ -183,8 +178,7 @@ fn against(
             }
         );
     }
-    if let Some(dir) = &args.out {
-        let dir = OutDir::create(dir)?;
+    if let Some(dir) = &out {
         dir.write("against.json", super::pretty_json(&report) + "\n")?;
         dir.write_with("against.png", |png| report.png(png))?;
         if !args.json {

@@ -43,8 +43,10 @@ pub enum IdentifyError {
         message: String,
     },
     /// Too few samples for the parameters.
-    #[error("too short: {samples} usable samples after filtering, {needed} needed for {BASE_PARAMS} parameters ({edge} s dropped at each end of every stretch)")]
+    #[error("{logs}: too short: {samples} usable samples after filtering, {needed} needed for {BASE_PARAMS} parameters ({edge} s dropped at each end of every stretch)")]
     TooShort {
+        /// The log files, comma-separated.
+        logs: String,
         /// Samples left.
         samples: usize,
         /// Samples needed.
@@ -203,6 +205,11 @@ impl Regression {
         let needed = SAMPLES_PER_PARAM * BASE_PARAMS;
         if out.t.len() < needed {
             return Err(IdentifyError::TooShort {
+                logs: logs
+                    .iter()
+                    .map(|l| l.source.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
                 samples: out.t.len(),
                 needed,
                 edge: opts.edge,

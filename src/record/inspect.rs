@@ -123,6 +123,11 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
         path: name.clone(),
         message,
     };
+    if data.is_empty() {
+        return Err(decode_err(
+            "the file is empty (0 bytes): its writer never wrote to it".into(),
+        ));
+    }
     let bytes = data.len() as u64;
     let mut messages = DecoderApp::decode_lazy(data.as_slice());
     let mut store = None;

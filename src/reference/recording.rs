@@ -132,14 +132,21 @@ impl Recording {
             .iter()
             .position(|n| n.eq_ignore_ascii_case("time") || n.eq_ignore_ascii_case("t"))
             .ok_or_else(|| err(Some(hline), "no `time` column".into()))?;
-        let hip_col = find(&map.hip)
-            .ok_or_else(|| err(Some(hline), format!("no column named `{}` (hip)", map.hip)))?;
-        let knee_col = find(&map.knee).ok_or_else(|| {
+        let missing = |joint: &str, want: &str| {
             err(
                 Some(hline),
-                format!("no column named `{}` (knee)", map.knee),
+                format!(
+                    "no column named `{want}` ({joint}); the file's columns are {}: name the angles with [reference] hip_column and knee_column",
+                    names
+                        .iter()
+                        .map(|n| format!("`{n}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
             )
-        })?;
+        };
+        let hip_col = find(&map.hip).ok_or_else(|| missing("hip", &map.hip))?;
+        let knee_col = find(&map.knee).ok_or_else(|| missing("knee", &map.knee))?;
         let scale = if degrees {
             std::f64::consts::PI / 180.0
         } else {

@@ -625,7 +625,13 @@ impl Actuator for UdpRig {
                             last.t
                         ),
                     )),
-                    None => Err(link_lost(t, "watchdog: no valid measurement yet".into())),
+                    None => Err(link_lost(
+                        t,
+                        format!(
+                            "watchdog: no valid measurement yet: is a rig listening at udp://{}?",
+                            self.cfg.addr
+                        ),
+                    )),
                 }
             }
         }

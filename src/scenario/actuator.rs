@@ -186,10 +186,17 @@ impl ActuatorSpec {
                 .find(|(n, _)| n == name)
                 .map(|(_, t)| *t)
                 .ok_or_else(|| {
-                    let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
+                    // A motor preset has a winding (a torque constant); a
+                    // gear preset has a ratio and an efficiency only.
+                    let is_motor = |t: &str| t.contains("torque_constant");
+                    let names: Vec<&str> = PRESETS
+                        .iter()
+                        .filter(|(_, t)| is_motor(t) == (field == "motor"))
+                        .map(|(n, _)| *n)
+                        .collect();
                     (
                         field.to_string(),
-                        format!("no preset `{name}` (shipped: {})", names.join(", ")),
+                        format!("no {field} preset `{name}` (shipped: {})", names.join(", ")),
                     )
                 })?;
             let p: ActuatorSpec = toml::from_str(text).map_err(|e| {

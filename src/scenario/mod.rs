@@ -359,6 +359,25 @@ fn key_line(text: &str, field: &str) -> Option<usize> {
 /// as a fraction of the link, for the straps to hold it.
 pub const STRAP_LENGTH_MISMATCH: f64 = 0.3;
 
+/// The scenarios shipped in the repository's `scenarios/` directory, as a
+/// missing `--scenario` path lists them.
+pub const SHIPPED: &[&str] = &[
+    "contact.toml",
+    "default.toml",
+    "ec90-flat-voltage.toml",
+    "human-rigid.toml",
+    "human-strap.toml",
+    "identify-rapier.toml",
+    "identify-subject.toml",
+    "paper-experiment.toml",
+    "paper-sim-load-I.toml",
+    "paper-sim-load-II.toml",
+    "paper-sim-load-III.toml",
+    "rapier-bare.toml",
+    "rig-loopback.toml",
+    "study-experiment.toml",
+];
+
 /// The most polls `[rig] retries` may re-send in one period.
 pub const MAX_RETRIES: u32 = 10;
 /// The longest the host's watchdog may wait, s.
@@ -384,12 +403,27 @@ impl Scenario {
     /// Reads and validates a scenario file.
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
         let source_name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        let err = |message: String| ScenarioError {
             source_name: source_name.clone(),
             line: None,
             field: None,
-            message: format!("cannot read: {e}"),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            err(if e.kind() == std::io::ErrorKind::NotFound {
+                format!(
+                    "no such file. The shipped scenarios are in the repository's scenarios/ directory ({}); without --scenario the embedded default (scenarios/default.toml) runs",
+                    SHIPPED.join(", ")
+                )
+            } else {
+                format!("cannot read: {e}")
+            })
         })?;
+        if text.trim_start().starts_with('<') {
+            return Err(err(
+                "is XML (a URDF?), not a scenario TOML: give a URDF with --urdf".into(),
+            ));
+        }
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

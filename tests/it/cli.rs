@@ -714,7 +714,7 @@ fn deploy_and_the_emulator_refuse_bad_input() {
                 "--controller",
                 "all",
             ],
-            "--controller all: one controller drives a rig",
+            "[possible values: tsc-ladrc, tsc, pid, zero]",
         ),
         (
             vec![

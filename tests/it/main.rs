@@ -17,6 +17,7 @@ mod rapier;
 mod record;
 mod reference;
 mod rig;
+mod rough_edges;
 mod safety;
 mod study;
 mod tidy;

@@ -19,7 +19,7 @@ fn benches(c: &mut Criterion) {
     // The drive train's cost (issue 20: at most 10 % more per step): the
     // default testbed with and without the EC 90 flat voltage drives, both
     // under TSC (TSC-LADRC with the paper's gains does not hold the geared
-    // leg; README "Drive train").
+    // leg; docs/plants.md, "Drive train").
     let ec90 = Scenario::from_toml(
         include_str!("../scenarios/ec90-flat-voltage.toml"),
         "scenarios/ec90-flat-voltage.toml",

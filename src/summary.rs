@@ -12,7 +12,7 @@ use crate::runtime::RunResult;
 use crate::scenario::Scenario;
 use crate::table;
 
-/// `summary.json`: a documented, stable interface (see README).
+/// `summary.json`: a documented, stable interface (docs/outputs.md).
 #[derive(Debug, Serialize)]
 pub struct Summary<'a> {
     /// Scenario name.

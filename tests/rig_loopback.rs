@@ -1801,14 +1801,40 @@ fn a_velocity_that_lies_is_a_sensor_fault() {
     assert!((2.0..2.0 + 2.5 * H).contains(&t), "caught at {t} s");
     let (_, hip, knee) = *csv_rows(&d.dir).last().unwrap();
     assert_eq!((hip, knee), (0.0, 0.0));
+    // rig-events.csv keeps one clock, the host's: the stop's row stands
+    // where the stop reached the link (its first drives-off command),
+    // before the drives were confirmed off, and no row goes back in time.
+    let events = exo_testbed::rig::deploy::events_csv(d.report.as_ref().expect("a report"));
+    let rows: Vec<(f64, String)> = events
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].parse().unwrap(), c[2].to_string())
+        })
+        .collect();
+    assert!(
+        rows.windows(2).all(|w| w[0].0 <= w[1].0),
+        "rows out of time order:\n{events}"
+    );
+    let at = |name: &str| rows.iter().position(|r| r.1 == name);
+    let (sent, stop, confirmed) = (
+        at("drives-off-sent").expect("drives-off-sent"),
+        rows.iter()
+            .position(|r| r.1.starts_with("stop:"))
+            .unwrap_or_else(|| panic!("no stop row:\n{events}")),
+        at("drives-off-confirmed").expect("drives-off-confirmed"),
+    );
+    assert!(sent < stop && stop < confirmed, "{events}");
 }
 
-/// The figures of the README's fault table (Deploying to a rig), each as
-/// the lock-step run of its row gives it: the document is checked against
-/// the code it describes. The README quotes each string below verbatim.
+/// The figures of the fault table in docs/deploy.md ("Faults, measured"),
+/// each as the lock-step run of its row gives it: the document is checked
+/// against the code it describes. The page quotes each string below
+/// verbatim.
 #[test]
-fn the_readme_fault_table_is_what_the_runs_give() {
-    let readme = std::fs::read_to_string(repo("README.md")).unwrap();
+fn the_deploy_fault_table_is_what_the_runs_give() {
+    let page = std::fs::read_to_string(repo("docs/deploy.md")).unwrap();
     let fault_t = |d: &Deployed| d.summary["runs"][0]["stop"]["fault"]["t"].as_f64().unwrap();
     let rmses = |d: &Deployed| {
         format!(
@@ -1861,13 +1887,13 @@ fn the_readme_fault_table_is_what_the_runs_give() {
         eprintln!("{row}: {text}");
     }
     for (row, text) in &want {
-        let line = readme
+        let line = page
             .lines()
             .find(|l| l.starts_with(&format!("| `{row}`")) || l.starts_with(&format!("| {row} ")))
-            .unwrap_or_else(|| panic!("no README fault-table row for {row}"));
+            .unwrap_or_else(|| panic!("no fault-table row for {row} in docs/deploy.md"));
         assert!(
             line.contains(text.as_str()),
-            "README row {row} does not say {text:?}:\n{line}"
+            "docs/deploy.md row {row} does not say {text:?}:\n{line}"
         );
     }
 }

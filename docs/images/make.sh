@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# How the README's screenshots are made (a development aid, not run by the tests):
+# How the screenshots of the README and docs/ are made (a development aid, not run by the tests):
 # testbed run (and testbed deploy against testbed rig-emulator) writes the recordings,
 # ../shared/tools/rrd-screenshot renders them in the stock Rerun 0.36.3 web viewer (headless
-# Chromium, 1920 x 1080), Pillow (pip install pillow) shrinks them for the README.
+# Chromium, 1920 x 1080), Pillow (pip install pillow) shrinks them.
 set -euo pipefail
 cd "$(dirname "$0")"
 testbed=../../target/debug/testbed
@@ -15,10 +15,10 @@ for phase in mid-stance swing; do
   shrink "$phase"
 done
 # A deploy: the loopback scenario (3 s of gait) on the emulated rig.
-$testbed rig-emulator --listen 127.0.0.1:9879 --scenario ../../scenarios/rig-loopback.toml &
+$testbed rig-emulator --listen 127.0.0.1:9879 --scenario ../../scenarios/rig-loopback.toml --insecure-no-key &
 sleep 1
 $testbed deploy --rig udp://127.0.0.1:9879 --scenario ../../scenarios/rig-loopback.toml \
-  --controller tsc-ladrc --record /tmp/deploy.rrd
+  --controller tsc-ladrc --insecure-no-key --record /tmp/deploy.rrd
 wait
 ../../../shared/tools/rrd-screenshot /tmp/deploy.rrd /tmp/deploy-full.png --wait 45
 shrink deploy

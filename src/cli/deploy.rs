@@ -143,6 +143,9 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     println!();
     println!("timing: {}", r.timing);
     println!("link: {}", r.link);
+    if let Some(why) = r.link.explain_retries() {
+        println!("      {why}");
+    }
     let ctx = RunRecording {
         model: &model,
         scenario: &sc,

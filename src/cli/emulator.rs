@@ -9,8 +9,8 @@ use super::load;
 #[derive(clap::Args)]
 pub struct EmulatorArgs {
     /// Address to listen on, e.g. 127.0.0.1:9870 or localhost:9870 (a name
-    /// resolves as deploy's --rig does, to its first address; port 0: any
-    /// free port; the first line printed names it).
+    /// resolves to its first address, as the rig URL of deploy does; port
+    /// 0: any free port; the first line printed names it).
     #[arg(long, value_name = "HOST:PORT", value_parser = resolve_listen)]
     pub listen: std::net::SocketAddr,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].

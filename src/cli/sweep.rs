@@ -137,11 +137,22 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
             }
         }
     }
-    let plots = exo_testbed::study::plots::sweep_plots(&dir, &params, &results)?;
+    // A shard draws no plots: its points are a part of the sweep, and N
+    // shards in one directory would overwrite each other's; `merge` draws
+    // the sweep's from the merged CSV.
+    let plots = match shard {
+        Some(_) => Vec::new(),
+        None => exo_testbed::study::plots::sweep_plots(&dir, &results)?,
+    };
     println!(
-        "wrote {}/{name}{}",
+        "wrote {}/{name}{}{}",
         dir.path().display(),
-        plots.iter().map(|p| format!(", {p}")).collect::<String>()
+        plots.iter().map(|p| format!(", {p}")).collect::<String>(),
+        if shard.is_some() {
+            " (a shard draws no plots: `testbed merge` draws the sweep's)"
+        } else {
+            ""
+        }
     );
     let stopped = results
         .iter()
@@ -176,13 +187,27 @@ pub fn merge(args: MergeArgs) -> Result<(), Error> {
                 .map_err(|e| Error::Usage(format!("{}: cannot read: {e}", p.display())))
         })
         .collect::<Result<_, _>>()?;
+    use exo_testbed::study::plots::{metric_plots, SweepRow};
     let merged = exo_testbed::study::sweep::merge(&shards)?;
     check_parent("--output", &args.output)?;
     write_file(&args.output, &merged)?;
+    // The sweep's metric plots beside the merged CSV (the error curves
+    // need the runs' traces, which the shards do not carry).
+    let rows = SweepRow::from_csv(&args.output.display().to_string(), &merged)?;
+    let parent = match args.output.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let dir = exo_testbed::output::OutDir::create(&parent)?;
+    let plots = metric_plots(&dir, &rows)?;
     println!(
-        "merged {} shards into {}",
+        "merged {} shards into {}{}",
         shards.len(),
-        args.output.display()
+        args.output.display(),
+        plots
+            .iter()
+            .map(|p| format!(", {}", dir.file(p).display()))
+            .collect::<String>()
     );
     Ok(())
 }

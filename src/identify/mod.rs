@@ -274,7 +274,7 @@ pub struct Identification {
 
 impl Identification {
     /// How far estimate `j` of a correct log may be from a known `truth`,
-    /// derived (README, "Identification"): the filtered residuals are
+    /// derived (docs/validation.md, "Identification"): the filtered residuals are
     /// correlated over about fs / (2 fc) samples, so the least-squares SE
     /// is too small by √(fs / (2 fc)); three of those, plus the bias a
     /// correct log still has: on the inertial parameters the model error

@@ -12,7 +12,7 @@ pub struct Fit {
     /// π̂.
     pub estimate: BaseParams,
     /// The standard error of each estimate, from the weighted residuals'
-    /// variance and (YᵀWY)⁻¹ (white residuals assumed: see the README's
+    /// variance and (YᵀWY)⁻¹ (white residuals assumed: see docs/validation.md,
     /// identification section for what filtering does to that).
     pub se: BaseParams,
     /// cond(Y), columns scaled to unit norm.

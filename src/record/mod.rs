@@ -3,7 +3,7 @@
 //! own decoder.
 //!
 //! One recording per controller. Application id [`APPLICATION_ID`]; the
-//! entity paths are the constants below (also in the README). Frames: the
+//! entity paths are the constants below (also in docs/recordings.md). Frames: the
 //! URDF world frame, x forward, y left, z up, metres; times on the
 //! [`TIMELINE`] timeline in seconds of simulated time.
 

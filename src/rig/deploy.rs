@@ -383,9 +383,25 @@ fn draw(
     drawn.iter().map(|d| d.shape.clone()).collect()
 }
 
-/// `rig-events.csv`: one row per link event, then the stop, if any.
+/// `rig-events.csv`: one row per link event, in the host's clock (s since
+/// the drives were enabled). A stop's row stands where the stop reached
+/// the link, at its first drives-off command (`drives-off-sent`), and
+/// gives in its detail the stop's own time on the loop's clock (the run
+/// CSV's `t`); a stop that never reached an enabled link comes last.
 pub fn events_csv(report: &DeployReport) -> String {
+    use super::link::EventKind;
     let mut w = crate::table::Writer::new(["t", "tick", "event", "detail"]);
+    let stop_row = |t: f64, tick: String| {
+        report.run.stop.as_ref().map(|stop| {
+            [
+                format!("{t:.6}"),
+                tick,
+                format!("stop:{}", stop.reason()),
+                stop.to_string(),
+            ]
+        })
+    };
+    let mut stop_written = false;
     for e in &report.events {
         w.row([
             format!("{:.6}", e.t),
@@ -393,15 +409,18 @@ pub fn events_csv(report: &DeployReport) -> String {
             e.kind.name().to_string(),
             String::new(),
         ]);
+        if e.kind == EventKind::DrivesOffSent && !stop_written {
+            if let Some(row) = stop_row(e.t, e.tick.to_string()) {
+                w.row(row);
+                stop_written = true;
+            }
+        }
     }
-    if let Some(stop) = &report.run.stop {
-        let t = report.run.trace.t.last().copied().unwrap_or(0.0);
-        w.row([
-            format!("{t:.6}"),
-            String::new(),
-            format!("stop:{}", stop.reason()),
-            stop.to_string(),
-        ]);
+    if !stop_written {
+        let t = report.events.last().map_or(0.0, |e| e.t);
+        if let Some(row) = stop_row(t, String::new()) {
+            w.row(row);
+        }
     }
     w.finish()
 }

@@ -103,6 +103,19 @@ impl fmt::Display for Rejected {
     }
 }
 
+impl LinkStats {
+    /// What retries and stale replies mean, in words, when the link had
+    /// any (`testbed deploy` prints it under the link's line).
+    pub fn explain_retries(&self) -> Option<String> {
+        let stale = self.rejected.get(Reject::Stale);
+        (self.retries > 0 || stale > 0).then(|| {
+            format!(
+                "retries: a poll is re-sent when its reply has not come within its share of the reply window ([rig] reply_timeout / (retries + 1)); when the first reply then comes, the period uses it, and the re-sent poll's reply arrives a period later and is dropped as stale ({stale} here). Harmless while few samples are missed; many mean replies slower than that share"
+            )
+        })
+    }
+}
+
 impl fmt::Display for LinkStats {
     /// The line `testbed deploy` prints after `link: `.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -172,6 +185,9 @@ pub enum EventKind {
     Rejected(Reject),
     /// A poll was re-sent.
     Retry,
+    /// The first disabling command after enabling ones: where a stop (or
+    /// the end of the run) reached the link.
+    DrivesOffSent,
     /// After a stop, a reply showed the drives disabled.
     DrivesOffConfirmed,
     /// After a stop, no reply showed the drives disabled within
@@ -186,13 +202,15 @@ impl EventKind {
             EventKind::Missed => "missed-sample",
             EventKind::Rejected(r) => r.name(),
             EventKind::Retry => "retry",
+            EventKind::DrivesOffSent => "drives-off-sent",
             EventKind::DrivesOffConfirmed => "drives-off-confirmed",
             EventKind::DrivesOffUnconfirmed => "drives-off-unconfirmed",
         }
     }
 }
 
-/// One link event at host time `t`, s.
+/// One link event at host time `t`, s (since activation: the clock of
+/// every row of `rig-events.csv`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
     /// Host time since activation, s.

@@ -638,6 +638,11 @@ impl Actuator for UdpRig {
     }
 
     fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
+        if self.in_force.enable && !command.enable {
+            // The loop's stop reaches the link: its host time is the stop
+            // row's in rig-events.csv (one clock for every row).
+            self.event(EventKind::DrivesOffSent);
+        }
         self.in_force = *command;
         if command.enable {
             self.off_sent = 0;
@@ -689,6 +694,9 @@ impl UdpRig {
     /// disabling command). The outcome goes into the link's counters and
     /// events. Send errors are ignored: this is what every stop does.
     fn halt(&mut self) {
+        if self.in_force.enable {
+            self.event(EventKind::DrivesOffSent);
+        }
         self.in_force = Command::OFF;
         if self.auth.is_none() {
             // No session was ever opened: the rig took no command from

@@ -3,9 +3,13 @@
 //! A leaf: these modules depend on serde and on each other only; every
 //! module that runs a scenario imports them (ARCHITECTURE.md).
 //!
-//! Every key is optional; an omitted key takes the paper's simulation value
-//! (Section "Simulation setup"), except the load, which defaults to none.
-//! Unknown keys are errors, named with their file, line and dotted path.
+//! Every key is optional; an omitted key takes its default (every key, its
+//! unit, default and range: docs/scenarios.md). The model, the
+//! disturbances and the gains default to the paper's simulation (Section
+//! "Simulation setup"), except the load, which defaults to none, and
+//! `[safety]`, whose monitor is on with a 1 s soft start and stop (the
+//! paper's simulation had neither; its scenarios turn them off). Unknown
+//! keys are errors, named with their file, line and dotted path.
 
 use std::path::{Path, PathBuf};
 

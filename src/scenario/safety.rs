@@ -14,8 +14,10 @@ pub struct SafetySpec {
     pub angle_margin: f64,
     /// How far past the URDF velocity limit a joint may go, rad/s.
     pub velocity_margin: f64,
-    /// Before the trajectory: the reference's first pose is held while the
-    /// torque limit ramps from 0 to full over this long, s.
+    /// Before the trajectory, s: over its first half the torque limit ramps
+    /// from 0 to full with `rest` held, over its second (lengthened to keep
+    /// every joint under half its velocity limit) the leg moves at full
+    /// torque from `rest` to the reference's first pose.
     pub soft_start: f64,
     /// After it: the torque limit ramps from full to 0 over this long
     /// while the reference returns to `rest`, s.

@@ -88,11 +88,11 @@ impl Default for Tolerances {
             // (SUBSTEP / 2)·max|θ̈|·T = 1.25e-4 s × 30 rad/s² × 2 s = 7.5e-3 rad.
             passive_swing: SUBSTEP / 2.0 * OPEN_LOOP_ACC * OPEN_LOOP_T,
             multisine: SUBSTEP / 2.0 * OPEN_LOOP_ACC * OPEN_LOOP_T,
-            // The tracking figures (README) are reported to 1e-5 rad: both
+            // The tracking figures (docs/paper.md) are reported to 1e-5 rad: both
             // plants must give the same RMSE at that resolution; feedback
             // keeps the integrators' drift far below it.
             closed_loop: 1e-5,
-            // `--against` (README, "Identification"), measured on
+            // `--against` (docs/validation.md, "Identification"), measured on
             // `identify-rapier`'s log: its own plant replays to 1.9e-3 /
             // 1.7e-3 rad RMS in 2 s windows (the estimated start
             // velocity's error and the 2e-4 rad noise, carried over the
@@ -319,8 +319,8 @@ impl Report {
 
 /// Rapier substeps per 1 ms step in the comparison. With 1 (the testbed's
 /// default) the first-order integrator's phase drift makes the energetic
-/// 2 s passive swing differ by 0.015 rad; 4 brings it to the value in the
-/// README.
+/// 2 s passive swing differ by 0.015 rad; 4 brings it to the value in
+/// docs/validation.md.
 const SUBSTEPS: usize = 4;
 
 /// The model as the comparison needs it: no joint damping or friction, and

@@ -82,16 +82,16 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
     assert!(stdout.contains(&format!("{rmse:.5}")), "{stdout}");
 }
 
-/// The README's column list of `DIR/run-<controller>.csv` is the header
-/// the code writes.
+/// The column list of `DIR/run-<controller>.csv` in docs/outputs.md is the
+/// header the code writes.
 #[test]
-fn the_readme_lists_the_run_csv_columns() {
-    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
-    let listed: String = readme
+fn docs_outputs_lists_the_run_csv_columns() {
+    let page = std::fs::read_to_string(common::repo("docs/outputs.md")).unwrap();
+    let listed: String = page
         .split("`DIR/run-<controller>.csv` — one row per control sample")
         .nth(1)
         .and_then(|s| s.split('`').nth(1))
-        .expect("the README lists the CSV columns")
+        .expect("docs/outputs.md lists the CSV columns")
         .split_whitespace()
         .collect();
     let sc = common::scenario("paper-sim-load-I");
@@ -130,14 +130,14 @@ fn cli_flags_override_the_scenario() {
     assert_eq!(s["runs"].as_array().unwrap().len(), 1);
 }
 
-/// The flags of each subcommand as the README's "Command line" section
-/// writes them: (subcommand, flags).
-fn readme_commands() -> Vec<(String, Vec<String>)> {
-    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
-    let start = readme
-        .find("## Command line")
-        .expect("README has a Command line section");
-    let section = &readme[start..];
+/// The flags of each subcommand as the "Usage" section of docs/cli.md
+/// writes them, one `testbed X` per code block: (subcommand, flags).
+fn docs_cli_commands() -> Vec<(String, Vec<String>)> {
+    let page = std::fs::read_to_string(common::repo("docs/cli.md")).unwrap();
+    let start = page
+        .find("\n## Usage\n")
+        .expect("docs/cli.md has a Usage section");
+    let section = &page[start + 1..];
     let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
     let mut out: Vec<(String, Vec<String>)> = vec![];
     for block in section.split("```").skip(1).step_by(2) {
@@ -167,9 +167,9 @@ fn readme_commands() -> Vec<(String, Vec<String>)> {
 }
 
 /// Every subcommand that `testbed --help` lists has a `--help`, and its flags
-/// are exactly the ones the README documents for it.
+/// are exactly the ones docs/cli.md documents for it.
 #[test]
-fn help_on_every_subcommand_matches_the_readme() {
+fn help_on_every_subcommand_matches_docs_cli() {
     let top = testbed(&["--help"]);
     assert!(top.status.success());
     let top = String::from_utf8_lossy(&top.stdout).into_owned();
@@ -183,7 +183,7 @@ fn help_on_every_subcommand_matches_the_readme() {
         .filter_map(|l| l.split_whitespace().next().map(str::to_string))
         .filter(|c| c != "help")
         .collect();
-    let documented = readme_commands();
+    let documented = docs_cli_commands();
     let mut names: Vec<&str> = documented
         .iter()
         .map(|(s, _)| s.split(' ').next().unwrap())
@@ -192,7 +192,7 @@ fn help_on_every_subcommand_matches_the_readme() {
     names.dedup();
     let mut listed_sorted: Vec<&str> = listed.iter().map(String::as_str).collect();
     listed_sorted.sort();
-    assert_eq!(listed_sorted, names, "subcommands: --help vs README");
+    assert_eq!(listed_sorted, names, "subcommands: --help vs docs/cli.md");
     for (sub, flags) in &documented {
         let mut args: Vec<&str> = sub.split(' ').collect();
         args.push("--help");
@@ -207,7 +207,7 @@ fn help_on_every_subcommand_matches_the_readme() {
             .collect();
         shown.sort();
         shown.dedup();
-        assert_eq!(&shown, flags, "{sub}: flags in --help vs the README");
+        assert_eq!(&shown, flags, "{sub}: flags in --help vs docs/cli.md");
     }
 }
 
@@ -782,7 +782,7 @@ fn deploy_and_the_emulator_refuse_bad_input() {
     }
 }
 
-/// The identification loop as the README runs it, on simulated logs:
+/// The identification loop as docs/validation.md runs it, on simulated logs:
 /// `run` → `identify --out` → `validate --params identified.toml
 /// --against` (exit 0 on the log of the same plant, 1 on a plant with a
 /// 10 % heavier thigh), and the refusals with exit code 2.
@@ -826,12 +826,12 @@ fn the_identification_loop_and_its_refusals() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("id/identify.json")).unwrap())
             .unwrap();
     assert_eq!(json["base_parameters"].as_array().unwrap().len(), 11);
-    // The README's identify.json keys are the file's.
-    let readme = std::fs::read_to_string(common::repo("README.md")).unwrap();
-    let start = readme
+    // The identify.json keys of docs/validation.md are the file's.
+    let page = std::fs::read_to_string(common::repo("docs/validation.md")).unwrap();
+    let start = page
         .find("`identify.json` has")
-        .expect("README documents identify.json");
-    let text = &readme[start..start + readme[start..].find(".\n").unwrap()];
+        .expect("docs/validation.md documents identify.json");
+    let text = &page[start..start + page[start..].find(".\n").unwrap()];
     let documented: std::collections::BTreeSet<&str> = text.split('`').skip(3).step_by(2).collect();
     let mut written: std::collections::BTreeSet<String> =
         json.as_object().unwrap().keys().cloned().collect();
@@ -845,7 +845,7 @@ fn the_identification_loop_and_its_refusals() {
     let written: std::collections::BTreeSet<&str> = written.iter().map(String::as_str).collect();
     assert_eq!(
         documented, written,
-        "README's identify.json keys vs the file's"
+        "docs/validation.md's identify.json keys vs the file's"
     );
     let params = d("id/identified.toml");
     let pass = testbed(&[

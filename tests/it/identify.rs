@@ -271,9 +271,13 @@ fn a_log_that_does_not_excite_is_refused_naming_what_it_cannot_tell() {
     log.theta.truncate(150);
     log.tau.truncate(150);
     log.tau_hr.truncate(150);
+    let name = log.source.clone();
     let e = identify(&[log], &common::model().params, "urdf", &Options::default())
         .expect_err("too short");
-    assert!(e.to_string().starts_with("too short: "), "{e}");
+    assert!(
+        e.to_string().starts_with(&format!("{name}: too short: ")),
+        "{e}"
+    );
 }
 
 #[test]

@@ -6,6 +6,7 @@ mod common;
 mod bounds;
 mod cli;
 mod controllers;
+mod docs;
 mod drive_train;
 mod identify;
 mod leso;

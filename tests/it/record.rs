@@ -74,7 +74,9 @@ fn has_entity(ins: &Value, path: &str) -> bool {
         .any(|e| e["path"] == path)
 }
 
-/// The README's entity paths for a rapier run with subject and contact.
+/// The entity paths of docs/recordings.md for a rapier run with subject and
+/// contact (each a row of the page's table: see
+/// `the_documented_entities_are_in_docs_recordings`).
 const DOCUMENTED: [&str; 30] = [
     "world",
     "world/exo/frame",
@@ -107,6 +109,60 @@ const DOCUMENTED: [&str; 30] = [
     "info/safety",
     "safety/torque_scale",
 ];
+
+/// Whether one segment of an entity path matches the segment of a path as
+/// docs/recordings.md writes it: literal, or with a `<name>` hole standing
+/// for the rest of the segment (`visual_<i>`), or `<a\|b>` for one of its
+/// words.
+fn segment_matches(pattern: &str, segment: &str) -> bool {
+    let Some(i) = pattern.find('<') else {
+        return pattern == segment;
+    };
+    let (prefix, hole) = pattern.split_at(i);
+    let Some(rest) = segment.strip_prefix(prefix) else {
+        return false;
+    };
+    let words = hole.trim_start_matches('<').trim_end_matches('>');
+    if words.contains("\\|") {
+        words.split("\\|").any(|w| w == rest)
+    } else {
+        !rest.is_empty()
+    }
+}
+
+/// Every entity of [`DOCUMENTED`] is in the entity table of
+/// docs/recordings.md (a backticked path in a row's first cell).
+#[test]
+fn the_documented_entities_are_in_docs_recordings() {
+    let page = std::fs::read_to_string(common::repo("docs/recordings.md")).unwrap();
+    let start = page
+        .find("\n## Entity paths\n")
+        .expect("docs/recordings.md has an Entity paths section");
+    let section = &page[start + 1..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    let patterns: Vec<&str> = section
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .filter_map(|l| l[1..].split(" | ").next())
+        .flat_map(|cell| cell.split('`').skip(1).step_by(2))
+        .collect();
+    assert!(patterns.len() > 20, "entity table: {patterns:?}");
+    for path in DOCUMENTED {
+        let segments: Vec<&str> = path.split('/').collect();
+        let listed = patterns.iter().any(|p| {
+            let want: Vec<&str> = p.split('/').collect();
+            want.len() == segments.len()
+                && want
+                    .iter()
+                    .zip(&segments)
+                    .all(|(w, s)| segment_matches(w, s))
+        });
+        assert!(
+            listed,
+            "{path} is in no row of docs/recordings.md's entity table"
+        );
+    }
+}
 
 #[test]
 fn a_three_second_run_records_the_documented_entities_at_the_record_rate() {

@@ -171,3 +171,74 @@ fn an_unwritable_out_fails_before_anything_runs() {
         );
     }
 }
+
+/// `latency=2` printed "1294 retries … 1292 rejected (stale 1292)" with no
+/// word of what that means: a link with retries says it, one without is
+/// silent.
+#[test]
+fn retries_and_stale_replies_are_explained() {
+    use exo_testbed::rig::protocol::Reject;
+    use exo_testbed::rig::LinkStats;
+    let mut link = LinkStats::default();
+    assert_eq!(link.explain_retries(), None);
+    link.retries = 1294;
+    for _ in 0..1292 {
+        link.rejected.count(Reject::Stale);
+    }
+    let why = link.explain_retries().expect("an explanation");
+    assert!(
+        why.contains("re-sent")
+            && why.contains("dropped as stale (1292 here)")
+            && why.contains("[rig] reply_timeout"),
+        "{why}"
+    );
+}
+
+/// `testbed run --plant analytic` on the default scenario: kept, and
+/// documented in docs/cli.md. TSC is stopped on its knee's limit, the
+/// others complete, the output says which and why; the flag example the
+/// page gives instead runs.
+#[test]
+fn the_analytic_plant_on_the_default_scenario_stops_tsc_and_says_why() {
+    let out = testbed(&["run", "--plant", "analytic"]);
+    let (stdout, err) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(1), "{stdout}{err}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("tsc ") && l.contains("stopped")),
+        "{stdout}"
+    );
+    for c in ["tsc-ladrc ", "pid "] {
+        assert!(
+            stdout
+                .lines()
+                .any(|l| l.starts_with(c) && !l.contains("stopped")),
+            "{stdout}"
+        );
+    }
+    assert!(err.contains("tsc: stopped: safety stop at t = 4.600 s: knee angle 0.0944 rad outside its limit 0.0923 rad"), "{err}");
+    let page = std::fs::read_to_string(common::repo("docs/cli.md")).unwrap();
+    assert!(
+        page.contains("t = 4.600 s, 0.0944 rad past\nits 0.0923 rad limit"),
+        "docs/cli.md quotes the stop"
+    );
+    let example = "testbed run --scenario scenarios/paper-sim-load-III.toml --plant rapier";
+    assert!(page.contains(example));
+    let args: Vec<String> = example
+        .split_whitespace()
+        .skip(1)
+        .map(|a| {
+            if a.starts_with("scenarios/") {
+                common::repo(a).display().to_string()
+            } else {
+                a.to_string()
+            }
+        })
+        .collect();
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    common::ok(&testbed(&args));
+}

@@ -123,6 +123,31 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
         one,
         "merged shards differ from the unsharded sweep"
     );
+    // Shards draw no plots (in one directory they would overwrite each
+    // other's); merge draws the sweep's metric plots, the names the
+    // unsharded sweep writes.
+    let pngs = |d: &std::path::Path| -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".png"))
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(pngs(&dir.join("shards")), Vec::<String>::new());
+    assert_eq!(
+        pngs(&dir.join("one")),
+        [
+            "sweep-errors.png",
+            "sweep-time_duration.png",
+            "sweep-tsc_ladrc_omega_o.png"
+        ]
+    );
+    assert_eq!(
+        pngs(&dir),
+        ["sweep-time_duration.png", "sweep-tsc_ladrc_omega_o.png"]
+    );
     // A missing shard is refused.
     let out2 = testbed(&["merge", &shards[0], &shards[2], "-o", &out("bad.csv")]);
     assert_eq!(out2.status.code(), Some(2));
@@ -524,7 +549,8 @@ fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
         omega_point(&base, index, w, (!stopped).then_some(m))
     };
     let results = [point(0, 10, false), point(1, 20, true), point(2, 30, false)];
-    let (series, stopped) = metric_series(0, &results);
+    let rows = exo_testbed::study::plots::SweepRow::of_results(&results);
+    let (series, stopped) = metric_series(0, &rows);
     assert_eq!(stopped, 1);
     assert_eq!(series.len(), 1);
     let xs: Vec<f64> = series[0].1.iter().map(|p| p.0).collect();

@@ -1,0 +1,285 @@
+//! The documentation as files: the README stays a front door, the manual in
+//! docs/ carries no history, and every relative link in them leads to a file
+//! and a heading that exist.
+
+use crate::common;
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+/// The longest the README may be, in lines: the front door, not the manual.
+const README_MAX_LINES: usize = 250;
+
+/// README.md, ARCHITECTURE.md and every docs/*.md.
+fn pages() -> Vec<PathBuf> {
+    let mut pages = vec![common::repo("README.md"), common::repo("ARCHITECTURE.md")];
+    let mut docs: Vec<PathBuf> = std::fs::read_dir(common::repo("docs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "md"))
+        .collect();
+    docs.sort();
+    assert!(docs.len() > 5, "docs/*.md: {docs:?}");
+    pages.extend(docs);
+    pages
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The text outside fenced code blocks, line by line (a `#` in a shell
+/// block is no heading, a `](` in one no link).
+fn prose(text: &str) -> Vec<&str> {
+    let mut fenced = false;
+    text.lines()
+        .filter(|l| {
+            if l.trim_start().starts_with("```") {
+                fenced = !fenced;
+                return false;
+            }
+            !fenced
+        })
+        .collect()
+}
+
+/// A heading's anchor as GitHub makes it: lowercase, spaces to `-`, every
+/// other character but letters, digits, `-` and `_` dropped.
+fn slug(heading: &str) -> String {
+    heading
+        .trim()
+        .to_lowercase()
+        .chars()
+        .filter_map(|c| match c {
+            ' ' => Some('-'),
+            c if c.is_alphanumeric() || c == '-' || c == '_' => Some(c),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The anchors of a page's headings, a repeated one numbered as GitHub
+/// numbers it (`x`, `x-1`, `x-2`).
+fn anchors(text: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    for line in prose(text) {
+        let hashes = line.chars().take_while(|&c| c == '#').count();
+        if !(1..=6).contains(&hashes) || !line[hashes..].starts_with(' ') {
+            continue;
+        }
+        let base = slug(&line[hashes..]);
+        let mut s = base.clone();
+        let mut n = 0;
+        while out.contains(&s) {
+            n += 1;
+            s = format!("{base}-{n}");
+        }
+        out.insert(s);
+    }
+    out
+}
+
+/// The targets of a page's markdown links and images, `](target)`, outside
+/// code blocks and inline code spans (which may run over a line break).
+fn links(text: &str) -> Vec<String> {
+    let prose = prose(text).join("\n");
+    let outside_code: String = prose.split('`').step_by(2).collect();
+    let mut out = vec![];
+    let mut rest = outside_code.as_str();
+    while let Some(i) = rest.find("](") {
+        rest = &rest[i + 2..];
+        let end = rest
+            .find(')')
+            .unwrap_or_else(|| panic!("a link without its `)`: {rest}"));
+        out.push(rest[..end].trim().to_string());
+        rest = &rest[end..];
+    }
+    out
+}
+
+#[test]
+fn the_readme_is_a_front_door() {
+    let readme = read(&common::repo("README.md"));
+    let n = readme.lines().count();
+    assert!(
+        n <= README_MAX_LINES,
+        "README.md has {n} lines, more than {README_MAX_LINES}: the rest belongs in docs/"
+    );
+}
+
+#[test]
+fn the_readme_and_docs_name_no_issue() {
+    let mut found = vec![];
+    for page in pages()
+        .into_iter()
+        .filter(|p| !p.ends_with("ARCHITECTURE.md"))
+    {
+        let text = read(&page).to_lowercase();
+        for (i, _) in text.match_indices("issue") {
+            let after = text[i + "issue".len()..].trim_start_matches('s');
+            let gap = after.len() - after.trim_start().len();
+            let after = after.trim_start().trim_start_matches('#');
+            if gap > 0 && after.starts_with(|c: char| c.is_ascii_digit()) {
+                let line = text[..i].matches('\n').count() + 1;
+                found.push(format!("{}:{line}", page.display()));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "history belongs in CHANGELOG.md, not \"issue N\": {found:?}"
+    );
+}
+
+#[test]
+fn every_relative_link_leads_to_a_file_and_a_heading() {
+    let mut broken = vec![];
+    let mut checked = 0;
+    for page in pages() {
+        let text = read(&page);
+        let dir = page.parent().unwrap();
+        for target in links(&text) {
+            if target.contains("://") || target.starts_with("mailto:") {
+                continue;
+            }
+            checked += 1;
+            let (path, anchor) = match target.split_once('#') {
+                Some((p, a)) => (p, Some(a)),
+                None => (target.as_str(), None),
+            };
+            let file = if path.is_empty() {
+                page.clone()
+            } else {
+                dir.join(path)
+            };
+            if !file.exists() {
+                broken.push(format!("{}: {target}: no such file", page.display()));
+                continue;
+            }
+            if let Some(anchor) = anchor {
+                if file.extension().is_none_or(|e| e != "md") {
+                    broken.push(format!(
+                        "{}: {target}: an anchor into no page",
+                        page.display()
+                    ));
+                } else if !anchors(&read(&file)).contains(anchor) {
+                    broken.push(format!(
+                        "{}: {target}: no heading with that anchor",
+                        page.display()
+                    ));
+                }
+            }
+        }
+    }
+    assert!(checked > 50, "only {checked} relative links found");
+    assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
+}
+
+#[test]
+fn slugs_are_githubs() {
+    assert_eq!(slug(" Outputs (`--out DIR`)"), "outputs---out-dir");
+    assert_eq!(slug(" The operator's stop"), "the-operators-stop");
+    assert_eq!(slug(" `summary.json`"), "summaryjson");
+    assert_eq!(
+        slug(" The host, each control period h (`[rig]` in the scenario)"),
+        "the-host-each-control-period-h-rig-in-the-scenario"
+    );
+    assert_eq!(
+        anchors("# A\n## A\n```\n# not a heading\n```\n### A\n"),
+        ["a", "a-1", "a-2"].map(String::from).into()
+    );
+    assert_eq!(
+        links("[x](a.md#b) `[y](no)` ![z](images/c.jpg)\n```\n[w](no)\n```\n"),
+        ["a.md#b", "images/c.jpg"]
+    );
+}
+
+/// The fenced code blocks of `text`, each as its lines.
+fn code_blocks(text: &str) -> Vec<Vec<&str>> {
+    let (mut blocks, mut open): (Vec<Vec<&str>>, Option<Vec<&str>>) = (Vec::new(), None);
+    for l in text.lines() {
+        if l.trim_start().starts_with("```") {
+            match open.take() {
+                Some(b) => blocks.push(b),
+                None => open = Some(Vec::new()),
+            }
+        } else if let Some(b) = open.as_mut() {
+            b.push(l);
+        }
+    }
+    blocks
+}
+
+/// The README's main command (`cargo run -- run`, the binary's `run`
+/// with no flags) prints the very table the README shows.
+#[test]
+fn the_readme_table_is_what_the_main_command_prints() {
+    let readme = read(&common::repo("README.md"));
+    let table = code_blocks(&readme)
+        .into_iter()
+        .find(|b| b.first().is_some_and(|l| l.starts_with("controller ")))
+        .expect("the README shows the main command's table");
+    let stdout = common::ok(&common::testbed(&["run"]));
+    let printed: Vec<&str> = stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("controller "))
+        .take(table.len())
+        .collect();
+    assert_eq!(printed, table, "README's table vs `testbed run`:\n{stdout}");
+}
+
+/// The README's three commands that reproduce the paper paste into bash
+/// (written out, no brace expansion) and run, and its table of their
+/// figures is what they print.
+#[test]
+fn the_readme_paper_commands_run_and_print_its_figures() {
+    let readme = read(&common::repo("README.md"));
+    let commands: Vec<&str> = code_blocks(&readme)
+        .into_iter()
+        .flatten()
+        .filter(|l| l.contains("--scenario scenarios/paper-sim-load-"))
+        .collect();
+    assert_eq!(commands.len(), 3, "{commands:?}");
+    // The table: | load | TSC-LADRC RMSE | TSC RMSE | TSC-LADRC settled | TSC settled |
+    let rows: Vec<Vec<String>> = readme
+        .lines()
+        .filter(|l| l.starts_with("| I") && l.matches('|').count() == 6)
+        .map(|l| l.split('|').map(|c| c.trim().to_string()).collect())
+        .collect();
+    assert_eq!(rows.len(), 3, "the README's paper table");
+    for (cmd, row) in commands.iter().zip(&rows) {
+        assert!(!cmd.contains('{'), "{cmd}: no brace expansion");
+        let args: Vec<&str> = cmd
+            .strip_prefix("cargo run -- ")
+            .unwrap_or_else(|| panic!("{cmd}: pastes as `cargo run -- ...`"))
+            .split_whitespace()
+            .collect();
+        assert!(
+            args[2].ends_with(&format!("-{}.toml", row[1])),
+            "{cmd} vs row {row:?}"
+        );
+        let stdout = common::ok(&common::testbed(&args));
+        // Columns: controller, RMSE hip, RMSE knee, max|e| hip, max|e| kn,
+        // settled hip, settled kn, ...
+        // (RMSE hip / knee, settled max |e| hip / knee to 4 places).
+        let figures = |name: &str| -> [String; 2] {
+            let c: Vec<&str> = stdout
+                .lines()
+                .find(|l| l.starts_with(&format!("{name} ")))
+                .unwrap_or_else(|| panic!("{cmd}: no {name} row:\n{stdout}"))
+                .split_whitespace()
+                .collect();
+            let settled = |s: &str| format!("{:.4}", s.parse::<f64>().unwrap());
+            [
+                format!("{} / {}", c[1], c[2]),
+                format!("{} / {}", settled(c[5]), settled(c[6])),
+            ]
+        };
+        let (l, t) = (figures("tsc-ladrc"), figures("tsc"));
+        assert_eq!(
+            [&row[2], &row[3], &row[4], &row[5]],
+            [&l[0], &t[0], &l[1], &t[1]],
+            "{cmd}: README row vs printed:\n{stdout}"
+        );
+    }
+}

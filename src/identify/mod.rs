@@ -77,6 +77,14 @@ pub enum IdentifyError {
     /// A setting that cannot be used with these logs.
     #[error("{0}")]
     Setting(String),
+    /// The fit, made a body's parameter set, is not a body's.
+    #[error("not physical: the identified {field} {message}; the logs do not support a physical two-link model (a heavier or differently shaped leg than the prior's d1, d2 allow?)")]
+    NotPhysical {
+        /// The parameter file's field.
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
 }
 
 /// How the logs are read.
@@ -311,6 +319,9 @@ pub fn identify(
         },
     })?;
     let (params, friction, moved) = consistent_params(&fit.estimate, prior);
+    // What identify writes must read back (`--params`, `[model] params`).
+    crate::model::check_physical(&params, &friction)
+        .map_err(|(field, message)| IdentifyError::NotPhysical { field, message })?;
     let series = (0..reg.t.len())
         .filter(|&k| reg.log[k] == 0)
         .map(|k| (reg.t[k], reg.torque[k], reg.y_mat[k] * fit.estimate))

@@ -19,12 +19,18 @@ impl Identification {
             "", "estimate", "SE", "prior", "unit"
         );
         for j in 0..BASE_PARAMS {
+            let held = self.fit.at_bound.iter().any(|&(k, _)| k == j);
+            let se = if held {
+                "at bound".to_string()
+            } else {
+                format!("{:.2e}", self.fit.se[j])
+            };
             let _ = writeln!(
                 s,
-                "{:<5} {:>12.5} {:>11.2e} {:>12.5}  {:<10} {}",
+                "{:<5} {:>12.5} {:>11} {:>12.5}  {:<10} {}",
                 BASE_NAMES[j],
                 self.fit.estimate[j],
-                self.fit.se[j],
+                se,
                 self.prior[j],
                 BASE_UNITS[j],
                 BASE_MEANINGS[j]
@@ -44,6 +50,22 @@ impl Identification {
             "residual torque RMS: hip {:.4} N m, knee {:.4} N m (prior: {})",
             self.fit.residual_rms[0], self.fit.residual_rms[1], self.prior_source
         );
+        if !self.fit.at_bound.is_empty() {
+            let held: Vec<String> = self
+                .fit
+                .at_bound
+                .iter()
+                .map(|&(j, u)| format!("{} ({u:.5} unconstrained)", BASE_NAMES[j]))
+                .collect();
+            let (c, u) = (self.fit.residual_rms, self.fit.unconstrained_residual_rms);
+            let _ = writeln!(
+                s,
+                "held at 0, as a friction or an armature cannot be negative: {}; it costs {:+.2e} / {:+.2e} N m of residual RMS (hip / knee)",
+                held.join(", "),
+                c[0] - u[0],
+                c[1] - u[1]
+            );
+        }
         s
     }
 
@@ -56,11 +78,13 @@ impl Identification {
         let _ = writeln!(s, "# testbed identify: from {}", self.logs.join(", "));
         let _ = writeln!(
             s,
-            "# Identified (base parameters, SE in identify.json): zz1 = m1 d1^2 + m2 l1^2 + I1 + Ja1,\n\
-             # zz2 = m2 d2^2 + I2, mx1 = m1 d1 + m2 l1, mx2 = m2 d2, the knee armature Ja2 and the friction.\n\
+            "# Identified (base parameters, SE in identify.json): zz1 = m1 (d1^2 + e1^2) + m2 l1^2 + I1 + Ja1,\n\
+             # zz2 = m2 (d2^2 + e2^2) + I2, mx1 = m1 d1 + m2 l1, mx2 = m2 d2, my1 = m1 e1, my2 = m2 e2,\n\
+             # the knee armature Ja2 and the friction (held >= 0).\n\
              # Chosen, not identifiable from joint torques: l1, l2 and g as the prior's ({}),\n\
-             # d1 and d2 as the prior's{}; m1, m2, i1, i2 follow from them. The hip's armature\n\
-             # cannot be told from the thigh's inertia: it is inside i1.",
+             # d1 and d2 as the prior's{}; m1, m2, e1, e2, i1, i2 follow from them. The hip's armature\n\
+             # cannot be told from the thigh's inertia: it is inside i1. Full precision: the file\n\
+             # reads back (validate --params, [model] params) as the identified numbers.",
             self.prior_source,
             if self.moved.is_empty() {
                 String::new()
@@ -72,19 +96,29 @@ impl Identification {
             }
         );
         for (k, v) in p.keys() {
-            let _ = writeln!(s, "{k} = {v:.6}");
+            let _ = writeln!(s, "{k} = {v}");
         }
-        let _ = writeln!(s, "armature = [0.0, {:.6}]", p.armature[1]);
+        let _ = writeln!(
+            s,
+            "e1 = {}  # m, thigh centre of mass forward of its line",
+            p.e1
+        );
+        let _ = writeln!(
+            s,
+            "e2 = {}  # m, shank centre of mass forward of its line",
+            p.e2
+        );
+        let _ = writeln!(s, "armature = [0.0, {}]", p.armature[1]);
         let _ = writeln!(s, "\n[friction]");
         let f = &self.friction;
         let _ = writeln!(
             s,
-            "viscous = [{:.6}, {:.6}]  # N m s/rad",
+            "viscous = [{:?}, {:?}]  # N m s/rad",
             f.viscous[0], f.viscous[1]
         );
         let _ = writeln!(
             s,
-            "coulomb = [{:.6}, {:.6}]  # N m",
+            "coulomb = [{:?}, {:?}]  # N m",
             f.coulomb[0], f.coulomb[1]
         );
         s
@@ -114,6 +148,13 @@ impl Identification {
             "residual_rms": self.fit.residual_rms,
             "prior": self.prior_source,
             "base_parameters": params,
+            "at_bound": self
+                .fit
+                .at_bound
+                .iter()
+                .map(|&(j, u)| serde_json::json!({"name": BASE_NAMES[j], "unconstrained": u}))
+                .collect::<Vec<_>>(),
+            "unconstrained_residual_rms": self.fit.unconstrained_residual_rms,
             "moved": self.moved,
         });
         serde_json::to_string_pretty(&v).expect("plain data") + "\n"

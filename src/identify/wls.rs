@@ -21,7 +21,18 @@ pub struct Fit {
     pub residual_rms: [f64; 2],
     /// The weight of each joint's rows, 1/σ (N·m)⁻¹.
     pub weights: [f64; 2],
+    /// The parameters held at their bound 0 ([`NON_NEGATIVE`]), each with
+    /// the estimate the unconstrained fit gave it: empty when that fit was
+    /// physical already.
+    pub at_bound: Vec<(usize, f64)>,
+    /// The residual torque RMS per joint of the unconstrained fit, N·m:
+    /// what holding `at_bound` at 0 costs is `residual_rms` minus this.
+    pub unconstrained_residual_rms: [f64; 2],
 }
+
+/// The base parameters that cannot be negative: the knee's armature and
+/// the four friction coefficients (columns of [`BASE_NAMES`]).
+pub const NON_NEGATIVE: [usize; 5] = [6, 7, 8, 9, 10];
 
 /// What `wls` cannot do.
 #[derive(Debug, Clone, PartialEq)]
@@ -38,7 +49,10 @@ pub enum Deficiency {
 
 /// Fits π to `y ≈ Y π`, rows alternating hip, knee: ordinary least squares
 /// first, then each joint's rows weighted by the inverse of its residual
-/// RMS. Refuses a Y whose scaled condition number exceeds `max_cond`.
+/// RMS, with [`NON_NEGATIVE`] held ≥ 0 (a convex quadratic program, solved
+/// exactly: the best of the least-squares fits with each subset of those
+/// held at 0 that leaves the others ≥ 0). Refuses a Y whose scaled
+/// condition number exceeds `max_cond`.
 pub fn wls(y_mat: &DMatrix<f64>, y: &DVector<f64>, max_cond: f64) -> Result<Fit, Deficiency> {
     let mut scaled = y_mat.clone();
     let mut scale = [0.0; BASE_PARAMS];
@@ -85,27 +99,84 @@ pub fn wls(y_mat: &DMatrix<f64>, y: &DVector<f64>, max_cond: f64) -> Result<Fit,
         wa.row_mut(i).scale_mut(w);
         wb[i] *= w;
     }
-    let x = solve(&wa, &wb);
+    let unconstrained = solve(&wa, &wb);
+    let residual_of = |x: &DVector<f64>| {
+        let r = y - y_mat
+            * DVector::from_iterator(BASE_PARAMS, (0..BASE_PARAMS).map(|j| x[j] / scale[j]));
+        let rms = |j: usize| {
+            let n = r.len() / 2;
+            (r.iter().skip(j).step_by(2).map(|e| e * e).sum::<f64>() / n as f64).sqrt()
+        };
+        [rms(0), rms(1)]
+    };
+    let (x, held) = if NON_NEGATIVE.iter().all(|&j| unconstrained[j] >= 0.0) {
+        (unconstrained.clone(), Vec::new())
+    } else {
+        non_negative_fit(&wa, &wb)
+    };
+    // The standard errors of the free parameters, from the system without
+    // the held columns; a held one has none (0).
+    let free: Vec<usize> = (0..BASE_PARAMS).filter(|j| !held.contains(j)).collect();
+    let reduced = wa.select_columns(free.iter());
     let rw = &wb - &wa * &x;
-    let dof = (wb.len() - BASE_PARAMS) as f64;
+    let dof = (wb.len() - free.len()) as f64;
     let s2 = rw.norm_squared() / dof;
-    let ata = wa.transpose() * &wa;
-    let cov = ata
+    let cov = (reduced.transpose() * &reduced)
         .try_inverse()
         .expect("full rank: the condition number was finite");
-    let r =
-        y - y_mat * DVector::from_iterator(BASE_PARAMS, (0..BASE_PARAMS).map(|j| x[j] / scale[j]));
-    let residual = |j: usize| {
-        let n = r.len() / 2;
-        (r.iter().skip(j).step_by(2).map(|e| e * e).sum::<f64>() / n as f64).sqrt()
-    };
+    let mut se = BaseParams::zeros();
+    for (a, &j) in free.iter().enumerate() {
+        se[j] = (s2 * cov[(a, a)]).sqrt() / scale[j];
+    }
     Ok(Fit {
         estimate: BaseParams::from_fn(|j, _| x[j] / scale[j]),
-        se: BaseParams::from_fn(|j, _| (s2 * cov[(j, j)]).sqrt() / scale[j]),
+        se,
         cond,
-        residual_rms: [residual(0), residual(1)],
+        residual_rms: residual_of(&x),
         weights,
+        at_bound: held
+            .iter()
+            .map(|&j| (j, unconstrained[j] / scale[j]))
+            .collect(),
+        unconstrained_residual_rms: residual_of(&unconstrained),
     })
+}
+
+/// The least-squares fit of `a x ≈ b` with [`NON_NEGATIVE`] ≥ 0, exactly:
+/// for each of the 2⁵ subsets of them held at 0, the fit of the other
+/// columns; of those that leave every [`NON_NEGATIVE`] ≥ 0, the one of
+/// least residual (the optimum of a convex problem is one of them). The
+/// solution and the held columns.
+fn non_negative_fit(a: &DMatrix<f64>, b: &DVector<f64>) -> (DVector<f64>, Vec<usize>) {
+    let mut best: Option<(f64, DVector<f64>, Vec<usize>)> = None;
+    for mask in 0u32..(1 << NON_NEGATIVE.len()) {
+        let held: Vec<usize> = NON_NEGATIVE
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| mask & (1 << i) != 0)
+            .map(|(_, &j)| j)
+            .collect();
+        let free: Vec<usize> = (0..BASE_PARAMS).filter(|j| !held.contains(j)).collect();
+        let sub = a.select_columns(free.iter());
+        let xf = sub
+            .svd(true, true)
+            .solve(b, 0.0)
+            .expect("U and V were computed");
+        let mut x = DVector::zeros(BASE_PARAMS);
+        for (k, &j) in free.iter().enumerate() {
+            x[j] = xf[k];
+        }
+        if NON_NEGATIVE.iter().any(|&j| x[j] < 0.0) {
+            continue;
+        }
+        let cost = (b - a * &x).norm_squared();
+        if best.as_ref().is_none_or(|(c, _, _)| cost < *c) {
+            best = Some((cost, x, held));
+        }
+    }
+    // Holding all of them at 0 is always feasible.
+    let (_, x, held) = best.expect("the all-held fit is feasible");
+    (x, held)
 }
 
 /// "0.71·zz2 − 0.70·ja2 (m2 d2^2 + I2, knee armature Ja2)": the

@@ -85,10 +85,15 @@ pub fn nominal_params(exo: TwoLinkParams, human: Option<&HumanSpec>) -> TwoLinkP
         for seg in winter_segments(h.mass_kg, h.height_m) {
             let (m, i) = (seg.mass, seg.inertia);
             if seg.exo_link == 0 {
+                // The segment's centre of mass is on the link's line.
                 let d = (p.m1 * p.d1 + m * seg.com_depth) / (p.m1 + m);
-                p.i1 += p.m1 * (p.d1 - d).powi(2) + i + m * (seg.com_depth - d).powi(2);
+                let e = p.m1 * p.e1 / (p.m1 + m);
+                p.i1 += p.m1 * ((p.d1 - d).powi(2) + (p.e1 - e).powi(2))
+                    + i
+                    + m * ((seg.com_depth - d).powi(2) + e.powi(2));
                 p.m1 += m;
                 p.d1 = d;
+                p.e1 = e;
             } else {
                 let depth = if seg.exo_link == 1 {
                     seg.com_depth
@@ -96,9 +101,13 @@ pub fn nominal_params(exo: TwoLinkParams, human: Option<&HumanSpec>) -> TwoLinkP
                     p.l2 + seg.com_depth
                 };
                 let d = (p.m2 * p.d2 + m * depth) / (p.m2 + m);
-                p.i2 += p.m2 * (p.d2 - d).powi(2) + i + m * (depth - d).powi(2);
+                let e = p.m2 * p.e2 / (p.m2 + m);
+                p.i2 += p.m2 * ((p.d2 - d).powi(2) + (p.e2 - e).powi(2))
+                    + i
+                    + m * ((depth - d).powi(2) + e.powi(2));
                 p.m2 += m;
                 p.d2 = d;
+                p.e2 = e;
             }
         }
     }

@@ -46,15 +46,49 @@ impl TwoLinkParams {
         self.m2 * self.l1 * self.d2
     }
 
+    /// m2·l1·e2: the coupling of a shank centre of mass off its line (0 in
+    /// the paper's model, and every term it enters then adds exactly 0).
     #[inline]
-    fn mass_matrix_c2(&self, c2: f64) -> Matrix2<f64> {
-        let m22 = self.m2 * self.d2 * self.d2 + self.i2;
-        let m12 = m22 + self.h() * c2;
+    fn h_e(&self) -> f64 {
+        self.m2 * self.l1 * self.e2
+    }
+
+    /// The coupling of M12, m2·l1·(d2 cos θ2 − e2 sin θ2).
+    #[inline]
+    fn coupling(&self, s2: f64, c2: f64) -> f64 {
+        self.h() * c2 - self.h_e() * s2
+    }
+
+    /// Minus its derivative in θ2, m2·l1·(d2 sin θ2 + e2 cos θ2): the
+    /// Coriolis coefficient.
+    #[inline]
+    fn coupling_rate(&self, s2: f64, c2: f64) -> f64 {
+        self.h() * s2 + self.h_e() * c2
+    }
+
+    /// G(θ) from the angles' sines and cosines.
+    #[inline]
+    fn gravity_sc(&self, s1: f64, c1: f64, s12: f64, c12: f64) -> Vector2<f64> {
+        let g2 = self.m2 * self.g * self.d2 * s12 + self.m2 * self.g * self.e2 * c12;
+        Vector2::new(
+            (self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1
+                + self.m1 * self.g * self.e1 * c1
+                + g2,
+            g2,
+        )
+    }
+
+    #[inline]
+    fn mass_matrix_sc(&self, s2: f64, c2: f64) -> Matrix2<f64> {
+        let m22 = self.m2 * self.d2 * self.d2 + self.i2 + self.m2 * self.e2 * self.e2;
+        let k = self.coupling(s2, c2);
+        let m12 = m22 + k;
         let m11 = self.m1 * self.d1 * self.d1
             + self.m2 * self.l1 * self.l1
             + m22
-            + 2.0 * self.h() * c2
-            + self.i1;
+            + 2.0 * k
+            + self.i1
+            + self.m1 * self.e1 * self.e1;
         // The armature adds to the diagonal only (+ 0.0 for the bare links:
         // the same numbers as without it).
         Matrix2::new(m11 + self.armature[0], m12, m12, m22 + self.armature[1])
@@ -64,11 +98,13 @@ impl TwoLinkParams {
 impl Dynamics for TwoLinkParams {
     #[inline]
     fn mass_matrix(&self, theta: &Vector2<f64>) -> Matrix2<f64> {
-        self.mass_matrix_c2(theta[1].cos())
+        let (s2, c2) = theta[1].sin_cos();
+        self.mass_matrix_sc(s2, c2)
     }
 
     fn coriolis_matrix(&self, theta: &Vector2<f64>, theta_dot: &Vector2<f64>) -> Matrix2<f64> {
-        let hs = self.h() * theta[1].sin();
+        let (s2, c2) = theta[1].sin_cos();
+        let hs = self.coupling_rate(s2, c2);
         Matrix2::new(
             -2.0 * hs * theta_dot[1],
             -hs * theta_dot[1],
@@ -84,7 +120,8 @@ impl Dynamics for TwoLinkParams {
         theta_dot: &Vector2<f64>,
         v: &Vector2<f64>,
     ) -> Vector2<f64> {
-        let hs = self.h() * theta[1].sin();
+        let (s2, c2) = theta[1].sin_cos();
+        let hs = self.coupling_rate(s2, c2);
         Vector2::new(
             -hs * theta_dot[1] * (2.0 * v[0] + v[1]),
             hs * theta_dot[0] * v[0],
@@ -93,9 +130,13 @@ impl Dynamics for TwoLinkParams {
 
     #[inline]
     fn gravity(&self, theta: &Vector2<f64>) -> Vector2<f64> {
-        let g2 = self.m2 * self.g * self.d2 * (theta[0] + theta[1]).sin();
+        let (s12, c12) = (theta[0] + theta[1]).sin_cos();
+        let (s1, c1) = theta[0].sin_cos();
+        let g2 = self.m2 * self.g * self.d2 * s12 + self.m2 * self.g * self.e2 * c12;
         Vector2::new(
-            (self.m1 * self.g * self.d1 + self.m2 * self.g * self.l1) * theta[0].sin() + g2,
+            (self.m1 * self.g * self.d1 + self.m2 * self.g * self.l1) * s1
+                + self.m1 * self.g * self.e1 * c1
+                + g2,
             g2,
         )
     }
@@ -111,18 +152,14 @@ impl Dynamics for TwoLinkParams {
         let (s1, c1) = theta[0].sin_cos();
         let (s2, c2) = theta[1].sin_cos();
         let s12 = s1 * c2 + c1 * s2;
-        let h = self.h();
-        let m = self.mass_matrix_c2(c2);
-        let hs = h * s2;
+        let c12 = c1 * c2 - s1 * s2;
+        let m = self.mass_matrix_sc(s2, c2);
+        let hs = self.coupling_rate(s2, c2);
         let cqd = Vector2::new(
             -hs * theta_dot[1] * (2.0 * theta_dot[0] + theta_dot[1]),
             hs * theta_dot[0] * theta_dot[0],
         );
-        let g2 = self.m2 * self.g * self.d2 * s12;
-        let g = Vector2::new(
-            (self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1 + g2,
-            g2,
-        );
+        let g = self.gravity_sc(s1, c1, s12, c12);
         let rhs = tau_minus_t - cqd - g;
         // 2x2 inverse by hand: M is symmetric positive-definite, det > 0.
         let det = m[(0, 0)] * m[(1, 1)] - m[(0, 1)] * m[(1, 0)];
@@ -140,5 +177,7 @@ impl Dynamics for TwoLinkParams {
         let g = self.g;
         (self.m1 * self.d1 + self.m2 * self.l1) * g * (1.0 - theta[0].cos())
             + self.m2 * g * self.d2 * (1.0 - (theta[0] + theta[1]).cos())
+            + self.m1 * g * self.e1 * theta[0].sin()
+            + self.m2 * g * self.e2 * (theta[0] + theta[1]).sin()
     }
 }

@@ -25,7 +25,7 @@ pub use anthropometry::{nominal_params, winter_segments, Segment};
 pub use dynamics::Dynamics;
 pub use kinematics::{BodyPose, LinkChain};
 pub use params::{saturate, JointLimits, TwoLinkParams};
-pub use params_file::{model_from_file, params_from_file};
+pub use params_file::{check_physical, model_from_file, params_from_file};
 pub use regressor::{
     base_params, consistent_params, regressor, scaled_cond, BaseParams, RegressorRow,
     BASE_MEANINGS, BASE_NAMES, BASE_PARAMS, BASE_UNITS, COULOMB_VELOCITY,

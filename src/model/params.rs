@@ -22,6 +22,16 @@ pub struct TwoLinkParams {
     pub d1: f64,
     /// Knee to shank centre of mass d2, m.
     pub d2: f64,
+    /// Thigh centre of mass forward of the hip–knee line e1, m, in the
+    /// thigh's frame (x forward when it hangs): 0 in the paper's model,
+    /// eq. (3)-(5), which puts every centre of mass on its link's line;
+    /// `testbed identify` sets it from `my1` = m1 e1.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub e1: f64,
+    /// Shank centre of mass forward of the knee–ankle line e2, m (a foot
+    /// forward of the ankle); 0 in the paper's model; `my2` = m2 e2.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub e2: f64,
     /// Thigh inertia about its centre of mass I1, kg·m².
     pub i1: f64,
     /// Shank inertia about its centre of mass I2, kg·m².
@@ -34,6 +44,10 @@ pub struct TwoLinkParams {
     /// 0 for the bare links (the paper's model).
     #[serde(default, skip_serializing_if = "is_zero_pair")]
     pub armature: [f64; 2],
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn is_zero_pair(a: &[f64; 2]) -> bool {

@@ -33,31 +33,58 @@ pub fn model_from_file(path: &std::path::Path) -> Result<(TwoLinkParams, Frictio
             .map_err(|x| e(Some("friction".into()), x.message().to_string()))?,
         None => Friction::default(),
     };
+    let p = TwoLinkParams::deserialize(table).map_err(|x| e(None, x.message().to_string()))?;
+    check_physical(&p, &friction).map_err(|(field, message)| e(Some(field), message))?;
+    Ok((p, friction))
+}
+
+/// Whether `p` and `friction` are a body's: every mass, length and
+/// distance > 0, every inertia, armature and friction coefficient ≥ 0,
+/// all finite, and the mass matrix M(θ), eq. (3), positive definite at
+/// every knee angle (sampled each degree over a full turn).
+/// `Err((field, message))`: what a parameter file must not hold, and what
+/// `testbed identify` must not write.
+pub fn check_physical(p: &TwoLinkParams, friction: &Friction) -> Result<(), (String, String)> {
+    use super::Dynamics;
     for (f, v) in [("viscous", friction.viscous), ("coulomb", friction.coulomb)] {
         if !v.iter().all(|x| x.is_finite() && *x >= 0.0) {
-            return Err(e(
-                Some(format!("friction.{f}")),
+            return Err((
+                format!("friction.{f}"),
                 format!("must be finite numbers >= 0, got {v:?}"),
             ));
         }
     }
-    let p = TwoLinkParams::deserialize(table).map_err(|x| e(None, x.message().to_string()))?;
     for (f, v) in p.keys() {
         let inertia = f == "i1" || f == "i2";
         let ok = v.is_finite() && if inertia { v >= 0.0 } else { v > 0.0 };
         if !ok {
             let bound = if inertia { ">= 0" } else { "> 0" };
-            return Err(e(
-                Some(f.into()),
+            return Err((
+                f.into(),
                 format!("must be a finite number {bound}, got {v}"),
             ));
         }
     }
+    for (f, e) in [("e1", p.e1), ("e2", p.e2)] {
+        if !e.is_finite() {
+            return Err((f.into(), format!("must be a finite number, got {e}")));
+        }
+    }
     if !p.armature.iter().all(|x| x.is_finite() && *x >= 0.0) {
-        return Err(e(
-            Some("armature".into()),
+        return Err((
+            "armature".into(),
             format!("must be finite numbers >= 0, got {:?}", p.armature),
         ));
     }
-    Ok((p, friction))
+    for deg in -180..=180 {
+        let q2 = (deg as f64).to_radians();
+        let m = p.mass_matrix(&nalgebra::Vector2::new(0.0, q2));
+        if !(m[(0, 0)] > 0.0 && m.determinant() > 0.0) {
+            return Err((
+                "i1".into(),
+                format!("the mass matrix is not positive definite at knee angle {q2:.3} rad (det {:.3e})", m.determinant()),
+            ));
+        }
+    }
+    Ok(())
 }

@@ -82,16 +82,16 @@ pub type BaseParams = SVector<f64, BASE_PARAMS>;
 /// parameter.
 pub type RegressorRow = SMatrix<f64, 2, BASE_PARAMS>;
 
-/// π of a parameter set and its friction (centres of mass on the links'
-/// lines, as in the paper: `my1` = `my2` = 0).
+/// π of a parameter set and its friction (`my1` = m1 e1, `my2` = m2 e2: 0
+/// for centres of mass on the links' lines, as in the paper).
 pub fn base_params(p: &TwoLinkParams, friction: &Friction) -> BaseParams {
     BaseParams::from([
-        p.m1 * p.d1 * p.d1 + p.m2 * p.l1 * p.l1 + p.i1 + p.armature[0],
-        p.m2 * p.d2 * p.d2 + p.i2,
+        p.m1 * (p.d1 * p.d1 + p.e1 * p.e1) + p.m2 * p.l1 * p.l1 + p.i1 + p.armature[0],
+        p.m2 * (p.d2 * p.d2 + p.e2 * p.e2) + p.i2,
         p.m1 * p.d1 + p.m2 * p.l1,
         p.m2 * p.d2,
-        0.0,
-        0.0,
+        p.m1 * p.e1,
+        p.m2 * p.e2,
         p.armature[1],
         friction.viscous[0],
         friction.coulomb[0],
@@ -137,45 +137,54 @@ pub fn regressor(
     y
 }
 
-/// A parameter set in the paper's keys that reproduces `pi`'s `zz`, `mx`
-/// and `ja2` exactly, and its friction; `my1`, `my2` have no place in the
-/// paper's keys and are left out (their e² share of `zz` goes into I).
-/// Base parameters fix four combinations of six unknowns;
-/// the two left free are chosen as `prior`'s (the URDF's) centres of mass
-/// d1, d2 with its lengths l1, l2 and gravity, and the hip's armature is
-/// folded into I1 (`zz1` holds both). Where that would make an inertia
-/// negative, the centre of mass is moved to make it zero instead: the
-/// second element says which were moved.
+/// A parameter set in the paper's keys that reproduces every inertial
+/// base parameter of `pi` exactly (`zz`, `mx`, `my` as e1 = my1 / m1,
+/// e2 = my2 / m2, and `ja2`), and its friction. Base parameters fix
+/// six combinations of eight unknowns (m, d, e, I per link); the two left
+/// free are chosen as `prior`'s (the URDF's) centres of mass along the
+/// links, d1, d2, with its lengths l1, l2 and gravity, and the hip's
+/// armature is folded into I1 (`zz1` holds both). Where that would make an
+/// inertia negative, the centre of mass is moved along its link to make
+/// it zero instead: the third element says which were moved. A mass that
+/// comes out ≤ 0 is left so: [`crate::model::check_physical`] refuses it.
 pub fn consistent_params(
     pi: &BaseParams,
     prior: &TwoLinkParams,
 ) -> (TwoLinkParams, Friction, Vec<&'static str>) {
     let mut moved = Vec::new();
     let l1 = prior.l1;
-    let (zz1, zz2, mx1, mx2) = (pi[0], pi[1], pi[2], pi[3]);
+    let (zz1, zz2, mx1, mx2, my1, my2) = (pi[0], pi[1], pi[2], pi[3], pi[4], pi[5]);
+    // Link 2: m2 d2 = mx2, m2 e2 = my2, m2 (d2² + e2²) + I2 = zz2.
     let mut d2 = prior.d2;
     let mut m2 = mx2 / d2;
-    if zz2 - m2 * d2 * d2 < 0.0 {
-        // I2 = zz2 − mx2 d2 < 0: put the whole of zz2 in m2 d2².
-        d2 = zz2 / mx2;
+    let square2 = |m: f64| (mx2 * mx2 + my2 * my2) / m;
+    if zz2 - square2(m2) < 0.0 {
+        // I2 < 0: put the whole of zz2 in m2 (d2² + e2²), d2 = mx2 zz2 / (mx2² + my2²).
+        d2 = mx2 * zz2 / (mx2 * mx2 + my2 * my2);
         m2 = mx2 / d2;
         moved.push("d2");
     }
-    let i2 = (zz2 - m2 * d2 * d2).max(0.0);
+    let e2 = my2 / m2;
+    let i2 = (zz2 - square2(m2)).max(0.0);
+    // Link 1: m1 d1 = mx1 − m2 l1, m1 e1 = my1, m1 (d1² + e1²) + I1 = zz1 − m2 l1².
+    let (sx, rest) = (mx1 - m2 * l1, zz1 - m2 * l1 * l1);
     let mut d1 = prior.d1;
-    let mut m1 = (mx1 - m2 * l1) / d1;
-    let rest = zz1 - m2 * l1 * l1;
-    if rest - m1 * d1 * d1 < 0.0 {
-        d1 = rest / (mx1 - m2 * l1);
-        m1 = (mx1 - m2 * l1) / d1;
+    let mut m1 = sx / d1;
+    let square1 = |m: f64| (sx * sx + my1 * my1) / m;
+    if rest - square1(m1) < 0.0 {
+        d1 = sx * rest / (sx * sx + my1 * my1);
+        m1 = sx / d1;
         moved.push("d1");
     }
-    let i1 = (rest - m1 * d1 * d1).max(0.0);
+    let e1 = my1 / m1;
+    let i1 = (rest - square1(m1)).max(0.0);
     let params = TwoLinkParams {
         m1,
         m2,
         d1,
         d2,
+        e1,
+        e2,
         i1,
         i2,
         armature: [0.0, pi[6]],

@@ -277,6 +277,8 @@ impl Deriver<'_> {
             l2,
             d1,
             d2,
+            e1: 0.0,
+            e2: 0.0,
             i1,
             i2,
             g: GRAVITY,

@@ -832,7 +832,12 @@ fn the_identification_loop_and_its_refusals() {
         .find("`identify.json` has")
         .expect("docs/validation.md documents identify.json");
     let text = &page[start..start + page[start..].find(".\n").unwrap()];
-    let documented: std::collections::BTreeSet<&str> = text.split('`').skip(3).step_by(2).collect();
+    let mut documented: std::collections::BTreeSet<&str> =
+        text.split('`').skip(3).step_by(2).collect();
+    // The key of `at_bound`'s entries: this log holds nothing at 0, so it
+    // has none; identify::identified_toml_closes_the_loop_... checks them
+    // on a log that does.
+    assert!(documented.remove("unconstrained"), "{text}");
     let mut written: std::collections::BTreeSet<String> =
         json.as_object().unwrap().keys().cloned().collect();
     written.extend(

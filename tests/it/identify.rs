@@ -60,8 +60,12 @@ fn assert_recovers(
 
 #[test]
 fn the_regressor_is_the_model_with_armature_and_friction() {
+    // Centres of mass off the lines too: the model's offset terms against
+    // the regressor's my columns, derived apart.
     let p = TwoLinkParams {
         armature: [0.02, 0.05],
+        e1: 0.02,
+        e2: 0.05,
         ..common::model().params
     };
     let f = Friction {
@@ -111,6 +115,8 @@ fn a_centre_of_mass_off_the_line_is_the_my_columns() {
 fn a_consistent_set_reproduces_the_base_parameters() {
     let p = TwoLinkParams {
         armature: [0.0, 0.03],
+        e1: -0.01,
+        e2: 0.03,
         ..common::model().params.scaled([1.2, 1.3], [1.1, 0.9])
     };
     let f = Friction {
@@ -344,4 +350,105 @@ fn identified_toml_reads_back_as_params_and_as_a_scenarios_model() {
     let bad = Scenario::from_file(&dir.join("bad.toml")).unwrap();
     let e = exo_testbed::setup::nominal_model(&bad, &model).unwrap_err();
     assert!(e.to_string().contains("nope.toml"), "{e}");
+}
+
+/// The identification loop closes on every plant: `run` of the excitation
+/// (the shipped `scenarios/excitation.csv`, which `testbed excite` writes:
+/// see above) → `identify` → `validate --params identified.toml --against
+/// RUN.csv` exits 0, and identified.toml reads back as a scenario's
+/// `[model] params`. On the bare exo with no friction at all the
+/// unconstrained fit's friction is slightly negative (−0.00882 / −0.00492
+/// N·m·s/rad): identify holds it at 0, says so and what it costs, and the
+/// file reads back (it was refused: "friction.viscous: must be finite
+/// numbers >= 0"). With the subject rigidly attached the foot sits
+/// forward of the ankle (`my2`), which identified.toml now carries as e2.
+#[test]
+fn identified_toml_closes_the_loop_on_a_frictionless_exo_and_with_the_subject() {
+    use crate::common::{ok, testbed};
+    let dir = common::tmp("id-loop");
+    std::fs::copy(
+        common::repo("scenarios/excitation.csv"),
+        dir.join("excitation.csv"),
+    )
+    .unwrap();
+    let subject = std::fs::read_to_string(common::repo("scenarios/identify-subject.toml")).unwrap();
+    let bare = "name = \"bare\"\ncontrollers = [\"tsc-ladrc\"]\n\
+        [reference]\nfile = \"excitation.csv\"\nunits = \"rad\"\nperiod = 10.0\ncycles = 3\nharmonics = 8\n\
+        [plant]\nkind = \"rapier\"\nmass_scale = [1.0, 1.0]\n\
+        [disturbance]\nload = \"none\"\ninteraction = { amplitude = [0.0, 0.0], frequency_hz = 0.1 }\n\
+        [ankle]\nlocked = true\n[contact]\nenabled = false\n";
+    for (name, text, held) in [("bare", bare, true), ("subject", &subject[..], false)] {
+        let d = |p: &str| dir.join(format!("{name}-{p}")).display().to_string();
+        let sc = d("scenario.toml");
+        std::fs::write(&sc, text).unwrap();
+        ok(&testbed(&[
+            "run",
+            "--scenario",
+            &sc,
+            "--no-record",
+            "--out",
+            &d("run"),
+        ]));
+        let log = format!("{}/run-tsc-ladrc.csv", d("run"));
+        let printed = ok(&testbed(&["identify", &log, "--out", &d("id")]));
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(format!("{}/identify.json", d("id"))).unwrap(),
+        )
+        .unwrap();
+        let at_bound: Vec<&str> = json["at_bound"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v["name"].as_str().unwrap())
+            .collect();
+        if held {
+            assert!(
+                at_bound.contains(&"fv1") && at_bound.contains(&"fv2"),
+                "{name}: {at_bound:?}\n{printed}"
+            );
+            assert!(
+                printed.contains("held at 0, as a friction or an armature cannot be negative: fv1"),
+                "{printed}"
+            );
+            let keys: Vec<&String> = json["at_bound"][0].as_object().unwrap().keys().collect();
+            assert_eq!(
+                keys,
+                ["name", "unconstrained"],
+                "docs/validation.md's at_bound entries"
+            );
+            let unconstrained = json["at_bound"][0]["unconstrained"].as_f64().unwrap();
+            assert!(unconstrained < 0.0, "{name}: {json}");
+        } else {
+            assert!(at_bound.is_empty(), "{name}: {at_bound:?}");
+        }
+        let params = format!("{}/identified.toml", d("id"));
+        let out = testbed(&[
+            "validate",
+            "--params",
+            &params,
+            "--against",
+            &log,
+            "--scenario",
+            &sc,
+        ]);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{name}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // As a scenario's [model] params: a short run with it as the
+        // controllers' model.
+        let with_model = d("with-model.toml");
+        std::fs::write(
+            &with_model,
+            format!(
+                "{text}\n[time]\nduration = 1.0\n\n[model]\nparams = \"{}\"\n",
+                params
+            ),
+        )
+        .unwrap();
+        ok(&testbed(&["run", "--scenario", &with_model, "--no-record"]));
+    }
 }

@@ -9,6 +9,20 @@ fn params() -> TwoLinkParams {
     common::model().params
 }
 
+/// The paper's parameters, and the same with both centres of mass off
+/// their links' lines (e1, e2: what `testbed identify` finds with a foot
+/// forward of the ankle), so that the offsets' terms are checked too.
+fn both() -> [TwoLinkParams; 2] {
+    [
+        params(),
+        TwoLinkParams {
+            e1: 0.02,
+            e2: 0.05,
+            ..params()
+        },
+    ]
+}
+
 fn grid() -> impl Iterator<Item = Vector2<f64>> {
     (0..=12).flat_map(|i| {
         (0..=12).map(move |j| Vector2::new(-1.5 + 0.25 * i as f64, -2.5 + 0.4 * j as f64))
@@ -50,43 +64,53 @@ fn the_embedded_urdf_is_the_shipped_file_and_a_change_is_detected() {
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
-    let p = params();
-    for q in grid() {
-        let m = p.mass_matrix(&q);
-        assert_eq!(m[(0, 1)], m[(1, 0)]);
-        let eig = m.symmetric_eigen().eigenvalues;
-        assert!(
-            eig.min() > 1e-3,
-            "M not positive-definite at {q:?}: {eig:?}"
-        );
-    }
-}
-
-#[test]
-fn gravity_is_the_gradient_of_the_potential() {
-    let p = params();
-    let h = 1e-6;
-    for q in grid() {
-        let g = p.gravity(&q);
-        for i in 0..2 {
-            let mut dq = Vector2::zeros();
-            dq[i] = h;
-            let fd = (p.potential_energy(&(q + dq)) - p.potential_energy(&(q - dq))) / (2.0 * h);
+    for p in both() {
+        let p = &p;
+        for q in grid() {
+            let m = p.mass_matrix(&q);
+            assert_eq!(m[(0, 1)], m[(1, 0)]);
+            let eig = m.symmetric_eigen().eigenvalues;
             assert!(
-                (fd - g[i]).abs() < 1e-6,
-                "G[{i}] at {q:?}: {} vs fd {}",
-                g[i],
-                fd
+                eig.min() > 1e-3,
+                "M not positive-definite at {q:?}: {eig:?}"
             );
         }
     }
 }
 
 #[test]
+fn gravity_is_the_gradient_of_the_potential() {
+    for p in both() {
+        let p = &p;
+        let h = 1e-6;
+        for q in grid() {
+            let g = p.gravity(&q);
+            for i in 0..2 {
+                let mut dq = Vector2::zeros();
+                dq[i] = h;
+                let fd =
+                    (p.potential_energy(&(q + dq)) - p.potential_energy(&(q - dq))) / (2.0 * h);
+                assert!(
+                    (fd - g[i]).abs() < 1e-6,
+                    "G[{i}] at {q:?}: {} vs fd {}",
+                    g[i],
+                    fd
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn energy_balance_holds_along_a_driven_trajectory() {
+    for p in both() {
+        energy_balance(&p);
+    }
+}
+
+fn energy_balance(p: &TwoLinkParams) {
     // dE/dt = θ̇ᵀτ: integrate the power with the trapezoid rule on a fine
     // RK4 trajectory and compare with the change of E = T + V.
-    let p = params();
     let tau = |t: f64| Vector2::new(3.0 * (2.0 * t).sin(), -2.0 * (3.0 * t).cos());
     let f = |t: f64, q: &Vector2<f64>, v: &Vector2<f64>| p.forward_dynamics(q, v, &tau(t));
     let (mut q, mut v) = (Vector2::new(0.3, -0.6), Vector2::new(1.0, -2.0));
@@ -125,25 +149,27 @@ fn energy_balance_holds_along_a_driven_trajectory() {
 
 #[test]
 fn paper_coriolis_matrix_is_not_christoffel_but_conserves_energy() {
-    let p = params();
-    let mut max_skew_defect: f64 = 0.0;
-    for q in grid() {
-        let qd = Vector2::new(0.7, -1.3);
-        let h = 1e-6;
-        let mdot = (p.mass_matrix(&(q + qd * h)) - p.mass_matrix(&(q - qd * h))) / (2.0 * h);
-        let n: Matrix2<f64> = mdot - 2.0 * p.coriolis_matrix(&q, &qd);
-        // θ̇ᵀ(Ṁ − 2C)θ̇ = 0 always (power balance) ...
-        assert!(qd.dot(&(n * qd)).abs() < 1e-6);
-        // ... and C·θ̇ is the one the forward dynamics uses.
-        let cq = p.coriolis_matrix(&q, &qd) * qd;
-        assert!((cq - p.coriolis_times(&q, &qd, &qd)).norm() < 1e-12);
-        max_skew_defect = max_skew_defect.max((n + n.transpose()).abs().max());
+    for p in both() {
+        let p = &p;
+        let mut max_skew_defect: f64 = 0.0;
+        for q in grid() {
+            let qd = Vector2::new(0.7, -1.3);
+            let h = 1e-6;
+            let mdot = (p.mass_matrix(&(q + qd * h)) - p.mass_matrix(&(q - qd * h))) / (2.0 * h);
+            let n: Matrix2<f64> = mdot - 2.0 * p.coriolis_matrix(&q, &qd);
+            // θ̇ᵀ(Ṁ − 2C)θ̇ = 0 always (power balance) ...
+            assert!(qd.dot(&(n * qd)).abs() < 1e-6);
+            // ... and C·θ̇ is the one the forward dynamics uses.
+            let cq = p.coriolis_matrix(&q, &qd) * qd;
+            assert!((cq - p.coriolis_times(&q, &qd, &qd)).norm() < 1e-12);
+            max_skew_defect = max_skew_defect.max((n + n.transpose()).abs().max());
+        }
+        // ... but Ṁ − 2C is not skew-symmetric for eq. (4)'s factorisation.
+        assert!(
+            max_skew_defect > 0.1,
+            "expected a non-skew Ṁ − 2C, got {max_skew_defect}"
+        );
     }
-    // ... but Ṁ − 2C is not skew-symmetric for eq. (4)'s factorisation.
-    assert!(
-        max_skew_defect > 0.1,
-        "expected a non-skew Ṁ − 2C, got {max_skew_defect}"
-    );
 }
 
 #[test]

@@ -12,6 +12,22 @@
 //! viewer by [`record`]. [`rig`] drives a real rig over UDP with the same
 //! loop, controller and safety monitor, and emulates one for tests. The
 //! layers and their rules: ARCHITECTURE.md.
+//!
+//! # Where to start
+//!
+//! - Run a scenario as `testbed run` does: [`scenario::Scenario::from_file`]
+//!   (or [`scenario::Scenario::embedded_default`]), [`model::ExoModel::embedded`],
+//!   then [`setup::run_scenario`]; each [`runtime::RunResult`] holds the
+//!   trace and the paper's metrics, eq. (29)-(30).
+//! - Bring a controller: implement [`control::Controller`] (torques in N·m
+//!   from the reference and the measurement) and run it through
+//!   [`runtime::run_loop`] with a plant from [`setup::build_plant`], the
+//!   monitor from [`setup::build_monitor`] and the plan from
+//!   [`setup::build_plan`]: `examples/custom_controller.rs` does exactly that.
+//! - Drive other hardware: implement [`plant::Actuator`]; the loop, the
+//!   monitor and the controllers are the same.
+//! - The command line and the file formats: docs/ in the repository
+//!   (docs/cli.md, docs/scenarios.md, docs/outputs.md).
 
 pub mod control;
 pub mod error;

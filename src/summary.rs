@@ -284,8 +284,56 @@ pub fn write_outputs(dir: &OutDir, summary: &Summary, runs: &[RunResult]) -> Res
     dir.write("summary.json", summary.to_json() + "\n")?;
     for r in runs {
         dir.write(&format!("run-{}.csv", r.controller.name()), csv(r))?;
+        dir.write_with(&format!("tracking-{}.png", r.controller.name()), |p| {
+            tracking_png(p, r)
+        })?;
     }
     Ok(())
+}
+
+/// `tracking-<controller>.png`: per joint, the reference θr and the
+/// measured θ (rad) over the run, and the error e = θr − θ (rad) under
+/// them, on the loop's time (s); the soft start and stop included, the
+/// trajectory's window marked in the title.
+pub fn tracking_png(path: &std::path::Path, r: &RunResult) -> Result<(), String> {
+    use crate::plot::{lines_png, Panel};
+    use crate::scenario::JOINTS;
+    let tr = &r.trace;
+    let series = |f: &dyn Fn(usize) -> f64| -> Vec<(f64, f64)> {
+        (0..tr.t.len()).map(|k| (tr.t[k], f(k))).collect()
+    };
+    let mut panels = Vec::new();
+    for (j, joint) in JOINTS.iter().enumerate() {
+        panels.push(Panel {
+            title: format!("{joint}: reference and measured"),
+            x_label: "t [s]".into(),
+            y_label: "θ [rad]".into(),
+            series: vec![
+                ("reference θr".into(), series(&|k| tr.theta_r[k][j])),
+                ("measured θ".into(), series(&|k| tr.theta[k][j])),
+            ],
+            markers: false,
+        });
+    }
+    for (j, joint) in JOINTS.iter().enumerate() {
+        panels.push(Panel {
+            title: format!("{joint}: error e = θr − θ"),
+            x_label: "t [s]".into(),
+            y_label: "e [rad]".into(),
+            series: vec![(String::new(), series(&|k| tr.e[k][j]))],
+            markers: false,
+        });
+    }
+    let (w0, w1) = (tr.window.start, tr.window.end);
+    let at = |k: usize| tr.t.get(k).copied().unwrap_or(f64::NAN);
+    let title = format!(
+        "{}: tracking{} (trajectory {:.2} s to {:.2} s; soft start and stop outside it)",
+        r.controller.name(),
+        if r.stop.is_some() { ", STOPPED" } else { "" },
+        at(w0),
+        at(w1.saturating_sub(1)),
+    );
+    lines_png(path, &title, &panels, 2)
 }
 
 /// The CSV time series of a run; `dhat_*` is `nan` for controllers without

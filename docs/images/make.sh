@@ -2,7 +2,8 @@
 # How the screenshots of the README and docs/ are made (a development aid, not run by the tests):
 # testbed run (and testbed deploy against testbed rig-emulator) writes the recordings,
 # ../shared/tools/rrd-screenshot renders them in the stock Rerun 0.36.3 web viewer (headless
-# Chromium, 1920 x 1080), Pillow (pip install pillow) shrinks them.
+# Chromium, 1920 x 1080), Pillow (pip install pillow) shrinks them. The plots are the
+# PNGs the commands write, copied.
 set -euo pipefail
 cd "$(dirname "$0")"
 testbed=../../target/debug/testbed
@@ -22,3 +23,11 @@ $testbed deploy --rig udp://127.0.0.1:9879 --scenario ../../scenarios/rig-loopba
 wait
 ../../../shared/tools/rrd-screenshot /tmp/deploy.rrd /tmp/deploy-full.png --wait 45
 shrink deploy
+# The plots the manual shows, as the commands write them: the default run's tracking
+# (docs/outputs.md), the report's ωo sweep and the experiment's bars (docs/paper.md).
+rm -rf /tmp/make-run /tmp/make-report
+$testbed run --out /tmp/make-run --no-record
+cp /tmp/make-run/tracking-tsc-ladrc.png tracking.png
+$testbed report --out /tmp/make-report
+cp /tmp/make-report/omega-o-sweep.png omega-o-sweep.png
+cp /tmp/make-report/experiment-bars.png experiment-bars.png

@@ -21,7 +21,7 @@ pub struct Fit {
     pub residual_rms: [f64; 2],
     /// The weight of each joint's rows, 1/σ (N·m)⁻¹.
     pub weights: [f64; 2],
-    /// The parameters held at their bound 0 ([`NON_NEGATIVE`]), each with
+    /// The parameters held at their bound 0 (`NON_NEGATIVE`), each with
     /// the estimate the unconstrained fit gave it: empty when that fit was
     /// physical already.
     pub at_bound: Vec<(usize, f64)>,
@@ -49,7 +49,7 @@ pub enum Deficiency {
 
 /// Fits π to `y ≈ Y π`, rows alternating hip, knee: ordinary least squares
 /// first, then each joint's rows weighted by the inverse of its residual
-/// RMS, with [`NON_NEGATIVE`] held ≥ 0 (a convex quadratic program, solved
+/// RMS, with `NON_NEGATIVE` held ≥ 0 (a convex quadratic program, solved
 /// exactly: the best of the least-squares fits with each subset of those
 /// held at 0 that leaves the others ≥ 0). Refuses a Y whose scaled
 /// condition number exceeds `max_cond`.
@@ -142,9 +142,9 @@ pub fn wls(y_mat: &DMatrix<f64>, y: &DVector<f64>, max_cond: f64) -> Result<Fit,
     })
 }
 
-/// The least-squares fit of `a x ≈ b` with [`NON_NEGATIVE`] ≥ 0, exactly:
+/// The least-squares fit of `a x ≈ b` with `NON_NEGATIVE` ≥ 0, exactly:
 /// for each of the 2⁵ subsets of them held at 0, the fit of the other
-/// columns; of those that leave every [`NON_NEGATIVE`] ≥ 0, the one of
+/// columns; of those that leave every `NON_NEGATIVE` ≥ 0, the one of
 /// least residual (the optimum of a convex problem is one of them). The
 /// solution and the held columns.
 fn non_negative_fit(a: &DMatrix<f64>, b: &DVector<f64>) -> (DVector<f64>, Vec<usize>) {

@@ -72,7 +72,8 @@ impl Scenario {
         self.plausible_reference()?;
         self.plausible_safety()?;
         self.plausible_subject()?;
-        self.plausible_rig()
+        self.plausible_rig()?;
+        self.plausible_cohort()
     }
 
     /// A finite number in [lo, hi] for both entries of a `[hip, knee]` pair.
@@ -219,6 +220,11 @@ impl Scenario {
     /// The plausible ranges of `[rig]`.
     fn plausible_rig(&self) -> Result<(), ScenarioError> {
         let (rig, h) = (&self.rig, self.time.sample_time);
+        if let Some(d) = rig.deck_height {
+            if !d.is_finite() {
+                return Err(self.field_err("rig.deck_height", "must be finite".into()));
+            }
+        }
         if rig.retries > MAX_RETRIES {
             return Err(self.field_err(
                 "rig.retries",
@@ -261,6 +267,31 @@ impl Scenario {
             self.pair_within("rig.current.gear_ratio", c.gear_ratio, 0.1, 1000.0, "")?;
         }
         Ok(())
+    }
+
+    /// The plausible ranges of `[cohort]`, entry by entry: the means those
+    /// of `[human]`, the per-trial ranges those of the keys they replace
+    /// (`[sensors] noise_std`, `[plant.friction] viscous`) and a strap
+    /// factor that keeps the default straps within `[human]`'s ranges. The
+    /// ties between the entries (mean − 3 sd > 0, low ≤ high) are
+    /// `CohortSpec::check`'s.
+    fn plausible_cohort(&self) -> Result<(), ScenarioError> {
+        let c = &self.cohort;
+        self.within("cohort.mass_kg[0]", c.mass_kg[0], 20.0, 200.0, "kg")?;
+        self.within("cohort.height_m[0]", c.height_m[0], 1.0, 2.2, "m")?;
+        self.pair_within("cohort.noise_std", c.noise_std, 0.0, 0.1, "rad")?;
+        self.pair_within(
+            "cohort.viscous_friction",
+            c.viscous_friction,
+            0.0,
+            100.0,
+            "N·m·s/rad",
+        )?;
+        self.pair(
+            "cohort.strap_stiffness_scale",
+            c.strap_stiffness_scale,
+            |sc: &Self, f: &str, v: f64| sc.above(f, v, 0.0, 10.0, ""),
+        )
     }
 
     /// Checks values that parse but make no sense; the fields with a

@@ -57,10 +57,10 @@ fn default_run_prints_a_table_and_writes_the_documented_outputs() {
             }
         }
         assert!(r["energy"].as_f64().unwrap() > 0.0);
-        let csv = std::fs::read_to_string(
-            dir.join(format!("run-{}.csv", r["controller"].as_str().unwrap())),
-        )
-        .unwrap();
+        let name = r["controller"].as_str().unwrap();
+        let png = std::fs::read(dir.join(format!("tracking-{name}.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "tracking-{name}.png is a PNG");
+        let csv = std::fs::read_to_string(dir.join(format!("run-{name}.csv"))).unwrap();
         let mut lines = csv.lines();
         assert_eq!(
             lines.next().unwrap(),

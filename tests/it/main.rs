@@ -20,6 +20,7 @@ mod reference;
 mod rig;
 mod rough_edges;
 mod safety;
+mod scenario_keys;
 mod study;
 mod tidy;
 mod validate;

@@ -11,7 +11,7 @@
 use std::io::{BufRead, BufReader, Read};
 use std::net::UdpSocket;
 use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
+use std::sync::RwLock;
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
@@ -61,12 +61,21 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
-/// One test at a time: the real-time ones must not share the machine
-/// with a lock-step run (which is CPU-bound) or with each other.
-static SERIAL: Mutex<()> = Mutex::new(());
+/// The real-time tests run alone: they must not share the machine with a
+/// lock-step run (which is CPU-bound) or with each other, and the
+/// allocation count must see no other test's. Lock-step runs may share it
+/// with each other: on one virtual clock, a loaded machine gives the same
+/// answer as an idle one (`rig::lockstep`).
+static SERIAL: RwLock<()> = RwLock::new(());
 
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+/// Alone: for a real-time test.
+fn serial() -> std::sync::RwLockWriteGuard<'static, ()> {
+    SERIAL.write().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Beside other lock-step runs, never beside a real-time test.
+fn lockstep_only() -> std::sync::RwLockReadGuard<'static, ()> {
+    SERIAL.read().unwrap_or_else(|p| p.into_inner())
 }
 
 /// A hostile rig on loopback: it answers every poll with a burst of bad
@@ -478,9 +487,9 @@ fn deploy_controller(
     controller: &str,
     record: bool,
 ) -> Deployed {
-    // One at a time, and never beside a real-time test: those measure
-    // wall time, which a CPU-bound run beside them would steal.
-    let _one = serial();
+    // Never beside a real-time test: those measure wall time, which a
+    // CPU-bound run beside them would steal. Beside other lock-step runs.
+    let _shared = lockstep_only();
     use exo_testbed::rig::deploy::{deploy_paced, Pacing};
     use exo_testbed::rig::emulator::rig_side;
     use exo_testbed::rig::lockstep::{Lockstep, SharedLog};
@@ -654,8 +663,9 @@ const H: f64 = 0.01;
 /// `testbed run` of rig-loopback.toml's TSC-LADRC in simulation, into
 /// `tmp(name)`: its summary, what the deploys are compared with.
 fn simulated(name: &str) -> serde_json::Value {
-    // Not beside a deploy: a third busy process on two cores stalls it.
-    let _one = serial();
+    // A simulation: deterministic beside anything, but not beside a
+    // real-time test, whose wall time it would steal.
+    let _shared = lockstep_only();
     let dir = tmp(name);
     let out = crate::common::testbed(&[
         "run",

@@ -27,16 +27,14 @@ fn assert_bad_input(out: &Output, needle: &str) {
 
 const URDF: &str = include_str!("../../urdf/exo.urdf");
 
-#[test]
-fn default_run_prints_a_table_and_writes_the_documented_outputs() {
-    let dir = common::tmp("default");
-    let out = testbed(&["run", "--controller", "all", "--out", dir.to_str().unwrap()]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+/// What the default run prints and writes, checked on the one run of it
+/// the suite makes (`rapier::the_main_command_runs_the_full_testbed_on_rapier`,
+/// the user's main command, `--controller all --out DIR`): the table's
+/// rows, summary.json, the CSVs and the tracking plots in `dir`.
+pub fn default_run_prints_a_table_and_writes_the_documented_outputs(
+    dir: &std::path::Path,
+    stdout: &str,
+) {
     for c in ["tsc-ladrc", "tsc", "pid"] {
         assert!(
             stdout.lines().any(|l| l.starts_with(&format!("{c} "))),

@@ -210,16 +210,16 @@ fn code_blocks(text: &str) -> Vec<Vec<&str>> {
     blocks
 }
 
-/// The README's main command (`cargo run -- run`, the binary's `run`
-/// with no flags) prints the very table the README shows.
-#[test]
-fn the_readme_table_is_what_the_main_command_prints() {
+/// The README's main command (`cargo run -- run`: the default scenario,
+/// which `testbed run --urdf urdf/exo.urdf --load III` is too) prints the
+/// very table the README shows; checked on the suite's one run of it
+/// (`rapier::the_main_command_runs_the_full_testbed_on_rapier`).
+pub fn the_readme_table_is_what_the_main_command_prints(stdout: &str) {
     let readme = read(&common::repo("README.md"));
     let table = code_blocks(&readme)
         .into_iter()
         .find(|b| b.first().is_some_and(|l| l.starts_with("controller ")))
         .expect("the README shows the main command's table");
-    let stdout = common::ok(&common::testbed(&["run"]));
     let printed: Vec<&str> = stdout
         .lines()
         .skip_while(|l| !l.starts_with("controller "))

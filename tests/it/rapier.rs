@@ -304,6 +304,9 @@ fn the_straps_carry_the_limbs_weight() {
     }
 }
 
+/// The user's main command, once for the suite: its table is the
+/// README's (`docs::`), its outputs are the documented ones (`cli::`), and
+/// it runs the full testbed on rapier.
 #[test]
 fn the_main_command_runs_the_full_testbed_on_rapier() {
     let dir = std::env::temp_dir().join(format!("exo-testbed-main-{}", std::process::id()));
@@ -323,7 +326,9 @@ fn the_main_command_runs_the_full_testbed_on_rapier() {
         .arg(&dir)
         .output()
         .unwrap();
-    common::ok(&out);
+    let stdout = common::ok(&out);
+    crate::docs::the_readme_table_is_what_the_main_command_prints(&stdout);
+    crate::cli::default_run_prints_a_table_and_writes_the_documented_outputs(&dir, &stdout);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["plant"], "rapier");

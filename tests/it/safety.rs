@@ -754,3 +754,39 @@ fn the_velocity_check_uses_the_rigs_sample_times() {
         (Trigger::VelocityMismatch, Some("knee"))
     );
 }
+
+/// The case as it was found: a rig moving the knee at 6 rad/s (about twice
+/// its 3.1 rad/s limit) while its velocity sensor reports 0. The deploy's
+/// monitor (`setup::build_rig_monitor` of the rig-loopback scenario, 100 Hz)
+/// stops at t = 0.020 s as a velocity-mismatch sensor fault (6.000 rad/s off
+/// against a 1.272 rad/s bound, two samples in a row: one glitch alone
+/// does not stop a person's session); with the sensor declared absent
+/// (VELOCITY VALID clear) the same motion stops on the speed limit at
+/// 0.010 s. Before the check, the reported 0 passed the speed limit and
+/// the run went on.
+#[test]
+fn a_knee_at_6_rad_s_reported_still_stops_within_a_period() {
+    let sc =
+        exo_testbed::scenario::Scenario::from_file(&common::repo("scenarios/rig-loopback.toml"))
+            .unwrap();
+    let h = sc.time.sample_time;
+    assert_eq!(h, 0.01);
+    let sample = |k: usize, reported: Option<f64>| Measurement {
+        theta_dot: reported.map(|v| Vector2::new(0.0, v)),
+        ..Measurement::at(k as f64 * h, Vector2::new(0.1, -0.9 + 6.0 * h * k as f64))
+    };
+    for (reported, trigger, at) in [
+        (Some(0.0), Trigger::VelocityMismatch, 2),
+        (None, Trigger::Velocity, 1),
+    ] {
+        let mut m = exo_testbed::setup::build_rig_monitor(&sc, &model());
+        let stop = (0..10).find_map(|k| {
+            m.check_measurement(k as f64 * h, &sample(k, reported))
+                .cloned()
+                .map(|f| (k, f))
+        });
+        let (k, f) = stop.unwrap_or_else(|| panic!("{reported:?}: the knee at 6 rad/s ran on"));
+        assert_eq!((f.trigger, f.joint), (trigger, Some("knee")), "{f}");
+        assert_eq!(k, at, "{reported:?}: stopped at sample {k}: {f}");
+    }
+}

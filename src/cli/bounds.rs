@@ -63,19 +63,27 @@ impl Real {
     }
 }
 
-impl clap::builder::TypedValueParser for Real {
-    type Value = f64;
+/// clap's value parser for a bound: its `parse`, errors as clap's.
+macro_rules! value_parser {
+    ($bound:ty, $value:ty) => {
+        impl clap::builder::TypedValueParser for $bound {
+            type Value = $value;
 
-    fn parse_ref(
-        &self,
-        cmd: &clap::Command,
-        arg: Option<&clap::Arg>,
-        value: &std::ffi::OsStr,
-    ) -> Result<f64, clap::Error> {
-        let s = value.to_string_lossy();
-        self.parse(&s).map_err(|why| invalid(cmd, arg, &s, &why))
-    }
+            fn parse_ref(
+                &self,
+                cmd: &clap::Command,
+                arg: Option<&clap::Arg>,
+                value: &std::ffi::OsStr,
+            ) -> Result<$value, clap::Error> {
+                let s = value.to_string_lossy();
+                self.parse(&s).map_err(|why| invalid(cmd, arg, &s, &why))
+            }
+        }
+    };
 }
+
+value_parser!(Real, f64);
+value_parser!(Count, usize);
 
 /// A whole number in `[lo, hi]` (a count of points, harmonics, iterations,
 /// subjects, trials, jobs).
@@ -98,20 +106,6 @@ impl Count {
             Ok(n) if (lo..=hi).contains(&n) => Ok(n),
             _ => Err(format!("must be a whole number in [{lo}, {hi}]")),
         }
-    }
-}
-
-impl clap::builder::TypedValueParser for Count {
-    type Value = usize;
-
-    fn parse_ref(
-        &self,
-        cmd: &clap::Command,
-        arg: Option<&clap::Arg>,
-        value: &std::ffi::OsStr,
-    ) -> Result<usize, clap::Error> {
-        let s = value.to_string_lossy();
-        self.parse(&s).map_err(|why| invalid(cmd, arg, &s, &why))
     }
 }
 

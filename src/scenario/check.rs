@@ -22,14 +22,7 @@ impl Scenario {
         hi: f64,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(())
-        } else {
-            Err(self.field_err(
-                field,
-                format!("must be a finite number in [{lo}, {hi}] {unit}, got {v}"),
-            ))
-        }
+        self.in_range(field, v, (lo, hi), false, unit)
     }
 
     /// A finite number in (lo, hi], else an error naming the field, the
@@ -42,12 +35,26 @@ impl Scenario {
         hi: f64,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        if v.is_finite() && v > lo && v <= hi {
+        self.in_range(field, v, (lo, hi), true, unit)
+    }
+
+    /// [`Scenario::within`] (`open`: false) or [`Scenario::above`] (true).
+    fn in_range(
+        &self,
+        field: &str,
+        v: f64,
+        (lo, hi): (f64, f64),
+        open: bool,
+        unit: &str,
+    ) -> Result<(), ScenarioError> {
+        let low_ok = if open { v > lo } else { v >= lo };
+        if v.is_finite() && low_ok && v <= hi {
             Ok(())
         } else {
+            let l = if open { '(' } else { '[' };
             Err(self.field_err(
                 field,
-                format!("must be a finite number in ({lo}, {hi}] {unit}, got {v}"),
+                format!("must be a finite number in {l}{lo}, {hi}] {unit}, got {v}"),
             ))
         }
     }

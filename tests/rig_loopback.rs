@@ -1564,9 +1564,14 @@ fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
 /// `testbed deploy` of `rig-loopback.toml`'s first controller to the rig
 /// at `url`, into `out`: the command, to spawn.
 fn deploy_process(url: &str, out: &std::path::Path) -> Command {
+    deploy_process_of(url, out, &repo("scenarios/rig-loopback.toml"))
+}
+
+/// [`deploy_process`] of another scenario.
+fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_testbed"));
     c.args(["deploy", "--rig", url, "--scenario"])
-        .arg(repo("scenarios/rig-loopback.toml"))
+        .arg(scenario)
         .arg("--key-file")
         .arg(test_key_file())
         .arg("--out")
@@ -2248,7 +2253,19 @@ fn an_independent_python_rig_and_host_interoperate() {
     out.read_line(&mut first).unwrap();
     let url = format!("udp://{}", first.trim().split("udp://").nth(1).unwrap());
     let dir = tmp("rig-python");
-    let deploy = deploy_process(&url, &dir).output().unwrap();
+    // The Python rig answers in real time from an interpreter, which this
+    // shared machine stalls now and then (1 run in 20: 19 re-sent polls,
+    // 3 missed samples; once two missed in a row, a link-lost stop): the
+    // host waits out 0.2 s of silence and 80 % of each period for a reply
+    // here, since what this test is about is the tags, not the timing.
+    let lenient = dir.with_extension("toml");
+    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
+    let text = text
+        .replace("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 ")
+        .replace("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 ");
+    assert!(text.contains("\nwatchdog_periods = 20 ") && text.contains("\nreply_timeout = 0.8 "));
+    std::fs::write(&lenient, text).unwrap();
+    let deploy = deploy_process_of(&url, &dir, &lenient).output().unwrap();
     let mut said = String::new();
     out.read_to_string(&mut said).unwrap();
     let _ = py.wait();
@@ -2260,7 +2277,10 @@ fn an_independent_python_rig_and_host_interoperate() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let link = &summary["rig"]["link"];
     assert_eq!(link["rejected"]["bad_mac"], 0, "{link}");
-    assert!(link["accepted"].as_u64().unwrap() > 90, "{link}");
+    // Every reply verified: accepted, or (answering a re-sent poll whose
+    // first reply was used) dropped as stale after its tag was checked.
+    let verified = link["accepted"].as_u64().unwrap() + link["rejected"]["stale"].as_u64().unwrap();
+    assert!(verified > 90, "{link}");
     assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
     // The Python host against the emulator.
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);

@@ -1031,6 +1031,11 @@ fn no_rig_listening_is_a_link_lost_stop() {
         err.contains("no measurement from the rig backend before enabling the drives"),
         "{err}"
     );
+    // And the way out: the address, and what to check.
+    assert!(
+        err.contains("the rig at udp://127.0.0.1:") && err.contains("is it running"),
+        "{err}"
+    );
     assert!(started.elapsed() < Duration::from_secs(10));
     assert!(
         !dir.join("summary.json").exists(),
@@ -1567,6 +1572,23 @@ fn deploy_process(url: &str, out: &std::path::Path) -> Command {
     deploy_process_of(url, out, &repo("scenarios/rig-loopback.toml"))
 }
 
+/// `rig-loopback.toml` with a host that waits out 0.2 s of silence
+/// (`[rig] watchdog_periods = 20`) and 80 % of each period for a reply,
+/// written into `dir`: for the real-time tests about something else than
+/// the link's timing (a signal, `kill -9`, another implementation), which
+/// a stall of this shared machine (the emulator's physics 12.9 ms behind,
+/// a Python interpreter paused) must not turn into a link-lost stop.
+fn lenient_loopback(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
+    let text = text
+        .replace("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 ")
+        .replace("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 ");
+    assert!(text.contains("\nwatchdog_periods = 20 ") && text.contains("\nreply_timeout = 0.8 "));
+    let p = dir.with_extension("toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 /// [`deploy_process`] of another scenario.
 fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_testbed"));
@@ -1590,7 +1612,9 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let _one = serial();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigterm");
-    let mut deploy = deploy_process(&format!("udp://127.0.0.1:{}", emu.port), &dir)
+    // About the signal, not the link: a stall must not stop it first.
+    let scenario = lenient_loopback(&dir);
+    let mut deploy = deploy_process_of(&format!("udp://127.0.0.1:{}", emu.port), &dir, &scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -1985,7 +2009,11 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     let _one = serial();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigkill");
-    let mut deploy = deploy_process(&format!("udp://127.0.0.1:{}", emu.port), &dir)
+    // What this test is about is the log, not the link: a stall of the
+    // emulator must not end the run before the kill (once in five fresh
+    // clones here, the log ended at 1.44 s of a run killed at 2.50 s).
+    let scenario = lenient_loopback(&dir);
+    let mut deploy = deploy_process_of(&format!("udp://127.0.0.1:{}", emu.port), &dir, &scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -2017,6 +2045,11 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     );
     let row = text.lines().last().unwrap();
     assert_eq!(row.split(',').count(), 18, "{row}");
+    // The run was still going when it was killed: no stop row, no summary.
+    assert!(
+        !row.ends_with(",1") && !dir.join("summary.json").exists(),
+        "the deploy stopped by itself before the kill: {row}"
+    );
     let last: f64 = row.split(',').next().unwrap().parse().unwrap();
     eprintln!("killed {ran:.2} s after the first streamed rows; the log reaches t = {last:.2} s");
     // The first rows were seen at most 0.25 s (a flush) after t = 0.
@@ -2255,17 +2288,11 @@ fn an_independent_python_rig_and_host_interoperate() {
     let dir = tmp("rig-python");
     // The Python rig answers in real time from an interpreter, which this
     // shared machine stalls now and then (1 run in 20: 19 re-sent polls,
-    // 3 missed samples; once two missed in a row, a link-lost stop): the
-    // host waits out 0.2 s of silence and 80 % of each period for a reply
-    // here, since what this test is about is the tags, not the timing.
-    let lenient = dir.with_extension("toml");
-    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
-    let text = text
-        .replace("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 ")
-        .replace("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 ");
-    assert!(text.contains("\nwatchdog_periods = 20 ") && text.contains("\nreply_timeout = 0.8 "));
-    std::fs::write(&lenient, text).unwrap();
-    let deploy = deploy_process_of(&url, &dir, &lenient).output().unwrap();
+    // 3 missed samples; once two missed in a row, a link-lost stop): what
+    // this test is about is the tags, not the timing.
+    let deploy = deploy_process_of(&url, &dir, &lenient_loopback(&dir))
+        .output()
+        .unwrap();
     let mut said = String::new();
     out.read_to_string(&mut said).unwrap();
     let _ = py.wait();

@@ -53,34 +53,56 @@ impl TwoLinkParams {
         self.m2 * self.l1 * self.e2
     }
 
+    /// Whether a centre of mass sits off its link's line (e1 or e2 ≠ 0).
+    /// Without, the offsets' terms are skipped: the paper's model is
+    /// computed as eq. (3)-(5) write it, no slower and to the same bits.
+    #[inline]
+    fn off_line(&self) -> bool {
+        self.e1 != 0.0 || self.e2 != 0.0
+    }
+
     /// The coupling of M12, m2·l1·(d2 cos θ2 − e2 sin θ2).
     #[inline]
     fn coupling(&self, s2: f64, c2: f64) -> f64 {
-        self.h() * c2 - self.h_e() * s2
+        if self.off_line() {
+            self.h() * c2 - self.h_e() * s2
+        } else {
+            self.h() * c2
+        }
     }
 
     /// Minus its derivative in θ2, m2·l1·(d2 sin θ2 + e2 cos θ2): the
     /// Coriolis coefficient.
     #[inline]
     fn coupling_rate(&self, s2: f64, c2: f64) -> f64 {
-        self.h() * s2 + self.h_e() * c2
+        if self.off_line() {
+            self.h() * s2 + self.h_e() * c2
+        } else {
+            self.h() * s2
+        }
     }
 
-    /// G(θ) from the angles' sines and cosines.
+    /// G(θ) from the angles' sines and cosines (`c1`, `c12` read only for
+    /// a centre of mass off its line).
     #[inline]
     fn gravity_sc(&self, s1: f64, c1: f64, s12: f64, c12: f64) -> Vector2<f64> {
-        let g2 = self.m2 * self.g * self.d2 * s12 + self.m2 * self.g * self.e2 * c12;
-        Vector2::new(
-            (self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1
-                + self.m1 * self.g * self.e1 * c1
-                + g2,
-            g2,
-        )
+        let mut g2 = self.m2 * self.g * self.d2 * s12;
+        let mut g1 = (self.m1 * self.d1 + self.m2 * self.l1) * self.g * s1;
+        if self.off_line() {
+            g2 += self.m2 * self.g * self.e2 * c12;
+            g1 += self.m1 * self.g * self.e1 * c1;
+        }
+        Vector2::new(g1 + g2, g2)
     }
 
     #[inline]
     fn mass_matrix_sc(&self, s2: f64, c2: f64) -> Matrix2<f64> {
-        let m22 = self.m2 * self.d2 * self.d2 + self.i2 + self.m2 * self.e2 * self.e2;
+        let mut m22 = self.m2 * self.d2 * self.d2 + self.i2;
+        let mut e1_sq = 0.0;
+        if self.off_line() {
+            m22 += self.m2 * self.e2 * self.e2;
+            e1_sq = self.m1 * self.e1 * self.e1;
+        }
         let k = self.coupling(s2, c2);
         let m12 = m22 + k;
         let m11 = self.m1 * self.d1 * self.d1
@@ -88,7 +110,7 @@ impl TwoLinkParams {
             + m22
             + 2.0 * k
             + self.i1
-            + self.m1 * self.e1 * self.e1;
+            + e1_sq;
         // The armature adds to the diagonal only (+ 0.0 for the bare links:
         // the same numbers as without it).
         Matrix2::new(m11 + self.armature[0], m12, m12, m22 + self.armature[1])
@@ -132,13 +154,13 @@ impl Dynamics for TwoLinkParams {
     fn gravity(&self, theta: &Vector2<f64>) -> Vector2<f64> {
         let (s12, c12) = (theta[0] + theta[1]).sin_cos();
         let (s1, c1) = theta[0].sin_cos();
-        let g2 = self.m2 * self.g * self.d2 * s12 + self.m2 * self.g * self.e2 * c12;
-        Vector2::new(
-            (self.m1 * self.g * self.d1 + self.m2 * self.g * self.l1) * s1
-                + self.m1 * self.g * self.e1 * c1
-                + g2,
-            g2,
-        )
+        let mut g2 = self.m2 * self.g * self.d2 * s12;
+        let mut g1 = (self.m1 * self.g * self.d1 + self.m2 * self.g * self.l1) * s1;
+        if self.off_line() {
+            g2 += self.m2 * self.g * self.e2 * c12;
+            g1 += self.m1 * self.g * self.e1 * c1;
+        }
+        Vector2::new(g1 + g2, g2)
     }
 
     #[inline]
@@ -152,7 +174,11 @@ impl Dynamics for TwoLinkParams {
         let (s1, c1) = theta[0].sin_cos();
         let (s2, c2) = theta[1].sin_cos();
         let s12 = s1 * c2 + c1 * s2;
-        let c12 = c1 * c2 - s1 * s2;
+        let c12 = if self.off_line() {
+            c1 * c2 - s1 * s2
+        } else {
+            0.0
+        };
         let m = self.mass_matrix_sc(s2, c2);
         let hs = self.coupling_rate(s2, c2);
         let cqd = Vector2::new(

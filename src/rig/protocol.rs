@@ -275,6 +275,27 @@ fn seal(buf: &mut [u8], len: usize, auth: &SessionAuth) {
     buf[len - 4..len].copy_from_slice(&crc.to_le_bytes());
 }
 
+/// One datagram of `kind` and length `len` into `buf`: the header, the
+/// payload `body` writes (bytes 20 on), then the tag and the CRC; returns
+/// `len`. Every encoder below is this with its own payload.
+fn frame(
+    buf: &mut [u8; MAX_LEN],
+    (kind, seq, timestamp_us): (Kind, u32, u64),
+    len: usize,
+    auth: &SessionAuth,
+    body: impl FnOnce(&mut [u8; MAX_LEN]),
+) -> usize {
+    let h = Header {
+        kind,
+        seq,
+        timestamp_us,
+    };
+    put_header(buf, &h, len);
+    body(buf);
+    seal(buf, len, auth);
+    len
+}
+
 /// Writes a command datagram into `buf`; returns its length
 /// ([`COMMAND_LEN`]).
 pub fn encode_command(
@@ -284,19 +305,19 @@ pub fn encode_command(
     c: &CommandMsg,
     auth: &SessionAuth,
 ) -> usize {
-    let h = Header {
-        kind: Kind::Command,
-        seq,
-        timestamp_us,
-    };
-    put_header(buf, &h, COMMAND_LEN);
-    buf[20..24].copy_from_slice(&c.tick.to_le_bytes());
-    buf[24] = c.flags;
-    buf[25..28].fill(0);
-    put_f32s(buf, 28, &c.value);
-    buf[36..40].copy_from_slice(&c.watchdog_us.to_le_bytes());
-    seal(buf, COMMAND_LEN, auth);
-    COMMAND_LEN
+    frame(
+        buf,
+        (Kind::Command, seq, timestamp_us),
+        COMMAND_LEN,
+        auth,
+        |buf| {
+            buf[20..24].copy_from_slice(&c.tick.to_le_bytes());
+            buf[24] = c.flags;
+            buf[25..28].fill(0);
+            put_f32s(buf, 28, &c.value);
+            buf[36..40].copy_from_slice(&c.watchdog_us.to_le_bytes());
+        },
+    )
 }
 
 /// Writes a measurement datagram into `buf`; returns its length
@@ -308,22 +329,17 @@ pub fn encode_measurement(
     m: &MeasurementMsg,
     auth: &SessionAuth,
 ) -> usize {
-    let h = Header {
-        kind: Kind::Measurement,
-        seq,
-        timestamp_us,
-    };
-    put_header(buf, &h, MEASUREMENT_LEN);
-    buf[20..24].copy_from_slice(&m.ack.to_le_bytes());
-    buf[24..28].copy_from_slice(&m.tick.to_le_bytes());
-    buf[28..30].copy_from_slice(&m.status.to_le_bytes());
-    buf[30..32].fill(0);
-    put_f32s(buf, 32, &m.theta);
-    put_f32s(buf, 40, &m.theta_dot);
-    put_f32s(buf, 48, &m.tau_hr);
-    put_f32s(buf, 56, &[m.foot_force]);
-    seal(buf, MEASUREMENT_LEN, auth);
-    MEASUREMENT_LEN
+    let head = (Kind::Measurement, seq, timestamp_us);
+    frame(buf, head, MEASUREMENT_LEN, auth, |buf| {
+        buf[20..24].copy_from_slice(&m.ack.to_le_bytes());
+        buf[24..28].copy_from_slice(&m.tick.to_le_bytes());
+        buf[28..30].copy_from_slice(&m.status.to_le_bytes());
+        buf[30..32].fill(0);
+        put_f32s(buf, 32, &m.theta);
+        put_f32s(buf, 40, &m.theta_dot);
+        put_f32s(buf, 48, &m.tau_hr);
+        put_f32s(buf, 56, &[m.foot_force]);
+    })
 }
 
 /// Writes a hello carrying `auth`'s host nonce (its rig nonce must be all
@@ -335,15 +351,15 @@ pub fn encode_hello(
     timestamp_us: u64,
     auth: &SessionAuth,
 ) -> usize {
-    let h = Header {
-        kind: Kind::Hello,
-        seq,
-        timestamp_us,
-    };
-    put_header(buf, &h, HELLO_LEN);
-    buf[20..36].copy_from_slice(&auth.host_nonce);
-    seal(buf, HELLO_LEN, auth);
-    HELLO_LEN
+    frame(
+        buf,
+        (Kind::Hello, seq, timestamp_us),
+        HELLO_LEN,
+        auth,
+        |buf| {
+            buf[20..36].copy_from_slice(&auth.host_nonce);
+        },
+    )
 }
 
 /// Writes the answer to the hello with sequence number `ack`, carrying
@@ -356,17 +372,12 @@ pub fn encode_hello_ack(
     ack: u32,
     auth: &SessionAuth,
 ) -> usize {
-    let h = Header {
-        kind: Kind::HelloAck,
-        seq,
-        timestamp_us,
-    };
-    put_header(buf, &h, HELLO_ACK_LEN);
-    buf[20..24].copy_from_slice(&ack.to_le_bytes());
-    buf[24..40].copy_from_slice(&auth.host_nonce);
-    buf[40..56].copy_from_slice(&auth.rig_nonce);
-    seal(buf, HELLO_ACK_LEN, auth);
-    HELLO_ACK_LEN
+    let head = (Kind::HelloAck, seq, timestamp_us);
+    frame(buf, head, HELLO_ACK_LEN, auth, |buf| {
+        buf[20..24].copy_from_slice(&ack.to_le_bytes());
+        buf[24..40].copy_from_slice(&auth.host_nonce);
+        buf[40..56].copy_from_slice(&auth.rig_nonce);
+    })
 }
 
 /// Checks the tag of a datagram [`decode`] accepted against `auth`:

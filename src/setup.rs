@@ -390,14 +390,19 @@ pub fn run_scenario_with_poses(
 
 /// The checks [`run_scenario_until`] makes before anything moves: the
 /// scenario against the model, and the whole plan (rest pose, soft moves,
-/// trajectory) against the monitor's limits. Callers that must prepare
-/// something first (an output directory) run it before.
-pub fn check_run(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Result<(), Error> {
+/// trajectory) against the monitor's limits; the plan they passed.
+/// Callers that must prepare something first (an output directory) run it
+/// before.
+pub fn check_run(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Result<Plan, Error> {
     sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
     let plan = build_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
-    Ok(())
+    Ok(plan)
 }
 
 /// [`run_scenario_with_poses`], until the operator stops it: the run going
@@ -412,8 +417,7 @@ pub fn run_scenario_until(
     pose_every: usize,
     operator: &crate::runtime::OperatorStop,
 ) -> Result<Vec<RunResult>, Error> {
-    check_run(sc, model, reference)?;
-    let plan = build_plan(sc, model, reference);
+    let plan = check_run(sc, model, reference)?;
     controllers
         .iter()
         .take_while(|_| operator.request().is_none())

@@ -13,7 +13,7 @@ use exo_testbed::identify::{identify, Options, RunLog};
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::{AnalyticPlant, AnalyticPlantConfig, Disturbances, Measurement};
 use exo_testbed::reference::{Excitation, ExcitationSpec};
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::scenario::{Friction, LoadCase};
 use exo_testbed::setup::run_scenario;
@@ -30,7 +30,12 @@ fn benches(c: &mut Criterion) {
 
     // One update a control period later than the last.
     let h = sc.time.sample_time;
-    let mut ctrl = TscLadrc::new(model.params, sc.tsc_ladrc, h, model.limits.effort);
+    let mut ctrl = TscLadrc::new(
+        model.params,
+        sc.params(&ControllerName::TSC_LADRC).unwrap(),
+        h,
+        model.limits.effort,
+    );
     let r = reference.sample(1.234);
     let mut k = 0u64;
     c.bench_function("tsc_ladrc_update", |b| {
@@ -83,7 +88,7 @@ fn benches(c: &mut Criterion) {
 
     c.bench_function("full_run_load_iii_tsc_ladrc_30s", |b| {
         b.iter(|| {
-            black_box(run_scenario(&sc, &model, &reference, &[ControllerKind::TscLadrc]).unwrap())
+            black_box(run_scenario(&sc, &model, &reference, &[ControllerName::TSC_LADRC]).unwrap())
         })
     });
 
@@ -93,7 +98,7 @@ fn benches(c: &mut Criterion) {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/identify-rapier.toml");
     let id_sc = Scenario::from_file(&p).unwrap();
     let (_, id_ref) = id_sc.load_reference(None).unwrap();
-    let runs = run_scenario(&id_sc, &model, &id_ref, &[ControllerKind::TscLadrc]).unwrap();
+    let runs = run_scenario(&id_sc, &model, &id_ref, &[ControllerName::TSC_LADRC]).unwrap();
     let log = RunLog::parse(&exo_testbed::summary::csv(&runs[0]), "bench").unwrap();
     c.bench_function("identify_30s_log", |b| {
         b.iter(|| {

@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::Command;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::{build_controller, build_plant, run_scenario};
 
@@ -34,42 +34,42 @@ fn benches(c: &mut Criterion) {
             4,
             false,
             &default,
-            ControllerKind::TscLadrc,
+            ControllerName::TSC_LADRC,
         ),
         (
             "contact_solver2",
             2,
             false,
             &default,
-            ControllerKind::TscLadrc,
+            ControllerName::TSC_LADRC,
         ),
         (
             "contact_solver1_default",
             1,
             false,
             &default,
-            ControllerKind::TscLadrc,
+            ControllerName::TSC_LADRC,
         ),
         (
             "contact_strap_human_solver1",
             1,
             true,
             &default,
-            ControllerKind::TscLadrc,
+            ControllerName::TSC_LADRC,
         ),
         (
             "contact_strap_human_solver1_tsc",
             1,
             true,
             &default,
-            ControllerKind::Tsc,
+            ControllerName::TSC,
         ),
         (
             "contact_strap_human_solver1_tsc_ec90_voltage",
             1,
             true,
             &ec90,
-            ControllerKind::Tsc,
+            ControllerName::TSC,
         ),
     ] {
         let mut sc = base.clone();
@@ -86,7 +86,7 @@ fn benches(c: &mut Criterion) {
                     // A fresh 30 s run, stepped until the budget is spent.
                     let mut plant = build_plant(&sc, &model, &reference).unwrap();
                     plant.activate().unwrap();
-                    let mut ctrl = build_controller(kind, &sc, &model).unwrap();
+                    let mut ctrl = build_controller(&kind, &sc, &model).unwrap();
                     let start = Instant::now();
                     let mut k = 0u64;
                     while done < iters && k < 30_000 {
@@ -112,7 +112,7 @@ fn benches(c: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("default_scenario_load_iii_30s_tsc_ladrc", |b| {
         b.iter(|| {
-            black_box(run_scenario(&sc, &model, &reference, &[ControllerKind::TscLadrc]).unwrap())
+            black_box(run_scenario(&sc, &model, &reference, &[ControllerName::TSC_LADRC]).unwrap())
         })
     });
     group.finish();

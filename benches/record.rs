@@ -9,7 +9,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 use exo_testbed::model::ExoModel;
 use exo_testbed::record::{record_every, write_run, RunRecording};
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::{run_scenario, run_scenario_with_poses};
 use exo_testbed::summary::Summary;
@@ -25,7 +25,7 @@ fn benches(c: &mut Criterion) {
         scenario: &sc,
         every,
     };
-    let controllers = [ControllerKind::TscLadrc];
+    let controllers = [ControllerName::TSC_LADRC];
 
     let mut group = c.benchmark_group("recording");
     group.sample_size(10);

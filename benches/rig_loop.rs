@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 
 use exo_testbed::model::ExoModel;
 use exo_testbed::rig::deploy;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 
 fn main() {
@@ -78,7 +78,7 @@ fn run(label: &str, sc: &Scenario) {
         sc,
         &model,
         &reference,
-        ControllerKind::TscLadrc,
+        ControllerName::TSC_LADRC,
         addr,
         0,
         exo_testbed::runtime::OperatorStop::new(),

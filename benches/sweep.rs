@@ -8,7 +8,7 @@
 use std::time::Instant;
 
 use exo_testbed::model::ExoModel;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::{PlantKind, Scenario};
 use exo_testbed::study::sweep::{points, run_points};
 use exo_testbed::study::Param;
@@ -42,7 +42,7 @@ fn main() {
                 n = pts.len();
                 let start = Instant::now();
                 let res =
-                    run_points(pts, &model, &[ControllerKind::TscLadrc], jobs, 0).expect("runs");
+                    run_points(pts, &model, &[ControllerName::TSC_LADRC], jobs, 0).expect("runs");
                 round.push(n as f64 / start.elapsed().as_secs_f64());
                 assert_eq!(res.len(), n);
             }

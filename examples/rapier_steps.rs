@@ -5,7 +5,7 @@
 
 use exo_testbed::model::ExoModel;
 use exo_testbed::plant::Command;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::{build_controller, build_plant};
 
@@ -20,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (_, reference) = sc.load_reference(None)?;
     let mut plant = build_plant(&sc, &model, &reference)?;
     plant.activate()?;
-    let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model)?;
+    let mut ctrl = build_controller(&ControllerName::TSC_LADRC, &sc, &model)?;
     let start = std::time::Instant::now();
     for k in 0..n {
         if k.is_multiple_of(10) {

@@ -5,7 +5,7 @@ use thiserror::Error;
 use crate::model::ModelError;
 use crate::plant::ActuatorError;
 use crate::reference::ReferenceError;
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::ScenarioError;
 
 /// Anything that can stop a `testbed` command.
@@ -24,14 +24,14 @@ pub enum Error {
     #[error("{controller}: {error}")]
     Plant {
         /// What was driving it.
-        controller: &'static str,
+        controller: String,
         /// What happened.
         error: ActuatorError,
     },
     /// One or more runs stopped early (a safety stop, a divergence, a
     /// backend error); what they recorded up to the stop was written.
     #[error("{}", .0.iter().map(|(c, why)| format!("{c}: stopped: {why}")).collect::<Vec<_>>().join("; "))]
-    Stopped(Vec<(&'static str, String)>),
+    Stopped(Vec<(String, String)>),
     /// A recording could not be written, or a file to inspect is not one.
     #[error(transparent)]
     Record(#[from] RecordError),
@@ -116,10 +116,10 @@ impl Error {
     }
 }
 
-impl From<(ControllerKind, ActuatorError)> for Error {
-    fn from((kind, error): (ControllerKind, ActuatorError)) -> Self {
+impl From<(ControllerName, ActuatorError)> for Error {
+    fn from((kind, error): (ControllerName, ActuatorError)) -> Self {
         Error::Plant {
-            controller: kind.name(),
+            controller: kind.name().to_string(),
             error,
         }
     }

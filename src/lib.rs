@@ -20,15 +20,19 @@
 //!   then [`setup::run_scenario`]; each [`runtime::RunResult`] holds the
 //!   trace and the paper's metrics, eq. (29)-(30).
 //! - Bring a controller: implement [`control::Controller`] (torques in N·m
-//!   from the reference and the measurement) and run it through
-//!   [`runtime::run_loop`] with a plant from [`setup::build_plant`], the
-//!   monitor from [`setup::build_monitor`] and the plan from
-//!   [`setup::build_plan`]: `examples/custom_controller.rs` does exactly that.
+//!   from the reference and the measurement), register it in a
+//!   [`control::Registry`] with its parameters
+//!   ([`scenario::ControllerParams`]) and run [`cli::main_with`]: every
+//!   command then knows it by name (`examples/my_testbed/`, and
+//!   docs/controllers.md). Or run it by hand through [`runtime::run_loop`]
+//!   with a plant from [`setup::build_plant`], the monitor from
+//!   [`setup::build_monitor`] and the plan from [`setup::build_plan`].
 //! - Drive other hardware: implement [`plant::Actuator`]; the loop, the
 //!   monitor and the controllers are the same.
 //! - The command line and the file formats: docs/ in the repository
 //!   (docs/cli.md, docs/scenarios.md, docs/outputs.md).
 
+pub mod cli;
 pub mod control;
 pub mod error;
 pub mod identify;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use nalgebra::Vector2;
 
-use crate::control::{Controller, Pid, Tsc, TscLadrc, ZeroTorque};
+use crate::control::{BuildContext, Controller, Registry};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
 use crate::model::{
@@ -23,7 +23,7 @@ use crate::runtime::{
 };
 use crate::safety::{SafetyLimits, SafetyMonitor};
 use crate::scenario::{
-    ControllerKind, PlantKind, Scenario, ScenarioError, JOINTS, STRAP_LENGTH_MISMATCH,
+    ControllerName, PlantKind, Scenario, ScenarioError, JOINTS, STRAP_LENGTH_MISMATCH,
 };
 
 /// The scenario's checks and reference that need more than the spec: its
@@ -189,22 +189,34 @@ pub fn nominal_model(sc: &Scenario, model: &ExoModel) -> Result<TwoLinkParams, S
     Ok(nominal)
 }
 
-/// Builds a controller of `kind` from the scenario's gains, the nominal
-/// model ([`nominal_model`]) and the URDF effort limits.
+/// Builds the controller `name` as the process's registry
+/// ([`Registry::current`]) makes it: from the scenario's
+/// `[controller.NAME]`, the nominal model ([`nominal_model`]) and the URDF
+/// effort limits.
 pub fn build_controller(
-    kind: ControllerKind,
+    name: &ControllerName,
     sc: &Scenario,
     model: &ExoModel,
 ) -> Result<Box<dyn Controller>, ScenarioError> {
-    let h = sc.time.sample_time;
-    let effort = model.limits.effort;
-    let nominal = nominal_model(sc, model)?;
-    Ok(match kind {
-        ControllerKind::TscLadrc => Box::new(TscLadrc::new(nominal, sc.tsc_ladrc, h, effort)),
-        ControllerKind::Tsc => Box::new(Tsc::new(nominal, sc.tsc, h, effort)),
-        ControllerKind::Pid => Box::new(Pid::new(sc.pid, h, effort)),
-        ControllerKind::Zero => Box::new(ZeroTorque),
-    })
+    let ctx = BuildContext {
+        sample_time: sc.time.sample_time,
+        effort_limits: model.limits.effort,
+        nominal: nominal_model(sc, model)?,
+        scenario: sc,
+    };
+    Registry::current().build(name, &ctx)
+}
+
+/// Reads a scenario file (or, with `None`, the embedded default) and
+/// resolves its controllers against the process's registry
+/// ([`Registry::resolve`]): the scenario every command runs.
+pub fn load_scenario(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
+    let mut sc = match path {
+        Some(p) => Scenario::from_file(p)?,
+        None => Scenario::embedded_default()?,
+    };
+    Registry::current().resolve(&mut sc)?;
+    Ok(sc)
 }
 
 /// Builds the scenario's plant. Every call gives an identical plant (same
@@ -366,7 +378,7 @@ pub fn run_scenario(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-    controllers: &[ControllerKind],
+    controllers: &[ControllerName],
 ) -> Result<Vec<RunResult>, Error> {
     run_scenario_with_poses(sc, model, reference, controllers, 0)
 }
@@ -381,7 +393,7 @@ pub fn run_scenario_with_poses(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-    controllers: &[ControllerKind],
+    controllers: &[ControllerName],
     pose_every: usize,
 ) -> Result<Vec<RunResult>, Error> {
     let never = crate::runtime::OperatorStop::new();
@@ -413,7 +425,7 @@ pub fn run_scenario_until(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-    controllers: &[ControllerKind],
+    controllers: &[ControllerName],
     pose_every: usize,
     operator: &crate::runtime::OperatorStop,
 ) -> Result<Vec<RunResult>, Error> {
@@ -421,7 +433,7 @@ pub fn run_scenario_until(
     controllers
         .iter()
         .take_while(|_| operator.request().is_none())
-        .map(|&kind| {
+        .map(|kind| {
             let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model)?;
             let mut monitor = build_monitor(sc, model);
@@ -440,7 +452,7 @@ pub fn run_scenario_until(
             let (metrics, partial) =
                 RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
             Ok(RunResult {
-                controller: kind,
+                controller: kind.clone(),
                 trace,
                 metrics,
                 partial,

@@ -33,7 +33,7 @@ pub struct Summary<'a> {
 #[derive(Debug, Serialize)]
 pub struct RunSummary {
     /// Controller name.
-    pub controller: &'static str,
+    pub controller: String,
     /// Per-joint metrics; `null` for a run that stopped (see `partial`).
     pub joints: Option<JointsSummary>,
     /// E, eq. (30), N·m·s; `null` for a run that stopped.
@@ -162,7 +162,7 @@ impl<'a> Summary<'a> {
                 .map(|r| {
                     let f = r.metrics.as_ref().map(Figures::from);
                     RunSummary {
-                        controller: r.controller.name(),
+                        controller: r.controller.name().to_string(),
                         joints: f.as_ref().map(|f| f.joints),
                         energy: f.as_ref().map(|f| f.energy),
                         max_foot_normal_force: f.as_ref().map(|f| f.max_foot_normal_force),
@@ -212,8 +212,14 @@ pub fn table(runs: &[RunResult]) -> String {
     const UNITS: [&str; 12] = [
         "", "rad", "rad", "rad", "rad", "rad", "rad", "N·m·s", "N", "of run", "N·m", "N·m",
     ];
+    // The first column as wide as the longest name (a registered
+    // controller's may be longer than "controller").
+    let first = runs
+        .iter()
+        .map(|r| r.controller.name().chars().count())
+        .fold(10, usize::max);
     let row = |cells: &[String]| {
-        let mut line = format!("{:<10}", cells[0]);
+        let mut line = format!("{:<first$}", cells[0]);
         for c in &cells[1..] {
             line += &format!(" {c:>11}");
         }

@@ -495,7 +495,7 @@ fn deploy_controller(
     use exo_testbed::rig::lockstep::{Lockstep, SharedLog};
     use exo_testbed::rig::{Emulator, EmulatorConfig, InjectedFault};
     use exo_testbed::runtime::{OperatorStop, Stop};
-    use exo_testbed::scenario::{ControllerKind, Scenario};
+    use exo_testbed::scenario::{ControllerName, Scenario};
     let model = common::model();
     let rig_sc = rig_side(Scenario::from_file(rig).unwrap());
     let faults: Vec<InjectedFault> = faults.iter().map(|f| f.parse().unwrap()).collect();
@@ -520,10 +520,10 @@ fn deploy_controller(
     let sc = Scenario::from_file(host).unwrap();
     let reference = common::reference(&sc);
     let kind = [
-        ControllerKind::TscLadrc,
-        ControllerKind::Tsc,
-        ControllerKind::Pid,
-        ControllerKind::Zero,
+        ControllerName::TSC_LADRC,
+        ControllerName::TSC,
+        ControllerName::PID,
+        ControllerName::ZERO,
     ]
     .into_iter()
     .find(|k| k.name() == controller)
@@ -1060,7 +1060,7 @@ fn loop_on_fake(
     watchdog_periods: u32,
 ) -> OnFake {
     use exo_testbed::runtime::{run_loop_with, Backend, Plan, WallClock};
-    use exo_testbed::scenario::ControllerKind;
+    use exo_testbed::scenario::ControllerName;
     use exo_testbed::setup::{build_controller, build_monitor};
     let sc = common::scenario("rig-loopback");
     let model = common::model();
@@ -1079,7 +1079,7 @@ fn loop_on_fake(
         key: test_key(),
     })
     .unwrap();
-    let mut controller = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
+    let mut controller = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
     let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
     let mut clock = WallClock::new(h);

@@ -2,14 +2,14 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::output::{check_parent, OutDir};
-use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::rig::deploy::DeployReport;
-use exo_testbed::runtime::Stop;
-use exo_testbed::summary::{table, write_deploy};
-use exo_testbed::Error;
+use crate::output::{check_parent, OutDir};
+use crate::record::{record_every, RunRecording};
+use crate::rig::deploy::DeployReport;
+use crate::runtime::Stop;
+use crate::summary::{table, write_deploy};
+use crate::Error;
 
-use super::{controllers_of, load, print_lengthened, OneControllerArg};
+use super::{controllers_of, load, print_lengthened, ControllerArg};
 
 #[derive(clap::Args)]
 pub struct DeployArgs {
@@ -25,8 +25,8 @@ pub struct DeployArgs {
     pub scenario: Option<PathBuf>,
     /// The one controller that drives the rig [default: the scenario's
     /// first].
-    #[arg(long, value_enum)]
-    pub controller: Option<OneControllerArg>,
+    #[arg(long, value_name = "NAME", value_parser = super::controller_arg(false))]
+    pub controller: Option<ControllerArg>,
     /// Write DIR/run-<controller>.csv, DIR/rig-events.csv, (unless
     /// --record) DIR/run-<controller>.rrd and DIR/summary.json (with `rig`:
     /// timing, link, real time, drives off) [default: deploy-YYYYMMDD-HHMMSS
@@ -73,10 +73,10 @@ fn default_out() -> PathBuf {
 
 /// `testbed deploy`.
 pub fn deploy(args: DeployArgs) -> Result<(), Error> {
-    use exo_testbed::rig;
+    use crate::rig;
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     // The named controller, else the scenario's first.
-    let kind = controllers_of(args.controller.map(Into::into), &sc)[0];
+    let kind = controllers_of(args.controller, &sc).swap_remove(0);
     let addr = rig::parse_rig_url(&args.rig)?;
     // Also checked inside `rig::deploy`; here too, so the error comes
     // before the reference is fitted and the header printed.
@@ -119,9 +119,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         sc.safety.soft_start,
         sc.safety.soft_stop
     );
-    print_lengthened(&exo_testbed::setup::build_deploy_plan(
-        &sc, &model, &reference,
-    ));
+    print_lengthened(&crate::setup::build_deploy_plan(&sc, &model, &reference));
     // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
     let operator = super::operator_stop()?;
     let log = dir.file(&format!("run-{}.csv", kind.name()));
@@ -191,7 +189,7 @@ fn outcome(report: &DeployReport, failed: Vec<Error>) -> Result<(), Error> {
         if !off.confirmed {
             return Err(Error::DrivesNotConfirmedOff(format!(
                 "the rig did not report its drives disabled within {} s of the stop ({} drives-off polls): check the rig before anyone leaves it",
-                exo_testbed::rig::udp::CONFIRM_TIMEOUT,
+                crate::rig::udp::CONFIRM_TIMEOUT,
                 off.polls
             )));
         }
@@ -201,7 +199,7 @@ fn outcome(report: &DeployReport, failed: Vec<Error>) -> Result<(), Error> {
             signal: signal.number(),
             message: format!("{name}: stopped: {stop}; what it ran was written"),
         }),
-        Some(stop) => Err(Error::Stopped(vec![(name, stop.to_string())])),
+        Some(stop) => Err(Error::Stopped(vec![(name.to_string(), stop.to_string())])),
         None if !failed.is_empty() => Err(Error::Outputs(failed)),
         None => Ok(()),
     }

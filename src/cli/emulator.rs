@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::Error;
+use crate::Error;
 
 use super::load;
 
@@ -24,7 +24,7 @@ pub struct EmulatorArgs {
     /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, velocity=JOINT:RAD_S@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T;
     /// T in s from the session's first datagram.
     #[arg(long, value_name = "SPEC", value_parser = parse_fault)]
-    pub fault: Vec<exo_testbed::rig::InjectedFault>,
+    pub fault: Vec<crate::rig::InjectedFault>,
     /// End after S seconds whatever happens.
     #[arg(long, value_name = "S", value_parser = super::bounds::above(0.0, 86400.0, "s"))]
     pub duration: Option<f64>,
@@ -47,7 +47,7 @@ pub struct KeygenArgs {
 
 /// `testbed rig-keygen`.
 pub fn rig_keygen(args: KeygenArgs) -> Result<(), Error> {
-    exo_testbed::rig::auth::LinkKey::write_new(&args.file)?;
+    crate::rig::auth::LinkKey::write_new(&args.file)?;
     println!(
         "wrote a new rig key to {} (mode 0600); give the same file to the rig (`rig-emulator --key-file`) and to the host (`deploy --key-file` or [rig] key_file)",
         args.file.display()
@@ -55,17 +55,17 @@ pub fn rig_keygen(args: KeygenArgs) -> Result<(), Error> {
     Ok(())
 }
 
-fn parse_fault(s: &str) -> Result<exo_testbed::rig::InjectedFault, String> {
+fn parse_fault(s: &str) -> Result<crate::rig::InjectedFault, String> {
     s.parse()
 }
 
 /// `testbed rig-emulator`.
 pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
-    use exo_testbed::rig::{Emulator, EmulatorConfig};
-    use exo_testbed::setup::build_plant;
+    use crate::rig::{Emulator, EmulatorConfig};
+    use crate::setup::build_plant;
     use std::io::Write as _;
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
-    let (key, insecure) = exo_testbed::rig::auth::choose_key(
+    let (key, insecure) = crate::rig::auth::choose_key(
         args.key_file.as_deref(),
         sc.rig_key_path().as_deref(),
         args.insecure_no_key,
@@ -74,7 +74,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     if insecure {
         eprintln!("warning: --insecure-no-key: any process on this machine can drive this rig");
     }
-    let sc = exo_testbed::rig::emulator::rig_side(sc);
+    let sc = crate::rig::emulator::rig_side(sc);
     let (_, reference) = sc.load_reference(None)?;
     let plant = build_plant(&sc, &model, &reference)?;
     let url = format!("udp://{}", args.listen);
@@ -89,7 +89,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     let faults: Vec<String> = args.fault.iter().map(|f| f.to_string()).collect();
     // A rig's firmware runs in real time; so does its emulator where the
     // machine lets it (memory is not locked: the plant allocates).
-    let rt = exo_testbed::rig::realtime::enter(sc.rig.priority, false);
+    let rt = crate::rig::realtime::enter(sc.rig.priority, false);
     println!(
         "rig emulator listening on udp://{local} | plant {} | scenario {} | SCHED_FIFO {} | faults: {}",
         sc.plant.kind.name(),

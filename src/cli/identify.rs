@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::identify::{identify as identify_logs, Options, RunLog};
-use exo_testbed::output::{check_parent, write_file, OutDir};
-use exo_testbed::reference::{Excitation, ExcitationSpec};
-use exo_testbed::safety::SafetyLimits;
-use exo_testbed::Error;
+use crate::identify::{identify as identify_logs, Options, RunLog};
+use crate::output::{check_parent, write_file, OutDir};
+use crate::reference::{Excitation, ExcitationSpec};
+use crate::safety::SafetyLimits;
+use crate::Error;
 
 use super::load;
 
@@ -33,7 +33,7 @@ pub struct ExciteArgs {
     pub harmonics: usize,
     /// Fraction of the URDF velocity limit the joints may reach (at most
     /// the share every planned motion keeps to, 0.5).
-    #[arg(long, default_value_t = 0.5, value_parser = super::bounds::above(0.0, exo_testbed::runtime::MOVE_SPEED_FRACTION, ""))]
+    #[arg(long, default_value_t = 0.5, value_parser = super::bounds::above(0.0, crate::runtime::MOVE_SPEED_FRACTION, ""))]
     pub velocity_fraction: f64,
     /// Distance kept from each end of a joint's range, rad.
     #[arg(long, default_value_t = 0.1, value_parser = super::bounds::within(0.0, 1.0, "rad"))]

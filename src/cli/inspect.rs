@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::Error;
+use crate::Error;
 
 #[derive(clap::Args)]
 pub struct InspectArgs {
@@ -16,7 +16,7 @@ pub struct InspectArgs {
 
 /// `testbed inspect`.
 pub fn inspect(args: InspectArgs) -> Result<(), Error> {
-    let report = exo_testbed::record::inspect(&args.file)?;
+    let report = crate::record::inspect(&args.file)?;
     if args.json {
         println!("{}", super::pretty_json(&report));
     } else {

@@ -1,18 +1,22 @@
 //! The command line: one file per subcommand, each a clap `Args` struct
-//! and the function that runs it; what they share is here. Every command
-//! writes through [`exo_testbed::output::OutDir`] and reports errors as
+//! and the function that runs it; what they share is here. [`main`] is
+//! `testbed`'s; [`main_with`] is the same with a user's controllers. Every command
+//! writes through [`crate::output::OutDir`] and reports errors as
 //! [`Error`] (exit code 2 for bad input, 1 for a failed run).
 
 use std::path::Path;
+use std::process::ExitCode;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::builder::{PossibleValue, TypedValueParser};
+use clap::{Parser, Subcommand};
 
-use exo_testbed::model::ExoModel;
-use exo_testbed::record::{write_run, RunRecording};
-use exo_testbed::runtime::RunResult;
-use exo_testbed::scenario::{ControllerKind, Scenario, ScenarioError};
-use exo_testbed::summary::Summary;
-use exo_testbed::Error;
+use crate::control::Registry;
+use crate::model::ExoModel;
+use crate::record::{write_run, RunRecording};
+use crate::runtime::RunResult;
+use crate::scenario::{ControllerName, Scenario, ScenarioError};
+use crate::summary::Summary;
+use crate::Error;
 
 mod bounds;
 mod deploy;
@@ -28,7 +32,7 @@ mod validate;
 /// (TSC-LADRC of Peng, Zhou & Song 2022, and baselines).
 #[derive(Parser)]
 #[command(name = "testbed", version, about)]
-pub struct Cli {
+pub(crate) struct Cli {
     /// The subcommand; none runs `run` with its defaults.
     #[command(subcommand)]
     command: Option<Command>,
@@ -82,38 +86,62 @@ enum Command {
     Report(study::ReportArgs),
 }
 
-/// `--controller`.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum ControllerArg {
-    TscLadrc,
-    Tsc,
-    Pid,
-    /// Zero torque: the passive leg.
-    Zero,
-    /// The three tracking controllers, TSC-LADRC, TSC and PID (not zero,
-    /// which tracks nothing).
+/// `--controller`: a registered controller ([`Registry::current`]), or
+/// `all` where several may run.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) enum ControllerArg {
+    /// One controller, by name.
+    Named(ControllerName),
+    /// Every tracking controller ([`Registry::tracking`]): the shipped
+    /// TSC-LADRC, TSC and PID and those a user registered; not `zero`.
     All,
 }
 
-/// `--controller` where one controller runs (`deploy`): no `all`.
-#[derive(Clone, Copy, ValueEnum)]
-pub enum OneControllerArg {
-    TscLadrc,
-    Tsc,
-    Pid,
-    /// Zero torque: the passive leg.
-    Zero,
+/// The parser of `--controller`: the process's registered names, with
+/// their descriptions in `--help`, and `all` when `all` is true.
+pub(crate) fn controller_arg(
+    all: bool,
+) -> impl clap::builder::TypedValueParser<Value = ControllerArg> {
+    let registry = Registry::current();
+    let mut values: Vec<PossibleValue> = registry
+        .entries()
+        .map(|(name, about)| PossibleValue::new(name).help(about))
+        .collect();
+    if all {
+        values.push(PossibleValue::new("all").help(
+            "Every tracking controller above (not zero): on identical disturbances and noise",
+        ));
+    }
+    clap::builder::PossibleValuesParser::new(values).map(|name: String| {
+        match ControllerName::new(&name) {
+            Some(n) if name != "all" => ControllerArg::Named(n),
+            _ => ControllerArg::All,
+        }
+    })
 }
 
-impl From<OneControllerArg> for ControllerArg {
-    fn from(c: OneControllerArg) -> Self {
-        match c {
-            OneControllerArg::TscLadrc => Self::TscLadrc,
-            OneControllerArg::Tsc => Self::Tsc,
-            OneControllerArg::Pid => Self::Pid,
-            OneControllerArg::Zero => Self::Zero,
+/// The command line with the shipped controllers: `testbed`'s `main`.
+pub fn main() -> ExitCode {
+    match Cli::parse().execute() {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
         }
     }
+}
+
+/// The command line with the controllers of `registry` (start from
+/// [`Registry::shipped`] and register yours): installs it as the process's
+/// registry ([`Registry::install`]), then runs as [`main`], every
+/// subcommand knowing its names. Call it first thing in `main`.
+pub fn main_with(registry: Registry) -> ExitCode {
+    if let Err(e) = registry.install() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
+    main()
 }
 
 impl Cli {
@@ -143,7 +171,7 @@ impl Cli {
 }
 
 /// Writes `run`'s recording to `path` with its `summary.json` stored in it.
-pub fn write_recording(
+pub(crate) fn write_recording(
     path: &Path,
     ctx: &RunRecording,
     run: &RunResult,
@@ -155,10 +183,10 @@ pub fn write_recording(
 
 /// The runs that stopped early, as the error that ends the command with
 /// code 1 (after what they recorded was written).
-pub fn stopped(runs: &[RunResult]) -> Result<(), Error> {
-    let stopped: Vec<(&'static str, String)> = runs
+pub(crate) fn stopped(runs: &[RunResult]) -> Result<(), Error> {
+    let stopped: Vec<(String, String)> = runs
         .iter()
-        .filter_map(|r| Some((r.controller.name(), r.stop.as_ref()?.to_string())))
+        .filter_map(|r| Some((r.controller.to_string(), r.stop.as_ref()?.to_string())))
         .collect();
     if stopped.is_empty() {
         Ok(())
@@ -168,50 +196,51 @@ pub fn stopped(runs: &[RunResult]) -> Result<(), Error> {
 }
 
 /// The controllers named by `--controller`, else the scenario's list.
-pub fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<ControllerKind> {
+pub(crate) fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<ControllerName> {
     match arg {
         None => sc.controllers.clone(),
-        Some(ControllerArg::All) => ControllerKind::ALL.to_vec(),
-        Some(ControllerArg::TscLadrc) => vec![ControllerKind::TscLadrc],
-        Some(ControllerArg::Tsc) => vec![ControllerKind::Tsc],
-        Some(ControllerArg::Pid) => vec![ControllerKind::Pid],
-        Some(ControllerArg::Zero) => vec![ControllerKind::Zero],
+        Some(ControllerArg::All) => Registry::current().tracking(),
+        Some(ControllerArg::Named(name)) => vec![name],
     }
 }
 
 /// A report as pretty JSON (our reports are plain data: serialising cannot
 /// fail).
-pub fn pretty_json(value: &impl serde::Serialize) -> String {
+pub(crate) fn pretty_json(value: &impl serde::Serialize) -> String {
     serde_json::to_string_pretty(value).expect("a report is plain data")
 }
 
 /// `--jobs` (bounded by [`bounds::JOBS`] as clap parses it); absent, 0
 /// (all cores).
-pub fn jobs(n: Option<usize>) -> Result<usize, Error> {
+pub(crate) fn jobs(n: Option<usize>) -> Result<usize, Error> {
     Ok(n.unwrap_or(0))
 }
 
 /// `--scenario` (else `default`, the embedded default) and `--urdf` (else
 /// the embedded exo).
-pub fn load(scenario: Option<&Path>, urdf: Option<&Path>) -> Result<(Scenario, ExoModel), Error> {
+pub(crate) fn load(
+    scenario: Option<&Path>,
+    urdf: Option<&Path>,
+) -> Result<(Scenario, ExoModel), Error> {
     load_or(scenario, urdf, Scenario::embedded_default)
 }
 
 /// [`load`] with another embedded scenario as the default.
-pub fn load_or(
+pub(crate) fn load_or(
     scenario: Option<&Path>,
     urdf: Option<&Path>,
     default: impl FnOnce() -> Result<Scenario, ScenarioError>,
 ) -> Result<(Scenario, ExoModel), Error> {
-    let sc = match scenario {
+    let mut sc = match scenario {
         Some(p) => Scenario::from_file(p)?,
         None => default()?,
     };
+    Registry::current().resolve(&mut sc)?;
     Ok((sc, model_of(urdf)?))
 }
 
 /// `--urdf`, else the embedded exo.
-pub fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
+pub(crate) fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
     Ok(match urdf {
         Some(p) => ExoModel::from_urdf_file(p)?,
         None => ExoModel::embedded()?,
@@ -220,8 +249,8 @@ pub fn model_of(urdf: Option<&Path>) -> Result<ExoModel, Error> {
 
 /// The operator's stop for a long command: from here SIGINT, SIGTERM and
 /// SIGHUP are stops the command's loops read, not the end of the process.
-pub fn operator_stop() -> Result<exo_testbed::runtime::OperatorStop, Error> {
-    let operator = exo_testbed::runtime::OperatorStop::new();
+pub(crate) fn operator_stop() -> Result<crate::runtime::OperatorStop, Error> {
+    let operator = crate::runtime::OperatorStop::new();
     operator
         .register_signals()
         .map_err(|e| Error::Usage(format!("cannot route the stop signals: {e}")))?;
@@ -230,7 +259,7 @@ pub fn operator_stop() -> Result<exo_testbed::runtime::OperatorStop, Error> {
 
 /// The error that ends a command the operator stopped with `req`, after
 /// what ran was written: `what` says what finished and what did not.
-pub fn stopped_by(req: exo_testbed::runtime::Request, what: String) -> Error {
+pub(crate) fn stopped_by(req: crate::runtime::Request, what: String) -> Error {
     Error::Operator {
         signal: req.signal.number(),
         message: format!("stopped by {}: {what}", req.signal.name()),
@@ -239,7 +268,7 @@ pub fn stopped_by(req: exo_testbed::runtime::Request, what: String) -> Error {
 
 /// A line for each soft move that `plan` lifts over the deck or lengthened
 /// to keep the joints' speed down.
-pub fn print_lengthened(plan: &exo_testbed::runtime::Plan) {
+pub(crate) fn print_lengthened(plan: &crate::runtime::Plan) {
     for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
         if lift != 0.0 {
             println!(

@@ -3,14 +3,14 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::model::ExoModel;
-use exo_testbed::output::{check_parent, OutDir};
-use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::reference::{GaitReference, Recording};
-use exo_testbed::scenario::{ControllerKind, LoadCase, PlantKind, Scenario};
-use exo_testbed::setup::run_scenario_until;
-use exo_testbed::summary::{table, write_outputs, Summary};
-use exo_testbed::Error;
+use crate::model::ExoModel;
+use crate::output::{check_parent, OutDir};
+use crate::record::{record_every, RunRecording};
+use crate::reference::{GaitReference, Recording};
+use crate::scenario::{ControllerName, LoadCase, PlantKind, Scenario};
+use crate::setup::run_scenario_until;
+use crate::summary::{table, write_outputs, Summary};
+use crate::Error;
 
 use super::{controllers_of, load, print_lengthened, stopped, write_recording, ControllerArg};
 
@@ -24,7 +24,7 @@ pub struct RunArgs {
     pub plant: Option<PlantKind>,
     /// Controller to run; `all` runs every controller on identical
     /// disturbances and noise [default: the scenario's list].
-    #[arg(long, value_enum)]
+    #[arg(long, value_name = "NAME", value_parser = super::controller_arg(true))]
     pub controller: Option<ControllerArg>,
     /// The paper's load case, τL = A·[cos(0.4πt); sin(0.4πt)], A = 5/10/15 N·m
     /// [default: the scenario's].
@@ -62,7 +62,7 @@ pub struct RunArgs {
 pub fn run(args: RunArgs) -> Result<(), Error> {
     let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     apply_overrides(&mut sc, &args)?;
-    let controllers = controllers_of(args.controller, &sc);
+    let controllers = controllers_of(args.controller.clone(), &sc);
     let (recording, reference) = sc.load_reference(args.reference.as_deref())?;
     let rrd_paths = recording_paths(&args, &controllers)?;
     let every = if rrd_paths.is_empty() && args.record_hz.is_none() {
@@ -74,7 +74,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     // Bad input first (exit 2, nothing written), then the output
     // directory, before anything runs: a run is never lost to an
     // unwritable --out.
-    exo_testbed::setup::check_run(&sc, &model, &reference)?;
+    crate::setup::check_run(&sc, &model, &reference)?;
     let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
     // Ctrl-C, SIGTERM, SIGHUP: the run going on stops, no further one
     // begins, and what ran is written.
@@ -144,7 +144,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
 /// Where `testbed run` writes its recordings, one per controller:
 /// `--record FILE.rrd` (FILE-<controller>.rrd for several), else
 /// `--out DIR` as DIR/run-<controller>.rrd, else none.
-fn recording_paths(args: &RunArgs, controllers: &[ControllerKind]) -> Result<Vec<PathBuf>, Error> {
+fn recording_paths(args: &RunArgs, controllers: &[ControllerName]) -> Result<Vec<PathBuf>, Error> {
     if args.no_record {
         return Ok(vec![]);
     }
@@ -222,7 +222,7 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         safety.soft_start,
         safety.soft_stop
     );
-    print_lengthened(&exo_testbed::setup::build_plan(sc, model, reference));
+    print_lengthened(&crate::setup::build_plan(sc, model, reference));
     let fit = if reference.is_periodic() {
         format!(
             "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",

@@ -5,8 +5,9 @@ use std::path::PathBuf;
 
 use clap::Subcommand;
 
-use exo_testbed::output::OutDir;
-use exo_testbed::Error;
+use crate::output::OutDir;
+use crate::scenario::{ControllerName, LadrcGains};
+use crate::Error;
 
 use super::{jobs, load_or, model_of};
 
@@ -86,7 +87,7 @@ pub struct ReportArgs {
 
 /// `testbed study experiment`.
 pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
-    use exo_testbed::study::cohort;
+    use crate::study::cohort;
     let (sc, model) = load_or(
         args.scenario.as_deref(),
         args.urdf.as_deref(),
@@ -144,7 +145,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     dir.write("experiment.csv", cohort::csv(&results))?;
     dir.write("experiment.json", super::pretty_json(&summary) + "\n")?;
     dir.write_with("experiment-bars.png", |png| {
-        exo_testbed::study::report::experiment_bars(png, &summary)
+        crate::study::report::experiment_bars(png, &summary)
     })?;
     println!(
         "wrote {0}/experiment.csv, experiment.json, experiment-bars.png",
@@ -164,7 +165,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
 
 /// `testbed report`.
 pub fn report(args: ReportArgs) -> Result<(), Error> {
-    use exo_testbed::study::report::{build_until, Size};
+    use crate::study::report::{build_until, Size};
     let size = if args.quick { Size::QUICK } else { Size::FULL };
     let jobs = jobs(args.jobs)?;
     let dir = OutDir::create_probed(args.out.clone().unwrap_or_else(|| PathBuf::from("report")))?;
@@ -211,14 +212,14 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
 fn sensitivity(
     args: &ExperimentArgs,
     preset: &str,
-    sc: &exo_testbed::scenario::Scenario,
-    model: &exo_testbed::model::ExoModel,
+    sc: &crate::scenario::Scenario,
+    model: &crate::model::ExoModel,
     size: (usize, usize),
-    drawn: &[exo_testbed::study::cohort::Trial],
+    drawn: &[crate::study::cohort::Trial],
     dir: &OutDir,
     jobs: usize,
 ) -> Result<(), Error> {
-    use exo_testbed::study::sensitivity::{self as sens, DriveTrainCase, Reading};
+    use crate::study::sensitivity::{self as sens, DriveTrainCase, Reading};
     let readings: &[Reading] = match args.reading {
         ReadingArg::Torque => &[Reading::Torque],
         ReadingArg::Voltage => &[Reading::Voltage],
@@ -240,12 +241,12 @@ fn sensitivity(
             .map(|r| r.name())
             .collect::<Vec<_>>()
             .join(", "),
-        sc.tsc_ladrc.b
+        sc.params::<LadrcGains>(&ControllerName::TSC_LADRC)?.b
     );
     // Ctrl-C, SIGTERM, SIGHUP: no further drive train begins; the rows
     // that finished are tabulated and written.
     let operator = super::operator_stop()?;
-    let progress = |c: &DriveTrainCase, s: &exo_testbed::study::cohort::StudySummary| {
+    let progress = |c: &DriveTrainCase, s: &crate::study::cohort::StudySummary| {
         eprintln!(
             "  {} N = {}: {} of {} pairs complete",
             c.reading.name(),

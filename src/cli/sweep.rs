@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::output::{check_parent, write_file, OutDir};
-use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::scenario::PlantKind;
-use exo_testbed::summary::Summary;
-use exo_testbed::Error;
+use crate::output::{check_parent, write_file, OutDir};
+use crate::record::{record_every, RunRecording};
+use crate::scenario::PlantKind;
+use crate::summary::Summary;
+use crate::Error;
 
 use super::{controllers_of, jobs, load, write_recording, ControllerArg};
 
@@ -24,7 +24,7 @@ pub struct SweepArgs {
     #[arg(long = "param", value_name = "KEY=SPEC", required = true)]
     pub params: Vec<String>,
     /// Controller [default: the scenario's list]; `all` for every one.
-    #[arg(long, value_enum)]
+    #[arg(long, value_name = "NAME", value_parser = super::controller_arg(true))]
     pub controller: Option<ControllerArg>,
     /// Plant backend [default: the scenario's].
     #[arg(long, value_enum)]
@@ -56,13 +56,13 @@ pub struct MergeArgs {
 
 /// `testbed sweep`.
 pub fn sweep(args: SweepArgs) -> Result<(), Error> {
-    use exo_testbed::study::sweep as sw;
-    let params: Vec<exo_testbed::study::Param> = args
+    use crate::study::sweep as sw;
+    let params: Vec<crate::study::Param> = args
         .params
         .iter()
         .map(|p| {
             p.parse()
-                .map_err(|e: exo_testbed::study::param::ParamError| Error::Usage(e.to_string()))
+                .map_err(|e: crate::study::param::ParamError| Error::Usage(e.to_string()))
         })
         .collect::<Result<_, _>>()?;
     let mut keys: Vec<&str> = params.iter().map(|p| p.key.as_str()).collect();
@@ -76,7 +76,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     if let Some(p) = args.plant {
         sc.plant.kind = p;
     }
-    let controllers = controllers_of(args.controller, &sc);
+    let controllers = controllers_of(args.controller.clone(), &sc);
     // Every point is built and validated before anything runs.
     let all = sw::points(&sc, &params)?;
     let total = all.len();
@@ -131,7 +131,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
             };
             for run in &r.runs {
                 let stem = format!("point-{:05}-{}", r.point.index, run.controller.name());
-                runs.write(&format!("{stem}.csv"), exo_testbed::summary::csv(run))?;
+                runs.write(&format!("{stem}.csv"), crate::summary::csv(run))?;
                 let summary = Summary::of(&r.point.scenario, std::slice::from_ref(run));
                 write_recording(&runs.file(&format!("{stem}.rrd")), &ctx, run, &summary)?;
             }
@@ -142,7 +142,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     // the sweep's from the merged CSV.
     let plots = match shard {
         Some(_) => Vec::new(),
-        None => exo_testbed::study::plots::sweep_plots(&dir, &results)?,
+        None => crate::study::plots::sweep_plots(&dir, &results)?,
     };
     println!(
         "wrote {}/{name}{}{}",
@@ -187,8 +187,8 @@ pub fn merge(args: MergeArgs) -> Result<(), Error> {
                 .map_err(|e| Error::Usage(format!("{}: cannot read: {e}", p.display())))
         })
         .collect::<Result<_, _>>()?;
-    use exo_testbed::study::plots::{metric_plots, SweepRow};
-    let merged = exo_testbed::study::sweep::merge(&shards)?;
+    use crate::study::plots::{metric_plots, SweepRow};
+    let merged = crate::study::sweep::merge(&shards)?;
     check_parent("--output", &args.output)?;
     write_file(&args.output, &merged)?;
     // The sweep's metric plots beside the merged CSV (the error curves
@@ -198,7 +198,7 @@ pub fn merge(args: MergeArgs) -> Result<(), Error> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
     };
-    let dir = exo_testbed::output::OutDir::create(&parent)?;
+    let dir = crate::output::OutDir::create(&parent)?;
     let plots = metric_plots(&dir, &rows)?;
     println!(
         "merged {} shards into {}{}",

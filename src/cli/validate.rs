@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use exo_testbed::model::params_from_file;
-use exo_testbed::output::OutDir;
-use exo_testbed::validate::{validate_drive_train, Tolerances};
-use exo_testbed::Error;
+use crate::model::params_from_file;
+use crate::output::OutDir;
+use crate::validate::{validate_drive_train, Tolerances};
+use crate::Error;
 
 use super::model_of;
 
@@ -68,9 +68,9 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
         ),
     };
     let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
-    let mut report = exo_testbed::validate::validate(&model, &params, &source, &tol)?;
+    let mut report = crate::validate::validate(&model, &params, &source, &tol)?;
     if let Some(path) = &args.scenario {
-        let sc = exo_testbed::scenario::Scenario::from_file(path)?;
+        let sc = crate::scenario::Scenario::from_file(path)?;
         let motors = sc
             .actuator
             .resolve()
@@ -130,15 +130,15 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
 fn against(
     args: &ValidateArgs,
     log: &std::path::Path,
-    model: &exo_testbed::model::ExoModel,
+    model: &crate::model::ExoModel,
     tol: &Tolerances,
 ) -> Result<bool, Error> {
-    use exo_testbed::identify::RunLog;
-    use exo_testbed::model::model_from_file;
-    use exo_testbed::validate::{against, AgainstOptions, ReplayModel};
+    use crate::identify::RunLog;
+    use crate::model::model_from_file;
+    use crate::validate::{against, AgainstOptions, ReplayModel};
     let sc = match &args.scenario {
-        Some(p) => exo_testbed::scenario::Scenario::from_file(p)?,
-        None => exo_testbed::scenario::Scenario::embedded_default()?,
+        Some(p) => crate::scenario::Scenario::from_file(p)?,
+        None => crate::scenario::Scenario::embedded_default()?,
     };
     let which = match &args.params {
         Some(p) => {
@@ -160,7 +160,7 @@ fn against(
         println!("{}", super::pretty_json(&report));
     } else {
         println!("validate {} against {}", report.model, report.log);
-        if sc.disturbance.load != exo_testbed::scenario::LoadCase::None {
+        if sc.disturbance.load != crate::scenario::LoadCase::None {
             println!(
                 "note: the scenario's load {} is not replayed (a log does not record it); it shows as residual",
                 sc.disturbance.load.name()

@@ -1,4 +1,5 @@
-//! Controllers: TSC-LADRC (the paper's), TSC (its baseline) and a plain PID.
+//! Controllers: TSC-LADRC (the paper's), TSC (its baseline) and a plain PID,
+//! and the [`Registry`] that names them (and a user's) for every command.
 //!
 //! A controller sees only the reference sample and the measurement that an
 //! [`crate::plant::Actuator`] reports; never the plant's internals.
@@ -8,6 +9,7 @@
 use crate::scenario::{LadrcGains, PidGains, TscGains};
 mod leso;
 mod pid;
+mod registry;
 mod tsc;
 mod tsc_ladrc;
 mod velocity;
@@ -17,6 +19,7 @@ use serde::Serialize;
 
 pub use leso::Leso;
 pub use pid::Pid;
+pub use registry::{BuildContext, Registry, RegistryError};
 pub use tsc::Tsc;
 pub use tsc_ladrc::TscLadrc;
 pub use velocity::EncoderVelocity;
@@ -28,8 +31,9 @@ use crate::reference::RefSample;
 
 /// A joint-torque controller run at a fixed sample time.
 pub trait Controller {
-    /// Short name, as used on the CLI and in `summary.json`.
-    fn name(&self) -> &'static str;
+    /// Short name, as used on the CLI and in `summary.json` (the name it
+    /// is registered under: [`Registry`]).
+    fn name(&self) -> &str;
     /// Forgets all internal state (observer, integrators, last samples).
     fn reset(&mut self);
     /// One control update, `dt` s after the previous call of `update` or
@@ -83,7 +87,7 @@ pub struct Requirements {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ControllerInfo {
     /// [`Controller::name`].
-    pub controller: &'static str,
+    pub controller: String,
     /// Sample time h, s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_time: Option<f64>,
@@ -100,9 +104,9 @@ pub struct ControllerInfo {
 
 impl ControllerInfo {
     /// A controller with no parameters to tell.
-    pub fn named(controller: &'static str) -> Self {
+    pub fn named(controller: &str) -> Self {
         Self {
-            controller,
+            controller: controller.to_string(),
             sample_time: None,
             effort_limits: None,
             gains: None,
@@ -128,7 +132,7 @@ pub enum Gains {
 pub struct ZeroTorque;
 
 impl Controller for ZeroTorque {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "zero"
     }
 

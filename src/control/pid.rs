@@ -145,7 +145,7 @@ impl Pid {
 }
 
 impl Controller for Pid {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "pid"
     }
 
@@ -174,7 +174,7 @@ impl Controller for Pid {
 
     fn info(&self) -> ControllerInfo {
         ControllerInfo {
-            controller: self.name(),
+            controller: self.name().to_string(),
             sample_time: Some(self.core.h()),
             effort_limits: Some(self.effort),
             gains: Some(Gains::Pid(self.core.gains)),

@@ -68,7 +68,7 @@ impl Tsc {
 }
 
 impl Controller for Tsc {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "tsc"
     }
 
@@ -98,7 +98,7 @@ impl Controller for Tsc {
 
     fn info(&self) -> ControllerInfo {
         ControllerInfo {
-            controller: self.name(),
+            controller: self.name().to_string(),
             sample_time: Some(self.core.h()),
             effort_limits: Some(self.effort),
             gains: Some(Gains::Tsc(self.gains)),

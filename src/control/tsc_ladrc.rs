@@ -110,7 +110,7 @@ impl TscLadrc {
 }
 
 impl Controller for TscLadrc {
-    fn name(&self) -> &'static str {
+    fn name(&self) -> &str {
         "tsc-ladrc"
     }
 
@@ -172,7 +172,7 @@ impl Controller for TscLadrc {
 
     fn info(&self) -> ControllerInfo {
         ControllerInfo {
-            controller: self.name(),
+            controller: self.name().to_string(),
             sample_time: Some(self.h),
             effort_limits: Some(self.effort),
             gains: Some(Gains::TscLadrc(self.gains)),

@@ -21,7 +21,7 @@ use crate::runtime::{
     WallClock,
 };
 use crate::safety::SafetyLimits;
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::Scenario;
 use crate::setup::{build_controller, build_deploy_plan, build_rig_monitor};
 
@@ -215,7 +215,7 @@ pub fn deploy(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-    kind: ControllerKind,
+    kind: ControllerName,
     addr: SocketAddr,
     pose_every: usize,
     operator: OperatorStop,
@@ -239,7 +239,7 @@ pub fn deploy_paced(
     sc: &Scenario,
     model: &ExoModel,
     reference: &GaitReference,
-    kind: ControllerKind,
+    kind: ControllerName,
     addr: SocketAddr,
     pose_every: usize,
     pacing: Pacing<'_>,
@@ -250,7 +250,7 @@ pub fn deploy_paced(
     let plan = build_deploy_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
-    let mut controller = build_controller(kind, sc, model)?;
+    let mut controller = build_controller(&kind, sc, model)?;
     let mut monitor = build_rig_monitor(sc, model);
     // What a recording draws besides the exo, built before the rig is
     // touched: a scenario that cannot build it is refused before anything

@@ -13,7 +13,7 @@ use crate::plant::{
 };
 use crate::reference::{GaitReference, RefSample};
 use crate::safety::{Fault, SafetyMonitor};
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::JOINTS;
 use crate::trace::Trace;
 
@@ -167,7 +167,7 @@ pub fn check_interfaces(
     let needs = controller.requires();
     if needs.interaction_torque && !interfaces.interaction_torque {
         return Err(Error::Refused(format!(
-            "{} needs the measured interaction torque (strap force sensors), which the {backend} backend does not have; set [tsc] interaction_term = \"none\" or use another controller",
+            "{} needs the measured interaction torque (strap force sensors), which the {backend} backend does not have; set [controller.tsc] interaction_term = \"none\" or use another controller",
             controller.name()
         )));
     }
@@ -504,7 +504,7 @@ fn decide(
 #[derive(Debug, Clone)]
 pub struct RunResult {
     /// Which controller.
-    pub controller: ControllerKind,
+    pub controller: ControllerName,
     /// The time series.
     pub trace: Trace,
     /// Its metrics over the trajectory window, only when the run went

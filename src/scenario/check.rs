@@ -1,7 +1,9 @@
 //! The checks of a parsed scenario that need nothing but the scenario:
 //! signs, whole numbers and the plausible range of every number.
 
-use super::{Scenario, ScenarioError, MAX_HOST_WATCHDOG, MAX_RETRIES, MAX_RIG_WATCHDOG};
+use super::{
+    ControllerName, Scenario, ScenarioError, MAX_HOST_WATCHDOG, MAX_RETRIES, MAX_RIG_WATCHDOG,
+};
 
 /// The longest run a scenario may ask for, trajectory and soft moves
 /// together, s (an hour); also at most [`MAX_RUN_SAMPLES`] samples.
@@ -309,7 +311,7 @@ impl Scenario {
         self.valid_reference_and_safety()?;
         self.valid_plant_parts()?;
         self.valid_rig()?;
-        self.valid_gains()?;
+        self.valid_controller_names()?;
         if let Err((field, message)) = self.actuator.resolve() {
             return Err(self.field_err(&field, message));
         }
@@ -481,26 +483,27 @@ impl Scenario {
         }
         Ok(())
     }
+}
 
-    /// The controllers' gains.
-    fn valid_gains(&self) -> Result<(), ScenarioError> {
-        let l = &self.tsc_ladrc;
-        let bandwidth = |sc: &Self, f: &str, v: f64| sc.above(f, v, 0.0, 1e4, "rad/s");
-        let gain = |sc: &Self, f: &str, v: f64| sc.above(f, v, 0.0, 1e6, "");
-        self.pair("tsc_ladrc.omega_o", l.omega_o, bandwidth)?;
-        self.pair("tsc_ladrc.omega_c", l.omega_c, bandwidth)?;
-        self.pair("tsc_ladrc.b", l.b, gain)?;
-        self.pair("tsc_ladrc.b0", l.b0, gain)?;
-        for (name, g) in [("tsc", self.tsc.pid()), ("pid", self.pid)] {
-            let k = |sc: &Self, f: &str, v: f64| sc.within(f, v, 0.0, 1e6, "");
-            self.pair(&format!("{name}.kp"), g.kp, k)?;
-            self.pair(&format!("{name}.ki"), g.ki, k)?;
-            self.pair(&format!("{name}.kd"), g.kd, k)?;
-            self.pair(
-                &format!("{name}.integral_limit"),
-                g.integral_limit,
-                |sc: &Self, f: &str, v: f64| sc.within(f, v, 0.0, 100.0, "rad·s"),
-            )?;
+impl Scenario {
+    /// Every name in `controllers` and every `[controller.NAME]` is a
+    /// valid name; which names exist is the registry's to check.
+    fn valid_controller_names(&self) -> Result<(), ScenarioError> {
+        for (i, name) in self.controllers.iter().enumerate() {
+            if !ControllerName::valid(name.name()) {
+                return Err(self.field_err(
+                    &format!("controllers[{i}]"),
+                    format!("`{name}` is not a controller name (a-z, 0-9 and -, starting with a letter)"),
+                ));
+            }
+        }
+        for name in self.controller.keys() {
+            if !ControllerName::valid(name) {
+                return Err(self.field_err(
+                    &format!("controller.{name}"),
+                    "is not a controller name (a-z, 0-9 and -, starting with a letter)".into(),
+                ));
+            }
         }
         Ok(())
     }

@@ -1,19 +1,53 @@
-//! `[tsc_ladrc]`, `[tsc]`, `[pid]`: the controllers and their gains.
+//! `controllers` and `[controller.NAME]`: the controllers' names, and the
+//! parameters of the shipped ones (`tsc-ladrc`, `tsc`, `pid`).
+
+use std::borrow::Cow;
 
 use serde::{Deserialize, Serialize};
 
-/// The controllers the testbed knows, by CLI name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Deserialize, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
+/// A controller's name, as `--controller` takes it, `controllers = [...]`
+/// lists it, `[controller.NAME]` holds its parameters and `summary.json`
+/// reports it: lowercase ASCII letters, digits and `-`, as a controller
+/// registry (`control::Registry`) accepts it. Which names exist is the registry's to say, not this type's.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize, Serialize)]
+#[serde(transparent)]
+pub struct ControllerName(Cow<'static, str>);
+
+impl ControllerName {
     /// TSC-LADRC, eq. (20).
-    TscLadrc,
+    pub const TSC_LADRC: ControllerName = ControllerName(Cow::Borrowed("tsc-ladrc"));
     /// Triple-step controller with PID feedback, eq. (28).
-    Tsc,
+    pub const TSC: ControllerName = ControllerName(Cow::Borrowed("tsc"));
     /// Plain joint PID, no model terms.
-    Pid,
+    pub const PID: ControllerName = ControllerName(Cow::Borrowed("pid"));
     /// Zero torque: the passive leg (for validation runs).
-    Zero,
+    pub const ZERO: ControllerName = ControllerName(Cow::Borrowed("zero"));
+
+    /// A name, if `name` is one: 1 to 40 characters of `a-z`, `0-9` and
+    /// `-`, starting with a letter (it names files: `run-NAME.csv`).
+    pub fn new(name: &str) -> Option<Self> {
+        Self::valid(name).then(|| Self(Cow::Owned(name.to_string())))
+    }
+
+    /// Whether `name` is a valid controller name ([`ControllerName::new`]).
+    pub fn valid(name: &str) -> bool {
+        name.len() <= 40
+            && name.starts_with(|c: char| c.is_ascii_lowercase())
+            && name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
+    }
+
+    /// CLI / JSON name.
+    pub fn name(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for ControllerName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
 }
 
 /// TSC-LADRC parameters, `[hip, knee]`.
@@ -107,25 +141,6 @@ impl Default for PidGains {
     }
 }
 
-impl ControllerKind {
-    /// Every tracking controller, in table order (`--controller all`).
-    pub const ALL: [ControllerKind; 3] = [
-        ControllerKind::TscLadrc,
-        ControllerKind::Tsc,
-        ControllerKind::Pid,
-    ];
-
-    /// CLI / JSON name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ControllerKind::TscLadrc => "tsc-ladrc",
-            ControllerKind::Tsc => "tsc",
-            ControllerKind::Pid => "pid",
-            ControllerKind::Zero => "zero",
-        }
-    }
-}
-
 /// What TSC does with the measured interaction torque τHR.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -174,3 +189,109 @@ impl TscGains {
         }
     }
 }
+
+/// A controller parameter that is out of its range: its key within
+/// `[controller.NAME]` (`omega_o[1]`) and what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {message}")]
+pub struct BadParam {
+    /// The key within the controller's table, `[i]` for a pair's entry.
+    pub key: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+impl BadParam {
+    /// `key` is wrong for this reason.
+    pub fn new(key: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// A finite `v` in `[lo, hi]` (or `(lo, hi]` when `open`), in the words
+/// every range check of the scenario uses.
+pub fn check_range(
+    key: &str,
+    v: f64,
+    (lo, hi): (f64, f64),
+    open: bool,
+    unit: &str,
+) -> Result<(), BadParam> {
+    let low_ok = if open { v > lo } else { v >= lo };
+    if v.is_finite() && low_ok && v <= hi {
+        Ok(())
+    } else {
+        let l = if open { '(' } else { '[' };
+        Err(BadParam::new(
+            key,
+            format!("must be a finite number in {l}{lo}, {hi}] {unit}, got {v}"),
+        ))
+    }
+}
+
+/// [`check_range`] on both entries of a `[hip, knee]` pair.
+pub fn check_pair(
+    key: &str,
+    v: [f64; 2],
+    range: (f64, f64),
+    open: bool,
+    unit: &str,
+) -> Result<(), BadParam> {
+    for (i, x) in v.into_iter().enumerate() {
+        check_range(&format!("{key}[{i}]"), x, range, open, unit)?;
+    }
+    Ok(())
+}
+
+/// The parameter table of a controller, `[controller.NAME]` in a scenario:
+/// read with serde (an absent key takes its `Default`), then range-checked.
+/// A key the type does not read is refused by the registry whether or not
+/// the type denies unknown fields.
+pub trait ControllerParams:
+    Serialize + serde::de::DeserializeOwned + Default + Clone + Send + Sync + 'static
+{
+    /// The ranges; the default: none.
+    fn check(&self) -> Result<(), BadParam> {
+        Ok(())
+    }
+}
+
+impl ControllerParams for LadrcGains {
+    fn check(&self) -> Result<(), BadParam> {
+        check_pair("omega_o", self.omega_o, (0.0, 1e4), true, "rad/s")?;
+        check_pair("omega_c", self.omega_c, (0.0, 1e4), true, "rad/s")?;
+        check_pair("b", self.b, (0.0, 1e6), true, "")?;
+        check_pair("b0", self.b0, (0.0, 1e6), true, "")
+    }
+}
+
+impl ControllerParams for PidGains {
+    fn check(&self) -> Result<(), BadParam> {
+        check_pair("kp", self.kp, (0.0, 1e6), false, "")?;
+        check_pair("ki", self.ki, (0.0, 1e6), false, "")?;
+        check_pair("kd", self.kd, (0.0, 1e6), false, "")?;
+        check_pair(
+            "integral_limit",
+            self.integral_limit,
+            (0.0, 100.0),
+            false,
+            "rad·s",
+        )
+    }
+}
+
+impl ControllerParams for TscGains {
+    fn check(&self) -> Result<(), BadParam> {
+        self.pid().check()
+    }
+}
+
+/// No parameters: `[controller.zero]`, if given, must be empty.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
+impl ControllerParams for NoParams {}

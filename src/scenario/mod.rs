@@ -11,6 +11,7 @@
 //! paper's simulation had neither; its scenarios turn them off). Unknown
 //! keys are errors, named with their file, line and dotted path.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -31,7 +32,8 @@ pub use actuator::{
 };
 pub use cohort::CohortSpec;
 pub use control::{
-    ControllerKind, Discretisation, InteractionTerm, LadrcGains, PidGains, TscGains, VelocitySource,
+    check_pair, check_range, BadParam, ControllerName, ControllerParams, Discretisation,
+    InteractionTerm, LadrcGains, NoParams, PidGains, TscGains, VelocitySource,
 };
 pub use plant::{
     AnkleSpec, Attachment, ContactSpec, Friction, HumanSpec, LoadCase, PairedSinusoid, SensorConfig,
@@ -55,7 +57,7 @@ pub struct ScenarioError {
     pub source_name: String,
     /// 1-based line, where known.
     pub line: Option<usize>,
-    /// Dotted path of the offending key, e.g. `tsc_ladrc.omega_o`.
+    /// Dotted path of the offending key, e.g. `controller.tsc-ladrc.omega_o`.
     pub field: Option<String>,
     /// What is wrong.
     pub message: String,
@@ -275,7 +277,7 @@ pub struct Scenario {
     pub description: String,
     /// Controllers that `testbed run` runs when `--controller` is not given.
     #[serde(default = "default_controllers")]
-    pub controllers: Vec<ControllerKind>,
+    pub controllers: Vec<ControllerName>,
     /// `[time]`
     #[serde(default)]
     pub time: TimeSpec,
@@ -291,15 +293,14 @@ pub struct Scenario {
     /// `[sensors]`
     #[serde(default)]
     pub sensors: SensorConfig,
-    /// `[tsc_ladrc]`
-    #[serde(default)]
-    pub tsc_ladrc: LadrcGains,
-    /// `[tsc]`
-    #[serde(default)]
-    pub tsc: TscGains,
-    /// `[pid]`
-    #[serde(default)]
-    pub pid: PidGains,
+    /// `[controller.NAME]`: each controller's parameter table, by its name,
+    /// as the file gives it (raw TOML). A controller registry
+    /// (`control::Registry::resolve`) checks each table against the
+    /// controller's own parameter type and writes every registered
+    /// controller's table in full, defaults filled in; before that, a
+    /// controller without a table runs with its defaults.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub controller: BTreeMap<String, toml::Table>,
     /// `[ankle]` (rapier plant)
     #[serde(default)]
     pub ankle: AnkleSpec,
@@ -336,6 +337,35 @@ pub struct Scenario {
     /// Where the scenario came from.
     #[serde(skip)]
     pub source_name: String,
+    /// The text it was read from, for the line of an error found later
+    /// ([`Scenario::located_err`]).
+    #[serde(skip)]
+    pub source_text: SourceText,
+}
+
+/// The text a scenario was read from. It is carried for the lines of
+/// errors only and is no part of what the scenario is: two scenarios with
+/// the same settings are equal whatever their files' comments and layout.
+#[derive(Clone, Default)]
+pub struct SourceText(Option<std::sync::Arc<str>>);
+
+impl SourceText {
+    /// The text, if the scenario was read from one.
+    pub fn get(&self) -> Option<&str> {
+        self.0.as_deref()
+    }
+}
+
+impl PartialEq for SourceText {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for SourceText {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SourceText({} bytes)", self.get().map_or(0, str::len))
+    }
 }
 
 /// The 1-based line of the dotted key `field` (`a.b[1]` → key `b` under
@@ -389,8 +419,8 @@ pub const MAX_HOST_WATCHDOG: f64 = 0.2;
 /// The longest the rig's watchdog may be told to wait, s.
 pub const MAX_RIG_WATCHDOG: f64 = 0.5;
 
-fn default_controllers() -> Vec<ControllerKind> {
-    vec![ControllerKind::TscLadrc, ControllerKind::Tsc]
+fn default_controllers() -> Vec<ControllerName> {
+    vec![ControllerName::TSC_LADRC, ControllerName::TSC]
 }
 
 impl Scenario {
@@ -454,11 +484,19 @@ impl Scenario {
             let line = inner
                 .span()
                 .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            // The gains' sections before they moved under `controller.`.
+            let moved = match path.as_str() {
+                "tsc_ladrc" => Some("tsc-ladrc"),
+                "tsc" | "pid" => Some(path.as_str()),
+                _ => None,
+            }
+            .map(|name| format!("; the controllers' parameters are `[controller.NAME]` tables: write `[controller.{name}]`"))
+            .unwrap_or_default();
             ScenarioError {
                 source_name: source_name.to_string(),
                 line,
+                message: format!("{}{moved}", inner.message().trim()),
                 field: (path != ".").then_some(path),
-                message: inner.message().trim().to_string(),
             }
         })?;
         if sc.name.is_empty() {
@@ -466,6 +504,7 @@ impl Scenario {
         }
         sc.base_dir = base_dir;
         sc.source_name = source_name.to_string();
+        sc.source_text = SourceText(Some(text.into()));
         sc.check_array_lengths(text)?;
         sc.validate()?;
         Ok(sc)
@@ -522,6 +561,46 @@ impl Scenario {
         }
     }
 
+    /// The parameters of `[controller.NAME]` read as `P`: a key the table
+    /// omits takes `P`'s default, and no table at all is `P::default()`.
+    /// The table is not range-checked here (the registry's `resolve` does
+    /// that for every controller it knows).
+    pub fn params<P: ControllerParams>(&self, name: &ControllerName) -> Result<P, ScenarioError> {
+        let Some(table) = self.controller.get(name.name()) else {
+            return Ok(P::default());
+        };
+        toml::Value::Table(table.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                self.field_err(
+                    &format!("controller.{name}"),
+                    e.message().trim().to_string(),
+                )
+            })
+    }
+
+    /// Writes `params` as the table `[controller.NAME]`, in full.
+    pub fn set_params<P: ControllerParams>(&mut self, name: &ControllerName, params: &P) {
+        // A controller's parameters are plain data: serialising them as a
+        // TOML table cannot fail unless the type is not a struct.
+        if let Ok(toml::Value::Table(t)) = toml::Value::try_from(params) {
+            self.controller.insert(name.name().to_string(), t);
+        }
+    }
+
+    /// Changes `[controller.NAME]` through `P`: reads it ([`Scenario::params`]),
+    /// lets `change` edit it and writes it back in full.
+    pub fn update_params<P: ControllerParams>(
+        &mut self,
+        name: &ControllerName,
+        change: impl FnOnce(&mut P),
+    ) -> Result<(), ScenarioError> {
+        let mut p = self.params::<P>(name)?;
+        change(&mut p);
+        self.set_params(name, &p);
+        Ok(())
+    }
+
     /// The reference file, resolved against the scenario's directory.
     pub fn reference_path(&self) -> Option<PathBuf> {
         self.reference.file.as_ref().map(|f| match &self.base_dir {
@@ -553,6 +632,15 @@ impl Scenario {
             line: None,
             field: Some(field.to_string()),
             message,
+        }
+    }
+
+    /// [`Scenario::field_err`] with the line of `field` in the text the
+    /// scenario was read from, where it is there.
+    pub fn located_err(&self, field: &str, message: String) -> ScenarioError {
+        ScenarioError {
+            line: self.source_text.get().and_then(|t| key_line(t, field)),
+            ..self.field_err(field, message)
         }
     }
 

@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::stats::{mean_se, paired_t, MeanSe, PairedT};
 use crate::error::Error;
 use crate::model::ExoModel;
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::Scenario;
 use crate::setup::run_scenario;
 
@@ -153,7 +153,7 @@ pub fn run_trials_until(
 ) -> Result<(Vec<TrialResult>, Vec<Trial>), Error> {
     let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
-    let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
+    let kinds = [ControllerName::TSC_LADRC, ControllerName::TSC];
     let out: Vec<Result<Result<TrialResult, Trial>, Error>> = pool.install(|| {
         trials
             .par_iter()

@@ -6,7 +6,7 @@ use crate::scenario::{Scenario, ScenarioError};
 /// One swept key and its values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Param {
-    /// Dotted TOML path, e.g. `tsc_ladrc.omega_o`; `key[i]` sets one entry
+    /// Dotted TOML path, e.g. `controller.tsc-ladrc.omega_o`; `key[i]` sets one entry
     /// of a `[hip, knee]` pair, a bare pair key sets both.
     pub key: String,
     /// The values, in order.
@@ -79,7 +79,7 @@ impl std::str::FromStr for Param {
         };
         if !valid(key) {
             return Err(err(
-                "the key must be a dotted scenario path such as tsc_ladrc.omega_o",
+                "the key must be a dotted scenario path such as controller.tsc-ladrc.omega_o",
             ));
         }
         let values: Vec<toml::Value> = if values.contains(':') {
@@ -184,8 +184,9 @@ fn set(table: &mut toml::Table, path: &[&str], value: &toml::Value) -> Result<()
     }
 }
 
-/// `sc` with each `(key, value)` set, validated as a scenario file is (a
-/// bad key or value is a [`ScenarioError`] naming it). `label` names the
+/// `sc` with each `(key, value)` set, validated as a scenario file is, its
+/// controllers' tables by the process's registry (a bad key or value is a
+/// [`ScenarioError`] naming it). `label` names the
 /// point in errors.
 pub fn apply(
     sc: &Scenario,
@@ -216,5 +217,6 @@ pub fn apply(
             e
         })?;
     out.source_name = source;
+    crate::control::Registry::current().resolve(&mut out)?;
     Ok(out)
 }

@@ -18,7 +18,7 @@ use crate::model::ExoModel;
 use crate::output::OutDir;
 use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
 use crate::runtime::{OperatorStop, RunResult};
-use crate::scenario::{ControllerKind, PlantKind, Scenario, JOINTS};
+use crate::scenario::{ControllerName, PlantKind, Scenario, JOINTS};
 use crate::setup::run_scenario;
 
 /// The shipped scenarios the report runs, embedded.
@@ -149,7 +149,7 @@ pub fn build_until(
     operator: &OperatorStop,
 ) -> Result<Report, Error> {
     let plants = [PlantKind::Analytic, PlantKind::Rapier];
-    let kinds = [ControllerKind::TscLadrc, ControllerKind::Tsc];
+    let kinds = [ControllerName::TSC_LADRC, ControllerName::TSC];
     // 1. The paper's simulation.
     let mut jobs_list = Vec::new();
     for plant in plants {
@@ -180,7 +180,7 @@ pub fn build_until(
     });
     let sims: Option<SimRuns> = sims?.into_iter().collect();
     // 2. Fig. 5: ωo at load I, on both plants.
-    let param: Param = format!("tsc_ladrc.omega_o={}", size.omega_o)
+    let param: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
         .parse()
         .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
     let mut sweeps: Option<Vec<(PlantKind, Vec<PointResult>)>> = Some(Vec::new());
@@ -190,7 +190,7 @@ pub fn build_until(
         let (done, not_run) = sweep::run_points_until(
             points,
             model,
-            &[ControllerKind::TscLadrc],
+            &[ControllerName::TSC_LADRC],
             jobs,
             0,
             operator,
@@ -472,11 +472,11 @@ struct PlantRuns<'a> {
 
 impl<'a> PlantRuns<'a> {
     /// The run of `controller` at `load`.
-    fn run(&self, load: &str, controller: ControllerKind) -> Result<&'a RunResult, String> {
+    fn run(&self, load: &str, controller: &ControllerName) -> Result<&'a RunResult, String> {
         self.sims
             .iter()
             .find(|(p, l, _)| *p == self.plant && *l == load)
-            .and_then(|(_, _, runs)| runs.iter().find(|r| r.controller == controller))
+            .and_then(|(_, _, runs)| runs.iter().find(|r| &r.controller == controller))
             .ok_or_else(|| format!("load {load}: no {} run", controller.name()))
     }
 
@@ -485,7 +485,7 @@ impl<'a> PlantRuns<'a> {
     fn at_loads(
         &self,
         loads: &[&str],
-        controller: ControllerKind,
+        controller: &ControllerName,
     ) -> Result<Vec<&'a RunMetrics>, String> {
         loads
             .iter()
@@ -528,7 +528,7 @@ struct SimClaim {
     /// The loads it rests on.
     loads: &'static [&'static str],
     /// The controllers it rests on.
-    controllers: &'static [ControllerKind],
+    controllers: &'static [ControllerName],
     /// The verdict when one of those runs stopped: a bound on TSC-LADRC's
     /// error does not hold for a run the monitor stopped; a comparison
     /// with a stopped run cannot be made.
@@ -536,7 +536,7 @@ struct SimClaim {
     judge: fn(&Figures) -> Judgement,
 }
 
-const BOTH: &[ControllerKind] = &[ControllerKind::TscLadrc, ControllerKind::Tsc];
+const BOTH: &[ControllerName] = &[ControllerName::TSC_LADRC, ControllerName::TSC];
 
 /// The simulation's claims, in the report's order (Figs. 3-4).
 const SIM_CLAIMS: [SimClaim; 5] = [
@@ -545,7 +545,7 @@ const SIM_CLAIMS: [SimClaim; 5] = [
         claim: "TSC-LADRC |e| hip almost < 0.02 rad, loads I-III",
         paper: "< 0.02 rad",
         loads: &LOADS,
-        controllers: &[ControllerKind::TscLadrc],
+        controllers: &[ControllerName::TSC_LADRC],
         if_stopped: Verdict::DoesNotHold,
         judge: |f| bound(f, 0, "hip", 0.02),
     },
@@ -554,7 +554,7 @@ const SIM_CLAIMS: [SimClaim; 5] = [
         claim: "TSC-LADRC |e| knee almost < 0.04 rad, loads I-III",
         paper: "< 0.04 rad",
         loads: &LOADS,
-        controllers: &[ControllerKind::TscLadrc],
+        controllers: &[ControllerName::TSC_LADRC],
         if_stopped: Verdict::DoesNotHold,
         judge: |f| bound(f, 1, "knee", 0.04),
     },
@@ -563,7 +563,7 @@ const SIM_CLAIMS: [SimClaim; 5] = [
         claim: "TSC's errors grow with the load",
         paper: "increase significantly from I to III",
         loads: &LOADS,
-        controllers: &[ControllerKind::Tsc],
+        controllers: &[ControllerName::TSC],
         if_stopped: Verdict::NotComparable,
         judge: tsc_grows,
     },
@@ -572,7 +572,7 @@ const SIM_CLAIMS: [SimClaim; 5] = [
         claim: "TSC's maximum errors exceed 0.05 (hip) and 0.1 rad (knee) at the largest load",
         paper: "> 0.05 / > 0.1 rad",
         loads: &["III"],
-        controllers: &[ControllerKind::Tsc],
+        controllers: &[ControllerName::TSC],
         if_stopped: Verdict::NotComparable,
         judge: |f| {
             let (h, k) = (
@@ -601,17 +601,17 @@ impl SimClaim {
     /// The claim judged on `runs`, or marked as resting on a stopped run.
     fn judge_on(&self, runs: &PlantRuns) -> Claim {
         let p = runs.plant.name();
-        let of = |kind: ControllerKind| {
+        let of = |kind: ControllerName| {
             if self.controllers.contains(&kind) {
-                runs.at_loads(self.loads, kind)
+                runs.at_loads(self.loads, &kind)
             } else {
                 Ok(vec![])
             }
         };
-        let (testbed, verdict, why) = match of(ControllerKind::TscLadrc).and_then(|tsc_ladrc| {
+        let (testbed, verdict, why) = match of(ControllerName::TSC_LADRC).and_then(|tsc_ladrc| {
             Ok(Figures {
                 tsc_ladrc,
-                tsc: of(ControllerKind::Tsc)?,
+                tsc: of(ControllerName::TSC)?,
             })
         }) {
             Ok(f) => {

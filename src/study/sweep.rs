@@ -11,7 +11,7 @@ use super::param::{apply, show, Param};
 use crate::error::Error;
 use crate::model::ExoModel;
 use crate::runtime::RunResult;
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::Scenario;
 use crate::setup::run_scenario_with_poses;
 use crate::table;
@@ -145,7 +145,7 @@ pub struct PointResult {
 pub fn run_points(
     points: Vec<Point>,
     model: &ExoModel,
-    controllers: &[ControllerKind],
+    controllers: &[ControllerName],
     jobs: usize,
     pose_every: usize,
 ) -> Result<Vec<PointResult>, Error> {
@@ -159,7 +159,7 @@ pub fn run_points(
 pub fn run_points_until(
     points: Vec<Point>,
     model: &ExoModel,
-    controllers: &[ControllerKind],
+    controllers: &[ControllerName],
     jobs: usize,
     pose_every: usize,
     operator: &crate::runtime::OperatorStop,

@@ -280,7 +280,7 @@ fn replay(
             );
             let mut plant = make(initial)?;
             plant.activate().map_err(|error| Error::Plant {
-                controller: "replay",
+                controller: "replay".to_string(),
                 error,
             })?;
             for k in seg.start + i..seg.start + end {

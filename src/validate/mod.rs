@@ -24,7 +24,7 @@ use crate::plant::{
     RapierPlantConfig, Simulation,
 };
 use crate::plot::{lines_png, Panel};
-use crate::scenario::ControllerKind;
+use crate::scenario::ControllerName;
 use crate::scenario::{CommandReading, DriveMode, Motor};
 use crate::scenario::{PlantKind, Scenario};
 use crate::setup::run_scenario;
@@ -573,7 +573,7 @@ fn open_loop_with(
     let mut rapier = rapier_plant_with(model, 1e-3, initial, rapier_drive)?;
     let mut tr = Trajectory::default();
     let plant_err = |e| Error::Plant {
-        controller: "validate",
+        controller: "validate".to_string(),
         error: e,
     };
     analytic.activate().map_err(plant_err)?;
@@ -616,13 +616,16 @@ fn closed_loop(model: &ExoModel, params: &TwoLinkParams) -> Result<([f64; 2], [f
         .enumerate()
     {
         sc.plant.kind = kind;
-        let runs = run_scenario(&sc, &m, &reference, &[ControllerKind::TscLadrc])?;
+        let runs = run_scenario(&sc, &m, &reference, &[ControllerName::TSC_LADRC])?;
         let Some(metrics) = &runs[0].metrics else {
             let why = runs[0]
                 .stop
                 .as_ref()
                 .map_or_else(String::new, |s| s.to_string());
-            return Err(Error::Stopped(vec![("validate closed loop", why)]));
+            return Err(Error::Stopped(vec![(
+                "validate closed loop".to_string(),
+                why,
+            )]));
         };
         rmse[k] = metrics.joints.map(|j| j.rmse);
     }

@@ -76,7 +76,7 @@ fn absurd_numeric_flags_are_refused_naming_the_flag_and_its_bound() {
             vec![
                 "sweep",
                 "--param",
-                "tsc_ladrc.omega_o=60",
+                "controller.tsc-ladrc.omega_o=60",
                 "--jobs",
                 "100000",
                 "--out",
@@ -88,7 +88,7 @@ fn absurd_numeric_flags_are_refused_naming_the_flag_and_its_bound() {
             vec![
                 "sweep",
                 "--param",
-                "tsc_ladrc.omega_o=1:1000000000:0.001",
+                "controller.tsc-ladrc.omega_o=1:1000000000:0.001",
                 "--out",
                 o,
             ],
@@ -214,8 +214,8 @@ fn absurd_scenario_numbers_are_refused_naming_the_field() {
         ("[time]\nsettle_window = 1e9\n", "time.settle_window"),
         ("[plant]\nphysics_dt = 1e-9\n", "plant.physics_dt"),
         (
-            "[tsc_ladrc]\nomega_o = [1e12, 60.0]\n",
-            "tsc_ladrc.omega_o[0]",
+            "[controller.tsc-ladrc]\nomega_o = [1e12, 60.0]\n",
+            "controller.tsc-ladrc.omega_o[0]",
         ),
         (
             "[disturbance.interaction]\namplitude = [2.0, 2.0]\nfrequency_hz = 1e9\n",

@@ -93,7 +93,7 @@ fn docs_outputs_lists_the_run_csv_columns() {
         .split_whitespace()
         .collect();
     let sc = common::scenario("paper-sim-load-I");
-    let run = &common::run(&sc, &[exo_testbed::scenario::ControllerKind::Tsc])[0];
+    let run = &common::run(&sc, &[exo_testbed::scenario::ControllerName::TSC])[0];
     let csv = exo_testbed::summary::csv(run);
     assert_eq!(listed, csv.lines().next().unwrap());
 }
@@ -215,11 +215,11 @@ fn scenario_with_an_unknown_key() {
     let sc = write(
         &dir,
         "s.toml",
-        "[tsc_ladrc]\nomega_o = [60.0, 60.0]\nomega_0 = 3\n",
+        "[controller.tsc-ladrc]\nomega_o = [60.0, 60.0]\nomega_0 = 3\n",
     );
     let out = testbed(&["run", "--scenario", &sc]);
     assert_bad_input(&out, "s.toml:3");
-    assert_bad_input(&out, "tsc_ladrc.omega_0");
+    assert_bad_input(&out, "controller.tsc-ladrc.omega_0");
 }
 
 #[test]
@@ -344,7 +344,7 @@ fn a_run_that_stops_exits_1_and_keeps_its_data() {
         let sc = write(
             &dir,
             &format!("{name}.toml"),
-            &format!("controllers = [\"tsc\"]\n[tsc]\nkp = [{kp}, {kp}]\n{safety}"),
+            &format!("controllers = [\"tsc\"]\n[controller.tsc]\nkp = [{kp}, {kp}]\n{safety}"),
         );
         let out_dir = dir.join(format!("out-{name}"));
         let out = testbed(&["run", "--scenario", &sc, "--out", out_dir.to_str().unwrap()]);
@@ -448,14 +448,18 @@ fn malformed_scenarios_are_refused_naming_the_field() {
         // Per-joint arrays of the wrong length (serde would drop the extra).
         (
             "omega3",
-            "[tsc_ladrc]\nomega_o = [60, 60, 60]\n",
-            "s.toml:2: field `tsc_ladrc.omega_o`: has 3 values, expected 2",
+            "[controller.tsc-ladrc]\nomega_o = [60, 60, 60]\n",
+            "s.toml:2: field `controller.tsc-ladrc.omega_o`: has 3 values, expected 2",
         ),
-        ("kp1", "[tsc]\nkp = [950]\n", "field `tsc.kp`"),
+        (
+            "kp1",
+            "[controller.tsc]\nkp = [950]\n",
+            "field `controller.tsc.kp`",
+        ),
         (
             "b0-3",
-            "[tsc_ladrc]\nb0 = [5, 5, 5]\n",
-            "field `tsc_ladrc.b0`",
+            "[controller.tsc-ladrc]\nb0 = [5, 5, 5]\n",
+            "field `controller.tsc-ladrc.b0`",
         ),
         (
             "mass3",
@@ -484,8 +488,8 @@ fn malformed_scenarios_are_refused_naming_the_field() {
         ),
         (
             "pid-limit3",
-            "[pid]\nintegral_limit = [0.2, 0.2, 0.2]\n",
-            "field `pid.integral_limit`",
+            "[controller.pid]\nintegral_limit = [0.2, 0.2, 0.2]\n",
+            "field `controller.pid.integral_limit`",
         ),
         // Durations against each other and against the run.
         (
@@ -511,11 +515,19 @@ fn malformed_scenarios_are_refused_naming_the_field() {
         // Non-finite and out-of-range numbers.
         (
             "nan-omega",
-            "[tsc_ladrc]\nomega_o = [nan, 60]\n",
-            "field `tsc_ladrc.omega_o[0]`",
+            "[controller.tsc-ladrc]\nomega_o = [nan, 60]\n",
+            "field `controller.tsc-ladrc.omega_o[0]`",
         ),
-        ("inf-kp", "[pid]\nkp = [inf, 1]\n", "field `pid.kp[0]`"),
-        ("neg-kd", "[tsc]\nkd = [110, -1]\n", "field `tsc.kd[1]`"),
+        (
+            "inf-kp",
+            "[controller.pid]\nkp = [inf, 1]\n",
+            "field `controller.pid.kp[0]`",
+        ),
+        (
+            "neg-kd",
+            "[controller.tsc]\nkd = [110, -1]\n",
+            "field `controller.tsc.kd[1]`",
+        ),
         (
             "nan-theta",
             "[initial_state]\ntheta = [nan, 0]\n",

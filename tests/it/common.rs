@@ -9,7 +9,7 @@ use exo_testbed::plant::{
 };
 use exo_testbed::reference::GaitReference;
 use exo_testbed::runtime::RunResult;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::run_scenario;
 
@@ -34,7 +34,7 @@ pub fn scenario(name: &str) -> Scenario {
 }
 
 /// Runs `controllers` on a scenario with the shipped model and reference.
-pub fn run(sc: &Scenario, controllers: &[ControllerKind]) -> Vec<RunResult> {
+pub fn run(sc: &Scenario, controllers: &[ControllerName]) -> Vec<RunResult> {
     run_scenario(sc, &model(), &reference(sc), controllers).expect("run does not diverge")
 }
 

@@ -8,7 +8,7 @@ use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
 use exo_testbed::scenario::LoadCase;
 use exo_testbed::scenario::{
-    ControllerKind, InteractionTerm, LadrcGains, PidGains, VelocitySource,
+    ControllerName, InteractionTerm, LadrcGains, PidGains, TscGains, VelocitySource,
 };
 use nalgebra::{Matrix2, Vector2};
 
@@ -21,8 +21,11 @@ fn tsc_interaction_term_cancels_tau_hr_with_a_plus_sign() {
     sc.disturbance.load = LoadCase::None;
     let rmse = |term: InteractionTerm| {
         let mut s = sc.clone();
-        s.tsc.interaction_term = term;
-        common::run(&s, &[ControllerKind::Tsc])[0]
+        s.update_params(&ControllerName::TSC, |g: &mut TscGains| {
+            g.interaction_term = term
+        })
+        .unwrap();
+        common::run(&s, &[ControllerName::TSC])[0]
             .metrics
             .expect("a complete run")
             .joints
@@ -51,7 +54,7 @@ fn tsc_interaction_term_cancels_tau_hr_with_a_plus_sign() {
 fn every_controller_respects_the_effort_limits() {
     let sc = common::scenario("paper-sim-load-III");
     let effort = common::model().limits.effort;
-    for r in common::run(&sc, &ControllerKind::ALL) {
+    for r in common::run(&sc, &exo_testbed::control::Registry::shipped().tracking()) {
         for tau in &r.trace.tau {
             assert!(
                 tau[0].abs() <= effort[0] && tau[1].abs() <= effort[1],
@@ -67,11 +70,11 @@ fn identical_disturbances_and_noise_for_every_controller() {
     let mut sc = common::scenario("paper-sim-load-II");
     sc.sensors.noise_std = [1e-4, 1e-4];
     sc.sensors.seed = 7;
-    let a = common::run(&sc, &[ControllerKind::TscLadrc]);
-    let b = common::run(&sc, &[ControllerKind::TscLadrc]);
+    let a = common::run(&sc, &[ControllerName::TSC_LADRC]);
+    let b = common::run(&sc, &[ControllerName::TSC_LADRC]);
     assert_eq!(a[0].trace.theta, b[0].trace.theta, "same seed, same run");
     sc.sensors.seed = 8;
-    let c = common::run(&sc, &[ControllerKind::TscLadrc]);
+    let c = common::run(&sc, &[ControllerName::TSC_LADRC]);
     assert_ne!(a[0].trace.theta, c[0].trace.theta, "the seed matters");
 }
 

@@ -275,14 +275,14 @@ fn the_sensitivity_study_runs_each_drive_train() {
 /// exo's, as the paper's.
 #[test]
 fn the_drive_train_enters_the_controllers_model_only_when_asked() {
-    use exo_testbed::scenario::ControllerKind;
+    use exo_testbed::scenario::ControllerName;
     let model = crate::common::model();
     let toml = |icm: bool| {
         format!("[actuator.knee]\nkind = \"motor\"\nmotor = \"ec90-flat-90w-24v\"\ngear = \"harmonic-drive-100\"\nin_controller_model = {icm}\n")
     };
     let nominal = |icm: bool| {
         let sc = Scenario::from_toml(&toml(icm), "mem.toml", None, "t").unwrap();
-        exo_testbed::setup::build_controller(ControllerKind::TscLadrc, &sc, &model)
+        exo_testbed::setup::build_controller(&ControllerName::TSC_LADRC, &sc, &model)
             .unwrap()
             .info()
             .nominal_model

@@ -11,7 +11,7 @@ use exo_testbed::model::{
     TwoLinkParams, BASE_NAMES, BASE_PARAMS,
 };
 use exo_testbed::reference::{Excitation, ExcitationSpec};
-use exo_testbed::scenario::{ControllerKind, Friction, Scenario};
+use exo_testbed::scenario::{ControllerName, Friction, Scenario};
 use exo_testbed::setup::plant_model;
 use exo_testbed::summary;
 use exo_testbed::validate::{against, AgainstOptions, ReplayModel};
@@ -19,7 +19,7 @@ use nalgebra::Vector2;
 
 /// The run CSV of the scenario's TSC-LADRC run, as `testbed run` writes it.
 fn log_of(sc: &Scenario) -> RunLog {
-    let runs = common::run(sc, &[ControllerKind::TscLadrc]);
+    let runs = common::run(sc, &[ControllerName::TSC_LADRC]);
     assert!(runs[0].stop.is_none(), "the excitation run completes");
     RunLog::parse(&summary::csv(&runs[0]), &sc.name).expect("a run CSV parses")
 }
@@ -343,7 +343,7 @@ fn identified_toml_reads_back_as_params_and_as_a_scenarios_model() {
     let with = Scenario::from_file(&dir.join("sc.toml")).unwrap();
     let nominal = exo_testbed::setup::nominal_model(&with, &model).unwrap();
     assert_eq!(nominal, p);
-    let runs = common::run(&with, &[ControllerKind::TscLadrc]);
+    let runs = common::run(&with, &[ControllerName::TSC_LADRC]);
     assert!(runs[0].stop.is_none());
     // A missing file is named.
     std::fs::write(dir.join("bad.toml"), "[model]\nparams = \"nope.toml\"\n").unwrap();

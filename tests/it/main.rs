@@ -17,6 +17,7 @@ mod plant;
 mod rapier;
 mod record;
 mod reference;
+mod registry;
 mod rig;
 mod rough_edges;
 mod safety;

@@ -3,14 +3,14 @@
 
 use crate::common;
 
-use exo_testbed::scenario::ControllerKind::{Tsc, TscLadrc};
+use exo_testbed::scenario::{ControllerName, LadrcGains};
 
 #[test]
 fn tsc_ladrc_meets_the_paper_bounds_and_beats_tsc_under_every_load() {
     let mut tsc_max = vec![];
     for load in ["I", "II", "III"] {
         let sc = common::scenario(&format!("paper-sim-load-{load}"));
-        let runs = common::run(&sc, &[TscLadrc, Tsc]);
+        let runs = common::run(&sc, &[ControllerName::TSC_LADRC, ControllerName::TSC]);
         let (ladrc, tsc) = (
             runs[0].metrics.expect("complete"),
             runs[1].metrics.expect("complete"),
@@ -50,9 +50,12 @@ fn larger_observer_bandwidth_gives_smaller_error() {
     let mut rmse = vec![];
     for wo in [10.0, 20.0, 30.0, 40.0, 50.0, 60.0] {
         let mut sc = common::scenario("paper-sim-load-I");
-        sc.tsc_ladrc.omega_o = [wo, wo];
-        sc.tsc_ladrc.omega_c = [wo / 3.0, wo / 3.0];
-        let r = common::run(&sc, &[TscLadrc]);
+        sc.update_params(&ControllerName::TSC_LADRC, |g: &mut LadrcGains| {
+            g.omega_o = [wo, wo];
+            g.omega_c = [wo / 3.0, wo / 3.0];
+        })
+        .unwrap();
+        let r = common::run(&sc, &[ControllerName::TSC_LADRC]);
         rmse.push([
             r[0].metrics.expect("a complete run").joints[0].rmse,
             r[0].metrics.expect("a complete run").joints[1].rmse,

@@ -15,7 +15,7 @@ use exo_testbed::runtime::{
     preflight, run_loop, Backend, Clock, LoopOutcome, Plan, SimClock, Stop, Tick,
 };
 use exo_testbed::safety::Trigger;
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::{build_controller, build_monitor, build_plan};
 use exo_testbed::Error;
@@ -136,7 +136,7 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
     let model = common::model();
     let mut rig = LateRig::at(Vector2::zeros());
     rig.jump_every = 13;
-    let mut ctrl = build_controller(ControllerKind::Zero, &sc, &model).unwrap();
+    let mut ctrl = build_controller(&ControllerName::ZERO, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
     let out = run_loop(
         Backend::Hardware(&mut rig),
@@ -251,7 +251,7 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     let model = common::model();
     let mut rig = LateRig::at(Vector2::zeros());
     rig.interfaces.interaction_torque = false;
-    let mut tsc = build_controller(ControllerKind::Tsc, &sc, &model).unwrap();
+    let mut tsc = build_controller(&ControllerName::TSC, &sc, &model).unwrap();
     let err = run_loop(
         Backend::Hardware(&mut rig),
         tsc.as_mut(),
@@ -266,7 +266,7 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     assert!(err.to_string().contains("interaction torque"), "{err}");
     assert!(rig.log.is_empty(), "nothing touched: {:?}", rig.log);
     // TSC-LADRC needs no force sensor.
-    let mut ladrc = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
+    let mut ladrc = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
     let out = run_loop(
         Backend::Hardware(&mut rig),
         ladrc.as_mut(),
@@ -373,13 +373,13 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
     let plan = build_plan(&sc, &model, &reference);
     let lost = ten_percent(plan.len());
     assert!(lost.iter().filter(|l| **l).count() > plan.len() / 20);
-    for kind in ControllerKind::ALL {
+    for kind in exo_testbed::control::Registry::shipped().tracking() {
         let run = |lost: Vec<bool>| {
             let mut plant = lossy(
                 exo_testbed::setup::build_plant(&sc, &model, &reference).unwrap(),
                 lost,
             );
-            let mut ctrl = build_controller(kind, &sc, &model).unwrap();
+            let mut ctrl = build_controller(&kind, &sc, &model).unwrap();
             let out = run_loop(
                 Backend::Simulated(&mut plant),
                 ctrl.as_mut(),
@@ -430,7 +430,7 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
                 "{kind:?}: lost sample {k} commanded zero"
             );
             let step = |i: usize, j: usize| tau[k - j][i] - tau[k - j - 1][i];
-            if kind == ControllerKind::TscLadrc {
+            if kind == ControllerName::TSC_LADRC {
                 let s = step(0, 0).abs().max(step(1, 0).abs());
                 assert!(s <= a, "{kind:?}: lost sample {k} moved τ by {s} N·m");
             } else {
@@ -532,7 +532,7 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
             sc.time.sample_time,
             freeze_at,
         );
-        let mut ctrl = build_controller(ControllerKind::TscLadrc, &sc, &model).unwrap();
+        let mut ctrl = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
         run_loop(
             Backend::Simulated(&mut plant),
             ctrl.as_mut(),
@@ -591,7 +591,7 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
 fn the_soft_moves_keep_the_knee_off_its_stops() {
     let sc = Scenario::embedded_default().unwrap();
     let model = common::model();
-    let runs = common::run(&sc, &ControllerKind::ALL);
+    let runs = common::run(&sc, &exo_testbed::control::Registry::shipped().tracking());
     let (lo, hi) = (model.limits.lower, model.limits.upper);
     for r in &runs {
         assert!(r.stop.is_none(), "{:?}: {:?}", r.controller, r.stop);

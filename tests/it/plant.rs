@@ -3,14 +3,14 @@
 
 use crate::common;
 
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 
 #[test]
 fn encoder_quantisation_puts_measurements_on_the_count_grid() {
     let mut sc = common::scenario("paper-sim-load-I");
     sc.sensors.counts_per_rev = 4096;
     let q = std::f64::consts::TAU / 4096.0;
-    let r = common::run(&sc, &[ControllerKind::TscLadrc]);
+    let r = common::run(&sc, &[ControllerName::TSC_LADRC]);
     for th in &r[0].trace.theta {
         for x in th {
             assert!(
@@ -22,10 +22,10 @@ fn encoder_quantisation_puts_measurements_on_the_count_grid() {
     // Coarse quantisation costs accuracy: the setting is really used.
     let base = common::run(
         &common::scenario("paper-sim-load-I"),
-        &[ControllerKind::TscLadrc],
+        &[ControllerName::TSC_LADRC],
     );
     sc.sensors.counts_per_rev = 512;
-    let coarse = common::run(&sc, &[ControllerKind::TscLadrc]);
+    let coarse = common::run(&sc, &[ControllerName::TSC_LADRC]);
     assert!(
         coarse[0].metrics.expect("a complete run").joints[0].rmse
             > base[0].metrics.expect("a complete run").joints[0].rmse

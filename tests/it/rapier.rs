@@ -10,7 +10,7 @@ use exo_testbed::plant::{
     AnalyticPlant, AnalyticPlantConfig, RapierPlant, RapierPlantConfig, Simulation,
 };
 use exo_testbed::runtime::RunResult;
-use exo_testbed::scenario::ControllerKind::{Tsc, TscLadrc};
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::{Attachment, HumanSpec};
 use exo_testbed::scenario::{PlantKind, Scenario};
 use nalgebra::Vector2;
@@ -121,7 +121,7 @@ fn paper_simulation_on_rapier() {
     let mut table = vec![];
     for load in ["I", "II", "III"] {
         let sc = on_rapier(common::scenario(&format!("paper-sim-load-{load}")));
-        let runs = common::run(&sc, &[TscLadrc, Tsc]);
+        let runs = common::run(&sc, &[ControllerName::TSC_LADRC, ControllerName::TSC]);
         let (l, t) = (
             runs[0].metrics.expect("complete"),
             runs[1].metrics.expect("complete"),
@@ -153,8 +153,8 @@ fn paper_simulation_on_rapier() {
 
 #[test]
 fn foot_contact_in_stance_not_in_swing() {
-    let on = common::run(&contact_scenario(true), &[TscLadrc]);
-    let off = common::run(&contact_scenario(false), &[TscLadrc]);
+    let on = common::run(&contact_scenario(true), &[ControllerName::TSC_LADRC]);
+    let off = common::run(&contact_scenario(false), &[ControllerName::TSC_LADRC]);
     let tr = &on[0].trace;
     // Stance is the first 60 % of each 10 s cycle of normal.mot, on the
     // trajectory's clock (from the end of the soft start).
@@ -201,9 +201,12 @@ fn human_scenario(attach: Attachment) -> Scenario {
 
 #[test]
 fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
-    let bare = common::run(&contact_scenario(false), &[TscLadrc]);
+    let bare = common::run(&contact_scenario(false), &[ControllerName::TSC_LADRC]);
     for attach in [Attachment::Rigid, Attachment::Strap] {
-        let runs = common::run(&human_scenario(attach), &[TscLadrc, Tsc]);
+        let runs = common::run(
+            &human_scenario(attach),
+            &[ControllerName::TSC_LADRC, ControllerName::TSC],
+        );
         assert!(
             runs[0].metrics.expect("a complete run").energy
                 > bare[0].metrics.expect("a complete run").energy * 1.1,

@@ -425,7 +425,11 @@ fn the_recorded_scenario_text_reads_back_as_the_same_scenario() {
 fn a_stopped_run_records_up_to_the_stop_and_says_why() {
     let dir = common::tmp("record-stop");
     let sc = dir.join("s.toml");
-    std::fs::write(&sc, "controllers = [\"tsc\"]\n[tsc]\nkp = [1e6, 1e6]\n").unwrap();
+    std::fs::write(
+        &sc,
+        "controllers = [\"tsc\"]\n[controller.tsc]\nkp = [1e6, 1e6]\n",
+    )
+    .unwrap();
     let rrd = dir.join("stop.rrd");
     let out = testbed(&[
         "run",
@@ -607,12 +611,12 @@ fn a_run_stopped_before_its_first_sample_still_records() {
     use exo_testbed::plant::ActuatorError;
     use exo_testbed::record::{write_run, RunRecording};
     use exo_testbed::runtime::{RunResult, Stop};
-    use exo_testbed::scenario::ControllerKind;
+    use exo_testbed::scenario::ControllerName;
     let model = common::model();
     let sc = Scenario::embedded_default().unwrap();
     let trace = exo_testbed::trace::Trace::default();
     let run = RunResult {
-        controller: ControllerKind::TscLadrc,
+        controller: ControllerName::TSC_LADRC,
         metrics: None,
         partial: exo_testbed::metrics::RunMetrics::of(&trace, 0.5),
         trace,

@@ -31,7 +31,7 @@ fn controller_choices_are_what_each_command_accepts() {
     let help = |sub: &str| String::from_utf8_lossy(&testbed(&[sub, "--help"]).stdout).to_string();
     let deploy = help("deploy");
     let listed = deploy
-        .split("--controller <CONTROLLER>")
+        .split("--controller <NAME>")
         .nth(1)
         .and_then(|s| s.split("\n      --").next())
         .unwrap_or_else(|| panic!("{deploy}"));
@@ -39,7 +39,7 @@ fn controller_choices_are_what_each_command_accepts() {
     assert!(listed.contains("- zero"), "{listed}");
     let run = help("run");
     assert!(
-        run.contains("- all:") && run.contains("TSC-LADRC, TSC and PID (not zero"),
+        run.contains("- all:") && run.contains("Every tracking controller above (not zero)"),
         "{run}"
     );
 }
@@ -145,7 +145,13 @@ fn an_unwritable_out_fails_before_anything_runs() {
     for args in [
         vec!["run", "--out", o],
         vec!["validate", "--out", o],
-        vec!["sweep", "--param", "tsc_ladrc.omega_o=60", "--out", o],
+        vec![
+            "sweep",
+            "--param",
+            "controller.tsc-ladrc.omega_o=60",
+            "--out",
+            o,
+        ],
         vec![
             "study",
             "experiment",

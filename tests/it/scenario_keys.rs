@@ -8,6 +8,7 @@
 use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use exo_testbed::control::Registry;
 use exo_testbed::rig::deploy::check_deployable;
 use exo_testbed::scenario::Scenario;
 use toml::{Table, Value};
@@ -352,8 +353,15 @@ fn text(contexts: &[String], key: &str, value: Option<&Value>) -> String {
     toml::to_string(&t).unwrap()
 }
 
+/// A scenario as the commands read it: parsed, then its controllers
+/// resolved by the shipped registry (which writes every controller's table
+/// in full, so that their keys are the code's too).
 fn parse(text: &str) -> Result<Scenario, String> {
-    Scenario::from_toml(text, "test", None, STEM).map_err(|e| e.to_string())
+    let mut sc = Scenario::from_toml(text, "test", None, STEM).map_err(|e| e.to_string())?;
+    Registry::shipped()
+        .resolve(&mut sc)
+        .map_err(|e| e.to_string())?;
+    Ok(sc)
 }
 
 fn serialized(sc: &Scenario) -> Value {

@@ -2,7 +2,7 @@
 //! same bytes on any number of threads and shards, bad --param input, and
 //! the report's claim table.
 
-use exo_testbed::scenario::ControllerKind;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::PlantKind;
 use exo_testbed::study::stats::{mean_se, paired_t};
 use exo_testbed::study::sweep::{points, run_points};
@@ -15,13 +15,13 @@ use crate::common::{self, repo, testbed, tmp};
 #[test]
 fn omega_o_sweep_lowers_the_error_monotonically_on_both_plants() {
     let model = common::model();
-    let param: Param = "tsc_ladrc.omega_o=10:60:10".parse().unwrap();
+    let param: Param = "controller.tsc-ladrc.omega_o=10:60:10".parse().unwrap();
     for plant in [PlantKind::Analytic, PlantKind::Rapier] {
         let mut sc = common::scenario("paper-sim-load-I");
         sc.plant.kind = plant;
         let pts = points(&sc, std::slice::from_ref(&param)).unwrap();
         assert_eq!(pts.len(), 6);
-        let res = run_points(pts, &model, &[ControllerKind::TscLadrc], 2, 0).unwrap();
+        let res = run_points(pts, &model, &[ControllerName::TSC_LADRC], 2, 0).unwrap();
         let rmse: Vec<[f64; 2]> = res
             .iter()
             .map(|r| [0, 1].map(|j| r.runs[0].metrics.expect("a complete run").joints[j].rmse))
@@ -67,7 +67,7 @@ fn sweep(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
         "--scenario".into(),
         sc.display().to_string(),
         "--param".into(),
-        "tsc_ladrc.omega_o=20,40".into(),
+        "controller.tsc-ladrc.omega_o=20,40".into(),
         "--param".into(),
         "disturbance.load=I,II,III".into(),
         "--param".into(),
@@ -92,10 +92,10 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
     let two = std::fs::read(dir.join("two/sweep.csv")).unwrap();
     assert_eq!(one, two, "--jobs 1 and --jobs 2 differ");
     let text = String::from_utf8(one.clone()).unwrap();
-    let controllers = exo_testbed::scenario::ControllerKind::ALL.len();
+    let controllers = exo_testbed::control::Registry::shipped().tracking().len();
     assert_eq!(text.lines().count(), 1 + 6 * controllers, "{text}");
     assert!(text.starts_with(
-        "point,seed,tsc_ladrc.omega_o,disturbance.load,time.duration,controller,rmse_hip"
+        "point,seed,controller.tsc-ladrc.omega_o,disturbance.load,time.duration,controller,rmse_hip"
     ));
     for k in 0..3 {
         common::ok(&sweep(
@@ -139,14 +139,17 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
     assert_eq!(
         pngs(&dir.join("one")),
         [
+            "sweep-controller_tsc-ladrc_omega_o.png",
             "sweep-errors.png",
             "sweep-time_duration.png",
-            "sweep-tsc_ladrc_omega_o.png"
         ]
     );
     assert_eq!(
         pngs(&dir),
-        ["sweep-time_duration.png", "sweep-tsc_ladrc_omega_o.png"]
+        [
+            "sweep-controller_tsc-ladrc_omega_o.png",
+            "sweep-time_duration.png"
+        ]
     );
     // A missing shard is refused.
     let out2 = testbed(&["merge", &shards[0], &shards[2], "-o", &out("bad.csv")]);
@@ -224,7 +227,12 @@ fn sweeps_are_byte_identical_across_jobs_and_shards() {
 fn a_sweep_too_large_to_count_is_refused() {
     let dir = tmp("sweep-huge").join("out");
     let mut args = vec!["sweep".to_string()];
-    for k in ["tsc.kp", "tsc.ki", "tsc.kd", "tsc_ladrc.omega_o"] {
+    for k in [
+        "controller.tsc.kp",
+        "controller.tsc.ki",
+        "controller.tsc.kd",
+        "controller.tsc-ladrc.omega_o",
+    ] {
         args.extend(["--param".into(), format!("{k}=1:65536:1")]);
     }
     args.extend(["--out".into(), dir.display().to_string()]);
@@ -233,7 +241,7 @@ fn a_sweep_too_large_to_count_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("more than 100000 points"), "{err}");
-    assert!(err.contains("tsc.kp (65536 values)"), "{err}");
+    assert!(err.contains("controller.tsc.kp (65536 values)"), "{err}");
     assert!(!dir.exists());
 }
 
@@ -246,7 +254,7 @@ fn a_stopped_sweep_point_has_empty_figures() {
     let out = testbed(&[
         "sweep",
         "--param",
-        "tsc.kp=950,1000000",
+        "controller.tsc.kp=950,1000000",
         "--param",
         "time.duration=3",
         "--controller",
@@ -285,16 +293,16 @@ fn a_stopped_sweep_point_has_empty_figures() {
 fn bad_params_are_refused_naming_them() {
     let dir = tmp("sweep-bad");
     let cases = [
-        ("tsc_ladrc.omega=10,20", "unknown field `omega`"),
+        ("controller.tsc-ladrc.omega=10,20", "unknown field `omega`"),
         (
-            "tsc_ladrc.omega_o=60:10:10",
-            "--param tsc_ladrc.omega_o=60:10:10: a range needs STEP > 0 and STOP >= START",
+            "controller.tsc-ladrc.omega_o=60:10:10",
+            "--param controller.tsc-ladrc.omega_o=60:10:10: a range needs STEP > 0 and STOP >= START",
         ),
-        ("tsc_ladrc.omega_o=10:20", "a range is START:STOP:STEP"),
-        ("tsc_ladrc.omega_o=fast", "tsc_ladrc.omega_o"),
+        ("controller.tsc-ladrc.omega_o=10:20", "a range is START:STOP:STEP"),
+        ("controller.tsc-ladrc.omega_o=fast", "controller.tsc-ladrc.omega_o"),
         (
-            "tsc_ladrc.omega_o=-5,10",
-            "field `tsc_ladrc.omega_o[0]`: must be a finite number in (0, 10000] rad/s, got -5",
+            "controller.tsc-ladrc.omega_o=-5,10",
+            "field `controller.tsc-ladrc.omega_o[0]`: must be a finite number in (0, 10000] rad/s, got -5",
         ),
         ("disturbance.load=IV", "disturbance.load"),
         ("omega_o", "expected KEY=START:STOP:STEP or KEY=A,B,C"),
@@ -368,7 +376,7 @@ fn a_report_has_a_row_per_claim() {
 
 /// A run with these figures (or, with `None`, one the monitor stopped).
 fn synthetic(
-    kind: ControllerKind,
+    kind: ControllerName,
     m: Option<([f64; 2], [f64; 2], [f64; 2])>,
 ) -> exo_testbed::runtime::RunResult {
     use exo_testbed::control::ControllerInfo;
@@ -389,7 +397,7 @@ fn synthetic(
         coverage: 1.0,
     });
     RunResult {
-        controller: kind,
+        controller: kind.clone(),
         trace: Default::default(),
         drive_train: false,
         stop: metrics.is_none().then(|| {
@@ -417,10 +425,13 @@ fn omega_point(
     PointResult {
         point: Point {
             index,
-            values: vec![("tsc_ladrc.omega_o".into(), toml::Value::Integer(w))],
+            values: vec![(
+                "controller.tsc-ladrc.omega_o".into(),
+                toml::Value::Integer(w),
+            )],
             scenario: base.clone(),
         },
-        runs: vec![synthetic(ControllerKind::TscLadrc, m)],
+        runs: vec![synthetic(ControllerName::TSC_LADRC, m)],
     }
 }
 
@@ -462,8 +473,8 @@ fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
                         plant,
                         load,
                         vec![
-                            synthetic(ControllerKind::TscLadrc, ladrc),
-                            synthetic(ControllerKind::Tsc, tsc),
+                            synthetic(ControllerName::TSC_LADRC, ladrc),
+                            synthetic(ControllerName::TSC, tsc),
                         ],
                     ));
                 }
@@ -600,7 +611,7 @@ fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
 #[test]
 fn shards_saved_by_other_tools_merge() {
     use exo_testbed::study::sweep::merge;
-    let header = "point,seed,tsc_ladrc.omega_o[0],controller,rmse_hip,stop";
+    let header = "point,seed,controller.tsc-ladrc.omega_o[0],controller,rmse_hip,stop";
     let shard = |k: usize, eol: &str, bom: bool| {
         let row = format!("{k},2022,{},tsc-ladrc,0.0{k},", 10 * (k + 1));
         let trailer = format!("# shard {k} of 2: 2 points in the sweep, 1 controller(s), 1 rows");
@@ -618,7 +629,7 @@ fn shards_saved_by_other_tools_merge() {
     let (name, crlf) = shard(0, "\r\n", true);
     let quoted = shard(1, "\n", false)
         .1
-        .replace("tsc-ladrc", "\"tsc-ladrc\"")
+        .replace(",tsc-ladrc,", ",\"tsc-ladrc\",")
         + "\n";
     let got = merge(&[(name, crlf), ("sweep.1-of-2.csv".into(), quoted)]).unwrap();
     assert_eq!(got, want);
@@ -643,7 +654,7 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
                 .display()
                 .to_string(),
             "--param",
-            "tsc_ladrc.omega_o=20:80:1",
+            "controller.tsc-ladrc.omega_o=20:80:1",
             "--param",
             "time.duration=1",
             "--controller",

@@ -1,0 +1,254 @@
+//! The controller registry: the shipped controllers and a user's, by name,
+//! through every command (`examples/my_testbed/`, a testbed of one's own
+//! built on `cli::main_with`), and `[controller.NAME]` read and checked.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use exo_testbed::control::{BuildContext, Controller, Registry, RegistryError, ZeroTorque};
+use exo_testbed::scenario::{ControllerName, NoParams, Scenario};
+
+use crate::common;
+
+/// `examples/my_testbed`, which `cargo test` builds beside the tests.
+fn my_testbed(args: &[&str]) -> Output {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let bin: PathBuf = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .map(|dir| dir.join("examples").join("my_testbed"))
+        .expect("target/<profile>/examples");
+    assert!(
+        bin.exists(),
+        "{} is not built: `cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
+        bin.display()
+    );
+    Command::new(&bin)
+        .args(args)
+        .current_dir(common::repo(""))
+        .output()
+        .expect("my_testbed runs")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+/// The row of `name` in `run`'s table, as its cells.
+fn row<'a>(stdout: &'a str, name: &str) -> Vec<&'a str> {
+    stdout
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(name))
+        .unwrap_or_else(|| panic!("no {name} row in:\n{stdout}"))
+        .split_whitespace()
+        .collect()
+}
+
+/// docs/controllers.md's figures of the example's controllers are what
+/// `run --controller all` prints, and the shipped rows are the shipped
+/// binary's, to the digit.
+#[test]
+fn registered_controllers_run_beside_the_shipped_ones_with_the_documented_figures() {
+    let args = [
+        "run",
+        "--controller",
+        "all",
+        "--scenario",
+        "scenarios/paper-sim-load-III.toml",
+    ];
+    let mine = my_testbed(&args);
+    let (stdout, stderr) = text(&mine);
+    assert!(mine.status.success(), "{stdout}\n{stderr}");
+    let shipped = common::testbed(&args);
+    let shipped_out = String::from_utf8_lossy(&shipped.stdout).into_owned();
+    for name in ["tsc-ladrc", "tsc", "pid"] {
+        assert_eq!(row(&stdout, name), row(&shipped_out, name), "{name}");
+    }
+    let doc = std::fs::read_to_string(common::repo("docs/controllers.md")).unwrap();
+    for name in ["computed-torque", "sliding-mode"] {
+        let documented: Vec<&str> = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{name}` | 0")))
+            .unwrap_or_else(|| panic!("docs/controllers.md has no figures of {name}"))
+            .split('|')
+            .map(str::trim)
+            .filter(|c| !c.is_empty())
+            .skip(1)
+            .collect();
+        let printed = row(&stdout, name);
+        // RMSE hip, knee, max|e| hip, knee, then E after the two settled.
+        let want = [printed[1], printed[2], printed[3], printed[4], printed[7]];
+        assert_eq!(documented, want, "{name}: docs/controllers.md vs the run");
+    }
+    // The shipped binary knows no such name, and says which it knows.
+    let refused = common::testbed(&["run", "--controller", "sliding-mode"]);
+    assert_eq!(refused.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr)
+            .contains("[possible values: tsc-ladrc, tsc, pid, zero, all]"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+}
+
+/// A registered controller's table is read (a gain changes the run), its
+/// unknown keys and bad values are refused naming the file, line and
+/// field, and a sweep over its keys runs.
+#[test]
+fn a_registered_controllers_table_is_read_checked_and_swept() {
+    let dir = common::tmp("registry-table");
+    let write = |name: &str, body: &str| {
+        let p = dir.join(name);
+        std::fs::write(
+            &p,
+            format!("controllers = [\"sliding-mode\"]\n[time]\nduration = 4.0\n{body}"),
+        )
+        .unwrap();
+        p.display().to_string()
+    };
+    let rmse = |file: &str| {
+        let o = my_testbed(&["run", "--scenario", file, "--plant", "analytic"]);
+        let (stdout, stderr) = text(&o);
+        assert!(o.status.success(), "{stdout}\n{stderr}");
+        row(&stdout, "sliding-mode")[1].parse::<f64>().unwrap()
+    };
+    let default = rmse(&write("default.toml", ""));
+    let soft = rmse(&write(
+        "soft.toml",
+        "[controller.sliding-mode]\nlambda = [10.0, 10.0]\n",
+    ));
+    assert!(
+        soft > 2.0 * default,
+        "λ 10 vs 40: hip RMSE {soft} vs {default}"
+    );
+    for (file, body, want) in [
+        (
+            "unknown.toml",
+            "[controller.sliding-mode]\ngamma = 1.0\n",
+            "unknown.toml:5: field `controller.sliding-mode.gamma`",
+        ),
+        (
+            "range.toml",
+            "[controller.sliding-mode]\nphi = [3.0, 0.0]\n",
+            "range.toml:5: field `controller.sliding-mode.phi[1]`: must be a finite number in (0, 100] rad/s, got 0",
+        ),
+        (
+            "length.toml",
+            "[controller.sliding-mode]\nk = [1.0, 2.0, 3.0]\n",
+            "length.toml:5: field `controller.sliding-mode.k`: has 3 values, expected 2 ([hip, knee])",
+        ),
+        (
+            "nobody.toml",
+            "[controller.nonesuch]\nkp = 1.0\n",
+            "field `controller.nonesuch`: no controller named `nonesuch`; registered: tsc-ladrc, tsc, pid, zero, computed-torque, sliding-mode",
+        ),
+    ] {
+        let o = my_testbed(&["run", "--scenario", &write(file, body)]);
+        let (_, stderr) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{file}: {stderr}");
+        assert!(stderr.contains(want), "{file}: want {want:?} in {stderr}");
+    }
+    // The shipped binary refuses the user's name in `controllers`.
+    let o = common::testbed(&["run", "--scenario", &write("theirs.toml", "")]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("theirs.toml:1: field `controllers[0]`: no controller named `sliding-mode`; registered: tsc-ladrc, tsc, pid, zero"),
+        "{stderr}"
+    );
+    // A section of before the tables moved says where it went.
+    let o = common::testbed(&[
+        "run",
+        "--scenario",
+        &write("old.toml", "[tsc_ladrc]\nomega_o = [50.0, 50.0]\n"),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("old.toml:4: field `tsc_ladrc`: unknown field `tsc_ladrc`")
+            && stderr.contains("write `[controller.tsc-ladrc]`"),
+        "{stderr}"
+    );
+    // A sweep over the user's key: two points, two different errors.
+    let out = dir.join("sweep");
+    let o = my_testbed(&[
+        "sweep",
+        "--scenario",
+        &write("sweep.toml", ""),
+        "--plant",
+        "analytic",
+        "--param",
+        "controller.sliding-mode.lambda=10,40",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(
+        &rows[0][..5],
+        [
+            "point",
+            "seed",
+            "controller.sliding-mode.lambda",
+            "controller",
+            "rmse_hip"
+        ]
+    );
+    assert_eq!(rows.len(), 3, "{csv}");
+    let hip: Vec<f64> = rows[1..].iter().map(|r| r[4].parse().unwrap()).collect();
+    assert_eq!((rows[1][2], rows[2][2]), ("10", "40"));
+    assert!(hip[0] > 2.0 * hip[1], "{hip:?}");
+    // And `deploy` offers the user's controllers too (one, no `all`).
+    let help = text(&my_testbed(&["deploy", "--help"])).0;
+    assert!(
+        help.contains("- sliding-mode:") && !help.contains("- all:"),
+        "{help}"
+    );
+}
+
+/// The registry's own rules: names, duplicates, `all`, and a table
+/// resolved in full.
+#[test]
+fn the_registry_refuses_bad_names_and_fills_every_table() {
+    let zero = |_: &BuildContext, _: NoParams| -> Result<Box<dyn Controller>, _> {
+        Ok(Box::new(ZeroTorque))
+    };
+    let mut r = Registry::shipped();
+    for bad in ["all", "Mine", "9lives", "my_ctrl", "", &"x".repeat(41)] {
+        assert_eq!(
+            r.register(bad, "", zero).err(),
+            Some(RegistryError::BadName(bad.to_string())),
+            "{bad:?}"
+        );
+    }
+    assert_eq!(
+        r.register("tsc", "", zero).err(),
+        Some(RegistryError::Duplicate("tsc".into()))
+    );
+    r.register_passive("still", "", zero).unwrap();
+    assert_eq!(
+        r.tracking(),
+        [
+            ControllerName::TSC_LADRC,
+            ControllerName::TSC,
+            ControllerName::PID
+        ]
+    );
+    assert_eq!(r.names().len(), 5);
+    let mut sc =
+        Scenario::from_toml("[controller.tsc]\nkp = [1.0, 2.0]\n", "s.toml", None, "s").unwrap();
+    r.resolve(&mut sc).unwrap();
+    let tsc = &sc.controller["tsc"];
+    assert_eq!(tsc["kp"].as_array().unwrap()[1].as_float(), Some(2.0));
+    assert_eq!(tsc["kd"].as_array().unwrap()[0].as_float(), Some(110.0));
+    assert!(sc.controller["tsc-ladrc"].contains_key("omega_o"));
+    assert!(sc.controller["still"].is_empty());
+    // A table for the passive one must be empty.
+    let mut sc = Scenario::from_toml("[controller.still]\nx = 1\n", "s.toml", None, "s").unwrap();
+    let e = r.resolve(&mut sc).unwrap_err().to_string();
+    assert!(e.contains("s.toml:2: field `controller.still.x`"), "{e}");
+}

@@ -52,6 +52,11 @@ pub struct ExperimentArgs {
     /// Threads [default: all cores].
     #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
+    /// The two controllers compared, paired on every subject-trial: the
+    /// claims are about the first, the second is the baseline [default:
+    /// tsc-ladrc,tsc, the paper's pair; not with --actuator].
+    #[arg(long, value_name = "A,B", value_delimiter = ',', value_parser = super::controller_arg(false), conflicts_with = "actuator")]
+    pub controllers: Vec<super::ControllerArg>,
     /// Run the study with a motor and gear at each joint instead (a
     /// `actuators/*.toml` motor preset, e.g. ec90-flat-90w-24v), over
     /// --gear-ratio and --reading: the sensitivity table,
@@ -85,6 +90,27 @@ pub struct ReportArgs {
     pub jobs: Option<usize>,
 }
 
+/// `--controllers A,B`: two different registered controllers, else the
+/// paper's pair.
+fn pair_of(args: &ExperimentArgs) -> Result<[ControllerName; 2], Error> {
+    let names: Vec<ControllerName> = args
+        .controllers
+        .iter()
+        .filter_map(|c| match c {
+            super::ControllerArg::Named(n) => Some(n.clone()),
+            super::ControllerArg::All => None,
+        })
+        .collect();
+    match names.as_slice() {
+        [] => Ok(crate::study::cohort::PAPER_PAIR),
+        [a, b] if a != b => Ok([a.clone(), b.clone()]),
+        _ => Err(Error::Usage(format!(
+            "--controllers {}: two different controllers, the one the claims are about and its baseline (e.g. tsc-ladrc,tsc)",
+            names.iter().map(|n| n.name()).collect::<Vec<_>>().join(",")
+        ))),
+    }
+}
+
 /// `testbed study experiment`.
 pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     use crate::study::cohort;
@@ -100,13 +126,15 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
         )));
     }
     let jobs = jobs(args.jobs)?;
+    let pair = pair_of(&args)?;
     let dir = OutDir::create_probed(
         args.out
             .clone()
             .unwrap_or_else(|| PathBuf::from("experiment")),
     )?;
+    let [a, b] = pair.clone().map(|c| crate::study::cohort::label(&c));
     println!(
-        "study experiment | scenario {} | {subjects} subjects x {trials} trials x TSC-LADRC, TSC | plant {}",
+        "study experiment | scenario {} | {subjects} subjects x {trials} trials x {a}, {b} | plant {}",
         sc.name,
         sc.plant.kind.name()
     );
@@ -126,23 +154,23 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     // Ctrl-C, SIGTERM, SIGHUP: no further trial begins; what finished is
     // summarised and written.
     let operator = super::operator_stop()?;
-    let (results, not_run) = cohort::run_trials_until(&sc, &model, &drawn, jobs, &operator)?;
-    let summary = cohort::summarize(&sc.cohort, subjects, trials, &results);
+    let (results, not_run) = cohort::run_trials_until(&sc, &model, &drawn, &pair, jobs, &operator)?;
+    let summary = cohort::summarize(&sc.cohort, subjects, trials, &pair, &results);
     println!();
     print!("{}", cohort::table(&summary));
     println!();
     println!(
-        "mean ± standard error over the {} of {} subject-trials in which both runs completed; t, p: paired t-test TSC-LADRC − TSC over the subjects' means (two-sided, Student's t, n = subj.: a subject's trials are not independent); p (trials): the same over the subject-trials, for comparison only; holds: TSC-LADRC lower with p < 0.05 (subjects) over at least half the trials",
+        "mean ± standard error over the {} of {} subject-trials in which both runs completed; t, p: paired t-test {a} − {b} over the subjects' means (two-sided, Student's t, n = subj.: a subject's trials are not independent); p (trials): the same over the subject-trials, for comparison only; holds: {a} lower with p < 0.05 (subjects) over at least half the trials",
         summary.metrics[0].pairs,
         subjects * trials,
     );
     if summary.stopped_runs > 0 {
         println!(
-            "{} subject-trial(s) stopped early: TSC-LADRC {}, TSC {} (safety stops; see experiment.csv)",
-            summary.stopped_runs, summary.stopped_tsc_ladrc, summary.stopped_tsc
+            "{} subject-trial(s) stopped early: {a} {}, {b} {} (safety stops; see experiment.csv)",
+            summary.stopped_runs, summary.stopped[0], summary.stopped[1]
         );
     }
-    dir.write("experiment.csv", cohort::csv(&results))?;
+    dir.write("experiment.csv", cohort::csv(&pair, &results))?;
     dir.write("experiment.json", super::pretty_json(&summary) + "\n")?;
     dir.write_with("experiment-bars.png", |png| {
         crate::study::report::experiment_bars(png, &summary)

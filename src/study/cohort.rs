@@ -87,15 +87,19 @@ pub fn draw(spec: &CohortSpec, subjects: usize, trials: usize) -> Vec<Trial> {
     out
 }
 
-/// One trial's outcome for both controllers.
+/// The paper's pair: TSC-LADRC against TSC, the study's default.
+pub const PAPER_PAIR: [ControllerName; 2] = [ControllerName::TSC_LADRC, ControllerName::TSC];
+
+/// One trial's outcome for both controllers of the pair.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrialResult {
     /// What was drawn.
     pub trial: Trial,
-    /// RMSE `[hip, knee]` and E for TSC-LADRC.
-    pub tsc_ladrc: Outcome,
-    /// The same for TSC.
-    pub tsc: Outcome,
+    /// RMSE `[hip, knee]` and E for the pair's first controller (the one
+    /// the claims are about: TSC-LADRC in the paper's pair).
+    pub a: Outcome,
+    /// The same for the second (the baseline: TSC in the paper's pair).
+    pub b: Outcome,
 }
 
 /// RMSE and effort of one run.
@@ -130,15 +134,17 @@ pub fn trial_scenario(base: &Scenario, t: &Trial) -> Scenario {
     sc
 }
 
-/// Runs every trial (both controllers, identical plants) on `jobs` threads.
+/// Runs every trial (both controllers of `pair`, identical plants) on
+/// `jobs` threads.
 pub fn run_trials(
     base: &Scenario,
     model: &ExoModel,
     trials: &[Trial],
+    pair: &[ControllerName; 2],
     jobs: usize,
 ) -> Result<Vec<TrialResult>, Error> {
     let never = crate::runtime::OperatorStop::new();
-    Ok(run_trials_until(base, model, trials, jobs, &never)?.0)
+    Ok(run_trials_until(base, model, trials, pair, jobs, &never)?.0)
 }
 
 /// [`run_trials`], until the operator stops it: once `operator` has a
@@ -148,12 +154,12 @@ pub fn run_trials_until(
     base: &Scenario,
     model: &ExoModel,
     trials: &[Trial],
+    pair: &[ControllerName; 2],
     jobs: usize,
     operator: &crate::runtime::OperatorStop,
 ) -> Result<(Vec<TrialResult>, Vec<Trial>), Error> {
     let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
-    let kinds = [ControllerName::TSC_LADRC, ControllerName::TSC];
     let out: Vec<Result<Result<TrialResult, Trial>, Error>> = pool.install(|| {
         trials
             .par_iter()
@@ -162,7 +168,7 @@ pub fn run_trials_until(
                     return Ok(Err(*t));
                 }
                 let sc = trial_scenario(base, t);
-                let runs = run_scenario(&sc, model, &reference, &kinds)?;
+                let runs = run_scenario(&sc, model, &reference, pair)?;
                 let o = |i: usize| Outcome {
                     rmse_hip: runs[i].metrics.map(|m| m.joints[0].rmse),
                     rmse_knee: runs[i].metrics.map(|m| m.joints[1].rmse),
@@ -175,8 +181,8 @@ pub fn run_trials_until(
                 };
                 Ok(Ok(TrialResult {
                     trial: *t,
-                    tsc_ladrc: o(0),
-                    tsc: o(1),
+                    a: o(0),
+                    b: o(1),
                 }))
             })
             .collect()
@@ -224,8 +230,8 @@ pub const METRICS: [ExperimentMetric; 3] = [
     },
 ];
 
-/// One metric of the study: both controllers, the reduction, the test,
-/// the paper, and whether its claim holds here.
+/// One metric of the study: both controllers of the pair (a, then b), the
+/// reduction, the test, the paper, and whether its claim holds here.
 #[derive(Debug, Clone, Serialize)]
 pub struct MetricRow {
     /// `RMSE hip (rad)`, …
@@ -233,13 +239,14 @@ pub struct MetricRow {
     /// The paper's claim about it ([`ExperimentMetric::claim`]).
     #[serde(skip)]
     pub claim: &'static str,
-    /// TSC-LADRC, mean ± SE over all subject-trials.
-    pub tsc_ladrc: MeanSe,
-    /// TSC.
-    pub tsc: MeanSe,
-    /// (TSC − TSC-LADRC) / TSC, %.
+    /// The pair's first controller (TSC-LADRC in the paper's), mean ± SE
+    /// over all subject-trials.
+    pub a: MeanSe,
+    /// The second (TSC in the paper's).
+    pub b: MeanSe,
+    /// (b − a) / b, %.
     pub reduction_percent: f64,
-    /// The primary test: paired t-test TSC-LADRC − TSC over the subjects'
+    /// The primary test: paired t-test a − b over the subjects'
     /// means (each subject's mean over its complete pairs; n = subjects
     /// with at least one): the trials of one subject are not independent.
     pub test: Option<PairedT>,
@@ -249,7 +256,8 @@ pub struct MetricRow {
     /// for comparison only: it takes a subject's trials as independent,
     /// which they are not (df too large, p too small).
     pub trial_level_test: Option<PairedT>,
-    /// The paper's TSC-LADRC mean.
+    /// The paper's TSC-LADRC mean (whatever the pair: the paper compared
+    /// TSC-LADRC with TSC).
     pub paper_tsc_ladrc: f64,
     /// The paper's TSC mean.
     pub paper_tsc: f64,
@@ -258,9 +266,9 @@ pub struct MetricRow {
     /// Subject-trials in which both runs completed: the statistics cover
     /// these pairs only.
     pub pairs: usize,
-    /// The paper's claim (TSC-LADRC lower, significantly) holds here:
-    /// at least half the pairs complete (and 2), TSC-LADRC's mean lower
-    /// and p < 0.05.
+    /// The claim (a lower than b, significantly: the paper's for its
+    /// pair) holds here: at least half the pairs complete (and 2), a's
+    /// mean lower and p < 0.05.
     pub holds: bool,
 }
 
@@ -271,14 +279,14 @@ pub struct StudySummary {
     pub subjects: usize,
     /// Trials per subject.
     pub trials: usize,
+    /// The pair compared: a, then b.
+    pub controllers: [ControllerName; 2],
     /// The cohort spec used.
     pub cohort: CohortSpec,
     /// Subject-trials with a run that stopped early (either controller).
     pub stopped_runs: usize,
-    /// Of those, TSC-LADRC's stops.
-    pub stopped_tsc_ladrc: usize,
-    /// TSC's.
-    pub stopped_tsc: usize,
+    /// Of those, the stops of a and of b.
+    pub stopped: [usize; 2],
     /// One row per metric.
     pub metrics: Vec<MetricRow>,
 }
@@ -288,19 +296,20 @@ pub fn summarize(
     spec: &CohortSpec,
     subjects: usize,
     trials: usize,
+    pair: &[ControllerName; 2],
     results: &[TrialResult],
 ) -> StudySummary {
     // Only pairs in which both runs went the whole way: a stopped run's
     // RMSE and E cover a shorter run and compare with nothing.
     let complete: Vec<&TrialResult> = results
         .iter()
-        .filter(|r| r.tsc_ladrc.complete && r.tsc.complete)
+        .filter(|r| r.a.complete && r.b.complete)
         .collect();
     let pairs = complete.len();
     let pick = |f: fn(&Outcome) -> Option<f64>, ladrc: bool| -> Vec<f64> {
         complete
             .iter()
-            .filter_map(|r| f(if ladrc { &r.tsc_ladrc } else { &r.tsc }))
+            .filter_map(|r| f(if ladrc { &r.a } else { &r.b }))
             .collect()
     };
     let subject_means = |f: fn(&Outcome) -> Option<f64>| -> (Vec<f64>, Vec<f64>) {
@@ -312,7 +321,7 @@ pub fn summarize(
                 let pairs: Vec<(f64, f64)> = complete
                     .iter()
                     .filter(|r| r.trial.subject == s)
-                    .filter_map(|r| Some((f(&r.tsc_ladrc)?, f(&r.tsc)?)))
+                    .filter_map(|r| Some((f(&r.a)?, f(&r.b)?)))
                     .collect();
                 let n = pairs.len() as f64;
                 (n > 0.0).then(|| {
@@ -336,8 +345,8 @@ pub fn summarize(
             MetricRow {
                 metric: m.name,
                 claim: m.claim,
-                tsc_ladrc: ma,
-                tsc: mb,
+                a: ma,
+                b: mb,
                 reduction_percent: 100.0 * (mb.mean - ma.mean) / mb.mean,
                 test,
                 subjects: sa.len(),
@@ -356,24 +365,28 @@ pub fn summarize(
     StudySummary {
         subjects,
         trials,
+        controllers: pair.clone(),
         cohort: *spec,
         stopped_runs: results
             .iter()
-            .filter(|r| !(r.tsc_ladrc.complete && r.tsc.complete))
+            .filter(|r| !(r.a.complete && r.b.complete))
             .count(),
-        stopped_tsc_ladrc: results.iter().filter(|r| !r.tsc_ladrc.complete).count(),
-        stopped_tsc: results.iter().filter(|r| !r.tsc.complete).count(),
+        stopped: [
+            results.iter().filter(|r| !r.a.complete).count(),
+            results.iter().filter(|r| !r.b.complete).count(),
+        ],
         metrics,
     }
 }
 
 /// The console table of a study.
 pub fn table(s: &StudySummary) -> String {
+    let [a, b] = &s.controllers;
     let mut out = format!(
         "{:<16} {:>26} {:>26} {:>9} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
         "metric",
-        "TSC-LADRC mean ± SE",
-        "TSC mean ± SE",
+        format!("{} mean ± SE", label(a)),
+        format!("{} mean ± SE", label(b)),
         "reduct.",
         "subj.",
         "t",
@@ -388,8 +401,8 @@ pub fn table(s: &StudySummary) -> String {
         out += &format!(
             "{:<16} {:>26} {:>26} {:>8.1}% {:>6} {:>9.2} {:>10.2e} {:>12.2e} {:>22} {:>6}\n",
             m.metric,
-            show(&m.tsc_ladrc),
-            show(&m.tsc),
+            show(&m.a),
+            show(&m.b),
             m.reduction_percent,
             m.subjects,
             t,
@@ -400,6 +413,17 @@ pub fn table(s: &StudySummary) -> String {
         );
     }
     out
+}
+
+/// A controller as the study's tables and bars name it: the shipped pair
+/// as the paper writes them, any other by its name.
+pub fn label(name: &ControllerName) -> String {
+    match name.name() {
+        "tsc-ladrc" => "TSC-LADRC".into(),
+        "tsc" => "TSC".into(),
+        "pid" => "PID".into(),
+        other => other.to_string(),
+    }
 }
 
 /// `mean ± SE`; with one sample the SE is undefined and said so, with none
@@ -418,9 +442,9 @@ pub(crate) fn cell(x: Option<f64>) -> String {
 }
 
 /// `experiment.csv`: one row per subject-trial (a stopped run's figures
-/// empty).
-pub fn csv(results: &[TrialResult]) -> String {
-    let mut w = crate::table::Writer::new([
+/// empty), each controller's columns prefixed with its name.
+pub fn csv(pair: &[ControllerName; 2], results: &[TrialResult]) -> String {
+    let mut head: Vec<String> = [
         "subject",
         "trial",
         "mass_kg",
@@ -429,20 +453,19 @@ pub fn csv(results: &[TrialResult]) -> String {
         "viscous_friction",
         "strap_stiffness_scale",
         "seed",
-        "ladrc_rmse_hip",
-        "ladrc_rmse_knee",
-        "ladrc_energy",
-        "ladrc_complete",
-        "tsc_rmse_hip",
-        "tsc_rmse_knee",
-        "tsc_energy",
-        "tsc_complete",
-        "ladrc_stop",
-        "tsc_stop",
-    ]);
+    ]
+    .map(String::from)
+    .into();
+    for c in pair {
+        for col in ["rmse_hip", "rmse_knee", "energy", "complete"] {
+            head.push(format!("{c}_{col}"));
+        }
+    }
+    head.extend(pair.iter().map(|c| format!("{c}_stop")));
+    let mut w = crate::table::Writer::new(head);
     for r in results {
         let t = &r.trial;
-        let (a, b) = (&r.tsc_ladrc, &r.tsc);
+        let (a, b) = (&r.a, &r.b);
         w.row([
             t.subject.to_string(),
             t.trial.to_string(),

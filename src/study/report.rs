@@ -204,10 +204,17 @@ pub fn build_until(
     let mut exp = cohort::embedded_scenario()?;
     exp.time.duration = size.duration;
     let trials = cohort::draw(&exp.cohort, size.subjects, size.trials);
-    let (results, not_run) = cohort::run_trials_until(&exp, model, &trials, jobs, operator)?;
-    let study = not_run
-        .is_empty()
-        .then(|| cohort::summarize(&exp.cohort, size.subjects, size.trials, &results));
+    let (results, not_run) =
+        cohort::run_trials_until(&exp, model, &trials, &cohort::PAPER_PAIR, jobs, operator)?;
+    let study = not_run.is_empty().then(|| {
+        cohort::summarize(
+            &exp.cohort,
+            size.subjects,
+            size.trials,
+            &cohort::PAPER_PAIR,
+            &results,
+        )
+    });
     // 4. The experiment on a geared, motor-driven plant.
     let (geared, not_run) = sensitivity::run_until(
         &exp,
@@ -231,7 +238,7 @@ pub fn build_until(
     }
     if let Some(study) = &sections.study {
         dir.write_with("experiment-bars.png", |png| experiment_bars(png, study))?;
-        dir.write("experiment.csv", cohort::csv(&results))?;
+        dir.write("experiment.csv", cohort::csv(&cohort::PAPER_PAIR, &results))?;
     }
     let claims = sections.claims();
     let markdown = sections.markdown(size, &claims);
@@ -436,12 +443,13 @@ pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
         se: m.se,
         n: m.n,
     };
+    let [a, b] = s.controllers.clone().map(|c| cohort::label(&c));
     let groups: Vec<BarGroup> = s
         .metrics
         .iter()
         .map(|m| BarGroup {
             title: m.metric.to_string(),
-            bars: vec![bar("TSC-LADRC", &m.tsc_ladrc), bar("TSC", &m.tsc)],
+            bars: vec![bar(&a, &m.a), bar(&b, &m.b)],
         })
         .collect();
     let total = s.subjects * s.trials;
@@ -456,8 +464,8 @@ pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
             "every subject-trial complete".to_string()
         } else {
             format!(
-                "left out: {} of {total} subject-trials with a stopped run (TSC-LADRC stopped {}, TSC {})",
-                s.stopped_runs, s.stopped_tsc_ladrc, s.stopped_tsc
+                "left out: {} of {total} subject-trials with a stopped run ({a} stopped {}, {b} {})",
+                s.stopped_runs, s.stopped[0], s.stopped[1]
             )
         },
         &groups,
@@ -780,14 +788,14 @@ fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
         } else {
             format!(
                 "{} vs {} ({:.1} % lower; paired t over subjects' means = {t:.2}, p = {p:.2e}, {} subjects, {} pairs)",
-                cohort::show(&m.tsc_ladrc), cohort::show(&m.tsc), m.reduction_percent, m.subjects, m.pairs
+                cohort::show(&m.a), cohort::show(&m.b), m.reduction_percent, m.subjects, m.pairs
             )
         },
         verdict: Verdict::of(m.holds),
         why: if 2 * m.pairs < total {
             format!(
                 "only {} of {total} subject-trials complete for both (safety stops: TSC-LADRC {}, TSC {}); Table 1's gains were tuned on the paper's rig, not this plant",
-                m.pairs, study.stopped_tsc_ladrc, study.stopped_tsc
+                m.pairs, study.stopped[0], study.stopped[1]
             )
         } else {
             format!("{} complete pairs; virtual cohort on the rapier plant with Table 1's gains, tuned on the paper's rig, not this plant", m.pairs)
@@ -953,6 +961,6 @@ fn sweep_section(sweeps: &[(PlantKind, Vec<PointResult>)]) -> String {
 fn study_section(study: &StudySummary) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "\n## Experiment study (virtual cohort)\n\n![experiment bars](experiment-bars.png)\n\n```\n{}```\n", cohort::table(study));
-    let _ = writeln!(s, "{} of {} subject-trials had a run that stopped early (TSC-LADRC {}, TSC {}); the statistics cover the pairs in which both completed. Per-trial figures: `experiment.csv`.", study.stopped_runs, study.subjects * study.trials, study.stopped_tsc_ladrc, study.stopped_tsc);
+    let _ = writeln!(s, "{} of {} subject-trials had a run that stopped early (TSC-LADRC {}, TSC {}); the statistics cover the pairs in which both completed. Per-trial figures: `experiment.csv`.", study.stopped_runs, study.subjects * study.trials, study.stopped[0], study.stopped[1]);
     s
 }

@@ -154,12 +154,19 @@ pub fn run_until(
         }
         let sc = case.apply(base)?;
         let implied_b = case.implied_b(&sc, model)?;
-        let (results, missing) = cohort::run_trials_until(&sc, model, trials, jobs, operator)?;
+        let (results, missing) =
+            cohort::run_trials_until(&sc, model, trials, &cohort::PAPER_PAIR, jobs, operator)?;
         if !missing.is_empty() {
             not_run.push(case.clone());
             continue;
         }
-        let study = cohort::summarize(&sc.cohort, subjects, trials_per_subject, &results);
+        let study = cohort::summarize(
+            &sc.cohort,
+            subjects,
+            trials_per_subject,
+            &cohort::PAPER_PAIR,
+            &results,
+        );
         progress(case, &study);
         rows.push(SensitivityRow {
             case: case.clone(),
@@ -181,13 +188,13 @@ fn cells(r: &SensitivityRow) -> Vec<String> {
         format!("{:.3}", r.implied_b[0]),
         format!("{:.3}", r.implied_b[1]),
         format!("{}/{total}", s.metrics.first().map_or(0, |m| m.pairs)),
-        format!("{}", s.stopped_tsc_ladrc),
-        format!("{}", s.stopped_tsc),
+        format!("{}", s.stopped[0]),
+        format!("{}", s.stopped[1]),
     ];
     for m in &s.metrics {
         let p = m.test.map_or(f64::NAN, |t| t.p);
-        c.push(format!("{:.4}", m.tsc_ladrc.mean));
-        c.push(format!("{:.4}", m.tsc.mean));
+        c.push(format!("{:.4}", m.a.mean));
+        c.push(format!("{:.4}", m.b.mean));
         c.push(format!("{p:.2e}"));
         c.push(if m.holds { "yes" } else { "no" }.to_string());
     }

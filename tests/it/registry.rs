@@ -18,9 +18,16 @@ fn my_testbed(args: &[&str]) -> Output {
         .and_then(|deps| deps.parent())
         .map(|dir| dir.join("examples").join("my_testbed"))
         .expect("target/<profile>/examples");
+    // `cargo test` builds the examples with the tests; `cargo test --test
+    // it` alone does not, and would run an old build of this one.
+    let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
+    let newest = ["src", "examples/my_testbed"]
+        .iter()
+        .flat_map(|d| sources(&common::repo(d)))
+        .max();
     assert!(
-        bin.exists(),
-        "{} is not built: `cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
+        built.is_some() && built >= newest,
+        "{} is missing or older than the sources: `cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
         bin.display()
     );
     Command::new(&bin)
@@ -28,6 +35,20 @@ fn my_testbed(args: &[&str]) -> Output {
         .current_dir(common::repo(""))
         .output()
         .expect("my_testbed runs")
+}
+
+/// The modification times of the `.rs` files under `dir`.
+fn sources(dir: &std::path::Path) -> Vec<std::time::SystemTime> {
+    let mut out = vec![];
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(sources(&p));
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.extend(e.metadata().and_then(|m| m.modified()).ok());
+        }
+    }
+    out
 }
 
 fn text(o: &Output) -> (String, String) {
@@ -251,4 +272,69 @@ fn the_registry_refuses_bad_names_and_fills_every_table() {
     let mut sc = Scenario::from_toml("[controller.still]\nx = 1\n", "s.toml", None, "s").unwrap();
     let e = r.resolve(&mut sc).unwrap_err().to_string();
     assert!(e.contains("s.toml:2: field `controller.still.x`"), "{e}");
+}
+
+/// `study experiment --controllers A,B` pairs a registered controller with
+/// a baseline on the virtual cohort; a pair that is not two different
+/// controllers is refused before anything runs.
+#[test]
+fn the_cohort_study_pairs_a_registered_controller_with_a_baseline() {
+    let dir = common::tmp("registry-study");
+    // The default scenario with noiseless encoders: the cohort's noise
+    // (up to 1 mrad) stops the encoder-differencing controllers.
+    let scenario = dir.join("quiet.toml");
+    let base = std::fs::read_to_string(common::repo("scenarios/default.toml")).unwrap();
+    std::fs::write(&scenario, base + "\n[cohort]\nnoise_std = [0.0, 0.0]\n").unwrap();
+    let sc = scenario.display().to_string();
+    let out = dir.join("exp");
+    let args = |pair: &str| {
+        vec![
+            "study".to_string(),
+            "experiment".into(),
+            "--scenario".into(),
+            sc.clone(),
+            "--controllers".into(),
+            pair.into(),
+            "--subjects".into(),
+            "3".into(),
+            "--trials".into(),
+            "2".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]
+    };
+    let run = |pair: &str| my_testbed(&args(pair).iter().map(String::as_str).collect::<Vec<_>>());
+    for bad in ["sliding-mode", "tsc,tsc", "all,tsc", "sliding-mode,tsc,pid"] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", text(&o).1);
+        assert!(!out.exists(), "{bad}: wrote {}", out.display());
+    }
+    let o = run("sliding-mode,tsc");
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("3 subjects x 2 trials x sliding-mode, TSC")
+            && stdout.contains("sliding-mode mean ± SE"),
+        "{stdout}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("experiment.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        json["controllers"],
+        serde_json::json!(["sliding-mode", "tsc"])
+    );
+    let hip = &json["metrics"][0];
+    let (a, b) = (hip["a"]["mean"].as_f64(), hip["b"]["mean"].as_f64());
+    assert!(
+        hip["pairs"].as_u64() >= Some(2) && a < b,
+        "sliding mode's hip RMSE {a:?} vs TSC's {b:?}"
+    );
+    let csv = std::fs::read_to_string(out.join("experiment.csv")).unwrap();
+    let head = csv.lines().next().unwrap();
+    assert!(
+        head.contains(",sliding-mode_rmse_hip,") && head.ends_with(",sliding-mode_stop,tsc_stop"),
+        "{head}"
+    );
+    assert_eq!(csv.lines().count(), 7, "{csv}");
 }

@@ -442,7 +442,7 @@ fn omega_point(
 #[test]
 fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
     use exo_testbed::scenario::CohortSpec;
-    use exo_testbed::study::cohort::summarize;
+    use exo_testbed::study::cohort::{summarize, PAPER_PAIR};
     use exo_testbed::study::report::{claims, Claim, Verdict};
     use exo_testbed::study::sweep::PointResult;
     let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
@@ -493,7 +493,7 @@ fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
                         (plant, pts)
                     })
                     .collect();
-            let study = summarize(&CohortSpec::default(), 1, 1, &[]);
+            let study = summarize(&CohortSpec::default(), 1, 1, &PAPER_PAIR, &[]);
             claims(&sims, &sweeps, &study)
         };
     let verdict = |cs: &[Claim], plant: &str, claim: &str| -> Verdict {
@@ -552,7 +552,7 @@ fn report_verdicts_follow_the_figures_and_never_score_a_stopped_run() {
 /// the plots' series leave it out and count it, the CSV's cells are empty.
 #[test]
 fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
-    use exo_testbed::study::cohort::{csv, Outcome, Trial, TrialResult};
+    use exo_testbed::study::cohort::{csv, Outcome, Trial, TrialResult, PAPER_PAIR};
     use exo_testbed::study::plots::metric_series;
     let base = exo_testbed::scenario::Scenario::embedded_default().unwrap();
     let point = |index: usize, w: i64, stopped: bool| {
@@ -590,19 +590,27 @@ fn stopped_runs_are_left_out_of_the_sweep_plots_and_empty_in_experiment_csv() {
         complete: false,
         stop: "safety stop at t = 4.990 s".into(),
     };
-    let text = csv(&[TrialResult {
-        trial,
-        tsc_ladrc: stopped,
-        tsc: done,
-    }]);
+    let text = csv(
+        &PAPER_PAIR,
+        &[TrialResult {
+            trial,
+            a: stopped,
+            b: done,
+        }],
+    );
     let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
     let col = |k: &str| row[head.iter().position(|h| *h == k).unwrap()];
-    for k in ["ladrc_rmse_hip", "ladrc_rmse_knee", "ladrc_energy"] {
+    for k in [
+        "tsc-ladrc_rmse_hip",
+        "tsc-ladrc_rmse_knee",
+        "tsc-ladrc_energy",
+    ] {
         assert_eq!(col(k), "", "{k}: {text}");
     }
-    assert_eq!(col("ladrc_complete"), "false");
+    assert_eq!(col("tsc-ladrc_complete"), "false");
     assert_eq!(col("tsc_rmse_hip"), "0.01");
+    assert_eq!(col("tsc-ladrc_stop"), "safety stop at t = 4.990 s");
 }
 
 /// Shards edited on another machine (Windows line ends, a byte-order mark,

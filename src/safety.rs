@@ -74,6 +74,10 @@ pub enum Trigger {
     /// over the period by more than [`SafetyMonitor::velocity_bound`], two
     /// samples in a row: one of the two sensors lies.
     VelocityMismatch,
+    /// The controller could not give a command: it failed
+    /// ([`crate::control::Controller::failure`]; a Python controller's
+    /// exception, a malformed return), said in [`Fault::detail`].
+    Controller,
 }
 
 /// Speed above which an unchanging encoder reading is implausible, rad/s.
@@ -101,6 +105,9 @@ pub struct Fault {
     pub value: f64,
     /// The limit it broke (NaN for status bits).
     pub limit: f64,
+    /// What the controller said of its failure ([`Trigger::Controller`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub detail: Option<String>,
 }
 
 impl fmt::Display for Fault {
@@ -132,6 +139,11 @@ impl fmt::Display for Fault {
                 f,
                 "{j} encoder frozen: the same angle (within one count) for {FROZEN_WINDOW} s or more while the measured speed is {:.3} rad/s (> {:.1})",
                 self.value, self.limit
+            ),
+            Trigger::Controller => write!(
+                f,
+                "the controller failed: {}",
+                self.detail.as_deref().unwrap_or("(no reason given)")
             ),
             Trigger::VelocityMismatch => write!(
                 f,
@@ -308,6 +320,7 @@ impl SafetyMonitor {
             trigger,
             value,
             limit,
+            detail: None,
         };
         let speed = m.theta_dot.or_else(|| {
             self.last
@@ -392,6 +405,21 @@ impl SafetyMonitor {
         self.fault.as_ref()
     }
 
+    /// Latches [`Trigger::Controller`] at `t`, the controller's own words
+    /// `why` its detail: from the next command on, [`Command::OFF`]. Even
+    /// with the monitor disabled: a controller that cannot command has
+    /// nothing to be passed on.
+    pub fn controller_failed(&mut self, t: f64, why: String) {
+        self.latch(Fault {
+            t,
+            joint: None,
+            trigger: Trigger::Controller,
+            value: f64::NAN,
+            limit: f64::NAN,
+            detail: Some(why),
+        });
+    }
+
     /// The command for the controller's torque `tau` at time `t`, with the
     /// torque limit scaled by `envelope` ∈ [0, 1] (soft start and stop): a
     /// non-finite torque or one over the effort limit latches a fault; with
@@ -408,6 +436,7 @@ impl SafetyMonitor {
                         trigger: Trigger::NonFiniteCommand,
                         value: x,
                         limit,
+                        detail: None,
                     });
                 } else if x.abs() > limit * (1.0 + 1e-9) {
                     self.latch(Fault {
@@ -416,6 +445,7 @@ impl SafetyMonitor {
                         trigger: Trigger::Torque,
                         value: x,
                         limit,
+                        detail: None,
                     });
                 }
             }

@@ -434,35 +434,58 @@ pub fn run_scenario_until(
         .iter()
         .take_while(|_| operator.request().is_none())
         .map(|kind| {
-            let mut plant = build_plant(sc, model, reference)?;
             let mut ctrl = build_controller(kind, sc, model)?;
-            let mut monitor = build_monitor(sc, model);
-            let shapes = plant.body_shapes();
-            let LoopOutcome { trace, stop } = run_loop_with(
-                Backend::Simulated(plant.as_mut()),
-                ctrl.as_mut(),
-                &mut monitor,
+            run_controller(
+                sc,
+                model,
                 reference,
                 &plan,
-                &mut SimClock,
+                (kind.clone(), ctrl.as_mut()),
                 pose_every,
                 operator,
-                None,
-            )?;
-            let (metrics, partial) =
-                RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
-            Ok(RunResult {
-                controller: kind.clone(),
-                trace,
-                metrics,
-                partial,
-                controller_info: ctrl.info(),
-                shapes,
-                drive_train: !sc.actuator.is_ideal(),
-                stop,
-            })
+            )
         })
         .collect()
+}
+
+/// One controller's run on a fresh plant of the scenario, on the plan
+/// [`check_run`] passed: what [`run_scenario_until`] does for each of its
+/// controllers, for a controller built elsewhere (a Python object, say),
+/// recorded under `name`.
+pub fn run_controller(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    plan: &Plan,
+    (name, ctrl): (ControllerName, &mut dyn Controller),
+    pose_every: usize,
+    operator: &crate::runtime::OperatorStop,
+) -> Result<RunResult, Error> {
+    let mut plant = build_plant(sc, model, reference)?;
+    let mut monitor = build_monitor(sc, model);
+    let shapes = plant.body_shapes();
+    let LoopOutcome { trace, stop } = run_loop_with(
+        Backend::Simulated(plant.as_mut()),
+        ctrl,
+        &mut monitor,
+        reference,
+        plan,
+        &mut SimClock,
+        pose_every,
+        operator,
+        None,
+    )?;
+    let (metrics, partial) = RunMetrics::scored(&trace, stop.is_some(), sc.time.settle_window);
+    Ok(RunResult {
+        controller: name,
+        trace,
+        metrics,
+        partial,
+        controller_info: ctrl.info(),
+        shapes,
+        drive_train: !sc.actuator.is_ideal(),
+        stop,
+    })
 }
 
 /// The scenario's plant as the two-link model sees it: the exo's URDF

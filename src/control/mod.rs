@@ -57,6 +57,14 @@ pub trait Controller {
     /// carry the applied torque on along its last step), and the next
     /// velocity estimate spans both periods. Before any measurement: zero.
     fn predict(&mut self, dt: f64, reference: &RefSample) -> Vector2<f64>;
+    /// Why it cannot go on, once it cannot (a Python controller's
+    /// exception with its traceback, a return that is not two numbers):
+    /// the loop asks after every `update` and `predict`, and a reason
+    /// latches the monitor's `controller` fault (zero torque, drives off,
+    /// the reason in the stop). Default: never.
+    fn failure(&self) -> Option<String> {
+        None
+    }
     /// The interfaces it needs of a backend beyond the encoders; the loop
     /// refuses, before anything moves, a backend that lacks one. Default:
     /// none.

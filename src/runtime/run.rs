@@ -479,6 +479,9 @@ fn decide(
         // if this goes on).
         *lost_in_row += 1;
         let predicted = controller.predict(dt, r);
+        if let Some(why) = controller.failure() {
+            monitor.controller_failed(t, why);
+        }
         let tau = if *lost_in_row == 1 {
             predicted
         } else {
@@ -492,6 +495,9 @@ fn decide(
     } else {
         *lost_in_row = 0;
         let tau = controller.update(dt, r, m);
+        if let Some(why) = controller.failure() {
+            monitor.controller_failed(t, why);
+        }
         let command = monitor.command(t, tau, envelope);
         if command.applied() != tau {
             controller.applied(command.applied());

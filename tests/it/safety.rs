@@ -345,6 +345,39 @@ fn a_nan_from_the_controller_latches_a_stop() {
     assert_latched(&out, &w, Trigger::NonFiniteCommand, Some("hip"));
 }
 
+/// A controller that fails at its 5th update, as a Python controller's
+/// exception does.
+struct FailsAt5(usize);
+
+impl Controller for FailsAt5 {
+    fn name(&self) -> &str {
+        "fails"
+    }
+    fn reset(&mut self) {}
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        self.0 += 1;
+        Vector2::new(1.0, 1.0)
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
+        Vector2::zeros()
+    }
+    fn failure(&self) -> Option<String> {
+        (self.0 >= 5).then(|| "ZeroDivisionError: division by zero".to_string())
+    }
+}
+
+#[test]
+fn a_failed_controller_latches_a_stop_that_says_why() {
+    let (out, w) = trip(&mut FailsAt5(0), None);
+    assert_latched(&out, &w, Trigger::Controller, None);
+    assert_eq!(out.trace.t.len(), 5, "at the failing update");
+    let stop = out.stop.unwrap().to_string();
+    assert!(
+        stop.ends_with("the controller failed: ZeroDivisionError: division by zero"),
+        "{stop}"
+    );
+}
+
 #[test]
 fn a_nan_injected_into_a_sensor_latches_a_stop() {
     let (out, w) = trip(

@@ -1,0 +1,78 @@
+"""Timings of the Python module (docs/python.md): the cost per control
+period of crossing into a Python controller, `ExoEnv.step` on the default
+scenario, and a Python PD against the Rust TSC-LADRC on the default
+scenario. Run: target/python-venv/bin/python python/bench.py (after
+python/test.sh). The median of REPEAT runs each; wall time, this machine."""
+
+import statistics
+import time
+
+import numpy as np
+
+import exo_testbed as exo
+from exo_testbed.gym import ExoEnv
+
+REPEAT = 5
+LIMIT = exo.effort_limits()
+
+
+class Zero:
+    name = "py-zero"
+
+    def update(self, dt, reference, measurement):
+        return (0.0, 0.0)
+
+
+class PD:
+    name = "pd"
+
+    def update(self, dt, reference, measurement):
+        qd = measurement.theta_dot or (0.0, 0.0)
+        th, tr, vr = measurement.theta, reference.theta, reference.theta_dot
+        h = 400.0 * (tr[0] - th[0]) + 15.0 * (vr[0] - qd[0])
+        k = 150.0 * (tr[1] - th[1]) + 5.0 * (vr[1] - qd[1])
+        return (max(-LIMIT[0], min(LIMIT[0], h)), max(-LIMIT[1], min(LIMIT[1], k)))
+
+
+def median_time(f):
+    times = []
+    for _ in range(REPEAT):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main():
+    # 30 gait cycles (300 s, 30 000 periods): the fixed cost of a run (the
+    # URDF, the reference's fit, the checks) is then small beside the loop.
+    analytic = exo.load_scenario(
+        {"plant": {"kind": "analytic"}, "reference": {"cycles": 30}, "safety": {"enabled": False}}
+    )
+    periods = exo.run(analytic, "zero").metrics["samples"]
+    rust = median_time(lambda: exo.run(analytic, "zero"))
+    py = median_time(lambda: exo.run(analytic, Zero()))
+    print(f"crossing: {(py - rust) / periods * 1e6:.2f} µs per control period "
+          f"(zero torque, analytic plant, {periods} periods: Rust {rust:.3f} s, Python {py:.3f} s)")
+    default = exo.load_scenario()
+    ladrc = median_time(lambda: exo.run(default, "tsc-ladrc"))
+    pd = median_time(lambda: exo.run(default, PD()))
+    print(f"default scenario: Rust TSC-LADRC {ladrc:.3f} s, Python PD {pd:.3f} s: {pd / ladrc:.2f}x")
+    env = ExoEnv(default)
+    obs, _ = env.reset(seed=0)
+    n, t0 = 0, time.perf_counter()
+    action = np.zeros(2, dtype=np.float32)
+    while True:
+        e, v = obs[4:6] - obs[0:2], obs[6:8] - obs[2:4]
+        action[:] = np.clip([400.0 * e[0] + 15.0 * v[0], 150.0 * e[1] + 5.0 * v[1]], -60.0, 60.0)
+        obs, _r, terminated, truncated, _ = env.step(action)
+        n += 1
+        if terminated or truncated:
+            break
+    dt = time.perf_counter() - t0
+    how = "truncated at the plan's end" if truncated else "terminated: " + str(_["stop"])
+    print(f"ExoEnv.step on the default scenario (rapier): {dt / n * 1e6:.1f} µs per step over {n} steps ({how})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,212 @@
+"""exo-testbed from Python: run a controller of your own (or a learned
+policy) on the testbed's plants, disturbances, subjects and safety monitor,
+and judge it by the same metrics as TSC-LADRC.
+
+Units and frames are the testbed's (docs/conventions.md): angles in rad,
+velocities in rad/s, torques in N·m, every pair ``(hip, knee)``; hip flexion
+positive, knee flexion negative.
+
+    import exo_testbed as exo
+
+    class PD:
+        def update(self, dt, reference, measurement):
+            e = [r - q for r, q in zip(reference.theta, measurement.theta)]
+            return (400.0 * e[0], 150.0 * e[1])
+
+    result = exo.run(exo.load_scenario(), PD())
+    print(result.metrics["joints"]["hip"]["rmse"])
+
+A controller is any object with ``update(dt, reference, measurement) ->
+(tau_hip, tau_knee)``; optionally ``reset()``, ``predict(dt, reference)``
+(the command of a period whose measurement was lost, on a rig),
+``applied(tau)`` (the torque the safety monitor really applied), ``name``
+(a-z, 0-9 and -) and ``requires_interaction_torque``. An exception in any
+of them, or a return that is not two finite numbers, stops the run through
+the monitor (zero torque, a ``controller`` fault naming it); the traceback
+is in ``RunResult.traceback``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _native
+from ._native import Measurement, Reference
+
+__all__ = [
+    "Scenario",
+    "RunResult",
+    "Reference",
+    "Measurement",
+    "load_scenario",
+    "run",
+    "sweep",
+    "controllers",
+    "effort_limits",
+    "RUN_COLUMNS",
+]
+
+#: The run CSV's columns, in order (docs/outputs.md), as ``RunResult.trace``'s keys.
+RUN_COLUMNS: tuple = tuple(_native.RUN_COLUMNS)
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+class Scenario:
+    """A scenario, read and checked as ``testbed run`` reads one (every key
+    and its unit, default and range: docs/scenarios.md)."""
+
+    def __init__(self, native: "_native.Scenario"):
+        self._native = native
+
+    def set(self, settings: Mapping[str, Any]) -> "Scenario":
+        """A copy with each dotted key set, checked as a sweep's point is:
+        ``sc.set({"controller.tsc-ladrc.omega_o": 40, "disturbance.load": "II"})``;
+        ``key[i]`` sets one entry of a ``[hip, knee]`` pair, a scalar both."""
+        return Scenario(self._native.set_json(json.dumps(dict(settings))))
+
+    def toml(self) -> str:
+        """The scenario as TOML, every key written."""
+        return self._native.toml()
+
+    @property
+    def name(self) -> str:
+        return self._native.name
+
+    @property
+    def sample_time(self) -> float:
+        """The control period h, s."""
+        return self._native.sample_time
+
+    @property
+    def plant(self) -> str:
+        """``analytic`` or ``rapier``."""
+        return self._native.plant
+
+    @property
+    def controllers(self) -> list:
+        return self._native.controllers
+
+    def __repr__(self) -> str:
+        return repr(self._native)
+
+
+def load_scenario(source: Union[None, PathLike, Mapping[str, Any]] = None) -> Scenario:
+    """A scenario: ``None`` for the embedded default (the full testbed on
+    rapier, load III, a strapped-in subject), a path to a TOML file, or a
+    dict of its tables (``{"plant": {"kind": "analytic"}, ...}``)."""
+    if source is None:
+        return Scenario(_native.Scenario.load(None))
+    if isinstance(source, Mapping):
+        return Scenario(_native.Scenario.from_json(json.dumps(dict(source))))
+    return Scenario(_native.Scenario.load(os.fspath(source)))
+
+
+def _scenario(sc: Union[None, Scenario, PathLike, Mapping[str, Any]]) -> Scenario:
+    return sc if isinstance(sc, Scenario) else load_scenario(sc)
+
+
+@dataclass
+class RunResult:
+    """One controller's run, as ``testbed run`` reports it."""
+
+    #: ``summary.json`` as a dict (one run).
+    summary: dict
+    #: The run CSV's columns as arrays over the samples (``t`` s, ``theta_hip`` rad, ...).
+    trace: dict = field(repr=False)
+    #: The controller's name.
+    controller: str = ""
+    #: Why the run stopped early (the monitor's words), or None.
+    stop: Optional[str] = None
+    #: The stop's reason (``safety``, ``operator``, ...), or None.
+    stop_reason: Optional[str] = None
+    #: A Python controller's traceback, when it raised.
+    traceback: Optional[str] = None
+
+    @property
+    def metrics(self) -> dict:
+        """The run's entry of ``summary.json`` (``joints.hip.rmse`` rad,
+        ``energy`` N·m·s, ...): the paper's metrics, eq. (29)-(30)."""
+        return self.summary["runs"][0]
+
+    @property
+    def complete(self) -> bool:
+        """The run went through its whole plan."""
+        return self.stop is None
+
+
+def _result(d: dict) -> RunResult:
+    rows, cols = d["rows"], len(d["columns"])
+    # One read-only view of the bytes the run wrote, no copy per column.
+    data = np.frombuffer(d["data"], dtype="<f8").reshape(rows, cols)
+    trace = {name: data[:, i] for i, name in enumerate(d["columns"])}
+    return RunResult(
+        summary=json.loads(d["summary"]),
+        trace=trace,
+        controller=d["controller"],
+        stop=d["stop"],
+        stop_reason=d["stop_reason"],
+        traceback=d["traceback"],
+    )
+
+
+def run(
+    scenario: Union[None, Scenario, PathLike, Mapping[str, Any]] = None,
+    controller: Any = "tsc-ladrc",
+    *,
+    urdf: Optional[PathLike] = None,
+    out: Optional[PathLike] = None,
+    record: Optional[PathLike] = None,
+    record_hz: float = 100.0,
+) -> RunResult:
+    """Runs ``controller`` (a registered name, ``controllers()``, or a Python
+    controller) on a fresh plant of ``scenario`` with the testbed's loop,
+    safety monitor and soft moves. ``out``: write ``summary.json``, the run
+    CSV and the tracking plot there, as ``testbed run --out``; ``record``:
+    write the Rerun recording (``.rrd``). The interpreter is released while
+    Rust runs and taken only for a Python controller's calls."""
+    sc = _scenario(scenario)
+    d = _native.run(
+        sc._native,
+        controller,
+        None if urdf is None else os.fspath(urdf),
+        None if out is None else os.fspath(out),
+        None if record is None else os.fspath(record),
+        record_hz,
+    )
+    return _result(d)
+
+
+def sweep(
+    scenario: Union[None, Scenario, PathLike, Mapping[str, Any]],
+    controller: Any,
+    params: Mapping[str, Sequence[Any]],
+) -> list:
+    """Runs ``controller`` at every point of the cartesian product of
+    ``params`` (dotted keys to lists of values, first key slowest), serially:
+    a list of ``(settings, RunResult)``. A controller object is ``reset()``
+    between points when it has ``reset``; pass a factory-made object per
+    call if it keeps other state."""
+    sc = _scenario(scenario)
+    keys = list(params)
+    out = []
+    for values in itertools.product(*(params[k] for k in keys)):
+        settings = dict(zip(keys, values))
+        out.append((settings, run(sc.set(settings), controller)))
+    return out
+
+
+def controllers() -> list:
+    """The registered controllers' names."""
+    return list(_native.controllers())
+
+
+def effort_limits(urdf: Optional[PathLike] = None) -> tuple:
+    """The URDF's effort limits ``(hip, knee)``, N·m."""
+    return _native.effort_limits(None if urdf is None else os.fspath(urdf))

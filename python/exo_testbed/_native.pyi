@@ -1,0 +1,78 @@
+"""Typed stubs of exo_testbed._native, the Rust half of the package (units:
+rad, rad/s, rad/s², N·m, s; pairs are (hip, knee))."""
+
+from typing import Any, Optional
+
+RUN_COLUMNS: list[str]
+
+class Reference:
+    """The reference at a sample."""
+
+    @property
+    def theta(self) -> tuple[float, float]:
+        """θr, rad."""
+    @property
+    def theta_dot(self) -> tuple[float, float]:
+        """θ̇r, rad/s."""
+    @property
+    def theta_ddot(self) -> tuple[float, float]:
+        """θ̈r, rad/s²."""
+
+class Measurement:
+    """What the backend measured at a sample."""
+
+    @property
+    def t(self) -> float:
+        """The backend's time of the sample, s."""
+    @property
+    def theta(self) -> tuple[float, float]:
+        """Encoder angles, rad."""
+    @property
+    def theta_dot(self) -> Optional[tuple[float, float]]:
+        """Joint velocities, rad/s, where the backend measures them."""
+    @property
+    def tau_hr(self) -> tuple[float, float]:
+        """Strap interaction torque τHR, N·m (NaN without strap sensors)."""
+    @property
+    def foot_force(self) -> float:
+        """The ground's normal force on the foot, N."""
+    @property
+    def fresh(self) -> bool:
+        """Read in this period."""
+
+class Scenario:
+    @staticmethod
+    def load(path: Optional[str] = None) -> Scenario: ...
+    @staticmethod
+    def from_toml(text: str, name: str = "inline", base_dir: Optional[str] = None) -> Scenario: ...
+    @staticmethod
+    def from_json(text: str, name: str = "inline") -> Scenario: ...
+    def set_json(self, settings: str) -> Scenario: ...
+    def toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def sample_time(self) -> float: ...
+    @property
+    def plant(self) -> str: ...
+    @property
+    def controllers(self) -> list[str]: ...
+
+class Episode:
+    def __init__(self, scenario: Scenario, urdf: Optional[str] = None) -> None: ...
+    def observe(self) -> Optional[tuple[Reference, Measurement]]: ...
+    def step(self, tau_hip: float, tau_knee: float) -> Optional[tuple[Reference, Measurement]]: ...
+    def result(self) -> dict[str, Any]: ...
+    def close(self) -> None: ...
+
+def run(
+    scenario: Scenario,
+    controller: Any,
+    urdf: Optional[str] = None,
+    out: Optional[str] = None,
+    record: Optional[str] = None,
+    record_hz: float = 100.0,
+) -> dict[str, Any]: ...
+def controllers() -> list[str]: ...
+def effort_limits(urdf: Optional[str] = None) -> tuple[float, float]: ...
+def draw_subject(scenario: Scenario, seed: int) -> Scenario: ...

@@ -1,0 +1,212 @@
+//! An episode stepped from Python (the Gymnasium environment): the
+//! library's loop runs in its own thread on the scenario's plant, with the
+//! safety monitor and soft moves, and its controller hands each period's
+//! reference and measurement to Python and waits for the action. So a
+//! policy meets exactly what a controller meets in `testbed run`.
+
+use std::sync::mpsc::{self, Receiver, SyncSender};
+use std::thread::JoinHandle;
+
+use nalgebra::Vector2;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+use exo_testbed::control::{Controller, ControllerInfo};
+use exo_testbed::plant::Measurement;
+use exo_testbed::reference::RefSample;
+use exo_testbed::runtime::{OperatorStop, RunResult};
+use exo_testbed::scenario::ControllerName;
+
+use crate::types::{PyMeasurement, PyReference};
+use crate::PyScenario;
+
+/// One period's observation: the reference and the measurement.
+type Observation = (RefSample, Measurement);
+
+/// The controller inside the loop: sends the observation, waits for the
+/// action.
+struct Stepped {
+    to_python: SyncSender<Observation>,
+    from_python: Receiver<[f64; 2]>,
+    failure: Option<String>,
+}
+
+impl Controller for Stepped {
+    fn name(&self) -> &str {
+        "policy"
+    }
+    fn reset(&mut self) {}
+    fn update(&mut self, _dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        if self.failure.is_some() {
+            return Vector2::zeros();
+        }
+        let action = self
+            .to_python
+            .send((*r, *m))
+            .ok()
+            .and_then(|()| self.from_python.recv().ok());
+        match action {
+            Some([h, k]) => Vector2::new(h, k),
+            None => {
+                self.failure = Some("the episode was closed".into());
+                Vector2::zeros()
+            }
+        }
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
+        // A simulated plant never loses a sample.
+        Vector2::zeros()
+    }
+    fn failure(&self) -> Option<String> {
+        self.failure.clone()
+    }
+    fn info(&self) -> ControllerInfo {
+        ControllerInfo::named("policy")
+    }
+}
+
+/// A run of `scenario` stepped one control period at a time: `observe()`
+/// gives the first observation, `step(tau_hip, tau_knee)` applies a torque
+/// (N·m, through the safety monitor) for one period and gives the next,
+/// `None` once the run has ended (its whole plan, or a stop); `result()`
+/// then gives what `run()` gives.
+#[pyclass(module = "exo_testbed")]
+pub struct Episode {
+    scenario: PyScenario,
+    to_loop: Option<SyncSender<[f64; 2]>>,
+    from_loop: std::sync::Mutex<Receiver<Observation>>,
+    thread: Option<JoinHandle<Result<RunResult, exo_testbed::Error>>>,
+    done: Option<Result<RunResult, String>>,
+}
+
+fn observation(py: Python<'_>, (r, m): Observation) -> PyResult<Py<PyAny>> {
+    Ok((PyReference::from(&r), PyMeasurement::from(&m))
+        .into_pyobject(py)?
+        .into_any()
+        .unbind())
+}
+
+#[pymethods]
+impl Episode {
+    /// Starts the run of `scenario` (the URDF at `urdf`, else the embedded
+    /// exo); refuses, before anything moves, what `run()` refuses.
+    #[new]
+    #[pyo3(signature = (scenario, urdf=None))]
+    fn new(
+        py: Python<'_>,
+        scenario: &PyScenario,
+        urdf: Option<std::path::PathBuf>,
+    ) -> PyResult<Self> {
+        let sc = scenario.sc.clone();
+        let model = crate::model_of(urdf)?;
+        let (_, reference) = sc.load_reference(None).map_err(crate::py_err)?;
+        let plan = exo_testbed::setup::check_run(&sc, &model, &reference).map_err(crate::py_err)?;
+        let (to_python, from_loop) = mpsc::sync_channel(0);
+        let (to_loop, from_python) = mpsc::sync_channel(0);
+        let thread = py.detach(|| {
+            std::thread::Builder::new()
+                .name("exo-testbed episode".into())
+                .spawn(move || {
+                    let mut ctrl = Stepped {
+                        to_python,
+                        from_python,
+                        failure: None,
+                    };
+                    exo_testbed::setup::run_controller(
+                        &sc,
+                        &model,
+                        &reference,
+                        &plan,
+                        (
+                            ControllerName::new("policy").expect("a valid name"),
+                            &mut ctrl,
+                        ),
+                        0,
+                        &OperatorStop::new(),
+                    )
+                })
+        });
+        Ok(Self {
+            scenario: scenario.clone(),
+            to_loop: Some(to_loop),
+            from_loop: std::sync::Mutex::new(from_loop),
+            thread: Some(thread.map_err(|e| PyRuntimeError::new_err(e.to_string()))?),
+            done: None,
+        })
+    }
+
+    /// The first observation `(reference, measurement)`, or `None` if the
+    /// run ended before its first sample.
+    fn observe(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        self.next(py)
+    }
+
+    /// Applies `(tau_hip, tau_knee)`, N·m, for one period: the next
+    /// observation, or `None` once the run has ended.
+    fn step(&mut self, py: Python<'_>, tau_hip: f64, tau_knee: f64) -> PyResult<Option<Py<PyAny>>> {
+        let Some(tx) = &self.to_loop else {
+            return Err(PyRuntimeError::new_err("the episode has ended: reset it"));
+        };
+        if tx.send([tau_hip, tau_knee]).is_err() {
+            return self.finish(py).map(|()| None);
+        }
+        self.next(py)
+    }
+
+    /// The ended run as `run()` gives it (a dict); an error while it runs.
+    fn result<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        match &self.done {
+            None => Err(PyRuntimeError::new_err("the episode has not ended")),
+            Some(Err(e)) => Err(PyValueError::new_err(e.clone())),
+            Some(Ok(run)) => crate::result_dict(py, &self.scenario.sc, run, None),
+        }
+    }
+
+    /// Ends the run at once (the loop sees a closed episode: a
+    /// `controller` stop).
+    fn close(&mut self, py: Python<'_>) -> PyResult<()> {
+        self.to_loop = None;
+        self.finish(py)
+    }
+}
+
+impl Episode {
+    fn next(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        if self.done.is_some() {
+            return Ok(None);
+        }
+        let rx = &self.from_loop;
+        let got = py.detach(|| match rx.lock() {
+            Ok(rx) => rx.recv().ok(),
+            Err(_) => None,
+        });
+        match got.ok_or(()) {
+            Ok(obs) => observation(py, obs).map(Some),
+            Err(_) => self.finish(py).map(|()| None),
+        }
+    }
+
+    /// Joins the loop's thread and keeps its run.
+    fn finish(&mut self, py: Python<'_>) -> PyResult<()> {
+        self.to_loop = None;
+        if let Some(t) = self.thread.take() {
+            let joined = py.detach(|| t.join());
+            self.done = Some(match joined {
+                Ok(r) => r.map_err(|e| e.to_string()),
+                Err(_) => Err("the episode's loop panicked".into()),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Episode {
+    fn drop(&mut self) {
+        self.to_loop = None;
+        if let Some(t) = self.thread.take() {
+            // The loop's controller sees the closed channel at its next
+            // period and the run stops: the thread ends promptly.
+            let _ = t.join();
+        }
+    }
+}

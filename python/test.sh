@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The Python module's tests: a virtualenv with the pinned packages
+# (requirements-dev.txt, from PyPI), the module built into it by maturin
+# with the workspace's dev profile (reusing `cargo build`'s artifacts), then
+# pytest. The tests run the `testbed` binary too: `cargo build` first (the
+# README's commands do). The venv is kept in target/python-venv.
+set -euo pipefail
+cd "$(dirname "$0")"
+venv=${EXO_TESTBED_VENV:-../target/python-venv}
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+"$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements-dev.txt
+export VIRTUAL_ENV
+VIRTUAL_ENV=$(cd "$venv" && pwd)
+PATH="$VIRTUAL_ENV/bin:$PATH" maturin develop -q
+"$venv/bin/python" -m pytest -q tests "$@"

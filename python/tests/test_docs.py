@@ -1,0 +1,39 @@
+"""The Python examples of the README and docs/python.md run as written and
+print what they say."""
+
+import contextlib
+import io
+import re
+import textwrap
+
+from conftest import REPO
+
+
+def python_blocks(path):
+    text = (REPO / path).read_text()
+    return [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", text, re.S)]
+
+
+def run_block(code, namespace=None):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, "<doc>", "exec"), {} if namespace is None else namespace)
+    return out.getvalue()
+
+
+def test_the_readmes_quick_start_tracks_the_default_scenario():
+    (block,) = python_blocks("README.md")
+    printed = run_block(block)
+    # The joints' figures of a complete run, not `None` (a stopped one).
+    assert printed.startswith("{'hip': {'rmse': 0.0"), printed
+
+
+def test_the_python_pages_examples_run():
+    blocks = python_blocks("docs/python.md")
+    assert len(blocks) == 2
+    # One session, as a reader types them.
+    session = {}
+    printed = run_block(blocks[0], session)
+    rmse, stop = printed.split()
+    assert 0.0 < float(rmse) < 0.1 and stop == "None", printed
+    run_block(blocks[1] + "\nassert env.observation_space.contains(obs)\n", session)

@@ -1,0 +1,82 @@
+"""The Gymnasium environment: the checker, a random and a PD policy, a
+safety stop as termination, the plan's end as truncation, seeds, and the
+policy judged as a controller by the same metrics."""
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+
+import exo_testbed as exo
+from exo_testbed.gym import ExoEnv, as_controller
+
+SHORT = {"plant": {"kind": "analytic"}, "time": {"duration": 2.0}}
+
+
+def pd_policy(obs):
+    e = obs[4:6] - obs[0:2]
+    v = obs[6:8] - obs[2:4]
+    return np.clip(np.array([400.0, 150.0]) * e + np.array([15.0, 5.0]) * v, -60.0, 60.0)
+
+
+def test_the_environment_passes_gymnasiums_checker():
+    check_env(ExoEnv(exo.load_scenario(SHORT)), skip_render_check=True)
+    # Registered by name, too.
+    env = gym.make("ExoTestbed-v0", scenario=exo.load_scenario(SHORT))
+    obs, _ = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    env.close()
+
+
+def episode(env, policy, seed=0, steps=None):
+    obs, _ = env.reset(seed=seed)
+    total, n = 0.0, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        total += reward
+        n += 1
+        if terminated or truncated or (steps and n >= steps):
+            return total, n, terminated, truncated, info
+
+
+def test_a_pd_policy_tracks_and_a_random_one_does_not():
+    env = ExoEnv(exo.load_scenario(SHORT))
+    rng = np.random.default_rng(0)
+    pd_total, pd_n, term, trunc, info = episode(env, pd_policy)
+    assert trunc and not term, info
+    # The whole plan: soft start, 2 s of gait, soft stop, one step a period.
+    assert pd_n > 200
+    rand_total, rand_n, *_ = episode(env, lambda o: rng.uniform(-60, 60, 2), steps=300)
+    assert pd_total / pd_n > 10 * rand_total / rand_n, (pd_total / pd_n, rand_total / rand_n)
+
+
+def test_a_safety_stop_terminates_the_episode_with_its_reason():
+    env = ExoEnv(exo.load_scenario(SHORT), action="normalized")
+    total, n, terminated, truncated, info = episode(env, lambda o: np.array([0.0, -1.0]))
+    assert terminated and not truncated
+    assert info["stop_reason"] == "safety"
+    assert "knee" in info["stop"] and "over its limit" in info["stop"], info["stop"]
+    assert n < 300
+
+
+def test_the_same_seed_gives_the_same_episode():
+    sc = exo.load_scenario({**SHORT, "sensors": {"noise_std": [0.001, 0.001]}})
+    env = ExoEnv(sc)
+    runs = []
+    for seed in (7, 7, 8):
+        obs, _ = env.reset(seed=seed)
+        seq = [obs]
+        for _ in range(50):
+            obs, *_ = env.step(pd_policy(obs))
+            seq.append(obs)
+        runs.append(np.array(seq))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
+
+
+def test_a_policy_is_judged_as_a_controller_by_the_same_loop():
+    sc = exo.load_scenario(SHORT)
+    *_, info = episode(ExoEnv(sc), pd_policy)
+    as_run = exo.run(sc, as_controller(pd_policy))
+    assert as_run.complete
+    env_joints = info["result"].metrics["joints"]
+    assert env_joints == as_run.metrics["joints"]

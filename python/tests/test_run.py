@@ -1,0 +1,112 @@
+"""exo_testbed.run with shipped and Python controllers: the CLI's figures,
+the summary's metrics, the trace, the outputs, and failures as faults."""
+
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+import exo_testbed as exo
+
+from conftest import REPO
+
+LIMIT = exo.effort_limits()
+
+
+class PD:
+    """A joint PD on the measured velocity, saturated at the effort limits."""
+
+    name = "pd"
+
+    def __init__(self, kp=(400.0, 150.0), kd=(15.0, 5.0)):
+        self.kp, self.kd = kp, kd
+
+    def update(self, dt, reference, measurement):
+        qd = measurement.theta_dot or (0.0, 0.0)
+        return tuple(
+            max(-LIMIT[i], min(LIMIT[i], self.kp[i] * (reference.theta[i] - measurement.theta[i])
+                               + self.kd[i] * (reference.theta_dot[i] - qd[i])))
+            for i in range(2)
+        )
+
+
+def test_tsc_ladrc_from_python_gives_the_clis_figures_exactly(tmp_path, testbed_bin):
+    cli = subprocess.run(
+        [str(testbed_bin), "run", "--controller", "tsc-ladrc", "--out", str(tmp_path), "--no-record"],
+        cwd=REPO, capture_output=True, text=True,
+    )
+    assert cli.returncode == 0, cli.stderr
+    want = json.loads((tmp_path / "summary.json").read_text())
+    got = exo.run(None, "tsc-ladrc")
+    assert got.summary == want
+
+
+def test_a_python_controller_runs_the_default_scenario_with_the_summarys_metrics(tmp_path):
+    r = exo.run(exo.load_scenario(), PD(), out=tmp_path / "out", record=tmp_path / "pd.rrd")
+    assert r.complete, r.stop
+    written = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert r.summary == written
+    assert r.metrics["controller"] == "pd"
+    assert set(r.metrics) == set(exo.run(None, "pid").metrics)
+    hip = r.metrics["joints"]["hip"]["rmse"]
+    assert 0.0 < hip < 0.1, hip
+    # The trace: the run CSV's columns, e = θr − θ, as arrays.
+    assert tuple(r.trace) == exo.RUN_COLUMNS
+    n = r.metrics["samples"]
+    assert all(len(v) == n for v in r.trace.values())
+    e = r.trace["theta_r_hip"] - r.trace["theta_hip"]
+    np.testing.assert_allclose(r.trace["e_hip"], e, atol=1e-12)
+    assert (tmp_path / "out" / "run-pd.csv").exists()
+    assert (tmp_path / "out" / "tracking-pd.png").exists()
+    assert (tmp_path / "pd.rrd").read_bytes()[:4] == b"RRF2"
+
+
+class Raises:
+    name = "raises"
+
+    def update(self, dt, reference, measurement):
+        if measurement.t > 2.0:
+            raise ZeroDivisionError("gain schedule divided by zero")
+        return (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    "controller, words",
+    [
+        (Raises(), "update raised: ZeroDivisionError('gain schedule divided by zero')"),
+        (type("Three", (), {"update": lambda s, dt, r, m: (1.0, 2.0, 3.0)})(), "not two numbers"),
+        (type("NaN", (), {"update": lambda s, dt, r, m: (math.nan, 0.0)})(), "non-finite torque"),
+        (type("Text", (), {"update": lambda s, dt, r, m: "fast"})(), "not two numbers"),
+    ],
+)
+def test_a_failing_controller_stops_through_the_monitor(controller, words):
+    r = exo.run(None, controller)
+    assert not r.complete
+    assert r.stop_reason == "safety"
+    assert "the controller failed" in r.stop and words in r.stop, r.stop
+    assert r.metrics["stop"]["fault"]["trigger"] == "controller"
+    # Zero torque from the failing sample on.
+    assert r.trace["tau_hip"][-1] == 0.0 and r.trace["tau_knee"][-1] == 0.0
+    if isinstance(controller, Raises):
+        assert "Traceback (most recent call last)" in r.traceback
+        assert "in update" in r.traceback and "ZeroDivisionError" in r.traceback
+        assert r.trace["t"][-1] == pytest.approx(2.0, abs=0.02)
+
+
+def test_bad_input_is_a_value_error_naming_the_field():
+    with pytest.raises(ValueError, match="controller.tsc-ladrc.omega_o"):
+        exo.load_scenario().set({"controller.tsc-ladrc.omega_o": -1})
+    with pytest.raises(ValueError, match="no controller named `nonesuch`"):
+        exo.run(None, "nonesuch")
+    with pytest.raises(TypeError, match="update"):
+        exo.run(None, object())
+
+
+def test_a_sweep_with_a_python_controller_runs_each_point():
+    sc = exo.load_scenario({"plant": {"kind": "analytic"}, "time": {"duration": 4.0}})
+    points = exo.sweep(sc, PD(), {"disturbance.load": ["none", "III"]})
+    assert [s for s, _ in points] == [{"disturbance.load": "none"}, {"disturbance.load": "III"}]
+    quiet, loaded = (r.metrics["joints"]["knee"]["rmse"] for _, r in points)
+    assert loaded > quiet, (quiet, loaded)

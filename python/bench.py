@@ -1,7 +1,8 @@
 """Timings of the Python module (docs/python.md): the cost per control
 period of crossing into a Python controller, `ExoEnv.step` on the default
 scenario, and a Python PD against the Rust TSC-LADRC on the default
-scenario. Run: target/python-venv/bin/python python/bench.py (after
+scenario; with --deploy, the deploy loop's jitter against the emulator.
+Run: target/python-venv/bin/python python/bench.py [--deploy] (after
 python/test.sh). The median of REPEAT runs each; wall time, this machine."""
 
 import statistics
@@ -74,5 +75,43 @@ def main():
     print(f"ExoEnv.step on the default scenario (rapier): {dt / n * 1e6:.1f} µs per step over {n} steps ({how})")
 
 
-if __name__ == "__main__":
+if __name__ == "__main__" and __import__("sys").argv[1:] != ["--deploy"]:
     main()
+
+
+def deploy_jitter(testbed="../target/debug/testbed"):
+    """The loop's timing against `testbed rig-emulator` on loopback
+    (rig-loopback.toml, its watchdogs made lenient for this shared machine):
+    a Python PD against the Rust TSC-LADRC, at 100 Hz and 1 kHz."""
+    import pathlib
+    import re
+    import subprocess
+    import tempfile
+
+    repo = pathlib.Path(__file__).resolve().parents[1]
+    text = (repo / "scenarios" / "rig-loopback.toml").read_text()
+    text = text.replace("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 ")
+    text = text.replace("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 ")
+    with tempfile.TemporaryDirectory() as tmp:
+        for hz in (100, 1000):
+            path = pathlib.Path(tmp) / f"loopback-{hz}.toml"
+            path.write_text(text.replace("\nsample_time = 0.01 ", f"\nsample_time = {1.0 / hz} "))
+            for controller in ("tsc-ladrc", PD()):
+                emu = subprocess.Popen(
+                    [testbed, "rig-emulator", "--listen", "127.0.0.1:0", "--scenario", str(path),
+                     "--insecure-no-key", "--duration", "60"],
+                    stdout=subprocess.PIPE, text=True,
+                )
+                url = next(m.group(1) for line in emu.stdout
+                           if (m := re.search(r"listening on (udp://\S+)", line)))
+                r = exo.deploy(str(path), controller, rig=url, out=pathlib.Path(tmp) / "out",
+                               insecure_no_key=True)
+                emu.wait(timeout=30)
+                j, late = r.rig["timing"]["jitter_us"], r.rig["timing"]["lateness_us"]
+                print(f"deploy {hz} Hz {r.controller:>9}: {'complete' if r.complete else r.stop}; "
+                      f"jitter p50 {j['median']:.0f} µs, p99 {j['p99']:.0f} µs, max {j['max']:.0f} µs; "
+                      f"lateness p99 {late['p99']:.0f} µs; missed {r.rig['timing']['missed_deadlines']}")
+
+
+if __name__ == "__main__" and __import__("sys").argv[1:] == ["--deploy"]:
+    deploy_jitter()

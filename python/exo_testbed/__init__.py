@@ -47,6 +47,7 @@ __all__ = [
     "load_scenario",
     "run",
     "sweep",
+    "deploy",
     "controllers",
     "effort_limits",
     "RUN_COLUMNS",
@@ -200,6 +201,56 @@ def sweep(
         settings = dict(zip(keys, values))
         out.append((settings, run(sc.set(settings), controller)))
     return out
+
+
+@dataclass
+class DeployResult(RunResult):
+    """A deploy's run, and what ``summary.json``'s ``rig`` says of it."""
+
+    #: ``summary.json``'s ``rig``: ``timing`` (lateness and jitter
+    #: percentiles, µs), ``link``, ``realtime``, ``drives_off``.
+    rig: dict = field(default_factory=dict)
+    #: The files written (run CSV, ``rig-events.csv``, ``.rrd``, ``summary.json``).
+    written: list = field(default_factory=list)
+    #: The outputs that could not be written, each with why.
+    failed: list = field(default_factory=list)
+
+
+def deploy(
+    scenario: Union[None, Scenario, PathLike, Mapping[str, Any]],
+    controller: Any,
+    *,
+    rig: str,
+    out: PathLike,
+    key_file: Optional[PathLike] = None,
+    insecure_no_key: bool = False,
+    urdf: Optional[PathLike] = None,
+) -> DeployResult:
+    """Drives the rig at ``rig`` (``udp://HOST:PORT``, docs/rig-protocol.md)
+    with ``controller`` (a registered name or a Python controller) through
+    ``testbed deploy``'s own path: the same checks, real-time loop, safety
+    monitor, stops and files in ``out``. The key: ``key_file``, else the
+    scenario's ``[rig] key_file``; ``insecure_no_key`` only on loopback.
+    SIGINT, SIGTERM and SIGHUP stop it as they stop ``testbed deploy``. A
+    Python controller that overruns its period is a missed deadline, as any
+    late tick is."""
+    sc = _scenario(scenario)
+    d = _native.deploy(
+        sc._native,
+        controller,
+        rig,
+        os.fspath(out),
+        None if key_file is None else os.fspath(key_file),
+        insecure_no_key,
+        None if urdf is None else os.fspath(urdf),
+    )
+    base = _result(d)
+    return DeployResult(
+        **{k: getattr(base, k) for k in ("summary", "trace", "controller", "stop", "stop_reason", "traceback")},
+        rig=json.loads(d["rig"]),
+        written=list(d["written"]),
+        failed=list(d["failed"]),
+    )
 
 
 def controllers() -> list:

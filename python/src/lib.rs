@@ -6,6 +6,7 @@
 //! environment.
 
 mod controller;
+mod deploy;
 mod episode;
 mod types;
 
@@ -311,6 +312,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<episode::Episode>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(controllers, m)?)?;
+    m.add_function(wrap_pyfunction!(deploy::deploy, m)?)?;
     m.add_function(wrap_pyfunction!(effort_limits, m)?)?;
     m.add_function(wrap_pyfunction!(draw_subject, m)?)?;
     m.add("RUN_COLUMNS", RUN_COLUMNS.to_vec())?;

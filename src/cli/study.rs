@@ -85,6 +85,11 @@ pub struct ReportArgs {
     /// A reduced size for CI: 10 s runs, ωo 10/35/60, 2 subjects x 2 trials.
     #[arg(long)]
     pub quick: bool,
+    /// Controllers to run in the paper's simulation beside TSC-LADRC and
+    /// TSC (a registered one of yours, say), comma-separated: tabulated in
+    /// report.md, judged by no claim.
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',', value_parser = super::controller_arg(false))]
+    pub controller: Vec<super::ControllerArg>,
     /// Threads [default: all cores].
     #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
@@ -207,7 +212,15 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     // Ctrl-C, SIGTERM, SIGHUP: no further run begins; the sections that
     // finished are written, with their claims.
     let operator = super::operator_stop()?;
-    let r = build_until(&model, &size, jobs, &dir, &operator)?;
+    let beside: Vec<ControllerName> = args
+        .controller
+        .iter()
+        .filter_map(|c| match c {
+            super::ControllerArg::Named(n) => Some(n.clone()),
+            super::ControllerArg::All => None,
+        })
+        .collect();
+    let r = build_until(&model, &size, jobs, &dir, &beside, &operator)?;
     println!();
     for (i, c) in r.claims.iter().enumerate() {
         println!(

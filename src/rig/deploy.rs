@@ -13,6 +13,7 @@ use crate::metrics::RunMetrics;
 use nalgebra::Isometry3;
 
 use super::time::{LinkTime, RealTime};
+use crate::control::Controller;
 use crate::model::{BodyPose, ExoModel, LinkChain};
 use crate::plant::BodyShape;
 use crate::reference::GaitReference;
@@ -244,13 +245,35 @@ pub fn deploy_paced(
     pose_every: usize,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
+    let mut controller = build_controller(&kind, sc, model)?;
+    deploy_controller(
+        sc,
+        model,
+        reference,
+        (kind, controller.as_mut()),
+        addr,
+        pose_every,
+        pacing,
+    )
+}
+
+/// [`deploy_paced`] with a controller built elsewhere (a Python object,
+/// say), recorded under `kind`: the same checks, loop, monitor and stops.
+pub fn deploy_controller(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    (kind, controller): (ControllerName, &mut dyn Controller),
+    addr: SocketAddr,
+    pose_every: usize,
+    pacing: Pacing<'_>,
+) -> Result<DeployReport, Error> {
     check_deployable(sc, model)?;
     sc.check_against(model)?;
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
     let plan = build_deploy_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
     let h = sc.time.sample_time;
-    let mut controller = build_controller(&kind, sc, model)?;
     let mut monitor = build_rig_monitor(sc, model);
     // What a recording draws besides the exo, built before the rig is
     // touched: a scenario that cannot build it is refused before anything
@@ -306,7 +329,7 @@ pub fn deploy_paced(
         let guard = realtime::enter(priority, lock);
         let outcome = run_loop_with(
             Backend::Hardware(&mut rig),
-            controller.as_mut(),
+            &mut *controller,
             &mut monitor,
             reference,
             &plan,

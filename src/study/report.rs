@@ -133,11 +133,13 @@ type SimRuns = Vec<(PlantKind, &'static str, Vec<RunResult>)>;
 /// Runs the report at `size` on `jobs` threads; writes `DIR/report.md` and
 /// its plots.
 pub fn build(model: &ExoModel, size: &Size, jobs: usize, dir: &OutDir) -> Result<Report, Error> {
-    build_until(model, size, jobs, dir, &OperatorStop::new())
+    build_until(model, size, jobs, dir, &[], &OperatorStop::new())
 }
 
-/// [`build`], until the operator stops it: once `operator` has a request no
-/// further run begins (those running finish). A section with a run that
+/// [`build`], with the controllers `beside` run in the paper's simulation
+/// next to TSC-LADRC and TSC (tabulated, judged by no claim), until the
+/// operator stops it: once `operator` has a request no further run begins
+/// (those running finish). A section with a run that
 /// never began is left out; `report.md` then holds the sections that
 /// finished, their claims, and names the others in
 /// [`Report::unfinished`].
@@ -146,10 +148,19 @@ pub fn build_until(
     size: &Size,
     jobs: usize,
     dir: &OutDir,
+    beside: &[ControllerName],
     operator: &OperatorStop,
 ) -> Result<Report, Error> {
     let plants = [PlantKind::Analytic, PlantKind::Rapier];
-    let kinds = [ControllerName::TSC_LADRC, ControllerName::TSC];
+    // The paper's pair, then the controllers asked for beside them: they
+    // run on the same plants and are tabulated, with no claim of their own.
+    let mut kinds = vec![ControllerName::TSC_LADRC, ControllerName::TSC];
+    for c in beside {
+        if !kinds.contains(c) {
+            kinds.push(c.clone());
+        }
+    }
+    let kinds = kinds.as_slice();
     // 1. The paper's simulation.
     let mut jobs_list = Vec::new();
     for plant in plants {
@@ -173,7 +184,7 @@ pub fn build_until(
                 Ok(Some((
                     plant,
                     load,
-                    run_scenario(&sc, model, &reference, &kinds)?,
+                    run_scenario(&sc, model, &reference, kinds)?,
                 )))
             })
             .collect()

@@ -280,11 +280,15 @@ fn the_registry_refuses_bad_names_and_fills_every_table() {
 #[test]
 fn the_cohort_study_pairs_a_registered_controller_with_a_baseline() {
     let dir = common::tmp("registry-study");
-    // The default scenario with noiseless encoders: the cohort's noise
-    // (up to 1 mrad) stops the encoder-differencing controllers.
+    // The default scenario with noiseless encoders (the cohort's noise, up
+    // to 1 mrad, stops the encoder-differencing controllers), 10 s of it.
     let scenario = dir.join("quiet.toml");
     let base = std::fs::read_to_string(common::repo("scenarios/default.toml")).unwrap();
-    std::fs::write(&scenario, base + "\n[cohort]\nnoise_std = [0.0, 0.0]\n").unwrap();
+    std::fs::write(
+        &scenario,
+        base + "\n[cohort]\nnoise_std = [0.0, 0.0]\n\n[time]\nduration = 10.0\n",
+    )
+    .unwrap();
     let sc = scenario.display().to_string();
     let out = dir.join("exp");
     let args = |pair: &str| {

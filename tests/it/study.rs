@@ -331,7 +331,9 @@ fn bad_params_are_refused_naming_them() {
 /// each judged.
 #[test]
 fn a_report_has_a_row_per_claim() {
-    use exo_testbed::study::report::{build, Size};
+    use exo_testbed::runtime::OperatorStop;
+    use exo_testbed::scenario::ControllerName;
+    use exo_testbed::study::report::{build_until, Size};
     let dir = tmp("report-small");
     let size = Size {
         duration: Some(3.0),
@@ -340,11 +342,33 @@ fn a_report_has_a_row_per_claim() {
         trials: 1,
     };
     let out = exo_testbed::output::OutDir::create(&dir).unwrap();
-    let r = build(&common::model(), &size, 2, &out).unwrap();
+    // PID beside the paper's pair (`report --controller pid`): tabulated in
+    // the simulation, judged by no claim.
+    let beside = [ControllerName::PID];
+    let r = build_until(
+        &common::model(),
+        &size,
+        2,
+        &out,
+        &beside,
+        &OperatorStop::new(),
+    )
+    .unwrap();
     assert!(r.unfinished.is_empty());
     assert_eq!(r.claims.len(), 22);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert_eq!(md, r.markdown);
+    for plant in ["analytic", "rapier"] {
+        for load in ["I", "II", "III"] {
+            let row = format!("| {plant} | {load} | pid | 0.0");
+            assert!(md.contains(&row), "no {row:?} in {md}");
+        }
+    }
+    assert!(
+        r.claims.iter().all(|c| !format!("{c:?}").contains("pid")),
+        "{:#?}",
+        r.claims
+    );
     let table: Vec<&str> = md
         .split("## Claims")
         .nth(1)
@@ -781,7 +805,7 @@ fn a_report_stopped_before_it_began_judges_nothing() {
     let out = exo_testbed::output::OutDir::create(&dir).unwrap();
     let operator = OperatorStop::new();
     operator.raise(Signal::Term);
-    let r = build_until(&common::model(), &Size::QUICK, 1, &out, &operator).unwrap();
+    let r = build_until(&common::model(), &Size::QUICK, 1, &out, &[], &operator).unwrap();
     assert!(r.claims.is_empty());
     assert_eq!(r.unfinished.len(), 4, "{:?}", r.unfinished);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();

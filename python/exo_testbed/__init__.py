@@ -48,6 +48,7 @@ __all__ = [
     "run",
     "sweep",
     "deploy",
+    "experiment",
     "controllers",
     "effort_limits",
     "RUN_COLUMNS",
@@ -251,6 +252,29 @@ def deploy(
         written=list(d["written"]),
         failed=list(d["failed"]),
     )
+
+
+def experiment(
+    scenario: Union[None, Scenario, PathLike, Mapping[str, Any]],
+    a: Any,
+    b: Any = "tsc",
+    *,
+    subjects: int = 6,
+    trials: int = 5,
+    out: Optional[PathLike] = None,
+) -> dict:
+    """The virtual cohort of ``testbed study experiment`` (docs/studies.md)
+    with ``a`` against the baseline ``b`` (registered names or Python
+    controllers): the subjects and trials drawn from the scenario's
+    ``[cohort]``, both controllers on identical plants per trial, the paired
+    t-tests over the subjects' means. Serial. Returns ``experiment.json`` as
+    a dict, with the console table under ``"table"``; ``out`` writes
+    ``experiment.csv``, ``experiment.json`` and ``experiment-bars.png``."""
+    sc = _scenario(scenario)
+    d = _native.experiment(sc._native, a, b, subjects, trials, None if out is None else os.fspath(out))
+    summary = json.loads(d["summary"])
+    summary["table"] = d["table"]
+    return summary
 
 
 def controllers() -> list:

@@ -74,6 +74,14 @@ def run(
     record_hz: float = 100.0,
 ) -> dict[str, Any]: ...
 def controllers() -> list[str]: ...
+def experiment(
+    scenario: Scenario,
+    a: Any,
+    b: Any,
+    subjects: int = 6,
+    trials: int = 5,
+    out: Optional[str] = None,
+) -> dict[str, Any]: ...
 def deploy(
     scenario: Scenario,
     controller: Any,

@@ -8,6 +8,7 @@
 mod controller;
 mod deploy;
 mod episode;
+mod experiment;
 mod types;
 
 use std::path::PathBuf;
@@ -313,6 +314,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(controllers, m)?)?;
     m.add_function(wrap_pyfunction!(deploy::deploy, m)?)?;
+    m.add_function(wrap_pyfunction!(experiment::experiment, m)?)?;
     m.add_function(wrap_pyfunction!(effort_limits, m)?)?;
     m.add_function(wrap_pyfunction!(draw_subject, m)?)?;
     m.add("RUN_COLUMNS", RUN_COLUMNS.to_vec())?;

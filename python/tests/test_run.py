@@ -110,3 +110,36 @@ def test_a_sweep_with_a_python_controller_runs_each_point():
     assert [s for s, _ in points] == [{"disturbance.load": "none"}, {"disturbance.load": "III"}]
     quiet, loaded = (r.metrics["joints"]["knee"]["rmse"] for _, r in points)
     assert loaded > quiet, (quiet, loaded)
+
+
+def quiet_cohort(tmp_path):
+    """The default scenario with noiseless encoders, 10 s of it."""
+    text = (REPO / "scenarios" / "default.toml").read_text()
+    path = tmp_path / "quiet.toml"
+    path.write_text(text + "\n[cohort]\nnoise_std = [0.0, 0.0]\n\n[time]\nduration = 10.0\n")
+    return path
+
+
+def test_the_cohort_study_from_python_is_study_experiments(tmp_path, testbed_bin):
+    sc = quiet_cohort(tmp_path)
+    cli = subprocess.run(
+        [str(testbed_bin), "study", "experiment", "--scenario", str(sc), "--controllers", "pid,tsc",
+         "--subjects", "2", "--trials", "2", "--out", str(tmp_path / "cli")],
+        cwd=REPO, capture_output=True, text=True,
+    )
+    assert cli.returncode == 0, cli.stderr
+    want = json.loads((tmp_path / "cli" / "experiment.json").read_text())
+    got = exo.experiment(str(sc), "pid", "tsc", subjects=2, trials=2, out=tmp_path / "py")
+    assert got.pop("table").startswith("metric")
+    assert got == want
+    assert (tmp_path / "py" / "experiment.csv").read_text() == (tmp_path / "cli" / "experiment.csv").read_text()
+
+
+def test_a_python_controller_in_the_cohort_study(tmp_path):
+    got = exo.experiment(str(quiet_cohort(tmp_path)), PD(), "tsc", subjects=2, trials=2)
+    assert got["controllers"] == ["pd", "tsc"]
+    hip = got["metrics"][0]
+    assert hip["pairs"] >= 2, got["table"]
+    assert hip["a"]["mean"] > 0 and hip["b"]["mean"] > 0
+    with pytest.raises(ValueError, match="different names"):
+        exo.experiment(None, PD(), PD(), subjects=2, trials=1)

@@ -118,6 +118,19 @@ pub struct Outcome {
     pub stop: String,
 }
 
+impl Outcome {
+    /// The outcome of `run`.
+    pub fn of(run: &crate::runtime::RunResult) -> Self {
+        Self {
+            rmse_hip: run.metrics.map(|m| m.joints[0].rmse),
+            rmse_knee: run.metrics.map(|m| m.joints[1].rmse),
+            energy: run.metrics.map(|m| m.energy),
+            complete: run.stop.is_none(),
+            stop: run.stop.as_ref().map_or(String::new(), |s| s.to_string()),
+        }
+    }
+}
+
 /// The scenario of one trial: the base with the subject, noise, friction
 /// and straps drawn.
 pub fn trial_scenario(base: &Scenario, t: &Trial) -> Scenario {
@@ -169,20 +182,10 @@ pub fn run_trials_until(
                 }
                 let sc = trial_scenario(base, t);
                 let runs = run_scenario(&sc, model, &reference, pair)?;
-                let o = |i: usize| Outcome {
-                    rmse_hip: runs[i].metrics.map(|m| m.joints[0].rmse),
-                    rmse_knee: runs[i].metrics.map(|m| m.joints[1].rmse),
-                    energy: runs[i].metrics.map(|m| m.energy),
-                    complete: runs[i].stop.is_none(),
-                    stop: runs[i]
-                        .stop
-                        .as_ref()
-                        .map_or(String::new(), |s| s.to_string()),
-                };
                 Ok(Ok(TrialResult {
                     trial: *t,
-                    a: o(0),
-                    b: o(1),
+                    a: Outcome::of(&runs[0]),
+                    b: Outcome::of(&runs[1]),
                 }))
             })
             .collect()

@@ -88,32 +88,26 @@ pub fn experiment<'py>(
                 let plan = exo_testbed::setup::check_run(&sc, &model, &reference)?;
                 let one = |side: &mut Side| -> Result<RunResult, exo_testbed::Error> {
                     let name = side.name();
-                    match side {
+                    let mut built;
+                    let ctrl: &mut dyn Controller = match side {
                         Side::Named(n) => {
-                            let mut c = exo_testbed::setup::build_controller(n, &sc, &model)?;
-                            exo_testbed::setup::run_controller(
-                                &sc,
-                                &model,
-                                &reference,
-                                &plan,
-                                (name, c.as_mut()),
-                                0,
-                                &never,
-                            )
+                            built = exo_testbed::setup::build_controller(n, &sc, &model)?;
+                            built.as_mut()
                         }
                         Side::Python(c) => {
                             c.reset();
-                            exo_testbed::setup::run_controller(
-                                &sc,
-                                &model,
-                                &reference,
-                                &plan,
-                                (name, c.as_mut()),
-                                0,
-                                &never,
-                            )
+                            c.as_mut()
                         }
-                    }
+                    };
+                    exo_testbed::setup::run_controller(
+                        &sc,
+                        &model,
+                        &reference,
+                        &plan,
+                        (name, ctrl),
+                        0,
+                        &never,
+                    )
                 };
                 let ra = one(&mut sides[0])?;
                 let rb = one(&mut sides[1])?;

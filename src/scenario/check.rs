@@ -49,16 +49,8 @@ impl Scenario {
         open: bool,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        let low_ok = if open { v > lo } else { v >= lo };
-        if v.is_finite() && low_ok && v <= hi {
-            Ok(())
-        } else {
-            let l = if open { '(' } else { '[' };
-            Err(self.field_err(
-                field,
-                format!("must be a finite number in {l}{lo}, {hi}] {unit}, got {v}"),
-            ))
-        }
+        super::check_range(field, v, (lo, hi), open, unit)
+            .map_err(|b| self.field_err(&b.key, b.message))
     }
 
     /// A whole number in [lo, hi].

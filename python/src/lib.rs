@@ -5,7 +5,7 @@
 //! (`exo_testbed/`) wraps it with numpy arrays and the Gymnasium
 //! environment.
 
-mod controller;
+pub mod controller;
 mod deploy;
 mod episode;
 mod experiment;

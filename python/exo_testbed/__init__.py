@@ -31,6 +31,8 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import signal
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Optional, Sequence, Union
 
@@ -204,6 +206,18 @@ def sweep(
     return out
 
 
+class OperatorSignal(BaseException):
+    """SIGTERM or SIGHUP during ``deploy``: the operator's stop at once."""
+
+    def __init__(self, signum: int):
+        super().__init__(f"signal {signum}")
+        self.exo_testbed_signal = signum
+
+
+def _operator_signal(signum, frame):
+    raise OperatorSignal(signum)
+
+
 @dataclass
 class DeployResult(RunResult):
     """A deploy's run, and what ``summary.json``'s ``rig`` says of it."""
@@ -232,19 +246,32 @@ def deploy(
     ``testbed deploy``'s own path: the same checks, real-time loop, safety
     monitor, stops and files in ``out``. The key: ``key_file``, else the
     scenario's ``[rig] key_file``; ``insecure_no_key`` only on loopback.
-    SIGINT, SIGTERM and SIGHUP stop it as they stop ``testbed deploy``. A
+    SIGINT (a soft stop; twice: at once), SIGTERM and SIGHUP (at once) stop
+    it as they stop ``testbed deploy`` (from the main thread; the process's
+    handlers are restored after), and the result says so in ``stop``. A
     Python controller that overruns its period is a missed deadline, as any
     late tick is."""
     sc = _scenario(scenario)
-    d = _native.deploy(
-        sc._native,
-        controller,
-        rig,
-        os.fspath(out),
-        None if key_file is None else os.fspath(key_file),
-        insecure_no_key,
-        None if urdf is None else os.fspath(urdf),
-    )
+    # SIGTERM and SIGHUP, for the call: an exception the loop reads as the
+    # operator's stop at once, as testbed deploy does (SIGINT is Python's
+    # KeyboardInterrupt already). The process's handlers are put back after.
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGTERM, signal.SIGHUP):
+            previous[sig] = signal.signal(sig, _operator_signal)
+    try:
+        d = _native.deploy(
+            sc._native,
+            controller,
+            rig,
+            os.fspath(out),
+            None if key_file is None else os.fspath(key_file),
+            insecure_no_key,
+            None if urdf is None else os.fspath(urdf),
+        )
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     base = _result(d)
     return DeployResult(
         **{k: getattr(base, k) for k in ("summary", "trace", "controller", "stop", "stop_reason", "traceback")},

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 use exo_testbed::control::{Controller, ControllerInfo, Requirements};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
+use exo_testbed::runtime::{OperatorStop, Signal};
 
 use crate::types::{PyMeasurement, PyReference};
 
@@ -26,6 +27,42 @@ pub struct PyController {
     pub traceback: Option<String>,
     /// The last command it gave, N·m (held by `predict` when it has none).
     held: Vector2<f64>,
+    /// Where the operator's signals go: a `KeyboardInterrupt` (SIGINT), or
+    /// the deploy wrapper's `OperatorSignal` (SIGTERM, SIGHUP), raised in
+    /// one of its calls is a stop the loop reads, not a failure.
+    pub operator: OperatorStop,
+}
+
+/// The operator's signal an exception stands for, if it is one:
+/// `KeyboardInterrupt` (Python's SIGINT), or an exception with an integer
+/// `exo_testbed_signal` (the deploy wrapper's handlers for SIGTERM, SIGHUP).
+pub fn operator_signal(py: Python<'_>, e: &PyErr) -> Option<Signal> {
+    if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+        return Some(Signal::Int);
+    }
+    let n: i32 = e
+        .value(py)
+        .getattr("exo_testbed_signal")
+        .ok()?
+        .extract()
+        .ok()?;
+    match n {
+        15 => Some(Signal::Term),
+        1 => Some(Signal::Hup),
+        2 => Some(Signal::Int),
+        _ => None,
+    }
+}
+
+/// `f`, with a Rust panic inside it caught (pyo3 resumes one that crossed
+/// Python as a `PanicException`): `Err` with its message.
+pub fn guarded<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|p| {
+        p.downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into())
+    })
 }
 
 impl PyController {
@@ -60,27 +97,32 @@ impl PyController {
             failure: None,
             traceback: None,
             held: Vector2::zeros(),
+            operator: OperatorStop::new(),
         })
     }
 
-    /// Records the first failure: `what` and the exception's line, and the
-    /// traceback.
-    fn fail(&mut self, py: Python<'_>, what: &str, err: Option<PyErr>) {
-        if self.failure.is_some() {
-            return;
+    /// An exception of `what`: the operator's signal (raised to the loop,
+    /// the command held), else the first failure, with its traceback.
+    /// Whether it was the operator's.
+    fn raised(&mut self, py: Python<'_>, what: &str, e: PyErr) -> bool {
+        if let Some(signal) = operator_signal(py, &e) {
+            self.operator.raise(signal);
+            return true;
         }
-        match err {
-            Some(e) => {
-                self.failure = Some(format!(
-                    "{what}: {}",
-                    e.value(py)
-                        .repr()
-                        .map_or_else(|_| e.to_string(), |r| r.to_string())
-                ));
-                self.traceback = Some(format_traceback(py, &e));
-            }
-            None => self.failure = Some(what.to_string()),
+        if self.failure.is_none() {
+            let shown = e
+                .value(py)
+                .repr()
+                .map_or_else(|_| e.to_string(), |r| r.to_string());
+            self.failure = Some(format!("{what}: {shown}"));
+            self.traceback = Some(format_traceback(py, &e));
         }
+        false
+    }
+
+    /// A failure with no exception.
+    fn fail(&mut self, what: String) {
+        self.failure.get_or_insert(what);
     }
 
     /// A return as two finite numbers, N·m.
@@ -93,8 +135,11 @@ impl PyController {
         let v = match v {
             Ok(v) => v,
             Err(e) => {
-                self.fail(py, &format!("{method} raised"), Some(e));
-                return Vector2::zeros();
+                return if self.raised(py, &format!("{method} raised"), e) {
+                    self.held
+                } else {
+                    Vector2::zeros()
+                };
             }
         };
         match v.extract::<Vec<f64>>() {
@@ -103,24 +148,52 @@ impl PyController {
                 self.held
             }
             Ok(t) if t.len() == 2 => {
-                self.fail(
-                    py,
-                    &format!("{method} returned a non-finite torque {t:?}"),
-                    None,
-                );
+                self.fail(format!("{method} returned a non-finite torque {t:?}"));
                 Vector2::zeros()
             }
             _ => {
                 let shown = v.repr().map_or_else(|_| "?".into(), |r| r.to_string());
-                self.fail(
-                    py,
-                    &format!(
-                        "{method} returned {shown}, not two numbers (tau_hip, tau_knee) in N·m"
-                    ),
-                    None,
-                );
+                self.fail(format!(
+                    "{method} returned {shown}, not two numbers (tau_hip, tau_knee) in N·m"
+                ));
                 Vector2::zeros()
             }
+        }
+    }
+
+    /// Calls `method` for a torque, a panic inside it a failure.
+    fn command(
+        &mut self,
+        method: &str,
+        args: impl for<'py> FnOnce(Python<'py>) -> Bound<'py, pyo3::types::PyTuple>,
+    ) -> Vector2<f64> {
+        let out = guarded(|| {
+            Python::attach(|py| {
+                let v = self.obj.bind(py).call_method1(method, args(py));
+                self.torque(py, method, v)
+            })
+        });
+        out.unwrap_or_else(|p| {
+            self.fail(format!("{method} panicked: {p}"));
+            Vector2::zeros()
+        })
+    }
+
+    /// Calls `method` for its effect only.
+    fn call(
+        &mut self,
+        method: &str,
+        args: impl for<'py> FnOnce(Python<'py>) -> Bound<'py, pyo3::types::PyTuple>,
+    ) {
+        let r = guarded(|| {
+            Python::attach(|py| {
+                if let Err(e) = self.obj.bind(py).call_method1(method, args(py)) {
+                    self.raised(py, &format!("{method} raised"), e);
+                }
+            })
+        });
+        if let Err(p) = r {
+            self.fail(format!("{method} panicked: {p}"));
         }
     }
 }
@@ -142,19 +215,26 @@ fn format_traceback(py: Python<'_>, e: &PyErr) -> String {
     }
 }
 
+fn tuple<'py, const N: usize>(
+    py: Python<'py>,
+    items: [Bound<'py, PyAny>; N],
+) -> Bound<'py, pyo3::types::PyTuple> {
+    pyo3::types::PyTuple::new(py, items).expect("a tuple of objects")
+}
+
 impl Controller for PyController {
     fn name(&self) -> &str {
         &self.name
     }
 
     fn reset(&mut self) {
+        // A new run: what failed in the last one is forgotten (the caller
+        // took its traceback), and the object resets itself.
         self.held = Vector2::zeros();
-        if self.has_reset && self.failure.is_none() {
-            Python::attach(|py| {
-                if let Err(e) = self.obj.bind(py).call_method0("reset") {
-                    self.fail(py, "reset raised", Some(e));
-                }
-            });
+        self.failure = None;
+        self.traceback = None;
+        if self.has_reset {
+            self.call("reset", |py| tuple(py, []));
         }
     }
 
@@ -162,10 +242,14 @@ impl Controller for PyController {
         if self.failure.is_some() {
             return Vector2::zeros();
         }
-        Python::attach(|py| {
-            let args = (dt, PyReference::from(r), PyMeasurement::from(m));
-            let v = self.obj.bind(py).call_method1("update", args);
-            self.torque(py, "update", v)
+        let (r, m) = (PyReference::from(r), PyMeasurement::from(m));
+        self.command("update", move |py| {
+            let items = [
+                dt.into_pyobject(py).expect("a float").into_any(),
+                Bound::new(py, r).expect("a reference").into_any(),
+                Bound::new(py, m).expect("a measurement").into_any(),
+            ];
+            tuple(py, items)
         })
     }
 
@@ -177,25 +261,24 @@ impl Controller for PyController {
             // No model of its own: the last command, for the one period.
             return self.held;
         }
-        Python::attach(|py| {
-            let v = self
-                .obj
-                .bind(py)
-                .call_method1("predict", (dt, PyReference::from(r)));
-            self.torque(py, "predict", v)
+        let r = PyReference::from(r);
+        self.command("predict", move |py| {
+            let items = [
+                dt.into_pyobject(py).expect("a float").into_any(),
+                Bound::new(py, r).expect("a reference").into_any(),
+            ];
+            tuple(py, items)
         })
     }
 
     fn applied(&mut self, tau: Vector2<f64>) {
         if self.has_applied && self.failure.is_none() {
-            Python::attach(|py| {
-                if let Err(e) = self
-                    .obj
-                    .bind(py)
-                    .call_method1("applied", ((tau[0], tau[1]),))
-                {
-                    self.fail(py, "applied raised", Some(e));
-                }
+            self.call("applied", move |py| {
+                let t = (tau[0], tau[1])
+                    .into_pyobject(py)
+                    .expect("a tuple")
+                    .into_any();
+                tuple(py, [t])
             });
         }
     }

@@ -9,9 +9,13 @@ use std::path::PathBuf;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use exo_testbed::control::Registry;
+use nalgebra::Vector2;
+
+use exo_testbed::control::{Controller, ControllerInfo, Registry, Requirements};
 use exo_testbed::output::OutDir;
+use exo_testbed::plant::Measurement;
 use exo_testbed::record::{record_every, RunRecording};
+use exo_testbed::reference::RefSample;
 use exo_testbed::rig::deploy::{deploy_controller, Pacing};
 use exo_testbed::rig::time::RealTime;
 use exo_testbed::runtime::{OperatorStop, WallClock};
@@ -21,11 +25,69 @@ use exo_testbed::summary::write_deploy;
 use crate::controller::PyController;
 use crate::{py_err, PyScenario};
 
+/// A registered controller inside a Python deploy: before each of its
+/// calls, the interpreter runs the signal handlers that are pending
+/// (Python runs them only while it runs code), so that SIGINT, and the
+/// wrapper's SIGTERM and SIGHUP, are the loop's operator stops.
+struct SignalChecked<'a> {
+    inner: &'a mut dyn Controller,
+    operator: OperatorStop,
+}
+
+impl SignalChecked<'_> {
+    fn check(&self) {
+        let _ = crate::controller::guarded(|| {
+            Python::attach(|py| {
+                if let Err(e) = py.check_signals() {
+                    if let Some(s) = crate::controller::operator_signal(py, &e) {
+                        self.operator.raise(s);
+                    }
+                }
+            })
+        });
+    }
+}
+
+impl Controller for SignalChecked<'_> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn reset(&mut self) {
+        self.inner.reset()
+    }
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        self.check();
+        self.inner.update(dt, r, m)
+    }
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        self.check();
+        self.inner.predict(dt, r)
+    }
+    fn applied(&mut self, tau: Vector2<f64>) {
+        self.inner.applied(tau)
+    }
+    fn failure(&self) -> Option<String> {
+        self.inner.failure()
+    }
+    fn requires(&self) -> Requirements {
+        self.inner.requires()
+    }
+    fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
+        self.inner.disturbance_estimate()
+    }
+    fn info(&self) -> ControllerInfo {
+        self.inner.info()
+    }
+}
+
 /// Drives the rig at `rig` (`udp://HOST:PORT`) with `controller` on
 /// `scenario`, writing `testbed deploy`'s files into `out`; the key from
 /// `key_file` (else `[rig] key_file`), or none with `insecure_no_key` on
-/// loopback only. SIGINT, SIGTERM and SIGHUP are the operator's stops, as
-/// in `testbed deploy`. Returns `run()`'s dict with `rig` (the JSON text of
+/// loopback only. The operator's stops are Python's signals: SIGINT (its
+/// `KeyboardInterrupt`; twice: at once) and what the Python wrapper's
+/// handlers raise for SIGTERM and SIGHUP, seen at the loop's next tick as
+/// `testbed deploy` sees them; the process's own signal handling is left
+/// as it was. Returns `run()`'s dict with `rig` (the JSON text of
 /// `summary.json`'s `rig`: timing, link, real time, drives off) and
 /// `written` (the files).
 #[pyfunction]
@@ -71,9 +133,10 @@ pub fn deploy<'py>(
     let rrd = dir.file(&format!("run-{name}.rrd"));
     let every = record_every(sc.time.sample_time, 100.0).map_err(PyValueError::new_err)?;
     let operator = OperatorStop::new();
-    operator
-        .register_signals()
-        .map_err(|e| PyValueError::new_err(format!("cannot route the stop signals: {e}")))?;
+    if let Some(c) = py_ctrl.as_mut() {
+        c.operator = operator.clone();
+    }
+    let checked_by = operator.clone();
     let report = py
         .detach(|| {
             let mut clock = WallClock::new(sc.time.sample_time);
@@ -97,11 +160,15 @@ pub fn deploy<'py>(
                 ),
                 None => {
                     let mut c = exo_testbed::setup::build_controller(&name, sc, &model)?;
+                    let mut checked = SignalChecked {
+                        inner: c.as_mut(),
+                        operator: checked_by,
+                    };
                     deploy_controller(
                         sc,
                         &model,
                         &reference,
-                        (name.clone(), c.as_mut()),
+                        (name.clone(), &mut checked),
                         addr,
                         every,
                         pacing,

@@ -66,10 +66,11 @@ impl Controller for Stepped {
 }
 
 /// A run of `scenario` stepped one control period at a time: `observe()`
-/// gives the first observation, `step(tau_hip, tau_knee)` applies a torque
-/// (N·m, through the safety monitor) for one period and gives the next,
-/// `None` once the run has ended (its whole plan, or a stop); `result()`
-/// then gives what `run()` gives.
+/// gives the first observation (once), `step(tau_hip, tau_knee)` applies
+/// a torque (N·m, through the safety monitor) for one period and gives the
+/// next, `None` when the run has ended (its whole plan, or a stop; a step
+/// after that is a `RuntimeError`); `result()` then gives what `run()`
+/// gives. Calls out of that order are refused, never left waiting.
 #[pyclass(module = "exo_testbed")]
 pub struct Episode {
     scenario: PyScenario,
@@ -77,6 +78,8 @@ pub struct Episode {
     from_loop: std::sync::Mutex<Receiver<Observation>>,
     thread: Option<JoinHandle<Result<RunResult, exo_testbed::Error>>>,
     done: Option<Result<RunResult, String>>,
+    /// `observe()` has given the first observation.
+    observed: bool,
 }
 
 fn observation(py: Python<'_>, (r, m): Observation) -> PyResult<Py<PyAny>> {
@@ -132,22 +135,32 @@ impl Episode {
             from_loop: std::sync::Mutex::new(from_loop),
             thread: Some(thread.map_err(|e| PyRuntimeError::new_err(e.to_string()))?),
             done: None,
+            observed: false,
         })
     }
 
     /// The first observation `(reference, measurement)`, or `None` if the
     /// run ended before its first sample.
     fn observe(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
+        if self.observed {
+            return Err(PyRuntimeError::new_err(
+                "observe() gives the first observation only; step() gives the next",
+            ));
+        }
+        self.observed = true;
         self.next(py)
     }
 
     /// Applies `(tau_hip, tau_knee)`, N·m, for one period: the next
     /// observation, or `None` once the run has ended.
     fn step(&mut self, py: Python<'_>, tau_hip: f64, tau_knee: f64) -> PyResult<Option<Py<PyAny>>> {
+        if !self.observed {
+            return Err(PyRuntimeError::new_err("call observe() first"));
+        }
         let Some(tx) = &self.to_loop else {
             return Err(PyRuntimeError::new_err("the episode has ended: reset it"));
         };
-        if tx.send([tau_hip, tau_knee]).is_err() {
+        if py.detach(|| tx.send([tau_hip, tau_knee])).is_err() {
             return self.finish(py).map(|()| None);
         }
         self.next(py)
@@ -165,7 +178,6 @@ impl Episode {
     /// Ends the run at once (the loop sees a closed episode: a
     /// `controller` stop).
     fn close(&mut self, py: Python<'_>) -> PyResult<()> {
-        self.to_loop = None;
         self.finish(py)
     }
 }
@@ -186,9 +198,18 @@ impl Episode {
         }
     }
 
+    /// Hangs up both channels, so that the loop's controller, waiting to
+    /// send or to receive, sees a closed episode and the run stops.
+    fn hang_up(&mut self) {
+        self.to_loop = None;
+        if let Ok(mut rx) = self.from_loop.lock() {
+            *rx = mpsc::sync_channel(0).1;
+        }
+    }
+
     /// Joins the loop's thread and keeps its run.
     fn finish(&mut self, py: Python<'_>) -> PyResult<()> {
-        self.to_loop = None;
+        self.hang_up();
         if let Some(t) = self.thread.take() {
             let joined = py.detach(|| t.join());
             self.done = Some(match joined {
@@ -202,11 +223,14 @@ impl Episode {
 
 impl Drop for Episode {
     fn drop(&mut self) {
-        self.to_loop = None;
+        self.hang_up();
         if let Some(t) = self.thread.take() {
-            // The loop's controller sees the closed channel at its next
-            // period and the run stops: the thread ends promptly.
-            let _ = t.join();
+            // The loop's controller sees the closed channels at once and
+            // the run stops: the thread ends promptly, and the interpreter
+            // is released while it does.
+            Python::attach(|py| {
+                let _ = py.detach(|| t.join());
+            });
         }
     }
 }

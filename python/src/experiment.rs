@@ -61,7 +61,7 @@ pub fn experiment<'py>(
     trials: usize,
     out: Option<PathBuf>,
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-    if subjects == 0 || trials == 0 || subjects * trials < 2 || subjects > 1000 || trials > 100 {
+    if !(1..=1000).contains(&subjects) || !(1..=100).contains(&trials) || subjects * trials < 2 {
         return Err(PyValueError::new_err(format!(
             "subjects {subjects}, trials {trials}: 1 to 1000 subjects, 1 to 100 trials, at least 2 subject-trials for a paired t-test"
         )));
@@ -79,11 +79,21 @@ pub fn experiment<'py>(
     let (_, reference) = base.load_reference(None).map_err(py_err)?;
     let dir = out.map(OutDir::create_probed).transpose().map_err(py_err)?;
     let drawn = cohort::draw(&base.cohort, subjects, trials);
+    // Ctrl-C in a Python controller's call: no further trial begins, and
+    // the interrupt is raised again.
     let never = OperatorStop::new();
+    for side in sides.iter_mut() {
+        if let Side::Python(c) = side {
+            c.operator = never.clone();
+        }
+    }
     let results = py
         .detach(|| -> Result<Vec<TrialResult>, exo_testbed::Error> {
             let mut out = Vec::with_capacity(drawn.len());
             for t in &drawn {
+                if never.request().is_some() {
+                    break;
+                }
                 let sc = cohort::trial_scenario(base, t);
                 let plan = exo_testbed::setup::check_run(&sc, &model, &reference)?;
                 let one = |side: &mut Side| -> Result<RunResult, exo_testbed::Error> {
@@ -94,10 +104,8 @@ pub fn experiment<'py>(
                             built = exo_testbed::setup::build_controller(n, &sc, &model)?;
                             built.as_mut()
                         }
-                        Side::Python(c) => {
-                            c.reset();
-                            c.as_mut()
-                        }
+                        // The loop resets it as the run begins.
+                        Side::Python(c) => c.as_mut(),
                     };
                     exo_testbed::setup::run_controller(
                         &sc,
@@ -120,6 +128,13 @@ pub fn experiment<'py>(
             Ok(out)
         })
         .map_err(py_err)?;
+    if never.request().is_some() {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(format!(
+            "the study stopped after {} of {} subject-trials",
+            results.len(),
+            drawn.len()
+        )));
+    }
     let summary = cohort::summarize(&base.cohort, subjects, trials, &pair, &results);
     let json =
         serde_json::to_string_pretty(&summary).map_err(|e| PyValueError::new_err(e.to_string()))?;

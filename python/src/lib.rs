@@ -219,6 +219,10 @@ fn run<'py>(
         let mut ctrl = PyController::new(controller)?;
         let name = ControllerName::new(exo_testbed::control::Controller::name(&ctrl))
             .ok_or_else(|| PyValueError::new_err("a controller name"))?;
+        // Ctrl-C in one of its calls is Python's KeyboardInterrupt there:
+        // the run stops as the CLI's does, what ran is written, and the
+        // interrupt is raised again once it has been.
+        ctrl.operator = never.clone();
         let r = py.detach(|| {
             exo_testbed::setup::run_controller(
                 sc,
@@ -233,6 +237,7 @@ fn run<'py>(
         (r, ctrl.traceback.take())
     };
     let run = result.map_err(py_err)?;
+    let interrupted = never.request().is_some();
     let runs = std::slice::from_ref(&run);
     let summary = Summary::of(sc, runs);
     if let Some(dir) = &dir {
@@ -245,6 +250,14 @@ fn run<'py>(
             every,
         };
         write_run(path, &ctx, &run, &summary.to_json()).map_err(|e| py_err(e.into()))?;
+    }
+    if interrupted {
+        return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(format!(
+            "the run stopped: {}",
+            run.stop
+                .as_ref()
+                .map_or_else(String::new, |s| s.to_string())
+        )));
     }
     result_dict(py, sc, &run, traceback)
 }

@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 
+import numpy as np
 import pytest
 
 import exo_testbed as exo
@@ -74,3 +75,45 @@ def test_deploy_refuses_what_testbed_deploy_refuses(tmp_path):
     with pytest.raises(ValueError, match="udp://"):
         exo.deploy(None, PD(), rig="http://127.0.0.1:9", out=tmp_path / "b", insecure_no_key=True)
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize(
+    "sig, controller",
+    [
+        # At once, from the wrapper's handler, raised inside the Python PD.
+        ("SIGTERM", PD()),
+        # A soft stop: Python's KeyboardInterrupt, seen by the registered
+        # controller's signal check between its calls.
+        ("SIGINT", "tsc-ladrc"),
+    ],
+)
+def test_the_operators_signals_stop_a_python_deploy(tmp_path, emulator, sig, controller):
+    import os
+    import signal
+    import threading
+
+    url, scenario = emulator
+    before = signal.getsignal(signal.SIGTERM)
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), getattr(signal, sig)))
+    timer.start()
+    try:
+        r = exo.deploy(str(scenario), controller, rig=url, out=tmp_path / "out", insecure_no_key=True)
+    finally:
+        timer.cancel()
+    assert not r.complete
+    if sig == "SIGTERM":
+        assert r.stop_reason == "operator" and "SIGTERM" in r.stop, r.stop
+    else:
+        # A soft stop began: the torque envelope, full since the soft start,
+        # ramps down before the end. (On this scenario the soft stop's deck
+        # lift then takes the knee just over its speed limit, and the
+        # monitor ends it at once: `testbed deploy` does the same.)
+        scale = r.trace["torque_scale"]
+        full = np.flatnonzero(scale == 1.0)
+        assert len(full) > 0 and full[-1] < len(scale) - 10, scale[::20]
+        assert np.all(np.diff(scale[full[-1]:]) <= 1e-12), scale[full[-1]:]
+        assert r.stop_reason in ("operator", "safety"), r.stop
+    off = r.rig["link"]["drives_off"]
+    assert off["confirmed"], off
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert (tmp_path / "out" / "summary.json").exists()

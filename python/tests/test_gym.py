@@ -80,3 +80,38 @@ def test_a_policy_is_judged_as_a_controller_by_the_same_loop():
     assert as_run.complete
     env_joints = info["result"].metrics["joints"]
     assert env_joints == as_run.metrics["joints"]
+
+
+def test_episode_calls_out_of_order_are_refused_never_left_waiting():
+    import signal
+
+    import pytest
+
+    from exo_testbed import _native
+
+    def hung(signum, frame):
+        raise TimeoutError("an episode call did not return")
+
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(20)
+    try:
+        sc = exo.load_scenario(SHORT)._native
+        ep = _native.Episode(sc)
+        with pytest.raises(RuntimeError, match="observe"):
+            ep.step(0.0, 0.0)
+        ep.close()  # before any observation: returns
+        ep = _native.Episode(sc)
+        assert ep.observe() is not None
+        with pytest.raises(RuntimeError, match="first observation only"):
+            ep.observe()
+        assert ep.step(0.0, 0.0) is not None
+        del ep  # mid-run: the loop ends, the drop returns
+        ep = _native.Episode(sc)
+        ep.observe()
+        ep.close()
+        assert ep.result()["stop"].endswith("the controller failed: the episode was closed")
+        with pytest.raises(RuntimeError, match="ended"):
+            ep.step(0.0, 0.0)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)

@@ -143,3 +143,54 @@ def test_a_python_controller_in_the_cohort_study(tmp_path):
     assert hip["a"]["mean"] > 0 and hip["b"]["mean"] > 0
     with pytest.raises(ValueError, match="different names"):
         exo.experiment(None, PD(), PD(), subjects=2, trials=1)
+
+
+class Interrupted:
+    """Ctrl-C arriving while the controller's update runs."""
+
+    name = "interrupted"
+
+    def update(self, dt, reference, measurement):
+        if measurement.t > 1.5:
+            raise KeyboardInterrupt
+        return PD().update(dt, reference, measurement)
+
+
+def test_ctrl_c_in_a_controller_is_the_operators_stop_and_what_ran_is_written(tmp_path):
+    with pytest.raises(KeyboardInterrupt, match="operator stop at t = 1.5.0 s: SIGINT"):
+        exo.run(None, Interrupted(), out=tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["runs"][0]["stop"]["reason"] == "operator", summary["runs"][0]["stop"]
+
+
+class FailsFirstRun:
+    """Raises in its first run only: `reset()` starts a new one."""
+
+    name = "fails-first"
+
+    def __init__(self):
+        self.runs = 0
+
+    def reset(self):
+        self.runs += 1
+
+    def update(self, dt, reference, measurement):
+        if self.runs == 1 and measurement.t > 1.0:
+            raise RuntimeError("first run only")
+        return PD().update(dt, reference, measurement)
+
+
+def test_a_failure_ends_its_run_only(tmp_path):
+    import csv
+
+    sc = str(quiet_cohort(tmp_path))
+    rows = {}
+    for name, controller in (("plain", PD()), ("fails", FailsFirstRun())):
+        exo.experiment(sc, controller, "tsc", subjects=2, trials=2, out=tmp_path / name)
+        with open(tmp_path / name / "experiment.csv") as f:
+            rows[name] = list(csv.DictReader(f))
+    first, *rest = rows["fails"]
+    assert "first run only" in first["fails-first_stop"], first
+    # The runs after it are the plain PD's, run for run.
+    for a, b in zip(rest, rows["plain"][1:]):
+        assert (a["fails-first_complete"], a["fails-first_rmse_hip"]) == (b["pd_complete"], b["pd_rmse_hip"])

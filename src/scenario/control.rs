@@ -249,7 +249,9 @@ pub fn check_pair(
 /// The parameter table of a controller, `[controller.NAME]` in a scenario:
 /// read with serde (an absent key takes its `Default`), then range-checked.
 /// A key the type does not read is refused by the registry whether or not
-/// the type denies unknown fields.
+/// the type denies unknown fields: the table is read, written back and
+/// compared, so the type must write every key it reads under the same name
+/// (no `#[serde(alias)]`, no `skip_serializing` of a field a file may set).
 pub trait ControllerParams:
     Serialize + serde::de::DeserializeOwned + Default + Clone + Send + Sync + 'static
 {

@@ -389,6 +389,16 @@ fn key_line(text: &str, field: &str) -> Option<usize> {
     None
 }
 
+/// The 1-based line of the table header `[field]` in TOML text.
+fn header_line(text: &str, field: &str) -> Option<usize> {
+    text.lines()
+        .position(|l| {
+            l.trim().trim_matches(|c| c == '[' || c == ']').trim() == field
+                && l.trim().starts_with('[')
+        })
+        .map(|i| i + 1)
+}
+
 /// How far a subject's thigh or shank length may be from the exo's link,
 /// as a fraction of the link, for the straps to hold it.
 pub const STRAP_LENGTH_MISMATCH: f64 = 0.3;
@@ -639,7 +649,10 @@ impl Scenario {
     /// scenario was read from, where it is there.
     pub fn located_err(&self, field: &str, message: String) -> ScenarioError {
         ScenarioError {
-            line: self.source_text.get().and_then(|t| key_line(t, field)),
+            line: self
+                .source_text
+                .get()
+                .and_then(|t| key_line(t, field).or_else(|| header_line(t, field))),
             ..self.field_err(field, message)
         }
     }

@@ -217,6 +217,8 @@ pub fn apply(
             e
         })?;
     out.source_name = source;
+    // Later errors have no line either: the text is the written-back one.
+    out.source_text = Default::default();
     crate::control::Registry::current().resolve(&mut out)?;
     Ok(out)
 }

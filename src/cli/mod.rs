@@ -204,6 +204,17 @@ pub(crate) fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<C
     }
 }
 
+/// The names of a list of `--controller` values that takes no `all` (its
+/// parser refuses it).
+pub(crate) fn named(args: &[ControllerArg]) -> Vec<ControllerName> {
+    args.iter()
+        .filter_map(|c| match c {
+            ControllerArg::Named(n) => Some(n.clone()),
+            ControllerArg::All => None,
+        })
+        .collect()
+}
+
 /// A report as pretty JSON (our reports are plain data: serialising cannot
 /// fail).
 pub(crate) fn pretty_json(value: &impl serde::Serialize) -> String {

@@ -98,14 +98,7 @@ pub struct ReportArgs {
 /// `--controllers A,B`: two different registered controllers, else the
 /// paper's pair.
 fn pair_of(args: &ExperimentArgs) -> Result<[ControllerName; 2], Error> {
-    let names: Vec<ControllerName> = args
-        .controllers
-        .iter()
-        .filter_map(|c| match c {
-            super::ControllerArg::Named(n) => Some(n.clone()),
-            super::ControllerArg::All => None,
-        })
-        .collect();
+    let names = super::named(&args.controllers);
     match names.as_slice() {
         [] => Ok(crate::study::cohort::PAPER_PAIR),
         [a, b] if a != b => Ok([a.clone(), b.clone()]),
@@ -212,14 +205,7 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     // Ctrl-C, SIGTERM, SIGHUP: no further run begins; the sections that
     // finished are written, with their claims.
     let operator = super::operator_stop()?;
-    let beside: Vec<ControllerName> = args
-        .controller
-        .iter()
-        .filter_map(|c| match c {
-            super::ControllerArg::Named(n) => Some(n.clone()),
-            super::ControllerArg::All => None,
-        })
-        .collect();
+    let beside = super::named(&args.controller);
     let r = build_until(&model, &size, jobs, &dir, &beside, &operator)?;
     println!();
     for (i, c) in r.claims.iter().enumerate() {

@@ -6,10 +6,11 @@
 use nalgebra::Vector2;
 use pyo3::prelude::*;
 
-use exo_testbed::control::{Controller, ControllerInfo, Requirements};
+use exo_testbed::control::{Controller, ControllerInfo, Registry, Requirements};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
 use exo_testbed::runtime::{OperatorStop, Signal};
+use exo_testbed::scenario::ControllerName;
 
 use crate::types::{PyMeasurement, PyReference};
 
@@ -194,6 +195,25 @@ impl PyController {
         });
         if let Err(p) = r {
             self.fail(format!("{method} panicked: {p}"));
+        }
+    }
+}
+
+/// A `controller` argument: a registered name (`None` and the name), or a
+/// Python object (wrapped, and the name it gives itself).
+pub fn resolve(obj: &Bound<'_, PyAny>) -> PyResult<(Option<PyController>, ControllerName)> {
+    match obj.extract::<String>() {
+        Ok(n) => Ok((
+            None,
+            Registry::current()
+                .lookup(&n)
+                .map_err(pyo3::exceptions::PyValueError::new_err)?,
+        )),
+        Err(_) => {
+            let c = PyController::new(obj)?;
+            let name = ControllerName::new(&c.name)
+                .ok_or_else(|| pyo3::exceptions::PyValueError::new_err("a controller name"))?;
+            Ok((Some(c), name))
         }
     }
 }

@@ -11,18 +11,15 @@ use pyo3::prelude::*;
 
 use nalgebra::Vector2;
 
-use exo_testbed::control::{Controller, ControllerInfo, Registry, Requirements};
+use exo_testbed::control::{Controller, ControllerInfo, Requirements};
 use exo_testbed::output::OutDir;
 use exo_testbed::plant::Measurement;
 use exo_testbed::record::{record_every, RunRecording};
 use exo_testbed::reference::RefSample;
-use exo_testbed::rig::deploy::{deploy_controller, Pacing};
-use exo_testbed::rig::time::RealTime;
-use exo_testbed::runtime::{OperatorStop, WallClock};
-use exo_testbed::scenario::ControllerName;
+use exo_testbed::rig::deploy::deploy_realtime;
+use exo_testbed::runtime::OperatorStop;
 use exo_testbed::summary::write_deploy;
 
-use crate::controller::PyController;
 use crate::{py_err, PyScenario};
 
 /// A registered controller inside a Python deploy: before each of its
@@ -115,18 +112,7 @@ pub fn deploy<'py>(
     )
     .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let (_, reference) = sc.load_reference(None).map_err(py_err)?;
-    let mut py_ctrl = match controller.extract::<String>() {
-        Ok(_) => None,
-        Err(_) => Some(PyController::new(controller)?),
-    };
-    let name: ControllerName = match (&py_ctrl, controller.extract::<String>()) {
-        (Some(c), _) => ControllerName::new(exo_testbed::control::Controller::name(c))
-            .ok_or_else(|| PyValueError::new_err("a controller name"))?,
-        (None, Ok(n)) => Registry::current()
-            .lookup(&n)
-            .map_err(PyValueError::new_err)?,
-        (None, Err(e)) => return Err(e),
-    };
+    let (mut py_ctrl, name) = crate::controller::resolve(controller)?;
     let dir = OutDir::create(out).map_err(py_err)?;
     dir.probe().map_err(py_err)?;
     let log = dir.file(&format!("run-{name}.csv"));
@@ -139,42 +125,30 @@ pub fn deploy<'py>(
     let checked_by = operator.clone();
     let report = py
         .detach(|| {
-            let mut clock = WallClock::new(sc.time.sample_time);
-            let pacing = Pacing {
-                time: Box::new(RealTime::new()),
-                clock: &mut clock,
-                realtime: true,
-                operator,
-                log: Some(log),
-                key,
-            };
-            match py_ctrl.as_mut() {
-                Some(c) => deploy_controller(
-                    sc,
-                    &model,
-                    &reference,
-                    (name.clone(), c),
-                    addr,
-                    every,
-                    pacing,
-                ),
+            let mut built;
+            let mut checked;
+            let ctrl: &mut dyn Controller = match py_ctrl.as_mut() {
+                Some(c) => c,
                 None => {
-                    let mut c = exo_testbed::setup::build_controller(&name, sc, &model)?;
-                    let mut checked = SignalChecked {
-                        inner: c.as_mut(),
+                    built = exo_testbed::setup::build_controller(&name, sc, &model)?;
+                    checked = SignalChecked {
+                        inner: built.as_mut(),
                         operator: checked_by,
                     };
-                    deploy_controller(
-                        sc,
-                        &model,
-                        &reference,
-                        (name.clone(), &mut checked),
-                        addr,
-                        every,
-                        pacing,
-                    )
+                    &mut checked
                 }
-            }
+            };
+            deploy_realtime(
+                sc,
+                &model,
+                &reference,
+                (name.clone(), ctrl),
+                addr,
+                every,
+                operator,
+                Some(log),
+                key,
+            )
         })
         .map_err(py_err)?;
     let ctx = RunRecording {

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use exo_testbed::control::{Controller, Registry};
+use exo_testbed::control::Controller;
 use exo_testbed::output::OutDir;
 use exo_testbed::runtime::{OperatorStop, RunResult};
 use exo_testbed::scenario::ControllerName;
@@ -26,14 +26,10 @@ enum Side {
 
 impl Side {
     fn of(obj: &Bound<'_, PyAny>) -> PyResult<Self> {
-        match obj.extract::<String>() {
-            Ok(n) => Ok(Side::Named(
-                Registry::current()
-                    .lookup(&n)
-                    .map_err(PyValueError::new_err)?,
-            )),
-            Err(_) => Ok(Side::Python(Box::new(PyController::new(obj)?))),
-        }
+        Ok(match crate::controller::resolve(obj)? {
+            (Some(c), _) => Side::Python(Box::new(c)),
+            (None, name) => Side::Named(name),
+        })
     }
 
     fn name(&self) -> ControllerName {

@@ -22,11 +22,9 @@ use exo_testbed::model::ExoModel;
 use exo_testbed::output::OutDir;
 use exo_testbed::record::{record_every, write_run, RunRecording};
 use exo_testbed::runtime::{OperatorStop, RunResult};
-use exo_testbed::scenario::{ControllerName, Scenario};
+use exo_testbed::scenario::Scenario;
 use exo_testbed::summary::{write_outputs, Summary, RUN_COLUMNS};
 use exo_testbed::trace::CsvRow;
-
-use controller::PyController;
 
 /// A library error as Python's: bad input (the CLI's exit 2) is a
 /// `ValueError`, anything else a `RuntimeError`; the message is the CLI's.
@@ -198,44 +196,33 @@ fn run<'py>(
     };
     let dir = out.map(OutDir::create_probed).transpose().map_err(py_err)?;
     let never = OperatorStop::new();
-    let (result, traceback) = if let Ok(name) = controller.extract::<String>() {
-        let name: ControllerName = Registry::current()
-            .lookup(&name)
-            .map_err(PyValueError::new_err)?;
-        let r = py.detach(|| -> Result<RunResult, exo_testbed::Error> {
-            let mut ctrl = exo_testbed::setup::build_controller(&name, sc, &model)?;
-            exo_testbed::setup::run_controller(
-                sc,
-                &model,
-                &reference,
-                &plan,
-                (name.clone(), ctrl.as_mut()),
-                every,
-                &never,
-            )
-        });
-        (r, None)
-    } else {
-        let mut ctrl = PyController::new(controller)?;
-        let name = ControllerName::new(exo_testbed::control::Controller::name(&ctrl))
-            .ok_or_else(|| PyValueError::new_err("a controller name"))?;
-        // Ctrl-C in one of its calls is Python's KeyboardInterrupt there:
-        // the run stops as the CLI's does, what ran is written, and the
-        // interrupt is raised again once it has been.
-        ctrl.operator = never.clone();
-        let r = py.detach(|| {
-            exo_testbed::setup::run_controller(
-                sc,
-                &model,
-                &reference,
-                &plan,
-                (name, &mut ctrl),
-                every,
-                &never,
-            )
-        });
-        (r, ctrl.traceback.take())
-    };
+    let (mut py_ctrl, name) = controller::resolve(controller)?;
+    // Ctrl-C in a Python controller's call is Python's KeyboardInterrupt
+    // there: the run stops as the CLI's does, what ran is written, and the
+    // interrupt is raised again once it has been.
+    if let Some(c) = py_ctrl.as_mut() {
+        c.operator = never.clone();
+    }
+    let result = py.detach(|| -> Result<RunResult, exo_testbed::Error> {
+        let mut built;
+        let ctrl: &mut dyn exo_testbed::control::Controller = match py_ctrl.as_mut() {
+            Some(c) => c,
+            None => {
+                built = exo_testbed::setup::build_controller(&name, sc, &model)?;
+                built.as_mut()
+            }
+        };
+        exo_testbed::setup::run_controller(
+            sc,
+            &model,
+            &reference,
+            &plan,
+            (name.clone(), ctrl),
+            every,
+            &never,
+        )
+    });
+    let traceback = py_ctrl.as_mut().and_then(|c| c.traceback.take());
     let run = result.map_err(py_err)?;
     let interrupted = never.request().is_some();
     let runs = std::slice::from_ref(&run);

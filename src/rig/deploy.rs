@@ -223,6 +223,35 @@ pub fn deploy(
     log: Option<std::path::PathBuf>,
     key: super::auth::LinkKey,
 ) -> Result<DeployReport, Error> {
+    let mut controller = build_controller(&kind, sc, model)?;
+    deploy_realtime(
+        sc,
+        model,
+        reference,
+        (kind, controller.as_mut()),
+        addr,
+        pose_every,
+        operator,
+        log,
+        key,
+    )
+}
+
+/// [`deploy`] with a controller built elsewhere (a Python object, say),
+/// recorded under `kind`: the machine's clocks, real-time settings where
+/// permitted, then [`deploy_controller`].
+#[allow(clippy::too_many_arguments)]
+pub fn deploy_realtime(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+    controller: (ControllerName, &mut dyn Controller),
+    addr: SocketAddr,
+    pose_every: usize,
+    operator: OperatorStop,
+    log: Option<std::path::PathBuf>,
+    key: super::auth::LinkKey,
+) -> Result<DeployReport, Error> {
     let mut clock = WallClock::new(sc.time.sample_time);
     let pacing = Pacing {
         time: Box::new(RealTime::new()),
@@ -232,7 +261,7 @@ pub fn deploy(
         log,
         key,
     };
-    deploy_paced(sc, model, reference, kind, addr, pose_every, pacing)
+    deploy_controller(sc, model, reference, controller, addr, pose_every, pacing)
 }
 
 /// [`deploy`] on the clocks of `pacing`.

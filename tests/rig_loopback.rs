@@ -161,11 +161,30 @@ fn healthy_reply(ack: u32, tick: u32, theta: [f32; 2], seq: u32, ts: u64) -> Vec
     buf[..n].to_vec()
 }
 
+/// A fake rig's answer to a drives-off poll: drives disabled, encoders
+/// valid, stamped later than any test's rig clock (2⁶³ µs), so that the
+/// host confirms the drives off at once instead of polling out its bound.
+fn off_reply(ack: u32, tick: u32, seq: u32) -> Vec<u8> {
+    let m = MeasurementMsg {
+        ack,
+        tick,
+        status: STATUS_ENCODERS_VALID,
+        theta: [0.0; 2],
+        theta_dot: [0.0; 2],
+        tau_hr: [0.0; 2],
+        foot_force: 0.0,
+    };
+    let mut buf = [0u8; MAX_LEN];
+    let n = encode_measurement(&mut buf, seq, 1 << 63, &m, &fake_session());
+    buf[..n].to_vec()
+}
+
 /// A fake rig on loopback. For each poll (its header, its command, the
 /// number of polls answered so far) `answer` returns the datagrams to
 /// send back, none to leave it unanswered; commands without REQUEST are
 /// only heard. It ends when the host sends drives off after two answered
-/// polls (the end of a run), or after 10 s.
+/// polls (the end of a run), answering the first drives-off poll with
+/// its drives off ([`off_reply`]), or after 10 s.
 fn fake_rig(
     mut answer: impl FnMut(
             &exo_testbed::rig::protocol::Header,
@@ -189,6 +208,16 @@ fn fake_rig(
                 continue;
             };
             if c.flags & FLAG_ENABLE == 0 && answered > 1 {
+                // The host's confirming polls follow its drives-off burst.
+                let until = Instant::now() + Duration::from_millis(200);
+                let mut poll = (c.flags & FLAG_REQUEST != 0).then_some((h, c, host));
+                while poll.is_none() && Instant::now() < until {
+                    poll =
+                        next_command(&rig, &mut rx).filter(|(_, c, _)| c.flags & FLAG_REQUEST != 0);
+                }
+                if let Some((h, c, host)) = poll {
+                    let _ = rig.send_to(&off_reply(h.seq, c.tick, answered + 1), host);
+                }
                 break;
             }
             if c.flags & FLAG_REQUEST == 0 {
@@ -1452,9 +1481,11 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     assert_eq!(stop.reason(), "link-lost", "{stop}");
     assert!(back.trace.t.len() < cycles);
     assert!(stats.rejected.get(Reject::OutOfOrder) >= 20, "{stats:?}");
-    // (and the hello's answer)
+    // (and the hello's answer, and the fake rig's confirmation of the
+    // drives off after the stop: `off_reply`)
+    let confirmed = stats.drives_off.is_some_and(|d| d.confirmed);
     assert!(
-        stats.accepted <= 30,
+        stats.accepted <= 30 + u64::from(confirmed),
         "only replies 1-29 may be used: {stats:?}"
     );
 }
@@ -1602,7 +1633,7 @@ fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Pat
 }
 
 /// The operator's stop, in real time: SIGTERM to a `testbed deploy`
-/// process 1.5 s into `rig-loopback.toml` against a `testbed rig-emulator`
+/// process 0.7 s into its loop on `rig-loopback.toml` against a `testbed rig-emulator`
 /// process. The deploy stops at once (category 0), the rig receives the
 /// drives-off commands from the host before its own watchdog could trip,
 /// the drives are confirmed off, and the run CSV, the events and
@@ -1619,7 +1650,14 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
+    // Into the loop (its first rows streamed), then 0.7 s on.
+    let csv = dir.join("run-tsc-ladrc.csv");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(Instant::now() < deadline, "no row streamed");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(700));
     // SAFETY: a signal to our own child.
     unsafe {
         libc::kill(deploy.id() as i32, libc::SIGTERM);
@@ -2001,7 +2039,7 @@ fn an_unwritable_out_is_refused_before_the_rig_is_touched() {
     );
 }
 
-/// `kill -9` of a deploy 2.5 s into its loop: the streamed run CSV holds
+/// `kill -9` of a deploy 1.3 s into its loop: the streamed run CSV holds
 /// the samples up to at most a second before the kill (it is flushed every
 /// 0.25 s).
 #[test]
@@ -2031,7 +2069,7 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let begun = Instant::now();
-    std::thread::sleep(Duration::from_millis(2500));
+    std::thread::sleep(Duration::from_millis(1300));
     let ran = begun.elapsed().as_secs_f64();
     deploy.kill().unwrap();
     deploy.wait().unwrap();

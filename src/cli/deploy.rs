@@ -99,7 +99,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     let dir = OutDir::create(args.out.clone().unwrap_or_else(default_out))?;
     dir.probe()?;
     if !named {
-        println!("logging to {} (no --out given)", dir.path().display());
+        outln!("logging to {} (no --out given)", dir.path().display());
     }
     let rrd = match &args.record {
         Some(f) => f.clone(),
@@ -110,7 +110,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     }
     let every = record_every(sc.time.sample_time, 100.0).map_err(Error::Usage)?;
     let h = sc.time.sample_time;
-    println!(
+    outln!(
         "deploy {} to udp://{addr} | scenario {} | h = {h} s ({:.0} Hz) | {:.1} s trajectory, soft start {} s, soft stop {} s",
         kind.name(),
         sc.name,
@@ -135,14 +135,14 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         key,
     )?;
     let r = &report.rig;
-    println!("real time: {}", r.realtime);
-    println!();
-    print!("{}", table(std::slice::from_ref(&report.run)));
-    println!();
-    println!("timing: {}", r.timing);
-    println!("link: {}", r.link);
+    outln!("real time: {}", r.realtime);
+    outln!();
+    out!("{}", table(std::slice::from_ref(&report.run)));
+    outln!();
+    outln!("timing: {}", r.timing);
+    outln!("link: {}", r.link);
     if let Some(why) = r.link.explain_retries() {
-        println!("      {why}");
+        outln!("      {why}");
     }
     let ctx = RunRecording {
         model: &model,
@@ -165,13 +165,13 @@ fn write_all(
     if let Some(why) = &report.log_failure {
         eprintln!("error: the streamed log: {why}");
     }
-    println!();
+    outln!();
     for written in write_deploy(dir, rrd, ctx, report) {
         match written {
             Ok(path) if path == rrd => {
-                println!("wrote {0}; open it with: rerun {0}", path.display())
+                outln!("wrote {0}; open it with: rerun {0}", path.display())
             }
-            Ok(path) => println!("wrote {}", path.display()),
+            Ok(path) => outln!("wrote {}", path.display()),
             Err(e) => {
                 eprintln!("error: {e}");
                 failed.push(e);

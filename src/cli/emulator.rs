@@ -48,7 +48,7 @@ pub struct KeygenArgs {
 /// `testbed rig-keygen`.
 pub fn rig_keygen(args: KeygenArgs) -> Result<(), Error> {
     crate::rig::auth::LinkKey::write_new(&args.file)?;
-    println!(
+    outln!(
         "wrote a new rig key to {} (mode 0600); give the same file to the rig (`rig-emulator --key-file`) and to the host (`deploy --key-file` or [rig] key_file)",
         args.file.display()
     );
@@ -90,7 +90,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     // A rig's firmware runs in real time; so does its emulator where the
     // machine lets it (memory is not locked: the plant allocates).
     let rt = crate::rig::realtime::enter(sc.rig.priority, false);
-    println!(
+    outln!(
         "rig emulator listening on udp://{local} | plant {} | scenario {} | SCHED_FIFO {} | faults: {}",
         sc.plant.kind.name(),
         sc.name,
@@ -117,7 +117,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
             url: format!("udp://{local}"),
             message: format!("emulator: {e}"),
         })?;
-    println!("{report}");
+    outln!("{report}");
     Ok(())
 }
 

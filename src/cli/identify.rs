@@ -79,21 +79,23 @@ pub fn excite(args: ExciteArgs) -> Result<(), Error> {
     };
     let e = Excitation::design(&spec).map_err(|m| Error::Usage(format!("excite: {m}")))?;
     write_file(&args.out, e.csv(0.01))?;
-    println!(
+    outln!(
         "excitation: {} harmonics per joint, period {} s; cond(Y) {:.1} (columns scaled)",
-        args.harmonics, args.period, e.cond
+        args.harmonics,
+        args.period,
+        e.cond
     );
     for (j, name) in ["hip", "knee"].iter().enumerate() {
         let (lo, hi) = (0..1000).fold((f64::MAX, f64::MIN), |(lo, hi), k| {
             let q = e.sample(args.period * k as f64 / 1000.0).0[j];
             (lo.min(q), hi.max(q))
         });
-        println!(
+        outln!(
             "  {name:<4} {lo:+.3} .. {hi:+.3} rad (allowed {:+.3} .. {:+.3}), peak |θ̇| {:.2} rad/s (≤ {:.2}), peak |τ| {:.1} N m (model)",
             spec.lower[j], spec.upper[j], e.peak_velocity[j], spec.max_velocity[j], e.peak_torque[j]
         );
     }
-    println!(
+    outln!(
         "wrote {}; play it with [reference] file = \"{}\", units = \"rad\", period = {}, harmonics = {}",
         args.out.display(),
         args.out.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(),
@@ -148,13 +150,13 @@ pub fn identify(args: IdentifyArgs) -> Result<(), Error> {
         max_cond: args.max_cond,
     };
     let id = identify_logs(&logs, &model.params, &model.source_name, &opts)?;
-    print!("{}", id.table());
+    out!("{}", id.table());
     if let Some(d) = &args.out {
         let dir = OutDir::create(d)?;
         dir.write("identified.toml", id.to_toml())?;
         dir.write("identify.json", id.to_json())?;
         dir.write_with("identify.png", |p| id.png(p))?;
-        println!(
+        outln!(
             "wrote {0}/identified.toml, {0}/identify.json, {0}/identify.png",
             dir.path().display()
         );

@@ -18,9 +18,9 @@ pub struct InspectArgs {
 pub fn inspect(args: InspectArgs) -> Result<(), Error> {
     let report = crate::record::inspect(&args.file)?;
     if args.json {
-        println!("{}", super::pretty_json(&report));
+        outln!("{}", super::pretty_json(&report));
     } else {
-        print!("{}", report.table());
+        out!("{}", report.table());
     }
     Ok(())
 }

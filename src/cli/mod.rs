@@ -18,6 +18,25 @@ use crate::scenario::{ControllerName, Scenario, ScenarioError};
 use crate::summary::Summary;
 use crate::Error;
 
+/// `println!` to stdout, where a closed stdout (`testbed run | head`) is
+/// not an error: the command goes on and writes its files. (`println!`
+/// panics there; the default SIGPIPE would kill the process before its
+/// outputs, or a deploy with its drives on.)
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` to stdout, as `outln!`.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod bounds;
 mod deploy;
 mod emulator;
@@ -282,13 +301,13 @@ pub(crate) fn stopped_by(req: crate::runtime::Request, what: String) -> Error {
 pub(crate) fn print_lengthened(plan: &crate::runtime::Plan) {
     for (which, lift) in ["soft start", "soft stop"].into_iter().zip(plan.lift) {
         if lift != 0.0 {
-            println!(
+            outln!(
                 "{which}: the knee flexes {:.2} rad mid-move so that the foot clears the deck",
                 -lift
             );
         }
     }
     for l in plan.lengthened() {
-        println!("{l}");
+        outln!("{l}");
     }
 }

@@ -79,6 +79,8 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     // Ctrl-C, SIGTERM, SIGHUP: the run going on stops, no further one
     // begins, and what ran is written.
     let operator = super::operator_stop()?;
+    // What is about to run, before it runs (a long run shows it at once).
+    print_header(&sc, &model, &recording, &reference);
     let runs = run_scenario_until(
         &sc,
         &model,
@@ -88,21 +90,20 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
         &operator,
     )?;
 
-    print_header(&sc, &model, &recording, &reference);
-    println!();
-    print!("{}", table(&runs));
+    outln!();
+    out!("{}", table(&runs));
     if let Some(dir) = &out {
         write_outputs(dir, &Summary::of(&sc, &runs), &runs)?;
-        println!();
-        println!(
+        outln!();
+        outln!(
             "wrote {}/summary.json and {} run CSV(s)",
             dir.path().display(),
             runs.len()
         );
     }
     if rrd_paths.is_empty() && !args.no_record {
-        println!();
-        println!("no recording written: add --record run.rrd (or --out DIR) for the Rerun viewer");
+        outln!();
+        outln!("no recording written: add --record run.rrd (or --out DIR) for the Rerun viewer");
     }
     if !rrd_paths.is_empty() {
         let ctx = RunRecording {
@@ -114,7 +115,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
             let summary = Summary::of(&sc, std::slice::from_ref(run));
             write_recording(path, &ctx, run, &summary)?;
             let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-            println!(
+            outln!(
                 "wrote {} ({:.1} kB, {} Hz); open it with: rerun {}",
                 path.display(),
                 bytes as f64 / 1e3,
@@ -199,7 +200,7 @@ fn apply_overrides(sc: &mut Scenario, args: &RunArgs) -> Result<(), Error> {
 /// moves and the reference's fit.
 fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, reference: &GaitReference) {
     let p = &model.params;
-    println!(
+    outln!(
         "scenario {} | plant {} | load {} | {:.1} s at h = {} s",
         sc.name,
         sc.plant.kind.name(),
@@ -207,12 +208,12 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         reference.duration(),
         sc.time.sample_time
     );
-    println!(
+    outln!(
         "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
         model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
     );
     let safety = &sc.safety;
-    println!(
+    outln!(
         "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
         if safety.enabled {
             "on (URDF angle, speed and effort limits, NaN, e-stop)"
@@ -233,8 +234,8 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
     } else {
         "non-periodic spline over its own span".to_string()
     };
-    println!("reference {}: {}", recording.source_name, fit);
-    println!(
+    outln!("reference {}: {}", recording.source_name, fit);
+    outln!(
         "max|e| settled: after the first {} s",
         sc.time.settle_window
     );

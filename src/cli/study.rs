@@ -131,7 +131,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
             .unwrap_or_else(|| PathBuf::from("experiment")),
     )?;
     let [a, b] = pair.clone().map(|c| crate::study::cohort::label(&c));
-    println!(
+    outln!(
         "study experiment | scenario {} | {subjects} subjects x {trials} trials x {a}, {b} | plant {}",
         sc.name,
         sc.plant.kind.name()
@@ -154,18 +154,20 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let operator = super::operator_stop()?;
     let (results, not_run) = cohort::run_trials_until(&sc, &model, &drawn, &pair, jobs, &operator)?;
     let summary = cohort::summarize(&sc.cohort, subjects, trials, &pair, &results);
-    println!();
-    print!("{}", cohort::table(&summary));
-    println!();
-    println!(
+    outln!();
+    out!("{}", cohort::table(&summary));
+    outln!();
+    outln!(
         "mean ± standard error over the {} of {} subject-trials in which both runs completed; t, p: paired t-test {a} − {b} over the subjects' means (two-sided, Student's t, n = subj.: a subject's trials are not independent); p (trials): the same over the subject-trials, for comparison only; holds: {a} lower with p < 0.05 (subjects) over at least half the trials",
         summary.metrics[0].pairs,
         subjects * trials,
     );
     if summary.stopped_runs > 0 {
-        println!(
+        outln!(
             "{} subject-trial(s) stopped early: {a} {}, {b} {} (safety stops; see experiment.csv)",
-            summary.stopped_runs, summary.stopped[0], summary.stopped[1]
+            summary.stopped_runs,
+            summary.stopped[0],
+            summary.stopped[1]
         );
     }
     dir.write("experiment.csv", cohort::csv(&pair, &results))?;
@@ -173,7 +175,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     dir.write_with("experiment-bars.png", |png| {
         crate::study::report::experiment_bars(png, &summary)
     })?;
-    println!(
+    outln!(
         "wrote {0}/experiment.csv, experiment.json, experiment-bars.png",
         dir.path().display()
     );
@@ -196,7 +198,7 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     let jobs = jobs(args.jobs)?;
     let dir = OutDir::create_probed(args.out.clone().unwrap_or_else(|| PathBuf::from("report")))?;
     let model = model_of(None)?;
-    println!(
+    outln!(
         "report{} | the paper's simulation (loads I-III, analytic and rapier), the ωo sweep, the experiment study ({} x {})",
         if args.quick { " --quick" } else { "" },
         size.subjects,
@@ -207,9 +209,9 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     let operator = super::operator_stop()?;
     let beside = super::named(&args.controller);
     let r = build_until(&model, &size, jobs, &dir, &beside, &operator)?;
-    println!();
+    outln!();
     for (i, c) in r.claims.iter().enumerate() {
-        println!(
+        outln!(
             "{:>2}. [{}] {}: {}",
             i + 1,
             c.verdict.text(),
@@ -217,16 +219,16 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
             c.testbed
         );
     }
-    println!();
+    outln!();
     if let Some(req) = operator.request().filter(|_| !r.unfinished.is_empty()) {
-        println!("wrote {}/report.md", dir.path().display());
+        outln!("wrote {}/report.md", dir.path().display());
         let what = format!(
             "the report's finished sections and their claims are in report.md; did not finish: {}",
             r.unfinished.join(", ")
         );
         return Err(super::stopped_by(req, what));
     }
-    println!(
+    outln!(
         "wrote {0}/report.md, omega-o-sweep.png, experiment-bars.png, experiment.csv",
         dir.path().display()
     );
@@ -259,7 +261,7 @@ fn sensitivity(
         )));
     }
     let cases = DriveTrainCase::grid(preset, &args.gear_ratio, args.efficiency, readings);
-    println!(
+    outln!(
         "drive train: {preset}, gear ratios {:?}, η {}, readings {}; Table 1's b = {:?} (TSC-LADRC)",
         args.gear_ratio,
         args.efficiency,
@@ -284,10 +286,10 @@ fn sensitivity(
     };
     let (rows, not_run) =
         sens::run_until(sc, model, &cases, size, drawn, jobs, progress, &operator)?;
-    println!();
-    print!("{}", sens::table(&rows));
-    println!();
-    println!(
+    outln!();
+    out!("{}", sens::table(&rows));
+    outln!();
+    outln!(
         "L: TSC-LADRC, T: TSC; means over the complete pairs; p: paired t-test over the subjects' means (two-sided); holds: TSC-LADRC lower with p < 0.05 over at least half the trials; b = 1 / J_eff (exo M diagonal at the hanging pose + N² J_r)"
     );
     dir.write("experiment-sensitivity.csv", sens::csv(&rows))?;
@@ -295,7 +297,7 @@ fn sensitivity(
         "experiment-sensitivity.json",
         super::pretty_json(&rows) + "\n",
     )?;
-    println!(
+    outln!(
         "wrote {0}/experiment-sensitivity.csv, experiment-sensitivity.json",
         dir.path().display()
     );

@@ -85,7 +85,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         None => all,
     };
     let dir = OutDir::create_probed(args.out.clone().unwrap_or_else(|| PathBuf::from("sweep")))?;
-    println!(
+    outln!(
         "sweep {} | {} points{} x {} controller(s) | {}",
         sc.name,
         total,
@@ -144,7 +144,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         Some(_) => Vec::new(),
         None => crate::study::plots::sweep_plots(&dir, &results)?,
     };
-    println!(
+    outln!(
         "wrote {}/{name}{}{}",
         dir.path().display(),
         plots.iter().map(|p| format!(", {p}")).collect::<String>(),
@@ -160,7 +160,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
         .filter(|r| r.stop.is_some())
         .count();
     if stopped > 0 {
-        println!("{stopped} run(s) stopped early: see the stop column");
+        outln!("{stopped} run(s) stopped early: see the stop column");
     }
     if let (Some(req), false) = (operator.request(), not_run.is_empty()) {
         let indices: Vec<String> = not_run.iter().map(|p| p.index.to_string()).collect();
@@ -200,7 +200,7 @@ pub fn merge(args: MergeArgs) -> Result<(), Error> {
     };
     let dir = crate::output::OutDir::create(&parent)?;
     let plots = metric_plots(&dir, &rows)?;
-    println!(
+    outln!(
         "merged {} shards into {}{}",
         shards.len(),
         args.output.display(),

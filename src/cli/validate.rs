@@ -86,25 +86,25 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
             .extend(validate_drive_train(&model, &params, motors, motors, &tol)?);
     }
     if args.json {
-        println!("{}", super::pretty_json(&report));
+        outln!("{}", super::pretty_json(&report));
     } else {
-        println!(
+        outln!(
             "validate {} against rapier; analytic parameters: {source}",
             model.source_name
         );
-        println!();
-        print!("{}", report.table());
+        outln!();
+        out!("{}", report.table());
         let failed: Vec<&str> = report
             .checks
             .iter()
             .filter(|c| !c.pass)
             .map(|c| c.name)
             .collect();
-        println!();
+        outln!();
         if failed.is_empty() {
-            println!("all checks pass");
+            outln!("all checks pass");
         } else {
-            println!("FAILED: {}", failed.join(", "));
+            outln!("FAILED: {}", failed.join(", "));
         }
     }
     if let Some(dir) = &out {
@@ -117,7 +117,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
                 .png(png, "Passive swing, 2 s: analytic vs rapier")
         })?;
         if !args.json {
-            println!(
+            outln!(
                 "wrote {}/validate.json, passive-swing.csv, multisine.csv, passive-swing.png",
                 dir.path().display()
             );
@@ -157,19 +157,19 @@ fn against(
     };
     let report = against(&run, &sc, model, &which, &opts)?;
     if args.json {
-        println!("{}", super::pretty_json(&report));
+        outln!("{}", super::pretty_json(&report));
     } else {
-        println!("validate {} against {}", report.model, report.log);
+        outln!("validate {} against {}", report.model, report.log);
         if sc.disturbance.load != crate::scenario::LoadCase::None {
-            println!(
+            outln!(
                 "note: the scenario's load {} is not replayed (a log does not record it); it shows as residual",
                 sc.disturbance.load.name()
             );
         }
-        println!();
-        print!("{}", report.table());
-        println!();
-        println!(
+        outln!();
+        out!("{}", report.table());
+        outln!();
+        outln!(
             "{}",
             if report.pass() {
                 "all checks pass"
@@ -182,7 +182,7 @@ fn against(
         dir.write("against.json", super::pretty_json(&report) + "\n")?;
         dir.write_with("against.png", |png| report.png(png))?;
         if !args.json {
-            println!(
+            outln!(
                 "wrote {0}/against.json, {0}/against.png",
                 dir.path().display()
             );

@@ -79,6 +79,10 @@ pub struct UdpRig {
     filter: SequenceFilter,
     /// The session's key and nonces, once the rig answered a hello.
     auth: Option<SessionAuth>,
+    /// Why the session could not be opened, once its hellos went
+    /// unanswered for [`ACTIVATE_TIMEOUT`]: every later command fails with
+    /// it at once instead of waiting that long again.
+    unopened: Option<ActuatorError>,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
     /// How long after the period's first poll the poll that the last
@@ -134,6 +138,7 @@ impl UdpRig {
             off_sent: 0,
             filter: SequenceFilter::default(),
             auth: None,
+            unopened: None,
             last_valid: None,
             missed_in_row: 0,
             answered_after: 0.0,
@@ -293,7 +298,13 @@ impl UdpRig {
 
     fn send(&mut self, command: &Command, request: bool) -> Result<u32, ActuatorError> {
         if self.auth.is_none() {
-            self.open_session()?;
+            if let Some(e) = &self.unopened {
+                return Err(e.clone());
+            }
+            if let Err(e) = self.open_session() {
+                self.unopened = Some(e.clone());
+                return Err(e);
+            }
         }
         let (value, enable) = self.wire_values(command);
         let mut flags = 0;

@@ -173,6 +173,7 @@ pub fn run_trials_until(
 ) -> Result<(Vec<TrialResult>, Vec<Trial>), Error> {
     let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
+    let progress = super::progress::Progress::new("study", "subject-trials", trials.len());
     let out: Vec<Result<Result<TrialResult, Trial>, Error>> = pool.install(|| {
         trials
             .par_iter()
@@ -182,6 +183,7 @@ pub fn run_trials_until(
                 }
                 let sc = trial_scenario(base, t);
                 let runs = run_scenario(&sc, model, &reference, pair)?;
+                progress.finished(|| format!("subject {}, trial {}", t.subject, t.trial));
                 Ok(Ok(TrialResult {
                     trial: *t,
                     a: Outcome::of(&runs[0]),

@@ -6,6 +6,7 @@
 pub mod cohort;
 pub mod param;
 pub mod plots;
+pub mod progress;
 pub mod report;
 pub mod sensitivity;
 pub mod stats;

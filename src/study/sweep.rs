@@ -2,9 +2,6 @@
 //! scenario validated as a file is, run on all cores; `sweep.csv`, shards
 //! and their merge.
 
-use std::io::IsTerminal;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use rayon::prelude::*;
 
 use super::param::{apply, show, Param};
@@ -166,16 +163,7 @@ pub fn run_points_until(
 ) -> Result<(Vec<PointResult>, Vec<Point>), Error> {
     let pool = super::pool(jobs)?;
     let n = points.len();
-    let done = AtomicUsize::new(0);
-    let bar = std::io::stderr().is_terminal().then(|| {
-        let b = indicatif::ProgressBar::new(n as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "sweep {bar:40} {pos}/{len} points, {elapsed} elapsed, ~{eta} left",
-        ) {
-            b.set_style(style);
-        }
-        b
-    });
+    let progress = super::progress::Progress::new("sweep", "points", n);
     let results: Vec<Result<Result<PointResult, Point>, Error>> = pool.install(|| {
         points
             .into_par_iter()
@@ -186,18 +174,12 @@ pub fn run_points_until(
                 let sc = &point.scenario;
                 let (_, reference) = sc.load_reference(None)?;
                 let runs = run_scenario_with_poses(sc, model, &reference, controllers, pose_every)?;
-                let k = done.fetch_add(1, Ordering::Relaxed) + 1;
-                match &bar {
-                    Some(b) => b.inc(1),
-                    None => eprintln!("sweep: {k}/{n} points done ({})", point.label()),
-                }
+                progress.finished(|| point.label());
                 Ok(Ok(PointResult { point, runs }))
             })
             .collect()
     });
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
+    drop(progress);
     super::finished_and_not_run(results)
 }
 

@@ -935,9 +935,9 @@ fn sigterm_keeps_what_a_run_finished() {
     let sc = dir.join("long.toml");
     std::fs::write(&sc, format!("{text}\n[reference]\ncycles = 60\n")).unwrap();
     let out = dir.join("out");
-    // Inside the first controller's run (about 9 s of it), after the
-    // signals are routed (a fraction of a second in).
-    let output = crate::common::testbed_signalled(
+    // Inside the first controller's run (about 9 s of it): the header is
+    // printed once the signals are routed, and the runs begin after it.
+    let (status, err) = crate::common::testbed_signalled_on(
         &[
             "run".as_ref(),
             "--no-record".as_ref(),
@@ -946,11 +946,12 @@ fn sigterm_keeps_what_a_run_finished() {
             "--out".as_ref(),
             out.as_os_str(),
         ],
-        3000,
+        true,
+        "scenario default |",
+        300,
         libc::SIGTERM,
     );
-    let err = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(output.status.code(), Some(143), "{err}");
+    assert_eq!(status.code(), Some(143), "{err}");
     assert!(err.contains("not run: tsc, pid"), "{err}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();

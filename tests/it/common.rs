@@ -62,18 +62,57 @@ pub fn signal(child: &std::process::Child, signal: i32) {
     }
 }
 
-/// Runs the `testbed` binary with `args`, sends it `sig` after `after_ms`
-/// ms, and waits for it (stdout dropped, stderr kept).
-pub fn testbed_signalled<S: AsRef<std::ffi::OsStr>>(args: &[S], after_ms: u64, sig: i32) -> Output {
-    let child = Command::new(env!("CARGO_BIN_EXE_testbed"))
+/// Runs the `testbed` binary with `args`, waits until a line of its
+/// stdout (`on_stdout`) or stderr contains `marker`, sends it `sig`
+/// `then_ms` ms later, and waits for it: its exit status and stderr (all
+/// of it). Panics if the binary ends, or 60 s pass, before the marker.
+pub fn testbed_signalled_on<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    on_stdout: bool,
+    marker: &str,
+    then_ms: u64,
+    sig: i32,
+) -> (std::process::ExitStatus, String) {
+    use std::io::{BufRead, Read};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_testbed"))
         .args(args)
-        .stdout(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("binary runs");
-    std::thread::sleep(std::time::Duration::from_millis(after_ms));
+    let (out, err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+    // The other stream is drained beside, so that the child never blocks
+    // on a full pipe.
+    let (mut watched, other): (Box<dyn BufRead>, Box<dyn Read + Send>) = if on_stdout {
+        (Box::new(std::io::BufReader::new(out)), Box::new(err))
+    } else {
+        (Box::new(std::io::BufReader::new(err)), Box::new(out))
+    };
+    let drained = std::thread::spawn(move || {
+        let mut s = String::new();
+        let mut other = other;
+        let _ = other.read_to_string(&mut s);
+        s
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let mut seen = String::new();
+    while !seen.contains(marker) {
+        let mut line = String::new();
+        let n = watched.read_line(&mut line).unwrap();
+        seen += &line;
+        assert!(
+            n > 0 && std::time::Instant::now() < deadline,
+            "no {marker:?} before the end:\n{seen}"
+        );
+    }
+    std::thread::sleep(std::time::Duration::from_millis(then_ms));
     signal(&child, sig);
-    child.wait_with_output().expect("binary ends")
+    let mut rest = String::new();
+    watched.read_to_string(&mut rest).unwrap();
+    seen += &rest;
+    let status = child.wait().expect("binary ends");
+    let other = drained.join().unwrap();
+    (status, if on_stdout { other } else { seen })
 }
 
 /// Asserts that the binary succeeded (showing its output if not) and

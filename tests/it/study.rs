@@ -737,15 +737,16 @@ fn ctrl_c_keeps_the_sweep_points_that_finished() {
 #[test]
 fn ctrl_c_keeps_the_study_trials_that_finished() {
     let dir = tmp("study-ctrl-c");
-    // 30 subject-trials, about 0.5 s each on one thread: 3 s is well inside.
+    // 30 subject-trials, one at a time: Ctrl-C once the first is done.
     let d = dir.display().to_string();
-    let out = common::testbed_signalled(
+    let (status, err) = common::testbed_signalled_on(
         &["study", "experiment", "--jobs", "1", "--out", &d],
-        3000,
+        false,
+        "study: 1/30 subject-trials done",
+        0,
         libc::SIGINT,
     );
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert_eq!(status.code(), Some(130), "{err}");
     assert!(
         err.contains("did not run") && err.contains("SIGINT"),
         "{err}"

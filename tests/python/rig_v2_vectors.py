@@ -8,7 +8,7 @@ Python's standard library (hmac, hashlib, os, socket, struct, time, zlib).
   rig_v2_vectors.py rig KEYFILE
       a minimal rig on 127.0.0.1 (its port on the first line): answers a
       hello, then every poll at rest [0, 0] with its drives as commanded;
-      after 100 polls it reports its e-stop pressed; it ends 1 s after the
+      after 100 polls it reports its e-stop pressed; it ends 0.3 s after the
       host falls silent (at most 20 s) and prints what it verified;
   rig_v2_vectors.py host HOST:PORT KEYFILE
       a minimal host: a hello, then 5 polls with the drives off, every
@@ -62,7 +62,7 @@ def rig(key):
     print(f"listening udp://127.0.0.1:{sock.getsockname()[1]}", flush=True)
     t0 = time.monotonic()
     last, session, seq, polls, good, bad, enabled = t0, None, 0, 0, 0, 0, False
-    while time.monotonic() - t0 < 20 and (session is None or time.monotonic() - last < 1.0):
+    while time.monotonic() - t0 < 20 and (session is None or time.monotonic() - last < 0.3):
         try:
             d, host = sock.recvfrom(256)
         except socket.timeout:

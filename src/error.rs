@@ -57,6 +57,9 @@ pub enum Error {
     /// A bad command-line value.
     #[error("{0}")]
     Usage(String),
+    /// A tune that cannot start or resume.
+    #[error(transparent)]
+    Tune(#[from] TuneError),
     /// The operator stopped the command with a signal; what finished was
     /// written. Exit code 128 + the signal's number (130 for SIGINT, 143
     /// for SIGTERM, 129 for SIGHUP), as a shell reports a command the
@@ -111,6 +114,7 @@ impl Error {
                 | Error::Refused(_)
                 | Error::Key(_)
                 | Error::Identify(_)
+                | Error::Tune(_)
                 | Error::Record(RecordError::Decode { .. } | RecordError::Read { .. })
         )
     }
@@ -150,6 +154,27 @@ pub enum RecordError {
         /// File path.
         path: String,
         /// What rerun said.
+        message: String,
+    },
+}
+
+/// Why a tune cannot start (all bad input: exit code 2, nothing written).
+#[derive(Debug, Error)]
+pub enum TuneError {
+    /// A command-line value or a scenario value the tune refuses.
+    #[error("{field}: {message}")]
+    Input {
+        /// The flag or scenario field.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `--resume` directory that cannot be resumed.
+    #[error("{path}: {message}")]
+    Resume {
+        /// The checkpoint file.
+        path: String,
+        /// What is wrong.
         message: String,
     },
 }

@@ -219,6 +219,31 @@ pub fn load_scenario(path: Option<&Path>) -> Result<Scenario, ScenarioError> {
     Ok(sc)
 }
 
+/// Merges the `[controller.NAME]` tables of the gains file at `path` (a
+/// `tuned.toml` of `testbed tune`) over `sc`'s, key by key, and resolves
+/// the result. The file holds nothing else; its tables are checked as a
+/// scenario's (an error names the file, the line and the field).
+pub fn merge_gains(sc: &mut Scenario, path: &Path) -> Result<(), ScenarioError> {
+    let mut gains = Scenario::from_file(path)?;
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let table: toml::Table = text.parse().unwrap_or_default();
+    if let Some(other) = table.keys().find(|k| k.as_str() != "controller") {
+        return Err(gains.located_err(
+            other,
+            "a gains file holds only [controller.NAME] tables (what testbed tune writes as tuned.toml); put other settings in the scenario".into(),
+        ));
+    }
+    let raw = gains.controller.clone();
+    Registry::current().resolve(&mut gains)?;
+    for (name, keys) in raw {
+        let into = sc.controller.entry(name).or_default();
+        for (k, v) in keys {
+            into.insert(k, v);
+        }
+    }
+    Registry::current().resolve(sc)
+}
+
 /// Builds the scenario's plant. Every call gives an identical plant (same
 /// disturbances, same noise seed), so controllers are compared fairly.
 pub fn build_plant(

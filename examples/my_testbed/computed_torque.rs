@@ -13,7 +13,7 @@ use exo_testbed::control::{saturate, BuildContext, Controller, ControllerInfo, E
 use exo_testbed::model::{Dynamics, TwoLinkParams};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
-use exo_testbed::scenario::{check_pair, BadParam, ControllerParams};
+use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Tunable};
 
 /// `[controller.computed-torque]`, `[hip, knee]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -40,6 +40,13 @@ impl ControllerParams for Params {
     fn check(&self) -> Result<(), BadParam> {
         check_pair("kp", self.kp, (0.0, 1e6), false, "1/s²")?;
         check_pair("kd", self.kd, (0.0, 1e4), false, "1/s")
+    }
+
+    /// What `testbed tune` searches: Kp and Kd per joint, on log scales.
+    fn tunables() -> Vec<Tunable> {
+        let mut t = Tunable::pair("kp", 1.0, 1e5, true).to_vec();
+        t.extend(Tunable::pair("kd", 0.1, 1e3, true));
+        t
     }
 }
 

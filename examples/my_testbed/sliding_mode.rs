@@ -17,7 +17,7 @@ use exo_testbed::control::{saturate, BuildContext, Controller, EncoderVelocity};
 use exo_testbed::model::{Dynamics, TwoLinkParams};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
-use exo_testbed::scenario::{check_pair, BadParam, ControllerParams};
+use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Tunable};
 
 /// `[controller.sliding-mode]`, `[hip, knee]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -51,6 +51,14 @@ impl ControllerParams for Params {
         check_pair("lambda", self.lambda, (0.0, 1e3), true, "1/s")?;
         check_pair("k", self.k, (0.0, 1e5), false, "rad/s²")?;
         check_pair("phi", self.phi, (0.0, 100.0), true, "rad/s")
+    }
+
+    /// What `testbed tune` searches: λ, k and φ per joint, on log scales.
+    fn tunables() -> Vec<Tunable> {
+        [("lambda", 1.0, 500.0), ("k", 1.0, 1e4), ("phi", 0.1, 50.0)]
+            .into_iter()
+            .flat_map(|(key, lo, hi)| Tunable::pair(key, lo, hi, true))
+            .collect()
     }
 }
 

@@ -45,6 +45,7 @@ mod inspect;
 mod run;
 mod study;
 mod sweep;
+mod tune;
 mod validate;
 
 /// Testbed for lower-limb rehabilitation exoskeleton controllers
@@ -103,6 +104,11 @@ enum Command {
     /// write DIR/report.md: every quantitative claim of the paper beside the
     /// testbed's figure.
     Report(study::ReportArgs),
+    /// Tune controllers with CMA-ES on the same budget and training
+    /// subjects of the scenario's cohort, and score them on held-out
+    /// subjects: DIR/tuned.toml (the gains, for `run`), tune.csv,
+    /// tune.json, tune-convergence.png, checkpoint.json (to resume).
+    Tune(tune::TuneArgs),
 }
 
 /// `--controller`: a registered controller ([`Registry::current`]), or
@@ -183,6 +189,7 @@ impl Cli {
                 study::experiment(args).map(|()| true)
             }
             Command::Report(args) => study::report(args).map(|()| true),
+            Command::Tune(args) => tune::tune(args).map(|()| true),
             Command::Excite(args) => identify::excite(args).map(|()| true),
             Command::Identify(args) => identify::identify(args).map(|()| true),
         }

@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// the control rate [default: 100].
     #[arg(long, value_name = "HZ", value_parser = super::bounds::above(0.0, 1000.0, "Hz"))]
     pub record_hz: Option<f64>,
+    /// Merge the `[controller.NAME]` gains of FILE (a `testbed tune`
+    /// tuned.toml) over the scenario's.
+    #[arg(long, value_name = "FILE")]
+    pub gains: Option<PathBuf>,
     /// Stretch the reference's time axis by X (2: half speed, twice as
     /// long) [default: the scenario's reference.time_scale].
     #[arg(long, value_name = "X", value_parser = super::bounds::within(0.01, 100.0, ""))]
@@ -61,6 +65,9 @@ pub struct RunArgs {
 /// `testbed run`.
 pub fn run(args: RunArgs) -> Result<(), Error> {
     let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    if let Some(g) = &args.gains {
+        crate::setup::merge_gains(&mut sc, g)?;
+    }
     apply_overrides(&mut sc, &args)?;
     let controllers = controllers_of(args.controller.clone(), &sc);
     let (recording, reference) = sc.load_reference(args.reference.as_deref())?;

@@ -15,7 +15,7 @@ use std::sync::OnceLock;
 use crate::model::TwoLinkParams;
 use crate::scenario::{
     BadParam, ControllerName, ControllerParams, LadrcGains, NoParams, PidGains, Scenario,
-    ScenarioError, TscGains,
+    ScenarioError, TscGains, Tunable,
 };
 
 use super::{Controller, Pid, Tsc, TscLadrc, ZeroTorque};
@@ -59,6 +59,7 @@ struct Entry {
     name: ControllerName,
     about: String,
     tracking: bool,
+    tunables: Vec<Tunable>,
     normalise: Box<Normalise>,
     build: Box<Build>,
 }
@@ -174,6 +175,7 @@ impl Registry {
             name,
             about: about.to_string(),
             tracking,
+            tunables: P::tunables(),
             normalise: Box::new(|table| Ok(to_table(&read::<P>(table)?))),
             build: Box::new(move |ctx, table| build(ctx, read::<P>(table)?)),
         });
@@ -182,6 +184,12 @@ impl Registry {
 
     fn get(&self, name: &ControllerName) -> Option<&Entry> {
         self.entries.iter().find(|e| &e.name == name)
+    }
+
+    /// What `testbed tune` may search of controller `name`
+    /// ([`ControllerParams::tunables`]); `None` for no such controller.
+    pub fn tunables(&self, name: &ControllerName) -> Option<&[Tunable]> {
+        self.get(name).map(|e| e.tunables.as_slice())
     }
 
     /// Every registered name, in registration order.

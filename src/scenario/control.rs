@@ -259,6 +259,67 @@ pub trait ControllerParams:
     fn check(&self) -> Result<(), BadParam> {
         Ok(())
     }
+
+    /// The parameters `testbed tune` may search, with their bounds and
+    /// scales; the default: none (the controller cannot be tuned).
+    fn tunables() -> Vec<Tunable> {
+        Vec::new()
+    }
+}
+
+/// One number `testbed tune` searches: a key of `[controller.NAME]`, or
+/// one entry of a `[hip, knee]` pair, within `[lo, hi]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tunable {
+    /// The key in the controller's table.
+    pub key: String,
+    /// The entry of a `[hip, knee]` pair (0 hip, 1 knee); `None`: a scalar.
+    pub joint: Option<usize>,
+    /// Lower bound, in the key's unit.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+    /// Searched on a log scale (gains spanning decades; then `lo > 0`).
+    pub log: bool,
+}
+
+impl Tunable {
+    /// Both entries of the pair `key`, each within `[lo, hi]`.
+    pub fn pair(key: &str, lo: f64, hi: f64, log: bool) -> [Self; 2] {
+        [0, 1].map(|j| Self {
+            key: key.to_string(),
+            joint: Some(j),
+            lo,
+            hi,
+            log,
+        })
+    }
+
+    /// The scalar `key`, within `[lo, hi]`.
+    pub fn scalar(key: &str, lo: f64, hi: f64, log: bool) -> Self {
+        Self {
+            key: key.to_string(),
+            joint: None,
+            lo,
+            hi,
+            log,
+        }
+    }
+
+    /// Its name as `tune.csv` and `--bound` write it: `omega_o[1]`, `lambda`.
+    pub fn label(&self) -> String {
+        match self.joint {
+            Some(j) => format!("{}[{j}]", self.key),
+            None => self.key.clone(),
+        }
+    }
+}
+
+/// The pairs `keys`, each with its `[lo, hi]` on a log scale.
+fn log_pairs(keys: &[(&str, f64, f64)]) -> Vec<Tunable> {
+    keys.iter()
+        .flat_map(|(k, lo, hi)| Tunable::pair(k, *lo, *hi, true))
+        .collect()
 }
 
 impl ControllerParams for LadrcGains {
@@ -267,6 +328,17 @@ impl ControllerParams for LadrcGains {
         check_pair("omega_c", self.omega_c, (0.0, 1e4), true, "rad/s")?;
         check_pair("b", self.b, (0.0, 1e6), true, "")?;
         check_pair("b0", self.b0, (0.0, 1e6), true, "")
+    }
+
+    /// ωo, ωc and b0 per joint (ωc free of the paper's ωo/3 tie; b, the
+    /// plant's own characteristic, stays), on log scales: ωo 5–300 rad/s,
+    /// ωc 1–100 rad/s, b0 0.1–100.
+    fn tunables() -> Vec<Tunable> {
+        log_pairs(&[
+            ("omega_o", 5.0, 300.0),
+            ("omega_c", 1.0, 100.0),
+            ("b0", 0.1, 100.0),
+        ])
     }
 }
 
@@ -283,11 +355,27 @@ impl ControllerParams for PidGains {
             "rad·s",
         )
     }
+
+    /// Kp, Ki, Kd per joint on log scales: Kp 1–10⁴ 1/s², Ki 0.1–10⁴
+    /// 1/s³, Kd 0.1–10³ 1/s.
+    fn tunables() -> Vec<Tunable> {
+        pid_tunables()
+    }
+}
+
+/// The PID gains' tunables, shared by `pid` and `tsc`.
+fn pid_tunables() -> Vec<Tunable> {
+    log_pairs(&[("kp", 1.0, 1e4), ("ki", 0.1, 1e4), ("kd", 0.1, 1e3)])
 }
 
 impl ControllerParams for TscGains {
     fn check(&self) -> Result<(), BadParam> {
         self.pid().check()
+    }
+
+    /// As `pid`'s.
+    fn tunables() -> Vec<Tunable> {
+        pid_tunables()
     }
 }
 

@@ -33,7 +33,7 @@ pub use actuator::{
 pub use cohort::CohortSpec;
 pub use control::{
     check_pair, check_range, BadParam, ControllerName, ControllerParams, Discretisation,
-    InteractionTerm, LadrcGains, NoParams, PidGains, TscGains, VelocitySource,
+    InteractionTerm, LadrcGains, NoParams, PidGains, TscGains, Tunable, VelocitySource,
 };
 pub use plant::{
     AnkleSpec, Attachment, ContactSpec, Friction, HumanSpec, LoadCase, PairedSinusoid, SensorConfig,

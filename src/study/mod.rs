@@ -1,7 +1,8 @@
 //! Studies: many runs, not one. [`sweep`] (parameter sweeps on all cores,
 //! sharded across machines), [`cohort`] (the paper's human experiment as a
 //! virtual cohort with paired t-tests), [`report`] (every quantitative claim
-//! of the paper next to the testbed's figure).
+//! of the paper next to the testbed's figure), [`tune`] (CMA-ES on every
+//! controller alike, scored on held-out subjects).
 
 pub mod cohort;
 pub mod param;
@@ -11,6 +12,7 @@ pub mod report;
 pub mod sensitivity;
 pub mod stats;
 pub mod sweep;
+pub mod tune;
 
 pub use param::Param;
 

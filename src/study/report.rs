@@ -238,11 +238,14 @@ pub fn build_until(
         operator,
     )?;
     let geared = not_run.is_empty().then_some(geared);
+    // 5. The same on the EC 90 flat plant, both controllers tuned alike.
+    let tuned = tuned_alike(model, size, jobs, operator)?;
     let sections = Sections {
         sims,
         sweeps,
         study,
         geared,
+        tuned,
     };
     if let Some(sweeps) = &sections.sweeps {
         dir.write_with("omega-o-sweep.png", |png| omega_sweep_png(png, sweeps))?;
@@ -268,6 +271,7 @@ struct Sections {
     sweeps: Option<Vec<(PlantKind, Vec<PointResult>)>>,
     study: Option<StudySummary>,
     geared: Option<Vec<SensitivityRow>>,
+    tuned: Option<StudySummary>,
 }
 
 impl Sections {
@@ -278,6 +282,7 @@ impl Sections {
             (self.sweeps.is_none(), "the ωo sweep (Fig. 5)"),
             (self.study.is_none(), "the experiment study"),
             (self.geared.is_none(), "the experiment on a geared plant"),
+            (self.tuned.is_none(), "the geared plant tuned alike"),
         ]
         .into_iter()
         .filter_map(|(missing, name)| missing.then_some(name))
@@ -298,6 +303,9 @@ impl Sections {
         }
         if let Some(rows) = &self.geared {
             out.extend(geared_claims(rows));
+        }
+        if let Some(study) = &self.tuned {
+            out.extend(tuned_claims(study));
         }
         out
     }
@@ -324,6 +332,9 @@ impl Sections {
         if let Some(rows) = &self.geared {
             s += &geared_section(rows);
         }
+        if let Some(study) = &self.tuned {
+            s += &tuned_section(study);
+        }
         s
     }
 }
@@ -331,6 +342,74 @@ impl Sections {
 /// The drive trains the report tries the experiment on: the 90 W EC 90
 /// flat, η 0.8, at the gear ratios 25, 50, 100, 160 (the paper gives
 /// none), each reading of the rig's command.
+/// The experiment on the EC 90 flat plant with both controllers tuned alike
+/// (`testbed tune`, the same budget), on subjects the tune held out; `None`
+/// when the operator's stop cut it short.
+fn tuned_alike(
+    model: &ExoModel,
+    size: &Size,
+    jobs: usize,
+    operator: &OperatorStop,
+) -> Result<Option<StudySummary>, Error> {
+    let mut ec90 = Scenario::from_toml(
+        EC90_TUNED,
+        "embedded:scenarios/ec90-flat-voltage.toml",
+        None,
+        "ec90-flat-voltage",
+    )?;
+    crate::control::Registry::current().resolve(&mut ec90)?;
+    ec90.time.duration = size.duration;
+    let held_out: Vec<cohort::Trial> =
+        cohort::draw(&ec90.cohort, EC90_TUNE_TRAIN + size.subjects, 1)[EC90_TUNE_TRAIN..].to_vec();
+    let (tuned_results, not_run) =
+        cohort::run_trials_until(&ec90, model, &held_out, &cohort::PAPER_PAIR, jobs, operator)?;
+    let tuned = not_run.is_empty().then(|| {
+        cohort::summarize(
+            &ec90.cohort,
+            size.subjects,
+            1,
+            &cohort::PAPER_PAIR,
+            &tuned_results,
+        )
+    });
+    Ok(tuned)
+}
+
+/// The shipped EC 90 flat scenario (100:1 harmonic drive, voltage drive,
+/// converted commands), whose gains `testbed tune` found (its comment says
+/// the command).
+const EC90_TUNED: &str = include_str!("../../scenarios/ec90-flat-voltage.toml");
+
+/// The training subjects of that tune (`--subjects 3/3`, the first three of
+/// the default cohort's draw): the report's subjects are the ones after them.
+const EC90_TUNE_TRAIN: usize = 3;
+
+/// The experiment's claims with both controllers tuned alike on the EC 90
+/// flat plant, judged on held-out subjects.
+fn tuned_claims(study: &StudySummary) -> Vec<Claim> {
+    study
+        .metrics
+        .iter()
+        .map(|m| Claim {
+            source: "Experiment, Figs. 6-7, geared plant, tuned alike",
+            why: format!(
+                "EC 90 flat 100:1, voltage drive; both controllers tuned by `testbed tune` (CMA-ES, 120 evaluations each, the same 3 training subjects), judged on {} subjects it held out; {} complete pairs",
+                study.subjects, m.pairs
+            ),
+            ..experiment_claim(m, study)
+        })
+        .collect()
+}
+
+/// The tuned-alike experiment, for report.md.
+fn tuned_section(study: &StudySummary) -> String {
+    format!(
+        "\n## The experiment on a geared plant, every controller tuned alike\n\nThe 90 W EC 90 flat at 100:1 (harmonic drive, η 0.70) in voltage drive with converted commands (`scenarios/ec90-flat-voltage.toml`), with the gains `testbed tune` found for each controller on the same budget (120 evaluations) and the same 3 training subjects; the subjects here are the {} drawn after those, one trial each, never seen by the tune. Both tunes started from the paper's simulation gains, which stop TSC-LADRC in the soft start on this plant.\n\n```\n{}```\n",
+        study.subjects,
+        cohort::table(study)
+    )
+}
+
 fn geared_cases() -> Vec<DriveTrainCase> {
     DriveTrainCase::grid(
         "ec90-flat-90w-24v",

@@ -24,4 +24,5 @@ mod safety;
 mod scenario_keys;
 mod study;
 mod tidy;
+mod tune;
 mod validate;

@@ -355,7 +355,19 @@ fn a_report_has_a_row_per_claim() {
     )
     .unwrap();
     assert!(r.unfinished.is_empty());
-    assert_eq!(r.claims.len(), 22);
+    assert_eq!(r.claims.len(), 25);
+    // The tuned-alike rows: the experiment's three claims, on the EC 90
+    // flat plant with the gains `testbed tune` found, judged.
+    let tuned: Vec<_> = r
+        .claims
+        .iter()
+        .filter(|c| c.source.ends_with("tuned alike"))
+        .collect();
+    assert_eq!(tuned.len(), 3);
+    assert!(md_has_section(
+        &dir,
+        "## The experiment on a geared plant, every controller tuned alike"
+    ));
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert_eq!(md, r.markdown);
     for plant in ["analytic", "rapier"] {
@@ -380,8 +392,9 @@ fn a_report_has_a_row_per_claim() {
         .filter(|l| l.starts_with("| ") && !l.starts_with("| #"))
         .collect();
     // 5 simulation claims x 2 plants, Fig. 5 x 2 plants, the ωo = 70
-    // remark, 3 experiment claims, 3 on the geared plant x 2 readings.
-    assert_eq!(table.len(), 22, "{md}");
+    // remark, 3 experiment claims, 3 on the geared plant x 2 readings, 3
+    // on the geared plant tuned alike.
+    assert_eq!(table.len(), 25, "{md}");
     assert!(md.contains("## The experiment on a geared plant"), "{md}");
     for row in &table {
         let cells = row.split(" | ").count();
@@ -797,7 +810,7 @@ fn a_stopped_sensitivity_study_keeps_the_finished_drive_trains() {
 }
 
 /// A report stopped before its first run writes a report.md that says so
-/// and judges no claim; `unfinished` names all four sections.
+/// and judges no claim; `unfinished` names all five sections.
 #[test]
 fn a_report_stopped_before_it_began_judges_nothing() {
     use exo_testbed::runtime::{OperatorStop, Signal};
@@ -808,9 +821,14 @@ fn a_report_stopped_before_it_began_judges_nothing() {
     operator.raise(Signal::Term);
     let r = build_until(&common::model(), &Size::QUICK, 1, &out, &[], &operator).unwrap();
     assert!(r.claims.is_empty());
-    assert_eq!(r.unfinished.len(), 4, "{:?}", r.unfinished);
+    assert_eq!(r.unfinished.len(), 5, "{:?}", r.unfinished);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("**Stopped by the operator**"), "{md}");
     assert!(!md.contains("## Simulation"), "{md}");
     assert!(!dir.join("experiment.csv").exists());
+}
+
+/// Whether `dir`'s report.md has the heading `heading`.
+fn md_has_section(dir: &std::path::Path, heading: &str) -> bool {
+    std::fs::read_to_string(dir.join("report.md")).is_ok_and(|md| md.lines().any(|l| l == heading))
 }

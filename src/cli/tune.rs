@@ -1,0 +1,361 @@
+//! `testbed tune`: CMA-ES over each controller's tunables, on the same
+//! budget and training subjects, scored on held-out subjects
+//! ([`crate::study::tune`]).
+
+use std::path::PathBuf;
+
+use crate::control::Registry;
+use crate::output::OutDir;
+use crate::study::cohort;
+use crate::study::tune::{self, output, BoundArg, Checkpoint, Setup, Space, TuneError, Weights};
+use crate::Error;
+
+use super::{jobs, load, named};
+
+#[derive(clap::Args)]
+pub struct TuneArgs {
+    /// Scenario TOML: its plant, its [cohort] (the subjects) and the
+    /// gains the search starts from [default: scenarios/default.toml,
+    /// embedded].
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
+    #[arg(long, value_name = "FILE")]
+    pub urdf: Option<PathBuf>,
+    /// Controllers to tune, each on the same budget [default: the
+    /// scenario's list].
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',', value_parser = super::controller_arg(false))]
+    pub controller: Vec<super::ControllerArg>,
+    /// Evaluations per controller (one set of gains run on every training
+    /// subject), the shipped gains' included.
+    #[arg(long, value_name = "N", value_parser = super::bounds::count(1, 100_000))]
+    pub budget: Option<usize>,
+    /// Training and held-out subjects, drawn from the scenario's [cohort]
+    /// (the first TRAIN train) [default: 3/3].
+    #[arg(long, value_name = "TRAIN/TEST", value_parser = parse_split)]
+    pub subjects: Option<[usize; 2]>,
+    /// The objective's weights on RMSE hip / 0.02 rad, RMSE knee / 0.04 rad
+    /// and E / 1000 N·m·s [default: 1,1,0.1].
+    #[arg(long, value_name = "HIP,KNEE,ENERGY", value_delimiter = ',', num_args = 3, value_parser = super::bounds::within(0.0, 1000.0, ""))]
+    pub weights: Vec<f64>,
+    /// Search bounds of a tunable, NAME.KEY=LO:HI (repeatable; KEY a
+    /// pair's key for both joints, or omega_o[1] for one)
+    /// [default: the controller's declared bounds].
+    #[arg(long, value_name = "NAME.KEY=LO:HI")]
+    pub bound: Vec<BoundArg>,
+    /// Seed of the search's draws.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory: tuned.toml, tune.csv, tune.json,
+    /// tune-convergence.png, checkpoint.json [default: tune].
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    pub out: Option<PathBuf>,
+    /// Resume the tune whose checkpoint.json is in DIR (same scenario,
+    /// controllers and options), writing there.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Threads [default: all cores].
+    #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
+    pub jobs: Option<usize>,
+}
+
+fn parse_split(s: &str) -> Result<[usize; 2], String> {
+    let bad = || format!("{s}: TRAIN/TEST, two counts from 1, e.g. 3/3");
+    let (a, b) = s.split_once('/').ok_or_else(bad)?;
+    let (a, b): (usize, usize) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+    if a == 0 || b == 0 || a + b > 1000 {
+        return Err(bad());
+    }
+    Ok([a, b])
+}
+
+/// `testbed tune`.
+pub fn tune(args: TuneArgs) -> Result<(), Error> {
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (spaces, weights) = spaces_and_weights(&args, &sc)?;
+    let input = |field: &str, message: String| {
+        Error::Tune(TuneError::Input {
+            field: field.into(),
+            message,
+        })
+    };
+    let jobs = jobs(args.jobs)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+
+    // A resume reads its checkpoint and must be of the same tune.
+    let resumed: Option<Checkpoint> = match &args.resume {
+        Some(dir) => Some(read_checkpoint(dir)?),
+        None => None,
+    };
+    let split = resumed
+        .as_ref()
+        .map(|c| c.split)
+        .or(args.subjects)
+        .unwrap_or([3, 3]);
+    let drawn = cohort::draw(&sc.cohort, split[0] + split[1], 1);
+    let (train, test) = drawn.split_at(split[0]);
+    let reference = sc.load_reference(None)?.1;
+    let setup = Setup {
+        base: &sc,
+        model: &model,
+        reference: &reference,
+        train: train.to_vec(),
+        test: test.to_vec(),
+        jobs,
+    };
+    let mut cp = match resumed {
+        Some(cp) => resumed_checkpoint(cp, &args, &sc, &spaces, &weights)?,
+        None => {
+            let budget = args.budget.ok_or_else(|| {
+                input(
+                    "--budget",
+                    "required (evaluations per controller), e.g. --budget 200".into(),
+                )
+            })?;
+            tune::start(&setup, spaces, budget, args.seed, weights)?
+        }
+    };
+    let dir = OutDir::create_probed(
+        args.resume
+            .clone()
+            .or(args.out.clone())
+            .unwrap_or_else(|| PathBuf::from("tune")),
+    )?;
+    print_header(&cp, &sc);
+    let operator = super::operator_stop()?;
+    let mut write_error = None;
+    let finished = tune::run(&setup, &mut cp, &operator, |cp| {
+        if let Err(e) = dir.write("checkpoint.json", super::pretty_json(cp) + "\n") {
+            write_error.get_or_insert(e);
+        }
+    })?;
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    dir.write("tune.csv", output::csv(&cp))?;
+    dir.write_with("tune-convergence.png", |png| {
+        output::convergence_png(png, &cp)
+    })?;
+    if !finished {
+        let done: usize = cp.searches.iter().map(|s| s.evaluations.len()).sum();
+        let d = dir.path().display();
+        let what = format!(
+            "{done} of {} evaluations done, kept in {d}/checkpoint.json and tune.csv; continue with: testbed tune --resume {d} (the same --scenario, --controller and --bound)",
+            cp.budget * cp.searches.len(),
+        );
+        let req = operator.request().expect("a stop was asked for");
+        return Err(super::stopped_by(req, what));
+    }
+    let tuned = tune::score(&setup, &cp)?;
+    dir.write("tuned.toml", output::tuned_toml(&command, &cp, &tuned))?;
+    let json = output::TuneJson {
+        scenario: &sc.name,
+        command: &command,
+        budget: cp.budget,
+        seed: cp.seed,
+        weights: cp.weights,
+        objective: output::OBJECTIVE,
+        subjects: cp.split,
+        train_subjects: &setup.train,
+        test_subjects: &setup.test,
+        seconds: cp.seconds,
+        controllers: &tuned,
+    };
+    dir.write("tune.json", super::pretty_json(&json) + "\n")?;
+    print_results(&tuned, &cp, &dir, args.scenario.as_deref());
+    Ok(())
+}
+
+fn read_checkpoint(dir: &std::path::Path) -> Result<Checkpoint, Error> {
+    let path = dir.join("checkpoint.json");
+    let refuse = |message: String| {
+        Error::Tune(TuneError::Resume {
+            path: path.display().to_string(),
+            message,
+        })
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| refuse(format!("cannot read: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| refuse(format!("not a tune checkpoint: {e}")))
+}
+
+/// The checkpoint of `--resume`, checked to be of this tune: the same
+/// scenario, controllers and bounds, no smaller budget, the same weights.
+fn resumed_checkpoint(
+    cp: Checkpoint,
+    args: &TuneArgs,
+    sc: &crate::scenario::Scenario,
+    spaces: &[Space],
+    weights: &Weights,
+) -> Result<Checkpoint, Error> {
+    let path = args.resume.as_ref().map_or(String::new(), |d| {
+        d.join("checkpoint.json").display().to_string()
+    });
+    let refuse = |message: String| {
+        Error::Tune(TuneError::Resume {
+            path: path.clone(),
+            message,
+        })
+    };
+    if cp.fingerprint != tune::fingerprint(sc) {
+        return Err(refuse(format!(
+            "a checkpoint of scenario `{}` as it was then; this is `{}` (or it changed since): resume with the same scenario file",
+            cp.scenario, sc.name
+        )));
+    }
+    let theirs: Vec<&Space> = cp.searches.iter().map(|s| &s.space).collect();
+    if theirs != spaces.iter().collect::<Vec<_>>() {
+        return Err(refuse(format!(
+            "it tunes {} with other bounds or controllers: resume with the same --controller and --bound",
+            theirs.iter().map(|s| s.controller.as_str()).collect::<Vec<_>>().join(",")
+        )));
+    }
+    if args.budget.is_some_and(|b| b < cp.budget)
+        || cp.weights != *weights && !args.weights.is_empty()
+    {
+        return Err(refuse(
+            "another --budget or --weights than it was started with".into(),
+        ));
+    }
+    Ok(Checkpoint {
+        budget: args.budget.unwrap_or(cp.budget),
+        ..cp
+    })
+}
+
+/// The table of shipped against tuned costs, and what was written.
+fn print_results(
+    tuned: &[tune::Tuned],
+    cp: &Checkpoint,
+    dir: &OutDir,
+    scenario: Option<&std::path::Path>,
+) {
+    outln!();
+    outln!(
+        "{:<16} {:>12} {:>12} {:>12} {:>12} {:>8}  best at",
+        "controller",
+        "train ship.",
+        "train tuned",
+        "test ship.",
+        "test tuned",
+        "p (test)"
+    );
+    for t in tuned {
+        outln!(
+            "{:<16} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8}  evaluation {} of {}",
+            t.controller,
+            t.shipped.train_cost,
+            t.tuned.train_cost,
+            t.shipped.test_cost,
+            t.tuned.test_cost,
+            t.test_t.map_or("-".into(), |p| format!("{:.3}", p.p)),
+            t.best_evaluation,
+            t.evaluations
+        );
+    }
+    outln!();
+    outln!(
+        "cost: {} (lower is better); train: the {} training subjects, test: the {} held out; p: paired t-test tuned − shipped over the held-out subjects",
+        output::OBJECTIVE,
+        cp.split[0],
+        cp.split[1]
+    );
+    outln!(
+        "wrote {0}/tuned.toml, tune.csv, tune.json, tune-convergence.png, checkpoint.json ({1:.1} s)",
+        dir.path().display(),
+        cp.seconds
+    );
+    outln!(
+        "use the gains: {} run --scenario {} --gains {}/tuned.toml",
+        std::env::args()
+            .next()
+            .and_then(|a| Some(
+                std::path::Path::new(&a)
+                    .file_name()?
+                    .to_string_lossy()
+                    .into_owned()
+            ))
+            .unwrap_or_else(|| "testbed".into()),
+        scenario.map_or("scenarios/default.toml".into(), |p| p.display().to_string()),
+        dir.path().display()
+    );
+}
+
+/// The search space of each controller named (or the scenario's), with
+/// the `--bound`s in force, and the objective's weights.
+fn spaces_and_weights(
+    args: &TuneArgs,
+    sc: &crate::scenario::Scenario,
+) -> Result<(Vec<Space>, Weights), Error> {
+    let registry = Registry::current();
+    let names = {
+        let n = named(&args.controller);
+        if n.is_empty() {
+            sc.controllers.clone()
+        } else {
+            n
+        }
+    };
+    let input = |field: &str, message: String| {
+        Error::Tune(TuneError::Input {
+            field: field.into(),
+            message,
+        })
+    };
+    if let Some(b) = args
+        .bound
+        .iter()
+        .find(|b| !names.iter().any(|n| n.name() == b.controller))
+    {
+        return Err(input(
+            &format!("--bound {}.{}", b.controller, b.key),
+            format!("`{}` is not among the controllers tuned", b.controller),
+        ));
+    }
+    let spaces = names
+        .iter()
+        .map(|n| Space::new(n, registry.tunables(n).unwrap_or(&[]), &args.bound))
+        .collect::<Result<Vec<_>, _>>()?;
+    let weights = match args.weights.as_slice() {
+        [] => Weights::default(),
+        [hip, knee, energy] => Weights {
+            hip: *hip,
+            knee: *knee,
+            energy: *energy,
+        },
+        _ => return Err(input("--weights", "three weights: HIP,KNEE,ENERGY".into())),
+    };
+    Ok((spaces, weights))
+}
+
+/// What is about to be tuned, and how.
+fn print_header(cp: &Checkpoint, sc: &crate::scenario::Scenario) {
+    outln!(
+        "tune {} | scenario {} | plant {} | {} evaluations each, {} training / {} held-out subjects | seed {}",
+        cp.searches.iter().map(|s| s.space.controller.as_str()).collect::<Vec<_>>().join(", "),
+        sc.name,
+        sc.plant.kind.name(),
+        cp.budget,
+        cp.split[0],
+        cp.split[1],
+        cp.seed
+    );
+    for s in &cp.searches {
+        outln!(
+            "  {}: {} tunables ({}), CMA-ES population {}{}",
+            s.space.controller,
+            s.space.len(),
+            s.space
+                .dims
+                .iter()
+                .map(|d| d.label())
+                .collect::<Vec<_>>()
+                .join(", "),
+            s.es.lambda(),
+            if s.evaluations.is_empty() {
+                String::new()
+            } else {
+                format!(", resumed at evaluation {}", s.evaluations.len())
+            }
+        );
+    }
+}

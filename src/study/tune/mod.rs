@@ -1,0 +1,483 @@
+//! `testbed tune`: every controller tuned by the same optimiser (CMA-ES,
+//! [`cmaes`]) on the same budget of evaluations and the same training
+//! subjects of the virtual cohort, then scored on held-out subjects it
+//! never saw, beside its shipped gains on both.
+//!
+//! One *evaluation* is one set of gains run on every training subject
+//! (one 30 s run each on the scenario's plant); its cost is the mean of
+//! the runs' costs ([`Weights::cost`]). The budget counts evaluations per
+//! controller, the shipped gains' included (evaluation 0).
+
+pub mod cmaes;
+pub mod output;
+pub mod space;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::model::ExoModel;
+use crate::reference::GaitReference;
+use crate::runtime::{OperatorStop, RunResult};
+use crate::scenario::{ControllerName, PlantKind, Scenario};
+use crate::setup::run_scenario;
+use crate::study::cohort::{trial_scenario, Trial};
+use crate::study::stats::{paired_t, PairedT};
+
+pub use crate::error::TuneError;
+pub use cmaes::Cmaes;
+pub use space::{BoundArg, Space};
+
+/// The objective's weights. A complete run costs
+/// `hip · RMSE_hip / 0.02 rad + knee · RMSE_knee / 0.04 rad + energy · E / 1000 N·m·s`
+/// (eq. 29-30; the scales are the paper's headline bounds and 1000 N·m·s,
+/// the order of E in a 30 s run), capped at 99. A run that stops costs
+/// `100 + 100 · (1 − coverage)`, coverage the share of the trajectory it
+/// ran: every failure costs more than any complete run, and one that got
+/// further less than one that stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Weights {
+    /// Weight of RMSE hip / 0.02 rad.
+    pub hip: f64,
+    /// Weight of RMSE knee / 0.04 rad.
+    pub knee: f64,
+    /// Weight of E / 1000 N·m·s.
+    pub energy: f64,
+}
+
+impl Default for Weights {
+    /// 1, 1 and 0.1: tracking first, effort as a tie-breaker.
+    fn default() -> Self {
+        Self {
+            hip: 1.0,
+            knee: 1.0,
+            energy: 0.1,
+        }
+    }
+}
+
+/// The cost of a run that failed to build or run at all.
+pub const COST_ERROR: f64 = 200.0;
+
+impl Weights {
+    /// The cost of one run (see [`Weights`]).
+    pub fn cost(&self, run: &RunResult) -> f64 {
+        match (&run.metrics, run.stop.is_some()) {
+            (Some(m), false) => (self.hip * m.joints[0].rmse / 0.02
+                + self.knee * m.joints[1].rmse / 0.04
+                + self.energy * m.energy / 1000.0)
+                .min(99.0),
+            _ => 100.0 + 100.0 * (1.0 - run.partial.map_or(0.0, |p| p.coverage)),
+        }
+    }
+}
+
+/// One evaluation: a set of gains on the training subjects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// From 0 (the shipped gains) to budget − 1.
+    pub index: usize,
+    /// The CMA-ES generation it was drawn in (`None`: the shipped gains).
+    pub generation: Option<u64>,
+    /// The gains, in the space's order.
+    pub gains: Vec<f64>,
+    /// Its cost: the mean over the training subjects.
+    pub cost: f64,
+    /// Each training subject's cost.
+    pub costs: Vec<f64>,
+    /// Training runs that stopped.
+    pub stopped: usize,
+}
+
+/// One controller's search, as the checkpoint keeps it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Search {
+    /// The space.
+    pub space: Space,
+    /// The scenario's gains, where the search starts.
+    pub shipped: Vec<f64>,
+    /// The strategy (in the unit cube).
+    pub es: Cmaes,
+    /// Every evaluation so far, in order.
+    pub evaluations: Vec<Evaluation>,
+}
+
+impl Search {
+    /// The best evaluation so far (the earliest of equals).
+    pub fn best(&self) -> Option<&Evaluation> {
+        self.evaluations
+            .iter()
+            .fold(None, |b: Option<&Evaluation>, e| match b {
+                Some(b) if b.cost <= e.cost => Some(b),
+                _ => Some(e),
+            })
+    }
+}
+
+/// The initial step size of every search, in the unit cube: a fifth of
+/// each bound's width (of its log for log-scaled tunables).
+pub const SIGMA0: f64 = 0.2;
+
+/// The whole state of a tune between generations: `checkpoint.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// The scenario's name.
+    pub scenario: String,
+    /// A fingerprint of the resolved scenario: a resume must be of the same.
+    pub fingerprint: String,
+    /// Evaluations per controller.
+    pub budget: usize,
+    /// The seed of every draw.
+    pub seed: u64,
+    /// The objective.
+    pub weights: Weights,
+    /// Training and held-out subjects.
+    pub split: [usize; 2],
+    /// One search per controller, in the order given.
+    pub searches: Vec<Search>,
+    /// Seconds spent so far (over every session of this tune).
+    pub seconds: f64,
+}
+
+/// FNV-1a of the resolved scenario's JSON: equal for the same scenario.
+pub fn fingerprint(sc: &Scenario) -> String {
+    let text = serde_json::to_string(sc).unwrap_or_default();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// What a tune runs on.
+pub struct Setup<'a> {
+    /// The scenario (resolved: every controller's table complete).
+    pub base: &'a Scenario,
+    /// The exo.
+    pub model: &'a ExoModel,
+    /// Its reference.
+    pub reference: &'a GaitReference,
+    /// The training subjects.
+    pub train: Vec<Trial>,
+    /// The held-out subjects.
+    pub test: Vec<Trial>,
+    /// Threads (0: one per core).
+    pub jobs: usize,
+}
+
+impl Setup<'_> {
+    /// The scenario of `subject` with `name`'s table set to `gains` of
+    /// `space`. On the analytic plant a subject is its encoder noise,
+    /// friction and seed (that plant has no limb); on rapier also the limb
+    /// strapped in.
+    fn subject_scenario(&self, space: &Space, gains: &[f64], subject: &Trial) -> Scenario {
+        let mut sc = trial_scenario(self.base, subject);
+        if sc.plant.kind == PlantKind::Analytic {
+            sc.human = self.base.human;
+        }
+        let table = sc
+            .controller
+            .get(&space.controller)
+            .cloned()
+            .unwrap_or_default();
+        sc.controller
+            .insert(space.controller.clone(), space.apply(&table, gains));
+        sc
+    }
+
+    /// The runs of `gains` on `subjects`, in order (`None`: the run could
+    /// not be built or run).
+    fn runs(&self, space: &Space, gains: &[f64], subjects: &[Trial]) -> Vec<Option<RunResult>> {
+        let name = ControllerName::new(&space.controller).expect("a registered name");
+        subjects
+            .iter()
+            .map(|s| {
+                let sc = self.subject_scenario(space, gains, s);
+                run_scenario(&sc, self.model, self.reference, std::slice::from_ref(&name))
+                    .ok()
+                    .and_then(|mut r| r.pop())
+            })
+            .collect()
+    }
+
+    /// Evaluates each of `candidates` on the training subjects, all runs
+    /// in parallel, results in order.
+    fn evaluate(
+        &self,
+        space: &Space,
+        candidates: &[Vec<f64>],
+        weights: &Weights,
+        progress: &super::progress::Progress,
+    ) -> Vec<(f64, Vec<f64>, usize)> {
+        let jobs: Vec<(usize, usize)> = (0..candidates.len())
+            .flat_map(|c| (0..self.train.len()).map(move |s| (c, s)))
+            .collect();
+        let costs: Vec<(f64, bool)> = jobs
+            .par_iter()
+            .map(|&(c, s)| {
+                let run = self
+                    .runs(space, &candidates[c], &self.train[s..=s])
+                    .pop()
+                    .flatten();
+                match run {
+                    Some(r) => (weights.cost(&r), r.stop.is_some()),
+                    None => (COST_ERROR, true),
+                }
+            })
+            .collect();
+        costs
+            .chunks(self.train.len())
+            .map(|ch| {
+                progress.finished(|| space.controller.clone());
+                let per: Vec<f64> = ch.iter().map(|c| c.0).collect();
+                let mean = per.iter().sum::<f64>() / per.len() as f64;
+                (mean, per, ch.iter().filter(|c| c.1).count())
+            })
+            .collect()
+    }
+}
+
+/// A new tune's checkpoint: each controller's space and shipped gains,
+/// nothing evaluated.
+pub fn start(
+    setup: &Setup,
+    spaces: Vec<Space>,
+    budget: usize,
+    seed: u64,
+    weights: Weights,
+) -> Result<Checkpoint, TuneError> {
+    let searches = spaces
+        .into_iter()
+        .enumerate()
+        .map(|(i, space)| {
+            let table = setup
+                .base
+                .controller
+                .get(&space.controller)
+                .cloned()
+                .unwrap_or_default();
+            let shipped = space.current(&table)?;
+            let es = Cmaes::new(
+                space.unit_of_gains(&shipped),
+                SIGMA0,
+                seed.wrapping_add((i as u64).wrapping_mul(0xA076_1D64_78BD_642F)),
+            );
+            Ok(Search {
+                space,
+                shipped,
+                es,
+                evaluations: Vec::new(),
+            })
+        })
+        .collect::<Result<Vec<_>, TuneError>>()?;
+    Ok(Checkpoint {
+        scenario: setup.base.name.clone(),
+        fingerprint: fingerprint(setup.base),
+        budget,
+        seed,
+        weights,
+        split: [setup.train.len(), setup.test.len()],
+        searches,
+        seconds: 0.0,
+    })
+}
+
+/// Runs `cp` to its budget, generation by generation: `on_generation` is
+/// called with the checkpoint after each (to write it). Stops between
+/// generations once `operator` has a request; returns whether the budget
+/// was spent.
+pub fn run(
+    setup: &Setup,
+    cp: &mut Checkpoint,
+    operator: &OperatorStop,
+    mut on_generation: impl FnMut(&Checkpoint),
+) -> Result<bool, crate::error::Error> {
+    let pool = super::pool(setup.jobs)?;
+    // A generation cut short by a smaller budget was run, never told: a
+    // larger budget runs it whole, as a tune straight through would.
+    for s in &mut cp.searches {
+        let g = s.es.generation;
+        s.evaluations.retain(|e| e.generation.is_none_or(|x| x < g));
+    }
+    let left: usize = cp
+        .searches
+        .iter()
+        .map(|s| cp.budget - s.evaluations.len().min(cp.budget))
+        .sum();
+    let progress = super::progress::Progress::new("tune", "evaluations", left);
+    let weights = cp.weights;
+    let budget = cp.budget;
+    for i in 0..cp.searches.len() {
+        loop {
+            if operator.request().is_some() {
+                return Ok(false);
+            }
+            let clock = std::time::Instant::now();
+            let search = &mut cp.searches[i];
+            let done = search.evaluations.len();
+            if done >= budget {
+                break;
+            }
+            // The shipped gains first; then whole generations, the last
+            // one cut to the budget (its candidates run, not told).
+            let (candidates, generation, unit) = if done == 0 {
+                (vec![search.shipped.clone()], None, None)
+            } else {
+                let unit = search.es.ask();
+                let r = (budget - done).min(unit.len());
+                let gains: Vec<Vec<f64>> = unit[..r]
+                    .iter()
+                    .map(|u| search.space.gains_of_unit(u))
+                    .collect();
+                let whole = r == unit.len();
+                (gains, Some(search.es.generation), whole.then_some(unit))
+            };
+            let scored =
+                pool.install(|| setup.evaluate(&search.space, &candidates, &weights, &progress));
+            if let Some(unit) = unit {
+                // Candidates outside the cube were run clamped; the
+                // distance outside is added to their cost, so the
+                // strategy learns the bounds (Hansen 2016, B.3).
+                let fs: Vec<f64> = unit
+                    .iter()
+                    .zip(&scored)
+                    .map(|(u, s)| {
+                        s.0 + 1e3
+                            * u.iter()
+                                .map(|x| (x - x.clamp(0.0, 1.0)).powi(2))
+                                .sum::<f64>()
+                    })
+                    .collect();
+                search.es.tell(&unit, &fs);
+            }
+            for (k, (gains, (cost, costs, stopped))) in
+                candidates.into_iter().zip(scored).enumerate()
+            {
+                search.evaluations.push(Evaluation {
+                    index: done + k,
+                    generation,
+                    gains,
+                    cost,
+                    costs,
+                    stopped,
+                });
+            }
+            cp.seconds += clock.elapsed().as_secs_f64();
+            on_generation(cp);
+        }
+    }
+    Ok(true)
+}
+
+/// One set of gains scored on the held-out subjects.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scored {
+    /// The gains, in the space's order.
+    pub gains: Vec<f64>,
+    /// Its cost on the training subjects (the evaluation's).
+    pub train_cost: f64,
+    /// Its mean cost on the held-out subjects.
+    pub test_cost: f64,
+    /// Each held-out subject's cost.
+    pub test_costs: Vec<f64>,
+    /// Held-out runs that stopped.
+    pub test_stopped: usize,
+    /// Mean RMSE hip over the held-out runs that completed, rad.
+    pub test_rmse_hip: Option<f64>,
+    /// Mean RMSE knee over them, rad.
+    pub test_rmse_knee: Option<f64>,
+    /// Mean E over them, N·m·s.
+    pub test_energy: Option<f64>,
+}
+
+/// One controller's tune: the shipped and the tuned gains, both scored.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tuned {
+    /// The controller.
+    pub controller: String,
+    /// The tunables, `omega_o[0]`, … in the gains' order.
+    pub tunables: Vec<String>,
+    /// Their bounds `[lo, hi]`.
+    pub bounds: Vec<[f64; 2]>,
+    /// The scenario's gains.
+    pub shipped: Scored,
+    /// The best evaluation's gains.
+    pub tuned: Scored,
+    /// Which evaluation that was.
+    pub best_evaluation: usize,
+    /// Evaluations spent.
+    pub evaluations: usize,
+    /// Evaluations with a training run that stopped.
+    pub failed_evaluations: usize,
+    /// Paired t-test of tuned − shipped held-out costs over the subjects
+    /// (negative t: the tuned gains cost less).
+    pub test_t: Option<PairedT>,
+}
+
+/// Scores the shipped and best gains of each search on the held-out
+/// subjects.
+pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error::Error> {
+    let pool = super::pool(setup.jobs)?;
+    let w = cp.weights;
+    pool.install(|| {
+        cp.searches
+            .iter()
+            .filter_map(|s| Some((s, s.best()?)))
+            .map(|(s, best)| {
+                let shipped_eval = &s.evaluations[0];
+                let [shipped, tuned] =
+                    [(&s.shipped, shipped_eval), (&best.gains, best)].map(|(gains, eval)| {
+                        let runs: Vec<Option<RunResult>> = setup
+                            .test
+                            .par_iter()
+                            .map(|t| {
+                                setup
+                                    .runs(&s.space, gains, std::slice::from_ref(t))
+                                    .pop()
+                                    .flatten()
+                            })
+                            .collect();
+                        scored(gains, eval.cost, &runs, &w)
+                    });
+                Ok(Tuned {
+                    controller: s.space.controller.clone(),
+                    tunables: s.space.dims.iter().map(|d| d.label()).collect(),
+                    bounds: s.space.dims.iter().map(|d| [d.lo, d.hi]).collect(),
+                    test_t: paired_t(&tuned.test_costs, &shipped.test_costs),
+                    shipped,
+                    tuned,
+                    best_evaluation: best.index,
+                    evaluations: s.evaluations.len(),
+                    failed_evaluations: s.evaluations.iter().filter(|e| e.stopped > 0).count(),
+                })
+            })
+            .collect()
+    })
+}
+
+fn scored(gains: &[f64], train_cost: f64, runs: &[Option<RunResult>], w: &Weights) -> Scored {
+    let test_costs: Vec<f64> = runs
+        .iter()
+        .map(|r| r.as_ref().map_or(COST_ERROR, |r| w.cost(r)))
+        .collect();
+    let complete: Vec<&crate::metrics::RunMetrics> = runs
+        .iter()
+        .flatten()
+        .filter(|r| r.stop.is_none())
+        .filter_map(|r| r.metrics.as_ref())
+        .collect();
+    let mean = |f: fn(&crate::metrics::RunMetrics) -> f64| {
+        (!complete.is_empty())
+            .then(|| complete.iter().map(|m| f(m)).sum::<f64>() / complete.len() as f64)
+    };
+    Scored {
+        gains: gains.to_vec(),
+        train_cost,
+        test_cost: test_costs.iter().sum::<f64>() / test_costs.len().max(1) as f64,
+        test_stopped: runs.len() - complete.len(),
+        test_rmse_hip: mean(|m| m.joints[0].rmse),
+        test_rmse_knee: mean(|m| m.joints[1].rmse),
+        test_energy: mean(|m| m.energy),
+        test_costs,
+    }
+}

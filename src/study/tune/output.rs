@@ -1,0 +1,180 @@
+//! What `testbed tune` writes: `tuned.toml` (the gains, as a fragment
+//! `run --gains` merges), `tune.csv` (every evaluation), `tune.json` (the
+//! scores), `tune-convergence.png` (best so far against evaluations) and
+//! `checkpoint.json` (to resume).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{Checkpoint, Tuned, Weights};
+use crate::plot::{lines_png, Panel};
+use crate::table;
+
+/// `tuned.toml`: a comment saying how it was found and scored, then each
+/// controller's tuned keys in `[controller.NAME]`.
+pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Found by: {command}");
+    let _ = writeln!(
+        s,
+        "# {} evaluations per controller on {} training subjects, scored on {} held-out ones (cost: lower is better; docs/tuning.md).",
+        cp.budget, cp.split[0], cp.split[1]
+    );
+    let _ = writeln!(
+        s,
+        "# Use: testbed run --scenario SCENARIO --gains tuned.toml"
+    );
+    for t in tuned {
+        let _ = writeln!(s);
+        let _ = writeln!(
+            s,
+            "# {}: held-out cost {:.4} (shipped {:.4}), training {:.4} (shipped {:.4})",
+            t.controller,
+            t.tuned.test_cost,
+            t.shipped.test_cost,
+            t.tuned.train_cost,
+            t.shipped.train_cost
+        );
+        let _ = writeln!(s, "[controller.{}]", t.controller);
+        let search = cp
+            .searches
+            .iter()
+            .find(|x| x.space.controller == t.controller)
+            .expect("a search per tuned controller");
+        let mut keys: Vec<&str> = Vec::new();
+        for d in &search.space.dims {
+            if !keys.contains(&d.key.as_str()) {
+                keys.push(&d.key);
+            }
+        }
+        for key in keys {
+            let values: Vec<(Option<usize>, f64)> = search
+                .space
+                .dims
+                .iter()
+                .zip(&t.tuned.gains)
+                .filter(|(d, _)| d.key == key)
+                .map(|(d, v)| (d.joint, *v))
+                .collect();
+            let round = |v: f64| format!("{}", (v * 1e4).round() / 1e4);
+            let value = if values.iter().all(|(j, _)| j.is_none()) {
+                round(values[0].1)
+            } else {
+                let mut pair = [f64::NAN; 2];
+                for (j, v) in &values {
+                    pair[j.unwrap_or(0)] = *v;
+                }
+                // A joint without a tunable keeps the scenario's value.
+                let shipped = search.shipped.clone();
+                for (j, slot) in pair.iter_mut().enumerate() {
+                    if slot.is_nan() {
+                        *slot = search
+                            .space
+                            .dims
+                            .iter()
+                            .zip(&shipped)
+                            .find(|(d, _)| d.key == key && d.joint == Some(j))
+                            .map_or(f64::NAN, |(_, v)| *v);
+                    }
+                }
+                format!("[{}, {}]", round(pair[0]), round(pair[1]))
+            };
+            let _ = writeln!(s, "{key} = {value}");
+        }
+    }
+    s
+}
+
+/// `tune.csv`: one row per evaluation.
+pub fn csv(cp: &Checkpoint) -> String {
+    let mut w = table::Writer::new(vec![
+        "controller",
+        "evaluation",
+        "generation",
+        "cost",
+        "stopped_runs",
+        "gains",
+    ]);
+    for s in &cp.searches {
+        for e in &s.evaluations {
+            w.row(vec![
+                s.space.controller.clone(),
+                e.index.to_string(),
+                e.generation.map_or("shipped".into(), |g| g.to_string()),
+                e.cost.to_string(),
+                e.stopped.to_string(),
+                s.space.describe(&e.gains),
+            ]);
+        }
+    }
+    w.finish()
+}
+
+/// `tune.json`.
+#[derive(Debug, Serialize)]
+pub struct TuneJson<'a> {
+    /// The scenario's name.
+    pub scenario: &'a str,
+    /// The command that ran.
+    pub command: &'a str,
+    /// Evaluations per controller.
+    pub budget: usize,
+    /// The seed.
+    pub seed: u64,
+    /// The objective's weights.
+    pub weights: Weights,
+    /// The objective, in words.
+    pub objective: &'static str,
+    /// Training and held-out subjects (the first of the cohort's draw
+    /// train, the rest are held out).
+    pub subjects: [usize; 2],
+    /// The training subjects as drawn.
+    pub train_subjects: &'a [crate::study::cohort::Trial],
+    /// The held-out subjects as drawn.
+    pub test_subjects: &'a [crate::study::cohort::Trial],
+    /// Wall time of the searches, s.
+    pub seconds: f64,
+    /// Per controller.
+    pub controllers: &'a [Tuned],
+}
+
+/// The objective, as `tune.json` states it.
+pub const OBJECTIVE: &str = "mean over the subjects of hip·RMSE_hip/0.02 + knee·RMSE_knee/0.04 + energy·E/1000 (capped at 99); a run that stops: 100 + 100·(1 − coverage)";
+
+/// `tune-convergence.png`: each controller's best cost so far against
+/// evaluations (log scale of the cost).
+pub fn convergence_png(path: &Path, cp: &Checkpoint) -> Result<(), String> {
+    let series = cp
+        .searches
+        .iter()
+        .map(|s| {
+            let mut best = f64::INFINITY;
+            let pts = s
+                .evaluations
+                .iter()
+                .map(|e| {
+                    best = best.min(e.cost);
+                    ((e.index + 1) as f64, best.max(1e-6).log10())
+                })
+                .collect();
+            (s.space.controller.clone(), pts)
+        })
+        .collect();
+    lines_png(
+        path,
+        &format!(
+            "testbed tune: best cost so far ({} training subjects)",
+            cp.split[0]
+        ),
+        &[Panel {
+            title: "CMA-ES, the same budget for each controller".into(),
+            x_label: "evaluations".into(),
+            y_label: "log10 best cost".into(),
+            series,
+            markers: false,
+        }],
+        1,
+    )
+}

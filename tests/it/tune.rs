@@ -1,0 +1,264 @@
+//! `testbed tune`: the optimiser on the reference's test functions, and
+//! the command's outputs, resume and refusals.
+
+use exo_testbed::study::tune::Cmaes;
+
+use crate::common::{repo, testbed, tmp};
+
+/// Minimises `f` from `x0` with step `sigma` until it is under `target`
+/// or `evals` are spent: (best value, evaluations used).
+fn minimise(
+    f: impl Fn(&[f64]) -> f64,
+    x0: Vec<f64>,
+    sigma: f64,
+    target: f64,
+    evals: usize,
+) -> (f64, usize) {
+    let mut es = Cmaes::new(x0, sigma, 11);
+    let (mut best, mut used) = (f64::INFINITY, 0);
+    while used + es.lambda() <= evals && best >= target {
+        let xs = es.ask();
+        let fs: Vec<f64> = xs.iter().map(|x| f(x)).collect();
+        used += xs.len();
+        best = fs.iter().copied().fold(best, f64::min);
+        es.tell(&xs, &fs);
+    }
+    (best, used)
+}
+
+/// The functions of Hansen's tutorial and `purecma.py`'s tests (sphere,
+/// ellipsoid with condition 10⁶, Rosenbrock): CMA-ES reaches 1e-10 on
+/// each in the evaluations the reference needs for its size (n = 6: a few
+/// hundred for the sphere, a few thousand for the others), and a random
+/// search of the same budget does not come near.
+#[test]
+fn cmaes_solves_the_references_test_functions() {
+    let n = 6;
+    let sphere = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>();
+    let elli = |x: &[f64]| {
+        x.iter()
+            .enumerate()
+            .map(|(i, v)| 1e6f64.powf(i as f64 / (x.len() - 1) as f64) * v * v)
+            .sum::<f64>()
+    };
+    let rosen = |x: &[f64]| {
+        x.windows(2)
+            .map(|w| 100.0 * (w[0] * w[0] - w[1]).powi(2) + (w[0] - 1.0).powi(2))
+            .sum::<f64>()
+    };
+    let (s, s_used) = minimise(sphere, vec![1.0; n], 0.5, 1e-10, 2000);
+    let (e, e_used) = minimise(elli, vec![1.0; n], 0.5, 1e-10, 20_000);
+    let (r, r_used) = minimise(rosen, vec![0.0; n], 0.5, 1e-10, 20_000);
+    eprintln!("sphere {s:.2e} in {s_used}, ellipsoid {e:.2e} in {e_used}, rosenbrock {r:.2e} in {r_used} evaluations");
+    assert!(s < 1e-10 && s_used <= 1500, "sphere: {s} after {s_used}");
+    assert!(e < 1e-10 && e_used <= 8000, "ellipsoid: {e} after {e_used}");
+    assert!(
+        r < 1e-10 && r_used <= 10_000,
+        "rosenbrock: {r} after {r_used}"
+    );
+    // The same draws from the same seed; a state written out and read
+    // back continues as the one that never stopped.
+    let mut a = Cmaes::new(vec![0.3; n], 0.2, 5);
+    for _ in 0..5 {
+        let xs = a.ask();
+        let fs: Vec<f64> = xs.iter().map(|x| rosen(x)).collect();
+        a.tell(&xs, &fs);
+    }
+    let b: Cmaes = serde_json::from_str(&serde_json::to_string(&a).unwrap()).unwrap();
+    assert_eq!(a.ask(), b.ask());
+}
+
+/// A tune of the paper's experiment gains on the analytic plant writes the
+/// four outputs and its checkpoint; `tuned.toml` holds the best
+/// evaluation's gains and `run --gains` runs them; a tune stopped at a
+/// smaller budget and resumed ends with the same evaluations, byte for
+/// byte, as one run straight through.
+#[test]
+fn a_tune_writes_its_outputs_and_resumes_exactly() {
+    let sc = repo("scenarios/paper-experiment.toml")
+        .display()
+        .to_string();
+    let run = |dir: &std::path::Path, extra: &[&str]| {
+        let d = dir.display().to_string();
+        let mut args = vec![
+            "tune",
+            "--scenario",
+            &sc,
+            "--controller",
+            "tsc-ladrc,tsc",
+            "--subjects",
+            "2/1",
+            "--jobs",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        if !extra.contains(&"--resume") {
+            args.extend_from_slice(&["--out", &d]);
+        }
+        let out = testbed(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let straight = tmp("tune-straight");
+    let said = run(&straight, &["--budget", "23"]);
+    assert!(said.contains("--gains"), "{said}");
+    for f in [
+        "tuned.toml",
+        "tune.csv",
+        "tune.json",
+        "tune-convergence.png",
+        "checkpoint.json",
+    ] {
+        assert!(straight.join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(straight.join("tune.csv")).unwrap();
+    // 23 evaluations each: the shipped gains, two generations of 9, and 4
+    // of a third.
+    assert_eq!(csv.lines().count(), 1 + 2 * 23);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(straight.join("tune.json")).unwrap())
+            .unwrap();
+    for c in json["controllers"].as_array().unwrap() {
+        let (best, shipped) = (
+            c["tuned"]["train_cost"].as_f64().unwrap(),
+            c["shipped"]["train_cost"].as_f64().unwrap(),
+        );
+        assert!(best <= shipped, "{c}");
+        // The best row of tune.csv is the tuned one.
+        let name = c["controller"].as_str().unwrap();
+        let min = csv
+            .lines()
+            .skip(1)
+            .filter(|l| l.starts_with(&format!("{name},")))
+            .map(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap())
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(min, best, "{name}");
+    }
+    let tuned = straight.join("tuned.toml");
+    let out = testbed(&[
+        "run",
+        "--no-record",
+        "--scenario",
+        &sc,
+        "--gains",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.code().is_some_and(|c| c <= 1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let resumed = tmp("tune-resumed");
+    run(&resumed, &["--budget", "12"]);
+    let r = resumed.display().to_string();
+    run(&resumed, &["--resume", &r, "--budget", "23"]);
+    assert_eq!(
+        std::fs::read_to_string(resumed.join("tune.csv")).unwrap(),
+        csv
+    );
+}
+
+/// Bad input: exit 2 naming the flag or field, nothing written.
+#[test]
+fn a_tune_refuses_what_it_cannot_search() {
+    let sc = repo("scenarios/paper-experiment.toml")
+        .display()
+        .to_string();
+    let dir = tmp("tune-refused");
+    let out_dir = dir.join("out");
+    let o = out_dir.display().to_string();
+    let cases: [(&[&str], &str); 6] = [
+        (&["--controller", "tsc", "--budget", "0"], "--budget"),
+        (&["--controller", "tsc"], "--budget"),
+        (
+            &[
+                "--controller",
+                "tsc",
+                "--budget",
+                "5",
+                "--bound",
+                "tsc.kp=1000:2000",
+            ],
+            "controller.tsc.kp[0]",
+        ),
+        (
+            &[
+                "--controller",
+                "tsc",
+                "--budget",
+                "5",
+                "--bound",
+                "tsc.omega_o=1:2",
+            ],
+            "no tunable `omega_o`",
+        ),
+        (
+            &["--controller", "zero", "--budget", "5"],
+            "declares no tunables",
+        ),
+        (
+            &[
+                "--controller",
+                "tsc",
+                "--budget",
+                "5",
+                "--bound",
+                "pid.kp=1:2",
+            ],
+            "not among the controllers",
+        ),
+    ];
+    for (extra, says) in cases {
+        let mut args = vec!["tune", "--scenario", &sc, "--out", &o];
+        args.extend_from_slice(extra);
+        let out = testbed(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+        assert!(!out_dir.exists(), "{extra:?}: wrote {o}");
+    }
+    // A checkpoint of another scenario.
+    let first = dir.join("first");
+    let f = first.display().to_string();
+    let ok = testbed(&[
+        "tune",
+        "--scenario",
+        &sc,
+        "--controller",
+        "tsc",
+        "--budget",
+        "1",
+        "--subjects",
+        "1/1",
+        "--out",
+        &f,
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let other = repo("scenarios/paper-sim-load-I.toml")
+        .display()
+        .to_string();
+    let out = testbed(&[
+        "tune",
+        "--scenario",
+        &other,
+        "--controller",
+        "tsc",
+        "--resume",
+        &f,
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("checkpoint.json") && err.contains("paper-experiment"),
+        "{err}"
+    );
+}

@@ -26,8 +26,11 @@ fn main() {
         "/scenarios/paper-sim-load-I.toml"
     );
     for (plant, spec) in [
-        (PlantKind::Analytic, "tsc_ladrc.omega_o=10:80:0.25"),
-        (PlantKind::Rapier, "tsc_ladrc.omega_o=10:80:2"),
+        (
+            PlantKind::Analytic,
+            "controller.tsc-ladrc.omega_o=10:80:0.25",
+        ),
+        (PlantKind::Rapier, "controller.tsc-ladrc.omega_o=10:80:2"),
     ] {
         let mut sc = Scenario::from_file(path.as_ref()).expect("scenario");
         sc.plant.kind = plant;

@@ -68,16 +68,18 @@ fn cmaes_solves_the_references_test_functions() {
     assert_eq!(a.ask(), b.ask());
 }
 
-/// A tune of the paper's experiment gains on the analytic plant writes the
+/// A tune of the paper's experiment gains on the analytic plant (5 s runs) writes the
 /// four outputs and its checkpoint; `tuned.toml` holds the best
 /// evaluation's gains and `run --gains` runs them; a tune stopped at a
 /// smaller budget and resumed ends with the same evaluations, byte for
 /// byte, as one run straight through.
 #[test]
 fn a_tune_writes_its_outputs_and_resumes_exactly() {
-    let sc = repo("scenarios/paper-experiment.toml")
-        .display()
-        .to_string();
+    // The paper's experiment scenario, its runs cut to 5 s.
+    let text = std::fs::read_to_string(repo("scenarios/paper-experiment.toml")).unwrap();
+    let short = tmp("tune-scenario").join("paper-experiment-5s.toml");
+    std::fs::write(&short, format!("{text}\n[time]\nduration = 5.0\n")).unwrap();
+    let sc = short.display().to_string();
     let run = |dir: &std::path::Path, extra: &[&str]| {
         let d = dir.display().to_string();
         let mut args = vec![
@@ -261,4 +263,30 @@ fn a_tune_refuses_what_it_cannot_search() {
         err.contains("checkpoint.json") && err.contains("paper-experiment"),
         "{err}"
     );
+}
+
+/// `scenarios/ec90-flat-voltage.toml` ships gains `testbed tune` found:
+/// every controller it lists completes on its geared plant (with the
+/// paper's simulation gains TSC-LADRC and PID stopped in the soft start).
+#[test]
+fn the_ec90_scenario_completes_for_every_controller_it_lists() {
+    let out = testbed(&[
+        "run",
+        "--no-record",
+        "--scenario",
+        repo("scenarios/ec90-flat-voltage.toml").to_str().unwrap(),
+    ]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{said}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for name in ["tsc-ladrc", "tsc", "pid"] {
+        let row = said
+            .lines()
+            .find(|l| l.starts_with(&format!("{name} ")))
+            .unwrap();
+        assert!(!row.contains("stopped"), "{row}");
+    }
 }

@@ -403,16 +403,18 @@ pub fn table(s: &StudySummary) -> String {
     for m in &s.metrics {
         let (t, p) = m.test.map_or((f64::NAN, f64::NAN), |t| (t.t, t.p));
         let p_trials = m.trial_level_test.map_or(f64::NAN, |t| t.p);
+        // A figure no complete pair gives is "-", not NaN.
+        let or_dash = |x: f64, s: String| if x.is_finite() { s } else { "-".into() };
         out += &format!(
-            "{:<16} {:>26} {:>26} {:>8.1}% {:>6} {:>9.2} {:>10.2e} {:>12.2e} {:>22} {:>6}\n",
+            "{:<16} {:>26} {:>26} {:>9} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
             m.metric,
             show(&m.a),
             show(&m.b),
-            m.reduction_percent,
+            or_dash(m.reduction_percent, format!("{:.1}%", m.reduction_percent)),
             m.subjects,
-            t,
-            p,
-            p_trials,
+            or_dash(t, format!("{t:.2}")),
+            or_dash(p, format!("{p:.2e}")),
+            or_dash(p_trials, format!("{p_trials:.2e}")),
             format!("{} / {}", m.paper_tsc_ladrc, m.paper_tsc),
             if m.holds { "yes" } else { "no" }
         );

@@ -59,6 +59,14 @@ pub struct TuneArgs {
     pub jobs: Option<usize>,
 }
 
+/// A tune's bad input `field` (exit 2).
+fn input(field: &str, message: String) -> Error {
+    Error::Tune(TuneError::Input {
+        field: field.into(),
+        message,
+    })
+}
+
 fn parse_split(s: &str) -> Result<[usize; 2], String> {
     let bad = || format!("{s}: TRAIN/TEST, two counts from 1, e.g. 3/3");
     let (a, b) = s.split_once('/').ok_or_else(bad)?;
@@ -73,12 +81,6 @@ fn parse_split(s: &str) -> Result<[usize; 2], String> {
 pub fn tune(args: TuneArgs) -> Result<(), Error> {
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
     let (spaces, weights) = spaces_and_weights(&args, &sc)?;
-    let input = |field: &str, message: String| {
-        Error::Tune(TuneError::Input {
-            field: field.into(),
-            message,
-        })
-    };
     let jobs = jobs(args.jobs)?;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
 
@@ -147,7 +149,7 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
         return Err(super::stopped_by(req, what));
     }
     let tuned = tune::score(&setup, &cp)?;
-    dir.write("tuned.toml", output::tuned_toml(&command, &cp, &tuned))?;
+    dir.write("tuned.toml", output::tuned_toml(&command, &cp, &tuned, &sc))?;
     let json = output::TuneJson {
         scenario: &sc.name,
         command: &command,
@@ -294,12 +296,6 @@ fn spaces_and_weights(
         } else {
             n
         }
-    };
-    let input = |field: &str, message: String| {
-        Error::Tune(TuneError::Input {
-            field: field.into(),
-            message,
-        })
     };
     if let Some(b) = args
         .bound

@@ -185,19 +185,14 @@ impl Setup<'_> {
         sc
     }
 
-    /// The runs of `gains` on `subjects`, in order (`None`: the run could
-    /// not be built or run).
-    fn runs(&self, space: &Space, gains: &[f64], subjects: &[Trial]) -> Vec<Option<RunResult>> {
-        let name = ControllerName::new(&space.controller).expect("a registered name");
-        subjects
-            .iter()
-            .map(|s| {
-                let sc = self.subject_scenario(space, gains, s);
-                run_scenario(&sc, self.model, self.reference, std::slice::from_ref(&name))
-                    .ok()
-                    .and_then(|mut r| r.pop())
-            })
-            .collect()
+    /// The run of `gains` on `subject` (`None`: it could not be built or
+    /// run).
+    fn run(&self, space: &Space, gains: &[f64], subject: &Trial) -> Option<RunResult> {
+        let name = ControllerName::new(&space.controller)?;
+        let sc = self.subject_scenario(space, gains, subject);
+        run_scenario(&sc, self.model, self.reference, std::slice::from_ref(&name))
+            .ok()?
+            .pop()
     }
 
     /// Evaluates each of `candidates` on the training subjects, all runs
@@ -214,16 +209,12 @@ impl Setup<'_> {
             .collect();
         let costs: Vec<(f64, bool)> = jobs
             .par_iter()
-            .map(|&(c, s)| {
-                let run = self
-                    .runs(space, &candidates[c], &self.train[s..=s])
-                    .pop()
-                    .flatten();
-                match run {
+            .map(
+                |&(c, s)| match self.run(space, &candidates[c], &self.train[s]) {
                     Some(r) => (weights.cost(&r), r.stop.is_some()),
                     None => (COST_ERROR, true),
-                }
-            })
+                },
+            )
             .collect();
         costs
             .chunks(self.train.len())
@@ -430,12 +421,7 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
                         let runs: Vec<Option<RunResult>> = setup
                             .test
                             .par_iter()
-                            .map(|t| {
-                                setup
-                                    .runs(&s.space, gains, std::slice::from_ref(t))
-                                    .pop()
-                                    .flatten()
-                            })
+                            .map(|t| setup.run(&s.space, gains, t))
                             .collect();
                         scored(gains, eval.cost, &runs, &w)
                     });

@@ -10,11 +10,13 @@ use serde::Serialize;
 
 use super::{Checkpoint, Tuned, Weights};
 use crate::plot::{lines_png, Panel};
+use crate::scenario::Scenario;
 use crate::table;
 
 /// `tuned.toml`: a comment saying how it was found and scored, then each
-/// controller's tuned keys in `[controller.NAME]`.
-pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned]) -> String {
+/// controller's tuned keys in `[controller.NAME]`, as `base`'s table with
+/// the tuned gains written in (a pair's untuned joint keeps its value).
+pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned], base: &Scenario) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Found by: {command}");
     let _ = writeln!(
@@ -26,7 +28,14 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned]) -> String {
         s,
         "# Use: testbed run --scenario SCENARIO --gains tuned.toml"
     );
-    for t in tuned {
+    for (t, search) in tuned.iter().filter_map(|t| {
+        Some((
+            t,
+            cp.searches
+                .iter()
+                .find(|x| x.space.controller == t.controller)?,
+        ))
+    }) {
         let _ = writeln!(s);
         let _ = writeln!(
             s,
@@ -38,11 +47,20 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned]) -> String {
             t.shipped.train_cost
         );
         let _ = writeln!(s, "[controller.{}]", t.controller);
-        let search = cp
-            .searches
+        let rounded: Vec<f64> = t
+            .tuned
+            .gains
             .iter()
-            .find(|x| x.space.controller == t.controller)
-            .expect("a search per tuned controller");
+            .map(|v| (v * 1e4).round() / 1e4)
+            .collect();
+        let table = search.space.apply(
+            &base
+                .controller
+                .get(&t.controller)
+                .cloned()
+                .unwrap_or_default(),
+            &rounded,
+        );
         let mut keys: Vec<&str> = Vec::new();
         for d in &search.space.dims {
             if !keys.contains(&d.key.as_str()) {
@@ -50,38 +68,9 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned]) -> String {
             }
         }
         for key in keys {
-            let values: Vec<(Option<usize>, f64)> = search
-                .space
-                .dims
-                .iter()
-                .zip(&t.tuned.gains)
-                .filter(|(d, _)| d.key == key)
-                .map(|(d, v)| (d.joint, *v))
-                .collect();
-            let round = |v: f64| format!("{}", (v * 1e4).round() / 1e4);
-            let value = if values.iter().all(|(j, _)| j.is_none()) {
-                round(values[0].1)
-            } else {
-                let mut pair = [f64::NAN; 2];
-                for (j, v) in &values {
-                    pair[j.unwrap_or(0)] = *v;
-                }
-                // A joint without a tunable keeps the scenario's value.
-                let shipped = search.shipped.clone();
-                for (j, slot) in pair.iter_mut().enumerate() {
-                    if slot.is_nan() {
-                        *slot = search
-                            .space
-                            .dims
-                            .iter()
-                            .zip(&shipped)
-                            .find(|(d, _)| d.key == key && d.joint == Some(j))
-                            .map_or(f64::NAN, |(_, v)| *v);
-                    }
-                }
-                format!("[{}, {}]", round(pair[0]), round(pair[1]))
-            };
-            let _ = writeln!(s, "{key} = {value}");
+            if let Some(v) = table.get(key) {
+                let _ = writeln!(s, "{key} = {v}");
+            }
         }
     }
     s

@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::scenario::{ControllerName, Tunable};
+use crate::study::param::number;
 
 use super::TuneError;
 
@@ -247,13 +248,5 @@ impl Space {
             .map(|(d, x)| format!("{}={}", d.label(), x))
             .collect::<Vec<_>>()
             .join(";")
-    }
-}
-
-fn number(v: &toml::Value) -> Option<f64> {
-    match v {
-        toml::Value::Float(f) => Some(*f),
-        toml::Value::Integer(i) => Some(*i as f64),
-        _ => None,
     }
 }

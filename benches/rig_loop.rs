@@ -4,7 +4,7 @@
 //! (median, p99, max), late ticks, missed deadlines and the link's figures.
 //! A report, not a test: the machine is shared and noisy.
 //!
-//! `cargo bench --bench rig_loop`
+//! `cargo bench --features bench --bench rig_loop`
 
 use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;

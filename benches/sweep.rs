@@ -3,7 +3,7 @@
 //! an ωo sweep). Target: a speedup of at least 1.8 on 2 cores. A report, not
 //! a criterion benchmark (each measurement is seconds long).
 //!
-//! `cargo bench --bench sweep`
+//! `cargo bench --features bench --bench sweep`
 
 use std::time::Instant;
 

@@ -4,7 +4,7 @@
 //! threads (target: ≤ 2 min on 2 cores). A report, not a criterion
 //! benchmark (each measurement is seconds long).
 //!
-//! `cargo bench --bench tune`
+//! `cargo bench --features bench --bench tune`
 
 use std::time::Instant;
 

@@ -1,0 +1,13 @@
+//! `cargo bench` without `--features bench`: says how to run the
+//! benchmarks and fails, instead of building none of them in silence (each
+//! of them needs the feature, which brings criterion).
+
+fn main() {
+    if cfg!(feature = "bench") {
+        return;
+    }
+    eprintln!(
+        "the benchmarks need the `bench` feature (criterion): cargo bench --features bench [--bench NAME]"
+    );
+    std::process::exit(2);
+}

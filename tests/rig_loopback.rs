@@ -11,7 +11,7 @@
 use std::io::{BufRead, BufReader, Read};
 use std::net::UdpSocket;
 use std::process::{Child, Command, Stdio};
-use std::sync::RwLock;
+use std::sync::{Condvar, Mutex};
 use std::time::{Duration, Instant};
 
 use nalgebra::Vector2;
@@ -61,21 +61,58 @@ unsafe impl std::alloc::GlobalAlloc for CountingAlloc {
 #[global_allocator]
 static GLOBAL: CountingAlloc = CountingAlloc;
 
-/// The real-time tests run alone: they must not share the machine with a
-/// lock-step run (which is CPU-bound) or with each other, and the
-/// allocation count must see no other test's. Lock-step runs may share it
-/// with each other: on one virtual clock, a loaded machine gives the same
-/// answer as an idle one (`rig::lockstep`).
-static SERIAL: RwLock<()> = RwLock::new(());
+/// The two kinds of test on the loopback, which never run side by side.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Kind {
+    /// Measures wall time (watchdogs, the operator's signals, `kill -9`,
+    /// the hostile fake rig, the loop's allocations on a wall clock). Two
+    /// may run together: each sleeps most of its time (0.0-0.8 s of CPU,
+    /// its processes' included, in 0.3-2.8 s of wall time, measured
+    /// alone), so two leave the machine mostly idle. The allocation count
+    /// is per thread, so it sees no other test's.
+    RealTime,
+    /// Lock-step on one virtual clock (`rig::lockstep`), or a simulation:
+    /// the same answer on a loaded machine as on an idle one, but
+    /// CPU-bound, so it would steal a real-time test's wall time.
+    LockStep,
+}
 
-/// Alone: for a real-time test.
-fn serial() -> std::sync::RwLockWriteGuard<'static, ()> {
-    SERIAL.write().unwrap_or_else(|p| p.into_inner())
+/// Which kind holds the loopback, and how many of its tests.
+static HELD: Mutex<(Option<Kind>, usize)> = Mutex::new((None, 0));
+static RELEASED: Condvar = Condvar::new();
+
+/// Held while a test runs: no test of the other kind starts meanwhile.
+struct Turn;
+
+impl Drop for Turn {
+    fn drop(&mut self) {
+        let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
+        held.1 -= 1;
+        if held.1 == 0 {
+            held.0 = None;
+            RELEASED.notify_all();
+        }
+    }
+}
+
+/// Waits until no test of the other kind runs.
+fn turn(kind: Kind) -> Turn {
+    let mut held = HELD.lock().unwrap_or_else(|p| p.into_inner());
+    while held.0.is_some_and(|k| k != kind) {
+        held = RELEASED.wait(held).unwrap_or_else(|p| p.into_inner());
+    }
+    *held = (Some(kind), held.1 + 1);
+    Turn
+}
+
+/// For a real-time test: beside other real-time tests only.
+fn real_time() -> Turn {
+    turn(Kind::RealTime)
 }
 
 /// Beside other lock-step runs, never beside a real-time test.
-fn lockstep_only() -> std::sync::RwLockReadGuard<'static, ()> {
-    SERIAL.read().unwrap_or_else(|p| p.into_inner())
+fn lockstep_only() -> Turn {
+    turn(Kind::LockStep)
 }
 
 /// A hostile rig on loopback: it answers every poll with a burst of bad
@@ -237,7 +274,7 @@ fn fake_rig(
 
 #[test]
 fn the_backend_rejects_and_counts_every_bad_datagram() {
-    let _one = serial();
+    let _rt = real_time();
     let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
     rig.set_read_timeout(Some(Duration::from_millis(200)))
         .unwrap();
@@ -1030,7 +1067,7 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
 /// `link-lost` stop naming the address; exit 1, nothing moved.
 #[test]
 fn no_rig_listening_is_a_link_lost_stop() {
-    let _one = serial();
+    let _rt = real_time();
     // A port that was free a moment ago, on loopback.
     let port = UdpSocket::bind("127.0.0.1:0")
         .unwrap()
@@ -1146,7 +1183,7 @@ fn loop_on_fake(
 /// as in 50.
 #[test]
 fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
-    let _one = serial();
+    let _rt = real_time();
     let allocations = |cycles: usize| {
         // A lossy rig, so that the loss paths run too: every 5th tick's
         // first poll goes unanswered (the host retries), every 7th tick
@@ -1428,7 +1465,7 @@ fn run_against(
 /// last accepted one's").
 #[test]
 fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
-    let _one = serial();
+    let _rt = real_time();
     let cycles = 60;
     let (zero, _) = run_against(|n| n as u64 * 2_000, cycles);
     let (far, _) = run_against(|n| (1u64 << 62) + n as u64 * 2_000, cycles);
@@ -1640,7 +1677,7 @@ fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Pat
 /// summary.json are on disk with `stop.reason` operator; exit 143.
 #[test]
 fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
-    let _one = serial();
+    let _rt = real_time();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigterm");
     // About the signal, not the link: a stall must not stop it first.
@@ -2018,7 +2055,7 @@ fn a_full_disk_still_leaves_the_run_csv() {
 /// touched: a rig listening on loopback receives nothing.
 #[test]
 fn an_unwritable_out_is_refused_before_the_rig_is_touched() {
-    let _one = serial();
+    let _rt = real_time();
     let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
     rig.set_read_timeout(Some(Duration::from_millis(300)))
         .unwrap();
@@ -2044,7 +2081,7 @@ fn an_unwritable_out_is_refused_before_the_rig_is_touched() {
 /// 0.25 s).
 #[test]
 fn sigkill_loses_at_most_a_second_of_the_log() {
-    let _one = serial();
+    let _rt = real_time();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigkill");
     // What this test is about is the log, not the link: a stall of the
@@ -2226,7 +2263,7 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
 #[test]
 fn a_sender_without_the_key_never_enables_the_drives() {
     use exo_testbed::rig::protocol::{encode_command, encode_hello, CommandMsg, FLAG_ENABLE};
-    let _one = serial();
+    let _rt = real_time();
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let rig: std::net::SocketAddr = format!("127.0.0.1:{}", emu.port).parse().unwrap();
     let attacker = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -2322,7 +2359,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
 /// Skipped, saying so, where no python3 is on the machine.
 #[test]
 fn an_independent_python_rig_and_host_interoperate() {
-    let _one = serial();
+    let _rt = real_time();
     let script = repo("tests/python/rig_v2_vectors.py");
     let key = test_key_file();
     let py = Command::new("python3")

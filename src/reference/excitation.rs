@@ -68,13 +68,24 @@ impl Excitation {
     /// θ, θ̇, θ̈ at time `t`, rad, rad/s, rad/s².
     pub fn sample(&self, t: f64) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>) {
         let w = std::f64::consts::TAU / self.period;
+        self.series(|l| (w * (l + 1) as f64 * t).sin_cos())
+    }
+
+    /// The series at `t`, given (sin, cos) of (l + 1) ω t for harmonic
+    /// index `l`: [`Self::sample`] computes them, the search reads them
+    /// from its grid's table (the same values, so the same sums).
+    fn series(
+        &self,
+        sin_cos: impl Fn(usize) -> (f64, f64),
+    ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>) {
+        let w = std::f64::consts::TAU / self.period;
         let mut q = Vector2::from(self.q0);
         let mut qd = Vector2::zeros();
         let mut qdd = Vector2::zeros();
         for j in 0..2 {
             for (l, (a, b)) in self.a[j].iter().zip(&self.b[j]).enumerate() {
                 let wl = w * (l + 1) as f64;
-                let (s, c) = (wl * t).sin_cos();
+                let (s, c) = sin_cos(l);
                 q[j] += a * s + b * c;
                 qd[j] += wl * (a * c - b * s);
                 qdd[j] -= wl * wl * (a * s + b * c);
@@ -132,7 +143,7 @@ impl Excitation {
                 v
             }))
             .collect();
-        let problem = Objective { spec };
+        let problem = Objective::new(spec);
         let solver = NelderMead::new(simplex)
             .with_sd_tolerance(1e-6)
             .map_err(|e| e.to_string())?;
@@ -141,15 +152,37 @@ impl Excitation {
             .run()
             .map_err(|e| e.to_string())?;
         let best = result.state().get_best_param().cloned().unwrap_or(start);
-        Ok(Objective { spec }.excitation(&best, FINE_GRID))
+        Ok(Objective::new(spec).excitation(&best, FINE_GRID))
     }
 }
 
 struct Objective<'a> {
     spec: &'a ExcitationSpec,
+    /// (sin, cos) of (l + 1) ω t on the search's grid, `[k * harmonics + l]`:
+    /// every evaluation samples the same instants.
+    grid_trig: Vec<(f64, f64)>,
 }
 
-impl Objective<'_> {
+/// (sin, cos) of (l + 1) ω tk at `points` instants tk over one period of
+/// `spec`, `[k * harmonics + l]`, as [`Excitation::sample`] computes them.
+fn trig_table(spec: &ExcitationSpec, points: usize) -> Vec<(f64, f64)> {
+    let w = std::f64::consts::TAU / spec.period;
+    (0..points)
+        .flat_map(|k| {
+            let t = spec.period * k as f64 / points as f64;
+            (0..spec.harmonics).map(move |l| (w * (l + 1) as f64 * t).sin_cos())
+        })
+        .collect()
+}
+
+impl<'a> Objective<'a> {
+    fn new(spec: &'a ExcitationSpec) -> Self {
+        Objective {
+            spec,
+            grid_trig: trig_table(spec, GRID),
+        }
+    }
+
     /// The feasible excitation of shape `x`: each joint's series centred
     /// in its range and scaled to the largest amplitude the range, the
     /// velocity bound and the torque bound allow.
@@ -166,9 +199,16 @@ impl Objective<'_> {
             peak_velocity: [0.0; 2],
             peak_torque: [0.0; 2],
         };
+        let fine;
+        let trig = if points == GRID {
+            &self.grid_trig
+        } else {
+            fine = trig_table(sp, points);
+            &fine
+        };
         let grid = |e: &Excitation| {
             (0..points)
-                .map(|k| e.sample(sp.period * k as f64 / points as f64))
+                .map(|k| e.series(|l| trig[k * h + l]))
                 .collect::<Vec<_>>()
         };
         let g = grid(&e);

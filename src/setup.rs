@@ -19,7 +19,7 @@ use crate::plant::{
 };
 use crate::reference::{GaitReference, Recording, ReferenceError, EMBEDDED_MOT};
 use crate::runtime::{
-    check_plan, deck_lift, move_speed_cap, run_loop_with, Backend, LoopOutcome, Plan, RunResult,
+    check_plan, move_speed_cap, run_loop_with, Backend, Deck, LoopOutcome, Plan, RunResult,
     SimClock,
 };
 use crate::safety::{SafetyLimits, SafetyMonitor};
@@ -391,8 +391,11 @@ pub fn max_acceleration(model: &ExoModel) -> [f64; 2] {
 pub fn build_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
     let plan = unlifted_plan(sc, model, reference);
     if sc.contact.enabled && sc.plant.kind == PlantKind::Rapier {
-        let lift = deck_lift(model, sc.contact.ground_height, sc.ankle.rest_angle, &plan);
-        plan.lifted(lift)
+        plan.over_deck(Deck::new(
+            model,
+            sc.contact.ground_height,
+            sc.ankle.rest_angle,
+        ))
     } else {
         plan
     }
@@ -417,10 +420,7 @@ fn unlifted_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> 
 pub fn build_deploy_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> Plan {
     let plan = unlifted_plan(sc, model, reference);
     match sc.rig.deck_height {
-        Some(deck) => {
-            let lift = deck_lift(model, deck, sc.ankle.rest_angle, &plan);
-            plan.lifted(lift)
-        }
+        Some(deck) => plan.over_deck(Deck::new(model, deck, sc.ankle.rest_angle)),
         None => plan,
     }
 }

@@ -2182,11 +2182,31 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         .find(|&k| tr.torque_scale[k] < 1.0 - 1e-12)
         .unwrap();
     assert!(tr.t[ramp] > 2.5, "the ramp began at {}", tr.t[ramp]);
-    // [safety] rest is the default, the leg hanging straight: 0, 0.
-    for (reference, leg) in tr.theta_r[ramp].iter().zip(tr.theta[ramp]) {
-        assert!(reference.abs() < 1e-9, "{:?}", tr.theta_r[ramp]);
+    // [safety] rest is the default, the leg hanging straight (0, 0), but
+    // its straight leg would press the foot 1.2 cm into the rig's deck: the
+    // stop's rest flexes the knee until the foot plate clears the deck, so
+    // that the ramp lowers the foot onto it rather than releasing a leg
+    // pressed into it (which fell past the knee's speed limit).
+    // The knee stays inside the monitor's range with 0.05 rad to spare.
+    let model = common::model();
+    let rest = Vector2::from(tr.theta_r[ramp]);
+    let floor = model.limits.lower[1] + 0.05;
+    assert!(
+        rest[0].abs() < 1e-9 && (floor..=0.0).contains(&rest[1]),
+        "{rest}"
+    );
+    let chain = exo_testbed::model::LinkChain::from_robot(&model.robot);
+    let plate = exo_testbed::runtime::plate_bottom(&model, &chain, rest, 0.15).unwrap();
+    assert!(
+        plate >= 0.02 + exo_testbed::runtime::DECK_CLEARANCE - 1e-9,
+        "the plate at {plate} m over the 0.02 m deck at the stop's rest {rest}"
+    );
+    for k in ramp..n {
+        assert!((Vector2::from(tr.theta_r[k]) - rest).abs().max() < 1e-12);
+    }
+    for (reference, leg) in rest.iter().zip(tr.theta[ramp]) {
         assert!(
-            leg.abs() < 0.01,
+            (leg - reference).abs() < 0.01,
             "leg {leg} rad from rest when the ramp began: {:?}",
             tr.theta[ramp]
         );
@@ -2197,7 +2217,6 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         tr.torque_scale[n - 1]
     );
     // Nowhere in the stop within 0.02 rad of a joint limit.
-    let model = common::model();
     for k in k0_of(tr)..n {
         for i in 0..2 {
             let q = tr.theta[k][i];
@@ -2224,6 +2243,23 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         tr.t[n - 1],
         tr.theta[n - 1]
     );
+    // Wherever in the gait it comes, the first Ctrl-C ends as a
+    // controlled stop: before the rest pose cleared the deck, the stop
+    // begun at 0.6, 1.0, 1.1, 1.2, 1.5 or 1.8 s dragged the foot into a
+    // rest pressed into the deck, and the torque ramp released the knee
+    // at 3.14-3.65 rad/s, over its 3.1 rad/s limit: a category-0 safety
+    // stop, exit 1.
+    for at in [0.6, 1.0, 1.5, 2.6] {
+        let d = deploy_signalled(&format!("rig-ctrl-c-{at}"), &[(at, Signal::Int)]);
+        let stop = &d.summary["runs"][0]["stop"];
+        assert_eq!(d.code, 130, "Ctrl-C at {at} s: {stop}");
+        assert_eq!(stop["reason"], "operator", "Ctrl-C at {at} s: {stop}");
+        assert!(
+            stop["message"].as_str().unwrap().contains("category 1"),
+            "{stop}"
+        );
+        assert_eq!(d.summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    }
     // A second Ctrl-C in the soft stop, or a SIGTERM: at once.
     for (name, signals) in [
         (

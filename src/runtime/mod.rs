@@ -11,15 +11,17 @@
 //! [`Trace::t_backend`]: crate::trace::Trace::t_backend
 
 mod clock;
+mod deck;
 mod operator;
 mod plan;
 mod run;
 
 pub use clock::{Clock, SimClock, Tick, WallClock};
+pub use deck::{deck_lift, plate_bottom, Deck, DECK_CLEARANCE};
 pub use operator::{OperatorStop, Request, Signal};
 pub use plan::{
-    check_plan, deck_lift, move_speed_cap, plate_bottom, Lengthened, Plan, StopPlan,
-    DECK_CLEARANCE, ENVELOPE_LOWERING_STEP, MOVE_SPEED_FRACTION,
+    check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
+    MOVE_SPEED_FRACTION,
 };
 pub use run::{
     check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult,

@@ -3,11 +3,13 @@
 
 use nalgebra::Vector2;
 
-use crate::model::{ExoModel, LinkChain};
+use crate::model::ExoModel;
 use crate::reference::{GaitReference, RefSample, ReferenceError};
 use crate::safety::{check_reference, SafetyLimits};
 use crate::scenario::JOINTS;
 use crate::scenario::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
+
+use super::deck::{deck_lift, Deck};
 
 /// A run's time plan, in control samples: the soft start, the trajectory,
 /// the soft stop. The soft start holds the rest pose while the torque
@@ -29,7 +31,7 @@ use crate::scenario::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 /// The plan is a function of the sample index k alone (loop time k·h): a
 /// tick the clock dropped delays it by a period instead of skipping the
 /// reference ahead, so the reference never jumps.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Plan {
     /// Control period h, s.
     pub h: f64,
@@ -65,6 +67,9 @@ pub struct Plan {
     /// at their middle, rad (≤ 0; 0 or less in magnitude at both ends, see
     /// [`Plan::lifted`]): it lifts the foot off the deck on the way.
     pub lift: [f64; 2],
+    /// The deck under the foot, if any ([`Plan::over_deck`]): a
+    /// controlled stop lifts its own move over it.
+    pub deck: Option<Deck>,
 }
 
 /// A soft move that the plan made longer than configured, to keep the
@@ -171,6 +176,7 @@ impl Plan {
             configured_moves: [up, down],
             speed_cap,
             lift: [0.0; 2],
+            deck: None,
         }
     }
 
@@ -193,6 +199,7 @@ impl Plan {
             configured_moves: [0, 0],
             speed_cap: [f64::INFINITY; 2],
             lift: [0.0; 2],
+            deck: None,
         }
     }
 
@@ -243,7 +250,7 @@ impl Plan {
     }
 
     /// The soft start's move and the soft stop's, as planned.
-    fn soft_moves(&self) -> [SoftMove; 2] {
+    pub(super) fn soft_moves(&self) -> [SoftMove; 2] {
         let at_rest = (self.rest, Vector2::zeros());
         [
             SoftMove {
@@ -280,6 +287,16 @@ impl Plan {
         } else {
             Phase::RampDown(at(s + self.track + self.move_down))
         }
+    }
+
+    /// The plan over `deck`: its soft moves lifted over it
+    /// ([`deck_lift`]), and a controlled stop's move too
+    /// ([`Plan::controlled_stop`]).
+    pub fn over_deck(self, deck: Deck) -> Self {
+        let lift = deck_lift(&deck, &self);
+        let mut plan = self.lifted(lift);
+        plan.deck = Some(deck);
+        plan
     }
 
     /// The plan with knee flexion `lift` ([soft start, soft stop], rad,
@@ -352,12 +369,12 @@ impl Plan {
 /// One soft move of a [`Plan`]: from and to (pose, velocity), its knee
 /// lift, its length as planned and as configured, samples.
 #[derive(Debug, Clone, Copy)]
-struct SoftMove {
+pub(super) struct SoftMove {
     which: &'static str,
-    from: Endpoint,
-    to: Endpoint,
+    pub(super) from: Endpoint,
+    pub(super) to: Endpoint,
     lift: f64,
-    samples: usize,
+    pub(super) samples: usize,
     configured: usize,
 }
 
@@ -421,7 +438,7 @@ pub fn check_plan(
 }
 
 /// A move's end: pose, rad, and velocity, rad/s (acceleration 0).
-type Endpoint = (Vector2<f64>, Vector2<f64>);
+pub(super) type Endpoint = (Vector2<f64>, Vector2<f64>);
 
 /// The quintic Hermite from `from` to `to` over `len` s, at `tau` s:
 /// positions and velocities as given at both ends, accelerations 0.
@@ -467,7 +484,13 @@ fn bump(x: f64) -> (f64, f64, f64) {
 }
 
 /// [`hermite`] with knee flexion `lift` (rad) added by [`bump`].
-fn lifted_move(from: Endpoint, to: Endpoint, lift: f64, tau: f64, len: f64) -> RefSample {
+pub(super) fn lifted_move(
+    from: Endpoint,
+    to: Endpoint,
+    lift: f64,
+    tau: f64,
+    len: f64,
+) -> RefSample {
     let mut r = hermite(from, to, tau, len);
     if lift != 0.0 {
         let (b, b1, b2) = bump((tau / len).clamp(0.0, 1.0));
@@ -539,86 +562,6 @@ fn move_samples(
 /// [`MOVE_SPEED_FRACTION`] of each joint's URDF velocity limit.
 pub fn move_speed_cap(model: &ExoModel) -> [f64; 2] {
     model.limits.velocity.map(|v| MOVE_SPEED_FRACTION * v)
-}
-
-/// How far above the deck the foot plate stays over the middle of a soft
-/// move, m.
-pub const DECK_CLEARANCE: f64 = 0.005;
-
-/// The lowest point of the exo's foot plate (the first box of the ankle's
-/// child link), world z, m, at hip and knee angles `q` with the ankle at
-/// `ankle` rad; `None` for a URDF without such a box.
-pub fn plate_bottom(
-    model: &ExoModel,
-    chain: &LinkChain,
-    q: Vector2<f64>,
-    ankle: f64,
-) -> Option<f64> {
-    let foot = &model
-        .robot
-        .joints
-        .iter()
-        .find(|j| j.name == "ankle")?
-        .child
-        .link;
-    let (origin, half) = model.link_box(foot)?;
-    let i = chain.link_index(foot)?;
-    let poses = chain.poses(|j| match j {
-        "hip" => q[0],
-        "knee" => q[1],
-        "ankle" => ankle,
-        _ => 0.0,
-    });
-    let pose = poses[i] * origin;
-    let mut low = f64::INFINITY;
-    for c in 0..8 {
-        let sign = |b: usize| if c & b == 0 { -1.0 } else { 1.0 };
-        let p =
-            pose * nalgebra::Point3::new(sign(1) * half[0], sign(2) * half[1], sign(4) * half[2]);
-        low = low.min(p.z);
-    }
-    Some(low)
-}
-
-/// The knee flexion ([soft start, soft stop], rad, ≤ 0) that each soft
-/// move adds at its middle so that the exo's foot plate stays
-/// [`DECK_CLEARANCE`] above the deck at `ground` m over the middle 60 % of
-/// the move (the foot may be on the deck where a move starts or ends: at
-/// rest, at heel strike). Without it the soft stop's straight-kneed swing
-/// back to rest met the deck at hip 0.35 rad and dragged the foot along it
-/// into rest, the controllers pressing it down (TSC-LADRC 70 N against 35 N
-/// at rest). The passive ankle is taken at its spring's rest angle. The
-/// smallest flexion in steps of 0.02 rad up to 0.6 that clears; the most
-/// clearing one if none does; 0 for a move that clears already.
-pub fn deck_lift(model: &ExoModel, ground: f64, ankle: f64, plan: &Plan) -> [f64; 2] {
-    let chain = LinkChain::from_robot(&model.robot);
-    plan.soft_moves().map(|m| {
-        if m.samples == 0 {
-            return 0.0;
-        }
-        let len = m.samples as f64 * plan.h;
-        let clearance = |lift: f64| {
-            (0..=24)
-                .map(|j| {
-                    let x = 0.2 + 0.6 * j as f64 / 24.0;
-                    let q = lifted_move(m.from, m.to, lift, x * len, len).theta;
-                    plate_bottom(model, &chain, q, ankle).unwrap_or(f64::INFINITY) - ground
-                })
-                .fold(f64::INFINITY, f64::min)
-        };
-        let mut best = (clearance(0.0), 0.0);
-        for k in 0..=30 {
-            let lift = -0.02 * k as f64;
-            let c = clearance(lift);
-            if c >= DECK_CLEARANCE {
-                return lift;
-            }
-            if c > best.0 {
-                best = (c, lift);
-            }
-        }
-        best.1
-    })
 }
 
 /// A controlled stop (IEC 60204-1 category 1) begun after sample `k0`:
@@ -724,17 +667,34 @@ impl Plan {
             default
         };
         let from = (r.theta, r.theta_dot);
-        let to = (self.rest, Vector2::zeros());
-        let lowest = r.theta[1].min(self.rest[1]);
-        let lift = self.lift[1].max((knee_floor + 0.05 - lowest).min(0.0));
-        let move_samples = move_samples(self.h, from, to, lift, configured, self.speed_cap);
+        let rest = match &self.deck {
+            Some(deck) => deck.clear_rest(self.rest, knee_floor + 0.05),
+            None => self.rest,
+        };
+        let to = (rest, Vector2::zeros());
+        let lowest = r.theta[1].min(rest[1]);
+        let floor = (knee_floor + 0.05 - lowest).min(0.0);
+        let mut lift = self.lift[1].max(floor);
+        let mut samples = move_samples(self.h, from, to, lift, configured, self.speed_cap);
+        // Over the deck from where the stop began, not from where the
+        // soft stop would have: a foot dragged along the deck into rest
+        // left friction holding the knee (18 N·m against 3 N·m after a
+        // lifted move) that the torque ramp then released in a fall past
+        // the knee's speed limit.
+        if let Some(deck) = &self.deck {
+            let over = deck.lift(from, to, samples as f64 * self.h);
+            if over < lift {
+                lift = over.max(floor);
+                samples = move_samples(self.h, from, to, lift, configured, self.speed_cap);
+            }
+        }
         StopPlan {
             k0,
             h: self.h,
             from,
-            rest: self.rest,
+            rest,
             lift,
-            move_samples,
+            move_samples: samples,
             ramp,
             envelope,
             from_envelope: None,

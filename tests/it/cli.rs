@@ -936,7 +936,10 @@ fn sigterm_keeps_what_a_run_finished() {
     std::fs::write(&sc, format!("{text}\n[reference]\ncycles = 60\n")).unwrap();
     let out = dir.join("out");
     // Inside the first controller's run (about 9 s of it): the header is
-    // printed once the signals are routed, and the runs begin after it.
+    // printed once the signals are routed, and the runs begin after its
+    // last line, once their plants are built. 1 s after that line: 0.3 s
+    // after the header's first line was, twice on a loaded 2-core machine,
+    // before the first run began ("0 of 3 controllers ran").
     let (status, err) = crate::common::testbed_signalled_on(
         &[
             "run".as_ref(),
@@ -947,8 +950,8 @@ fn sigterm_keeps_what_a_run_finished() {
             out.as_os_str(),
         ],
         true,
-        "scenario default |",
-        300,
+        "max|e| settled:",
+        1000,
         libc::SIGTERM,
     );
     assert_eq!(status.code(), Some(143), "{err}");

@@ -3,7 +3,9 @@
 //! of them needs the feature, which brings criterion).
 
 fn main() {
-    if cfg!(feature = "bench") {
+    // `cargo bench` passes `--bench`; `cargo test --all-targets` runs the
+    // benches once without it, as tests, and this is none.
+    if cfg!(feature = "bench") || !std::env::args().any(|a| a == "--bench") {
         return;
     }
     eprintln!(

@@ -79,6 +79,9 @@ pub struct Deck {
     plate: Option<FootPlate>,
     ground: f64,
     ankle: f64,
+    /// The URDF's lower knee limit with 0.05 rad to spare, rad: as far as
+    /// [`Deck::clear_rest`] flexes the knee.
+    knee_floor: f64,
 }
 
 impl Deck {
@@ -91,26 +94,44 @@ impl Deck {
             chain,
             ground,
             ankle,
+            knee_floor: model.limits.lower[1] + 0.05,
         }
     }
 
-    /// `rest` with the knee flexed, in steps of 0.01 rad but never below
-    /// `knee_floor` rad, until the foot plate is [`DECK_CLEARANCE`] above
-    /// the deck: where a controlled stop brings the leg before its torque
-    /// ramp, so that the ramp lowers the foot onto the deck under the leg's
-    /// own weight instead of releasing a leg the controller pressed into
-    /// it. `rest` itself where it clears already.
-    pub fn clear_rest(&self, rest: Vector2<f64>, knee_floor: f64) -> Vector2<f64> {
+    /// `rest` with the knee flexed, in steps of 0.01 rad but never closer
+    /// than 0.05 rad to the URDF's lower knee limit, until the foot plate
+    /// is [`DECK_CLEARANCE`] above the deck: where a controlled stop brings
+    /// the leg before its torque ramp, so that the ramp lowers the foot
+    /// onto the deck under the leg's own weight instead of releasing a leg
+    /// the controller pressed into it. `rest` itself where it clears
+    /// already.
+    pub fn clear_rest(&self, rest: Vector2<f64>) -> Vector2<f64> {
         let Some(plate) = &self.plate else {
             return rest;
         };
         let mut q = rest;
         while plate.bottom(&self.chain, q, self.ankle) - self.ground < DECK_CLEARANCE
-            && q[1] - 0.01 >= knee_floor
+            && q[1] - 0.01 >= self.knee_floor
         {
             q[1] -= 0.01;
         }
         q
+    }
+
+    /// The lowest the foot plate comes above the deck, m, over the middle
+    /// 60 % of a move from `from` to `to` over `len` s with knee flexion
+    /// `lift` at its middle (25 poses); infinite without a foot plate.
+    pub fn clearance(&self, from: Endpoint, to: Endpoint, lift: f64, len: f64) -> f64 {
+        let Some(plate) = &self.plate else {
+            return f64::INFINITY;
+        };
+        (0..=24)
+            .map(|j| {
+                let x = 0.2 + 0.6 * j as f64 / 24.0;
+                let q = lifted_move(from, to, lift, x * len, len).theta;
+                plate.bottom(&self.chain, q, self.ankle) - self.ground
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The knee flexion (rad, ≤ 0) a move from `from` to `to` over `len` s
@@ -120,18 +141,10 @@ impl Deck {
     /// smallest flexion in steps of 0.02 rad up to 0.6 that clears; the
     /// most clearing one if none does; 0 for a move that clears already.
     pub fn lift(&self, from: Endpoint, to: Endpoint, len: f64) -> f64 {
-        let Some(plate) = &self.plate else {
+        if self.plate.is_none() {
             return 0.0;
-        };
-        let clearance = |lift: f64| {
-            (0..=24)
-                .map(|j| {
-                    let x = 0.2 + 0.6 * j as f64 / 24.0;
-                    let q = lifted_move(from, to, lift, x * len, len).theta;
-                    plate.bottom(&self.chain, q, self.ankle) - self.ground
-                })
-                .fold(f64::INFINITY, f64::min)
-        };
+        }
+        let clearance = |lift: f64| self.clearance(from, to, lift, len);
         let mut best = (clearance(0.0), 0.0);
         for k in 0..=30 {
             let lift = -0.02 * k as f64;

@@ -9,7 +9,7 @@ use crate::safety::{check_reference, SafetyLimits};
 use crate::scenario::JOINTS;
 use crate::scenario::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 
-use super::deck::{deck_lift, Deck};
+use super::deck::{deck_lift, Deck, DECK_CLEARANCE};
 
 /// A run's time plan, in control samples: the soft start, the trajectory,
 /// the soft stop. The soft start holds the rest pose while the torque
@@ -70,6 +70,10 @@ pub struct Plan {
     /// The deck under the foot, if any ([`Plan::over_deck`]): a
     /// controlled stop lifts its own move over it.
     pub deck: Option<Deck>,
+    /// Where a controlled stop ramps its torque down, rad: `rest`, or over
+    /// a deck `rest` with the knee flexed until the foot clears it
+    /// ([`Deck::clear_rest`]).
+    pub stop_rest: Vector2<f64>,
 }
 
 /// A soft move that the plan made longer than configured, to keep the
@@ -177,6 +181,7 @@ impl Plan {
             speed_cap,
             lift: [0.0; 2],
             deck: None,
+            stop_rest: rest,
         }
     }
 
@@ -200,6 +205,7 @@ impl Plan {
             speed_cap: [f64::INFINITY; 2],
             lift: [0.0; 2],
             deck: None,
+            stop_rest: start.theta,
         }
     }
 
@@ -295,6 +301,7 @@ impl Plan {
     pub fn over_deck(self, deck: Deck) -> Self {
         let lift = deck_lift(&deck, &self);
         let mut plan = self.lifted(lift);
+        plan.stop_rest = deck.clear_rest(plan.rest);
         plan.deck = Some(deck);
         plan
     }
@@ -566,7 +573,8 @@ pub fn move_speed_cap(model: &ExoModel) -> [f64; 2] {
 
 /// A controlled stop (IEC 60204-1 category 1) begun after sample `k0`:
 /// the soft stop's move from the reference's state at `k0` (pose and
-/// velocity: the reference stays continuous) to rest, held under the
+/// velocity: the reference stays continuous) to the plan's stop rest
+/// ([`Plan::stop_rest`]), lifted over a deck, held under the
 /// plan's speed caps, then the torque envelope ramped from its value at
 /// `k0` down to 0. What the loop plays after an operator's first SIGINT
 /// instead of the rest of its [`Plan`].
@@ -644,10 +652,13 @@ impl Plan {
     /// The controlled stop from sample `k0`, where the reference was `r`
     /// and the envelope `envelope`: the soft stop's configured move and
     /// ramp (0.5 s each where the plan has none), the move lengthened as
-    /// the plan's own are, and the knee lifted as the plan's soft stop
-    /// lifts it, but never below `knee_floor` rad (the monitor's lower
-    /// knee limit, with 0.05 rad to spare): the stop may begin anywhere
-    /// in the gait.
+    /// the plan's own are, to [`Plan::stop_rest`]; the knee lifted as the
+    /// plan's soft stop lifts it, or over a deck as far as its own move
+    /// needs ([`Deck::lift`]), but never below `knee_floor` rad (the
+    /// monitor's lower knee limit, with 0.05 rad to spare): the stop may
+    /// begin anywhere in the gait. Over a deck that costs one clearance
+    /// check (25 poses), and a search only where the plan's lift does not
+    /// clear.
     pub fn controlled_stop(
         &self,
         k0: usize,
@@ -667,10 +678,12 @@ impl Plan {
             default
         };
         let from = (r.theta, r.theta_dot);
-        let rest = match &self.deck {
-            Some(deck) => deck.clear_rest(self.rest, knee_floor + 0.05),
-            None => self.rest,
-        };
+        // The deck's flexion of the knee, if any, kept 0.05 rad off the
+        // monitor's limit (never past `[safety] rest` itself).
+        let mut rest = self.stop_rest;
+        if rest[1] < self.rest[1] {
+            rest[1] = rest[1].max((knee_floor + 0.05).min(self.rest[1]));
+        }
         let to = (rest, Vector2::zeros());
         let lowest = r.theta[1].min(rest[1]);
         let floor = (knee_floor + 0.05 - lowest).min(0.0);
@@ -680,11 +693,20 @@ impl Plan {
         // soft stop would have: a foot dragged along the deck into rest
         // left friction holding the knee (18 N·m against 3 N·m after a
         // lifted move) that the torque ramp then released in a fall past
-        // the knee's speed limit.
+        // the knee's speed limit. A longer move takes another path, so
+        // the lift is checked again at the length it gives (at most 3
+        // times).
         if let Some(deck) = &self.deck {
-            let over = deck.lift(from, to, samples as f64 * self.h);
-            if over < lift {
-                lift = over.max(floor);
+            for _ in 0..3 {
+                let len = samples as f64 * self.h;
+                if deck.clearance(from, to, lift, len) >= DECK_CLEARANCE {
+                    break;
+                }
+                let over = deck.lift(from, to, len).max(floor);
+                if over >= lift {
+                    break;
+                }
+                lift = over;
                 samples = move_samples(self.h, from, to, lift, configured, self.speed_cap);
             }
         }

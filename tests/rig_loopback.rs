@@ -2332,10 +2332,22 @@ fn a_sender_without_the_key_never_enables_the_drives() {
         !attack(&mut seq),
         "the rig answered a sender without the key"
     );
+    // A host and rig that wait out 0.2 s of silence, as
+    // [`lenient_loopback`]'s do: this test is about the key, not the
+    // link's timing, and a stall of this shared machine (two missed
+    // periods in a row at the default `watchdog_periods = 2`, 1 run in 15
+    // with two CPU hogs) must not end the host's run.
+    let spec = RigSpec {
+        reply_timeout: 0.8,
+        watchdog_periods: 20,
+        rig_watchdog_periods: 20,
+        ..RigSpec::default()
+    };
+    let rig_watchdog = Duration::from_secs_f64(0.01 * f64::from(spec.rig_watchdog_periods));
     let mut host = UdpRig::connect(UdpRigConfig {
         addr: rig,
         period: 0.01,
-        spec: RigSpec::default(),
+        spec,
         expected_ticks: 100,
         motors: [None, None],
         key: test_key(),
@@ -2345,8 +2357,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
         .expect("the host with the key enables the drives");
     // The attacker tries 4 times during the session (the host's 40
     // periods take about 340 ms) from a thread of its own, so that its
-    // waits for an answer (30 ms each) never hold up the host's commands:
-    // the rig's own watchdog is 50 ms.
+    // waits for an answer (30 ms each) never hold up the host's commands.
     std::thread::scope(|s| {
         let attacks = s.spawn(|| {
             let mut answered = 0;
@@ -2368,7 +2379,9 @@ fn a_sender_without_the_key_never_enables_the_drives() {
     host.deactivate().unwrap();
     let stats = host.stats();
     drop(host);
-    // The host fell silent: the attacker tries to take over.
+    // The host fell silent, longer than the rig's watchdog: the attacker
+    // tries to take over.
+    std::thread::sleep(rig_watchdog);
     for _ in 0..3 {
         assert!(!attack(&mut seq), "answered after the host fell silent");
     }

@@ -422,7 +422,7 @@ impl EmulatorProc {
             args.push("--fault".into());
             args.push(f.to_string());
         }
-        let mut child = Command::new(env!("CARGO_BIN_EXE_testbed"))
+        let mut child = common::testbed_command()
             .args(&args)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -1076,7 +1076,7 @@ fn no_rig_listening_is_a_link_lost_stop() {
         .port();
     let dir = tmp("rig-absent");
     let started = Instant::now();
-    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
+    let out = common::testbed_command()
         .args([
             "deploy",
             "--rig",
@@ -1562,7 +1562,7 @@ fn voltage_commands_drive_a_voltage_rig() {
     assert_eq!(d.summary["runs"][0]["complete"], true);
     // The simulation of the same scenario: its voltage drive converts with
     // the plant's own θ̇ at every physics step.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+    let out = common::testbed_command()
         .args(["run", "--scenario"])
         .arg(&sc)
         .args(["--controller", "tsc-ladrc", "--no-record", "--out"])
@@ -1659,7 +1659,7 @@ fn lenient_loopback(dir: &std::path::Path) -> std::path::PathBuf {
 
 /// [`deploy_process`] of another scenario.
 fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_testbed"));
+    let mut c = common::testbed_command();
     c.args(["deploy", "--rig", url, "--scenario"])
         .arg(scenario)
         .arg("--key-file")

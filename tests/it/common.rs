@@ -13,9 +13,66 @@ use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 use exo_testbed::setup::run_scenario;
 
-/// Path inside the repository.
+/// Path inside the repository (this package, `exo-testbed-tests`, is its
+/// `tests/` directory).
 pub fn repo(p: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the repository")
+        .join(p)
+}
+
+/// The newest modification time of the `.rs` files under `dir`.
+pub fn newest_source(dir: &std::path::Path) -> Option<std::time::SystemTime> {
+    let mut newest = None;
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        let t = if p.is_dir() {
+            newest_source(&p)
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            e.metadata().and_then(|m| m.modified()).ok()
+        } else {
+            None
+        };
+        newest = newest.max(t);
+    }
+    newest
+}
+
+/// The `testbed` binary, `target/<profile>/testbed`, beside this test
+/// binary's `deps/`. This package has no `CARGO_BIN_EXE_testbed` (the
+/// binary is the root package's); plain `cargo test` builds it with the
+/// root package's own test, `tests/binary.rs`, which checks this path.
+/// Panics, saying how to build it, if it is missing or older than `src/`
+/// (`cargo test -p exo-testbed-tests` or `--test it` alone do not build it).
+pub fn testbed_exe() -> PathBuf {
+    static CHECKED: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    CHECKED
+        .get_or_init(|| {
+            let exe = std::env::current_exe().expect("the test binary's path");
+            let bin = exe
+                .parent()
+                .and_then(|deps| deps.parent())
+                .map(|dir| dir.join("testbed"))
+                .expect("target/<profile>/testbed");
+            let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
+            assert!(
+                built.is_some() && built >= newest_source(&repo("src")),
+                "{} is missing or older than src/: plain `cargo test` builds it (or run `cargo build` first)",
+                bin.display()
+            );
+            bin
+        })
+        .clone()
+}
+
+/// A command running the `testbed` binary in the repository's root, so
+/// that relative paths in its arguments are the repository's, as in the
+/// docs (cargo runs this package's tests in `tests/`).
+pub fn testbed_command() -> Command {
+    let mut c = Command::new(testbed_exe());
+    c.current_dir(repo(""));
+    c
 }
 
 /// The shipped URDF, read from `urdf/exo.urdf`.
@@ -48,10 +105,7 @@ pub fn tmp(name: &str) -> PathBuf {
 
 /// Runs the `testbed` binary with `args` and waits for it.
 pub fn testbed(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .args(args)
-        .output()
-        .expect("binary runs")
+    testbed_command().args(args).output().expect("binary runs")
 }
 
 /// Sends `signal` to `child` (one of our own children).
@@ -74,7 +128,7 @@ pub fn testbed_signalled_on<S: AsRef<std::ffi::OsStr>>(
     sig: i32,
 ) -> (std::process::ExitStatus, String) {
     use std::io::{BufRead, Read};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_testbed"))
+    let mut child = testbed_command()
         .args(args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

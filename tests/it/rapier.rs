@@ -3,8 +3,6 @@
 
 use crate::common;
 
-use std::process::Command;
-
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::{
     AnalyticPlant, AnalyticPlantConfig, RapierPlant, RapierPlantConfig, Simulation,
@@ -314,8 +312,7 @@ fn the_straps_carry_the_limbs_weight() {
 fn the_main_command_runs_the_full_testbed_on_rapier() {
     let dir = std::env::temp_dir().join(format!("exo-testbed-main-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(env!("CARGO_BIN_EXE_testbed"))
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+    let out = common::testbed_command()
         .args(["run", "--urdf", "urdf/exo.urdf", "--load", "III", "--out"])
         .arg(&dir)
         .output()

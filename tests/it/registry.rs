@@ -23,8 +23,9 @@ fn my_testbed(args: &[&str]) -> Output {
     let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
     let newest = ["src", "examples/my_testbed"]
         .iter()
-        .flat_map(|d| sources(&common::repo(d)))
-        .max();
+        .map(|d| common::newest_source(&common::repo(d)))
+        .max()
+        .flatten();
     assert!(
         built.is_some() && built >= newest,
         "{} is missing or older than the sources: `cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
@@ -35,20 +36,6 @@ fn my_testbed(args: &[&str]) -> Output {
         .current_dir(common::repo(""))
         .output()
         .expect("my_testbed runs")
-}
-
-/// The modification times of the `.rs` files under `dir`.
-fn sources(dir: &std::path::Path) -> Vec<std::time::SystemTime> {
-    let mut out = vec![];
-    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            out.extend(sources(&p));
-        } else if p.extension().is_some_and(|x| x == "rs") {
-            out.extend(e.metadata().and_then(|m| m.modified()).ok());
-        }
-    }
-    out
 }
 
 fn text(o: &Output) -> (String, String) {

@@ -706,7 +706,7 @@ fn shards_saved_by_other_tools_merge() {
 fn ctrl_c_keeps_the_sweep_points_that_finished() {
     use std::io::{BufRead, BufReader};
     let dir = tmp("sweep-ctrl-c");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_testbed"))
+    let mut child = crate::common::testbed_command()
         .args([
             "sweep",
             "--scenario",

@@ -62,6 +62,30 @@ impl WallClock {
             missed: 0,
         }
     }
+
+    /// The next tick, judged `since_start` after tick 0 (what
+    /// [`Clock::tick`] does before it sleeps, on the time it reads): its
+    /// deadline, after tick 0, and how many ticks it drops. Tick k is due
+    /// at k periods; one that could not begin before the next was due is
+    /// dropped and counted ([`Clock::missed_deadlines`]), and the tick
+    /// whose period `since_start` is in runs instead.
+    pub fn next_deadline(
+        &mut self,
+        since_start: std::time::Duration,
+    ) -> (std::time::Duration, u32) {
+        self.ticks += 1;
+        let due = self.period * self.ticks;
+        let mut dropped = 0;
+        if since_start >= due + self.period {
+            // Overran at least one whole period: drop the ticks whose
+            // periods have passed and run the one whose period this is.
+            let behind = (since_start - due).as_nanos() / self.period.as_nanos().max(1);
+            dropped = u32::try_from(behind).unwrap_or(u32::MAX / 2);
+            self.ticks += dropped;
+            self.missed += dropped as u64;
+        }
+        (self.period * self.ticks, dropped)
+    }
 }
 
 impl Clock for WallClock {
@@ -75,19 +99,8 @@ impl Clock for WallClock {
     }
 
     fn tick(&mut self) -> Tick {
-        self.ticks += 1;
-        let mut due = self.start + self.period * self.ticks;
-        let now = std::time::Instant::now();
-        let mut dropped = 0;
-        if now >= due + self.period {
-            // Overran at least one whole period: drop the ticks whose
-            // periods have passed and run the one whose period this is.
-            let behind = (now - due).as_nanos() / self.period.as_nanos().max(1);
-            dropped = u32::try_from(behind).unwrap_or(u32::MAX / 2);
-            self.ticks += dropped;
-            self.missed += dropped as u64;
-            due = self.start + self.period * self.ticks;
-        }
+        let (due, dropped) = self.next_deadline(self.start.elapsed());
+        let due = self.start + due;
         let now = std::time::Instant::now();
         if now < due {
             std::thread::sleep(due - now);

@@ -190,9 +190,15 @@ fn the_loop_reads_updates_writes_then_ticks_and_holds_the_command() {
     assert_eq!(out.trace.lateness, [0.0; 4]);
 }
 
+/// The loop on the wall clock: it sleeps until each of its 20 ticks is due
+/// (at least 20 periods in all) and records each tick's lateness, finite
+/// and never negative. How long past 20 periods it ends depends on this
+/// machine's load (up to 0.19 s with three CPU hogs on 2 cores); that the
+/// deadlines are absolute is `a_wall_clock_keeps_absolute_deadlines`'s,
+/// on the times it is given.
 #[test]
-fn a_wall_clock_keeps_absolute_deadlines_and_reports_lateness() {
-    // 20 ticks of 5 ms: bounded to about 0.1 s.
+fn a_wall_clock_paces_the_loop_and_reports_lateness() {
+    // 20 ticks of 5 ms: bounded to about 0.1 s on an idle machine.
     let period = 0.005;
     let mut b = Scripted::new(healthy);
     let start = std::time::Instant::now();
@@ -217,14 +223,31 @@ fn a_wall_clock_keeps_absolute_deadlines_and_reports_lateness() {
         .lateness
         .iter()
         .all(|l| *l >= 0.0 && l.is_finite()));
-    // Deadlines are absolute: the 20 ticks end 20 periods after the start,
-    // plus only the last tick's lateness (no drift from sleeping relatively).
-    let last = *out.trace.lateness.last().unwrap();
     assert!(elapsed >= 20.0 * period, "{elapsed} s");
-    assert!(
-        elapsed < 20.0 * period + last + 0.05,
-        "{elapsed} s for 20 ticks of {period} s, last late {last} s"
-    );
+}
+
+/// Deadlines are absolute: whenever within its period the loop asks for
+/// the next tick (early, late, just before the next one is due), tick k is
+/// due k periods after tick 0, so lateness never accumulates into drift.
+/// A clock that slept a period from each wake-up would have tick 20 due
+/// at the sum of its wake times instead.
+#[test]
+fn a_wall_clock_keeps_absolute_deadlines() {
+    use std::time::Duration;
+    let period = Duration::from_millis(5);
+    let mut clock = WallClock::new(period.as_secs_f64());
+    // Asked 0.1, 0.9, then 0.999 of a period after each previous tick.
+    let offsets = [100u32, 900, 999];
+    let mut asked = Duration::ZERO;
+    for k in 1..=20u32 {
+        let (due, dropped) = clock.next_deadline(asked);
+        assert_eq!(
+            (due, dropped),
+            (period * k, 0),
+            "tick {k} asked at {asked:?}"
+        );
+        asked = due + period * offsets[k as usize % 3] / 1000;
+    }
 }
 
 #[test]
@@ -692,35 +715,51 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
     }
 }
 
-/// WallClock's dropped-tick path: a loop whose period's work takes 3.5
-/// periods wakes in period 4: ticks 2 and 3, which it could not begin, are
-/// dropped and counted (in the tick and in `missed_deadlines`), tick 4
-/// runs half a period late, and the tick after it is on time again.
-/// Bounded: about 6 periods of 20 ms.
+/// WallClock's dropped-tick path, on the times it is given: a loop whose
+/// period's work takes 3.5 periods asks for tick 2 at 4.5 periods, in
+/// period 4: ticks 2 and 3, which it could not begin, are dropped and
+/// counted (in the tick and in `missed_deadlines`), tick 4 runs half a
+/// period late, and the tick after it is on time again.
 #[test]
 fn a_wall_clock_drops_the_ticks_a_loop_overran() {
+    use exo_testbed::runtime::Clock;
+    use std::time::Duration;
+    let period = Duration::from_millis(20);
+    let mut clock = WallClock::new(period.as_secs_f64());
+    assert_eq!(clock.next_deadline(period / 10), (period, 0));
+    // Overrun: the work of this period takes 3.5 periods.
+    let woke = period + period * 7 / 2;
+    let (due, dropped) = clock.next_deadline(woke);
+    assert_eq!(
+        dropped, 2,
+        "due at 2 periods, woke at 4.5: ticks 2 and 3 dropped"
+    );
+    assert_eq!(clock.missed_deadlines(), 2);
+    assert_eq!(due, period * 4, "tick 4 runs in its own period");
+    assert_eq!(woke - due, period / 2);
+    // Just under a whole period late is late, not dropped.
+    assert_eq!(
+        clock.next_deadline(period * 6 - Duration::from_micros(1)),
+        (period * 5, 0)
+    );
+    assert_eq!(clock.missed_deadlines(), 2);
+}
+
+/// The same overrun on the wall clock itself: however long this machine
+/// stalls on top of the 3.5 periods slept, at least ticks 2 and 3 are
+/// dropped, and each is counted once. Bounded: about 6 periods of 20 ms.
+#[test]
+fn a_wall_clock_that_overran_drops_and_counts_what_it_missed() {
     use exo_testbed::runtime::Clock;
     let period = 0.02;
     let mut clock = WallClock::new(period);
     clock.start();
-    let first = clock.tick();
-    assert_eq!(first.dropped, 0);
-    // Overrun: the work of this period takes 3.5 periods.
+    clock.tick();
+    let missed = clock.missed_deadlines();
     std::thread::sleep(std::time::Duration::from_secs_f64(3.5 * period));
     let t = clock.tick();
-    assert_eq!(
-        t.dropped, 2,
-        "due at 2 periods, woke at 4.5: ticks 2 and 3 dropped"
-    );
-    assert_eq!(clock.missed_deadlines(), 2);
-    assert!(
-        t.late >= 0.45 * period && t.late < period,
-        "tick 4 runs in its own period: {} s late",
-        t.late
-    );
-    let next = clock.tick();
-    assert_eq!(next.dropped, 0);
-    assert_eq!(clock.missed_deadlines(), 2);
+    assert!(t.dropped >= 2, "{t:?}");
+    assert_eq!(clock.missed_deadlines(), missed + u64::from(t.dropped));
 }
 
 /// A sensor the backend declares absent is not a fault (its NaN is not

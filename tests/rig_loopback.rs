@@ -1657,6 +1657,23 @@ fn lenient_loopback(dir: &std::path::Path) -> std::path::PathBuf {
     p
 }
 
+/// [`lenient_loopback`] with a rig that also waits out 0.2 s without a
+/// command (`[rig] rig_watchdog_periods = 20`): for a test about the log,
+/// where the rig's watchdog tripping on a stall of this machine before the
+/// test's own stop (once in 15 runs with two CPU hogs, at 50 ms: "the
+/// rig's watchdog disabled its drives" 0.58 s in) would end the run first.
+fn lenient_rig_loopback(dir: &std::path::Path) -> std::path::PathBuf {
+    let p = lenient_loopback(dir);
+    let text = std::fs::read_to_string(&p).unwrap();
+    let text = text.replace(
+        "\nrig_watchdog_periods = 5 ",
+        "\nrig_watchdog_periods = 20 ",
+    );
+    assert!(text.contains("\nrig_watchdog_periods = 20 "));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 /// [`deploy_process`] of another scenario.
 fn deploy_process_of(url: &str, out: &std::path::Path, scenario: &std::path::Path) -> Command {
     let mut c = common::testbed_command();
@@ -2086,8 +2103,9 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     let dir = tmp("rig-sigkill");
     // What this test is about is the log, not the link: a stall of the
     // emulator must not end the run before the kill (once in five fresh
-    // clones here, the log ended at 1.44 s of a run killed at 2.50 s).
-    let scenario = lenient_loopback(&dir);
+    // clones here, the log ended at 1.44 s of a run killed at 2.50 s), nor
+    // one of the deploy trip the rig's watchdog.
+    let scenario = lenient_rig_loopback(&dir);
     let mut deploy = deploy_process_of(&format!("udp://127.0.0.1:{}", emu.port), &dir, &scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::null())

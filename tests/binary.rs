@@ -12,18 +12,17 @@ use std::process::Command;
 /// directory holding this test binary.
 #[test]
 fn the_binary_is_where_the_integration_tests_look_for_it() {
-    let bin = Path::new(env!("CARGO_BIN_EXE_testbed"));
+    // Both resolved: the test binary's path is (/proc/self/exe), the
+    // variable's need not be (a target directory behind a symlink).
+    let bin = Path::new(env!("CARGO_BIN_EXE_testbed"))
+        .canonicalize()
+        .unwrap();
     let exe = std::env::current_exe().unwrap();
     let expected = exe
         .parent()
         .and_then(|deps| deps.parent())
-        .map(|dir| dir.join("testbed"));
-    assert_eq!(
-        Some(bin.to_path_buf()),
-        expected,
-        "test binary at {}",
-        exe.display()
-    );
+        .map(|dir| dir.join("testbed").canonicalize().unwrap());
+    assert_eq!(Some(bin), expected, "test binary at {}", exe.display());
 }
 
 /// It runs, and is this package's version.

@@ -2397,10 +2397,12 @@ fn a_sender_without_the_key_never_enables_the_drives() {
     host.deactivate().unwrap();
     let stats = host.stats();
     drop(host);
-    // The host fell silent, longer than the rig's watchdog: the attacker
-    // tries to take over.
+    // The host fell silent: the attacker tries to take over at once, while
+    // the rig's session is still live, and again once the rig's watchdog
+    // has run out.
+    assert!(!attack(&mut seq), "answered as the host fell silent");
     std::thread::sleep(rig_watchdog);
-    for _ in 0..3 {
+    for _ in 0..2 {
         assert!(!attack(&mut seq), "answered after the host fell silent");
     }
     let log = emu.finish();

@@ -94,25 +94,31 @@ def test_the_operators_signals_stop_a_python_deploy(tmp_path, emulator, sig, con
 
     url, scenario = emulator
     before = signal.getsignal(signal.SIGTERM)
+    # Python's own SIGINT handler, as in a terminal: a process started in
+    # the background by a shell without job control (`cmd &` in a script,
+    # as a CI runner may start this suite) inherits SIGINT ignored, and
+    # Python then leaves it ignored, so that a Ctrl-C never comes.
+    int_before = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.5, os.kill, (os.getpid(), getattr(signal, sig)))
     timer.start()
     try:
         r = exo.deploy(str(scenario), controller, rig=url, out=tmp_path / "out", insecure_no_key=True)
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, int_before)
     assert not r.complete
     if sig == "SIGTERM":
         assert r.stop_reason == "operator" and "SIGTERM" in r.stop, r.stop
     else:
-        # A soft stop began: the torque envelope, full since the soft start,
-        # ramps down before the end. (On this scenario the soft stop's deck
-        # lift then takes the knee just over its speed limit, and the
-        # monitor ends it at once: `testbed deploy` does the same.)
+        # A soft stop began and ended as the operator's: the torque
+        # envelope, full since the soft start, ramps down before the end,
+        # and the stop over the deck stays within the monitor's limits, as
+        # `testbed deploy`'s does.
         scale = r.trace["torque_scale"]
         full = np.flatnonzero(scale == 1.0)
         assert len(full) > 0 and full[-1] < len(scale) - 10, scale[::20]
         assert np.all(np.diff(scale[full[-1]:]) <= 1e-12), scale[full[-1]:]
-        assert r.stop_reason in ("operator", "safety"), r.stop
+        assert r.stop_reason == "operator" and "SIGINT" in r.stop, r.stop
     off = r.rig["link"]["drives_off"]
     assert off["confirmed"], off
     assert signal.getsignal(signal.SIGTERM) is before

@@ -63,12 +63,13 @@ impl WallClock {
         }
     }
 
-    /// The next tick, judged `since_start` after tick 0 (what
+    /// Moves to the next tick, judged `since_start` after tick 0 (what
     /// [`Clock::tick`] does before it sleeps, on the time it reads): its
     /// deadline, after tick 0, and how many ticks it drops. Tick k is due
     /// at k periods; one that could not begin before the next was due is
     /// dropped and counted ([`Clock::missed_deadlines`]), and the tick
-    /// whose period `since_start` is in runs instead.
+    /// whose period `since_start` is in runs instead. It advances the
+    /// clock as `tick` does: a loop calls one or the other, not both.
     pub fn next_deadline(
         &mut self,
         since_start: std::time::Duration,

@@ -39,12 +39,33 @@ pub fn newest_source(dir: &std::path::Path) -> Option<std::time::SystemTime> {
     newest
 }
 
+/// The newest modification time of the files `bin` was built from, as
+/// the dep-info cargo writes beside it (`<bin>.d`) lists them: its sources
+/// and every file it embeds (the URDF, the shipped scenarios, the gait
+/// data, the font). `src/`'s `.rs` files where there is no dep-info.
+fn newest_input(bin: &std::path::Path) -> Option<std::time::SystemTime> {
+    let mut info = bin.as_os_str().to_owned();
+    info.push(".d");
+    let Ok(text) = std::fs::read_to_string(&info) else {
+        return newest_source(&repo("src"));
+    };
+    // `target: dep dep ...`, spaces inside a path escaped as `\ `.
+    let first = text.lines().next().unwrap_or("");
+    let deps = first.split_once(": ").map_or("", |(_, deps)| deps);
+    deps.replace("\\ ", "\0")
+        .split_whitespace()
+        .map(|p| p.replace('\0', " "))
+        .filter_map(|p| std::fs::metadata(p).and_then(|m| m.modified()).ok())
+        .max()
+}
+
 /// The `testbed` binary, `target/<profile>/testbed`, beside this test
 /// binary's `deps/`. This package has no `CARGO_BIN_EXE_testbed` (the
 /// binary is the root package's); plain `cargo test` builds it with the
 /// root package's own test, `tests/binary.rs`, which checks this path.
-/// Panics, saying how to build it, if it is missing or older than `src/`
-/// (`cargo test -p exo-testbed-tests` or `--test it` alone do not build it).
+/// Panics, saying how to build it, if it is missing or older than what it
+/// is built from (`cargo test -p exo-testbed-tests` or `--test it` alone
+/// do not build it).
 pub fn testbed_exe() -> PathBuf {
     static CHECKED: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     CHECKED
@@ -57,8 +78,8 @@ pub fn testbed_exe() -> PathBuf {
                 .expect("target/<profile>/testbed");
             let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
             assert!(
-                built.is_some() && built >= newest_source(&repo("src")),
-                "{} is missing or older than src/: plain `cargo test` builds it (or run `cargo build` first)",
+                built.is_some() && built >= newest_input(&bin),
+                "{} is missing or older than what it is built from: plain `cargo test` builds it, as does `--test binary` beside `--test it` (or run `cargo build` first)",
                 bin.display()
             );
             bin

@@ -191,11 +191,13 @@ fn the_loop_reads_updates_writes_then_ticks_and_holds_the_command() {
 }
 
 /// The loop on the wall clock: it sleeps until each of its 20 ticks is due
-/// (at least 20 periods in all) and records each tick's lateness, finite
-/// and never negative. How long past 20 periods it ends depends on this
-/// machine's load (up to 0.19 s with three CPU hogs on 2 cores); that the
-/// deadlines are absolute is `a_wall_clock_keeps_absolute_deadlines`'s,
-/// on the times it is given.
+/// (at least 20 periods in all), records each tick's lateness, finite and
+/// never negative, and does not sleep much past the deadlines: a clock
+/// that slept each tick's whole deadline from its wake-up (210 periods,
+/// 1.05 s) fails the upper bound. How far past 20 periods it ends depends
+/// on this machine's load (0.15-0.19 s with three CPU hogs on 2 cores,
+/// against 0.1 s), so the exact claim, absolute deadlines, is
+/// `a_wall_clock_keeps_absolute_deadlines`'s, on the times it is given.
 #[test]
 fn a_wall_clock_paces_the_loop_and_reports_lateness() {
     // 20 ticks of 5 ms: bounded to about 0.1 s on an idle machine.
@@ -224,20 +226,25 @@ fn a_wall_clock_paces_the_loop_and_reports_lateness() {
         .iter()
         .all(|l| *l >= 0.0 && l.is_finite()));
     assert!(elapsed >= 20.0 * period, "{elapsed} s");
+    assert!(
+        elapsed < 20.0 * period + 0.5,
+        "{elapsed} s for 20 ticks of {period} s"
+    );
 }
 
-/// Deadlines are absolute: whenever within its period the loop asks for
-/// the next tick (early, late, just before the next one is due), tick k is
-/// due k periods after tick 0, so lateness never accumulates into drift.
-/// A clock that slept a period from each wake-up would have tick 20 due
-/// at the sum of its wake times instead.
+/// Deadlines are absolute: whenever the loop asks for the next tick
+/// (before it is due, half a period after, just under a period after),
+/// tick k is due k periods after tick 0, so lateness never accumulates
+/// into drift. A clock that scheduled each tick a period after the later
+/// of its deadline and the ask would have tick 20 due periods late.
 #[test]
 fn a_wall_clock_keeps_absolute_deadlines() {
     use std::time::Duration;
     let period = Duration::from_millis(5);
     let mut clock = WallClock::new(period.as_secs_f64());
-    // Asked 0.1, 0.9, then 0.999 of a period after each previous tick.
-    let offsets = [100u32, 900, 999];
+    // Asked 1.5, 1.999, then 0.1 of a period after the previous tick was
+    // due: half a period late, just under a whole one late, early.
+    let offsets = [100u32, 1500, 1999];
     let mut asked = Duration::ZERO;
     for k in 1..=20u32 {
         let (due, dropped) = clock.next_deadline(asked);
@@ -718,8 +725,9 @@ fn a_frozen_encoder_is_caught_against_the_velocity_sensor() {
 /// WallClock's dropped-tick path, on the times it is given: a loop whose
 /// period's work takes 3.5 periods asks for tick 2 at 4.5 periods, in
 /// period 4: ticks 2 and 3, which it could not begin, are dropped and
-/// counted (in the tick and in `missed_deadlines`), tick 4 runs half a
-/// period late, and the tick after it is on time again.
+/// counted (in the tick and in `missed_deadlines`), and tick 4 runs half a
+/// period late. Just under a period late is late, not dropped; a whole
+/// period late drops one.
 #[test]
 fn a_wall_clock_drops_the_ticks_a_loop_overran() {
     use exo_testbed::runtime::Clock;
@@ -743,6 +751,9 @@ fn a_wall_clock_drops_the_ticks_a_loop_overran() {
         (period * 5, 0)
     );
     assert_eq!(clock.missed_deadlines(), 2);
+    // Tick 6, due at 6 periods, asked at 7: dropped; tick 7 runs on time.
+    assert_eq!(clock.next_deadline(period * 7), (period * 7, 1));
+    assert_eq!(clock.missed_deadlines(), 3);
 }
 
 /// The same overrun on the wall clock itself: however long this machine

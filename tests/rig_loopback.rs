@@ -1645,31 +1645,29 @@ fn deploy_process(url: &str, out: &std::path::Path) -> Command {
 /// written into `dir`: for the real-time tests about something else than
 /// the link's timing (a signal, `kill -9`, another implementation), which
 /// a stall of this shared machine (the emulator's physics 12.9 ms behind,
-/// a Python interpreter paused) must not turn into a link-lost stop.
-fn lenient_loopback(dir: &std::path::Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
-    let text = text
-        .replace("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 ")
-        .replace("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 ");
-    assert!(text.contains("\nwatchdog_periods = 20 ") && text.contains("\nreply_timeout = 0.8 "));
+/// a Python interpreter paused) must not turn into a link-lost stop. With
+/// `rig_too`, the rig also waits out 0.2 s without a command (`[rig]
+/// rig_watchdog_periods = 20`): for a test about the log, where the rig's
+/// watchdog tripping on a stall before the test's own stop (once in 15
+/// runs with two CPU hogs, at 50 ms: "the rig's watchdog disabled its
+/// drives" 0.58 s in) would end the run first.
+fn lenient_loopback(dir: &std::path::Path, rig_too: bool) -> std::path::PathBuf {
+    let mut edits = vec![
+        ("\nreply_timeout = 0.3 ", "\nreply_timeout = 0.8 "),
+        ("\nwatchdog_periods = 2 ", "\nwatchdog_periods = 20 "),
+    ];
+    if rig_too {
+        edits.push((
+            "\nrig_watchdog_periods = 5 ",
+            "\nrig_watchdog_periods = 20 ",
+        ));
+    }
+    let mut text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
+    for (from, to) in edits {
+        text = text.replace(from, to);
+        assert!(text.contains(to), "{to:?} not in rig-loopback.toml");
+    }
     let p = dir.with_extension("toml");
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-/// [`lenient_loopback`] with a rig that also waits out 0.2 s without a
-/// command (`[rig] rig_watchdog_periods = 20`): for a test about the log,
-/// where the rig's watchdog tripping on a stall of this machine before the
-/// test's own stop (once in 15 runs with two CPU hogs, at 50 ms: "the
-/// rig's watchdog disabled its drives" 0.58 s in) would end the run first.
-fn lenient_rig_loopback(dir: &std::path::Path) -> std::path::PathBuf {
-    let p = lenient_loopback(dir);
-    let text = std::fs::read_to_string(&p).unwrap();
-    let text = text.replace(
-        "\nrig_watchdog_periods = 5 ",
-        "\nrig_watchdog_periods = 20 ",
-    );
-    assert!(text.contains("\nrig_watchdog_periods = 20 "));
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -1698,7 +1696,7 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[]);
     let dir = tmp("rig-sigterm");
     // About the signal, not the link: a stall must not stop it first.
-    let scenario = lenient_loopback(&dir);
+    let scenario = lenient_loopback(&dir, false);
     let mut deploy = deploy_process_of(&format!("udp://127.0.0.1:{}", emu.port), &dir, &scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -2105,7 +2103,7 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
     // emulator must not end the run before the kill (once in five fresh
     // clones here, the log ended at 1.44 s of a run killed at 2.50 s), nor
     // one of the deploy trip the rig's watchdog.
-    let scenario = lenient_rig_loopback(&dir);
+    let scenario = lenient_loopback(&dir, true);
     let mut deploy = deploy_process_of(&format!("udp://127.0.0.1:{}", emu.port), &dir, &scenario)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -2450,7 +2448,7 @@ fn an_independent_python_rig_and_host_interoperate() {
     // shared machine stalls now and then (1 run in 20: 19 re-sent polls,
     // 3 missed samples; once two missed in a row, a link-lost stop): what
     // this test is about is the tags, not the timing.
-    let deploy = deploy_process_of(&url, &dir, &lenient_loopback(&dir))
+    let deploy = deploy_process_of(&url, &dir, &lenient_loopback(&dir, false))
         .output()
         .unwrap();
     let mut said = String::new();

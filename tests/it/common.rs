@@ -23,7 +23,7 @@ pub fn repo(p: &str) -> PathBuf {
 }
 
 /// The newest modification time of the `.rs` files under `dir`.
-pub fn newest_source(dir: &std::path::Path) -> Option<std::time::SystemTime> {
+fn newest_source(dir: &std::path::Path) -> Option<std::time::SystemTime> {
     let mut newest = None;
     for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
         let p = e.path();
@@ -42,12 +42,17 @@ pub fn newest_source(dir: &std::path::Path) -> Option<std::time::SystemTime> {
 /// The newest modification time of the files `bin` was built from, as
 /// the dep-info cargo writes beside it (`<bin>.d`) lists them: its sources
 /// and every file it embeds (the URDF, the shipped scenarios, the gait
-/// data, the font). `src/`'s `.rs` files where there is no dep-info.
-fn newest_input(bin: &std::path::Path) -> Option<std::time::SystemTime> {
+/// data, the font). Where there is no dep-info (an example's), the `.rs`
+/// files under the repository's directories `sources`.
+fn newest_input(bin: &std::path::Path, sources: &[&str]) -> Option<std::time::SystemTime> {
     let mut info = bin.as_os_str().to_owned();
     info.push(".d");
     let Ok(text) = std::fs::read_to_string(&info) else {
-        return newest_source(&repo("src"));
+        return sources
+            .iter()
+            .map(|d| newest_source(&repo(d)))
+            .max()
+            .flatten();
     };
     // `target: dep dep ...`, spaces inside a path escaped as `\ `.
     let first = text.lines().next().unwrap_or("");
@@ -59,30 +64,40 @@ fn newest_input(bin: &std::path::Path) -> Option<std::time::SystemTime> {
         .max()
 }
 
-/// The `testbed` binary, `target/<profile>/testbed`, beside this test
-/// binary's `deps/`. This package has no `CARGO_BIN_EXE_testbed` (the
-/// binary is the root package's); plain `cargo test` builds it with the
-/// root package's own test, `tests/binary.rs`, which checks this path.
-/// Panics, saying how to build it, if it is missing or older than what it
-/// is built from (`cargo test -p exo-testbed-tests` or `--test it` alone
-/// do not build it).
+/// `target/<profile>/<path>`, what cargo built beside this test binary's
+/// `deps/` (a binary, an example), checked to be no older than what it is
+/// built from ([`newest_input`] of it and `sources`). Panics if it is
+/// missing or older, with `how` it is built.
+pub fn built(path: &str, sources: &[&str], how: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let bin = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .map(|dir| dir.join(path))
+        .expect("target/<profile>");
+    let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
+    assert!(
+        built.is_some() && built >= newest_input(&bin, sources),
+        "{} is missing or older than what it is built from: {how}",
+        bin.display()
+    );
+    bin
+}
+
+/// The `testbed` binary, [`built`] as `target/<profile>/testbed`. This
+/// package has no `CARGO_BIN_EXE_testbed` (the binary is the root
+/// package's); plain `cargo test` builds it with the root package's own
+/// test, `tests/binary.rs`, which checks this path (`cargo test -p
+/// exo-testbed-tests` or `--test it` alone do not build it).
 pub fn testbed_exe() -> PathBuf {
     static CHECKED: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
     CHECKED
         .get_or_init(|| {
-            let exe = std::env::current_exe().expect("the test binary's path");
-            let bin = exe
-                .parent()
-                .and_then(|deps| deps.parent())
-                .map(|dir| dir.join("testbed"))
-                .expect("target/<profile>/testbed");
-            let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
-            assert!(
-                built.is_some() && built >= newest_input(&bin),
-                "{} is missing or older than what it is built from: plain `cargo test` builds it, as does `--test binary` beside `--test it` (or run `cargo build` first)",
-                bin.display()
-            );
-            bin
+            built(
+                "testbed",
+                &["src"],
+                "plain `cargo test` builds it, as does `--test binary` beside `--test it` (or run `cargo build` first)",
+            )
         })
         .clone()
 }

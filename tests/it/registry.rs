@@ -2,7 +2,6 @@
 //! through every command (`examples/my_testbed/`, a testbed of one's own
 //! built on `cli::main_with`), and `[controller.NAME]` read and checked.
 
-use std::path::PathBuf;
 use std::process::{Command, Output};
 
 use exo_testbed::control::{BuildContext, Controller, Registry, RegistryError, ZeroTorque};
@@ -12,24 +11,12 @@ use crate::common;
 
 /// `examples/my_testbed`, which `cargo test` builds beside the tests.
 fn my_testbed(args: &[&str]) -> Output {
-    let exe = std::env::current_exe().expect("the test binary's path");
-    let bin: PathBuf = exe
-        .parent()
-        .and_then(|deps| deps.parent())
-        .map(|dir| dir.join("examples").join("my_testbed"))
-        .expect("target/<profile>/examples");
     // `cargo test` builds the examples with the tests; `cargo test --test
     // it` alone does not, and would run an old build of this one.
-    let built = std::fs::metadata(&bin).and_then(|m| m.modified()).ok();
-    let newest = ["src", "examples/my_testbed"]
-        .iter()
-        .map(|d| common::newest_source(&common::repo(d)))
-        .max()
-        .flatten();
-    assert!(
-        built.is_some() && built >= newest,
-        "{} is missing or older than the sources: `cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
-        bin.display()
+    let bin = common::built(
+        "examples/my_testbed",
+        &["src", "examples/my_testbed"],
+        "`cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
     );
     Command::new(&bin)
         .args(args)

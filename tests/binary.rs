@@ -1,6 +1,6 @@
 //! The root package's one test target. Its being here makes `cargo test`
 //! build the `testbed` binary, which the integration tests in this
-//! directory (the `exo-testbed-tests` package: `it/`, `rig_loopback.rs`)
+//! directory (the `exo-testbed-tests` package: `it/`, `rig_loopback/`)
 //! run; they have no `CARGO_BIN_EXE_testbed` of their own and find it
 //! beside their own `deps/` directory (`it/common.rs`, `testbed_exe`).
 

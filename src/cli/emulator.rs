@@ -28,6 +28,10 @@ pub struct EmulatorArgs {
     /// End after S seconds whatever happens.
     #[arg(long, value_name = "S", value_parser = super::bounds::above(0.0, 86400.0, "s"))]
     pub duration: Option<f64>,
+    /// End the session when the host has sent nothing for S seconds (and
+    /// the rig's watchdog has run out).
+    #[arg(long, value_name = "S", default_value_t = crate::rig::emulator::SESSION_IDLE, value_parser = super::bounds::above(0.0, 3600.0, "s"))]
+    pub idle: f64,
     /// The key shared with the host (`testbed rig-keygen FILE`; mode
     /// 0600) [default: the scenario's `[rig] key_file`].
     #[arg(long, value_name = "FILE")]
@@ -108,6 +112,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         spec: sc.rig.clone(),
         faults: args.fault.clone(),
         duration: args.duration,
+        idle: args.idle,
         seed: sc.sensors.seed,
         key,
     };

@@ -77,7 +77,7 @@ enum Command {
     Deploy(deploy::DeployArgs),
     /// Emulate a rig: the scenario's plant in real time behind the rig
     /// protocol, with injected faults. Serves one deploy session and ends
-    /// when the host has been silent for 1 s, or after --duration.
+    /// when the host has been silent for 1 s (--idle), or after --duration.
     RigEmulator(emulator::EmulatorArgs),
     /// Write a new key for the rig link to FILE (64 hex digits, mode 0600;
     /// never overwrites): install the same file on the rig and give it to

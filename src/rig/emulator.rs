@@ -29,7 +29,8 @@ use super::time::wait_readable;
 use crate::plant::{Command, Simulation};
 use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
 
-/// A session ends when the host has sent nothing for this long, s.
+/// A session ends when the host has sent nothing for this long, s, by
+/// default ([`EmulatorConfig::idle`]).
 pub const SESSION_IDLE: f64 = 1.0;
 
 /// What the emulator needs besides its plant and socket.
@@ -45,6 +46,11 @@ pub struct EmulatorConfig {
     pub faults: Vec<InjectedFault>,
     /// The emulator stops after this long however things stand, s.
     pub duration: Option<f64>,
+    /// The session ends when the host has sent nothing for this long, s
+    /// ([`SESSION_IDLE`] by default), and not before the rig's watchdog
+    /// has run out: a host that went silent with the drives on always
+    /// sees the watchdog trip first.
+    pub idle: f64,
     /// Seed of the packet-loss draws.
     pub seed: u64,
     /// The key shared with the host ([`super::auth`]).
@@ -508,7 +514,8 @@ impl Emulator {
     /// faults whose time came, the physics stepped, the rig's watchdog (a
     /// trip at the instant it was due, the physics stepped to it first),
     /// the measurements due sent. `Some(why)` when the session has ended
-    /// (the host silent for [`SESSION_IDLE`]).
+    /// (the host silent for [`EmulatorConfig::idle`], and longer than the
+    /// rig's watchdog).
     pub fn idle(&mut self, socket: &UdpSocket, now: f64) -> Option<String> {
         let mut s = self.session.take()?;
         let t = now - s.start;
@@ -526,8 +533,9 @@ impl Emulator {
         }
         self.catch_up(&mut s, t);
         let host = s.host;
-        let ended = (now - s.last_command > SESSION_IDLE)
-            .then(|| format!("the host was silent for {SESSION_IDLE} s"));
+        let idle = self.cfg.idle.max(s.watchdog);
+        let ended = (now - s.last_command > idle)
+            .then(|| format!("the host was silent for {} s", (idle * 1e6).round() / 1e6));
         self.session = Some(s);
         self.flush_outbox(socket, host, now);
         ended
@@ -683,7 +691,7 @@ impl Emulator {
     }
 
     /// Serves one session on `socket` in real time: from the first valid
-    /// datagram until the host has been silent for [`SESSION_IDLE`], or
+    /// datagram until the host has been silent for [`EmulatorConfig::idle`], or
     /// `duration` runs out. Stops by itself either way.
     pub fn serve(mut self, socket: &UdpSocket) -> std::io::Result<EmulatorReport> {
         let begun = Instant::now();

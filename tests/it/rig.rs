@@ -1,5 +1,5 @@
 //! The rig protocol's decoder and sequence filter: property tests, no
-//! network (the loopback tests are in `tests/rig_loopback.rs`).
+//! network (the loopback tests are in `tests/rig_loopback/`).
 
 use proptest::prelude::*;
 
@@ -272,7 +272,7 @@ proptest! {
 /// The document's session start says what `deploy` does before it enables
 /// anything: as many drives-off polls as `PREFLIGHT_TRIES`, the pose checked
 /// against `[safety] rest` within `rest_tolerance`, and ENABLE never set on
-/// a refusal (`tests/rig_loopback.rs` checks that behaviour on the wire);
+/// a refusal (`tests/rig_loopback/` checks that behaviour on the wire);
 /// and its frozen-encoder rule is the monitor's window and speed.
 #[test]
 fn the_documented_session_start_is_the_hosts() {
@@ -296,7 +296,7 @@ fn the_documented_session_start_is_the_hosts() {
     }
     let rule = format!("for {FROZEN_WINDOW} s while |θ̇| > {FROZEN_SPEED} rad/s");
     assert!(words(&doc).contains(&rule), "{rule:?} not in the document");
-    // One drives-off count, the host's (tests/rig_loopback.rs counts them
+    // One drives-off count, the host's (tests/rig_loopback/ counts them
     // at the rig on each kind of stop).
     let offs = format!(
         "sends exactly {} drives-off commands",

@@ -13,7 +13,7 @@ Python's standard library (hmac, hashlib, os, socket, struct, time, zlib).
   rig_v2_vectors.py host HOST:PORT KEYFILE
       a minimal host: a hello, then 5 polls with the drives off, every
       answer's tag checked; prints what it verified.
-tests/rig_loopback.rs runs the rig against `testbed deploy` and the host
+tests/rig_loopback/ runs the rig against `testbed deploy` and the host
 against `testbed rig-emulator`."""
 import hashlib
 import hmac

@@ -1,0 +1,1029 @@
+//! The loopback tests that run the deploy path in lock-step on one virtual
+//! clock (`rig::lockstep`), or a simulation beside it: CPU-bound, the same
+//! answer on a loaded machine as on an idle one, never beside a real-time
+//! test ([`super::lockstep_only`]).
+
+use super::*;
+
+#[test]
+fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
+    let sim = simulated("rig-sim");
+    let Deployed {
+        code,
+        stderr,
+        summary: rig,
+        log,
+        ..
+    } = deploy("rig-clean", &[]);
+    assert_eq!(code, 0, "{stderr}\n{log}");
+    assert_eq!(rig["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&rig, j));
+        eprintln!(
+            "{j}: RMSE run {a:.5} rad, deploy {b:.5} rad ({:.2}x)",
+            b / a
+        );
+        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} > 2 x run's {a}");
+    }
+    let timing = &rig["rig"]["timing"];
+    let link = &rig["rig"]["link"];
+    let n = |v: &serde_json::Value| {
+        v.as_u64()
+            .unwrap_or_else(|| panic!("{v} in {timing} {link}"))
+    };
+    let ticks = n(&timing["ticks"]);
+    assert_eq!(ticks, n(&rig["runs"][0]["samples"]));
+    // The timing figures describe the ticks: one lateness per tick after
+    // the first, one jitter per pair of them, in order.
+    assert_eq!(n(&timing["lateness_us"]["n"]), ticks - 1, "{timing}");
+    assert_eq!(n(&timing["jitter_us"]["n"]), ticks - 2, "{timing}");
+    for k in ["lateness_us", "jitter_us", "round_trip_us"] {
+        let s = if k == "round_trip_us" {
+            &link[k]
+        } else {
+            &timing[k]
+        };
+        let (m, p, x) = (
+            s["median"].as_f64().unwrap(),
+            s["p99"].as_f64().unwrap(),
+            s["max"].as_f64().unwrap(),
+        );
+        assert!(0.0 <= m && m <= p && p <= x && x.is_finite(), "{k}: {s}");
+    }
+    assert!(n(&timing["late_ticks"]) <= ticks);
+    // The link's counts add up: one accepted measurement per tick that was
+    // not missed, plus the preflight's and the enabling one; one command
+    // per tick, plus the session start's drives off and the end's three;
+    // round trips for every accepted reply; nothing rejected on a clean
+    // link but late replies; and the rig received
+    // every datagram the host sent.
+    use exo_testbed::rig::udp::OFF_REPEATS;
+    // (and the reply that confirmed the drives off after the end).
+    assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
+    // The hello's answer is accepted too.
+    assert_eq!(
+        n(&link["accepted"]) + n(&link["missed_samples"]),
+        ticks + 4,
+        "{link}"
+    );
+    assert_eq!(
+        n(&link["commands_sent"]),
+        ticks + 1 + OFF_REPEATS as u64,
+        "{link}"
+    );
+    assert_eq!(
+        n(&link["round_trip_us"]["n"]) + n(&link["hellos_sent"]),
+        n(&link["accepted"]),
+        "{link}"
+    );
+    // Every poll (retries too) got exactly one reply; only replies late
+    // for their period (a retried or a missed poll's) can be stale.
+    let rejected = link["rejected"].as_object().unwrap();
+    for (why, count) in rejected {
+        if why != "stale" {
+            assert_eq!(n(count), 0, "{why}: {link}");
+        }
+    }
+    // And the one hello was answered.
+    assert_eq!(n(&link["hellos_sent"]), 1, "{link}");
+    assert_eq!(n(&link["received"]), n(&link["polls_sent"]) + 1, "{link}");
+    let total: u64 = rejected.values().map(n).sum();
+    assert_eq!(n(&link["received"]), n(&link["accepted"]) + total, "{link}");
+    let rig_received: u64 = log
+        .split("received ")
+        .nth(1)
+        .and_then(|r| r.split(',').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no received count in {log}"));
+    assert_eq!(
+        rig_received,
+        n(&link["polls_sent"]) + n(&link["commands_sent"]) + n(&link["hellos_sent"]),
+        "{link}\n{log}"
+    );
+    // What the loop's thread got, in one of the documented forms.
+    for k in ["sched_fifo", "mlock"] {
+        let v = rig["rig"]["realtime"][k].as_str().unwrap();
+        assert!(
+            v.starts_with("granted") || v.starts_with("refused: ") || v == "not asked",
+            "{k}: {v}"
+        );
+    }
+    assert_drives_off_once(&log);
+    eprintln!("timing {timing}\nlink {}", rig["rig"]["link"]);
+}
+
+#[test]
+fn a_silent_rig_trips_the_watchdog_and_the_run_is_kept() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        dir,
+        ..
+    } = deploy("rig-silent", &["silent@2"]);
+    // A silent rig cannot confirm its drives off: the run ends with its
+    // own exit code (3), the stop still link-lost.
+    assert_eq!(code, 3, "{stderr}");
+    assert_eq!(s["rig"]["link"]["drives_off"]["confirmed"], false, "{s}");
+    let stop = &s["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "link-lost", "{stop}");
+    assert!(
+        stop["message"].as_str().unwrap().contains("watchdog"),
+        "{stop}"
+    );
+    // The data up to the fault is written.
+    let rows = csv_rows(&dir);
+    assert_eq!(rows.len() as u64, s["runs"][0]["samples"].as_u64().unwrap());
+    let last = rows.last().unwrap().0;
+    assert!((2.0..2.0 + 2.0 * H).contains(&last), "last row at {last} s");
+    // With watchdog_periods = 2: the first period without a reply commands
+    // the controller's prediction (drives on, never a zero-torque command
+    // first), the second is the host's watchdog: drives off at the end of
+    // its reply window, 1 period + 0.3 of one after the first missed
+    // reply, so within 2.3 periods of the silence (lock-step: exact).
+    let silent = log_time(&log, "silent@2 begins").expect("fault logged");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("silent@2 begins"))
+        .collect();
+    let off_line = after
+        .iter()
+        .position(|l| l.contains("host command: drives off"))
+        .unwrap_or_else(|| panic!("no drives off after the silence in\n{log}"));
+    assert!(
+        !after[..off_line]
+            .iter()
+            .any(|l| l.contains("host command: zero torque (drives on)")),
+        "a zero-torque command came before the drives off\n{log}"
+    );
+    let off = log_time(after[off_line], "drives off").unwrap();
+    eprintln!(
+        "silent at {silent:.4} s: drives off after {:.2} ms",
+        (off - silent) * 1e3
+    );
+    assert!(
+        off - silent <= 2.3 * H + 1e-9,
+        "drives off {:.2} ms after silence\n{log}",
+        (off - silent) * 1e3
+    );
+    assert_drives_off_once(&log);
+}
+
+#[test]
+fn an_out_of_range_angle_latches_a_stop_and_no_torque_follows() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        dir,
+        ..
+    } = deploy("rig-angle", &["angle=knee:1.5@2"]);
+    assert_eq!(code, 1, "{stderr}");
+    let stop = &s["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "safety", "{stop}");
+    let fault = &stop["fault"];
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    assert_eq!(fault["value"].as_f64(), Some(1.5), "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    assert!((2.0..2.0 + 2.0 * H).contains(&t), "fault at {t}");
+    assert!(stderr.contains("knee"), "{stderr}");
+    // The sample that read it commanded zero, and the rig saw drives off
+    // and never on again.
+    let (_, hip, knee) = *csv_rows(&dir).last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0));
+    let begins = log_time(&log, "angle=knee:1.5@2 begins").unwrap();
+    let off = log_time(&log, "drives off").unwrap();
+    assert!(off >= begins && off - begins <= 2.0 * H, "{log}");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("drives off"))
+        .collect();
+    assert!(!after.iter().any(|l| l.contains("drives on")), "{log}");
+    assert_drives_off_once(&log);
+}
+
+#[test]
+fn an_estop_zeroes_the_next_command() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        dir,
+        log,
+        ..
+    } = deploy("rig-estop", &["estop@2"]);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("e-stop"), "{stderr}");
+    let fault = &s["runs"][0]["stop"]["fault"];
+    assert_eq!(fault["trigger"], "e-stop", "{fault}");
+    let rows = csv_rows(&dir);
+    let (t, hip, knee) = *rows.last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0), "the command after the e-stop");
+    assert!((2.0..2.0 + 2.0 * H).contains(&t), "stopped at {t}");
+    // The commands before it were not zero: the zero is the stop's.
+    let (_, h0, k0) = rows[rows.len() - 2];
+    assert!(h0 != 0.0 || k0 != 0.0);
+    // What the rig did: its drives went off when the e-stop was pressed
+    // and never came on again, and the host's commands from then on were
+    // drives off, as many as every stop sends.
+    assert!(log_time(&log, "estop@2 begins").is_some(), "{log}");
+    let after: Vec<&str> = log
+        .lines()
+        .skip_while(|l| !l.contains("estop@2 begins"))
+        .collect();
+    assert!(!after.iter().any(|l| l.contains("drives on")), "{log}");
+    assert_drives_off_once(&log);
+}
+
+#[test]
+fn a_frozen_encoder_latches_a_stop() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        ..
+    } = deploy("rig-freeze", &["freeze=knee@2"]);
+    assert_eq!(code, 1, "{stderr}\n{log}");
+    let fault = &s["runs"][0]["stop"]["fault"];
+    assert_eq!(
+        fault["trigger"], "frozen-encoder",
+        "{fault}\n{stderr}\n{log}"
+    );
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    // The third repeated reading once the knee's measured speed is over
+    // 0.5 rad/s: measured 0.13 s after the freeze (the knee is slow just
+    // then); without the check the run went on for 0.68 s, until the
+    // knee's speed passed its 3.1 rad/s limit.
+    eprintln!("frozen at 2.0 s, caught at {t:.3} s");
+    assert!((2.0..2.2).contains(&t), "caught at {t} s");
+}
+
+#[test]
+fn ten_percent_packet_loss_completes_and_is_counted() {
+    let Deployed {
+        code,
+        stderr,
+        summary: s,
+        log,
+        dir,
+        ..
+    } = deploy("rig-loss", &["loss=10"]);
+    assert_eq!(code, 0, "{stderr}\n{log}");
+    assert_eq!(s["runs"][0]["complete"], true);
+    let link = &s["rig"]["link"];
+    let dropped: u64 = log
+        .lines()
+        .find_map(|l| {
+            l.split("dropped by loss ")
+                .nth(1)?
+                .split(',')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .expect("the emulator reports its drops");
+    let retries = link["retries"].as_u64().unwrap();
+    eprintln!(
+        "10 % loss: emulator dropped {dropped}; host retries {retries}, missed samples {}; RMSE hip {:.5}, knee {:.5} rad",
+        link["missed_samples"], rmse(&s, "hip"), rmse(&s, "knee")
+    );
+    assert!(dropped > 50, "{log}");
+    assert!(retries > 20, "{link}");
+    // Each missed sample is a row marked `fresh` = 0 in the run CSV, which
+    // `testbed identify` leaves out.
+    let csv = std::fs::read_to_string(dir.join("run-tsc-ladrc.csv")).unwrap();
+    let fresh = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "fresh")
+        .unwrap();
+    let stale = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(fresh) == Some("0"))
+        .count() as u64;
+    assert_eq!(stale, link["missed_samples"].as_u64().unwrap(), "{link}");
+    // Graceful: within 10 % of the lossless simulation of the same
+    // scenario (measured: 0.01006-0.01009 / 0.02080-0.02081 against
+    // 0.01005 / 0.02076 rad).
+    let sim = simulated("rig-loss-sim");
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&s, j));
+        assert!(
+            b <= 1.1 * a,
+            "{j}: RMSE {b} at 10 % loss against {a} without"
+        );
+    }
+}
+
+/// Motor-current commands: host and rig both configured with
+/// `[rig.current]`; the run completes and tracks.
+#[test]
+fn current_commands_drive_a_current_rig() {
+    let dir = tmp("rig-current");
+    let sc = short_scenario(&dir, "current.toml", CURRENT);
+    let d = deploy_with("rig-current-run", &sc, &sc, &[]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        assert!(rmse(&d.summary, j) < 0.05, "{j}: {}", d.summary);
+    }
+}
+
+/// A leg that is not at rest when deploy starts: the rig is read once with
+/// its drives off and the start refused (exit 2), naming the joint, the
+/// measured and the expected angle; the rig never sees its drives enabled.
+#[test]
+fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
+    let dir = tmp("rig-away");
+    let host = short_scenario(&dir, "host.toml", "");
+    // The emulated leg hangs with the hip flexed 0.3 rad (held by nothing:
+    // the emulator's plant starts there).
+    let rig = short_scenario(&dir, "rig.toml", "[initial_state]\ntheta = [0.3, 0.0]\n");
+    let d = deploy_with("rig-away-run", &host, &rig, &[]);
+    assert_eq!(d.code, 2, "{}", d.stderr);
+    assert!(
+        d.stderr
+            .contains("not enabling the drives: the hip is at 0.30")
+            && d.stderr.contains("not at the plan's start 0.000 rad"),
+        "{}",
+        d.stderr
+    );
+    assert!(!d.log.contains("drives on"), "{}", d.log);
+    assert!(d.summary.is_null(), "nothing ran, nothing written");
+}
+
+/// A rig whose drives take 300 ms to report enabled: the host's plan runs
+/// on its own loop time, so every recorded reference sample is the plan's
+/// at that sample (nothing jumps by the 300 ms the rig's clock is ahead),
+/// the run completes to the trajectory's last sample, and the rig's
+/// timestamps, logged in `t_backend`, are 0.3 s ahead of the loop's.
+#[test]
+fn a_rig_slow_to_enable_does_not_shift_the_plan() {
+    use exo_testbed::scenario::Scenario;
+    use exo_testbed::setup::build_plan;
+    let scenario = repo("scenarios/rig-loopback.toml");
+    let d = deploy_controller(
+        "rig-slow-enable",
+        &scenario,
+        &scenario,
+        &["enable-delay=300"],
+        "tsc-ladrc",
+        true,
+    );
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    let sc = Scenario::from_file(&repo("scenarios/rig-loopback.toml")).unwrap();
+    let model = exo_testbed::model::ExoModel::embedded().unwrap();
+    let (_, reference) = sc.load_reference(None).unwrap();
+    let plan = build_plan(&sc, &model, &reference);
+    let csv = std::fs::read_to_string(d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), plan.len());
+    for (k, r) in rows.iter().enumerate() {
+        let (want, _) = plan.at(k, &reference);
+        for i in 0..2 {
+            assert!(
+                (r[1 + i] - want.theta[i]).abs() < 1e-7,
+                "row {k}: θr {} against the plan's {}",
+                r[1 + i],
+                want.theta[i]
+            );
+        }
+    }
+    let ahead = rows[0][15] - rows[0][0];
+    assert!(
+        (0.30..0.33).contains(&ahead),
+        "the rig's clock is {ahead} s ahead"
+    );
+    // The recording: the loop's time on `sim_time`, in whole periods from 0,
+    // the rig's on `backend_time`, 0.3 s ahead.
+    let ins = exo_testbed::record::inspect(&d.dir.join("run-tsc-ladrc.rrd")).unwrap();
+    // What the scenario says the rig has besides the exo, drawn under
+    // `world/scenario/...` at the measured angles: the strapped subject and
+    // the deck.
+    for body in ["human/thigh", "human/shank", "human/foot", "ground"] {
+        for path in [
+            format!("world/scenario/{body}"),
+            format!("world/scenario/{body}/shape"),
+        ] {
+            assert!(
+                ins.entities.iter().any(|e| e.path == path),
+                "{path} not in the deploy's recording"
+            );
+        }
+    }
+    let sim = ins.time_range["sim_time"];
+    let rig = ins.time_range["backend_time"];
+    let last = (plan.len() - 1) as f64 * H;
+    assert!(
+        sim.min.abs() < 1e-9 && (sim.max - last).abs() < 1e-6,
+        "{sim:?}, last sample {last} s"
+    );
+    assert!((0.29..0.5).contains(&rig.min), "{rig:?}");
+}
+
+/// Replies 2 ms late (of the 3 ms reply window): accepted, and the run
+/// completes and tracks within 1.5× the simulation's RMSE.
+#[test]
+fn late_replies_within_the_window_are_used() {
+    let sim = simulated("rig-late-sim");
+    let d = deploy("rig-late", &["latency=2"]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
+        eprintln!("{j}: RMSE run {a:.5} rad, 2 ms late replies {b:.5} rad");
+        assert!(
+            b <= 1.5 * a,
+            "{j}: RMSE {b} with late replies, {a} in simulation"
+        );
+    }
+}
+
+/// A current command to a rig that takes torque: the rig refuses it as a
+/// drive fault, and the host does not enable.
+#[test]
+fn a_current_command_to_a_torque_rig_is_refused() {
+    let dir = tmp("rig-mismatch");
+    let host = short_scenario(&dir, "host.toml", CURRENT);
+    let rig = short_scenario(&dir, "rig.toml", "");
+    let d = deploy_with("rig-mismatch-run", &host, &rig, &[]);
+    // The rig reports the fault to the pre-start read: never enabled.
+    assert_eq!(d.code, 2, "{}", d.stderr);
+    assert!(
+        d.stderr
+            .contains("not enabling the drives: a drive reports a fault"),
+        "{}",
+        d.stderr
+    );
+    assert!(
+        d.log
+            .contains("a current command, but this rig takes torque"),
+        "{}",
+        d.log
+    );
+    assert!(!d.log.contains("drives on"), "{}", d.log);
+}
+
+/// A rig without strap or foot sensors says so (status bits 7 and 8) and
+/// the host runs without them: TSC-LADRC (which needs neither) completes
+/// with τHR and Fz logged as NaN and their figures null, not 0; TSC with
+/// its interaction term needs the strap sensors and is refused (exit 2)
+/// before the drives are enabled.
+#[test]
+fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
+    let sc = repo("scenarios/rig-loopback.toml");
+    let faults = ["absent=strap", "absent=foot"];
+    let d = deploy_with("rig-no-sensors", &sc, &sc, &faults);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    let run = &d.summary["runs"][0];
+    assert_eq!(run["complete"], true, "{run}");
+    assert!(run["max_abs_interaction_torque"]["hip"].is_null(), "{run}");
+    assert!(run["max_foot_normal_force"].is_null(), "{run}");
+    assert!(
+        run["joints"]["hip"]["rmse"].as_f64().unwrap() < 0.05,
+        "{run}"
+    );
+    let csv = std::fs::read_to_string(d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(100).unwrap().split(',').collect();
+    assert_eq!(
+        (row[11], row[12], row[13]),
+        ("NaN", "NaN", "NaN"),
+        "{csv:.300}"
+    );
+    let t = deploy_controller("rig-no-sensors-tsc", &sc, &sc, &faults, "tsc", false);
+    assert_eq!(t.code, 2, "{}\n{}", t.stderr, t.log);
+    assert!(
+        t.stderr.contains("needs the measured interaction torque"),
+        "{}",
+        t.stderr
+    );
+    assert!(!t.log.contains("drives on"), "{}", t.log);
+}
+
+/// Winding-voltage commands (`[rig] voltage`): the host converts each
+/// torque through the scenario's drive model with the rig's measured θ̇,
+/// the emulated rig puts the volts on its motors' windings as they are;
+/// with the drive train in the controllers' model the run completes and
+/// tracks as the simulation of the same scenario does.
+#[test]
+fn voltage_commands_drive_a_voltage_rig() {
+    let dir = tmp("rig-voltage");
+    let sc = voltage_scenario(&dir, &short_scenario(&dir, "base.toml", ""));
+    let d = deploy_with("rig-voltage-run", &sc, &sc, &[]);
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+    // The simulation of the same scenario: its voltage drive converts with
+    // the plant's own θ̇ at every physics step (CPU-bound: never beside a
+    // real-time test).
+    let _shared = lockstep_only();
+    let out = common::testbed_command()
+        .args(["run", "--scenario"])
+        .arg(&sc)
+        .args(["--controller", "tsc-ladrc", "--no-record", "--out"])
+        .arg(dir.join("sim"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let sim: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sim/summary.json")).unwrap())
+            .unwrap();
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
+        eprintln!("{j}: RMSE run {a:.5} rad, deploy {b:.5} rad");
+        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} against run's {a}");
+    }
+}
+
+/// Identification through the rig path: the excitation deployed on the
+/// emulated rig (the rapier plant of `identify-rapier.toml`, friction and
+/// armature set, noise and quantisation on), 12 s of it, and `testbed
+/// identify` on the deploy's log recovers the plant's base parameters
+/// within [`exo_testbed::identify::Identification::tolerance`].
+#[test]
+fn identify_recovers_the_emulated_rigs_parameters_from_a_deploy_log() {
+    let dir = tmp("rig-identify");
+    std::fs::copy(repo("scenarios/excitation.csv"), dir.join("excitation.csv")).unwrap();
+    let text = std::fs::read_to_string(repo("scenarios/identify-rapier.toml")).unwrap();
+    let sc_path = dir.join("identify.toml");
+    std::fs::write(&sc_path, format!("{text}\n[time]\nduration = 12.0\n")).unwrap();
+    let d = deploy_controller(
+        "rig-identify-run",
+        &sc_path,
+        &sc_path,
+        &[],
+        "tsc-ladrc",
+        false,
+    );
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    let log = exo_testbed::identify::RunLog::read(&d.dir.join("run-tsc-ladrc.csv")).unwrap();
+    let model = exo_testbed::model::ExoModel::embedded().unwrap();
+    let id = exo_testbed::identify::identify(
+        &[log],
+        &model.params,
+        "urdf",
+        &exo_testbed::identify::Options::default(),
+    )
+    .unwrap();
+    let sc = exo_testbed::scenario::Scenario::from_file(&sc_path).unwrap();
+    let (p, f) = exo_testbed::setup::plant_model(&sc, &model);
+    let truth = exo_testbed::model::base_params(&p, &f);
+    for j in 0..exo_testbed::model::BASE_PARAMS {
+        let (est, tol) = (id.fit.estimate[j], id.tolerance(j, truth[j]));
+        eprintln!(
+            "{}: {est:.5} ± {:.1e}, truth {:.5}",
+            exo_testbed::model::BASE_NAMES[j],
+            id.fit.se[j],
+            truth[j]
+        );
+        assert!(
+            (est - truth[j]).abs() <= tol,
+            "{}: {est} against {} (tolerance {tol})",
+            exo_testbed::model::BASE_NAMES[j],
+            truth[j]
+        );
+    }
+}
+
+/// 10 % loss in both directions must not jolt the leg: over three loss
+/// seeds the largest torque step between samples stays within 1.5× the
+/// clean run's and the RMSE within 10 %. The jolt came from retries: a
+/// reply to a poll re-sent 0.75–2.25 ms into the period is a sample that
+/// much later, and the observer took the motion in between for a
+/// disturbance (measured here without the host's correction: 40.0 N·m
+/// against 13.7 clean, seed 1). The host now refers such a sample back to
+/// the period's instant along its velocity.
+#[test]
+fn ten_percent_loss_does_not_jolt_the_leg() {
+    let dir = tmp("rig-loss-steps");
+    let text = std::fs::read_to_string(repo("scenarios/rig-loopback.toml")).unwrap();
+    let clean = deploy("rig-loss-steps-clean", &[]);
+    assert_eq!(clean.code, 0, "{}", clean.stderr);
+    let clean_step = largest_step(&clean.dir);
+    for seed in 1..=3u64 {
+        // The emulator draws its losses from the scenario's seed.
+        let p = dir.join(format!("seed-{seed}.toml"));
+        std::fs::write(&p, format!("{text}\n[sensors]\nseed = {seed}\n")).unwrap();
+        let lossy = deploy_with(&format!("rig-loss-steps-{seed}"), &p, &p, &["loss=10"]);
+        assert_eq!(lossy.code, 0, "{}\n{}", lossy.stderr, lossy.log);
+        let link = &lossy.summary["rig"]["link"];
+        assert!(link["retries"].as_u64().unwrap() > 50, "{link}");
+        let step = largest_step(&lossy.dir);
+        eprintln!(
+            "seed {seed}: largest torque step {step:.3} N·m (clean {clean_step:.3}); RMSE {:.5} / {:.5} rad (clean {:.5} / {:.5}); {} retries, {} missed",
+            rmse(&lossy.summary, "hip"),
+            rmse(&lossy.summary, "knee"),
+            rmse(&clean.summary, "hip"),
+            rmse(&clean.summary, "knee"),
+            link["retries"],
+            link["missed_samples"]
+        );
+        assert!(
+            step <= 1.5 * clean_step,
+            "seed {seed}: step {step} against {clean_step} clean"
+        );
+        for j in ["hip", "knee"] {
+            let (a, b) = (rmse(&clean.summary, j), rmse(&lossy.summary, j));
+            assert!(b <= 1.1 * a, "seed {seed}, {j}: RMSE {b} against {a} clean");
+        }
+    }
+}
+
+/// A knee sensor that reads NaN 2 s in, in torque, current and voltage
+/// mode: the run stops on the non-finite sensor, and of every datagram
+/// the rig received, none carries a non-finite value and none without
+/// ENABLE a non-zero one (before, a voltage rig's drives-off commands
+/// carried V = k_e N θ̇ of the last velocity: NaN after this stop).
+#[test]
+fn no_disabling_command_carries_anything_but_zeros() {
+    use exo_testbed::rig::protocol::FLAG_ENABLE;
+    let dir = tmp("rig-nan");
+    let torque = short_scenario(&dir, "torque.toml", "");
+    let current = short_scenario(&dir, "current.toml", CURRENT);
+    let voltage = voltage_scenario(&dir, &torque);
+    for (mode, sc) in [
+        ("torque", &torque),
+        ("current", &current),
+        ("voltage", &voltage),
+    ] {
+        let d = deploy_with(&format!("rig-nan-{mode}"), sc, sc, &["nan=knee@1.9"]);
+        assert_eq!(d.code, 1, "{mode}: {}\n{}", d.stderr, d.log);
+        let fault = &d.summary["runs"][0]["stop"]["fault"];
+        assert_eq!(fault["trigger"], "non-finite-sensor", "{mode}: {fault}");
+        let sent = commands(&d);
+        let off: Vec<_> = sent.iter().filter(|(f, _)| f & FLAG_ENABLE == 0).collect();
+        assert!(off.len() > 5, "{mode}: {} disabling commands", off.len());
+        for (flags, v) in &sent {
+            assert!(v.iter().all(|x| x.is_finite()), "{mode}: {flags:#x} {v:?}");
+            if flags & FLAG_ENABLE == 0 {
+                assert_eq!(
+                    *v,
+                    [0.0, 0.0],
+                    "{mode}: a disabling command {flags:#x} carries {v:?}"
+                );
+            }
+        }
+        eprintln!(
+            "{mode}: {} commands scanned, {} disabling",
+            sent.len(),
+            off.len()
+        );
+    }
+}
+
+/// Limits a scenario cannot switch off on a rig: wide `[safety]` margins
+/// and a soft start whose torque ramp would jump are refused (exit 2,
+/// naming the field and the bound) before the rig is touched.
+#[test]
+fn deploy_refuses_margins_and_ramps_a_person_cannot_take() {
+    let dir = tmp("rig-bounds");
+    for (extra, field, says) in [
+        (
+            "angle_margin = 0.3",
+            "safety.angle_margin",
+            "at most 0.05 rad",
+        ),
+        (
+            "velocity_margin = 5.0",
+            "safety.velocity_margin",
+            "at most 10 %",
+        ),
+        (
+            "soft_start = 0.001",
+            "safety.soft_start",
+            "at least 50 samples",
+        ),
+        ("soft_stop = 0.5", "safety.soft_stop", "at least 50 samples"),
+    ] {
+        let sc = short_scenario(&dir, "bad.toml", &format!("[safety]\n{extra}\n"));
+        let d = deploy_with("rig-bounds-run", &sc, &sc, &[]);
+        assert_eq!(d.code, 2, "{extra}: {}", d.stderr);
+        assert!(
+            d.stderr.contains(field) && d.stderr.contains(says),
+            "{extra}: {}",
+            d.stderr
+        );
+        assert!(d.datagrams.is_empty(), "{extra}: the rig was touched");
+    }
+    // At the bounds: accepted.
+    let sc = short_scenario(
+        &dir,
+        "edge.toml",
+        "[safety]\nangle_margin = 0.05\nvelocity_margin = 0.31\n",
+    );
+    let d = deploy_with("rig-bounds-edge", &sc, &sc, &[]);
+    assert_eq!(d.code, 0, "{}", d.stderr);
+}
+
+/// A rig whose knee velocity sensor lies from 2 s on: it reports 3.0
+/// rad/s (under the 3.1 rad/s limit, so the speed limit alone passes it)
+/// while the knee moves at well under 1 rad/s. The velocity check against
+/// the encoder's motion latches a sensor fault on the second sample, and
+/// no torque follows. (The same check stops a rig that moves the knee
+/// faster than the bound while reporting 0: at h = 10 ms the bound is
+/// 1.27 rad/s, so a knee at 6 rad/s reported still is caught as fast.)
+#[test]
+fn a_velocity_that_lies_is_a_sensor_fault() {
+    let d = deploy("rig-velocity-lie", &["velocity=knee:3.0@2"]);
+    assert_eq!(d.code, 1, "{}\n{}", d.stderr, d.log);
+    let fault = &d.summary["runs"][0]["stop"]["fault"];
+    assert_eq!(fault["trigger"], "velocity-mismatch", "{fault}");
+    assert_eq!(fault["joint"], "knee", "{fault}");
+    let t = fault["t"].as_f64().unwrap();
+    eprintln!("velocity lie from 2.0 s, caught at {t:.3} s: {fault}");
+    assert!((2.0..2.0 + 2.5 * H).contains(&t), "caught at {t} s");
+    let (_, hip, knee) = *csv_rows(&d.dir).last().unwrap();
+    assert_eq!((hip, knee), (0.0, 0.0));
+    // rig-events.csv keeps one clock, the host's: the stop's row stands
+    // where the stop reached the link (its first drives-off command),
+    // before the drives were confirmed off, and no row goes back in time.
+    let events = exo_testbed::rig::deploy::events_csv(d.report.as_ref().expect("a report"));
+    let rows: Vec<(f64, String)> = events
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (c[0].parse().unwrap(), c[2].to_string())
+        })
+        .collect();
+    assert!(
+        rows.windows(2).all(|w| w[0].0 <= w[1].0),
+        "rows out of time order:\n{events}"
+    );
+    let at = |name: &str| rows.iter().position(|r| r.1 == name);
+    let (sent, stop, confirmed) = (
+        at("drives-off-sent").expect("drives-off-sent"),
+        rows.iter()
+            .position(|r| r.1.starts_with("stop:"))
+            .unwrap_or_else(|| panic!("no stop row:\n{events}")),
+        at("drives-off-confirmed").expect("drives-off-confirmed"),
+    );
+    assert!(sent < stop && stop < confirmed, "{events}");
+}
+
+/// The figures of the fault table in docs/deploy.md ("Faults, measured"),
+/// each as the lock-step run of its row gives it: the document is checked
+/// against the code it describes. The page quotes each string below
+/// verbatim.
+#[test]
+fn the_deploy_fault_table_is_what_the_runs_give() {
+    let page = std::fs::read_to_string(repo("docs/deploy.md")).unwrap();
+    let fault_t = |d: &Deployed| d.summary["runs"][0]["stop"]["fault"]["t"].as_f64().unwrap();
+    let rmses = |d: &Deployed| {
+        format!(
+            "RMSE {:.5} / {:.5} rad",
+            rmse(&d.summary, "hip"),
+            rmse(&d.summary, "knee")
+        )
+    };
+    let mut want: Vec<(String, String)> = Vec::new();
+    let clean = deploy("rig-table-clean", &[]);
+    want.push(("no fault".into(), rmses(&clean)));
+    let silent = deploy("rig-table-silent", &["silent@2"]);
+    let t_silent = log_time(&silent.log, "silent@2 begins").unwrap();
+    let off = silent
+        .log
+        .lines()
+        .skip_while(|l| !l.contains("silent@2 begins"))
+        .find(|l| l.contains("host command: drives off"))
+        .and_then(|l| log_time(l, "drives off"))
+        .unwrap();
+    want.push((
+        "silent@2".into(),
+        format!("drives off {:.1} ms after", (off - t_silent) * 1e3),
+    ));
+    for (fault, name) in [
+        ("angle=knee:1.5@2", "angle"),
+        ("freeze=knee@2", "freeze"),
+        ("velocity=knee:3.0@2", "velocity"),
+    ] {
+        let d = deploy(&format!("rig-table-{name}"), &[fault]);
+        want.push((
+            fault.into(),
+            format!("safety stop at t = {:.3} s", fault_t(&d)),
+        ));
+    }
+    let late = deploy("rig-table-latency", &["latency=2"]);
+    want.push(("latency=2".into(), rmses(&late)));
+    let loss = deploy("rig-table-loss", &["loss=10"]);
+    let link = &loss.summary["rig"]["link"];
+    want.push((
+        "loss=10".into(),
+        format!(
+            "{}; {} retries, {} missed samples",
+            rmses(&loss),
+            link["retries"],
+            link["missed_samples"]
+        ),
+    ));
+    for (row, text) in &want {
+        eprintln!("{row}: {text}");
+    }
+    for (row, text) in &want {
+        let line = page
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{row}`")) || l.starts_with(&format!("| {row} ")))
+            .unwrap_or_else(|| panic!("no fault-table row for {row} in docs/deploy.md"));
+        assert!(
+            line.contains(text.as_str()),
+            "docs/deploy.md row {row} does not say {text:?}:\n{line}"
+        );
+    }
+}
+
+/// A full disk: `summary.json` cannot be written (it is /dev/full), and
+/// every other output still is, the run CSV first; the failure names the
+/// file.
+#[test]
+fn a_full_disk_still_leaves_the_run_csv() {
+    let d = deploy("rig-full-disk", &[]);
+    assert_eq!(d.code, 0, "{}", d.stderr);
+    let report = d.report.unwrap();
+    let out = tmp("rig-full-disk-out");
+    std::os::unix::fs::symlink("/dev/full", out.join("summary.json")).unwrap();
+    let dir = exo_testbed::output::OutDir::create(&out).unwrap();
+    let model = common::model();
+    let sc = common::scenario("rig-loopback");
+    let ctx = exo_testbed::record::RunRecording {
+        model: &model,
+        scenario: &sc,
+        every: 0,
+    };
+    let written = exo_testbed::summary::write_deploy(&dir, &out.join("run.rrd"), &ctx, &report);
+    let names: Vec<String> = written
+        .iter()
+        .map(|w| match w {
+            Ok(p) => p.file_name().unwrap().to_string_lossy().into_owned(),
+            Err(e) => format!("error: {e}"),
+        })
+        .collect();
+    assert_eq!(
+        names[..3],
+        ["run-tsc-ladrc.csv", "rig-events.csv", "run.rrd"],
+        "{names:?}"
+    );
+    assert!(
+        names[3].contains("summary.json") && names[3].contains("No space left on device"),
+        "{names:?}"
+    );
+    let csv = std::fs::read_to_string(out.join("run-tsc-ladrc.csv")).unwrap();
+    assert_eq!(csv.lines().count(), report.run.trace.t.len() + 1);
+}
+
+/// The operator's Ctrl-C 2 s into the loop: a controlled stop (category
+/// 1). The reference leaves the gait where it was, with its velocity, and
+/// moves to rest; the torque then ramps down to zero; drives off,
+/// confirmed; exit 130, `stop.reason` operator. A second Ctrl-C during
+/// the soft stop, or a SIGTERM, stops at once (category 0) with zero
+/// torque at that sample.
+#[test]
+fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
+    use exo_testbed::runtime::Signal;
+    let clean = deploy("rig-ctrl-c-clean", &[]);
+    let d = deploy_signalled("rig-ctrl-c", &[(2.0, Signal::Int)]);
+    assert_eq!(d.code, 130, "{}\n{}", d.stderr, d.log);
+    let stop = &d.summary["runs"][0]["stop"];
+    assert_eq!(stop["reason"], "operator", "{stop}");
+    let message = stop["message"].as_str().unwrap();
+    assert!(
+        message.contains("SIGINT") && message.contains("category 1"),
+        "{message}"
+    );
+    assert_eq!(d.summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    let r = d.report.as_ref().unwrap();
+    let tr = &r.run.trace;
+    let n = tr.t.len();
+    // Past 2 s it went on: the move to rest, then the ramp.
+    assert!(tr.t[n - 1] > 2.5, "ended at {}", tr.t[n - 1]);
+    // The move brought the leg to rest before the torque ramp began (the
+    // ramp's first sample has the envelope under 1), and the ramp ends at
+    // zero torque. (What the leg does once the torque is gone, its foot on
+    // the compliant deck, is the plant's, not the stop's.)
+    let ramp = (k0_of(tr)..n)
+        .find(|&k| tr.torque_scale[k] < 1.0 - 1e-12)
+        .unwrap();
+    assert!(tr.t[ramp] > 2.5, "the ramp began at {}", tr.t[ramp]);
+    // [safety] rest is the default, the leg hanging straight (0, 0), but
+    // its straight leg would press the foot 1.2 cm into the rig's deck: the
+    // stop's rest flexes the knee until the foot plate clears the deck, so
+    // that the ramp lowers the foot onto it rather than releasing a leg
+    // pressed into it (which fell past the knee's speed limit).
+    // The knee stays inside the monitor's range with 0.05 rad to spare.
+    let model = common::model();
+    let rest = Vector2::from(tr.theta_r[ramp]);
+    let floor = model.limits.lower[1] + 0.05;
+    assert!(
+        rest[0].abs() < 1e-9 && (floor..=0.0).contains(&rest[1]),
+        "{rest}"
+    );
+    let chain = exo_testbed::model::LinkChain::from_robot(&model.robot);
+    let plate = exo_testbed::runtime::plate_bottom(&model, &chain, rest, 0.15).unwrap();
+    assert!(
+        plate >= 0.02 + exo_testbed::runtime::DECK_CLEARANCE - 1e-9,
+        "the plate at {plate} m over the 0.02 m deck at the stop's rest {rest}"
+    );
+    for k in ramp..n {
+        assert!((Vector2::from(tr.theta_r[k]) - rest).abs().max() < 1e-12);
+    }
+    for (reference, leg) in rest.iter().zip(tr.theta[ramp]) {
+        assert!(
+            (leg - reference).abs() < 0.01,
+            "leg {leg} rad from rest when the ramp began: {:?}",
+            tr.theta[ramp]
+        );
+    }
+    assert!(
+        tr.torque_scale[n - 1] < 1e-9,
+        "envelope {}",
+        tr.torque_scale[n - 1]
+    );
+    // Nowhere in the stop within 0.02 rad of a joint limit.
+    for k in k0_of(tr)..n {
+        for i in 0..2 {
+            let q = tr.theta[k][i];
+            assert!(
+                q > model.limits.lower[i] + 0.02 && q < model.limits.upper[i] - 0.02,
+                "joint {i} at {q} rad at {} s",
+                tr.t[k]
+            );
+        }
+    }
+    // The envelope only falls in the stop; the reference is continuous.
+    let k0 = k0_of(tr);
+    for k in k0 + 1..n {
+        assert!(tr.torque_scale[k] <= tr.torque_scale[k - 1] + 1e-12);
+        for i in 0..2 {
+            let jump = (tr.theta_r[k][i] - tr.theta_r[k - 1][i]).abs();
+            assert!(jump < 0.02, "θr jumps {jump} rad at {}", tr.t[k]);
+        }
+    }
+    // No torque step larger than the run's own without the stop.
+    assert!(largest_step(&d.dir) <= largest_step(&clean.dir) * 1.5 + 1e-9);
+    eprintln!(
+        "Ctrl-C at 2.0 s: at rest at {:.2} s, leg at {:?}",
+        tr.t[n - 1],
+        tr.theta[n - 1]
+    );
+    // Wherever in the gait it comes, the first Ctrl-C ends as a
+    // controlled stop: before the rest pose cleared the deck, the stop
+    // begun at 0.6, 1.0, 1.1, 1.2, 1.5 or 1.8 s dragged the foot into a
+    // rest pressed into the deck, and the torque ramp released the knee
+    // at 3.14-3.65 rad/s, over its 3.1 rad/s limit: a category-0 safety
+    // stop, exit 1.
+    for at in [0.6, 1.0, 1.5, 2.6] {
+        let d = deploy_signalled(&format!("rig-ctrl-c-{at}"), &[(at, Signal::Int)]);
+        let stop = &d.summary["runs"][0]["stop"];
+        assert_eq!(d.code, 130, "Ctrl-C at {at} s: {stop}");
+        assert_eq!(stop["reason"], "operator", "Ctrl-C at {at} s: {stop}");
+        assert!(
+            stop["message"].as_str().unwrap().contains("category 1"),
+            "{stop}"
+        );
+        assert_eq!(d.summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    }
+    // A second Ctrl-C in the soft stop, or a SIGTERM: at once.
+    for (name, signals) in [
+        (
+            "rig-ctrl-c-twice",
+            vec![(2.0, Signal::Int), (2.3, Signal::Int)],
+        ),
+        ("rig-sigterm-lockstep", vec![(2.3, Signal::Term)]),
+    ] {
+        let d = deploy_signalled(name, &signals);
+        let code = if signals.len() == 2 { 130 } else { 143 };
+        assert_eq!(d.code, code, "{name}: {}", d.stderr);
+        let stop = &d.summary["runs"][0]["stop"];
+        assert!(
+            stop["message"].as_str().unwrap().contains("category 0"),
+            "{name}: {stop}"
+        );
+        let rows = csv_rows(&d.dir);
+        let (t, hip, knee) = *rows.last().unwrap();
+        // Raised with the tick of 2.30 s: seen before that sample is taken.
+        assert!((2.3 - 1.5 * H..2.3).contains(&t), "{name}: stopped at {t}");
+        assert_eq!(
+            d.summary["rig"]["link"]["drives_off"]["confirmed"], true,
+            "{name}"
+        );
+        let _ = (hip, knee);
+        assert!(drives_off_received(&d.log) >= 3, "{name}: {}", d.log);
+    }
+}

@@ -589,7 +589,11 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
 /// the soft stop dragged it along the deck at up to 105.5 N, 3 x.)
 #[test]
 fn the_soft_moves_keep_the_knee_off_its_stops() {
-    let sc = Scenario::embedded_default().unwrap();
+    // One gait cycle, not three: the moves from rest into the reference's
+    // first pose and back from its last (the same pose) are the same.
+    let mut sc = Scenario::embedded_default().unwrap();
+    assert!(sc.time.duration.is_none() && sc.reference.cycles == 3);
+    sc.reference.cycles = 1;
     let model = common::model();
     let runs = common::run(&sc, &exo_testbed::control::Registry::shipped().tracking());
     let (lo, hi) = (model.limits.lower, model.limits.upper);

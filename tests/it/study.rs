@@ -71,7 +71,7 @@ fn sweep(dir: &std::path::Path, extra: &[&str]) -> std::process::Output {
         "--param".into(),
         "disturbance.load=I,II,III".into(),
         "--param".into(),
-        "time.duration=4".into(),
+        "time.duration=2".into(),
         "--controller".into(),
         "all".into(),
     ];

@@ -24,6 +24,15 @@ fn log_of(sc: &Scenario) -> RunLog {
     RunLog::parse(&summary::csv(&runs[0]), &sc.name).expect("a run CSV parses")
 }
 
+/// [`log_of`] the shipped `identify-rapier` scenario, run once for the
+/// tests that read it unchanged: the run is deterministic (the plant, and
+/// the sensors' seeded noise), so each would compute the same log.
+fn identify_rapier_log() -> RunLog {
+    static LOG: std::sync::OnceLock<RunLog> = std::sync::OnceLock::new();
+    LOG.get_or_init(|| log_of(&common::scenario("identify-rapier")))
+        .clone()
+}
+
 /// π of the scenario's plant.
 fn truth(sc: &Scenario) -> BaseParams {
     let (p, f) = plant_model(sc, &common::model());
@@ -142,7 +151,9 @@ fn the_excitation_keeps_its_bounds_and_the_shipped_one_is_what_excite_writes() {
         max_velocity: [1.5, 1.5],
         max_torque: [30.0, 30.0],
         params: model.params,
-        iterations: 300,
+        // The bounds hold at any iteration count; 100 give cond 3.25 (300
+        // gave 3.07), against the 10 checked below.
+        iterations: 100,
     };
     let e = Excitation::design(&spec).expect("designs");
     for k in 0..=2000 {
@@ -206,7 +217,7 @@ fn the_rapier_plant_is_recovered_with_noise_and_quantisation() {
     let sc = common::scenario("identify-rapier");
     assert!(sc.sensors.noise_std[0] > 0.0 && sc.sensors.counts_per_rev > 0);
     let truth = truth(&sc);
-    let id = assert_recovers(&log_of(&sc), &truth, "rapier");
+    let id = assert_recovers(&identify_rapier_log(), &truth, "rapier");
     assert!(id.fit.cond < 10.0, "cond {}", id.fit.cond);
 }
 
@@ -291,7 +302,14 @@ fn validate_against_passes_the_plant_and_fails_a_heavier_thigh_or_doubled_fricti
     let sc = common::scenario("identify-rapier");
     let model = common::model();
     let opts = AgainstOptions::default();
-    let same = against(&log_of(&sc), &sc, &model, &ReplayModel::Scenario, &opts).unwrap();
+    let same = against(
+        &identify_rapier_log(),
+        &sc,
+        &model,
+        &ReplayModel::Scenario,
+        &opts,
+    )
+    .unwrap();
     assert!(same.pass(), "{}", same.table());
     let mut heavy = sc.clone();
     heavy.plant.mass_scale[0] *= 1.1;
@@ -320,9 +338,14 @@ fn validate_against_passes_the_plant_and_fails_a_heavier_thigh_or_doubled_fricti
 
 #[test]
 fn identified_toml_reads_back_as_params_and_as_a_scenarios_model() {
-    let sc = common::scenario("identify-rapier");
     let model = common::model();
-    let id = identify(&[log_of(&sc)], &model.params, "urdf", &Options::default()).unwrap();
+    let id = identify(
+        &[identify_rapier_log()],
+        &model.params,
+        "urdf",
+        &Options::default(),
+    )
+    .unwrap();
     let dir = common::tmp("identified");
     let file = dir.join("identified.toml");
     std::fs::write(&file, id.to_toml()).unwrap();

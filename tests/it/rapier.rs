@@ -26,6 +26,14 @@ fn contact_scenario(enabled: bool) -> Scenario {
     sc
 }
 
+/// TSC-LADRC's run of [`contact_scenario`]`(false)`, run once for the two
+/// tests that read it (deterministic: the same run each time).
+fn bare_tsc_ladrc() -> Vec<RunResult> {
+    static RUN: std::sync::OnceLock<Vec<RunResult>> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| common::run(&contact_scenario(false), &[ControllerName::TSC_LADRC]))
+        .clone()
+}
+
 fn rmse(r: &RunResult) -> [f64; 2] {
     r.metrics.expect("a complete run").joints.map(|j| j.rmse)
 }
@@ -152,7 +160,7 @@ fn paper_simulation_on_rapier() {
 #[test]
 fn foot_contact_in_stance_not_in_swing() {
     let on = common::run(&contact_scenario(true), &[ControllerName::TSC_LADRC]);
-    let off = common::run(&contact_scenario(false), &[ControllerName::TSC_LADRC]);
+    let off = bare_tsc_ladrc();
     let tr = &on[0].trace;
     // Stance is the first 60 % of each 10 s cycle of normal.mot, on the
     // trajectory's clock (from the end of the soft start).
@@ -199,7 +207,7 @@ fn human_scenario(attach: Attachment) -> Scenario {
 
 #[test]
 fn a_strapped_in_subject_costs_effort_and_tsc_ladrc_still_wins() {
-    let bare = common::run(&contact_scenario(false), &[ControllerName::TSC_LADRC]);
+    let bare = bare_tsc_ladrc();
     for attach in [Attachment::Rigid, Attachment::Strap] {
         let runs = common::run(
             &human_scenario(attach),

@@ -522,15 +522,16 @@ fn a_rig_without_force_sensors_runs_without_them_and_tsc_is_refused() {
 /// tracks as the simulation of the same scenario does.
 #[test]
 fn voltage_commands_drive_a_voltage_rig() {
+    // The deploy and the simulation after it, both CPU-bound: never beside
+    // a real-time test (the deploy's own turn nests in this one).
+    let _shared = lockstep_only();
     let dir = tmp("rig-voltage");
     let sc = voltage_scenario(&dir, &short_scenario(&dir, "base.toml", ""));
     let d = deploy_with("rig-voltage-run", &sc, &sc, &[]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
     // The simulation of the same scenario: its voltage drive converts with
-    // the plant's own θ̇ at every physics step (CPU-bound: never beside a
-    // real-time test).
-    let _shared = lockstep_only();
+    // the plant's own θ̇ at every physics step.
     let out = common::testbed_command()
         .args(["run", "--scenario"])
         .arg(&sc)

@@ -303,8 +303,10 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
 #[test]
 fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     let _rt = real_time();
-    // Its session ends 0.5 s after the host's last command (the host gives
-    // up after 0.2 s of silence: a longer stall fails it anyway).
+    // Its session ends 0.5 s after the host's last command, not 1 s: the
+    // deploy sends a command every period from its first until its
+    // drives-off is confirmed, and with the drives on a pause of 50 ms
+    // already trips the rig's watchdog, which this test refuses.
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[], 0.5);
     let dir = tmp("rig-sigterm");
     // About the signal, not the link: a stall must not stop it first.
@@ -347,6 +349,8 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
     // The host's drives-off came; the rig's own watchdog never tripped.
     assert!(drives_off_received(&log) >= 3, "{log}");
     assert!(!log.contains("rig watchdog:"), "{log}");
+    // An idle longer than the rig's watchdog is the session's end.
+    assert!(log.contains("the host was silent for 0.5 s"), "{log}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let stop = &summary["runs"][0]["stop"];
@@ -627,7 +631,9 @@ fn an_independent_python_rig_and_host_interoperate() {
     assert!(verified > 90, "{link}");
     assert_eq!(link["drives_off"]["confirmed"], true, "{link}");
     // The Python host against the emulator, which ends 0.5 s after the
-    // host's last poll (the host waits 0.2 s for each reply).
+    // host's last poll, not 1 s: the host polls every 10 ms from its first
+    // poll to its last (about 60 ms), so only a stall of the interpreter
+    // over 0.5 s in that span would end the session early.
     let emu = EmulatorProc::start("scenarios/rig-loopback.toml", &[], 0.5);
     let host = Command::new("python3")
         .arg(&script)

@@ -12,13 +12,17 @@ use crate::common;
 /// `examples/my_testbed`, which `cargo test` builds beside the tests.
 fn my_testbed(args: &[&str]) -> Output {
     // `cargo test` builds the examples with the tests; `cargo test --test
-    // it` alone does not, and would run an old build of this one.
-    let bin = common::built(
-        "examples/my_testbed",
-        &["src", "examples/my_testbed"],
-        "`cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
-    );
-    Command::new(&bin)
+    // it` alone does not, and would run an old build of this one. Checked
+    // once, as `common::testbed_exe` checks the binary.
+    static CHECKED: std::sync::OnceLock<std::path::PathBuf> = std::sync::OnceLock::new();
+    let bin = CHECKED.get_or_init(|| {
+        common::built(
+            "examples/my_testbed",
+            &["src", "examples/my_testbed"],
+            "`cargo test` builds the examples (with `--test it` alone, run `cargo build --example my_testbed` first)",
+        )
+    });
+    Command::new(bin)
         .args(args)
         .current_dir(common::repo(""))
         .output()

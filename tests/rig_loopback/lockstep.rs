@@ -17,14 +17,7 @@ fn deploy_on_the_emulator_tracks_as_the_simulation_does() {
     } = deploy("rig-clean", &[]);
     assert_eq!(code, 0, "{stderr}\n{log}");
     assert_eq!(rig["runs"][0]["complete"], true);
-    for j in ["hip", "knee"] {
-        let (a, b) = (rmse(&sim, j), rmse(&rig, j));
-        eprintln!(
-            "{j}: RMSE run {a:.5} rad, deploy {b:.5} rad ({:.2}x)",
-            b / a
-        );
-        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} > 2 x run's {a}");
-    }
+    assert_rmse_within(&sim, &rig, 2.0, "deploy against the run");
     let timing = &rig["rig"]["timing"];
     let link = &rig["rig"]["link"];
     let n = |v: &serde_json::Value| {
@@ -312,13 +305,7 @@ fn ten_percent_packet_loss_completes_and_is_counted() {
     // scenario (measured: 0.01006-0.01009 / 0.02080-0.02081 against
     // 0.01005 / 0.02076 rad).
     let sim = simulated("rig-loss-sim");
-    for j in ["hip", "knee"] {
-        let (a, b) = (rmse(&sim, j), rmse(&s, j));
-        assert!(
-            b <= 1.1 * a,
-            "{j}: RMSE {b} at 10 % loss against {a} without"
-        );
-    }
+    assert_rmse_within(&sim, &s, 1.1, "10 % loss against none");
 }
 
 /// Motor-current commands: host and rig both configured with
@@ -444,14 +431,7 @@ fn late_replies_within_the_window_are_used() {
     let d = deploy("rig-late", &["latency=2"]);
     assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
     assert_eq!(d.summary["runs"][0]["complete"], true);
-    for j in ["hip", "knee"] {
-        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
-        eprintln!("{j}: RMSE run {a:.5} rad, 2 ms late replies {b:.5} rad");
-        assert!(
-            b <= 1.5 * a,
-            "{j}: RMSE {b} with late replies, {a} in simulation"
-        );
-    }
+    assert_rmse_within(&sim, &d.summary, 1.5, "2 ms late replies against the run");
 }
 
 /// A current command to a rig that takes torque: the rig refuses it as a
@@ -547,11 +527,7 @@ fn voltage_commands_drive_a_voltage_rig() {
     let sim: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("sim/summary.json")).unwrap())
             .unwrap();
-    for j in ["hip", "knee"] {
-        let (a, b) = (rmse(&sim, j), rmse(&d.summary, j));
-        eprintln!("{j}: RMSE run {a:.5} rad, deploy {b:.5} rad");
-        assert!(b <= 2.0 * a, "{j}: deploy RMSE {b} against run's {a}");
-    }
+    assert_rmse_within(&sim, &d.summary, 2.0, "voltage deploy against the run");
 }
 
 /// Identification through the rig path: the excitation deployed on the
@@ -641,10 +617,12 @@ fn ten_percent_loss_does_not_jolt_the_leg() {
             step <= 1.5 * clean_step,
             "seed {seed}: step {step} against {clean_step} clean"
         );
-        for j in ["hip", "knee"] {
-            let (a, b) = (rmse(&clean.summary, j), rmse(&lossy.summary, j));
-            assert!(b <= 1.1 * a, "seed {seed}, {j}: RMSE {b} against {a} clean");
-        }
+        assert_rmse_within(
+            &clean.summary,
+            &lossy.summary,
+            1.1,
+            &format!("seed {seed}: 10 % loss against clean"),
+        );
     }
 }
 

@@ -596,6 +596,35 @@ fn rmse(summary: &serde_json::Value, joint: &str) -> f64 {
         .unwrap()
 }
 
+/// Each joint's RMSE in `run`'s summary at most `factor` times its RMSE in
+/// `reference`'s (both summary.json), both printed; `what` names the
+/// comparison in the message.
+fn assert_rmse_within(
+    reference: &serde_json::Value,
+    run: &serde_json::Value,
+    factor: f64,
+    what: &str,
+) {
+    for j in ["hip", "knee"] {
+        let (a, b) = (rmse(reference, j), rmse(run, j));
+        eprintln!(
+            "{what}, {j}: RMSE {b:.5} rad against {a:.5} ({:.2}x)",
+            b / a
+        );
+        assert!(b <= factor * a, "{what}, {j}: RMSE {b} over {factor} x {a}");
+    }
+}
+
+/// Waits (at most 10 s) until `csv`, a deploy's streamed run log, holds
+/// its header and a first sample: the loop has begun.
+fn wait_for_a_streamed_row(csv: &std::path::Path) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while std::fs::read_to_string(csv).map_or(0, |t| t.lines().count()) < 2 {
+        assert!(Instant::now() < deadline, "no row streamed");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// The run CSV's rows: (t, tau_hip, tau_knee).
 fn csv_rows(dir: &std::path::Path) -> Vec<(f64, f64, f64)> {
     std::fs::read_to_string(dir.join("run-tsc-ladrc.csv"))

@@ -318,11 +318,7 @@ fn sigterm_stops_a_deploy_with_the_drives_off_and_the_run_on_disk() {
         .unwrap();
     // Into the loop (its first rows streamed), then 0.7 s on.
     let csv = dir.join("run-tsc-ladrc.csv");
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 2 {
-        assert!(Instant::now() < deadline, "no row streamed");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_a_streamed_row(&csv);
     std::thread::sleep(Duration::from_millis(700));
     // SAFETY: a signal to our own child.
     unsafe {
@@ -421,17 +417,8 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
         .spawn()
         .unwrap();
     let csv = dir.join("run-tsc-ladrc.csv");
-    let rows = || {
-        std::fs::read_to_string(&csv)
-            .map(|t| t.lines().count().saturating_sub(1))
-            .unwrap_or(0)
-    };
     // The loop has begun once the first rows are on disk.
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while rows() == 0 {
-        assert!(Instant::now() < deadline, "no row streamed");
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    wait_for_a_streamed_row(&csv);
     let begun = Instant::now();
     std::thread::sleep(Duration::from_millis(1300));
     let ran = begun.elapsed().as_secs_f64();

@@ -182,6 +182,14 @@ pub struct SafetyMonitor {
     mismatched: [u32; 2],
     /// `[safety] interaction_limit`, N·m; `None`: not watched.
     interaction_limit: Option<[f64; 2]>,
+    /// The largest change of the command in one sample, N·m per joint
+    /// (`[safety] torque_rate` × h); `None`: not limited.
+    torque_step: Option<[f64; 2]>,
+    /// The previous command the monitor passed (zero before the first:
+    /// drives come on at zero torque).
+    last_tau: Vector2<f64>,
+    /// Samples whose command the torque step clamped.
+    rate_limited: u64,
 }
 
 /// A measured interaction torque over its limit: which joint, the torque
@@ -214,6 +222,9 @@ impl SafetyMonitor {
             last_v: None,
             mismatched: [0; 2],
             interaction_limit: None,
+            torque_step: None,
+            last_tau: Vector2::zeros(),
+            rate_limited: 0,
         }
     }
 
@@ -295,6 +306,25 @@ impl SafetyMonitor {
         FROZEN_WINDOW.max(FROZEN_COUNTS * self.quantum / FROZEN_SPEED)
     }
 
+    /// Holds each command within `rate` (N·m/s per joint) × `h` (the
+    /// sample time, s) of the previous one ([`SafetyMonitor::command`]):
+    /// the last line behind every controller. Not with the monitor off.
+    pub fn with_torque_rate(mut self, rate: [f64; 2], h: f64) -> Self {
+        self.torque_step = Some(rate.map(|r| r * h));
+        self
+    }
+
+    /// The largest change of the command in one sample, N·m per joint, if
+    /// limited.
+    pub fn torque_step(&self) -> Option<[f64; 2]> {
+        self.torque_step
+    }
+
+    /// Samples whose command the torque-rate limit clamped so far.
+    pub fn rate_limited(&self) -> u64 {
+        self.rate_limited
+    }
+
     /// Watches the measured interaction torque against `limit` (N·m per
     /// joint; [`SafetyMonitor::interaction_exceeded`]).
     pub fn with_interaction_limit(mut self, limit: Option<[f64; 2]>) -> Self {
@@ -340,6 +370,7 @@ impl SafetyMonitor {
         self.still = [None; 2];
         self.last_v = None;
         self.mismatched = [0; 2];
+        self.last_tau = Vector2::zeros();
     }
 
     fn latch(&mut self, fault: Fault) {
@@ -466,9 +497,12 @@ impl SafetyMonitor {
     }
 
     /// The command for the controller's torque `tau` at time `t`, with the
-    /// torque limit scaled by `envelope` ∈ [0, 1] (soft start and stop): a
+    /// torque limit scaled by `envelope` ∈ [0, 1] (soft start and stop) and,
+    /// with a torque-rate limit, held within one sample's step of the
+    /// previous command (counted in [`SafetyMonitor::rate_limited`]): a
     /// non-finite torque or one over the effort limit latches a fault; with
-    /// a fault latched, [`Command::OFF`].
+    /// a fault latched, [`Command::OFF`] (zero at once: a fault's stop is
+    /// not rate-limited).
     pub fn command(&mut self, t: f64, tau: Vector2<f64>, envelope: f64) -> Command {
         if self.enabled && self.fault.is_none() {
             for i in 0..2 {
@@ -499,10 +533,20 @@ impl SafetyMonitor {
             return Command::OFF;
         }
         let scale = envelope.clamp(0.0, 1.0);
-        Command::torque(Vector2::from_fn(|i, _| {
+        let mut out = Vector2::from_fn(|i, _| {
             let cap = scale * self.limits.effort[i];
             tau[i].clamp(-cap, cap)
-        }))
+        });
+        if let (true, Some(step)) = (self.enabled, self.torque_step) {
+            let last = self.last_tau;
+            let held = Vector2::from_fn(|i, _| out[i].clamp(last[i] - step[i], last[i] + step[i]));
+            if held != out {
+                self.rate_limited += 1;
+                out = held;
+            }
+        }
+        self.last_tau = out;
+        Command::torque(out)
     }
 }
 

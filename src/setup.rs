@@ -353,6 +353,20 @@ pub fn build_monitor(sc: &Scenario, model: &ExoModel) -> SafetyMonitor {
     )
     .with_encoder(sc.sensors.counts_per_rev)
     .with_interaction_limit(sc.safety.interaction_limit)
+    .with_torque_rate(torque_rate(sc, model), sc.time.sample_time)
+}
+
+/// The scenario's `[safety] torque_rate`, N·m/s: as written, else each
+/// joint's URDF effort limit over [`DEFAULT_TORQUE_RISE`].
+///
+/// [`DEFAULT_TORQUE_RISE`]: crate::scenario::DEFAULT_TORQUE_RISE
+pub fn torque_rate(sc: &Scenario, model: &ExoModel) -> [f64; 2] {
+    sc.safety.torque_rate.unwrap_or(
+        model
+            .limits
+            .effort
+            .map(|e| e / crate::scenario::DEFAULT_TORQUE_RISE),
+    )
 }
 
 /// The monitor of a rig ([`build_monitor`]'s), which also checks the

@@ -94,6 +94,9 @@ pub struct RunSummary {
     pub samples: usize,
     /// Samples of the trajectory the figures cover.
     pub trajectory_samples: usize,
+    /// Samples whose command the safety monitor's torque-rate limit
+    /// clamped (`[safety] torque_rate`; 0 with the monitor off).
+    pub rate_limited: u64,
     /// A stopped run's figures over the trajectory samples before the stop,
     /// with the share of the planned trajectory they cover; `null` when the
     /// run completed or stopped before its trajectory.
@@ -222,6 +225,7 @@ impl<'a> Summary<'a> {
                         complete: r.stop.is_none(),
                         samples: r.trace.t.len(),
                         trajectory_samples: r.trace.window.len(),
+                        rate_limited: r.trace.rate_limited,
                         stop: r.stop.as_ref().map(|stop| StopSummary {
                             reason: stop.reason(),
                             t: r.trace.t.last().copied().unwrap_or(0.0),

@@ -13,7 +13,8 @@ pub struct Trace {
     /// Sample time h, s.
     pub sample_time: f64,
     /// Sample times on the loop's clock, s: h × (samples run + ticks the
-    /// clock dropped before them), from 0 at the first sample.
+    /// clock dropped before them) + how late the sample's tick woke, from
+    /// 0 at the first sample (k·h on a simulated clock).
     pub t: Vec<f64>,
     /// The backend's own timestamp of each sample ([`Measurement::t`]), s:
     /// for logs only (a rig's clock starts when it likes).
@@ -43,8 +44,13 @@ pub struct Trace {
     pub fresh: Vec<bool>,
     /// The torque envelope at each sample, 0..1 (soft start and stop).
     pub torque_scale: Vec<f64>,
-    /// How late each tick after a sample began, s (0 on a simulated clock).
+    /// How late each tick after a sample began, s, past its place on the
+    /// clock's grid (under a period: whole periods are dropped ticks; 0 on
+    /// a simulated clock).
     pub lateness: Vec<f64>,
+    /// Samples whose command the safety monitor's torque-rate limit
+    /// clamped (`[safety] torque_rate`).
+    pub rate_limited: u64,
     /// The samples of the trajectory itself (not the soft start or stop),
     /// over which the metrics are taken; cut short if the run stopped.
     pub window: std::ops::Range<usize>,
@@ -91,6 +97,7 @@ impl Trace {
             torque_scale: Vec::with_capacity(n),
             lateness: Vec::with_capacity(n),
             planned_window: window.len(),
+            rate_limited: 0,
             window,
             electrical_energy: None,
             theta_dot: Vec::with_capacity(n),

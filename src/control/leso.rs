@@ -21,6 +21,13 @@ pub struct Leso {
     gamma_open: Vector3<f64>,
     z: Vector3<f64>,
     started: bool,
+    /// What `phi` and `gamma` were discretised for: ωo (rad/s), b0, the
+    /// step h (s) and how; an interval other than h is discretised anew
+    /// from them ([`Leso::update_over`]).
+    omega_o: f64,
+    b0: f64,
+    h: f64,
+    discretisation: Discretisation,
 }
 
 impl Leso {
@@ -53,20 +60,7 @@ impl Leso {
 
     /// The open-loop model; `phi`, `gamma` still to set.
     fn untuned(b0: f64, h: f64, discretisation: Discretisation) -> Self {
-        // The extended state's own dynamics: z1' = z2, z2' = z3 + b0 u, z3' = 0.
-        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
-        let b = Vector3::new(0.0, b0, 0.0);
-        let (phi_open, gamma_open) = match discretisation {
-            Discretisation::Zoh => {
-                // A is nilpotent (A³ = 0): e^{Ah} = I + Ah + A²h²/2, and
-                // ∫₀ʰ e^{As} ds B = (Ih + Ah²/2) B.
-                (
-                    Matrix3::identity() + a * h + a * a * (h * h / 2.0),
-                    (Matrix3::identity() * h + a * (h * h / 2.0)) * b,
-                )
-            }
-            Discretisation::Euler => (Matrix3::identity() + a * h, b * h),
-        };
+        let (phi_open, gamma_open) = Self::open_loop(b0, h, discretisation);
         Self {
             phi: Matrix3::zeros(),
             gamma: Matrix3x2::zeros(),
@@ -74,6 +68,52 @@ impl Leso {
             gamma_open,
             z: Vector3::zeros(),
             started: false,
+            omega_o: 0.0,
+            b0,
+            h,
+            discretisation,
+        }
+    }
+
+    /// The extended state's own dynamics z1' = z2, z2' = z3 + b0 u,
+    /// z3' = 0 over `dt` s under a held u: (Φ, Γ) with z ← Φ z + Γ u.
+    fn open_loop(b0: f64, dt: f64, discretisation: Discretisation) -> (Matrix3<f64>, Vector3<f64>) {
+        let a = Matrix3::new(0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let b = Vector3::new(0.0, b0, 0.0);
+        match discretisation {
+            Discretisation::Zoh => {
+                // A is nilpotent (A³ = 0): e^{Ah} = I + Ah + A²h²/2, and
+                // ∫₀ʰ e^{As} ds B = (Ih + Ah²/2) B.
+                (
+                    Matrix3::identity() + a * dt + a * a * (dt * dt / 2.0),
+                    (Matrix3::identity() * dt + a * (dt * dt / 2.0)) * b,
+                )
+            }
+            Discretisation::Euler => (Matrix3::identity() + a * dt, b * dt),
+        }
+    }
+
+    /// The observer of eq. (15) over `dt` s with u_c = [u, e] held:
+    /// (Φ, Γ) with z ← Φ z + Γ u_c (a 5×5 matrix exponential for ZOH).
+    fn closed_loop(
+        omega_o: f64,
+        b0: f64,
+        dt: f64,
+        discretisation: Discretisation,
+    ) -> (Matrix3<f64>, Matrix3x2<f64>) {
+        let (ae, bc) = Self::continuous(omega_o, b0);
+        match discretisation {
+            Discretisation::Zoh => {
+                let mut aug = Matrix5::zeros();
+                aug.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ae * dt));
+                aug.fixed_view_mut::<3, 2>(0, 3).copy_from(&(bc * dt));
+                let e = aug.exp();
+                (
+                    e.fixed_view::<3, 3>(0, 0).into_owned(),
+                    e.fixed_view::<3, 2>(0, 3).into_owned(),
+                )
+            }
+            Discretisation::Euler => (Matrix3::identity() + ae * dt, bc * dt),
         }
     }
 
@@ -82,22 +122,35 @@ impl Leso {
     /// exponential for ZOH). For an observer whose bandwidth varies in
     /// time, see [`Leso::rate_bound`].
     pub fn retune(&mut self, omega_o: f64, b0: f64, h: f64, discretisation: Discretisation) {
-        let (ae, bc) = Self::continuous(omega_o, b0);
-        let (phi, gamma) = match discretisation {
-            Discretisation::Zoh => {
-                let mut aug = Matrix5::zeros();
-                aug.fixed_view_mut::<3, 3>(0, 0).copy_from(&(ae * h));
-                aug.fixed_view_mut::<3, 2>(0, 3).copy_from(&(bc * h));
-                let e = aug.exp();
-                (
-                    e.fixed_view::<3, 3>(0, 0).into_owned(),
-                    e.fixed_view::<3, 2>(0, 3).into_owned(),
-                )
+        (self.phi, self.gamma) = Self::closed_loop(omega_o, b0, h, discretisation);
+        if b0 != self.b0 || h != self.h || discretisation != self.discretisation {
+            (self.phi_open, self.gamma_open) = Self::open_loop(b0, h, discretisation);
+        }
+        (self.omega_o, self.b0, self.h, self.discretisation) = (omega_o, b0, h, discretisation);
+    }
+
+    /// `dt` as steps to take: one under ZOH (exact for any interval); under
+    /// Euler as many as keep each at most h, so that a long interval
+    /// cannot make it unstable.
+    fn steps(&self, dt: f64) -> (usize, f64) {
+        match self.discretisation {
+            Discretisation::Zoh => (1, dt),
+            Discretisation::Euler => {
+                let n = (dt / self.h).ceil().max(1.0);
+                (n as usize, dt / n)
             }
-            Discretisation::Euler => (Matrix3::identity() + ae * h, bc * h),
-        };
-        self.phi = phi;
-        self.gamma = gamma;
+        }
+    }
+
+    /// Whether `dt` is an interval to discretise for: finite and positive.
+    fn usable(dt: f64) -> bool {
+        dt.is_finite() && dt > 0.0
+    }
+
+    /// Whether `dt` is the step the observer was discretised for (within
+    /// a nanosecond).
+    fn on_grid(&self, dt: f64) -> bool {
+        (dt - self.h).abs() <= 1e-9
     }
 
     /// The constant c of the rate bound |ω̇o| ≤ c ωo² under which the
@@ -165,6 +218,24 @@ impl Leso {
         }
     }
 
+    /// Advances `dt` s with the held input `u` and the newest error `e`:
+    /// [`Leso::update`] when `dt` is the observer's step h; else eq. (15)
+    /// discretised for the interval that really passed (a late sample, a
+    /// dropped tick: a longer step, never a stale one). For Euler the
+    /// interval is cut into steps of at most h, each with `u` and `e`
+    /// held, so that a long one cannot make it unstable. Allocates nothing.
+    pub fn update_over(&mut self, dt: f64, u: f64, e: f64) {
+        if !self.started || self.on_grid(dt) || !Self::usable(dt) {
+            self.update(u, e);
+            return;
+        }
+        let (steps, step) = self.steps(dt);
+        let (phi, gamma) = Self::closed_loop(self.omega_o, self.b0, step, self.discretisation);
+        for _ in 0..steps {
+            self.z = phi * self.z + gamma * Vector2::new(u, e);
+        }
+    }
+
     /// Advances one sample with the held input `u` and no measurement (a
     /// lost or dropped period): the estimate follows the observer's own
     /// model, ê and ė̂ integrate, d̂ holds. Before the first
@@ -173,6 +244,20 @@ impl Leso {
     pub fn predict(&mut self, u: f64) {
         if self.started {
             self.z = self.phi_open * self.z + self.gamma_open * u;
+        }
+    }
+
+    /// [`Leso::predict`] over `dt` s (the open-loop model is exact for any
+    /// interval under ZOH; Euler in steps of at most h).
+    pub fn predict_over(&mut self, dt: f64, u: f64) {
+        if self.on_grid(dt) || !Self::usable(dt) {
+            self.predict(u);
+        } else if self.started {
+            let (steps, step) = self.steps(dt);
+            let (phi, gamma) = Self::open_loop(self.b0, step, self.discretisation);
+            for _ in 0..steps {
+                self.z = phi * self.z + gamma * u;
+            }
         }
     }
 

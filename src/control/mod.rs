@@ -39,10 +39,11 @@ pub trait Controller {
     /// Forgets all internal state (observer, integrators, last samples).
     fn reset(&mut self);
     /// One control update, `dt` s after the previous call of `update` or
-    /// [`Controller::predict`] (the sample time normally; a whole multiple of
-    /// it when the loop's clock dropped ticks; the sample time on the first
-    /// call): returns the hip and knee torque commands in N·m, already
-    /// saturated at the effort limits.
+    /// [`Controller::predict`] (the sample time normally; the time that
+    /// really passed after a late sample or ticks the loop's clock dropped,
+    /// any length, not always a whole number of periods; the sample time on
+    /// the first call): returns the hip and knee torque commands in N·m,
+    /// already saturated at the effort limits.
     fn update(&mut self, dt: f64, reference: &RefSample, measurement: &Measurement)
         -> Vector2<f64>;
     /// The torque that was really applied after this sample's update (the

@@ -48,13 +48,6 @@ impl TscLadrc {
         }
     }
 
-    /// One observer step without a measurement, under the held input.
-    fn predict_leso(&mut self) {
-        for i in 0..2 {
-            self.leso[i].predict(self.u_prev[i]);
-        }
-    }
-
     /// Eq. (20) at angle `theta` from the observers' current state, with
     /// `encoder` the encoder velocity (for [`VelocitySource::Encoder`]).
     fn law(&mut self, theta: &Vector2<f64>, encoder: &Vector2<f64>, r: &RefSample) -> Vector2<f64> {
@@ -83,11 +76,6 @@ impl TscLadrc {
         };
         self.last = Some((tau, mhat, model_terms));
         tau
-    }
-
-    /// Whole control periods in `dt` s (at least 1).
-    fn periods(&self, dt: f64) -> usize {
-        ((dt / self.h).round() as usize).max(1)
     }
 
     /// The observer input u that torque `tau` applies:
@@ -133,13 +121,10 @@ impl Controller for TscLadrc {
     fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         let theta = m.theta;
         let e = r.theta - theta;
-        // A dt of n periods (ticks the clock dropped): n − 1 steps of the
-        // observer's own model under the held input, then the correction.
-        for _ in 1..self.periods(dt) {
-            self.predict_leso();
-        }
+        // The observer over the time that really passed (a late sample,
+        // ticks the clock dropped: one longer step).
         for i in 0..2 {
-            self.leso[i].update(self.u_prev[i], e[i]);
+            self.leso[i].update_over(dt, self.u_prev[i], e[i]);
         }
         let encoder = self.encoder.update(&theta, dt);
         self.law(&theta, &encoder, r)
@@ -165,8 +150,8 @@ impl Controller for TscLadrc {
         // No measurement this period: the observer steps its model under
         // the input held over it, and the law acts on that prediction
         // (θ̂ = θr − ê).
-        for _ in 0..self.periods(dt) {
-            self.predict_leso();
+        for i in 0..2 {
+            self.leso[i].predict_over(dt, self.u_prev[i]);
         }
         // The encoder velocity spans this period when the next angle comes.
         self.encoder.skip(dt);

@@ -84,6 +84,10 @@ pub struct AnalyticPlant {
     sensor: SensorModel,
     t: f64,
     steps: u64,
+    /// Time asked of [`Simulation::advance`] not yet stepped (under half a
+    /// physics step), s: a period that is not a whole number of steps
+    /// (a late sample) is carried, not rounded away.
+    owed: f64,
     theta: Vector2<f64>,
     theta_dot: Vector2<f64>,
     /// The drives and the torque they apply.
@@ -105,6 +109,7 @@ impl AnalyticPlant {
             sensor: SensorModel::new(cfg.sensor),
             t: 0.0,
             steps: 0,
+            owed: 0.0,
             theta: cfg.initial.0,
             theta_dot: cfg.initial.1,
             drives: SimDrives::default(),
@@ -230,7 +235,10 @@ impl Simulation for AnalyticPlant {
     }
 
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        let n = (period / self.cfg.physics_dt).round().max(1.0) as u64;
+        self.owed += period;
+        let n = (self.owed / self.cfg.physics_dt).round().max(0.0);
+        self.owed -= n * self.cfg.physics_dt;
+        let n = n as u64;
         self.disturbance_now = self.clock.anchor(self.t);
         for _ in 0..n {
             self.step();

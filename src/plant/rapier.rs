@@ -207,6 +207,10 @@ pub struct RapierPlant {
     dt: f64,
     steps: u64,
     t: f64,
+    /// Time asked of [`Simulation::advance`] not yet stepped (under half a
+    /// physics step), s: a period that is not a whole number of steps
+    /// (a late sample) is carried, not rounded away.
+    owed: f64,
     /// The drives and the torque they apply.
     drives: SimDrives,
     drive_train: DriveTrain,
@@ -296,6 +300,7 @@ impl RapierPlant {
             .enabled
             .then(|| add_ground(&mut world, &cfg.contact, &mut shapes));
         Ok(Self {
+            owed: 0.0,
             world,
             hip,
             dofs,
@@ -954,7 +959,10 @@ impl Simulation for RapierPlant {
     }
 
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
-        let n = (period / self.dt).round().max(1.0) as u64;
+        self.owed += period;
+        let n = (self.owed / self.dt).round().max(0.0);
+        self.owed -= n * self.dt;
+        let n = n as u64;
         for _ in 0..n {
             self.step();
             self.check()?;

@@ -25,7 +25,7 @@ use std::time::Duration;
 
 use super::emulator::{Emulator, EmulatorReport};
 use super::time::{wait_readable, LinkTime};
-use crate::runtime::{Clock, Tick};
+use crate::runtime::{Clock, Tick, TickGrid};
 
 /// How long, in real time, the harness waits for a datagram the kernel
 /// must deliver on loopback before it calls the link broken (a stall of
@@ -131,9 +131,10 @@ impl Lockstep {
     pub fn clock(&self, period: f64) -> LockstepClock {
         LockstepClock {
             inner: self.inner.clone(),
-            period,
+            grid: TickGrid::new(Duration::from_secs_f64(period)),
             start: 0.0,
             ticks: 0,
+            stalls: Vec::new(),
         }
     }
 
@@ -222,30 +223,65 @@ impl LinkTime for LockstepTime {
     }
 }
 
-/// The loop's clock in lock-step ([`Clock`]): tick k is due k periods after
-/// [`Clock::start`] on virtual time, reached at once (the emulator stepped
-/// to it); never late, never dropped.
+/// The loop's clock in lock-step ([`Clock`]): the wall clock's
+/// [`TickGrid`] on virtual time from [`Clock::start`], each tick reached
+/// at once (the emulator stepped to it). A host stall
+/// ([`LockstepClock::stall`]) freezes the host in its sleep: virtual time
+/// goes on, the rig's physics, watchdog and faults with it, and the tick
+/// wakes that much late, as a SIGSTOP'ed host does.
 pub struct LockstepClock {
     inner: Rc<RefCell<Inner>>,
-    period: f64,
+    grid: TickGrid,
     start: f64,
     ticks: u64,
+    /// (tick, seconds): the host sleeps this much past that tick's
+    /// deadline (ticks counted from 1 after `start`, dropped ones too).
+    stalls: Vec<(u64, f64)>,
+}
+
+impl LockstepClock {
+    /// The host freezes for `secs` of virtual time after tick `tick`'s
+    /// deadline (the first tick after [`Clock::start`] is 1; dropped ticks
+    /// count): what a SIGSTOP, a page fault storm or a preempted thread
+    /// does to a real host. Deterministic: the same stall at the same tick
+    /// gives the same run.
+    pub fn stall(mut self, tick: u64, secs: f64) -> Self {
+        self.stalls.push((tick, secs.max(0.0)));
+        self
+    }
 }
 
 impl Clock for LockstepClock {
+    fn missed_deadlines(&self) -> u64 {
+        self.grid.missed()
+    }
+
     fn start(&mut self) {
         self.start = self.inner.borrow().now;
+        self.grid.restart();
         self.ticks = 0;
     }
 
     fn tick(&mut self) -> Tick {
-        self.ticks += 1;
-        let due = self.start + self.ticks as f64 * self.period;
         let mut inner = self.inner.borrow_mut();
-        let late = (inner.now - due).max(0.0);
+        let since = Duration::from_secs_f64((inner.now - self.start).max(0.0));
+        let (due, dropped) = self.grid.next_deadline(since);
+        self.ticks += 1 + dropped as u64;
+        let stall: f64 = self
+            .stalls
+            .iter()
+            .filter(|(k, _)| *k > self.ticks - 1 - dropped as u64 && *k <= self.ticks)
+            .map(|(_, s)| s)
+            .sum();
+        let due_at = self.start + due.as_secs_f64();
+        let woke = inner.now.max(due_at) + stall;
         // A broken pump shows at the next wait, which reports it.
-        let _ = inner.advance(due);
-        Tick { late, dropped: 0 }
+        let _ = inner.advance(woke);
+        let tick = self
+            .grid
+            .woke(Duration::from_secs_f64(woke - self.start), dropped);
+        self.ticks += (tick.dropped - dropped) as u64;
+        tick
     }
 }
 

@@ -1,12 +1,19 @@
-//! The loop's clocks: [`SimClock`] (as fast as the plant computes) and
-//! [`WallClock`] (real time, for a rig).
+//! The loop's clocks: [`SimClock`] (as fast as the plant computes),
+//! [`WallClock`] (real time, for a rig), and the [`TickGrid`] rule both
+//! real-time clocks keep (the lock-step harness's too).
+
+use std::time::Duration;
 
 /// What the clock says of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Tick {
-    /// How late the tick began, s (0 on a simulated clock).
+    /// How late the tick began after its place on the grid, s: under one
+    /// period (a later wake is counted in `dropped`); 0 on a simulated
+    /// clock. The sample it starts is at loop time
+    /// (tick index) × period + `late`.
     pub late: f64,
-    /// Ticks dropped before this one because the loop overran them.
+    /// Ticks dropped before this one: the loop overran them, or the host
+    /// slept through them (a stall).
     pub dropped: u32,
 }
 
@@ -38,43 +45,70 @@ impl Clock for SimClock {
     }
 }
 
-/// Wall-clock time: tick k is due `k · period` after the loop started it
-/// ([`Clock::start`], else when it was made; absolute deadlines, so
-/// lateness does not accumulate into drift); the clock sleeps until it is
-/// due and reports how late it woke. A tick that could not begin before
-/// the next one was due is dropped, not run late back to back, and counted
-/// ([`WallClock::missed_deadlines`], [`Tick::dropped`]).
+/// The real-time clocks' grid: tick k is due k periods after tick 0
+/// (absolute deadlines, so lateness never accumulates into drift). Pure
+/// arithmetic on the times it is given, so that [`WallClock`] and the
+/// lock-step harness's clock keep the same rule:
+///
+/// - asked for the next tick after the loop's work ([`TickGrid::next_deadline`]):
+///   a tick whose whole period has passed is dropped, and the tick whose
+///   period the ask is in runs instead;
+/// - told when it woke ([`TickGrid::woke`]): a wake a whole period or
+///   more past the deadline (the host stalled in its sleep) counts the
+///   periods slept through as dropped in that same tick, so that the
+///   sample it starts is on its true time, never on a stale one; and the
+///   next tick is due at least half a period after this wake (one due
+///   sooner is dropped), so that no sample follows another by a sliver.
 #[derive(Debug, Clone)]
-pub struct WallClock {
-    start: std::time::Instant,
-    period: std::time::Duration,
+pub struct TickGrid {
+    period: Duration,
     ticks: u32,
     missed: u64,
+    /// The earliest the next tick may be due: half a period after the
+    /// last wake.
+    not_before: Duration,
 }
 
-impl WallClock {
-    /// A clock whose tick 0 is now.
-    pub fn new(period: f64) -> Self {
+impl TickGrid {
+    /// A grid of `period`, at tick 0.
+    pub fn new(period: Duration) -> Self {
         Self {
-            start: std::time::Instant::now(),
-            period: std::time::Duration::from_secs_f64(period),
+            period,
             ticks: 0,
             missed: 0,
+            not_before: Duration::ZERO,
         }
     }
 
-    /// Moves to the next tick, judged `since_start` after tick 0 (what
-    /// [`Clock::tick`] does before it sleeps, on the time it reads): its
+    /// Back to tick 0 (the drop count kept).
+    pub fn restart(&mut self) {
+        self.ticks = 0;
+        self.not_before = Duration::ZERO;
+    }
+
+    /// The period.
+    pub fn period(&self) -> Duration {
+        self.period
+    }
+
+    /// Ticks dropped so far.
+    pub fn missed(&self) -> u64 {
+        self.missed
+    }
+
+    fn drop_ticks(&mut self, n: u32) {
+        self.ticks = self.ticks.saturating_add(n);
+        self.missed += n as u64;
+    }
+
+    /// Moves to the next tick, asked `since_start` after tick 0: its
     /// deadline, after tick 0, and how many ticks it drops. Tick k is due
     /// at k periods; one that could not begin before the next was due is
-    /// dropped and counted ([`Clock::missed_deadlines`]), and the tick
-    /// whose period `since_start` is in runs instead. It advances the
-    /// clock as `tick` does: a loop calls one or the other, not both.
-    pub fn next_deadline(
-        &mut self,
-        since_start: std::time::Duration,
-    ) -> (std::time::Duration, u32) {
-        self.ticks += 1;
+    /// dropped and counted, and the tick whose period `since_start` is in
+    /// runs instead; one due sooner than half a period after the last wake
+    /// is dropped too.
+    pub fn next_deadline(&mut self, since_start: Duration) -> (Duration, u32) {
+        self.ticks = self.ticks.saturating_add(1);
         let due = self.period * self.ticks;
         let mut dropped = 0;
         if since_start >= due + self.period {
@@ -82,34 +116,147 @@ impl WallClock {
             // periods have passed and run the one whose period this is.
             let behind = (since_start - due).as_nanos() / self.period.as_nanos().max(1);
             dropped = u32::try_from(behind).unwrap_or(u32::MAX / 2);
-            self.ticks += dropped;
-            self.missed += dropped as u64;
         }
+        while self.period * (self.ticks + dropped) < self.not_before {
+            dropped += 1;
+        }
+        self.drop_ticks(dropped);
         (self.period * self.ticks, dropped)
+    }
+
+    /// The tick whose deadline [`TickGrid::next_deadline`] gave began
+    /// `woke` after tick 0: the tick as the loop sees it. A wake a whole
+    /// period or more late drops the periods slept through (counted in
+    /// the tick and in [`TickGrid::missed`]); `late` is what is left,
+    /// under a period.
+    pub fn woke(&mut self, woke: Duration, dropped: u32) -> Tick {
+        let due = self.period * self.ticks;
+        let late = woke.saturating_sub(due);
+        let whole = (late.as_nanos() / self.period.as_nanos().max(1)) as u32;
+        self.drop_ticks(whole);
+        let late = woke.saturating_sub(self.period * self.ticks);
+        self.not_before = woke + self.period / 2;
+        Tick {
+            late: late.as_secs_f64(),
+            dropped: dropped.saturating_add(whole),
+        }
+    }
+}
+
+/// Wall-clock time on a [`TickGrid`] from when the loop started it
+/// ([`Clock::start`], else when it was made): the clock sleeps until the
+/// next tick is due and reports how late it woke. A tick that could not
+/// begin before the next one was due is dropped, not run late back to
+/// back, and counted ([`WallClock::missed_deadlines`], [`Tick::dropped`]);
+/// so are the ticks a stalled host slept through.
+#[derive(Debug, Clone)]
+pub struct WallClock {
+    start: std::time::Instant,
+    grid: TickGrid,
+}
+
+impl WallClock {
+    /// A clock whose tick 0 is now.
+    pub fn new(period: f64) -> Self {
+        Self {
+            start: std::time::Instant::now(),
+            grid: TickGrid::new(Duration::from_secs_f64(period)),
+        }
+    }
+
+    /// Moves to the next tick, judged `since_start` after tick 0 (what
+    /// [`Clock::tick`] does before it sleeps, on the time it reads): its
+    /// deadline, after tick 0, and how many ticks it drops
+    /// ([`TickGrid::next_deadline`]). It advances the clock as `tick`
+    /// does: a loop calls one or the other, not both.
+    pub fn next_deadline(&mut self, since_start: Duration) -> (Duration, u32) {
+        self.grid.next_deadline(since_start)
+    }
+
+    /// The tick [`WallClock::next_deadline`] gave, had it begun `woke`
+    /// after tick 0 (what [`Clock::tick`] does after it sleeps):
+    /// [`TickGrid::woke`].
+    pub fn woke(&mut self, woke: Duration, dropped: u32) -> Tick {
+        self.grid.woke(woke, dropped)
     }
 }
 
 impl Clock for WallClock {
     fn missed_deadlines(&self) -> u64 {
-        self.missed
+        self.grid.missed()
     }
 
     fn start(&mut self) {
         self.start = std::time::Instant::now();
-        self.ticks = 0;
+        self.grid.restart();
     }
 
     fn tick(&mut self) -> Tick {
-        let (due, dropped) = self.next_deadline(self.start.elapsed());
+        let (due, dropped) = self.grid.next_deadline(self.start.elapsed());
         let due = self.start + due;
         let now = std::time::Instant::now();
         if now < due {
             std::thread::sleep(due - now);
         }
-        let late = std::time::Instant::now().saturating_duration_since(due);
-        Tick {
-            late: late.as_secs_f64(),
-            dropped,
+        self.grid.woke(self.start.elapsed(), dropped)
+    }
+}
+
+/// Simulated time with host stalls: the loop's work takes no time, but at
+/// the ticks given the host sleeps that much past the deadline (a SIGSTOP,
+/// a preempted thread), so the tick comes late by the [`TickGrid`]'s rule,
+/// as a [`WallClock`]'s would; the loop then advances the simulated plant
+/// by the time that really passed, the last command held, as a rig holds
+/// it. Deterministic: for tests and benchmarks of what a stall does.
+#[derive(Debug, Clone)]
+pub struct StallClock {
+    grid: TickGrid,
+    now: Duration,
+    ticks: u64,
+    stalls: Vec<(u64, Duration)>,
+}
+
+impl StallClock {
+    /// A clock of `period` s with `stalls`: (tick, seconds) pairs, the
+    /// host sleeping that long past tick `tick`'s deadline (the first tick
+    /// after [`Clock::start`] is 1; dropped ticks count).
+    pub fn new(period: f64, stalls: &[(u64, f64)]) -> Self {
+        Self {
+            grid: TickGrid::new(Duration::from_secs_f64(period)),
+            now: Duration::ZERO,
+            ticks: 0,
+            stalls: stalls
+                .iter()
+                .map(|&(k, s)| (k, Duration::from_secs_f64(s.max(0.0))))
+                .collect(),
         }
+    }
+}
+
+impl Clock for StallClock {
+    fn missed_deadlines(&self) -> u64 {
+        self.grid.missed()
+    }
+
+    fn start(&mut self) {
+        self.now = Duration::ZERO;
+        self.ticks = 0;
+        self.grid.restart();
+    }
+
+    fn tick(&mut self) -> Tick {
+        let (due, dropped) = self.grid.next_deadline(self.now);
+        let from = self.ticks;
+        self.ticks += 1 + dropped as u64;
+        let stall: Duration = self
+            .stalls
+            .iter()
+            .filter(|(k, _)| *k > from && *k <= self.ticks)
+            .map(|(_, s)| *s)
+            .sum();
+        self.now = self.now.max(due) + stall;
+        let tick = self.grid.woke(self.now, dropped);
+        self.ticks += (tick.dropped - dropped) as u64;
+        tick
     }
 }

@@ -3,8 +3,9 @@
 //!
 //! The loop owns time, as ros2_control's controller manager does: the plan
 //! (soft start, trajectory, soft stop), the reference and the torque
-//! envelope are functions of the loop's sample count, never of a backend's
-//! timestamp, which is kept for logs only ([`Trace::t_backend`]). It is
+//! envelope are functions of the loop's time (its clock's grid, and how
+//! late each tick woke), never of a backend's timestamp, which is kept for
+//! logs only ([`Trace::t_backend`]). It is
 //! the only caller of [`Actuator::write`](crate::plant::Actuator::write)
 //! and so the only owner of the drives' state (ARCHITECTURE.md).
 //!
@@ -16,7 +17,7 @@ mod operator;
 mod plan;
 mod run;
 
-pub use clock::{Clock, SimClock, Tick, WallClock};
+pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
 pub use deck::{deck_lift, plate_bottom, Deck, DECK_CLEARANCE};
 pub use operator::{OperatorStop, Request, Signal};
 pub use plan::{

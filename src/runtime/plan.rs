@@ -278,9 +278,10 @@ impl Plan {
         ]
     }
 
-    fn phase(&self, k: usize) -> Phase {
+    /// The phase `late` s after sample `k` (`late` under a period).
+    fn phase(&self, k: usize, late: f64) -> Phase {
         let h = self.h;
-        let at = |k0: usize| (k - k0) as f64 * h;
+        let at = |k0: usize| (k - k0) as f64 * h + late;
         let s = self.soft_start();
         if k < self.ramp_up {
             Phase::RampUp(at(0))
@@ -339,14 +340,21 @@ impl Plan {
             Phase::MoveDown(tau) => (self.soft_moves()[1].at(tau, h), 1.0),
             Phase::RampDown(tau) => (
                 hold(self.rest),
-                1.0 - (tau + h) / (self.ramp_down as f64 * h),
+                (1.0 - (tau + h) / (self.ramp_down as f64 * h)).max(0.0),
             ),
         }
     }
 
     /// The reference and the torque envelope at sample `k`, loop time k·h.
     pub fn at(&self, k: usize, reference: &GaitReference) -> (RefSample, f64) {
-        self.sample(self.phase(k), reference)
+        self.at_time(k, 0.0, reference)
+    }
+
+    /// The reference and the torque envelope `late` s (under a period)
+    /// after sample `k`: a sample whose tick began late is taken at its
+    /// true time; the phase (ramp, move, trajectory) is sample `k`'s.
+    pub fn at_time(&self, k: usize, late: f64, reference: &GaitReference) -> (RefSample, f64) {
+        self.sample(self.phase(k, late), reference)
     }
 
     /// The soft moves, sampled every `dt` s from each one's start to its
@@ -621,6 +629,17 @@ impl StopPlan {
     /// The reference and torque envelope at sample `k` (> `k0`); `None`
     /// once the stop is complete.
     pub fn at(&self, k: usize) -> Option<(RefSample, f64)> {
+        self.at_time(k, 0.0)
+    }
+
+    /// The stop's last sample: [`StopPlan::at`] is `None` after it.
+    pub fn last(&self) -> usize {
+        (self.k0 + self.move_samples + self.ramp).saturating_sub(1)
+    }
+
+    /// [`StopPlan::at`] `late` s (under a period) after sample `k`: the
+    /// move taken at its true time, the envelope at sample `k`'s.
+    pub fn at_time(&self, k: usize, late: f64) -> Option<(RefSample, f64)> {
         let i = k.checked_sub(self.k0)?;
         let h = self.h;
         if i < self.move_samples {
@@ -631,7 +650,7 @@ impl StopPlan {
                 None => self.envelope,
             };
             Some((
-                lifted_move(self.from, to, self.lift, i as f64 * h, len),
+                lifted_move(self.from, to, self.lift, i as f64 * h + late, len),
                 envelope,
             ))
         } else if i < self.move_samples + self.ramp {

@@ -281,10 +281,17 @@ pub fn preflight(
 /// record → tick (and, for a simulation, advance by the tick's elapsed
 /// time), for the whole `plan`; then deactivates.
 ///
-/// Time: sample k is at plan time k·h (what the reference and envelope are
-/// taken at) and at loop time h × (k + ticks dropped before it), what the
-/// trace, the faults and the controller's dt are on. The backend's own
-/// timestamp is kept in [`Trace::t_backend`] only.
+/// Time: a sample is at loop time h × (its tick: samples run plus ticks
+/// dropped before it) + how late its tick began ([`Tick`]): what the
+/// trace, the faults, the reference, the envelope and the controller's dt
+/// are on. A late sample is a longer step, never a stale one: after a
+/// stall the plan catches up with the ticks dropped (never past the
+/// active plan's last sample, which always runs), and the controller is
+/// told the time that really passed. On a simulated clock every sample
+/// is on the grid: sample k at k·h, dt = h. The backend's own timestamp is
+/// kept in [`Trace::t_backend`] only.
+///
+/// [`Tick`]: crate::runtime::Tick
 ///
 /// A sample the backend lost (`fresh: false`) is commanded from the
 /// controller's own prediction ([`Controller::predict`], clipped to the
@@ -336,21 +343,26 @@ pub fn run_loop_with(
     let n = plan.len();
     let h = plan.h;
     let mut tr = Trace::with_capacity(h, n, pose_every, plan.window());
+    let clamped_before = monitor.rate_limited();
     controller.reset();
     let mut stop = backend.actuator().activate().err().map(Stop::Backend);
     clock.start();
-    // Loop time in periods (samples run plus ticks dropped), and the
-    // elapsed time since the controller's previous call.
-    let mut periods: u64 = 0;
+    // Loop time: the sample's tick (samples run plus ticks dropped) and
+    // how late it began, so the sample is at `at.t(h)`; the plan is
+    // taken there (`at.plan`, never past the active plan's last sample).
+    // `dt` is the time since the controller's previous call.
+    let mut at = LoopTime::default();
     let mut dt = h;
     let mut lost_in_row = 0u32;
     // The drive train's electrical energy at the trajectory window's ends,
     // so that it covers what E covers.
     let mut energy = EnergyWindow::new(plan.window(), &backend);
+    let mut window = WindowMarks::new(plan.window());
     let mut stopping: Option<(StopPlan, Cause)> = None;
     let mut k = 0;
     while stop.is_none() {
-        let (r, envelope) = match sample_at(&stopping, k, plan, reference, periods as f64 * h) {
+        let t = at.t(h);
+        let (r, envelope) = match sample_at(&stopping, at.plan, at.late, plan, reference, t) {
             Ok(Some(x)) => x,
             Ok(None) => break,
             Err(s) => {
@@ -358,6 +370,7 @@ pub fn run_loop_with(
                 break;
             }
         };
+        window.sample(k, at.plan);
         if pose_every > 0 && k.is_multiple_of(pose_every) {
             tr.poses.push(backend.body_poses());
         }
@@ -368,7 +381,6 @@ pub fn run_loop_with(
                 break;
             }
         };
-        let t = periods as f64 * h;
         let command = decide(
             controller,
             monitor,
@@ -389,32 +401,33 @@ pub fn run_loop_with(
         if let Some(s) = sink.as_mut() {
             s.recorded(&tr);
         }
-        if let Err(e) = written {
-            stop = Some(Stop::Backend(e));
+        stop = (written.err().map(Stop::Backend))
+            .or_else(|| monitor.fault().map(|f| Stop::Safety(f.clone())));
+        if stop.is_some() {
             break;
         }
-        if let Some(f) = monitor.fault() {
-            stop = Some(Stop::Safety(f.clone()));
-            break;
-        }
-        let last = stopping.is_none() && k + 1 >= n;
-        if !last {
-            dt = next_tick(clock, &mut tr, &mut periods, h);
+        let sampled = at;
+        let last = stopping.is_none() && at.plan + 1 >= n;
+        if last {
+            // The plan's last sample: no tick after it; the loop ends.
+            at.plan += 1;
+            energy.passed(at.plan, &backend);
+        } else {
+            let tick = clock.tick();
+            tr.lateness.push(tick.late);
+            at = sampled.next(tick, last_index(&stopping, n));
+            dt = at.since(&sampled, h);
             if let Err(e) = backend.advance(dt) {
                 stop = Some(Stop::Backend(e));
             }
-        }
-        energy.passed(k + 1, &backend);
-        if !last {
-            let sampled = tr.t.last().copied().unwrap_or(0.0);
-            let t = periods as f64 * h;
+            energy.passed(at.plan, &backend);
             begin_stops(
                 operator,
                 monitor,
                 plan,
                 &mut stopping,
                 &mut stop,
-                (k, sampled, t),
+                (sampled.plan, sampled.t(h), at.t(h)),
                 &r,
                 &m,
                 envelope,
@@ -429,8 +442,100 @@ pub fn run_loop_with(
     } else if let Err(e) = backend.actuator().deactivate() {
         stop = Some(Stop::Backend(e));
     }
-    tr.window = tr.window.start.min(tr.t.len())..tr.window.end.min(tr.t.len());
+    tr.window = window.over(tr.t.len());
+    tr.rate_limited = monitor.rate_limited() - clamped_before;
     Ok(LoopOutcome { trace: tr, stop })
+}
+
+/// Where the loop is in time: the tick of the sample (samples run plus
+/// ticks dropped, so the sample is at `tick · h + late` s of loop time)
+/// and the plan's sample it is taken at.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct LoopTime {
+    tick: u64,
+    late: f64,
+    plan: usize,
+}
+
+impl LoopTime {
+    /// Loop time, s.
+    fn t(&self, h: f64) -> f64 {
+        self.tick as f64 * h + self.late
+    }
+
+    /// The next sample's time after `tick`: the plan catches up with the
+    /// ticks dropped (a late sample is a longer step, never a stale one),
+    /// but never past the active plan's last sample `last` (which always
+    /// runs: it ends the torque ramp), where it is taken on the grid.
+    fn next(self, tick: crate::runtime::Tick, last: usize) -> Self {
+        let ticks = self.tick + 1 + tick.dropped as u64;
+        let wanted = self.plan as u64 + 1 + tick.dropped as u64;
+        let (plan, late) = if wanted > last as u64 && self.plan < last {
+            (last, 0.0)
+        } else {
+            (usize::try_from(wanted).unwrap_or(usize::MAX), tick.late)
+        };
+        Self {
+            tick: ticks,
+            late,
+            plan,
+        }
+    }
+
+    /// The time from `before` to this sample, s: whole periods exactly
+    /// (a clean run's dt is h to the bit), plus the change in lateness.
+    fn since(&self, before: &Self, h: f64) -> f64 {
+        let periods = (self.tick - before.tick) as f64 * h;
+        if self.late == before.late {
+            periods
+        } else {
+            periods + (self.late - before.late)
+        }
+    }
+}
+
+/// The index of the active plan's last sample: the plan's, or the
+/// controlled stop's once one began.
+fn last_index(stopping: &Option<(StopPlan, Cause)>, n: usize) -> usize {
+    match stopping {
+        Some((s, _)) => s.last(),
+        None => n.saturating_sub(1),
+    }
+}
+
+/// The trajectory window in the trace's samples: the first sample taken at
+/// or after the plan's window start, and the first at or after its end
+/// (the plan may skip samples after a stall).
+struct WindowMarks {
+    plan: std::ops::Range<usize>,
+    start: Option<usize>,
+    end: Option<usize>,
+}
+
+impl WindowMarks {
+    fn new(plan: std::ops::Range<usize>) -> Self {
+        Self {
+            plan,
+            start: None,
+            end: None,
+        }
+    }
+
+    /// Trace sample `k` is the plan's sample `at`.
+    fn sample(&mut self, k: usize, at: usize) {
+        if self.start.is_none() && at >= self.plan.start {
+            self.start = Some(k);
+        }
+        if self.end.is_none() && at >= self.plan.end {
+            self.end = Some(k);
+        }
+    }
+
+    /// The window in a trace of `len` samples.
+    fn over(&self, len: usize) -> std::ops::Range<usize> {
+        let start = self.start.unwrap_or(len).min(len);
+        start..self.end.unwrap_or(len).min(len).max(start)
+    }
 }
 
 /// The drive train's electrical energy at the trajectory window's ends.
@@ -452,12 +557,12 @@ impl EnergyWindow {
         }
     }
 
-    /// `k` samples have run.
+    /// The plan has run up to (not including) its sample `k`.
     fn passed(&mut self, k: usize, backend: &Backend<'_>) {
-        if k == self.window.start {
+        if self.from.is_none() && k >= self.window.start {
             self.from = backend.electrical_energy();
         }
-        if k == self.window.end {
+        if self.to.is_none() && k >= self.window.end {
             self.to = backend.electrical_energy();
         }
     }
@@ -491,30 +596,20 @@ fn record_sample(
     tr.push_extra(backend.patient_torque(), controller.bandwidth());
 }
 
-/// Waits for the clock's next tick: its lateness recorded, the loop's
-/// periods counted on (dropped ticks too); the time since the previous
-/// sample, s.
-fn next_tick(clock: &mut dyn Clock, tr: &mut Trace, periods: &mut u64, h: f64) -> f64 {
-    let tick = clock.tick();
-    tr.lateness.push(tick.late);
-    let elapsed = 1 + tick.dropped as u64;
-    *periods += elapsed;
-    elapsed as f64 * h
-}
-
-/// The reference and envelope of sample `k`: the plan's, or the
-/// controlled stop's once one began; `Ok(None)` past the plan's end,
-/// `Err` (the operator's stop, at loop time `t`) past the controlled
+/// The reference and envelope `late` s after plan sample `k`: the plan's,
+/// or the controlled stop's once one began; `Ok(None)` past the plan's
+/// end, `Err` (the operator's stop, at loop time `t`) past the controlled
 /// stop's.
 fn sample_at(
     stopping: &Option<(StopPlan, Cause)>,
     k: usize,
+    late: f64,
     plan: &Plan,
     reference: &GaitReference,
     t: f64,
 ) -> Result<Option<(RefSample, f64)>, Stop> {
     match stopping {
-        Some((s, cause)) => s.at(k).map(Some).ok_or(match cause {
+        Some((s, cause)) => s.at_time(k, late).map(Some).ok_or(match cause {
             Cause::Operator(signal) => Stop::Operator {
                 signal: *signal,
                 controlled: true,
@@ -525,7 +620,7 @@ fn sample_at(
                 t,
             },
         }),
-        None if k < plan.len() => Ok(Some(plan.at(k, reference))),
+        None if k < plan.len() => Ok(Some(plan.at_time(k, late, reference))),
         None => Ok(None),
     }
 }

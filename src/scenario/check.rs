@@ -164,6 +164,9 @@ impl Scenario {
         if let Some(limit) = self.safety.interaction_limit {
             self.pair_within("safety.interaction_limit", limit, 0.1, 500.0, "N·m")?;
         }
+        if let Some(rate) = self.safety.torque_rate {
+            self.pair_within("safety.torque_rate", rate, 1.0, 1e6, "N·m/s")?;
+        }
         if let Some(p) = &self.patient {
             p.check()
                 .map_err(|(field, message)| self.field_err(&field, message))?;

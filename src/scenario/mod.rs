@@ -45,7 +45,7 @@ pub use plant::{
 };
 pub use reference::{ColumnMap, FitKind, Units};
 pub use rig::{CurrentSpec, RigSpec};
-pub use safety::SafetySpec;
+pub use safety::{SafetySpec, DEFAULT_TORQUE_RISE};
 
 /// The model's driven joints, in `[hip, knee]` order: the names of every
 /// pair in a scenario, a log and a report.

@@ -38,7 +38,24 @@ pub struct SafetySpec {
     /// Absent: not watched. Each > 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interaction_limit: Option<[f64; 2]>,
+    /// `[hip, knee]`, N·m/s: the fastest the commanded torque may change,
+    /// the last line behind every controller (a Python one too). The
+    /// monitor holds each sample's command within `torque_rate` × the
+    /// sample time of the previous one (a stall never earns a larger
+    /// step), and counts the samples it clamped (`summary.json`'s
+    /// `rate_limited`). Absent: [`DEFAULT_TORQUE_RISE`] from zero to the
+    /// joint's effort limit. Each > 0. Only with the monitor on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torque_rate: Option<[f64; 2]>,
 }
+
+/// The default `[safety] torque_rate` takes this long, s, to bring a
+/// joint's command from zero to its URDF effort limit: a drive's
+/// full-scale rise, two samples at 100 Hz. With the URDF's 60 N·m that is
+/// 3000 N·m/s, 30 N·m a sample at h = 0.01 s; the largest step of a
+/// shipped scenario's clean run is 21.4 N·m (TSC on the default scenario;
+/// tests/it/stall.rs checks that none is clamped).
+pub const DEFAULT_TORQUE_RISE: f64 = 0.02;
 
 impl Default for SafetySpec {
     fn default() -> Self {
@@ -54,6 +71,7 @@ impl Default for SafetySpec {
             rest: [0.0, 0.0],
             rest_tolerance: 0.1,
             interaction_limit: None,
+            torque_rate: None,
         }
     }
 }

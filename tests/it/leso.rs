@@ -122,3 +122,57 @@ fn a_bandwidth_varying_under_the_rate_bound_keeps_the_estimate() {
         dropped.0
     );
 }
+
+/// An interval other than h is discretised for itself (a late sample, a
+/// dropped tick: `Leso::update_over`): under ZOH with u and e held, one
+/// step over 2h is two steps of h and two steps of h/2 are one of h (the
+/// matrix exponential's semigroup), to rounding; Euler cuts a long
+/// interval into steps of at most h; the open-loop prediction is exact
+/// for any interval.
+#[test]
+fn the_observer_steps_the_time_that_passed() {
+    use exo_testbed::control::Leso;
+    use exo_testbed::scenario::Discretisation;
+    let (h, b0, wo) = (0.01, 5.0, 60.0);
+    let start = |d| {
+        let mut l = Leso::new(wo, b0, h, d);
+        l.update(0.0, 0.02);
+        l.update(1.5, 0.015);
+        l
+    };
+    let close = |a: &Leso, b: &Leso| {
+        let d = (a.z() - b.z()).abs().max();
+        assert!(
+            d <= 1e-9 * (1.0 + b.z().abs().max()),
+            "{:?} against {:?}",
+            a.z(),
+            b.z()
+        );
+    };
+    for d in [Discretisation::Zoh, Discretisation::Euler] {
+        let (mut once, mut twice) = (start(d), start(d));
+        once.update_over(2.0 * h, 0.7, 0.01);
+        twice.update(0.7, 0.01);
+        twice.update(0.7, 0.01);
+        close(&once, &twice);
+        let (mut open, mut steps) = (start(d), start(d));
+        open.predict_over(3.0 * h, 0.4);
+        for _ in 0..3 {
+            steps.predict(0.4);
+        }
+        close(&open, &steps);
+    }
+    let (mut halves, mut whole) = (start(Discretisation::Zoh), start(Discretisation::Zoh));
+    halves.update_over(h / 2.0, 0.7, 0.01);
+    halves.update_over(h / 2.0, 0.7, 0.01);
+    whole.update(0.7, 0.01);
+    close(&halves, &whole);
+    // And it is not the on-grid step: 3.7 ms is not 10 ms.
+    let (mut short, grid) = (start(Discretisation::Zoh), {
+        let mut g = start(Discretisation::Zoh);
+        g.update(0.7, 0.01);
+        g
+    });
+    short.update_over(0.0037, 0.7, 0.01);
+    assert!((short.z() - grid.z()).abs().max() > 1e-3);
+}

@@ -24,6 +24,7 @@ mod rig;
 mod rough_edges;
 mod safety;
 mod scenario_keys;
+mod stall;
 mod study;
 mod tidy;
 mod tune;

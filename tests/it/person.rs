@@ -126,8 +126,11 @@ fn max_speed(samples: impl Iterator<Item = f64>) -> f64 {
 }
 
 /// §1: against a rig whose clock starts 300 ms early and jumps, with a
-/// clock that drops ticks, the reference never moves more in a sample than
-/// its own speed and the soft moves' allow, and the trajectory's last
+/// clock that drops ticks, the plan is taken at the loop's time, never at
+/// the backend's: each sample's reference is the plan's at its own tick
+/// (the plan catches up with a dropped tick instead of lagging behind
+/// it), so it never moves more in a sample than its own speed and the
+/// soft moves' allow over the time that passed, and the plan's last
 /// sample is reached. (Sampled at the backend's time, as before, the knee
 /// reference jumped 0.074 rad at the start of tracking.)
 #[test]
@@ -150,8 +153,23 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
     .unwrap();
     assert!(out.stop.is_none(), "{:?}", out.stop);
     let tr = &out.trace;
-    assert_eq!(tr.t.len(), plan.len(), "the whole plan ran");
     let h = plan.h;
+    // Every 7th tick drops one: the plan's samples, less the dropped.
+    let ticks = |j: usize| (tr.t[j] / h).round() as usize;
+    assert_eq!(
+        ticks(tr.t.len() - 1),
+        plan.len() - 1,
+        "the plan's last sample ran"
+    );
+    assert!(
+        tr.t.len() < plan.len() * 7 / 8 + 2,
+        "{} samples",
+        tr.t.len()
+    );
+    for j in 0..tr.t.len() {
+        let (want, _) = plan.at(ticks(j), &reference);
+        assert_eq!(tr.theta_r[j], [want.theta[0], want.theta[1]], "sample {j}");
+    }
     let dur = reference.duration();
     let moves = plan.moves(1e-3);
     for i in 0..2 {
@@ -159,24 +177,15 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
             (0..=(dur / 1e-3) as usize).map(|k| reference.sample(k as f64 * 1e-3).theta_dot[i]),
         );
         let soft = max_speed(moves.iter().map(|(_, _, r)| r.theta_dot[i]));
-        let bound = (own + soft) * h * 1.01;
-        let worst = tr
-            .theta_r
-            .windows(2)
-            .map(|w| (w[1][i] - w[0][i]).abs())
+        let worst = (1..tr.t.len())
+            .map(|j| (tr.theta_r[j][i] - tr.theta_r[j - 1][i]).abs() / (tr.t[j] - tr.t[j - 1]))
             .fold(0.0, f64::max);
+        let bound = (own + soft) * 1.01;
         assert!(
             worst <= bound,
-            "joint {i}: θr moved {worst} rad in one sample, bound {bound}"
+            "joint {i}: θr moved at {worst} rad/s over a sample, bound {bound}"
         );
     }
-    let last = tr.window.end - 1;
-    let want = reference.sample((plan.track - 1) as f64 * h).theta;
-    assert_eq!(
-        tr.theta_r[last],
-        [want[0], want[1]],
-        "last trajectory sample"
-    );
     // The backend's time is logged, not used: 0.3 s ahead and jumping.
     assert!((tr.t_backend[0] - 0.3).abs() < 1e-12);
     assert!((tr.t_backend[13] - tr.t_backend[12] - 2.0 * h).abs() < 1e-12);

@@ -873,3 +873,34 @@ fn a_knee_at_6_rad_s_reported_still_stops_within_a_period() {
         assert_eq!(k, at, "{reported:?}: stopped at sample {k}: {f}");
     }
 }
+
+/// A host stalled in its sleep (issue 42: a SIGSTOP 1.2 s into a deploy):
+/// the tick that wakes 3.6 periods late counts the 3 periods it slept
+/// through as dropped in that same tick, so the sample it starts is on its
+/// true time (tick 4 + 0.6 of a period), not on tick 1's; the next tick is
+/// due at least half a period after that wake (tick 5, 0.4 of a period
+/// later, is dropped: tick 6), so no sample follows by a sliver. Before,
+/// the wake was taken as on time and the three drops came at the next
+/// tick, a fraction of a period later, told three periods had passed.
+#[test]
+fn a_tick_that_wakes_late_counts_the_periods_slept_through() {
+    use exo_testbed::runtime::TickGrid;
+    use std::time::Duration;
+    let p = Duration::from_millis(10);
+    let mut grid = TickGrid::new(p);
+    let (due, dropped) = grid.next_deadline(p / 10);
+    assert_eq!((due, dropped), (p, 0));
+    let tick = grid.woke(p + p * 36 / 10, dropped);
+    assert_eq!(tick.dropped, 3, "{tick:?}");
+    assert!((tick.late - 0.006).abs() < 1e-12, "{tick:?}");
+    assert_eq!(grid.missed(), 3);
+    let (due, dropped) = grid.next_deadline(p * 46 / 10 + p / 20);
+    assert_eq!((due, dropped), (p * 6, 1), "the sliver of tick 5 dropped");
+    let tick = grid.woke(p * 6, dropped);
+    assert_eq!((tick.dropped, tick.late), (1, 0.0));
+    // On time again: nothing dropped.
+    let (due, dropped) = grid.next_deadline(p * 6 + p / 10);
+    assert_eq!((due, dropped), (p * 7, 0));
+    assert_eq!(grid.woke(p * 7, 0).dropped, 0);
+    assert_eq!(grid.missed(), 4);
+}

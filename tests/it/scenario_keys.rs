@@ -26,6 +26,10 @@ const NEEDS: &[(&str, &str)] = &[
         "[safety]\ninteraction_limit = [20.0, 20.0]",
     ),
     (
+        "safety.torque_rate",
+        "[safety]\ntorque_rate = [3000.0, 3000.0]",
+    ),
+    (
         "patient.spasm.",
         "[patient.spasm]\nat = 1.0\nduration = 0.5\ntorque = [0.0, 0.0]",
     ),
@@ -107,6 +111,7 @@ duration = 0.5
 torque = [0.0, 10.0]
 [safety]
 interaction_limit = [20.0, 20.0]
+torque_rate = [3000.0, 3000.0]
 [rig]
 deck_height = 0.02
 key_file = "rig.key"

@@ -1006,3 +1006,61 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         assert!(drives_off_received(&d.log) >= 3, "{name}: {}", d.log);
     }
 }
+
+/// The largest change of the commanded torque between two samples while
+/// the torque envelope is full, N·m, either joint.
+fn largest_full_step(tr: &exo_testbed::trace::Trace) -> f64 {
+    (1..tr.tau.len())
+        .filter(|&j| tr.torque_scale[j] >= 1.0 && tr.torque_scale[j - 1] >= 1.0)
+        .flat_map(|j| (0..2).map(move |i| (tr.tau[j][i] - tr.tau[j - 1][i]).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// The host frozen, in lock-step, while the rig's time, physics and
+/// watchdog go on (as a SIGSTOP'ed deploy: issue 42), at 20 points of
+/// `rig-loopback.toml`'s gait (every 17 ticks from tick 151), each stall
+/// 1, 2 or 3 periods and 3.7 ms (13.7-33.7 ms): every registered
+/// controller's deploy completes, and TSC-LADRC's largest torque step
+/// stays within 1.5× its clean deploy's (13.7 N·m; measured 13.4-13.6;
+/// 85-101 N·m before samples were put on their true time); the others'
+/// within the torque-rate limit's 30 N·m (TSC 27.2 against 18.1 clean,
+/// PID 12.7 against 5.7, TSC-LADRC-AAN 10.8 against 7.5). Frozen 4 to 10
+/// periods and 3.7 ms, a command is more than the rig's 50 ms watchdog
+/// late: the rig disables its drives, and the deploy ends on that
+/// (`drive-fault`), never on a joint over its speed limit.
+#[test]
+fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
+    let stalls = |periods: &dyn Fn(u64) -> u64| -> Vec<(u64, f64)> {
+        (0..20)
+            .map(|j| (151 + j * 17, periods(j) as f64 * 0.01 + 0.0037))
+            .collect()
+    };
+    for c in ["tsc-ladrc", "tsc", "pid", "tsc-ladrc-aan"] {
+        let clean = deploy_stalled(&format!("stall-clean-{c}"), c, &[]);
+        assert_eq!(clean.code, 0, "{c}: {}", clean.stderr);
+        let base = largest_full_step(&clean.report.as_ref().unwrap().run.trace);
+        let d = deploy_stalled(&format!("stall-{c}"), c, &stalls(&|j| j % 3 + 1));
+        assert_eq!(d.code, 0, "{c}: {}\n{}", d.stderr, d.log);
+        let report = d.report.as_ref().unwrap();
+        let slept: u64 = (0..20).map(|j| j % 3 + 1).sum();
+        assert_eq!(
+            report.rig.timing.missed_deadlines, slept,
+            "{c}: the periods of 20 stalls of 1-3 periods, each dropped once"
+        );
+        let step = largest_full_step(&report.run.trace);
+        assert!(step <= 30.0 + 1e-9, "{c}: a step of {step:.1} N·m");
+        if c == "tsc-ladrc" {
+            assert!(
+                step <= 1.5 * base,
+                "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
+            );
+        }
+        let long = deploy_stalled(&format!("stall-long-{c}"), c, &stalls(&|j| 4 + j % 7));
+        let stop = &long.summary["runs"][0]["stop"];
+        assert_eq!(stop["reason"], "drive-fault", "{c}: {stop}");
+        assert!(
+            stop["message"].as_str().unwrap().contains("watchdog"),
+            "{c}: {stop}"
+        );
+    }
+}

@@ -404,6 +404,10 @@ struct Interrupting {
 }
 
 impl exo_testbed::runtime::Clock for Interrupting {
+    fn missed_deadlines(&self) -> u64 {
+        self.inner.missed_deadlines()
+    }
+
     fn start(&mut self) {
         self.inner.start();
         self.ticks = 0;
@@ -424,6 +428,10 @@ impl exo_testbed::runtime::Clock for Interrupting {
 thread_local! {
     /// The signals the next [`deploy_controller`] on this thread raises.
     static SIGNALS: std::cell::RefCell<Vec<(f64, exo_testbed::runtime::Signal)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+    /// The host stalls of the next [`deploy_controller`] on this thread:
+    /// (tick, seconds), [`exo_testbed::rig::lockstep::LockstepClock::stall`].
+    static STALLS: std::cell::RefCell<Vec<(u64, f64)>> =
         const { std::cell::RefCell::new(Vec::new()) };
 }
 
@@ -477,14 +485,21 @@ fn deploy_controller(
         ControllerName::TSC_LADRC,
         ControllerName::TSC,
         ControllerName::PID,
+        ControllerName::TSC_LADRC_AAN,
         ControllerName::ZERO,
     ]
     .into_iter()
     .find(|k| k.name() == controller)
     .unwrap();
     let operator = OperatorStop::new();
+    let stalled = STALLS
+        .with(|s| s.take())
+        .into_iter()
+        .fold(lockstep.clock(sc.time.sample_time), |c, (k, secs)| {
+            c.stall(k, secs)
+        });
     let mut clock = Interrupting {
-        inner: lockstep.clock(sc.time.sample_time),
+        inner: stalled,
         h: sc.time.sample_time,
         ticks: 0,
         at: SIGNALS.with(|s| s.take()),
@@ -865,6 +880,14 @@ fn commands(d: &Deployed) -> Vec<(u8, [f32; 2])> {
 /// The first sample at or after 2.0 s of loop time.
 fn k0_of(tr: &exo_testbed::trace::Trace) -> usize {
     tr.t.iter().position(|t| *t >= 2.0).unwrap()
+}
+
+/// `rig-loopback.toml`'s `controller` in lock-step, the host frozen
+/// `stalls` ((tick, seconds)) while the rig's time goes on.
+fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)]) -> Deployed {
+    STALLS.with(|s| *s.borrow_mut() = stalls.to_vec());
+    let scenario = repo("scenarios/rig-loopback.toml");
+    deploy_controller(name, &scenario, &scenario, &[], controller, false)
 }
 
 /// [`deploy`] with the operator's `signals` raised at their loop times.

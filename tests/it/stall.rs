@@ -1,0 +1,152 @@
+//! A stalled host (issue 42): the loop, in simulation, with the host frozen
+//! past its deadlines at points of the gait ([`StallClock`]): the plant
+//! goes on under the last torque, as a rig's does, and the next sample
+//! must not jolt the leg. And the monitor's torque-rate limit, the last
+//! line behind every controller, which no shipped scenario's clean run
+//! reaches.
+
+use crate::common;
+use exo_testbed::runtime::{run_loop, Backend, Clock, LoopOutcome, SimClock, StallClock};
+use exo_testbed::scenario::{ControllerName, Scenario};
+use exo_testbed::setup::{build_controller, build_monitor, build_plant, check_run, torque_rate};
+use exo_testbed::trace::Trace;
+
+/// One run of `sc` with `controller` on `clock`.
+fn run(sc: &Scenario, controller: &ControllerName, clock: &mut dyn Clock) -> LoopOutcome {
+    let model = common::model();
+    let reference = common::reference(sc);
+    let plan = check_run(sc, &model, &reference).unwrap();
+    let mut plant = build_plant(sc, &model, &reference).unwrap();
+    let mut monitor = build_monitor(sc, &model);
+    let mut ctrl = build_controller(controller, sc, &model).unwrap();
+    run_loop(
+        Backend::Simulated(plant.as_mut()),
+        ctrl.as_mut(),
+        &mut monitor,
+        &reference,
+        &plan,
+        clock,
+        0,
+    )
+    .unwrap()
+}
+
+/// The largest change of the commanded torque between two samples while
+/// the torque envelope is full, N·m, either joint (the issue's "step").
+fn largest_step(tr: &Trace) -> f64 {
+    (1..tr.tau.len())
+        .filter(|&j| tr.torque_scale[j] >= 1.0 && tr.torque_scale[j - 1] >= 1.0)
+        .flat_map(|j| (0..2).map(move |i| (tr.tau[j][i] - tr.tau[j - 1][i]).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// 20 stalls of `periods` periods and 3.7 ms (never a whole number of
+/// periods), one every 17 ticks from tick 150 (1.5 s, the trajectory's
+/// first half second) on.
+fn stalls(periods: u64, h: f64) -> Vec<(u64, f64)> {
+    (0..20)
+        .map(|j| (150 + j * 17 + periods, periods as f64 * h + 0.0037))
+        .collect()
+}
+
+/// A host frozen 1 to 4 periods and 3.7 ms (13.7 to 43.7 ms, under the
+/// rig's 50 ms watchdog of `rig-loopback.toml`) at 20 points of the gait:
+/// every registered controller's run completes, the stalled samples are
+/// on their true time (the plan caught up: the trace is that many samples
+/// shorter), and TSC-LADRC's largest torque step stays within 1.5× its
+/// clean run's (13.7 N·m; with the plan and the observer a sample late it
+/// was 85-103 N·m, the hip from −60 to +60). Measured on this tree:
+/// 13.4-13.6 N·m stalled. The others' steps grow with the stall (their
+/// PD acts on an error that grew for 4 periods): TSC 17.5-30.0 against
+/// 18.2, PID 8.5-16.7 against 5.7, TSC-LADRC-AAN 7.7-14.7 against 7.5;
+/// the torque-rate limit (30 N·m a sample) bounds them all.
+#[test]
+fn a_host_stalled_for_up_to_four_periods_never_jolts_the_leg() {
+    let sc = Scenario::from_file(&common::repo("scenarios/rig-loopback.toml")).unwrap();
+    let h = sc.time.sample_time;
+    let step_cap = torque_rate(&sc, &common::model()).map(|r| r * h);
+    for c in [
+        ControllerName::TSC_LADRC,
+        ControllerName::TSC,
+        ControllerName::PID,
+        ControllerName::TSC_LADRC_AAN,
+    ] {
+        let clean = run(&sc, &c, &mut SimClock);
+        assert!(clean.stop.is_none(), "{}: {:?}", c.name(), clean.stop);
+        let base = largest_step(&clean.trace);
+        for periods in 1..=4u64 {
+            let mut clock = StallClock::new(h, &stalls(periods, h));
+            let out = run(&sc, &c, &mut clock);
+            let name = c.name();
+            assert!(
+                out.stop.is_none(),
+                "{name}, stalls of {periods} periods: {}",
+                out.stop.unwrap()
+            );
+            let tr = &out.trace;
+            assert_eq!(
+                clock.missed_deadlines(),
+                20 * periods,
+                "{name}: each stall drops its periods"
+            );
+            assert_eq!(tr.t.len() as u64, clean.trace.t.len() as u64 - 20 * periods);
+            let step = largest_step(tr);
+            assert!(
+                step <= step_cap[0].max(step_cap[1]) + 1e-9,
+                "{name}: {step}"
+            );
+            if c == ControllerName::TSC_LADRC {
+                assert!(
+                    step <= 1.5 * base,
+                    "{name}, stalls of {periods} periods: a torque step of {step:.1} N·m against {base:.1} N·m clean"
+                );
+            }
+        }
+    }
+}
+
+/// Every shipped scenario with the monitor on, each of its controllers on
+/// a simulated clock: the torque-rate limit clamps no sample. The default,
+/// 30 N·m a sample at 100 Hz, is over every clean step of the scenarios
+/// that keep it (the largest: TSC on `human-strap.toml`, 25.7 N·m); the
+/// three whose clean runs step further (the identification runs' 61 and
+/// 78 N·m, the voltage drive's 45) say so with a `torque_rate` of their
+/// own.
+#[test]
+fn no_shipped_scenarios_clean_run_reaches_the_torque_rate_limit() {
+    let model = common::model();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(common::repo("scenarios")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let sc = Scenario::from_file(&path).unwrap();
+        if !sc.safety.enabled {
+            continue;
+        }
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let own = ["ec90-flat-voltage", "identify-rapier", "identify-subject"];
+        assert_eq!(
+            sc.safety.torque_rate.is_some(),
+            own.contains(&name.as_str()),
+            "{name}: which scenarios set their own torque_rate"
+        );
+        let reference = common::reference(&sc);
+        let runs =
+            exo_testbed::setup::run_scenario(&sc, &model, &reference, &sc.controllers).unwrap();
+        for r in runs {
+            assert_eq!(
+                r.trace.rate_limited,
+                0,
+                "{}: {} clamped {} samples (largest step {:.1} N·m)",
+                path.display(),
+                r.controller.name(),
+                r.trace.rate_limited,
+                largest_step(&r.trace)
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 10, "{checked} runs checked");
+}

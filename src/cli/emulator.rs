@@ -32,6 +32,10 @@ pub struct EmulatorArgs {
     /// the rig's watchdog has run out).
     #[arg(long, value_name = "S", default_value_t = crate::rig::emulator::SESSION_IDLE, value_parser = super::bounds::above(0.0, 3600.0, "s"))]
     pub idle: f64,
+    /// The longest watchdog granted to a host, S seconds: a host asking for
+    /// more gets this.
+    #[arg(long, value_name = "S", default_value_t = crate::rig::emulator::MAX_WATCHDOG, value_parser = super::bounds::above(0.0, 60.0, "s"))]
+    pub max_watchdog: f64,
     /// The key shared with the host (`testbed rig-keygen FILE`; mode
     /// 0600) [default: the scenario's `[rig] key_file`].
     #[arg(long, value_name = "FILE")]
@@ -115,6 +119,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
         idle: args.idle,
         seed: sc.sensors.seed,
         key,
+        max_watchdog: args.max_watchdog,
     };
     let report = Emulator::new(plant, cfg, Box::new(std::io::stdout()))
         .serve(&socket)

@@ -33,6 +33,16 @@ use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
 /// default ([`EmulatorConfig::idle`]).
 pub const SESSION_IDLE: f64 = 1.0;
 
+/// The longest watchdog the emulator grants a host, s (`--max-watchdog`):
+/// a longer one asked for is held to this.
+pub const MAX_WATCHDOG: f64 = 0.5;
+
+/// How fast the host's clock and the rig's may drift apart, s/s: the rig's
+/// estimate of their offset may rise this fast between commands
+/// (docs/rig-protocol.md, "Only fresh commands"). 100 ppm, a crystal's
+/// tolerance twice over.
+pub const CLOCK_DRIFT: f64 = 100e-6;
+
 /// What the emulator needs besides its plant and socket.
 #[derive(Debug, Clone)]
 pub struct EmulatorConfig {
@@ -55,6 +65,9 @@ pub struct EmulatorConfig {
     pub seed: u64,
     /// The key shared with the host ([`super::auth`]).
     pub key: LinkKey,
+    /// The longest watchdog granted, s ([`MAX_WATCHDOG`] by default): a
+    /// host asking for more gets this.
+    pub max_watchdog: f64,
 }
 
 /// What the emulator saw, printed when it ends.
@@ -131,9 +144,43 @@ struct Session {
     start: f64,
     filter: SequenceFilter,
     last_command: f64,
+    /// When the last fresh command was sent, on the rig's clock (its
+    /// arrival less its age), s: the watchdog runs from there.
+    last_sent: f64,
     /// The rig watchdog's timeout, s.
     watchdog: f64,
     steps: u64,
+    /// The host's clock on the rig's: the rig's clock less the host's, s,
+    /// the lowest seen (fixed at the hello, lowered by every fresh command
+    /// that came sooner, allowed to rise at [`CLOCK_DRIFT`]), and when it
+    /// was last moved (the rig's clock, s).
+    offset: f64,
+    offset_at: f64,
+    /// The host asked for a longer watchdog than the rig grants (said
+    /// once).
+    clamped: bool,
+}
+
+impl Session {
+    /// How old a command stamped `stamp_us` (the host's clock, µs) is on
+    /// arriving at `now` (the rig's clock, s), beyond the quickest the link
+    /// has been: 0 for a command as quick as the hello was.
+    fn age(&self, now: f64, stamp_us: u64) -> f64 {
+        let offset = self.offset + CLOCK_DRIFT * (now - self.offset_at);
+        now - stamp_us as f64 * 1e-6 - offset
+    }
+
+    /// A fresh command stamped `stamp_us` arrived at `now`: the offset
+    /// lowered if it came quicker than any before, and the watchdog runs
+    /// from when it was sent.
+    fn fresh(&mut self, now: f64, stamp_us: u64) {
+        let age = self.age(now, stamp_us).max(0.0);
+        let drifted = self.offset + CLOCK_DRIFT * (now - self.offset_at);
+        self.offset = drifted.min(now - stamp_us as f64 * 1e-6);
+        self.offset_at = now;
+        self.last_command = now;
+        self.last_sent = self.last_sent.max(now - age);
+    }
 }
 
 /// The emulated rig: a plant, its drives' state, the faults. Its time is
@@ -520,7 +567,7 @@ impl Emulator {
         let mut s = self.session.take()?;
         let t = now - s.start;
         self.faults_at(t);
-        let trip = s.last_command - s.start + s.watchdog;
+        let trip = s.last_sent - s.start + s.watchdog;
         if self.enabled && t > trip {
             self.catch_up(&mut s, trip);
             self.watchdog_tripped = true;
@@ -571,13 +618,14 @@ impl Emulator {
             Some(s) => authenticate(rx, &s.auth).map(|_| None),
             None => self.offers.verify(from, rx).map(Some),
         };
+        let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
         let opened = match verified {
             Ok(opened) => opened,
             Err(why) => return self.refuse_mac(now, from, why),
         };
         let mut s = match (self.session.take(), opened) {
             (Some(s), _) => s,
-            (None, Some(auth)) => {
+            (None, Some((auth, offset))) => {
                 let _ = writeln!(self.log, "t={:9.4} s  session with {from} begins", 0.0);
                 self.offers.clear();
                 Session {
@@ -586,28 +634,34 @@ impl Emulator {
                     start: now,
                     filter: SequenceFilter::default(),
                     last_command: now,
-                    watchdog: 0.0,
+                    last_sent: now,
+                    watchdog: default.min(self.cfg.max_watchdog),
                     steps: 0,
+                    offset,
+                    offset_at: now,
+                    clamped: false,
                 }
             }
             (None, None) => return,
         };
+        // Only a fresh command is obeyed: one older than the watchdog on
+        // the clock offset is dropped, and the watchdog runs on.
+        if s.age(now, h.timestamp_us) > s.watchdog {
+            self.report.rejected.count(Reject::Stale);
+            self.session = Some(s);
+            return;
+        }
         if let Err(why) = s.filter.accept(&h) {
             self.report.rejected.count(why);
             self.session = Some(s);
             return;
         }
+        s.fresh(now, h.timestamp_us);
         self.report.accepted += 1;
         if self.ever_enabled && c.flags & (FLAG_ENABLE | FLAG_REQUEST) == 0 {
             self.report.drives_off_after_on += 1;
         }
-        s.last_command = now;
-        let default = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
-        s.watchdog = if c.watchdog_us > 0 {
-            c.watchdog_us as f64 * 1e-6
-        } else {
-            default
-        };
+        self.grant_watchdog(&mut s, now, c.watchdog_us, default);
         let t = now - s.start;
         self.faults_at(t);
         self.catch_up(&mut s, t);
@@ -617,6 +671,29 @@ impl Emulator {
         if c.flags & FLAG_REQUEST != 0 {
             let m = self.sample(t, h.seq, c.tick);
             self.send(socket, host, now, t, &m);
+        }
+    }
+
+    /// The watchdog a command asks for (`asked_us`, 0: the rig's
+    /// `default`), held to [`EmulatorConfig::max_watchdog`] (said once a
+    /// session).
+    fn grant_watchdog(&mut self, s: &mut Session, now: f64, asked_us: u32, default: f64) {
+        let asked = if asked_us > 0 {
+            asked_us as f64 * 1e-6
+        } else {
+            default
+        };
+        s.watchdog = asked.min(self.cfg.max_watchdog);
+        if asked > self.cfg.max_watchdog && !s.clamped {
+            s.clamped = true;
+            self.say(
+                now - s.start,
+                &format!(
+                    "the host asked for a {:.1} ms watchdog; held to the rig's maximum {:.1} ms",
+                    asked * 1e3,
+                    self.cfg.max_watchdog * 1e3
+                ),
+            );
         }
     }
 
@@ -657,7 +734,10 @@ impl Emulator {
         // Stamped 0: the rig's measurements are stamped with session time,
         // which begins at the host's first command.
         let n = encode_hello_ack(&mut buf, self.seq, 0, h.seq, &auth);
-        self.offers.offer(from, auth);
+        // The clock offset the freshness of the session's commands is
+        // judged on: the rig's clock less the host's, at the hello.
+        self.offers
+            .offer(from, auth, now - h.timestamp_us as f64 * 1e-6);
         if self.loss() {
             return;
         }

@@ -45,7 +45,18 @@ struct Inner {
     /// Every datagram the emulator took, as it came.
     datagrams: Vec<Vec<u8>>,
     rx: [u8; 2048],
+    /// The network between host and rig, if it is not a clean wire
+    /// ([`Lockstep::network`]), and the datagrams it holds back: (when
+    /// due, virtual s; the bytes; the sender).
+    network: Option<Network>,
+    held: Vec<(f64, Vec<u8>, SocketAddr)>,
 }
+
+/// What the network does to each datagram the host sends, given the
+/// virtual time it was sent and its bytes: the delays, s, after which a
+/// copy of it reaches the rig (`[]` drops it, `[0.0]` delivers it at once,
+/// `[0.0, 0.0]` duplicates it, `[0.035]` holds it 35 ms).
+pub type Network = Box<dyn FnMut(f64, &[u8]) -> Vec<f64>>;
 
 impl Inner {
     /// The emulator takes every datagram the host has sent, at `now`.
@@ -58,14 +69,45 @@ impl Inner {
             }
             let (n, from) = self.socket.recv_from(&mut self.rx)?;
             self.rig_taken += 1;
-            self.datagrams.push(self.rx[..n].to_vec());
             let rx = self.rx;
-            self.emulator.idle(&self.socket, self.now);
-            self.emulator
-                .datagram(&self.socket, self.now, &rx[..n], from);
+            let delays = match self.network.as_mut() {
+                Some(network) => network(self.now, &rx[..n]),
+                None => vec![0.0],
+            };
+            for delay in delays {
+                if delay > 0.0 {
+                    self.held.push((self.now + delay, rx[..n].to_vec(), from));
+                } else {
+                    self.deliver(self.now, &rx[..n], from);
+                }
+            }
         }
         self.emulator.idle(&self.socket, self.now);
         Ok(())
+    }
+
+    /// The emulator takes `bytes` from `from` at virtual time `at`.
+    fn deliver(&mut self, at: f64, bytes: &[u8], from: SocketAddr) {
+        self.datagrams.push(bytes.to_vec());
+        self.emulator.idle(&self.socket, at);
+        self.emulator.datagram(&self.socket, at, bytes, from);
+    }
+
+    /// The held datagrams due by `t`, in the order they fall due, each at
+    /// its own instant.
+    fn release(&mut self, t: f64) {
+        loop {
+            let next = self
+                .held
+                .iter()
+                .enumerate()
+                .filter(|(_, (due, _, _))| *due <= t)
+                .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
+                .map(|(i, _)| i);
+            let Some(i) = next else { break };
+            let (due, bytes, from) = self.held.remove(i);
+            self.deliver(due.max(self.now), &bytes, from);
+        }
     }
 
     /// Moves virtual time to `t` (never back), the emulator with it: what
@@ -73,6 +115,7 @@ impl Inner {
     /// command acts from when it left, not from the next wait.
     fn advance(&mut self, t: f64) -> std::io::Result<()> {
         self.pump()?;
+        self.release(t);
         if t > self.now {
             self.now = t;
         }
@@ -110,9 +153,19 @@ impl Lockstep {
                 host_taken: 0,
                 datagrams: Vec::new(),
                 rx: [0; 2048],
+                network: None,
+                held: Vec::new(),
             })),
             addr,
         })
+    }
+
+    /// Puts `network` between the host and the rig: every datagram the
+    /// host sends goes through it ([`Network`]: dropped, delayed,
+    /// duplicated), deterministically on virtual time. Only the host's
+    /// side: the rig's replies go straight back.
+    pub fn network(&self, network: Network) {
+        self.inner.borrow_mut().network = Some(network);
     }
 
     /// The emulator's address: what the host's `[rig]` URL names.
@@ -198,10 +251,16 @@ impl LinkTime for LockstepTime {
             if inner.now >= deadline {
                 return Ok(false);
             }
+            let held = inner
+                .held
+                .iter()
+                .map(|(due, _, _)| *due)
+                .fold(f64::INFINITY, f64::min);
             let next = inner
                 .emulator
                 .next_due()
-                .map_or(deadline, |due| due.min(deadline));
+                .map_or(deadline, |due| due.min(deadline))
+                .min(held.max(inner.now));
             let now = inner.now;
             inner.advance(next.max(now))?;
         }

@@ -204,8 +204,9 @@ pub enum Reject {
     /// A sequence number (or timestamp) older than the last one accepted.
     #[error("out of order")]
     OutOfOrder,
-    /// Valid, but it answers a poll older than the current one.
-    #[error("stale (answers an earlier poll)")]
+    /// Valid, but it answers a poll older than the current one (host), or
+    /// a command older than the rig's watchdog on the clocks' offset (rig).
+    #[error("stale (answers an earlier poll, or older than the rig's watchdog)")]
     Stale,
 }
 

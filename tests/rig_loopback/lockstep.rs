@@ -1064,3 +1064,256 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
         );
     }
 }
+
+/// A host written by hand against an [`exo_testbed::rig::Emulator`] on
+/// virtual time: every datagram handed to the rig at the instant (s) and
+/// with the host timestamp (µs) the test chooses, a network's delay being
+/// the difference. Deterministic: no thread, no wall time.
+struct HandHost {
+    emu: exo_testbed::rig::Emulator,
+    rig: UdpSocket,
+    host: UdpSocket,
+    auth: SessionAuth,
+    seq: u32,
+    log: exo_testbed::rig::lockstep::SharedLog,
+}
+
+impl HandHost {
+    /// `rig-loopback.toml`'s emulated rig (watchdog 5 periods, 50 ms),
+    /// granting at most `max_watchdog` s; a session opened by a hello
+    /// stamped 0 handed over at virtual time 0.
+    fn open(max_watchdog: f64) -> Self {
+        use exo_testbed::rig::emulator::rig_side;
+        use exo_testbed::rig::{Emulator, EmulatorConfig};
+        use exo_testbed::scenario::Scenario;
+        let sc = rig_side(Scenario::from_file(&repo("scenarios/rig-loopback.toml")).unwrap());
+        let plant = exo_testbed::setup::build_plant(&sc, &common::model(), &common::reference(&sc))
+            .unwrap();
+        let log = exo_testbed::rig::lockstep::SharedLog::default();
+        let mut emu = Emulator::new(
+            plant,
+            EmulatorConfig {
+                period: sc.time.sample_time,
+                physics_dt: sc.plant.physics_dt,
+                spec: sc.rig.clone(),
+                faults: vec![],
+                duration: None,
+                idle: exo_testbed::rig::emulator::SESSION_IDLE,
+                seed: 1,
+                key: test_key(),
+                max_watchdog,
+            },
+            Box::new(log.clone()),
+        );
+        emu.start();
+        let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let host = UdpSocket::bind("127.0.0.1:0").unwrap();
+        host.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let nonce = [0x17; 16];
+        let mut buf = [0u8; MAX_LEN];
+        let n = exo_testbed::rig::protocol::encode_hello(
+            &mut buf,
+            1,
+            0,
+            &SessionAuth::hello(test_key(), nonce),
+        );
+        emu.datagram(&rig, 0.0, &buf[..n], host.local_addr().unwrap());
+        let mut rx = [0u8; 256];
+        let (m, _) = host.recv_from(&mut rx).unwrap();
+        let Ok(Datagram::HelloAck(_, ack)) = decode(&rx[..m]) else {
+            panic!("no answer to the hello")
+        };
+        Self {
+            emu,
+            rig,
+            host,
+            auth: SessionAuth::new(test_key(), nonce, ack.rig_nonce),
+            seq: 1,
+            log,
+        }
+    }
+
+    /// An enabling poll of `tau` N·m asking for a `watchdog_us` watchdog,
+    /// stamped `sent` s on the host's clock, handed to the rig at `at` s;
+    /// the rig's time brought to `at` first. The reply's status, if any.
+    fn poll(&mut self, sent: f64, at: f64, tau: f32, watchdog_us: u32) -> Option<u16> {
+        use exo_testbed::rig::protocol::{encode_command, CommandMsg, FLAG_ENABLE, FLAG_REQUEST};
+        self.seq += 1;
+        let c = CommandMsg {
+            tick: self.seq,
+            flags: FLAG_ENABLE | FLAG_REQUEST,
+            value: [tau, 0.0],
+            watchdog_us,
+        };
+        let mut buf = [0u8; MAX_LEN];
+        let n = encode_command(&mut buf, self.seq, (sent * 1e6) as u64, &c, &self.auth);
+        let from = self.host.local_addr().unwrap();
+        self.emu.idle(&self.rig, at);
+        self.emu.datagram(&self.rig, at, &buf[..n], from);
+        self.host.set_nonblocking(true).unwrap();
+        let mut rx = [0u8; 256];
+        let got = self.host.recv_from(&mut rx).ok();
+        self.host.set_nonblocking(false).unwrap();
+        got.and_then(|(m, _)| match decode(&rx[..m]) {
+            Ok(Datagram::Measurement(_, msg)) => Some(msg.status),
+            _ => None,
+        })
+    }
+
+    /// Lets the rig's time run to `t` s in silence.
+    fn idle(&mut self, t: f64) {
+        self.emu.idle(&self.rig, t);
+    }
+
+    /// When the rig's watchdog tripped (the session's clock, s), if it did.
+    fn tripped(&self) -> Option<f64> {
+        self.log.text().lines().find_map(|l| {
+            l.contains("rig watchdog: no valid command")
+                .then(|| {
+                    l.trim_start_matches("t=")
+                        .split(" s")
+                        .next()?
+                        .trim()
+                        .parse()
+                        .ok()
+                })
+                .flatten()
+        })
+    }
+}
+
+/// A host that asks for the longest watchdog the protocol can carry
+/// (0xFFFFFFFF µs, 71 min) with one enabling poll, then falls silent: the
+/// rig holds the watchdog to its maximum (the emulator's 0.5 s, or what
+/// `--max-watchdog` says) and trips within it, saying why. Before, it held
+/// 5 N·m until its `--duration` ran out.
+#[test]
+fn the_rig_holds_a_hosts_watchdog_to_its_own_maximum() {
+    let _shared = lockstep_only();
+    for max in [0.5, 0.2] {
+        let mut host = HandHost::open(max);
+        let status = host.poll(0.01, 0.01, 5.0, u32::MAX).expect("a reply");
+        assert_ne!(status & STATUS_DRIVES_ENABLED, 0, "{status:#x}");
+        host.idle(3.0);
+        let trip = host.tripped().expect("the watchdog tripped");
+        assert!(
+            (trip - max).abs() < 2e-3,
+            "tripped {trip} s after the poll's arrival at the session's start, max {max}\n{}",
+            host.log.text()
+        );
+        assert!(
+            host.log.text().contains("held to the rig's maximum"),
+            "{}",
+            host.log.text()
+        );
+    }
+}
+
+/// Only fresh commands are obeyed: with the clocks' offset fixed at the
+/// hello, an enabling poll that spent 30 ms on the way (under the 50 ms
+/// watchdog) is obeyed, one held back 70 ms or 300 ms is dropped as
+/// stale, and the watchdog runs from when the last fresh one was sent, so
+/// the drives go off 50 ms after it left the host, however many stale
+/// ones arrive after. Before, the rig obeyed any command later in
+/// sequence than the last, however old: a man in the middle releasing
+/// them one every 35 ms kept the drives on 329 ms past the host's stop.
+#[test]
+fn a_command_older_than_the_watchdog_is_dropped_as_stale() {
+    use exo_testbed::rig::protocol::STATUS_RIG_WATCHDOG;
+    let _shared = lockstep_only();
+    let mut host = HandHost::open(0.5);
+    // In time: sent at 10 ms, 20 ms; arrives 0 and 30 ms later.
+    assert!(host.poll(0.010, 0.010, 5.0, 50_000).is_some());
+    assert!(host.poll(0.020, 0.050, 5.0, 50_000).is_some());
+    // Held back: sent at 30, 40 ms; arriving 70 and 300 ms later.
+    assert_eq!(
+        host.poll(0.030, 0.100, 5.0, 50_000),
+        None,
+        "a stale poll answered"
+    );
+    assert_eq!(
+        host.poll(0.040, 0.340, 5.0, 50_000),
+        None,
+        "a stale poll answered"
+    );
+    let trip = host.tripped().expect("the watchdog tripped");
+    assert!(
+        (trip - (0.020 + 0.050 - 0.010)).abs() < 2e-3,
+        "tripped at {trip} s of session time, the last fresh command sent at 20 ms\n{}",
+        host.log.text()
+    );
+    // A fresh one after the trip is answered, with the watchdog's bit.
+    let status = host
+        .poll(0.400, 0.400, 5.0, 50_000)
+        .expect("a fresh poll answered");
+    assert_ne!(status & STATUS_RIG_WATCHDOG, 0, "{status:#x}");
+    assert_eq!(status & STATUS_DRIVES_ENABLED, 0, "{status:#x}");
+    let report = host.emu.finish("done".into());
+    assert_eq!(report.rejected.get(Reject::Stale), 2);
+}
+
+/// The man in the middle of issue 42, in lock-step: from 2.0 s of virtual
+/// time on he withholds the host's datagrams, drops the disabling ones and
+/// releases the enabling ones one every 35 ms. The host stops (link lost);
+/// the rig drops what he releases as stale (each older than its 50 ms
+/// watchdog, on the clocks' offset from the hello) and its watchdog trips
+/// 50 ms after the last command that left the host before 2.0 s, however
+/// long he goes on. Before, the drives stayed on until 2.343 s.
+#[test]
+fn a_delaying_man_in_the_middle_cannot_keep_the_drives_on() {
+    use exo_testbed::rig::protocol::FLAG_ENABLE;
+    let _shared = lockstep_only();
+    let released = std::rc::Rc::new(std::cell::Cell::new(0u32));
+    let count = released.clone();
+    let d = deploy_through(
+        "rig-mitm",
+        Box::new(move |now, bytes| {
+            if now < 2.0 {
+                return vec![0.0];
+            }
+            match decode(bytes) {
+                Ok(Datagram::Command(_, c)) if c.flags & FLAG_ENABLE != 0 => {
+                    count.set(count.get() + 1);
+                    vec![2.0 + 0.035 * count.get() as f64 - now]
+                }
+                _ => vec![],
+            }
+        }),
+    );
+    let released = released.get();
+    assert_ne!(d.code, 0, "the host went on: {}", d.stderr);
+    let trip = d
+        .log
+        .lines()
+        .find(|l| l.contains("rig watchdog: no valid command"))
+        .unwrap_or_else(|| panic!("the rig's watchdog never tripped:\n{}", d.log));
+    let session_t: f64 = trip
+        .trim_start_matches("t=")
+        .split(" s")
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
+    // The rig stamps its measurements with session time: the host's
+    // last reply is when the man in the middle began.
+    let tr = &d.report.as_ref().expect("a report").run.trace;
+    let began = *tr.t_backend.last().unwrap();
+    assert_eq!(d.summary["runs"][0]["stop"]["reason"], "link-lost");
+    assert!(
+        session_t >= began && session_t <= began + 0.05 + 0.01 + 1e-9,
+        "the rig's watchdog tripped at {session_t} s, its last reply to the host at {began} s:\n{}",
+        d.log
+    );
+    let rejected: u64 = d
+        .log
+        .split("rejected ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!(
+        released > 0 && rejected >= 1,
+        "{released} released, {rejected} rejected"
+    );
+}

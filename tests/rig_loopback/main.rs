@@ -433,6 +433,10 @@ thread_local! {
     /// (tick, seconds), [`exo_testbed::rig::lockstep::LockstepClock::stall`].
     static STALLS: std::cell::RefCell<Vec<(u64, f64)>> =
         const { std::cell::RefCell::new(Vec::new()) };
+    /// The network between host and rig of the next [`deploy_controller`]
+    /// on this thread ([`exo_testbed::rig::lockstep::Network`]).
+    static NETWORK: std::cell::RefCell<Option<exo_testbed::rig::lockstep::Network>> =
+        const { std::cell::RefCell::new(None) };
 }
 
 /// `rig::deploy_paced` of scenario `host` with `controller`, in lock-step
@@ -474,10 +478,14 @@ fn deploy_controller(
             idle: exo_testbed::rig::emulator::SESSION_IDLE,
             seed: rig_sc.sensors.seed,
             key: test_key(),
+            max_watchdog: exo_testbed::rig::emulator::MAX_WATCHDOG,
         },
         Box::new(log.clone()),
     );
     let lockstep = Lockstep::new(emulator).unwrap();
+    if let Some(network) = NETWORK.with(|n| n.borrow_mut().take()) {
+        lockstep.network(network);
+    }
     let dir = tmp(name);
     let sc = Scenario::from_file(host).unwrap();
     let reference = common::reference(&sc);
@@ -888,6 +896,13 @@ fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)]) -> Deploy
     STALLS.with(|s| *s.borrow_mut() = stalls.to_vec());
     let scenario = repo("scenarios/rig-loopback.toml");
     deploy_controller(name, &scenario, &scenario, &[], controller, false)
+}
+
+/// `rig-loopback.toml`'s TSC-LADRC in lock-step, the host's datagrams
+/// through `network`.
+fn deploy_through(name: &str, network: exo_testbed::rig::lockstep::Network) -> Deployed {
+    NETWORK.with(|n| *n.borrow_mut() = Some(network));
+    deploy(name, &[])
 }
 
 /// [`deploy`] with the operator's `signals` raised at their loop times.

@@ -39,7 +39,7 @@ pub struct DeployArgs {
     pub record: Option<PathBuf>,
     /// The key shared with the rig (`testbed rig-keygen FILE`; mode 0600)
     /// [default: the scenario's `[rig] key_file`].
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "insecure_no_key")]
     pub key_file: Option<PathBuf>,
     /// No key: the all-zero key of docs/rig-protocol.md, which anyone has.
     /// Only for a rig on loopback (the emulator on this machine).

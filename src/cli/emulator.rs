@@ -38,7 +38,7 @@ pub struct EmulatorArgs {
     pub max_watchdog: f64,
     /// The key shared with the host (`testbed rig-keygen FILE`; mode
     /// 0600) [default: the scenario's `[rig] key_file`].
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "insecure_no_key")]
     pub key_file: Option<PathBuf>,
     /// No key: the all-zero key of docs/rig-protocol.md, which anyone has.
     /// Only with --listen on loopback.

@@ -55,6 +55,20 @@ pub enum KeyError {
         /// The key file.
         path: PathBuf,
     },
+    /// Not a regular file (a FIFO, a device): reading it could block or
+    /// never end.
+    #[error("{path}: not a regular file; a rig key is a file of 64 hex digits, as `testbed rig-keygen` writes")]
+    NotAFile {
+        /// The key file.
+        path: PathBuf,
+    },
+    /// 32 bytes that are all hex digits: a hex key cut short, not a raw
+    /// one.
+    #[error("{path}: 32 hex digits, not 64: a rig key cut short (a raw key is 32 bytes of any value); write it again with `testbed rig-keygen`")]
+    CutShort {
+        /// The key file.
+        path: PathBuf,
+    },
     /// `rig-keygen` would overwrite a file.
     #[error("{path}: already exists; rig-keygen never overwrites a key")]
     Exists {
@@ -118,6 +132,11 @@ impl LinkKey {
             source,
         };
         let meta = std::fs::metadata(path).map_err(read)?;
+        if !meta.is_file() && !meta.is_dir() {
+            return Err(KeyError::NotAFile {
+                path: path.to_path_buf(),
+            });
+        }
         let mode = meta.permissions().mode() & 0o7777;
         if mode & 0o077 != 0 {
             return Err(KeyError::Permissions {
@@ -129,6 +148,11 @@ impl LinkKey {
         let bad = || KeyError::Format {
             path: path.to_path_buf(),
         };
+        if bytes.len() == KEY_LEN && bytes.iter().all(u8::is_ascii_hexdigit) {
+            return Err(KeyError::CutShort {
+                path: path.to_path_buf(),
+            });
+        }
         if bytes.len() == KEY_LEN {
             let mut k = [0; KEY_LEN];
             k.copy_from_slice(&bytes);

@@ -329,26 +329,24 @@ pub fn deploy_controller(
         )?),
         None => None,
     };
-    let mut rig = UdpRig::connect_with(
-        UdpRigConfig {
-            addr,
-            period: h,
-            spec: sc.rig.clone(),
-            expected_ticks: plan.len(),
-            motors: sc
-                .actuator
-                .resolve()
-                .map_err(|(field, message)| sc.field_err(&field, message))?,
-            key,
-        },
-        time,
-    )
-    .map_err(|e| Error::Rig {
-        url: url.clone(),
-        message: format!("cannot open a UDP socket: {e}"),
-    })?;
+    // Refused before anything moved: the log's file goes again, so that
+    // nothing is written (docs/deploy.md).
+    let discard = |e: Error, stream: Option<super::stream::LogStream>| {
+        if let (Some(s), Some(path)) = (stream, &log) {
+            let _ = s.finish();
+            let _ = std::fs::remove_file(path);
+        }
+        e
+    };
+    let mut rig = match open_rig(sc, addr, plan.len(), key, time) {
+        Ok(rig) => rig,
+        Err(e) => return Err(discard(e, stream)),
+    };
+    rig.watch(operator.clone());
     // The leg must be where the plan starts before any drive is enabled.
-    preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES)?;
+    if let Err(e) = preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES) {
+        return Err(discard(e, stream));
+    }
     let (LoopOutcome { mut trace, stop }, realtime, missed) = {
         let (priority, lock) = if realtime {
             (sc.rig.priority, sc.rig.lock_memory)
@@ -356,7 +354,7 @@ pub fn deploy_controller(
             (0, false)
         };
         let guard = realtime::enter(priority, lock);
-        let outcome = run_loop_with(
+        let outcome = match run_loop_with(
             Backend::Hardware(&mut rig),
             &mut *controller,
             &mut monitor,
@@ -368,7 +366,10 @@ pub fn deploy_controller(
             stream
                 .as_mut()
                 .map(|s| s as &mut dyn crate::runtime::SampleSink),
-        )?;
+        ) {
+            Ok(outcome) => outcome,
+            Err(e) => return Err(discard(e, stream)),
+        };
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };
     let shapes = draw(&mut trace, model, &drawn, pose_every);
@@ -400,6 +401,32 @@ pub fn deploy_controller(
         rig: rig_summary,
         events,
         log_failure,
+    })
+}
+
+/// The host's link to the rig at `addr` for a plan of `ticks` samples:
+/// its socket opened, nothing sent yet.
+fn open_rig(
+    sc: &Scenario,
+    addr: SocketAddr,
+    ticks: usize,
+    key: super::auth::LinkKey,
+    time: Box<dyn LinkTime>,
+) -> Result<UdpRig, Error> {
+    let cfg = UdpRigConfig {
+        addr,
+        period: sc.time.sample_time,
+        spec: sc.rig.clone(),
+        expected_ticks: ticks,
+        motors: sc
+            .actuator
+            .resolve()
+            .map_err(|(field, message)| sc.field_err(&field, message))?,
+        key,
+    };
+    UdpRig::connect_with(cfg, time).map_err(|e| Error::Rig {
+        url: format!("udp://{addr}"),
+        message: format!("cannot open a UDP socket: {e}"),
     })
 }
 

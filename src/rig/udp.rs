@@ -95,6 +95,9 @@ pub struct UdpRig {
     round_trips: Vec<f64>,
     events: EventLog,
     rx: [u8; 2048],
+    /// The operator's stop, watched while the drives are being enabled
+    /// ([`UdpRig::watch`]): a stop asked for then keeps them off.
+    operator: Option<crate::runtime::OperatorStop>,
 }
 
 fn link_lost(t: f64, detail: String) -> ActuatorError {
@@ -147,6 +150,7 @@ impl UdpRig {
             round_trips: Vec::with_capacity(n),
             events: EventLog::with_capacity(n.min(100_000)),
             rx: [0; 2048],
+            operator: None,
             cfg,
         })
     }
@@ -157,6 +161,14 @@ impl UdpRig {
         let mut rtt = self.round_trips.clone();
         s.round_trip_us = super::link::Percentiles::of(&mut rtt);
         s
+    }
+
+    /// Watches `operator` while the drives are being enabled
+    /// ([`Actuator::activate`]): a stop asked for then ends the enabling
+    /// with the drives never on (disabling commands sent), and the loop
+    /// reports the operator's stop.
+    pub fn watch(&mut self, operator: crate::runtime::OperatorStop) {
+        self.operator = Some(operator);
     }
 
     /// The link's events so far.
@@ -550,6 +562,20 @@ impl Actuator for UdpRig {
         self.in_force = Command::torque(Vector2::zeros());
         let window = self.window();
         while self.now() < ACTIVATE_TIMEOUT {
+            if self
+                .operator
+                .as_ref()
+                .is_some_and(|o| o.request().is_some())
+            {
+                // Told to stop while enabling: never enable; disabling
+                // commands out, the loop reports the operator's stop.
+                self.halt();
+                return Err(link_lost(
+                    self.now(),
+                    "the operator's stop came while the drives were being enabled; not enabling"
+                        .into(),
+                ));
+            }
             self.drain()?;
             if let Some(m) = self.poll(window)? {
                 let t = self.now();

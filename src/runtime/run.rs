@@ -43,6 +43,9 @@ pub enum Stop {
         controlled: bool,
         /// When the loop saw it, s.
         t: f64,
+        /// It came before the drives were enabled (during the checks or
+        /// the enabling): they never went on.
+        before_enable: bool,
     },
     /// The measured interaction torque crossed `[safety]
     /// interaction_limit` (a spasm, a patient fighting the motion): the
@@ -107,8 +110,18 @@ impl std::fmt::Display for Stop {
             Stop::Backend(e) => write!(f, "{e}"),
             Stop::Operator {
                 signal,
+                before_enable: true,
+                ..
+            } => write!(
+                f,
+                "operator stop before the drives were enabled: {} (the drives never went on)",
+                signal.name()
+            ),
+            Stop::Operator {
+                signal,
                 controlled,
                 t,
+                ..
             } => write!(
                 f,
                 "operator stop at t = {t:.3} s: {} ({})",
@@ -193,6 +206,26 @@ impl Backend<'_> {
             Backend::Simulated(s) => s.patient_torque().map(|p| p.total()),
         }
     }
+}
+
+/// Enables the backend's drives, unless the operator asked for a stop
+/// first (then they are never enabled); an activation that failed while
+/// the operator asked for a stop (a rig told to stop while it enabled)
+/// is the operator's stop too. `None` when the drives are on.
+fn activate(backend: &mut Backend<'_>, operator: &OperatorStop) -> Option<Stop> {
+    let asked = |r: Option<super::Request>| {
+        r.map(|r| Stop::Operator {
+            signal: r.signal,
+            controlled: false,
+            t: 0.0,
+            before_enable: true,
+        })
+    };
+    if let Some(stop) = asked(operator.request()) {
+        return Some(stop);
+    }
+    let failed = backend.actuator().activate().err()?;
+    asked(operator.request()).or(Some(Stop::Backend(failed)))
 }
 
 /// Zero torque, drives off, errors ignored: the backend may be why we stop.
@@ -345,7 +378,7 @@ pub fn run_loop_with(
     let mut tr = Trace::with_capacity(h, n, pose_every, plan.window());
     let clamped_before = monitor.rate_limited();
     controller.reset();
-    let mut stop = backend.actuator().activate().err().map(Stop::Backend);
+    let mut stop = activate(&mut backend, operator);
     clock.start();
     // Loop time: the sample's tick (samples run plus ticks dropped) and
     // how late it began, so the sample is at `at.t(h)`; the plan is
@@ -614,6 +647,7 @@ fn sample_at(
                 signal: *signal,
                 controlled: true,
                 t,
+                before_enable: false,
             },
             Cause::Interaction(exceeded) => Stop::Interaction {
                 exceeded: *exceeded,
@@ -675,6 +709,7 @@ fn heed(
                 signal: req.signal,
                 controlled: false,
                 t,
+                before_enable: false,
             });
         }
         Some(req) if stopping.is_none() => {

@@ -989,11 +989,29 @@ fn rig_keys_are_made_private_and_refused_when_not() {
         a.extend_from_slice(extra);
         testbed(&a)
     };
+    // A hex key cut to 32 bytes is not taken as a raw key; a FIFO is
+    // refused before it is opened (reading one blocks).
+    let cut = dir.join("cut.key");
+    std::fs::write(&cut, &text.as_bytes()[..32]).unwrap();
+    std::fs::set_permissions(&cut, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let cut_s = cut.display().to_string();
+    let fifo = dir.join("fifo.key");
+    let _ = std::fs::remove_file(&fifo);
+    let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let fifo_s = fifo.display().to_string();
     std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
     for (extra, needle) in [
         (
             vec!["--key-file", key_s.as_str()],
             "accessible to others (mode 0644)",
+        ),
+        (vec!["--key-file", cut_s.as_str()], "32 hex digits, not 64"),
+        (vec!["--key-file", fifo_s.as_str()], "not a regular file"),
+        (
+            vec!["--key-file", cut_s.as_str(), "--insecure-no-key"],
+            "cannot be used with",
         ),
         (
             vec!["--key-file", "/nonexistent/rig.key"],
@@ -1017,4 +1035,19 @@ fn rig_keys_are_made_private_and_refused_when_not() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("refused off loopback"));
+    // The emulator reads keys the same way.
+    for (extra, needle) in [
+        (vec!["--key-file", fifo_s.as_str()], "not a regular file"),
+        (
+            vec!["--key-file", cut_s.as_str(), "--insecure-no-key"],
+            "cannot be used with",
+        ),
+    ] {
+        let mut a = vec!["rig-emulator", "--listen", "127.0.0.1:0", "--scenario", sc];
+        a.extend_from_slice(&extra);
+        let out = testbed(&a);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+    }
 }

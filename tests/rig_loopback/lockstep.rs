@@ -343,6 +343,10 @@ fn a_leg_away_from_rest_is_refused_before_the_drives_are_enabled() {
     );
     assert!(!d.log.contains("drives on"), "{}", d.log);
     assert!(d.summary.is_null(), "nothing ran, nothing written");
+    assert!(
+        !d.dir.join("run-tsc-ladrc.csv").exists(),
+        "a refused deploy left its log file"
+    );
 }
 
 /// A rig whose drives take 300 ms to report enabled: the host's plan runs
@@ -1316,4 +1320,43 @@ fn a_delaying_man_in_the_middle_cannot_keep_the_drives_on() {
         released > 0 && rejected >= 1,
         "{released} released, {rejected} rejected"
     );
+}
+
+/// A stop asked for before the drives are on keeps them off: SIGINT 0.1 s
+/// into a session whose drives take 300 ms to enable (the host polling
+/// with ENABLE), or at its very start (before the checks are done), ends
+/// the deploy with the operator's stop, reason `operator`, the drives
+/// never enabled on the rig, no sample run. Before, the drives came on at 0.30 s and a 2.27 s
+/// "controlled stop" at zero torque let the knee sag to −1.27 rad.
+#[test]
+fn a_stop_before_the_drives_are_on_keeps_them_off() {
+    use exo_testbed::runtime::Signal;
+    let _shared = lockstep_only();
+    for (name, at, faults) in [
+        ("rig-stop-enabling", 0.1, &["enable-delay=300"][..]),
+        ("rig-stop-at-start", 0.0, &[][..]),
+    ] {
+        let d = deploy_raising(name, faults, at, Signal::Int);
+        assert_eq!(d.code, 130, "{name}: {}\n{}", d.stderr, d.log);
+        let stop = &d.summary["runs"][0]["stop"];
+        assert_eq!(stop["reason"], "operator", "{name}: {stop}");
+        assert!(
+            stop["message"].as_str().unwrap().contains("never went on"),
+            "{name}: {stop}"
+        );
+        assert!(
+            !d.log.contains("drives on"),
+            "{name}: the rig enabled its drives:\n{}",
+            d.log
+        );
+        assert_eq!(d.summary["runs"][0]["samples"], 0, "{name}: no sample ran");
+        if at == 0.0 {
+            assert!(
+                commands(&d)
+                    .iter()
+                    .all(|(flags, _)| flags & exo_testbed::rig::protocol::FLAG_ENABLE == 0),
+                "{name}: an enabling command was sent"
+            );
+        }
+    }
 }

@@ -433,6 +433,11 @@ thread_local! {
     /// (tick, seconds), [`exo_testbed::rig::lockstep::LockstepClock::stall`].
     static STALLS: std::cell::RefCell<Vec<(u64, f64)>> =
         const { std::cell::RefCell::new(Vec::new()) };
+    /// A signal the next [`deploy_controller`] on this thread raises when
+    /// the host link's virtual time reaches the given s (before and
+    /// during the session's start too, where the loop has no tick).
+    static RAISE_ON_LINK: std::cell::Cell<Option<(f64, exo_testbed::runtime::Signal)>> =
+        const { std::cell::Cell::new(None) };
     /// The network between host and rig of the next [`deploy_controller`]
     /// on this thread ([`exo_testbed::rig::lockstep::Network`]).
     static NETWORK: std::cell::RefCell<Option<exo_testbed::rig::lockstep::Network>> =
@@ -526,7 +531,16 @@ fn deploy_controller(
         lockstep.addr(),
         every,
         Pacing {
-            time: Box::new(lockstep.time()),
+            time: match RAISE_ON_LINK.with(|r| r.take()) {
+                Some((at, signal)) => Box::new(RaisingTime {
+                    inner: lockstep.time(),
+                    at,
+                    signal,
+                    operator: operator.clone(),
+                    raised: std::cell::Cell::new(false),
+                }),
+                None => Box::new(lockstep.time()),
+            },
             clock: &mut clock,
             realtime: false,
             operator,
@@ -896,6 +910,57 @@ fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)]) -> Deploy
     STALLS.with(|s| *s.borrow_mut() = stalls.to_vec());
     let scenario = repo("scenarios/rig-loopback.toml");
     deploy_controller(name, &scenario, &scenario, &[], controller, false)
+}
+
+/// The host link's lock-step time, raising the operator's `signal` once
+/// its virtual time reaches `at` s.
+struct RaisingTime {
+    inner: exo_testbed::rig::lockstep::LockstepTime,
+    at: f64,
+    signal: exo_testbed::runtime::Signal,
+    operator: exo_testbed::runtime::OperatorStop,
+    raised: std::cell::Cell<bool>,
+}
+
+impl std::fmt::Debug for RaisingTime {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "RaisingTime({:?} at {} s)", self.inner, self.at)
+    }
+}
+
+impl exo_testbed::rig::time::LinkTime for RaisingTime {
+    fn now(&self) -> f64 {
+        let now = self.inner.now();
+        if now >= self.at && !self.raised.replace(true) {
+            self.operator.raise(self.signal);
+        }
+        now
+    }
+    fn wait_readable(&mut self, socket: &UdpSocket, timeout: f64) -> std::io::Result<bool> {
+        self.inner.wait_readable(socket, timeout)
+    }
+    fn sleep(&mut self, secs: f64) {
+        self.inner.sleep(secs)
+    }
+    fn sent(&mut self) {
+        self.inner.sent()
+    }
+    fn received(&mut self) {
+        self.inner.received()
+    }
+}
+
+/// `rig-loopback.toml`'s TSC-LADRC in lock-step against a rig with
+/// `faults`, the operator's `signal` raised when the host link's virtual
+/// time reaches `at` s.
+fn deploy_raising(
+    name: &str,
+    faults: &[&str],
+    at: f64,
+    signal: exo_testbed::runtime::Signal,
+) -> Deployed {
+    RAISE_ON_LINK.with(|r| r.set(Some((at, signal))));
+    deploy(name, faults)
 }
 
 /// `rig-loopback.toml`'s TSC-LADRC in lock-step, the host's datagrams

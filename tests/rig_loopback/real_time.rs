@@ -172,8 +172,9 @@ fn no_rig_listening_is_a_link_lost_stop() {
     );
     assert!(started.elapsed() < Duration::from_secs(10));
     assert!(
-        !dir.join("summary.json").exists(),
-        "nothing ran, nothing written"
+        !dir.join("summary.json").exists() && !dir.join("run-tsc-ladrc.csv").exists(),
+        "nothing ran, nothing written: {:?}",
+        std::fs::read_dir(&dir).map(|d| d.count())
     );
 }
 

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use super::auth::{LinkKey, SessionAuth};
 use super::faults::InjectedFault;
-use super::handshake::Offers;
+use super::handshake::{Hello, Offers};
 use super::link::nothing_to_read;
 use super::link::Rejected;
 use super::protocol::{
@@ -87,6 +87,10 @@ pub struct EmulatorReport {
     pub dropped: u64,
     /// Simulated time stepped, s.
     pub simulated: f64,
+    /// Hellos whose tag verified but which were refused: replays (a nonce
+    /// offered to another address or used already) or repeated too fast
+    /// ([`super::handshake`]).
+    pub hellos_refused: u64,
     /// Drives-off commands (ENABLE and REQUEST clear) accepted after the
     /// host had enabled the drives: the host's stop, [`super::udp::OFF_REPEATS`].
     pub drives_off_after_on: u64,
@@ -118,12 +122,13 @@ impl std::fmt::Display for EmulatorReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, sent {}, dropped by loss {}, drives-off commands after the drives were on {}, simulated {:.3} s, physics lagged real time by at most {:.1} ms",
+            "emulator ended ({}): received {}, accepted {}, rejected {}, foreign {}, hellos refused {}, sent {}, dropped by loss {}, drives-off commands after the drives were on {}, simulated {:.3} s, physics lagged real time by at most {:.1} ms",
             self.ended,
             self.received,
             self.accepted,
             self.rejected.total(),
             self.foreign,
+            self.hellos_refused,
             self.sent,
             self.dropped,
             self.drives_off_after_on,
@@ -718,6 +723,20 @@ impl Emulator {
             self.report.rejected.count(Reject::OutOfOrder);
             return;
         }
+        match self.offers.judge(from, host_nonce, now) {
+            Hello::New => {}
+            Hello::Again(auth) => {
+                // A duplicated or retried hello: answered with the first
+                // answer's rig nonce, so every answer opens one session.
+                let mut buf = [0u8; MAX_LEN];
+                let n = encode_hello_ack(&mut buf, 1, 0, h.seq, &auth);
+                if !self.loss() && socket.send_to(&buf[..n], from).is_ok() {
+                    self.report.sent += 1;
+                }
+                return;
+            }
+            Hello::Refused => return self.refuse_hello(now, from),
+        }
         let mut rig_nonce = [0; super::auth::NONCE_LEN];
         if let Err(e) = super::auth::random_bytes(&mut rig_nonce) {
             let _ = writeln!(
@@ -736,13 +755,32 @@ impl Emulator {
         let n = encode_hello_ack(&mut buf, self.seq, 0, h.seq, &auth);
         // The clock offset the freshness of the session's commands is
         // judged on: the rig's clock less the host's, at the hello.
-        self.offers
-            .offer(from, auth, now - h.timestamp_us as f64 * 1e-6);
+        self.offers.offer(
+            from,
+            auth,
+            now - h.timestamp_us as f64 * 1e-6,
+            (host_nonce, now),
+        );
         if self.loss() {
             return;
         }
         if socket.send_to(&buf[..n], from).is_ok() {
             self.report.sent += 1;
+        }
+    }
+
+    /// Counts a hello refused as a replay or as too soon after the last
+    /// answer, and logs the first, the 10th, the 100th, … of them: a
+    /// flood, told apart from a wrong key.
+    fn refuse_hello(&mut self, now: f64, from: SocketAddr) {
+        self.report.hellos_refused += 1;
+        let n = self.report.hellos_refused;
+        if is_power_of_ten(n) {
+            let _ = writeln!(
+                self.log,
+                "t={now:9.4} s  {n} hello(s) refused as replayed or repeated too fast so far (the last from {from}): a flood of captured hellos, not a wrong key; never answered"
+            );
+            let _ = self.log.flush();
         }
     }
 

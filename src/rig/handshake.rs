@@ -1,30 +1,115 @@
 //! Opening a session (protocol version 2): the rig's side keeps the hellos
-//! it answered, one per host address, until that host's first command.
+//! it answered, one per host address, until that host's first command, and
+//! judges every hello that comes: a new one, the same one again (answered
+//! the same: a network that duplicates datagrams), or a replay (refused:
+//! a captured hello cannot push out the offer of a host opening a
+//! session).
 
 use std::net::SocketAddr;
 
-use super::auth::SessionAuth;
+use super::auth::{SessionAuth, NONCE_LEN};
 use super::protocol::{authenticate, Reject};
 
+/// The same hello from the same address is answered again at most this
+/// often, s.
+pub const REANSWER_GAP: f64 = 2e-3;
+
+/// A new hello is answered at most this often, over all addresses, s.
+pub const NEW_ANSWER_GAP: f64 = 0.5e-3;
+
+/// How many host nonces of sessions begun (or offered before one began)
+/// the rig remembers, to refuse their hellos as replays.
+pub const USED_NONCES: usize = 64;
+
+/// A hello answered and not yet followed by a command.
+#[derive(Debug, Clone)]
+struct Offer {
+    from: SocketAddr,
+    auth: SessionAuth,
+    /// The rig's clock less the host's at the hello, s.
+    offset: f64,
+    host_nonce: [u8; NONCE_LEN],
+    answered_at: f64,
+}
+
+/// What to do with a hello whose tag verified ([`Offers::judge`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Hello {
+    /// Answer it with a fresh rig nonce ([`Offers::offer`]).
+    New,
+    /// The same hello from the same address again (a duplicate, or the
+    /// host's retry): answer it under this session's nonces, the rig nonce
+    /// of the first answer (every answer then opens the same session).
+    Again(SessionAuth),
+    /// Refused, never answered: a replay (its nonce offered to another
+    /// address, or used by a session already), or one too soon after the
+    /// last answer.
+    Refused,
+}
+
 /// Hellos answered and not yet followed by a command: at most
-/// [`Offers::MAX`], the newest per address (a flood of replayed hellos
-/// from elsewhere cannot displace the host's own).
+/// [`Offers::MAX`], the newest per address.
 #[derive(Debug, Default)]
-pub struct Offers(Vec<(SocketAddr, SessionAuth, f64)>);
+pub struct Offers {
+    offers: Vec<Offer>,
+    used: Vec<[u8; NONCE_LEN]>,
+    last_new: Option<f64>,
+}
 
 impl Offers {
     /// How many hosts may be between their hello and their first command.
     pub const MAX: usize = 4;
 
-    /// Remembers the session offered to `from` (replacing its earlier
-    /// one; the oldest other goes when full), with the clock offset its
-    /// hello gave (the rig's clock less the host's, s).
-    pub fn offer(&mut self, from: SocketAddr, auth: SessionAuth, offset: f64) {
-        self.0.retain(|(a, _, _)| *a != from);
-        if self.0.len() == Self::MAX {
-            self.0.remove(0);
+    /// Judges a hello from `from` with `host_nonce`, its tag verified, at
+    /// `now` (the rig's clock, s).
+    pub fn judge(&mut self, from: SocketAddr, host_nonce: [u8; NONCE_LEN], now: f64) -> Hello {
+        if self.used.contains(&host_nonce) {
+            return Hello::Refused;
         }
-        self.0.push((from, auth, offset));
+        if let Some(o) = self
+            .offers
+            .iter_mut()
+            .find(|o| o.from == from && o.host_nonce == host_nonce)
+        {
+            if now - o.answered_at < REANSWER_GAP {
+                return Hello::Refused;
+            }
+            o.answered_at = now;
+            return Hello::Again(o.auth.clone());
+        }
+        if self.offers.iter().any(|o| o.host_nonce == host_nonce) {
+            // A host never sends one nonce from two addresses.
+            return Hello::Refused;
+        }
+        if self.last_new.is_some_and(|t| now - t < NEW_ANSWER_GAP) {
+            return Hello::Refused;
+        }
+        Hello::New
+    }
+
+    /// Remembers the session offered to `from` (replacing its earlier
+    /// one; the oldest other goes when full): its auth, the clock offset
+    /// its hello gave (the rig's clock less the host's, s), the hello's
+    /// nonce, answered at `now`.
+    pub fn offer(
+        &mut self,
+        from: SocketAddr,
+        auth: SessionAuth,
+        offset: f64,
+        (host_nonce, now): ([u8; NONCE_LEN], f64),
+    ) {
+        self.offers.retain(|o| o.from != from);
+        if self.offers.len() == Self::MAX {
+            self.offers.remove(0);
+        }
+        self.offers.push(Offer {
+            from,
+            auth,
+            offset,
+            host_nonce,
+            answered_at: now,
+        });
+        self.last_new = Some(now);
     }
 
     /// The session of a command from `from` whose tag verifies under the
@@ -32,17 +117,23 @@ impl Offers {
     /// [`Reject::BadMac`] otherwise (no hello from there, or another key
     /// or nonce).
     pub fn verify(&self, from: SocketAddr, bytes: &[u8]) -> Result<(SessionAuth, f64), Reject> {
-        let (_, auth, offset) = self
-            .0
+        let o = self
+            .offers
             .iter()
-            .find(|(a, _, _)| *a == from)
+            .find(|o| o.from == from)
             .ok_or(Reject::BadMac)?;
-        authenticate(bytes, auth)?;
-        Ok((auth.clone(), *offset))
+        authenticate(bytes, &o.auth)?;
+        Ok((o.auth.clone(), o.offset))
     }
 
-    /// Forgets every offer (a session began).
+    /// Forgets every offer (a session began); their nonces are used from
+    /// now on.
     pub fn clear(&mut self) {
-        self.0.clear();
+        for o in self.offers.drain(..) {
+            if self.used.len() == USED_NONCES {
+                self.used.remove(0);
+            }
+            self.used.push(o.host_nonce);
+        }
     }
 }

@@ -1087,6 +1087,17 @@ impl HandHost {
     /// granting at most `max_watchdog` s; a session opened by a hello
     /// stamped 0 handed over at virtual time 0.
     fn open(max_watchdog: f64) -> Self {
+        Self::open_with(max_watchdog, [0x17; 16], |_, _, _| {})
+    }
+
+    /// [`HandHost::open`] with the host's nonce `nonce`, and `around`
+    /// called with the emulator, its socket and a time before the hello
+    /// (at −1 ms) and after it (at +1 ms): other senders' datagrams.
+    fn open_with(
+        max_watchdog: f64,
+        nonce: [u8; 16],
+        around: impl Fn(&mut exo_testbed::rig::Emulator, &UdpSocket, f64),
+    ) -> Self {
         use exo_testbed::rig::emulator::rig_side;
         use exo_testbed::rig::{Emulator, EmulatorConfig};
         use exo_testbed::scenario::Scenario;
@@ -1113,7 +1124,6 @@ impl HandHost {
         let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
         let host = UdpSocket::bind("127.0.0.1:0").unwrap();
         host.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
-        let nonce = [0x17; 16];
         let mut buf = [0u8; MAX_LEN];
         let n = exo_testbed::rig::protocol::encode_hello(
             &mut buf,
@@ -1121,7 +1131,9 @@ impl HandHost {
             0,
             &SessionAuth::hello(test_key(), nonce),
         );
+        around(&mut emu, &rig, -1e-3);
         emu.datagram(&rig, 0.0, &buf[..n], host.local_addr().unwrap());
+        around(&mut emu, &rig, 1e-3);
         let mut rx = [0u8; 256];
         let (m, _) = host.recv_from(&mut rx).unwrap();
         let Ok(Datagram::HelloAck(_, ack)) = decode(&rx[..m]) else {
@@ -1359,4 +1371,74 @@ fn a_stop_before_the_drives_are_on_keeps_them_off() {
             );
         }
     }
+}
+
+/// A network that duplicates every hello (and every datagram of the first
+/// second): the rig answers the same hello the same way, so the session
+/// opens and the deploy runs through. Before, the two answers carried two
+/// rig nonces, the host kept the first, every command then failed the
+/// MAC, and deploy exited 2 ("answered none of N hellos with this key").
+#[test]
+fn a_duplicated_hello_opens_the_session() {
+    let _shared = lockstep_only();
+    let d = deploy_through(
+        "rig-dup-hello",
+        Box::new(|now, bytes| match decode(bytes) {
+            Ok(Datagram::Hello(..)) => vec![0.0, 0.0],
+            _ if now < 1.0 => vec![0.0, 0.0],
+            _ => vec![0.0],
+        }),
+    );
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    assert_eq!(d.summary["runs"][0]["complete"], true);
+}
+
+/// A hello captured from an earlier session, replayed from 4 other ports
+/// 250 times each around the host's own hello: every replay is refused
+/// (its nonce was used, or is offered to another address) and counted as
+/// a flood, not as a wrong key, and the host's first command opens its
+/// session. Before, the replays pushed the host's offer out: 3 of 3
+/// deploys refused, the rig logging only "bad MAC".
+#[test]
+fn a_flood_of_replayed_hellos_does_not_keep_a_host_out() {
+    let _shared = lockstep_only();
+    // The earlier session: its hello as captured on the wire.
+    let nonce = [0x17; 16];
+    let mut captured = [0u8; MAX_LEN];
+    let n = exo_testbed::rig::protocol::encode_hello(
+        &mut captured,
+        1,
+        0,
+        &SessionAuth::hello(test_key(), nonce),
+    );
+    let captured = &captured[..n];
+    let mut earlier = HandHost::open(0.5);
+    assert!(
+        earlier.poll(0.01, 0.01, 0.0, 0).is_some(),
+        "the earlier session opened"
+    );
+    // A new rig; the attacker replays the captured hello from 4 ports
+    // before, between and after the host's hello.
+    let mut host = HandHost::open_with(0.5, [0x29; 16], |emu, rig, t| {
+        let ports: Vec<UdpSocket> = (0..4)
+            .map(|_| UdpSocket::bind("127.0.0.1:0").unwrap())
+            .collect();
+        for k in 0..250 {
+            for p in &ports {
+                emu.datagram(rig, t + k as f64 * 1e-5, captured, p.local_addr().unwrap());
+            }
+        }
+    });
+    assert!(
+        host.poll(0.01, 0.01, 0.0, 0).is_some(),
+        "the host's session did not open"
+    );
+    let report = host.emu.finish("done".into());
+    assert!(report.hellos_refused >= 999, "{report}");
+    assert!(
+        host.log.text().contains("a flood of captured hellos"),
+        "{}",
+        host.log.text()
+    );
+    assert_eq!(report.rejected.get(Reject::BadMac), 0, "{report}");
 }

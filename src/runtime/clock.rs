@@ -57,8 +57,8 @@ impl Clock for SimClock {
 ///   more past the deadline (the host stalled in its sleep) counts the
 ///   periods slept through as dropped in that same tick, so that the
 ///   sample it starts is on its true time, never on a stale one; and the
-///   next tick is due at least half a period after this wake (one due
-///   sooner is dropped), so that no sample follows another by a sliver.
+///   next tick is due at least half a period after such a wake (one due
+///   sooner is dropped), so that no sample follows it by a sliver.
 #[derive(Debug, Clone)]
 pub struct TickGrid {
     period: Duration,
@@ -135,7 +135,9 @@ impl TickGrid {
         let whole = (late.as_nanos() / self.period.as_nanos().max(1)) as u32;
         self.drop_ticks(whole);
         let late = woke.saturating_sub(self.period * self.ticks);
-        self.not_before = woke + self.period / 2;
+        if whole > 0 {
+            self.not_before = woke + self.period / 2;
+        }
         Tick {
             late: late.as_secs_f64(),
             dropped: dropped.saturating_add(whole),

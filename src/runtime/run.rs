@@ -315,7 +315,8 @@ pub fn preflight(
 /// time), for the whole `plan`; then deactivates.
 ///
 /// Time: a sample is at loop time h × (its tick: samples run plus ticks
-/// dropped before it) + how late its tick began ([`Tick`]): what the
+/// dropped before it) + how late its tick began ([`Tick`]; under
+/// [`ON_GRID`] of a period, jitter, taken as 0): what the
 /// trace, the faults, the reference, the envelope and the controller's dt
 /// are on. A late sample is a longer step, never a stale one: after a
 /// stall the plan catches up with the ticks dropped (never past the
@@ -448,7 +449,7 @@ pub fn run_loop_with(
         } else {
             let tick = clock.tick();
             tr.lateness.push(tick.late);
-            at = sampled.next(tick, last_index(&stopping, n));
+            at = sampled.next(tick, last_index(&stopping, n), h);
             dt = at.since(&sampled, h);
             if let Err(e) = backend.advance(dt) {
                 stop = Some(Stop::Backend(e));
@@ -480,6 +481,11 @@ pub fn run_loop_with(
     Ok(LoopOutcome { trace: tr, stop })
 }
 
+/// Lateness under this share of a period is jitter: the sample is taken
+/// on the grid (a machine on time gives the same run to the bit). A tick
+/// later than that is on its true time ([`run_loop`]).
+pub const ON_GRID: f64 = 0.1;
+
 /// Where the loop is in time: the tick of the sample (samples run plus
 /// ticks dropped, so the sample is at `tick · h + late` s of loop time)
 /// and the plan's sample it is taken at.
@@ -500,13 +506,20 @@ impl LoopTime {
     /// ticks dropped (a late sample is a longer step, never a stale one),
     /// but never past the active plan's last sample `last` (which always
     /// runs: it ends the torque ramp), where it is taken on the grid.
-    fn next(self, tick: crate::runtime::Tick, last: usize) -> Self {
+    /// A tick under [`ON_GRID`] of a period late is on the grid: jitter,
+    /// not time the leg moved through.
+    fn next(self, tick: crate::runtime::Tick, last: usize, h: f64) -> Self {
         let ticks = self.tick + 1 + tick.dropped as u64;
         let wanted = self.plan as u64 + 1 + tick.dropped as u64;
+        let late = if tick.late >= ON_GRID * h {
+            tick.late
+        } else {
+            0.0
+        };
         let (plan, late) = if wanted > last as u64 && self.plan < last {
             (last, 0.0)
         } else {
-            (usize::try_from(wanted).unwrap_or(usize::MAX), tick.late)
+            (usize::try_from(wanted).unwrap_or(usize::MAX), late)
         };
         Self {
             tick: ticks,

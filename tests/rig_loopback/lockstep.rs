@@ -1442,3 +1442,21 @@ fn a_flood_of_replayed_hellos_does_not_keep_a_host_out() {
     );
     assert_eq!(report.rejected.get(Reject::BadMac), 0, "{report}");
 }
+
+/// A late sample's observer step (eq. 15 discretised for the interval
+/// that passed: a 5×5 matrix exponential) and a lost one's prediction
+/// over it allocate nothing: they run on the control thread.
+#[test]
+fn the_observers_late_sample_step_allocates_nothing() {
+    use exo_testbed::control::Leso;
+    use exo_testbed::scenario::Discretisation;
+    for d in [Discretisation::Zoh, Discretisation::Euler] {
+        let mut l = Leso::new(60.0, 5.0, 0.01, d);
+        l.update(0.0, 0.01);
+        let before = ALLOCATIONS.with(|c| c.get());
+        l.update_over(0.0137, 0.5, 0.01);
+        l.predict_over(0.0237, 0.5);
+        let after = ALLOCATIONS.with(|c| c.get());
+        assert_eq!(after - before, 0, "{d:?}");
+    }
+}

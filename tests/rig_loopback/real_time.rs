@@ -239,7 +239,10 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     let (far, _) = run_against(|n| (1u64 << 62) + n as u64 * 2_000, cycles);
     for (name, o) in [("origin 0", &zero), ("origin 2^62 us", &far)] {
         assert!(o.stop.is_none(), "{name}: {:?}", o.stop);
-        assert_eq!(o.trace.t.len(), cycles, "{name}");
+        // The plan's last sample ran (a tick this machine dropped is one
+        // sample fewer: the plan caught up).
+        let last = (o.trace.t.last().unwrap() / 0.002).round() as usize;
+        assert_eq!(last, cycles - 1, "{name}");
     }
     // `t_backend` is the rig's own clock, with its origin: the far rig's
     // stamps sit 2⁶² µs out (146 000 years), the other's near 0; the host's

@@ -1,14 +1,14 @@
 //! The deploy's run log, streamed to disk while the run goes on: the loop
-//! hands each recorded sample to a bounded channel (no allocation, never
-//! blocking: a full channel counts the row as dropped), and a writer thread
-//! off the control thread appends it to the CSV and flushes at least every
-//! [`FLUSH_EVERY`] s. A `kill -9` or a power cut then loses at most that
+//! pushes each recorded sample into a lock-free single-producer ring
+//! (`rtrb`: no allocation, no lock, no system call, never blocking: a full
+//! ring counts the row as dropped), and a writer thread off the control
+//! thread, polling it every [`POLL_EVERY`] s, appends it to the CSV and
+//! flushes at least every [`FLUSH_EVERY`] s. A `kill -9` or a power cut then loses at most that
 //! much of the log; after the run the complete CSV (with its stop column)
 //! replaces the streamed one.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{sync_channel, RecvTimeoutError, SyncSender, TrySendError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -19,10 +19,13 @@ use crate::trace::{CsvRow, Trace, RUN_COLUMNS};
 /// The longest the streamed log goes unflushed while samples come, s.
 pub const FLUSH_EVERY: f64 = 0.25;
 
+/// How often the writer looks into an empty ring, s.
+pub const POLL_EVERY: f64 = 0.005;
+
 /// A run CSV being written by its own thread.
 pub struct LogStream {
     path: PathBuf,
-    tx: Option<SyncSender<CsvRow>>,
+    tx: Option<rtrb::Producer<CsvRow>>,
     writer: Option<JoinHandle<Result<u64, String>>>,
     dropped: u64,
 }
@@ -47,7 +50,7 @@ impl LogStream {
         w.write_all(header.as_bytes())
             .and_then(|()| w.flush())
             .map_err(|e| output_error(path, e))?;
-        let (tx, rx) = sync_channel::<CsvRow>(capacity.max(1));
+        let (tx, mut rx) = rtrb::RingBuffer::<CsvRow>::new(capacity.max(1));
         let writer = std::thread::Builder::new()
             .name("deploy-log".into())
             .spawn(move || {
@@ -55,19 +58,25 @@ impl LogStream {
                 let mut flushed = Instant::now();
                 let mut rows = 0u64;
                 loop {
-                    match rx.recv_timeout(every) {
-                        Ok(row) => {
-                            // Numbers only: no cell needs quoting.
-                            let line = row.cells().join(",") + "\n";
-                            w.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
-                            rows += 1;
-                        }
-                        Err(RecvTimeoutError::Timeout) => {}
-                        Err(RecvTimeoutError::Disconnected) => break,
+                    // The producer gone: what it pushed is still here.
+                    let abandoned = rx.is_abandoned();
+                    let mut took = false;
+                    while let Ok(row) = rx.pop() {
+                        // Numbers only: no cell needs quoting.
+                        let line = row.cells().join(",") + "\n";
+                        w.write_all(line.as_bytes()).map_err(|e| e.to_string())?;
+                        rows += 1;
+                        took = true;
                     }
                     if flushed.elapsed() >= every {
                         w.flush().map_err(|e| e.to_string())?;
                         flushed = Instant::now();
+                    }
+                    if abandoned {
+                        break;
+                    }
+                    if !took {
+                        std::thread::sleep(Duration::from_secs_f64(POLL_EVERY));
                     }
                 }
                 w.flush().map_err(|e| e.to_string())?;
@@ -83,7 +92,7 @@ impl LogStream {
     }
 
     /// Ends the stream: the rows written, or why the file could not take
-    /// them (rows dropped on a full channel count as a failure too).
+    /// them (rows dropped on a full ring count as a failure too).
     pub fn finish(mut self) -> Result<u64, Error> {
         self.tx = None;
         let rows = match self.writer.take().map(JoinHandle::join) {
@@ -110,10 +119,9 @@ impl SampleSink for LogStream {
         let Some(k) = trace.t.len().checked_sub(1) else {
             return;
         };
-        if let Some(tx) = &self.tx {
-            match tx.try_send(CsvRow::of(trace, k, false)) {
-                Ok(()) => {}
-                Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => self.dropped += 1,
+        if let Some(tx) = &mut self.tx {
+            if tx.push(CsvRow::of(trace, k, false)).is_err() {
+                self.dropped += 1;
             }
         }
     }

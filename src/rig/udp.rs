@@ -89,8 +89,11 @@ pub struct UdpRig {
     /// accepted measurement answers was sent, s (0 unless a retry's).
     answered_after: f64,
     /// The rig's timestamp of the last accepted measurement, µs (its own
-    /// clock, any origin): what [`Measurement::t`] and so `t_backend` log.
+    /// clock, any origin), and of the session's first: [`Measurement::t`]
+    /// (and so `t_backend`) is their difference, integer µs to the last
+    /// (as f64 s from a 2⁶² µs origin it would resolve only 1 ms).
     stamp_us: u64,
+    first_stamp_us: Option<u64>,
     stats: LinkStats,
     round_trips: Vec<f64>,
     events: EventLog,
@@ -146,6 +149,7 @@ impl UdpRig {
             missed_in_row: 0,
             answered_after: 0.0,
             stamp_us: 0,
+            first_stamp_us: None,
             stats: LinkStats::default(),
             round_trips: Vec::with_capacity(n),
             events: EventLog::with_capacity(n.min(100_000)),
@@ -394,6 +398,7 @@ impl UdpRig {
         let answers = !seq_after(polls.0, m.ack) && !seq_after(m.ack, polls.1);
         if answers {
             self.stamp_us = h.timestamp_us;
+            self.first_stamp_us.get_or_insert(h.timestamp_us);
             Ok(m)
         } else {
             Err(Reject::Stale)
@@ -401,9 +406,11 @@ impl UdpRig {
     }
 
     /// A measurement as the loop sees it, stamped with the rig's own clock
-    /// (s; logged as `t_backend`, never used for the plan).
+    /// from the session's first measurement (s, from integer µs; logged as
+    /// `t_backend`, never used for the plan).
     fn measurement(&self, m: &MeasurementMsg) -> Measurement {
-        let t = self.stamp_us as f64 * 1e-6;
+        let first = self.first_stamp_us.unwrap_or(self.stamp_us);
+        let t = self.stamp_us.wrapping_sub(first) as f64 * 1e-6;
         let bit = |b| m.status & b != 0;
         let v2 = |v: [f32; 2]| Vector2::new(v[0] as f64, v[1] as f64);
         let strap = !bit(STATUS_NO_STRAP_SENSORS);

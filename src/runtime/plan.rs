@@ -229,6 +229,19 @@ impl Plan {
         self.len() == 0
     }
 
+    /// The most samples a controlled stop begun anywhere in the plan can
+    /// take ([`Plan::controlled_stop`], an interaction stop's lowering
+    /// included): what the loop reserves beside the plan on a rig, so that
+    /// a late stop never grows its trace on the control thread. A move is
+    /// lengthened to at most 100 times its configured length.
+    pub fn stop_capacity(&self) -> usize {
+        let default = (0.5 / self.h).round() as usize;
+        let or_default = |n: usize| if n > 0 { n } else { default };
+        let configured = or_default(self.configured_moves[1]).max(1);
+        let lowering = (1.0 / ENVELOPE_LOWERING_STEP).ceil() as usize + 1;
+        configured * 102 + or_default(self.ramp_down) + lowering
+    }
+
     /// The trajectory's samples.
     pub fn window(&self) -> std::ops::Range<usize> {
         self.soft_start()..self.soft_start() + self.track
@@ -545,18 +558,18 @@ fn move_samples(
     // θ̇(x) = a(x) / len + b(x) at each of the points: the pose change
     // and the lift scale with 1/len, the end velocities not. Evaluated
     // once, so that each candidate length costs no move evaluation.
-    let split: Vec<(Vector2<f64>, Vector2<f64>)> = (0..=256)
-        .map(|j| {
-            let x = j as f64 / 256.0;
-            let (one, two) = (
-                lifted_move(from, to, lift, x, 1.0).theta_dot,
-                lifted_move(from, to, lift, 2.0 * x, 2.0).theta_dot,
-            );
-            // one = a + b, two = a / 2 + b.
-            let a = (one - two) * 2.0;
-            (a, one - a)
-        })
-        .collect();
+    // On the stack: a controlled stop plans this on the control thread,
+    // which must not allocate.
+    let split: [(Vector2<f64>, Vector2<f64>); 257] = std::array::from_fn(|j| {
+        let x = j as f64 / 256.0;
+        let (one, two) = (
+            lifted_move(from, to, lift, x, 1.0).theta_dot,
+            lifted_move(from, to, lift, 2.0 * x, 2.0).theta_dot,
+        );
+        // one = a + b, two = a / 2 + b.
+        let a = (one - two) * 2.0;
+        (a, one - a)
+    });
     let fits = |n: usize| {
         let len = n as f64 * h;
         (0..2).all(|i| {

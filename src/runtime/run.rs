@@ -208,6 +208,17 @@ impl Backend<'_> {
     }
 }
 
+/// The trace of a run of `plan`, with room for the plan and, on a rig, for
+/// a controlled stop begun at its end too: the trace never grows on the
+/// control thread.
+fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace {
+    let room = match backend {
+        Backend::Hardware(_) => plan.len() + plan.stop_capacity(),
+        Backend::Simulated(_) => plan.len(),
+    };
+    Trace::with_capacity(plan.h, room, pose_every, plan.window())
+}
+
 /// Enables the backend's drives, unless the operator asked for a stop
 /// first (then they are never enabled); an activation that failed while
 /// the operator asked for a stop (a rig told to stop while it enabled)
@@ -376,7 +387,7 @@ pub fn run_loop_with(
     check_interfaces(controller, name, &backend.interfaces())?;
     let n = plan.len();
     let h = plan.h;
-    let mut tr = Trace::with_capacity(h, n, pose_every, plan.window());
+    let mut tr = reserve_trace(&backend, plan, pose_every);
     let clamped_before = monitor.rate_limited();
     controller.reset();
     let mut stop = activate(&mut backend, operator);

@@ -701,6 +701,36 @@ fn simulated(name: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
+thread_local! {
+    /// The tick at which the next [`loop_on_fake`] on this thread raises
+    /// the operator's SIGINT (a controlled stop), if any.
+    static FAKE_SIGINT_AT: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+}
+
+/// A wall clock that raises the operator's SIGINT at its tick `at`.
+struct SigintClock {
+    inner: exo_testbed::runtime::WallClock,
+    at: Option<usize>,
+    ticks: usize,
+    operator: exo_testbed::runtime::OperatorStop,
+}
+
+impl exo_testbed::runtime::Clock for SigintClock {
+    fn start(&mut self) {
+        self.inner.start();
+    }
+    fn tick(&mut self) -> exo_testbed::runtime::Tick {
+        self.ticks += 1;
+        if self.at == Some(self.ticks) {
+            self.operator.raise(exo_testbed::runtime::Signal::Int);
+        }
+        self.inner.tick()
+    }
+    fn missed_deadlines(&self) -> u64 {
+        self.inner.missed_deadlines()
+    }
+}
+
 /// What [`loop_on_fake`] gave: the loop's outcome, the link's counts, and
 /// the allocations made on the loop's thread during `run_loop`.
 struct OnFake {
@@ -740,11 +770,19 @@ fn loop_on_fake(
     let mut controller = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
     let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
-    let mut clock = WallClock::new(h);
+    let operator = exo_testbed::runtime::OperatorStop::new();
+    let at = FAKE_SIGINT_AT.with(|a| a.take());
+    let mut clock = SigintClock {
+        inner: WallClock::new(h),
+        at,
+        ticks: 0,
+        operator: operator.clone(),
+    };
     // The deploy's streamed log too: its writer thread allocates, the
     // loop's thread must not.
-    let log = tmp(&format!("rig-fake-{cycles}")).join("run.csv");
-    let mut stream = exo_testbed::rig::stream::LogStream::create(&log, cycles + 16).unwrap();
+    let log = tmp(&format!("rig-fake-{cycles}-{at:?}")).join("run.csv");
+    let room = cycles + plan.stop_capacity() + 16;
+    let mut stream = exo_testbed::rig::stream::LogStream::create(&log, room).unwrap();
     let before = ALLOCATIONS.with(|c| c.get());
     let out = run_loop_with(
         Backend::Hardware(&mut backend),
@@ -754,7 +792,7 @@ fn loop_on_fake(
         &plan,
         &mut clock,
         0,
-        &exo_testbed::runtime::OperatorStop::new(),
+        &operator,
         Some(&mut stream),
     )
     .unwrap();

@@ -225,9 +225,48 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
     assert_eq!(short, long, "the loop allocates per cycle");
 }
 
+/// The operator's first SIGINT mid-run: the controlled stop is planned and
+/// played (0.5 s of move and 0.5 s of ramp at 2 ms) on the loop's thread
+/// without an allocation: the run with the stop makes as many on that
+/// thread as the same run without it (the trace and the log have room
+/// for a stop from anywhere, `Plan::stop_capacity`, and the stop's move
+/// is searched on the stack).
+#[test]
+fn a_signal_stop_allocates_nothing_on_the_loops_thread() {
+    let _rt = real_time();
+    let run = |at: Option<usize>| {
+        FAKE_SIGINT_AT.with(|a| a.set(at));
+        let rig = fake_rig(move |h, c, answered| {
+            let seq = answered + 1;
+            vec![healthy_reply(
+                h.seq,
+                c.tick,
+                [0.0, -0.1],
+                seq,
+                seq as u64 * 100,
+            )]
+        });
+        loop_on_fake(rig, 100, 50)
+    };
+    let clean = run(None);
+    let stopped = run(Some(30));
+    assert!(clean.out.stop.is_none(), "{:?}", clean.out.stop);
+    let stop = stopped.out.stop.as_ref().expect("the operator's stop");
+    assert_eq!(stop.reason(), "operator", "{stop}");
+    assert!(
+        stopped.out.trace.t.len() > 300,
+        "the controlled stop was played: {}",
+        stopped.out.trace.t.len()
+    );
+    assert_eq!(
+        clean.allocations, stopped.allocations,
+        "the controlled stop allocates on the loop's thread"
+    );
+}
+
 /// The rig's clock has its own origin: one 2⁶² µs (146 000 years) ahead
 /// runs exactly as one from 0 (the plan on the loop's time, the rig's
-/// timestamps only ordered), and one that steps back mid-run has its
+/// timestamps only ordered, logged in µs from the session's first), and one that steps back mid-run has its
 /// replies rejected as out of order, never used, until the host's
 /// watchdog stops the run (the document's "a timestamp no earlier than the
 /// last accepted one's").
@@ -244,19 +283,23 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
         let last = (o.trace.t.last().unwrap() / 0.002).round() as usize;
         assert_eq!(last, cycles - 1, "{name}");
     }
-    // `t_backend` is the rig's own clock, with its origin: the far rig's
-    // stamps sit 2⁶² µs out (146 000 years), the other's near 0; the host's
-    // time would put both near 0. Each run's are in order.
-    let offset = (1u64 << 62) as f64 * 1e-6;
-    for (o, origin) in [(&zero, 0.0), (&far, offset)] {
+    // `t_backend` is the rig's own clock from the session's first
+    // measurement, in integer µs: the far rig's (2⁶² µs out, 146 000 years,
+    // where an f64 of seconds resolves 1 ms) is the near one's to the
+    // microsecond. Each run's are in order.
+    for o in [&zero, &far] {
         let tb = &o.trace.t_backend;
-        assert!(
-            tb.iter().all(|t| (origin..origin + 10.0).contains(t)),
-            "{:?}",
-            &tb[..3]
-        );
+        assert!(tb.iter().all(|t| (0.0..10.0).contains(t)), "{:?}", &tb[..3]);
         assert!(tb.windows(2).all(|w| w[1] >= w[0]));
     }
+    let stamps = |o: &exo_testbed::runtime::LoopOutcome| {
+        o.trace
+            .t_backend
+            .iter()
+            .map(|t| (t * 1e6).round() as u64 % 2_000)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(stamps(&zero), stamps(&far), "the rig's stamps to the µs");
     // And the rig's clock never reaches the control: where both runs kept
     // the loop's time and every reply (no tick or reply lost to the
     // machine), they commanded the very same torques.

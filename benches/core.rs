@@ -177,5 +177,54 @@ fn rig_mac(c: &mut Criterion) {
     });
 }
 
-criterion_group!(core, benches, rig_mac);
+/// The safety monitor's cost per sample (issue 42): the measurement's
+/// checks and the command's bound (effort, envelope, torque rate), as the
+/// loop calls them every period on a rig (`build_rig_monitor`: the
+/// velocity check too); and TSC-LADRC's observer on a late sample (eq. 15
+/// discretised for the interval: a 5×5 matrix exponential).
+fn monitor(c: &mut Criterion) {
+    use exo_testbed::control::Leso;
+    use exo_testbed::scenario::Discretisation;
+    use exo_testbed::setup::build_rig_monitor;
+    let sc = Scenario::from_file(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/rig-loopback.toml"),
+    )
+    .unwrap();
+    let model = ExoModel::embedded().unwrap();
+    let mut monitor = build_rig_monitor(&sc, &model);
+    let mut k = 0u64;
+    c.bench_function("safety_monitor_sample", |b| {
+        b.iter(|| {
+            k += 1;
+            let t = k as f64 * 0.01;
+            let q = Vector2::new(0.2 * (t * 0.7).sin(), -0.4 + 0.3 * (t * 0.7).cos());
+            let m = Measurement {
+                theta_dot: Some(Vector2::new(
+                    0.14 * (t * 0.7).cos(),
+                    -0.21 * (t * 0.7).sin(),
+                )),
+                ..Measurement::at(t, q)
+            };
+            let ok = monitor.check_measurement(t, black_box(&m)).is_none();
+            let tau = Vector2::new(10.0 * (t * 3.0).sin(), 5.0 * (t * 2.0).cos());
+            black_box((ok, monitor.command(t, black_box(tau), 1.0)))
+        })
+    });
+    let mut leso = Leso::new(60.0, 5.0, 0.01, Discretisation::Zoh);
+    leso.update(0.0, 0.01);
+    c.bench_function("leso_update_late_sample", |b| {
+        b.iter(|| {
+            leso.update_over(black_box(0.0137), 0.5, 0.01);
+            black_box(leso.z())
+        })
+    });
+    c.bench_function("leso_update_on_grid", |b| {
+        b.iter(|| {
+            leso.update_over(black_box(0.01), 0.5, 0.01);
+            black_box(leso.z())
+        })
+    });
+}
+
+criterion_group!(core, benches, rig_mac, monitor);
 criterion_main!(core);

@@ -499,7 +499,8 @@ impl SafetyMonitor {
     /// The command for the controller's torque `tau` at time `t`, with the
     /// torque limit scaled by `envelope` ∈ [0, 1] (soft start and stop) and,
     /// with a torque-rate limit, held within one sample's step of the
-    /// previous command (counted in [`SafetyMonitor::rate_limited`]): a
+    /// previous command and the envelope both (the envelope wins: counted
+    /// in [`SafetyMonitor::rate_limited`]): a
     /// non-finite torque or one over the effort limit latches a fault; with
     /// a fault latched, [`Command::OFF`] (zero at once: a fault's stop is
     /// not rate-limited).
@@ -533,13 +534,17 @@ impl SafetyMonitor {
             return Command::OFF;
         }
         let scale = envelope.clamp(0.0, 1.0);
-        let mut out = Vector2::from_fn(|i, _| {
-            let cap = scale * self.limits.effort[i];
-            tau[i].clamp(-cap, cap)
-        });
+        let cap = |i: usize| scale * self.limits.effort[i];
+        let mut out = Vector2::from_fn(|i, _| tau[i].clamp(-cap(i), cap(i)));
         if let (true, Some(step)) = (self.enabled, self.torque_step) {
             let last = self.last_tau;
-            let held = Vector2::from_fn(|i, _| out[i].clamp(last[i] - step[i], last[i] + step[i]));
+            // Within a step of the last command, and within the envelope
+            // still: a falling envelope (a stop's ramp) wins over the rate.
+            let held = Vector2::from_fn(|i, _| {
+                out[i]
+                    .clamp(last[i] - step[i], last[i] + step[i])
+                    .clamp(-cap(i), cap(i))
+            });
             if held != out {
                 self.rate_limited += 1;
                 out = held;

@@ -136,7 +136,9 @@ impl Leso {
         match self.discretisation {
             Discretisation::Zoh => (1, dt),
             Discretisation::Euler => {
-                let n = (dt / self.h).ceil().max(1.0);
+                // A whole number of steps h is that many (7·h/h is
+                // 7.000000000000001 in floating point).
+                let n = (dt / self.h - 1e-9).ceil().max(1.0);
                 (n as usize, dt / n)
             }
         }

@@ -17,9 +17,13 @@ pub const REANSWER_GAP: f64 = 2e-3;
 /// A new hello is answered at most this often, over all addresses, s.
 pub const NEW_ANSWER_GAP: f64 = 0.5e-3;
 
-/// How many host nonces of sessions begun (or offered before one began)
-/// the rig remembers, to refuse their hellos as replays.
+/// How many host nonces the rig remembers of hellos it answered (sessions
+/// begun, offers replaced or pushed out), to refuse them as replays.
 pub const USED_NONCES: usize = 64;
+
+/// An offer younger than this is not pushed out by a new hello, s: a host
+/// opening its session has that long to send its first command.
+pub const OFFER_HOLD: f64 = 0.1;
 
 /// A hello answered and not yet followed by a command.
 #[derive(Debug, Clone)]
@@ -29,6 +33,8 @@ struct Offer {
     /// The rig's clock less the host's at the hello, s.
     offset: f64,
     host_nonce: [u8; NONCE_LEN],
+    /// When it was first answered, and last, s.
+    offered_at: f64,
     answered_at: f64,
 }
 
@@ -84,7 +90,19 @@ impl Offers {
         if self.last_new.is_some_and(|t| now - t < NEW_ANSWER_GAP) {
             return Hello::Refused;
         }
+        let full = self.offers.len() == Self::MAX && !self.offers.iter().any(|o| o.from == from);
+        if full && self.offers.iter().all(|o| now - o.offered_at < OFFER_HOLD) {
+            // Every offer is of a host that may be opening its session.
+            return Hello::Refused;
+        }
         Hello::New
+    }
+
+    fn forget(&mut self, nonce: [u8; NONCE_LEN]) {
+        if self.used.len() == USED_NONCES {
+            self.used.remove(0);
+        }
+        self.used.push(nonce);
     }
 
     /// Remembers the session offered to `from` (replacing its earlier
@@ -98,15 +116,29 @@ impl Offers {
         offset: f64,
         (host_nonce, now): ([u8; NONCE_LEN], f64),
     ) {
-        self.offers.retain(|o| o.from != from);
+        if let Some(i) = self.offers.iter().position(|o| o.from == from) {
+            let gone = self.offers.remove(i);
+            self.forget(gone.host_nonce);
+        }
         if self.offers.len() == Self::MAX {
-            self.offers.remove(0);
+            // The oldest goes ([`Offers::judge`] keeps those younger than
+            // OFFER_HOLD: answering one again does not make it younger).
+            let i = (0..self.offers.len())
+                .min_by(|&a, &b| {
+                    self.offers[a]
+                        .offered_at
+                        .total_cmp(&self.offers[b].offered_at)
+                })
+                .unwrap_or(0);
+            let gone = self.offers.remove(i);
+            self.forget(gone.host_nonce);
         }
         self.offers.push(Offer {
             from,
             auth,
             offset,
             host_nonce,
+            offered_at: now,
             answered_at: now,
         });
         self.last_new = Some(now);
@@ -129,11 +161,8 @@ impl Offers {
     /// Forgets every offer (a session began); their nonces are used from
     /// now on.
     pub fn clear(&mut self) {
-        for o in self.offers.drain(..) {
-            if self.used.len() == USED_NONCES {
-                self.used.remove(0);
-            }
-            self.used.push(o.host_nonce);
+        for o in std::mem::take(&mut self.offers) {
+            self.forget(o.host_nonce);
         }
     }
 }

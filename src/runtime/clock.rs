@@ -56,9 +56,10 @@ impl Clock for SimClock {
 /// - told when it woke ([`TickGrid::woke`]): a wake a whole period or
 ///   more past the deadline (the host stalled in its sleep) counts the
 ///   periods slept through as dropped in that same tick, so that the
-///   sample it starts is on its true time, never on a stale one; and the
-///   next tick is due at least half a period after such a wake (one due
-///   sooner is dropped), so that no sample follows it by a sliver.
+///   sample it starts is on its true time, never on a stale one; and after
+///   a wake that late, or half a period late or more, the next tick is due
+///   at least half a period after it (one due sooner is dropped), so that
+///   no sample follows it by a sliver.
 #[derive(Debug, Clone)]
 pub struct TickGrid {
     period: Duration,
@@ -135,7 +136,7 @@ impl TickGrid {
         let whole = (late.as_nanos() / self.period.as_nanos().max(1)) as u32;
         self.drop_ticks(whole);
         let late = woke.saturating_sub(self.period * self.ticks);
-        if whole > 0 {
+        if whole > 0 || late >= self.period / 2 {
             self.not_before = woke + self.period / 2;
         }
         Tick {

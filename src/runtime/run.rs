@@ -220,9 +220,10 @@ fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace
 }
 
 /// Enables the backend's drives, unless the operator asked for a stop
-/// first (then they are never enabled); an activation that failed while
-/// the operator asked for a stop (a rig told to stop while it enabled)
-/// is the operator's stop too. `None` when the drives are on.
+/// first (then they are never enabled); an enabling that ended without
+/// the drives (link-lost) while the operator asked for a stop (a rig told
+/// to stop while it enabled) is the operator's stop too. `None` when the
+/// drives are on.
 fn activate(backend: &mut Backend<'_>, operator: &OperatorStop) -> Option<Stop> {
     let asked = |r: Option<super::Request>| {
         r.map(|r| Stop::Operator {
@@ -236,7 +237,12 @@ fn activate(backend: &mut Backend<'_>, operator: &OperatorStop) -> Option<Stop> 
         return Some(stop);
     }
     let failed = backend.actuator().activate().err()?;
-    asked(operator.request()).or(Some(Stop::Backend(failed)))
+    // An e-stop or a drive fault while enabling keeps its own reason.
+    match failed {
+        ActuatorError::LinkLost { .. } => asked(operator.request()),
+        _ => None,
+    }
+    .or(Some(Stop::Backend(failed)))
 }
 
 /// Zero torque, drives off, errors ignored: the backend may be why we stop.
@@ -430,10 +436,7 @@ pub fn run_loop_with(
             controller,
             monitor,
             &m,
-            &r,
-            t,
-            envelope,
-            dt,
+            (&r, t, envelope, dt),
             &mut lost_in_row,
         );
         let written = backend.actuator().write(&command);
@@ -460,23 +463,26 @@ pub fn run_loop_with(
         } else {
             let tick = clock.tick();
             tr.lateness.push(tick.late);
-            at = sampled.next(tick, last_index(&stopping, n), h);
-            dt = at.since(&sampled, h);
-            if let Err(e) = backend.advance(dt) {
-                stop = Some(Stop::Backend(e));
-            }
-            energy.passed(at.plan, &backend);
+            let t_next = sampled.next(tick, last_index(&stopping, n), h).t(h);
             begin_stops(
                 operator,
                 monitor,
                 plan,
                 &mut stopping,
                 &mut stop,
-                (sampled.plan, sampled.t(h), at.t(h)),
+                (sampled.plan, sampled.t(h), t_next),
                 &r,
                 &m,
                 envelope,
             );
+            // On the plan in force now: a stop begun here is the next
+            // sample's plan, however long the stall before it.
+            at = sampled.next(tick, last_index(&stopping, n), h);
+            dt = at.since(&sampled, h);
+            if let Err(e) = backend.advance(dt) {
+                stop = Some(Stop::Backend(e));
+            }
+            energy.passed(at.plan, &backend);
         }
         k += 1;
     }
@@ -517,12 +523,15 @@ impl LoopTime {
     /// ticks dropped (a late sample is a longer step, never a stale one),
     /// but never past the active plan's last sample `last` (which always
     /// runs: it ends the torque ramp), where it is taken on the grid.
-    /// A tick under [`ON_GRID`] of a period late is on the grid: jitter,
-    /// not time the leg moved through.
+    /// A tick under [`ON_GRID`] of a period late, after a sample that was
+    /// too, is on the grid: jitter, not time the leg moved through.
     fn next(self, tick: crate::runtime::Tick, last: usize, h: f64) -> Self {
         let ticks = self.tick + 1 + tick.dropped as u64;
         let wanted = self.plan as u64 + 1 + tick.dropped as u64;
-        let late = if tick.late >= ON_GRID * h {
+        // Back on the grid only from a sample that was on it (or nearly):
+        // after a late one the next keeps its own lateness, so that the
+        // step between them is the time that passed.
+        let late = if tick.late >= ON_GRID * h || self.late >= ON_GRID * h {
             tick.late
         } else {
             0.0
@@ -745,18 +754,15 @@ fn heed(
 
 /// The sample's command: `Command::OFF` once the monitor objects to the
 /// measurement; for a lost sample the controller's prediction for one
-/// period, zero from the second in a row; else the controller's update;
+/// period, zero from the second in a row (within the torque-rate limit);
+/// else the controller's update;
 /// bounded by the monitor, and what was applied told back to the
 /// controller when the monitor changed it.
-#[allow(clippy::too_many_arguments)]
 fn decide(
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
     m: &Measurement,
-    r: &RefSample,
-    t: f64,
-    envelope: f64,
-    dt: f64,
+    (r, t, envelope, dt): (&RefSample, f64, f64, f64),
     lost_in_row: &mut u32,
 ) -> Command {
     if monitor.check_measurement(t, m).is_some() {

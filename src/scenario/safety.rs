@@ -53,8 +53,8 @@ pub struct SafetySpec {
 /// joint's command from zero to its URDF effort limit: a drive's
 /// full-scale rise, two samples at 100 Hz. With the URDF's 60 N·m that is
 /// 3000 N·m/s, 30 N·m a sample at h = 0.01 s; the largest step of a
-/// shipped scenario's clean run is 21.4 N·m (TSC on the default scenario;
-/// tests/it/stall.rs checks that none is clamped).
+/// shipped scenario's clean run that keeps it is 25.7 N·m (TSC on
+/// `human-strap.toml`; tests/it/stall.rs checks that none is clamped).
 pub const DEFAULT_TORQUE_RISE: f64 = 0.02;
 
 impl Default for SafetySpec {

@@ -471,3 +471,68 @@ fn an_independent_implementation_agrees_with_the_document() {
         assert_eq!(printed.trim(), hex(&documented_bytes(heading)), "{arg}");
     }
 }
+
+/// The rig's side of the hello (`rig::handshake`): the same hello from the
+/// same address is answered again with the first answer's nonces, not
+/// sooner than 2 ms after the last; a nonce offered to another address,
+/// or answered before (a session begun, an offer replaced), is a replay;
+/// an offer younger than 0.1 s is never pushed out, and answering one
+/// again does not keep it young.
+#[test]
+fn hellos_are_answered_once_and_replays_refused() {
+    use exo_testbed::rig::handshake::{Hello, Offers};
+    let addr = |p: u16| std::net::SocketAddr::from(([127, 0, 0, 1], p));
+    let auth = |n: u8| SessionAuth::new(LinkKey::INSECURE, [n; 16], [0x99; 16]);
+    let mut o = Offers::default();
+    assert_eq!(o.judge(addr(1), [1; 16], 0.0), Hello::New);
+    o.offer(addr(1), auth(1), 0.0, ([1; 16], 0.0));
+    assert_eq!(
+        o.judge(addr(1), [1; 16], 0.001),
+        Hello::Refused,
+        "again too soon"
+    );
+    assert!(matches!(o.judge(addr(1), [1; 16], 0.003), Hello::Again(_)));
+    assert_eq!(
+        o.judge(addr(2), [1; 16], 0.004),
+        Hello::Refused,
+        "one nonce, two addresses"
+    );
+    // The host retries with a new nonce: the old one is used from then on.
+    assert_eq!(o.judge(addr(1), [2; 16], 0.005), Hello::New);
+    o.offer(addr(1), auth(2), 0.0, ([2; 16], 0.005));
+    assert_eq!(
+        o.judge(addr(3), [1; 16], 0.01),
+        Hello::Refused,
+        "a replaced offer's nonce"
+    );
+    // Full of young offers: a new hello is refused, not let push one out,
+    // however often the others are answered again.
+    for p in 2..=4u8 {
+        assert_eq!(
+            o.judge(addr(p as u16 + 10), [p + 10; 16], 0.01 * p as f64),
+            Hello::New
+        );
+        o.offer(
+            addr(p as u16 + 10),
+            auth(p + 10),
+            0.0,
+            ([p + 10; 16], 0.01 * p as f64),
+        );
+    }
+    assert_eq!(
+        o.judge(addr(99), [99; 16], 0.05),
+        Hello::Refused,
+        "offers full and young"
+    );
+    assert!(matches!(o.judge(addr(1), [2; 16], 0.09), Hello::Again(_)));
+    // At 0.2 s the oldest (first offered at 5 ms, answered again at 90 ms)
+    // may go.
+    assert_eq!(o.judge(addr(99), [99; 16], 0.2), Hello::New);
+    o.offer(addr(99), auth(99), 0.0, ([99; 16], 0.2));
+    assert!(o.verify(addr(1), &[]).is_err(), "the oldest offer went");
+    // A session began: its nonce and the others' are used.
+    o.clear();
+    assert_eq!(o.judge(addr(5), [99; 16], 1.0), Hello::Refused);
+    assert_eq!(o.judge(addr(5), [12; 16], 1.0), Hello::Refused);
+    assert_eq!(o.judge(addr(5), [77; 16], 1.0), Hello::New);
+}

@@ -219,7 +219,9 @@ fn a_wall_clock_paces_the_loop_and_reports_lateness() {
     .unwrap();
     let elapsed = start.elapsed().as_secs_f64();
     assert!(out.stop.is_none());
-    assert_eq!(out.trace.lateness.len(), 20);
+    // 20 ticks, less those this machine dropped (the plan catches up).
+    let ticks = out.trace.lateness.len() as u64;
+    assert!(ticks <= 20 && ticks + clock.missed_deadlines() >= 20, "{ticks} ticks");
     assert!(out
         .trace
         .lateness
@@ -903,4 +905,45 @@ fn a_tick_that_wakes_late_counts_the_periods_slept_through() {
     assert_eq!((due, dropped), (p * 7, 0));
     assert_eq!(grid.woke(p * 7, 0).dropped, 0);
     assert_eq!(grid.missed(), 4);
+}
+
+/// The torque-rate limit (`[safety] torque_rate`): a command is held within
+/// rate × h of the previous one (from zero at the first), counted; the
+/// envelope still wins over it (a stop's ramp is never outrun); a fault's
+/// zero torque is at once, not ramped; with the monitor off nothing is
+/// limited.
+#[test]
+fn the_torque_rate_limit_bounds_each_step_and_yields_to_the_envelope() {
+    let limits = exo_testbed::safety::SafetyLimits {
+        lower: [-1.0, -1.5],
+        upper: [1.0, 0.1],
+        velocity: [3.0, 3.0],
+        effort: [60.0, 60.0],
+    };
+    let mut m = SafetyMonitor::new(limits, true).with_torque_rate([3000.0, 1000.0], 0.01);
+    assert_eq!(m.torque_step(), Some([30.0, 10.0]));
+    let c = m.command(0.0, Vector2::new(50.0, -50.0), 1.0);
+    assert_eq!(c.applied(), Vector2::new(30.0, -10.0));
+    let c = m.command(0.01, Vector2::new(50.0, -50.0), 1.0);
+    assert_eq!(c.applied(), Vector2::new(50.0, -20.0));
+    assert_eq!(m.rate_limited(), 2);
+    let c = m.command(0.02, Vector2::new(50.0, -20.0), 1.0);
+    assert_eq!(c.applied(), Vector2::new(50.0, -20.0));
+    assert_eq!(
+        m.rate_limited(),
+        2,
+        "a step within the limit is not counted"
+    );
+    // The envelope falls to 10 %: 6 N·m, whatever the rate allows.
+    let c = m.command(0.03, Vector2::new(50.0, -20.0), 0.1);
+    assert_eq!(c.applied(), Vector2::new(6.0, -6.0));
+    // A fault: zero at once.
+    let c = m.command(0.04, Vector2::new(f64::NAN, 0.0), 1.0);
+    assert_eq!(c, Command::OFF);
+    let mut off = SafetyMonitor::new(limits, false).with_torque_rate([3000.0, 1000.0], 0.01);
+    assert_eq!(
+        off.command(0.0, Vector2::new(50.0, -50.0), 1.0).applied(),
+        Vector2::new(50.0, -50.0)
+    );
+    assert_eq!(off.rate_limited(), 0);
 }

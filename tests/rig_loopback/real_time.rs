@@ -213,7 +213,11 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
             stats,
             allocations,
         } = loop_on_fake(rig, cycles, 50);
-        assert_eq!(out.trace.t.len(), cycles, "{:?}", out.stop);
+        // Through the plan (a tick this machine dropped is one sample
+        // fewer: the plan caught up; its last sample always runs).
+        assert!(out.stop.is_none(), "{:?}", out.stop);
+        let last = (out.trace.t.last().unwrap() / 0.002 + 1e-9).floor() as usize;
+        assert!(last >= cycles - 1, "the last sample at tick {last}");
         // The loss paths ran, in proportion to the cycles.
         assert!(stats.retries >= (cycles / 10) as u64, "{stats:?}");
         assert!(stats.missed_samples >= (cycles / 10) as u64, "{stats:?}");
@@ -278,10 +282,10 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
     let (far, _) = run_against(|n| (1u64 << 62) + n as u64 * 2_000, cycles);
     for (name, o) in [("origin 0", &zero), ("origin 2^62 us", &far)] {
         assert!(o.stop.is_none(), "{name}: {:?}", o.stop);
-        // The plan's last sample ran (a tick this machine dropped is one
-        // sample fewer: the plan caught up).
-        let last = (o.trace.t.last().unwrap() / 0.002).round() as usize;
-        assert_eq!(last, cycles - 1, "{name}");
+        // The plan ran to its end (a tick this machine dropped is one
+        // sample fewer: the plan caught up; its last sample always runs).
+        let last = (o.trace.t.last().unwrap() / 0.002 + 1e-9).floor() as usize;
+        assert!(last >= cycles - 1, "{name}: the last sample at tick {last}");
     }
     // `t_backend` is the rig's own clock from the session's first
     // measurement, in integer µs: the far rig's (2⁶² µs out, 146 000 years,
@@ -292,14 +296,19 @@ fn a_rig_clock_offset_changes_nothing_and_a_clock_going_back_is_refused() {
         assert!(tb.iter().all(|t| (0.0..10.0).contains(t)), "{:?}", &tb[..3]);
         assert!(tb.windows(2).all(|w| w[1] >= w[0]));
     }
-    let stamps = |o: &exo_testbed::runtime::LoopOutcome| {
-        o.trace
-            .t_backend
-            .iter()
-            .map(|t| (t * 1e6).round() as u64 % 2_000)
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(stamps(&zero), stamps(&far), "the rig's stamps to the µs");
+    // The fake rig stamps reply n at n × 2000 µs (from its origin): from
+    // the session's first, every stamp is a whole 2 ms, to the µs (an f64
+    // of seconds at the far origin would be off by up to 0.5 ms).
+    for o in [&zero, &far] {
+        assert!(
+            o.trace
+                .t_backend
+                .iter()
+                .all(|t| ((t * 1e6).round() as u64).is_multiple_of(2_000)),
+            "{:?}",
+            &o.trace.t_backend[..5]
+        );
+    }
     // And the rig's clock never reaches the control: where both runs kept
     // the loop's time and every reply (no tick or reply lost to the
     // machine), they commanded the very same torques.

@@ -121,6 +121,16 @@ impl LinkChain {
         out
     }
 
+    /// The world pose of link `link` (its index in [`Self::poses`]) alone,
+    /// the same product as there, allocating nothing (a controlled stop's
+    /// deck clearance runs it on the control thread).
+    pub fn pose_of(&self, link: usize, angle: &impl Fn(&str) -> f64) -> Isometry3<f64> {
+        match link.checked_sub(1).and_then(|k| self.joints.get(k)) {
+            None => Isometry3::identity(),
+            Some(j) => self.pose_of(j.parent, angle) * j.origin * j.motion(angle(&j.name)),
+        }
+    }
+
     /// The tree as paths: for every link, root first, its path from the
     /// root (`frame/thigh/shank`), the pose of its frame in its parent's at
     /// the joint angles `angle(joint name)` (rad or m; the root's is the

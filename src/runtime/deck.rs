@@ -54,13 +54,14 @@ impl FootPlate {
 
     /// World z of the box's lowest corner, m.
     fn bottom(&self, chain: &LinkChain, q: Vector2<f64>, ankle: f64) -> f64 {
-        let poses = chain.poses(|j| match j {
+        let angle = |j: &str| match j {
             "hip" => q[0],
             "knee" => q[1],
             "ankle" => ankle,
             _ => 0.0,
-        });
-        let pose = poses[self.link] * self.origin;
+        };
+        // The plate's link alone: nothing allocated on the control thread.
+        let pose = chain.pose_of(self.link, &angle) * self.origin;
         let h = self.half;
         (0..8)
             .map(|c| {

@@ -221,7 +221,10 @@ fn a_wall_clock_paces_the_loop_and_reports_lateness() {
     assert!(out.stop.is_none());
     // 20 ticks, less those this machine dropped (the plan catches up).
     let ticks = out.trace.lateness.len() as u64;
-    assert!(ticks <= 20 && ticks + clock.missed_deadlines() >= 20, "{ticks} ticks");
+    assert!(
+        ticks <= 20 && ticks + clock.missed_deadlines() >= 20,
+        "{ticks} ticks"
+    );
     assert!(out
         .trace
         .lateness

@@ -705,6 +705,9 @@ thread_local! {
     /// The tick at which the next [`loop_on_fake`] on this thread raises
     /// the operator's SIGINT (a controlled stop), if any.
     static FAKE_SIGINT_AT: std::cell::Cell<Option<usize>> = const { std::cell::Cell::new(None) };
+    /// The next [`loop_on_fake`]'s plan is over `rig-loopback.toml`'s deck
+    /// (its controlled stop then checks its move's clearance).
+    static FAKE_DECK: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
 /// A wall clock that raises the operator's SIGINT at its tick `at`.
@@ -769,7 +772,11 @@ fn loop_on_fake(
     .unwrap();
     let mut controller = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
     let mut monitor = build_monitor(&sc, &model);
-    let plan = Plan::trajectory(h, &reference, cycles as f64 * h);
+    let mut plan = Plan::trajectory(h, &reference, cycles as f64 * h);
+    if FAKE_DECK.with(|d| d.take()) {
+        let deck = exo_testbed::runtime::Deck::new(&model, 0.02, sc.ankle.rest_angle);
+        plan = plan.over_deck(deck);
+    }
     let operator = exo_testbed::runtime::OperatorStop::new();
     let at = FAKE_SIGINT_AT.with(|a| a.take());
     let mut clock = SigintClock {

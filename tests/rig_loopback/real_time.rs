@@ -234,12 +234,14 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
 /// without an allocation: the run with the stop makes as many on that
 /// thread as the same run without it (the trace and the log have room
 /// for a stop from anywhere, `Plan::stop_capacity`, and the stop's move
-/// is searched on the stack).
+/// is searched on the stack), over a deck too (the move's clearance
+/// checked on the foot plate's pose alone, `LinkChain::pose_of`).
 #[test]
 fn a_signal_stop_allocates_nothing_on_the_loops_thread() {
     let _rt = real_time();
-    let run = |at: Option<usize>| {
+    let run = |at: Option<usize>, deck: bool| {
         FAKE_SIGINT_AT.with(|a| a.set(at));
+        FAKE_DECK.with(|d| d.set(deck));
         let rig = fake_rig(move |h, c, answered| {
             let seq = answered + 1;
             vec![healthy_reply(
@@ -252,20 +254,22 @@ fn a_signal_stop_allocates_nothing_on_the_loops_thread() {
         });
         loop_on_fake(rig, 100, 50)
     };
-    let clean = run(None);
-    let stopped = run(Some(30));
-    assert!(clean.out.stop.is_none(), "{:?}", clean.out.stop);
-    let stop = stopped.out.stop.as_ref().expect("the operator's stop");
-    assert_eq!(stop.reason(), "operator", "{stop}");
-    assert!(
-        stopped.out.trace.t.len() > 300,
-        "the controlled stop was played: {}",
-        stopped.out.trace.t.len()
-    );
-    assert_eq!(
-        clean.allocations, stopped.allocations,
-        "the controlled stop allocates on the loop's thread"
-    );
+    for deck in [false, true] {
+        let clean = run(None, deck);
+        let stopped = run(Some(30), deck);
+        assert!(clean.out.stop.is_none(), "{:?}", clean.out.stop);
+        let stop = stopped.out.stop.as_ref().expect("the operator's stop");
+        assert_eq!(stop.reason(), "operator", "{stop}");
+        assert!(
+            stopped.out.trace.t.len() > 300,
+            "the controlled stop was played: {}",
+            stopped.out.trace.t.len()
+        );
+        assert_eq!(
+            clean.allocations, stopped.allocations,
+            "deck {deck}: the controlled stop allocates on the loop's thread"
+        );
+    }
 }
 
 /// The rig's clock has its own origin: one 2⁶² µs (146 000 years) ahead

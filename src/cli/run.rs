@@ -230,12 +230,16 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
     );
     let safety = &sc.safety;
+    let step = crate::setup::torque_rate(sc, model).map(|r| r * sc.time.sample_time);
     outln!(
         "safety monitor {}; soft start {} s, soft stop {} s (metrics cover the trajectory only)",
         if safety.enabled {
-            "on (URDF angle, speed and effort limits, NaN, e-stop)"
+            format!(
+                "on (URDF angle, speed and effort limits, torque steps of at most {:.1}/{:.1} N·m a sample, NaN, e-stop)",
+                step[0], step[1]
+            )
         } else {
-            "off"
+            "off".to_string()
         },
         safety.soft_start,
         safety.soft_stop

@@ -186,7 +186,6 @@ impl Lockstep {
             inner: self.inner.clone(),
             grid: TickGrid::new(Duration::from_secs_f64(period)),
             start: 0.0,
-            ticks: 0,
             stalls: Vec::new(),
         }
     }
@@ -292,10 +291,9 @@ pub struct LockstepClock {
     inner: Rc<RefCell<Inner>>,
     grid: TickGrid,
     start: f64,
-    ticks: u64,
-    /// (tick, seconds): the host sleeps this much past that tick's
+    /// (tick, how long): the host sleeps this much past that tick's
     /// deadline (ticks counted from 1 after `start`, dropped ones too).
-    stalls: Vec<(u64, f64)>,
+    stalls: Vec<(u64, Duration)>,
 }
 
 impl LockstepClock {
@@ -305,7 +303,8 @@ impl LockstepClock {
     /// does to a real host. Deterministic: the same stall at the same tick
     /// gives the same run.
     pub fn stall(mut self, tick: u64, secs: f64) -> Self {
-        self.stalls.push((tick, secs.max(0.0)));
+        self.stalls
+            .push((tick, Duration::from_secs_f64(secs.max(0.0))));
         self
     }
 }
@@ -318,28 +317,14 @@ impl Clock for LockstepClock {
     fn start(&mut self) {
         self.start = self.inner.borrow().now;
         self.grid.restart();
-        self.ticks = 0;
     }
 
     fn tick(&mut self) -> Tick {
         let mut inner = self.inner.borrow_mut();
         let since = Duration::from_secs_f64((inner.now - self.start).max(0.0));
-        let (due, dropped) = self.grid.next_deadline(since);
-        self.ticks += 1 + dropped as u64;
-        let stall: f64 = self
-            .stalls
-            .iter()
-            .filter(|(k, _)| *k > self.ticks - 1 - dropped as u64 && *k <= self.ticks)
-            .map(|(_, s)| s)
-            .sum();
-        let due_at = self.start + due.as_secs_f64();
-        let woke = inner.now.max(due_at) + stall;
+        let (woke, tick) = self.grid.stalled_tick(since, &self.stalls);
         // A broken pump shows at the next wait, which reports it.
-        let _ = inner.advance(woke);
-        let tick = self
-            .grid
-            .woke(Duration::from_secs_f64(woke - self.start), dropped);
-        self.ticks += (tick.dropped - dropped) as u64;
+        let _ = inner.advance(self.start + woke.as_secs_f64());
         tick
     }
 }

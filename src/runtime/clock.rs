@@ -146,6 +146,27 @@ impl TickGrid {
     }
 }
 
+impl TickGrid {
+    /// The next tick of a host whose work takes no time but which sleeps
+    /// the `stalls` ((tick, how long) pairs; ticks counted from 1 after
+    /// tick 0, dropped ones too) past their deadlines, asked `now` after
+    /// tick 0: when it wakes (after tick 0), and the tick as
+    /// [`TickGrid::woke`] gives it. What [`StallClock`] and the lock-step
+    /// harness's clock both do.
+    pub fn stalled_tick(&mut self, now: Duration, stalls: &[(u64, Duration)]) -> (Duration, Tick) {
+        let before = self.ticks as u64;
+        let (due, dropped) = self.next_deadline(now);
+        let at = self.ticks as u64;
+        let stall: Duration = stalls
+            .iter()
+            .filter(|(k, _)| *k > before && *k <= at)
+            .map(|(_, s)| *s)
+            .sum();
+        let woke = now.max(due) + stall;
+        (woke, self.woke(woke, dropped))
+    }
+}
+
 /// Wall-clock time on a [`TickGrid`] from when the loop started it
 /// ([`Clock::start`], else when it was made): the clock sleeps until the
 /// next tick is due and reports how late it woke. A tick that could not
@@ -215,7 +236,6 @@ impl Clock for WallClock {
 pub struct StallClock {
     grid: TickGrid,
     now: Duration,
-    ticks: u64,
     stalls: Vec<(u64, Duration)>,
 }
 
@@ -227,7 +247,6 @@ impl StallClock {
         Self {
             grid: TickGrid::new(Duration::from_secs_f64(period)),
             now: Duration::ZERO,
-            ticks: 0,
             stalls: stalls
                 .iter()
                 .map(|&(k, s)| (k, Duration::from_secs_f64(s.max(0.0))))
@@ -243,23 +262,12 @@ impl Clock for StallClock {
 
     fn start(&mut self) {
         self.now = Duration::ZERO;
-        self.ticks = 0;
         self.grid.restart();
     }
 
     fn tick(&mut self) -> Tick {
-        let (due, dropped) = self.grid.next_deadline(self.now);
-        let from = self.ticks;
-        self.ticks += 1 + dropped as u64;
-        let stall: Duration = self
-            .stalls
-            .iter()
-            .filter(|(k, _)| *k > from && *k <= self.ticks)
-            .map(|(_, s)| *s)
-            .sum();
-        self.now = self.now.max(due) + stall;
-        let tick = self.grid.woke(self.now, dropped);
-        self.ticks += (tick.dropped - dropped) as u64;
+        let (woke, tick) = self.grid.stalled_tick(self.now, &self.stalls);
+        self.now = woke;
         tick
     }
 }

@@ -271,3 +271,13 @@ impl<P: Simulation> Simulation for Tampered<P> {
         self.inner.body_poses()
     }
 }
+
+/// The largest change of the commanded torque between two samples while
+/// the torque envelope is full, N·m, either joint (issue 42's "step": what
+/// a stalled host must not make jolt).
+pub fn largest_full_step(tr: &exo_testbed::trace::Trace) -> f64 {
+    (1..tr.tau.len())
+        .filter(|&j| tr.torque_scale[j] >= 1.0 && tr.torque_scale[j - 1] >= 1.0)
+        .flat_map(|j| (0..2).map(move |i| (tr.tau[j][i] - tr.tau[j - 1][i]).abs()))
+        .fold(0.0, f64::max)
+}

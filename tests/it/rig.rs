@@ -536,3 +536,31 @@ fn hellos_are_answered_once_and_replays_refused() {
     assert_eq!(o.judge(addr(5), [12; 16], 1.0), Hello::Refused);
     assert_eq!(o.judge(addr(5), [77; 16], 1.0), Hello::New);
 }
+
+/// docs/rig-protocol.md's freshness and handshake rules name the numbers
+/// the code runs on: the clocks' drift bound, the emulator's longest
+/// watchdog, the handshake's answer gaps, its memory of nonces and how
+/// long an offer is held. A rig firmware implements from these.
+#[test]
+fn the_protocols_freshness_and_handshake_numbers_are_the_codes() {
+    use exo_testbed::rig::emulator::{CLOCK_DRIFT, MAX_WATCHDOG};
+    use exo_testbed::rig::handshake::{NEW_ANSWER_GAP, OFFER_HOLD, REANSWER_GAP, USED_NONCES};
+    let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
+    let doc = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+    for phrase in [
+        format!("at most {} ppm", CLOCK_DRIFT * 1e6),
+        format!("the emulator: {} s, `--max-watchdog S`", MAX_WATCHDOG),
+        format!("answered again at most every {} ms", REANSWER_GAP * 1e3),
+        format!(
+            "answered at most every {} ms over all addresses",
+            NEW_ANSWER_GAP * 1e3
+        ),
+        format!("it remembers the last {USED_NONCES} nonces"),
+        format!("An offer younger than {} s is never pushed out", OFFER_HOLD),
+    ] {
+        assert!(
+            doc.contains(&phrase),
+            "docs/rig-protocol.md lacks: {phrase}"
+        );
+    }
+}

@@ -6,10 +6,10 @@
 //! reaches.
 
 use crate::common;
+use crate::common::largest_full_step;
 use exo_testbed::runtime::{run_loop, Backend, Clock, LoopOutcome, SimClock, StallClock};
 use exo_testbed::scenario::{ControllerName, Scenario};
 use exo_testbed::setup::{build_controller, build_monitor, build_plant, check_run, torque_rate};
-use exo_testbed::trace::Trace;
 
 /// One run of `sc` with `controller` on `clock`.
 fn run(sc: &Scenario, controller: &ControllerName, clock: &mut dyn Clock) -> LoopOutcome {
@@ -29,15 +29,6 @@ fn run(sc: &Scenario, controller: &ControllerName, clock: &mut dyn Clock) -> Loo
         0,
     )
     .unwrap()
-}
-
-/// The largest change of the commanded torque between two samples while
-/// the torque envelope is full, N·m, either joint (the "step").
-fn largest_step(tr: &Trace) -> f64 {
-    (1..tr.tau.len())
-        .filter(|&j| tr.torque_scale[j] >= 1.0 && tr.torque_scale[j - 1] >= 1.0)
-        .flat_map(|j| (0..2).map(move |i| (tr.tau[j][i] - tr.tau[j - 1][i]).abs()))
-        .fold(0.0, f64::max)
 }
 
 /// 20 stalls of `periods` periods and 3.7 ms (never a whole number of
@@ -73,7 +64,7 @@ fn a_host_stalled_for_up_to_four_periods_never_jolts_the_leg() {
     ] {
         let clean = run(&sc, &c, &mut SimClock);
         assert!(clean.stop.is_none(), "{}: {:?}", c.name(), clean.stop);
-        let base = largest_step(&clean.trace);
+        let base = largest_full_step(&clean.trace);
         for periods in 1..=4u64 {
             let mut clock = StallClock::new(h, &stalls(periods, h));
             let out = run(&sc, &c, &mut clock);
@@ -90,7 +81,7 @@ fn a_host_stalled_for_up_to_four_periods_never_jolts_the_leg() {
                 "{name}: each stall drops its periods"
             );
             assert_eq!(tr.t.len() as u64, clean.trace.t.len() as u64 - 20 * periods);
-            let step = largest_step(tr);
+            let step = largest_full_step(tr);
             assert!(
                 step <= step_cap[0].max(step_cap[1]) + 1e-9,
                 "{name}: {step}"
@@ -143,10 +134,17 @@ fn no_shipped_scenarios_clean_run_reaches_the_torque_rate_limit() {
                 path.display(),
                 r.controller.name(),
                 r.trace.rate_limited,
-                largest_step(&r.trace)
+                largest_full_step(&r.trace)
             );
             checked += 1;
         }
     }
     assert!(checked >= 10, "{checked} runs checked");
+    // And docs/safety.md gives the default the code has.
+    let rise = exo_testbed::scenario::DEFAULT_TORQUE_RISE;
+    let rate = model.limits.effort[0] / rise;
+    let doc = std::fs::read_to_string(common::repo("docs/safety.md")).unwrap();
+    let doc = doc.split_whitespace().collect::<Vec<_>>().join(" ");
+    let phrase = format!("effort limit over {rise} s, {rate} N·m/s for the shipped URDF");
+    assert!(doc.contains(&phrase), "docs/safety.md lacks: {phrase}");
 }

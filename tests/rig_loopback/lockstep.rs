@@ -1011,15 +1011,6 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
     }
 }
 
-/// The largest change of the commanded torque between two samples while
-/// the torque envelope is full, N·m, either joint.
-fn largest_full_step(tr: &exo_testbed::trace::Trace) -> f64 {
-    (1..tr.tau.len())
-        .filter(|&j| tr.torque_scale[j] >= 1.0 && tr.torque_scale[j - 1] >= 1.0)
-        .flat_map(|j| (0..2).map(move |i| (tr.tau[j][i] - tr.tau[j - 1][i]).abs()))
-        .fold(0.0, f64::max)
-}
-
 /// The host frozen, in lock-step, while the rig's time, physics and
 /// watchdog go on (as a SIGSTOP'ed deploy: issue 42), at 20 points of
 /// `rig-loopback.toml`'s gait (every 17 ticks from tick 151), each stall
@@ -1042,7 +1033,7 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
     for c in ["tsc-ladrc", "tsc", "pid", "tsc-ladrc-aan"] {
         let clean = deploy_stalled(&format!("stall-clean-{c}"), c, &[]);
         assert_eq!(clean.code, 0, "{c}: {}", clean.stderr);
-        let base = largest_full_step(&clean.report.as_ref().unwrap().run.trace);
+        let base = common::largest_full_step(&clean.report.as_ref().unwrap().run.trace);
         let d = deploy_stalled(&format!("stall-{c}"), c, &stalls(&|j| j % 3 + 1));
         assert_eq!(d.code, 0, "{c}: {}\n{}", d.stderr, d.log);
         let report = d.report.as_ref().unwrap();
@@ -1051,7 +1042,7 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
             report.rig.timing.missed_deadlines, slept,
             "{c}: the periods of 20 stalls of 1-3 periods, each dropped once"
         );
-        let step = largest_full_step(&report.run.trace);
+        let step = common::largest_full_step(&report.run.trace);
         assert!(step <= 30.0 + 1e-9, "{c}: a step of {step:.1} N·m");
         if c == "tsc-ladrc" {
             assert!(

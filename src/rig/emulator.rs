@@ -167,12 +167,17 @@ struct Session {
 }
 
 impl Session {
+    /// The clocks' offset at `now` (the rig's clock, s): the lowest seen,
+    /// allowed to have risen at [`CLOCK_DRIFT`] since it was last moved.
+    fn offset(&self, now: f64) -> f64 {
+        self.offset + CLOCK_DRIFT * (now - self.offset_at)
+    }
+
     /// How old a command stamped `stamp_us` (the host's clock, µs) is on
     /// arriving at `now` (the rig's clock, s), beyond the quickest the link
     /// has been: 0 for a command as quick as the hello was.
     fn age(&self, now: f64, stamp_us: u64) -> f64 {
-        let offset = self.offset + CLOCK_DRIFT * (now - self.offset_at);
-        now - stamp_us as f64 * 1e-6 - offset
+        now - stamp_us as f64 * 1e-6 - self.offset(now)
     }
 
     /// A fresh command stamped `stamp_us` arrived at `now`: the offset
@@ -180,8 +185,7 @@ impl Session {
     /// from when it was sent.
     fn fresh(&mut self, now: f64, stamp_us: u64) {
         let age = self.age(now, stamp_us).max(0.0);
-        let drifted = self.offset + CLOCK_DRIFT * (now - self.offset_at);
-        self.offset = drifted.min(now - stamp_us as f64 * 1e-6);
+        self.offset = self.offset(now).min(now - stamp_us as f64 * 1e-6);
         self.offset_at = now;
         self.last_command = now;
         self.last_sent = self.last_sent.max(now - age);

@@ -458,8 +458,8 @@ pub fn run_loop_with(
         let last = stopping.is_none() && at.plan + 1 >= n;
         if last {
             // The plan's last sample: no tick after it; the loop ends.
-            at.plan += 1;
-            energy.passed(at.plan, &backend);
+            energy.passed(at.plan + 1, &backend);
+            break;
         } else {
             let tick = clock.tick();
             tr.lateness.push(tick.late);

@@ -46,7 +46,7 @@ fn stalls(periods: u64, h: f64) -> Vec<(u64, f64)> {
 /// on their true time (the plan caught up: the trace is that many samples
 /// shorter), and TSC-LADRC's largest torque step stays within 1.5× its
 /// clean run's (13.7 N·m; with the plan and the observer a sample late it
-/// was 85-103 N·m, the hip from −60 to +60). Measured on this tree:
+/// was 53-120 N·m in a real-time deploy stalled 12-36 ms). Measured on this tree:
 /// 13.4-13.6 N·m stalled. The others' steps grow with the stall (their
 /// PD acts on an error that grew for 4 periods): TSC 17.5-30.0 against
 /// 18.2, PID 8.5-16.7 against 5.7, TSC-LADRC-AAN 7.7-14.7 against 7.5;

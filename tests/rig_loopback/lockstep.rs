@@ -1017,7 +1017,7 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
 /// 1, 2 or 3 periods and 3.7 ms (13.7-33.7 ms): every registered
 /// controller's deploy completes, and TSC-LADRC's largest torque step
 /// stays within 1.5× its clean deploy's (13.7 N·m; measured 13.4-13.6;
-/// 85-103 N·m before samples were put on their true time); the others'
+/// 53-120 N·m, real time, before samples were put on their true time); the others'
 /// within the torque-rate limit's 30 N·m (TSC 27.2 against 18.1 clean,
 /// PID 12.7 against 5.7, TSC-LADRC-AAN 10.8 against 7.5). Frozen 4 to 10
 /// periods and 3.7 ms, a command is more than the rig's 50 ms watchdog

@@ -264,6 +264,7 @@ pub fn build_plant(
             start,
             end: start + plan.track as f64 * h,
         },
+        fade: crate::plant::Fade::NEVER,
     };
     let initial = initial_state(sc, reference);
     let patient = build_patient(sc, model, reference, &plan, disturbances.window);
@@ -542,7 +543,11 @@ pub fn run_controller(
     let mut plant = build_plant(sc, model, reference)?;
     let mut monitor = build_monitor(sc, model);
     let shapes = plant.body_shapes();
-    let LoopOutcome { trace, stop } = run_loop_with(
+    let LoopOutcome {
+        trace,
+        stop,
+        during,
+    } = run_loop_with(
         Backend::Simulated(plant.as_mut()),
         ctrl,
         &mut monitor,
@@ -563,6 +568,7 @@ pub fn run_controller(
         shapes,
         drive_train: !sc.actuator.is_ideal(),
         stop,
+        during,
     })
 }
 

@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::metrics::JointMetrics;
 use crate::metrics::RunMetrics;
 use crate::output::OutDir;
-use crate::runtime::RunResult;
+use crate::runtime::{RunResult, Stop};
 use crate::scenario::Scenario;
 use crate::table;
 
@@ -158,6 +158,47 @@ pub struct StopSummary {
     /// The latched safety fault (time, joint, trigger, value, limit), for
     /// `safety`.
     pub fault: Option<crate::safety::Fault>,
+    /// Every trigger of the stop, in order: the controlled stop under way
+    /// when something else ended the run (its `reason`, the time it
+    /// began, its message), then the last (`reason`, `t`, `message` as
+    /// above).
+    pub triggers: Vec<TriggerSummary>,
+}
+
+/// One trigger of a stop ([`StopSummary::triggers`]).
+#[derive(Debug, Serialize)]
+pub struct TriggerSummary {
+    /// As [`StopSummary::reason`].
+    pub reason: &'static str,
+    /// When it came, s.
+    pub t: f64,
+    /// One line, as printed.
+    pub message: String,
+}
+
+impl StopSummary {
+    /// The stop of run `r`.
+    fn of(r: &RunResult, stop: &Stop) -> Self {
+        let t = r.trace.t.last().copied().unwrap_or(0.0);
+        let message = stop.to_string();
+        let last = TriggerSummary {
+            reason: stop.reason(),
+            t,
+            message: message.clone(),
+        };
+        let during = r.during.iter().map(|d| TriggerSummary {
+            reason: d.reason,
+            t: d.t,
+            message: d.message.clone(),
+        });
+        StopSummary {
+            reason: stop.reason(),
+            t,
+            message,
+            fault: stop.fault().cloned(),
+            triggers: during.chain(std::iter::once(last)).collect(),
+        }
+    }
 }
 
 /// `{"hip": f, "knee": f}`
@@ -226,12 +267,7 @@ impl<'a> Summary<'a> {
                         samples: r.trace.t.len(),
                         trajectory_samples: r.trace.window.len(),
                         rate_limited: r.trace.rate_limited,
-                        stop: r.stop.as_ref().map(|stop| StopSummary {
-                            reason: stop.reason(),
-                            t: r.trace.t.last().copied().unwrap_or(0.0),
-                            message: stop.to_string(),
-                            fault: stop.fault().cloned(),
-                        }),
+                        stop: r.stop.as_ref().map(|stop| StopSummary::of(r, stop)),
                         patient: PatientSummary::of(r),
                     }
                 })
@@ -316,7 +352,11 @@ pub fn table(runs: &[RunResult]) -> String {
     }
     for r in runs {
         if let Some(stop) = &r.stop {
-            let _ = write!(s, "{}: STOPPED, {stop}; ", r.controller.name());
+            let _ = write!(s, "{}: STOPPED, {stop}", r.controller.name());
+            if let Some(d) = &r.during {
+                let _ = write!(s, " (during the {})", d.message);
+            }
+            let _ = write!(s, "; ");
             let _ = match &r.partial {
                 Some(p) => writeln!(
                     s,

@@ -226,6 +226,11 @@ impl Actuator for AnalyticPlant {
 }
 
 impl Simulation for AnalyticPlant {
+    fn end_exercise(&mut self, fade: super::Fade) {
+        self.cfg.disturbances.fade = fade;
+        self.clock.fade(fade);
+    }
+
     fn electrical_energy(&self) -> Option<[f64; 2]> {
         self.cfg.drive_train.energy()
     }

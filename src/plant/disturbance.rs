@@ -61,6 +61,43 @@ pub struct Disturbances {
     /// outside it, e.g. during a soft start or stop, which are not part of
     /// the exercise.
     pub window: Window,
+    /// A controlled stop's end of the exercise inside the window: from
+    /// its start they fade to zero ([`Fade`]; [`Fade::NEVER`] until a stop).
+    pub fade: Fade,
+}
+
+/// The end of the exercise's disturbances when a controlled stop begins
+/// inside their window (docs/safety.md, "Disturbances in a stop"): full
+/// until `start`, then linearly down to zero over `over` s (the stop's
+/// move to rest), zero after; no step on the leg.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fade {
+    /// When the fade begins (the stop's first sample), s, backend clock.
+    pub start: f64,
+    /// How long it takes, s (0: at once).
+    pub over: f64,
+}
+
+impl Fade {
+    /// No fade: the disturbances act through their whole window.
+    pub const NEVER: Self = Self {
+        start: f64::INFINITY,
+        over: 0.0,
+    };
+
+    /// The share of the disturbances left at `t` (s): 1 before the
+    /// start, 0 from `start + over` on.
+    #[inline]
+    pub fn factor(&self, t: f64) -> f64 {
+        let x = t - self.start;
+        if x < -1e-9 {
+            1.0
+        } else if self.over <= 0.0 {
+            0.0
+        } else {
+            (1.0 - x / self.over).clamp(0.0, 1.0)
+        }
+    }
 }
 
 /// A span of time `[start, end)`, s.
@@ -96,6 +133,7 @@ impl Disturbances {
         interaction: PairedSinusoid::ZERO,
         load: PairedSinusoid::ZERO,
         window: Window::ALWAYS,
+        fade: Fade::NEVER,
     };
 
     /// τHR and τL acting always, from t = 0.
@@ -104,6 +142,7 @@ impl Disturbances {
             interaction,
             load,
             window: Window::ALWAYS,
+            fade: Fade::NEVER,
         }
     }
 
@@ -113,18 +152,20 @@ impl Disturbances {
         self.window.contains(t).then_some(t - self.window.start)
     }
 
-    /// τHR + τL at `t` (zero outside the window).
+    /// τHR + τL at `t` (zero outside the window, faded by a stop).
     #[inline]
     pub fn total(&self, t: f64) -> Vector2<f64> {
-        self.exercise_time(t)
-            .map_or_else(Vector2::zeros, |x| self.interaction.at(x) + self.load.at(x))
+        self.exercise_time(t).map_or_else(Vector2::zeros, |x| {
+            (self.interaction.at(x) + self.load.at(x)) * self.fade.factor(t)
+        })
     }
 
-    /// τHR alone at `t` (zero outside the window).
+    /// τHR alone at `t` (zero outside the window, faded by a stop).
     #[inline]
     pub fn interaction_at(&self, t: f64) -> Vector2<f64> {
-        self.exercise_time(t)
-            .map_or_else(Vector2::zeros, |x| self.interaction.at(x))
+        self.exercise_time(t).map_or_else(Vector2::zeros, |x| {
+            self.interaction.at(x) * self.fade.factor(t)
+        })
     }
 }
 
@@ -139,6 +180,8 @@ pub struct DisturbanceClock {
     phasors: [Phasor; 2],
     half: [Phasor; 2],
     on: bool,
+    /// The stop's fade at the last anchor, held until the next.
+    scale: f64,
 }
 
 impl DisturbanceClock {
@@ -149,11 +192,19 @@ impl DisturbanceClock {
             phasors: [d.interaction.phasor(0.0), d.load.phasor(0.0)],
             half: [d.interaction.phasor(dt / 2.0), d.load.phasor(dt / 2.0)],
             on: d.window.contains(0.0),
+            scale: d.fade.factor(0.0),
         }
     }
 
-    /// Resets the phasors to exact values at backend time `t`.
+    /// A controlled stop's fade of the disturbances (from the next anchor).
+    pub fn fade(&mut self, fade: Fade) {
+        self.d.fade = fade;
+    }
+
+    /// Resets the phasors to exact values at backend time `t` (and the
+    /// stop's fade, held until the next anchor).
     pub fn anchor(&mut self, t: f64) -> Vector2<f64> {
+        self.scale = self.d.fade.factor(t);
         match self.d.exercise_time(t) {
             Some(x) => {
                 self.on = true;
@@ -170,7 +221,8 @@ impl DisturbanceClock {
         if !self.on {
             return Vector2::zeros();
         }
-        self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1])
+        (self.d.interaction.at_phasor(self.phasors[0]) + self.d.load.at_phasor(self.phasors[1]))
+            * self.scale
     }
 
     /// Advances by `dt / 2` and returns the value there, N·m.

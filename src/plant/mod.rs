@@ -19,7 +19,7 @@ use thiserror::Error;
 use crate::model::BodyPose;
 
 pub use analytic::{AnalyticPlant, AnalyticPlantConfig};
-pub use disturbance::{DisturbanceClock, Disturbances, Window};
+pub use disturbance::{DisturbanceClock, Disturbances, Fade, Window};
 pub use drive_train::{DriveTrain, MotorState};
 pub use patient::{PatientLimb, PatientTorque, VoluntaryProfile};
 pub use rapier::{RapierPlant, RapierPlantConfig, GROUND_HALF_EXTENTS};
@@ -306,6 +306,11 @@ pub trait Simulation: Actuator {
     /// physics). Only the loop calls it, once per tick, with the tick's
     /// elapsed time.
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError>;
+    /// A controlled stop began: the exercise's disturbances (τHR, τL)
+    /// fade to zero as `fade` says ([`Fade`]; docs/safety.md,
+    /// "Disturbances in a stop"). The patient (`[patient]`) is the person
+    /// and goes on.
+    fn end_exercise(&mut self, fade: Fade);
     /// World poses of the backend's bodies at the current time, for
     /// recordings ([`BodyPose`] names: `exo/<urdf link>`, `human/<segment>`,
     /// `ground`).
@@ -355,6 +360,9 @@ impl<T: Actuator + ?Sized> Actuator for Box<T> {
 impl<T: Simulation + ?Sized> Simulation for Box<T> {
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         (**self).advance(period)
+    }
+    fn end_exercise(&mut self, fade: Fade) {
+        (**self).end_exercise(fade)
     }
     fn body_poses(&self) -> Vec<BodyPose> {
         (**self).body_poses()

@@ -950,6 +950,10 @@ impl Actuator for RapierPlant {
 }
 
 impl Simulation for RapierPlant {
+    fn end_exercise(&mut self, fade: super::Fade) {
+        self.disturbances.fade = fade;
+    }
+
     fn electrical_energy(&self) -> Option<[f64; 2]> {
         self.drive_train.energy()
     }

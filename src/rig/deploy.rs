@@ -347,13 +347,13 @@ pub fn deploy_controller(
     if let Err(e) = preflight(&mut rig, &plan, sc.safety.rest_tolerance, PREFLIGHT_TRIES) {
         return Err(discard(e, stream));
     }
-    let (LoopOutcome { mut trace, stop }, realtime, missed) = {
-        let (priority, lock) = if realtime {
-            (sc.rig.priority, sc.rig.lock_memory)
-        } else {
-            (0, false)
-        };
-        let guard = realtime::enter(priority, lock);
+    let (outcome, realtime, missed) = {
+        // SCHED_FIFO and locked memory only when asked for (priority 0:
+        // none).
+        let guard = realtime::enter(
+            sc.rig.priority * i32::from(realtime),
+            sc.rig.lock_memory && realtime,
+        );
         let outcome = match run_loop_with(
             Backend::Hardware(&mut rig),
             &mut *controller,
@@ -372,6 +372,11 @@ pub fn deploy_controller(
         };
         (outcome, guard.report.clone(), clock.missed_deadlines())
     };
+    let LoopOutcome {
+        mut trace,
+        stop,
+        during,
+    } = outcome;
     let shapes = draw(&mut trace, model, &drawn, pose_every);
     let log_failure = stream
         .map(|s| s.finish())
@@ -397,6 +402,7 @@ pub fn deploy_controller(
             shapes,
             drive_train: false,
             stop,
+            during,
         },
         rig: rig_summary,
         events,

@@ -69,8 +69,8 @@ pub const INTERACTION_ENVELOPE: f64 = 0.5;
 /// Why a controlled stop (category 1) is under way.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Cause {
-    /// The operator's first SIGINT.
-    Operator(Signal),
+    /// The operator's first SIGINT, seen at loop time `t` s.
+    Operator(Signal, f64),
     /// The interaction torque over its limit.
     Interaction(InteractionExceeded),
 }
@@ -152,6 +152,48 @@ pub struct LoopOutcome {
     pub trace: Trace,
     /// Why it ended early, if it did.
     pub stop: Option<Stop>,
+    /// The controlled stop that was under way when `stop` (something
+    /// else: a fault, a lost link, an immediate signal) ended the run:
+    /// its trigger, kept beside the last one.
+    pub during: Option<Trigger>,
+}
+
+/// What began a controlled stop (category 1) that something else then
+/// ended ([`LoopOutcome::during`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trigger {
+    /// `operator` or `interaction`, as [`Stop::reason`].
+    pub reason: &'static str,
+    /// When the controlled stop began, s: the sample whose interaction
+    /// torque crossed the limit, or the loop time the operator's signal
+    /// was seen.
+    pub t: f64,
+    /// One line, as printed.
+    pub message: String,
+}
+
+impl Cause {
+    /// The trigger, as kept when something else ends the stop.
+    fn trigger(&self) -> Trigger {
+        match self {
+            Cause::Operator(signal, t) => Trigger {
+                reason: "operator",
+                t: *t,
+                message: format!(
+                    "operator stop begun at t = {t:.3} s: {} (controlled: soft stop from where the leg was)",
+                    signal.name()
+                ),
+            },
+            Cause::Interaction(x) => Trigger {
+                reason: "interaction",
+                t: x.t,
+                message: format!(
+                    "interaction stop begun at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m",
+                    x.t, x.joint, x.torque, x.limit
+                ),
+            },
+        }
+    }
 }
 
 /// What the loop drives: hardware, whose time passes by itself, or a
@@ -183,6 +225,15 @@ impl Backend<'_> {
         match self {
             Backend::Hardware(_) => Ok(()),
             Backend::Simulated(s) => s.advance(dt),
+        }
+    }
+
+    /// A controlled stop began at `t` s, its move to rest `over` s long:
+    /// a simulation's disturbances fade over it
+    /// ([`Simulation::end_exercise`]); a rig has none of its own.
+    fn end_exercise(&mut self, t: f64, over: f64) {
+        if let Backend::Simulated(s) = self {
+            s.end_exercise(crate::plant::Fade { start: t, over });
         }
     }
 
@@ -465,8 +516,7 @@ pub fn run_loop_with(
             tr.lateness.push(tick.late);
             let t_next = sampled.next(tick, last_index(&stopping, n), h).t(h);
             begin_stops(
-                operator,
-                monitor,
+                (operator, monitor, &mut backend),
                 plan,
                 &mut stopping,
                 &mut stop,
@@ -495,7 +545,40 @@ pub fn run_loop_with(
     }
     tr.window = window.over(tr.t.len());
     tr.rate_limited = monitor.rate_limited() - clamped_before;
-    Ok(LoopOutcome { trace: tr, stop })
+    Ok(LoopOutcome::of(tr, stop, &stopping))
+}
+
+impl LoopOutcome {
+    /// What ended with `stop`, the controlled stop `stopping` under way, if
+    /// any (its trigger kept when something other than its own end
+    /// stopped the run).
+    fn of(trace: Trace, stop: Option<Stop>, stopping: &Option<(StopPlan, Cause)>) -> Self {
+        let during = interrupted(stopping, &stop);
+        Self {
+            trace,
+            stop,
+            during,
+        }
+    }
+}
+
+/// The trigger of the controlled stop under way, if something other than
+/// its own end (`stop`) ended the run.
+fn interrupted(stopping: &Option<(StopPlan, Cause)>, stop: &Option<Stop>) -> Option<Trigger> {
+    let played = matches!(
+        stop,
+        Some(
+            Stop::Interaction { .. }
+                | Stop::Operator {
+                    controlled: true,
+                    ..
+                }
+        )
+    );
+    stopping
+        .as_ref()
+        .filter(|_| stop.is_some() && !played)
+        .map(|(_, cause)| cause.trigger())
 }
 
 /// Lateness under this share of a period is jitter: the sample is taken
@@ -676,7 +759,7 @@ fn sample_at(
 ) -> Result<Option<(RefSample, f64)>, Stop> {
     match stopping {
         Some((s, cause)) => s.at_time(k, late).map(Some).ok_or(match cause {
-            Cause::Operator(signal) => Stop::Operator {
+            Cause::Operator(signal, _) => Stop::Operator {
                 signal: *signal,
                 controlled: true,
                 t,
@@ -699,11 +782,12 @@ fn sample_at(
 /// reference `r` with the torque envelope lowered to
 /// [`INTERACTION_ENVELOPE`] of `envelope` (the observer's error kept
 /// continuous: restarting the move at the measured pose made the error
-/// jump and the command swing with the spasm).
+/// jump and the command swing with the spasm). A stop begun here ends a
+/// simulation's exercise: its disturbances fade over the stop's move
+/// ([`Backend::end_exercise`]).
 #[allow(clippy::too_many_arguments)]
 fn begin_stops(
-    operator: &OperatorStop,
-    monitor: &SafetyMonitor,
+    (operator, monitor, backend): (&OperatorStop, &SafetyMonitor, &mut Backend<'_>),
     plan: &Plan,
     stopping: &mut Option<(StopPlan, Cause)>,
     stop: &mut Option<Stop>,
@@ -713,6 +797,7 @@ fn begin_stops(
     envelope: f64,
 ) {
     let floor = monitor.limits().lower[1];
+    let was_stopping = stopping.is_some();
     heed(operator, stopping, stop, t, || {
         plan.controlled_stop(k, r, envelope, floor)
     });
@@ -723,6 +808,9 @@ fn begin_stops(
                 .lowered_to(lowered),
             Cause::Interaction(x),
         ));
+    }
+    if let (false, Some((s, _))) = (was_stopping, &*stopping) {
+        backend.end_exercise(t, s.move_samples as f64 * plan.h);
     }
 }
 
@@ -746,7 +834,7 @@ fn heed(
             });
         }
         Some(req) if stopping.is_none() => {
-            *stopping = Some((controlled(), Cause::Operator(req.signal)));
+            *stopping = Some((controlled(), Cause::Operator(req.signal, t)));
         }
         _ => {}
     }
@@ -827,4 +915,7 @@ pub struct RunResult {
     /// Why the run ended early, if it did (its trace and metrics then
     /// cover the samples up to the stop).
     pub stop: Option<Stop>,
+    /// The controlled stop under way when `stop` ended the run, if one
+    /// was ([`LoopOutcome::during`]).
+    pub during: Option<Trigger>,
 }

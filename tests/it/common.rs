@@ -267,6 +267,9 @@ impl<P: Simulation> Simulation for Tampered<P> {
     fn advance(&mut self, period: f64) -> Result<(), ActuatorError> {
         self.inner.advance(period)
     }
+    fn end_exercise(&mut self, fade: exo_testbed::plant::Fade) {
+        self.inner.end_exercise(fade)
+    }
     fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
         self.inner.body_poses()
     }

@@ -190,6 +190,38 @@ fn patient_tables_are_checked_and_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--patient mas-9"));
 }
 
+/// Issue 43's spasm on the default scenario (rapier, strapped subject,
+/// contact, load III): TSC-LADRC's interaction stop is played to its end
+/// (category 1), the load fading over its move, and `summary.json` keeps
+/// its trigger. Before the fade, load III went on through the torque ramp
+/// and ended it in a knee-speed stop at 5.04 s (3.13 rad/s).
+#[test]
+fn a_spasm_on_the_default_scenario_ends_in_the_controlled_stop() {
+    let mut sc = Scenario::embedded_default().unwrap();
+    let extra = from_toml(
+        "[patient]\npreset = \"mas-2\"\n[patient.spasm]\nat = 1.5\nduration = 0.4\ntorque = [0.0, -30.0]\n[safety]\ninteraction_limit = [25.0, 12.0]",
+    )
+    .unwrap();
+    sc.patient = extra.patient;
+    sc.safety.interaction_limit = extra.safety.interaction_limit;
+    let runs = common::run(&sc, &[ControllerName::TSC_LADRC]);
+    let r = &runs[0];
+    let Some(Stop::Interaction { exceeded, .. }) = &r.stop else {
+        panic!("{:?}", r.stop);
+    };
+    assert_eq!(exceeded.joint, "knee");
+    assert!(r.during.is_none(), "{:?}", r.during);
+    let json: serde_json::Value =
+        serde_json::from_str(&exo_testbed::summary::Summary::of(&sc, &runs).to_json()).unwrap();
+    let triggers = json["runs"][0]["stop"]["triggers"].as_array().unwrap();
+    assert_eq!(triggers.len(), 1, "{triggers:?}");
+    assert_eq!(triggers[0]["reason"], "interaction");
+    assert!(triggers[0]["message"]
+        .as_str()
+        .unwrap()
+        .starts_with("interaction stop at t = "));
+}
+
 /// A spasm (a 30 N·m knee-extension burst) crosses the 12 N·m
 /// interaction limit: in either plant the run stops in category 1 at that
 /// sample, the torque envelope lowered from then on, by at most 2 % a

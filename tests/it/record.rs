@@ -627,6 +627,7 @@ fn a_run_stopped_before_its_first_sample_still_records() {
             t: 0.0,
             detail: "no datagram".into(),
         })),
+        during: None,
     };
     let dir = common::tmp("record-empty");
     let rrd = dir.join("empty.rrd");

@@ -88,6 +88,7 @@ impl Simulation for Scripted {
         self.held_over.push(self.held);
         Ok(())
     }
+    fn end_exercise(&mut self, _fade: exo_testbed::plant::Fade) {}
     fn body_poses(&self) -> Vec<exo_testbed::model::BodyPose> {
         Vec::new()
     }
@@ -949,4 +950,151 @@ fn the_torque_rate_limit_bounds_each_step_and_yields_to_the_envelope() {
         Vector2::new(50.0, -50.0)
     );
     assert_eq!(off.rate_limited(), 0);
+}
+
+/// A zero-torque controller that raises SIGINT at its `int`-th update and
+/// SIGTERM at its `term`-th.
+struct Signalling<'a> {
+    operator: &'a exo_testbed::runtime::OperatorStop,
+    updates: usize,
+    int: usize,
+    term: usize,
+}
+
+impl Controller for Signalling<'_> {
+    fn name(&self) -> &str {
+        "signalling"
+    }
+    fn reset(&mut self) {
+        self.updates = 0;
+    }
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        use exo_testbed::runtime::Signal;
+        self.updates += 1;
+        if self.updates == self.int {
+            self.operator.raise(Signal::Int);
+        }
+        if self.updates == self.term {
+            self.operator.raise(Signal::Term);
+        }
+        Vector2::zeros()
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
+        Vector2::zeros()
+    }
+}
+
+/// A SIGTERM during the controlled stop a SIGINT began ends the run at
+/// once, and the outcome keeps both: the stop is the SIGTERM's
+/// (category 0), `during` the SIGINT's controlled stop with the time it
+/// began; a controlled stop played to its end has no `during`.
+#[test]
+fn a_stop_ended_by_another_keeps_both_triggers() {
+    use exo_testbed::runtime::{run_loop_with, OperatorStop, Signal};
+    let r = reference();
+    let plan = Plan::trajectory(H, &r, 2.0);
+    for (term, interrupted) in [(30, true), (usize::MAX, false)] {
+        let operator = OperatorStop::new();
+        let mut c = Signalling {
+            operator: &operator,
+            updates: 0,
+            int: 20,
+            term,
+        };
+        let mut b = Scripted::new(healthy);
+        let out = run_loop_with(
+            Backend::Simulated(&mut b),
+            &mut c,
+            &mut monitor(true),
+            &r,
+            &plan,
+            &mut SimClock,
+            0,
+            &operator,
+            None,
+        )
+        .unwrap();
+        match (&out.stop, &out.during) {
+            (
+                Some(Stop::Operator {
+                    signal: Signal::Term,
+                    controlled: false,
+                    ..
+                }),
+                Some(d),
+            ) if interrupted => {
+                assert_eq!(d.reason, "operator");
+                // Raised in the 20th sample (t = 0.19 s), seen at the
+                // loop's next tick.
+                assert!((d.t - 0.2).abs() < 1e-9, "{}", d.t);
+                assert!(d.message.contains("SIGINT"), "{}", d.message);
+            }
+            (
+                Some(Stop::Operator {
+                    signal: Signal::Int,
+                    controlled: true,
+                    ..
+                }),
+                None,
+            ) if !interrupted => {}
+            other => panic!("term at {term}: {other:?}"),
+        }
+    }
+}
+
+/// A controlled stop ends the exercise: the plant's τHR and τL fade
+/// linearly to zero over the stop's move (`Simulation::end_exercise`),
+/// without a step, in both plants; before the fade they are the paper's.
+#[test]
+fn a_stop_fades_the_disturbances_over_its_move() {
+    use exo_testbed::plant::{Disturbances, Fade};
+    use exo_testbed::scenario::{PairedSinusoid, PlantKind};
+    let fade = Fade {
+        start: 0.2,
+        over: 0.3,
+    };
+    // τL, as the plants sum it.
+    let load = PairedSinusoid {
+        amplitude: [15.0, 15.0],
+        frequency_hz: 0.2,
+    };
+    let mut d = Disturbances::always(PairedSinusoid::ZERO, load);
+    let before = d.total(0.26);
+    d.fade = fade;
+    assert!((d.total(0.19) - load.at(0.19)).norm() < 1e-12);
+    assert!((d.total(0.26) - before * 0.8).norm() < 1e-9);
+    assert_eq!(d.total(0.5), Vector2::zeros());
+    // τHR, as each plant reads it on its straps.
+    let mut sc = common::scenario("paper-sim-load-III");
+    for kind in [PlantKind::Analytic, PlantKind::Rapier] {
+        sc.plant.kind = kind;
+        let model = model();
+        let r = common::reference(&sc);
+        let mut plant = exo_testbed::setup::build_plant(&sc, &model, &r).unwrap();
+        plant.activate().unwrap();
+        // The drives off: the leg swings, for 0.5 s.
+        plant.advance(0.2).unwrap();
+        let full = plant.read().unwrap().tau_hr;
+        assert!(full.norm() > 0.5, "{kind:?}: τHR {full}");
+        plant.end_exercise(fade);
+        let mut last = full;
+        for k in 1..=30 {
+            plant.advance(0.01).unwrap();
+            let now = plant.read().unwrap().tau_hr;
+            let x = 0.01 * k as f64;
+            let share = (1.0 - x / 0.3).max(0.0);
+            // The fade takes 1/30 of τHR (|τHR| = 2 N·m) a sample; τHR
+            // itself turns at 0.1 Hz.
+            assert!(
+                (now - last).norm() < 0.1,
+                "{kind:?}: a step {last} → {now} at +{x:.2} s"
+            );
+            assert!(
+                now.norm() <= 2.0 * share + 0.05,
+                "{kind:?}: {now} at +{x:.2} s"
+            );
+            last = now;
+        }
+        assert!(last.norm() < 1e-9, "{kind:?}: {last} after the fade");
+    }
 }

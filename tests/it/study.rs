@@ -460,6 +460,7 @@ fn synthetic(
         partial: None,
         controller_info: ControllerInfo::named(kind.name()),
         shapes: vec![],
+        during: None,
     }
 }
 

@@ -348,8 +348,6 @@ pub fn deploy_controller(
         return Err(discard(e, stream));
     }
     let (outcome, realtime, missed) = {
-        // SCHED_FIFO and locked memory only when asked for (priority 0:
-        // none).
         let guard = realtime::enter(
             sc.rig.priority * i32::from(realtime),
             sc.rig.lock_memory && realtime,

@@ -291,24 +291,50 @@ pub fn build_plant(
             drive_train,
             patient,
         })),
-        PlantKind::Rapier => Box::new(RapierPlant::new(RapierPlantConfig {
-            model: model.clone(),
-            mass_scale: sc.plant.mass_scale,
-            inertia_scale: sc.plant.inertia_scale,
-            physics_dt: sc.plant.physics_dt,
-            solver_iterations: sc.plant.solver_iterations,
-            disturbances,
-            friction: sc.plant.friction,
-            sensor: sc.sensors,
-            initial,
-            ankle: sc.ankle,
-            human: sc.human,
-            contact: sc.contact,
-            drive_train,
-            armature: sc.plant.armature,
-            patient,
-        })?),
+        PlantKind::Rapier => Box::new(stable_straps(
+            sc,
+            RapierPlant::new(RapierPlantConfig {
+                model: model.clone(),
+                mass_scale: sc.plant.mass_scale,
+                inertia_scale: sc.plant.inertia_scale,
+                physics_dt: sc.plant.physics_dt,
+                solver_iterations: sc.plant.solver_iterations,
+                disturbances,
+                friction: sc.plant.friction,
+                sensor: sc.sensors,
+                initial,
+                ankle: sc.ankle,
+                human: sc.human,
+                contact: sc.contact,
+                drive_train,
+                armature: sc.plant.armature,
+                patient,
+            })?,
+        )?),
     })
+}
+
+/// `plant`, if its straps are stable within the most substeps
+/// ([`crate::plant::StrapStability::substeps`]); else the scenario is
+/// refused, naming the keys that set the straps' stability.
+fn stable_straps(sc: &Scenario, plant: RapierPlant) -> Result<RapierPlant, Error> {
+    let s = plant.strap_stability();
+    if s.substeps().is_some() {
+        return Ok(plant);
+    }
+    Err(sc
+        .field_err(
+            "human",
+            format!(
+                "the straps would be unstable: their spring-dampers against the limb's and the exo's inertia reach σ = {:.2} at plant.physics_dt = {} s, and even {} substeps leave {:.2} (at most {}; docs/scenarios.md, \"[human]\"): lower human.strap_damping, strap_rotational_damping, strap_stiffness or strap_rotational_stiffness, or plant.physics_dt (human.height_m and mass_kg set the inertia)",
+                s.at(1),
+                sc.plant.physics_dt,
+                crate::plant::MAX_STRAP_SUBSTEPS,
+                s.at(crate::plant::MAX_STRAP_SUBSTEPS),
+                crate::plant::STRAP_STABILITY_LIMIT
+            ),
+        )
+        .into())
 }
 
 /// The scenario's `[patient]` in a plant, if it has one: its voluntary

@@ -12,6 +12,8 @@ mod human;
 mod patient;
 mod rapier;
 mod sensor;
+mod strap_bound;
+pub use strap_bound::{StrapStability, MAX_STRAP_SUBSTEPS, STRAP_STABILITY_LIMIT};
 
 use nalgebra::Vector2;
 use thiserror::Error;

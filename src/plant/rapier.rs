@@ -11,6 +11,7 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::drives::SimDrives;
+use super::strap_bound::{self, StrapLink, StrapStability};
 use super::{
     Actuator, ActuatorError, BodyShape, Command, CommandInterface, Disturbances, DriveTrain,
     Interfaces, Measurement, SensorModel, Shape, Simulation,
@@ -106,6 +107,28 @@ struct Strap {
     anchor: Vector,
     /// The strap's stiffness and damping.
     spec: HumanSpec,
+}
+
+impl Strap {
+    /// What the stability bound needs of it.
+    fn link(&self) -> StrapLink {
+        let sp = &self.spec;
+        StrapLink {
+            human: self.human,
+            exo: self.exo,
+            anchor: self.anchor,
+            k: [
+                sp.strap_stiffness,
+                sp.strap_stiffness,
+                sp.strap_rotational_stiffness,
+            ],
+            c: [
+                sp.strap_damping,
+                sp.strap_damping,
+                sp.strap_rotational_damping,
+            ],
+        }
+    }
 }
 
 /// A revolute multibody joint keeps its one free coordinate on the joint
@@ -218,6 +241,11 @@ pub struct RapierPlant {
     strap_torque: Vector2<f64>,
     /// The patient's own torques (`[patient]`), if any.
     patient: Option<super::PatientLimb>,
+    /// Substeps of each physics step, for the straps' stability
+    /// ([`StrapStability::substeps`]).
+    substeps: u32,
+    /// The straps' stability at `physics_dt`, at the initial pose.
+    stability: StrapStability,
 }
 
 fn v(x: f64, y: f64, z: f64) -> Vector {
@@ -299,7 +327,7 @@ impl RapierPlant {
             .contact
             .enabled
             .then(|| add_ground(&mut world, &cfg.contact, &mut shapes));
-        Ok(Self {
+        let mut plant = Self {
             owed: 0.0,
             world,
             hip,
@@ -331,7 +359,20 @@ impl RapierPlant {
             foot_force: 0.0,
             strap_torque: Vector2::zeros(),
             patient: cfg.patient,
-        })
+            substeps: 1,
+            stability: StrapStability::NONE,
+        };
+        let links: Vec<_> = plant.straps.iter().map(Strap::link).collect();
+        plant.stability =
+            strap_bound::strap_stability(&mut plant.world, plant.hip, &links, plant.axis, plant.dt);
+        // Refused by the scenario's check (`setup::build_plant`) past the
+        // most substeps; run at the most meanwhile.
+        plant.substeps = plant
+            .stability
+            .substeps()
+            .unwrap_or(strap_bound::MAX_STRAP_SUBSTEPS);
+        plant.world.integration_parameters.dt = (plant.dt / f64::from(plant.substeps)) as Real;
+        Ok(plant)
     }
 
     /// The exo's multibody. Its handle and links were checked when the
@@ -416,6 +457,19 @@ impl RapierPlant {
         Vector2::from_fn(|k, _| acc[self.dofs[k].index(mb)] as f64)
     }
 
+    /// The straps' stability at `physics_dt` ([`StrapStability`], from the
+    /// initial pose; [`StrapStability::NONE`] without straps).
+    pub fn strap_stability(&self) -> StrapStability {
+        self.stability
+    }
+
+    /// How many substeps each physics step takes so that the straps stay
+    /// stable ([`StrapStability::substeps`]; 1 without straps, at most
+    /// [`strap_bound::MAX_STRAP_SUBSTEPS`]).
+    pub fn strap_substeps(&self) -> u32 {
+        self.substeps
+    }
+
     /// One rapier step of `physics_dt`.
     pub fn step(&mut self) {
         let (q, qd) = self.state();
@@ -428,6 +482,18 @@ impl RapierPlant {
             None => Vector2::zeros(),
         };
         let net = tau + patient - self.disturbances.total(self.t) - self.friction.torque(&qd);
+        for _ in 0..self.substeps {
+            self.substep(&net);
+        }
+        self.steps += 1;
+        self.t = self.steps as f64 * self.dt;
+    }
+
+    /// One substep of the physics step ([`RapierPlant::strap_substeps`]
+    /// of them, each `physics_dt` / n long): the joint torques `net`
+    /// (held over the step), the straps and the deck from the substep's
+    /// state, then rapier's step; the foot's contact force from it.
+    fn substep(&mut self, net: &Vector2<f64>) {
         for h in self
             .exo_bodies
             .iter()
@@ -458,14 +524,13 @@ impl RapierPlant {
             }
         }
         self.world.step();
-        self.steps += 1;
-        self.t = self.steps as f64 * self.dt;
+        let h = self.dt / f64::from(self.substeps);
         self.foot_force = match (self.foot_collider, self.ground_collider) {
             (Some(f), Some(g)) => self
                 .world
                 .narrow_phase
                 .contact_pair(f, g)
-                .map(|p| (p.total_impulse().z.abs() as f64) / self.dt)
+                .map(|p| (p.total_impulse().z.abs() as f64) / h)
                 .unwrap_or(0.0),
             _ => 0.0,
         };

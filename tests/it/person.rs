@@ -723,6 +723,10 @@ fn absurd_numbers_and_unsafe_plans_are_refused_before_anything_runs() {
             "human.mass_kg",
         ),
         (
+            "[plant]\nkind = \"rapier\"\n[human]\nattach = \"strap\"\nstrap_damping = 3000.0\n",
+            "field `human`: the straps would be unstable",
+        ),
+        (
             "[plant]\nmass_scale = [1000.0, 1.2]\n",
             "plant.mass_scale[0]",
         ),

@@ -384,3 +384,89 @@ fn a_rigid_limb_weighs_what_the_lumped_model_says() {
         "the bare model's torque should not hold the limb: {bare} vs {with_limb}"
     );
 }
+
+/// Issue 43: the straps are an explicit spring-damper coupling, and the
+/// default scenario's 1 ms step went unstable for subjects of 1.78 m and
+/// taller (a τHR of 1300 N·m with no torque commanded). Every subject the
+/// ranges allow, tall or short, light or heavy, now hangs still in the
+/// straps of the default scenario with no torque (no load, no τHR, no
+/// deck): no stop, the joints within 0.2 rad of hanging straight (0.11 for 2.05 m, 200 kg), the
+/// strap torque under 5 N·m. The plant splits its steps where the bound
+/// asks: none for the default subject (its runs unchanged to the bit), two
+/// for 1.78 m.
+#[test]
+fn the_straps_hold_every_subject_the_ranges_allow() {
+    use exo_testbed::scenario::{LoadCase, PairedSinusoid};
+    let model = common::model();
+    for (height, mass, substeps) in [
+        (1.35, 20.0, None),
+        (1.35, 200.0, None),
+        (1.69, 59.3, Some(1)),
+        (1.78, 59.3, Some(2)),
+        (1.85, 59.3, None),
+        (2.05, 20.0, None),
+        (2.05, 200.0, None),
+    ] {
+        let mut sc = Scenario::embedded_default().unwrap();
+        sc.disturbance.load = LoadCase::None;
+        sc.disturbance.interaction = PairedSinusoid::ZERO;
+        sc.contact.enabled = false;
+        sc.time.duration = Some(2.0);
+        let h = sc.human.as_mut().unwrap();
+        h.height_m = height;
+        h.mass_kg = mass;
+        let human = *h;
+        sc.check_against(&model).unwrap();
+        let runs = common::run(&sc, &[ControllerName::ZERO]);
+        let r = &runs[0];
+        assert!(r.stop.is_none(), "{height} m, {mass} kg: {:?}", r.stop);
+        let tr = &r.trace;
+        let theta = tr.theta.iter().flat_map(|q| [q[0].abs(), q[1].abs()]);
+        let strap = tr.tau_hr.iter().flat_map(|q| [q[0].abs(), q[1].abs()]);
+        let (theta, strap) = (theta.fold(0.0, f64::max), strap.fold(0.0, f64::max));
+        assert!(theta < 0.2, "{height} m, {mass} kg: |θ| {theta}");
+        assert!(strap < 5.0, "{height} m, {mass} kg: |τHR| {strap}");
+        if let Some(n) = substeps {
+            let plant = RapierPlant::new(RapierPlantConfig {
+                mass_scale: sc.plant.mass_scale,
+                solver_iterations: sc.plant.solver_iterations,
+                ankle: sc.ankle,
+                human: Some(human),
+                ..RapierPlantConfig::bare_exo(
+                    model.clone(),
+                    sc.plant.physics_dt,
+                    Default::default(),
+                )
+            })
+            .unwrap();
+            assert_eq!(
+                plant.strap_substeps(),
+                n,
+                "{height} m: {:?}",
+                plant.strap_stability()
+            );
+        }
+    }
+}
+
+/// The stability measure of a split step: σ(n) = (a/n² + 2b/n)/4, and the
+/// fewest substeps within the limit, none past the most.
+#[test]
+fn the_strap_bound_splits_a_step_until_it_is_stable() {
+    use exo_testbed::plant::{StrapStability, MAX_STRAP_SUBSTEPS, STRAP_STABILITY_LIMIT};
+    let s = StrapStability { a: 0.8, b: 1.2 };
+    assert!((s.at(1) - 0.8).abs() < 1e-12);
+    assert!((s.at(2) - (0.2 + 1.2) / 4.0).abs() < 1e-12);
+    assert_eq!(s.substeps(), Some(2));
+    assert_eq!(StrapStability::NONE.substeps(), Some(1));
+    let stiff = StrapStability {
+        a: 0.0,
+        b: 2.0 * STRAP_STABILITY_LIMIT * MAX_STRAP_SUBSTEPS as f64 + 1.0,
+    };
+    assert_eq!(stiff.substeps(), None);
+    let nan = StrapStability {
+        a: f64::NAN,
+        b: 0.0,
+    };
+    assert_eq!(nan.substeps(), None);
+}

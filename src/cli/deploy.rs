@@ -23,6 +23,12 @@ pub struct DeployArgs {
     /// `time.sample_time` is the loop's period, `[rig]` the link's settings.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// The one controller that drives the rig [default: the scenario's
     /// first].
     #[arg(long, value_name = "NAME", value_parser = super::controller_arg(false))]
@@ -74,7 +80,7 @@ fn default_out() -> PathBuf {
 /// `testbed deploy`.
 pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     use crate::rig;
-    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     // The named controller, else the scenario's first.
     let kind = controllers_of(args.controller, &sc).swap_remove(0);
     let addr = rig::parse_rig_url(&args.rig)?;

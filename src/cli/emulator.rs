@@ -20,6 +20,12 @@ pub struct EmulatorArgs {
     /// plant, its subject and contact, and `[rig]`.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// A fault to inject (repeatable): loss=PERCENT, latency=MS,
     /// enable-delay=MS, absent=strap|foot, freeze=JOINT@T, angle=JOINT:RAD@T, velocity=JOINT:RAD_S@T, nan=JOINT@T, estop@T, drive-fault@T, silent@T;
     /// T in s from the session's first datagram.
@@ -72,7 +78,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     use crate::rig::{Emulator, EmulatorConfig};
     use crate::setup::build_plant;
     use std::io::Write as _;
-    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     let (key, insecure) = crate::rig::auth::choose_key(
         args.key_file.as_deref(),
         sc.rig_key_path().as_deref(),

@@ -17,6 +17,12 @@ pub struct ExciteArgs {
     /// embedded default].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Exoskeleton URDF: its joint ranges, velocity and effort limits
     /// [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
@@ -48,7 +54,7 @@ pub struct ExciteArgs {
 
 /// `testbed excite`.
 pub fn excite(args: ExciteArgs) -> Result<(), Error> {
-    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     for (name, v, lo, hi) in [
         ("--velocity-fraction", args.velocity_fraction, 0.0, 1.0),
         ("--effort-fraction", args.effort_fraction, 0.0, 1.0),

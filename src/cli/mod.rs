@@ -267,14 +267,16 @@ pub(crate) fn jobs(n: Option<usize>) -> Result<usize, Error> {
 pub(crate) fn load(
     scenario: Option<&Path>,
     urdf: Option<&Path>,
+    set: &[String],
 ) -> Result<(Scenario, ExoModel), Error> {
-    load_or(scenario, urdf, Scenario::embedded_default)
+    load_or(scenario, urdf, set, Scenario::embedded_default)
 }
 
 /// [`load`] with another embedded scenario as the default.
 pub(crate) fn load_or(
     scenario: Option<&Path>,
     urdf: Option<&Path>,
+    set: &[String],
     default: impl FnOnce() -> Result<Scenario, ScenarioError>,
 ) -> Result<(Scenario, ExoModel), Error> {
     let mut sc = match scenario {
@@ -282,7 +284,38 @@ pub(crate) fn load_or(
         None => default()?,
     };
     Registry::current().resolve(&mut sc)?;
-    Ok((sc, model_of(urdf)?))
+    Ok((with_set(sc, set)?, model_of(urdf)?))
+}
+
+/// `sc` with each `--set KEY=VALUE` set ([`crate::study::param::apply`]:
+/// checked as a scenario file is, a bad key or value an error naming it);
+/// `sc` itself without any. VALUE is read as a TOML value (`1.8`,
+/// `[0, -30]`, `"rigid"`), else taken as a string.
+pub(crate) fn with_set(sc: Scenario, set: &[String]) -> Result<Scenario, Error> {
+    if set.is_empty() {
+        return Ok(sc);
+    }
+    let mut settings = Vec::with_capacity(set.len());
+    for s in set {
+        let Some((key, value)) = s.split_once('=') else {
+            return Err(Error::Usage(format!(
+                "--set {s}: expected KEY=VALUE, KEY a dotted scenario key (docs/scenarios.md)"
+            )));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        if key.is_empty() || value.is_empty() {
+            return Err(Error::Usage(format!("--set {s}: an empty key or value")));
+        }
+        let parsed = format!("v = {value}")
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        settings.push((key.to_string(), parsed));
+    }
+    let pairs: Vec<(&str, &toml::Value)> = settings.iter().map(|(k, v)| (k.as_str(), v)).collect();
+    let label = format!("--set {}", set.join(" --set "));
+    Ok(crate::study::param::apply(&sc, &pairs, &label)?)
 }
 
 /// `--urdf`, else the embedded exo.

@@ -18,6 +18,12 @@ pub struct PendulumArgs {
     /// the default subject].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE", requires = "scenario")]
+    pub set: Vec<String>,
     /// Swing the leg in the exo (zero torque, the exo's shank and foot
     /// masses added) instead of the limb alone.
     #[arg(long)]
@@ -35,7 +41,10 @@ pub struct PendulumArgs {
 /// `testbed pendulum`.
 pub fn pendulum_test(args: PendulumArgs) -> Result<(), Error> {
     let sc = match &args.scenario {
-        Some(p) => Some(crate::scenario::Scenario::from_file(p)?),
+        Some(p) => Some(super::with_set(
+            crate::scenario::Scenario::from_file(p)?,
+            &args.set,
+        )?),
         None => None,
     };
     let patient = match (&args.patient, sc.as_ref().and_then(|s| s.patient.clone())) {

@@ -33,6 +33,12 @@ pub struct RunArgs {
     /// Scenario TOML [default: scenarios/default.toml, embedded].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Gait reference, OpenSim .mot or .csv [default: the scenario's, else
     /// the shipped data/normal_gait.mot].
     #[arg(long, value_name = "FILE")]
@@ -69,7 +75,7 @@ pub struct RunArgs {
 
 /// `testbed run`.
 pub fn run(args: RunArgs) -> Result<(), Error> {
-    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     if let Some(g) = &args.gains {
         crate::setup::merge_gains(&mut sc, g)?;
     }

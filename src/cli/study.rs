@@ -40,6 +40,12 @@ pub struct PatientsArgs {
     /// scenarios/study-patients.toml, embedded].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
@@ -73,6 +79,12 @@ pub struct ExperimentArgs {
     /// scenarios/study-experiment.toml, embedded].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
@@ -152,6 +164,7 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     let (sc, model) = load_or(
         args.scenario.as_deref(),
         args.urdf.as_deref(),
+        &args.set,
         cohort::embedded_scenario,
     )?;
     let (subjects, trials) = (args.subjects.unwrap_or(6), args.trials.unwrap_or(5));
@@ -360,6 +373,7 @@ pub fn patients(args: PatientsArgs) -> Result<(), Error> {
     let (sc, model) = load_or(
         args.scenario.as_deref(),
         args.urdf.as_deref(),
+        &args.set,
         patients::embedded_scenario,
     )?;
     let mut grid = patients::Grid::full();

@@ -16,6 +16,12 @@ pub struct SweepArgs {
     /// Scenario TOML [default: scenarios/default.toml, embedded].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
@@ -72,7 +78,7 @@ pub fn sweep(args: SweepArgs) -> Result<(), Error> {
     }
     let shard = args.shard.as_deref().map(sw::parse_shard).transpose()?;
     let jobs = jobs(args.jobs)?;
-    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (mut sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     if let Some(p) = args.plant {
         sc.plant.kind = p;
     }

@@ -19,6 +19,12 @@ pub struct TuneArgs {
     /// embedded].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Exoskeleton URDF [default: the shipped urdf/exo.urdf, embedded].
     #[arg(long, value_name = "FILE")]
     pub urdf: Option<PathBuf>,
@@ -79,7 +85,7 @@ fn parse_split(s: &str) -> Result<[usize; 2], String> {
 
 /// `testbed tune`.
 pub fn tune(args: TuneArgs) -> Result<(), Error> {
-    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref())?;
+    let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     let (spaces, weights) = spaces_and_weights(&args, &sc)?;
     let jobs = jobs(args.jobs)?;
     let command = std::env::args().collect::<Vec<_>>().join(" ");
@@ -266,8 +272,19 @@ fn print_results(
         dir.path().display(),
         cp.seconds
     );
+    for t in tuned {
+        if let Some(w) = &t.warning {
+            outln!("WARNING: {}: {w}", t.controller);
+        }
+    }
+    let failed = tuned.iter().any(|t| t.warning.is_some());
     outln!(
-        "use the gains: {} run --scenario {} --gains {}/tuned.toml",
+        "{}: {} run --scenario {} --gains {}/tuned.toml",
+        if failed {
+            "the gains, if you still want them"
+        } else {
+            "use the gains"
+        },
         std::env::args()
             .next()
             .and_then(|a| Some(

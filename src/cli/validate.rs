@@ -38,6 +38,12 @@ pub struct ValidateArgs {
     /// plant the log is replayed on [default: the embedded default].
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Set a scenario key over the scenario's: KEY=VALUE with KEY a dotted
+    /// key of docs/scenarios.md (`human.height_m=1.8`; `KEY[i]` one entry
+    /// of a pair) and VALUE a TOML value; repeatable, checked as a scenario
+    /// file is.
+    #[arg(long = "set", value_name = "KEY=VALUE", requires = "scenario")]
+    pub set: Vec<String>,
     /// Instead of the model checks, compare a model with a logged run
     /// (run-<controller>.csv): replay its torques open loop in windows
     /// and take the inverse model's torque residual. The model: --params
@@ -70,7 +76,7 @@ pub fn validate(args: ValidateArgs) -> Result<bool, Error> {
     let out = args.out.as_ref().map(OutDir::create_probed).transpose()?;
     let mut report = crate::validate::validate(&model, &params, &source, &tol)?;
     if let Some(path) = &args.scenario {
-        let sc = crate::scenario::Scenario::from_file(path)?;
+        let sc = super::with_set(crate::scenario::Scenario::from_file(path)?, &args.set)?;
         let motors = sc
             .actuator
             .resolve()
@@ -140,6 +146,7 @@ fn against(
         Some(p) => crate::scenario::Scenario::from_file(p)?,
         None => crate::scenario::Scenario::embedded_default()?,
     };
+    let sc = super::with_set(sc, &args.set)?;
     let which = match &args.params {
         Some(p) => {
             let (params, friction) = model_from_file(p)?;

@@ -1051,3 +1051,57 @@ fn rig_keys_are_made_private_and_refused_when_not() {
         assert!(err.contains(needle), "{extra:?}: {err}");
     }
 }
+
+/// `--set KEY=VALUE` on `run`: the scenario with the keys set, checked as
+/// a file is; a key that does not exist, a value out of range or a
+/// malformed setting is exit 2 naming it, before anything runs.
+#[test]
+fn set_changes_a_scenario_key_from_the_command_line() {
+    let dir = common::tmp("set-run");
+    let out = common::testbed(&[
+        "run",
+        "--set",
+        "human.height_m=1.8",
+        "--set",
+        "reference.period=12",
+        "--set",
+        "time.duration=1.5",
+        "--controller",
+        "tsc-ladrc",
+        "--no-record",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"][0]["complete"], true);
+    for (set, needle) in [
+        (
+            "human.heigth_m=1.8",
+            "field `human.heigth_m`: unknown field",
+        ),
+        (
+            "human.height_m=3",
+            "field `human.height_m`: must be a finite number in [1, 2.2] m",
+        ),
+        ("reference.period=-1", "reference.period"),
+        ("human.height_m", "--set human.height_m: expected KEY=VALUE"),
+    ] {
+        let out = common::testbed(&[
+            "run",
+            "--set",
+            set,
+            "--no-record",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{set}: {err}");
+        assert!(err.contains(needle), "{set}: {err}");
+    }
+}

@@ -290,3 +290,33 @@ fn the_ec90_scenario_completes_for_every_controller_it_lists() {
         assert!(!row.contains("stopped"), "{row}");
     }
 }
+
+/// The tuned gains fail their held-out check when a held-out run stopped
+/// or their held-out cost is above the shipped gains' (issue 43: tune
+/// recommended gains at 129 against 1.82 shipped, with no warning); gains
+/// that did better pass.
+#[test]
+fn tuned_gains_that_fail_the_held_out_check_are_a_warning() {
+    use exo_testbed::study::tune::{Scored, Tuned};
+    let scored = |cost: f64, stopped: usize| Scored {
+        gains: vec![1.0],
+        train_cost: 0.1,
+        test_cost: cost,
+        test_costs: vec![cost; 3],
+        test_stopped: stopped,
+        test_rmse_hip: None,
+        test_rmse_knee: None,
+        test_energy: None,
+    };
+    let shipped = scored(1.819, 0);
+    assert_eq!(Tuned::held_out_failure(&shipped, &scored(0.5, 0)), None);
+    let w = Tuned::held_out_failure(&shipped, &scored(129.2, 2)).unwrap();
+    assert!(w.contains("2 of 3 held-out runs stopped"), "{w}");
+    assert!(
+        w.contains("129.2000 is above the shipped gains' 1.8190"),
+        "{w}"
+    );
+    let w = Tuned::held_out_failure(&shipped, &scored(1.9, 0)).unwrap();
+    assert!(!w.contains("stopped"), "{w}");
+    assert!(Tuned::held_out_failure(&shipped, &scored(f64::NAN, 0)).is_some());
+}

@@ -403,6 +403,38 @@ pub struct Tuned {
     /// Paired t-test of tuned − shipped held-out costs over the subjects
     /// (negative t: the tuned gains cost less).
     pub test_t: Option<PairedT>,
+    /// Why the tuned gains failed their held-out check, if they did
+    /// ([`Tuned::held_out_failure`]); `null` when they passed.
+    pub warning: Option<String>,
+}
+
+impl Tuned {
+    /// The tuned gains failed the held-out check: a held-out run stopped,
+    /// or their held-out cost is above the shipped gains' (or not a
+    /// number). What `tune` then says in its output, `tune.json` and
+    /// `tuned.toml`.
+    pub fn held_out_failure(shipped: &Scored, tuned: &Scored) -> Option<String> {
+        let mut why = vec![];
+        if tuned.test_stopped > 0 {
+            why.push(format!(
+                "{} of {} held-out runs stopped",
+                tuned.test_stopped,
+                tuned.test_costs.len()
+            ));
+        }
+        if tuned.test_cost.is_nan() || tuned.test_cost > shipped.test_cost {
+            why.push(format!(
+                "the held-out cost {:.4} is above the shipped gains' {:.4}",
+                tuned.test_cost, shipped.test_cost
+            ));
+        }
+        (!why.is_empty()).then(|| {
+            format!(
+                "the tuned gains failed their held-out check: {}; keep the shipped gains",
+                why.join(", and ")
+            )
+        })
+    }
 }
 
 /// Scores the shipped and best gains of each search on the held-out
@@ -426,6 +458,7 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
                         scored(gains, eval.cost, &runs, &w)
                     });
                 Ok(Tuned {
+                    warning: Tuned::held_out_failure(&shipped, &tuned),
                     controller: s.space.controller.clone(),
                     tunables: s.space.dims.iter().map(|d| d.label()).collect(),
                     bounds: s.space.dims.iter().map(|d| [d.lo, d.hi]).collect(),

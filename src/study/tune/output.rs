@@ -46,6 +46,9 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned], base: &Scenar
             t.tuned.train_cost,
             t.shipped.train_cost
         );
+        if let Some(w) = &t.warning {
+            let _ = writeln!(s, "# WARNING: {}: {w}", t.controller);
+        }
         let _ = writeln!(s, "[controller.{}]", t.controller);
         let rounded: Vec<f64> = t
             .tuned

@@ -47,7 +47,7 @@ fn time_tune(
         .collect();
     let mut cp = tune::start(&setup, spaces, budget, 1, Weights::default()).expect("start");
     let t = Instant::now();
-    tune::run(&setup, &mut cp, &OperatorStop::new(), |_| {}).expect("tune");
+    tune::run(&setup, &mut cp, &OperatorStop::new(), |_| Ok(())).expect("tune");
     t.elapsed().as_secs_f64()
 }
 

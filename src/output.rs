@@ -80,6 +80,22 @@ impl OutDir {
     }
 }
 
+impl OutDir {
+    /// Writes the file `name` atomically: into `name.tmp` beside it, then
+    /// renamed over `name`, so that a kill mid-write leaves the old file
+    /// whole (a checkpoint a resume reads); its path.
+    pub fn write_atomic(&self, name: &str, contents: impl AsRef<[u8]>) -> Result<PathBuf, Error> {
+        let p = self.file(name);
+        let tmp = self.file(&format!("{name}.tmp"));
+        write_file(&tmp, contents)?;
+        std::fs::rename(&tmp, &p).map_err(|error| Error::Output {
+            path: p.display().to_string(),
+            error,
+        })?;
+        Ok(p)
+    }
+}
+
 /// Writes one file, naming it in the error.
 pub fn write_file(path: &Path, contents: impl AsRef<[u8]>) -> Result<(), Error> {
     std::fs::write(path, contents).map_err(|error| Error::Output {

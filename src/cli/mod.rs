@@ -241,13 +241,25 @@ pub(crate) fn controllers_of(arg: Option<ControllerArg>, sc: &Scenario) -> Vec<C
 
 /// The names of a list of `--controller` values that takes no `all` (its
 /// parser refuses it).
-pub(crate) fn named(args: &[ControllerArg]) -> Vec<ControllerName> {
-    args.iter()
+pub(crate) fn named(flag: &str, args: &[ControllerArg]) -> Result<Vec<ControllerName>, Error> {
+    let names: Vec<ControllerName> = args
+        .iter()
         .filter_map(|c| match c {
             ControllerArg::Named(n) => Some(n.clone()),
             ControllerArg::All => None,
         })
-        .collect()
+        .collect();
+    if let Some((_, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(Error::Usage(format!(
+            "{flag} {}: `{n}` is named twice (each controller once)",
+            names.iter().map(|n| n.name()).collect::<Vec<_>>().join(",")
+        )));
+    }
+    Ok(names)
 }
 
 /// A report as pretty JSON (our reports are plain data: serialising cannot
@@ -257,9 +269,18 @@ pub(crate) fn pretty_json(value: &impl serde::Serialize) -> String {
 }
 
 /// `--jobs` (bounded by [`bounds::JOBS`] as clap parses it); absent, 0
-/// (all cores).
+/// (all cores). More than the machine's cores is capped to them, with a
+/// note on stderr: the work is CPU-bound, and 1024 threads on 2 cores made
+/// a 0.1 s tune take 50 s.
 pub(crate) fn jobs(n: Option<usize>) -> Result<usize, Error> {
-    Ok(n.unwrap_or(0))
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    Ok(match n {
+        Some(n) if n > cores => {
+            eprintln!("note: --jobs {n}: this machine has {cores} cores; using {cores}");
+            cores
+        }
+        n => n.unwrap_or(0),
+    })
 }
 
 /// `--scenario` (else `default`, the embedded default) and `--urdf` (else

@@ -41,10 +41,13 @@ pub struct PendulumArgs {
 /// `testbed pendulum`.
 pub fn pendulum_test(args: PendulumArgs) -> Result<(), Error> {
     let sc = match &args.scenario {
-        Some(p) => Some(super::with_set(
-            crate::scenario::Scenario::from_file(p)?,
-            &args.set,
-        )?),
+        Some(p) => {
+            // Checked as every command checks a scenario: its controllers'
+            // tables too, though the pendulum runs none.
+            let mut sc = crate::scenario::Scenario::from_file(p)?;
+            crate::control::Registry::current().resolve(&mut sc)?;
+            Some(super::with_set(sc, &args.set)?)
+        }
         None => None,
     };
     let patient = match (&args.patient, sc.as_ref().and_then(|s| s.patient.clone())) {

@@ -147,7 +147,7 @@ pub struct ReportArgs {
 /// `--controllers A,B`: two different registered controllers, else the
 /// paper's pair.
 fn pair_of(args: &ExperimentArgs) -> Result<[ControllerName; 2], Error> {
-    let names = super::named(&args.controllers);
+    let names = super::named("--controllers", &args.controllers)?;
     match names.as_slice() {
         [] => Ok(crate::study::cohort::PAPER_PAIR),
         [a, b] if a != b => Ok([a.clone(), b.clone()]),
@@ -257,7 +257,7 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
     // Ctrl-C, SIGTERM, SIGHUP: no further run begins; the sections that
     // finished are written, with their claims.
     let operator = super::operator_stop()?;
-    let beside = super::named(&args.controller);
+    let beside = super::named("--controller", &args.controller)?;
     let r = build_until(&model, &size, jobs, &dir, &beside, &operator)?;
     outln!();
     for (i, c) in r.claims.iter().enumerate() {
@@ -401,7 +401,7 @@ pub fn patients(args: PatientsArgs) -> Result<(), Error> {
         grid.subjects = n;
     }
     if !args.controllers.is_empty() {
-        grid.controllers = super::named(&args.controllers);
+        grid.controllers = super::named("--controllers", &args.controllers)?;
     }
     for g in &grid.grades {
         patients::graded(&sc, g, 0.0)?;

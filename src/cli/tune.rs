@@ -42,7 +42,7 @@ pub struct TuneArgs {
     pub subjects: Option<[usize; 2]>,
     /// The objective's weights on RMSE hip / 0.02 rad, RMSE knee / 0.04 rad
     /// and E / 1000 N·m·s [default: 1,1,0.1].
-    #[arg(long, value_name = "HIP,KNEE,ENERGY", value_delimiter = ',', num_args = 3, value_parser = super::bounds::within(0.0, 1000.0, ""))]
+    #[arg(long, value_name = "HIP,KNEE,ENERGY", value_delimiter = ',', value_parser = super::bounds::within(0.0, 1000.0, ""))]
     pub weights: Vec<f64>,
     /// Search bounds of a tunable, NAME.KEY=LO:HI (repeatable; KEY a
     /// pair's key for both joints, or omega_o[1] for one)
@@ -77,7 +77,7 @@ fn parse_split(s: &str) -> Result<[usize; 2], String> {
     let bad = || format!("{s}: TRAIN/TEST, two counts from 1, e.g. 3/3");
     let (a, b) = s.split_once('/').ok_or_else(bad)?;
     let (a, b): (usize, usize) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
-    if a == 0 || b == 0 || a + b > 1000 {
+    if a == 0 || b == 0 || a.checked_add(b).is_none_or(|n| n > tune::MAX_SUBJECTS) {
         return Err(bad());
     }
     Ok([a, b])
@@ -95,6 +95,17 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
         Some(dir) => Some(read_checkpoint(dir)?),
         None => None,
     };
+    if let (Some(cp), Some(s)) = (&resumed, args.subjects) {
+        if cp.split != s {
+            return Err(input(
+                "--subjects",
+                format!(
+                    "{}/{}: the checkpoint's tune has {}/{}; resume without --subjects, or start a new tune",
+                    s[0], s[1], cp.split[0], cp.split[1]
+                ),
+            ));
+        }
+    }
     let split = resumed
         .as_ref()
         .map(|c| c.split)
@@ -103,6 +114,7 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
     let drawn = cohort::draw(&sc.cohort, split[0] + split[1], 1);
     let (train, test) = drawn.split_at(split[0]);
     let reference = sc.load_reference(None)?.1;
+    refuse_what_run_refuses(&sc, &model, &reference, &spaces)?;
     let setup = Setup {
         base: &sc,
         model: &model,
@@ -131,15 +143,10 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
     )?;
     print_header(&cp, &sc);
     let operator = super::operator_stop()?;
-    let mut write_error = None;
     let finished = tune::run(&setup, &mut cp, &operator, |cp| {
-        if let Err(e) = dir.write("checkpoint.json", super::pretty_json(cp) + "\n") {
-            write_error.get_or_insert(e);
-        }
+        dir.write_atomic("checkpoint.json", super::pretty_json(cp) + "\n")
+            .map(|_| ())
     })?;
-    if let Some(e) = write_error {
-        return Err(e);
-    }
     dir.write("tune.csv", output::csv(&cp))?;
     dir.write_with("tune-convergence.png", |png| {
         output::convergence_png(png, &cp)
@@ -174,6 +181,26 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// What `testbed run` refuses, `tune` refuses before anything is written
+/// (else every evaluation failed alike and cost the same): the scenario
+/// against the model and its plan, its plant, and each controller tuned,
+/// built from the scenario's gains.
+fn refuse_what_run_refuses(
+    sc: &crate::scenario::Scenario,
+    model: &crate::model::ExoModel,
+    reference: &crate::reference::GaitReference,
+    spaces: &[Space],
+) -> Result<(), Error> {
+    crate::setup::check_run(sc, model, reference)?;
+    crate::setup::build_plant(sc, model, reference)?;
+    for s in spaces {
+        if let Some(name) = crate::scenario::ControllerName::new(&s.controller) {
+            crate::setup::build_controller(&name, sc, model)?;
+        }
+    }
+    Ok(())
+}
+
 fn read_checkpoint(dir: &std::path::Path) -> Result<Checkpoint, Error> {
     let path = dir.join("checkpoint.json");
     let refuse = |message: String| {
@@ -183,7 +210,11 @@ fn read_checkpoint(dir: &std::path::Path) -> Result<Checkpoint, Error> {
         })
     };
     let text = std::fs::read_to_string(&path).map_err(|e| refuse(format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| refuse(format!("not a tune checkpoint: {e}")))
+    let cp: Checkpoint =
+        serde_json::from_str(&text).map_err(|e| refuse(format!("not a tune checkpoint: {e}")))?;
+    cp.check()
+        .map_err(|(field, m)| refuse(format!("field `{field}`: {m}")))?;
+    Ok(cp)
 }
 
 /// The checkpoint of `--resume`, checked to be of this tune: the same
@@ -307,7 +338,7 @@ fn spaces_and_weights(
 ) -> Result<(Vec<Space>, Weights), Error> {
     let registry = Registry::current();
     let names = {
-        let n = named(&args.controller);
+        let n = named("--controller", &args.controller)?;
         if n.is_empty() {
             sc.controllers.clone()
         } else {

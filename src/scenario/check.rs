@@ -493,6 +493,12 @@ impl Scenario {
     /// valid name; which names exist is the registry's to check.
     fn valid_controller_names(&self) -> Result<(), ScenarioError> {
         for (i, name) in self.controllers.iter().enumerate() {
+            if self.controllers[..i].contains(name) {
+                return Err(self.field_err(
+                    &format!("controllers[{i}]"),
+                    format!("`{name}` is listed twice (each controller once)"),
+                ));
+            }
             if !ControllerName::valid(name.name()) {
                 return Err(self.field_err(
                     &format!("controllers[{i}]"),

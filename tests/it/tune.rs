@@ -320,3 +320,202 @@ fn tuned_gains_that_fail_the_held_out_check_are_a_warning() {
     assert!(!w.contains("stopped"), "{w}");
     assert!(Tuned::held_out_failure(&shipped, &scored(f64::NAN, 0)).is_some());
 }
+
+/// The malformed inputs a review found: each exit 2 naming the flag or
+/// field, before anything is written; the documented `--weights` form
+/// works; a resumed checkpoint is checked whole (a split of 0, an
+/// overflowing split, a covariance one entry short) and no temporary file
+/// is left beside it.
+#[test]
+fn malformed_tune_inputs_are_refused_naming_the_field() {
+    let sc = repo("scenarios/paper-experiment.toml")
+        .display()
+        .to_string();
+    let dir = tmp("tune-malformed");
+    let out_dir = dir.join("out");
+    let o = out_dir.display().to_string();
+    let write = |name: &str, body: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, body).unwrap();
+        p.display().to_string()
+    };
+    let text = std::fs::read_to_string(repo("scenarios/paper-experiment.toml")).unwrap();
+    let tune_on = |scenario: &str, extra: &[&str]| {
+        let mut args = vec!["tune", "--scenario", scenario, "--out", &o, "--budget", "3"];
+        args.extend_from_slice(extra);
+        testbed(&args)
+    };
+    let cases: Vec<(std::process::Output, &str)> = vec![
+        (
+            tune_on(
+                &sc,
+                &[
+                    "--controller",
+                    "tsc",
+                    "--subjects",
+                    "18446744073709551615/1",
+                ],
+            ),
+            "--subjects",
+        ),
+        (
+            tune_on(&sc, &["--controller", "tsc,tsc"]),
+            "`tsc` is named twice",
+        ),
+        (
+            tune_on(
+                &sc,
+                &["--controller", "tsc", "--set", "safety.rest=[1.0, 0.0]"],
+            ),
+            "safety.rest[0]",
+        ),
+        (
+            tune_on(
+                &sc,
+                &[
+                    "--controller",
+                    "tsc",
+                    "--set",
+                    "patient.preset=mas-2",
+                    "--set",
+                    "patient.effort.level=0.5",
+                ],
+            ),
+            "patient.effort.level",
+        ),
+        (
+            tune_on(
+                &sc,
+                &[
+                    "--controller",
+                    "tsc-ladrc-aan",
+                    "--set",
+                    "controller.tsc-ladrc-aan.rate_limit=900",
+                ],
+            ),
+            "rate_limit",
+        ),
+        (
+            tune_on(&sc, &["--controller", "tsc", "--weights", "1", "1", "0.1"]),
+            "unexpected argument '1'",
+        ),
+    ];
+    for (out, says) in &cases {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{says}: {err}");
+        assert!(err.contains(says), "{says}: {err}");
+        assert!(!out_dir.exists(), "{says}: wrote {o}");
+    }
+    // A controller listed twice elsewhere.
+    let twice = write(
+        "twice.toml",
+        format!("controllers = [\"tsc\", \"tsc\"]\n{text}"),
+    );
+    for args in [
+        vec!["run", "--scenario", twice.as_str(), "--no-record"],
+        vec![
+            "study",
+            "patients",
+            "--controllers",
+            "tsc-ladrc,tsc-ladrc",
+            "--out",
+            &o,
+        ],
+        vec![
+            "pendulum",
+            "--scenario",
+            &write("nope.toml", "[controller.nope]\nx = 1\n".into()),
+            "--out",
+            &o,
+        ],
+    ] {
+        let out = testbed(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("twice") || err.contains("nope"),
+            "{args:?}: {err}"
+        );
+        assert!(!out_dir.exists(), "{args:?}: wrote {o}");
+    }
+    // The documented form of --weights; the checkpoint written whole.
+    let first = dir.join("first");
+    let f = first.display().to_string();
+    let ok = testbed(&[
+        "tune",
+        "--scenario",
+        &sc,
+        "--controller",
+        "tsc",
+        "--budget",
+        "2",
+        "--subjects",
+        "1/1",
+        "--weights",
+        "1,1,0.1",
+        "--out",
+        &f,
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(!first.join("checkpoint.json.tmp").exists());
+    let cp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(first.join("checkpoint.json")).unwrap())
+            .unwrap();
+    assert_eq!(cp["weights"]["energy"], 0.1);
+    // Resumed with another split.
+    let out = testbed(&[
+        "tune",
+        "--scenario",
+        &sc,
+        "--controller",
+        "tsc",
+        "--resume",
+        &f,
+        "--subjects",
+        "2/2",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--subjects: 2/2: the checkpoint's tune has 1/1"),
+        "{err}"
+    );
+    // Broken checkpoints, each in a copy of the directory.
+    type Edit = fn(&mut serde_json::Value);
+    let broken: [(&str, Edit); 3] = [
+        ("field `split`", |c| c["split"] = serde_json::json!([0, 1])),
+        ("field `split`", |c| {
+            c["split"] = serde_json::json!([18446744073709551615u64, 1])
+        }),
+        ("field `searches[0].es.cov`", |c| {
+            c["searches"][0]["es"]["cov"].as_array_mut().unwrap().pop();
+        }),
+    ];
+    for (k, (says, edit)) in broken.into_iter().enumerate() {
+        let d = dir.join(format!("broken-{k}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let mut c = cp.clone();
+        edit(&mut c);
+        std::fs::write(d.join("checkpoint.json"), c.to_string()).unwrap();
+        let ds = d.display().to_string();
+        let out = testbed(&[
+            "tune",
+            "--scenario",
+            &sc,
+            "--controller",
+            "tsc",
+            "--resume",
+            &ds,
+            "--budget",
+            "4",
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{says}: {err}");
+        assert!(err.contains(says), "{says}: {err}");
+        assert!(!d.join("tune.csv").exists(), "{says}: wrote tune.csv");
+    }
+}

@@ -138,6 +138,112 @@ pub struct Checkpoint {
     pub seconds: f64,
 }
 
+/// The most training plus held-out subjects a tune draws.
+pub const MAX_SUBJECTS: usize = 1000;
+
+impl Checkpoint {
+    /// Checks the whole checkpoint before anything uses it: the split
+    /// (each at least 1, together at most [`MAX_SUBJECTS`]), the budget,
+    /// finite weights and seconds, and each search's sizes (the shipped
+    /// gains, the strategy's mean, paths and n × n covariance, every
+    /// evaluation's gains and costs of its space's dimension n and the
+    /// split) and values (finite; σ > 0; the covariance symmetric
+    /// positive definite; at most `budget` evaluations, numbered in
+    /// order). `Err` names the field and what is wrong.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        let bad = |field: &str, m: String| Err((field.to_string(), m));
+        let [train, test] = self.split;
+        if train == 0 || test == 0 || train.checked_add(test).is_none_or(|n| n > MAX_SUBJECTS) {
+            return bad(
+                "split",
+                format!("{train}/{test}: two counts from 1, at most {MAX_SUBJECTS} together"),
+            );
+        }
+        if self.budget == 0 || self.budget > 100_000 {
+            return bad("budget", format!("{}: from 1 to 100000", self.budget));
+        }
+        let w = &self.weights;
+        if ![w.hip, w.knee, w.energy]
+            .iter()
+            .all(|x| x.is_finite() && *x >= 0.0)
+        {
+            return bad("weights", "finite and not negative".into());
+        }
+        if !(self.seconds.is_finite() && self.seconds >= 0.0) {
+            return bad("seconds", format!("{}: finite, not negative", self.seconds));
+        }
+        if self.searches.is_empty() {
+            return bad("searches", "none".into());
+        }
+        for (i, s) in self.searches.iter().enumerate() {
+            s.check(self.budget, train)
+                .map_err(|(f, m)| (format!("searches[{i}].{f}"), m))?;
+        }
+        Ok(())
+    }
+}
+
+impl Search {
+    /// [`Checkpoint::check`] of one search, `train` training subjects.
+    fn check(&self, budget: usize, train: usize) -> Result<(), (String, String)> {
+        let n = self.space.dims.len();
+        let bad = |field: &str, m: String| Err((field.to_string(), m));
+        let sized = |field: &str, v: &[f64], len: usize| -> Result<(), (String, String)> {
+            if v.len() != len {
+                return bad(field, format!("{} entries, not {len}", v.len()));
+            }
+            if !v.iter().all(|x| x.is_finite()) {
+                return bad(field, "an entry that is not finite".into());
+            }
+            Ok(())
+        };
+        if n == 0 {
+            return bad("space.dims", "none".into());
+        }
+        for d in &self.space.dims {
+            if !(d.lo.is_finite() && d.hi.is_finite() && d.lo < d.hi) {
+                return bad(
+                    "space.dims",
+                    format!("{}: bounds {} to {}", d.label(), d.lo, d.hi),
+                );
+            }
+        }
+        sized("shipped", &self.shipped, n)?;
+        let es = &self.es;
+        sized("es.mean", &es.mean, n)?;
+        sized("es.cov", &es.cov, n * n)?;
+        sized("es.pc", &es.pc, n)?;
+        sized("es.ps", &es.ps, n)?;
+        if !(es.sigma.is_finite() && es.sigma > 0.0) {
+            return bad("es.sigma", format!("{}: finite and above 0", es.sigma));
+        }
+        let c = nalgebra::DMatrix::from_row_slice(n, n, &es.cov);
+        if (&c - c.transpose()).amax() > 1e-9 * c.amax().max(1.0) || c.cholesky().is_none() {
+            return bad("es.cov", "not symmetric positive definite".into());
+        }
+        if self.evaluations.len() > budget {
+            return bad(
+                "evaluations",
+                format!("{} of a budget of {budget}", self.evaluations.len()),
+            );
+        }
+        for (k, e) in self.evaluations.iter().enumerate() {
+            let field = format!("evaluations[{k}]");
+            if e.index != k {
+                return bad(&field, format!("index {}, not {k}", e.index));
+            }
+            sized(&format!("{field}.gains"), &e.gains, n)?;
+            if e.costs.len() != train || e.cost.is_nan() || e.stopped > train {
+                return bad(
+                    &field,
+                    format!("costs of {} subjects, not {train}", e.costs.len()),
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
 /// FNV-1a of the resolved scenario's JSON: equal for the same scenario.
 pub fn fingerprint(sc: &Scenario) -> String {
     let text = serde_json::to_string(sc).unwrap_or_default();
@@ -281,7 +387,7 @@ pub fn run(
     setup: &Setup,
     cp: &mut Checkpoint,
     operator: &OperatorStop,
-    mut on_generation: impl FnMut(&Checkpoint),
+    mut on_generation: impl FnMut(&Checkpoint) -> Result<(), crate::error::Error>,
 ) -> Result<bool, crate::error::Error> {
     let pool = super::pool(setup.jobs)?;
     // A generation cut short by a smaller budget was run, never told: a
@@ -354,7 +460,8 @@ pub fn run(
                 });
             }
             cp.seconds += clock.elapsed().as_secs_f64();
-            on_generation(cp);
+            // A checkpoint that cannot be written ends the tune at once.
+            on_generation(cp)?;
         }
     }
     Ok(true)

@@ -15,19 +15,32 @@ Action: the joint torques, N·m, within the URDF's effort limits
 (``action="torque"``), or normalised to them, [-1, 1] (``"normalized"``).
 
 Reward per step: ``-(error_weight * (e_hip² + e_knee²) + effort_weight *
-(tau_hip² + tau_knee²))``, e = θr − θ in rad at the new observation and τ the
-torque commanded, N·m.
+(tau_hip² + tau_knee²)) + alive_bonus``, e = θr − θ in rad at the new
+observation and τ the torque commanded, N·m. A stop (the safety monitor's,
+or a non-finite action, which is one) costs ``stop_cost`` for every sample of
+the plan it leaves unrun, on the step that ends the episode: stopping early
+is never cheaper than going on with errors of up to about 0.7 rad on each
+joint at the default ``stop_cost = 1.0`` (zero torque on the default scenario
+pays about 0.36 a step before its stop), so a learner cannot score by
+tripping the monitor. ``info["reward_parts"]`` has each step's ``error``,
+``effort``, ``alive`` and ``stop`` terms (they sum to the reward).
 
 An episode is the scenario's whole plan (soft start, the gait, soft stop).
 A safety stop (or any other stop) ends it as ``terminated``, with its words
-in ``info["stop"]`` and its reason in ``info["stop_reason"]``; the plan's
-end is ``truncated``. ``reset(seed=...)`` sets the encoder noise's seed
-(``[sensors] seed``) and, with ``randomize_subject=True``, draws the subject
-from ``[cohort]`` with the same seed: the same seed, the same episode.
+in ``info["stop"]`` and its reason in ``info["stop_reason"]``
+(``invalid-action`` for a non-finite action); the plan's end is
+``truncated``. Each ``reset()`` draws the episode's seed from the
+environment's own generator (Gymnasium's ``np_random``): the encoder noise's
+seed (``[sensors] seed``) and, with ``randomize_subject=True``, the subject
+drawn from ``[cohort]`` (its ``mass_kg`` and ``height_m`` in the reset's
+``info["subject"]``). ``reset(seed=s)`` reseeds that generator: the same
+first seed, the same sequence of episodes; a reset without one goes on to a
+new episode.
 """
 
 from __future__ import annotations
 
+import tomllib
 from typing import Any, Optional
 
 import gymnasium as gym
@@ -76,9 +89,19 @@ class ExoEnv(gym.Env):
         error_weight: float = 1.0,
         effort_weight: float = 1e-4,
         randomize_subject: bool = False,
+        stop_cost: float = 1.0,
+        alive_bonus: float = 0.0,
     ):
         if action not in ("torque", "normalized"):
             raise ValueError(f"action {action!r}: 'torque' (N·m) or 'normalized' ([-1, 1])")
+        for name, x in (
+            ("error_weight", error_weight),
+            ("effort_weight", effort_weight),
+            ("stop_cost", stop_cost),
+            ("alive_bonus", alive_bonus),
+        ):
+            if not (isinstance(x, (int, float)) and np.isfinite(x) and x >= 0):
+                raise ValueError(f"{name} = {x!r}: a finite number, not negative")
         self.scenario: Scenario = _scenario(scenario)
         self.urdf = urdf
         self.effort = np.array(effort_limits(urdf), dtype=np.float64)
@@ -86,27 +109,46 @@ class ExoEnv(gym.Env):
         self.error_weight = float(error_weight)
         self.effort_weight = float(effort_weight)
         self.randomize_subject = randomize_subject
+        self.stop_cost = float(stop_cost)
+        self.alive_bonus = float(alive_bonus)
         high = np.ones(2) if self.normalized else self.effort
         self.action_space = spaces.Box(-high.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION),), dtype=np.float32)
         self._episode = None
         self._last = None
+        self._steps = 0
+        self._samples = 0
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         self.close()
-        sc = self.scenario
-        if seed is not None:
-            seed = int(seed) & ((1 << 63) - 1)
-            sc = sc.set({"sensors.seed": seed})
-            if self.randomize_subject:
-                sc = Scenario(_native.draw_subject(sc._native, seed))
+        # The episode's own seed, from the env's generator: a new episode
+        # each reset, the same sequence from the same first seed.
+        episode_seed = int(self.np_random.integers(0, (1 << 63) - 1))
+        sc = self.scenario.set({"sensors.seed": episode_seed})
+        info: dict = {}
+        if self.randomize_subject:
+            sc = Scenario(_native.draw_subject(sc._native, episode_seed))
+            human = tomllib.loads(sc.toml()).get("human", {})
+            info["subject"] = {k: human.get(k) for k in ("mass_kg", "height_m")}
         self._episode = _native.Episode(sc._native, self.urdf)
+        self._samples = self._episode.samples
+        self._steps = 0
         first = self._episode.observe()
         if first is None:
             raise RuntimeError("the run ended before its first sample: " + str(self._episode.result()["stop"]))
         self._last = first
-        return observation(*first), {"t": first[1].t}
+        info["t"] = first[1].t
+        info["seed"] = episode_seed
+        return observation(*first), info
+
+    def _stopped(self, effort: float, info: dict):
+        """The step that ends the episode early: its reward carries the
+        stop's cost for the plan's samples left unrun."""
+        left = max(self._samples - self._steps, 0)
+        parts = {"error": 0.0, "effort": -effort, "alive": 0.0, "stop": -self.stop_cost * left}
+        info["reward_parts"] = parts
+        return observation(*self._last), sum(parts.values()), True, False, info
 
     def step(self, action):
         if self._episode is None:
@@ -114,20 +156,36 @@ class ExoEnv(gym.Env):
         tau = np.asarray(action, dtype=np.float64).reshape(2)
         if self.normalized:
             tau = tau * self.effort
+        self._steps += 1
+        if not np.all(np.isfinite(tau)):
+            # A non-finite action is a stop, never sent to the plant.
+            self._episode.close()
+            result = _result(self._episode.result())
+            self._episode = None
+            message = f"non-finite action {tau.tolist()}: the episode ends as a stop"
+            info = {"stop": message, "stop_reason": "invalid-action", "result": result}
+            return self._stopped(0.0, info)
         nxt = self._episode.step(float(tau[0]), float(tau[1]))
         effort = self.effort_weight * float(tau @ tau)
         if nxt is None:
             result = _result(self._episode.result())
             info = {"stop": result.stop, "stop_reason": result.stop_reason, "result": result}
-            terminated = result.stop is not None
             self._episode = None
-            obs = observation(*self._last)
-            return obs, -effort, terminated, not terminated, info
+            if result.stop is not None:
+                return self._stopped(effort, info)
+            parts = {"error": 0.0, "effort": -effort, "alive": self.alive_bonus, "stop": 0.0}
+            info["reward_parts"] = parts
+            return observation(*self._last), sum(parts.values()), False, True, info
         self._last = nxt
         obs = observation(*nxt)
         e = obs[4:6].astype(np.float64) - obs[0:2]
-        reward = -(self.error_weight * float(e @ e) + effort)
-        return obs, reward, False, False, {"t": nxt[1].t}
+        parts = {
+            "error": -self.error_weight * float(e @ e),
+            "effort": -effort,
+            "alive": self.alive_bonus,
+            "stop": 0.0,
+        }
+        return obs, sum(parts.values()), False, False, {"t": nxt[1].t, "reward_parts": parts}
 
     def close(self):
         if self._episode is not None:

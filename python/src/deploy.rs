@@ -2,81 +2,33 @@
 //! object) drives a rig over UDP through `testbed deploy`'s own path: the
 //! same checks, real-time loop, safety monitor, stops and outputs. The
 //! interpreter is released while the loop runs and attached only for a
-//! Python controller's calls.
+//! Python controller's calls: a registered (Rust) controller's loop never
+//! takes it, its stops coming from signal handlers of its own.
 
 use std::path::PathBuf;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use nalgebra::Vector2;
-
-use exo_testbed::control::{Controller, ControllerInfo, Requirements};
+use exo_testbed::control::Controller;
 use exo_testbed::output::OutDir;
-use exo_testbed::plant::Measurement;
 use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::reference::RefSample;
 use exo_testbed::rig::deploy::deploy_realtime;
 use exo_testbed::runtime::OperatorStop;
 use exo_testbed::summary::write_deploy;
 
 use crate::{py_err, PyScenario};
 
-/// A registered controller inside a Python deploy: before each of its
-/// calls, the interpreter runs the signal handlers that are pending
-/// (Python runs them only while it runs code), so that SIGINT, and the
-/// wrapper's SIGTERM and SIGHUP, are the loop's operator stops.
-struct SignalChecked<'a> {
-    inner: &'a mut dyn Controller,
-    operator: OperatorStop,
-}
-
-impl SignalChecked<'_> {
-    fn check(&self) {
-        let _ = crate::controller::guarded(|| {
-            Python::attach(|py| {
-                if let Err(e) = py.check_signals() {
-                    if let Some(s) = crate::controller::operator_signal(py, &e) {
-                        self.operator.raise(s);
-                    }
-                }
-            })
-        });
-    }
-}
-
-impl Controller for SignalChecked<'_> {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-    fn reset(&mut self) {
-        self.inner.reset()
-    }
-    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
-        self.check();
-        self.inner.update(dt, r, m)
-    }
-    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
-        self.check();
-        self.inner.predict(dt, r)
-    }
-    fn applied(&mut self, tau: Vector2<f64>) {
-        self.inner.applied(tau)
-    }
-    fn failure(&self) -> Option<String> {
-        self.inner.failure()
-    }
-    fn requires(&self) -> Requirements {
-        self.inner.requires()
-    }
-    fn disturbance_estimate(&self) -> Option<Vector2<f64>> {
-        self.inner.disturbance_estimate()
-    }
-    fn bandwidth(&self) -> Option<Vector2<f64>> {
-        self.inner.bandwidth()
-    }
-    fn info(&self) -> ControllerInfo {
-        self.inner.info()
+/// The signals a Python deploy of a registered controller was sent, run
+/// through Python's handlers once the loop has ended (on the calling
+/// thread, attached): Python's own pending `KeyboardInterrupt`, and what
+/// the wrapper's SIGTERM and SIGHUP handlers raise, were the loop's
+/// operator stops already (its Rust handlers saw them), so they are
+/// dropped here; anything else is left to Python.
+fn drain_operator_signals(py: Python<'_>) -> PyResult<()> {
+    match py.check_signals() {
+        Err(e) if crate::controller::operator_signal(py, &e).is_none() => Err(e),
+        _ => Ok(()),
     }
 }
 
@@ -125,20 +77,26 @@ pub fn deploy<'py>(
     if let Some(c) = py_ctrl.as_mut() {
         c.operator = operator.clone();
     }
-    let checked_by = operator.clone();
+    // A registered controller: the operator's signals reach the loop
+    // through handlers of its own while it runs (Python's, chained, still
+    // see them, and run once it has ended), never through the interpreter
+    // on the loop's thread. A Python controller's calls check them.
+    let guard =
+        if py_ctrl.is_none() {
+            Some(operator.register_signals_for().map_err(|e| {
+                PyValueError::new_err(format!("cannot route the stop signals: {e}"))
+            })?)
+        } else {
+            None
+        };
     let report = py
         .detach(|| {
             let mut built;
-            let mut checked;
             let ctrl: &mut dyn Controller = match py_ctrl.as_mut() {
                 Some(c) => c,
                 None => {
                     built = exo_testbed::setup::build_controller(&name, sc, &model)?;
-                    checked = SignalChecked {
-                        inner: built.as_mut(),
-                        operator: checked_by,
-                    };
-                    &mut checked
+                    built.as_mut()
                 }
             };
             deploy_realtime(
@@ -153,7 +111,12 @@ pub fn deploy<'py>(
                 key,
             )
         })
-        .map_err(py_err)?;
+        .map_err(py_err);
+    if guard.is_some() {
+        drop(guard);
+        drain_operator_signals(py)?;
+    }
+    let report = report?;
     let ctx = RunRecording {
         model: &model,
         scenario: sc,

@@ -80,6 +80,8 @@ pub struct Episode {
     done: Option<Result<RunResult, String>>,
     /// `observe()` has given the first observation.
     observed: bool,
+    /// Samples in the run's plan (soft start, trajectory, soft stop).
+    samples: usize,
 }
 
 fn observation(py: Python<'_>, (r, m): Observation) -> PyResult<Py<PyAny>> {
@@ -104,6 +106,7 @@ impl Episode {
         let model = crate::model_of(urdf)?;
         let (_, reference) = sc.load_reference(None).map_err(crate::py_err)?;
         let plan = exo_testbed::setup::check_run(&sc, &model, &reference).map_err(crate::py_err)?;
+        let samples = plan.len();
         let (to_python, from_loop) = mpsc::sync_channel(0);
         let (to_loop, from_python) = mpsc::sync_channel(0);
         let thread = py.detach(|| {
@@ -136,7 +139,15 @@ impl Episode {
             thread: Some(thread.map_err(|e| PyRuntimeError::new_err(e.to_string()))?),
             done: None,
             observed: false,
+            samples,
         })
+    }
+
+    /// Samples in the run's plan (soft start, trajectory, soft stop): the
+    /// episode's length when nothing stops it.
+    #[getter]
+    fn samples(&self) -> usize {
+        self.samples
     }
 
     /// The first observation `(reference, measurement)`, or `None` if the

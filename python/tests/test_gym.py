@@ -115,3 +115,67 @@ def test_episode_calls_out_of_order_are_refused_never_left_waiting():
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
+
+
+def whole_episode(env, policy, seed=0):
+    """The whole episode's total reward, its length and whether a stop
+    ended it; every step's reward the sum of its parts."""
+    obs, _ = env.reset(seed=seed)
+    total, n = 0.0, 0
+    while True:
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        assert abs(sum(info["reward_parts"].values()) - reward) < 1e-9, info
+        total += reward
+        n += 1
+        if terminated or truncated:
+            return total, n, terminated
+
+
+def test_stopping_early_never_scores_better_than_tracking():
+    """Zero torque and a random policy stop early, and the stop's cost
+    for the plan left unrun makes them score worse than the PD, which
+    completes, on the short scenario and on the default one (before the
+    stop's cost, zero torque on the default scenario scored -167.7
+    against the PD's -175.4)."""
+    rng = np.random.default_rng(0)
+    for sc in (exo.load_scenario(SHORT), exo.load_scenario()):
+        env = ExoEnv(sc)
+        pd, pd_n, pd_stop = whole_episode(env, pd_policy)
+        zero, zero_n, zero_stop = whole_episode(env, lambda o: np.zeros(2))
+        rand, rand_n, rand_stop = whole_episode(env, lambda o: rng.uniform(-60, 60, 2))
+        assert zero_stop and rand_stop, (zero_n, rand_n)
+        assert pd > zero and pd > rand, (sc.name, pd, zero, rand, pd_n, zero_n, rand_n, pd_stop)
+
+
+def test_a_non_finite_action_is_a_stop_not_a_nan_reward():
+    env = ExoEnv(exo.load_scenario(SHORT))
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.array([np.nan, 0.0]))
+    assert terminated and not truncated
+    assert np.isfinite(reward) and reward < -100, reward
+    assert info["stop_reason"] == "invalid-action", info
+    assert np.all(np.isfinite(obs))
+
+
+def test_resets_without_a_seed_give_new_episodes_reproducibly():
+    sc = exo.load_scenario({"plant": {"kind": "rapier"}, "time": {"duration": 1.0}})
+    subjects = []
+    for _ in range(2):
+        env = ExoEnv(sc, randomize_subject=True)
+        _, info = env.reset(seed=3)
+        seq = [tuple(info["subject"].values())]
+        for _ in range(9):
+            _, info = env.reset()
+            seq.append(tuple(info["subject"].values()))
+        env.close()
+        subjects.append(seq)
+    assert len(set(subjects[0])) == 10, subjects[0]
+    assert subjects[0] == subjects[1]
+
+
+def test_reward_settings_are_checked():
+    import pytest
+
+    for bad in ({"stop_cost": -1.0}, {"alive_bonus": float("nan")}, {"error_weight": "x"}):
+        with pytest.raises(ValueError):
+            ExoEnv(exo.load_scenario(SHORT), **bad)

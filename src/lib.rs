@@ -53,5 +53,6 @@ pub mod summary;
 pub mod table;
 pub mod trace;
 pub mod validate;
+pub mod words;
 
 pub use error::Error;

@@ -104,14 +104,18 @@ pub fn pendulum_test(args: PendulumArgs) -> Result<(), Error> {
         lines_png(p, "Wartenberg pendulum test", &[panel], 1)
     })?;
     outln!(
-        "pendulum test, {} ({}): first swing {:.1} deg, rest {:.1} deg, R1 {:.3}, R2 {:.3}, {} swings",
+        "pendulum test, {} ({}): first swing {:.1} deg, rest {:.1} deg, R1 {:.3}, R2 {:.3}, {}",
         r.patient,
-        if r.segment.in_exo { "in the exo" } else { "limb alone" },
+        if r.segment.in_exo {
+            "in the exo"
+        } else {
+            "limb alone"
+        },
         r.first_swing_deg,
         r.resting_deg,
         r.r1,
         r.r2,
-        r.swings
+        crate::words::count(r.swings, "swing", "swings")
     );
     if let (Some(p), Some(ok)) = (published, within) {
         outln!(

@@ -442,7 +442,7 @@ pub fn patients(args: PatientsArgs) -> Result<(), Error> {
     );
     if let (Some(req), true) = (operator.request(), not_run > 0) {
         let what = format!(
-            "{} of {} subject-grades finished, summarised and written; {not_run} did not run",
+            "{} of {} runs (subject × grade) finished, summarised and written; {not_run} did not run",
             cells.len(),
             cells.len() + not_run
         );

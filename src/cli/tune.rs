@@ -286,7 +286,7 @@ fn print_results(
             t.tuned.train_cost,
             t.shipped.test_cost,
             t.tuned.test_cost,
-            t.test_t.map_or("-".into(), |p| format!("{:.3}", p.p)),
+            t.test_t.map_or("-".into(), |p| crate::words::p_value(p.p)),
             t.best_evaluation,
             t.evaluations
         );

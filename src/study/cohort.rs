@@ -410,11 +410,11 @@ pub fn summarize(
 pub fn table(s: &StudySummary) -> String {
     let [a, b] = &s.controllers;
     let mut out = format!(
-        "{:<16} {:>26} {:>26} {:>9} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
+        "{:<16} {:>26} {:>26} {:>15} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
         "metric",
         format!("{} mean ± SE", label(a)),
         format!("{} mean ± SE", label(b)),
-        "reduct.",
+        "change",
         "subj.",
         "t",
         "p",
@@ -428,11 +428,11 @@ pub fn table(s: &StudySummary) -> String {
         // A figure no complete pair gives is "-", not NaN.
         let or_dash = |x: f64, s: String| if x.is_finite() { s } else { "-".into() };
         out += &format!(
-            "{:<16} {:>26} {:>26} {:>9} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
+            "{:<16} {:>26} {:>26} {:>15} {:>6} {:>9} {:>10} {:>12} {:>22} {:>6}\n",
             m.metric,
             show(&m.a),
             show(&m.b),
-            or_dash(m.reduction_percent, format!("{:.1}%", m.reduction_percent)),
+            crate::words::lower_or_higher(m.reduction_percent),
             m.subjects,
             or_dash(t, format!("{t:.2}")),
             or_dash(p, format!("{p:.2e}")),

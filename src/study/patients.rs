@@ -162,7 +162,7 @@ pub fn run_until(
     let (_, reference) = base.load_reference(None)?;
     let cycle = base.reference.period * base.reference.time_scale;
     let pool = super::pool(jobs)?;
-    let progress = super::progress::Progress::new("study", "subject-grades", jobs_list.len());
+    let progress = super::progress::Progress::new("study", "subject × grade runs", jobs_list.len());
     let out: Vec<Result<Result<Cell, ()>, Error>> = pool.install(|| {
         jobs_list
             .into_par_iter()
@@ -407,11 +407,11 @@ pub fn claim_lines(s: &PatientStudy) -> String {
     let mut out = String::new();
     for c in &s.claims {
         out += &format!(
-            "{}: assistance {:.3} fixed → {:.3} adaptive (p = {}), adaptive worst max|e| {:.4} / {:.4} rad, {} stops: {}\n",
+            "{}: assistance {:.3} fixed → {:.3} adaptive ({}), adaptive worst max|e| {:.4} / {:.4} rad, {} stops: {}\n",
             c.grade,
             c.assistance[0],
             c.assistance[1],
-            c.test.map_or("-".to_string(), |t| format!("{:.3}", t.p)),
+            c.test.map_or("no test".to_string(), |t| crate::words::p_phrase(t.p)),
             c.worst_max_abs_error[0],
             c.worst_max_abs_error[1],
             c.stops,

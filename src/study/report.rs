@@ -416,7 +416,7 @@ fn patient_claims(study: &PatientStudy) -> Vec<Claim> {
                 study.grid.subjects,
                 study.grid.efforts.len(),
                 patients::MIN_ASSISTANCE_DROP,
-                c.test.map_or("-".into(), |t| format!("Δ {:.4}, p = {:.3}", t.mean_difference, t.p))
+                c.test.map_or("-".into(), |t| format!("Δ {:.4}, {}", t.mean_difference, crate::words::p_phrase(t.p)))
             ),
         })
         .collect()
@@ -970,8 +970,8 @@ fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
             format!("no subject-trial in which both runs completed (of {total})")
         } else {
             format!(
-                "{} vs {} ({:.1} % lower; paired t over subjects' means = {t:.2}, p = {p:.2e}, {} subjects, {} pairs)",
-                cohort::show(&m.a), cohort::show(&m.b), m.reduction_percent, m.subjects, m.pairs
+                "{} vs {} ({}; paired t over subjects' means = {t:.2}, p = {p:.2e}, {} subjects, {} pairs)",
+                cohort::show(&m.a), cohort::show(&m.b), crate::words::lower_or_higher(m.reduction_percent), m.subjects, m.pairs
             )
         },
         verdict: Verdict::of(m.holds),

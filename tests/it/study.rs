@@ -848,3 +848,26 @@ fn a_report_stopped_before_it_began_judges_nothing() {
 fn md_has_section(dir: &std::path::Path, heading: &str) -> bool {
     std::fs::read_to_string(dir.join("report.md")).is_ok_and(|md| md.lines().any(|l| l == heading))
 }
+
+/// How the output writes its figures (`words`): p-values never `0.000`, a
+/// negative reduction as "higher", a count of one singular.
+#[test]
+fn the_words_read_as_a_person_writes_them() {
+    assert_eq!(exo_testbed::words::p_value(0.0004), "< 0.001");
+    assert_eq!(exo_testbed::words::p_value(0.0), "< 0.001");
+    assert_eq!(exo_testbed::words::p_value(0.034), "0.034");
+    assert_eq!(exo_testbed::words::p_value(f64::NAN), "-");
+    assert_eq!(exo_testbed::words::p_phrase(0.0), "p < 0.001");
+    assert_eq!(exo_testbed::words::p_phrase(0.034), "p = 0.034");
+    assert_eq!(exo_testbed::words::lower_or_higher(12.34), "12.3 % lower");
+    assert_eq!(
+        exo_testbed::words::lower_or_higher(-446.1),
+        "446.1 % higher"
+    );
+    assert_eq!(exo_testbed::words::lower_or_higher(f64::NAN), "-");
+    assert_eq!(exo_testbed::words::count(1, "swing", "swings"), "1 swing");
+    assert_eq!(
+        exo_testbed::words::count(11, "swing", "swings"),
+        "11 swings"
+    );
+}

@@ -12,7 +12,7 @@ use crate::common::repo;
 /// strictly lower layers (so the import graph has no cycle). The binary's
 /// `cli` is above them all. ARCHITECTURE.md's table is checked against this.
 const LAYERS: [&[&str]; 10] = [
-    &["scenario", "table", "plot"],
+    &["scenario", "table", "plot", "words"],
     &["model"],
     &["reference", "plant", "identify"],
     &["control", "safety", "trace", "error"],

@@ -43,8 +43,9 @@ pub struct RunArgs {
     /// the shipped data/normal_gait.mot].
     #[arg(long, value_name = "FILE")]
     pub reference: Option<PathBuf>,
-    /// Write DIR/summary.json, DIR/run-<controller>.csv and (unless
-    /// --no-record or --record) DIR/run-<controller>.rrd.
+    /// Write DIR/summary.json, DIR/run-<controller>.csv, the tracking plot
+    /// DIR/tracking-<controller>.png and (unless --no-record or --record)
+    /// DIR/run-<controller>.rrd.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Write the Rerun recording to FILE.rrd; with several controllers,

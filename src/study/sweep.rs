@@ -223,6 +223,10 @@ pub fn csv(keys: &[&str], results: &[PointResult]) -> String {
             }
             row.push(run.stop.is_none().to_string());
             row.push(run.stop.as_ref().map_or("", |s| s.reason()).to_string());
+            // The stop's time (the last recorded sample) and its words.
+            let stop_t = run.trace.t.last().filter(|_| run.stop.is_some());
+            row.push(stop_t.map_or(String::new(), |t| t.to_string()));
+            row.push(run.stop.as_ref().map_or(String::new(), |s| s.to_string()));
             w.row(row);
         }
     }
@@ -230,7 +234,7 @@ pub fn csv(keys: &[&str], results: &[PointResult]) -> String {
 }
 
 /// The columns of `sweep.csv` after the swept keys.
-pub const METRIC_COLUMNS: [&str; 12] = [
+pub const METRIC_COLUMNS: [&str; 14] = [
     "controller",
     "rmse_hip",
     "rmse_knee",
@@ -243,6 +247,8 @@ pub const METRIC_COLUMNS: [&str; 12] = [
     "energy",
     "complete",
     "stop",
+    "stop_t",
+    "stop_message",
 ];
 
 /// The last line of a shard file: `# shard K of N: P points in the sweep,

@@ -258,10 +258,18 @@ fn the_readme_paper_commands_run_and_print_its_figures() {
             args[2].ends_with(&format!("-{}.toml", row[1])),
             "{cmd} vs row {row:?}"
         );
-        let stdout = common::ok(&common::testbed(&args));
-        // Columns: controller, RMSE hip, RMSE knee, max|e| hip, max|e| kn,
-        // settled hip, settled kn, ...
-        // (RMSE hip / knee, settled max |e| hip / knee to 4 places).
+        let out = common::tmp(&format!("readme-paper-{}", row[1]));
+        let mut with_out = args.clone();
+        with_out.extend(["--out", out.to_str().unwrap()]);
+        let stdout = common::ok(&common::testbed(&with_out));
+        // Columns: controller, RMSE hip, RMSE knee, ...: the RMSE as
+        // printed; the settled max |e| to 4 places from summary.json's full
+        // figure (rounding the printed 5 places again gave 0.0092 for
+        // 0.009148).
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        )
+        .unwrap();
         let figures = |name: &str| -> [String; 2] {
             let c: Vec<&str> = stdout
                 .lines()
@@ -269,10 +277,21 @@ fn the_readme_paper_commands_run_and_print_its_figures() {
                 .unwrap_or_else(|| panic!("{cmd}: no {name} row:\n{stdout}"))
                 .split_whitespace()
                 .collect();
-            let settled = |s: &str| format!("{:.4}", s.parse::<f64>().unwrap());
+            let run = json["runs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["controller"] == name)
+                .unwrap();
+            let settled = |j: &str| {
+                format!(
+                    "{:.4}",
+                    run["joints"][j]["max_abs_error_settled"].as_f64().unwrap()
+                )
+            };
             [
                 format!("{} / {}", c[1], c[2]),
-                format!("{} / {}", settled(c[5]), settled(c[6])),
+                format!("{} / {}", settled("hip"), settled("knee")),
             ]
         };
         let (l, t) = (figures("tsc-ladrc"), figures("tsc"));
@@ -281,5 +300,66 @@ fn the_readme_paper_commands_run_and_print_its_figures() {
             [&l[0], &t[0], &l[1], &t[1]],
             "{cmd}: README row vs printed:\n{stdout}"
         );
+    }
+}
+
+/// The lists the docs keep by hand, checked against what they list:
+/// scenarios.md's `controllers` row names every registered controller
+/// and nothing else; its "Shipped scenarios" names every scenario file of
+/// `scenarios/` and nothing else, and says which controllers default.toml
+/// runs.
+#[test]
+fn the_docs_lists_match_the_registry_and_scenarios() {
+    let page = read(&common::repo("docs/scenarios.md"));
+    let row = page
+        .lines()
+        .find(|l| l.starts_with("| `controllers` |"))
+        .expect("scenarios.md has the controllers row");
+    let allowed = row.split('|').nth(4).unwrap();
+    let mut listed: Vec<&str> = allowed
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|s| s.trim_matches('"'))
+        .collect();
+    listed.sort();
+    let mut registered: Vec<String> = exo_testbed::control::Registry::current()
+        .names()
+        .iter()
+        .map(|n| n.name().to_string())
+        .collect();
+    registered.sort();
+    assert_eq!(listed, registered, "scenarios.md's controllers row vs the registry");
+    let shipped = &page[page.find("## Shipped scenarios").unwrap()..];
+    let shipped = &shipped[..shipped[3..].find("\n## ").map_or(shipped.len(), |e| e + 3)];
+    let mut named: Vec<&str> = shipped
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .filter(|s| s.ends_with(".toml"))
+        .collect();
+    named.sort();
+    named.dedup();
+    let mut files: Vec<String> = std::fs::read_dir(common::repo("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.ends_with(".toml"))
+        .collect();
+    files.sort();
+    assert_eq!(named, files, "scenarios.md's shipped list vs scenarios/");
+    let default = exo_testbed::scenario::Scenario::embedded_default().unwrap();
+    let said = shipped
+        .split("`default.toml` (")
+        .nth(1)
+        .and_then(|s| s.split(')').next())
+        .unwrap();
+    for c in &default.controllers {
+        let label = match c.name() {
+            "tsc-ladrc" => "TSC-LADRC",
+            "tsc" => "TSC",
+            "pid" => "PID",
+            other => other,
+        };
+        assert!(said.contains(label), "default.toml runs {c}: {said}");
     }
 }

@@ -286,6 +286,16 @@ fn a_stopped_sweep_point_has_empty_figures() {
     ] {
         assert_eq!(bad[col(k)], "", "{k} of a stopped point: {csv}");
     }
+    // The stop's time and words, quoted where they hold commas.
+    let t = exo_testbed::table::read(&csv).unwrap();
+    let col = |k: &str| t.header.iter().position(|h| h == k).unwrap();
+    let (good, bad) = (&t.rows[0].cells, &t.rows[1].cells);
+    assert_eq!(good[col("stop_t")], "");
+    assert_eq!(good[col("stop_message")], "");
+    let at: f64 = bad[col("stop_t")].parse().unwrap();
+    assert!(at > 0.0 && at < 5.0, "{at}");
+    let said = &bad[col("stop_message")];
+    assert!(said.starts_with("safety stop at t = ") && said.contains("over its limit"), "{said}");
 }
 
 /// A bad --param key, range or value: exit 2 naming it, nothing written.

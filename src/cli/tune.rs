@@ -37,12 +37,13 @@ pub struct TuneArgs {
     #[arg(long, value_name = "N", value_parser = super::bounds::count(1, 100_000))]
     pub budget: Option<usize>,
     /// Training and held-out subjects, drawn from the scenario's [cohort]
-    /// (the first TRAIN train) [default: 3/3].
+    /// (the first TRAIN train, spread over its ranges) [default: 3/30].
     #[arg(long, value_name = "TRAIN/TEST", value_parser = parse_split)]
     pub subjects: Option<[usize; 2]>,
-    /// The objective's weights on RMSE hip / 0.02 rad, RMSE knee / 0.04 rad
-    /// and E / 1000 N·m·s [default: 1,1,0.1].
-    #[arg(long, value_name = "HIP,KNEE,ENERGY", value_delimiter = ',', value_parser = super::bounds::within(0.0, 1000.0, ""))]
+    /// The objective's weights on RMSE hip / 0.02 rad, RMSE knee / 0.04
+    /// rad, E / 1000 N·m·s and the torque's RMS change a sample / 1 N·m
+    /// [default: 1,1,0.1,0.1].
+    #[arg(long, value_name = "HIP,KNEE,ENERGY[,TORQUE_RATE]", value_delimiter = ',', value_parser = super::bounds::within(0.0, 1000.0, ""))]
     pub weights: Vec<f64>,
     /// Search bounds of a tunable, NAME.KEY=LO:HI (repeatable; KEY a
     /// pair's key for both joints, or omega_o[1] for one)
@@ -64,6 +65,10 @@ pub struct TuneArgs {
     #[arg(long, value_name = "N", value_parser = super::bounds::JOBS)]
     pub jobs: Option<usize>,
 }
+
+/// `--subjects` by default: 3 training subjects spread over the cohort's
+/// ranges, 30 held out for the judgement.
+const DEFAULT_SPLIT: [usize; 2] = [3, 30];
 
 /// A tune's bad input `field` (exit 2).
 fn input(field: &str, message: String) -> Error {
@@ -110,16 +115,19 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
         .as_ref()
         .map(|c| c.split)
         .or(args.subjects)
-        .unwrap_or([3, 3]);
+        .unwrap_or(DEFAULT_SPLIT);
     let drawn = cohort::draw(&sc.cohort, split[0] + split[1], 1);
     let (train, test) = drawn.split_at(split[0]);
+    // Training subjects that span the cohort's ranges; the held-out ones
+    // as drawn.
+    let train = tune::robust::stratified(train.to_vec(), &sc.cohort);
     let reference = sc.load_reference(None)?.1;
     refuse_what_run_refuses(&sc, &model, &reference, &spaces)?;
     let setup = Setup {
         base: &sc,
         model: &model,
         reference: &reference,
-        train: train.to_vec(),
+        train,
         test: test.to_vec(),
         jobs,
     };
@@ -304,6 +312,24 @@ fn print_results(
         cp.seconds
     );
     for t in tuned {
+        let runs = |s: &tune::robust::NoiseSweep| {
+            format!(
+                "{} of {}",
+                s.complete.iter().sum::<usize>(),
+                s.complete.len() * tune::robust::NOISE_SEEDS
+            )
+        };
+        outln!(
+            "{}: encoder noise 0 to {:.2} mrad ({} levels x {} seeds): shipped gains complete {}, tuned {}",
+            t.controller,
+            t.tuned_noise.noise_std.last().copied().unwrap_or(0.0) * 1e3,
+            t.tuned_noise.noise_std.len(),
+            tune::robust::NOISE_SEEDS,
+            runs(&t.shipped_noise),
+            runs(&t.tuned_noise)
+        );
+    }
+    for t in tuned {
         if let Some(w) = &t.warning {
             outln!("WARNING: {}: {w}", t.controller);
         }
@@ -365,8 +391,20 @@ fn spaces_and_weights(
             hip: *hip,
             knee: *knee,
             energy: *energy,
+            ..Weights::default()
         },
-        _ => return Err(input("--weights", "three weights: HIP,KNEE,ENERGY".into())),
+        [hip, knee, energy, rate] => Weights {
+            hip: *hip,
+            knee: *knee,
+            energy: *energy,
+            torque_rate: *rate,
+        },
+        _ => {
+            return Err(input(
+                "--weights",
+                "three or four weights: HIP,KNEE,ENERGY[,TORQUE_RATE]".into(),
+            ))
+        }
     };
     Ok((spaces, weights))
 }

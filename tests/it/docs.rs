@@ -266,10 +266,9 @@ fn the_readme_paper_commands_run_and_print_its_figures() {
         // printed; the settled max |e| to 4 places from summary.json's full
         // figure (rounding the printed 5 places again gave 0.0092 for
         // 0.009148).
-        let json: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(out.join("summary.json")).unwrap(),
-        )
-        .unwrap();
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
         let figures = |name: &str| -> [String; 2] {
             let c: Vec<&str> = stdout
                 .lines()
@@ -329,7 +328,10 @@ fn the_docs_lists_match_the_registry_and_scenarios() {
         .map(|n| n.name().to_string())
         .collect();
     registered.sort();
-    assert_eq!(listed, registered, "scenarios.md's controllers row vs the registry");
+    assert_eq!(
+        listed, registered,
+        "scenarios.md's controllers row vs the registry"
+    );
     let shipped = &page[page.find("## Shipped scenarios").unwrap()..];
     let shipped = &shipped[..shipped[3..].find("\n## ").map_or(shipped.len(), |e| e + 3)];
     let mut named: Vec<&str> = shipped

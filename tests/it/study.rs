@@ -295,7 +295,10 @@ fn a_stopped_sweep_point_has_empty_figures() {
     let at: f64 = bad[col("stop_t")].parse().unwrap();
     assert!(at > 0.0 && at < 5.0, "{at}");
     let said = &bad[col("stop_message")];
-    assert!(said.starts_with("safety stop at t = ") && said.contains("over its limit"), "{said}");
+    assert!(
+        said.starts_with("safety stop at t = ") && said.contains("over its limit"),
+        "{said}"
+    );
 }
 
 /// A bad --param key, range or value: exit 2 naming it, nothing written.

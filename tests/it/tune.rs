@@ -519,3 +519,51 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
         assert!(!d.join("tune.csv").exists(), "{says}: wrote tune.csv");
     }
 }
+
+/// The training subjects span the cohort's ranges: for 3 subjects each
+/// uniform range's ends and middle (the encoder noise's largest
+/// included), dealt in some order; mass, height and seeds as drawn.
+#[test]
+fn the_training_subjects_span_the_cohorts_ranges() {
+    use exo_testbed::study::cohort;
+    use exo_testbed::study::tune::robust::stratified;
+    let spec = exo_testbed::scenario::CohortSpec::default();
+    let drawn = cohort::draw(&spec, 3, 1);
+    let train = stratified(drawn.clone(), &spec);
+    let mut noise: Vec<f64> = train.iter().map(|t| t.noise_std).collect();
+    noise.sort_by(f64::total_cmp);
+    let [lo, hi] = spec.noise_std;
+    assert_eq!(noise, vec![lo, (lo + hi) / 2.0, hi]);
+    let mut friction: Vec<f64> = train.iter().map(|t| t.viscous_friction).collect();
+    friction.sort_by(f64::total_cmp);
+    assert_eq!(friction[0], spec.viscous_friction[0]);
+    assert_eq!(friction[2], spec.viscous_friction[1]);
+    for (a, b) in drawn.iter().zip(&train) {
+        assert_eq!(
+            (a.mass_kg, a.height_m, a.seed),
+            (b.mass_kg, b.height_m, b.seed)
+        );
+    }
+    // One subject: the middle of each range.
+    let one = stratified(cohort::draw(&spec, 1, 1), &spec);
+    assert_eq!(one[0].noise_std, (lo + hi) / 2.0);
+}
+
+/// Tuned gains that stop in the noise sweep where the shipped ones do not
+/// are a warning; stopping no earlier than the shipped ones is not.
+#[test]
+fn tuned_gains_that_stop_under_noise_are_a_warning() {
+    use exo_testbed::study::tune::robust::NoiseSweep;
+    use exo_testbed::study::tune::Tuned;
+    let sweep = |complete: Vec<usize>| NoiseSweep {
+        noise_std: vec![0.0, 0.0005, 0.001, 0.0015],
+        rmse: vec![None; complete.len()],
+        torque_rate: vec![None; complete.len()],
+        complete,
+    };
+    let all = sweep(vec![2, 2, 2, 2]);
+    let w = Tuned::noise_failure(&all, &sweep(vec![2, 2, 1, 0])).unwrap();
+    assert!(w.contains("stop at 1.00 mrad"), "{w}");
+    assert!(Tuned::noise_failure(&all, &all).is_none());
+    assert!(Tuned::noise_failure(&sweep(vec![2, 1, 0, 0]), &sweep(vec![2, 2, 0, 0])).is_none());
+}

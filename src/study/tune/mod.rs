@@ -10,6 +10,7 @@
 
 pub mod cmaes;
 pub mod output;
+pub mod robust;
 pub mod space;
 
 use rayon::prelude::*;
@@ -28,9 +29,13 @@ pub use cmaes::Cmaes;
 pub use space::{BoundArg, Space};
 
 /// The objective's weights. A complete run costs
-/// `hip · RMSE_hip / 0.02 rad + knee · RMSE_knee / 0.04 rad + energy · E / 1000 N·m·s`
-/// (eq. 29-30; the scales are the paper's headline bounds and 1000 N·m·s,
-/// the order of E in a 30 s run), capped at 99. A run that stops costs
+/// `hip · RMSE_hip / 0.02 rad + knee · RMSE_knee / 0.04 rad + energy · E / 1000 N·m·s
+/// + torque_rate · (Δτ_hip + Δτ_knee) / 1 N·m` (eq. 29-30; the scales are
+/// the paper's headline bounds, 1000 N·m·s, the order of E in a 30 s run,
+/// and Δτ the RMS change of the commanded torque between samples over the
+/// trajectory, [`robust::torque_rate`]: the chatter a drive and a person
+/// feel, which tracking bought with gain below the sensor's noise costs),
+/// capped at 99. A run that stops costs
 /// `100 + 100 · (1 − coverage)`, coverage the share of the trajectory it
 /// ran: every failure costs more than any complete run, and one that got
 /// further less than one that stopped early.
@@ -42,15 +47,21 @@ pub struct Weights {
     pub knee: f64,
     /// Weight of E / 1000 N·m·s.
     pub energy: f64,
+    /// Weight of (Δτ_hip + Δτ_knee) / 1 N·m.
+    pub torque_rate: f64,
 }
 
 impl Default for Weights {
-    /// 1, 1 and 0.1: tracking first, effort as a tie-breaker.
+    /// 1, 1, 0.1 and 0.1: tracking first; effort and chatter as
+    /// tie-breakers, until the chatter is several N·m a sample (the shipped
+    /// TSC-LADRC gains: 1.6 N·m at 1 mrad of encoder noise; gains tuned
+    /// without the term: 14).
     fn default() -> Self {
         Self {
             hip: 1.0,
             knee: 1.0,
             energy: 0.1,
+            torque_rate: 0.1,
         }
     }
 }
@@ -62,10 +73,14 @@ impl Weights {
     /// The cost of one run (see [`Weights`]).
     pub fn cost(&self, run: &RunResult) -> f64 {
         match (&run.metrics, run.stop.is_some()) {
-            (Some(m), false) => (self.hip * m.joints[0].rmse / 0.02
-                + self.knee * m.joints[1].rmse / 0.04
-                + self.energy * m.energy / 1000.0)
-                .min(99.0),
+            (Some(m), false) => {
+                let rate = robust::torque_rate(&run.trace);
+                (self.hip * m.joints[0].rmse / 0.02
+                    + self.knee * m.joints[1].rmse / 0.04
+                    + self.energy * m.energy / 1000.0
+                    + self.torque_rate * (rate[0] + rate[1]))
+                    .min(99.0)
+            }
             _ => 100.0 + 100.0 * (1.0 - run.partial.map_or(0.0, |p| p.coverage)),
         }
     }
@@ -80,7 +95,7 @@ pub struct Evaluation {
     pub generation: Option<u64>,
     /// The gains, in the space's order.
     pub gains: Vec<f64>,
-    /// Its cost: the mean over the training subjects.
+    /// Its cost: the worst over the training subjects.
     pub cost: f64,
     /// Each training subject's cost.
     pub costs: Vec<f64>,
@@ -136,7 +151,16 @@ pub struct Checkpoint {
     pub searches: Vec<Search>,
     /// Seconds spent so far (over every session of this tune).
     pub seconds: f64,
+    /// The objective the costs were computed with ([`OBJECTIVE_VERSION`];
+    /// empty in a checkpoint of the mean objective, before 2026-12-24): a
+    /// resume must be of the same.
+    #[serde(default)]
+    pub objective: String,
 }
+
+/// The objective's version a checkpoint records: the worst training
+/// subject's cost.
+pub const OBJECTIVE_VERSION: &str = "worst-subject-torque-rate";
 
 /// The most training plus held-out subjects a tune draws.
 pub const MAX_SUBJECTS: usize = 1000;
@@ -163,7 +187,7 @@ impl Checkpoint {
             return bad("budget", format!("{}: from 1 to 100000", self.budget));
         }
         let w = &self.weights;
-        if ![w.hip, w.knee, w.energy]
+        if ![w.hip, w.knee, w.energy, w.torque_rate]
             .iter()
             .all(|x| x.is_finite() && *x >= 0.0)
         {
@@ -174,6 +198,15 @@ impl Checkpoint {
         }
         if self.searches.is_empty() {
             return bad("searches", "none".into());
+        }
+        if self.objective != OBJECTIVE_VERSION {
+            return bad(
+                "objective",
+                format!(
+                    "{:?}: a tune of another objective (before 2026-12-24 the training cost was the mean over the subjects, now the worst subject's, {OBJECTIVE_VERSION:?}): start a new tune",
+                    self.objective
+                ),
+            );
         }
         for (i, s) in self.searches.iter().enumerate() {
             s.check(self.budget, train)
@@ -327,8 +360,11 @@ impl Setup<'_> {
             .map(|ch| {
                 progress.finished(|| space.controller.clone());
                 let per: Vec<f64> = ch.iter().map(|c| c.0).collect();
-                let mean = per.iter().sum::<f64>() / per.len() as f64;
-                (mean, per, ch.iter().filter(|c| c.1).count())
+                // The worst subject's: gains are as good as the subject
+                // they serve worst (a mean let quiet subjects buy gains
+                // that a noisy one could not hold).
+                let worst = per.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (worst, per, ch.iter().filter(|c| c.1).count())
             })
             .collect()
     }
@@ -376,6 +412,7 @@ pub fn start(
         split: [setup.train.len(), setup.test.len()],
         searches,
         seconds: 0.0,
+        objective: OBJECTIVE_VERSION.into(),
     })
 }
 
@@ -511,8 +548,13 @@ pub struct Tuned {
     /// (negative t: the tuned gains cost less).
     pub test_t: Option<PairedT>,
     /// Why the tuned gains failed their held-out check, if they did
-    /// ([`Tuned::held_out_failure`]); `null` when they passed.
+    /// ([`Tuned::held_out_failure`], [`Tuned::noise_failure`]); `null`
+    /// when they passed.
     pub warning: Option<String>,
+    /// The shipped gains over the noise sweep ([`robust::noise_sweep`]).
+    pub shipped_noise: robust::NoiseSweep,
+    /// The tuned gains over it.
+    pub tuned_noise: robust::NoiseSweep,
 }
 
 impl Tuned {
@@ -542,6 +584,23 @@ impl Tuned {
             )
         })
     }
+
+    /// The tuned gains stopped in the noise sweep (where the shipped ones
+    /// did not stop at that noise or below): the noise at which.
+    pub fn noise_failure(
+        shipped: &robust::NoiseSweep,
+        tuned: &robust::NoiseSweep,
+    ) -> Option<String> {
+        let at = tuned.first_stop()?;
+        if shipped.first_stop().is_some_and(|s| s <= at) {
+            return None;
+        }
+        Some(format!(
+            "the tuned gains stop at {:.2} mrad of encoder noise (the sweep reaches {:.2} mrad, 1.5 times the cohort's largest); the shipped gains do not",
+            at * 1e3,
+            tuned.noise_std.last().copied().unwrap_or(0.0) * 1e3
+        ))
+    }
 }
 
 /// Scores the shipped and best gains of each search on the held-out
@@ -564,8 +623,19 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
                             .collect();
                         scored(gains, eval.cost, &runs, &w)
                     });
+                let shipped_noise = robust::noise_sweep(setup, &s.space, &shipped.gains);
+                let tuned_noise = robust::noise_sweep(setup, &s.space, &tuned.gains);
+                let warning = [
+                    Tuned::held_out_failure(&shipped, &tuned),
+                    Tuned::noise_failure(&shipped_noise, &tuned_noise),
+                ]
+                .into_iter()
+                .flatten()
+                .reduce(|a, b| format!("{a}; {b}"));
                 Ok(Tuned {
-                    warning: Tuned::held_out_failure(&shipped, &tuned),
+                    warning,
+                    shipped_noise,
+                    tuned_noise,
                     controller: s.space.controller.clone(),
                     tunables: s.space.dims.iter().map(|d| d.label()).collect(),
                     bounds: s.space.dims.iter().map(|d| [d.lo, d.hi]).collect(),

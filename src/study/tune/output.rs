@@ -133,7 +133,7 @@ pub struct TuneJson<'a> {
 }
 
 /// The objective, as `tune.json` states it.
-pub const OBJECTIVE: &str = "mean over the subjects of hip·RMSE_hip/0.02 + knee·RMSE_knee/0.04 + energy·E/1000 (capped at 99); a run that stops: 100 + 100·(1 − coverage)";
+pub const OBJECTIVE: &str = "worst over the training subjects (mean over the held-out ones) of hip·RMSE_hip/0.02 + knee·RMSE_knee/0.04 + energy·E/1000 + torque_rate·(Δτ_hip + Δτ_knee)/(1 N·m) (capped at 99; Δτ the RMS change of the torque between samples); a run that stops: 100 + 100·(1 − coverage)";
 
 /// `tune-convergence.png`: each controller's best cost so far against
 /// evaluations (log scale of the cost).

@@ -29,8 +29,8 @@ pub use cmaes::Cmaes;
 pub use space::{BoundArg, Space};
 
 /// The objective's weights. A complete run costs
-/// `hip · RMSE_hip / 0.02 rad + knee · RMSE_knee / 0.04 rad + energy · E / 1000 N·m·s
-/// + torque_rate · (Δτ_hip + Δτ_knee) / 1 N·m` (eq. 29-30; the scales are
+/// `hip · RMSE_hip / 0.02 rad + knee · RMSE_knee / 0.04 rad +
+/// energy · E / 1000 N·m·s + torque_rate · (Δτ_hip + Δτ_knee) / 1 N·m` (eq. 29-30; the scales are
 /// the paper's headline bounds, 1000 N·m·s, the order of E in a 30 s run,
 /// and Δτ the RMS change of the commanded torque between samples over the
 /// trajectory, [`robust::torque_rate`]: the chatter a drive and a person

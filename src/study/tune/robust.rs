@@ -107,6 +107,9 @@ impl NoiseSweep {
     }
 }
 
+/// A completed run's RMSE hip / knee (rad) and torque rate hip / knee (N·m).
+type Figures = ([f64; 2], [f64; 2]);
+
 /// `gains` of `space` on the first held-out subject at each noise level of
 /// [`NOISE_SHARES`] × the cohort's largest noise, [`NOISE_SEEDS`] seeds
 /// each (its other draws kept), all runs in parallel.
@@ -124,7 +127,7 @@ pub fn noise_sweep(setup: &Setup, space: &Space, gains: &[f64]) -> NoiseSweep {
     let jobs: Vec<(usize, usize)> = (0..levels.len())
         .flat_map(|l| (0..NOISE_SEEDS).map(move |k| (l, k)))
         .collect();
-    let runs: Vec<Option<([f64; 2], [f64; 2])>> = jobs
+    let runs: Vec<Option<Figures>> = jobs
         .par_iter()
         .map(|&(l, k)| {
             let trial = Trial {
@@ -144,11 +147,11 @@ pub fn noise_sweep(setup: &Setup, space: &Space, gains: &[f64]) -> NoiseSweep {
         torque_rate: vec![],
     };
     for l in 0..levels.len() {
-        let done: Vec<&([f64; 2], [f64; 2])> = runs[l * NOISE_SEEDS..(l + 1) * NOISE_SEEDS]
+        let done: Vec<&Figures> = runs[l * NOISE_SEEDS..(l + 1) * NOISE_SEEDS]
             .iter()
             .flatten()
             .collect();
-        let mean = |f: &dyn Fn(&([f64; 2], [f64; 2])) -> [f64; 2]| {
+        let mean = |f: &dyn Fn(&Figures) -> [f64; 2]| {
             (!done.is_empty()).then(|| {
                 let s = done.iter().fold([0.0, 0.0], |a, d| {
                     let x = f(d);

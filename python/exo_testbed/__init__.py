@@ -41,6 +41,14 @@ import numpy as np
 from . import _native
 from ._native import Measurement, Reference
 
+try:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as _version
+
+    __version__ = _version("exo-testbed")
+except PackageNotFoundError:  # a source tree, not installed
+    __version__ = "0.1.0"
+
 __all__ = [
     "Scenario",
     "RunResult",
@@ -62,18 +70,50 @@ RUN_COLUMNS: tuple = tuple(_native.RUN_COLUMNS)
 PathLike = Union[str, "os.PathLike[str]"]
 
 
+def _plain(value: Any, path: str) -> Any:
+    """``value`` as JSON can hold it, for a scenario: numpy scalars and
+    arrays as Python numbers and lists; a NaN, an infinity or ``None`` is a
+    ``ValueError`` naming its key (a scenario key is a finite number, or
+    absent for its default)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v, f"{path}.{k}" if path else str(k)) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v, f"{path}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if value is None:
+        raise ValueError(f"{path}: None; omit the key for its default (docs/scenarios.md)")
+    if isinstance(value, float) and not np.isfinite(value):
+        raise ValueError(f"{path}: {value} is not a finite number")
+    return value
+
+
+def _from_toml(text: str, name: str, base_dir: Optional[str]) -> "Scenario":
+    """A scenario from its TOML text (what pickling a ``Scenario`` keeps)."""
+    return Scenario(_native.Scenario.from_toml(text, name, base_dir))
+
+
 class Scenario:
     """A scenario, read and checked as ``testbed run`` reads one (every key
-    and its unit, default and range: docs/scenarios.md)."""
+    and its unit, default and range: docs/scenarios.md). It pickles (as its
+    TOML text, name and base directory), so environments and vector envs in
+    other processes can take one."""
 
     def __init__(self, native: "_native.Scenario"):
         self._native = native
 
+    def __reduce__(self):
+        return (_from_toml, (self.toml(), self.name, self._native.base_dir))
+
     def set(self, settings: Mapping[str, Any]) -> "Scenario":
         """A copy with each dotted key set, checked as a sweep's point is:
         ``sc.set({"controller.tsc-ladrc.omega_o": 40, "disturbance.load": "II"})``;
-        ``key[i]`` sets one entry of a ``[hip, knee]`` pair, a scalar both."""
-        return Scenario(self._native.set_json(json.dumps(dict(settings))))
+        ``key[i]`` sets one entry of a ``[hip, knee]`` pair, a scalar both.
+        Numpy numbers are taken as numbers; a NaN or ``None`` is a
+        ``ValueError`` naming the key."""
+        return Scenario(self._native.set_json(json.dumps(_plain(dict(settings), ""))))
 
     def toml(self) -> str:
         """The scenario as TOML, every key written."""
@@ -108,7 +148,7 @@ def load_scenario(source: Union[None, PathLike, Mapping[str, Any]] = None) -> Sc
     if source is None:
         return Scenario(_native.Scenario.load(None))
     if isinstance(source, Mapping):
-        return Scenario(_native.Scenario.from_json(json.dumps(dict(source))))
+        return Scenario(_native.Scenario.from_json(json.dumps(_plain(dict(source), ""))))
     return Scenario(_native.Scenario.load(os.fspath(source)))
 
 

@@ -192,6 +192,14 @@ class ExoEnv(gym.Env):
             self._episode.close()
             self._episode = None
 
+    def __getstate__(self):
+        # An episode under way is a thread of the process: a pickled env is
+        # one to reset, with its settings and its generator.
+        state = dict(self.__dict__)
+        state["_episode"] = None
+        state["_last"] = None
+        return state
+
 
 def as_controller(policy, name: str = "policy"):
     """A policy (observation array → action, as ``ExoEnv`` gives and takes

@@ -101,6 +101,13 @@ impl PyScenario {
         Ok(Self { sc })
     }
 
+    /// The directory relative paths in the scenario are read against
+    /// (its file's), if any.
+    #[getter]
+    fn base_dir(&self) -> Option<PathBuf> {
+        self.sc.base_dir.clone()
+    }
+
     /// The scenario as TOML, every key written (what a recording stores).
     fn toml(&self) -> PyResult<String> {
         toml::to_string(&self.sc).map_err(|e| PyRuntimeError::new_err(e.to_string()))

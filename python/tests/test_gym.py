@@ -179,3 +179,44 @@ def test_reward_settings_are_checked():
     for bad in ({"stop_cost": -1.0}, {"alive_bonus": float("nan")}, {"error_weight": "x"}):
         with pytest.raises(ValueError):
             ExoEnv(exo.load_scenario(SHORT), **bad)
+
+
+def test_scenarios_and_environments_pickle_and_run_in_other_processes():
+    import pickle
+
+    sc = exo.load_scenario(SHORT)
+    back = pickle.loads(pickle.dumps(sc))
+    assert back.toml() == sc.toml() and back.name == sc.name
+    from_file = exo.load_scenario("../scenarios/rig-loopback.toml")
+    assert pickle.loads(pickle.dumps(from_file)).toml() == from_file.toml()
+    env = ExoEnv(sc)
+    env.reset(seed=1)
+    again = pickle.loads(pickle.dumps(env))
+    obs, _ = again.reset(seed=1)
+    assert again.observation_space.contains(obs)
+    made = gym.make("ExoTestbed-v0", scenario=sc)
+    assert made.spec is not None and made.spec.kwargs["scenario"].toml() == sc.toml()
+    made.close()
+    # An async vector env of spawned processes, given the Scenario object.
+    envs = gym.vector.AsyncVectorEnv(
+        [lambda: ExoEnv(sc) for _ in range(2)], context="spawn", shared_memory=False
+    )
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, 10)
+    obs, reward, *_ = envs.step(np.zeros((2, 2), dtype=np.float32))
+    assert reward.shape == (2,)
+    envs.close()
+
+
+def test_numpy_numbers_in_a_scenario_and_nan_named():
+    import pytest
+
+    sc = exo.load_scenario({"plant": {"kind": "analytic"}, "time": {"duration": np.float64(2.0)}})
+    assert "duration = 2.0" in sc.toml()
+    sc = sc.set({"controller.tsc-ladrc.omega_o": np.int64(40)})
+    assert "omega_o = [40.0, 40.0]" in sc.toml() or "omega_o = [40, 40]" in sc.toml()
+    with pytest.raises(ValueError, match=r"time\.duration: nan is not a finite number"):
+        exo.load_scenario({"time": {"duration": float("nan")}})
+    with pytest.raises(ValueError, match=r"disturbance\.load: None"):
+        sc.set({"disturbance.load": None})
+    assert exo.__version__ == "0.1.0"

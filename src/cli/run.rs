@@ -100,6 +100,7 @@ pub fn run(args: RunArgs) -> Result<(), Error> {
     let operator = super::operator_stop()?;
     // What is about to run, before it runs (a long run shows it at once).
     print_header(&sc, &model, &recording, &reference);
+    print_what_changed(&sc, &model, &args);
     let runs = run_scenario_until(
         &sc,
         &model,
@@ -220,6 +221,40 @@ fn apply_overrides(sc: &mut Scenario, args: &RunArgs) -> Result<(), Error> {
     Ok(())
 }
 
+/// What the command line changed, a line each: `--patient`, `--gains`,
+/// `--set`; and a warning when the foot plate at rest would be in the
+/// deck.
+fn print_what_changed(sc: &Scenario, model: &ExoModel, args: &RunArgs) {
+    if let Some(p) = &args.patient {
+        outln!("patient: --patient {p} (its tone and reflexes; the scenario's [patient] effort and spasm kept)");
+    }
+    if let Some(g) = &args.gains {
+        outln!(
+            "gains: --gains {} over the scenario's [controller.NAME] tables",
+            g.display()
+        );
+    }
+    if !args.set.is_empty() {
+        outln!("set: --set {}", args.set.join(" --set "));
+    }
+    // A compliant deck yields under the foot (the default scenario's rest
+    // presses 25 mm into it); a fixed one holds the leg off its rest.
+    let fixed = sc.contact.deck_stiffness == 0.0;
+    if sc.plant.kind == crate::scenario::PlantKind::Rapier && sc.contact.enabled && fixed {
+        let chain = crate::model::LinkChain::from_robot(&model.robot);
+        let rest = nalgebra::Vector2::from(sc.safety.rest);
+        let bottom = crate::runtime::plate_bottom(model, &chain, rest, sc.ankle.rest_angle);
+        if let Some(b) = bottom.filter(|b| *b < sc.contact.ground_height) {
+            outln!(
+                "warning: at rest the foot plate is {:.1} mm below the fixed deck (its bottom at z = {:.3} m, contact.ground_height = {} m, contact.deck_stiffness = 0): the foot rests pressed into it; lower contact.ground_height, flex [safety] rest's knee, or check the URDF's leg",
+                (sc.contact.ground_height - b) * 1e3,
+                b,
+                sc.contact.ground_height
+            );
+        }
+    }
+}
+
 /// What runs on what: the scenario, the model, the monitor, the plan's
 /// moves and the reference's fit.
 fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, reference: &GaitReference) {
@@ -233,9 +268,25 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         sc.time.sample_time
     );
     outln!(
-        "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
-        model.source_name, p.m1, p.m2, p.l1, p.d1, p.d2, sc.plant.mass_scale
+        "model {}: m1 {:.3} kg, m2 {:.3} kg (foot lumped), l1 {:.3} m, l2 {:.3} m, d1 {:.3} m, d2 {:.3} m; plant masses x{:?}",
+        model.source_name, p.m1, p.m2, p.l1, p.l2, p.d1, p.d2, sc.plant.mass_scale
     );
+    if let (Some(h), crate::scenario::PlantKind::Rapier) = (&sc.human, sc.plant.kind) {
+        outln!(
+            "subject {} kg, {} m ({} attached; Winter's segments), {}",
+            h.mass_kg,
+            h.height_m,
+            match h.attach {
+                crate::scenario::Attachment::Rigid => "rigidly",
+                crate::scenario::Attachment::Strap => "strap",
+            },
+            if h.in_controller_model {
+                "in the controllers' model"
+            } else {
+                "the controllers' model the bare exo"
+            }
+        );
+    }
     let safety = &sc.safety;
     let step = crate::setup::torque_rate(sc, model).map(|r| r * sc.time.sample_time);
     outln!(
@@ -252,15 +303,27 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         safety.soft_stop
     );
     print_lengthened(&crate::setup::build_plan(sc, model, reference));
+    let recorded = match (recording.time.first(), recording.time.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    };
     let fit = if reference.is_periodic() {
+        let r = &sc.reference;
+        let period = r.period * r.time_scale;
         format!(
-            "periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
-            sc.reference.harmonics,
+            "recorded {recorded:.2} s ({} samples), re-timed to a {period:.2} s period ({:.2}x its own) x {} cycles; periodic Fourier fit, {} harmonics, residual {:.2e}/{:.2e} rad",
+            recording.time.len(),
+            if recorded > 0.0 { period / recorded } else { f64::NAN },
+            r.cycles,
+            r.harmonics,
             reference.fit_rms()[0],
             reference.fit_rms()[1]
         )
     } else {
-        "non-periodic spline over its own span".to_string()
+        format!(
+            "recorded {recorded:.2} s ({} samples); non-periodic spline over its own span",
+            recording.time.len()
+        )
     };
     outln!("reference {}: {}", recording.source_name, fit);
     outln!(

@@ -228,6 +228,41 @@ pub fn the_readme_table_is_what_the_main_command_prints(stdout: &str) {
     assert_eq!(printed, table, "README's table vs `testbed run`:\n{stdout}");
 }
 
+/// docs/outputs.md's "What `testbed run` prints" is, line for line, what
+/// the main command prints (the header included: the model line, the
+/// subject, the moves, the reference's recorded span and re-timing).
+pub fn the_outputs_page_shows_what_the_main_command_prints(stdout: &str) {
+    let page = read(&common::repo("docs/outputs.md"));
+    let block = code_blocks(&page)
+        .into_iter()
+        .find(|b| {
+            b.first()
+                .is_some_and(|l| l.starts_with("scenario default "))
+        })
+        .expect("outputs.md shows the main command's output");
+    // The suite's run names the URDF by its path (`--urdf urdf/exo.urdf`),
+    // the page's by the embedded copy: the model line is compared after
+    // its source.
+    let after_source = |l: &str| match l.strip_prefix("model ") {
+        Some(rest) => rest
+            .split_once(": ")
+            .map_or(l.to_string(), |(_, r)| r.to_string()),
+        None => l.to_string(),
+    };
+    // Up to the table's last row (what follows it depends on --out).
+    let table = block
+        .iter()
+        .position(|l| l.starts_with("controller "))
+        .unwrap();
+    let end = block[table..]
+        .iter()
+        .position(|l| l.is_empty())
+        .map_or(block.len(), |e| table + e);
+    let printed: Vec<String> = stdout.lines().take(end).map(after_source).collect();
+    let shown: Vec<String> = block[..end].iter().map(|l| after_source(l)).collect();
+    assert_eq!(printed, shown, "outputs.md vs `testbed run`:\n{stdout}");
+}
+
 /// The README's three commands that reproduce the paper paste into bash
 /// (written out, no brace expansion) and run, and its table of their
 /// figures is what they print.

@@ -327,6 +327,7 @@ fn the_main_command_runs_the_full_testbed_on_rapier() {
         .unwrap();
     let stdout = common::ok(&out);
     crate::docs::the_readme_table_is_what_the_main_command_prints(&stdout);
+    crate::docs::the_outputs_page_shows_what_the_main_command_prints(&stdout);
     crate::cli::default_run_prints_a_table_and_writes_the_documented_outputs(&dir, &stdout);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();

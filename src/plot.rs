@@ -204,8 +204,11 @@ pub struct BarGroup {
 /// left out) under the title.
 pub fn bars_png(path: &Path, title: &str, note: &str, groups: &[BarGroup]) -> Result<(), String> {
     register_font();
+    // 380 px a panel, wider where its bars' labels need it (three bars).
+    let most = groups.iter().map(|g| g.bars.len()).max().unwrap_or(0) as u32;
+    let panel = (380).max(170 * most);
     let root =
-        BitMapBackend::new(path, (380 * groups.len().max(1) as u32, 460)).into_drawing_area();
+        BitMapBackend::new(path, (panel * groups.len().max(1) as u32, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
         .titled(title, ("sans-serif", 20))

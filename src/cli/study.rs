@@ -436,8 +436,11 @@ pub fn patients(args: PatientsArgs) -> Result<(), Error> {
     }
     dir.write("patients.csv", patients::csv(&grid, &cells))?;
     dir.write("patients.json", super::pretty_json(&study) + "\n")?;
+    dir.write_with("patients-assistance.png", |png| {
+        patients::assistance_png(png, &study)
+    })?;
     outln!(
-        "wrote {0}/patients.csv, patients.json",
+        "wrote {0}/patients.csv, patients.json, patients-assistance.png",
         dir.path().display()
     );
     if let (Some(req), true) = (operator.request(), not_run > 0) {

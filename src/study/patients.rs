@@ -469,3 +469,39 @@ pub fn csv(grid: &Grid, cells: &[Cell]) -> String {
     }
     w.finish()
 }
+
+/// `patients-assistance.png`: the assistance (robot / (robot + patient)
+/// positive work) of each controller, mean ± SE over the subjects, one
+/// panel per grade and effort: the figure of the study's claim.
+pub fn assistance_png(path: &std::path::Path, study: &PatientStudy) -> Result<(), String> {
+    use crate::plot::{bars_png, Bar, BarGroup};
+    let mut groups: Vec<BarGroup> = Vec::new();
+    for r in &study.rows {
+        let title = format!("{}, effort {}", r.grade, r.effort);
+        let bar = Bar {
+            name: r.controller.clone(),
+            mean: r.assistance.mean,
+            se: r.assistance.se,
+            n: r.assistance.n,
+        };
+        match groups.iter_mut().find(|g| g.title == title) {
+            Some(g) => g.bars.push(bar),
+            None => groups.push(BarGroup {
+                title,
+                bars: vec![bar],
+            }),
+        }
+    }
+    let stops: usize = study.rows.iter().map(|r| r.stops).sum();
+    let note = if stops == 0 {
+        String::new()
+    } else {
+        format!("{stops} run(s) stopped: left out of the means")
+    };
+    bars_png(
+        path,
+        "Assistance: robot / (robot + patient) positive work",
+        &note,
+        &groups,
+    )
+}

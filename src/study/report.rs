@@ -167,8 +167,13 @@ pub fn build_until(
         }
     }
     let kinds = kinds.as_slice();
+    use super::progress::section;
+    const N: usize = 6;
     // 1. The paper's simulation.
+    let s = section("report", 1, N, "the paper's simulation");
     let sims = paper_sims(model, size, jobs, kinds, operator)?;
+    drop(s);
+    let s = section("report", 2, N, "the ωo sweep");
     // 2. Fig. 5: ωo at load I, on both plants.
     let param: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
         .parse()
@@ -190,7 +195,9 @@ pub fn build_until(
             _ => sweeps = None,
         }
     }
+    drop(s);
     // 3. The experiment.
+    let s = section("report", 3, N, "the experiment");
     let mut exp = cohort::embedded_scenario()?;
     exp.time.duration = size.duration;
     let trials = cohort::draw(&exp.cohort, size.subjects, size.trials);
@@ -205,7 +212,9 @@ pub fn build_until(
             &results,
         )
     });
+    drop(s);
     // 4. The experiment on a geared, motor-driven plant.
+    let s = section("report", 4, N, "the geared plant");
     let (geared, not_run) = sensitivity::run_until(
         &exp,
         model,
@@ -217,10 +226,15 @@ pub fn build_until(
         operator,
     )?;
     let geared = not_run.is_empty().then_some(geared);
+    drop(s);
     // 5. The same on the EC 90 flat plant, both controllers tuned alike.
+    let s = section("report", 5, N, "both tuned alike");
     let tuned = tuned_alike(model, size, jobs, operator)?;
+    drop(s);
     // 6. The paper's future work: virtual patients, fixed and adaptive ωo.
+    let s = section("report", 6, N, "virtual patients");
     let patients = patient_study(model, size, jobs, operator)?;
+    drop(s);
     let sections = Sections {
         sims,
         sweeps,

@@ -884,3 +884,32 @@ fn the_words_read_as_a_person_writes_them() {
         "11 swings"
     );
 }
+
+/// `study patients` writes its figure beside its table: the assistance of
+/// each controller per grade and effort (`patients-assistance.png`).
+#[test]
+fn the_patients_study_draws_its_figure() {
+    let dir = tmp("patients-figure");
+    let d = dir.display().to_string();
+    let out = testbed(&[
+        "study",
+        "patients",
+        "--grades",
+        "healthy",
+        "--efforts",
+        "0",
+        "--subjects",
+        "2",
+        "--set",
+        "time.duration=3",
+        "--out",
+        &d,
+    ]);
+    let said = common::ok(&out);
+    assert!(said.contains("patients-assistance.png"), "{said}");
+    for f in ["patients.csv", "patients.json", "patients-assistance.png"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let png = std::fs::read(dir.join("patients-assistance.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}

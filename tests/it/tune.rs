@@ -467,17 +467,20 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
             .unwrap();
     assert_eq!(cp["weights"]["energy"], 0.1);
     // Resumed with another split.
-    let out = testbed(&[
-        "tune",
-        "--scenario",
-        &sc,
-        "--controller",
-        "tsc",
-        "--resume",
-        &f,
-        "--subjects",
-        "2/2",
-    ]);
+    let resume = |dir: &str, extra: [&str; 2]| {
+        let mut args = vec![
+            "tune",
+            "--scenario",
+            &sc,
+            "--controller",
+            "tsc",
+            "--resume",
+            dir,
+        ];
+        args.extend(extra);
+        testbed(&args)
+    };
+    let out = resume(&f, ["--subjects", "2/2"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
@@ -501,18 +504,7 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
         let mut c = cp.clone();
         edit(&mut c);
         std::fs::write(d.join("checkpoint.json"), c.to_string()).unwrap();
-        let ds = d.display().to_string();
-        let out = testbed(&[
-            "tune",
-            "--scenario",
-            &sc,
-            "--controller",
-            "tsc",
-            "--resume",
-            &ds,
-            "--budget",
-            "4",
-        ]);
+        let out = resume(&d.display().to_string(), ["--budget", "4"]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{says}: {err}");
         assert!(err.contains(says), "{says}: {err}");

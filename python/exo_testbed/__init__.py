@@ -61,6 +61,8 @@ __all__ = [
     "experiment",
     "controllers",
     "effort_limits",
+    "model",
+    "Model",
     "RUN_COLUMNS",
 ]
 
@@ -150,6 +152,62 @@ def load_scenario(source: Union[None, PathLike, Mapping[str, Any]] = None) -> Sc
     if isinstance(source, Mapping):
         return Scenario(_native.Scenario.from_json(json.dumps(_plain(dict(source), ""))))
     return Scenario(_native.Scenario.load(os.fspath(source)))
+
+
+class Model:
+    """The analytic two-link model of a scenario, eq. (1)-(5) (``model()``):
+    θ = (hip, knee) rad, θ̇ rad/s, torques N·m; numpy arrays out."""
+
+    def __init__(self, native: "_native.Model"):
+        self._native = native
+
+    def mass_matrix(self, theta) -> np.ndarray:
+        """M(θ), eq. (3), 2 × 2, kg·m²."""
+        return np.array(self._native.mass_matrix(_pair(theta)))
+
+    def coriolis_matrix(self, theta, theta_dot) -> np.ndarray:
+        """C(θ, θ̇), eq. (4), 2 × 2 (C θ̇ the Coriolis and centrifugal torque)."""
+        return np.array(self._native.coriolis_matrix(_pair(theta), _pair(theta_dot)))
+
+    def gravity(self, theta) -> np.ndarray:
+        """G(θ), eq. (5), N·m."""
+        return np.array(self._native.gravity(_pair(theta)))
+
+    def forward_dynamics(self, theta, theta_dot, tau) -> np.ndarray:
+        """θ̈ under the joint torque τ with no disturbance, eq. (1), rad/s²."""
+        return np.array(self._native.forward_dynamics(_pair(theta), _pair(theta_dot), _pair(tau)))
+
+    @property
+    def limits(self) -> dict:
+        """The URDF's ``lower``, ``upper`` (rad), ``velocity`` (rad/s) and
+        ``effort`` (N·m) limits, each an array (hip, knee)."""
+        return {k: np.array(v) for k, v in self._native.limits.items()}
+
+    @property
+    def params(self) -> dict:
+        """m1, m2 (kg), l1, l2, d1, d2, e1, e2 (m), i1, i2 (kg·m²), g (m/s²),
+        armature (kg·m², hip and knee)."""
+        return dict(self._native.params)
+
+
+def _pair(x) -> tuple:
+    a = np.asarray(x, dtype=np.float64).reshape(2)
+    return (float(a[0]), float(a[1]))
+
+
+def model(
+    scenario: Union[None, "Scenario", PathLike, Mapping[str, Any]] = None,
+    *,
+    urdf: Optional[PathLike] = None,
+    of: str = "plant",
+) -> Model:
+    """The analytic model of ``scenario`` (default: the embedded one).
+    ``of="plant"``: the exo as the scenario's plant has it (mass and inertia
+    multipliers, armature), the subject's limb lumped into the links where
+    there is one; ``"controller"``: the nominal model its controllers are
+    built with."""
+    sc = _scenario(scenario)
+    return Model(_native.Model(sc._native, None if urdf is None else os.fspath(urdf), of))
 
 
 def _scenario(sc: Union[None, Scenario, PathLike, Mapping[str, Any]]) -> Scenario:

@@ -9,6 +9,7 @@ pub mod controller;
 mod deploy;
 mod episode;
 mod experiment;
+mod model;
 mod types;
 
 use std::path::PathBuf;
@@ -318,6 +319,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<types::PyReference>()?;
     m.add_class::<types::PyMeasurement>()?;
     m.add_class::<episode::Episode>()?;
+    m.add_class::<model::PyModel>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(controllers, m)?)?;
     m.add_function(wrap_pyfunction!(deploy::deploy, m)?)?;

@@ -194,3 +194,24 @@ def test_a_failure_ends_its_run_only(tmp_path):
     # The runs after it are the plain PD's, run for run.
     for a, b in zip(rest, rows["plain"][1:]):
         assert (a["fails-first_complete"], a["fails-first_rmse_hip"]) == (b["pd_complete"], b["pd_rmse_hip"])
+
+
+def test_the_analytic_model_is_in_pythons_hands():
+    """M, C, G of a scenario's model as numpy: M symmetric positive
+    definite, eq. (1) closed by forward_dynamics, the subject lumped into
+    the plant's model (heavier than the controllers' bare exo), the limits."""
+    import numpy as np
+    import pytest
+
+    plant = exo.model()  # the default scenario: a strapped-in subject
+    bare = exo.model(of="controller")
+    theta, theta_dot, tau = np.array([0.3, -0.6]), np.array([0.5, -1.0]), np.array([5.0, 2.0])
+    m = plant.mass_matrix(theta)
+    assert m.shape == (2, 2) and np.allclose(m, m.T) and np.all(np.linalg.eigvalsh(m) > 0)
+    acc = plant.forward_dynamics(theta, theta_dot, tau)
+    lhs = m @ acc + plant.coriolis_matrix(theta, theta_dot) @ theta_dot + plant.gravity(theta)
+    np.testing.assert_allclose(lhs, tau, atol=1e-9)
+    assert plant.params["m1"] > bare.params["m1"] + 5.0, (plant.params, bare.params)
+    assert np.all(plant.limits["effort"] == 60.0)
+    with pytest.raises(ValueError, match="plant"):
+        exo.model(of="rig")

@@ -79,7 +79,10 @@ impl RunMetrics {
         let t0 = t.first().copied().unwrap_or(0.0);
         let joints = [0, 1].map(|i| {
             let mut ss = 0.0;
-            let (mut max, mut settled) = (0.0f64, 0.0f64);
+            // NaN (`null` in JSON) until a sample passes the settle
+            // window: a run stopped inside it has no settled figure, not
+            // a perfect 0.
+            let (mut max, mut settled) = (0.0f64, f64::NAN);
             for (t, e) in t.iter().zip(&trace.e[w.clone()]) {
                 let a = e[i].abs();
                 ss += e[i] * e[i];

@@ -1098,3 +1098,30 @@ fn a_stop_fades_the_disturbances_over_its_move() {
         assert!(last.norm() < 1e-9, "{kind:?}: {last} after the fade");
     }
 }
+
+/// A run that stops inside the settle window has no settled max |e|: NaN
+/// (`null` in summary.json), never a perfect 0.
+#[test]
+fn a_run_stopped_before_the_settle_window_has_no_settled_figure() {
+    let mut sc = common::scenario("paper-sim-load-I");
+    sc.controller.get_mut("tsc").unwrap().insert(
+        "kp".into(),
+        toml::Value::Array(vec![1e6.into(), 1e6.into()]),
+    );
+    sc.safety.enabled = true;
+    let runs = common::run(&sc, &[exo_testbed::scenario::ControllerName::TSC]);
+    let r = &runs[0];
+    assert!(r.stop.is_some(), "kp 1e6 stops");
+    let p = r.partial.expect("it stopped inside its trajectory");
+    assert!(
+        r.trace.t[r.trace.window.clone()].len() < 50,
+        "{:?}",
+        r.trace.window
+    );
+    for j in p.joints {
+        assert!(j.max_abs_error_settled.is_nan(), "{j:?}");
+        assert!(j.max_abs_error.is_finite());
+    }
+    let json = exo_testbed::summary::Summary::of(&sc, &runs).to_json();
+    assert!(json.contains("\"max_abs_error_settled\": null"), "{json}");
+}

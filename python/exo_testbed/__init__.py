@@ -34,7 +34,7 @@ import os
 import signal
 import threading
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Optional, Sequence, Union
+from typing import Any, Iterable, Mapping, Optional, Protocol, Sequence, Union, runtime_checkable
 
 import numpy as np
 
@@ -63,6 +63,7 @@ __all__ = [
     "effort_limits",
     "model",
     "Model",
+    "Controller",
     "RUN_COLUMNS",
 ]
 
@@ -212,6 +213,18 @@ def model(
 
 def _scenario(sc: Union[None, Scenario, PathLike, Mapping[str, Any]]) -> Scenario:
     return sc if isinstance(sc, Scenario) else load_scenario(sc)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What ``run``, ``sweep``, ``experiment`` and ``deploy`` take as a
+    Python controller (docs/python.md): ``update(dt, reference,
+    measurement)`` → ``(tau_hip, tau_knee)`` in N·m, every period. Optional,
+    not part of the protocol: ``name``, ``reset()``, ``predict(dt,
+    reference)``, ``applied(tau)``, ``info()``."""
+
+    def update(self, dt: float, reference: Reference, measurement: Measurement) -> Sequence[float]:
+        ...
 
 
 @dataclass

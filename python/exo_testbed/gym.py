@@ -91,7 +91,15 @@ class ExoEnv(gym.Env):
         randomize_subject: bool = False,
         stop_cost: float = 1.0,
         alive_bonus: float = 0.0,
+        render_mode: Optional[str] = None,
     ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode {render_mode!r}: this environment renders nothing yet "
+                "(metadata['render_modes'] is empty); record a run with exo_testbed.run(..., record=...) "
+                "and open it in the Rerun viewer"
+            )
+        self.render_mode = render_mode
         if action not in ("torque", "normalized"):
             raise ValueError(f"action {action!r}: 'torque' (N·m) or 'normalized' ([-1, 1])")
         for name, x in (
@@ -119,7 +127,9 @@ class ExoEnv(gym.Env):
         self._steps = 0
         self._samples = 0
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[dict] = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.close()
         # The episode's own seed, from the env's generator: a new episode
@@ -150,7 +160,7 @@ class ExoEnv(gym.Env):
         info["reward_parts"] = parts
         return observation(*self._last), sum(parts.values()), True, False, info
 
-    def step(self, action):
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._episode is None:
             raise RuntimeError("call reset() first")
         tau = np.asarray(action, dtype=np.float64).reshape(2)
@@ -187,7 +197,7 @@ class ExoEnv(gym.Env):
         }
         return obs, sum(parts.values()), False, False, {"t": nxt[1].t, "reward_parts": parts}
 
-    def close(self):
+    def close(self) -> None:
         if self._episode is not None:
             self._episode.close()
             self._episode = None

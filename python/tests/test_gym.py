@@ -220,3 +220,18 @@ def test_numpy_numbers_in_a_scenario_and_nan_named():
     with pytest.raises(ValueError, match=r"disturbance\.load: None"):
         sc.set({"disturbance.load": None})
     assert exo.__version__ == "0.1.0"
+
+
+def test_render_mode_is_refused_with_a_reason_and_controllers_are_typed():
+    import pytest
+
+    with pytest.raises(ValueError, match="renders nothing"):
+        ExoEnv(exo.load_scenario(SHORT), render_mode="rgb_array")
+    assert ExoEnv(exo.load_scenario(SHORT), render_mode=None).render_mode is None
+
+    class PD:
+        def update(self, dt, reference, measurement):
+            return (0.0, 0.0)
+
+    assert isinstance(PD(), exo.Controller)
+    assert not isinstance(object(), exo.Controller)

@@ -2,8 +2,9 @@
 //! object) drives a rig over UDP through `testbed deploy`'s own path: the
 //! same checks, real-time loop, safety monitor, stops and outputs. The
 //! interpreter is released while the loop runs and attached only for a
-//! Python controller's calls: a registered (Rust) controller's loop never
-//! takes it, its stops coming from signal handlers of its own.
+//! Python controller's calls: a registered (Rust) controller's loop runs
+//! on a thread of its own and never takes it, the caller's thread running
+//! Python's signal handlers beside it.
 
 use std::path::PathBuf;
 
@@ -19,18 +20,48 @@ use exo_testbed::summary::write_deploy;
 
 use crate::{py_err, PyScenario};
 
-/// The signals a Python deploy of a registered controller was sent, run
-/// through Python's handlers once the loop has ended (on the calling
-/// thread, attached): Python's own pending `KeyboardInterrupt`, and what
-/// the wrapper's SIGTERM and SIGHUP handlers raise, were the loop's
-/// operator stops already (its Rust handlers saw them), so they are
-/// dropped here; anything else is left to Python.
-fn drain_operator_signals(py: Python<'_>) -> PyResult<()> {
-    match py.check_signals() {
-        Err(e) if crate::controller::operator_signal(py, &e).is_none() => Err(e),
-        _ => Ok(()),
-    }
+/// Runs `work` on a thread of its own, which never takes the interpreter,
+/// while this thread (the caller's, the main one: only there does Python
+/// run its signal handlers) wakes every [`SIGNAL_CHECK`] to run Python's
+/// pending handlers and turns the operator's (`KeyboardInterrupt`, what
+/// the wrapper's SIGTERM and SIGHUP handlers raise) into `operator`'s
+/// requests, as a Python controller's own calls would; other exceptions of
+/// a handler are dropped. A registered controller's loop then runs with
+/// the interpreter free (no attach per tick on a SCHED_FIFO thread), and a
+/// process's own signal handlers are left as they are.
+pub(crate) fn watching_signals<T: Send>(
+    py: Python<'_>,
+    operator: &OperatorStop,
+    work: impl FnOnce() -> T + Send,
+) -> T {
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let loop_thread = std::thread::Builder::new()
+                .name("exo-testbed loop".into())
+                .spawn_scoped(s, work)
+                .expect("a thread for the loop");
+            while !loop_thread.is_finished() {
+                let _ = crate::controller::guarded(|| {
+                    Python::attach(|py| {
+                        if let Err(e) = py.check_signals() {
+                            if let Some(sig) = crate::controller::operator_signal(py, &e) {
+                                operator.raise(sig);
+                            }
+                        }
+                    })
+                });
+                std::thread::sleep(SIGNAL_CHECK);
+            }
+            match loop_thread.join() {
+                Ok(t) => t,
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        })
+    })
 }
+
+/// How often [`watching_signals`] runs Python's pending signal handlers.
+const SIGNAL_CHECK: std::time::Duration = std::time::Duration::from_millis(10);
 
 /// Drives the rig at `rig` (`udp://HOST:PORT`) with `controller` on
 /// `scenario`, writing `testbed deploy`'s files into `out`; the key from
@@ -77,46 +108,39 @@ pub fn deploy<'py>(
     if let Some(c) = py_ctrl.as_mut() {
         c.operator = operator.clone();
     }
-    // A registered controller: the operator's signals reach the loop
-    // through handlers of its own while it runs (Python's, chained, still
-    // see them, and run once it has ended), never through the interpreter
-    // on the loop's thread. A Python controller's calls check them.
-    let guard =
-        if py_ctrl.is_none() {
-            Some(operator.register_signals_for().map_err(|e| {
-                PyValueError::new_err(format!("cannot route the stop signals: {e}"))
-            })?)
-        } else {
-            None
-        };
-    let report = py
-        .detach(|| {
-            let mut built;
-            let ctrl: &mut dyn Controller = match py_ctrl.as_mut() {
-                Some(c) => c,
-                None => {
-                    built = exo_testbed::setup::build_controller(&name, sc, &model)?;
-                    built.as_mut()
-                }
-            };
+    // A registered controller: its loop on a thread of its own, the
+    // operator's signals seen by this one (`watching_signals`). A Python
+    // controller's calls check them, on the loop's thread (this one).
+    let report = match py_ctrl.as_mut() {
+        None => watching_signals(py, &operator, || {
+            let mut built = exo_testbed::setup::build_controller(&name, sc, &model)?;
             deploy_realtime(
                 sc,
                 &model,
                 &reference,
-                (name.clone(), ctrl),
+                (name.clone(), built.as_mut()),
                 addr,
                 every,
-                operator,
+                operator.clone(),
                 Some(log),
                 key,
             )
-        })
-        .map_err(py_err);
-    if guard.is_some() {
-        drop(guard);
-        drain_operator_signals(py)?;
+        }),
+        Some(c) => py.detach(|| {
+            deploy_realtime(
+                sc,
+                &model,
+                &reference,
+                (name.clone(), c as &mut dyn Controller),
+                addr,
+                every,
+                operator.clone(),
+                Some(log),
+                key,
+            )
+        }),
     }
-    let report = report?;
+    .map_err(py_err)?;
     let ctx = RunRecording {
         model: &model,
         scenario: sc,

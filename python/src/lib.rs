@@ -211,15 +211,7 @@ fn run<'py>(
     if let Some(c) = py_ctrl.as_mut() {
         c.operator = never.clone();
     }
-    let result = py.detach(|| -> Result<RunResult, exo_testbed::Error> {
-        let mut built;
-        let ctrl: &mut dyn exo_testbed::control::Controller = match py_ctrl.as_mut() {
-            Some(c) => c,
-            None => {
-                built = exo_testbed::setup::build_controller(&name, sc, &model)?;
-                built.as_mut()
-            }
-        };
+    let go = |ctrl: &mut dyn exo_testbed::control::Controller| {
         exo_testbed::setup::run_controller(
             sc,
             &model,
@@ -229,7 +221,17 @@ fn run<'py>(
             every,
             &never,
         )
-    });
+    };
+    // A registered controller's run never enters Python: it runs on a
+    // thread of its own while this one runs Python's signal handlers, so
+    // Ctrl-C stops it at the next sample, not when the run has returned.
+    let result = match py_ctrl.as_mut() {
+        None => deploy::watching_signals(py, &never, || {
+            let mut built = exo_testbed::setup::build_controller(&name, sc, &model)?;
+            go(built.as_mut())
+        }),
+        Some(c) => py.detach(|| go(c)),
+    };
     let traceback = py_ctrl.as_mut().and_then(|c| c.traceback.take());
     let run = result.map_err(py_err)?;
     let interrupted = never.request().is_some();

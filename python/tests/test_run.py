@@ -215,3 +215,28 @@ def test_the_analytic_model_is_in_pythons_hands():
     assert np.all(plant.limits["effort"] == 60.0)
     with pytest.raises(ValueError, match="plant"):
         exo.model(of="rig")
+
+
+def test_ctrl_c_stops_a_registered_controllers_run_at_the_next_sample(tmp_path):
+    """SIGINT during exo.run of a registered controller (which never enters
+    Python) is the operator's stop at the next sample, as in `testbed run`:
+    what ran is written, then KeyboardInterrupt; before, it was seen only
+    once the whole run had returned."""
+    import os
+    import signal
+    import threading
+
+    sc = exo.load_scenario().set({"reference.cycles": 30})
+    int_before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt, match="SIGINT"):
+            exo.run(sc, "tsc-ladrc", out=tmp_path)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, int_before)
+    stop = json.loads((tmp_path / "summary.json").read_text())["runs"][0]["stop"]
+    assert stop["reason"] == "operator", stop
+    # Stopped long before the 300 s trajectory's end.
+    assert stop["t"] < 100.0, stop

@@ -19,7 +19,7 @@ mod run;
 
 pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
 pub use deck::{deck_lift, plate_bottom, Deck, DECK_CLEARANCE};
-pub use operator::{OperatorStop, Request, Signal, SignalGuard};
+pub use operator::{OperatorStop, Request, Signal};
 pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
     MOVE_SPEED_FRACTION,

@@ -102,17 +102,7 @@ impl OperatorStop {
     /// Once registered, these signals no longer end the process: the
     /// command must look at the flag.
     pub fn register_signals(&self) -> std::io::Result<()> {
-        std::mem::forget(self.register_signals_for()?);
-        Ok(())
-    }
-
-    /// [`OperatorStop::register_signals`] while the guard lives: its drop
-    /// removes this flag's handlers again. A handler installed before
-    /// (Python's, say) is chained: it still runs, before this one, and
-    /// whoever installed it sees the signal too.
-    pub fn register_signals_for(&self) -> std::io::Result<SignalGuard> {
         use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-        let mut ids = Vec::with_capacity(3);
         for (number, signal) in [
             (SIGINT, Signal::Int),
             (SIGTERM, Signal::Term),
@@ -121,30 +111,10 @@ impl OperatorStop {
             let flag = self.clone();
             // SAFETY: the handler touches nothing but an atomic integer
             // (no allocation, no lock): async-signal-safe.
-            let id =
-                unsafe { signal_hook::low_level::register(number, move || flag.raise(signal)) };
-            match id {
-                Ok(id) => ids.push(id),
-                Err(e) => {
-                    drop(SignalGuard(ids));
-                    return Err(e);
-                }
+            unsafe {
+                signal_hook::low_level::register(number, move || flag.raise(signal))?;
             }
         }
-        Ok(SignalGuard(ids))
-    }
-}
-
-/// The handlers of [`OperatorStop::register_signals_for`]; dropped, they
-/// are removed (the process's handler for each signal stays signal-hook's,
-/// which goes on chaining to the one installed before it).
-#[derive(Debug)]
-pub struct SignalGuard(Vec<signal_hook::SigId>);
-
-impl Drop for SignalGuard {
-    fn drop(&mut self) {
-        for id in self.0.drain(..) {
-            signal_hook::low_level::unregister(id);
-        }
+        Ok(())
     }
 }

@@ -872,7 +872,7 @@ fn decide(
         };
         let command = monitor.command(t, tau, envelope);
         if command.applied() != predicted {
-            controller.applied(command.applied());
+            tell_applied(controller, monitor, t, command.applied());
         }
         command
     } else {
@@ -883,9 +883,26 @@ fn decide(
         }
         let command = monitor.command(t, tau, envelope);
         if command.applied() != tau {
-            controller.applied(command.applied());
+            tell_applied(controller, monitor, t, command.applied());
         }
         command
+    }
+}
+
+/// Tells the controller what was applied; a controller that fails there
+/// (a Python one's `applied()` raising) fails the sample as an update
+/// would: the monitor latches it now, on the last sample too (it was seen
+/// only at the next update, so a failure on the last one ended a run
+/// "complete").
+fn tell_applied(
+    controller: &mut dyn Controller,
+    monitor: &mut SafetyMonitor,
+    t: f64,
+    tau: Vector2<f64>,
+) {
+    controller.applied(tau);
+    if let Some(why) = controller.failure() {
+        monitor.controller_failed(t, why);
     }
 }
 

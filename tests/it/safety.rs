@@ -1125,3 +1125,53 @@ fn a_run_stopped_before_the_settle_window_has_no_settled_figure() {
     let json = exo_testbed::summary::Summary::of(&sc, &runs).to_json();
     assert!(json.contains("\"max_abs_error_settled\": null"), "{json}");
 }
+
+/// Asks for 50 N·m every sample, which a torque-rate limit of 1 N·m a
+/// sample clamps, so that the loop tells it what was applied; fails in
+/// `applied()` from its `fail_at`-th call on (a Python controller's
+/// `applied()` raising).
+struct FailsInApplied {
+    applied: usize,
+    fail_at: usize,
+}
+
+impl Controller for FailsInApplied {
+    fn name(&self) -> &str {
+        "fails-in-applied"
+    }
+    fn reset(&mut self) {}
+    fn update(&mut self, _dt: f64, _r: &RefSample, _m: &Measurement) -> Vector2<f64> {
+        Vector2::new(50.0, 0.0)
+    }
+    fn applied(&mut self, _tau: Vector2<f64>) {
+        self.applied += 1;
+    }
+    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
+        Vector2::zeros()
+    }
+    fn failure(&self) -> Option<String> {
+        (self.applied >= self.fail_at).then(|| "RuntimeError: in applied".to_string())
+    }
+}
+
+/// A controller that fails in `applied()` fails that sample, the last one
+/// of the plan too: the run stops on a controller fault (it ended
+/// "complete" when the failure fell on the last sample, seen only at a
+/// next update that never came).
+#[test]
+fn a_failure_in_applied_stops_the_run_on_the_last_sample_too() {
+    for fail_at in [3, 5] {
+        let mut b = Scripted::new(healthy);
+        let mut c = FailsInApplied {
+            applied: 0,
+            fail_at,
+        };
+        let mut mon = monitor(true).with_torque_rate([100.0, 100.0], H);
+        let out = run(&mut b, &mut c, &mut mon, 5, &mut SimClock);
+        match &out.stop {
+            Some(Stop::Safety(f)) => assert_eq!(f.trigger, Trigger::Controller),
+            other => panic!("fail at {fail_at}: {other:?}"),
+        }
+        assert_eq!(out.trace.t.len(), fail_at, "stopped at the failing sample");
+    }
+}

@@ -8,7 +8,7 @@ use crate::error::Error;
 use crate::metrics::JointMetrics;
 use crate::metrics::RunMetrics;
 use crate::output::OutDir;
-use crate::runtime::{RunResult, Stop};
+use crate::runtime::{RunResult, Stop, StopTrigger};
 use crate::scenario::Scenario;
 use crate::table;
 
@@ -162,18 +162,7 @@ pub struct StopSummary {
     /// when something else ended the run (its `reason`, the time it
     /// began, its message), then the last (`reason`, `t`, `message` as
     /// above).
-    pub triggers: Vec<TriggerSummary>,
-}
-
-/// One trigger of a stop ([`StopSummary::triggers`]).
-#[derive(Debug, Serialize)]
-pub struct TriggerSummary {
-    /// As [`StopSummary::reason`].
-    pub reason: &'static str,
-    /// When it came, s.
-    pub t: f64,
-    /// One line, as printed.
-    pub message: String,
+    pub triggers: Vec<StopTrigger>,
 }
 
 impl StopSummary {
@@ -181,22 +170,17 @@ impl StopSummary {
     fn of(r: &RunResult, stop: &Stop) -> Self {
         let t = r.trace.t.last().copied().unwrap_or(0.0);
         let message = stop.to_string();
-        let last = TriggerSummary {
+        let last = StopTrigger {
             reason: stop.reason(),
             t,
             message: message.clone(),
         };
-        let during = r.during.iter().map(|d| TriggerSummary {
-            reason: d.reason,
-            t: d.t,
-            message: d.message.clone(),
-        });
         StopSummary {
             reason: stop.reason(),
             t,
             message,
             fault: stop.fault().cloned(),
-            triggers: during.chain(std::iter::once(last)).collect(),
+            triggers: r.during.iter().cloned().chain([last]).collect(),
         }
     }
 }

@@ -26,5 +26,5 @@ pub use plan::{
 };
 pub use run::{
     check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult,
-    SampleSink, Stop, Trigger, INTERACTION_ENVELOPE, ON_GRID,
+    SampleSink, Stop, StopTrigger, INTERACTION_ENVELOPE, ON_GRID,
 };

@@ -155,13 +155,15 @@ pub struct LoopOutcome {
     /// The controlled stop that was under way when `stop` (something
     /// else: a fault, a lost link, an immediate signal) ended the run:
     /// its trigger, kept beside the last one.
-    pub during: Option<Trigger>,
+    pub during: Option<StopTrigger>,
 }
 
-/// What began a controlled stop (category 1) that something else then
-/// ended ([`LoopOutcome::during`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trigger {
+/// What began a stop, or a controlled stop (category 1) that something
+/// else then ended ([`LoopOutcome::during`]); `summary.json`'s
+/// `stop.triggers` entries. (Not [`crate::safety::Trigger`], a fault's
+/// kind.)
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StopTrigger {
     /// `operator` or `interaction`, as [`Stop::reason`].
     pub reason: &'static str,
     /// When the controlled stop began, s: the sample whose interaction
@@ -174,9 +176,9 @@ pub struct Trigger {
 
 impl Cause {
     /// The trigger, as kept when something else ends the stop.
-    fn trigger(&self) -> Trigger {
+    fn trigger(&self) -> StopTrigger {
         match self {
-            Cause::Operator(signal, t) => Trigger {
+            Cause::Operator(signal, t) => StopTrigger {
                 reason: "operator",
                 t: *t,
                 message: format!(
@@ -184,7 +186,7 @@ impl Cause {
                     signal.name()
                 ),
             },
-            Cause::Interaction(x) => Trigger {
+            Cause::Interaction(x) => StopTrigger {
                 reason: "interaction",
                 t: x.t,
                 message: format!(
@@ -564,7 +566,7 @@ impl LoopOutcome {
 
 /// The trigger of the controlled stop under way, if something other than
 /// its own end (`stop`) ended the run.
-fn interrupted(stopping: &Option<(StopPlan, Cause)>, stop: &Option<Stop>) -> Option<Trigger> {
+fn interrupted(stopping: &Option<(StopPlan, Cause)>, stop: &Option<Stop>) -> Option<StopTrigger> {
     let played = matches!(
         stop,
         Some(
@@ -934,5 +936,5 @@ pub struct RunResult {
     pub stop: Option<Stop>,
     /// The controlled stop under way when `stop` ended the run, if one
     /// was ([`LoopOutcome::during`]).
-    pub during: Option<Trigger>,
+    pub during: Option<StopTrigger>,
 }

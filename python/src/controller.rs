@@ -317,3 +317,46 @@ impl Controller for PyController {
         ControllerInfo::named(&self.name)
     }
 }
+
+/// Runs `work` on a thread of its own, which never takes the interpreter,
+/// while this thread (the caller's, the main one: only there does Python
+/// run its signal handlers) wakes every [`SIGNAL_CHECK`] to run Python's
+/// pending handlers and turns the operator's (`KeyboardInterrupt`, what
+/// the wrapper's SIGTERM and SIGHUP handlers raise) into `operator`'s
+/// requests, as a Python controller's own calls would; other exceptions of
+/// a handler are dropped. A registered controller's loop then runs with
+/// the interpreter free (no attach per tick on a SCHED_FIFO thread), and a
+/// process's own signal handlers are left as they are.
+pub(crate) fn watching_signals<T: Send>(
+    py: Python<'_>,
+    operator: &OperatorStop,
+    work: impl FnOnce() -> T + Send,
+) -> T {
+    py.detach(|| {
+        std::thread::scope(|s| {
+            let loop_thread = std::thread::Builder::new()
+                .name("exo-testbed loop".into())
+                .spawn_scoped(s, work)
+                .expect("a thread for the loop");
+            while !loop_thread.is_finished() {
+                let _ = guarded(|| {
+                    Python::attach(|py| {
+                        if let Err(e) = py.check_signals() {
+                            if let Some(sig) = operator_signal(py, &e) {
+                                operator.raise(sig);
+                            }
+                        }
+                    })
+                });
+                std::thread::sleep(SIGNAL_CHECK);
+            }
+            match loop_thread.join() {
+                Ok(t) => t,
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        })
+    })
+}
+
+/// How often [`watching_signals`] runs Python's pending signal handlers.
+const SIGNAL_CHECK: std::time::Duration = std::time::Duration::from_millis(10);

@@ -226,7 +226,7 @@ fn run<'py>(
     // thread of its own while this one runs Python's signal handlers, so
     // Ctrl-C stops it at the next sample, not when the run has returned.
     let result = match py_ctrl.as_mut() {
-        None => deploy::watching_signals(py, &never, || {
+        None => controller::watching_signals(py, &never, || {
             let mut built = exo_testbed::setup::build_controller(&name, sc, &model)?;
             go(built.as_mut())
         }),

@@ -212,7 +212,7 @@ impl Actuator for AnalyticPlant {
             t: self.t,
             theta: self.sensor.measure(&self.theta),
             theta_dot: Some(self.theta_dot),
-            tau_hr: self.cfg.disturbances.interaction_at(self.t) - self.patient_total(),
+            tau_hr: self.clock.disturbances().interaction_at(self.t) - self.patient_total(),
             foot_normal_force: 0.0,
             status: self.drives.status(),
             fresh: true,
@@ -227,7 +227,7 @@ impl Actuator for AnalyticPlant {
 
 impl Simulation for AnalyticPlant {
     fn end_exercise(&mut self, fade: super::Fade) {
-        self.cfg.disturbances.fade = fade;
+        // The clock holds the disturbances the plant steps and reads.
         self.clock.fade(fade);
     }
 

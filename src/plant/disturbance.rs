@@ -201,6 +201,11 @@ impl DisturbanceClock {
         self.d.fade = fade;
     }
 
+    /// The disturbances it evaluates, their fade included.
+    pub fn disturbances(&self) -> &Disturbances {
+        &self.d
+    }
+
     /// Resets the phasors to exact values at backend time `t` (and the
     /// stop's fade, held until the next anchor).
     pub fn anchor(&mut self, t: f64) -> Vector2<f64> {

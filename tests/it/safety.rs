@@ -1175,3 +1175,101 @@ fn a_failure_in_applied_stops_the_run_on_the_last_sample_too() {
         assert_eq!(out.trace.t.len(), fail_at, "stopped at the failing sample");
     }
 }
+
+/// A registered controller that raises SIGINT at its `at`-th update, as
+/// an operator's Ctrl-C at that moment of the plan.
+struct SigintAt<'a> {
+    inner: Box<dyn Controller>,
+    operator: &'a exo_testbed::runtime::OperatorStop,
+    updates: usize,
+    at: usize,
+}
+
+impl Controller for SigintAt<'_> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn reset(&mut self) {
+        self.updates = 0;
+        self.inner.reset();
+    }
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+        self.updates += 1;
+        if self.updates == self.at {
+            self.operator.raise(exo_testbed::runtime::Signal::Int);
+        }
+        self.inner.update(dt, r, m)
+    }
+    fn applied(&mut self, tau: Vector2<f64>) {
+        self.inner.applied(tau);
+    }
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        self.inner.predict(dt, r)
+    }
+    fn failure(&self) -> Option<String> {
+        self.inner.failure()
+    }
+}
+
+/// Issue 42: the operator's Ctrl-C at 20 moments of the default scenario's
+/// plan (rapier, strapped subject, foot on the deck, load III; from the
+/// soft start's move to the soft stop's) for TSC-LADRC, and at 5 of them
+/// for TSC and PID: the controlled stop is played to its end every time
+/// (stop category 1, no fault on the way).
+#[test]
+fn ctrl_c_at_twenty_moments_of_the_default_scenario_stops_in_category_1() {
+    use exo_testbed::runtime::OperatorStop;
+    use exo_testbed::scenario::{ControllerName, Scenario};
+    use exo_testbed::setup::{build_controller, build_plan, run_controller};
+    let sc = Scenario::embedded_default().unwrap();
+    let model = common::model();
+    let reference = common::reference(&sc);
+    let plan = build_plan(&sc, &model, &reference);
+    let (from, to) = (
+        plan.ramp_up,
+        plan.soft_start() + plan.track + plan.move_down,
+    );
+    let mut failed = vec![];
+    for (name, every) in [
+        (ControllerName::TSC_LADRC, 1),
+        (ControllerName::TSC, 4),
+        (ControllerName::PID, 4),
+    ] {
+        for i in (0..20).step_by(every) {
+            let at = from + (to - from) * i / 19;
+            let operator = OperatorStop::new();
+            let mut c = SigintAt {
+                inner: build_controller(&name, &sc, &model).unwrap(),
+                operator: &operator,
+                updates: 0,
+                at: at.max(1),
+            };
+            let r = run_controller(
+                &sc,
+                &model,
+                &reference,
+                &plan,
+                (name.clone(), &mut c),
+                0,
+                &operator,
+            )
+            .unwrap();
+            let ok = matches!(
+                r.stop,
+                Some(Stop::Operator {
+                    controlled: true,
+                    ..
+                })
+            );
+            if !ok {
+                failed.push(format!(
+                    "{} at {:.2} s: {:?}",
+                    name.name(),
+                    at as f64 * plan.h,
+                    r.stop
+                ));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:#?}");
+}

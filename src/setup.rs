@@ -623,3 +623,60 @@ pub fn plant_model(sc: &Scenario, model: &ExoModel) -> (TwoLinkParams, crate::sc
     }
     (p, sc.plant.friction)
 }
+
+/// What the drives must give along a scenario's trajectory
+/// ([`torque_need`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueNeed {
+    /// The largest |τ| each joint needs, N·m.
+    pub peak: [f64; 2],
+    /// When each peak is, s of exercise time.
+    pub at: [f64; 2],
+    /// How long each joint needs more than its URDF effort limit, s.
+    pub over: [f64; 2],
+}
+
+/// The torque the trajectory asks of each drive: the inverse dynamics
+/// of eq. (1), τ = M θ̈r + C θ̇r + G + τHR + τL, along the reference every
+/// sample, of the plant's model ([`plant_model`]) with the subject's limb
+/// lumped into the links however it is attached (a strap holds it to its
+/// link all the same); joint friction left out. A subject the drives
+/// cannot carry is seen before anything runs (a 200 kg subject on the
+/// default scenario: the hip needs 75.7 N·m against its 60).
+pub fn torque_need(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> TorqueNeed {
+    let rigid = Scenario {
+        human: sc.human.map(|h| crate::scenario::HumanSpec {
+            attach: crate::scenario::Attachment::Rigid,
+            ..h
+        }),
+        ..sc.clone()
+    };
+    let (p, _) = plant_model(&rigid, model);
+    let disturbances =
+        Disturbances::always(sc.disturbance.interaction, sc.disturbance.load.torque());
+    let h = sc.time.sample_time;
+    let samples = (reference.duration() / h).round() as usize;
+    let mut need = TorqueNeed {
+        peak: [0.0; 2],
+        at: [0.0; 2],
+        over: [0.0; 2],
+    };
+    for k in 0..=samples {
+        let x = k as f64 * h;
+        let r = reference.sample(x);
+        let tau = p.mass_matrix(&r.theta) * r.theta_ddot
+            + p.coriolis_times(&r.theta, &r.theta_dot, &r.theta_dot)
+            + p.gravity(&r.theta)
+            + disturbances.total(x);
+        for i in 0..2 {
+            let a = tau[i].abs();
+            if a > need.peak[i] {
+                (need.peak[i], need.at[i]) = (a, x);
+            }
+            if a > model.limits.effort[i] {
+                need.over[i] += h;
+            }
+        }
+    }
+    need
+}

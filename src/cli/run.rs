@@ -255,6 +255,24 @@ fn print_what_changed(sc: &Scenario, model: &ExoModel, args: &RunArgs) {
     }
 }
 
+/// A warning for each joint the trajectory needs more of than its effort
+/// limit ([`crate::setup::torque_need`]): the drives will saturate there,
+/// whatever the controller.
+fn print_torque_need(sc: &Scenario, model: &ExoModel, reference: &GaitReference) {
+    let need = crate::setup::torque_need(sc, model, reference);
+    for (i, joint) in crate::scenario::JOINTS.iter().enumerate() {
+        if need.over[i] > 0.0 {
+            outln!(
+                "warning: the trajectory needs up to {:.1} N·m at the {joint} (at {:.2} s of the exercise; the plant's inverse dynamics with the subject's limb, τHR and τL), over its {:.0} N·m effort limit for {:.2} s of it: the drives saturate there whatever the controller; a lighter load, a lighter subject or a slower gait fits",
+                need.peak[i],
+                need.at[i],
+                model.limits.effort[i],
+                need.over[i]
+            );
+        }
+    }
+}
+
 /// What runs on what: the scenario, the model, the monitor, the plan's
 /// moves and the reference's fit.
 fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, reference: &GaitReference) {
@@ -303,6 +321,7 @@ fn print_header(sc: &Scenario, model: &ExoModel, recording: &Recording, referenc
         safety.soft_stop
     );
     print_lengthened(&crate::setup::build_plan(sc, model, reference));
+    print_torque_need(sc, model, reference);
     let recorded = match (recording.time.first(), recording.time.last()) {
         (Some(a), Some(b)) => b - a,
         _ => 0.0,

@@ -779,3 +779,39 @@ fn the_plan_checks_its_moves() {
         .moves(1e-3)
         .is_empty());
 }
+
+/// Issue 43: a subject the drives cannot carry is seen before anything
+/// runs. The default scenario's trajectory needs at most 45 N·m at the
+/// hip; a 200 kg subject's more than the 60 N·m effort limit (the
+/// inverse dynamics of the plant with the limb lumped in), for seconds of
+/// it, and `run` says so in its header; the default's header has no
+/// such warning.
+#[test]
+fn a_subject_the_drives_cannot_carry_is_warned_of_before_the_run() {
+    use exo_testbed::setup::torque_need;
+    let model = common::model();
+    let sc = Scenario::embedded_default().unwrap();
+    let need = torque_need(&sc, &model, &common::reference(&sc));
+    assert!(need.peak[0] > 30.0 && need.peak[0] < 50.0, "{need:?}");
+    assert_eq!(need.over, [0.0, 0.0], "{need:?}");
+    let mut heavy = sc.clone();
+    heavy.human.as_mut().unwrap().mass_kg = 200.0;
+    let need = torque_need(&heavy, &model, &common::reference(&heavy));
+    assert!(need.peak[0] > 70.0 && need.over[0] > 3.0, "{need:?}");
+    assert_eq!(need.over[1], 0.0, "{need:?}");
+    let out = common::testbed(&[
+        "run",
+        "--set",
+        "human.mass_kg=200",
+        "--set",
+        "time.duration=10.5",
+        "--controller",
+        "zero",
+        "--no-record",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("warning: the trajectory needs up to") && text.contains("at the hip"),
+        "{text}"
+    );
+}

@@ -19,8 +19,8 @@ use crate::plant::{
 };
 use crate::reference::{GaitReference, Recording, ReferenceError, EMBEDDED_MOT};
 use crate::runtime::{
-    check_plan, move_speed_cap, run_loop_with, Backend, Deck, LoopOutcome, Plan, RunResult,
-    SimClock,
+    check_plan, move_speed_cap, run_loop_with, Backend, Compliance, Deck, LoopOutcome, Plan,
+    RunResult, SimClock,
 };
 use crate::safety::{SafetyLimits, SafetyMonitor};
 use crate::scenario::{
@@ -453,6 +453,10 @@ fn unlifted_plan(sc: &Scenario, model: &ExoModel, reference: &GaitReference) -> 
         initial_state(sc, reference).0,
         move_speed_cap(model),
     )
+    .with_compliance(Compliance::new(
+        crate::model::nominal_params(model.params, sc.human.as_ref()),
+        model.limits,
+    ))
 }
 
 /// The plan `testbed deploy` plays on a rig: [`build_plan`]'s, its moves

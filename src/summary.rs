@@ -163,6 +163,10 @@ pub struct StopSummary {
     /// began, its message), then the last (`reason`, `t`, `message` as
     /// above).
     pub triggers: Vec<StopTrigger>,
+    /// How long an interaction stop held the leg compliant, s
+    /// ([`crate::runtime::Compliance`]); `null` for every other stop and
+    /// on a backend whose drives cannot damp (a rig).
+    pub held: Option<f64>,
 }
 
 impl StopSummary {
@@ -181,6 +185,10 @@ impl StopSummary {
             message,
             fault: stop.fault().cloned(),
             triggers: r.during.iter().cloned().chain([last]).collect(),
+            held: match stop {
+                Stop::Interaction { held, .. } if *held > 0.0 => Some(*held),
+                _ => None,
+            },
         }
     }
 }

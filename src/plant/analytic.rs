@@ -151,7 +151,10 @@ impl AnalyticPlant {
         // The drive train's torque over the step, from the state at its
         // start (held over the step, as the command is).
         let enabled = self.drives.enabled();
-        let mut tau = self.cfg.drive_train.torque(self.drives.tau, v, enabled, h);
+        let mut tau = self
+            .cfg
+            .drive_train
+            .torque(self.drives.at(&v), v, enabled, h);
         if let Some(p) = self.cfg.patient.as_mut() {
             tau += p.step(self.t, &q, &v);
         }
@@ -194,6 +197,7 @@ impl Actuator for AnalyticPlant {
             interaction_torque: true,
             foot_force: false,
             command: CommandInterface::Torque,
+            damping: true,
         }
     }
 

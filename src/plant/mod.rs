@@ -109,14 +109,21 @@ impl Measurement {
     }
 }
 
-/// A command to the drives: joint torques `[hip, knee]` (N·m) and whether
-/// the drives are enabled. A disabled command applies no torque.
+/// A command to the drives: joint torques `[hip, knee]` (N·m), whether
+/// the drives are enabled, and a damping the drives add at their own rate.
+/// A disabled command applies no torque.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
     /// Joint torques, N·m.
     pub tau: Vector2<f64>,
     /// Drives enabled.
     pub enable: bool,
+    /// Damping D per joint, N·m·s/rad: the drive applies τ − D θ̇ with its
+    /// own velocity at its own rate (a drive's velocity loop; a simulated
+    /// plant's physics step), within its effort limit. Zero for every
+    /// controller's command; only an interaction stop's hold sets it, on a
+    /// backend whose [`Interfaces::damping`] says it can.
+    pub damping: Vector2<f64>,
 }
 
 impl Command {
@@ -124,11 +131,16 @@ impl Command {
     pub const OFF: Self = Self {
         tau: Vector2::new(0.0, 0.0),
         enable: false,
+        damping: Vector2::new(0.0, 0.0),
     };
 
     /// Torque `tau` with the drives enabled.
     pub fn torque(tau: Vector2<f64>) -> Self {
-        Self { tau, enable: true }
+        Self {
+            tau,
+            enable: true,
+            damping: Vector2::zeros(),
+        }
     }
 
     /// The torque the drives apply: `tau` when enabled, else zero.
@@ -271,6 +283,8 @@ pub struct Interfaces {
     pub foot_force: bool,
     /// What the drives are commanded in.
     pub command: CommandInterface,
+    /// The drives apply a command's [`Command::damping`] at their own rate.
+    pub damping: bool,
 }
 
 /// The hardware seam: the one interface the control loop talks to,

@@ -476,7 +476,7 @@ impl RapierPlant {
         let enabled = self.drives.enabled();
         let tau = self
             .drive_train
-            .torque(self.drives.tau, qd, enabled, self.dt);
+            .torque(self.drives.at(&qd), qd, enabled, self.dt);
         let patient = match self.patient.as_mut() {
             Some(p) => p.step(self.t, &q, &qd),
             None => Vector2::zeros(),
@@ -974,6 +974,7 @@ impl Actuator for RapierPlant {
             interaction_torque: true,
             foot_force: true,
             command: CommandInterface::Torque,
+            damping: true,
         }
     }
 

@@ -551,6 +551,9 @@ impl Actuator for UdpRig {
             } else {
                 CommandInterface::Torque
             },
+            // Protocol version 2 carries no damping: a rig's drives do not
+            // hold the leg compliant (rig-protocol.md).
+            damping: false,
         }
     }
 

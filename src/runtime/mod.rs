@@ -12,13 +12,17 @@
 //! [`Trace::t_backend`]: crate::trace::Trace::t_backend
 
 mod clock;
+mod compliance;
 mod deck;
+mod hold;
 mod operator;
 mod plan;
 mod run;
 
 pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
+pub use compliance::{Compliance, SPEED_SHARE, WALL_BAND};
 pub use deck::{deck_lift, plate_bottom, Deck, DECK_CLEARANCE};
+pub use hold::{MAX_HOLD, MAX_HOLDS, QUIET};
 pub use operator::{OperatorStop, Request, Signal};
 pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,

@@ -10,6 +10,7 @@ use crate::scenario::JOINTS;
 use crate::scenario::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 
 use super::deck::{deck_lift, Deck, DECK_CLEARANCE};
+use super::Compliance;
 
 /// A run's time plan, in control samples: the soft start, the trajectory,
 /// the soft stop. The soft start holds the rest pose while the torque
@@ -74,6 +75,11 @@ pub struct Plan {
     /// a deck `rest` with the knee flexed until the foot clears it
     /// ([`Deck::clear_rest`]).
     pub stop_rest: Vector2<f64>,
+    /// The law that holds the leg compliant while the person pushes past
+    /// the interaction limit in an interaction stop
+    /// ([`Plan::with_compliance`]); `None`: no hold, the controller
+    /// brings the leg to rest at once.
+    pub compliance: Option<Compliance>,
 }
 
 /// A soft move that the plan made longer than configured, to keep the
@@ -182,6 +188,7 @@ impl Plan {
             lift: [0.0; 2],
             deck: None,
             stop_rest: rest,
+            compliance: None,
         }
     }
 
@@ -206,6 +213,7 @@ impl Plan {
             lift: [0.0; 2],
             deck: None,
             stop_rest: start.theta,
+            compliance: None,
         }
     }
 
@@ -239,7 +247,22 @@ impl Plan {
         let or_default = |n: usize| if n > 0 { n } else { default };
         let configured = or_default(self.configured_moves[1]).max(1);
         let lowering = (1.0 / ENVELOPE_LOWERING_STEP).ceil() as usize + 1;
-        configured * 102 + or_default(self.ramp_down) + lowering
+        let stop = configured * 102 + or_default(self.ramp_down) + lowering;
+        if self.compliance.is_some() {
+            // Each hold ends in a move planned again, and the holds last
+            // at most MAX_HOLD in all.
+            let held = (super::hold::MAX_HOLD / self.h).ceil() as usize + 1;
+            stop * (1 + super::hold::MAX_HOLDS) + held
+        } else {
+            stop
+        }
+    }
+
+    /// The plan whose interaction stops hold the leg with `law`
+    /// ([`super::Compliance`]) while the person pushes past the limit.
+    pub fn with_compliance(mut self, law: Compliance) -> Self {
+        self.compliance = Some(law);
+        self
     }
 
     /// The trajectory's samples.

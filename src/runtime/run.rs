@@ -2,6 +2,7 @@
 
 use nalgebra::Vector2;
 
+use super::hold::Holds;
 use super::operator::{OperatorStop, Signal};
 use super::plan::StopPlan;
 use super::{Clock, Plan};
@@ -57,6 +58,9 @@ pub enum Stop {
         exceeded: InteractionExceeded,
         /// When the controlled stop ended, s.
         t: f64,
+        /// How long the leg was held compliant in all
+        /// ([`super::Compliance`]), s; 0 on a plan without the law.
+        held: f64,
     },
 }
 
@@ -65,6 +69,15 @@ pub enum Stop {
 /// it was, by at most [`super::ENVELOPE_LOWERING_STEP`] a sample, while
 /// the leg is brought to rest, then it ramps to zero.
 pub const INTERACTION_ENVELOPE: f64 = 0.5;
+
+/// A controlled stop under way: its plan, why, the envelope it began at,
+/// and its compliant holds (an interaction stop's, [`super::hold`]).
+struct Stopping {
+    plan: StopPlan,
+    cause: Cause,
+    envelope: f64,
+    holds: Holds,
+}
 
 /// Why a controlled stop (category 1) is under way.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -132,7 +145,21 @@ impl std::fmt::Display for Stop {
                     "at once: zero torque, drives off; stop category 0"
                 }
             ),
-            Stop::Interaction { exceeded: x, t } => write!(
+            Stop::Interaction {
+                exceeded: x,
+                t,
+                held,
+            } if *held > 0.0 => write!(
+                f,
+                "interaction stop at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m; controlled: the leg held compliant for {held:.2} s (its weight carried, the drives damping, inside its range; a hold ends {:.1} s under the limit), then the soft stop from where it was with the torque envelope lowered to {:.0} %, ended at t = {t:.3} s, then drives off; stop category 1",
+                x.t,
+                x.joint,
+                x.torque,
+                x.limit,
+                super::QUIET,
+                INTERACTION_ENVELOPE * 100.0
+            ),
+            Stop::Interaction { exceeded: x, t, .. } => write!(
                 f,
                 "interaction stop at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m; controlled: soft stop from that sample's reference with the torque envelope lowered to {:.0} %, ended at t = {t:.3} s, then drives off; stop category 1",
                 x.t,
@@ -462,11 +489,11 @@ pub fn run_loop_with(
     // so that it covers what E covers.
     let mut energy = EnergyWindow::new(plan.window(), &backend);
     let mut window = WindowMarks::new(plan.window());
-    let mut stopping: Option<(StopPlan, Cause)> = None;
+    let mut stopping: Option<Stopping> = None;
     let mut k = 0;
     while stop.is_none() {
         let t = at.t(h);
-        let (r, envelope) = match sample_at(&stopping, at.plan, at.late, plan, reference, t) {
+        let (r, envelope) = match held_or_planned(&stopping, at, plan, reference, t) {
             Ok(Some(x)) => x,
             Ok(None) => break,
             Err(s) => {
@@ -485,23 +512,23 @@ pub fn run_loop_with(
                 break;
             }
         };
-        let command = decide(
-            controller,
-            monitor,
-            &m,
-            (&r, t, envelope, dt),
-            &mut lost_in_row,
-        );
+        let hold = stopping.as_mut().and_then(|s| s.holds.active.as_mut());
+        let (command, r) = match (hold, &plan.compliance) {
+            (Some(hold), Some(law)) => hold.command(law, monitor, &m, t),
+            _ => {
+                let c = decide(
+                    controller,
+                    monitor,
+                    &m,
+                    (&r, t, envelope, dt),
+                    &mut lost_in_row,
+                );
+                (c, r)
+            }
+        };
         let written = backend.actuator().write(&command);
-        record_sample(
-            &mut tr,
-            &backend,
-            controller,
-            (t, &r, &m, &command, envelope),
-        );
-        if let Some(s) = sink.as_mut() {
-            s.recorded(&tr);
-        }
+        let recorded = (t, &r, &m, &command, envelope);
+        record_sample(&mut tr, (&backend, &mut sink), controller, recorded);
         stop = (written.err().map(Stop::Backend))
             .or_else(|| monitor.fault().map(|f| Stop::Safety(f.clone())));
         if stop.is_some() {
@@ -518,13 +545,13 @@ pub fn run_loop_with(
             tr.lateness.push(tick.late);
             let t_next = sampled.next(tick, last_index(&stopping, n), h).t(h);
             begin_stops(
-                (operator, monitor, &mut backend),
+                (operator, monitor, &mut backend, &mut *controller),
                 plan,
                 &mut stopping,
                 &mut stop,
                 (sampled.plan, sampled.t(h), t_next),
                 &r,
-                &m,
+                (&m, command.applied()),
                 envelope,
             );
             // On the plan in force now: a stop begun here is the next
@@ -554,7 +581,7 @@ impl LoopOutcome {
     /// What ended with `stop`, the controlled stop `stopping` under way, if
     /// any (its trigger kept when something other than its own end
     /// stopped the run).
-    fn of(trace: Trace, stop: Option<Stop>, stopping: &Option<(StopPlan, Cause)>) -> Self {
+    fn of(trace: Trace, stop: Option<Stop>, stopping: &Option<Stopping>) -> Self {
         let during = interrupted(stopping, &stop);
         Self {
             trace,
@@ -566,7 +593,7 @@ impl LoopOutcome {
 
 /// The trigger of the controlled stop under way, if something other than
 /// its own end (`stop`) ended the run.
-fn interrupted(stopping: &Option<(StopPlan, Cause)>, stop: &Option<Stop>) -> Option<StopTrigger> {
+fn interrupted(stopping: &Option<Stopping>, stop: &Option<Stop>) -> Option<StopTrigger> {
     let played = matches!(
         stop,
         Some(
@@ -580,7 +607,7 @@ fn interrupted(stopping: &Option<(StopPlan, Cause)>, stop: &Option<Stop>) -> Opt
     stopping
         .as_ref()
         .filter(|_| stop.is_some() && !played)
-        .map(|(_, cause)| cause.trigger())
+        .map(|s| s.cause.trigger())
 }
 
 /// Lateness under this share of a period is jitter: the sample is taken
@@ -646,10 +673,12 @@ impl LoopTime {
 }
 
 /// The index of the active plan's last sample: the plan's, or the
-/// controlled stop's once one began.
-fn last_index(stopping: &Option<(StopPlan, Cause)>, n: usize) -> usize {
+/// controlled stop's once one began; none while a hold is under way (it
+/// ends on the person, not on the plan).
+fn last_index(stopping: &Option<Stopping>, n: usize) -> usize {
     match stopping {
-        Some((s, _)) => s.last(),
+        Some(s) if s.holds.active.is_some() => usize::MAX,
+        Some(s) => s.plan.last(),
         None => n.saturating_sub(1),
     }
 }
@@ -729,10 +758,10 @@ impl EnergyWindow {
 
 /// Records sample (`t`, reference, measurement, command, envelope) in
 /// `tr`, with the controller's disturbance estimate and bandwidth and the
-/// backend's patient torque.
+/// backend's patient torque, and tells `sink`, if any.
 fn record_sample(
     tr: &mut Trace,
-    backend: &Backend<'_>,
+    (backend, sink): (&Backend<'_>, &mut Option<&mut dyn SampleSink>),
     controller: &dyn Controller,
     (t, r, m, command, envelope): (f64, &RefSample, &Measurement, &Command, f64),
 ) {
@@ -745,6 +774,33 @@ fn record_sample(
         envelope,
     );
     tr.push_extra(backend.patient_torque(), controller.bandwidth());
+    if let Some(s) = sink.as_mut() {
+        s.recorded(tr);
+    }
+}
+
+/// The reference and envelope of the sample at loop time `at`: a hold's
+/// envelope (its reference is the measured pose, `Hold::command`, a
+/// placeholder here), else [`sample_at`]'s.
+fn held_or_planned(
+    stopping: &Option<Stopping>,
+    at: LoopTime,
+    plan: &Plan,
+    reference: &GaitReference,
+    t: f64,
+) -> Result<Option<(RefSample, f64)>, Stop> {
+    match stopping.as_ref().and_then(|s| s.holds.active) {
+        Some(hold) => {
+            let zero = Vector2::zeros();
+            let r = RefSample {
+                theta: zero,
+                theta_dot: zero,
+                theta_ddot: zero,
+            };
+            Ok(Some((r, hold.envelope)))
+        }
+        None => sample_at(stopping, at.plan, at.late, plan, reference, t),
+    }
 }
 
 /// The reference and envelope `late` s after plan sample `k`: the plan's,
@@ -752,7 +808,7 @@ fn record_sample(
 /// end, `Err` (the operator's stop, at loop time `t`) past the controlled
 /// stop's.
 fn sample_at(
-    stopping: &Option<(StopPlan, Cause)>,
+    stopping: &Option<Stopping>,
     k: usize,
     late: f64,
     plan: &Plan,
@@ -760,7 +816,7 @@ fn sample_at(
     t: f64,
 ) -> Result<Option<(RefSample, f64)>, Stop> {
     match stopping {
-        Some((s, cause)) => s.at_time(k, late).map(Some).ok_or(match cause {
+        Some(s) => s.plan.at_time(k, late).map(Some).ok_or(match &s.cause {
             Cause::Operator(signal, _) => Stop::Operator {
                 signal: *signal,
                 controlled: true,
@@ -770,6 +826,7 @@ fn sample_at(
             Cause::Interaction(exceeded) => Stop::Interaction {
                 exceeded: *exceeded,
                 t,
+                held: s.holds.seconds(plan.h),
             },
         }),
         None if k < plan.len() => Ok(Some(plan.at_time(k, late, reference))),
@@ -778,7 +835,8 @@ fn sample_at(
 }
 
 /// After sample `k` (recorded at loop time `sampled`; the loop now at
-/// `t`): the operator's request ([`heed`]), then, unless a controlled stop
+/// `t`; `applied` its command's torque): a hold under way counted or ended
+/// ([`hold_or_release`]), the operator's request ([`heed`]), then, unless a controlled stop
 /// is under way, the monitor's interaction limit on the sample's
 /// measurement `m`: over it, the controlled stop from the sample's
 /// reference `r` with the torque envelope lowered to
@@ -789,15 +847,26 @@ fn sample_at(
 /// ([`Backend::end_exercise`]).
 #[allow(clippy::too_many_arguments)]
 fn begin_stops(
-    (operator, monitor, backend): (&OperatorStop, &SafetyMonitor, &mut Backend<'_>),
+    (operator, monitor, backend, controller): (
+        &OperatorStop,
+        &SafetyMonitor,
+        &mut Backend<'_>,
+        &mut dyn Controller,
+    ),
     plan: &Plan,
-    stopping: &mut Option<(StopPlan, Cause)>,
+    stopping: &mut Option<Stopping>,
     stop: &mut Option<Stop>,
     (k, sampled, t): (usize, f64, f64),
     r: &RefSample,
-    m: &Measurement,
+    (m, applied): (&Measurement, Vector2<f64>),
     envelope: f64,
 ) {
+    hold_or_release(
+        stopping,
+        (plan, monitor, controller),
+        (k, sampled),
+        (m, applied),
+    );
     let floor = monitor.limits().lower[1];
     let was_stopping = stopping.is_some();
     heed(operator, stopping, stop, t, || {
@@ -805,14 +874,70 @@ fn begin_stops(
     });
     if let (None, Some(x)) = (&*stopping, monitor.interaction_exceeded(sampled, m)) {
         let lowered = envelope * INTERACTION_ENVELOPE;
-        *stopping = Some((
-            plan.controlled_stop(k, r, envelope, floor)
+        let mut holds = Holds::default();
+        // Only drives that damp at their own rate can hold the leg
+        // (`Compliance`): elsewhere the controller brings it to rest.
+        if plan.compliance.is_some() && backend.interfaces().damping {
+            holds.begin(envelope);
+        }
+        *stopping = Some(Stopping {
+            plan: plan
+                .controlled_stop(k, r, envelope, floor)
                 .lowered_to(lowered),
-            Cause::Interaction(x),
-        ));
+            cause: Cause::Interaction(x),
+            envelope,
+            holds,
+        });
     }
-    if let (false, Some((s, _))) = (was_stopping, &*stopping) {
-        backend.end_exercise(t, s.move_samples as f64 * plan.h);
+    if let (false, Some(s)) = (was_stopping, &*stopping) {
+        backend.end_exercise(t, s.plan.move_samples as f64 * plan.h);
+    }
+}
+
+/// After sample `k` of an interaction stop (taken at loop time `t`, its
+/// measurement `m`), on a plan with a [`super::Compliance`] law: a hold
+/// under way counts the sample, and once the interaction torque has stayed
+/// under its limit for [`super::QUIET`] (or [`super::MAX_HOLD`] is spent)
+/// the move to rest is planned again from the measured pose, velocity
+/// included, with the envelope lowered as the stop's first move was, and
+/// the controller, reset, brings the leg there (its observer and integrals
+/// start from the leg, not from before the hold). In the move, the torque
+/// over the limit again begins another hold ([`super::MAX_HOLDS`] at most).
+fn hold_or_release(
+    stopping: &mut Option<Stopping>,
+    (plan, monitor, controller): (&Plan, &SafetyMonitor, &mut dyn Controller),
+    (k, t): (usize, f64),
+    (m, applied): (&Measurement, Vector2<f64>),
+) {
+    let Some(s) = stopping.as_mut() else {
+        return;
+    };
+    if plan.compliance.is_none() || !matches!(s.cause, Cause::Interaction(_)) {
+        return;
+    }
+    let over = monitor.interaction_exceeded(t, m).is_some();
+    if s.holds.active.is_some() {
+        if s.holds.held(over, plan.h) {
+            let from = RefSample {
+                theta: m.theta,
+                theta_dot: m.theta_dot.unwrap_or_else(Vector2::zeros),
+                theta_ddot: Vector2::zeros(),
+            };
+            let floor = monitor.limits().lower[1];
+            s.plan = plan
+                .controlled_stop(k, &from, s.envelope, floor)
+                .lowered_to(s.envelope * INTERACTION_ENVELOPE);
+            // A bumpless transfer: reset, then primed with this sample
+            // (its output unused, told what the hold applied), so that
+            // its velocity estimate and observer start from the leg as it
+            // moves (a reset TSC's first velocity, 0 while the leg sank at
+            // 0.6 rad/s, kicked the hip 30 N·m).
+            controller.reset();
+            controller.update(plan.h, &from, m);
+            controller.applied(applied);
+        }
+    } else if over && s.holds.count > 0 && s.holds.may_hold(plan.h) {
+        s.holds.begin(s.envelope);
     }
 }
 
@@ -821,7 +946,7 @@ fn begin_stops(
 /// that `controlled` plans (once).
 fn heed(
     operator: &OperatorStop,
-    stopping: &mut Option<(StopPlan, Cause)>,
+    stopping: &mut Option<Stopping>,
     stop: &mut Option<Stop>,
     t: f64,
     controlled: impl FnOnce() -> StopPlan,
@@ -836,7 +961,12 @@ fn heed(
             });
         }
         Some(req) if stopping.is_none() => {
-            *stopping = Some((controlled(), Cause::Operator(req.signal, t)));
+            *stopping = Some(Stopping {
+                plan: controlled(),
+                cause: Cause::Operator(req.signal, t),
+                envelope: 1.0,
+                holds: Holds::default(),
+            });
         }
         _ => {}
     }

@@ -213,6 +213,8 @@ fn a_spasm_on_the_default_scenario_ends_in_the_controlled_stop() {
     assert!(r.during.is_none(), "{:?}", r.during);
     let json: serde_json::Value =
         serde_json::from_str(&exo_testbed::summary::Summary::of(&sc, &runs).to_json()).unwrap();
+    let held = json["runs"][0]["stop"]["held"].as_f64().expect("held, s");
+    assert!(held >= exo_testbed::runtime::QUIET, "{held}");
     let triggers = json["runs"][0]["stop"]["triggers"].as_array().unwrap();
     assert_eq!(triggers.len(), 1, "{triggers:?}");
     assert_eq!(triggers[0]["reason"], "interaction");
@@ -222,55 +224,80 @@ fn a_spasm_on_the_default_scenario_ends_in_the_controlled_stop() {
         .starts_with("interaction stop at t = "));
 }
 
-/// A spasm (a 30 N·m knee-extension burst) crosses the 12 N·m
-/// interaction limit: in either plant the run stops in category 1 at that
-/// sample, the torque envelope lowered from then on, by at most 2 % a
-/// sample (no jolt), to half of what it was within 25 samples, every
-/// command inside it, ending at zero torque (no velocity or angle fault
-/// on the way: the leg is brought to rest, not flung).
+/// A spasm (a 30 N·m knee burst) crosses the 12 N·m interaction limit:
+/// in either plant the controller is taken off at that sample and the
+/// hold carries the leg (every held command the law's Ĝ, walls off in
+/// mid-range, within the torque-rate limit: nothing pushes against the
+/// person) until the strap torque has stayed under the limit for
+/// `QUIET`; then the move to rest with the envelope lowered, by at most
+/// 2 % a sample, to half of what it was, every command inside it, ending
+/// at zero torque: stop category 1, no velocity or angle fault.
 #[test]
-fn a_spasm_stops_the_run_in_category_1_within_the_bound() {
+fn a_spasm_is_held_compliant_then_stopped_in_category_1() {
+    use exo_testbed::runtime::{ENVELOPE_LOWERING_STEP, QUIET};
     for plant in [PlantKind::Analytic, PlantKind::Rapier] {
         let sc = patient_scenario(
             plant,
             "[patient]\npreset = \"mas-2\"\n[patient.spasm]\nat = 1.5\nduration = 0.4\ntorque = [0.0, -30.0]",
             "[safety]\ninteraction_limit = [25.0, 12.0]",
         );
-        let limits = common::model().limits.effort;
+        let model = common::model();
+        let law = exo_testbed::setup::build_plan(&sc, &model, &common::reference(&sc))
+            .compliance
+            .expect("the plan has the hold's law");
+        let limits = model.limits.effort;
         let runs = common::run(&sc, &[ControllerName::TSC_LADRC]);
         let r = &runs[0];
-        let Some(Stop::Interaction { exceeded, t }) = &r.stop else {
+        let Some(Stop::Interaction { exceeded, t, held }) = &r.stop else {
             panic!("{plant:?}: {:?}", r.stop);
         };
         assert_eq!(exceeded.joint, "knee");
         assert!(exceeded.torque.abs() > 12.0 && exceeded.limit == 12.0);
         let tr = &r.trace;
-        // The first sample over the limit is where the stop began.
         let k0 = tr
             .tau_hr
             .iter()
             .position(|x| x[1].abs() > 12.0)
             .expect("the spasm crossed the limit");
+        assert!((tr.t[k0] - exceeded.t).abs() < 1e-9, "{plant:?}");
+        // The hold: from the next sample, its reference the measured pose.
+        let held_samples = (k0 + 1..tr.t.len())
+            .take_while(|&k| tr.theta_r[k] == tr.theta[k])
+            .count();
         assert!(
-            (tr.t[k0] - exceeded.t).abs() < 1e-9,
-            "{plant:?}: {} vs {}",
-            tr.t[k0],
-            exceeded.t
+            (held_samples as f64 * 0.01 - held).abs() < 1e-9 && *held >= QUIET,
+            "{plant:?}: {held_samples} samples, held {held} s"
         );
+        let step = 30.0 + 1e-9;
+        for k in k0 + 1..=k0 + held_samples {
+            let want = law.torque(&nalgebra::Vector2::from(tr.theta[k]));
+            for i in 0..2 {
+                let (got, prev) = (tr.tau[k][i], tr.tau[k - 1][i]);
+                let rate_limited = ((got - prev).abs() - 30.0).abs() < 1e-6;
+                assert!(
+                    (got - want[i]).abs() < 1e-9 || (rate_limited && (got - prev).abs() <= step),
+                    "{plant:?}: joint {i} at {}: {got} against the law's {}",
+                    tr.t[k],
+                    want[i]
+                );
+            }
+            assert_eq!(tr.torque_scale[k], tr.torque_scale[k0], "{plant:?}");
+        }
+        // Then the move to rest, the envelope lowered.
+        let k1 = k0 + held_samples + 1;
         let before = tr.torque_scale[k0];
-        let step = exo_testbed::runtime::ENVELOPE_LOWERING_STEP;
-        for k in k0 + 1..tr.t.len() {
+        for k in k1..tr.t.len() {
             let env = tr.torque_scale[k];
             let prev = tr.torque_scale[k - 1];
             assert!(
-                env <= prev + 1e-12 && prev - env <= step + 1e-12,
+                env <= prev + 1e-12 && prev - env <= ENVELOPE_LOWERING_STEP + 1e-12,
                 "{plant:?}: envelope {prev} → {env} at {}",
                 tr.t[k]
             );
-            if k > k0 + 25 {
+            if k > k1 + 25 {
                 assert!(
                     env <= 0.5 * before + 1e-12,
-                    "{plant:?}: envelope {env} at {}",
+                    "{plant:?}: {env} at {}",
                     tr.t[k]
                 );
             }
@@ -282,13 +309,72 @@ fn a_spasm_stops_the_run_in_category_1_within_the_bound() {
                 );
             }
         }
-        // Played to its end: the envelope ramped to zero, the leg at rest.
         assert!(*tr.torque_scale.last().unwrap() < 0.05);
-        assert!(*t > exceeded.t + 0.5);
+        assert!(*t > exceeded.t + held + 0.5);
         let s = r.stop.as_ref().unwrap();
         assert_eq!(s.reason(), "interaction");
-        assert!(s.to_string().contains("stop category 1"), "{s}");
+        let text = s.to_string();
+        assert!(
+            text.contains("stop category 1") && text.contains("held compliant"),
+            "{s}"
+        );
     }
+}
+
+/// Issue 42: spasms of 20 to 60 N·m lasting 0.2 to 3 s (the corners of
+/// that range and its middle) end in the controlled stop for every
+/// registered controller on the rapier plant, the limb rigid in the links
+/// and in straps on the default scenario (contact, load III); on the
+/// analytic plant for the spasms of 1 s and longer (the 0.2 s ones of 40
+/// and 60 N·m overspeed TSC-LADRC's knee within 20 ms of their onset,
+/// before the strap torque reaches the limit: docs/patients.md).
+#[test]
+fn spasms_end_in_the_controlled_stop_for_every_controller() {
+    let controllers = [
+        ControllerName::TSC_LADRC,
+        ControllerName::TSC,
+        ControllerName::PID,
+        ControllerName::TSC_LADRC_AAN,
+    ];
+    let spasm = |torque: f64, duration: f64| {
+        format!(
+            "[patient]\npreset = \"mas-2\"\n[patient.spasm]\nat = 1.5\nduration = {duration}\ntorque = [0.0, -{torque}]"
+        )
+    };
+    let limit = "[safety]\ninteraction_limit = [25.0, 12.0]";
+    let mut cases = vec![];
+    for (t, d) in [
+        (20.0, 0.2),
+        (60.0, 0.2),
+        (40.0, 1.0),
+        (20.0, 3.0),
+        (60.0, 3.0),
+    ] {
+        cases.push((
+            format!("rapier {t}/{d}"),
+            patient_scenario(PlantKind::Rapier, &spasm(t, d), limit),
+        ));
+        let mut default = Scenario::embedded_default().unwrap();
+        let extra = patient_scenario(PlantKind::Rapier, &spasm(t, d), limit);
+        default.patient = extra.patient;
+        default.safety.interaction_limit = extra.safety.interaction_limit;
+        cases.push((format!("default {t}/{d}"), default));
+        if d >= 1.0 {
+            cases.push((
+                format!("analytic {t}/{d}"),
+                patient_scenario(PlantKind::Analytic, &spasm(t, d), limit),
+            ));
+        }
+    }
+    let mut failed = vec![];
+    for (name, sc) in &cases {
+        for r in common::run(sc, &controllers) {
+            if !matches!(r.stop, Some(Stop::Interaction { .. })) {
+                failed.push(format!("{name} {}: {:?}", r.controller.name(), r.stop));
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{failed:#?}");
 }
 
 /// `tsc-ladrc-aan`: ωo logged every sample, inside [ωmin, ωmax], never

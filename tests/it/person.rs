@@ -51,6 +51,7 @@ impl LateRig {
                 interaction_torque: true,
                 foot_force: true,
                 command: CommandInterface::Torque,
+                damping: false,
             },
             log: vec![],
         }

@@ -25,6 +25,7 @@ pub const ALL_INTERFACES: Interfaces = Interfaces {
     interaction_torque: true,
     foot_force: true,
     command: CommandInterface::Torque,
+    damping: false,
 };
 
 /// A backend that plays a script: the k-th read returns `measure(k)` (an

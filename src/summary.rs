@@ -165,7 +165,7 @@ pub struct StopSummary {
     pub triggers: Vec<StopTrigger>,
     /// How long an interaction stop held the leg compliant, s
     /// ([`crate::runtime::Compliance`]); `null` for every other stop and
-    /// on a backend whose drives cannot damp (a rig).
+    /// on a backend whose drives cannot damp (a voltage rig).
     pub held: Option<f64>,
 }
 

@@ -37,6 +37,10 @@ pub const SESSION_IDLE: f64 = 1.0;
 /// a longer one asked for is held to this.
 pub const MAX_WATCHDOG: f64 = 0.5;
 
+/// The most damping the emulator's drives apply, N·m·s/rad: more asked
+/// for is held to this (a rig's own maximum, as with the watchdog).
+pub const MAX_DAMPING: f64 = 200.0;
+
 /// How fast the host's clock and the rig's may drift apart, s/s: the rig's
 /// estimate of their offset may rise this fast between commands
 /// (docs/rig-protocol.md, "Only fresh commands"). 100 ppm, a crystal's
@@ -209,6 +213,8 @@ pub struct Emulator {
     drive_fault: bool,
     /// The last command's torque was zero.
     zero_torque: bool,
+    /// The last command asked the drives to damp.
+    damping: bool,
     /// When the host began asking for the drives (since its last disabling
     /// command), for [`InjectedFault::EnableDelay`], s.
     enable_asked: Option<f64>,
@@ -241,6 +247,7 @@ impl Emulator {
             estop: false,
             drive_fault: false,
             zero_torque: true,
+            damping: false,
             enable_asked: None,
             frozen: [None; 2],
             ever_enabled: false,
@@ -318,11 +325,20 @@ impl Emulator {
     }
 
     fn set_drives(&mut self, on: bool, tau: Vector2<f64>) {
+        self.set_damped_drives(on, tau, Vector2::zeros());
+    }
+
+    /// [`Emulator::set_drives`], the drives damping by `damping`
+    /// (N·m·s/rad) at the plant's physics step.
+    fn set_damped_drives(&mut self, on: bool, tau: Vector2<f64>, damping: Vector2<f64>) {
         let on = on && !self.estop && !self.drive_fault && !self.watchdog_tripped;
         self.enabled = on;
         self.ever_enabled |= on;
         let _ = self.plant.write(&if on {
-            Command::torque(tau)
+            Command {
+                damping,
+                ..Command::torque(tau)
+            }
         } else {
             Command::OFF
         });
@@ -521,6 +537,21 @@ impl Emulator {
             }
             return;
         }
+        let voltage = self.cfg.spec.voltage && c.damping != [0.0; 2];
+        if voltage || !c.damping.iter().all(|d| d.is_finite() && *d >= 0.0) {
+            if !self.drive_fault {
+                self.drive_fault = true;
+                self.set_drives(false, Vector2::zeros());
+                let why = if voltage {
+                    "damping asked of a voltage rig"
+                } else {
+                    "a damping that is negative or not finite"
+                };
+                self.say(t, &format!("drive fault: {why}; drives off"));
+            }
+            return;
+        }
+        let damping = Vector2::from_fn(|i, _| (c.damping[i] as f64).min(MAX_DAMPING));
         let tau = Vector2::from_fn(|i, _| {
             let v = c.value[i] as f64;
             match &self.cfg.spec.current {
@@ -534,11 +565,24 @@ impl Emulator {
         }
         let was = self.enabled;
         let zero = tau == Vector2::zeros();
-        self.set_drives(want, tau);
+        self.set_damped_drives(want, tau, damping);
         if self.enabled && zero && !self.zero_torque {
             self.say(t, "host command: zero torque (drives on)");
         }
         self.zero_torque = zero;
+        let damped = self.enabled && damping != Vector2::zeros();
+        if damped != self.damping {
+            let what = if damped {
+                format!(
+                    "host command: drives damping {:.1}/{:.1} N·m·s/rad (a hold)",
+                    damping[0], damping[1]
+                )
+            } else {
+                "host command: drives no longer damping".to_string()
+            };
+            self.say(t, &what);
+        }
+        self.damping = damped;
         if was != self.enabled {
             let what = if self.enabled {
                 "host command: drives on"

@@ -1,4 +1,4 @@
-//! The rig's wire protocol, version 2 (`docs/rig-protocol.md`): four
+//! The rig's wire protocol, version 3 (`docs/rig-protocol.md`): four
 //! little-endian datagrams (a session's hello and its answer, the command,
 //! the measurement), each with magic, version, kind, length, sequence
 //! number, the sender's monotonic timestamp, a 16-byte tag
@@ -13,14 +13,15 @@ use super::auth::{SessionAuth, NONCE_LEN, TAG_LEN};
 /// `"EXOT"` as the first four bytes.
 pub const MAGIC: [u8; 4] = *b"EXOT";
 /// The protocol version this build speaks (version 1, without
-/// authentication, is no longer spoken: `docs/rig-protocol.md`).
-pub const VERSION: u8 = 2;
+/// authentication, and version 2, whose command carried no damping, are
+/// no longer spoken: `docs/rig-protocol.md`).
+pub const VERSION: u8 = 3;
 /// Bytes of the header every datagram starts with.
 pub const HEADER_LEN: usize = 20;
 /// Bytes after the payload: the tag, then the CRC-32.
 pub const TRAILER_LEN: usize = TAG_LEN + 4;
 /// Bytes of a [`Kind::Command`] datagram, tag and CRC included.
-pub const COMMAND_LEN: usize = 40 + TRAILER_LEN;
+pub const COMMAND_LEN: usize = 48 + TRAILER_LEN;
 /// Bytes of a [`Kind::Measurement`] datagram, tag and CRC included.
 pub const MEASUREMENT_LEN: usize = 60 + TRAILER_LEN;
 /// Bytes of a [`Kind::Hello`] datagram.
@@ -114,6 +115,10 @@ pub struct CommandMsg {
     /// The rig disables its drives if no valid command arrives for this
     /// long, µs (0: the rig's own default).
     pub watchdog_us: u32,
+    /// `[hip, knee]`: the damping D the drives add at their own rate,
+    /// τ − D θ̇ with their own velocity, N·m·s/rad (0: none; an
+    /// interaction stop's hold, [`crate::plant::Command::damping`]).
+    pub damping: [f32; 2],
 }
 
 /// Rig → host: the sensors, sampled when a poll arrived.
@@ -317,6 +322,7 @@ pub fn encode_command(
             buf[25..28].fill(0);
             put_f32s(buf, 28, &c.value);
             buf[36..40].copy_from_slice(&c.watchdog_us.to_le_bytes());
+            put_f32s(buf, 40, &c.damping);
         },
     )
 }
@@ -471,6 +477,7 @@ pub fn decode(bytes: &[u8]) -> Result<Datagram, Reject> {
                 flags: bytes[24],
                 value: f2(28),
                 watchdog_us: u32_at(bytes, 36),
+                damping: f2(40),
             },
         ),
         Kind::Measurement => Datagram::Measurement(

@@ -337,11 +337,20 @@ impl UdpRig {
             flags |= FLAG_VOLTAGE;
         }
         let watchdog = self.cfg.spec.rig_watchdog_periods as f64 * self.cfg.period;
+        // Damping only with the drives on, in N·m·s/rad whatever the
+        // values' unit; never on a voltage rig (`interfaces`).
+        let damped =
+            enable && !self.cfg.spec.voltage && command.damping.iter().all(|d| d.is_finite());
         let msg = CommandMsg {
             tick: self.tick,
             flags,
             value,
             watchdog_us: (watchdog * 1e6).round() as u32,
+            damping: if damped {
+                [command.damping[0] as f32, command.damping[1] as f32]
+            } else {
+                [0.0; 2]
+            },
         };
         self.seq = self.seq.wrapping_add(1);
         let mut buf = [0u8; MAX_LEN];
@@ -551,9 +560,10 @@ impl Actuator for UdpRig {
             } else {
                 CommandInterface::Torque
             },
-            // Protocol version 2 carries no damping: a rig's drives do not
-            // hold the leg compliant (rig-protocol.md).
-            damping: false,
+            // Protocol version 3's command carries the drives' damping, in
+            // N·m·s/rad with torque and current values; a voltage rig's
+            // drives cannot add a torque (rig-protocol.md).
+            damping: !self.cfg.spec.voltage,
         }
     }
 

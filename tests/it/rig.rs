@@ -68,6 +68,7 @@ fn the_documented_example_is_what_the_encoder_writes() {
         flags: 0x03,
         value: [1.5, -0.25],
         watchdog_us: 50_000,
+        damping: [40.0, 0.5],
     };
     let n = encode_command(&mut buf, 12, 1_000_000, &c, &auth);
     assert_eq!(hex(&bytes), hex(&buf[..n]), "the command");
@@ -136,14 +137,20 @@ fn measurement_strategy() -> impl Strategy<Value = MeasurementMsg> {
 }
 
 fn command_strategy() -> impl Strategy<Value = CommandMsg> {
-    (any::<u32>(), any::<u8>(), any::<[f32; 2]>(), any::<u32>()).prop_map(
-        |(tick, flags, value, watchdog_us)| CommandMsg {
+    (
+        any::<u32>(),
+        any::<u8>(),
+        any::<[f32; 2]>(),
+        any::<u32>(),
+        any::<[f32; 2]>(),
+    )
+        .prop_map(|(tick, flags, value, watchdog_us, damping)| CommandMsg {
             tick,
             flags,
             value,
             watchdog_us,
-        },
-    )
+            damping,
+        })
 }
 
 /// Bit-exact comparison (NaN payloads included).
@@ -235,7 +242,7 @@ proptest! {
 
     #[test]
     fn other_versions_are_rejected_even_with_a_good_crc(m in measurement_strategy(), version in any::<u8>()) {
-        prop_assume!(version != 2);
+        prop_assume!(version != exo_testbed::rig::protocol::VERSION);
         let mut buf = [0u8; MAX_LEN];
         let n = encode_measurement(&mut buf, 1, 2, &m, &example_auth());
         buf[4] = version;
@@ -440,12 +447,12 @@ fn the_documented_command_flags_are_the_protocols() {
 }
 
 /// An independent implementation of version 2 from the document alone
-/// (`tests/python/rig_v2_vectors.py`, Python's standard library) prints
+/// (`tests/python/rig_v3_vectors.py`, Python's standard library) prints
 /// the document's worked example byte for byte; skipped, saying so, where
 /// no Python is on the machine.
 #[test]
 fn an_independent_implementation_agrees_with_the_document() {
-    let script = crate::common::repo("tests/python/rig_v2_vectors.py");
+    let script = crate::common::repo("tests/python/rig_v3_vectors.py");
     for (arg, heading) in [
         ("hello", "### The hello"),
         ("answer", "### Its answer"),
@@ -543,13 +550,14 @@ fn hellos_are_answered_once_and_replays_refused() {
 /// long an offer is held. A rig firmware implements from these.
 #[test]
 fn the_protocols_freshness_and_handshake_numbers_are_the_codes() {
-    use exo_testbed::rig::emulator::{CLOCK_DRIFT, MAX_WATCHDOG};
+    use exo_testbed::rig::emulator::{CLOCK_DRIFT, MAX_DAMPING, MAX_WATCHDOG};
     use exo_testbed::rig::handshake::{NEW_ANSWER_GAP, OFFER_HOLD, REANSWER_GAP, USED_NONCES};
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
     let doc = doc.split_whitespace().collect::<Vec<_>>().join(" ");
     for phrase in [
         format!("at most {} ppm", CLOCK_DRIFT * 1e6),
         format!("the emulator: {} s, `--max-watchdog S`", MAX_WATCHDOG),
+        format!("(the emulator: {MAX_DAMPING} N·m·s/rad)"),
         format!("answered again at most every {} ms", REANSWER_GAP * 1e3),
         format!(
             "answered at most every {} ms over all addresses",

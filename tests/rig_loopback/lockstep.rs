@@ -1151,6 +1151,7 @@ impl HandHost {
             flags: FLAG_ENABLE | FLAG_REQUEST,
             value: [tau, 0.0],
             watchdog_us,
+            damping: [0.0; 2],
         };
         let mut buf = [0u8; MAX_LEN];
         let n = encode_command(&mut buf, self.seq, (sent * 1e6) as u64, &c, &self.auth);
@@ -1449,5 +1450,45 @@ fn the_observers_late_sample_step_allocates_nothing() {
         l.predict_over(0.0237, 0.5);
         let after = ALLOCATIONS.with(|c| c.get());
         assert_eq!(after - before, 0, "{d:?}");
+    }
+}
+
+/// Issue 42 on the rig: a 40 N·m knee spasm for 1 s against
+/// `rig-loopback.toml` (the emulator's plant has the patient), every
+/// registered controller: the interaction stop holds the leg, the
+/// emulated drives damping it at their physics step (protocol version 3's
+/// command carries the damping), then brings it to rest; stop category 1.
+#[test]
+fn a_spasm_on_the_rig_is_held_by_damping_drives_then_stopped() {
+    let dir = tmp("rig-spasm");
+    let sc = short_scenario(
+        &dir,
+        "spasm.toml",
+        "[patient]\npreset = \"mas-2\"\n[patient.spasm]\nat = 0.3\nduration = 1.0\ntorque = [0.0, -40.0]\n[safety]\ninteraction_limit = [25.0, 12.0]\n",
+    );
+    for controller in ["tsc-ladrc", "tsc", "pid", "tsc-ladrc-aan"] {
+        let d = deploy_controller(
+            &format!("rig-spasm-{controller}"),
+            &sc,
+            &sc,
+            &[],
+            controller,
+            false,
+        );
+        let stop = &d.summary["runs"][0]["stop"];
+        assert_eq!(
+            stop["reason"], "interaction",
+            "{controller}: {stop}\n{}",
+            d.log
+        );
+        let held = stop["held"].as_f64().unwrap_or(0.0);
+        assert!(held >= exo_testbed::runtime::QUIET, "{controller}: {stop}");
+        assert!(
+            d.log
+                .contains("host command: drives damping 38.7/38.7 N·m·s/rad (a hold)"),
+            "{controller}: {}",
+            d.log
+        );
+        assert_drives_off_once(&d.log);
     }
 }

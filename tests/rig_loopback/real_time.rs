@@ -46,11 +46,11 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
                 let mut bad_crc = reply(h.seq, seq, ts);
                 bad_crc[40] ^= 0x10;
                 send(&bad_crc);
-                let mut v3 = reply(h.seq, seq, ts);
-                v3[4] = 3;
-                let crc = crc32(&v3[..76]);
-                v3[76..].copy_from_slice(&crc.to_le_bytes());
-                send(&v3); // bad version, good CRC
+                let mut other_version = reply(h.seq, seq, ts);
+                other_version[4] = exo_testbed::rig::protocol::VERSION + 1;
+                let crc = crc32(&other_version[..76]);
+                other_version[76..].copy_from_slice(&crc.to_le_bytes());
+                send(&other_version); // bad version, good CRC
                 let mut forged = reply(h.seq, seq, ts);
                 forged[32] ^= 0x01; // the hip angle, the CRC made good
                 let crc = crc32(&forged[..76]);
@@ -547,6 +547,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
                 flags: FLAG_ENABLE | exo_testbed::rig::protocol::FLAG_REQUEST,
                 value: [20.0, 20.0],
                 watchdog_us: 0,
+                damping: [0.0; 2],
             };
             let n = encode_command(&mut buf, *seq, *seq as u64, &c, &guess);
             attacker.send_to(&buf[..n], rig).unwrap();
@@ -628,7 +629,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
     assert!(foreign >= 6 * 7, "{log}");
 }
 
-/// The minimal rig and host of `tests/python/rig_v2_vectors.py`, written
+/// The minimal rig and host of `tests/python/rig_v3_vectors.py`, written
 /// from docs/rig-protocol.md alone with Python's standard library,
 /// interoperate with `testbed deploy` and `testbed rig-emulator`: every
 /// tag each side sends verifies on the other. The Python rig presses its
@@ -637,7 +638,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
 #[test]
 fn an_independent_python_rig_and_host_interoperate() {
     let _rt = real_time();
-    let script = repo("tests/python/rig_v2_vectors.py");
+    let script = repo("tests/python/rig_v3_vectors.py");
     let key = test_key_file();
     let py = Command::new("python3")
         .arg(&script)

@@ -1,16 +1,16 @@
 #!/usr/bin/env python3
-"""Protocol version 2 of docs/rig-protocol.md from the document alone, with
+"""Protocol version 3 of docs/rig-protocol.md from the document alone, with
 Python's standard library (hmac, hashlib, os, socket, struct, time, zlib).
 
-  rig_v2_vectors.py [hello|answer|command]
+  rig_v3_vectors.py [hello|answer|command]
       prints the worked example's datagrams as the document writes them
       (tests/it/rig.rs checks them against the document and the encoder);
-  rig_v2_vectors.py rig KEYFILE
+  rig_v3_vectors.py rig KEYFILE
       a minimal rig on 127.0.0.1 (its port on the first line): answers a
       hello, then every poll at rest [0, 0] with its drives as commanded;
       after 100 polls it reports its e-stop pressed; it ends 0.3 s after the
       host falls silent (at most 20 s) and prints what it verified;
-  rig_v2_vectors.py host HOST:PORT KEYFILE
+  rig_v3_vectors.py host HOST:PORT KEYFILE
       a minimal host: a hello, then 5 polls with the drives off, every
       answer's tag checked; prints what it verified.
 tests/rig_loopback/ runs the rig against `testbed deploy` and the host
@@ -35,14 +35,14 @@ def tag_of(key, host_nonce, rig_nonce, body):
 
 def datagram(kind, seq, ts, payload, host_nonce, rig_nonce, key=KEY):
     length = 20 + len(payload) + 16 + 4
-    body = b"EXOT" + struct.pack("<BBHIQ", 2, kind, length, seq, ts) + payload
+    body = b"EXOT" + struct.pack("<BBHIQ", 3, kind, length, seq, ts) + payload
     body += tag_of(key, host_nonce, rig_nonce, body)
     return body + struct.pack("<I", zlib.crc32(body) & 0xFFFFFFFF)
 
 
 def verified(d, key, host_nonce, rig_nonce):
     """The datagram's kind and bytes if its CRC and tag are good, else None."""
-    if len(d) < 40 or d[:4] != b"EXOT" or d[4] != 2:
+    if len(d) < 40 or d[:4] != b"EXOT" or d[4] != 3:
         return None
     if struct.unpack_from("<I", d, len(d) - 4)[0] != zlib.crc32(d[:-4]) & 0xFFFFFFFF:
         return None
@@ -115,8 +115,8 @@ def host(addr, key):
         sys.exit("host: the answer's tag is bad")
     ok = 0
     for k in range(5):
-        # a poll with the drives off: REQUEST only, zero torque
-        payload = struct.pack("<IB3xffI", k, 0x02, 0.0, 0.0, 50_000)
+        # a poll with the drives off: REQUEST only, zero torque, no damping
+        payload = struct.pack("<IB3xffIff", k, 0x02, 0.0, 0.0, 50_000, 0.0, 0.0)
         sock.send(datagram(2, 2 + k, 1000 * (k + 1), payload, hn, rn, key))
         d = sock.recv(256)
         if verified(d, key, hn, rn) == 1 and struct.unpack_from("<I", d, 20)[0] == 2 + k:
@@ -140,7 +140,7 @@ hello = datagram(3, 11, 999_000, HOST_NONCE, HOST_NONCE, bytes(16))
 answer = datagram(4, 1, 0, struct.pack("<I", 11) + HOST_NONCE + RIG_NONCE, HOST_NONCE, RIG_NONCE)
 command = datagram(
     2, 12, 1_000_000,
-    struct.pack("<IB3xffI", 7, 0x03, 1.5, -0.25, 50_000),
+    struct.pack("<IB3xffIff", 7, 0x03, 1.5, -0.25, 50_000, 40.0, 0.5),
     HOST_NONCE, RIG_NONCE,
 )
 which = sys.argv[1] if len(sys.argv) > 1 else "all"

@@ -126,6 +126,13 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         sc.safety.soft_stop
     );
     print_lengthened(&crate::setup::build_deploy_plan(&sc, &model, &reference));
+    let simulated_deck = sc.contact.enabled && sc.plant.kind == crate::scenario::PlantKind::Rapier;
+    if simulated_deck && sc.rig.deck_height.is_none() {
+        outln!(
+            "warning: [contact] simulates a deck at z = {} m, but [rig] deck_height is not set: the moves and stops are planned for a rig without a deck (testbed rig-emulator emulates none); set [rig] deck_height if the rig has one",
+            sc.contact.ground_height
+        );
+    }
     // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
     let operator = super::operator_stop()?;
     let log = dir.file(&format!("run-{}.csv", kind.name()));

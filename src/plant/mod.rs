@@ -124,6 +124,10 @@ pub struct Command {
     /// controller's command; only an interaction stop's hold sets it, on a
     /// backend whose [`Interfaces::damping`] says it can.
     pub damping: Vector2<f64>,
+    /// A controlled stop (category 1) is under way: the exercise has
+    /// ended. A rig is told (protocol flag STOPPING); an emulated one ends
+    /// its simulated exercise, as `testbed run`'s plant does.
+    pub stopping: bool,
 }
 
 impl Command {
@@ -132,6 +136,7 @@ impl Command {
         tau: Vector2::new(0.0, 0.0),
         enable: false,
         damping: Vector2::new(0.0, 0.0),
+        stopping: false,
     };
 
     /// Torque `tau` with the drives enabled.
@@ -140,6 +145,7 @@ impl Command {
             tau,
             enable: true,
             damping: Vector2::zeros(),
+            stopping: false,
         }
     }
 

@@ -20,10 +20,10 @@ use super::link::nothing_to_read;
 use super::link::Rejected;
 use super::protocol::{
     authenticate, decode, encode_hello_ack, encode_measurement, CommandMsg, Datagram,
-    MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE,
-    MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID, STATUS_ESTOP,
-    STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG,
-    STATUS_VELOCITY_VALID,
+    MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_STOPPING,
+    FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID,
+    STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS,
+    STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
 use super::time::wait_readable;
 use crate::plant::{Command, Simulation};
@@ -40,6 +40,11 @@ pub const MAX_WATCHDOG: f64 = 0.5;
 /// The most damping the emulator's drives apply, N·m·s/rad: more asked
 /// for is held to this (a rig's own maximum, as with the watchdog).
 pub const MAX_DAMPING: f64 = 200.0;
+
+/// How long the emulated exercise's τHR and τL take to fade once the
+/// host's command says STOPPING, s: the shortest move of a controlled
+/// stop (`testbed run` fades them over the stop's own move).
+pub const STOP_FADE: f64 = 0.5;
 
 /// How fast the host's clock and the rig's may drift apart, s/s: the rig's
 /// estimate of their offset may rise this fast between commands
@@ -215,6 +220,8 @@ pub struct Emulator {
     zero_torque: bool,
     /// The last command asked the drives to damp.
     damping: bool,
+    /// The host said STOPPING: the emulated exercise has ended.
+    exercise_ended: bool,
     /// When the host began asking for the drives (since its last disabling
     /// command), for [`InjectedFault::EnableDelay`], s.
     enable_asked: Option<f64>,
@@ -248,6 +255,7 @@ impl Emulator {
             drive_fault: false,
             zero_torque: true,
             damping: false,
+            exercise_ended: false,
             enable_asked: None,
             frozen: [None; 2],
             ever_enabled: false,
@@ -507,6 +515,19 @@ impl Emulator {
     }
 
     fn command(&mut self, t: f64, c: &CommandMsg) {
+        if c.flags & FLAG_STOPPING != 0 && !self.exercise_ended {
+            // A rig has no injected disturbances: the emulated ones are
+            // the exercise's, and end with it, as in `testbed run`.
+            self.exercise_ended = true;
+            self.plant.end_exercise(crate::plant::Fade {
+                start: t,
+                over: STOP_FADE,
+            });
+            self.say(
+                t,
+                "host: a controlled stop; the emulated exercise ends (τHR and τL fade over 0.5 s)",
+            );
+        }
         let asked = c.flags & FLAG_ENABLE != 0;
         if !asked {
             self.enable_asked = None;

@@ -66,6 +66,9 @@ pub const FLAG_REQUEST: u8 = 1 << 1;
 pub const FLAG_CURRENT: u8 = 1 << 2;
 /// Command flag: the values are winding voltages, V (`[rig] voltage`).
 pub const FLAG_VOLTAGE: u8 = 1 << 3;
+/// Command flag: the host is in a controlled stop (category 1), bringing
+/// the leg to rest; the exercise has ended.
+pub const FLAG_STOPPING: u8 = 1 << 4;
 
 /// Status bit: the emergency stop is pressed.
 pub const STATUS_ESTOP: u16 = 1 << 0;

@@ -11,7 +11,7 @@ use super::link::{DrivesOff, Event, EventKind, EventLog, LinkStats};
 use super::protocol::{
     authenticate, decode, decode_authenticated, encode_command, encode_hello, seq_after,
     CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE,
-    FLAG_REQUEST, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
+    FLAG_REQUEST, FLAG_STOPPING, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
     STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
     STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
@@ -329,6 +329,9 @@ impl UdpRig {
         }
         if request {
             flags |= FLAG_REQUEST;
+        }
+        if enable && command.stopping {
+            flags |= FLAG_STOPPING;
         }
         // The unit bit says how the rig is configured, in every command.
         if self.cfg.spec.current.is_some() {

@@ -512,20 +512,12 @@ pub fn run_loop_with(
                 break;
             }
         };
-        let hold = stopping.as_mut().and_then(|s| s.holds.active.as_mut());
-        let (command, r) = match (hold, &plan.compliance) {
-            (Some(hold), Some(law)) => hold.command(law, monitor, &m, t),
-            _ => {
-                let c = decide(
-                    controller,
-                    monitor,
-                    &m,
-                    (&r, t, envelope, dt),
-                    &mut lost_in_row,
-                );
-                (c, r)
-            }
-        };
+        let (command, r) = command_for(
+            (&mut stopping, plan, controller, monitor),
+            &m,
+            (r, t, envelope, dt),
+            &mut lost_in_row,
+        );
         let written = backend.actuator().write(&command);
         let recorded = (t, &r, &m, &command, envelope);
         record_sample(&mut tr, (&backend, &mut sink), controller, recorded);
@@ -970,6 +962,36 @@ fn heed(
         }
         _ => {}
     }
+}
+
+/// The sample's command and the reference recorded for it: a hold's
+/// ([`super::hold`]) while one is under way, else [`decide`]'s; marked
+/// STOPPING while a controlled stop is under way.
+fn command_for(
+    (stopping, plan, controller, monitor): (
+        &mut Option<Stopping>,
+        &Plan,
+        &mut dyn Controller,
+        &mut SafetyMonitor,
+    ),
+    m: &Measurement,
+    (r, t, envelope, dt): (RefSample, f64, f64, f64),
+    lost_in_row: &mut u32,
+) -> (Command, RefSample) {
+    let under_way = stopping.is_some();
+    let hold = stopping.as_mut().and_then(|s| s.holds.active.as_mut());
+    let (command, r) = match (hold, &plan.compliance) {
+        (Some(hold), Some(law)) => hold.command(law, monitor, m, t),
+        _ => (
+            decide(controller, monitor, m, (&r, t, envelope, dt), lost_in_row),
+            r,
+        ),
+    };
+    let command = Command {
+        stopping: command.enable && under_way,
+        ..command
+    };
+    (command, r)
 }
 
 /// The sample's command: `Command::OFF` once the monitor objects to the

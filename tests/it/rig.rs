@@ -426,7 +426,9 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
 /// The command flags the document names are the protocol's, bit for bit.
 #[test]
 fn the_documented_command_flags_are_the_protocols() {
-    use exo_testbed::rig::protocol::{FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_VOLTAGE};
+    use exo_testbed::rig::protocol::{
+        FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_STOPPING, FLAG_VOLTAGE,
+    };
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
     let row = doc
         .lines()
@@ -437,6 +439,7 @@ fn the_documented_command_flags_are_the_protocols() {
         ("REQUEST", FLAG_REQUEST),
         ("CURRENT", FLAG_CURRENT),
         ("VOLTAGE", FLAG_VOLTAGE),
+        ("STOPPING", FLAG_STOPPING),
     ] {
         let bit = flag.trailing_zeros();
         assert!(

@@ -891,6 +891,14 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
         "{message}"
     );
     assert_eq!(d.summary["rig"]["link"]["drives_off"]["confirmed"], true);
+    // The stop's commands say STOPPING: the emulated exercise (load III,
+    // τHR) ends with it, as `testbed run`'s does, once.
+    assert_eq!(
+        d.log.matches("the emulated exercise ends").count(),
+        1,
+        "{}",
+        d.log
+    );
     let r = d.report.as_ref().unwrap();
     let tr = &r.run.trace;
     let n = tr.t.len();

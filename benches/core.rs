@@ -148,9 +148,10 @@ fn rig_mac(c: &mut Criterion) {
         flags: 3,
         value: [1.5, -0.25],
         watchdog_us: 50_000,
+        damping: [0.0; 2],
     };
     let mut buf = [0u8; MAX_LEN];
-    c.bench_function("rig_encode_command_v2", |b| {
+    c.bench_function("rig_encode_command_v3", |b| {
         b.iter(|| {
             black_box(encode_command(
                 &mut buf,
@@ -172,7 +173,7 @@ fn rig_mac(c: &mut Criterion) {
     };
     let mut mbuf = [0u8; MAX_LEN];
     let n = encode_measurement(&mut mbuf, 3, 4, &m, &auth);
-    c.bench_function("rig_decode_measurement_v2", |b| {
+    c.bench_function("rig_decode_measurement_v3", |b| {
         b.iter(|| black_box(decode_authenticated(black_box(&mbuf[..n]), &auth).unwrap()))
     });
 }

@@ -23,6 +23,54 @@ use crate::PyScenario;
 /// One period's observation: the reference and the measurement.
 type Observation = (RefSample, Measurement);
 
+/// What every episode of one scenario builds alike before its plant: the
+/// model, the fitted reference and the checked plan.
+struct Prepared {
+    model: exo_testbed::model::ExoModel,
+    reference: exo_testbed::reference::GaitReference,
+    plan: exo_testbed::runtime::Plan,
+}
+
+/// The last scenario's [`Prepared`], by the scenario (every field but the
+/// sensors' seed, which each reset draws anew and which none of them
+/// reads, as JSON) and the URDF path: an environment's resets reuse it, as an
+/// environment loads its assets once (a gait or URDF file changed on disk
+/// since is not read again for the same scenario). It was 60-70 % of a
+/// reset on the rapier plant.
+static PREPARED: std::sync::Mutex<Option<(String, std::sync::Arc<Prepared>)>> =
+    std::sync::Mutex::new(None);
+
+/// [`Prepared`] for `sc` with the URDF at `urdf` (else the embedded exo),
+/// from [`PREPARED`] when it is the last one asked for.
+fn prepared(
+    sc: &exo_testbed::scenario::Scenario,
+    urdf: Option<std::path::PathBuf>,
+) -> PyResult<std::sync::Arc<Prepared>> {
+    let mut unseeded = sc.clone();
+    unseeded.sensors.seed = 0;
+    let key = format!(
+        "{:?}|{}",
+        urdf,
+        serde_json::to_string(&unseeded).map_err(|e| PyValueError::new_err(e.to_string()))?
+    );
+    let mut cache = PREPARED.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((k, p)) = cache.as_ref() {
+        if *k == key {
+            return Ok(p.clone());
+        }
+    }
+    let model = crate::model_of(urdf)?;
+    let (_, reference) = sc.load_reference(None).map_err(crate::py_err)?;
+    let plan = exo_testbed::setup::check_run(sc, &model, &reference).map_err(crate::py_err)?;
+    let p = std::sync::Arc::new(Prepared {
+        model,
+        reference,
+        plan,
+    });
+    *cache = Some((key, p.clone()));
+    Ok(p)
+}
+
 /// The controller inside the loop: sends the observation, waits for the
 /// action.
 struct Stepped {
@@ -103,10 +151,8 @@ impl Episode {
         urdf: Option<std::path::PathBuf>,
     ) -> PyResult<Self> {
         let sc = scenario.sc.clone();
-        let model = crate::model_of(urdf)?;
-        let (_, reference) = sc.load_reference(None).map_err(crate::py_err)?;
-        let plan = exo_testbed::setup::check_run(&sc, &model, &reference).map_err(crate::py_err)?;
-        let samples = plan.len();
+        let ready = prepared(&sc, urdf)?;
+        let samples = ready.plan.len();
         let (to_python, from_loop) = mpsc::sync_channel(0);
         let (to_loop, from_python) = mpsc::sync_channel(0);
         let thread = py.detach(|| {
@@ -120,9 +166,9 @@ impl Episode {
                     };
                     exo_testbed::setup::run_controller(
                         &sc,
-                        &model,
-                        &reference,
-                        &plan,
+                        &ready.model,
+                        &ready.reference,
+                        &ready.plan,
                         (
                             ControllerName::new("policy").expect("a valid name"),
                             &mut ctrl,

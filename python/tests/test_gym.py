@@ -235,3 +235,20 @@ def test_render_mode_is_refused_with_a_reason_and_controllers_are_typed():
 
     assert isinstance(PD(), exo.Controller)
     assert not isinstance(object(), exo.Controller)
+
+
+def test_resets_reuse_the_prepared_scenario_but_never_a_stale_one():
+    """A reset reuses the model, reference and checked plan of the same
+    scenario (its sensors' seed aside); another scenario, one step apart or
+    back again, gets its own."""
+    short = {"time": {"duration": 2.0}}
+    longer = {"time": {"duration": 3.0}}
+    a, b = ExoEnv(short), ExoEnv(longer)
+    for _ in range(2):
+        a.reset(seed=1)
+        n_a = a._samples
+        b.reset(seed=1)
+        n_b = b._samples
+        assert n_b - n_a == 100, (n_a, n_b)
+    a.close()
+    b.close()

@@ -91,6 +91,7 @@ class ExoEnv(gym.Env):
         randomize_subject: bool = False,
         stop_cost: float = 1.0,
         alive_bonus: float = 0.0,
+        residual: Optional[str] = None,
         render_mode: Optional[str] = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -112,6 +113,12 @@ class ExoEnv(gym.Env):
                 raise ValueError(f"{name} = {x!r}: a finite number, not negative")
         self.scenario: Scenario = _scenario(scenario)
         self.urdf = urdf
+        if residual is not None and residual not in _native.builtin_controllers():
+            raise ValueError(
+                f"residual={residual!r}: one of the built-in controllers "
+                f"({', '.join(_native.builtin_controllers())})"
+            )
+        self.residual = residual
         self.effort = np.array(effort_limits(urdf), dtype=np.float64)
         self.normalized = action == "normalized"
         self.error_weight = float(error_weight)
@@ -141,7 +148,7 @@ class ExoEnv(gym.Env):
             sc = Scenario(_native.draw_subject(sc._native, episode_seed))
             human = tomllib.loads(sc.toml()).get("human", {})
             info["subject"] = {k: human.get(k) for k in ("mass_kg", "height_m")}
-        self._episode = _native.Episode(sc._native, self.urdf)
+        self._episode = _native.Episode(sc._native, self.urdf, self.residual)
         self._samples = self._episode.samples
         self._steps = 0
         first = self._episode.observe()
@@ -150,6 +157,8 @@ class ExoEnv(gym.Env):
         self._last = first
         info["t"] = first[1].t
         info["seed"] = episode_seed
+        if self.residual is not None:
+            info["base_torque"] = self._episode.base_torque
         return observation(*first), info
 
     def _stopped(self, effort: float, info: dict):
@@ -195,7 +204,10 @@ class ExoEnv(gym.Env):
             "alive": self.alive_bonus,
             "stop": 0.0,
         }
-        return obs, sum(parts.values()), False, False, {"t": nxt[1].t, "reward_parts": parts}
+        info = {"t": nxt[1].t, "reward_parts": parts}
+        if self.residual is not None:
+            info["base_torque"] = self._episode.base_torque
+        return obs, sum(parts.values()), False, False, info
 
     def close(self) -> None:
         if self._episode is not None:

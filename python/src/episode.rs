@@ -20,8 +20,9 @@ use exo_testbed::scenario::ControllerName;
 use crate::types::{PyMeasurement, PyReference};
 use crate::PyScenario;
 
-/// One period's observation: the reference and the measurement.
-type Observation = (RefSample, Measurement);
+/// One period's observation: the reference and the measurement, and in
+/// residual mode the base controller's torque for it (N·m).
+type Observation = (RefSample, Measurement, Option<[f64; 2]>);
 
 /// What every episode of one scenario builds alike before its plant: the
 /// model, the fitted reference and the checked plan.
@@ -77,36 +78,61 @@ struct Stepped {
     to_python: SyncSender<Observation>,
     from_python: Receiver<[f64; 2]>,
     failure: Option<String>,
+    /// Residual mode: the registered controller whose torque the policy's
+    /// action is added to (told the sum as applied).
+    base: Option<Box<dyn Controller>>,
 }
 
 impl Controller for Stepped {
     fn name(&self) -> &str {
         "policy"
     }
-    fn reset(&mut self) {}
-    fn update(&mut self, _dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
+    fn reset(&mut self) {
+        if let Some(b) = self.base.as_mut() {
+            b.reset();
+        }
+    }
+    fn update(&mut self, dt: f64, r: &RefSample, m: &Measurement) -> Vector2<f64> {
         if self.failure.is_some() {
             return Vector2::zeros();
         }
+        let base = self.base.as_mut().map(|b| b.update(dt, r, m));
         let action = self
             .to_python
-            .send((*r, *m))
+            .send((*r, *m, base.map(|b| [b[0], b[1]])))
             .ok()
             .and_then(|()| self.from_python.recv().ok());
         match action {
-            Some([h, k]) => Vector2::new(h, k),
+            Some([h, k]) => {
+                let total = Vector2::new(h, k) + base.unwrap_or_else(Vector2::zeros);
+                if let Some(b) = self.base.as_mut() {
+                    // What the drives get is the sum: the base's observer
+                    // and integrals must see it, not its own part alone.
+                    b.applied(total);
+                }
+                total
+            }
             None => {
                 self.failure = Some("the episode was closed".into());
                 Vector2::zeros()
             }
         }
     }
-    fn predict(&mut self, _dt: f64, _r: &RefSample) -> Vector2<f64> {
-        // A simulated plant never loses a sample.
-        Vector2::zeros()
+    fn applied(&mut self, tau: Vector2<f64>) {
+        if let Some(b) = self.base.as_mut() {
+            b.applied(tau);
+        }
+    }
+    fn predict(&mut self, dt: f64, r: &RefSample) -> Vector2<f64> {
+        // A simulated plant never loses a sample; the base's prediction.
+        self.base
+            .as_mut()
+            .map_or_else(Vector2::zeros, |b| b.predict(dt, r))
     }
     fn failure(&self) -> Option<String> {
-        self.failure.clone()
+        self.failure
+            .clone()
+            .or_else(|| self.base.as_ref().and_then(|b| b.failure()))
     }
     fn info(&self) -> ControllerInfo {
         ControllerInfo::named("policy")
@@ -130,9 +156,12 @@ pub struct Episode {
     observed: bool,
     /// Samples in the run's plan (soft start, trajectory, soft stop).
     samples: usize,
+    /// Residual mode: the base controller's torque for the last
+    /// observation, N·m.
+    base_torque: Option<[f64; 2]>,
 }
 
-fn observation(py: Python<'_>, (r, m): Observation) -> PyResult<Py<PyAny>> {
+fn observation(py: Python<'_>, (r, m, _): Observation) -> PyResult<Py<PyAny>> {
     Ok((PyReference::from(&r), PyMeasurement::from(&m))
         .into_pyobject(py)?
         .into_any()
@@ -144,25 +173,54 @@ impl Episode {
     /// Starts the run of `scenario` (the URDF at `urdf`, else the embedded
     /// exo); refuses, before anything moves, what `run()` refuses.
     #[new]
-    #[pyo3(signature = (scenario, urdf=None))]
+    #[pyo3(signature = (scenario, urdf=None, residual=None))]
     fn new(
         py: Python<'_>,
         scenario: &PyScenario,
         urdf: Option<std::path::PathBuf>,
+        residual: Option<String>,
     ) -> PyResult<Self> {
         let sc = scenario.sc.clone();
         let ready = prepared(&sc, urdf)?;
         let samples = ready.plan.len();
+        // Residual mode: a controller the library builds (a built-in one),
+        // built here once so that a bad name or table is refused before
+        // anything runs, then again in the loop's thread, which owns it.
+        let base_name = match residual {
+            Some(name) => {
+                let known = exo_testbed::control::Registry::shipped().names();
+                let name = ControllerName::new(&name)
+                    .filter(|n| known.contains(n))
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = known.iter().map(|n| n.name()).collect();
+                        PyValueError::new_err(format!(
+                            "residual={name:?}: one of the built-in controllers ({})",
+                            names.join(", ")
+                        ))
+                    })?;
+                exo_testbed::setup::build_controller(&name, &sc, &ready.model)
+                    .map_err(|e| crate::py_err(e.into()))?;
+                Some(name)
+            }
+            None => None,
+        };
         let (to_python, from_loop) = mpsc::sync_channel(0);
         let (to_loop, from_python) = mpsc::sync_channel(0);
         let thread = py.detach(|| {
             std::thread::Builder::new()
                 .name("exo-testbed episode".into())
                 .spawn(move || {
+                    let base = match base_name {
+                        Some(n) => {
+                            Some(exo_testbed::setup::build_controller(&n, &sc, &ready.model)?)
+                        }
+                        None => None,
+                    };
                     let mut ctrl = Stepped {
                         to_python,
                         from_python,
                         failure: None,
+                        base,
                     };
                     exo_testbed::setup::run_controller(
                         &sc,
@@ -186,6 +244,7 @@ impl Episode {
             done: None,
             observed: false,
             samples,
+            base_torque: None,
         })
     }
 
@@ -194,6 +253,14 @@ impl Episode {
     #[getter]
     fn samples(&self) -> usize {
         self.samples
+    }
+
+    /// Residual mode: the base controller's torque `(hip, knee)` (N·m) for
+    /// the last observation, to which the next `step`'s torque is added;
+    /// `None` without a base.
+    #[getter]
+    fn base_torque(&self) -> Option<(f64, f64)> {
+        self.base_torque.map(|[h, k]| (h, k))
     }
 
     /// The first observation `(reference, measurement)`, or `None` if the
@@ -250,7 +317,10 @@ impl Episode {
             Err(_) => None,
         });
         match got.ok_or(()) {
-            Ok(obs) => observation(py, obs).map(Some),
+            Ok(obs) => {
+                self.base_torque = obs.2;
+                observation(py, obs).map(Some)
+            }
             Err(_) => self.finish(py).map(|()| None),
         }
     }

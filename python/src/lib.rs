@@ -290,6 +290,17 @@ fn controllers() -> Vec<String> {
         .collect()
 }
 
+/// The built-in controllers' names (the library's own, not registered from
+/// Python): what `ExoEnv(residual=...)` may add a policy to.
+#[pyfunction]
+fn builtin_controllers() -> Vec<String> {
+    Registry::shipped()
+        .names()
+        .into_iter()
+        .map(|n| n.to_string())
+        .collect()
+}
+
 /// The URDF's effort limits `(hip, knee)`, N·m (the embedded exo's without
 /// `urdf`): every command is saturated at these.
 #[pyfunction]
@@ -324,6 +335,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::PyModel>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(controllers, m)?)?;
+    m.add_function(wrap_pyfunction!(builtin_controllers, m)?)?;
     m.add_function(wrap_pyfunction!(deploy::deploy, m)?)?;
     m.add_function(wrap_pyfunction!(experiment::experiment, m)?)?;
     m.add_function(wrap_pyfunction!(effort_limits, m)?)?;

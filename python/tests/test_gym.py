@@ -252,3 +252,31 @@ def test_resets_reuse_the_prepared_scenario_but_never_a_stale_one():
         assert n_b - n_a == 100, (n_a, n_b)
     a.close()
     b.close()
+
+
+def test_a_residual_policy_adds_to_a_built_in_controller():
+    """With residual="tsc-ladrc" a zero action is TSC-LADRC itself: the
+    episode tracks as `run` does, and info gives the base's torque; a
+    name that is not a built-in controller is refused at construction."""
+    env = ExoEnv(SHORT, residual="tsc-ladrc")
+    obs, info = env.reset(seed=3)
+    assert len(info["base_torque"]) == 2
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(np.zeros(2))
+        done = terminated or truncated
+    assert not terminated, info.get("stop")
+    alone = exo.run(SHORT, "tsc-ladrc")
+    rmse = info["result"].metrics["joints"]["hip"]["rmse"]
+    assert abs(rmse - alone.metrics["joints"]["hip"]["rmse"]) < 1e-3 * rmse + 1e-5, rmse
+    bare = ExoEnv(SHORT)
+    bare.reset(seed=3)
+    _, _, terminated, _, _ = bare.step(np.zeros(2))
+    assert "base_torque" not in bare.reset(seed=3)[1]
+    for bad in ("no-such", "policy"):
+        try:
+            ExoEnv(SHORT, residual=bad)
+        except ValueError as e:
+            assert "built-in" in str(e)
+        else:
+            raise AssertionError(bad)

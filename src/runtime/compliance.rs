@@ -37,7 +37,8 @@ pub const SPEED_SHARE: f64 = 0.5;
 /// How far inside each end of the joint range the hold's walls begin, rad.
 pub const WALL_BAND: f64 = 0.05;
 
-/// The compliant hold's law ([module docs](self)).
+/// The compliant hold's law: τ = Ĝ(θ) + τ_wall(θ) from the host, −D θ̇ on
+/// the drives at their own rate (docs/patients.md, "A spasm").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Compliance {
     gravity: TwoLinkParams,

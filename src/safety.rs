@@ -339,26 +339,18 @@ impl SafetyMonitor {
     /// stiffening against the patient.
     pub fn interaction_exceeded(&self, t: f64, m: &Measurement) -> Option<InteractionExceeded> {
         let limit = self.interaction_limit?;
-        let over = self.interaction_over(m);
-        (0..2).find(|&i| over[i]).map(|i| InteractionExceeded {
-            joint: JOINTS[i],
-            torque: m.tau_hr[i],
-            limit: limit[i],
-            t,
-        })
-    }
-
-    /// Per joint, whether `m`'s interaction torque is over the limit (the
-    /// test of [`SafetyMonitor::interaction_exceeded`]): never with the
-    /// limit absent, the monitor disabled, or no strap sensors.
-    pub fn interaction_over(&self, m: &Measurement) -> [bool; 2] {
-        match self.interaction_limit {
-            Some(limit) if self.enabled && m.status.strap_sensors => [0, 1].map(|i| {
-                let x = m.tau_hr[i];
-                x.is_finite() && x.abs() > limit[i]
-            }),
-            _ => [false; 2],
+        if !self.enabled || !m.status.strap_sensors {
+            return None;
         }
+        (0..2).find_map(|i| {
+            let x = m.tau_hr[i];
+            (x.is_finite() && x.abs() > limit[i]).then_some(InteractionExceeded {
+                joint: JOINTS[i],
+                torque: x,
+                limit: limit[i],
+                t,
+            })
+        })
     }
 
     /// The limits it enforces.

@@ -668,6 +668,12 @@ impl StopPlan {
         self.at_time(k, 0.0)
     }
 
+    /// The torque envelope the stop began from (before any lowering,
+    /// [`StopPlan::lowered_to`]).
+    pub fn began_at(&self) -> f64 {
+        self.from_envelope.unwrap_or(self.envelope)
+    }
+
     /// The stop's last sample: [`StopPlan::at`] is `None` after it.
     pub fn last(&self) -> usize {
         (self.k0 + self.move_samples + self.ramp).saturating_sub(1)

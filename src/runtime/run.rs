@@ -70,12 +70,11 @@ pub enum Stop {
 /// the leg is brought to rest, then it ramps to zero.
 pub const INTERACTION_ENVELOPE: f64 = 0.5;
 
-/// A controlled stop under way: its plan, why, the envelope it began at,
-/// and its compliant holds (an interaction stop's, [`super::hold`]).
+/// A controlled stop under way: its plan, why, and its compliant holds
+/// (an interaction stop's, [`super::hold`]).
 struct Stopping {
     plan: StopPlan,
     cause: Cause,
-    envelope: f64,
     holds: Holds,
 }
 
@@ -877,7 +876,6 @@ fn begin_stops(
                 .controlled_stop(k, r, envelope, floor)
                 .lowered_to(lowered),
             cause: Cause::Interaction(x),
-            envelope,
             holds,
         });
     }
@@ -916,9 +914,10 @@ fn hold_or_release(
                 theta_ddot: Vector2::zeros(),
             };
             let floor = monitor.limits().lower[1];
+            let began = s.plan.began_at();
             s.plan = plan
-                .controlled_stop(k, &from, s.envelope, floor)
-                .lowered_to(s.envelope * INTERACTION_ENVELOPE);
+                .controlled_stop(k, &from, began, floor)
+                .lowered_to(began * INTERACTION_ENVELOPE);
             // A bumpless transfer: reset, then primed with this sample
             // (its output unused, told what the hold applied), so that
             // its velocity estimate and observer start from the leg as it
@@ -929,7 +928,7 @@ fn hold_or_release(
             controller.applied(applied);
         }
     } else if over && s.holds.count > 0 && s.holds.may_hold(plan.h) {
-        s.holds.begin(s.envelope);
+        s.holds.begin(s.plan.began_at());
     }
 }
 
@@ -956,7 +955,6 @@ fn heed(
             *stopping = Some(Stopping {
                 plan: controlled(),
                 cause: Cause::Operator(req.signal, t),
-                envelope: 1.0,
                 holds: Holds::default(),
             });
         }

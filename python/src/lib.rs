@@ -283,7 +283,12 @@ pub(crate) fn result_dict<'py>(
 /// The registered controllers' names (`tsc-ladrc`, `tsc`, `pid`, `zero`).
 #[pyfunction]
 fn controllers() -> Vec<String> {
-    Registry::current()
+    names(Registry::current())
+}
+
+/// `registry`'s names, in registration order.
+fn names(registry: &Registry) -> Vec<String> {
+    registry
         .names()
         .into_iter()
         .map(|n| n.to_string())
@@ -294,11 +299,7 @@ fn controllers() -> Vec<String> {
 /// Python): what `ExoEnv(residual=...)` may add a policy to.
 #[pyfunction]
 fn builtin_controllers() -> Vec<String> {
-    Registry::shipped()
-        .names()
-        .into_iter()
-        .map(|n| n.to_string())
-        .collect()
+    names(&Registry::shipped())
 }
 
 /// The URDF's effort limits `(hip, knee)`, N·m (the embedded exo's without

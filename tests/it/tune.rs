@@ -31,6 +31,15 @@ fn minimise(
 /// each in the evaluations the reference needs for its size (n = 6: a few
 /// hundred for the sphere, a few thousand for the others), and a random
 /// search of the same budget does not come near.
+/// `out` of a command refused as `what`: exit 2, and nothing at
+/// `written`; its stderr.
+fn refused(out: &std::process::Output, what: &str, written: &std::path::Path) -> String {
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+    assert!(!written.exists(), "{what}: wrote {}", written.display());
+    err
+}
+
 #[test]
 fn cmaes_solves_the_references_test_functions() {
     let n = 6;
@@ -218,11 +227,8 @@ fn a_tune_refuses_what_it_cannot_search() {
     for (extra, says) in cases {
         let mut args = vec!["tune", "--scenario", &sc, "--out", &o];
         args.extend_from_slice(extra);
-        let out = testbed(&args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        let err = refused(&testbed(&args), &format!("{extra:?}"), &out_dir);
         assert!(err.contains(says), "{extra:?}: {err}");
-        assert!(!out_dir.exists(), "{extra:?}: wrote {o}");
     }
     // A checkpoint of another scenario.
     let first = dir.join("first");
@@ -401,10 +407,8 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
         ),
     ];
     for (out, says) in &cases {
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{says}: {err}");
+        let err = refused(out, says, &out_dir);
         assert!(err.contains(says), "{says}: {err}");
-        assert!(!out_dir.exists(), "{says}: wrote {o}");
     }
     // A controller listed twice elsewhere.
     let twice = write(
@@ -429,14 +433,11 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
             &o,
         ],
     ] {
-        let out = testbed(&args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        let err = refused(&testbed(&args), &format!("{args:?}"), &out_dir);
         assert!(
             err.contains("twice") || err.contains("nope"),
             "{args:?}: {err}"
         );
-        assert!(!out_dir.exists(), "{args:?}: wrote {o}");
     }
     // The documented form of --weights; the checkpoint written whole.
     let first = dir.join("first");
@@ -505,10 +506,8 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
         edit(&mut c);
         std::fs::write(d.join("checkpoint.json"), c.to_string()).unwrap();
         let out = resume(&d.display().to_string(), ["--budget", "4"]);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{says}: {err}");
+        let err = refused(&out, says, &d.join("tune.csv"));
         assert!(err.contains(says), "{says}: {err}");
-        assert!(!d.join("tune.csv").exists(), "{says}: wrote tune.csv");
     }
 }
 

@@ -523,7 +523,65 @@ pub fn check_run(
     let limits = SafetyLimits::new(&model.limits, &sc.safety);
     let plan = build_plan(sc, model, reference);
     check_plan(&plan, reference, &limits)?;
+    if !sc.safety.allow_saturation {
+        check_torque_need(sc, model, reference)?;
+    }
     Ok(plan)
+}
+
+/// Refuses a trajectory the drives cannot carry: one a joint needs more
+/// than its URDF effort limit for ([`torque_need`]). No controller tracks
+/// it, and a heavy subject's leg then rests on a joint's stop with the
+/// drive saturated into it and whips when the soft stop releases it (a
+/// 200 kg subject on the default scenario: TSC-LADRC, TSC and
+/// TSC-LADRC-AAN end in a knee-speed stop at 31.9 s). The error names
+/// the key that makes the difference: the subject's mass where the bare
+/// exo's need would fit, else the load, else τHR where the bare exo with
+/// no disturbance would, else the gait's period. `[safety] allow_saturation = true` runs it
+/// anyway (a study of saturating drives); `deploy` never does.
+pub fn check_torque_need(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Result<(), crate::scenario::ScenarioError> {
+    let need = torque_need(sc, model, reference);
+    let Some(i) = (0..2).find(|&i| need.over[i] > 0.0) else {
+        return Ok(());
+    };
+    let fits = |s: &Scenario| {
+        torque_need(s, model, reference)
+            .over
+            .iter()
+            .all(|o| *o == 0.0)
+    };
+    let bare = Scenario {
+        human: None,
+        ..sc.clone()
+    };
+    let mut unloaded = bare.clone();
+    unloaded.disturbance.load = crate::scenario::LoadCase::None;
+    let mut undisturbed = unloaded.clone();
+    undisturbed.disturbance.interaction = crate::scenario::PairedSinusoid::ZERO;
+    let field = if sc.human.is_some() && fits(&bare) {
+        "human.mass_kg"
+    } else if fits(&unloaded) {
+        "disturbance.load"
+    } else if fits(&undisturbed) {
+        "disturbance.interaction"
+    } else {
+        "reference.period"
+    };
+    Err(sc.field_err(
+        field,
+        format!(
+            "the drives cannot carry this trajectory: the {} needs up to {:.1} N·m (at {:.2} s of the exercise; the plant's inverse dynamics with the subject's limb, τHR and τL), over its {:.0} N·m effort limit for {:.2} s of it, and no controller tracks that; a lighter subject (human.mass_kg), lighter disturbances (disturbance.load, disturbance.interaction) or a slower gait (reference.period) fits; [safety] allow_saturation = true runs it in simulation (deploy refuses it always)",
+            JOINTS[i],
+            need.peak[i],
+            need.at[i],
+            model.limits.effort[i],
+            need.over[i]
+        ),
+    ))
 }
 
 /// [`run_scenario_with_poses`], until the operator stops it: the run going

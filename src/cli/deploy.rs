@@ -99,6 +99,9 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         eprintln!("warning: --insecure-no-key: any process on this machine can drive this rig");
     }
     let (_, reference) = sc.load_reference(None)?;
+    // Also checked inside `rig::deploy`; here too, before the log
+    // directory is made.
+    crate::setup::check_torque_need(&sc, &model, &reference)?;
     // A deploy always logs: the directory exists and takes a file before
     // the rig is touched.
     let named = args.out.is_some();

@@ -286,6 +286,25 @@ pub fn deploy_paced(
     )
 }
 
+/// Every check a deploy makes before the rig is touched, and the plan
+/// they passed: the scenario deployable and against the model, the whole
+/// plan against the monitor's limits, and a trajectory the drives can
+/// carry (whatever `[safety] allow_saturation` says: a rig is never asked
+/// for more than its drives give).
+fn checked_deploy_plan(
+    sc: &Scenario,
+    model: &ExoModel,
+    reference: &GaitReference,
+) -> Result<crate::runtime::Plan, Error> {
+    check_deployable(sc, model)?;
+    sc.check_against(model)?;
+    let limits = SafetyLimits::new(&model.limits, &sc.safety);
+    let plan = build_deploy_plan(sc, model, reference);
+    check_plan(&plan, reference, &limits)?;
+    crate::setup::check_torque_need(sc, model, reference)?;
+    Ok(plan)
+}
+
 /// [`deploy_paced`] with a controller built elsewhere (a Python object,
 /// say), recorded under `kind`: the same checks, loop, monitor and stops.
 pub fn deploy_controller(
@@ -297,11 +316,7 @@ pub fn deploy_controller(
     pose_every: usize,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
-    check_deployable(sc, model)?;
-    sc.check_against(model)?;
-    let limits = SafetyLimits::new(&model.limits, &sc.safety);
-    let plan = build_deploy_plan(sc, model, reference);
-    check_plan(&plan, reference, &limits)?;
+    let plan = checked_deploy_plan(sc, model, reference)?;
     let h = sc.time.sample_time;
     let mut monitor = build_rig_monitor(sc, model);
     // What a recording draws besides the exo, built before the rig is

@@ -47,6 +47,11 @@ pub struct SafetySpec {
     /// joint's effort limit. Each > 0. Only with the monitor on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub torque_rate: Option<[f64; 2]>,
+    /// Run a trajectory a drive cannot carry, one a joint needs more than
+    /// its URDF effort limit for (`setup::torque_need`): refused unless
+    /// this is true (a study of saturating drives); `testbed deploy`
+    /// refuses it always.
+    pub allow_saturation: bool,
 }
 
 /// The default `[safety] torque_rate` takes this long, s, to bring a
@@ -72,6 +77,7 @@ impl Default for SafetySpec {
             rest_tolerance: 0.1,
             interaction_limit: None,
             torque_rate: None,
+            allow_saturation: false,
         }
     }
 }

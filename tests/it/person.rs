@@ -781,38 +781,97 @@ fn the_plan_checks_its_moves() {
         .is_empty());
 }
 
-/// Issue 43: a subject the drives cannot carry is seen before anything
+/// Issue 43: a subject the drives cannot carry is refused before anything
 /// runs. The default scenario's trajectory needs at most 45 N·m at the
 /// hip; a 200 kg subject's more than the 60 N·m effort limit (the
 /// inverse dynamics of the plant with the limb lumped in), for seconds of
-/// it, and `run` says so in its header; the default's header has no
-/// such warning.
+/// it: `run` refuses it with exit 2 naming `human.mass_kg` (the bare exo
+/// would fit), and `[safety] allow_saturation = true` runs it with a
+/// warning in the header. The default's header has no such warning.
 #[test]
-fn a_subject_the_drives_cannot_carry_is_warned_of_before_the_run() {
-    use exo_testbed::setup::torque_need;
+fn a_subject_the_drives_cannot_carry_is_refused_before_the_run() {
+    use exo_testbed::setup::{check_torque_need, torque_need};
     let model = common::model();
     let sc = Scenario::embedded_default().unwrap();
     let need = torque_need(&sc, &model, &common::reference(&sc));
     assert!(need.peak[0] > 30.0 && need.peak[0] < 50.0, "{need:?}");
     assert_eq!(need.over, [0.0, 0.0], "{need:?}");
+    check_torque_need(&sc, &model, &common::reference(&sc)).unwrap();
     let mut heavy = sc.clone();
     heavy.human.as_mut().unwrap().mass_kg = 200.0;
     let need = torque_need(&heavy, &model, &common::reference(&heavy));
     assert!(need.peak[0] > 70.0 && need.over[0] > 3.0, "{need:?}");
     assert_eq!(need.over[1], 0.0, "{need:?}");
-    let out = common::testbed(&[
-        "run",
-        "--set",
-        "human.mass_kg=200",
+    let e = check_torque_need(&heavy, &model, &common::reference(&heavy)).unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("human.mass_kg"), "{e}");
+    // A τHR no drive carries is named; so is a gait too fast for the
+    // bare exo with no disturbance.
+    let mut pushed = sc.clone();
+    pushed.human = None;
+    pushed.disturbance.interaction.amplitude = [70.0, 0.0];
+    let e = check_torque_need(&pushed, &model, &common::reference(&pushed)).unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("disturbance.interaction"), "{e}");
+    let mut fast = sc.clone();
+    fast.reference.period = 0.3;
+    let e = check_torque_need(&fast, &model, &common::reference(&fast)).unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("reference.period"), "{e}");
+    let short = [
         "--set",
         "time.duration=10.5",
         "--controller",
         "zero",
         "--no-record",
-    ]);
+    ];
+    let run = |extra: &[&str]| {
+        let mut args = vec!["run", "--set", "human.mass_kg=200"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&short);
+        common::testbed(&args)
+    };
+    let out = run(&[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "field `human.mass_kg`: the drives cannot carry this trajectory: the hip needs up to"
+        ),
+        "{err}"
+    );
+    let out = run(&["--set", "safety.allow_saturation=true"]);
     let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
     assert!(
         text.contains("warning: the trajectory needs up to") && text.contains("at the hip"),
         "{text}"
+    );
+}
+
+/// `deploy` refuses a trajectory the drives cannot carry even with
+/// `[safety] allow_saturation = true`, before it makes its log directory.
+#[test]
+fn deploy_refuses_a_subject_the_drives_cannot_carry_always() {
+    let dir = common::tmp("deploy-heavy");
+    let log = dir.join("log");
+    let out = common::testbed(&[
+        "deploy",
+        "--rig",
+        "udp://127.0.0.1:9",
+        "--insecure-no-key",
+        "--set",
+        "human.mass_kg=200",
+        "--set",
+        "safety.allow_saturation=true",
+        "--out",
+        log.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the drives cannot carry this trajectory"),
+        "{err}"
+    );
+    assert!(
+        !log.exists(),
+        "deploy made its log directory before refusing"
     );
 }

@@ -413,6 +413,9 @@ fn the_straps_hold_every_subject_the_ranges_allow() {
         sc.disturbance.interaction = PairedSinusoid::ZERO;
         sc.contact.enabled = false;
         sc.time.duration = Some(2.0);
+        // Nothing is tracked here (zero torque): the heaviest subjects'
+        // trajectory would be refused as more than the drives carry.
+        sc.safety.allow_saturation = true;
         let h = sc.human.as_mut().unwrap();
         h.height_m = height;
         h.mass_kg = mass;

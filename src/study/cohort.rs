@@ -195,7 +195,8 @@ pub fn run_trials_until(
 ) -> Result<(Vec<TrialResult>, Vec<Trial>), Error> {
     let pool = super::pool(jobs)?;
     let (_, reference) = base.load_reference(None)?;
-    let progress = super::progress::Progress::new("study", "subject-trials", trials.len());
+    let progress =
+        super::progress::Progress::new("study", "subject-trials", trials.len(), pair.len());
     let out: Vec<Result<Result<TrialResult, Trial>, Error>> = pool.install(|| {
         trials
             .par_iter()

@@ -162,7 +162,12 @@ pub fn run_until(
     let (_, reference) = base.load_reference(None)?;
     let cycle = base.reference.period * base.reference.time_scale;
     let pool = super::pool(jobs)?;
-    let progress = super::progress::Progress::new("study", "subject × grade runs", jobs_list.len());
+    let progress = super::progress::Progress::new(
+        "study",
+        "subject × grade runs",
+        jobs_list.len(),
+        grid.controllers.len(),
+    );
     let out: Vec<Result<Result<Cell, ()>, Error>> = pool.install(|| {
         jobs_list
             .into_par_iter()

@@ -169,6 +169,7 @@ pub fn build_until(
     let kinds = kinds.as_slice();
     use super::progress::section;
     const N: usize = 6;
+    let _overall = super::progress::overall("report", runs(size, kinds.len())?);
     // 1. The paper's simulation.
     let s = section("report", 1, N, "the paper's simulation");
     let sims = paper_sims(model, size, jobs, kinds, operator)?;
@@ -343,6 +344,25 @@ impl Sections {
     }
 }
 
+/// The controller runs of a report of `size` with `kinds` beside the
+/// paper's pair, section by section (what its overall bar counts).
+fn runs(size: &Size, kinds: usize) -> Result<usize, Error> {
+    let omega_o: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
+        .parse()
+        .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
+    let pair = cohort::PAPER_PAIR.len();
+    let trials = size.subjects * size.trials;
+    let (grades, efforts, subjects) = size.patients;
+    let patients =
+        grades.len() * efforts.len() * subjects * patients::Grid::full().controllers.len();
+    Ok(2 * PAPER_SIM.len() * kinds
+        + 2 * omega_o.values.len()
+        + trials * pair
+        + geared_cases().len() * trials * pair
+        + size.subjects * pair
+        + patients)
+}
+
 /// The paper's simulation (loads I-III, both plants) for `kinds`; `None`
 /// when the operator's stop kept a run from beginning.
 fn paper_sims(
@@ -364,6 +384,12 @@ fn paper_sims(
         }
     }
     let pool = super::pool(jobs)?;
+    let progress = super::progress::Progress::new(
+        "paper sims",
+        "plant × load runs",
+        jobs_list.len(),
+        kinds.len(),
+    );
     let sims: Result<Vec<Option<_>>, Error> = pool.install(|| {
         jobs_list
             .into_par_iter()
@@ -372,11 +398,9 @@ fn paper_sims(
                     return Ok(None);
                 }
                 let (_, reference) = sc.load_reference(None)?;
-                Ok(Some((
-                    plant,
-                    load,
-                    run_scenario(&sc, model, &reference, kinds)?,
-                )))
+                let runs = run_scenario(&sc, model, &reference, kinds)?;
+                progress.finished(|| format!("{}, load {load}", plant.name()));
+                Ok(Some((plant, load, runs)))
             })
             .collect()
     });

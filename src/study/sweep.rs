@@ -163,7 +163,7 @@ pub fn run_points_until(
 ) -> Result<(Vec<PointResult>, Vec<Point>), Error> {
     let pool = super::pool(jobs)?;
     let n = points.len();
-    let progress = super::progress::Progress::new("sweep", "points", n);
+    let progress = super::progress::Progress::new("sweep", "points", n, controllers.len());
     let results: Vec<Result<Result<PointResult, Point>, Error>> = pool.install(|| {
         points
             .into_par_iter()

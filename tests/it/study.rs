@@ -913,3 +913,37 @@ fn the_patients_study_draws_its_figure() {
     let png = std::fs::read(dir.join("patients-assistance.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
 }
+
+/// Issue 43: `report` counts its controller runs over all six sections on
+/// one overall count with an ETA: every progress line names its section
+/// and carries the overall count, which only grows and ends at its total
+/// (what `report` said it would run: nothing left out of the count, none
+/// counted twice).
+#[test]
+fn report_counts_its_runs_overall_across_its_sections() {
+    let dir = tmp("report-overall");
+    let out = common::testbed(&["report", "--quick", "--out", &dir.display().to_string()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.code() == Some(0) || out.status.code() == Some(1),
+        "{err}"
+    );
+    let lines: Vec<&str> = err.lines().filter(|l| l.contains(" done (")).collect();
+    assert!(lines.len() > 10, "{err}");
+    let mut seen = std::collections::BTreeSet::new();
+    let mut total = None;
+    let mut sections = std::collections::BTreeSet::new();
+    for l in &lines {
+        assert!(l.starts_with("report "), "{l}");
+        sections.insert(l[..10].to_string());
+        let (_, count) = l.split_once("; report overall: ").expect(l);
+        let (done, rest) = count.split_once('/').unwrap();
+        let n: usize = rest.split_once(' ').unwrap().0.parse().unwrap();
+        let done: usize = done.parse().unwrap();
+        assert!(seen.insert(done) && done <= n, "{l}");
+        assert!(*total.get_or_insert(n) == n, "{l}");
+        assert!(l.contains(" elapsed, ~") && l.ends_with(" left"), "{l}");
+    }
+    assert_eq!(seen.last().copied(), total, "{err}");
+    assert_eq!(sections.len(), 6, "{sections:?}");
+}

@@ -438,7 +438,13 @@ pub fn run(
         .iter()
         .map(|s| cp.budget - s.evaluations.len().min(cp.budget))
         .sum();
-    let progress = super::progress::Progress::new("tune", "evaluations", left);
+    let progress = super::progress::Progress::new(
+        "tune",
+        "evaluations",
+        left,
+        // No command counts a tune's runs overall.
+        1,
+    );
     let weights = cp.weights;
     let budget = cp.budget;
     for i in 0..cp.searches.len() {

@@ -1,8 +1,9 @@
 //! `testbed tune`'s speed: one evaluation (a set of gains on the three
-//! training subjects, one 30 s run each) on each plant, and a tune of
-//! TSC-LADRC and TSC × 200 evaluations on the analytic plant with 1 and 2
-//! threads (target: ≤ 2 min on 2 cores). A report, not a criterion
-//! benchmark (each measurement is seconds long).
+//! training subjects, one 30 s run each) on each plant, a tune of
+//! TSC-LADRC and TSC × 200 evaluations of one optimiser seed on the
+//! analytic plant with 1 and 2 threads, and the default five seeds on 2
+//! (target: ≤ 2 min on 2 cores). A report, not a criterion benchmark
+//! (each measurement is seconds long).
 //!
 //! `cargo bench --features bench --bench tune`
 
@@ -22,13 +23,13 @@ fn scenario(file: &str) -> Scenario {
     sc
 }
 
-/// A tune of `names` on `sc` with `budget` evaluations on `jobs` threads:
-/// its wall time, s.
+/// A tune of `names` on `sc` with `budget` evaluations × `seeds`
+/// optimiser seeds on `jobs` threads: its wall time, s.
 fn time_tune(
     sc: &Scenario,
     model: &ExoModel,
     names: &[ControllerName],
-    budget: usize,
+    (budget, seeds): (usize, usize),
     jobs: usize,
 ) -> f64 {
     let reference = sc.load_reference(None).expect("reference").1;
@@ -43,9 +44,13 @@ fn time_tune(
     };
     let spaces = names
         .iter()
-        .map(|n| Space::new(n, Registry::current().tunables(n).unwrap(), &[]).unwrap())
+        .map(|n| {
+            let tunables = Registry::current().tunables(n).unwrap();
+            Space::new(n, tunables, &[], sc.time.sample_time).unwrap()
+        })
         .collect();
-    let mut cp = tune::start(&setup, spaces, budget, 1, Weights::default()).expect("start");
+    let mut cp =
+        tune::start(&setup, spaces, (budget, seeds), 1, Weights::default()).expect("start");
     let t = Instant::now();
     tune::run(&setup, &mut cp, &OperatorStop::new(), |_| Ok(())).expect("tune");
     t.elapsed().as_secs_f64()
@@ -70,17 +75,22 @@ fn main() {
         ),
     ] {
         let sc = scenario(file);
-        let s = time_tune(&sc, &model, &pair[1..], 1, 1);
+        let s = time_tune(&sc, &model, &pair[1..], (1, 1), 1);
         println!(
             "one evaluation (3 subjects × one 30 s run), {plant}: {:.1} ms",
             s * 1e3
         );
     }
     let sc = scenario("paper-experiment.toml");
-    let one = time_tune(&sc, &model, &pair, 200, 1);
-    let two = time_tune(&sc, &model, &pair, 200, 2);
+    let one = time_tune(&sc, &model, &pair, (200, 1), 1);
+    let two = time_tune(&sc, &model, &pair, (200, 1), 2);
     println!(
-        "tune of tsc-ladrc, tsc × 200 evaluations, analytic plant: {one:.1} s on 1 thread, {two:.1} s on 2 (speedup {:.2}; target ≤ 120 s)",
+        "tune of tsc-ladrc, tsc × 200 evaluations, one optimiser seed, analytic plant: {one:.1} s on 1 thread, {two:.1} s on 2 (speedup {:.2})",
         one / two
+    );
+    let five = time_tune(&sc, &model, &pair, (200, tune::DEFAULT_SEEDS), 2);
+    println!(
+        "the same × {} optimiser seeds (the default) on 2 threads: {five:.1} s (target ≤ 120 s)",
+        tune::DEFAULT_SEEDS
     );
 }

@@ -68,6 +68,7 @@ pub fn read(text: &str) -> Result<Table, TableError> {
         if cells.iter().all(String::is_empty) || cells[0].starts_with('#') {
             continue;
         }
+        // tidy: zero is unreachable: a record read from text has a position.
         let line = record.position().map_or(0, |p| p.line() as usize);
         rows.push(Row { line, cells });
     }

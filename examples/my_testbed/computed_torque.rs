@@ -13,7 +13,7 @@ use exo_testbed::control::{saturate, BuildContext, Controller, ControllerInfo, E
 use exo_testbed::model::{Dynamics, TwoLinkParams};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
-use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Tunable};
+use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Lower, Tunable};
 
 /// `[controller.computed-torque]`, `[hip, knee]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -38,8 +38,8 @@ impl Default for Params {
 
 impl ControllerParams for Params {
     fn check(&self) -> Result<(), BadParam> {
-        check_pair("kp", self.kp, (0.0, 1e6), false, "1/s²")?;
-        check_pair("kd", self.kd, (0.0, 1e4), false, "1/s")
+        check_pair("kp", self.kp, (0.0, 1e6), Lower::Closed, "1/s²")?;
+        check_pair("kd", self.kd, (0.0, 1e4), Lower::Closed, "1/s")
     }
 
     /// What `testbed tune` searches: Kp and Kd per joint, on log scales.

@@ -17,7 +17,7 @@ use exo_testbed::control::{saturate, BuildContext, Controller, EncoderVelocity};
 use exo_testbed::model::{Dynamics, TwoLinkParams};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
-use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Tunable};
+use exo_testbed::scenario::{check_pair, BadParam, ControllerParams, Lower, Tunable};
 
 /// `[controller.sliding-mode]`, `[hip, knee]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -48,9 +48,9 @@ impl Default for Params {
 
 impl ControllerParams for Params {
     fn check(&self) -> Result<(), BadParam> {
-        check_pair("lambda", self.lambda, (0.0, 1e3), true, "1/s")?;
-        check_pair("k", self.k, (0.0, 1e5), false, "rad/s²")?;
-        check_pair("phi", self.phi, (0.0, 100.0), true, "rad/s")
+        check_pair("lambda", self.lambda, (0.0, 1e3), Lower::Open, "1/s")?;
+        check_pair("k", self.k, (0.0, 1e5), Lower::Closed, "rad/s²")?;
+        check_pair("phi", self.phi, (0.0, 100.0), Lower::Open, "rad/s")
     }
 
     /// What `testbed tune` searches: λ, k and φ per joint, on log scales.

@@ -65,7 +65,8 @@ pub struct PatientsArgs {
     /// tsc-ladrc,tsc-ladrc-aan,tsc].
     #[arg(long, value_name = "A,B,...", value_delimiter = ',', value_parser = super::controller_arg(false))]
     pub controllers: Vec<super::ControllerArg>,
-    /// Output directory: patients.csv, patients.json [default: patients].
+    /// Output directory: patients.csv, patients.json,
+    /// patients-assistance.png [default: patients].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Threads [default: all cores].
@@ -182,8 +183,10 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     )?;
     let [a, b] = pair.clone().map(|c| crate::study::cohort::label(&c));
     outln!(
-        "study experiment | scenario {} | {subjects} subjects x {trials} trials x {a}, {b} | plant {}",
+        "study experiment | scenario {} | {} x {} x {a}, {b} | plant {}",
         sc.name,
+        crate::words::count(subjects, "subject", "subjects"),
+        crate::words::count(trials, "trial", "trials"),
         sc.plant.kind.name()
     );
     let drawn = cohort::draw(&sc.cohort, subjects, trials);
@@ -214,8 +217,8 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     );
     if summary.stopped_runs > 0 {
         outln!(
-            "{} subject-trial(s) stopped early: {a} {}, {b} {} (safety stops; see experiment.csv)",
-            summary.stopped_runs,
+            "{} stopped early: {a} {}, {b} {} (safety stops; see experiment.csv)",
+            crate::words::count(summary.stopped_runs, "subject-trial", "subject-trials"),
             summary.stopped[0],
             summary.stopped[1]
         );
@@ -413,11 +416,11 @@ pub fn patients(args: PatientsArgs) -> Result<(), Error> {
     )?;
     let names: Vec<&str> = grid.controllers.iter().map(|c| c.name()).collect();
     outln!(
-        "study patients | scenario {} | {} grades x {} efforts x {} subjects x {} | plant {}",
+        "study patients | scenario {} | {} x {} x {} x {} | plant {}",
         sc.name,
-        grid.grades.len(),
-        grid.efforts.len(),
-        grid.subjects,
+        crate::words::count(grid.grades.len(), "grade", "grades"),
+        crate::words::count(grid.efforts.len(), "effort", "efforts"),
+        crate::words::count(grid.subjects, "subject", "subjects"),
         names.join(", "),
         sc.plant.kind.name()
     );

@@ -32,10 +32,16 @@ pub struct TuneArgs {
     /// scenario's list].
     #[arg(long, value_name = "NAME,...", value_delimiter = ',', value_parser = super::controller_arg(false))]
     pub controller: Vec<super::ControllerArg>,
-    /// Evaluations per controller (one set of gains run on every training
-    /// subject), the shipped gains' included.
+    /// Evaluations per search (one set of gains run on every training
+    /// subject), the shipped gains' included: each controller gets
+    /// N × --seeds.
     #[arg(long, value_name = "N", value_parser = super::bounds::count(1, 100_000))]
     pub budget: Option<usize>,
+    /// Optimiser seeds per controller: independent CMA-ES searches of
+    /// --budget evaluations each; the best on the training subjects is
+    /// judged on the held-out ones [default: 5].
+    #[arg(long, value_name = "N", value_parser = super::bounds::count(1, tune::MAX_SEEDS))]
+    pub seeds: Option<usize>,
     /// Training and held-out subjects, drawn from the scenario's [cohort]
     /// (the first TRAIN train, spread over its ranges) [default: 3/30].
     #[arg(long, value_name = "TRAIN/TEST", value_parser = parse_split)]
@@ -137,10 +143,12 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
             let budget = args.budget.ok_or_else(|| {
                 input(
                     "--budget",
-                    "required (evaluations per controller), e.g. --budget 200".into(),
+                    "required (evaluations per controller and optimiser seed), e.g. --budget 200"
+                        .into(),
                 )
             })?;
-            tune::start(&setup, spaces, budget, args.seed, weights)?
+            let seeds = args.seeds.unwrap_or(tune::DEFAULT_SEEDS);
+            tune::start(&setup, spaces, (budget, seeds), args.seed, weights)?
         }
     };
     let dir = OutDir::create_probed(
@@ -176,6 +184,7 @@ pub fn tune(args: TuneArgs) -> Result<(), Error> {
         command: &command,
         budget: cp.budget,
         seed: cp.seed,
+        seeds: cp.seeds,
         weights: cp.weights,
         objective: output::OBJECTIVE,
         subjects: cp.split,
@@ -249,7 +258,12 @@ fn resumed_checkpoint(
             cp.scenario, sc.name
         )));
     }
-    let theirs: Vec<&Space> = cp.searches.iter().map(|s| &s.space).collect();
+    let theirs: Vec<&Space> = cp
+        .searches
+        .iter()
+        .step_by(cp.seeds.max(1))
+        .map(|s| &s.space)
+        .collect();
     if theirs != spaces.iter().collect::<Vec<_>>() {
         return Err(refuse(format!(
             "it tunes {} with other bounds or controllers: resume with the same --controller and --bound",
@@ -258,10 +272,12 @@ fn resumed_checkpoint(
     }
     if args.budget.is_some_and(|b| b < cp.budget)
         || cp.weights != *weights && !args.weights.is_empty()
+        || args.seeds.is_some_and(|n| n != cp.seeds)
     {
-        return Err(refuse(
-            "another --budget or --weights than it was started with".into(),
-        ));
+        return Err(refuse(format!(
+            "another --budget, --weights or --seeds than it was started with (--budget {} or more, --seeds {})",
+            cp.budget, cp.seeds
+        )));
     }
     Ok(Checkpoint {
         budget: args.budget.unwrap_or(cp.budget),
@@ -288,7 +304,7 @@ fn print_results(
     );
     for t in tuned {
         outln!(
-            "{:<16} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8}  evaluation {} of {}",
+            "{:<16} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>8}  evaluation {} of seed {}",
             t.controller,
             t.shipped.train_cost,
             t.tuned.train_cost,
@@ -296,14 +312,25 @@ fn print_results(
             t.tuned.test_cost,
             t.test_t.map_or("-".into(), |p| crate::words::p_value(p.p)),
             t.best_evaluation,
-            t.evaluations
+            t.best_seed
+        );
+    }
+    for t in tuned.iter().filter(|t| t.seeds.len() > 1) {
+        let mut c: Vec<f64> = t.seeds.iter().map(|s| s.train_cost).collect();
+        c.sort_by(f64::total_cmp);
+        outln!(
+            "{}: best training cost of each of {} optimiser seeds: {} (median {:.4}); the best is judged on the held-out subjects",
+            t.controller,
+            c.len(),
+            t.seeds.iter().map(|s| format!("{:.4}", s.train_cost)).collect::<Vec<_>>().join(", "),
+            c[c.len() / 2]
         );
     }
     outln!();
     outln!(
-        "cost: {} (lower is better); train: the {} training subjects, test: the {} held out; p: paired t-test tuned − shipped over the held-out subjects",
+        "cost: {} (lower is better); train: the {}, test: the {} held out; p: paired t-test tuned − shipped over the held-out subjects",
         output::OBJECTIVE,
-        cp.split[0],
+        crate::words::count(cp.split[0], "training subject", "training subjects"),
         cp.split[1]
     );
     outln!(
@@ -336,7 +363,7 @@ fn print_results(
     }
     let failed = tuned.iter().any(|t| t.warning.is_some());
     outln!(
-        "{}: {} run --scenario {} --gains {}/tuned.toml",
+        "{}: {} run{} --gains {}/tuned.toml",
         if failed {
             "the gains, if you still want them"
         } else {
@@ -351,7 +378,9 @@ fn print_results(
                     .into_owned()
             ))
             .unwrap_or_else(|| "testbed".into()),
-        scenario.map_or("scenarios/default.toml".into(), |p| p.display().to_string()),
+        // The embedded default needs no --scenario (a path to the
+        // repository's copy fails outside it).
+        scenario.map_or(String::new(), |p| format!(" --scenario {}", p.display())),
         dir.path().display()
     );
 }
@@ -383,7 +412,14 @@ fn spaces_and_weights(
     }
     let spaces = names
         .iter()
-        .map(|n| Space::new(n, registry.tunables(n).unwrap_or(&[]), &args.bound))
+        .map(|n| {
+            Space::new(
+                n,
+                registry.tunables(n).unwrap_or(&[]),
+                &args.bound,
+                sc.time.sample_time,
+            )
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let weights = match args.weights.as_slice() {
         [] => Weights::default(),
@@ -412,16 +448,24 @@ fn spaces_and_weights(
 /// What is about to be tuned, and how.
 fn print_header(cp: &Checkpoint, sc: &crate::scenario::Scenario) {
     outln!(
-        "tune {} | scenario {} | plant {} | {} evaluations each, {} training / {} held-out subjects | seed {}",
-        cp.searches.iter().map(|s| s.space.controller.as_str()).collect::<Vec<_>>().join(", "),
+        "tune {} | scenario {} | plant {} | {} evaluations x {} optimiser seed{} each, {} training / {} held-out subjects | seed {}",
+        cp.searches.iter().step_by(cp.seeds.max(1)).map(|s| s.space.controller.as_str()).collect::<Vec<_>>().join(", "),
         sc.name,
         sc.plant.kind.name(),
         cp.budget,
+        cp.seeds,
+        if cp.seeds == 1 { "" } else { "s" },
         cp.split[0],
         cp.split[1],
         cp.seed
     );
-    for s in &cp.searches {
+    for s in cp.searches.iter().step_by(cp.seeds.max(1)) {
+        let done: usize = cp
+            .searches
+            .iter()
+            .filter(|x| x.space == s.space)
+            .map(|x| x.evaluations.len())
+            .sum();
         outln!(
             "  {}: {} tunables ({}), CMA-ES population {}{}",
             s.space.controller,
@@ -433,10 +477,10 @@ fn print_header(cp: &Checkpoint, sc: &crate::scenario::Scenario) {
                 .collect::<Vec<_>>()
                 .join(", "),
             s.es.lambda(),
-            if s.evaluations.is_empty() {
+            if done == 0 {
                 String::new()
             } else {
-                format!(", resumed at evaluation {}", s.evaluations.len())
+                format!(", resumed with {done} evaluations done")
             }
         );
     }

@@ -84,8 +84,15 @@ impl Registry {
     /// `[controller.pid]` as their tables.
     pub fn shipped() -> Self {
         let mut r = Self::empty();
-        // The names are valid and distinct: these cannot fail.
-        let _ = r.register(
+        // Every test builds the registry: a name clash here fails them all.
+        r.add_shipped()
+            .expect("the shipped controllers' names are valid and distinct");
+        r
+    }
+
+    /// Registers the shipped controllers ([`Registry::shipped`]).
+    fn add_shipped(&mut self) -> Result<(), RegistryError> {
+        self.register(
             ControllerName::TSC_LADRC.name(),
             "TSC-LADRC (eq. 20): model terms, LESO and PD feedback",
             |ctx: &BuildContext, g: LadrcGains| {
@@ -96,8 +103,8 @@ impl Registry {
                     ctx.effort_limits,
                 )))
             },
-        );
-        let _ = r.register(
+        )?;
+        self.register(
             ControllerName::TSC.name(),
             "TSC (eq. 28): the same model terms with PID feedback",
             |ctx: &BuildContext, g: TscGains| {
@@ -108,15 +115,15 @@ impl Registry {
                     ctx.effort_limits,
                 )))
             },
-        );
-        let _ = r.register(
+        )?;
+        self.register(
             ControllerName::PID.name(),
             "Plain joint PID, no model terms",
             |ctx: &BuildContext, g: PidGains| {
                 Ok(Box::new(Pid::new(g, ctx.sample_time, ctx.effort_limits)))
             },
-        );
-        let _ = r.register(
+        )?;
+        self.register(
             ControllerName::TSC_LADRC_AAN.name(),
             "TSC-LADRC with its observer bandwidth adapting to the patient (assist-as-needed)",
             |ctx: &BuildContext, g: AanGains| {
@@ -140,13 +147,13 @@ impl Registry {
                     ctx.effort_limits,
                 )))
             },
-        );
-        let _ = r.register_passive(
+        )?;
+        self.register_passive(
             ControllerName::ZERO.name(),
             "Zero torque: the passive leg",
             |_: &BuildContext, _: NoParams| Ok(Box::new(ZeroTorque)),
-        );
-        r
+        )?;
+        Ok(())
     }
 
     /// Registers a tracking controller (one of `--controller all`): `build`

@@ -843,6 +843,7 @@ fn add_subject(
         // thigh and shank sit beside their bar, on its +y side.
         // Sagittal dynamics do not depend on y.
         if seg.exo_link < 2 {
+            // tidy: zero is a link drawn without a box: no bar to sit beside.
             let bar = model
                 .link_box(&model.groups.children[seg.exo_link])
                 .map_or(0.0, |(_, half)| half[1]);

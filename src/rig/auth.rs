@@ -1,4 +1,4 @@
-//! The rig link's authentication (protocol version 2,
+//! The rig link's authentication (protocol version 3,
 //! `docs/rig-protocol.md`): a 32-byte key shared by host and rig, a fresh
 //! nonce from each end per session, and a tag on every datagram:
 //! HMAC-SHA-256(key, host nonce ‖ rig nonce ‖ the datagram's bytes before
@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 
 use hmac::{Hmac, Mac};
 use sha2::Sha256;
+use subtle::ConstantTimeEq;
 use thiserror::Error;
+use zeroize::Zeroize;
 
 /// Bytes of a key.
 pub const KEY_LEN: usize = 32;
@@ -20,9 +22,25 @@ pub const NONCE_LEN: usize = 16;
 pub const TAG_LEN: usize = 16;
 
 /// The key host and rig share. Never printed: its `Debug` shows nothing of
-/// it.
-#[derive(Clone, PartialEq, Eq)]
+/// it; its bytes are overwritten with zeros when it is dropped (every
+/// clone's too), and two keys compare in constant time.
+#[derive(Clone)]
 pub struct LinkKey([u8; KEY_LEN]);
+
+impl Drop for LinkKey {
+    fn drop(&mut self) {
+        self.0.zeroize();
+    }
+}
+
+impl PartialEq for LinkKey {
+    /// Constant time: as long whichever byte differs.
+    fn eq(&self, other: &Self) -> bool {
+        self.0.ct_eq(&other.0).into()
+    }
+}
+
+impl Eq for LinkKey {}
 
 impl std::fmt::Debug for LinkKey {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -144,7 +162,8 @@ impl LinkKey {
                 mode,
             });
         }
-        let bytes = std::fs::read(path).map_err(read)?;
+        // The file's bytes are the key: wiped when this returns.
+        let bytes = zeroize::Zeroizing::new(std::fs::read(path).map_err(read)?);
         let bad = || KeyError::Format {
             path: path.to_path_buf(),
         };
@@ -189,8 +208,14 @@ impl LinkKey {
                     source,
                 },
             })?;
-        let hex: String = key.0.iter().map(|b| format!("{b:02x}")).collect();
-        f.write_all(format!("{hex}\n").as_bytes())
+        let mut hex = zeroize::Zeroizing::new(String::with_capacity(2 * KEY_LEN + 1));
+        const DIGITS: &[u8; 16] = b"0123456789abcdef";
+        for b in &key.0 {
+            hex.push(char::from(DIGITS[usize::from(b >> 4)]));
+            hex.push(char::from(DIGITS[usize::from(b & 0xf)]));
+        }
+        hex.push('\n');
+        f.write_all(hex.as_bytes())
             .and_then(|_| f.sync_all())
             .map_err(|source| KeyError::Write {
                 path: path.to_path_buf(),
@@ -218,23 +243,54 @@ pub fn choose_key(
 }
 
 /// A session's authentication: the key and both ends' nonces (the rig's
-/// all zero in the host's hello, before the rig has answered).
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// all zero in the host's hello, before the rig has answered), and the
+/// HMAC keyed once for the session with both nonces fed (each datagram's
+/// tag continues a copy of it). That keyed state is as secret as the key
+/// and, unlike the key, not wiped on drop (RustCrypto's HMAC 0.12 has no
+/// zeroize); it lives as long as the session.
+#[derive(Clone)]
 pub struct SessionAuth {
     key: LinkKey,
     /// The host's nonce, from its hello.
     pub host_nonce: [u8; NONCE_LEN],
     /// The rig's nonce, from its answer.
     pub rig_nonce: [u8; NONCE_LEN],
+    keyed: Hmac<Sha256>,
 }
+
+impl std::fmt::Debug for SessionAuth {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SessionAuth")
+            .field("key", &self.key)
+            .field("host_nonce", &self.host_nonce)
+            .field("rig_nonce", &self.rig_nonce)
+            .finish_non_exhaustive()
+    }
+}
+
+impl PartialEq for SessionAuth {
+    /// The same key (compared in constant time) and nonces.
+    fn eq(&self, other: &Self) -> bool {
+        self.key == other.key
+            && self.host_nonce == other.host_nonce
+            && self.rig_nonce == other.rig_nonce
+    }
+}
+
+impl Eq for SessionAuth {}
 
 impl SessionAuth {
     /// The authentication of a session with these nonces.
     pub fn new(key: LinkKey, host_nonce: [u8; NONCE_LEN], rig_nonce: [u8; NONCE_LEN]) -> Self {
+        let mut keyed =
+            <Hmac<Sha256> as Mac>::new_from_slice(&key.0).expect("HMAC takes a key of any length");
+        keyed.update(&host_nonce);
+        keyed.update(&rig_nonce);
         Self {
             key,
             host_nonce,
             rig_nonce,
+            keyed,
         }
     }
 
@@ -244,12 +300,10 @@ impl SessionAuth {
         Self::new(key, host_nonce, [0; NONCE_LEN])
     }
 
-    /// HMAC-SHA-256 under the key, fed both nonces and `bytes`.
+    /// HMAC-SHA-256 under the key, fed both nonces and `bytes`: a copy of
+    /// the session's keyed state, fed `bytes`.
     fn mac(&self, bytes: &[u8]) -> Hmac<Sha256> {
-        let mut mac = <Hmac<Sha256> as Mac>::new_from_slice(&self.key.0)
-            .expect("HMAC takes a key of any length");
-        mac.update(&self.host_nonce);
-        mac.update(&self.rig_nonce);
+        let mut mac = self.keyed.clone();
         mac.update(bytes);
         mac
     }

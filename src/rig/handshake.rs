@@ -46,7 +46,7 @@ pub enum Hello {
     /// The same hello from the same address again (a duplicate, or the
     /// host's retry): answer it under this session's nonces, the rig nonce
     /// of the first answer (every answer then opens the same session).
-    Again(SessionAuth),
+    Again(Box<SessionAuth>),
     /// Refused, never answered: a replay (its nonce offered to another
     /// address, or used by a session already), or one too soon after the
     /// last answer.
@@ -81,7 +81,7 @@ impl Offers {
                 return Hello::Refused;
             }
             o.answered_at = now;
-            return Hello::Again(o.auth.clone());
+            return Hello::Again(Box::new(o.auth.clone()));
         }
         if self.offers.iter().any(|o| o.host_nonce == host_nonce) {
             // A host never sends one nonce from two addresses.

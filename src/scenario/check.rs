@@ -24,7 +24,7 @@ impl Scenario {
         hi: f64,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        self.in_range(field, v, (lo, hi), false, unit)
+        self.in_range(field, v, (lo, hi), super::Lower::Closed, unit)
     }
 
     /// A finite number in (lo, hi], else an error naming the field, the
@@ -37,19 +37,20 @@ impl Scenario {
         hi: f64,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        self.in_range(field, v, (lo, hi), true, unit)
+        self.in_range(field, v, (lo, hi), super::Lower::Open, unit)
     }
 
-    /// [`Scenario::within`] (`open`: false) or [`Scenario::above`] (true).
+    /// [`Scenario::within`] ([`super::Lower::Closed`]) or
+    /// [`Scenario::above`] ([`super::Lower::Open`]).
     fn in_range(
         &self,
         field: &str,
         v: f64,
         (lo, hi): (f64, f64),
-        open: bool,
+        lower: super::Lower,
         unit: &str,
     ) -> Result<(), ScenarioError> {
-        super::check_range(field, v, (lo, hi), open, unit)
+        super::check_range(field, v, (lo, hi), lower, unit)
             .map_err(|b| self.field_err(&b.key, b.message))
     }
 

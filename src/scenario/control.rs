@@ -159,32 +159,68 @@ impl AanGains {
 
 impl ControllerParams for AanGains {
     fn check(&self) -> Result<(), BadParam> {
-        check_pair("omega_min", self.omega_min, (0.0, 1e4), true, "rad/s")?;
-        check_pair("omega_max", self.omega_max, (0.0, 1e4), true, "rad/s")?;
+        check_pair(
+            "omega_min",
+            self.omega_min,
+            (0.0, 1e4),
+            Lower::Open,
+            "rad/s",
+        )?;
+        check_pair(
+            "omega_max",
+            self.omega_max,
+            (0.0, 1e4),
+            Lower::Open,
+            "rad/s",
+        )?;
         for i in 0..2 {
             let (lo, hi) = (self.omega_min[i], self.omega_max[i]);
-            check_range(&format!("omega_max[{i}]"), hi, (lo, 1e4), false, "rad/s")?;
+            check_range(
+                &format!("omega_max[{i}]"),
+                hi,
+                (lo, 1e4),
+                Lower::Closed,
+                "rad/s",
+            )?;
             check_range(
                 &format!("omega_o[{i}]"),
                 self.omega_o[i],
                 (lo, hi),
-                false,
+                Lower::Closed,
                 "rad/s",
             )?;
         }
-        check_range("omega_c_ratio", self.omega_c_ratio, (0.0, 10.0), true, "")?;
-        check_pair("gain", self.gain, (0.0, 1e5), false, "rad/s²")?;
-        check_pair("error_scale", self.error_scale, (0.0, 10.0), true, "rad")?;
+        check_range(
+            "omega_c_ratio",
+            self.omega_c_ratio,
+            (0.0, 10.0),
+            Lower::Open,
+            "",
+        )?;
+        check_pair("gain", self.gain, (0.0, 1e5), Lower::Closed, "rad/s²")?;
+        check_pair(
+            "error_scale",
+            self.error_scale,
+            (0.0, 10.0),
+            Lower::Open,
+            "rad",
+        )?;
         check_pair(
             "forgetting_time",
             self.forgetting_time,
             (0.0, 1e4),
-            true,
+            Lower::Open,
             "s",
         )?;
-        check_pair("rate_limit", self.rate_limit, (0.0, 1e6), true, "rad/s²")?;
-        check_pair("b", self.b, (0.0, 1e6), true, "")?;
-        check_pair("b0", self.b0, (0.0, 1e6), true, "")
+        check_pair(
+            "rate_limit",
+            self.rate_limit,
+            (0.0, 1e6),
+            Lower::Open,
+            "rad/s²",
+        )?;
+        check_pair("b", self.b, (0.0, 1e6), Lower::Open, "")?;
+        check_pair("b0", self.b0, (0.0, 1e6), Lower::Open, "")
     }
 
     /// γ and τf per joint, log scales: γ 1–1000 rad/s², τf 0.1–30 s.
@@ -322,20 +358,31 @@ impl BadParam {
     }
 }
 
-/// A finite `v` in `[lo, hi]` (or `(lo, hi]` when `open`), in the words
-/// every range check of the scenario uses.
+/// A range's lower end: `(lo` or `[lo`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lower {
+    /// `(lo, hi]`: the value must be above `lo` (a gain, a bandwidth).
+    Open,
+    /// `[lo, hi]`: `lo` itself allowed.
+    Closed,
+}
+
+/// A finite `v` in `[lo, hi]` or `(lo, hi]` (`lower`), in the words every
+/// range check of the scenario uses.
 pub fn check_range(
     key: &str,
     v: f64,
     (lo, hi): (f64, f64),
-    open: bool,
+    lower: Lower,
     unit: &str,
 ) -> Result<(), BadParam> {
-    let low_ok = if open { v > lo } else { v >= lo };
+    let (low_ok, l) = match lower {
+        Lower::Open => (v > lo, '('),
+        Lower::Closed => (v >= lo, '['),
+    };
     if v.is_finite() && low_ok && v <= hi {
         Ok(())
     } else {
-        let l = if open { '(' } else { '[' };
         Err(BadParam::new(
             key,
             format!("must be a finite number in {l}{lo}, {hi}] {unit}, got {v}"),
@@ -348,11 +395,11 @@ pub fn check_pair(
     key: &str,
     v: [f64; 2],
     range: (f64, f64),
-    open: bool,
+    lower: Lower,
     unit: &str,
 ) -> Result<(), BadParam> {
     for (i, x) in v.into_iter().enumerate() {
-        check_range(&format!("{key}[{i}]"), x, range, open, unit)?;
+        check_range(&format!("{key}[{i}]"), x, range, lower, unit)?;
     }
     Ok(())
 }
@@ -392,6 +439,10 @@ pub struct Tunable {
     pub hi: f64,
     /// Searched on a log scale (gains spanning decades; then `lo > 0`).
     pub log: bool,
+    /// The gain's order as a rate, in 1/sⁿ (0: none): `testbed tune` caps
+    /// its upper bound at (1/h)ⁿ, h the sample time: a bandwidth of at
+    /// most one radian a sample, ω·h ≤ 1 ([`Tunable::per_sample`]).
+    pub rate_order: u8,
 }
 
 impl Tunable {
@@ -403,7 +454,20 @@ impl Tunable {
             lo,
             hi,
             log,
+            rate_order: 0,
         })
+    }
+
+    /// The same, a rate of order `n` (1/sⁿ): a bandwidth ω (n = 1), a
+    /// stiffness ω² (2), an integral gain ω³ (3). Its bound is capped at
+    /// ω·h ≤ 1 by the sample time h: past it a discrete loop's
+    /// correction a sample exceeds the error it corrects, and the gain
+    /// only amplifies the encoder's noise.
+    pub fn per_sample(self, n: u8) -> Self {
+        Self {
+            rate_order: n,
+            ..self
+        }
     }
 
     /// The scalar `key`, within `[lo, hi]`.
@@ -414,6 +478,7 @@ impl Tunable {
             lo,
             hi,
             log,
+            rate_order: 0,
         }
     }
 
@@ -435,34 +500,34 @@ fn log_pairs(keys: &[(&str, f64, f64)]) -> Vec<Tunable> {
 
 impl ControllerParams for LadrcGains {
     fn check(&self) -> Result<(), BadParam> {
-        check_pair("omega_o", self.omega_o, (0.0, 1e4), true, "rad/s")?;
-        check_pair("omega_c", self.omega_c, (0.0, 1e4), true, "rad/s")?;
-        check_pair("b", self.b, (0.0, 1e6), true, "")?;
-        check_pair("b0", self.b0, (0.0, 1e6), true, "")
+        check_pair("omega_o", self.omega_o, (0.0, 1e4), Lower::Open, "rad/s")?;
+        check_pair("omega_c", self.omega_c, (0.0, 1e4), Lower::Open, "rad/s")?;
+        check_pair("b", self.b, (0.0, 1e6), Lower::Open, "")?;
+        check_pair("b0", self.b0, (0.0, 1e6), Lower::Open, "")
     }
 
     /// ωo, ωc and b0 per joint (ωc free of the paper's ωo/3 tie; b, the
     /// plant's own characteristic, stays), on log scales: ωo 5–300 rad/s,
-    /// ωc 1–100 rad/s, b0 0.1–100.
+    /// ωc 1–100 rad/s, b0 0.1–100; both bandwidths capped at 1/h
+    /// ([`Tunable::per_sample`]: 100 rad/s at h = 0.01 s).
     fn tunables() -> Vec<Tunable> {
-        log_pairs(&[
-            ("omega_o", 5.0, 300.0),
-            ("omega_c", 1.0, 100.0),
-            ("b0", 0.1, 100.0),
-        ])
+        let mut t = log_pairs(&[("omega_o", 5.0, 300.0), ("omega_c", 1.0, 100.0)]);
+        t = t.into_iter().map(|x| x.per_sample(1)).collect();
+        t.extend(log_pairs(&[("b0", 0.1, 100.0)]));
+        t
     }
 }
 
 impl ControllerParams for PidGains {
     fn check(&self) -> Result<(), BadParam> {
-        check_pair("kp", self.kp, (0.0, 1e6), false, "")?;
-        check_pair("ki", self.ki, (0.0, 1e6), false, "")?;
-        check_pair("kd", self.kd, (0.0, 1e6), false, "")?;
+        check_pair("kp", self.kp, (0.0, 1e6), Lower::Closed, "")?;
+        check_pair("ki", self.ki, (0.0, 1e6), Lower::Closed, "")?;
+        check_pair("kd", self.kd, (0.0, 1e6), Lower::Closed, "")?;
         check_pair(
             "integral_limit",
             self.integral_limit,
             (0.0, 100.0),
-            false,
+            Lower::Closed,
             "rad·s",
         )
     }
@@ -474,9 +539,20 @@ impl ControllerParams for PidGains {
     }
 }
 
-/// The PID gains' tunables, shared by `pid` and `tsc`.
+/// The PID gains' tunables, shared by `pid` and `tsc`: Kp capped at
+/// 1/h² and Ki at 1/h³ ([`Tunable::per_sample`]: 10⁴ and 10⁶ at
+/// h = 0.01 s, so at that rate Kp's declared 10⁴ is the cap). Kd is not
+/// capped by h: its loop gain is Kd·M̂/(M̂ + J), and a geared plant's
+/// reflected inertia J (3.06 kg·m² on the EC 90 flat at 100:1) makes a
+/// Kd of several 1/h the one that tracks there.
 fn pid_tunables() -> Vec<Tunable> {
-    log_pairs(&[("kp", 1.0, 1e4), ("ki", 0.1, 1e4), ("kd", 0.1, 1e3)])
+    let [kp, ki, kd] = [
+        ("kp", 1.0, 1e4, 2),
+        ("ki", 0.1, 1e4, 3),
+        ("kd", 0.1, 1e3, 0),
+    ]
+    .map(|(k, lo, hi, n)| Tunable::pair(k, lo, hi, true).map(|t| t.per_sample(n)));
+    [kp, ki, kd].concat()
 }
 
 impl ControllerParams for TscGains {

@@ -35,7 +35,7 @@ pub use actuator::{
 pub use cohort::CohortSpec;
 pub use control::{
     check_pair, check_range, AanGains, BadParam, ControllerName, ControllerParams, Discretisation,
-    InteractionTerm, LadrcGains, NoParams, PidGains, TscGains, Tunable, VelocitySource,
+    InteractionTerm, LadrcGains, Lower, NoParams, PidGains, TscGains, Tunable, VelocitySource,
 };
 pub use patient::{
     Effort, JointTone, PatientSpec, Reflex, Spasm, MRC_EFFORT, PRESETS as PATIENT_PRESETS,
@@ -373,7 +373,10 @@ impl PartialEq for SourceText {
 
 impl std::fmt::Debug for SourceText {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SourceText({} bytes)", self.get().map_or(0, str::len))
+        match self.get() {
+            Some(text) => write!(f, "SourceText({} bytes)", text.len()),
+            None => f.write_str("SourceText(unset)"),
+        }
     }
 }
 

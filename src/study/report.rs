@@ -678,8 +678,10 @@ pub fn experiment_bars(path: &Path, s: &StudySummary) -> Result<(), String> {
     bars_png(
         path,
         &format!(
-            "Experiment study: mean ± SE over {pairs} complete pair(s) of {} subjects x {} trials",
-            s.subjects, s.trials
+            "Experiment study: mean ± SE over {} of {} x {}",
+            crate::words::count(pairs, "complete pair", "complete pairs"),
+            crate::words::count(s.subjects, "subject", "subjects"),
+            crate::words::count(s.trials, "trial", "trials")
         ),
         &if s.stopped_runs == 0 {
             "every subject-trial complete".to_string()
@@ -1008,8 +1010,12 @@ fn experiment_claim(m: &cohort::MetricRow, study: &StudySummary) -> Claim {
             format!("no subject-trial in which both runs completed (of {total})")
         } else {
             format!(
-                "{} vs {} ({}; paired t over subjects' means = {t:.2}, p = {p:.2e}, {} subjects, {} pairs)",
-                cohort::show(&m.a), cohort::show(&m.b), crate::words::lower_or_higher(m.reduction_percent), m.subjects, m.pairs
+                "{} vs {} ({}; paired t over subjects' means = {t:.2}, p = {p:.2e}, {}, {})",
+                cohort::show(&m.a),
+                cohort::show(&m.b),
+                crate::words::lower_or_higher(m.reduction_percent),
+                crate::words::count(m.subjects, "subject", "subjects"),
+                crate::words::count(m.pairs, "pair", "pairs")
             )
         },
         verdict: Verdict::of(m.holds),
@@ -1079,11 +1085,11 @@ fn header(size: &Size, claims: &[Claim]) -> String {
     let _ = writeln!(s, "# exo-testbed reproduction report\n");
     let _ = writeln!(
         s,
-        "Peng, Zhou & Song (2022), Front. Neurobot. 16:1053360, against this testbed. Size: {} runs, ωo {}, experiment {} subjects x {} trials{}.\n",
+        "Peng, Zhou & Song (2022), Front. Neurobot. 16:1053360, against this testbed. Size: {} runs, ωo {}, experiment {} x {}{}.\n",
         size.duration.map_or("30 s".to_string(), |d| format!("{d} s")),
         size.omega_o,
-        size.subjects,
-        size.trials,
+        crate::words::count(size.subjects, "subject", "subjects"),
+        crate::words::count(size.trials, "trial", "trials"),
         if size.duration.is_some() { " (`--quick`: a reduced size; the figures are not the paper-size ones)" } else { "" }
     );
     let _ = writeln!(s, "## Claims\n");

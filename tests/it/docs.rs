@@ -400,3 +400,25 @@ fn the_docs_lists_match_the_registry_and_scenarios() {
         assert!(said.contains(label), "default.toml runs {c}: {said}");
     }
 }
+
+/// Every page of the manual (docs/*.md) is in the README's list of it
+/// (issue 43: patients.md was missing from it).
+#[test]
+fn the_readme_lists_every_page_of_the_manual() {
+    let readme = read(&common::repo("README.md"));
+    let list = readme
+        .split("- The manual, one page per subject:")
+        .nth(1)
+        .and_then(|rest| rest.split("\n\n").next())
+        .expect("the README's list of the manual");
+    let missing: Vec<String> = pages()
+        .iter()
+        .filter(|p| p.parent().is_some_and(|d| d.ends_with("docs")))
+        .map(|p| format!("(docs/{})", p.file_name().unwrap().to_string_lossy()))
+        .filter(|link| !list.contains(link.as_str()))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "not in the README's manual list: {missing:?}"
+    );
+}

@@ -33,12 +33,15 @@ struct Source {
     path: String,
     module: String,
     code: String,
+    /// The text as written (comments kept).
+    text: String,
 }
 
 fn sources() -> Vec<Source> {
     let root = repo("");
     let mut files = vec![];
     walk(&root.join("src"), &mut files);
+    walk(&root.join("python/src"), &mut files);
     files.sort();
     files
         .into_iter()
@@ -52,6 +55,8 @@ fn sources() -> Vec<Source> {
             let top = under.split('/').next().unwrap().trim_end_matches(".rs");
             let module = match top {
                 "main" | "cli" => "cli",
+                // The Python module (python/src): a front end, as cli is.
+                _ if rel.starts_with("python/") => "python",
                 other => other,
             }
             .to_string();
@@ -60,6 +65,7 @@ fn sources() -> Vec<Source> {
                 path: rel,
                 module,
                 code: blank(&text),
+                text,
             }
         })
         .collect()
@@ -198,7 +204,7 @@ fn graph(src: &[Source]) -> BTreeMap<String, BTreeSet<String>> {
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for s in src
         .iter()
-        .filter(|s| s.module != "cli" && s.module != "lib")
+        .filter(|s| !["cli", "lib", "python"].contains(&s.module.as_str()))
     {
         let e = g.entry(s.module.clone()).or_default();
         for m in imports(&s.code, "crate::") {
@@ -346,26 +352,110 @@ fn only_the_loop_commands_a_backend() {
     assert!(bad.is_empty(), "{}", bad.join("\n"));
 }
 
-#[test]
-fn no_lookup_defaults_to_zero() {
-    // A value looked up in our own tables (`.get`, `.find`, `.position`,
-    // `number(...)`) that is missing is a bug, not a zero.
-    let src = sources();
+/// The zero-default rule's finds in `code` (blanked) of `path`, `text` as
+/// written: a value looked up in our own tables (`.get`, `.find`,
+/// `.position`, `number(...)`, `.find_map`, `.link_box`) that is missing is
+/// a bug, not a zero, whether defaulted by `unwrap_or(0` and `map_or(0` or
+/// by a match's `_ => 0` arm on a lookup. A statement with a comment (in
+/// it or on the line above) that says `tidy: zero is …`, and why, is
+/// exempt.
+fn zero_defaults(path: &str, code: &str, text: &str) -> Vec<String> {
+    const LOOKUPS: [&str; 6] = [
+        ".get(",
+        ".find(",
+        ".position(",
+        "number(",
+        ".find_map(",
+        ".link_box(",
+    ];
+    let lines: Vec<&str> = text.lines().collect();
+    // Lines `first..=last` (1-based) and the one above them.
+    let exempt = |first: usize, last: usize| {
+        (first.saturating_sub(2)..last)
+            .any(|k| lines.get(k).is_some_and(|l| l.contains("tidy: zero is")))
+    };
+    let line_of = |i: usize| code[..i].matches('\n').count() + 1;
     let mut bad = vec![];
-    for s in &src {
-        for (i, _) in s.code.match_indices("unwrap_or(0") {
-            let start = s.code[..i].rfind([';', '{', '}']).map_or(0, |j| j + 1);
-            let stmt = &s.code[start..i];
-            if [".get(", ".find(", ".position(", "number(", ".find_map("]
-                .iter()
-                .any(|l| stmt.contains(l))
-            {
-                let line = s.code[..i].matches('\n').count() + 1;
-                bad.push(format!("{}:{line}: a lookup defaults to 0", s.path));
+    for pattern in ["unwrap_or(0", "map_or(0"] {
+        for (i, _) in code.match_indices(pattern) {
+            let start = code[..i].rfind([';', '{', '}']).map_or(0, |j| j + 1);
+            let stmt = &code[start..i];
+            if LOOKUPS.iter().any(|l| stmt.contains(l)) && !exempt(line_of(start), line_of(i)) {
+                bad.push(format!(
+                    "{path}:{}: a lookup defaults to 0 ({pattern}…)",
+                    line_of(i)
+                ));
             }
         }
     }
+    // A match on a looked-up key whose catch-all arm is a zero.
+    for (i, _) in code.match_indices("_ => 0") {
+        let Some(m) = code[..i].rfind("match ") else {
+            continue;
+        };
+        let head = &code[m..code[m..].find('{').map_or(i, |j| m + j)];
+        if LOOKUPS.iter().any(|l| head.contains(l)) && !exempt(line_of(m), line_of(i)) {
+            bad.push(format!(
+                "{path}:{}: a lookup's catch-all arm is 0",
+                line_of(i)
+            ));
+        }
+    }
+    bad
+}
+
+#[test]
+fn no_lookup_defaults_to_zero() {
+    let src = sources();
+    let bad: Vec<String> = src
+        .iter()
+        .flat_map(|s| zero_defaults(&s.path, &s.code, &s.text))
+        .collect();
     assert!(bad.is_empty(), "{}", bad.join("\n"));
+    // The rule sees what it is for: planted violations of each form, and
+    // python/src among the files scanned.
+    for planted in [
+        "let x = t.get(k).copied().unwrap_or(0.0);",
+        "let x = t.find(k).map_or(0.0, |v| v.x);",
+        "let x = match t.get(k) { Some(v) => *v, _ => 0.0 };",
+    ] {
+        assert_eq!(
+            zero_defaults("planted.rs", planted, planted).len(),
+            1,
+            "{planted}"
+        );
+    }
+    let fine = "let x = a.map_or(0.0, |v| v.x);";
+    assert!(zero_defaults("fine.rs", fine, fine).is_empty());
+    let (code, said) = (
+        "\nlet x = t.get(k).map_or(0.0, |v| v.x);",
+        "// tidy: zero is no box, no offset\nlet x = t.get(k).map_or(0.0, |v| v.x);",
+    );
+    assert!(zero_defaults("said.rs", code, said).is_empty());
+    assert!(
+        src.iter().any(|s| s.module == "python"),
+        "python/src not scanned"
+    );
+}
+
+/// The Python module is a front end as the CLI is: it builds plants through
+/// `setup` and never names the physics engine.
+#[test]
+fn the_python_module_names_no_physics_engine() {
+    let bad: Vec<String> = sources()
+        .iter()
+        .filter(|s| s.module == "python")
+        .filter(|s| {
+            ["rapier3d", "parry3d", "plant::rapier"]
+                .iter()
+                .any(|n| s.code.contains(n))
+        })
+        .map(|s| s.path.clone())
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "python/src names the physics engine: {bad:?}"
+    );
 }
 
 /// Every function in `src/`: (lines, path, name, first line).

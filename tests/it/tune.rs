@@ -104,6 +104,9 @@ fn a_tune_writes_its_outputs_and_resumes_exactly() {
         ];
         args.extend_from_slice(extra);
         if !extra.contains(&"--resume") {
+            args.extend_from_slice(&["--seeds", "2"]);
+        }
+        if !extra.contains(&"--resume") {
             args.extend_from_slice(&["--out", &d]);
         }
         let out = testbed(&args);
@@ -127,9 +130,9 @@ fn a_tune_writes_its_outputs_and_resumes_exactly() {
         assert!(straight.join(f).exists(), "{f}");
     }
     let csv = std::fs::read_to_string(straight.join("tune.csv")).unwrap();
-    // 23 evaluations each: the shipped gains, two generations of 9, and 4
-    // of a third.
-    assert_eq!(csv.lines().count(), 1 + 2 * 23);
+    // 23 evaluations each search, two optimiser seeds per controller:
+    // the shipped gains, two generations of 9, and 4 of a third.
+    assert_eq!(csv.lines().count(), 1 + 2 * 2 * 23);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(straight.join("tune.json")).unwrap())
             .unwrap();
@@ -139,15 +142,45 @@ fn a_tune_writes_its_outputs_and_resumes_exactly() {
             c["shipped"]["train_cost"].as_f64().unwrap(),
         );
         assert!(best <= shipped, "{c}");
-        // The best row of tune.csv is the tuned one.
+        // The best row of tune.csv, over both seeds, is the tuned one;
+        // each seed's own best is in `seeds`, and the seeds searched apart.
         let name = c["controller"].as_str().unwrap();
-        let min = csv
-            .lines()
-            .skip(1)
-            .filter(|l| l.starts_with(&format!("{name},")))
-            .map(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap())
-            .fold(f64::INFINITY, f64::min);
-        assert_eq!(min, best, "{name}");
+        let rows = |seed: Option<&str>| {
+            csv.lines()
+                .skip(1)
+                .map(|l| l.split(',').collect::<Vec<_>>())
+                .filter(|f| f[0] == name && seed.is_none_or(|s| f[1] == s))
+                .map(|f| f[4].parse::<f64>().unwrap())
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert_eq!(rows(None), best, "{name}");
+        let seeds = c["seeds"].as_array().unwrap();
+        assert_eq!(seeds.len(), 2, "{c}");
+        for (k, s) in seeds.iter().enumerate() {
+            assert_eq!(
+                s["train_cost"].as_f64(),
+                Some(rows(Some(&k.to_string()))),
+                "{s}"
+            );
+        }
+        assert_ne!(seeds[0]["gains"], seeds[1]["gains"], "{c}");
+        // The bandwidths' bounds are capped by the sample time (ω·h ≤ 1:
+        // 100 rad/s at 0.01 s; declared 300 for ωo).
+        if name == "tsc-ladrc" {
+            let bounds: Vec<(&str, f64)> = c["tunables"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .zip(c["bounds"].as_array().unwrap())
+                .map(|(t, b)| (t.as_str().unwrap(), b[1].as_f64().unwrap()))
+                .collect();
+            assert!(
+                bounds.contains(&("omega_o[0]", 100.0)) && bounds.contains(&("omega_c[1]", 100.0)),
+                "{bounds:?}"
+            );
+        }
+        let best_seed = c["best_seed"].as_u64().unwrap() as usize;
+        assert_eq!(seeds[best_seed]["train_cost"].as_f64(), Some(best), "{c}");
     }
     let tuned = straight.join("tuned.toml");
     let out = testbed(&[
@@ -183,7 +216,7 @@ fn a_tune_refuses_what_it_cannot_search() {
     let dir = tmp("tune-refused");
     let out_dir = dir.join("out");
     let o = out_dir.display().to_string();
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (&["--controller", "tsc", "--budget", "0"], "--budget"),
         (&["--controller", "tsc"], "--budget"),
         (
@@ -222,6 +255,17 @@ fn a_tune_refuses_what_it_cannot_search() {
                 "pid.kp=1:2",
             ],
             "not among the controllers",
+        ),
+        (
+            &[
+                "--controller",
+                "tsc-ladrc",
+                "--budget",
+                "5",
+                "--bound",
+                "tsc-ladrc.omega_o=5:150",
+            ],
+            "omega_o[0] up to 150: past its sample-time cap 100",
         ),
     ];
     for (extra, says) in cases {
@@ -488,9 +532,18 @@ fn malformed_tune_inputs_are_refused_naming_the_field() {
         err.contains("--subjects: 2/2: the checkpoint's tune has 1/1"),
         "{err}"
     );
+    // Resumed with other optimiser seeds.
+    let out = resume(&f, ["--seeds", "3"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--seeds 5)"), "{err}");
     // Broken checkpoints, each in a copy of the directory.
     type Edit = fn(&mut serde_json::Value);
-    let broken: [(&str, Edit); 3] = [
+    let broken: [(&str, Edit); 5] = [
+        ("field `seeds`", |c| c["seeds"] = serde_json::json!(0)),
+        ("field `searches[1].restart`", |c| {
+            c["searches"][1]["restart"] = serde_json::json!(3)
+        }),
         ("field `split`", |c| c["split"] = serde_json::json!([0, 1])),
         ("field `split`", |c| {
             c["split"] = serde_json::json!([18446744073709551615u64, 1])

@@ -103,11 +103,16 @@ pub struct Evaluation {
     pub stopped: usize,
 }
 
-/// One controller's search, as the checkpoint keeps it.
+/// One controller's search from one optimiser seed, as the checkpoint
+/// keeps it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Search {
     /// The space.
     pub space: Space,
+    /// Which of the controller's optimiser seeds (0 to `seeds` − 1; its
+    /// strategy's seed is [`search_seed`]).
+    #[serde(default)]
+    pub restart: usize,
     /// The scenario's gains, where the search starts.
     pub shipped: Vec<f64>,
     /// The strategy (in the unit cube).
@@ -143,11 +148,16 @@ pub struct Checkpoint {
     pub budget: usize,
     /// The seed of every draw.
     pub seed: u64,
+    /// Optimiser seeds per controller: independent searches, each of
+    /// `budget` evaluations (1 in a checkpoint from before `--seeds`).
+    #[serde(default = "one_seed")]
+    pub seeds: usize,
     /// The objective.
     pub weights: Weights,
     /// Training and held-out subjects.
     pub split: [usize; 2],
-    /// One search per controller, in the order given.
+    /// `seeds` searches per controller, in the order given (a
+    /// controller's seeds together, by `restart`).
     pub searches: Vec<Search>,
     /// Seconds spent so far (over every session of this tune).
     pub seconds: f64,
@@ -164,6 +174,26 @@ pub const OBJECTIVE_VERSION: &str = "worst-subject-torque-rate";
 
 /// The most training plus held-out subjects a tune draws.
 pub const MAX_SUBJECTS: usize = 1000;
+
+/// Optimiser seeds per controller by default: five independent CMA-ES
+/// searches, the best on the training subjects kept (issue 44: one seed's
+/// result is a draw of the optimiser; five show its spread).
+pub const DEFAULT_SEEDS: usize = 5;
+
+/// The most optimiser seeds a tune runs per controller.
+pub const MAX_SEEDS: usize = 100;
+
+fn one_seed() -> usize {
+    1
+}
+
+/// The strategy's seed of controller `controller`'s search `restart`
+/// under the tune's `seed`: restart 0 is the seed a tune of one search
+/// had, so `--seeds 1` tunes as before.
+pub fn search_seed(seed: u64, controller: usize, restart: usize) -> u64 {
+    seed.wrapping_add((controller as u64).wrapping_mul(0xA076_1D64_78BD_642F))
+        .wrapping_add((restart as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB))
+}
 
 impl Checkpoint {
     /// Checks the whole checkpoint before anything uses it: the split
@@ -198,6 +228,31 @@ impl Checkpoint {
         }
         if self.searches.is_empty() {
             return bad("searches", "none".into());
+        }
+        if self.seeds == 0
+            || self.seeds > MAX_SEEDS
+            || !self.searches.len().is_multiple_of(self.seeds)
+        {
+            return bad(
+                "seeds",
+                format!(
+                    "{}: from 1 to {MAX_SEEDS}, dividing the {} searches",
+                    self.seeds,
+                    self.searches.len()
+                ),
+            );
+        }
+        for (i, s) in self.searches.iter().enumerate() {
+            let first = &self.searches[i - i % self.seeds];
+            if s.restart != i % self.seeds || s.space != first.space {
+                return bad(
+                    &format!("searches[{i}].restart"),
+                    format!(
+                        "{} of {}: each controller's {} seeds together, in order",
+                        s.restart, s.space.controller, self.seeds
+                    ),
+                );
+            }
         }
         if self.objective != OBJECTIVE_VERSION {
             return bad(
@@ -375,39 +430,40 @@ impl Setup<'_> {
 pub fn start(
     setup: &Setup,
     spaces: Vec<Space>,
-    budget: usize,
+    (budget, seeds): (usize, usize),
     seed: u64,
     weights: Weights,
 ) -> Result<Checkpoint, TuneError> {
-    let searches = spaces
-        .into_iter()
-        .enumerate()
-        .map(|(i, space)| {
-            let table = setup
-                .base
-                .controller
-                .get(&space.controller)
-                .cloned()
-                .unwrap_or_default();
-            let shipped = space.current(&table)?;
+    let mut searches = Vec::with_capacity(spaces.len() * seeds);
+    for (i, space) in spaces.into_iter().enumerate() {
+        let table = setup
+            .base
+            .controller
+            .get(&space.controller)
+            .cloned()
+            .unwrap_or_default();
+        let shipped = space.current(&table)?;
+        for restart in 0..seeds {
             let es = Cmaes::new(
                 space.unit_of_gains(&shipped),
                 SIGMA0,
-                seed.wrapping_add((i as u64).wrapping_mul(0xA076_1D64_78BD_642F)),
+                search_seed(seed, i, restart),
             );
-            Ok(Search {
-                space,
-                shipped,
+            searches.push(Search {
+                space: space.clone(),
+                restart,
+                shipped: shipped.clone(),
                 es,
                 evaluations: Vec::new(),
-            })
-        })
-        .collect::<Result<Vec<_>, TuneError>>()?;
+            });
+        }
+    }
     Ok(Checkpoint {
         scenario: setup.base.name.clone(),
         fingerprint: fingerprint(setup.base),
         budget,
         seed,
+        seeds,
         weights,
         split: [setup.train.len(), setup.test.len()],
         searches,
@@ -546,7 +602,13 @@ pub struct Tuned {
     pub tuned: Scored,
     /// Which evaluation that was.
     pub best_evaluation: usize,
-    /// Evaluations spent.
+    /// Of which optimiser seed's search (its `restart`).
+    pub best_seed: usize,
+    /// Each optimiser seed's best on the training subjects: the spread of
+    /// what one search finds (only the best of all is judged on the
+    /// held-out subjects).
+    pub seeds: Vec<SeedBest>,
+    /// Evaluations spent, over every seed.
     pub evaluations: usize,
     /// Evaluations with a training run that stopped.
     pub failed_evaluations: usize,
@@ -561,6 +623,21 @@ pub struct Tuned {
     pub shipped_noise: robust::NoiseSweep,
     /// The tuned gains over it.
     pub tuned_noise: robust::NoiseSweep,
+}
+
+/// One optimiser seed's search at its best on the training subjects.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedBest {
+    /// The search's `restart`, 0 to `seeds` − 1.
+    pub restart: usize,
+    /// Its strategy's seed ([`search_seed`]).
+    pub seed: u64,
+    /// Its best evaluation.
+    pub best_evaluation: usize,
+    /// That evaluation's training cost.
+    pub train_cost: f64,
+    /// Its gains, in the space's order.
+    pub gains: Vec<f64>,
 }
 
 impl Tuned {
@@ -609,16 +686,42 @@ impl Tuned {
     }
 }
 
-/// Scores the shipped and best gains of each search on the held-out
-/// subjects.
+/// Scores the shipped gains of each controller and the best of its
+/// searches over every optimiser seed (the lowest training cost, the
+/// earliest seed and evaluation of equals) on the held-out subjects,
+/// once.
 pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error::Error> {
     let pool = super::pool(setup.jobs)?;
     let w = cp.weights;
+    let per = cp.seeds.max(1);
     pool.install(|| {
         cp.searches
-            .iter()
-            .filter_map(|s| Some((s, s.best()?)))
-            .map(|(s, best)| {
+            .chunks(per)
+            .enumerate()
+            .filter_map(|(ci, group)| {
+                let seeds: Vec<SeedBest> = group
+                    .iter()
+                    .filter_map(|s| {
+                        let b = s.best()?;
+                        Some(SeedBest {
+                            restart: s.restart,
+                            seed: search_seed(cp.seed, ci, s.restart),
+                            best_evaluation: b.index,
+                            train_cost: b.cost,
+                            gains: b.gains.clone(),
+                        })
+                    })
+                    .collect();
+                let (s, best) = group.iter().filter_map(|s| Some((s, s.best()?))).fold(
+                    None,
+                    |b: Option<(&Search, &Evaluation)>, x| match b {
+                        Some(b) if b.1.cost <= x.1.cost => Some(b),
+                        _ => Some(x),
+                    },
+                )?;
+                Some((group, s, best, seeds))
+            })
+            .map(|(group, s, best, seeds)| {
                 let shipped_eval = &s.evaluations[0];
                 let [shipped, tuned] =
                     [(&s.shipped, shipped_eval), (&best.gains, best)].map(|(gains, eval)| {
@@ -638,6 +741,7 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
                 .into_iter()
                 .flatten()
                 .reduce(|a, b| format!("{a}; {b}"));
+                let all = group.iter().flat_map(|g| &g.evaluations);
                 Ok(Tuned {
                     warning,
                     shipped_noise,
@@ -649,8 +753,10 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
                     shipped,
                     tuned,
                     best_evaluation: best.index,
-                    evaluations: s.evaluations.len(),
-                    failed_evaluations: s.evaluations.iter().filter(|e| e.stopped > 0).count(),
+                    best_seed: s.restart,
+                    seeds,
+                    evaluations: all.clone().count(),
+                    failed_evaluations: all.filter(|e| e.stopped > 0).count(),
                 })
             })
             .collect()

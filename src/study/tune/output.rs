@@ -21,8 +21,8 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned], base: &Scenar
     let _ = writeln!(s, "# Found by: {command}");
     let _ = writeln!(
         s,
-        "# {} evaluations per controller on {} training subjects, scored on {} held-out ones (cost: lower is better; docs/tuning.md).",
-        cp.budget, cp.split[0], cp.split[1]
+        "# {} evaluations x {} optimiser seeds per controller on {} training subjects, the best scored on {} held-out ones (cost: lower is better; docs/tuning.md).",
+        cp.budget, cp.seeds, cp.split[0], cp.split[1]
     );
     let _ = writeln!(
         s,
@@ -83,6 +83,7 @@ pub fn tuned_toml(command: &str, cp: &Checkpoint, tuned: &[Tuned], base: &Scenar
 pub fn csv(cp: &Checkpoint) -> String {
     let mut w = table::Writer::new(vec![
         "controller",
+        "seed",
         "evaluation",
         "generation",
         "cost",
@@ -93,6 +94,7 @@ pub fn csv(cp: &Checkpoint) -> String {
         for e in &s.evaluations {
             w.row(vec![
                 s.space.controller.clone(),
+                s.restart.to_string(),
                 e.index.to_string(),
                 e.generation.map_or("shipped".into(), |g| g.to_string()),
                 e.cost.to_string(),
@@ -115,6 +117,8 @@ pub struct TuneJson<'a> {
     pub budget: usize,
     /// The seed.
     pub seed: u64,
+    /// Optimiser seeds per controller.
+    pub seeds: usize,
     /// The objective's weights.
     pub weights: Weights,
     /// The objective, in words.
@@ -151,7 +155,12 @@ pub fn convergence_png(path: &Path, cp: &Checkpoint) -> Result<(), String> {
                     ((e.index + 1) as f64, best.max(1e-6).log10())
                 })
                 .collect();
-            (s.space.controller.clone(), pts)
+            let label = if cp.seeds > 1 {
+                format!("{} seed {}", s.space.controller, s.restart)
+            } else {
+                s.space.controller.clone()
+            };
+            (label, pts)
         })
         .collect();
     lines_png(

@@ -98,14 +98,26 @@ impl Dim {
     }
 }
 
+/// A tunable's sample-time cap: (1/h)ⁿ for a rate of order n, none for
+/// other gains.
+fn cap(t: &Tunable, h: f64) -> f64 {
+    match t.rate_order {
+        0 => f64::INFINITY,
+        n => h.powi(-i32::from(n)),
+    }
+}
+
 impl Space {
-    /// The space of `name` from its declared `tunables`, with the `bounds`
-    /// that name it put in force. A controller without tunables, or a
-    /// bound on a key it does not declare, is refused.
+    /// The space of `name` from its declared `tunables`, each rate's upper
+    /// bound capped by the sample time `h` (ω·h ≤ 1,
+    /// [`Tunable::per_sample`]), with the `bounds` that name it put in
+    /// force. A controller without tunables, a bound on a key it does not
+    /// declare, or one past the sample time's cap, is refused.
     pub fn new(
         name: &ControllerName,
         tunables: &[Tunable],
         bounds: &[BoundArg],
+        h: f64,
     ) -> Result<Self, TuneError> {
         if tunables.is_empty() {
             return Err(TuneError::Input {
@@ -120,10 +132,22 @@ impl Space {
                 key: t.key.clone(),
                 joint: t.joint,
                 lo: t.lo,
-                hi: t.hi,
+                hi: t.hi.min(cap(t, h)),
                 log: t.log,
             })
             .collect();
+        if let Some((t, d)) = tunables.iter().zip(&dims).find(|(_, d)| d.lo >= d.hi) {
+            return Err(TuneError::Input {
+                field: format!("--controller {name}"),
+                message: format!(
+                    "{}'s declared bounds {} to {} leave nothing under its sample-time cap {} (ω·h ≤ 1 at h = {h} s)",
+                    d.label(),
+                    t.lo,
+                    t.hi,
+                    cap(t, h)
+                ),
+            });
+        }
         for b in bounds.iter().filter(|b| b.controller == name.name()) {
             let field = format!("--bound {}.{}", b.controller, b.key);
             let mut hit = false;
@@ -135,6 +159,20 @@ impl Space {
                     return Err(TuneError::Input {
                         field,
                         message: format!("{} is searched on a log scale: LO > 0", d.label()),
+                    });
+                }
+                let most = tunables
+                    .iter()
+                    .find(|t| t.key == d.key && t.joint == d.joint)
+                    .map_or(f64::INFINITY, |t| cap(t, h));
+                if b.hi > most {
+                    return Err(TuneError::Input {
+                        field,
+                        message: format!(
+                            "{} up to {}: past its sample-time cap {most} (a rate of 1/s^n with ω·h ≤ 1 at h = {h} s; docs/tuning.md)",
+                            d.label(),
+                            b.hi
+                        ),
                     });
                 }
                 d.lo = b.lo;

@@ -467,10 +467,12 @@ fn an_independent_implementation_agrees_with_the_document() {
             .output()
         {
             Ok(o) => o,
-            Err(e) => {
-                eprintln!("no python3 on this machine ({e}): the independent check did not run");
+            // A check that cannot run fails, unless skipped on purpose.
+            Err(e) if std::env::var_os("EXO_TESTBED_SKIP_PYTHON").is_some() => {
+                eprintln!("SKIPPED (EXO_TESTBED_SKIP_PYTHON): no python3 ({e}): the independent check did not run");
                 return;
             }
+            Err(e) => panic!("python3 is needed for the independent check of the protocol's vectors ({e}); install it, or set EXO_TESTBED_SKIP_PYTHON=1 to skip it knowingly"),
         };
         assert!(
             out.status.success(),

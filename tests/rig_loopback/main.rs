@@ -75,9 +75,9 @@ static GLOBAL: CountingAlloc = CountingAlloc;
 enum Kind {
     /// Measures wall time (watchdogs, the operator's signals, `kill -9`,
     /// the hostile fake rig, the loop's allocations on a wall clock). Two
-    /// may run together: each sleeps most of its time (0.0-0.34 s of CPU,
-    /// its processes' included, in 0.25-2.06 s of wall time, measured
-    /// alone on 2026-12-22), so two leave the machine mostly idle. The allocation count
+    /// may run together: each sleeps most of its time (well under a
+    /// second of CPU, its processes' included, in up to about 2 s of wall
+    /// time), so two leave the machine mostly idle. The allocation count
     /// is per thread, so it sees no other test's.
     RealTime,
     /// Lock-step on one virtual clock (`rig::lockstep`), or a simulation:

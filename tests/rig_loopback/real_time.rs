@@ -646,9 +646,14 @@ fn an_independent_python_rig_and_host_interoperate() {
         .arg(&key)
         .stdout(Stdio::piped())
         .spawn();
-    let Ok(mut py) = py else {
-        eprintln!("no python3 on this machine: the interoperability check did not run");
-        return;
+    let mut py = match py {
+        Ok(py) => py,
+        // A check that cannot run fails, unless skipped on purpose.
+        Err(e) if std::env::var_os("EXO_TESTBED_SKIP_PYTHON").is_some() => {
+            eprintln!("SKIPPED (EXO_TESTBED_SKIP_PYTHON): no python3 ({e}): the interoperability check did not run");
+            return;
+        }
+        Err(e) => panic!("python3 is needed for the interoperability check ({e}); install it, or set EXO_TESTBED_SKIP_PYTHON=1 to skip it knowingly"),
     };
     let mut out = BufReader::new(py.stdout.take().unwrap());
     let mut first = String::new();

@@ -223,11 +223,16 @@ class ExoEnv(gym.Env):
         return state
 
 
-def as_controller(policy, name: str = "policy"):
+def as_controller(policy, name: str = "policy", action: str = "torque", urdf=None):
     """A policy (observation array → action, as ``ExoEnv`` gives and takes
-    them, torques in N·m) as a Python controller for ``exo_testbed.run``, so
-    that a learned policy is judged by the same metrics and report as
-    TSC-LADRC."""
+    them) as a Python controller for ``exo_testbed.run``, so that a learned
+    policy is judged by the same metrics and report as TSC-LADRC.
+    ``action`` is the space it was trained in, as ``ExoEnv``'s: ``"torque"``
+    (N·m) or ``"normalized"`` ([-1, 1], clipped there and scaled by the
+    effort limits of ``urdf``, the shipped URDF's by default)."""
+    if action not in ("torque", "normalized"):
+        raise ValueError(f"action {action!r}: 'torque' (N·m) or 'normalized' ([-1, 1])")
+    scale = np.array(effort_limits(urdf), dtype=np.float64) if action == "normalized" else None
 
     class Policy:
         def __init__(self):
@@ -235,6 +240,8 @@ def as_controller(policy, name: str = "policy"):
 
         def update(self, dt, reference, measurement):
             a = np.asarray(policy(observation(reference, measurement)), dtype=np.float64)
+            if scale is not None:
+                a = np.clip(a, -1.0, 1.0) * scale
             return (float(a[0]), float(a[1]))
 
     return Policy()

@@ -82,6 +82,23 @@ def test_a_policy_is_judged_as_a_controller_by_the_same_loop():
     assert env_joints == as_run.metrics["joints"]
 
 
+def test_a_normalized_policy_is_scaled_by_the_effort_limits():
+    """A policy trained with ``action="normalized"`` runs as a controller
+    with ``as_controller(..., action="normalized")``: the same episode as in
+    the env, its actions scaled by the effort limits (no hand scaling)."""
+    import pytest
+
+    limit = np.array(exo.effort_limits())
+    unit = lambda obs: pd_policy(obs) / limit  # noqa: E731
+    sc = exo.load_scenario(SHORT)
+    *_, info = episode(ExoEnv(sc, action="normalized"), unit)
+    as_run = exo.run(sc, as_controller(unit, action="normalized"))
+    assert as_run.complete
+    assert info["result"].metrics["joints"] == as_run.metrics["joints"]
+    with pytest.raises(ValueError, match="normalized"):
+        as_controller(unit, action="volts")
+
+
 def test_episode_calls_out_of_order_are_refused_never_left_waiting():
     import signal
 

@@ -43,9 +43,15 @@ from __future__ import annotations
 import tomllib
 from typing import Any, Optional
 
-import gymnasium as gym
+try:
+    import gymnasium as gym
+    from gymnasium import spaces
+except ImportError as e:  # the optional extra
+    raise ImportError(
+        'exo_testbed.gym needs gymnasium, an optional extra: pip install "./python[gym]" '
+        "(or pip install gymnasium)"
+    ) from e
 import numpy as np
-from gymnasium import spaces
 
 from . import Scenario, _native, _result, _scenario, effort_limits
 

@@ -1,6 +1,7 @@
 //! Speed targets of the core (issue: core slice):
 //! one TSC-LADRC update ≤ 100 ns, one analytic RK4 step ≤ 0.15 µs,
 //! a full 30 s load-III run (TSC-LADRC, 3000 updates, 30 000 RK4 steps) ≤ 10 ms.
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::hint::black_box;
 use std::path::PathBuf;

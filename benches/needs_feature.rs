@@ -1,6 +1,7 @@
 //! `cargo bench` without `--features bench`: says how to run the
 //! benchmarks and fails, instead of building none of them in silence (each
 //! of them needs the feature, which brings criterion).
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 fn main() {
     // `cargo bench` passes `--bench`; `cargo test --all-targets` runs the

@@ -3,6 +3,7 @@
 //! moving (TSC-LADRC tracking the gait, the foot loading the deck); and the
 //! full 30 s load-III run of the default scenario; the same step with a
 //! `[patient]` (issue 29: within 10 % of the step without).
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

@@ -2,6 +2,7 @@
 //! the default scenario (rapier, strapped subject, contact) with and
 //! without writing its `.rrd` at the default 100 Hz, and the writing alone.
 //! Target: ≤ 50 % extra wall time. Prints the file size.
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::hint::black_box;
 

@@ -5,6 +5,7 @@
 //! A report, not a test: the machine is shared and noisy.
 //!
 //! `cargo bench --features bench --bench rig_loop`
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;

@@ -4,6 +4,7 @@
 //! a criterion benchmark (each measurement is seconds long).
 //!
 //! `cargo bench --features bench --bench sweep`
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::time::Instant;
 

@@ -1,11 +1,13 @@
 //! `testbed tune`'s speed: one evaluation (a set of gains on the three
 //! training subjects, one 30 s run each) on each plant, a tune of
 //! TSC-LADRC and TSC × 200 evaluations of one optimiser seed on the
-//! analytic plant with 1 and 2 threads, and the default five seeds on 2
-//! (target: ≤ 2 min on 2 cores). A report, not a criterion benchmark
+//! analytic plant with 1 and 2 threads (3 training subjects), and the
+//! defaults, five seeds on 6 training subjects, on 2 (target: ≤ 2 min on 2
+//! cores). A report, not a criterion benchmark
 //! (each measurement is seconds long).
 //!
 //! `cargo bench --features bench --bench tune`
+#![allow(missing_docs)] // criterion's macros define undocumented public functions
 
 use std::time::Instant;
 
@@ -24,22 +26,23 @@ fn scenario(file: &str) -> Scenario {
 }
 
 /// A tune of `names` on `sc` with `budget` evaluations × `seeds`
-/// optimiser seeds on `jobs` threads: its wall time, s.
+/// optimiser seeds on `train` training subjects and `jobs` threads: its
+/// wall time, s.
 fn time_tune(
     sc: &Scenario,
     model: &ExoModel,
     names: &[ControllerName],
-    (budget, seeds): (usize, usize),
+    (budget, seeds, train): (usize, usize, usize),
     jobs: usize,
 ) -> f64 {
     let reference = sc.load_reference(None).expect("reference").1;
-    let drawn = cohort::draw(&sc.cohort, 6, 1);
+    let drawn = cohort::draw(&sc.cohort, train + 3, 1);
     let setup = Setup {
         base: sc,
         model,
         reference: &reference,
-        train: drawn[..3].to_vec(),
-        test: drawn[3..].to_vec(),
+        train: tune::robust::stratified(drawn[..train].to_vec(), &sc.cohort),
+        test: drawn[train..].to_vec(),
         jobs,
     };
     let spaces = names
@@ -75,22 +78,22 @@ fn main() {
         ),
     ] {
         let sc = scenario(file);
-        let s = time_tune(&sc, &model, &pair[1..], (1, 1), 1);
+        let s = time_tune(&sc, &model, &pair[1..], (1, 1, 3), 1);
         println!(
             "one evaluation (3 subjects × one 30 s run), {plant}: {:.1} ms",
             s * 1e3
         );
     }
     let sc = scenario("paper-experiment.toml");
-    let one = time_tune(&sc, &model, &pair, (200, 1), 1);
-    let two = time_tune(&sc, &model, &pair, (200, 1), 2);
+    let one = time_tune(&sc, &model, &pair, (200, 1, 3), 1);
+    let two = time_tune(&sc, &model, &pair, (200, 1, 3), 2);
     println!(
         "tune of tsc-ladrc, tsc × 200 evaluations, one optimiser seed, analytic plant: {one:.1} s on 1 thread, {two:.1} s on 2 (speedup {:.2})",
         one / two
     );
-    let five = time_tune(&sc, &model, &pair, (200, tune::DEFAULT_SEEDS), 2);
+    let five = time_tune(&sc, &model, &pair, (200, tune::DEFAULT_SEEDS, 6), 2);
     println!(
-        "the same × {} optimiser seeds (the default) on 2 threads: {five:.1} s (target ≤ 120 s)",
+        "the same × {} optimiser seeds on 6 training subjects (the defaults) on 2 threads: {five:.1} s (target ≤ 120 s)",
         tune::DEFAULT_SEEDS
     );
 }

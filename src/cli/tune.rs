@@ -43,7 +43,7 @@ pub struct TuneArgs {
     #[arg(long, value_name = "N", value_parser = super::bounds::count(1, tune::MAX_SEEDS))]
     pub seeds: Option<usize>,
     /// Training and held-out subjects, drawn from the scenario's [cohort]
-    /// (the first TRAIN train, spread over its ranges) [default: 3/30].
+    /// (the first TRAIN train, spread over its ranges) [default: 6/30].
     #[arg(long, value_name = "TRAIN/TEST", value_parser = parse_split)]
     pub subjects: Option<[usize; 2]>,
     /// The objective's weights on RMSE hip / 0.02 rad, RMSE knee / 0.04
@@ -72,9 +72,11 @@ pub struct TuneArgs {
     pub jobs: Option<usize>,
 }
 
-/// `--subjects` by default: 3 training subjects spread over the cohort's
-/// ranges, 30 held out for the judgement.
-const DEFAULT_SPLIT: [usize; 2] = [3, 30];
+/// `--subjects` by default: 6 training subjects spread over the cohort's
+/// ranges (each factor at 0, 0.2, …, 1 of its range), 30 held out for the
+/// judgement. With 3 (0, ½, 1) TSC's gains tuned on the EC 90 flat plant
+/// stopped on 5 of 30 held-out subjects; with 6, on none.
+const DEFAULT_SPLIT: [usize; 2] = [6, 30];
 
 /// A tune's bad input `field` (exit 2).
 fn input(field: &str, message: String) -> Error {

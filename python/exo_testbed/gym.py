@@ -54,6 +54,8 @@ except ImportError as e:  # the optional extra
 import numpy as np
 
 from . import Scenario, _native, _result, _scenario, effort_limits
+from . import model as _model
+from . import render as _render
 
 OBSERVATION = (
     "theta_hip",
@@ -84,7 +86,7 @@ def observation(reference, measurement) -> np.ndarray:
 class ExoEnv(gym.Env):
     """The exo on the scenario's plant, stepped one control period at a time."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(
         self,
@@ -102,9 +104,9 @@ class ExoEnv(gym.Env):
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
-                f"render_mode {render_mode!r}: this environment renders nothing yet "
-                "(metadata['render_modes'] is empty); record a run with exo_testbed.run(..., record=...) "
-                "and open it in the Rerun viewer"
+                f"render_mode {render_mode!r}: only 'rgb_array' (an offscreen picture of the leg); "
+                "for the 3D scene record a run with exo_testbed.run(..., record=...) and open it in "
+                "the Rerun viewer"
             )
         self.render_mode = render_mode
         if action not in ("torque", "normalized"):
@@ -119,6 +121,9 @@ class ExoEnv(gym.Env):
                 raise ValueError(f"{name} = {x!r}: a finite number, not negative")
         self.scenario: Scenario = _scenario(scenario)
         self.urdf = urdf
+        if render_mode is not None:
+            p = _model(self.scenario, urdf=urdf).params
+            self._lengths = (float(p["l1"]), float(p["l2"]))
         if residual is not None and residual not in _native.builtin_controllers():
             raise ValueError(
                 f"residual={residual!r}: one of the built-in controllers "
@@ -214,6 +219,16 @@ class ExoEnv(gym.Env):
         if self.residual is not None:
             info["base_torque"] = self._episode.base_torque
         return obs, sum(parts.values()), False, False, info
+
+    def render(self) -> Optional[np.ndarray]:
+        """With ``render_mode="rgb_array"``: the leg at the last observation
+        (measured pose bold, reference thin), an RGB uint8 array of
+        ``exo_testbed.render.SIZE``; ``None`` without a render mode or
+        before the first ``reset()``."""
+        if self.render_mode != "rgb_array" or self._last is None:
+            return None
+        obs = observation(*self._last).astype(np.float64)
+        return _render.picture(obs[0:2], obs[4:6], *self._lengths)
 
     def close(self) -> None:
         if self._episode is not None:

@@ -239,13 +239,39 @@ def test_numpy_numbers_in_a_scenario_and_nan_named():
     assert exo.__version__ == "0.1.0"
 
 
-def test_render_mode_is_refused_with_a_reason_and_controllers_are_typed():
+def test_rgb_array_draws_the_leg_where_it_is_and_other_modes_are_refused():
+    """``render_mode="rgb_array"`` pictures the leg at the last observation:
+    at rest (θ = 0) the shank hangs straight below the hip, so the picture's
+    centre column is the measured colour down to the ankle and nothing of it
+    lies beside; a flexed pose moves the knee and ankle off it. Another
+    mode is refused with the reason."""
     import pytest
 
-    with pytest.raises(ValueError, match="renders nothing"):
-        ExoEnv(exo.load_scenario(SHORT), render_mode="rgb_array")
-    assert ExoEnv(exo.load_scenario(SHORT), render_mode=None).render_mode is None
+    from exo_testbed import render
 
+    env = ExoEnv(exo.load_scenario(SHORT), render_mode="rgb_array")
+    assert env.render() is None  # before the first reset
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (*render.SIZE, 3) and img.dtype == np.uint8
+    blue = np.all(img == render.MEASURED, axis=2)
+    drawn = blue | np.all(img == render.JOINT, axis=2)  # the links or a joint's disc
+    h, w = render.SIZE
+    assert drawn[h // 10 : 9 * h // 10, w // 2].all() and blue[h // 4 : 3 * h // 4, w // 2].mean() > 0.8
+    assert not blue[:, : w // 2 - 10].any() and not blue[:, w // 2 + 10 :].any()
+    l1, l2 = env._lengths
+    flexed = render.picture([0.4, -0.6], [0.4, -0.6], l1, l2)
+    rows, cols = render.pixels(render.joints([0.4, -0.6], l1, l2), l1, l2)[1:].T
+    for r, c in zip(rows, cols):
+        assert not np.all(flexed[int(r), int(c)] == render.BACKGROUND), (r, c)
+    knee_col = int(render.pixels(render.joints([0.4, -0.6], l1, l2), l1, l2)[1, 1])
+    assert knee_col > w // 2 + 20  # hip flexion carries the knee forward
+    with pytest.raises(ValueError, match="only 'rgb_array'"):
+        ExoEnv(exo.load_scenario(SHORT), render_mode="human")
+    assert ExoEnv(exo.load_scenario(SHORT), render_mode=None).render() is None
+
+
+def test_controllers_are_typed():
     class PD:
         def update(self, dt, reference, measurement):
             return (0.0, 0.0)

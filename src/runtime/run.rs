@@ -519,7 +519,11 @@ pub fn run_loop_with(
         );
         let written = backend.actuator().write(&command);
         let recorded = (t, &r, &m, &command, envelope);
-        record_sample(&mut tr, (&backend, &mut sink), controller, recorded);
+        // During a hold the controller is off the drives: its estimates
+        // are not recorded as if live (NaN in the CSV, a gap in the plots).
+        let holding = stopping.as_ref().is_some_and(|s| s.holds.active.is_some());
+        let live = (!holding).then_some(&*controller);
+        record_sample(&mut tr, (&backend, &mut sink), live, recorded);
         stop = (written.err().map(Stop::Backend))
             .or_else(|| monitor.fault().map(|f| Stop::Safety(f.clone())));
         if stop.is_some() {
@@ -748,12 +752,13 @@ impl EnergyWindow {
 }
 
 /// Records sample (`t`, reference, measurement, command, envelope) in
-/// `tr`, with the controller's disturbance estimate and bandwidth and the
+/// `tr`, with the controller's disturbance estimate and bandwidth (none
+/// while it is off the drives, `controller` `None`: a hold) and the
 /// backend's patient torque, and tells `sink`, if any.
 fn record_sample(
     tr: &mut Trace,
     (backend, sink): (&Backend<'_>, &mut Option<&mut dyn SampleSink>),
-    controller: &dyn Controller,
+    controller: Option<&dyn Controller>,
     (t, r, m, command, envelope): (f64, &RefSample, &Measurement, &Command, f64),
 ) {
     tr.push(
@@ -761,10 +766,13 @@ fn record_sample(
         r,
         m,
         command,
-        controller.disturbance_estimate(),
+        controller.and_then(|c| c.disturbance_estimate()),
         envelope,
     );
-    tr.push_extra(backend.patient_torque(), controller.bandwidth());
+    tr.push_extra(
+        backend.patient_torque(),
+        controller.and_then(|c| c.bandwidth()),
+    );
     if let Some(s) = sink.as_mut() {
         s.recorded(tr);
     }

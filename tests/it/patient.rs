@@ -282,7 +282,11 @@ fn a_spasm_is_held_compliant_then_stopped_in_category_1() {
                 );
             }
             assert_eq!(tr.torque_scale[k], tr.torque_scale[k0], "{plant:?}");
+            // The controller is off the drives: no estimate of its is
+            // recorded as if live (NaN in the CSV, a gap in the plot).
+            assert_eq!(tr.dhat[k], None, "{plant:?}: LESO z3 at {}", tr.t[k]);
         }
+        assert!(tr.dhat[k0].is_some() && tr.dhat[k0 + held_samples + 1].is_some());
         // Then the move to rest, the envelope lowered.
         let k1 = k0 + held_samples + 1;
         let before = tr.torque_scale[k0];

@@ -537,8 +537,9 @@ pub fn check_run(
 /// TSC-LADRC-AAN end in a knee-speed stop at 31.9 s). The error names
 /// the key that makes the difference: the subject's mass where the bare
 /// exo's need would fit, else the load, else τHR where the bare exo with
-/// no disturbance would, else the gait's period. `[safety] allow_saturation = true` runs it
-/// anyway (a study of saturating drives); `deploy` never does.
+/// no disturbance would, else the gait's period. `[safety]
+/// allow_saturation = true` runs it anyway (a study of saturating
+/// drives); `deploy` never does.
 pub fn check_torque_need(
     sc: &Scenario,
     model: &ExoModel,

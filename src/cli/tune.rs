@@ -461,13 +461,10 @@ fn print_header(cp: &Checkpoint, sc: &crate::scenario::Scenario) {
         cp.split[1],
         cp.seed
     );
-    for s in cp.searches.iter().step_by(cp.seeds.max(1)) {
-        let done: usize = cp
-            .searches
-            .iter()
-            .filter(|x| x.space == s.space)
-            .map(|x| x.evaluations.len())
-            .sum();
+    // A controller's searches, one per seed, together.
+    for group in cp.searches.chunks(cp.seeds.max(1)) {
+        let s = &group[0];
+        let done: usize = group.iter().map(|x| x.evaluations.len()).sum();
         outln!(
             "  {}: {} tunables ({}), CMA-ES population {}{}",
             s.space.controller,

@@ -491,6 +491,14 @@ impl Tunable {
     }
 }
 
+/// [`log_pairs`] with each pair's rate order ([`Tunable::per_sample`];
+/// 0: not a rate).
+fn rate_pairs(keys: &[(&str, f64, f64, u8)]) -> Vec<Tunable> {
+    keys.iter()
+        .flat_map(|&(k, lo, hi, n)| Tunable::pair(k, lo, hi, true).map(|t| t.per_sample(n)))
+        .collect()
+}
+
 /// The pairs `keys`, each with its `[lo, hi]` on a log scale.
 fn log_pairs(keys: &[(&str, f64, f64)]) -> Vec<Tunable> {
     keys.iter()
@@ -511,10 +519,11 @@ impl ControllerParams for LadrcGains {
     /// ωc 1–100 rad/s, b0 0.1–100; both bandwidths capped at 1/h
     /// ([`Tunable::per_sample`]: 100 rad/s at h = 0.01 s).
     fn tunables() -> Vec<Tunable> {
-        let mut t = log_pairs(&[("omega_o", 5.0, 300.0), ("omega_c", 1.0, 100.0)]);
-        t = t.into_iter().map(|x| x.per_sample(1)).collect();
-        t.extend(log_pairs(&[("b0", 0.1, 100.0)]));
-        t
+        rate_pairs(&[
+            ("omega_o", 5.0, 300.0, 1),
+            ("omega_c", 1.0, 100.0, 1),
+            ("b0", 0.1, 100.0, 0),
+        ])
     }
 }
 
@@ -546,13 +555,11 @@ impl ControllerParams for PidGains {
 /// reflected inertia J (3.06 kg·m² on the EC 90 flat at 100:1) makes a
 /// Kd of several 1/h the one that tracks there.
 fn pid_tunables() -> Vec<Tunable> {
-    let [kp, ki, kd] = [
+    rate_pairs(&[
         ("kp", 1.0, 1e4, 2),
         ("ki", 0.1, 1e4, 3),
         ("kd", 0.1, 1e3, 0),
-    ]
-    .map(|(k, lo, hi, n)| Tunable::pair(k, lo, hi, true).map(|t| t.per_sample(n)));
-    [kp, ki, kd].concat()
+    ])
 }
 
 impl ControllerParams for TscGains {

@@ -169,16 +169,17 @@ pub fn build_until(
     let kinds = kinds.as_slice();
     use super::progress::section;
     const N: usize = 6;
-    let _overall = super::progress::overall("report", runs(size, kinds.len())?);
+    // Fig. 5's ωo values, the sweep's points (section 2).
+    let param: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
+        .parse()
+        .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
+    let _overall = super::progress::overall("report", runs(size, kinds.len(), param.values.len()));
     // 1. The paper's simulation.
     let s = section("report", 1, N, "the paper's simulation");
     let sims = paper_sims(model, size, jobs, kinds, operator)?;
     drop(s);
     let s = section("report", 2, N, "the ωo sweep");
     // 2. Fig. 5: ωo at load I, on both plants.
-    let param: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
-        .parse()
-        .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
     let mut sweeps: Option<Vec<(PlantKind, Vec<PointResult>)>> = Some(Vec::new());
     for plant in plants {
         let base = scenario(PAPER_SIM[0].1, "paper-sim-load-I", plant, size)?;
@@ -344,23 +345,21 @@ impl Sections {
     }
 }
 
-/// The controller runs of a report of `size` with `kinds` beside the
-/// paper's pair, section by section (what its overall bar counts).
-fn runs(size: &Size, kinds: usize) -> Result<usize, Error> {
-    let omega_o: Param = format!("controller.tsc-ladrc.omega_o={}", size.omega_o)
-        .parse()
-        .map_err(|e: super::param::ParamError| Error::Usage(e.to_string()))?;
+/// The controller runs of a report of `size` with `kinds` controllers
+/// (the paper's pair and those beside it) and `points` ωo values,
+/// section by section (what its overall bar counts).
+fn runs(size: &Size, kinds: usize, points: usize) -> usize {
     let pair = cohort::PAPER_PAIR.len();
     let trials = size.subjects * size.trials;
     let (grades, efforts, subjects) = size.patients;
     let patients =
         grades.len() * efforts.len() * subjects * patients::Grid::full().controllers.len();
-    Ok(2 * PAPER_SIM.len() * kinds
-        + 2 * omega_o.values.len()
+    2 * PAPER_SIM.len() * kinds
+        + 2 * points
         + trials * pair
         + geared_cases().len() * trials * pair
         + size.subjects * pair
-        + patients)
+        + patients
 }
 
 /// The paper's simulation (loads I-III, both plants) for `kinds`; `None`

@@ -188,8 +188,8 @@ fn one_seed() -> usize {
 }
 
 /// The strategy's seed of controller `controller`'s search `restart`
-/// under the tune's `seed`: restart 0 is the seed a tune of one search
-/// had, so `--seeds 1` tunes as before.
+/// under the tune's `seed`: restart 0's is the seed a tune of one search
+/// had before `--seeds`.
 pub fn search_seed(seed: u64, controller: usize, restart: usize) -> u64 {
     seed.wrapping_add((controller as u64).wrapping_mul(0xA076_1D64_78BD_642F))
         .wrapping_add((restart as u64).wrapping_mul(0xE703_7ED1_A0B4_28DB))
@@ -699,26 +699,21 @@ pub fn score(setup: &Setup, cp: &Checkpoint) -> Result<Vec<Tuned>, crate::error:
             .chunks(per)
             .enumerate()
             .filter_map(|(ci, group)| {
-                let seeds: Vec<SeedBest> = group
+                let bests: Vec<(&Search, &Evaluation)> =
+                    group.iter().filter_map(|s| Some((s, s.best()?))).collect();
+                let seeds: Vec<SeedBest> = bests
                     .iter()
-                    .filter_map(|s| {
-                        let b = s.best()?;
-                        Some(SeedBest {
-                            restart: s.restart,
-                            seed: search_seed(cp.seed, ci, s.restart),
-                            best_evaluation: b.index,
-                            train_cost: b.cost,
-                            gains: b.gains.clone(),
-                        })
+                    .map(|(s, b)| SeedBest {
+                        restart: s.restart,
+                        seed: search_seed(cp.seed, ci, s.restart),
+                        best_evaluation: b.index,
+                        train_cost: b.cost,
+                        gains: b.gains.clone(),
                     })
                     .collect();
-                let (s, best) = group.iter().filter_map(|s| Some((s, s.best()?))).fold(
-                    None,
-                    |b: Option<(&Search, &Evaluation)>, x| match b {
-                        Some(b) if b.1.cost <= x.1.cost => Some(b),
-                        _ => Some(x),
-                    },
-                )?;
+                // The lowest training cost, the earliest seed of equals
+                // (costs are never NaN: the checkpoint's check).
+                let &(s, best) = bests.iter().min_by(|a, b| a.1.cost.total_cmp(&b.1.cost))?;
                 Some((group, s, best, seeds))
             })
             .map(|(group, s, best, seeds)| {

@@ -151,9 +151,10 @@ impl Space {
         for b in bounds.iter().filter(|b| b.controller == name.name()) {
             let field = format!("--bound {}.{}", b.controller, b.key);
             let mut hit = false;
-            for d in dims
+            for (d, t) in dims
                 .iter_mut()
-                .filter(|d| d.key == b.key || d.label() == b.key)
+                .zip(tunables)
+                .filter(|(d, _)| d.key == b.key || d.label() == b.key)
             {
                 if d.log && b.lo <= 0.0 {
                     return Err(TuneError::Input {
@@ -161,10 +162,7 @@ impl Space {
                         message: format!("{} is searched on a log scale: LO > 0", d.label()),
                     });
                 }
-                let most = tunables
-                    .iter()
-                    .find(|t| t.key == d.key && t.joint == d.joint)
-                    .map_or(f64::INFINITY, |t| cap(t, h));
+                let most = cap(t, h);
                 if b.hi > most {
                     return Err(TuneError::Input {
                         field,

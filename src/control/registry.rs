@@ -365,7 +365,7 @@ fn read<P: ControllerParams>(table: &toml::Table) -> Result<P, BadParam> {
     // refuses a 3-entry pair with no word of the expected length, while
     // from text it takes the first two, which `unread` then names.
     let text = toml::to_string(table).map_err(|e| BadParam::new("", e.to_string()))?;
-    let de = toml::Deserializer::new(&text);
+    let de = toml::Deserializer::parse(&text).map_err(|e| BadParam::new("", e.message()))?;
     let p: P = serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         BadParam::new(

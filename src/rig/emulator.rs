@@ -281,7 +281,7 @@ impl Emulator {
         });
         match p {
             Some(p) if p > 0.0 => {
-                let lost = self.rng.gen::<f64>() * 100.0 < p;
+                let lost = self.rng.random::<f64>() * 100.0 < p;
                 if lost {
                     self.report.dropped += 1;
                 }

@@ -502,10 +502,9 @@ impl Scenario {
         base_dir: Option<PathBuf>,
         default_name: &str,
     ) -> Result<Self, ScenarioError> {
-        let de = toml::Deserializer::new(text);
-        let mut sc: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
-            let path = e.path().to_string();
-            let inner = e.into_inner();
+        // A syntax error is found when the text is parsed, a wrong field
+        // when it is read into the scenario: both name their line.
+        let error = |path: String, inner: toml::de::Error| {
             let line = inner
                 .span()
                 .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
@@ -523,7 +522,10 @@ impl Scenario {
                 message: format!("{}{moved}", inner.message().trim()),
                 field: (path != ".").then_some(path),
             }
-        })?;
+        };
+        let de = toml::Deserializer::parse(text).map_err(|e| error(".".into(), e))?;
+        let mut sc: Scenario = serde_path_to_error::deserialize(de)
+            .map_err(|e| error(e.path().to_string(), e.into_inner()))?;
         if sc.name.is_empty() {
             sc.name = default_name.to_string();
         }

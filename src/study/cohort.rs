@@ -70,7 +70,7 @@ pub fn draw(spec: &CohortSpec, subjects: usize, trials: usize) -> Vec<Trial> {
     };
     let uniform = |[a, b]: [f64; 2], rng: &mut ChaCha8Rng| {
         if b > a {
-            rng.gen_range(a..b)
+            rng.random_range(a..b)
         } else {
             a
         }
@@ -98,7 +98,7 @@ pub fn draw(spec: &CohortSpec, subjects: usize, trials: usize) -> Vec<Trial> {
                 viscous_friction: uniform(spec.viscous_friction, &mut rng),
                 strap_stiffness_scale: uniform(spec.strap_stiffness_scale, &mut rng),
                 // 63 bits, as a TOML integer holds.
-                seed: rng.gen::<u64>() >> 1,
+                seed: rng.random::<u64>() >> 1,
                 tone_scale,
                 threshold_shift,
                 effort_z,

@@ -161,8 +161,8 @@ fn benches(c: &mut Criterion) {
 /// The rig link's per-datagram cost (protocol version 2): encoding a
 /// command (tag and CRC) and checking a measurement's tag and CRC.
 fn rig_mac(c: &mut Criterion) {
-    use exo_testbed::rig::auth::{LinkKey, SessionAuth};
-    use exo_testbed::rig::protocol::{
+    use exo_testbed::wire::auth::{LinkKey, SessionAuth};
+    use exo_testbed::wire::protocol::{
         decode_authenticated, encode_command, encode_measurement, CommandMsg, MeasurementMsg,
         MAX_LEN,
     };

@@ -11,8 +11,8 @@ use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
 use std::process::{Command, Stdio};
 
+use exo_testbed::deploy;
 use exo_testbed::model::ExoModel;
-use exo_testbed::rig::deploy;
 use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
 
@@ -84,7 +84,7 @@ fn run(label: &str, sc: &Scenario) {
         0,
         exo_testbed::runtime::OperatorStop::new(),
         None,
-        exo_testbed::rig::auth::LinkKey::INSECURE,
+        exo_testbed::wire::auth::LinkKey::INSECURE,
     )
     .expect("deploy");
     let mut rest = String::new();

@@ -39,7 +39,7 @@ pub enum Error {
     #[error(transparent)]
     Record(#[from] RecordError),
     /// The rig link's key was refused (absent, readable by others, not a
-    /// key): `rig::auth::KeyError`'s message, which names the file.
+    /// key): `rig::key_file::KeyError`'s message, which names the file.
     #[error("{0}")]
     Key(String),
     /// The rig link could not be set up.

@@ -9,9 +9,10 @@
 //! [`runtime`] (the one control loop, its clock and plan), set up by
 //! [`setup`] from a [`scenario`] (the specs), recorded as a [`trace`],
 //! scored by [`metrics`], written by [`summary`] and recorded for the Rerun
-//! viewer by [`record`]. [`rig`] drives a real rig over UDP with the same
-//! loop, controller and safety monitor, and emulates one for tests. The
-//! layers and their rules: ARCHITECTURE.md.
+//! viewer by [`record`]. [`deploy`](mod@deploy) drives a real rig with the same loop,
+//! controller and safety monitor, through [`rig`] (the host's link over
+//! UDP, and an emulated rig for tests), which speaks [`wire`] (the
+//! protocol's codec). The layers and their rules: ARCHITECTURE.md.
 //!
 //! # Where to start
 //!
@@ -34,6 +35,7 @@
 
 pub mod cli;
 pub mod control;
+pub mod deploy;
 pub mod error;
 pub mod identify;
 pub mod metrics;
@@ -54,6 +56,7 @@ pub mod summary;
 pub mod table;
 pub mod trace;
 pub mod validate;
+pub mod wire;
 pub mod words;
 
 pub use error::Error;

@@ -26,7 +26,7 @@ pub struct Summary<'a> {
     /// `testbed deploy` only: the rig's timing, link and real-time
     /// settings (absent from `testbed run`'s summaries).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub rig: Option<crate::rig::RigSummary>,
+    pub rig: Option<crate::deploy::RigSummary>,
     /// The scenario's `[patient]`, resolved (absent without one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub patient: Option<crate::scenario::PatientSpec>,
@@ -486,7 +486,7 @@ pub fn write_deploy(
     dir: &OutDir,
     rrd: &std::path::Path,
     ctx: &crate::record::RunRecording,
-    report: &crate::rig::DeployReport,
+    report: &crate::deploy::DeployReport,
 ) -> Vec<Result<std::path::PathBuf, Error>> {
     let sc = ctx.scenario;
     let mut summary = Summary::new(
@@ -500,7 +500,7 @@ pub fn write_deploy(
     let run_csv = format!("run-{}.csv", report.run.controller.name());
     vec![
         dir.write(&run_csv, csv(&report.run)),
-        dir.write("rig-events.csv", crate::rig::deploy::events_csv(report)),
+        dir.write("rig-events.csv", crate::deploy::events_csv(report)),
         crate::record::write_run(rrd, ctx, &report.run, &json)
             .map(|()| rrd.to_path_buf())
             .map_err(Error::from),

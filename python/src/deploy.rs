@@ -12,9 +12,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use exo_testbed::control::Controller;
+use exo_testbed::deploy::deploy_realtime;
 use exo_testbed::output::OutDir;
 use exo_testbed::record::{record_every, RunRecording};
-use exo_testbed::rig::deploy::deploy_realtime;
 use exo_testbed::runtime::OperatorStop;
 use exo_testbed::summary::write_deploy;
 
@@ -45,9 +45,9 @@ pub fn deploy<'py>(
 ) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let sc = &scenario.sc;
     let model = crate::model_of(urdf)?;
-    let addr = exo_testbed::rig::parse_rig_url(rig).map_err(py_err)?;
-    exo_testbed::rig::deploy::check_deployable(sc, &model).map_err(py_err)?;
-    let (key, _) = exo_testbed::rig::auth::choose_key(
+    let addr = exo_testbed::deploy::parse_rig_url(rig).map_err(py_err)?;
+    exo_testbed::deploy::check_deployable(sc, &model).map_err(py_err)?;
+    let (key, _) = exo_testbed::rig::key_file::choose_key(
         key_file.as_deref(),
         sc.rig_key_path().as_deref(),
         insecure_no_key,

@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
+use crate::deploy::DeployReport;
 use crate::output::{check_parent, OutDir};
 use crate::record::{record_every, RunRecording};
-use crate::rig::deploy::DeployReport;
 use crate::runtime::Stop;
 use crate::summary::{table, write_deploy};
 use crate::Error;
@@ -79,17 +79,17 @@ fn default_out() -> PathBuf {
 
 /// `testbed deploy`.
 pub fn deploy(args: DeployArgs) -> Result<(), Error> {
-    use crate::rig;
+    use crate::{deploy, rig};
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
     // The named controller, else the scenario's first.
     let kind = controllers_of(args.controller, &sc).swap_remove(0);
-    let addr = rig::parse_rig_url(&args.rig)?;
-    // Also checked inside `rig::deploy`; here too, so the error comes
+    let addr = deploy::parse_rig_url(&args.rig)?;
+    // Also checked inside `deploy::deploy`; here too, so the error comes
     // before the reference is fitted and the header printed.
-    rig::deploy::check_deployable(&sc, &model)?;
+    deploy::check_deployable(&sc, &model)?;
     // No key, no deploy: after the scenario's own refusals, before the
     // reference is fitted.
-    let (key, insecure) = rig::auth::choose_key(
+    let (key, insecure) = rig::key_file::choose_key(
         args.key_file.as_deref(),
         sc.rig_key_path().as_deref(),
         args.insecure_no_key,
@@ -99,7 +99,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
         eprintln!("warning: --insecure-no-key: any process on this machine can drive this rig");
     }
     let (_, reference) = sc.load_reference(None)?;
-    // Also checked inside `rig::deploy`; here too, before the log
+    // Also checked inside `deploy::deploy`; here too, before the log
     // directory is made.
     crate::setup::check_torque_need(&sc, &model, &reference)?;
     // A deploy always logs: the directory exists and takes a file before
@@ -139,7 +139,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
     let operator = super::operator_stop()?;
     let log = dir.file(&format!("run-{}.csv", kind.name()));
-    let report = rig::deploy(
+    let report = deploy::deploy(
         &sc,
         &model,
         &reference,
@@ -205,7 +205,7 @@ fn outcome(report: &DeployReport, failed: Vec<Error>) -> Result<(), Error> {
         if !off.confirmed {
             return Err(Error::DrivesNotConfirmedOff(format!(
                 "the rig did not report its drives disabled within {} s of the stop ({} drives-off polls): check the rig before anyone leaves it",
-                crate::rig::udp::CONFIRM_TIMEOUT,
+                crate::rig::link::CONFIRM_TIMEOUT,
                 off.polls
             )));
         }

@@ -61,7 +61,7 @@ pub struct KeygenArgs {
 
 /// `testbed rig-keygen`.
 pub fn rig_keygen(args: KeygenArgs) -> Result<(), Error> {
-    crate::rig::auth::LinkKey::write_new(&args.file)?;
+    crate::wire::auth::LinkKey::write_new(&args.file)?;
     outln!(
         "wrote a new rig key to {} (mode 0600); give the same file to the rig (`rig-emulator --key-file`) and to the host (`deploy --key-file` or [rig] key_file)",
         args.file.display()
@@ -79,7 +79,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     use crate::setup::build_plant;
     use std::io::Write as _;
     let (sc, model) = load(args.scenario.as_deref(), args.urdf.as_deref(), &args.set)?;
-    let (key, insecure) = crate::rig::auth::choose_key(
+    let (key, insecure) = crate::rig::key_file::choose_key(
         args.key_file.as_deref(),
         sc.rig_key_path().as_deref(),
         args.insecure_no_key,
@@ -103,7 +103,7 @@ pub fn rig_emulator(args: EmulatorArgs) -> Result<(), Error> {
     let faults: Vec<String> = args.fault.iter().map(|f| f.to_string()).collect();
     // A rig's firmware runs in real time; so does its emulator where the
     // machine lets it (memory is not locked: the plant allocates).
-    let rt = crate::rig::realtime::enter(sc.rig.priority, false);
+    let rt = crate::deploy::realtime::enter(sc.rig.priority, false);
     outln!(
         "rig emulator listening on udp://{local} | plant {} | scenario {} | SCHED_FIFO {} | faults: {}",
         sc.plant.kind.name(),

@@ -113,7 +113,7 @@ fn plots(tr: &Trace, contact: bool) -> Vec<Plot> {
             .copied()
             .collect()
     };
-    if super::write::has_any(&tr.tau_patient) {
+    if super::has_any(&tr.tau_patient) {
         out.push(Plot {
             name: "patient torque (N·m)",
             paths: joint_paths("patient_torque"),
@@ -121,7 +121,7 @@ fn plots(tr: &Trace, contact: bool) -> Vec<Plot> {
             legend: true,
         });
     }
-    if super::write::has_any(&tr.omega_o) {
+    if super::has_any(&tr.omega_o) {
         out.push(Plot {
             name: "observer bandwidth ωo (rad/s)",
             paths: joint_paths("omega_o"),
@@ -130,7 +130,7 @@ fn plots(tr: &Trace, contact: bool) -> Vec<Plot> {
         });
     }
     if let Some(m) = &tr.muscles {
-        let muscles = super::write::MUSCLES;
+        let muscles = super::MUSCLES;
         let all = |v: &[f32]| range(v.iter().map(|x| f64::from(*x)));
         out.push(Plot {
             name: "muscle activation",

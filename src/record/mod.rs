@@ -54,3 +54,13 @@ pub const FOOT_FORCE_SCALAR: &str = "contact/foot_normal_force";
 pub const ARROW_M_PER_N: f64 = 0.01;
 /// Per-joint scalar series, under `joints/<hip|knee>/`.
 pub const JOINT_SERIES: [&str; 5] = ["angle/reference", "angle/measured", "error", "torque", "z3"];
+
+/// The root of the muscles' series: `muscles/activation/<name>` (0..1)
+/// and `muscles/force/<name>` (N).
+pub(crate) const MUSCLES: &str = "muscles";
+
+/// Whether a pair series has a finite sample: a patient's torque, an
+/// adapting ωo.
+pub(crate) fn has_any(series: &[[f64; 2]]) -> bool {
+    series.iter().any(|x| x[0].is_finite() || x[1].is_finite())
+}

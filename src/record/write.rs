@@ -11,9 +11,9 @@ use re_sdk_types::components::{Color, MediaType};
 use re_sdk_types::datatypes::Quaternion;
 
 use super::{
-    RecordError, APPLICATION_ID, ARROW_M_PER_N, BACKEND_TIMELINE, FOOT_FORCE_ARROW,
-    FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, REFERENCE_ROOT,
-    TIMELINE, TORQUE_SCALE, WORLD,
+    has_any, RecordError, APPLICATION_ID, ARROW_M_PER_N, BACKEND_TIMELINE, FOOT_FORCE_ARROW,
+    FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, MUSCLES,
+    REFERENCE_ROOT, TIMELINE, TORQUE_SCALE, WORLD,
 };
 use crate::model::ExoModel;
 use crate::model::LinkChain;
@@ -243,16 +243,6 @@ fn log_scalars(cols: &Columns, tr: &Trace) -> Res {
         }
     }
     Ok(())
-}
-
-/// The root of the muscles' series: `muscles/activation/<name>` (0..1)
-/// and `muscles/force/<name>` (N).
-pub(crate) const MUSCLES: &str = "muscles";
-
-/// Whether a pair series has a finite sample: a patient's torque, an
-/// adapting ωo.
-pub(crate) fn has_any(series: &[[f64; 2]]) -> bool {
-    series.iter().any(|x| x[0].is_finite() || x[1].is_finite())
 }
 
 /// Every body's transform at the samples its poses were taken (the same

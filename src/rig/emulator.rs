@@ -13,21 +13,21 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::auth::{LinkKey, SessionAuth};
 use super::faults::InjectedFault;
-use super::handshake::{Hello, Offers};
 use super::link::nothing_to_read;
 use super::link::Rejected;
-use super::protocol::{
+use super::time::wait_readable;
+use crate::plant::{Command, Simulation};
+use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
+use crate::wire::auth::{LinkKey, SessionAuth};
+use crate::wire::handshake::{Hello, Offers};
+use crate::wire::protocol::{
     authenticate, decode, encode_hello_ack, encode_measurement, CommandMsg, Datagram,
     MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_STOPPING,
     FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT, STATUS_ENCODERS_VALID,
     STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR, STATUS_NO_STRAP_SENSORS,
     STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
-use super::time::wait_readable;
-use crate::plant::{Command, Simulation};
-use crate::scenario::{CommandReading, DriveMode, RigSpec, Scenario};
 
 /// A session ends when the host has sent nothing for this long, s, by
 /// default ([`EmulatorConfig::idle`]).
@@ -72,7 +72,7 @@ pub struct EmulatorConfig {
     pub idle: f64,
     /// Seed of the packet-loss draws.
     pub seed: u64,
-    /// The key shared with the host ([`super::auth`]).
+    /// The key shared with the host ([`crate::wire::auth`]).
     pub key: LinkKey,
     /// The longest watchdog granted, s ([`MAX_WATCHDOG`] by default): a
     /// host asking for more gets this.
@@ -98,7 +98,7 @@ pub struct EmulatorReport {
     pub simulated: f64,
     /// Hellos whose tag verified but which were refused: replays (a nonce
     /// offered to another address or used already) or repeated too fast
-    /// ([`super::handshake`]).
+    /// ([`crate::wire::handshake`]).
     pub hellos_refused: u64,
     /// Drives-off commands (ENABLE and REQUEST clear) accepted after the
     /// host had enabled the drives: the host's stop, [`super::udp::OFF_REPEATS`].
@@ -203,7 +203,7 @@ impl Session {
 
 /// The emulated rig: a plant, its drives' state, the faults. Its time is
 /// whatever its driver says: [`Emulator::serve`] runs it on the machine's
-/// clock, [`super::lockstep::Lockstep`] on a virtual one; the same
+/// clock, the tests' `Lockstep` (tests/rig_loopback/harness.rs) on a virtual one; the same
 /// [`Emulator::idle`] and [`Emulator::datagram`] serve both.
 pub struct Emulator {
     plant: Box<dyn Simulation>,
@@ -780,8 +780,8 @@ impl Emulator {
         now: f64,
         rx: &[u8],
         from: SocketAddr,
-        h: &super::protocol::Header,
-        host_nonce: [u8; super::auth::NONCE_LEN],
+        h: &crate::wire::protocol::Header,
+        host_nonce: [u8; crate::wire::auth::NONCE_LEN],
     ) {
         let probe = SessionAuth::hello(self.cfg.key.clone(), host_nonce);
         if let Err(why) = authenticate(rx, &probe) {
@@ -806,8 +806,8 @@ impl Emulator {
             }
             Hello::Refused => return self.refuse_hello(now, from),
         }
-        let mut rig_nonce = [0; super::auth::NONCE_LEN];
-        if let Err(e) = super::auth::random_bytes(&mut rig_nonce) {
+        let mut rig_nonce = [0; crate::wire::auth::NONCE_LEN];
+        if let Err(e) = super::key_file::random_bytes(&mut rig_nonce) {
             let _ = writeln!(
                 self.log,
                 "t={:9.4} s  hello from {from} not answered: {e}",

@@ -5,7 +5,12 @@ use std::fmt;
 
 use serde::Serialize;
 
-use super::protocol::Reject;
+use crate::wire::protocol::Reject;
+
+/// How long, after any stop's drives-off commands, the host goes on
+/// polling with the drives off (one poll a period) for a reply that shows
+/// DRIVES ENABLED clear, s; past it the stop is *unconfirmed*.
+pub const CONFIRM_TIMEOUT: f64 = 0.5;
 
 /// Counters of one session, as in `summary.json`'s `rig.link`.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -45,7 +50,7 @@ pub struct LinkStats {
 
 /// What the rig said of its drives after a stop: the host polls with the
 /// drives off, one poll a period, until a reply shows DRIVES ENABLED
-/// clear, for at most [`super::udp::CONFIRM_TIMEOUT`].
+/// clear, for at most [`CONFIRM_TIMEOUT`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct DrivesOff {
     /// A reply showed the drives disabled.
@@ -143,7 +148,7 @@ impl fmt::Display for LinkStats {
             Some(DrivesOff { polls, .. }) => write!(
                 f,
                 "; drives off NOT confirmed ({polls} polls in {} s)",
-                super::udp::CONFIRM_TIMEOUT
+                CONFIRM_TIMEOUT
             ),
             None => Ok(()),
         }
@@ -196,7 +201,7 @@ pub enum EventKind {
     /// After a stop, a reply showed the drives disabled.
     DrivesOffConfirmed,
     /// After a stop, no reply showed the drives disabled within
-    /// [`super::udp::CONFIRM_TIMEOUT`].
+    /// [`CONFIRM_TIMEOUT`].
     DrivesOffUnconfirmed,
 }
 

@@ -1,6 +1,6 @@
 //! Where the host side of the rig link takes its time from: the machine's
 //! monotonic clock ([`RealTime`], for a rig), or a virtual clock stepped in
-//! lock-step with an emulated rig ([`super::lockstep`], for tests that must
+//! lock-step with an emulated rig (the tests' harness, `tests/rig_loopback/harness.rs`, for tests that must
 //! give the same answer on a loaded machine as on an idle one).
 //!
 //! [`super::udp::UdpRig`] never reads `Instant` or sleeps by itself: every

@@ -5,21 +5,23 @@ use std::net::{SocketAddr, UdpSocket};
 
 use nalgebra::Vector2;
 
-use super::auth::{random_bytes, LinkKey, SessionAuth, NONCE_LEN};
+use super::key_file::random_bytes;
 use super::link::nothing_to_read;
+use super::link::CONFIRM_TIMEOUT;
 use super::link::{DrivesOff, Event, EventKind, EventLog, LinkStats};
-use super::protocol::{
+use super::time::{LinkTime, RealTime};
+use crate::plant::{
+    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, MotorState, Status,
+};
+use crate::scenario::{CommandReading, DriveMode, Motor, RigSpec};
+use crate::wire::auth::{LinkKey, SessionAuth, NONCE_LEN};
+use crate::wire::protocol::{
     authenticate, decode, decode_authenticated, encode_command, encode_hello, seq_after,
     CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE,
     FLAG_REQUEST, FLAG_STOPPING, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
     STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
     STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
 };
-use super::time::{LinkTime, RealTime};
-use crate::plant::{
-    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, MotorState, Status,
-};
-use crate::scenario::{CommandReading, DriveMode, Motor, RigSpec};
 
 /// How long [`UdpRig::activate`] waits for the rig to report its drives
 /// enabled, s.
@@ -28,11 +30,6 @@ pub const ACTIVATE_TIMEOUT: f64 = 0.5;
 /// How many drives-off commands every stop sends (a safety stop's own
 /// period's command counts among them): one number on every path.
 pub const OFF_REPEATS: u32 = 3;
-
-/// How long, after any stop's drives-off commands, the host goes on
-/// polling with the drives off (one poll a period) for a reply that shows
-/// DRIVES ENABLED clear, s; past it the stop is *unconfirmed*.
-pub const CONFIRM_TIMEOUT: f64 = 0.5;
 
 /// What a [`UdpRig`] needs.
 #[derive(Debug, Clone)]
@@ -49,7 +46,7 @@ pub struct UdpRigConfig {
     /// The joints' motors (`[actuator]`), for `[rig] voltage`: the torque →
     /// voltage conversion of the drive model.
     pub motors: [Option<Motor>; 2],
-    /// The key shared with the rig ([`super::auth`]).
+    /// The key shared with the rig ([`crate::wire::auth`]).
     pub key: LinkKey,
 }
 

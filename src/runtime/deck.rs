@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, Point3, Vector2};
 
 use crate::model::{ExoModel, LinkChain};
 
-use super::plan::{lifted_move, Endpoint, Plan};
+use super::moves::{lifted_move, Endpoint};
 
 /// How far above the deck the foot plate stays over the middle of a soft
 /// move, m.
@@ -159,19 +159,4 @@ impl Deck {
         }
         best.1
     }
-}
-
-/// The knee flexion ([soft start, soft stop], rad, ≤ 0) that each soft
-/// move of `plan` adds at its middle ([`Deck::lift`]) over `deck`. Without it the soft stop's
-/// straight-kneed swing back to rest met the deck at hip 0.35 rad and
-/// dragged the foot along it into rest, the controllers pressing it down
-/// (TSC-LADRC 70 N against 35 N at rest).
-pub fn deck_lift(deck: &Deck, plan: &Plan) -> [f64; 2] {
-    plan.soft_moves().map(|m| {
-        if m.samples == 0 {
-            0.0
-        } else {
-            deck.lift(m.from, m.to, m.samples as f64 * plan.h)
-        }
-    })
 }

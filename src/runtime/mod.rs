@@ -4,8 +4,9 @@
 //! The loop owns time, as ros2_control's controller manager does: the plan
 //! (soft start, trajectory, soft stop), the reference and the torque
 //! envelope are functions of the loop's time (its clock's grid, and how
-//! late each tick woke), never of a backend's timestamp, which is kept for
-//! logs only ([`Trace::t_backend`]). It is
+//! late each tick woke), never of a backend's timestamp, which is logged
+//! ([`Trace::t_backend`]) and read only by the safety monitor's velocity
+//! check (ARCHITECTURE.md, "Time"). It is
 //! the only caller of [`Actuator::write`](crate::plant::Actuator::write)
 //! and so the only owner of the drives' state (ARCHITECTURE.md).
 //!
@@ -15,15 +16,17 @@ mod clock;
 mod compliance;
 mod deck;
 mod hold;
+mod moves;
 mod operator;
 mod plan;
 mod run;
 
 pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
 pub use compliance::{Compliance, SPEED_SHARE, WALL_BAND};
-pub use deck::{deck_lift, plate_bottom, Deck, DECK_CLEARANCE};
+pub use deck::{plate_bottom, Deck, DECK_CLEARANCE};
 pub use hold::{MAX_HOLD, MAX_HOLDS, QUIET};
 pub use operator::{OperatorStop, Request, Signal};
+pub use plan::deck_lift;
 pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
     MOVE_SPEED_FRACTION,

@@ -23,7 +23,6 @@ pub use check::{MAX_RUN_SAMPLES, MAX_RUN_SECONDS};
 mod cohort;
 mod control;
 mod patient;
-mod patient_presets;
 mod plant;
 mod reference;
 mod rig;

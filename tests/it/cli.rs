@@ -978,7 +978,7 @@ fn rig_keys_are_made_private_and_refused_when_not() {
     assert_eq!(mode, 0o600);
     let text = std::fs::read_to_string(&key).unwrap();
     assert_eq!(text.trim().len(), 64);
-    assert!(exo_testbed::rig::auth::LinkKey::from_file(&key).is_ok());
+    assert!(exo_testbed::wire::auth::LinkKey::from_file(&key).is_ok());
     let again = testbed(&["rig-keygen", &key_s]);
     assert_eq!(again.status.code(), Some(2));
     assert_eq!(std::fs::read_to_string(&key).unwrap(), text, "overwritten");

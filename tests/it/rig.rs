@@ -3,8 +3,8 @@
 
 use proptest::prelude::*;
 
-use exo_testbed::rig::auth::{LinkKey, SessionAuth};
-use exo_testbed::rig::protocol::{
+use exo_testbed::wire::auth::{LinkKey, SessionAuth};
+use exo_testbed::wire::protocol::{
     authenticate, crc32, decode, decode_authenticated, encode_command, encode_hello,
     encode_hello_ack, encode_measurement, CommandMsg, Datagram, Header, Kind, MeasurementMsg,
     Reject, SequenceFilter, COMMAND_LEN, MAX_LEN, MEASUREMENT_LEN,
@@ -242,7 +242,7 @@ proptest! {
 
     #[test]
     fn other_versions_are_rejected_even_with_a_good_crc(m in measurement_strategy(), version in any::<u8>()) {
-        prop_assume!(version != exo_testbed::rig::protocol::VERSION);
+        prop_assume!(version != exo_testbed::wire::protocol::VERSION);
         let mut buf = [0u8; MAX_LEN];
         let n = encode_measurement(&mut buf, 1, 2, &m, &example_auth());
         buf[4] = version;
@@ -283,7 +283,7 @@ proptest! {
 /// and its frozen-encoder rule is the monitor's window and speed.
 #[test]
 fn the_documented_session_start_is_the_hosts() {
-    use exo_testbed::rig::deploy::PREFLIGHT_TRIES;
+    use exo_testbed::deploy::PREFLIGHT_TRIES;
     use exo_testbed::safety::{FROZEN_SPEED, FROZEN_WINDOW};
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
     let words = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
@@ -426,7 +426,7 @@ fn the_documented_conventions_are_the_urdfs_and_the_models() {
 /// The command flags the document names are the protocol's, bit for bit.
 #[test]
 fn the_documented_command_flags_are_the_protocols() {
-    use exo_testbed::rig::protocol::{
+    use exo_testbed::wire::protocol::{
         FLAG_CURRENT, FLAG_ENABLE, FLAG_REQUEST, FLAG_STOPPING, FLAG_VOLTAGE,
     };
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
@@ -484,7 +484,7 @@ fn an_independent_implementation_agrees_with_the_document() {
     }
 }
 
-/// The rig's side of the hello (`rig::handshake`): the same hello from the
+/// The rig's side of the hello (`wire::handshake`): the same hello from the
 /// same address is answered again with the first answer's nonces, not
 /// sooner than 2 ms after the last; a nonce offered to another address,
 /// or answered before (a session begun, an offer replaced), is a replay;
@@ -492,7 +492,7 @@ fn an_independent_implementation_agrees_with_the_document() {
 /// again does not keep it young.
 #[test]
 fn hellos_are_answered_once_and_replays_refused() {
-    use exo_testbed::rig::handshake::{Hello, Offers};
+    use exo_testbed::wire::handshake::{Hello, Offers};
     let addr = |p: u16| std::net::SocketAddr::from(([127, 0, 0, 1], p));
     let auth = |n: u8| SessionAuth::new(LinkKey::INSECURE, [n; 16], [0x99; 16]);
     let mut o = Offers::default();
@@ -556,7 +556,7 @@ fn hellos_are_answered_once_and_replays_refused() {
 #[test]
 fn the_protocols_freshness_and_handshake_numbers_are_the_codes() {
     use exo_testbed::rig::emulator::{CLOCK_DRIFT, MAX_DAMPING, MAX_WATCHDOG};
-    use exo_testbed::rig::handshake::{NEW_ANSWER_GAP, OFFER_HOLD, REANSWER_GAP, USED_NONCES};
+    use exo_testbed::wire::handshake::{NEW_ANSWER_GAP, OFFER_HOLD, REANSWER_GAP, USED_NONCES};
     let doc = std::fs::read_to_string(crate::common::repo("docs/rig-protocol.md")).unwrap();
     let doc = doc.split_whitespace().collect::<Vec<_>>().join(" ");
     for phrase in [

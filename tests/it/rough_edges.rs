@@ -183,8 +183,8 @@ fn an_unwritable_out_fails_before_anything_runs() {
 /// silent.
 #[test]
 fn retries_and_stale_replies_are_explained() {
-    use exo_testbed::rig::protocol::Reject;
     use exo_testbed::rig::LinkStats;
+    use exo_testbed::wire::protocol::Reject;
     let mut link = LinkStats::default();
     assert_eq!(link.explain_retries(), None);
     link.retries = 1294;

@@ -9,7 +9,7 @@ use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use exo_testbed::control::Registry;
-use exo_testbed::rig::deploy::check_deployable;
+use exo_testbed::deploy::check_deployable;
 use exo_testbed::scenario::Scenario;
 use toml::{Table, Value};
 

@@ -11,8 +11,8 @@ use crate::common::repo;
 /// The library's layers, lowest first: a module may import only modules of
 /// strictly lower layers (so the import graph has no cycle). The binary's
 /// `cli` is above them all. ARCHITECTURE.md's table is checked against this.
-const LAYERS: [&[&str]; 10] = [
-    &["scenario", "table", "plot", "words"],
+const LAYERS: [&[&str]; 11] = [
+    &["scenario", "table", "plot", "words", "wire"],
     &["model", "muscle"],
     &["reference", "plant", "identify"],
     &["control", "safety", "trace", "error"],
@@ -21,6 +21,7 @@ const LAYERS: [&[&str]; 10] = [
     &["setup"],
     &["record", "validate"],
     &["rig", "study"],
+    &["deploy"],
     &["summary"],
 ];
 
@@ -273,6 +274,8 @@ fn controllers_know_no_physics_engine_and_no_rig() {
             "crate::plant::rapier",
             "RapierPlant",
             "crate::rig",
+            "crate::wire",
+            "crate::deploy",
             "UdpRig",
             "crate::runtime",
         ] {
@@ -345,7 +348,7 @@ fn only_the_loop_commands_a_backend() {
     }
     for (path, why) in simulated_only {
         let s = src.iter().find(|s| s.path == path).unwrap();
-        if s.code.contains("UdpRig") || s.code.contains("rig::deploy") {
+        if s.code.contains("UdpRig") || s.code.contains("crate::deploy") {
             bad.push(format!("{path} ({why}) names a rig backend"));
         }
     }
@@ -436,6 +439,113 @@ fn no_lookup_defaults_to_zero() {
         src.iter().any(|s| s.module == "python"),
         "python/src not scanned"
     );
+}
+
+/// The file graph inside each room of `src/`: an edge from `room/a` to
+/// `room/b` where `a.rs` names `super::b` or `crate::room::b`. A room's
+/// `mod.rs` is its face (it declares and re-exports its files), not a
+/// node. `files` are (path under the repo, blanked code).
+fn file_graph(files: &[(&str, &str)]) -> BTreeMap<String, BTreeSet<String>> {
+    let node = |path: &str| {
+        let p = path.strip_prefix("src/")?.strip_suffix(".rs")?;
+        (p.contains('/') && !p.ends_with("/mod")).then(|| p.to_string())
+    };
+    let nodes: BTreeSet<String> = files.iter().filter_map(|(p, _)| node(p)).collect();
+    let mut g = BTreeMap::new();
+    for (path, code) in files {
+        let Some(me) = node(path) else { continue };
+        let room = &me[..me.rfind('/').unwrap()];
+        let mut to = BTreeSet::new();
+        let named = imports(code, "super::").into_iter().chain(imports(
+            code,
+            &format!("crate::{}::", room.replace('/', "::")),
+        ));
+        for name in named {
+            let other = format!("{room}/{name}");
+            if other != me && nodes.contains(&other) {
+                to.insert(other);
+            }
+        }
+        g.insert(me, to);
+    }
+    g
+}
+
+/// The sets of files that import each other, directly or round a circle.
+fn file_circles(g: &BTreeMap<String, BTreeSet<String>>) -> Vec<Vec<String>> {
+    let reach = |from: &String| {
+        let (mut seen, mut todo) = (BTreeSet::new(), vec![from.clone()]);
+        while let Some(n) = todo.pop() {
+            for m in g.get(&n).into_iter().flatten() {
+                if seen.insert(m.clone()) {
+                    todo.push(m.clone());
+                }
+            }
+        }
+        seen
+    };
+    let reached: BTreeMap<&String, BTreeSet<String>> = g.keys().map(|n| (n, reach(n))).collect();
+    let mut circles: Vec<Vec<String>> = vec![];
+    for (n, r) in &reached {
+        if !r.contains(*n) || circles.iter().any(|c| c.contains(*n)) {
+            continue;
+        }
+        let circle = r
+            .iter()
+            .filter(|m| reached[m].contains(*n))
+            .cloned()
+            .collect();
+        circles.push(circle);
+    }
+    circles
+}
+
+#[test]
+fn no_two_files_of_a_room_import_each_other() {
+    let src = sources();
+    let files: Vec<(&str, &str)> = src
+        .iter()
+        .filter(|s| s.path.starts_with("src/"))
+        .map(|s| (s.path.as_str(), s.code.as_str()))
+        .collect();
+    let circles = file_circles(&file_graph(&files));
+    assert!(
+        circles.is_empty(),
+        "files that import each other (move what both need into a third file, or merge them): {circles:?}"
+    );
+}
+
+#[test]
+fn the_file_circle_rule_finds_a_planted_circle() {
+    let files = [
+        (
+            "src/room/a.rs",
+            "use super::b::B; fn f() { crate::room::c::g() }",
+        ),
+        ("src/room/b.rs", "use crate::room::a::A;"),
+        ("src/room/c.rs", "use super::d::D; use crate::other::a::X;"),
+        ("src/room/d.rs", "use super::super::room::c;"),
+        ("src/room/mod.rs", "pub use a::A; pub use b::B;"),
+        ("src/other/a.rs", "use crate::room::a::A;"),
+    ];
+    let g = file_graph(&files);
+    assert_eq!(
+        g["room/a"],
+        BTreeSet::from(["room/b".to_string(), "room/c".to_string()])
+    );
+    assert!(!g.contains_key("room/mod"), "a room's mod.rs is no node");
+    assert_eq!(
+        file_circles(&g),
+        vec![vec!["room/a".to_string(), "room/b".to_string()]]
+    );
+    // Three files round a circle are one circle.
+    let ring = [
+        ("src/r/x.rs", "use super::y::Y;"),
+        ("src/r/y.rs", "use super::z::Z;"),
+        ("src/r/z.rs", "use crate::r::x::X;"),
+    ];
+    assert_eq!(file_circles(&file_graph(&ring)).len(), 1);
+    assert_eq!(file_circles(&file_graph(&ring))[0].len(), 3);
 }
 
 /// The Python module is a front end as the CLI is: it builds plants through

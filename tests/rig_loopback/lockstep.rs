@@ -1,5 +1,5 @@
 //! The loopback tests that run the deploy path in lock-step on one virtual
-//! clock (`rig::lockstep`), or a simulation beside it: CPU-bound, the same
+//! clock (`harness`), or a simulation beside it: CPU-bound, the same
 //! answer on a loaded machine as on an idle one, never beside a real-time
 //! test ([`super::lockstep_only`]).
 
@@ -637,7 +637,7 @@ fn ten_percent_loss_does_not_jolt_the_leg() {
 /// carried V = k_e N θ̇ of the last velocity: NaN after this stop).
 #[test]
 fn no_disabling_command_carries_anything_but_zeros() {
-    use exo_testbed::rig::protocol::FLAG_ENABLE;
+    use exo_testbed::wire::protocol::FLAG_ENABLE;
     let dir = tmp("rig-nan");
     let torque = short_scenario(&dir, "torque.toml", "");
     let current = short_scenario(&dir, "current.toml", CURRENT);
@@ -738,7 +738,7 @@ fn a_velocity_that_lies_is_a_sensor_fault() {
     // rig-events.csv keeps one clock, the host's: the stop's row stands
     // where the stop reached the link (its first drives-off command),
     // before the drives were confirmed off, and no row goes back in time.
-    let events = exo_testbed::rig::deploy::events_csv(d.report.as_ref().expect("a report"));
+    let events = exo_testbed::deploy::events_csv(d.report.as_ref().expect("a report"));
     let rows: Vec<(f64, String)> = events
         .lines()
         .skip(1)
@@ -1080,7 +1080,7 @@ struct HandHost {
     host: UdpSocket,
     auth: SessionAuth,
     seq: u32,
-    log: exo_testbed::rig::lockstep::SharedLog,
+    log: crate::harness::SharedLog,
 }
 
 impl HandHost {
@@ -1105,7 +1105,7 @@ impl HandHost {
         let sc = rig_side(Scenario::from_file(&repo("scenarios/rig-loopback.toml")).unwrap());
         let plant = exo_testbed::setup::build_plant(&sc, &common::model(), &common::reference(&sc))
             .unwrap();
-        let log = exo_testbed::rig::lockstep::SharedLog::default();
+        let log = crate::harness::SharedLog::default();
         let mut emu = Emulator::new(
             plant,
             EmulatorConfig {
@@ -1126,7 +1126,7 @@ impl HandHost {
         let host = UdpSocket::bind("127.0.0.1:0").unwrap();
         host.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
         let mut buf = [0u8; MAX_LEN];
-        let n = exo_testbed::rig::protocol::encode_hello(
+        let n = exo_testbed::wire::protocol::encode_hello(
             &mut buf,
             1,
             0,
@@ -1154,7 +1154,7 @@ impl HandHost {
     /// stamped `sent` s on the host's clock, handed to the rig at `at` s;
     /// the rig's time brought to `at` first. The reply's status, if any.
     fn poll(&mut self, sent: f64, at: f64, tau: f32, watchdog_us: u32) -> Option<u16> {
-        use exo_testbed::rig::protocol::{encode_command, CommandMsg, FLAG_ENABLE, FLAG_REQUEST};
+        use exo_testbed::wire::protocol::{encode_command, CommandMsg, FLAG_ENABLE, FLAG_REQUEST};
         self.seq += 1;
         let c = CommandMsg {
             tick: self.seq,
@@ -1237,7 +1237,7 @@ fn the_rig_holds_a_hosts_watchdog_to_its_own_maximum() {
 /// them one every 35 ms kept the drives on 329 ms past the host's stop.
 #[test]
 fn a_command_older_than_the_watchdog_is_dropped_as_stale() {
-    use exo_testbed::rig::protocol::STATUS_RIG_WATCHDOG;
+    use exo_testbed::wire::protocol::STATUS_RIG_WATCHDOG;
     let _shared = lockstep_only();
     let mut host = HandHost::open(0.5);
     // In time: sent at 10 ms, 20 ms; arrives 0 and 30 ms later.
@@ -1279,7 +1279,7 @@ fn a_command_older_than_the_watchdog_is_dropped_as_stale() {
 /// long he goes on. Before, the drives stayed on until 2.343 s.
 #[test]
 fn a_delaying_man_in_the_middle_cannot_keep_the_drives_on() {
-    use exo_testbed::rig::protocol::FLAG_ENABLE;
+    use exo_testbed::wire::protocol::FLAG_ENABLE;
     let _shared = lockstep_only();
     let released = std::rc::Rc::new(std::cell::Cell::new(0u32));
     let count = released.clone();
@@ -1368,7 +1368,7 @@ fn a_stop_before_the_drives_are_on_keeps_them_off() {
             assert!(
                 commands(&d)
                     .iter()
-                    .all(|(flags, _)| flags & exo_testbed::rig::protocol::FLAG_ENABLE == 0),
+                    .all(|(flags, _)| flags & exo_testbed::wire::protocol::FLAG_ENABLE == 0),
                 "{name}: an enabling command was sent"
             );
         }
@@ -1407,7 +1407,7 @@ fn a_flood_of_replayed_hellos_does_not_keep_a_host_out() {
     // The earlier session: its hello as captured on the wire.
     let nonce = [0x17; 16];
     let mut captured = [0u8; MAX_LEN];
-    let n = exo_testbed::rig::protocol::encode_hello(
+    let n = exo_testbed::wire::protocol::encode_hello(
         &mut captured,
         1,
         0,

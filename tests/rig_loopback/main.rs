@@ -1,6 +1,6 @@
-//! The rig over loopback. Most tests run the deploy path (`rig::deploy`'s
+//! The rig over loopback. Most tests run the deploy path (`deploy`'s
 //! loop, `UdpRig`, the emulated rig) in lock-step on one virtual clock over
-//! real UDP sockets on 127.0.0.1 ([`exo_testbed::rig::lockstep`]): the
+//! real UDP sockets on 127.0.0.1 ([`harness`]): the
 //! same answer on a loaded machine as on an idle one, no retries. A few
 //! stay in real time, for what only wall time shows: the hostile fake rig
 //! and the loop's allocations on a wall clock, no rig listening, and the
@@ -23,13 +23,13 @@ use std::time::{Duration, Instant};
 use nalgebra::Vector2;
 
 use exo_testbed::plant::{Actuator, Command as DriveCommand};
-use exo_testbed::rig::auth::{LinkKey, SessionAuth};
-use exo_testbed::rig::protocol::{
+use exo_testbed::rig::{UdpRig, UdpRigConfig};
+use exo_testbed::scenario::RigSpec;
+use exo_testbed::wire::auth::{LinkKey, SessionAuth};
+use exo_testbed::wire::protocol::{
     crc32, decode, encode_measurement, Datagram, MeasurementMsg, Reject, MAX_LEN,
     STATUS_DRIVES_ENABLED, STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
 };
-use exo_testbed::rig::{UdpRig, UdpRigConfig};
-use exo_testbed::scenario::RigSpec;
 
 #[allow(dead_code)]
 #[path = "../it/common.rs"]
@@ -37,6 +37,7 @@ mod common;
 
 use common::{repo, tmp};
 
+mod harness;
 mod lockstep;
 mod real_time;
 
@@ -80,7 +81,7 @@ enum Kind {
     /// time), so two leave the machine mostly idle. The allocation count
     /// is per thread, so it sees no other test's.
     RealTime,
-    /// Lock-step on one virtual clock (`rig::lockstep`), or a simulation:
+    /// Lock-step on one virtual clock (`harness`), or a simulation:
     /// the same answer on a loaded machine as on an idle one, but
     /// CPU-bound, so it would steal a real-time test's wall time.
     LockStep,
@@ -167,11 +168,11 @@ fn next_command(
     rig: &UdpSocket,
     rx: &mut [u8],
 ) -> Option<(
-    exo_testbed::rig::protocol::Header,
-    exo_testbed::rig::protocol::CommandMsg,
+    exo_testbed::wire::protocol::Header,
+    exo_testbed::wire::protocol::CommandMsg,
     std::net::SocketAddr,
 )> {
-    use exo_testbed::rig::protocol::{authenticate, encode_hello_ack};
+    use exo_testbed::wire::protocol::{authenticate, encode_hello_ack};
     let (n, host) = rig.recv_from(rx).ok()?;
     match decode(&rx[..n]) {
         Ok(Datagram::Hello(h, nonce)) => {
@@ -233,14 +234,14 @@ fn off_reply(ack: u32, tick: u32, seq: u32) -> Vec<u8> {
 /// its drives off ([`off_reply`]), or after 10 s.
 fn fake_rig(
     mut answer: impl FnMut(
-            &exo_testbed::rig::protocol::Header,
-            &exo_testbed::rig::protocol::CommandMsg,
+            &exo_testbed::wire::protocol::Header,
+            &exo_testbed::wire::protocol::CommandMsg,
             u32,
         ) -> Vec<Vec<u8>>
         + Send
         + 'static,
 ) -> (std::net::SocketAddr, std::thread::JoinHandle<()>) {
-    use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+    use exo_testbed::wire::protocol::{FLAG_ENABLE, FLAG_REQUEST};
     let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
     rig.set_read_timeout(Some(Duration::from_millis(200)))
         .unwrap();
@@ -374,7 +375,7 @@ struct Deployed {
     /// Every datagram the rig took from the host, in order.
     datagrams: Vec<Vec<u8>>,
     /// What `deploy` returned, when it ran.
-    report: Option<exo_testbed::rig::DeployReport>,
+    report: Option<exo_testbed::deploy::DeployReport>,
 }
 
 /// Runs `rig-loopback.toml`'s TSC-LADRC in lock-step against the emulated
@@ -396,7 +397,7 @@ fn deploy_with(
 /// A lock-step clock that raises the operator's signals `at` their loop
 /// times, s, as a terminal would.
 struct Interrupting {
-    inner: exo_testbed::rig::lockstep::LockstepClock,
+    inner: crate::harness::LockstepClock,
     h: f64,
     ticks: u64,
     at: Vec<(f64, exo_testbed::runtime::Signal)>,
@@ -430,7 +431,7 @@ thread_local! {
     static SIGNALS: std::cell::RefCell<Vec<(f64, exo_testbed::runtime::Signal)>> =
         const { std::cell::RefCell::new(Vec::new()) };
     /// The host stalls of the next [`deploy_controller`] on this thread:
-    /// (tick, seconds), [`exo_testbed::rig::lockstep::LockstepClock::stall`].
+    /// (tick, seconds), [`crate::harness::LockstepClock::stall`].
     static STALLS: std::cell::RefCell<Vec<(u64, f64)>> =
         const { std::cell::RefCell::new(Vec::new()) };
     /// A signal the next [`deploy_controller`] on this thread raises when
@@ -439,12 +440,12 @@ thread_local! {
     static RAISE_ON_LINK: std::cell::Cell<Option<(f64, exo_testbed::runtime::Signal)>> =
         const { std::cell::Cell::new(None) };
     /// The network between host and rig of the next [`deploy_controller`]
-    /// on this thread ([`exo_testbed::rig::lockstep::Network`]).
-    static NETWORK: std::cell::RefCell<Option<exo_testbed::rig::lockstep::Network>> =
+    /// on this thread ([`crate::harness::Network`]).
+    static NETWORK: std::cell::RefCell<Option<crate::harness::Network>> =
         const { std::cell::RefCell::new(None) };
 }
 
-/// `rig::deploy_paced` of scenario `host` with `controller`, in lock-step
+/// `deploy::deploy_paced` of scenario `host` with `controller`, in lock-step
 /// with an emulator of scenario `rig` and `faults` (as `testbed
 /// rig-emulator --scenario rig --fault ...` would run it); the outcome as
 /// `testbed deploy` reports it: its exit code, its error, summary.json,
@@ -460,9 +461,9 @@ fn deploy_controller(
     // Never beside a real-time test: those measure wall time, which a
     // CPU-bound run beside them would steal. Beside other lock-step runs.
     let _shared = lockstep_only();
-    use exo_testbed::rig::deploy::{deploy_paced, Pacing};
+    use crate::harness::{Lockstep, SharedLog};
+    use exo_testbed::deploy::{deploy_paced, Pacing};
     use exo_testbed::rig::emulator::rig_side;
-    use exo_testbed::rig::lockstep::{Lockstep, SharedLog};
     use exo_testbed::rig::{Emulator, EmulatorConfig, InjectedFault};
     use exo_testbed::runtime::{OperatorStop, Stop};
     use exo_testbed::scenario::{ControllerName, Scenario};
@@ -780,7 +781,7 @@ fn loop_on_fake(
     // loop's thread must not.
     let log = tmp(&format!("rig-fake-{cycles}-{at:?}")).join("run.csv");
     let room = cycles + plan.stop_capacity() + 16;
-    let mut stream = exo_testbed::rig::stream::LogStream::create(&log, room).unwrap();
+    let mut stream = exo_testbed::deploy::stream::LogStream::create(&log, room).unwrap();
     let before = ALLOCATIONS.with(|c| c.get());
     let out = run_loop_with(
         Backend::Hardware(&mut backend),
@@ -951,7 +952,7 @@ fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)]) -> Deploy
 /// The host link's lock-step time, raising the operator's `signal` once
 /// its virtual time reaches `at` s.
 struct RaisingTime {
-    inner: exo_testbed::rig::lockstep::LockstepTime,
+    inner: crate::harness::LockstepTime,
     at: f64,
     signal: exo_testbed::runtime::Signal,
     operator: exo_testbed::runtime::OperatorStop,
@@ -1001,7 +1002,7 @@ fn deploy_raising(
 
 /// `rig-loopback.toml`'s TSC-LADRC in lock-step, the host's datagrams
 /// through `network`.
-fn deploy_through(name: &str, network: exo_testbed::rig::lockstep::Network) -> Deployed {
+fn deploy_through(name: &str, network: crate::harness::Network) -> Deployed {
     NETWORK.with(|n| *n.borrow_mut() = Some(network));
     deploy(name, &[])
 }

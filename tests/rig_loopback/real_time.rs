@@ -28,7 +28,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
             let Some((h, c, host)) = next_command(&rig, &mut rx) else {
                 continue;
             };
-            use exo_testbed::rig::protocol::{FLAG_ENABLE, FLAG_REQUEST};
+            use exo_testbed::wire::protocol::{FLAG_ENABLE, FLAG_REQUEST};
             if c.flags & FLAG_ENABLE == 0 && last_good.is_some() {
                 break; // the host deactivated
             }
@@ -47,7 +47,7 @@ fn the_backend_rejects_and_counts_every_bad_datagram() {
                 bad_crc[40] ^= 0x10;
                 send(&bad_crc);
                 let mut other_version = reply(h.seq, seq, ts);
-                other_version[4] = exo_testbed::rig::protocol::VERSION + 1;
+                other_version[4] = exo_testbed::wire::protocol::VERSION + 1;
                 let crc = crc32(&other_version[..76]);
                 other_version[76..].copy_from_slice(&crc.to_le_bytes());
                 send(&other_version); // bad version, good CRC
@@ -192,7 +192,7 @@ fn the_deploy_loop_does_not_allocate_per_cycle_even_on_a_lossy_link() {
         // bad CRC (a rejection, counted).
         let mut ignored: Option<u32> = None;
         let rig = fake_rig(move |h, c, answered| {
-            use exo_testbed::rig::protocol::FLAG_ENABLE;
+            use exo_testbed::wire::protocol::FLAG_ENABLE;
             let running = c.flags & FLAG_ENABLE != 0 && c.tick > 2;
             if running && (c.tick % 7 == 0 || (c.tick % 5 == 0 && ignored != Some(c.tick))) {
                 ignored = Some(c.tick);
@@ -521,7 +521,7 @@ fn sigkill_loses_at_most_a_second_of_the_log() {
 /// session and enabled the drives.
 #[test]
 fn a_sender_without_the_key_never_enables_the_drives() {
-    use exo_testbed::rig::protocol::{encode_command, encode_hello, CommandMsg, FLAG_ENABLE};
+    use exo_testbed::wire::protocol::{encode_command, encode_hello, CommandMsg, FLAG_ENABLE};
     let _rt = real_time();
     // The default 1 s of silence before the session ends: the attacks
     // after the host's last command (about 0.3 s of them) must all reach
@@ -544,7 +544,7 @@ fn a_sender_without_the_key_never_enables_the_drives() {
             *seq += 1;
             let c = CommandMsg {
                 tick: *seq,
-                flags: FLAG_ENABLE | exo_testbed::rig::protocol::FLAG_REQUEST,
+                flags: FLAG_ENABLE | exo_testbed::wire::protocol::FLAG_REQUEST,
                 value: [20.0, 20.0],
                 watchdog_us: 0,
                 damping: [0.0; 2],

@@ -5,7 +5,7 @@ use std::fmt;
 
 use serde::Serialize;
 
-use super::link::Percentiles;
+use crate::rig::link::Percentiles;
 
 /// What the process asked the kernel for, and what it got.
 #[derive(Debug, Clone, Serialize)]

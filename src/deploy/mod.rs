@@ -1,22 +1,25 @@
 //! `testbed deploy`: the scenario's controller, the same loop and safety
 //! monitor as `testbed run`, driving a rig over UDP in real time.
 
+pub mod realtime;
+pub mod stream;
+
 use std::net::{SocketAddr, ToSocketAddrs};
 
 use serde::Serialize;
 
-use super::link::{Event, LinkStats};
-use super::realtime::{self, RealtimeReport, TimingStats};
-use super::udp::{UdpRig, UdpRigConfig};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
+use crate::rig::link::{Event, LinkStats};
+use crate::rig::udp::{UdpRig, UdpRigConfig};
 use nalgebra::Isometry3;
+use realtime::{RealtimeReport, TimingStats};
 
-use super::time::{LinkTime, RealTime};
 use crate::control::Controller;
 use crate::model::{BodyPose, ExoModel, LinkChain};
 use crate::plant::BodyShape;
 use crate::reference::GaitReference;
+use crate::rig::time::{LinkTime, RealTime};
 use crate::runtime::{
     check_plan, preflight, run_loop_with, Backend, Clock, LoopOutcome, OperatorStop, RunResult,
     WallClock,
@@ -198,10 +201,10 @@ pub struct Pacing<'a> {
     /// The operator's stop (the signals, where the command routed them).
     pub operator: OperatorStop,
     /// Where to stream the run CSV while the run goes on
-    /// ([`super::stream::LogStream`]); created before the rig is touched.
+    /// ([`stream::LogStream`]); created before the rig is touched.
     pub log: Option<std::path::PathBuf>,
-    /// The key shared with the rig ([`super::auth`]).
-    pub key: super::auth::LinkKey,
+    /// The key shared with the rig ([`crate::wire::auth`]).
+    pub key: crate::wire::auth::LinkKey,
 }
 
 /// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
@@ -221,7 +224,7 @@ pub fn deploy(
     pose_every: usize,
     operator: OperatorStop,
     log: Option<std::path::PathBuf>,
-    key: super::auth::LinkKey,
+    key: crate::wire::auth::LinkKey,
 ) -> Result<DeployReport, Error> {
     let mut controller = build_controller(&kind, sc, model)?;
     deploy_realtime(
@@ -250,7 +253,7 @@ pub fn deploy_realtime(
     pose_every: usize,
     operator: OperatorStop,
     log: Option<std::path::PathBuf>,
-    key: super::auth::LinkKey,
+    key: crate::wire::auth::LinkKey,
 ) -> Result<DeployReport, Error> {
     let mut clock = WallClock::new(sc.time.sample_time);
     let pacing = Pacing {
@@ -338,14 +341,14 @@ pub fn deploy_controller(
     } = pacing;
     // The log's file exists before the rig is touched.
     let mut stream = match &log {
-        Some(path) => Some(super::stream::LogStream::create(
+        Some(path) => Some(stream::LogStream::create(
             path,
             (plan.len() + 16).min(100_000),
         )?),
         None => None,
     };
     // Refused before anything moved: the log's file goes (docs/deploy.md).
-    let discard = |e: Error, stream: Option<super::stream::LogStream>| {
+    let discard = |e: Error, stream: Option<stream::LogStream>| {
         if let (Some(s), Some(path)) = (stream, &log) {
             let _ = s.finish();
             let _ = std::fs::remove_file(path);
@@ -434,7 +437,7 @@ fn open_rig(
     sc: &Scenario,
     addr: SocketAddr,
     ticks: usize,
-    key: super::auth::LinkKey,
+    key: crate::wire::auth::LinkKey,
     time: Box<dyn LinkTime>,
 ) -> Result<UdpRig, Error> {
     let cfg = UdpRigConfig {
@@ -492,7 +495,7 @@ fn draw(
 /// gives in its detail the stop's own time on the loop's clock (the run
 /// CSV's `t`); a stop that never reached an enabled link comes last.
 pub fn events_csv(report: &DeployReport) -> String {
-    use super::link::EventKind;
+    use crate::rig::link::EventKind;
     let mut w = crate::table::Writer::new(["t", "tick", "event", "detail"]);
     let stop_row = |t: f64, tick: String| {
         report.run.stop.as_ref().map(|stop| {

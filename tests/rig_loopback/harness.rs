@@ -2,7 +2,7 @@
 //! real UDP sockets on 127.0.0.1: the rig's tests give the same answer on a
 //! loaded machine as on an idle one, with no retries.
 //!
-//! One thread runs both ends. The host's [`UdpRig`](super::UdpRig) takes
+//! One thread runs both ends. The host's [`UdpRig`](exo_testbed::rig::UdpRig) takes
 //! its time from a [`LockstepTime`], the loop from a [`LockstepClock`];
 //! both read and move one virtual `now`. Whenever the host waits (for a
 //! reply, or for its next tick) the [`Emulator`] is pumped first: it takes
@@ -23,9 +23,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::rc::Rc;
 use std::time::Duration;
 
-use super::emulator::{Emulator, EmulatorReport};
-use super::time::{wait_readable, LinkTime};
-use crate::runtime::{Clock, Tick, TickGrid};
+use exo_testbed::rig::emulator::{Emulator, EmulatorReport};
+use exo_testbed::rig::time::{wait_readable, LinkTime};
+use exo_testbed::runtime::{Clock, Tick, TickGrid};
 
 /// How long, in real time, the harness waits for a datagram the kernel
 /// must deliver on loopback before it calls the link broken (a stall of

@@ -11,7 +11,7 @@ use std::io::{BufRead, BufReader, Read};
 use std::net::SocketAddr;
 use std::process::{Command, Stdio};
 
-use exo_testbed::deploy;
+use exo_testbed::deploy::{deploy, DeployController, Deployment, Pacing};
 use exo_testbed::model::ExoModel;
 use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::Scenario;
@@ -75,16 +75,22 @@ fn run(label: &str, sc: &Scenario) {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|a| a.parse().ok())
         .expect("the emulator names its address");
+    let mut clock = exo_testbed::runtime::WallClock::new(sc.time.sample_time);
     let report = deploy(
-        sc,
-        &model,
-        &reference,
-        ControllerName::TSC_LADRC,
-        addr,
-        0,
-        exo_testbed::runtime::OperatorStop::new(),
-        None,
-        exo_testbed::wire::auth::LinkKey::INSECURE,
+        &Deployment {
+            scenario: sc,
+            model: &model,
+            reference: &reference,
+            addr,
+            pose_every: 0,
+        },
+        DeployController::Named(ControllerName::TSC_LADRC),
+        Pacing::real_time(
+            &mut clock,
+            exo_testbed::runtime::OperatorStop::new(),
+            None,
+            exo_testbed::wire::auth::LinkKey::INSECURE,
+        ),
     )
     .expect("deploy");
     let mut rest = String::new();

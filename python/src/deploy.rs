@@ -12,10 +12,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use exo_testbed::control::Controller;
-use exo_testbed::deploy::deploy_realtime;
+use exo_testbed::deploy::{DeployController, Deployment, Pacing};
 use exo_testbed::output::OutDir;
 use exo_testbed::record::{record_every, RunRecording};
 use exo_testbed::runtime::OperatorStop;
+use exo_testbed::runtime::WallClock;
 use exo_testbed::summary::write_deploy;
 
 use crate::{py_err, PyScenario};
@@ -68,33 +69,24 @@ pub fn deploy<'py>(
     // A registered controller: its loop on a thread of its own, the
     // operator's signals seen by this one (`watching_signals`). A Python
     // controller's calls check them, on the loop's thread (this one).
+    let d = Deployment {
+        scenario: sc,
+        model: &model,
+        reference: &reference,
+        addr,
+        pose_every: every,
+    };
+    // The machine's clocks, made on the thread that runs the loop.
+    let mut clock = WallClock::new(sc.time.sample_time);
     let report = match py_ctrl.as_mut() {
         None => crate::controller::watching_signals(py, &operator, || {
-            let mut built = exo_testbed::setup::build_controller(&name, sc, &model)?;
-            deploy_realtime(
-                sc,
-                &model,
-                &reference,
-                (name.clone(), built.as_mut()),
-                addr,
-                every,
-                operator.clone(),
-                Some(log),
-                key,
-            )
+            let pacing = Pacing::real_time(&mut clock, operator.clone(), Some(log), key);
+            exo_testbed::deploy::deploy(&d, DeployController::Named(name.clone()), pacing)
         }),
         Some(c) => py.detach(|| {
-            deploy_realtime(
-                sc,
-                &model,
-                &reference,
-                (name.clone(), c as &mut dyn Controller),
-                addr,
-                every,
-                operator.clone(),
-                Some(log),
-                key,
-            )
+            let pacing = Pacing::real_time(&mut clock, operator.clone(), Some(log), key);
+            let controller = DeployController::Built(name.clone(), c as &mut dyn Controller);
+            exo_testbed::deploy::deploy(&d, controller, pacing)
         }),
     }
     .map_err(py_err)?;

@@ -207,86 +207,75 @@ pub struct Pacing<'a> {
     pub key: crate::wire::auth::LinkKey,
 }
 
-/// Runs controller `kind` of scenario `sc` on the rig at `addr`: the same
-/// loop, controller and safety monitor as a simulated run, on a
-/// [`WallClock`], with SCHED_FIFO and locked memory where permitted, and
-/// stopped by `operator` ([`run_loop_with`]). Body poses for a recording
-/// (every `pose_every`-th sample, 0: none) are computed after the run from
-/// the measured angles and the URDF, so the loop itself never allocates.
-/// The run CSV is streamed to `log` during the run, if given.
-#[allow(clippy::too_many_arguments)]
+impl<'a> Pacing<'a> {
+    /// The machine's clocks: the link on [`RealTime`], the loop on `clock`
+    /// (a [`WallClock`] at the scenario's period), with SCHED_FIFO and
+    /// locked memory where permitted; `testbed deploy`'s and Python's.
+    pub fn real_time(
+        clock: &'a mut WallClock,
+        operator: OperatorStop,
+        log: Option<std::path::PathBuf>,
+        key: crate::wire::auth::LinkKey,
+    ) -> Self {
+        Self {
+            time: Box::new(RealTime::new()),
+            clock,
+            realtime: true,
+            operator,
+            log,
+            key,
+        }
+    }
+}
+
+/// What a deploy runs, and where: the scenario with its model and fitted
+/// reference, the rig's address, and how often a body pose is kept for a
+/// recording.
+#[derive(Clone, Copy)]
+pub struct Deployment<'a> {
+    /// The scenario, checked deployable ([`check_deployable`]).
+    pub scenario: &'a Scenario,
+    /// The model the URDF gave.
+    pub model: &'a ExoModel,
+    /// The scenario's reference, fitted.
+    pub reference: &'a GaitReference,
+    /// The rig ([`parse_rig_url`]).
+    pub addr: SocketAddr,
+    /// A body pose every `pose_every`-th sample for a recording (0: none),
+    /// computed after the run from the measured angles and the URDF, so
+    /// the loop itself never allocates.
+    pub pose_every: usize,
+}
+
+/// The controller a deploy drives the rig with.
+pub enum DeployController<'c> {
+    /// The scenario's controller of this name, built by the shipped
+    /// registry ([`build_controller`]).
+    Named(ControllerName),
+    /// One built elsewhere (a Python object, a user's own), recorded under
+    /// this name.
+    Built(ControllerName, &'c mut dyn Controller),
+}
+
+/// Runs `controller` on the rig of `d`: the same checks before the rig is
+/// touched, the same loop, controller and safety monitor as a simulated
+/// run ([`run_loop_with`]), on the clocks of `pacing` and stopped by its
+/// operator; the run CSV streamed to `pacing.log` during the run, if
+/// given.
 pub fn deploy(
-    sc: &Scenario,
-    model: &ExoModel,
-    reference: &GaitReference,
-    kind: ControllerName,
-    addr: SocketAddr,
-    pose_every: usize,
-    operator: OperatorStop,
-    log: Option<std::path::PathBuf>,
-    key: crate::wire::auth::LinkKey,
-) -> Result<DeployReport, Error> {
-    let mut controller = build_controller(&kind, sc, model)?;
-    deploy_realtime(
-        sc,
-        model,
-        reference,
-        (kind, controller.as_mut()),
-        addr,
-        pose_every,
-        operator,
-        log,
-        key,
-    )
-}
-
-/// [`deploy`] with a controller built elsewhere (a Python object, say),
-/// recorded under `kind`: the machine's clocks, real-time settings where
-/// permitted, then [`deploy_controller`].
-#[allow(clippy::too_many_arguments)]
-pub fn deploy_realtime(
-    sc: &Scenario,
-    model: &ExoModel,
-    reference: &GaitReference,
-    controller: (ControllerName, &mut dyn Controller),
-    addr: SocketAddr,
-    pose_every: usize,
-    operator: OperatorStop,
-    log: Option<std::path::PathBuf>,
-    key: crate::wire::auth::LinkKey,
-) -> Result<DeployReport, Error> {
-    let mut clock = WallClock::new(sc.time.sample_time);
-    let pacing = Pacing {
-        time: Box::new(RealTime::new()),
-        clock: &mut clock,
-        realtime: true,
-        operator,
-        log,
-        key,
-    };
-    deploy_controller(sc, model, reference, controller, addr, pose_every, pacing)
-}
-
-/// [`deploy`] on the clocks of `pacing`.
-pub fn deploy_paced(
-    sc: &Scenario,
-    model: &ExoModel,
-    reference: &GaitReference,
-    kind: ControllerName,
-    addr: SocketAddr,
-    pose_every: usize,
+    d: &Deployment<'_>,
+    controller: DeployController<'_>,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
-    let mut controller = build_controller(&kind, sc, model)?;
-    deploy_controller(
-        sc,
-        model,
-        reference,
-        (kind, controller.as_mut()),
-        addr,
-        pose_every,
-        pacing,
-    )
+    let mut built;
+    let (kind, controller) = match controller {
+        DeployController::Named(kind) => {
+            built = build_controller(&kind, d.scenario, d.model)?;
+            (kind, built.as_mut())
+        }
+        DeployController::Built(kind, c) => (kind, c),
+    };
+    drive(d, (kind, controller), pacing)
 }
 
 /// Every check a deploy makes before the rig is touched, and the plan
@@ -308,29 +297,25 @@ fn checked_deploy_plan(
     Ok(plan)
 }
 
-/// [`deploy_paced`] with a controller built elsewhere (a Python object,
-/// say), recorded under `kind`: the same checks, loop, monitor and stops.
-pub fn deploy_controller(
-    sc: &Scenario,
-    model: &ExoModel,
-    reference: &GaitReference,
+/// [`deploy`] once its controller is at hand.
+fn drive(
+    d: &Deployment<'_>,
     (kind, controller): (ControllerName, &mut dyn Controller),
-    addr: SocketAddr,
-    pose_every: usize,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
+    let (sc, model, reference) = (d.scenario, d.model, d.reference);
     let plan = checked_deploy_plan(sc, model, reference)?;
     let h = sc.time.sample_time;
     let mut monitor = build_rig_monitor(sc, model);
     // What a recording draws besides the exo, built before the rig is
     // touched: a scenario that cannot build it is refused before anything
     // moves, never after a run whose data would then be lost.
-    let drawn = if pose_every > 0 {
+    let drawn = if d.pose_every > 0 {
         scenario_bodies(sc, model, reference)?
     } else {
         Vec::new()
     };
-    let url = format!("udp://{addr}");
+    let url = format!("udp://{}", d.addr);
     let Pacing {
         time,
         clock,
@@ -361,7 +346,7 @@ pub fn deploy_controller(
         sc.rig.priority * i32::from(realtime),
         sc.rig.lock_memory && realtime,
     );
-    let mut rig = match open_rig(sc, addr, plan.len(), key, time) {
+    let mut rig = match open_rig(sc, d.addr, plan.len(), key, time) {
         Ok(rig) => rig,
         Err(e) => return Err(discard(e, stream)),
     };
@@ -395,7 +380,7 @@ pub fn deploy_controller(
         stop,
         during,
     } = outcome;
-    let shapes = draw(&mut trace, model, &drawn, pose_every);
+    let shapes = draw(&mut trace, model, &drawn, d.pose_every);
     let log_failure = stream
         .map(|s| s.finish())
         .and_then(|r| r.err())

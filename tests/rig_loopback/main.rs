@@ -445,7 +445,7 @@ thread_local! {
         const { std::cell::RefCell::new(None) };
 }
 
-/// `deploy::deploy_paced` of scenario `host` with `controller`, in lock-step
+/// `deploy::deploy` of scenario `host` with `controller`, in lock-step
 /// with an emulator of scenario `rig` and `faults` (as `testbed
 /// rig-emulator --scenario rig --fault ...` would run it); the outcome as
 /// `testbed deploy` reports it: its exit code, its error, summary.json,
@@ -462,7 +462,7 @@ fn deploy_controller(
     // CPU-bound run beside them would steal. Beside other lock-step runs.
     let _shared = lockstep_only();
     use crate::harness::{Lockstep, SharedLog};
-    use exo_testbed::deploy::{deploy_paced, Pacing};
+    use exo_testbed::deploy::{deploy, DeployController, Deployment, Pacing};
     use exo_testbed::rig::emulator::rig_side;
     use exo_testbed::rig::{Emulator, EmulatorConfig, InjectedFault};
     use exo_testbed::runtime::{OperatorStop, Stop};
@@ -515,13 +515,15 @@ fn deploy_controller(
     } else {
         0
     };
-    let result = deploy_paced(
-        &sc,
-        &model,
-        &reference,
-        kind,
-        lockstep.addr(),
-        every,
+    let result = deploy(
+        &Deployment {
+            scenario: &sc,
+            model: &model,
+            reference: &reference,
+            addr: lockstep.addr(),
+            pose_every: every,
+        },
+        DeployController::Named(kind),
         Pacing {
             time: match RAISE_ON_LINK.with(|r| r.take()) {
                 Some((at, signal)) => Box::new(RaisingTime {

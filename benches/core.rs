@@ -208,8 +208,8 @@ fn rig_mac(c: &mut Criterion) {
 /// velocity check too); and TSC-LADRC's observer on a late sample (eq. 15
 /// discretised for the interval: a 5×5 matrix exponential).
 fn monitor(c: &mut Criterion) {
+    use exo_testbed::control::Discretisation;
     use exo_testbed::control::Leso;
-    use exo_testbed::scenario::Discretisation;
     use exo_testbed::setup::build_rig_monitor;
     let sc = Scenario::from_file(
         &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scenarios/rig-loopback.toml"),

@@ -4,8 +4,8 @@
 //!
 //!     cargo run --example leso_convergence
 
+use exo_testbed::control::Discretisation;
 use exo_testbed::control::Leso;
-use exo_testbed::scenario::Discretisation;
 
 fn settle_time(disc: Discretisation, h: f64, omega_o: f64) -> Option<f64> {
     let (b0, d, wc) = (5.0, 7.0, omega_o / 3.0);

@@ -9,7 +9,9 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use exo_testbed::control::{saturate, BuildContext, Controller, ControllerInfo, EncoderVelocity};
+use exo_testbed::control::{
+    gains_of, saturate, BuildContext, Controller, ControllerInfo, EncoderVelocity,
+};
 use exo_testbed::model::{Dynamics, TwoLinkParams};
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
@@ -100,7 +102,13 @@ impl Controller for ComputedTorque {
         self.held
     }
 
+    // Its gains as a table of its parameters' keys (the recording's
+    // `info/controller` shows them), as the shipped controllers do.
     fn info(&self) -> ControllerInfo {
-        ControllerInfo::named(self.name())
+        ControllerInfo {
+            effort_limits: Some(self.effort),
+            gains: gains_of(&self.params),
+            ..ControllerInfo::named(self.name())
+        }
     }
 }

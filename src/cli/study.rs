@@ -5,8 +5,9 @@ use std::path::PathBuf;
 
 use clap::Subcommand;
 
+use crate::control::LadrcGains;
 use crate::output::OutDir;
-use crate::scenario::{ControllerName, LadrcGains};
+use crate::scenario::ControllerName;
 use crate::Error;
 
 use super::{jobs, load_or, model_of};

@@ -4,11 +4,11 @@
 
 use nalgebra::Vector2;
 
-use super::{Controller, ControllerInfo, Gains, TscLadrc};
+use super::gains::AanGains;
+use super::{gains_of, Controller, ControllerInfo, TscLadrc};
 use crate::model::TwoLinkParams;
 use crate::plant::Measurement;
 use crate::reference::RefSample;
-use crate::scenario::AanGains;
 
 /// TSC-LADRC (eq. 20) with ωo adapted per joint every sample from the
 /// tracking error e = θr − θ:
@@ -100,7 +100,7 @@ impl Controller for TscLadrcAan {
     fn info(&self) -> ControllerInfo {
         ControllerInfo {
             controller: self.name().to_string(),
-            gains: Some(Gains::Aan(self.gains)),
+            gains: gains_of(&self.gains),
             ..self.inner.info()
         }
     }

@@ -22,7 +22,7 @@
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-use super::{carried_on, saturate, Controller, ControllerInfo, EncoderVelocity, Gains};
+use super::{carried_on, gains_of, saturate, Controller, ControllerInfo, EncoderVelocity};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -206,7 +206,7 @@ impl Controller for TscAanRbf {
             controller: self.name().to_string(),
             sample_time: Some(self.h),
             effort_limits: Some(self.effort),
-            gains: Some(Gains::AanRbf(self.params)),
+            gains: gains_of(&self.params),
             nominal_model: Some(self.model),
         }
     }

@@ -1,6 +1,6 @@
 //! Linear extended state observer on one joint's error system, eq. (12)-(15).
 
-use crate::scenario::Discretisation;
+use super::gains::Discretisation;
 use nalgebra::{Matrix3, Matrix3x2, Matrix5, Vector2, Vector3};
 
 /// LESO of ë = d + b0·u with state o = [z1, z2, z3] = [ê, ė̂, d̂].

@@ -6,9 +6,9 @@
 //!
 //! Error convention (paper, after eq. 8): e = θr − θ.
 
-use crate::scenario::{AanGains, LadrcGains, PidGains, TscGains};
 mod aan;
 mod aan_rbf;
+mod gains;
 mod leso;
 mod pid;
 mod registry;
@@ -21,6 +21,9 @@ use serde::Serialize;
 
 pub use aan::TscLadrcAan;
 pub use aan_rbf::{AanRbfParams, TscAanRbf};
+pub use gains::{
+    AanGains, Discretisation, InteractionTerm, LadrcGains, PidGains, TscGains, VelocitySource,
+};
 pub use leso::Leso;
 pub use pid::Pid;
 pub use registry::{BuildContext, Registry, RegistryError};
@@ -136,20 +139,16 @@ impl ControllerInfo {
     }
 }
 
-/// The gains of one of the shipped controllers.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(untagged)]
-pub enum Gains {
-    /// TSC-LADRC's.
-    TscLadrc(LadrcGains),
-    /// TSC's.
-    Tsc(TscGains),
-    /// The plain PID's.
-    Pid(PidGains),
-    /// TSC-LADRC-AAN's.
-    Aan(AanGains),
-    /// TSC-AAN-RBF's.
-    AanRbf(AanRbfParams),
+/// A controller's gains as it reports them: a table of its own (numbers,
+/// `[hip, knee]` pairs, words), so that a user's controller tells its
+/// gains as the shipped ones do ([`gains_of`]).
+pub type Gains = toml::Table;
+
+/// `params` (a controller's parameters: a struct of numbers, pairs and
+/// words, as its `[controller.NAME]` table reads) as its [`Gains`];
+/// `None` for a value that is not a table.
+pub fn gains_of<P: Serialize>(params: &P) -> Option<Gains> {
+    toml::Table::try_from(params).ok()
 }
 
 /// A lost sample's command for a controller without a model to predict

@@ -1,9 +1,9 @@
 //! PID on the joint error: the plain baseline, and the feedback core of TSC.
 
-use crate::scenario::PidGains;
+use super::gains::PidGains;
 use nalgebra::Vector2;
 
-use super::{carried_on, saturate, Controller, ControllerInfo, EncoderVelocity, Gains};
+use super::{carried_on, gains_of, saturate, Controller, ControllerInfo, EncoderVelocity};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
 
@@ -172,7 +172,7 @@ impl Controller for Pid {
             controller: self.name().to_string(),
             sample_time: Some(self.core.h()),
             effort_limits: Some(self.effort),
-            gains: Some(Gains::Pid(self.core.gains)),
+            gains: gains_of(&self.core.gains),
             nominal_model: None,
         }
     }

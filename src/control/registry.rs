@@ -12,10 +12,10 @@
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
+use super::gains::{AanGains, LadrcGains, PidGains, TscGains};
 use crate::model::TwoLinkParams;
 use crate::scenario::{
-    AanGains, BadParam, ControllerName, ControllerParams, LadrcGains, NoParams, PidGains, Scenario,
-    ScenarioError, TscGains, Tunable,
+    BadParam, ControllerName, ControllerParams, NoParams, Scenario, ScenarioError, Tunable,
 };
 
 use super::{

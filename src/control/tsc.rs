@@ -1,10 +1,10 @@
 //! The triple-step controller (TSC) baseline, eq. (28).
 
-use crate::scenario::{InteractionTerm, TscGains};
+use super::gains::{InteractionTerm, TscGains};
 use nalgebra::Vector2;
 
 use super::pid::PidCore;
-use super::{saturate, Controller, ControllerInfo, Gains, Requirements};
+use super::{gains_of, saturate, Controller, ControllerInfo, Requirements};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -101,7 +101,7 @@ impl Controller for Tsc {
             controller: self.name().to_string(),
             sample_time: Some(self.core.h()),
             effort_limits: Some(self.effort),
-            gains: Some(Gains::Tsc(self.gains)),
+            gains: gains_of(&self.gains),
             nominal_model: Some(self.model),
         }
     }

@@ -1,9 +1,9 @@
 //! TSC-LADRC, eq. (6), (7), (11)-(20).
 
-use crate::scenario::{LadrcGains, VelocitySource};
+use super::gains::{LadrcGains, VelocitySource};
 use nalgebra::{Matrix2, Vector2};
 
-use super::{saturate, Controller, ControllerInfo, EncoderVelocity, Gains, Leso};
+use super::{gains_of, saturate, Controller, ControllerInfo, EncoderVelocity, Leso};
 use crate::model::{Dynamics, TwoLinkParams};
 use crate::plant::Measurement;
 use crate::reference::RefSample;
@@ -169,7 +169,7 @@ impl Controller for TscLadrc {
             controller: self.name().to_string(),
             sample_time: Some(self.h),
             effort_limits: Some(self.effort),
-            gains: Some(Gains::TscLadrc(self.gains)),
+            gains: gains_of(&self.gains),
             nominal_model: Some(self.model),
         }
     }

@@ -33,8 +33,7 @@ pub use actuator::{
 };
 pub use cohort::CohortSpec;
 pub use control::{
-    check_pair, check_range, AanGains, BadParam, ControllerName, ControllerParams, Discretisation,
-    InteractionTerm, LadrcGains, Lower, NoParams, PidGains, TscGains, Tunable, VelocitySource,
+    check_pair, check_range, BadParam, ControllerName, ControllerParams, Lower, NoParams, Tunable,
 };
 pub use patient::{
     Effort, JointTone, LimbModel, MuscleTone, PatientSpec, Reflex, Spasm, MRC_CAPACITY, MRC_EFFORT,

@@ -2,14 +2,15 @@
 
 use crate::common;
 
-use exo_testbed::control::{Controller, Leso, Pid, TscLadrc};
+use exo_testbed::control::{
+    Controller, InteractionTerm, LadrcGains, Leso, Pid, PidGains, TscGains, TscLadrc,
+    VelocitySource,
+};
 use exo_testbed::model::Dynamics;
 use exo_testbed::plant::Measurement;
 use exo_testbed::reference::RefSample;
+use exo_testbed::scenario::ControllerName;
 use exo_testbed::scenario::LoadCase;
-use exo_testbed::scenario::{
-    ControllerName, InteractionTerm, LadrcGains, PidGains, TscGains, VelocitySource,
-};
 use nalgebra::{Matrix2, Vector2};
 
 #[test]

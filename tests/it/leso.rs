@@ -1,7 +1,7 @@
 //! The LESO, eq. (12)-(15), on a double integrator.
 
+use exo_testbed::control::Discretisation;
 use exo_testbed::control::Leso;
-use exo_testbed::scenario::Discretisation;
 
 /// Simulates ë = d + b0·u exactly between samples (u held), with the
 /// LADRC law u = −(kLp z1 + kLd z2 + z3)/b0 closing the loop. Returns
@@ -131,8 +131,8 @@ fn a_bandwidth_varying_under_the_rate_bound_keeps_the_estimate() {
 /// for any interval.
 #[test]
 fn the_observer_steps_the_time_that_passed() {
+    use exo_testbed::control::Discretisation;
     use exo_testbed::control::Leso;
-    use exo_testbed::scenario::Discretisation;
     let (h, b0, wo) = (0.01, 5.0, 60.0);
     let start = |d| {
         let mut l = Leso::new(wo, b0, h, d);

@@ -3,7 +3,8 @@
 
 use crate::common;
 
-use exo_testbed::scenario::{ControllerName, LadrcGains};
+use exo_testbed::control::LadrcGains;
+use exo_testbed::scenario::ControllerName;
 
 #[test]
 fn tsc_ladrc_meets_the_paper_bounds_and_beats_tsc_under_every_load() {

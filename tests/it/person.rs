@@ -204,9 +204,9 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
 /// two periods of motion by one).
 #[test]
 fn velocity_estimates_span_the_real_time() {
+    use exo_testbed::control::PidGains;
     use exo_testbed::control::{Controller, Pid};
     use exo_testbed::reference::RefSample;
-    use exo_testbed::scenario::PidGains;
     let gains = PidGains {
         kp: [0.0; 2],
         ki: [0.0; 2],

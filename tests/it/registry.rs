@@ -329,8 +329,8 @@ fn the_cohort_study_pairs_a_registered_controller_with_a_baseline() {
 /// TSC-LADRC (which calls itself `tsc-ladrc`) registered as `my-ladrc`.
 #[test]
 fn a_run_reports_the_registered_name_not_the_controllers_own() {
+    use exo_testbed::control::LadrcGains;
     use exo_testbed::control::TscLadrc;
-    use exo_testbed::scenario::LadrcGains;
     let mut r = Registry::empty();
     r.register(
         "my-ladrc",
@@ -369,6 +369,33 @@ fn a_run_reports_the_registered_name_not_the_controllers_own() {
     .unwrap();
     assert_eq!(run.controller, name);
     assert_eq!(run.controller_info.controller, "my-ladrc");
-    // The rest of its info is its own: its gains.
-    assert!(run.controller_info.gains.is_some());
+    // The rest of its info is its own: its gains, as a table of its keys.
+    let gains = run.controller_info.gains.as_ref().expect("its gains");
+    let pair = |v: [f64; 2]| toml::Value::try_from(v).unwrap();
+    assert_eq!(gains["omega_o"], pair(LadrcGains::default().omega_o));
+    assert_eq!(gains["b0"], pair(LadrcGains::default().b0));
+}
+
+/// A user's controller reports its gains as the shipped ones do: any
+/// serialisable map of its parameters (its params struct, here a JSON
+/// object) is a table of their keys, in the recording's `info/controller`
+/// beside the name.
+#[test]
+fn a_users_controller_reports_its_own_gains() {
+    let mine = serde_json::json!({ "kp": [400.0, 300.0], "mode": "fast", "lambda": 2.5 });
+    let g = exo_testbed::control::gains_of(&mine).expect("a table");
+    assert_eq!(g["kp"], toml::Value::try_from([400.0, 300.0]).unwrap());
+    assert_eq!(g["mode"].as_str(), Some("fast"));
+    assert_eq!(g["lambda"].as_float(), Some(2.5));
+    // Not a table: no gains rather than a wrong one.
+    assert!(exo_testbed::control::gains_of(&[1.0, 2.0]).is_none());
+    let info = exo_testbed::control::ControllerInfo {
+        gains: Some(g),
+        ..exo_testbed::control::ControllerInfo::named("mine")
+    };
+    let text = toml::to_string(&info).unwrap();
+    assert!(
+        text.contains("[gains]") && text.contains("kp = [400.0, 300.0]"),
+        "{text}"
+    );
 }

@@ -1450,8 +1450,8 @@ fn a_flood_of_replayed_hellos_does_not_keep_a_host_out() {
 /// over it allocate nothing: they run on the control thread.
 #[test]
 fn the_observers_late_sample_step_allocates_nothing() {
+    use exo_testbed::control::Discretisation;
     use exo_testbed::control::Leso;
-    use exo_testbed::scenario::Discretisation;
     for d in [Discretisation::Zoh, Discretisation::Euler] {
         let mut l = Leso::new(60.0, 5.0, 0.01, d);
         l.update(0.0, 0.01);

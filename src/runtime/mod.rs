@@ -12,7 +12,9 @@
 //!
 //! [`Trace::t_backend`]: crate::trace::Trace::t_backend
 
+mod backend;
 mod clock;
+mod command;
 mod compliance;
 mod deck;
 mod hold;
@@ -20,7 +22,10 @@ mod moves;
 mod operator;
 mod plan;
 mod run;
+mod stop;
+mod stopping;
 
+pub use backend::{check_interfaces, preflight, Backend};
 pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
 pub use compliance::{Compliance, SPEED_SHARE, WALL_BAND};
 pub use deck::{plate_bottom, Deck, DECK_CLEARANCE};
@@ -31,7 +36,5 @@ pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
     MOVE_SPEED_FRACTION,
 };
-pub use run::{
-    check_interfaces, preflight, run_loop, run_loop_with, Backend, LoopOutcome, RunResult,
-    SampleSink, Stop, StopTrigger, INTERACTION_ENVELOPE, ON_GRID,
-};
+pub use run::{run_loop, run_loop_with, RunResult, SampleSink, ON_GRID};
+pub use stop::{LoopOutcome, Stop, StopTrigger, INTERACTION_ENVELOPE};

@@ -2,20 +2,19 @@
 
 use nalgebra::Vector2;
 
-use super::hold::Holds;
-use super::operator::{OperatorStop, Signal};
-use super::plan::StopPlan;
+use super::backend::{activate, check_interfaces, halt, Backend};
+use super::command::command_for;
+use super::operator::OperatorStop;
+use super::stop::{Cause, LoopOutcome, Stop, StopTrigger, Stopping};
+use super::stopping::{begin_stops, AfterSample};
 use super::{Clock, Plan};
 use crate::control::{Controller, ControllerInfo};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::plant::{
-    Actuator, ActuatorError, BodyShape, Command, Interfaces, Measurement, Simulation,
-};
+use crate::plant::{BodyShape, Command, Measurement};
 use crate::reference::{GaitReference, RefSample};
-use crate::safety::{Fault, InteractionExceeded, SafetyMonitor};
+use crate::safety::SafetyMonitor;
 use crate::scenario::ControllerName;
-use crate::scenario::JOINTS;
 use crate::trace::Trace;
 
 /// Told of every sample the loop records, right after it is recorded: the
@@ -24,267 +23,6 @@ use crate::trace::Trace;
 pub trait SampleSink {
     /// `trace`'s newest sample has just been recorded.
     fn recorded(&mut self, trace: &Trace);
-}
-
-/// Why a run ended before its plan did.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Stop {
-    /// The safety monitor latched a fault.
-    Safety(Fault),
-    /// The backend failed to read, write or advance.
-    Backend(ActuatorError),
-    /// The operator stopped the run with a signal, at loop time `t` s:
-    /// `controlled`, the first SIGINT's soft stop from where the leg was
-    /// (stop category 1, played to its end); else at once (category 0:
-    /// zero torque, drives off).
-    Operator {
-        /// The signal.
-        signal: Signal,
-        /// Category 1 (a soft stop) rather than 0.
-        controlled: bool,
-        /// When the loop saw it, s.
-        t: f64,
-        /// It came before the drives were enabled (during the checks or
-        /// the enabling): they never went on.
-        before_enable: bool,
-    },
-    /// The measured interaction torque crossed `[safety]
-    /// interaction_limit` (a spasm, a patient fighting the motion): the
-    /// controlled stop from that sample's reference, the torque envelope lowered
-    /// to [`INTERACTION_ENVELOPE`] of what it was, played to its end (stop
-    /// category 1), then drives off.
-    Interaction {
-        /// What crossed which limit, and when.
-        exceeded: InteractionExceeded,
-        /// When the controlled stop ended, s.
-        t: f64,
-        /// How long the leg was held compliant in all
-        /// ([`super::Compliance`]), s; 0 on a plan without the law.
-        held: f64,
-    },
-}
-
-/// The share of the torque envelope an interaction stop keeps
-/// ([`Stop::Interaction`]): the envelope is lowered to this much of what
-/// it was, by at most [`super::ENVELOPE_LOWERING_STEP`] a sample, while
-/// the leg is brought to rest, then it ramps to zero.
-pub const INTERACTION_ENVELOPE: f64 = 0.5;
-
-/// A controlled stop under way: its plan, why, and its compliant holds
-/// (an interaction stop's, [`super::hold`]).
-struct Stopping {
-    plan: StopPlan,
-    cause: Cause,
-    holds: Holds,
-}
-
-/// Why a controlled stop (category 1) is under way.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Cause {
-    /// The operator's first SIGINT, seen at loop time `t` s.
-    Operator(Signal, f64),
-    /// The interaction torque over its limit.
-    Interaction(InteractionExceeded),
-}
-
-impl Stop {
-    /// Short reason, as in `summary.json`: `safety`, `diverged`,
-    /// `link-lost`, `drive-fault`, `e-stop`, `invalid-measurement`,
-    /// `operator`, `interaction`.
-    pub fn reason(&self) -> &'static str {
-        match self {
-            Stop::Safety(_) => "safety",
-            Stop::Operator { .. } => "operator",
-            Stop::Interaction { .. } => "interaction",
-            Stop::Backend(e) => match e {
-                ActuatorError::Diverged { .. } => "diverged",
-                ActuatorError::LinkLost { .. } => "link-lost",
-                ActuatorError::DriveFault { .. } => "drive-fault",
-                ActuatorError::EStop { .. } => "e-stop",
-                ActuatorError::InvalidMeasurement { .. } => "invalid-measurement",
-            },
-        }
-    }
-
-    /// The latched safety fault, if that is why.
-    pub fn fault(&self) -> Option<&Fault> {
-        match self {
-            Stop::Safety(f) => Some(f),
-            _ => None,
-        }
-    }
-}
-
-impl std::fmt::Display for Stop {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Stop::Safety(fault) => write!(f, "{fault}"),
-            Stop::Backend(e) => write!(f, "{e}"),
-            Stop::Operator {
-                signal,
-                before_enable: true,
-                ..
-            } => write!(
-                f,
-                "operator stop before the drives were enabled: {} (the drives never went on)",
-                signal.name()
-            ),
-            Stop::Operator {
-                signal,
-                controlled,
-                t,
-                ..
-            } => write!(
-                f,
-                "operator stop at t = {t:.3} s: {} ({})",
-                signal.name(),
-                if *controlled {
-                    "controlled: soft stop from where the leg was, then drives off; stop category 1"
-                } else {
-                    "at once: zero torque, drives off; stop category 0"
-                }
-            ),
-            Stop::Interaction {
-                exceeded: x,
-                t,
-                held,
-            } if *held > 0.0 => write!(
-                f,
-                "interaction stop at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m; controlled: the leg held compliant for {held:.2} s (its weight carried, the drives damping, inside its range; a hold ends {:.1} s under the limit), then the soft stop from where it was with the torque envelope lowered to {:.0} %, ended at t = {t:.3} s, then drives off; stop category 1",
-                x.t,
-                x.joint,
-                x.torque,
-                x.limit,
-                super::QUIET,
-                INTERACTION_ENVELOPE * 100.0
-            ),
-            Stop::Interaction { exceeded: x, t, .. } => write!(
-                f,
-                "interaction stop at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m; controlled: soft stop from that sample's reference with the torque envelope lowered to {:.0} %, ended at t = {t:.3} s, then drives off; stop category 1",
-                x.t,
-                x.joint,
-                x.torque,
-                x.limit,
-                INTERACTION_ENVELOPE * 100.0
-            ),
-        }
-    }
-}
-
-/// What [`run_loop`] returns: the samples up to the end or the stop.
-#[derive(Debug, Clone)]
-pub struct LoopOutcome {
-    /// The time series (complete, or up to and including the stop's sample).
-    pub trace: Trace,
-    /// Why it ended early, if it did.
-    pub stop: Option<Stop>,
-    /// The controlled stop that was under way when `stop` (something
-    /// else: a fault, a lost link, an immediate signal) ended the run:
-    /// its trigger, kept beside the last one.
-    pub during: Option<StopTrigger>,
-}
-
-/// What began a stop, or a controlled stop (category 1) that something
-/// else then ended ([`LoopOutcome::during`]); `summary.json`'s
-/// `stop.triggers` entries. (Not [`crate::safety::Trigger`], a fault's
-/// kind.)
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct StopTrigger {
-    /// `operator` or `interaction`, as [`Stop::reason`].
-    pub reason: &'static str,
-    /// When the controlled stop began, s: the sample whose interaction
-    /// torque crossed the limit, or the loop time the operator's signal
-    /// was seen.
-    pub t: f64,
-    /// One line, as printed.
-    pub message: String,
-}
-
-impl Cause {
-    /// The trigger, as kept when something else ends the stop.
-    fn trigger(&self) -> StopTrigger {
-        match self {
-            Cause::Operator(signal, t) => StopTrigger {
-                reason: "operator",
-                t: *t,
-                message: format!(
-                    "operator stop begun at t = {t:.3} s: {} (controlled: soft stop from where the leg was)",
-                    signal.name()
-                ),
-            },
-            Cause::Interaction(x) => StopTrigger {
-                reason: "interaction",
-                t: x.t,
-                message: format!(
-                    "interaction stop begun at t = {:.3} s: {} interaction torque {:.2} N·m over its limit {:.2} N·m",
-                    x.t, x.joint, x.torque, x.limit
-                ),
-            },
-        }
-    }
-}
-
-/// What the loop drives: hardware, whose time passes by itself, or a
-/// simulation, which the loop advances by each tick's elapsed time.
-pub enum Backend<'a> {
-    /// A rig (or a scripted stand-in for one): the hardware seam only.
-    Hardware(&'a mut dyn Actuator),
-    /// A simulated plant.
-    Simulated(&'a mut dyn Simulation),
-}
-
-impl Backend<'_> {
-    /// The hardware seam.
-    pub fn actuator(&mut self) -> &mut dyn Actuator {
-        match self {
-            Backend::Hardware(a) => &mut **a,
-            Backend::Simulated(s) => &mut **s,
-        }
-    }
-
-    fn interfaces(&self) -> Interfaces {
-        match self {
-            Backend::Hardware(a) => a.interfaces(),
-            Backend::Simulated(s) => s.interfaces(),
-        }
-    }
-
-    fn advance(&mut self, dt: f64) -> Result<(), ActuatorError> {
-        match self {
-            Backend::Hardware(_) => Ok(()),
-            Backend::Simulated(s) => s.advance(dt),
-        }
-    }
-
-    /// A controlled stop began at `t` s, its move to rest `over` s long:
-    /// a simulation's disturbances fade over it
-    /// ([`Simulation::end_exercise`]); a rig has none of its own.
-    fn end_exercise(&mut self, t: f64, over: f64) {
-        if let Backend::Simulated(s) = self {
-            s.end_exercise(crate::plant::Fade { start: t, over });
-        }
-    }
-
-    fn body_poses(&self) -> Vec<crate::model::BodyPose> {
-        match self {
-            Backend::Hardware(_) => Vec::new(),
-            Backend::Simulated(s) => s.body_poses(),
-        }
-    }
-
-    fn electrical_energy(&self) -> Option<[f64; 2]> {
-        match self {
-            Backend::Hardware(_) => None,
-            Backend::Simulated(s) => s.electrical_energy(),
-        }
-    }
-
-    fn patient_torque(&self) -> Option<crate::plant::PatientTorque> {
-        match self {
-            Backend::Hardware(_) => None,
-            Backend::Simulated(s) => s.patient_torque(),
-        }
-    }
 }
 
 /// The trace of a run of `plan`, with room for the plan and, on a rig, for
@@ -296,112 +34,6 @@ fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace
         Backend::Simulated(_) => plan.len(),
     };
     Trace::with_capacity(plan.h, room, pose_every, plan.window())
-}
-
-/// Enables the backend's drives, unless the operator asked for a stop
-/// first (then they are never enabled); an enabling that ended without
-/// the drives (link-lost) while the operator asked for a stop (a rig told
-/// to stop while it enabled) is the operator's stop too. `None` when the
-/// drives are on.
-fn activate(backend: &mut Backend<'_>, operator: &OperatorStop) -> Option<Stop> {
-    let asked = |r: Option<super::Request>| {
-        r.map(|r| Stop::Operator {
-            signal: r.signal,
-            controlled: false,
-            t: 0.0,
-            before_enable: true,
-        })
-    };
-    if let Some(stop) = asked(operator.request()) {
-        return Some(stop);
-    }
-    let failed = backend.actuator().activate().err()?;
-    // An e-stop or a drive fault while enabling keeps its own reason.
-    match failed {
-        ActuatorError::LinkLost { .. } => asked(operator.request()),
-        _ => None,
-    }
-    .or(Some(Stop::Backend(failed)))
-}
-
-/// Zero torque, drives off, errors ignored: the backend may be why we stop.
-fn halt(backend: &mut dyn Actuator) {
-    let _ = backend.write(&Command::OFF);
-    let _ = backend.deactivate();
-}
-
-/// Refuses a controller that needs an interface `interfaces` lacks.
-pub fn check_interfaces(
-    controller: &dyn Controller,
-    backend: &str,
-    interfaces: &Interfaces,
-) -> Result<(), Error> {
-    let needs = controller.requires();
-    if needs.interaction_torque && !interfaces.interaction_torque {
-        return Err(Error::Refused(format!(
-            "{} needs the measured interaction torque (strap force sensors), which the {backend} backend does not have; set [controller.tsc] interaction_term = \"none\" or use another controller",
-            controller.name()
-        )));
-    }
-    Ok(())
-}
-
-/// Reads the backend once with its drives off and refuses to start (no
-/// drive is enabled) unless the leg is where the plan starts: each joint
-/// within `tolerance` rad of the plan's rest pose, the encoders valid, no
-/// e-stop, no drive fault, and the drives reporting themselves disabled. A read that fails is tried again, `tries`
-/// times in all. Returns that measurement.
-pub fn preflight(
-    backend: &mut dyn Actuator,
-    plan: &Plan,
-    tolerance: f64,
-    tries: u32,
-) -> Result<Measurement, Error> {
-    let mut last_err = None;
-    let mut m = None;
-    for _ in 0..tries.max(1) {
-        match backend.read() {
-            Ok(x) if x.fresh => {
-                m = Some(x);
-                break;
-            }
-            Ok(_) => {}
-            Err(e) => last_err = Some(e),
-        }
-    }
-    let Some(m) = m else {
-        return Err(Error::Refused(format!(
-            "no measurement from the {} backend before enabling the drives{}",
-            backend.name(),
-            last_err.map(|e| format!(": {e}")).unwrap_or_default()
-        )));
-    };
-    let refuse = |why: String| Err(Error::Refused(format!("not enabling the drives: {why}")));
-    if m.status.estop {
-        return refuse("the e-stop is pressed".into());
-    }
-    if m.status.drive_fault {
-        return refuse("a drive reports a fault".into());
-    }
-    if m.status.drives_enabled {
-        // Read with the drives told off: a rig that ignores that ignores
-        // every stop too.
-        return refuse(
-            "the drives report themselves enabled while told off; a rig that ignores a disabling command would ignore every stop".into(),
-        );
-    }
-    if !m.status.encoders_valid {
-        return refuse("the encoders report themselves invalid".into());
-    }
-    for (i, joint) in JOINTS.iter().enumerate() {
-        let (q, want) = (m.theta[i], plan.rest[i]);
-        if !q.is_finite() || (q - want).abs() > tolerance {
-            return refuse(format!(
-                "the {joint} is at {q:.3} rad, not at the plan's start {want:.3} rad ([safety] rest, within rest_tolerance = {tolerance} rad); bring the leg to rest first"
-            ));
-        }
-    }
-    Ok(m)
 }
 
 /// The one control loop, for every backend and clock: checks that the
@@ -419,7 +51,8 @@ pub fn preflight(
 /// active plan's last sample, which always runs), and the controller is
 /// told the time that really passed. On a simulated clock every sample
 /// is on the grid: sample k at k·h, dt = h. The backend's own timestamp is
-/// kept in [`Trace::t_backend`] only.
+/// kept in [`Trace::t_backend`], and read only by the safety monitor's
+/// velocity check (over the backend's own time between its samples).
 ///
 /// [`Tick`]: crate::runtime::Tick
 ///
@@ -545,7 +178,11 @@ pub fn run_loop_with(
                 plan,
                 &mut stopping,
                 &mut stop,
-                (sampled.plan, sampled.t(h), t_next),
+                AfterSample {
+                    k: sampled.plan,
+                    sampled: sampled.t(h),
+                    now: t_next,
+                },
                 &r,
                 (&m, command.applied()),
                 envelope,
@@ -571,39 +208,6 @@ pub fn run_loop_with(
     tr.window = window.over(tr.t.len());
     tr.rate_limited = monitor.rate_limited() - clamped_before;
     Ok(LoopOutcome::of(tr, stop, &stopping))
-}
-
-impl LoopOutcome {
-    /// What ended with `stop`, the controlled stop `stopping` under way, if
-    /// any (its trigger kept when something other than its own end
-    /// stopped the run).
-    fn of(trace: Trace, stop: Option<Stop>, stopping: &Option<Stopping>) -> Self {
-        let during = interrupted(stopping, &stop);
-        Self {
-            trace,
-            stop,
-            during,
-        }
-    }
-}
-
-/// The trigger of the controlled stop under way, if something other than
-/// its own end (`stop`) ended the run.
-fn interrupted(stopping: &Option<Stopping>, stop: &Option<Stop>) -> Option<StopTrigger> {
-    let played = matches!(
-        stop,
-        Some(
-            Stop::Interaction { .. }
-                | Stop::Operator {
-                    controlled: true,
-                    ..
-                }
-        )
-    );
-    stopping
-        .as_ref()
-        .filter(|_| stop.is_some() && !played)
-        .map(|s| s.cause.trigger())
 }
 
 /// Lateness under this share of a period is jitter: the sample is taken
@@ -839,239 +443,6 @@ fn sample_at(
     }
 }
 
-/// After sample `k` (recorded at loop time `sampled`; the loop now at
-/// `t`; `applied` its command's torque): a hold under way counted or ended
-/// ([`hold_or_release`]), the operator's request ([`heed`]), then, unless a controlled stop
-/// is under way, the monitor's interaction limit on the sample's
-/// measurement `m`: over it, the controlled stop from the sample's
-/// reference `r` with the torque envelope lowered to
-/// [`INTERACTION_ENVELOPE`] of `envelope` (the observer's error kept
-/// continuous: restarting the move at the measured pose made the error
-/// jump and the command swing with the spasm). A stop begun here ends a
-/// simulation's exercise: its disturbances fade over the stop's move
-/// ([`Backend::end_exercise`]).
-#[allow(clippy::too_many_arguments)]
-fn begin_stops(
-    (operator, monitor, backend, controller): (
-        &OperatorStop,
-        &SafetyMonitor,
-        &mut Backend<'_>,
-        &mut dyn Controller,
-    ),
-    plan: &Plan,
-    stopping: &mut Option<Stopping>,
-    stop: &mut Option<Stop>,
-    (k, sampled, t): (usize, f64, f64),
-    r: &RefSample,
-    (m, applied): (&Measurement, Vector2<f64>),
-    envelope: f64,
-) {
-    hold_or_release(
-        stopping,
-        (plan, monitor, controller),
-        (k, sampled),
-        (m, applied),
-    );
-    let floor = monitor.limits().lower[1];
-    let was_stopping = stopping.is_some();
-    heed(operator, stopping, stop, t, || {
-        plan.controlled_stop(k, r, envelope, floor)
-    });
-    if let (None, Some(x)) = (&*stopping, monitor.interaction_exceeded(sampled, m)) {
-        let lowered = envelope * INTERACTION_ENVELOPE;
-        let mut holds = Holds::default();
-        // Only drives that damp at their own rate can hold the leg
-        // (`Compliance`): elsewhere the controller brings it to rest.
-        if plan.compliance.is_some() && backend.interfaces().damping {
-            holds.begin(envelope);
-        }
-        *stopping = Some(Stopping {
-            plan: plan
-                .controlled_stop(k, r, envelope, floor)
-                .lowered_to(lowered),
-            cause: Cause::Interaction(x),
-            holds,
-        });
-    }
-    if let (false, Some(s)) = (was_stopping, &*stopping) {
-        backend.end_exercise(t, s.plan.move_samples as f64 * plan.h);
-    }
-}
-
-/// After sample `k` of an interaction stop (taken at loop time `t`, its
-/// measurement `m`), on a plan with a [`super::Compliance`] law: a hold
-/// under way counts the sample, and once the interaction torque has stayed
-/// under its limit for [`super::QUIET`] (or [`super::MAX_HOLD`] is spent)
-/// the move to rest is planned again from the measured pose, velocity
-/// included, with the envelope lowered as the stop's first move was, and
-/// the controller, reset, brings the leg there (its observer and integrals
-/// start from the leg, not from before the hold). In the move, the torque
-/// over the limit again begins another hold ([`super::MAX_HOLDS`] at most).
-fn hold_or_release(
-    stopping: &mut Option<Stopping>,
-    (plan, monitor, controller): (&Plan, &SafetyMonitor, &mut dyn Controller),
-    (k, t): (usize, f64),
-    (m, applied): (&Measurement, Vector2<f64>),
-) {
-    let Some(s) = stopping.as_mut() else {
-        return;
-    };
-    if plan.compliance.is_none() || !matches!(s.cause, Cause::Interaction(_)) {
-        return;
-    }
-    let over = monitor.interaction_exceeded(t, m).is_some();
-    if s.holds.active.is_some() {
-        if s.holds.held(over, plan.h) {
-            let from = RefSample {
-                theta: m.theta,
-                theta_dot: m.theta_dot.unwrap_or_else(Vector2::zeros),
-                theta_ddot: Vector2::zeros(),
-            };
-            let floor = monitor.limits().lower[1];
-            let began = s.plan.began_at();
-            s.plan = plan
-                .controlled_stop(k, &from, began, floor)
-                .lowered_to(began * INTERACTION_ENVELOPE);
-            // A bumpless transfer: reset, then primed with this sample
-            // (its output unused, told what the hold applied), so that
-            // its velocity estimate and observer start from the leg as it
-            // moves (a reset TSC's first velocity, 0 while the leg sank at
-            // 0.6 rad/s, kicked the hip 30 N·m).
-            controller.reset();
-            controller.update(plan.h, &from, m);
-            controller.applied(applied);
-        }
-    } else if over && s.holds.count > 0 && s.holds.may_hold(plan.h) {
-        s.holds.begin(s.plan.began_at());
-    }
-}
-
-/// The operator's request after a sample at loop time `t`: an immediate
-/// one stops the run there; a first SIGINT begins the controlled stop
-/// that `controlled` plans (once).
-fn heed(
-    operator: &OperatorStop,
-    stopping: &mut Option<Stopping>,
-    stop: &mut Option<Stop>,
-    t: f64,
-    controlled: impl FnOnce() -> StopPlan,
-) {
-    match operator.request() {
-        Some(req) if req.immediate => {
-            stop.get_or_insert(Stop::Operator {
-                signal: req.signal,
-                controlled: false,
-                t,
-                before_enable: false,
-            });
-        }
-        Some(req) if stopping.is_none() => {
-            *stopping = Some(Stopping {
-                plan: controlled(),
-                cause: Cause::Operator(req.signal, t),
-                holds: Holds::default(),
-            });
-        }
-        _ => {}
-    }
-}
-
-/// The sample's command and the reference recorded for it: a hold's
-/// ([`super::hold`]) while one is under way, else [`decide`]'s; marked
-/// STOPPING while a controlled stop is under way.
-fn command_for(
-    (stopping, plan, controller, monitor): (
-        &mut Option<Stopping>,
-        &Plan,
-        &mut dyn Controller,
-        &mut SafetyMonitor,
-    ),
-    m: &Measurement,
-    (r, t, envelope, dt): (RefSample, f64, f64, f64),
-    lost_in_row: &mut u32,
-) -> (Command, RefSample) {
-    let under_way = stopping.is_some();
-    let hold = stopping.as_mut().and_then(|s| s.holds.active.as_mut());
-    let (command, r) = match (hold, &plan.compliance) {
-        (Some(hold), Some(law)) => hold.command(law, monitor, m, t),
-        _ => (
-            decide(controller, monitor, m, (&r, t, envelope, dt), lost_in_row),
-            r,
-        ),
-    };
-    let command = Command {
-        stopping: command.enable && under_way,
-        ..command
-    };
-    (command, r)
-}
-
-/// The sample's command: `Command::OFF` once the monitor objects to the
-/// measurement; for a lost sample the controller's prediction for one
-/// period, zero from the second in a row (within the torque-rate limit);
-/// else the controller's update;
-/// bounded by the monitor, and what was applied told back to the
-/// controller when the monitor changed it.
-fn decide(
-    controller: &mut dyn Controller,
-    monitor: &mut SafetyMonitor,
-    m: &Measurement,
-    (r, t, envelope, dt): (&RefSample, f64, f64, f64),
-    lost_in_row: &mut u32,
-) -> Command {
-    if monitor.check_measurement(t, m).is_some() {
-        Command::OFF
-    } else if !m.fresh {
-        // The period's sample was lost: the controller's command from
-        // its own prediction for one period, zero from the second in a
-        // row (drives stay enabled; the backend's watchdog ends the run
-        // if this goes on).
-        *lost_in_row += 1;
-        let predicted = controller.predict(dt, r);
-        if let Some(why) = controller.failure() {
-            monitor.controller_failed(t, why);
-        }
-        let tau = if *lost_in_row == 1 {
-            predicted
-        } else {
-            Vector2::zeros()
-        };
-        let command = monitor.command(t, tau, envelope);
-        if command.applied() != predicted {
-            tell_applied(controller, monitor, t, command.applied());
-        }
-        command
-    } else {
-        *lost_in_row = 0;
-        let tau = controller.update(dt, r, m);
-        if let Some(why) = controller.failure() {
-            monitor.controller_failed(t, why);
-        }
-        let command = monitor.command(t, tau, envelope);
-        if command.applied() != tau {
-            tell_applied(controller, monitor, t, command.applied());
-        }
-        command
-    }
-}
-
-/// Tells the controller what was applied; a controller that fails there
-/// (a Python one's `applied()` raising) fails the sample as an update
-/// would: the monitor latches it now, on the last sample too (it was seen
-/// only at the next update, so a failure on the last one ended a run
-/// "complete").
-fn tell_applied(
-    controller: &mut dyn Controller,
-    monitor: &mut SafetyMonitor,
-    t: f64,
-    tau: Vector2<f64>,
-) {
-    controller.applied(tau);
-    if let Some(why) = controller.failure() {
-        monitor.controller_failed(t, why);
-    }
-}
-
 /// One controller's run of a scenario.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -1090,7 +461,7 @@ pub struct RunResult {
     /// The parameters of the controller as built ([`Controller::info`]).
     pub controller_info: ControllerInfo,
     /// The shapes of the plant's non-URDF bodies as built
-    /// ([`Simulation::body_shapes`]).
+    /// ([`crate::plant::Simulation::body_shapes`]).
     pub shapes: Vec<BodyShape>,
     /// The plant had a drive train (`[actuator]`): the summary then
     /// reports its electrical energy.

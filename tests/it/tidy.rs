@@ -314,7 +314,7 @@ fn only_the_loop_commands_a_backend() {
     // two files drive simulated plants only, and may never name a rig.
     let simulated_only = [
         (
-            "src/rig/emulator.rs",
+            "src/rig/emulator/drives.rs",
             "the emulated rig applies the command it received to its own plant",
         ),
         (

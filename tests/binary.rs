@@ -2,7 +2,7 @@
 //! build the `testbed` binary, which the integration tests in this
 //! directory (the `exo-testbed-tests` package: `it/`, `rig_loopback/`)
 //! run; they have no `CARGO_BIN_EXE_testbed` of their own and find it
-//! beside their own `deps/` directory (`it/common.rs`, `testbed_exe`).
+//! beside their own `deps/` directory (`support/lib.rs`, `testbed_exe`).
 
 use std::path::Path;
 use std::process::Command;

@@ -1,7 +1,8 @@
 //! The integration tests, as one test binary: every module is linked against
 //! the library (rapier, rerun) once, not once per file.
 
-mod common;
+// The shared helpers: this package's library (tests/support/lib.rs).
+use exo_testbed_tests as common;
 
 mod bounds;
 mod cli;

@@ -240,17 +240,13 @@ fn velocity_estimates_span_the_real_time() {
     );
 }
 
+/// Each joint's RMSE over the trajectory window, eq. (29), as the library
+/// scores a run (`RunMetrics::of`; the settling window does not enter it).
 fn rmse(out: &LoopOutcome) -> [f64; 2] {
-    let w = out.trace.window.clone();
-    let n = w.len() as f64;
-    [0, 1].map(|i| {
-        (out.trace.e[w.clone()]
-            .iter()
-            .map(|e| e[i] * e[i])
-            .sum::<f64>()
-            / n)
-            .sqrt()
-    })
+    exo_testbed::metrics::RunMetrics::of(&out.trace, 0.0)
+        .expect("the trajectory ran")
+        .joints
+        .map(|j| j.rmse)
 }
 
 /// §1: a controller that needs the strap force sensors is refused on a

@@ -31,9 +31,8 @@ use exo_testbed::wire::protocol::{
     STATUS_DRIVES_ENABLED, STATUS_ENCODERS_VALID, STATUS_FORCE_VALID,
 };
 
-#[allow(dead_code)]
-#[path = "../it/common.rs"]
-mod common;
+// The shared helpers: this package's library (tests/support/lib.rs).
+use exo_testbed_tests as common;
 
 use common::{repo, tmp};
 

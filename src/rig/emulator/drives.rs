@@ -2,7 +2,6 @@
 //! its sensors' sample with their status bits, the faults injected into
 //! them, and the commands that reach them.
 
-
 use nalgebra::Vector2;
 
 use super::{Emulator, Session, MAX_DAMPING, STOP_FADE};

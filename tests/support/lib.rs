@@ -1,4 +1,5 @@
-//! Shared helpers for the integration tests.
+//! Shared helpers for the integration tests (`tests/it`, `tests/rig_loopback`):
+//! the `exo-testbed-tests` package's library.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -132,8 +133,10 @@ pub fn run(sc: &Scenario, controllers: &[ControllerName]) -> Vec<RunResult> {
 }
 
 /// A fresh, empty temporary directory for one test, under cargo's
-/// `target/tmp` (`CARGO_TARGET_TMPDIR`) by test binary, build (a debug and
-/// a `--release` run share the directory) and name: a run replaces the
+/// `target/tmp` (what `CARGO_TARGET_TMPDIR` names for a test binary: the
+/// target directory's `tmp`, found from the running test binary,
+/// `target/<profile>/deps/<binary>-<hash>`) by test binary, build (a debug
+/// and a `--release` run share the directory) and name: a run replaces the
 /// last run's files, so nothing piles up in the system's temporary
 /// directory (every `cargo test` once left about 250 directories there,
 /// some of 20 MB).
@@ -143,8 +146,18 @@ pub fn tmp(name: &str) -> PathBuf {
     } else {
         "release"
     };
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("{}-{build}-{name}", env!("CARGO_CRATE_NAME")));
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let binary = exe
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.split('-').next())
+        .expect("a test binary named <name>-<hash>")
+        .to_string();
+    let target = exe
+        .ancestors()
+        .nth(3)
+        .expect("the test binary is in target/<profile>/deps/");
+    let d = target.join("tmp").join(format!("{binary}-{build}-{name}"));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d

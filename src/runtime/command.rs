@@ -13,7 +13,7 @@ use crate::safety::SafetyMonitor;
 use super::stop::Stopping;
 
 /// The sample's command and the reference recorded for it: a hold's
-/// ([`super::hold`]) while one is under way, else [`decide`]'s; marked
+/// ([`super::hold`]) while one is under way, else [`controller_command`]'s; marked
 /// STOPPING while a controlled stop is under way.
 pub(super) fn command_for(
     (stopping, plan, controller, monitor): (
@@ -31,7 +31,7 @@ pub(super) fn command_for(
     let (command, r) = match (hold, &plan.compliance) {
         (Some(hold), Some(law)) => hold.command(law, monitor, m, t),
         _ => (
-            decide(controller, monitor, m, (&r, t, envelope, dt), lost_in_row),
+            controller_command(controller, monitor, m, (&r, t, envelope, dt), lost_in_row),
             r,
         ),
     };
@@ -48,7 +48,7 @@ pub(super) fn command_for(
 /// else the controller's update;
 /// bounded by the monitor, and what was applied told back to the
 /// controller when the monitor changed it.
-pub(super) fn decide(
+pub(super) fn controller_command(
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
     m: &Measurement,

@@ -28,7 +28,7 @@ pub(super) struct AfterSample {
 }
 
 /// After a sample (`at`; `applied` its command's torque): a hold under way counted or ended
-/// ([`hold_or_release`]), the operator's request ([`heed`]), then, unless a controlled stop
+/// ([`hold_or_release`]), the operator's request ([`heed_operator`]), then, unless a controlled stop
 /// is under way, the monitor's interaction limit on the sample's
 /// measurement `m`: over it, the controlled stop from the sample's
 /// reference `r` with the torque envelope lowered to
@@ -62,7 +62,7 @@ pub(super) fn begin_stops(
     );
     let floor = monitor.limits().lower[1];
     let was_stopping = stopping.is_some();
-    heed(operator, stopping, stop, now, || {
+    heed_operator(operator, stopping, stop, now, || {
         plan.controlled_stop(k, r, envelope, floor)
     });
     if let (None, Some(x)) = (&*stopping, monitor.interaction_exceeded(sampled, m)) {
@@ -137,7 +137,7 @@ pub(super) fn hold_or_release(
 /// The operator's request after a sample at loop time `t`: an immediate
 /// one stops the run there; a first SIGINT begins the controlled stop
 /// that `controlled` plans (once).
-pub(super) fn heed(
+pub(super) fn heed_operator(
     operator: &OperatorStop,
     stopping: &mut Option<Stopping>,
     stop: &mut Option<Stop>,

@@ -172,9 +172,9 @@ fn revolute_dof(
     let (mb, link) = world
         .multibody_joints
         .get(handle)
-        .ok_or_else(|| err(model, &what, "has no rapier multibody".into()))?;
+        .ok_or_else(|| invalid(model, &what, "has no rapier multibody".into()))?;
     let l = mb.link(link).ok_or_else(|| {
-        err(
+        invalid(
             model,
             &what,
             format!("multibody link {link} does not exist"),
@@ -182,7 +182,7 @@ fn revolute_dof(
     })?;
     let locked = l.joint().data.locked_axes;
     if l.joint().ndofs() != 1 || locked.contains(JointAxesMask::ANG_X) {
-        return Err(err(
+        return Err(invalid(
             model,
             &what,
             format!(
@@ -243,11 +243,13 @@ pub struct RapierPlant {
     stability: StrapStability,
 }
 
-fn v(x: f64, y: f64, z: f64) -> Vector {
+/// An f64 point or direction, m, as rapier's f32 `Vector` (URDF frame).
+fn rapier_vector(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as f32, y as f32, z as f32)
 }
 
-fn err(model: &ExoModel, what: &str, message: String) -> ModelError {
+/// The model's error for a part of it (`what`) the plant cannot build.
+fn invalid(model: &ExoModel, what: &str, message: String) -> ModelError {
     ModelError::Invalid {
         source_name: model.source_name.clone(),
         what: what.to_string(),
@@ -316,7 +318,7 @@ impl RapierPlant {
     /// Switches gravity on (9.81 m/s² along −z) or off.
     pub fn set_gravity(&mut self, on: bool) {
         self.world.gravity = if on {
-            v(0.0, 0.0, -GRAVITY)
+            rapier_vector(0.0, 0.0, -GRAVITY)
         } else {
             Vector::ZERO
         };
@@ -401,7 +403,7 @@ impl RapierPlant {
             if let Some(b) = self.world.bodies.get_mut(h) {
                 b.reset_forces(false);
                 let (z, vz) = (b.translation().z as f64, b.linvel().z as f64);
-                b.add_force(v(0.0, 0.0, -k * (z - rest) - c * vz), true);
+                b.add_force(rapier_vector(0.0, 0.0, -k * (z - rest) - c * vz), true);
             }
         }
         self.world.step();

@@ -9,8 +9,8 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 
 use super::{
-    err, revolute_dof, v, Dof, RapierPlant, RapierPlantConfig, Strap, GROUND_HALF_EXTENTS,
-    REVOLUTE_COORD,
+    invalid, rapier_vector, revolute_dof, Dof, RapierPlant, RapierPlantConfig, Strap,
+    GROUND_HALF_EXTENTS, REVOLUTE_COORD,
 };
 use crate::model::{ExoModel, LinkGroups, ModelError, GRAVITY};
 use crate::plant::drives::SimDrives;
@@ -73,7 +73,7 @@ impl RapierPlant {
         set_dynamics_and_pose(&mut world, &robot, &cfg, hip, dofs, ankle_dof)?;
         let axis = {
             let a = model.axis_world;
-            v(a[0], a[1], a[2])
+            rapier_vector(a[0], a[1], a[2])
         };
         let mut shapes = vec![];
         let (straps, rigid_segments) = match cfg.human {
@@ -156,7 +156,7 @@ fn scale_masses(
 
 /// The segment's centre of mass in its exo link's frame.
 fn seg_com(seg: &Segment) -> Vector {
-    v(seg.com_forward, seg.com_lateral, -seg.com_depth)
+    rapier_vector(seg.com_forward, seg.com_lateral, -seg.com_depth)
 }
 
 /// The foot drawn lying on the exo's foot plate (`pose`, `half` sizes, in
@@ -195,7 +195,7 @@ fn shank_to_ankle(seg: &Segment, l2: f64) -> Shape {
 /// The segment's mass properties, centred at `com` in its body's frame.
 fn segment_mprops(seg: &Segment, com: Vector) -> MassProperties {
     let i = seg.inertia;
-    MassProperties::new(com, seg.mass as Real, v(i, i, 0.2 * i))
+    MassProperties::new(com, seg.mass as Real, rapier_vector(i, i, 0.2 * i))
 }
 
 /// The URDF as the plant loads it: the "actual" masses and inertias
@@ -216,7 +216,7 @@ fn robot_to_load(cfg: &RapierPlantConfig) -> urdf_rs::Robot {
 /// iterations.
 fn new_world(cfg: &RapierPlantConfig) -> PhysicsWorld {
     let mut world = PhysicsWorld::new();
-    world.gravity = v(0.0, 0.0, -GRAVITY);
+    world.gravity = rapier_vector(0.0, 0.0, -GRAVITY);
     world.integration_parameters.dt = cfg.physics_dt as Real;
     world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
     world
@@ -238,7 +238,7 @@ impl Loaded<'_> {
             .position(|n| n == name)
             .and_then(|i| self.handles.joints[i].joint)
             .ok_or_else(|| {
-                err(
+                invalid(
                     self.model,
                     &format!("joint \"{name}\""),
                     "was not loaded as a multibody joint by rapier3d-urdf".into(),
@@ -253,7 +253,7 @@ impl Loaded<'_> {
             .position(|n| n == name)
             .map(|i| self.handles.links[i].body)
             .ok_or_else(|| {
-                err(
+                invalid(
                     self.model,
                     &format!("link \"{name}\""),
                     "was not loaded by rapier3d-urdf".into(),
@@ -319,7 +319,7 @@ fn set_dynamics_and_pose(
     let (mb, _) = world
         .multibody_joints
         .get_mut(hip)
-        .ok_or_else(|| err(model, "joint \"hip\"", "has no multibody".into()))?;
+        .ok_or_else(|| invalid(model, "joint \"hip\"", "has no multibody".into()))?;
     let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
     let named = [
         ("hip", Some(dofs[0])),
@@ -346,7 +346,7 @@ fn set_dynamics_and_pose(
     if let Some(dof) = ankle_dof {
         let l = mb
             .link_mut(dof.link)
-            .ok_or_else(|| err(model, "joint \"ankle\"", "lost its multibody link".into()))?;
+            .ok_or_else(|| invalid(model, "joint \"ankle\"", "lost its multibody link".into()))?;
         l.joint.set_spring(
             REVOLUTE_COORD,
             cfg.ankle.stiffness as Real,
@@ -420,7 +420,7 @@ struct Ground {
 
 fn add_ground(world: &mut PhysicsWorld, c: &ContactSpec, shapes: &mut Vec<BodyShape>) -> Ground {
     let [hx, hy, hz] = GROUND_HALF_EXTENTS;
-    let centre = v(0.0, 0.0, c.ground_height - hz);
+    let centre = rapier_vector(0.0, 0.0, c.ground_height - hz);
     let builder = if c.deck_stiffness > 0.0 {
         RigidBodyBuilder::dynamic()
             .translation(centre)

@@ -158,7 +158,7 @@ fn benches(c: &mut Criterion) {
     group.finish();
 }
 
-/// The rig link's per-datagram cost (protocol version 2): encoding a
+/// The rig link's per-datagram cost (protocol version 3): encoding a
 /// command (tag and CRC) and checking a measurement's tag and CRC.
 fn rig_mac(c: &mut Criterion) {
     use exo_testbed::wire::auth::{LinkKey, SessionAuth};

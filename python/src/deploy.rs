@@ -76,7 +76,8 @@ pub fn deploy<'py>(
         addr,
         pose_every: every,
     };
-    // The machine's clocks, made on the thread that runs the loop.
+    // The machine's clocks (made here; the loop starts the clock, so the
+    // thread a registered controller's loop runs on does not matter).
     let mut clock = WallClock::new(sc.time.sample_time);
     let report = match py_ctrl.as_mut() {
         None => crate::controller::watching_signals(py, &operator, || {

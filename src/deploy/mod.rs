@@ -267,6 +267,16 @@ pub fn deploy(
     controller: DeployController<'_>,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
+    // The loop's clock ticks at the scenario's sample time, or nothing is
+    // deployed: the plan, the controller and the monitor are all on it.
+    let h = d.scenario.time.sample_time;
+    if let Some(p) = pacing.clock.period() {
+        if (p - h).abs() > 1e-9 * h {
+            return Err(Error::Usage(format!(
+                "the deploy's clock ticks every {p} s, not at the scenario's sample time h = {h} s"
+            )));
+        }
+    }
     let mut built;
     let (kind, controller) = match controller {
         DeployController::Named(kind) => {

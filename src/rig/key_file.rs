@@ -129,20 +129,20 @@ impl LinkKey {
                 path: path.to_path_buf(),
             });
         }
+        // The key's bytes on the way to the key are wiped too.
+        let mut k = zeroize::Zeroizing::new([0; KEY_LEN]);
         if bytes.len() == KEY_LEN {
-            let mut k = [0; KEY_LEN];
             k.copy_from_slice(&bytes);
-            return Ok(Self::from_bytes(k));
+            return Ok(Self::from_bytes(*k));
         }
         let text = std::str::from_utf8(&bytes).map_err(|_| bad())?.trim();
         if text.len() != 2 * KEY_LEN || !text.bytes().all(|b| b.is_ascii_hexdigit()) {
             return Err(bad());
         }
-        let mut k = [0; KEY_LEN];
         for (i, byte) in k.iter_mut().enumerate() {
             *byte = u8::from_str_radix(&text[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
         }
-        Ok(Self::from_bytes(k))
+        Ok(Self::from_bytes(*k))
     }
 
     /// Writes a fresh key to a new file `path` as 64 hex digits and a

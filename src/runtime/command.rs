@@ -48,7 +48,7 @@ pub(super) fn command_for(
 /// else the controller's update;
 /// bounded by the monitor, and what was applied told back to the
 /// controller when the monitor changed it.
-pub(super) fn controller_command(
+fn controller_command(
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
     m: &Measurement,
@@ -96,7 +96,7 @@ pub(super) fn controller_command(
 /// would: the monitor latches it now, on the last sample too (it was seen
 /// only at the next update, so a failure on the last one ended a run
 /// "complete").
-pub(super) fn tell_applied(
+fn tell_applied(
     controller: &mut dyn Controller,
     monitor: &mut SafetyMonitor,
     t: f64,

@@ -223,7 +223,7 @@ impl LoopOutcome {
 
 /// The trigger of the controlled stop under way, if something other than
 /// its own end (`stop`) ended the run.
-pub(super) fn interrupted(stopping: &Option<Stopping>, stop: &Option<Stop>) -> Option<StopTrigger> {
+fn interrupted(stopping: &Option<Stopping>, stop: &Option<Stop>) -> Option<StopTrigger> {
     let played = matches!(
         stop,
         Some(

@@ -95,7 +95,7 @@ pub(super) fn begin_stops(
 /// the controller, reset, brings the leg there (its observer and integrals
 /// start from the leg, not from before the hold). In the move, the torque
 /// over the limit again begins another hold ([`super::MAX_HOLDS`] at most).
-pub(super) fn hold_or_release(
+fn hold_or_release(
     stopping: &mut Option<Stopping>,
     (plan, monitor, controller): (&Plan, &SafetyMonitor, &mut dyn Controller),
     (k, t): (usize, f64),
@@ -137,7 +137,7 @@ pub(super) fn hold_or_release(
 /// The operator's request after a sample at loop time `t`: an immediate
 /// one stops the run there; a first SIGINT begins the controlled stop
 /// that `controlled` plans (once).
-pub(super) fn heed_operator(
+fn heed_operator(
     operator: &OperatorStop,
     stopping: &mut Option<Stopping>,
     stop: &mut Option<Stop>,

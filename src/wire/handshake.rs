@@ -1,4 +1,4 @@
-//! Opening a session (protocol version 2): the rig's side keeps the hellos
+//! Opening a session (since protocol version 2; version 3 today): the rig's side keeps the hellos
 //! it answered, one per host address, until that host's first command, and
 //! judges every hello that comes: a new one, the same one again (answered
 //! the same: a network that duplicates datagrams), or a replay (refused:

@@ -441,29 +441,124 @@ fn no_lookup_defaults_to_zero() {
     );
 }
 
-/// The file graph inside each room of `src/`: an edge from `room/a` to
-/// `room/b` where `a.rs` names `super::b` or `crate::room::b`. A room's
-/// `mod.rs` is its face (it declares and re-exports its files), not a
-/// node. `files` are (path under the repo, blanked code).
+/// The module path a file of `src/` is (`src/rig/udp.rs`: `rig/udp`;
+/// `src/rig/emulator/mod.rs`: `rig/emulator`), and whether it is a node of
+/// the file graph: every file but a top-level room's `mod.rs` (the room's
+/// face, which declares and re-exports its files).
+fn file_module(path: &str) -> Option<(String, bool)> {
+    let p = path.strip_prefix("src/")?.strip_suffix(".rs")?;
+    let module = p.strip_suffix("/mod").unwrap_or(p);
+    Some((module.to_string(), module.contains('/')))
+}
+
+/// Every path `code` names from `crate::` or `super::`, resolved against
+/// the file's module `me` (`a/b` for `src/a/b.rs`): `super::` chains
+/// climb from it, a braced group (`use super::{x::X, y}`) gives each of
+/// its entries. Each path is its segments (`["rig", "link", "Rejected"]`).
+fn named_paths(code: &str, me: &str) -> Vec<Vec<String>> {
+    let word = |c: char| c.is_alphanumeric() || c == '_';
+    let b: Vec<char> = code.chars().collect();
+    let mut out = vec![];
+    let mut i = 0;
+    while i < b.len() {
+        let at = |i: usize, w: &str| b[i..].iter().take(w.len()).copied().eq(w.chars());
+        let starts = (at(i, "crate::") || at(i, "super::")) && (i == 0 || !word(b[i - 1]));
+        if !starts {
+            i += 1;
+            continue;
+        }
+        let mut base: Vec<String> = me.split('/').map(String::from).collect();
+        if at(i, "crate::") {
+            base.clear();
+            i += "crate::".len();
+        }
+        while at(i, "super::") {
+            base.pop();
+            i += "super::".len();
+        }
+        i = paths_from(&b, i, base, &mut out);
+    }
+    out
+}
+
+/// The paths from `b[i..]` (segments, or a braced group of them) after
+/// `base`, into `out`; the index after them.
+fn paths_from(
+    b: &[char],
+    mut i: usize,
+    mut base: Vec<String>,
+    out: &mut Vec<Vec<String>>,
+) -> usize {
+    loop {
+        let name: String = b[i..]
+            .iter()
+            .take_while(|c| c.is_alphanumeric() || **c == '_')
+            .collect();
+        if !name.is_empty() {
+            i += name.len();
+            base.push(name);
+            if b[i..].starts_with(&[':', ':']) {
+                i += 2;
+                continue;
+            }
+            out.push(base);
+            return i;
+        }
+        if b.get(i) == Some(&'{') {
+            i += 1;
+            loop {
+                while b.get(i).is_some_and(|c| c.is_whitespace() || *c == ',') {
+                    i += 1;
+                }
+                match b.get(i) {
+                    Some('}') | None => return i + 1,
+                    _ => {
+                        let before = i;
+                        i = paths_from(b, i, base.clone(), out);
+                        // `self`, `*` or a rename: skip to the entry's end.
+                        while b.get(i).is_some_and(|c| !matches!(c, ',' | '}')) {
+                            i += 1;
+                        }
+                        if i == before {
+                            i += 1;
+                        }
+                    }
+                }
+            }
+        }
+        out.push(base);
+        return i;
+    }
+}
+
+/// The file graph inside each room of `src/`: an edge from one file to
+/// another of the same top-level room (nested rooms' files included:
+/// `rig/emulator`, `rig/emulator/drives`) where the first names a path in
+/// the second (`super::x`, `super::super::x`, `crate::room::x`, grouped
+/// or not). A path through a room's re-export (`super::Name` resolved by
+/// its `mod.rs`' `pub use`) is not followed. `files` are (path under the
+/// repo, blanked code).
 fn file_graph(files: &[(&str, &str)]) -> BTreeMap<String, BTreeSet<String>> {
-    let node = |path: &str| {
-        let p = path.strip_prefix("src/")?.strip_suffix(".rs")?;
-        (p.contains('/') && !p.ends_with("/mod")).then(|| p.to_string())
-    };
-    let nodes: BTreeSet<String> = files.iter().filter_map(|(p, _)| node(p)).collect();
+    let modules: BTreeMap<String, bool> =
+        files.iter().filter_map(|(p, _)| file_module(p)).collect();
     let mut g = BTreeMap::new();
     for (path, code) in files {
-        let Some(me) = node(path) else { continue };
-        let room = &me[..me.rfind('/').unwrap()];
+        let Some((me, true)) = file_module(path) else {
+            continue;
+        };
+        let room = me.split('/').next().unwrap_or_default().to_string();
         let mut to = BTreeSet::new();
-        let named = imports(code, "super::").into_iter().chain(imports(
-            code,
-            &format!("crate::{}::", room.replace('/', "::")),
-        ));
-        for name in named {
-            let other = format!("{room}/{name}");
-            if other != me && nodes.contains(&other) {
-                to.insert(other);
+        for p in named_paths(code, &me) {
+            // The longest prefix of the path that is a file: the file it names.
+            let file = (1..=p.len())
+                .rev()
+                .map(|n| p[..n].join("/"))
+                .find(|m| modules.contains_key(m));
+            if let Some(other) = file {
+                let node = modules.get(&other) == Some(&true);
+                if node && other != me && other.split('/').next() == Some(room.as_str()) {
+                    to.insert(other);
+                }
             }
         }
         g.insert(me, to);
@@ -533,10 +628,18 @@ fn the_file_circle_rule_finds_a_planted_circle() {
         g["room/a"],
         BTreeSet::from(["room/b".to_string(), "room/c".to_string()])
     );
-    assert!(!g.contains_key("room/mod"), "a room's mod.rs is no node");
+    assert!(
+        !g.contains_key("room"),
+        "a top-level room's mod.rs is no node"
+    );
+    assert!(g["other/a"].is_empty(), "another room's file is no edge");
+    // `super::super::room::c` is `crate::room::c`: c and d import each other.
     assert_eq!(
         file_circles(&g),
-        vec![vec!["room/a".to_string(), "room/b".to_string()]]
+        vec![
+            vec!["room/a".to_string(), "room/b".to_string()],
+            vec!["room/c".to_string(), "room/d".to_string()],
+        ]
     );
     // Three files round a circle are one circle.
     let ring = [
@@ -546,6 +649,29 @@ fn the_file_circle_rule_finds_a_planted_circle() {
     ];
     assert_eq!(file_circles(&file_graph(&ring)).len(), 1);
     assert_eq!(file_circles(&file_graph(&ring))[0].len(), 3);
+    // A grouped import names every file in it; a nested room's mod.rs is
+    // a file of its room, and its own files are too.
+    let grouped = [
+        ("src/r/p.rs", "use super::{q::Q, n};"),
+        ("src/r/q.rs", "use super::{self as r, p::{P, PP}};"),
+        ("src/r/n/mod.rs", "mod f; use super::p::P;"),
+        ("src/r/n/f.rs", "use super::super::q::Q;"),
+        ("src/r/mod.rs", "mod n; mod p; mod q;"),
+    ];
+    let g = file_graph(&grouped);
+    assert_eq!(
+        g["r/p"],
+        BTreeSet::from(["r/q".to_string(), "r/n".to_string()])
+    );
+    assert_eq!(g["r/n/f"], BTreeSet::from(["r/q".to_string()]));
+    assert_eq!(
+        file_circles(&g),
+        vec![vec![
+            "r/n".to_string(),
+            "r/p".to_string(),
+            "r/q".to_string()
+        ]]
+    );
 }
 
 /// The Python module is a front end as the CLI is: it builds plants through

@@ -135,7 +135,8 @@ pub fn run(sc: &Scenario, controllers: &[ControllerName]) -> Vec<RunResult> {
 /// A fresh, empty temporary directory for one test, under cargo's
 /// `target/tmp` (what `CARGO_TARGET_TMPDIR` names for a test binary: the
 /// target directory's `tmp`, found from the running test binary,
-/// `target/<profile>/deps/<binary>-<hash>`) by test binary, build (a debug
+/// `target/<profile>/deps/<binary>-<hash>`; with `--target TRIPLE`,
+/// `target/TRIPLE/tmp`) by test binary, build (a debug
 /// and a `--release` run share the directory) and name: a run replaces the
 /// last run's files, so nothing piles up in the system's temporary
 /// directory (every `cargo test` once left about 250 directories there,

@@ -62,7 +62,7 @@ impl Emulator {
 
     /// [`Emulator::set_drives`], the drives damping by `damping`
     /// (N·m·s/rad) at the plant's physics step.
-    pub(super) fn set_damped_drives(&mut self, on: bool, tau: Vector2<f64>, damping: Vector2<f64>) {
+    fn set_damped_drives(&mut self, on: bool, tau: Vector2<f64>, damping: Vector2<f64>) {
         let on = on && !self.estop && !self.drive_fault && !self.watchdog_tripped;
         self.enabled = on;
         self.ever_enabled |= on;
@@ -76,7 +76,7 @@ impl Emulator {
         });
     }
 
-    pub(super) fn status(&self) -> u16 {
+    fn status(&self) -> u16 {
         let mut s = STATUS_ENCODERS_VALID | STATUS_FORCE_VALID | STATUS_VELOCITY_VALID;
         for f in &self.cfg.faults {
             if let InjectedFault::Absent { sensor } = *f {
@@ -188,7 +188,7 @@ impl Emulator {
 
     /// Whether the drives, asked for at `t`, have finished enabling
     /// ([`InjectedFault::EnableDelay`]; at once without it).
-    pub(super) fn enable_ready(&mut self, t: f64) -> bool {
+    fn enable_ready(&mut self, t: f64) -> bool {
         let asked = *self.enable_asked.get_or_insert(t);
         let delay = self.cfg.faults.iter().find_map(|f| match *f {
             InjectedFault::EnableDelay { secs } => Some(secs),

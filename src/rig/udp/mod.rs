@@ -1,5 +1,10 @@
-//! The rig over UDP: an [`Actuator`] that polls the rig once per control
-//! period (`docs/rig-protocol.md`).
+//! The rig over UDP: an [`Actuator`](crate::plant::Actuator) that polls
+//! the rig once per control period (`docs/rig-protocol.md`). Here the
+//! link itself (the session's opening, a poll with its retries, the
+//! replies judged and turned into a measurement); the backend the loop
+//! drives is `backend.rs`.
+
+mod backend;
 
 use std::net::{SocketAddr, UdpSocket};
 
@@ -7,12 +12,9 @@ use nalgebra::Vector2;
 
 use super::key_file::random_bytes;
 use super::link::nothing_to_read;
-use super::link::CONFIRM_TIMEOUT;
-use super::link::{DrivesOff, Event, EventKind, EventLog, LinkStats};
+use super::link::{Event, EventKind, EventLog, LinkStats};
 use super::time::{LinkTime, RealTime};
-use crate::plant::{
-    Actuator, ActuatorError, Command, CommandInterface, Interfaces, Measurement, MotorState, Status,
-};
+use crate::plant::{ActuatorError, Command, Measurement, MotorState, Status};
 use crate::scenario::{CommandReading, DriveMode, Motor, RigSpec};
 use crate::wire::auth::{LinkKey, SessionAuth, NONCE_LEN};
 use crate::wire::protocol::{
@@ -20,11 +22,11 @@ use crate::wire::protocol::{
     CommandMsg, Datagram, MeasurementMsg, Reject, SequenceFilter, FLAG_CURRENT, FLAG_ENABLE,
     FLAG_REQUEST, FLAG_STOPPING, FLAG_VOLTAGE, MAX_LEN, STATUS_DRIVES_ENABLED, STATUS_DRIVE_FAULT,
     STATUS_ENCODERS_VALID, STATUS_ESTOP, STATUS_FORCE_VALID, STATUS_NO_FOOT_SENSOR,
-    STATUS_NO_STRAP_SENSORS, STATUS_RIG_WATCHDOG, STATUS_VELOCITY_VALID,
+    STATUS_NO_STRAP_SENSORS, STATUS_VELOCITY_VALID,
 };
 
-/// How long [`UdpRig::activate`] waits for the rig to report its drives
-/// enabled, s.
+/// How long [`UdpRig`]'s [`activate`](crate::plant::Actuator::activate)
+/// waits for the rig to report its drives enabled, s.
 pub const ACTIVATE_TIMEOUT: f64 = 0.5;
 
 /// How many drives-off commands every stop sends (a safety stop's own
@@ -50,7 +52,7 @@ pub struct UdpRigConfig {
     pub key: LinkKey,
 }
 
-/// The host side of the rig link. Each [`Actuator::read`] polls the rig
+/// The host side of the rig link. Each [`read`](crate::plant::Actuator::read) polls the rig
 /// (a command datagram with [`FLAG_REQUEST`] that repeats the command in
 /// force), waits up to `reply_timeout` of the period for the reply,
 /// re-sending the poll `retries` times, and accepts only a measurement
@@ -107,8 +109,9 @@ fn link_lost(t: f64, detail: String) -> ActuatorError {
 impl UdpRig {
     /// Opens a UDP socket towards the rig (bound to loopback when the rig
     /// is on loopback), on the machine's clock. Nothing is sent until
-    /// [`Actuator::activate`] (or a [`preflight`](crate::runtime::preflight)
-    /// read, which polls with the drives off).
+    /// [`Actuator::activate`](crate::plant::Actuator::activate) (or a
+    /// [`preflight`](crate::runtime::preflight) read, which polls with the
+    /// drives off).
     pub fn connect(cfg: UdpRigConfig) -> std::io::Result<Self> {
         Self::connect_with(cfg, Box::new(RealTime::new()))
     }
@@ -165,9 +168,9 @@ impl UdpRig {
     }
 
     /// Watches `operator` while the drives are being enabled
-    /// ([`Actuator::activate`]): a stop asked for then ends the enabling
-    /// with the drives never on (disabling commands sent), and the loop
-    /// reports the operator's stop.
+    /// ([`Actuator::activate`](crate::plant::Actuator::activate)): a stop
+    /// asked for then ends the enabling with the drives never on
+    /// (disabling commands sent), and the loop reports the operator's stop.
     pub fn watch(&mut self, operator: crate::runtime::OperatorStop) {
         self.operator = Some(operator);
     }
@@ -483,6 +486,11 @@ impl UdpRig {
         Ok(())
     }
 
+    /// The reply window of a poll, s.
+    fn window(&self) -> f64 {
+        self.cfg.period * self.cfg.spec.reply_timeout
+    }
+
     /// One poll with its retries: the period's measurement, or `None`.
     fn poll(&mut self, window: f64) -> Result<Option<MeasurementMsg>, ActuatorError> {
         let start = self.time.now();
@@ -555,289 +563,5 @@ fn refused(failures: u64) -> String {
         format!(
             "; {failures} of the sends refused or full at the socket (the rig's port unreachable?)"
         )
-    }
-}
-
-impl Actuator for UdpRig {
-    fn name(&self) -> &'static str {
-        "rig"
-    }
-
-    /// The protocol carries velocities (where the rig sets their valid
-    /// bit), the strap sensors' interaction torque and the foot force,
-    /// unless the rig's last measurement (the preflight's, before anything
-    /// is enabled) declared them absent (status bits 7, 8); the drives take
-    /// torque, current with `[rig.current]`, or voltage with `[rig] voltage`.
-    fn interfaces(&self) -> Interfaces {
-        let status = self.last_valid.map(|m| m.status).unwrap_or_default();
-        Interfaces {
-            velocity: true,
-            interaction_torque: status.strap_sensors,
-            foot_force: status.foot_sensor,
-            command: if self.cfg.spec.current.is_some() {
-                CommandInterface::Current
-            } else if self.cfg.spec.voltage {
-                CommandInterface::Voltage
-            } else {
-                CommandInterface::Torque
-            },
-            // Protocol version 3's command carries the drives' damping, in
-            // N·m·s/rad with torque and current values; a voltage rig's
-            // drives cannot add a torque (rig-protocol.md).
-            damping: !self.cfg.spec.voltage,
-        }
-    }
-
-    /// Sends drives-off once, then asks the rig to enable its drives (zero
-    /// torque) and waits up to
-    /// [`ACTIVATE_TIMEOUT`] for a measurement that says they are; time 0 of
-    /// the session is when it starts asking.
-    fn activate(&mut self) -> Result<(), ActuatorError> {
-        self.t0 = self.time.now();
-        self.filter.reset();
-        // A disabling command first: a rig whose watchdog latched in an
-        // earlier session honours an enabling one only after it.
-        self.send(&Command::OFF, false)?;
-        self.stats.commands_sent += 1;
-        self.off_sent = 0;
-        self.in_force = Command::torque(Vector2::zeros());
-        let window = self.window();
-        while self.now() < ACTIVATE_TIMEOUT {
-            if self
-                .operator
-                .as_ref()
-                .is_some_and(|o| o.request().is_some())
-            {
-                // Told to stop while enabling: never enable; disabling
-                // commands out, the loop reports the operator's stop.
-                self.halt();
-                return Err(link_lost(
-                    self.now(),
-                    "the operator's stop came while the drives were being enabled; not enabling"
-                        .into(),
-                ));
-            }
-            self.drain()?;
-            if let Some(m) = self.poll(window)? {
-                let t = self.now();
-                let m = self.measurement(&m);
-                if m.status.estop {
-                    self.halt();
-                    return Err(ActuatorError::EStop { t });
-                }
-                if m.status.drive_fault {
-                    self.halt();
-                    return Err(ActuatorError::DriveFault {
-                        t,
-                        detail: "the rig reports a drive fault; not enabling".into(),
-                    });
-                }
-                if m.status.drives_enabled {
-                    self.stats.accepted += 1;
-                    self.last_valid = Some(m);
-                    self.active = true;
-                    return Ok(());
-                }
-            }
-            self.time.sleep(self.cfg.period - window);
-        }
-        self.halt();
-        Err(link_lost(
-            self.now(),
-            format!(
-                "the rig at udp://{} did not report its drives enabled within {ACTIVATE_TIMEOUT} s ({} polls, {} replies){}",
-                self.cfg.addr,
-                self.stats.polls_sent,
-                self.stats.received,
-                refused(self.stats.send_failures),
-            ),
-        ))
-    }
-
-    fn deactivate(&mut self) -> Result<(), ActuatorError> {
-        self.halt();
-        Ok(())
-    }
-
-    fn read(&mut self) -> Result<Measurement, ActuatorError> {
-        self.tick = self.tick.wrapping_add(1);
-        self.drain()?;
-        let got = self.poll(self.window())?;
-        let t = self.now();
-        match got {
-            Some(m) => {
-                self.stats.accepted += 1;
-                self.missed_in_row = 0;
-                let rig_watchdog = m.status & STATUS_RIG_WATCHDOG != 0;
-                let m = self.at_period_start(self.measurement(&m));
-                self.last_valid = Some(m);
-                let status = m.status;
-                // An e-stop or drive fault goes to the safety monitor, which
-                // latches it; drives off for no reported reason stops here.
-                if self.active && !status.drives_enabled && !status.estop && !status.drive_fault {
-                    let why = if rig_watchdog {
-                        "the rig's watchdog disabled its drives"
-                    } else {
-                        "the rig reports its drives disabled"
-                    };
-                    return Err(ActuatorError::DriveFault {
-                        t,
-                        detail: why.into(),
-                    });
-                }
-                Ok(m)
-            }
-            None => {
-                self.stats.missed_samples += 1;
-                self.missed_in_row += 1;
-                self.stats.max_missed_in_row = self.stats.max_missed_in_row.max(self.missed_in_row);
-                self.event(EventKind::Missed);
-                let limit = self.cfg.spec.watchdog_periods;
-                match self.last_valid {
-                    Some(last) if self.missed_in_row < limit => Ok(Measurement {
-                        fresh: false,
-                        ..last
-                    }),
-                    Some(last) => Err(link_lost(
-                        t,
-                        format!(
-                            "watchdog: no valid measurement in {limit} consecutive periods ({:.1} ms); the last at t = {:.4} s",
-                            limit as f64 * self.cfg.period * 1e3,
-                            last.t
-                        ),
-                    )),
-                    None => Err(link_lost(
-                        t,
-                        format!(
-                            "watchdog: no valid measurement yet: is a rig listening at udp://{}?",
-                            self.cfg.addr
-                        ),
-                    )),
-                }
-            }
-        }
-    }
-
-    fn write(&mut self, command: &Command) -> Result<(), ActuatorError> {
-        if self.in_force.enable && !command.enable {
-            // The loop's stop reaches the link: its host time is the stop
-            // row's in rig-events.csv (one clock for every row).
-            self.event(EventKind::DrivesOffSent);
-        }
-        self.in_force = *command;
-        if command.enable {
-            self.off_sent = 0;
-        } else if self.off_sent >= OFF_REPEATS {
-            // Drives off is already out as often as a stop sends it.
-            return Ok(());
-        } else {
-            self.off_sent += 1;
-        }
-        self.send(command, false)?;
-        self.stats.commands_sent += 1;
-        Ok(())
-    }
-}
-
-impl UdpRig {
-    /// The reply window of a poll, s.
-    fn window(&self) -> f64 {
-        self.cfg.period * self.cfg.spec.reply_timeout
-    }
-
-    /// A measurement that answers a retried poll, taken by the rig
-    /// `answered_after` s after the period's instant, referred back to that
-    /// instant along its velocity (θ − θ̇ · δ), so that the controller sees
-    /// every sample on the loop's grid: a retry would otherwise shift the
-    /// sample by up to the reply window (0.3 of a period) and kick the
-    /// observer by that much motion. Its rig time `t` is referred back
-    /// with it, so that angle and time stay one sample (the safety
-    /// monitor's velocity check divides by the rig's time between
-    /// samples). Without a velocity it is left as it is.
-    fn at_period_start(&self, mut m: Measurement) -> Measurement {
-        if let Some(qd) = m.theta_dot {
-            m.theta -= qd * self.answered_after;
-            m.t -= self.answered_after;
-        }
-        m
-    }
-
-    /// What the host knows of the drives after its last stop.
-    pub fn drives_off(&self) -> Option<DrivesOff> {
-        self.stats.drives_off
-    }
-
-    /// Zero torque, drives off, sent until [`OFF_REPEATS`] drives-off
-    /// commands are out since the last enabling one (the link may be
-    /// lossy; a safety stop's own period already sent one), then confirmed:
-    /// one drives-off poll a period until a reply shows DRIVES ENABLED
-    /// clear, for at most [`CONFIRM_TIMEOUT`] (every such poll is itself a
-    /// disabling command). The outcome goes into the link's counters and
-    /// events. Send errors are ignored: this is what every stop does.
-    fn halt(&mut self) {
-        if self.in_force.enable {
-            self.event(EventKind::DrivesOffSent);
-        }
-        self.in_force = Command::OFF;
-        if self.auth.is_none() {
-            // No session was ever opened: the rig took no command from
-            // this host, and nothing can be confirmed.
-            self.active = false;
-            return;
-        }
-        while self.off_sent < OFF_REPEATS {
-            self.off_sent += 1;
-            if self.send(&Command::OFF, false).is_ok() {
-                self.stats.commands_sent += 1;
-            }
-        }
-        self.active = false;
-        self.confirm_off();
-    }
-
-    fn confirm_off(&mut self) {
-        let window = self.window();
-        let start = self.now();
-        let mut polls = 0;
-        let confirmed = loop {
-            if self.drain().is_err() {
-                break None;
-            }
-            polls += 1;
-            match self.poll(window) {
-                Ok(Some(m)) => {
-                    let t = self.now();
-                    if m.status & STATUS_DRIVES_ENABLED == 0 {
-                        self.stats.accepted += 1;
-                        self.last_valid = Some(self.measurement(&m));
-                        break Some(t);
-                    }
-                }
-                Ok(None) => {}
-                Err(_) => break None,
-            }
-            if self.now() - start >= CONFIRM_TIMEOUT {
-                break None;
-            }
-            self.time.sleep(self.cfg.period - window);
-        };
-        self.stats.drives_off = Some(DrivesOff {
-            confirmed: confirmed.is_some(),
-            t: confirmed,
-            polls,
-        });
-        self.event(if confirmed.is_some() {
-            EventKind::DrivesOffConfirmed
-        } else {
-            EventKind::DrivesOffUnconfirmed
-        });
-    }
-}
-
-impl Drop for UdpRig {
-    fn drop(&mut self) {
-        if self.active {
-            self.halt();
-        }
     }
 }

@@ -28,6 +28,18 @@ pub trait Clock {
     /// after the last dropped one).
     fn tick(&mut self) -> Tick;
 
+    /// Asked by the loop just before each sample's read: the tick moved to
+    /// now, if the host stalled half a period or more since the tick began
+    /// (a stall between the clock's wake and the read: the measurement is
+    /// taken that much later than the tick says). The periods since its
+    /// deadline are dropped and counted, and `late` is what is left
+    /// ([`TickGrid::reread`]), so that the sample is on the time its
+    /// measurement is taken at, never on a stale one. `None`: still the
+    /// tick it began as. Default: `None` (a clock whose host cannot stall).
+    fn before_read(&mut self) -> Option<Tick> {
+        None
+    }
+
     /// Ticks dropped so far because the loop overran them. Default: 0.
     fn missed_deadlines(&self) -> u64 {
         0
@@ -74,6 +86,9 @@ pub struct TickGrid {
     /// The earliest the next tick may be due: half a period after the
     /// last wake.
     not_before: Duration,
+    /// When the current tick began, after tick 0: its wake, or the
+    /// moment [`TickGrid::reread`] moved it to.
+    began: Duration,
 }
 
 impl TickGrid {
@@ -84,6 +99,7 @@ impl TickGrid {
             ticks: 0,
             missed: 0,
             not_before: Duration::ZERO,
+            began: Duration::ZERO,
         }
     }
 
@@ -91,6 +107,7 @@ impl TickGrid {
     pub fn restart(&mut self) {
         self.ticks = 0;
         self.not_before = Duration::ZERO;
+        self.began = Duration::ZERO;
     }
 
     /// The period.
@@ -101,6 +118,11 @@ impl TickGrid {
     /// Ticks dropped so far.
     pub fn missed(&self) -> u64 {
         self.missed
+    }
+
+    /// The current tick's index: 0 at tick 0, dropped ticks counted.
+    pub fn index(&self) -> u64 {
+        self.ticks as u64
     }
 
     fn drop_ticks(&mut self, n: u32) {
@@ -145,6 +167,7 @@ impl TickGrid {
         if whole > 0 || late >= self.period / 2 {
             self.not_before = woke + self.period / 2;
         }
+        self.began = woke;
         Tick {
             late: late.as_secs_f64(),
             dropped: dropped.saturating_add(whole),
@@ -153,6 +176,17 @@ impl TickGrid {
 }
 
 impl TickGrid {
+    /// The current tick seen again `now` after tick 0, just before the
+    /// loop's read ([`Clock::before_read`]): if half a period or more
+    /// passed since it began (the host stalled after its wake), the tick
+    /// as [`TickGrid::woke`] gives it had it woken `now` (the whole
+    /// periods since its deadline dropped and counted, `late` what is
+    /// left, the next tick due half a period after now at the earliest);
+    /// else `None`.
+    pub fn reread(&mut self, now: Duration) -> Option<Tick> {
+        (now.saturating_sub(self.began) >= self.period / 2).then(|| self.woke(now, 0))
+    }
+
     /// The next tick of a host whose work takes no time but which sleeps
     /// the `stalls` ((tick, how long) pairs; ticks counted from 1 after
     /// tick 0, dropped ones too) past their deadlines, asked `now` after
@@ -233,6 +267,10 @@ impl Clock for WallClock {
             std::thread::sleep(due - now);
         }
         self.grid.woke(self.start.elapsed(), dropped)
+    }
+
+    fn before_read(&mut self) -> Option<Tick> {
+        self.grid.reread(self.start.elapsed())
     }
 }
 

@@ -11,7 +11,7 @@ use super::{Clock, Plan};
 use crate::control::{Controller, ControllerInfo};
 use crate::error::Error;
 use crate::metrics::RunMetrics;
-use crate::plant::{BodyShape, Command, Measurement};
+use crate::plant::{ActuatorError, BodyShape, Command, Measurement};
 use crate::reference::{GaitReference, RefSample};
 use crate::safety::SafetyMonitor;
 use crate::scenario::ControllerName;
@@ -49,7 +49,10 @@ fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace
 /// are on. A late sample is a longer step, never a stale one: after a
 /// stall the plan catches up with the ticks dropped (never past the
 /// active plan's last sample, which always runs), and the controller is
-/// told the time that really passed. On a simulated clock every sample
+/// told the time that really passed. A host that stalls after the tick
+/// began, before the read, moves the sample to the read's time the same
+/// way ([`Clock::before_read`]): a measurement is never used at a time
+/// earlier than it was taken. On a simulated clock every sample
 /// is on the grid: sample k at k·h, dt = h. The backend's own timestamp is
 /// kept in [`Trace::t_backend`], and read only by the safety monitor's
 /// velocity check (over the backend's own time between its samples).
@@ -103,8 +106,7 @@ pub fn run_loop_with(
 ) -> Result<LoopOutcome, Error> {
     let name = backend.actuator().name();
     check_interfaces(controller, name, &backend.interfaces())?;
-    let n = plan.len();
-    let h = plan.h;
+    let (n, h) = (plan.len(), plan.h);
     let mut tr = reserve_trace(&backend, plan, pose_every);
     tr.cycle = reference.cycle();
     let clamped_before = monitor.rate_limited();
@@ -123,27 +125,28 @@ pub fn run_loop_with(
     let mut energy = EnergyWindow::new(plan.window(), &backend);
     let mut window = WindowMarks::new(plan.window());
     let mut stopping: Option<Stopping> = None;
-    let mut k = 0;
+    let mut k = 0usize;
     while stop.is_none() {
-        let t = at.t(h);
-        let (r, envelope) = match held_or_planned(&stopping, at, plan, reference, t) {
-            Ok(Some(x)) => x,
-            Ok(None) => break,
-            Err(s) => {
-                stop = Some(s);
-                break;
-            }
-        };
-        window.sample(k, at.plan);
         if pose_every > 0 && k.is_multiple_of(pose_every) {
             tr.poses.push(backend.body_poses());
         }
-        let m = match backend.actuator().read() {
-            Ok(m) => m,
-            Err(e) => {
-                stop = Some(Stop::Backend(e));
-                break;
-            }
+        let time = (&mut at, &mut dt, last_index(&stopping, n));
+        if let Err(e) = on_read_time(clock, time, h, (&mut tr, &mut backend, &mut energy)) {
+            stop = Some(Stop::Backend(e));
+            break;
+        }
+        let t = at.t(h);
+        let planned = held_or_planned(&stopping, at, plan, reference, t);
+        let Ok(Some((r, envelope))) = planned else {
+            // Past the plan's end (`Ok(None)`), or the stop it ends in.
+            stop = planned.err();
+            break;
+        };
+        window.sample(k, at.plan);
+        let read = backend.actuator().read();
+        let Ok(m) = read else {
+            stop = read.err().map(Stop::Backend);
+            break;
         };
         let (command, r) = command_for(
             (&mut stopping, plan, controller, monitor),
@@ -153,11 +156,12 @@ pub fn run_loop_with(
         );
         let written = backend.actuator().write(&command);
         let recorded = (t, &r, &m, &command, envelope);
-        // During a hold the controller is off the drives: its estimates
-        // are not recorded as if live (NaN in the CSV, a gap in the plots).
-        let holding = stopping.as_ref().is_some_and(|s| s.holds.active.is_some());
-        let live = (!holding).then_some(&*controller);
-        record_sample(&mut tr, (&backend, &mut sink), live, recorded);
+        record_sample(
+            &mut tr,
+            (&backend, &mut sink),
+            (&*controller, &stopping),
+            recorded,
+        );
         stop = (written.err().map(Stop::Backend))
             .or_else(|| monitor.fault().map(|f| Stop::Safety(f.clone())));
         if stop.is_some() {
@@ -169,33 +173,32 @@ pub fn run_loop_with(
             // The plan's last sample: no tick after it; the loop ends.
             energy.passed(at.plan + 1, &backend);
             break;
-        } else {
-            let tick = clock.tick();
-            tr.lateness.push(tick.late);
-            let t_next = sampled.next(tick, last_index(&stopping, n), h).t(h);
-            begin_stops(
-                (operator, monitor, &mut backend, &mut *controller),
-                plan,
-                &mut stopping,
-                &mut stop,
-                AfterSample {
-                    k: sampled.plan,
-                    sampled: sampled.t(h),
-                    now: t_next,
-                },
-                &r,
-                (&m, command.applied()),
-                envelope,
-            );
-            // On the plan in force now: a stop begun here is the next
-            // sample's plan, however long the stall before it.
-            at = sampled.next(tick, last_index(&stopping, n), h);
-            dt = at.since(&sampled, h);
-            if let Err(e) = backend.advance(dt) {
-                stop = Some(Stop::Backend(e));
-            }
-            energy.passed(at.plan, &backend);
         }
+        let tick = clock.tick();
+        tr.lateness.push(tick.late);
+        let t_next = sampled.next(tick, last_index(&stopping, n), h).t(h);
+        begin_stops(
+            (operator, monitor, &mut backend, &mut *controller),
+            plan,
+            &mut stopping,
+            &mut stop,
+            AfterSample {
+                k: sampled.plan,
+                sampled: sampled.t(h),
+                now: t_next,
+            },
+            &r,
+            (&m, command.applied()),
+            envelope,
+        );
+        // On the plan in force now: a stop begun here is the next
+        // sample's plan, however long the stall before it.
+        at = sampled.next(tick, last_index(&stopping, n), h);
+        dt = at.since(&sampled, h);
+        if let Err(e) = backend.advance(dt) {
+            stop = Some(Stop::Backend(e));
+        }
+        energy.passed(at.plan, &backend);
         k += 1;
     }
     // Over the trajectory, for a run that went through it.
@@ -208,6 +211,32 @@ pub fn run_loop_with(
     tr.window = window.over(tr.t.len());
     tr.rate_limited = monitor.rate_limited() - clamped_before;
     Ok(LoopOutcome::of(tr, stop, &stopping))
+}
+
+/// Before the read: a host that stalled since the tick began
+/// ([`Clock::before_read`]) moves the sample at `at` to the time its
+/// measurement is read at (never past the active plan's last sample
+/// `last`), the time passed added to the controller's `dt`, the tick's
+/// recorded lateness, a simulated plant and the energy window's marks.
+fn on_read_time(
+    clock: &mut dyn Clock,
+    (at, dt, last): (&mut LoopTime, &mut f64, usize),
+    h: f64,
+    (tr, backend, energy): (&mut Trace, &mut Backend<'_>, &mut EnergyWindow),
+) -> Result<(), ActuatorError> {
+    let Some(tick) = clock.before_read() else {
+        return Ok(());
+    };
+    let began = *at;
+    *at = began.moved(tick, last);
+    let passed = at.since(&began, h);
+    *dt += passed;
+    if let Some(l) = tr.lateness.last_mut() {
+        *l = tick.late;
+    }
+    backend.advance(passed)?;
+    energy.passed(at.plan, backend);
+    Ok(())
 }
 
 /// Lateness under this share of a period is jitter: the sample is taken
@@ -255,6 +284,25 @@ impl LoopTime {
         };
         Self {
             tick: ticks,
+            late,
+            plan,
+        }
+    }
+
+    /// This sample moved to `tick` ([`Clock::before_read`]: the host
+    /// stalled between the tick and the read): the plan catches up with
+    /// the ticks dropped, never past the active plan's last sample
+    /// `last` (where it is taken on the grid), and the sample is
+    /// `tick.late` into its period.
+    fn moved(self, tick: crate::runtime::Tick, last: usize) -> Self {
+        let wanted = self.plan as u64 + tick.dropped as u64;
+        let (plan, late) = if wanted > last as u64 && self.plan <= last {
+            (last.max(self.plan), 0.0)
+        } else {
+            (usize::try_from(wanted).unwrap_or(usize::MAX), tick.late)
+        };
+        Self {
+            tick: self.tick + tick.dropped as u64,
             late,
             plan,
         }
@@ -357,15 +405,18 @@ impl EnergyWindow {
 }
 
 /// Records sample (`t`, reference, measurement, command, envelope) in
-/// `tr`, with the controller's disturbance estimate and bandwidth (none
-/// while it is off the drives, `controller` `None`: a hold) and the
-/// backend's patient torque, and tells `sink`, if any.
+/// `tr`, with the controller's disturbance estimate and bandwidth and the
+/// backend's patient torque, and tells `sink`, if any. During a hold of
+/// `stopping` the controller is off the drives: its estimates are not
+/// recorded as if live (NaN in the CSV, a gap in the plots).
 fn record_sample(
     tr: &mut Trace,
     (backend, sink): (&Backend<'_>, &mut Option<&mut dyn SampleSink>),
-    controller: Option<&dyn Controller>,
+    (controller, stopping): (&dyn Controller, &Option<Stopping>),
     (t, r, m, command, envelope): (f64, &RefSample, &Measurement, &Command, f64),
 ) {
+    let holding = stopping.as_ref().is_some_and(|s| s.holds.active.is_some());
+    let controller = (!holding).then_some(controller);
     tr.push(
         t,
         r,

@@ -70,6 +70,12 @@ pub const FLAG_VOLTAGE: u8 = 1 << 3;
 /// the leg to rest; the exercise has ended.
 pub const FLAG_STOPPING: u8 = 1 << 4;
 
+/// How fast the host's clock and the rig's may drift apart, s/s: each
+/// side's floor of their offset may rise this fast since it last moved
+/// (docs/rig-protocol.md, "Only fresh commands", and the host's period,
+/// step 3). 100 ppm, a crystal's tolerance twice over.
+pub const CLOCK_DRIFT: f64 = 100e-6;
+
 /// Status bit: the emergency stop is pressed.
 pub const STATUS_ESTOP: u16 = 1 << 0;
 /// Status bit: a drive reports a fault.

@@ -912,6 +912,57 @@ fn a_tick_that_wakes_late_counts_the_periods_slept_through() {
     assert_eq!(grid.missed(), 4);
 }
 
+/// A host stalled after its wake, before the read (a SIGSTOP that lands
+/// between the clock's tick and the measurement): seen again before the
+/// read, the tick moves to the time the measurement is taken at, the
+/// periods since its deadline dropped and counted, and the next tick is
+/// due half a period after that at the earliest. Under half a period
+/// since the wake, the tick stays as it began.
+#[test]
+fn a_tick_seen_again_after_a_stall_moves_to_the_read() {
+    use exo_testbed::runtime::TickGrid;
+    use std::time::Duration;
+    let p = Duration::from_millis(10);
+    let mut grid = TickGrid::new(p);
+    let (due, dropped) = grid.next_deadline(p / 10);
+    assert_eq!((due, dropped), (p, 0));
+    let tick = grid.woke(p + p / 100, dropped);
+    assert_eq!(tick.dropped, 0);
+    assert_eq!(
+        grid.reread(p + p * 4 / 10),
+        None,
+        "0.39 of a period: jitter"
+    );
+    // Frozen 2.4 periods after the wake: the read is at tick 3 + 0.41.
+    let tick = grid.reread(p + p / 100 + p * 24 / 10).expect("moved");
+    assert_eq!(tick.dropped, 2, "{tick:?}");
+    assert!((tick.late - 0.0041).abs() < 1e-12, "{tick:?}");
+    assert_eq!((grid.index(), grid.missed()), (3, 2));
+    assert_eq!(grid.reread(p * 3 + p * 42 / 100), None, "moved once");
+    // Tick 4 is 0.59 of a period after the read: it runs.
+    let (due, dropped) = grid.next_deadline(p * 3 + p / 2);
+    assert_eq!((due, dropped), (p * 4, 0));
+    // Half a period after a wake counts; the next tick, half a period
+    // after the read, runs.
+    let _ = grid.woke(p * 4, 0);
+    let tick = grid.reread(p * 4 + p / 2).expect("half a period: moved");
+    assert_eq!((tick.dropped, tick.late), (0, 0.005));
+    let (due, dropped) = grid.next_deadline(p * 4 + p * 6 / 10);
+    assert_eq!((due, dropped), (p * 5, 0));
+    // Read 0.7 of a period into tick 5: tick 6 would follow by 0.3 of a
+    // period, a sliver, and is dropped.
+    let _ = grid.woke(p * 5, 0);
+    let tick = grid.reread(p * 5 + p * 7 / 10).expect("moved");
+    assert_eq!(tick.dropped, 0);
+    let (due, dropped) = grid.next_deadline(p * 5 + p * 8 / 10);
+    assert_eq!(
+        (due, dropped),
+        (p * 7, 1),
+        "tick 6 is a sliver after the read"
+    );
+    assert_eq!(grid.missed(), 3);
+}
+
 /// The torque-rate limit (`[safety] torque_rate`): a command is held within
 /// rate × h of the previous one (from zero at the first), counted; the
 /// envelope still wins over it (a stop's ramp is never outrun); a fault's

@@ -187,6 +187,7 @@ impl Lockstep {
             grid: TickGrid::new(Duration::from_secs_f64(period)),
             start: 0.0,
             stalls: Vec::new(),
+            after_wake: Vec::new(),
         }
     }
 
@@ -294,6 +295,9 @@ pub struct LockstepClock {
     /// (tick, how long): the host sleeps this much past that tick's
     /// deadline (ticks counted from 1 after `start`, dropped ones too).
     stalls: Vec<(u64, Duration)>,
+    /// (tick, how long): the host freezes this much right after that
+    /// tick woke, before the loop's read.
+    after_wake: Vec<(u64, Duration)>,
 }
 
 impl LockstepClock {
@@ -304,6 +308,17 @@ impl LockstepClock {
     /// gives the same run.
     pub fn stall(mut self, tick: u64, secs: f64) -> Self {
         self.stalls
+            .push((tick, Duration::from_secs_f64(secs.max(0.0))));
+        self
+    }
+
+    /// The host freezes for `secs` of virtual time right after tick
+    /// `tick` woke (counted as in [`LockstepClock::stall`]): after the
+    /// clock read its time, before the loop's read of the rig, as a
+    /// SIGSTOP that lands in the loop's work does. The tick is handed to
+    /// the loop as it woke; the rig's time has gone on by `secs`.
+    pub fn stall_after_wake(mut self, tick: u64, secs: f64) -> Self {
+        self.after_wake
             .push((tick, Duration::from_secs_f64(secs.max(0.0))));
         self
     }
@@ -322,10 +337,21 @@ impl Clock for LockstepClock {
     fn tick(&mut self) -> Tick {
         let mut inner = self.inner.borrow_mut();
         let since = Duration::from_secs_f64((inner.now - self.start).max(0.0));
+        let before = self.grid.index();
         let (woke, tick) = self.grid.stalled_tick(since, &self.stalls);
+        let at = self.grid.index();
+        let frozen: Duration = (self.after_wake.iter())
+            .filter(|(k, _)| *k > before && *k <= at)
+            .map(|(_, s)| *s)
+            .sum();
         // A broken pump shows at the next wait, which reports it.
-        let _ = inner.advance(self.start + woke.as_secs_f64());
+        let _ = inner.advance(self.start + (woke + frozen).as_secs_f64());
         tick
+    }
+
+    fn before_read(&mut self) -> Option<Tick> {
+        let now = self.inner.borrow().now - self.start;
+        self.grid.reread(Duration::from_secs_f64(now.max(0.0)))
     }
 }
 

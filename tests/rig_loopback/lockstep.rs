@@ -1041,10 +1041,15 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
     // Every registered tracking controller, as docs/deploy.md says.
     for c in exo_testbed::control::Registry::shipped().tracking() {
         let c = c.name();
-        let clean = deploy_stalled(&format!("stall-clean-{c}"), c, &[]);
+        let clean = deploy_stalled(&format!("stall-clean-{c}"), c, &[], StallAt::Sleep);
         assert_eq!(clean.code, 0, "{c}: {}", clean.stderr);
         let base = common::largest_full_step(&clean.report.as_ref().unwrap().run.trace);
-        let d = deploy_stalled(&format!("stall-{c}"), c, &stalls(&|j| j % 3 + 1));
+        let d = deploy_stalled(
+            &format!("stall-{c}"),
+            c,
+            &stalls(&|j| j % 3 + 1),
+            StallAt::Sleep,
+        );
         assert_eq!(d.code, 0, "{c}: {}\n{}", d.stderr, d.log);
         let report = d.report.as_ref().unwrap();
         let slept: u64 = (0..20).map(|j| j % 3 + 1).sum();
@@ -1060,7 +1065,12 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
                 "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
             );
         }
-        let long = deploy_stalled(&format!("stall-long-{c}"), c, &stalls(&|j| 4 + j % 7));
+        let long = deploy_stalled(
+            &format!("stall-long-{c}"),
+            c,
+            &stalls(&|j| 4 + j % 7),
+            StallAt::Sleep,
+        );
         let stop = &long.summary["runs"][0]["stop"];
         assert_eq!(stop["reason"], "drive-fault", "{c}: {stop}");
         assert!(
@@ -1068,6 +1078,94 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
             "{c}: {stop}"
         );
     }
+}
+
+/// The host frozen right after its tick woke, before the read (a SIGSTOP
+/// that lands in the loop's work rather than in its sleep), at the same
+/// 20 points and for the same 13.7-33.7 ms as
+/// [`a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog`]:
+/// the measurement is taken that much after the tick, so the sample must
+/// be on the read's time, not the tick's. Every registered controller's
+/// deploy completes with the stalls' periods dropped, each torque step
+/// within the torque-rate limit's 30 N·m, and TSC-LADRC's largest within
+/// 1.5× its clean deploy's (measured 14.9 against 13.7 N·m; TSC 17.4
+/// against 18.2, PID 12.2 against 5.7, TSC-LADRC-AAN 13.5 against 7.5,
+/// TSC-AAN-RBF 7.3 against 3.8). Before the loop asked its clock
+/// again before the read, the stalled sample kept the tick's time: two
+/// samples read the same measurement 33.7 ms apart on loop time, and
+/// TSC-LADRC's deploy ended at 1.88 s in a false safety stop (a frozen
+/// hip encoder at 0.6 rad/s); on a real host the same stale time swung
+/// the torque by the rate limit.
+#[test]
+fn a_host_stalled_between_its_tick_and_its_read_does_not_jolt_the_leg() {
+    let stalls: Vec<(u64, f64)> = (0..20)
+        .map(|j| (151 + j * 17, (j % 3 + 1) as f64 * 0.01 + 0.0037))
+        .collect();
+    let slept: u64 = (0..20).map(|j| j % 3 + 1).sum();
+    for c in exo_testbed::control::Registry::shipped().tracking() {
+        let c = c.name();
+        let clean = deploy_stalled(&format!("wake-clean-{c}"), c, &[], StallAt::Sleep);
+        assert_eq!(clean.code, 0, "{c}: {}", clean.stderr);
+        let base = common::largest_full_step(&clean.report.as_ref().unwrap().run.trace);
+        let d = deploy_stalled(&format!("wake-{c}"), c, &stalls, StallAt::AfterWake);
+        assert_eq!(d.code, 0, "{c}: {}\n{}", d.stderr, d.log);
+        let report = d.report.as_ref().unwrap();
+        assert_eq!(report.rig.timing.missed_deadlines, slept, "{c}");
+        let step = common::largest_full_step(&report.run.trace);
+        eprintln!("{c}: after-wake stalls, largest step {step:.2} N·m, clean {base:.2}");
+        assert!(step <= 30.0 + 1e-9, "{c}: a step of {step:.1} N·m");
+        if c == "tsc-ladrc" {
+            assert!(
+                step <= 1.5 * base,
+                "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
+            );
+        }
+    }
+}
+
+/// The polls of every 7th period held up 2 ms on their way to the rig
+/// (two thirds of the reply window: a busy switch), from 0.5 s on: the rig samples that much later
+/// in the period, its timestamp says so, and the host refers the
+/// measurement back to the period's instant (docs/rig-protocol.md, the
+/// host's period, step 3). The deploy completes and TSC-LADRC's largest
+/// torque step stays within 1.5× its clean deploy's (measured 13.66
+/// against 13.68 N·m). Taken as on time, as before (only a re-sent poll's
+/// answer was referred back), the 2 ms of motion kicked the observer: a
+/// largest step of 30.0 N·m, the rate limit.
+#[test]
+fn a_poll_held_up_on_the_way_is_referred_back_to_its_period() {
+    use exo_testbed::wire::protocol::FLAG_REQUEST;
+    let _shared = lockstep_only();
+    let clean = deploy("held-poll-clean", &[]);
+    assert_eq!(clean.code, 0, "{}", clean.stderr);
+    let base = common::largest_full_step(&clean.report.as_ref().unwrap().run.trace);
+    // Every poll of every 7th period (its retries too: a retry's answer
+    // is referred back by the retry's own delay), each 2 ms.
+    let d = deploy_through(
+        "held-poll",
+        Box::new(move |now, bytes| match decode(bytes) {
+            Ok(Datagram::Command(_, c))
+                if c.flags & FLAG_REQUEST != 0
+                    && now > 0.5
+                    && ((now / H) as u64).is_multiple_of(7) =>
+            {
+                vec![0.002]
+            }
+            _ => vec![0.0],
+        }),
+    );
+    assert_eq!(d.code, 0, "{}\n{}", d.stderr, d.log);
+    let report = d.report.as_ref().unwrap();
+    assert_eq!(
+        report.rig.link.missed_samples, 0,
+        "2 ms is inside the window"
+    );
+    let step = common::largest_full_step(&report.run.trace);
+    eprintln!("every 7th period's polls held 2 ms: largest step {step:.2} N·m, clean {base:.2}");
+    assert!(
+        step <= 1.5 * base,
+        "a torque step of {step:.1} N·m against {base:.1} N·m clean"
+    );
 }
 
 /// A host written by hand against an [`exo_testbed::rig::Emulator`] on

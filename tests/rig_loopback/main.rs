@@ -423,6 +423,10 @@ impl exo_testbed::runtime::Clock for Interrupting {
         }
         self.inner.tick()
     }
+
+    fn before_read(&mut self) -> Option<exo_testbed::runtime::Tick> {
+        self.inner.before_read()
+    }
 }
 
 thread_local! {
@@ -430,8 +434,9 @@ thread_local! {
     static SIGNALS: std::cell::RefCell<Vec<(f64, exo_testbed::runtime::Signal)>> =
         const { std::cell::RefCell::new(Vec::new()) };
     /// The host stalls of the next [`deploy_controller`] on this thread:
-    /// (tick, seconds), [`crate::harness::LockstepClock::stall`].
-    static STALLS: std::cell::RefCell<Vec<(u64, f64)>> =
+    /// (tick, seconds, where), [`crate::harness::LockstepClock::stall`]
+    /// or, after the wake, [`crate::harness::LockstepClock::stall_after_wake`].
+    static STALLS: std::cell::RefCell<Vec<(u64, f64, StallAt)>> =
         const { std::cell::RefCell::new(Vec::new()) };
     /// A signal the next [`deploy_controller`] on this thread raises when
     /// the host link's virtual time reaches the given s (before and
@@ -496,12 +501,13 @@ fn deploy_controller(
     let reference = common::reference(&sc);
     let kind = ControllerName::new(controller).expect("a controller's name");
     let operator = OperatorStop::new();
-    let stalled = STALLS
-        .with(|s| s.take())
-        .into_iter()
-        .fold(lockstep.clock(sc.time.sample_time), |c, (k, secs)| {
-            c.stall(k, secs)
-        });
+    let stalled = STALLS.with(|s| s.take()).into_iter().fold(
+        lockstep.clock(sc.time.sample_time),
+        |c, (k, secs, at)| match at {
+            StallAt::Sleep => c.stall(k, secs),
+            StallAt::AfterWake => c.stall_after_wake(k, secs),
+        },
+    );
     let mut clock = Interrupting {
         inner: stalled,
         h: sc.time.sample_time,
@@ -942,10 +948,19 @@ fn k0_of(tr: &exo_testbed::trace::Trace) -> usize {
     tr.t.iter().position(|t| *t >= 2.0).unwrap()
 }
 
+/// Where in a period a lock-step host stall lands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum StallAt {
+    /// In the clock's sleep, past the tick's deadline.
+    Sleep,
+    /// Right after the tick woke, before the loop's read.
+    AfterWake,
+}
+
 /// `rig-loopback.toml`'s `controller` in lock-step, the host frozen
-/// `stalls` ((tick, seconds)) while the rig's time goes on.
-fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)]) -> Deployed {
-    STALLS.with(|s| *s.borrow_mut() = stalls.to_vec());
+/// `stalls` ((tick, seconds)) at `at` while the rig's time goes on.
+fn deploy_stalled(name: &str, controller: &str, stalls: &[(u64, f64)], at: StallAt) -> Deployed {
+    STALLS.with(|s| *s.borrow_mut() = stalls.iter().map(|&(k, secs)| (k, secs, at)).collect());
     let scenario = repo("scenarios/rig-loopback.toml");
     deploy_controller(name, &scenario, &scenario, &[], controller, false)
 }

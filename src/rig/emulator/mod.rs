@@ -15,6 +15,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+pub use crate::wire::protocol::CLOCK_DRIFT;
+
 use super::faults::InjectedFault;
 use super::link::nothing_to_read;
 use super::link::Rejected;
@@ -44,12 +46,6 @@ pub const MAX_DAMPING: f64 = 200.0;
 /// host's command says STOPPING, s: the shortest move of a controlled
 /// stop (`testbed run` fades them over the stop's own move).
 pub const STOP_FADE: f64 = 0.5;
-
-/// How fast the host's clock and the rig's may drift apart, s/s: the rig's
-/// estimate of their offset may rise this fast between commands
-/// (docs/rig-protocol.md, "Only fresh commands"). 100 ppm, a crystal's
-/// tolerance twice over.
-pub const CLOCK_DRIFT: f64 = 100e-6;
 
 /// What the emulator needs besides its plant and socket.
 #[derive(Debug, Clone)]

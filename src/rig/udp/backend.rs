@@ -48,6 +48,8 @@ impl Actuator for UdpRig {
     fn activate(&mut self) -> Result<(), ActuatorError> {
         self.t0 = self.time.now();
         self.filter.reset();
+        // The rig may have restarted its clock: the offset is set afresh.
+        self.sample_delay.reset();
         // A disabling command first: a rig whose watchdog latched in an
         // earlier session honours an enabling one only after it.
         self.send(&Command::OFF, false)?;
@@ -193,19 +195,21 @@ impl Actuator for UdpRig {
 }
 
 impl UdpRig {
-    /// A measurement that answers a retried poll, taken by the rig
-    /// `answered_after` s after the period's instant, referred back to that
-    /// instant along its velocity (θ − θ̇ · δ), so that the controller sees
-    /// every sample on the loop's grid: a retry would otherwise shift the
-    /// sample by up to the reply window (0.3 of a period) and kick the
-    /// observer by that much motion. Its rig time `t` is referred back
-    /// with it, so that angle and time stay one sample (the safety
-    /// monitor's velocity check divides by the rig's time between
-    /// samples). Without a velocity it is left as it is.
+    /// A measurement the rig sampled δ = `sampled_after` s later in the
+    /// period than the quickest ([`super::SampleDelay`]: a re-sent poll's
+    /// answer, a poll held up on the way, a rig that answered late),
+    /// referred back to the period's instant along its velocity
+    /// (θ − θ̇ · δ), so that the controller sees every sample on the
+    /// loop's grid: a sample a millisecond late otherwise kicks the
+    /// observer by that much motion (a retry shifts it by up to the reply
+    /// window, 0.3 of a period). Its rig time `t` is referred back with
+    /// it, so that angle and time stay one sample (the safety monitor's
+    /// velocity check divides by the rig's time between samples). Without
+    /// a velocity it is left as it is.
     fn at_period_start(&self, mut m: Measurement) -> Measurement {
         if let Some(qd) = m.theta_dot {
-            m.theta -= qd * self.answered_after;
-            m.t -= self.answered_after;
+            m.theta -= qd * self.sampled_after;
+            m.t -= self.sampled_after;
         }
         m
     }

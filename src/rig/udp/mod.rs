@@ -5,6 +5,9 @@
 //! drives is `backend.rs`.
 
 mod backend;
+mod sampled;
+
+pub use sampled::{SampleDelay, STAMP_RESOLUTION};
 
 use std::net::{SocketAddr, UdpSocket};
 
@@ -84,9 +87,11 @@ pub struct UdpRig {
     unopened: Option<ActuatorError>,
     last_valid: Option<Measurement>,
     missed_in_row: u32,
-    /// How long after the period's first poll the poll that the last
-    /// accepted measurement answers was sent, s (0 unless a retry's).
-    answered_after: f64,
+    /// How much later after the period's first poll the last accepted
+    /// measurement was sampled than the quickest one, s ([`SampleDelay`]):
+    /// 0 on time; a re-sent poll's delay, or a poll held up.
+    sampled_after: f64,
+    sample_delay: SampleDelay,
     /// The rig's timestamp of the last accepted measurement, µs (its own
     /// clock, any origin), and of the session's first: [`Measurement::t`]
     /// (and so `t_backend`) is their difference, integer µs to the last
@@ -147,7 +152,8 @@ impl UdpRig {
             unopened: None,
             last_valid: None,
             missed_in_row: 0,
-            answered_after: 0.0,
+            sampled_after: 0.0,
+            sample_delay: SampleDelay::default(),
             stamp_us: 0,
             first_stamp_us: None,
             stats: LinkStats::default(),
@@ -430,8 +436,7 @@ impl UdpRig {
     /// from the session's first measurement (s, from integer µs; logged as
     /// `t_backend`, never used for the plan).
     fn measurement(&self, m: &MeasurementMsg) -> Measurement {
-        let first = self.first_stamp_us.unwrap_or(self.stamp_us);
-        let t = self.stamp_us.wrapping_sub(first) as f64 * 1e-6;
+        let t = self.stamp_secs();
         let bit = |b| m.status & b != 0;
         let v2 = |v: [f32; 2]| Vector2::new(v[0] as f64, v[1] as f64);
         let strap = !bit(STATUS_NO_STRAP_SENSORS);
@@ -458,6 +463,13 @@ impl UdpRig {
             },
             fresh: true,
         }
+    }
+
+    /// The last accepted measurement's rig timestamp from the session's
+    /// first, s (integer µs to the last).
+    fn stamp_secs(&self) -> f64 {
+        let first = self.first_stamp_us.unwrap_or(self.stamp_us);
+        self.stamp_us.wrapping_sub(first) as f64 * 1e-6
     }
 
     /// Drops what queued since the last period (late replies, strays):
@@ -506,8 +518,6 @@ impl UdpRig {
         self.stats.polls_sent += 1;
         let mut last = first;
         let mut sent = 1;
-        // When each poll of the period went out, after the first, s.
-        let mut sent_after = [0.0f64; 1 + crate::scenario::MAX_RETRIES as usize];
         loop {
             if reached(self, window) {
                 return Ok(None);
@@ -518,14 +528,15 @@ impl UdpRig {
             match self.receive(wait)? {
                 Some(n) => match self.judge(n, (first, last)) {
                     Ok(m) => {
-                        // `judge` accepted an ack in first..=last: poll i of
-                        // the `sent` this period (clamped, never out of
-                        // bounds).
-                        let i = (m.ack.wrapping_sub(first) as usize).min(sent as usize - 1);
-                        self.answered_after = sent_after[i];
+                        // Sampled after the first poll by the rig's stamp
+                        // against its clock's offset: a retry's answer by
+                        // about that retry's delay.
+                        let round_trip = self.time.now() - start;
+                        let stamp = self.stamp_secs();
+                        self.sampled_after = self.sample_delay.delay(stamp, start, round_trip);
                         // Within the room reserved at connect: never allocates.
                         if self.round_trips.len() < self.round_trips.capacity() {
-                            self.round_trips.push((self.time.now() - start) * 1e6);
+                            self.round_trips.push(round_trip * 1e6);
                         }
                         return Ok(Some(m));
                     }
@@ -539,9 +550,6 @@ impl UdpRig {
                         return Ok(None);
                     }
                     if sent < tries && reached(self, retry_at) {
-                        if let Some(at) = sent_after.get_mut(sent as usize) {
-                            *at = elapsed(self);
-                        }
                         last = self.send(&command, true)?;
                         sent += 1;
                         self.stats.polls_sent += 1;

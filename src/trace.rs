@@ -46,7 +46,9 @@ pub struct Trace {
     pub torque_scale: Vec<f64>,
     /// How late each tick after a sample began, s, past its place on the
     /// clock's grid (under a period: whole periods are dropped ticks; 0 on
-    /// a simulated clock).
+    /// a simulated clock); for a sample moved to its read's time
+    /// ([`crate::runtime::Clock::before_read`]), how late the read was,
+    /// past the tick it moved to.
     pub lateness: Vec<f64>,
     /// Samples whose command the safety monitor's torque-rate limit
     /// clamped (`[safety] torque_rate`).

@@ -4,6 +4,16 @@
 
 use std::time::Duration;
 
+/// Lateness under this share of a period is jitter: the sample is taken
+/// on the grid (a machine on time gives the same run to the bit). A tick
+/// later than that is on its true time
+/// ([`run_loop`](crate::runtime::run_loop)), and so is a sample whose read
+/// came that much after its tick began ([`TickGrid::reread`]): the rig
+/// samples when the poll goes out, so a sample taken as on the grid is
+/// off by at most about twice this (2 %: 200 µs at 100 Hz, 0.2 mrad at
+/// 1 rad/s; docs/safety.md, "A late sample").
+pub const ON_GRID: f64 = 0.02;
+
 /// What the clock says of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Tick {
@@ -29,7 +39,7 @@ pub trait Clock {
     fn tick(&mut self) -> Tick;
 
     /// Asked by the loop just before each sample's read: the tick moved to
-    /// now, if the host stalled half a period or more since the tick began
+    /// now, if [`ON_GRID`] of a period or more passed since the tick began
     /// (a stall between the clock's wake and the read: the measurement is
     /// taken that much later than the tick says). The periods since its
     /// deadline are dropped and counted, and `late` is what is left
@@ -177,14 +187,16 @@ impl TickGrid {
 
 impl TickGrid {
     /// The current tick seen again `now` after tick 0, just before the
-    /// loop's read ([`Clock::before_read`]): if half a period or more
-    /// passed since it began (the host stalled after its wake), the tick
-    /// as [`TickGrid::woke`] gives it had it woken `now` (the whole
-    /// periods since its deadline dropped and counted, `late` what is
-    /// left, the next tick due half a period after now at the earliest);
-    /// else `None`.
+    /// loop's read ([`Clock::before_read`]): if [`ON_GRID`] of a period or
+    /// more passed since it began (the host stalled after its wake, or
+    /// its work before the read took that long), the tick as
+    /// [`TickGrid::woke`] gives it had it woken `now` (the whole periods
+    /// since its deadline dropped and counted, `late` what is left; after
+    /// half a period or more, the next tick due half a period after now
+    /// at the earliest); else `None`.
     pub fn reread(&mut self, now: Duration) -> Option<Tick> {
-        (now.saturating_sub(self.began) >= self.period / 2).then(|| self.woke(now, 0))
+        let jitter = self.period.mul_f64(ON_GRID);
+        (now.saturating_sub(self.began) >= jitter).then(|| self.woke(now, 0))
     }
 
     /// The next tick of a host whose work takes no time but which sleeps
@@ -285,6 +297,9 @@ pub struct StallClock {
     grid: TickGrid,
     now: Duration,
     stalls: Vec<(u64, Duration)>,
+    /// (tick, how long): the host freezes this much right after that
+    /// tick woke, before the loop's read.
+    after_wake: Vec<(u64, Duration)>,
 }
 
 impl StallClock {
@@ -299,7 +314,18 @@ impl StallClock {
                 .iter()
                 .map(|&(k, s)| (k, Duration::from_secs_f64(s.max(0.0))))
                 .collect(),
+            after_wake: Vec::new(),
         }
+    }
+
+    /// The host also freezes `secs` right after tick `tick` woke, before
+    /// the loop's read (counted as in [`StallClock::new`]): a stall that
+    /// lands in the loop's work, which the loop sees when it asks the
+    /// clock again ([`Clock::before_read`]).
+    pub fn stall_after_wake(mut self, tick: u64, secs: f64) -> Self {
+        self.after_wake
+            .push((tick, Duration::from_secs_f64(secs.max(0.0))));
+        self
     }
 }
 
@@ -314,8 +340,18 @@ impl Clock for StallClock {
     }
 
     fn tick(&mut self) -> Tick {
+        let before = self.grid.index();
         let (woke, tick) = self.grid.stalled_tick(self.now, &self.stalls);
-        self.now = woke;
+        let at = self.grid.index();
+        let frozen: Duration = (self.after_wake.iter())
+            .filter(|(k, _)| *k > before && *k <= at)
+            .map(|(_, s)| *s)
+            .sum();
+        self.now = woke + frozen;
         tick
+    }
+
+    fn before_read(&mut self) -> Option<Tick> {
+        self.grid.reread(self.now)
     }
 }

@@ -26,7 +26,7 @@ mod stop;
 mod stopping;
 
 pub use backend::{check_interfaces, preflight, Backend};
-pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock};
+pub use clock::{Clock, SimClock, StallClock, Tick, TickGrid, WallClock, ON_GRID};
 pub use compliance::{Compliance, SPEED_SHARE, WALL_BAND};
 pub use deck::{plate_bottom, Deck, DECK_CLEARANCE};
 pub use hold::{MAX_HOLD, MAX_HOLDS, QUIET};
@@ -36,5 +36,5 @@ pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
     MOVE_SPEED_FRACTION,
 };
-pub use run::{run_loop, run_loop_with, RunResult, SampleSink, ON_GRID};
+pub use run::{run_loop, run_loop_with, RunResult, SampleSink};
 pub use stop::{LoopOutcome, Stop, StopTrigger, INTERACTION_ENVELOPE};

@@ -3,6 +3,7 @@
 use nalgebra::Vector2;
 
 use super::backend::{activate, check_interfaces, halt, Backend};
+use super::clock::ON_GRID;
 use super::command::command_for;
 use super::operator::OperatorStop;
 use super::stop::{Cause, LoopOutcome, Stop, StopTrigger, Stopping};
@@ -52,7 +53,8 @@ fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace
 /// told the time that really passed. A host that stalls after the tick
 /// began, before the read, moves the sample to the read's time the same
 /// way ([`Clock::before_read`]): a measurement is never used at a time
-/// earlier than it was taken. On a simulated clock every sample
+/// earlier than it was taken by more than the grid's jitter
+/// ([`ON_GRID`]). On a simulated clock every sample
 /// is on the grid: sample k at k·h, dt = h. The backend's own timestamp is
 /// kept in [`Trace::t_backend`], and read only by the safety monitor's
 /// velocity check (over the backend's own time between its samples).
@@ -127,13 +129,13 @@ pub fn run_loop_with(
     let mut stopping: Option<Stopping> = None;
     let mut k = 0usize;
     while stop.is_none() {
-        if pose_every > 0 && k.is_multiple_of(pose_every) {
-            tr.poses.push(backend.body_poses());
-        }
         let time = (&mut at, &mut dt, last_index(&stopping, n));
         if let Err(e) = on_read_time(clock, time, h, (&mut tr, &mut backend, &mut energy)) {
             stop = Some(Stop::Backend(e));
             break;
+        }
+        if pose_every > 0 && k.is_multiple_of(pose_every) {
+            tr.poses.push(backend.body_poses());
         }
         let t = at.t(h);
         let planned = held_or_planned(&stopping, at, plan, reference, t);
@@ -239,11 +241,6 @@ fn on_read_time(
     Ok(())
 }
 
-/// Lateness under this share of a period is jitter: the sample is taken
-/// on the grid (a machine on time gives the same run to the bit). A tick
-/// later than that is on its true time ([`run_loop`]).
-pub const ON_GRID: f64 = 0.1;
-
 /// Where the loop is in time: the tick of the sample (samples run plus
 /// ticks dropped, so the sample is at `tick · h + late` s of loop time)
 /// and the plan's sample it is taken at.
@@ -291,13 +288,14 @@ impl LoopTime {
 
     /// This sample moved to `tick` ([`Clock::before_read`]: the host
     /// stalled between the tick and the read): the plan catches up with
-    /// the ticks dropped, never past the active plan's last sample
-    /// `last` (where it is taken on the grid), and the sample is
-    /// `tick.late` into its period.
+    /// the ticks dropped, and the sample is `tick.late` into its period;
+    /// but never past the active plan's last sample `last`, which is
+    /// taken on the grid of its tick (up to a period before the read, as
+    /// [`LoopTime::next`] takes it).
     fn moved(self, tick: crate::runtime::Tick, last: usize) -> Self {
         let wanted = self.plan as u64 + tick.dropped as u64;
         let (plan, late) = if wanted > last as u64 && self.plan <= last {
-            (last.max(self.plan), 0.0)
+            (last, 0.0)
         } else {
             (usize::try_from(wanted).unwrap_or(usize::MAX), tick.late)
         };

@@ -614,9 +614,11 @@ fn a_deploy_on_a_clock_of_another_period_is_refused_before_the_rig() {
 /// the timestamps' resolution is none.
 #[test]
 fn a_measurement_sampled_late_in_its_period_is_told_by_its_stamp() {
-    use exo_testbed::rig::udp::SampleDelay;
+    use exo_testbed::rig::udp::{SampleDelay, STAMP_RESOLUTION};
     use exo_testbed::wire::protocol::CLOCK_DRIFT;
     let mut d = SampleDelay::default();
+    // The floor may have risen 100 ppm of the time since it moved.
+    let within = |d: f64, want: f64, since: f64| (d - (want - CLOCK_DRIFT * since)).abs() < 1e-9;
     // The rig's clock 1000 s ahead of the host's, 80 µs from poll to sample.
     let offset = 1000.0 + 80e-6;
     assert_eq!(
@@ -624,31 +626,32 @@ fn a_measurement_sampled_late_in_its_period_is_told_by_its_stamp() {
         0.0,
         "the first sets the floor"
     );
+    // 1.5 µs over the floor, 0.1 ms later: under the resolution.
+    const { assert!(1.5e-6 < STAMP_RESOLUTION) };
     assert_eq!(
-        d.delay(0.01 + offset + 1e-6, 0.01, 160e-6),
+        d.delay(1e-4 + offset + 1.5e-6, 1e-4, 160e-6),
         0.0,
-        "1 µs: resolution"
+        "resolution"
     );
-    // Answered 1.08 ms late (a rig preempted): 1.08 ms, within its round
-    // trip, less the floor's drift allowance (100 ppm of 0.02 s, 2 µs).
-    let within = |d: f64, want: f64, since: f64| (d - (want - CLOCK_DRIFT * since)).abs() < 1e-9;
+    // Over its own round trip by under the resolution: the round trip.
+    assert_eq!(d.delay(2e-4 + offset + 1.501e-3, 2e-4, 1.5e-3), 1.5e-3);
+    // Answered 1.08 ms late (a rig preempted): 1.08 ms, within its round trip.
     let late = d.delay(0.02 + offset + 1.08e-3, 0.02, 1.2e-3);
     assert!(within(late, 1.08e-3, 0.02), "{late}");
     // A retry's answer, 1 ms after the first poll, says so by its stamp.
     let retried = d.delay(0.03 + offset + 1e-3, 0.03, 1.1e-3);
     assert!(within(retried, 1e-3, 0.03), "{retried}");
-    // Never more than its own round trip.
-    let held = d.delay(0.04 + offset + 1.5e-3, 0.04, 1.5e-3 + 1e-6);
-    assert!(held <= 1.5e-3 + 1e-6 && held > 1.49e-3, "{held}");
     // Quicker than the floor: the floor falls to it.
     assert_eq!(d.delay(0.05 + offset - 30e-6, 0.05, 100e-6), 0.0);
-    let after = d.delay(0.06 + offset - 30e-6 + 0.5e-3, 0.06, 0.6e-3);
+    let floor = offset - 30e-6;
+    let after = d.delay(0.06 + floor + 0.5e-3, 0.06, 0.6e-3);
     assert!(within(after, 0.5e-3, 0.01), "{after}");
-    // Drift: an hour later the floor may have risen 100 ppm of it, and a
-    // rig clock that ran that much fast reads as on time.
+    // An hour on, the rig's clock 100 ppm fast: the floor has risen with
+    // it, and a sample 0.4 ms late reads 0.4 ms late.
     let hour = 3600.0;
-    let drifted = offset - 30e-6 + CLOCK_DRIFT * (hour - 0.06);
-    assert_eq!(d.delay(hour + drifted, hour, 100e-6), 0.0);
+    let drifted = floor + CLOCK_DRIFT * (hour - 0.05);
+    let late = d.delay(hour + drifted + 0.4e-3, hour, 0.5e-3);
+    assert!((late - 0.4e-3).abs() < 1e-9, "{late}");
     // A rig clock that jumped 5 ms ahead: more than the round trip over the
     // floor, so the floor is set afresh, and the next on-time sample is
     // on time.

@@ -915,9 +915,10 @@ fn a_tick_that_wakes_late_counts_the_periods_slept_through() {
 /// A host stalled after its wake, before the read (a SIGSTOP that lands
 /// between the clock's tick and the measurement): seen again before the
 /// read, the tick moves to the time the measurement is taken at, the
-/// periods since its deadline dropped and counted, and the next tick is
-/// due half a period after that at the earliest. Under half a period
-/// since the wake, the tick stays as it began.
+/// periods since its deadline dropped and counted, and after half a
+/// period or more the next tick is due half a period after the read at
+/// the earliest. Under [`exo_testbed::runtime::ON_GRID`] of a period since
+/// the wake, the tick stays as it began.
 #[test]
 fn a_tick_seen_again_after_a_stall_moves_to_the_read() {
     use exo_testbed::runtime::TickGrid;
@@ -928,11 +929,8 @@ fn a_tick_seen_again_after_a_stall_moves_to_the_read() {
     assert_eq!((due, dropped), (p, 0));
     let tick = grid.woke(p + p / 100, dropped);
     assert_eq!(tick.dropped, 0);
-    assert_eq!(
-        grid.reread(p + p * 4 / 10),
-        None,
-        "0.39 of a period: jitter"
-    );
+    let jitter = p.mul_f64(exo_testbed::runtime::ON_GRID);
+    assert_eq!(grid.reread(p + p / 100 + jitter / 2), None, "jitter");
     // Frozen 2.4 periods after the wake: the read is at tick 3 + 0.41.
     let tick = grid.reread(p + p / 100 + p * 24 / 10).expect("moved");
     assert_eq!(tick.dropped, 2, "{tick:?}");
@@ -961,6 +959,16 @@ fn a_tick_seen_again_after_a_stall_moves_to_the_read() {
         "tick 6 is a sliver after the read"
     );
     assert_eq!(grid.missed(), 3);
+    // A short stall, 0.3 of a period after the wake: the sample is on the
+    // read's time, and the next tick, 0.7 of a period later, runs.
+    let _ = grid.woke(p * 7, 0);
+    let tick = grid
+        .reread(p * 7 + p * 3 / 10)
+        .expect("0.3 of a period: moved");
+    assert_eq!(tick.dropped, 0);
+    assert!((tick.late - 0.003).abs() < 1e-12, "{tick:?}");
+    let (due, dropped) = grid.next_deadline(p * 7 + p * 4 / 10);
+    assert_eq!((due, dropped), (p * 8, 0));
 }
 
 /// The torque-rate limit (`[safety] torque_rate`): a command is held within

@@ -96,6 +96,51 @@ fn a_host_stalled_for_up_to_four_periods_never_jolts_the_leg() {
     }
 }
 
+/// A host frozen right after its tick woke, before the read, for 3 ms,
+/// 1 and 3 periods and 3.7 ms at the 20 points of
+/// [`a_host_stalled_for_up_to_four_periods_never_jolts_the_leg`], runs as
+/// one frozen as long in its sleep: the plant goes on under the held
+/// torque either way, and the loop puts the sample on its read's time
+/// ([`Clock::before_read`]): the same periods dropped, the same sample
+/// times (the plan caught up, `dt` the time that passed) and the same
+/// torques, to the bit (the plant's step, taken in two parts, lands on
+/// the same physics steps).
+#[test]
+fn a_stall_after_the_wake_runs_as_the_same_stall_in_the_sleep() {
+    let sc = Scenario::from_file(&common::repo("scenarios/rig-loopback.toml")).unwrap();
+    let h = sc.time.sample_time;
+    let c = ControllerName::TSC_LADRC;
+    for (periods, extra) in [(0u64, 0.003), (1, 0.0037), (3, 0.0037)] {
+        let stalls: Vec<(u64, f64)> = (0..20)
+            .map(|j| (150 + j * 17, periods as f64 * h + extra))
+            .collect();
+        let mut asleep = StallClock::new(h, &stalls);
+        let slept = run(&sc, &c, &mut asleep);
+        let mut awake = (stalls.iter()).fold(StallClock::new(h, &[]), |clock, &(k, s)| {
+            clock.stall_after_wake(k, s)
+        });
+        let woke = run(&sc, &c, &mut awake);
+        let what = format!("{periods} periods + {extra} s");
+        assert!(woke.stop.is_none() && slept.stop.is_none(), "{what}");
+        assert_eq!(
+            awake.missed_deadlines(),
+            asleep.missed_deadlines(),
+            "{what}"
+        );
+        assert_eq!(asleep.missed_deadlines(), 20 * periods, "{what}");
+        let (a, b) = (&slept.trace, &woke.trace);
+        assert_eq!(a.t.len(), b.t.len(), "{what}");
+        let t_off = (a.t.iter().zip(&b.t))
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        let tau_off = (a.tau.iter().zip(&b.tau))
+            .map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs()))
+            .fold(0.0, f64::max);
+        eprintln!("{what}: sample times within {t_off:e} s, torques within {tau_off:e} N·m");
+        assert_eq!((t_off, tau_off), (0.0, 0.0), "{what}: times, torques apart");
+    }
+}
+
 /// Every shipped scenario with the monitor on, each of its controllers on
 /// a simulated clock: the torque-rate limit clamps no sample. The default,
 /// 30 N·m a sample at 100 Hz, is over every clean step of the scenarios

@@ -1026,8 +1026,8 @@ fn ctrl_c_brings_the_leg_to_rest_and_a_second_one_stops_at_once() {
 /// controller's deploy completes, and TSC-LADRC's largest torque step
 /// stays within 1.5× its clean deploy's (13.7 N·m; measured 13.4-13.6;
 /// 53-120 N·m, real time, before samples were put on their true time); the others'
-/// within the torque-rate limit's 30 N·m (TSC 27.2 against 18.1 clean,
-/// PID 12.7 against 5.7, TSC-LADRC-AAN 10.8 against 7.5). Frozen 4 to 10
+/// within 2.5× theirs (TSC 27.2 against 18.1 clean, PID 12.7 against 5.7,
+/// TSC-LADRC-AAN 10.8 against 7.5). Frozen 4 to 10
 /// periods and 3.7 ms, a command is more than the rig's 50 ms watchdog
 /// late: the rig disables its drives, and the deploy ends on that
 /// (`drive-fault`), never on a joint over its speed limit.
@@ -1058,13 +1058,12 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
             "{c}: the periods of 20 stalls of 1-3 periods, each dropped once"
         );
         let step = common::largest_full_step(&report.run.trace);
-        assert!(step <= 30.0 + 1e-9, "{c}: a step of {step:.1} N·m");
-        if c == "tsc-ladrc" {
-            assert!(
-                step <= 1.5 * base,
-                "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
-            );
-        }
+        // The PD-type controllers' error grows while the host sleeps.
+        let bound = if c == "tsc-ladrc" { 1.5 } else { 2.5 } * base;
+        assert!(
+            step <= bound,
+            "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
+        );
         let long = deploy_stalled(
             &format!("stall-long-{c}"),
             c,
@@ -1083,41 +1082,46 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
 /// The host frozen right after its tick woke, before the read (a SIGSTOP
 /// that lands in the loop's work rather than in its sleep), at the same
 /// 20 points and for the same 13.7-33.7 ms as
-/// [`a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog`]:
-/// the measurement is taken that much after the tick, so the sample must
-/// be on the read's time, not the tick's. Every registered controller's
-/// deploy completes with the stalls' periods dropped, each torque step
-/// within the torque-rate limit's 30 N·m, and TSC-LADRC's largest within
-/// 1.5× its clean deploy's (measured 14.9 against 13.7 N·m; TSC 17.4
-/// against 18.2, PID 12.2 against 5.7, TSC-LADRC-AAN 13.5 against 7.5,
-/// TSC-AAN-RBF 7.3 against 3.8). Before the loop asked its clock
-/// again before the read, the stalled sample kept the tick's time: two
-/// samples read the same measurement 33.7 ms apart on loop time, and
-/// TSC-LADRC's deploy ended at 1.88 s in a false safety stop (a frozen
-/// hip encoder at 0.6 rad/s); on a real host the same stale time swung
-/// the torque by the rate limit.
+/// [`a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog`],
+/// and, apart, for 3 ms (0.3 of a period) at each: the measurement is
+/// taken that much after the tick, so the sample must be on the read's
+/// time, not the tick's. Every registered controller's deploy completes
+/// with the stalls' periods dropped (none for 3 ms); TSC-LADRC's largest
+/// torque step stays within 1.5× its clean deploy's, the others' within
+/// 2.5× (their PD acts on an error that grew while the host was frozen,
+/// as in the sleep's stalls). Measured, 13.7-33.7 ms: TSC-LADRC 14.9
+/// against 13.7 N·m clean, TSC 17.4 against 18.2, PID 12.2 against 5.7,
+/// TSC-LADRC-AAN 13.5 against 7.5, TSC-AAN-RBF 7.3 against 3.8; 3 ms:
+/// each within 0.1 N·m of its clean step (TSC-LADRC 21.6 N·m, had the
+/// sample moved only after half a period). Before the
+/// loop asked its clock again before the read, the stalled sample kept
+/// the tick's time: two samples read the same measurement 33.7 ms apart
+/// on loop time, and TSC-LADRC's deploy ended at 1.88 s in a false safety
+/// stop (a frozen hip encoder at 0.6 rad/s); on a real host the same
+/// stale time swung the torque by the rate limit.
 #[test]
 fn a_host_stalled_between_its_tick_and_its_read_does_not_jolt_the_leg() {
-    let stalls: Vec<(u64, f64)> = (0..20)
+    let long: Vec<(u64, f64)> = (0..20)
         .map(|j| (151 + j * 17, (j % 3 + 1) as f64 * 0.01 + 0.0037))
         .collect();
+    let short: Vec<(u64, f64)> = (0..20).map(|j| (151 + j * 17, 0.003)).collect();
     let slept: u64 = (0..20).map(|j| j % 3 + 1).sum();
     for c in exo_testbed::control::Registry::shipped().tracking() {
         let c = c.name();
         let clean = deploy_stalled(&format!("wake-clean-{c}"), c, &[], StallAt::Sleep);
         assert_eq!(clean.code, 0, "{c}: {}", clean.stderr);
         let base = common::largest_full_step(&clean.report.as_ref().unwrap().run.trace);
-        let d = deploy_stalled(&format!("wake-{c}"), c, &stalls, StallAt::AfterWake);
-        assert_eq!(d.code, 0, "{c}: {}\n{}", d.stderr, d.log);
-        let report = d.report.as_ref().unwrap();
-        assert_eq!(report.rig.timing.missed_deadlines, slept, "{c}");
-        let step = common::largest_full_step(&report.run.trace);
-        eprintln!("{c}: after-wake stalls, largest step {step:.2} N·m, clean {base:.2}");
-        assert!(step <= 30.0 + 1e-9, "{c}: a step of {step:.1} N·m");
-        if c == "tsc-ladrc" {
+        let bound = if c == "tsc-ladrc" { 1.5 } else { 2.5 } * base;
+        for (what, stalls, dropped) in [("long", &long, slept), ("3 ms", &short, 0)] {
+            let d = deploy_stalled(&format!("wake-{what}-{c}"), c, stalls, StallAt::AfterWake);
+            assert_eq!(d.code, 0, "{c}, {what}: {}\n{}", d.stderr, d.log);
+            let report = d.report.as_ref().unwrap();
+            assert_eq!(report.rig.timing.missed_deadlines, dropped, "{c}, {what}");
+            let step = common::largest_full_step(&report.run.trace);
+            eprintln!("{c}: {what} after-wake stalls, largest step {step:.2} N·m, clean {base:.2}");
             assert!(
-                step <= 1.5 * base,
-                "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
+                step <= bound,
+                "{c}, {what}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
             );
         }
     }

@@ -731,6 +731,12 @@ impl exo_testbed::runtime::Clock for SigintClock {
     fn missed_deadlines(&self) -> u64 {
         self.inner.missed_deadlines()
     }
+    fn before_read(&mut self) -> Option<exo_testbed::runtime::Tick> {
+        self.inner.before_read()
+    }
+    fn period(&self) -> Option<f64> {
+        self.inner.period()
+    }
 }
 
 /// What [`loop_on_fake`] gave: the loop's outcome, the link's counts, and

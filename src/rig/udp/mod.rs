@@ -466,10 +466,11 @@ impl UdpRig {
     }
 
     /// The last accepted measurement's rig timestamp from the session's
-    /// first, s (integer µs to the last).
+    /// first, s (integer µs to the last; negative, never a wrapped 2⁶⁴ µs,
+    /// from a rig that restarted its clock since).
     fn stamp_secs(&self) -> f64 {
         let first = self.first_stamp_us.unwrap_or(self.stamp_us);
-        self.stamp_us.wrapping_sub(first) as f64 * 1e-6
+        (self.stamp_us as i64).wrapping_sub(first as i64) as f64 * 1e-6
     }
 
     /// Drops what queued since the last period (late replies, strays):

@@ -12,7 +12,10 @@
 //! host refers it back to the period's instant by δ. The floor falls at
 //! once to a quicker measurement and may rise at
 //! [`CLOCK_DRIFT`](crate::wire::protocol::CLOCK_DRIFT) since it last
-//! moved, as the rig's own offset for commands does.
+//! moved, as the rig's own offset for commands does. A rig's clock must
+//! therefore be monotonic and slewed, never stepped: a step forward of
+//! less than a round trip reads as lateness until the floor has risen by
+//! it (10 s a millisecond at 100 ppm).
 
 use crate::wire::protocol::CLOCK_DRIFT;
 

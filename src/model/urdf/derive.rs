@@ -1,52 +1,14 @@
-//! Deriving the two-link parameters from the exoskeleton URDF (urdf-rs).
-//!
-//! The URDF must hold a single tree with the joints `hip` and `knee`
-//! (revolute, driven) and `ankle` (revolute, passive). Everything rigidly
-//! attached below `hip` and above `knee` is lumped into link 1 (the thigh);
-//! everything below `knee`, the foot included with the ankle at rest, is
-//! lumped into link 2 (the shank) with the parallel-axis theorem.
+//! The derivation: the URDF's tree, its three named joints, the chain
+//! hip -> knee -> ankle, the sagittal frame, and the links lumped into the
+//! thigh and the shank (the numbers are checked first, `numbers.rs`).
 
 use std::collections::{HashMap, HashSet};
-use std::path::Path;
 
-use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
-use thiserror::Error;
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
-use super::{JointLimits, TwoLinkParams, GRAVITY};
-
-/// The shipped exoskeleton URDF, embedded so the binary works on its own.
-pub const EMBEDDED_URDF: &str = include_str!("../../urdf/exo.urdf");
-
-/// Why a URDF could not be turned into an exoskeleton model.
-#[derive(Debug, Error)]
-pub enum ModelError {
-    /// The file could not be read.
-    #[error("{source_name}: cannot read: {error}")]
-    Io {
-        /// File path.
-        source_name: String,
-        /// The I/O error.
-        error: std::io::Error,
-    },
-    /// urdf-rs could not parse the XML.
-    #[error("{source_name}: not a valid URDF: {message}")]
-    Parse {
-        /// File path or "embedded".
-        source_name: String,
-        /// Parser message, on one line.
-        message: String,
-    },
-    /// The URDF parses but does not describe a usable exoskeleton.
-    #[error("{source_name}: {what}: {message}")]
-    Invalid {
-        /// File path or "embedded".
-        source_name: String,
-        /// The element, e.g. `joint "knee"` or `link "thigh" <mass>`.
-        what: String,
-        /// What is wrong with it.
-        message: String,
-    },
-}
+use super::error::ModelError;
+use super::pose::iso;
+use crate::model::{JointLimits, TwoLinkParams, GRAVITY};
 
 /// Which URDF links make up each link of the two-link model: the one
 /// grouping that the analytic lumping and every simulated backend share (a
@@ -79,109 +41,11 @@ impl LinkGroups {
 }
 
 /// What [`Deriver::derive`] finds in a URDF.
-struct Derived {
-    params: TwoLinkParams,
-    limits: JointLimits,
-    groups: LinkGroups,
-    axis_world: Vector3<f64>,
-}
-
-/// An exoskeleton model: the parsed URDF and the two-link parameters
-/// derived from it.
-#[derive(Debug, Clone)]
-pub struct ExoModel {
-    /// Where the URDF came from (a path, or `embedded:urdf/exo.urdf`).
-    pub source_name: String,
-    /// The parsed URDF, for backends that need the full geometry.
-    pub robot: urdf_rs::Robot,
-    /// Nominal two-link parameters, foot lumped into the shank.
-    pub params: TwoLinkParams,
-    /// Hip and knee limits.
-    pub limits: JointLimits,
-    /// The URDF links of the thigh and the shank (with the foot).
-    pub groups: LinkGroups,
-    /// The hip axis in the world frame (unit, along ±y).
-    pub axis_world: [f64; 3],
-}
-
-impl ExoModel {
-    /// The shipped `urdf/exo.urdf`, compiled into the binary.
-    pub fn embedded() -> Result<Self, ModelError> {
-        Self::from_urdf_str(EMBEDDED_URDF, "embedded:urdf/exo.urdf")
-    }
-
-    /// Reads and derives the model from a URDF file.
-    pub fn from_urdf_file(path: &Path) -> Result<Self, ModelError> {
-        let source_name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|error| ModelError::Io {
-            source_name: source_name.clone(),
-            error,
-        })?;
-        Self::from_urdf_str(&text, &source_name)
-    }
-
-    /// Parses URDF text; `source_name` is used in error messages.
-    pub fn from_urdf_str(text: &str, source_name: &str) -> Result<Self, ModelError> {
-        let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse {
-            source_name: source_name.to_string(),
-            message: one_line(&e.to_string()),
-        })?;
-        Deriver {
-            robot: &robot,
-            source_name,
-        }
-        .derive()
-        .map(|d| ExoModel {
-            source_name: source_name.to_string(),
-            robot: robot.clone(),
-            params: d.params,
-            limits: d.limits,
-            groups: d.groups,
-            axis_world: [d.axis_world.x, d.axis_world.y, d.axis_world.z],
-        })
-    }
-}
-
-/// `Err` naming the first non-finite entry of an `<origin>`.
-fn finite_pose(pose: &urdf_rs::Pose) -> Result<(), String> {
-    let names = ["x", "y", "z", "roll", "pitch", "yaw"];
-    for (name, v) in names.iter().zip(pose.xyz.iter().chain(pose.rpy.iter())) {
-        if !v.is_finite() {
-            return Err(format!("{name} must be finite, got {v}"));
-        }
-    }
-    Ok(())
-}
-
-impl ExoModel {
-    /// The first box shape of link `link` (its `<collision>` boxes first,
-    /// else its `<visual>` ones): its pose in the link's frame and its half
-    /// sizes along its own x, y, z, m. The foot plate, the bars.
-    pub fn link_box(&self, link: &str) -> Option<(Isometry3<f64>, [f64; 3])> {
-        let l = self.robot.links.iter().find(|l| l.name == link)?;
-        l.collision
-            .iter()
-            .map(|c| (&c.geometry, &c.origin))
-            .chain(l.visual.iter().map(|v| (&v.geometry, &v.origin)))
-            .find_map(|(g, o)| match g {
-                urdf_rs::Geometry::Box { size } => {
-                    Some((iso(o), [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]))
-                }
-                _ => None,
-            })
-    }
-}
-
-fn one_line(s: &str) -> String {
-    s.split_whitespace().collect::<Vec<_>>().join(" ")
-}
-
-pub(crate) fn iso(pose: &urdf_rs::Pose) -> Isometry3<f64> {
-    let rot = Rotation3::from_euler_angles(pose.rpy[0], pose.rpy[1], pose.rpy[2]);
-    Isometry3::from_parts(
-        Translation3::new(pose.xyz[0], pose.xyz[1], pose.xyz[2]),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    )
+pub(super) struct Derived {
+    pub(super) params: TwoLinkParams,
+    pub(super) limits: JointLimits,
+    pub(super) groups: LinkGroups,
+    pub(super) axis_world: Vector3<f64>,
 }
 
 /// Mass, centre of mass and inertia about an axis, accumulated over bodies.
@@ -221,15 +85,17 @@ struct Frame {
     l2: f64,
 }
 
-struct Deriver<'a> {
-    robot: &'a urdf_rs::Robot,
-    source_name: &'a str,
+/// Derives the two-link model from one URDF, naming `source_name` in
+/// every error.
+pub(super) struct Deriver<'a> {
+    pub(super) robot: &'a urdf_rs::Robot,
+    pub(super) source_name: &'a str,
 }
 
 const GEOM_TOL: f64 = 1e-4;
 
 impl Deriver<'_> {
-    fn err(&self, what: impl Into<String>, message: impl Into<String>) -> ModelError {
+    pub(super) fn err(&self, what: impl Into<String>, message: impl Into<String>) -> ModelError {
         ModelError::Invalid {
             source_name: self.source_name.to_string(),
             what: what.into(),
@@ -240,7 +106,7 @@ impl Deriver<'_> {
     /// The two-link model of the URDF, in the order a reader checks one:
     /// the tree, the three named joints, the numbers, the chain, the
     /// sagittal frame, then the lumped links.
-    fn derive(&self) -> Result<Derived, ModelError> {
+    pub(super) fn derive(&self) -> Result<Derived, ModelError> {
         let tree = self.tree()?;
         let [hip, knee, ankle] = self.named_joints(&tree)?;
         self.check_connected(&tree)?;
@@ -416,68 +282,6 @@ impl Deriver<'_> {
         Ok(())
     }
 
-    /// Every number of every joint, geometry and inertial is usable.
-    fn check_numbers(&self) -> Result<(), ModelError> {
-        for j in &self.robot.joints {
-            self.check_joint_numbers(j)?;
-        }
-        for l in &self.robot.links {
-            self.check_geometry_numbers(l)?;
-        }
-        for l in &self.robot.links {
-            self.check_inertial_numbers(l)?;
-        }
-        Ok(())
-    }
-
-    /// A link's mass ≥ 0, its inertia finite with a diagonal ≥ 0, its
-    /// inertial origin finite.
-    fn check_inertial_numbers(&self, l: &urdf_rs::Link) -> Result<(), ModelError> {
-        let what = format!("link \"{}\"", l.name);
-        let m = l.inertial.mass.value;
-        if !m.is_finite() || m < 0.0 {
-            return Err(self.err(
-                format!("{what} <mass>"),
-                format!("must be a finite number >= 0, got {m}"),
-            ));
-        }
-        let i = &l.inertial.inertia;
-        for (k, v) in [
-            ("ixx", i.ixx),
-            ("ixy", i.ixy),
-            ("ixz", i.ixz),
-            ("iyy", i.iyy),
-            ("iyz", i.iyz),
-            ("izz", i.izz),
-        ] {
-            if !v.is_finite() {
-                return Err(self.err(
-                    format!("{what} <inertia {k}>"),
-                    format!("must be finite, got {v}"),
-                ));
-            }
-        }
-        if i.ixx < 0.0 || i.iyy < 0.0 || i.izz < 0.0 {
-            return Err(self.err(format!("{what} <inertia>"), "diagonal entries must be >= 0"));
-        }
-        for (k, v) in l
-            .inertial
-            .origin
-            .xyz
-            .iter()
-            .chain(l.inertial.origin.rpy.iter())
-            .enumerate()
-        {
-            if !v.is_finite() {
-                return Err(self.err(
-                    format!("{what} <inertial><origin>"),
-                    format!("entry {k} is not finite"),
-                ));
-            }
-        }
-        Ok(())
-    }
-
     /// The knee hangs from the hip's child link, the ankle from the knee's.
     fn check_chain(
         &self,
@@ -646,72 +450,6 @@ impl Deriver<'_> {
             ],
         };
         Ok((lump1, lump2, groups))
-    }
-
-    /// Every number of a joint is finite: `<origin>`, `<axis>`, `<limit>`
-    /// and `<dynamics>` (damping and friction also ≥ 0).
-    fn check_joint_numbers(&self, j: &urdf_rs::Joint) -> Result<(), ModelError> {
-        let what = |e: &str| format!("joint \"{}\" <{e}>", j.name);
-        finite_pose(&j.origin).map_err(|m| self.err(what("origin"), m))?;
-        if j.axis.xyz.iter().any(|v| !v.is_finite()) {
-            return Err(self.err(what("axis"), "entries must be finite"));
-        }
-        let lim = &j.limit;
-        for (k, v) in [
-            ("lower", lim.lower),
-            ("upper", lim.upper),
-            ("effort", lim.effort),
-            ("velocity", lim.velocity),
-        ] {
-            if !v.is_finite() {
-                return Err(self.err(what("limit"), format!("{k} must be finite, got {v}")));
-            }
-        }
-        if let Some(d) = &j.dynamics {
-            for (k, v) in [("damping", d.damping), ("friction", d.friction)] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(self.err(
-                        what("dynamics"),
-                        format!("{k} must be a finite number >= 0, got {v}"),
-                    ));
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Every `<visual>` and `<collision>` of a link has a finite `<origin>`
-    /// and finite, positive sizes.
-    fn check_geometry_numbers(&self, l: &urdf_rs::Link) -> Result<(), ModelError> {
-        let shapes = l
-            .visual
-            .iter()
-            .map(|v| ("visual", &v.origin, &v.geometry))
-            .chain(
-                l.collision
-                    .iter()
-                    .map(|c| ("collision", &c.origin, &c.geometry)),
-            );
-        for (i, (kind, origin, geometry)) in shapes.enumerate() {
-            let what = |e: &str| format!("link \"{}\" <{kind}> {i} {e}", l.name);
-            finite_pose(origin).map_err(|m| self.err(what("<origin>"), m))?;
-            let sizes: Vec<f64> = match geometry {
-                urdf_rs::Geometry::Box { size } => size.to_vec(),
-                urdf_rs::Geometry::Cylinder { radius, length }
-                | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
-                urdf_rs::Geometry::Sphere { radius } => vec![*radius],
-                urdf_rs::Geometry::Mesh { scale, .. } => {
-                    scale.as_ref().map(|s| s.to_vec()).unwrap_or_default()
-                }
-            };
-            if let Some(v) = sizes.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-                return Err(self.err(
-                    what("<geometry>"),
-                    format!("sizes must be finite numbers > 0, got {v}"),
-                ));
-            }
-        }
-        Ok(())
     }
 
     fn driven_joint<'j>(

@@ -21,8 +21,8 @@ use crate::plant::BodyShape;
 use crate::reference::GaitReference;
 use crate::rig::time::{LinkTime, RealTime};
 use crate::runtime::{
-    check_plan, preflight, run_loop_with, Backend, Clock, LoopOutcome, OperatorStop, RunResult,
-    WallClock,
+    check_plan, preflight, run_loop_with, Backend, Clock, LoopOutcome, LoopParts, OperatorStop,
+    RunResult, WallClock,
 };
 use crate::safety::SafetyLimits;
 use crate::scenario::ControllerName;
@@ -368,12 +368,14 @@ fn drive(
     let (outcome, realtime, missed) = {
         let outcome = match run_loop_with(
             Backend::Hardware(&mut rig),
-            &mut *controller,
-            &mut monitor,
-            reference,
-            &plan,
+            LoopParts {
+                controller: &mut *controller,
+                monitor: &mut monitor,
+                reference,
+                plan: &plan,
+                pose_every: 0,
+            },
             clock,
-            0,
             &operator,
             stream
                 .as_mut()

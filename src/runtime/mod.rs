@@ -36,5 +36,5 @@ pub use plan::{
     check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
     MOVE_SPEED_FRACTION,
 };
-pub use run::{run_loop, run_loop_with, RunResult, SampleSink};
+pub use run::{run_loop, run_loop_with, LoopParts, RunResult, SampleSink};
 pub use stop::{LoopOutcome, Stop, StopTrigger, INTERACTION_ENVELOPE};

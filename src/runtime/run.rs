@@ -26,15 +26,21 @@ pub trait SampleSink {
     fn recorded(&mut self, trace: &Trace);
 }
 
-/// The trace of a run of `plan`, with room for the plan and, on a rig, for
-/// a controlled stop begun at its end too: the trace never grows on the
-/// control thread.
-fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace {
+/// The trace of a run of `plan` along `reference`'s cycle, with room for
+/// the plan and, on a rig, for a controlled stop begun at its end too: the
+/// trace never grows on the control thread.
+fn reserve_trace(
+    backend: &Backend<'_>,
+    (plan, reference): (&Plan, &GaitReference),
+    pose_every: usize,
+) -> Trace {
     let room = match backend {
         Backend::Hardware(_) => plan.len() + plan.stop_capacity(),
         Backend::Simulated(_) => plan.len(),
     };
-    Trace::with_capacity(plan.h, room, pose_every, plan.window())
+    let mut tr = Trace::with_capacity(plan.h, room, pose_every, plan.window());
+    tr.cycle = reference.cycle();
+    tr
 }
 
 /// The one control loop, for every backend and clock: checks that the
@@ -71,20 +77,27 @@ fn reserve_trace(backend: &Backend<'_>, plan: &Plan, pose_every: usize) -> Trace
 /// way it returns what it recorded, and why it stopped. Body poses of a
 /// simulation are taken every `pose_every`-th sample (0: never), before the
 /// read.
-#[allow(clippy::too_many_arguments)]
 pub fn run_loop(
     backend: Backend<'_>,
-    controller: &mut dyn Controller,
-    monitor: &mut SafetyMonitor,
-    reference: &GaitReference,
-    plan: &Plan,
+    parts: LoopParts<'_>,
     clock: &mut dyn Clock,
-    pose_every: usize,
 ) -> Result<LoopOutcome, Error> {
-    let operator = OperatorStop::new();
-    run_loop_with(
-        backend, controller, monitor, reference, plan, clock, pose_every, &operator, None,
-    )
+    run_loop_with(backend, parts, clock, &OperatorStop::new(), None)
+}
+
+/// What one run of the loop drives and follows, besides its backend and
+/// clock.
+pub struct LoopParts<'a> {
+    /// The controller, updated once per sample.
+    pub controller: &'a mut dyn Controller,
+    /// The safety monitor between the controller and the drives.
+    pub monitor: &'a mut SafetyMonitor,
+    /// The gait reference the plan's trajectory follows.
+    pub reference: &'a GaitReference,
+    /// The run plan: soft start, trajectory, soft stop, on the loop's time.
+    pub plan: &'a Plan,
+    /// Body poses of a simulation every `pose_every`-th sample (0: never).
+    pub pose_every: usize,
 }
 
 /// [`run_loop`], with the operator's stop read once per sample: after a
@@ -94,23 +107,23 @@ pub fn run_loop(
 /// played to its end unless something else stops it first. Either way
 /// the stop is [`Stop::Operator`]. Each recorded sample is handed to
 /// `sink`, if any.
-#[allow(clippy::too_many_arguments)]
 pub fn run_loop_with(
     mut backend: Backend<'_>,
-    controller: &mut dyn Controller,
-    monitor: &mut SafetyMonitor,
-    reference: &GaitReference,
-    plan: &Plan,
+    parts: LoopParts<'_>,
     clock: &mut dyn Clock,
-    pose_every: usize,
     operator: &OperatorStop,
     mut sink: Option<&mut dyn SampleSink>,
 ) -> Result<LoopOutcome, Error> {
-    let name = backend.actuator().name();
-    check_interfaces(controller, name, &backend.interfaces())?;
+    let LoopParts {
+        controller,
+        monitor,
+        reference,
+        plan,
+        pose_every,
+    } = parts;
+    check_interfaces(controller, backend.actuator().name(), &backend.interfaces())?;
     let (n, h) = (plan.len(), plan.h);
-    let mut tr = reserve_trace(&backend, plan, pose_every);
-    tr.cycle = reference.cycle();
+    let mut tr = reserve_trace(&backend, (plan, reference), pose_every);
     let clamped_before = monitor.rate_limited();
     controller.reset();
     let mut stop = activate(&mut backend, operator);

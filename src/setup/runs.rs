@@ -11,7 +11,9 @@ use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
 use crate::plant::Simulation;
 use crate::reference::GaitReference;
-use crate::runtime::{check_plan, run_loop_with, Backend, LoopOutcome, Plan, RunResult, SimClock};
+use crate::runtime::{
+    check_plan, run_loop_with, Backend, LoopOutcome, LoopParts, Plan, RunResult, SimClock,
+};
 use crate::safety::SafetyLimits;
 use crate::scenario::{ControllerName, Scenario};
 
@@ -115,12 +117,14 @@ pub fn run_controller(
         during,
     } = run_loop_with(
         Backend::Simulated(plant.as_mut()),
-        ctrl,
-        &mut monitor,
-        reference,
-        plan,
+        LoopParts {
+            controller: ctrl,
+            monitor: &mut monitor,
+            reference,
+            plan,
+            pose_every,
+        },
         &mut SimClock,
-        pose_every,
         operator,
         None,
     )?;

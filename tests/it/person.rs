@@ -12,7 +12,7 @@ use exo_testbed::plant::{
 };
 use exo_testbed::reference::GaitReference;
 use exo_testbed::runtime::{
-    preflight, run_loop, Backend, Clock, LoopOutcome, Plan, SimClock, Stop, Tick,
+    preflight, run_loop, Backend, Clock, LoopOutcome, LoopParts, Plan, SimClock, Stop, Tick,
 };
 use exo_testbed::safety::Trigger;
 use exo_testbed::scenario::ControllerName;
@@ -144,12 +144,14 @@ fn the_loop_owns_time_against_a_rig_that_enables_late_and_drops_ticks() {
     let mut monitor = build_monitor(&sc, &model);
     let out = run_loop(
         Backend::Hardware(&mut rig),
-        ctrl.as_mut(),
-        &mut monitor,
-        &reference,
-        &plan,
+        LoopParts {
+            controller: ctrl.as_mut(),
+            monitor: &mut monitor,
+            reference: &reference,
+            plan: &plan,
+            pose_every: 0,
+        },
         &mut DroppingClock { n: 0, every: 7 },
-        0,
     )
     .unwrap();
     assert!(out.stop.is_none(), "{:?}", out.stop);
@@ -260,12 +262,14 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     let mut tsc = build_controller(&ControllerName::TSC, &sc, &model).unwrap();
     let err = run_loop(
         Backend::Hardware(&mut rig),
-        tsc.as_mut(),
-        &mut build_monitor(&sc, &model),
-        &reference,
-        &plan,
+        LoopParts {
+            controller: tsc.as_mut(),
+            monitor: &mut build_monitor(&sc, &model),
+            reference: &reference,
+            plan: &plan,
+            pose_every: 0,
+        },
         &mut SimClock,
-        0,
     )
     .unwrap_err();
     assert!(matches!(err, Error::Refused(_)), "{err}");
@@ -275,12 +279,14 @@ fn a_controller_is_refused_on_a_backend_without_its_interfaces() {
     let mut ladrc = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
     let out = run_loop(
         Backend::Hardware(&mut rig),
-        ladrc.as_mut(),
-        &mut build_monitor(&sc, &model),
-        &reference,
-        &Plan::trajectory(0.01, &reference, 0.05),
+        LoopParts {
+            controller: ladrc.as_mut(),
+            monitor: &mut build_monitor(&sc, &model),
+            reference: &reference,
+            plan: &Plan::trajectory(0.01, &reference, 0.05),
+            pose_every: 0,
+        },
         &mut SimClock,
-        0,
     );
     assert!(out.is_ok());
 }
@@ -388,12 +394,14 @@ fn lost_samples_are_commanded_from_the_prediction_without_a_pulse() {
             let mut ctrl = build_controller(&kind, &sc, &model).unwrap();
             let out = run_loop(
                 Backend::Simulated(&mut plant),
-                ctrl.as_mut(),
-                &mut build_monitor(&sc, &model),
-                &reference,
-                &plan,
+                LoopParts {
+                    controller: ctrl.as_mut(),
+                    monitor: &mut build_monitor(&sc, &model),
+                    reference: &reference,
+                    plan: &plan,
+                    pose_every: 0,
+                },
                 &mut SimClock,
-                0,
             )
             .unwrap();
             assert!(out.stop.is_none(), "{kind:?}: {:?}", out.stop);
@@ -541,12 +549,14 @@ fn the_frozen_encoder_check_counts_time_and_encoder_counts() {
         let mut ctrl = build_controller(&ControllerName::TSC_LADRC, &sc, &model).unwrap();
         run_loop(
             Backend::Simulated(&mut plant),
-            ctrl.as_mut(),
-            &mut build_monitor(&sc, &model),
-            &reference,
-            &plan,
+            LoopParts {
+                controller: ctrl.as_mut(),
+                monitor: &mut build_monitor(&sc, &model),
+                reference: &reference,
+                plan: &plan,
+                pose_every: 0,
+            },
             &mut SimClock,
-            0,
         )
         .unwrap()
     };

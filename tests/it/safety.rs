@@ -14,7 +14,7 @@ use exo_testbed::plant::{
 };
 use exo_testbed::reference::{GaitReference, RefSample};
 use exo_testbed::runtime::{
-    run_loop, Backend, Clock, LoopOutcome, Plan, SimClock, Stop, WallClock,
+    run_loop, Backend, Clock, LoopOutcome, LoopParts, Plan, SimClock, Stop, WallClock,
 };
 use exo_testbed::safety::{SafetyLimits, SafetyMonitor, Trigger};
 use exo_testbed::scenario::SafetySpec;
@@ -164,7 +164,18 @@ fn run(
 ) -> LoopOutcome {
     let r = reference();
     let plan = Plan::trajectory(H, &r, n as f64 * H);
-    run_loop(Backend::Simulated(backend), ctrl, mon, &r, &plan, clock, 0).unwrap()
+    run_loop(
+        Backend::Simulated(backend),
+        LoopParts {
+            controller: ctrl,
+            monitor: mon,
+            reference: &r,
+            plan: &plan,
+            pose_every: 0,
+        },
+        clock,
+    )
+    .unwrap()
 }
 
 #[test]
@@ -211,12 +222,14 @@ fn a_wall_clock_paces_the_loop_and_reports_lateness() {
     let plan = Plan::trajectory(period, &r, 21.0 * period);
     let out = run_loop(
         Backend::Hardware(&mut b),
-        &mut Counting::default(),
-        &mut monitor(true),
-        &r,
-        &plan,
+        LoopParts {
+            controller: &mut Counting::default(),
+            monitor: &mut monitor(true),
+            reference: &r,
+            plan: &plan,
+            pose_every: 0,
+        },
         &mut clock,
-        0,
     )
     .unwrap();
     let elapsed = start.elapsed().as_secs_f64();
@@ -1066,12 +1079,14 @@ fn a_stop_ended_by_another_keeps_both_triggers() {
         let mut b = Scripted::new(healthy);
         let out = run_loop_with(
             Backend::Simulated(&mut b),
-            &mut c,
-            &mut monitor(true),
-            &r,
-            &plan,
+            LoopParts {
+                controller: &mut c,
+                monitor: &mut monitor(true),
+                reference: &r,
+                plan: &plan,
+                pose_every: 0,
+            },
             &mut SimClock,
-            0,
             &operator,
             None,
         )

@@ -7,7 +7,9 @@
 
 use crate::common;
 use crate::common::largest_full_step;
-use exo_testbed::runtime::{run_loop, Backend, Clock, LoopOutcome, SimClock, StallClock};
+use exo_testbed::runtime::{
+    run_loop, Backend, Clock, LoopOutcome, LoopParts, SimClock, StallClock,
+};
 use exo_testbed::scenario::{ControllerName, Scenario};
 use exo_testbed::setup::{build_controller, build_monitor, build_plant, check_run, torque_rate};
 
@@ -21,12 +23,14 @@ fn run(sc: &Scenario, controller: &ControllerName, clock: &mut dyn Clock) -> Loo
     let mut ctrl = build_controller(controller, sc, &model).unwrap();
     run_loop(
         Backend::Simulated(plant.as_mut()),
-        ctrl.as_mut(),
-        &mut monitor,
-        &reference,
-        &plan,
+        LoopParts {
+            controller: ctrl.as_mut(),
+            monitor: &mut monitor,
+            reference: &reference,
+            plan: &plan,
+            pose_every: 0,
+        },
         clock,
-        0,
     )
     .unwrap()
 }

@@ -755,7 +755,7 @@ fn loop_on_fake(
     cycles: usize,
     watchdog_periods: u32,
 ) -> OnFake {
-    use exo_testbed::runtime::{run_loop_with, Backend, Plan, WallClock};
+    use exo_testbed::runtime::{run_loop_with, Backend, LoopParts, Plan, WallClock};
     use exo_testbed::scenario::ControllerName;
     use exo_testbed::setup::{build_controller, build_monitor};
     let sc = common::scenario("rig-loopback");
@@ -798,12 +798,14 @@ fn loop_on_fake(
     let before = ALLOCATIONS.with(|c| c.get());
     let out = run_loop_with(
         Backend::Hardware(&mut backend),
-        controller.as_mut(),
-        &mut monitor,
-        &reference,
-        &plan,
+        LoopParts {
+            controller: controller.as_mut(),
+            monitor: &mut monitor,
+            reference: &reference,
+            plan: &plan,
+            pose_every: 0,
+        },
         &mut clock,
-        0,
         &operator,
         Some(&mut stream),
     )

@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{Setup, Space};
+use super::{torque_rate, Setup, Space};
 use crate::scenario::CohortSpec;
 use crate::study::cohort::Trial;
 
@@ -165,23 +165,4 @@ pub fn noise_sweep(setup: &Setup, space: &Space, gains: &[f64]) -> NoiseSweep {
         out.torque_rate.push(mean(&|d| d.1));
     }
     out
-}
-
-/// The RMS change of the commanded torque between consecutive samples
-/// over the trajectory window, N·m, hip and knee.
-pub fn torque_rate(tr: &crate::trace::Trace) -> [f64; 2] {
-    let w = tr.window.clone();
-    let tau = tr.tau.get(w.start..w.end.min(tr.tau.len())).unwrap_or(&[]);
-    let mut sum = [0.0, 0.0];
-    let mut n = 0usize;
-    for pair in tau.windows(2) {
-        for (j, acc) in sum.iter_mut().enumerate() {
-            *acc += (pair[1][j] - pair[0][j]).powi(2);
-        }
-        n += 1;
-    }
-    if n == 0 {
-        return [0.0, 0.0];
-    }
-    sum.map(|x| (x / n as f64).sqrt())
 }

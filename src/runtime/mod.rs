@@ -23,6 +23,7 @@ mod operator;
 mod plan;
 mod run;
 mod stop;
+mod stop_plan;
 mod stopping;
 
 pub use backend::{check_interfaces, preflight, Backend};
@@ -33,8 +34,8 @@ pub use hold::{MAX_HOLD, MAX_HOLDS, QUIET};
 pub use operator::{OperatorStop, Request, Signal};
 pub use plan::deck_lift;
 pub use plan::{
-    check_plan, move_speed_cap, Lengthened, Plan, StopPlan, ENVELOPE_LOWERING_STEP,
-    MOVE_SPEED_FRACTION,
+    check_plan, move_speed_cap, Lengthened, Plan, ENVELOPE_LOWERING_STEP, MOVE_SPEED_FRACTION,
 };
 pub use run::{run_loop, run_loop_with, LoopParts, RunResult, SampleSink};
 pub use stop::{LoopOutcome, Stop, StopTrigger, INTERACTION_ENVELOPE};
+pub use stop_plan::StopPlan;

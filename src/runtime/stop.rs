@@ -4,7 +4,7 @@
 
 use super::hold::Holds;
 use super::operator::Signal;
-use super::plan::StopPlan;
+use super::stop_plan::StopPlan;
 use crate::plant::ActuatorError;
 use crate::safety::{Fault, InteractionExceeded};
 use crate::trace::Trace;

@@ -5,7 +5,7 @@ use nalgebra::Vector2;
 
 use super::hold::Holds;
 use super::operator::OperatorStop;
-use super::plan::StopPlan;
+use super::stop_plan::StopPlan;
 use super::Plan;
 use crate::control::Controller;
 use crate::plant::Measurement;

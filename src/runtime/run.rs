@@ -135,8 +135,7 @@ pub fn run_loop_with(
     let mut at = LoopTime::default();
     let mut dt = h;
     let mut lost_in_row = 0u32;
-    // The drive train's electrical energy at the trajectory window's ends,
-    // so that it covers what E covers.
+    // The drive's electrical energy at the trajectory window's ends (E's).
     let mut energy = EnergyWindow::new(plan.window(), &backend);
     let mut window = WindowMarks::new(plan.window());
     let mut stopping: Option<Stopping> = None;
@@ -201,10 +200,11 @@ pub fn run_loop_with(
                 k: sampled.plan,
                 sampled: sampled.t(h),
                 now: t_next,
+                r: &r,
+                m: &m,
+                applied: command.applied(),
+                envelope,
             },
-            &r,
-            (&m, command.applied()),
-            envelope,
         );
         // On the plan in force now: a stop begun here is the next
         // sample's plan, however long the stall before it.

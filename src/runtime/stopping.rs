@@ -15,16 +15,26 @@ use crate::safety::SafetyMonitor;
 use super::backend::Backend;
 use super::stop::{Cause, Stop, Stopping, INTERACTION_ENVELOPE};
 
-/// When the stops are looked at: after plan sample `k`, recorded at loop
-/// time `sampled` s, the loop now at `now` s (the next sample's time).
+/// When the stops are looked at, and on what: after plan sample `k`,
+/// recorded at loop time `sampled` s, the loop now at `now` s (the next
+/// sample's time); the sample's reference, measurement, applied torque
+/// and torque envelope.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct AfterSample {
+pub(super) struct AfterSample<'a> {
     /// The plan's sample just recorded.
     pub(super) k: usize,
     /// Its loop time, s.
     pub(super) sampled: f64,
     /// The loop's time now, s.
     pub(super) now: f64,
+    /// Its reference.
+    pub(super) r: &'a RefSample,
+    /// Its measurement.
+    pub(super) m: &'a Measurement,
+    /// The torque its command applied, N·m.
+    pub(super) applied: Vector2<f64>,
+    /// Its torque envelope, 0..1.
+    pub(super) envelope: f64,
 }
 
 /// After a sample (`at`; `applied` its command's torque): a hold under way counted or ended
@@ -37,7 +47,6 @@ pub(super) struct AfterSample {
 /// jump and the command swing with the spasm). A stop begun here ends a
 /// simulation's exercise: its disturbances fade over the stop's move
 /// ([`Backend::end_exercise`]).
-#[allow(clippy::too_many_arguments)]
 pub(super) fn begin_stops(
     (operator, monitor, backend, controller): (
         &OperatorStop,
@@ -48,12 +57,17 @@ pub(super) fn begin_stops(
     plan: &Plan,
     stopping: &mut Option<Stopping>,
     stop: &mut Option<Stop>,
-    at: AfterSample,
-    r: &RefSample,
-    (m, applied): (&Measurement, Vector2<f64>),
-    envelope: f64,
+    at: AfterSample<'_>,
 ) {
-    let AfterSample { k, sampled, now } = at;
+    let AfterSample {
+        k,
+        sampled,
+        now,
+        r,
+        m,
+        applied,
+        envelope,
+    } = at;
     hold_or_release(
         stopping,
         (plan, monitor, controller),

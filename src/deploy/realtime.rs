@@ -95,7 +95,9 @@ pub struct TimingStats {
     pub lateness_us: Percentiles,
     /// |actual period − nominal period| between consecutive ticks, µs.
     pub jitter_us: Percentiles,
-    /// Ticks that began more than 10 % of a period late.
+    /// Ticks that began more than 10 % of a period late (a report's
+    /// threshold, kept from before; the loop puts a sample on its true
+    /// time from [`crate::runtime::ON_GRID`], 2 %, on).
     pub late_ticks: usize,
     /// Ticks dropped because the loop could not start them before the
     /// next was due.

@@ -59,8 +59,9 @@ fn reserve_trace(
 /// told the time that really passed. A host that stalls after the tick
 /// began, before the read, moves the sample to the read's time the same
 /// way ([`Clock::before_read`]): a measurement is never used at a time
-/// earlier than it was taken by more than the grid's jitter
-/// ([`ON_GRID`]). On a simulated clock every sample
+/// earlier than it was taken by more than about twice the grid's jitter
+/// ([`ON_GRID`]: a wake under it is put on the grid, a read under it
+/// after the wake stays there). On a simulated clock every sample
 /// is on the grid: sample k at k·h, dt = h. The backend's own timestamp is
 /// kept in [`Trace::t_backend`], and read only by the safety monitor's
 /// velocity check (over the backend's own time between its samples).
@@ -302,9 +303,9 @@ impl LoopTime {
     /// This sample moved to `tick` ([`Clock::before_read`]: the host
     /// stalled between the tick and the read): the plan catches up with
     /// the ticks dropped, and the sample is `tick.late` into its period;
-    /// but never past the active plan's last sample `last`, which is
-    /// taken on the grid of its tick (up to a period before the read, as
-    /// [`LoopTime::next`] takes it).
+    /// but never past the active plan's last sample `last`: a move that
+    /// would pass it takes the last sample on the grid of its tick (up to
+    /// a period before the read, as [`LoopTime::next`] takes it).
     fn moved(self, tick: crate::runtime::Tick, last: usize) -> Self {
         let wanted = self.plan as u64 + tick.dropped as u64;
         let (plan, late) = if wanted > last as u64 && self.plan <= last {

@@ -1061,6 +1061,10 @@ fn a_stalled_host_neither_jolts_the_leg_nor_outlives_the_rigs_watchdog() {
         // The PD-type controllers' error grows while the host sleeps.
         let bound = if c == "tsc-ladrc" { 1.5 } else { 2.5 } * base;
         assert!(
+            step <= 30.0 + 1e-9,
+            "{c}: a step of {step:.1} N·m over the rate limit"
+        );
+        assert!(
             step <= bound,
             "{c}: a torque step of {step:.1} N·m against {base:.1} N·m clean"
         );
@@ -1119,6 +1123,10 @@ fn a_host_stalled_between_its_tick_and_its_read_does_not_jolt_the_leg() {
             assert_eq!(report.rig.timing.missed_deadlines, dropped, "{c}, {what}");
             let step = common::largest_full_step(&report.run.trace);
             eprintln!("{c}: {what} after-wake stalls, largest step {step:.2} N·m, clean {base:.2}");
+            assert!(
+                step <= 30.0 + 1e-9,
+                "{c}, {what}: {step:.1} N·m over the rate limit"
+            );
             assert!(
                 step <= bound,
                 "{c}, {what}: a torque step of {step:.1} N·m against {base:.1} N·m clean"

@@ -104,7 +104,7 @@ pub const DEFAULT_SEEDS: usize = 5;
 /// The most optimiser seeds a tune runs per controller.
 pub const MAX_SEEDS: usize = 100;
 
-pub(super) fn one_seed() -> usize {
+fn one_seed() -> usize {
     1
 }
 

@@ -32,12 +32,7 @@ impl Setup<'_> {
     /// `space`. On the analytic plant a subject is its encoder noise,
     /// friction and seed (that plant has no limb); on rapier also the limb
     /// strapped in.
-    pub(super) fn subject_scenario(
-        &self,
-        space: &Space,
-        gains: &[f64],
-        subject: &Trial,
-    ) -> Scenario {
+    fn subject_scenario(&self, space: &Space, gains: &[f64], subject: &Trial) -> Scenario {
         let mut sc = trial_scenario(self.base, subject);
         if sc.plant.kind == PlantKind::Analytic {
             sc.human = self.base.human;

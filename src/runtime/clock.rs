@@ -201,23 +201,36 @@ impl TickGrid {
 
     /// The next tick of a host whose work takes no time but which sleeps
     /// the `stalls` ((tick, how long) pairs; ticks counted from 1 after
-    /// tick 0, dropped ones too) past their deadlines, asked `now` after
-    /// tick 0: when it wakes (after tick 0), and the tick as
-    /// [`TickGrid::woke`] gives it. What [`StallClock`] and the lock-step
+    /// tick 0, dropped ones too) past their deadlines, and freezes the
+    /// `after_wake` ones right after it woke, before the loop's read,
+    /// asked `now` after tick 0: when it goes on (its wake, and any freeze
+    /// after it; after tick 0), and the tick as [`TickGrid::woke`] gives
+    /// it (a freeze after the wake is the loop's to see,
+    /// [`Clock::before_read`]). What [`StallClock`] and the lock-step
     /// harness's clock both do.
-    pub fn stalled_tick(&mut self, now: Duration, stalls: &[(u64, Duration)]) -> (Duration, Tick) {
+    pub fn stalled_tick(
+        &mut self,
+        now: Duration,
+        (stalls, after_wake): (&[Stall], &[Stall]),
+    ) -> (Duration, Tick) {
         let before = self.ticks as u64;
         let (due, dropped) = self.next_deadline(now);
         let at = self.ticks as u64;
-        let stall: Duration = stalls
-            .iter()
-            .filter(|(k, _)| *k > before && *k <= at)
-            .map(|(_, s)| *s)
-            .sum();
-        let woke = now.max(due) + stall;
-        (woke, self.woke(woke, dropped))
+        let of_this_tick = |list: &[Stall]| -> Duration {
+            (list.iter())
+                .filter(|(k, _)| *k > before && *k <= at)
+                .map(|(_, s)| *s)
+                .sum()
+        };
+        let woke = now.max(due) + of_this_tick(stalls);
+        let tick = self.woke(woke, dropped);
+        (woke + of_this_tick(after_wake), tick)
     }
 }
+
+/// A host stall: the tick it falls at (counted from 1 after tick 0,
+/// dropped ticks too), and how long.
+pub type Stall = (u64, Duration);
 
 /// Wall-clock time on a [`TickGrid`] from when the loop started it
 /// ([`Clock::start`], else when it was made): the clock sleeps until the
@@ -340,14 +353,9 @@ impl Clock for StallClock {
     }
 
     fn tick(&mut self) -> Tick {
-        let before = self.grid.index();
-        let (woke, tick) = self.grid.stalled_tick(self.now, &self.stalls);
-        let at = self.grid.index();
-        let frozen: Duration = (self.after_wake.iter())
-            .filter(|(k, _)| *k > before && *k <= at)
-            .map(|(_, s)| *s)
-            .sum();
-        self.now = woke + frozen;
+        let stalls = (&self.stalls[..], &self.after_wake[..]);
+        let (goes_on, tick) = self.grid.stalled_tick(self.now, stalls);
+        self.now = goes_on;
         tick
     }
 

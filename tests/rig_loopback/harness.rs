@@ -337,15 +337,10 @@ impl Clock for LockstepClock {
     fn tick(&mut self) -> Tick {
         let mut inner = self.inner.borrow_mut();
         let since = Duration::from_secs_f64((inner.now - self.start).max(0.0));
-        let before = self.grid.index();
-        let (woke, tick) = self.grid.stalled_tick(since, &self.stalls);
-        let at = self.grid.index();
-        let frozen: Duration = (self.after_wake.iter())
-            .filter(|(k, _)| *k > before && *k <= at)
-            .map(|(_, s)| *s)
-            .sum();
+        let stalls = (&self.stalls[..], &self.after_wake[..]);
+        let (goes_on, tick) = self.grid.stalled_tick(since, stalls);
         // A broken pump shows at the next wait, which reports it.
-        let _ = inner.advance(self.start + (woke + frozen).as_secs_f64());
+        let _ = inner.advance(self.start + goes_on.as_secs_f64());
         tick
     }
 

@@ -3,22 +3,22 @@
 //! headroom above its data where the legend sits), with the text
 //! documents in a tab.
 
-use re_sdk::blueprint::components::PanelState;
-use re_sdk::blueprint::{
-    Blueprint, BlueprintActivation, BlueprintPanel, Grid, Horizontal, SelectionPanel,
-    Spatial3DView, Tabs, TextDocumentView, TimePanel, TimeSeriesView, Vertical,
-};
-use re_sdk::log::{Chunk, LogMsg};
-use re_sdk::{RecordingStream, RecordingStreamBuilder};
-use re_sdk_types::blueprint::archetypes::{EyeControls3D, PlotLegend, ScalarAxis, ViewBlueprint};
-use re_sdk_types::blueprint::components::{Corner2D, Eye3DKind};
-use re_sdk_types::components::{Name, Range1D};
-use re_sdk_types::AsComponents;
+use std::collections::BTreeMap;
 
-use super::{
-    APPLICATION_ID, FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY,
-    WORLD,
+use re_sdk_types::blueprint::archetypes::{
+    ContainerBlueprint, EyeControls3D, PanelBlueprint, PlotLegend, ScalarAxis, TimePanelBlueprint,
+    ViewBlueprint, ViewContents, ViewportBlueprint,
 };
+use re_sdk_types::blueprint::components::{
+    ColumnShare, ContainerKind, Corner2D, Eye3DKind, GridColumns, IncludedContent, PanelState,
+    QueryExpression, RootContainer, RowShare, ViewClass,
+};
+use re_sdk_types::components::{Name, Range1D};
+use re_sdk_types::datatypes::{Float32, UInt32};
+use uuid::Uuid;
+
+use super::stream::{Blueprint, Res};
+use super::{FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, WORLD};
 use crate::scenario::JOINTS;
 use crate::trace::Trace;
 
@@ -156,163 +156,153 @@ fn plots(tr: &Trace, contact: bool) -> Vec<Plot> {
     out
 }
 
-/// The layout.
-fn layout(plots: &[Plot]) -> Blueprint {
-    let series = plots
-        .iter()
-        .map(|p| {
-            TimeSeriesView::new(p.name)
-                .with_contents(p.paths.clone())
-                .into()
-        })
-        .collect::<Vec<_>>();
-    let docs = Tabs::new([
-        TextDocumentView::new("summary")
-            .with_origin(format!("/{INFO_SUMMARY}"))
-            .into(),
-        TextDocumentView::new("scenario")
-            .with_origin(format!("/{INFO_SCENARIO}"))
-            .into(),
-        TextDocumentView::new("controller")
-            .with_origin(format!("/{INFO_CONTROLLER}"))
-            .into(),
-        TextDocumentView::new("safety")
-            .with_origin(format!("/{INFO_SAFETY}"))
-            .into(),
-    ]);
-    Blueprint::new(
-        Horizontal::new([
-            Vertical::new([
-                Spatial3DView::new("3D")
-                    .with_origin(format!("/{WORLD}"))
-                    .into(),
-                docs.into(),
-            ])
-            .with_row_shares([3.0, 1.0])
-            .into(),
-            // Two columns of plots: each about three times the height of
-            // one in a column of six (70 px at 1920 x 1080, a single tick).
-            Grid::new(series).with_grid_columns(3).into(),
-        ])
-        .with_column_shares([1.0, 1.2]),
-    )
-    // The scene and the plots get the window: the side panels and the time
-    // panel start collapsed (one click opens each).
-    .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
-    .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed))
+/// A part of the layout as the viewer stores it: its id, under
+/// `container/<id>` for a container, `view/<id>` for a view.
+#[derive(Debug, Clone, Copy)]
+enum Part {
+    Container(Uuid),
+    View(Uuid),
 }
 
-/// The view properties re_sdk 0.36 has no setter for, by view name: the 3D
-/// view's eye, and each plot's value range (its data, with
-/// [`LEGEND_HEADROOM`] above) and legend corner.
-fn properties(plots: &[Plot]) -> Vec<(&'static str, &'static str, Box<dyn AsComponents>)> {
-    let mut out: Vec<(&'static str, &'static str, Box<dyn AsComponents>)> = vec![(
-        "3D",
-        "EyeControls3D",
-        Box::new(
-            EyeControls3D::new()
-                .with_kind(Eye3DKind::Orbital)
-                .with_position(EYE_POSITION)
-                .with_look_target(EYE_TARGET)
-                .with_eye_up([0.0, 0.0, 1.0]),
-        ),
-    )];
+impl Part {
+    fn path(self) -> String {
+        match self {
+            Part::Container(id) => format!("container/{id}"),
+            Part::View(id) => format!("view/{id}"),
+        }
+    }
+}
+
+/// A view of class `class` ("3D", "TimeSeries", "TextDocument") named
+/// `name`, rooted at `origin` and showing `contents` (query expressions,
+/// "$origin/**" for the whole origin).
+fn view(
+    bp: &mut Blueprint,
+    class: &str,
+    name: &str,
+    origin: &str,
+    contents: &[String],
+) -> Res<Part> {
+    let part = Part::View(Uuid::new_v4());
+    let queries = contents.iter().map(|q| QueryExpression(q.as_str().into()));
+    bp.log(
+        format!("{}/ViewContents", part.path()),
+        &ViewContents::new(queries),
+    )?;
+    let blueprint = ViewBlueprint::new(ViewClass(class.into()))
+        .with_display_name(Name(name.into()))
+        .with_space_origin(origin);
+    bp.log(part.path(), &blueprint)?;
+    Ok(part)
+}
+
+/// A container of `kind` holding `contents`, in order.
+fn container(
+    bp: &mut Blueprint,
+    kind: ContainerKind,
+    contents: &[Part],
+    shape: impl FnOnce(ContainerBlueprint) -> ContainerBlueprint,
+) -> Res<Part> {
+    let part = Part::Container(Uuid::new_v4());
+    let children = contents
+        .iter()
+        .map(|c| IncludedContent(c.path().as_str().into()));
+    bp.log(
+        part.path(),
+        &shape(ContainerBlueprint::new(kind).with_contents(children)),
+    )?;
+    Ok(part)
+}
+
+/// The layout, written into `bp`; each view's blueprint path by its name.
+fn layout(bp: &mut Blueprint, plots: &[Plot]) -> Res<BTreeMap<&'static str, String>> {
+    let mut views = BTreeMap::new();
+    let all = ["$origin/**".to_string()];
+    let scene = view(bp, "3D", "3D", &format!("/{WORLD}"), &all)?;
+    views.insert("3D", scene.path());
+    let mut docs = Vec::new();
+    for (name, origin) in [
+        ("summary", INFO_SUMMARY),
+        ("scenario", INFO_SCENARIO),
+        ("controller", INFO_CONTROLLER),
+        ("safety", INFO_SAFETY),
+    ] {
+        docs.push(view(bp, "TextDocument", name, &format!("/{origin}"), &all)?);
+    }
+    let docs = container(bp, ContainerKind::Tabs, &docs, |c| c)?;
+    let mut series = Vec::new();
     for p in plots {
+        let part = view(bp, "TimeSeries", p.name, "/", &p.paths)?;
+        views.insert(p.name, part.path());
+        series.push(part);
+    }
+    let left = container(bp, ContainerKind::Vertical, &[scene, docs], |c| {
+        c.with_row_shares([3.0, 1.0].map(|s| RowShare(Float32(s))))
+    })?;
+    // Two columns of plots: each about three times the height of one in
+    // a column of six (70 px at 1920 x 1080, a single tick).
+    let grid = container(bp, ContainerKind::Grid, &series, |c| {
+        c.with_grid_columns(GridColumns(UInt32(3)))
+    })?;
+    let root = container(bp, ContainerKind::Horizontal, &[left, grid], |c| {
+        c.with_col_shares([1.0, 1.2].map(|s| ColumnShare(Float32(s))))
+    })?;
+    let Part::Container(root) = root else {
+        unreachable!("the root is a container")
+    };
+    bp.log(
+        "viewport",
+        &ViewportBlueprint::new().with_root_container(RootContainer(root.into())),
+    )?;
+    // The scene and the plots get the window: the side panels and the time
+    // panel start collapsed (one click opens each).
+    let collapsed = PanelBlueprint::new().with_state(PanelState::Collapsed);
+    bp.log("blueprint_panel", &collapsed)?;
+    bp.log("selection_panel", &collapsed)?;
+    bp.log(
+        "time_panel",
+        &TimePanelBlueprint::new().with_state(PanelState::Collapsed),
+    )?;
+    Ok(views)
+}
+
+/// Each view's properties at its blueprint path, `view/<id>/<archetype>`,
+/// where the Python SDK's `eye_controls`, `axis_y` and `plot_legend` put
+/// them: the 3D view's eye, and each plot's value range (its data, with
+/// [`LEGEND_HEADROOM`] above) and legend corner.
+fn properties(bp: &mut Blueprint, plots: &[Plot], views: &BTreeMap<&str, String>) -> Res {
+    let path = |name: &str| {
+        views
+            .get(name)
+            .ok_or_else(|| format!("the layout has no view named {name:?}"))
+    };
+    let eye = EyeControls3D::new()
+        .with_kind(Eye3DKind::Orbital)
+        .with_position(EYE_POSITION)
+        .with_look_target(EYE_TARGET)
+        .with_eye_up([0.0, 0.0, 1.0]);
+    bp.log(format!("{}/EyeControls3D", path("3D")?), &eye)?;
+    for p in plots {
+        let view = path(p.name)?;
         let (lo, hi) = p.range;
         if lo.is_finite() && hi.is_finite() {
             let span = (hi - lo).max(1e-6);
             let (lo, hi) = (lo - 0.05 * span, hi + LEGEND_HEADROOM * span);
-            out.push((
-                p.name,
-                "ScalarAxis",
-                Box::new(ScalarAxis::new().with_range(Range1D::new(lo, hi))),
-            ));
+            let axis = ScalarAxis::new().with_range(Range1D::new(lo, hi));
+            bp.log(format!("{view}/ScalarAxis"), &axis)?;
         }
-        out.push((
-            p.name,
-            "PlotLegend",
-            Box::new(
-                PlotLegend::new()
-                    .with_corner(Corner2D::RightTop)
-                    .with_visible(p.legend),
-            ),
-        ));
-    }
-    out
-}
-
-/// Sends the layout of `tr`'s recording to `rec` as the active blueprint,
-/// with [`properties`]. re_sdk 0.36 has no setters for those (the Python
-/// SDK's `eye_controls`, `axis_y`, `plot_legend`), so the blueprint's
-/// messages are taken from a memory stream and each property is logged
-/// into the same blueprint store at its view's `view/<id>/<archetype>`,
-/// where the Python SDK logs it, before the activation.
-pub(super) fn send(
-    rec: &RecordingStream,
-    tr: &Trace,
-    contact: bool,
-) -> Result<(), Box<dyn std::error::Error>> {
-    let plots = plots(tr, contact);
-    let (mem, storage) = RecordingStreamBuilder::new(APPLICATION_ID).memory()?;
-    layout(&plots).send(&mem, BlueprintActivation::default())?;
-    mem.flush_blocking()?;
-    let msgs = storage.take();
-    drop(mem);
-    // The blueprint store, and each view's entity by its name.
-    let mut store = None;
-    let mut views = std::collections::BTreeMap::new();
-    let name = ViewBlueprint::descriptor_display_name().component;
-    for msg in &msgs {
-        let LogMsg::ArrowMsg(id, arrow) = msg else {
-            continue;
-        };
-        if id.is_recording() {
-            continue;
-        }
-        store = Some(id.clone());
-        let chunk = Chunk::from_arrow_msg(arrow)?;
-        for names in chunk.iter_component::<Name>(name) {
-            for n in names.iter() {
-                views.insert(n.0 .0.to_string(), chunk.entity_path().clone());
-            }
-        }
-    }
-    let store = store.ok_or("the layout has no blueprint store")?;
-    let (props, props_storage) = RecordingStreamBuilder::new(APPLICATION_ID)
-        .recording_id(store.recording_id().clone())
-        .blueprint()
-        .memory()?;
-    props.set_time_sequence("blueprint", 0);
-    for (view, archetype, value) in properties(&plots) {
-        let path = views
-            .get(view)
-            .ok_or_else(|| format!("the layout has no view named {view:?}"))?;
-        props.log(format!("{path}/{archetype}"), value.as_ref())?;
-    }
-    props.flush_blocking()?;
-    let extra: Vec<LogMsg> = props_storage
-        .take()
-        .into_iter()
-        .filter(|m| matches!(m, LogMsg::ArrowMsg(..)))
-        .collect();
-    drop(props);
-    for msg in msgs {
-        if matches!(msg, LogMsg::BlueprintActivationCommand(_)) {
-            for m in &extra {
-                rec.record_msg(m.clone());
-            }
-        }
-        // Not the memory stream's own recording (its store info and
-        // properties): the blueprint's messages only.
-        let ours = match &msg {
-            LogMsg::SetStoreInfo(info) => info.info.store_id.is_recording(),
-            LogMsg::ArrowMsg(id, _) => id.is_recording(),
-            LogMsg::BlueprintActivationCommand(_) => false,
-        };
-        if !ours {
-            rec.record_msg(msg);
-        }
+        let legend = PlotLegend::new()
+            .with_corner(Corner2D::RightTop)
+            .with_visible(p.legend);
+        bp.log(format!("{view}/PlotLegend"), &legend)?;
     }
     Ok(())
+}
+
+/// Writes the layout of `tr`'s recording, with its [`properties`], as the
+/// blueprint of `bp`.
+pub(super) fn write(bp: &mut Blueprint, tr: &Trace, contact: bool) -> Res {
+    let plots = plots(tr, contact);
+    let views = layout(bp, &plots)?;
+    properties(bp, &plots, &views)
 }

@@ -5,9 +5,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use re_chunk::external::arrow::array::Array as _;
+use re_chunk::Chunk;
 use re_log_encoding::{Decodable as _, DecoderApp, StreamFooter};
-use re_sdk::external::arrow::array::Array as _;
-use re_sdk::log::{Chunk, LogMsg};
+use re_log_types::LogMsg;
 use re_sdk_types::archetypes::TextDocument;
 use serde::Serialize;
 
@@ -181,7 +182,7 @@ pub fn inspect(path: &Path) -> Result<Inspection, RecordError> {
         for (timeline, column) in chunk.timelines() {
             let r = column.time_range();
             let scale = if timeline.as_str() == TIMELINE
-                || column.timeline().typ() == re_sdk::time::TimeType::DurationNs
+                || column.timeline().typ() == re_log_types::TimeType::DurationNs
             {
                 1e-9
             } else {
@@ -264,7 +265,7 @@ pub fn transform_rows(path: &Path) -> Result<BTreeMap<String, Vec<TransformRow>>
     };
     let translation = Transform3D::descriptor_translation().component;
     let quaternion = Transform3D::descriptor_quaternion().component;
-    let timeline = re_sdk::time::TimelineName::from_static_str(TIMELINE);
+    let timeline = re_log_types::TimelineName::from_static_str(TIMELINE);
     let mut out: BTreeMap<String, Vec<TransformRow>> = BTreeMap::new();
     for msg in DecoderApp::decode_lazy(data.as_slice()) {
         let msg = msg.map_err(|e| decode_err(e.to_string()))?;

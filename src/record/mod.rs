@@ -11,6 +11,7 @@ mod blueprint;
 mod inspect;
 mod muscles;
 mod scene;
+mod stream;
 mod write;
 
 pub use crate::error::RecordError;

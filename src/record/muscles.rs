@@ -11,10 +11,11 @@
 //! on.
 
 use nalgebra::{Isometry3, Point3, Vector3};
-use re_sdk::RecordingStream;
+use re_log_types::TimePoint;
 use re_sdk_types::archetypes::LineStrips3D;
 use re_sdk_types::components::Color;
 
+use super::stream::{duration_secs, Res, RrdFile};
 use super::{BACKEND_TIMELINE, TIMELINE};
 use crate::model::{winter_segments, ExoModel};
 use crate::muscle::points::{Body, MusclePoints};
@@ -49,12 +50,12 @@ fn colour(a: f64) -> Color {
 /// backend times `backend`) of `tr`, if it has muscles and the subject's
 /// thigh and shank poses; `Ok(false)` when there is nothing to draw.
 pub(super) fn log_muscle_lines(
-    rec: &RecordingStream,
+    rec: &mut RrdFile,
     model: &ExoModel,
     scenario: &Scenario,
     tr: &Trace,
     samples: (&[usize], &[f64], &[f64]),
-) -> Result<bool, Box<dyn std::error::Error>> {
+) -> Res<bool> {
     let (idx, times, backend) = samples;
     let (Some(m), Some(human)) = (&tr.muscles, scenario.human) else {
         return Ok(false);
@@ -64,7 +65,7 @@ pub(super) fn log_muscle_lines(
     let [thigh, shank, _] = winter_segments(human.mass_kg, human.height_m);
     let (s_femur, s_tibia) = (model.params.l1 / bones[0], model.params.l2 / bones[1]);
     let n = m.names.len();
-    let mut drawn = false;
+    let mut rows = Vec::new();
     for (i, poses) in tr.poses.iter().enumerate().take(idx.len()) {
         let pose = |name: &str| poses.iter().find(|p| p.name == name).map(|p| p.pose);
         let (Some(tp), Some(sp)) = (pose("human/thigh"), pose("human/shank")) else {
@@ -115,16 +116,22 @@ pub(super) fn log_muscle_lines(
                 .map_or(f64::NAN, |x| f64::from(*x));
             colours.push(colour(a));
         }
-        rec.set_duration_secs(TIMELINE, times[i]);
-        rec.set_duration_secs(BACKEND_TIMELINE, backend[i]);
-        rec.log(
-            MUSCLE_LINES,
-            &LineStrips3D::new(strips)
-                .with_colors(colours)
-                .with_radii([RADIUS]),
-        )?;
-        drawn = true;
+        let time = TimePoint::from([
+            (TIMELINE, duration_secs(times[i])),
+            (BACKEND_TIMELINE, duration_secs(backend[i])),
+        ]);
+        let lines = LineStrips3D::new(strips)
+            .with_colors(colours)
+            .with_radii([RADIUS]);
+        rows.push((time, lines));
     }
-    rec.reset_time();
+    let drawn = !rows.is_empty();
+    if drawn {
+        rec.log_rows(
+            MUSCLE_LINES,
+            rows.iter()
+                .map(|(t, l)| (t.clone(), l as &dyn re_sdk_types::AsComponents)),
+        )?;
+    }
     Ok(drawn)
 }

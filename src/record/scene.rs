@@ -3,11 +3,11 @@
 //! the body's transform on the timeline moves it.
 
 use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
-use re_sdk::{RecordingStream, RecordingStreamResult};
 use re_sdk_types::archetypes::{Boxes3D, Capsules3D, Cylinders3D, Ellipsoids3D, ViewCoordinates};
 use re_sdk_types::components::{Color, FillMode};
 use re_sdk_types::datatypes::Quaternion;
 
+use super::stream::{Res, RrdFile};
 use crate::model::{ExoModel, LinkChain};
 use crate::plant::{BodyShape, Shape};
 
@@ -50,12 +50,12 @@ fn visual_color(robot: &urdf_rs::Robot, material: Option<&urdf_rs::Material>) ->
 /// Logs one URDF shape at `origin` in its link's frame. Meshes are not
 /// drawn (returns false).
 fn log_shape(
-    rec: &RecordingStream,
+    rec: &mut RrdFile,
     path: &str,
     geometry: &urdf_rs::Geometry,
     origin: &Isometry3<f64>,
     rgba: [f64; 4],
-) -> RecordingStreamResult<bool> {
+) -> Res<bool> {
     let c = f32x3(origin.translation.vector);
     let q = quat(&origin.rotation);
     let col = color(rgba);
@@ -114,11 +114,7 @@ fn log_shape(
 /// the plant reports it ([`crate::plant::Actuator::body_shapes`]), or, in
 /// a deploy's recording, as the scenario says the rig has them
 /// (`scenario/human/<segment>`, `scenario/ground`: drawn, not measured).
-pub(super) fn log_scene(
-    rec: &RecordingStream,
-    model: &ExoModel,
-    shapes: &[BodyShape],
-) -> RecordingStreamResult<()> {
+pub(super) fn log_scene(rec: &mut RrdFile, model: &ExoModel, shapes: &[BodyShape]) -> Res {
     // The URDF's frame (REP 103): x forward, y left, z up.
     rec.log_static(super::WORLD, &ViewCoordinates::FLU())?;
     log_links(rec, model, &|l| format!("{}/exo/{l}", super::WORLD), None)?;
@@ -146,11 +142,11 @@ const GHOST_ALPHA: f64 = 0.3;
 /// when it has no visual) under `entity(link)/visual_<i>`, in their
 /// colours, with their alpha replaced by `alpha` if given.
 fn log_links(
-    rec: &RecordingStream,
+    rec: &mut RrdFile,
     model: &ExoModel,
     entity: &dyn Fn(&str) -> String,
     alpha: Option<f64>,
-) -> RecordingStreamResult<()> {
+) -> Res {
     let robot = &model.robot;
     for link in &robot.links {
         let mut visuals: Vec<(&urdf_rs::Geometry, &urdf_rs::Pose, [f64; 4])> = link
@@ -184,7 +180,7 @@ fn log_links(
 
 /// Logs the plant's other bodies (subject, ground) under
 /// `world/<body>/shape`.
-fn log_bodies(rec: &RecordingStream, shapes: &[BodyShape]) -> RecordingStreamResult<()> {
+fn log_bodies(rec: &mut RrdFile, shapes: &[BodyShape]) -> Res {
     for body in shapes {
         let rgba = if body.name.contains("human/") {
             HUMAN_RGBA
@@ -192,23 +188,42 @@ fn log_bodies(rec: &RecordingStream, shapes: &[BodyShape]) -> RecordingStreamRes
             GROUND_RGBA
         };
         let path = format!("{}/{}/shape", super::WORLD, body.name);
-        let f = |v: [f64; 3]| v.map(|x| x as f32);
         match body.shape {
             Shape::Capsule { from, to, radius } => rec.log_static(
                 path,
-                &Capsules3D::from_endpoints_and_radii([f(from)], [f(to)], [radius as f32])
+                &capsule(from, to, radius)
                     .with_colors([color(rgba)])
                     .with_fill_mode(FillMode::Solid),
             )?,
             Shape::Cuboid { half_extents } => rec.log_static(
                 path,
-                &Boxes3D::from_half_sizes([f(half_extents)])
+                &Boxes3D::from_half_sizes([half_extents.map(|x| x as f32)])
                     .with_colors([color(rgba)])
                     .with_fill_mode(FillMode::Solid),
             )?,
         }
     }
     Ok(())
+}
+
+/// A capsule from `from` to `to` (m, in its body's frame) of `radius` (m):
+/// its length along its own +z, turned onto the segment, as rerun's
+/// `Capsules3D::from_endpoints_and_radii` builds it (which needs the SDK's
+/// glam feature).
+fn capsule(from: [f64; 3], to: [f64; 3], radius: f64) -> Capsules3D {
+    let (a, b) = (Vector3::from(from), Vector3::from(to));
+    let d = b - a;
+    let turn = if d.norm() > 0.0 {
+        // Antiparallel to +z: half a turn about x.
+        UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        })
+    } else {
+        UnitQuaternion::identity()
+    };
+    Capsules3D::from_lengths_and_radii([d.norm() as f32], [radius as f32])
+        .with_translations([f32x3(a)])
+        .with_quaternions([quat(&turn)])
 }
 
 /// Where the foot-force arrow starts, in the foot link's frame: at the

@@ -1,15 +1,15 @@
-//! Writing one run as a `.rrd` file with `RecordingStreamBuilder::save`:
-//! no viewer is spawned, nothing needs a display.
+//! Writing one run as a `.rrd` file ([`super::stream::RrdFile`]): no
+//! viewer is spawned, nothing needs a display.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use re_sdk::log::TimeColumn;
-use re_sdk::{RecordingStream, RecordingStreamBuilder};
+use re_chunk::TimeColumn;
 use re_sdk_types::archetypes::{Arrows3D, Scalars, TextDocument, Transform3D};
 use re_sdk_types::components::{Color, MediaType};
 use re_sdk_types::datatypes::Quaternion;
 
+use super::stream::{Res, RrdFile};
 use super::{
     has_any, RecordError, APPLICATION_ID, ARROW_M_PER_N, BACKEND_TIMELINE, FOOT_FORCE_ARROW,
     FOOT_FORCE_SCALAR, INFO_CONTROLLER, INFO_SAFETY, INFO_SCENARIO, INFO_SUMMARY, MUSCLES,
@@ -87,25 +87,19 @@ pub fn write_run(
     };
     let sc = ctx.scenario;
     let tr = &run.trace;
-    let rec = RecordingStreamBuilder::new(APPLICATION_ID)
-        .recording_name(format!("{} / {}", sc.name, run.controller.name()))
-        .save(path)
-        .map_err(|e| fail(&e))?;
-    let contact = sc.contact.enabled;
-    super::blueprint::send(&rec, tr, contact).map_err(|e| fail(&*e))?;
-    log_static(&rec, ctx, run, summary_json).map_err(|e| fail(&e))?;
-    log_series(&rec, ctx, run).map_err(|e| fail(&e))?;
-    rec.flush_blocking().map_err(|e| fail(&e))?;
-    drop(rec);
-    Ok(())
+    let name = format!("{} / {}", sc.name, run.controller.name());
+    let written = (|| {
+        let mut rec = RrdFile::create(path, APPLICATION_ID, &name)?;
+        let contact = sc.contact.enabled;
+        rec.blueprint(|bp| super::blueprint::write(bp, tr, contact))?;
+        log_static(&mut rec, ctx, run, summary_json)?;
+        log_series(&mut rec, ctx, run)?;
+        rec.finish()
+    })();
+    written.map_err(|e| fail(&*e))
 }
 
-fn log_static(
-    rec: &RecordingStream,
-    ctx: &RunRecording,
-    run: &RunResult,
-    summary_json: &str,
-) -> Result<(), Box<dyn std::error::Error>> {
+fn log_static(rec: &mut RrdFile, ctx: &RunRecording, run: &RunResult, summary_json: &str) -> Res {
     super::scene::log_scene(rec, ctx.model, &run.shapes)?;
     let scenario_toml = toml::to_string(ctx.scenario)?;
     // The controller as built: its own account of its gains and model.
@@ -134,11 +128,9 @@ fn log_static(
     Ok(())
 }
 
-type Res<T = ()> = Result<T, Box<dyn std::error::Error>>;
-
 /// The time series of a run, every `ctx.every`-th sample: scalars, body
 /// transforms, the reference leg, the foot force.
-fn log_series(rec: &RecordingStream, ctx: &RunRecording, run: &RunResult) -> Res {
+fn log_series(rec: &mut RrdFile, ctx: &RunRecording, run: &RunResult) -> Res {
     let tr = &run.trace;
     let every = ctx.every.max(1);
     if !tr.poses.is_empty() && tr.pose_every != every {
@@ -150,7 +142,6 @@ fn log_series(rec: &RecordingStream, ctx: &RunRecording, run: &RunResult) -> Res
     }
     let idx: Vec<usize> = (0..tr.t.len()).step_by(every).collect();
     let cols = Columns {
-        rec,
         times: idx.iter().map(|&k| tr.t[k]).collect(),
         // The backend's timestamps, where the trace has them (else the loop's).
         backend: idx
@@ -159,9 +150,9 @@ fn log_series(rec: &RecordingStream, ctx: &RunRecording, run: &RunResult) -> Res
             .collect(),
         idx,
     };
-    log_scalars(&cols, tr)?;
-    let sole = log_bodies(&cols, ctx, tr)?;
-    log_reference_leg(&cols, ctx, tr)?;
+    log_scalars(rec, &cols, tr)?;
+    let sole = log_bodies(rec, &cols, ctx, tr)?;
+    log_reference_leg(rec, &cols, ctx, tr)?;
     super::muscles::log_muscle_lines(
         rec,
         ctx.model,
@@ -170,21 +161,20 @@ fn log_series(rec: &RecordingStream, ctx: &RunRecording, run: &RunResult) -> Res
         (&cols.idx, &cols.times, &cols.backend),
     )?;
     if ctx.scenario.contact.enabled {
-        log_foot_force(&cols, tr, sole)?;
+        log_foot_force(rec, &cols, tr, sole)?;
     }
     Ok(())
 }
 
 /// The recorded samples' indices into the trace and their times on both
 /// timelines.
-struct Columns<'a> {
-    rec: &'a RecordingStream,
+struct Columns {
     idx: Vec<usize>,
     times: Vec<f64>,
     backend: Vec<f64>,
 }
 
-impl Columns<'_> {
+impl Columns {
     /// Both timelines over the first `n` samples.
     fn time(&self, n: usize) -> [TimeColumn; 2] {
         [
@@ -194,9 +184,9 @@ impl Columns<'_> {
     }
 
     /// A scalar series at `path`, `value(k)` at trace sample k.
-    fn scalar(&self, path: String, value: &dyn Fn(usize) -> f64) -> Res {
+    fn scalar(&self, rec: &mut RrdFile, path: String, value: &dyn Fn(usize) -> f64) -> Res {
         let values: Vec<f64> = self.idx.iter().map(|&k| value(k)).collect();
-        self.rec.send_columns(
+        rec.send_columns(
             path,
             self.time(self.times.len()),
             Scalars::new(values).columns_of_unit_batches()?,
@@ -207,27 +197,29 @@ impl Columns<'_> {
 
 /// The torque envelope and each joint's angles, error, torque and (for
 /// an observer) z3.
-fn log_scalars(cols: &Columns, tr: &Trace) -> Res {
-    cols.scalar(TORQUE_SCALE.to_string(), &|k| tr.torque_scale[k])?;
+fn log_scalars(rec: &mut RrdFile, cols: &Columns, tr: &Trace) -> Res {
+    cols.scalar(rec, TORQUE_SCALE.to_string(), &|k| tr.torque_scale[k])?;
     for (j, name) in JOINTS.iter().enumerate() {
-        cols.scalar(format!("joints/{name}/angle/reference"), &|k| {
+        cols.scalar(rec, format!("joints/{name}/angle/reference"), &|k| {
             tr.theta_r[k][j]
         })?;
-        cols.scalar(format!("joints/{name}/angle/measured"), &|k| tr.theta[k][j])?;
-        cols.scalar(format!("joints/{name}/error"), &|k| tr.e[k][j])?;
-        cols.scalar(format!("joints/{name}/torque"), &|k| tr.tau[k][j])?;
+        cols.scalar(rec, format!("joints/{name}/angle/measured"), &|k| {
+            tr.theta[k][j]
+        })?;
+        cols.scalar(rec, format!("joints/{name}/error"), &|k| tr.e[k][j])?;
+        cols.scalar(rec, format!("joints/{name}/torque"), &|k| tr.tau[k][j])?;
         if tr.dhat.iter().any(Option::is_some) {
-            cols.scalar(format!("joints/{name}/z3"), &|k| {
+            cols.scalar(rec, format!("joints/{name}/z3"), &|k| {
                 tr.dhat[k].map_or(f64::NAN, |d| d[j])
             })?;
         }
         if has_any(&tr.tau_patient) {
-            cols.scalar(format!("joints/{name}/patient_torque"), &|k| {
+            cols.scalar(rec, format!("joints/{name}/patient_torque"), &|k| {
                 tr.tau_patient.get(k).map_or(f64::NAN, |x| x[j])
             })?;
         }
         if has_any(&tr.omega_o) {
-            cols.scalar(format!("joints/{name}/omega_o"), &|k| {
+            cols.scalar(rec, format!("joints/{name}/omega_o"), &|k| {
                 tr.omega_o.get(k).map_or(f64::NAN, |x| x[j])
             })?;
         }
@@ -236,10 +228,10 @@ fn log_scalars(cols: &Columns, tr: &Trace) -> Res {
         let n = m.names.len();
         for (i, name) in m.names.iter().enumerate() {
             let at = |v: &[f32], k: usize| v.get(k * n + i).map_or(f64::NAN, |x| f64::from(*x));
-            cols.scalar(format!("{MUSCLES}/activation/{name}"), &|k| {
+            cols.scalar(rec, format!("{MUSCLES}/activation/{name}"), &|k| {
                 at(&m.activation, k)
             })?;
-            cols.scalar(format!("{MUSCLES}/force/{name}"), &|k| at(&m.force, k))?;
+            cols.scalar(rec, format!("{MUSCLES}/force/{name}"), &|k| at(&m.force, k))?;
         }
     }
     Ok(())
@@ -247,7 +239,12 @@ fn log_scalars(cols: &Columns, tr: &Trace) -> Res {
 
 /// Every body's transform at the samples its poses were taken (the same
 /// as the series'); the sole's world point at each, for the force arrow.
-fn log_bodies(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res<Vec<[f32; 3]>> {
+fn log_bodies(
+    rec: &mut RrdFile,
+    cols: &Columns,
+    ctx: &RunRecording,
+    tr: &Trace,
+) -> Res<Vec<[f32; 3]>> {
     let mut bodies: BTreeMap<&str, (Vec<[f32; 3]>, Vec<Quaternion>)> = BTreeMap::new();
     let mut sole = Vec::with_capacity(cols.idx.len());
     let sole_in_foot = super::scene::sole_point(ctx.model);
@@ -273,7 +270,7 @@ fn log_bodies(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res<Vec<[f32; 3
         if translations.len() != pose_times.len() {
             continue; // a body that was not reported at every sample
         }
-        cols.rec.send_columns(
+        rec.send_columns(
             format!("{WORLD}/{name}"),
             cols.time(pose_times.len()),
             Transform3D::update_fields()
@@ -292,7 +289,7 @@ fn log_bodies(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res<Vec<[f32; 3
 /// row: the viewer takes an entity's latest temporal Transform3D row as
 /// its whole transform and would drop a static translation (the ghost's
 /// hip then sat at the world origin).
-fn log_reference_leg(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res {
+fn log_reference_leg(rec: &mut RrdFile, cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res {
     let chain = LinkChain::from_robot(&ctx.model.robot);
     let trees: Vec<_> = cols
         .idx
@@ -313,7 +310,7 @@ fn log_reference_leg(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res {
             let rotations: Vec<Quaternion> =
                 trees.iter().map(|tree| quat(&tree[i].1.rotation)).collect();
             let translations = vec![[t.x as f32, t.y as f32, t.z as f32]; rotations.len()];
-            cols.rec.send_columns(
+            rec.send_columns(
                 entity,
                 cols.time(cols.times.len()),
                 Transform3D::update_fields()
@@ -322,16 +319,15 @@ fn log_reference_leg(cols: &Columns, ctx: &RunRecording, tr: &Trace) -> Res {
                     .columns_of_unit_batches()?,
             )?;
         } else {
-            cols.rec
-                .log_static(entity, &fixed.with_quaternion(quat(&pose0.rotation)))?;
+            rec.log_static(entity, &fixed.with_quaternion(quat(&pose0.rotation)))?;
         }
     }
     Ok(())
 }
 
 /// The deck's normal force: a scalar series and an arrow at the sole.
-fn log_foot_force(cols: &Columns, tr: &Trace, sole: Vec<[f32; 3]>) -> Res {
-    cols.scalar(FOOT_FORCE_SCALAR.to_string(), &|k| tr.foot_force[k])?;
+fn log_foot_force(rec: &mut RrdFile, cols: &Columns, tr: &Trace, sole: Vec<[f32; 3]>) -> Res {
+    cols.scalar(rec, FOOT_FORCE_SCALAR.to_string(), &|k| tr.foot_force[k])?;
     if !sole.is_empty() {
         let vectors: Vec<[f32; 3]> = cols
             .idx
@@ -339,7 +335,7 @@ fn log_foot_force(cols: &Columns, tr: &Trace, sole: Vec<[f32; 3]>) -> Res {
             .take(sole.len())
             .map(|&k| [0.0, 0.0, (tr.foot_force[k] * ARROW_M_PER_N) as f32])
             .collect();
-        cols.rec.send_columns(
+        rec.send_columns(
             FOOT_FORCE_ARROW,
             cols.time(sole.len()),
             Arrows3D::update_fields()

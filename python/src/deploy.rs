@@ -33,7 +33,10 @@ use crate::{py_err, PyScenario};
 /// `written` (the files).
 #[pyfunction]
 #[pyo3(signature = (scenario, controller, rig, out, key_file=None, insecure_no_key=false, urdf=None))]
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "each argument is one of the Python function's keyword arguments"
+)]
 pub fn deploy<'py>(
     py: Python<'py>,
     scenario: &PyScenario,

@@ -89,7 +89,10 @@ impl PairSource for PyPair {
 /// interrupt's words).
 #[pyfunction]
 #[pyo3(signature = (scenario, a, b, subjects=6, trials=5, out=None, jobs=None))]
-#[allow(clippy::too_many_arguments)]
+#[expect(
+    clippy::too_many_arguments,
+    reason = "each argument is one of the Python function's keyword arguments"
+)]
 pub fn experiment<'py>(
     py: Python<'py>,
     scenario: &PyScenario,

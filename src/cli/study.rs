@@ -188,16 +188,12 @@ pub fn experiment(args: ExperimentArgs) -> Result<(), Error> {
     );
     let drawn = cohort::draw(&sc.cohort, subjects, trials);
     if let Some(preset) = &args.actuator {
-        return sensitivity(
-            &args,
-            preset,
-            &sc,
-            &model,
-            (subjects, trials),
-            &drawn,
-            &dir,
-            jobs,
-        );
+        let drawn = cohort::DrawnCohort {
+            subjects,
+            trials_per_subject: trials,
+            trials: &drawn,
+        };
+        return sensitivity(&args, preset, &sc, &model, drawn, &dir, jobs);
     }
     // Ctrl-C, SIGTERM, SIGHUP: no further trial begins; what finished is
     // summarised and written.
@@ -294,14 +290,12 @@ pub fn report(args: ReportArgs) -> Result<(), Error> {
 
 /// `study experiment --actuator`: the sensitivity table over gear ratios
 /// and readings.
-#[allow(clippy::too_many_arguments)]
 fn sensitivity(
     args: &ExperimentArgs,
     preset: &str,
     sc: &crate::scenario::Scenario,
     model: &crate::model::ExoModel,
-    size: (usize, usize),
-    drawn: &[crate::study::cohort::Trial],
+    drawn: crate::study::cohort::DrawnCohort,
     dir: &OutDir,
     jobs: usize,
 ) -> Result<(), Error> {
@@ -341,8 +335,7 @@ fn sensitivity(
             s.subjects * s.trials
         );
     };
-    let (rows, not_run) =
-        sens::run_until(sc, model, &cases, size, drawn, jobs, progress, &operator)?;
+    let (rows, not_run) = sens::run_until(sc, model, &cases, drawn, jobs, progress, &operator)?;
     outln!();
     out!("{}", sens::table(&rows));
     outln!();

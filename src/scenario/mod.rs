@@ -27,6 +27,7 @@ mod plant;
 mod reference;
 mod rig;
 mod safety;
+mod source;
 
 pub use actuator::{
     ActuatorKind, ActuatorSpec, ActuatorsSpec, CommandReading, DriveMode, Motor, PRESETS,
@@ -40,11 +41,14 @@ pub use patient::{
     PRESETS as PATIENT_PRESETS,
 };
 pub use plant::{
-    AnkleSpec, Attachment, ContactSpec, Friction, HumanSpec, LoadCase, PairedSinusoid, SensorConfig,
+    AnkleSpec, Attachment, ContactSpec, DisturbanceSpec, Friction, HumanSpec, InitialState,
+    LoadCase, PairedSinusoid, PlantKind, PlantSpec, SensorConfig,
 };
-pub use reference::{ColumnMap, FitKind, Units};
+pub use reference::{ColumnMap, FitKind, ReferenceSpec, Units};
 pub use rig::{CurrentSpec, RigSpec};
 pub use safety::{SafetySpec, DEFAULT_TORQUE_RISE};
+pub use source::SourceText;
+use source::{header_line, key_line};
 
 /// The model's driven joints, in `[hip, knee]` order: the names of every
 /// pair in a scenario, a log and a report.
@@ -65,27 +69,6 @@ pub struct ScenarioError {
     pub field: Option<String>,
     /// What is wrong.
     pub message: String,
-}
-
-/// Which plant backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantKind {
-    /// The two-link model of eq. (1)-(5), RK4.
-    #[default]
-    Analytic,
-    /// The URDF in rapier multibody joints: passive ankle, limb, contact.
-    Rapier,
-}
-
-impl PlantKind {
-    /// Name as in `summary.json`.
-    pub fn name(self) -> &'static str {
-        match self {
-            PlantKind::Analytic => "analytic",
-            PlantKind::Rapier => "rapier",
-        }
-    }
 }
 
 /// `[time]`
@@ -110,145 +93,6 @@ impl Default for TimeSpec {
             duration: None,
         }
     }
-}
-
-/// `[reference]`
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ReferenceSpec {
-    /// `.mot` or `.csv` file, relative to the scenario file; absent means
-    /// the shipped `data/normal_gait.mot`.
-    pub file: Option<PathBuf>,
-    /// Hip column name.
-    pub hip_column: String,
-    /// Knee column name.
-    pub knee_column: String,
-    /// Multiplies the hip column to get the model's θ1 (+1 or −1).
-    pub hip_sign: f64,
-    /// Multiplies the knee column to get the model's θ2 (+1 or −1).
-    pub knee_sign: f64,
-    /// Angle units of the file.
-    pub units: Units,
-    /// Fit: auto, periodic or span.
-    pub fit: FitKind,
-    /// Fourier harmonics of the periodic fit.
-    pub harmonics: usize,
-    /// Gait period the cycle is rescaled to, s.
-    pub period: f64,
-    /// Number of cycles.
-    pub cycles: u32,
-    /// Stretches the reference's time axis (periodic and span fits): 2
-    /// plays it at half speed and makes the run twice as long.
-    pub time_scale: f64,
-    /// Blends the first this-many seconds smoothly from rest at θr(0) into
-    /// the trajectory (for a recording cut from the middle of a walk), s.
-    pub lead_in: f64,
-}
-
-impl Default for ReferenceSpec {
-    fn default() -> Self {
-        let map = ColumnMap::default();
-        Self {
-            file: None,
-            hip_column: map.hip,
-            knee_column: map.knee,
-            hip_sign: map.hip_sign,
-            knee_sign: map.knee_sign,
-            units: map.units,
-            fit: FitKind::Auto,
-            harmonics: 8,
-            period: 10.0,
-            cycles: 3,
-            time_scale: 1.0,
-            lead_in: 0.0,
-        }
-    }
-}
-
-impl ReferenceSpec {
-    /// The column mapping for the recording reader.
-    pub fn column_map(&self) -> ColumnMap {
-        ColumnMap {
-            hip: self.hip_column.clone(),
-            knee: self.knee_column.clone(),
-            hip_sign: self.hip_sign,
-            knee_sign: self.knee_sign,
-            units: self.units,
-        }
-    }
-}
-
-/// `[plant]`
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlantSpec {
-    /// Backend.
-    pub kind: PlantKind,
-    /// Physics step, s; must divide the sample time.
-    pub physics_dt: f64,
-    /// "Actual" masses = nominal × this, `[thigh, shank]` (paper: 1.2).
-    pub mass_scale: [f64; 2],
-    /// "Actual" inertias I1, I2 = nominal × this (paper: masses only, 1.0).
-    pub inertia_scale: [f64; 2],
-    /// Joint friction (paper: none).
-    pub friction: Friction,
-    /// Rapier solver iterations (substeps) per physics step (rapier plant
-    /// only). 1 gives the same tracking figures as rapier's default 4 to
-    /// within 2e-4 rad here, at under half the cost.
-    pub solver_iterations: usize,
-    /// Rotor inertia reflected to each joint `[hip, knee]` beyond any
-    /// `[actuator]` drive train's, kg·m² (on M's diagonal; rapier's
-    /// per-DoF armature). Paper: none.
-    #[serde(skip_serializing_if = "is_zero_pair")]
-    pub armature: [f64; 2],
-}
-
-fn is_zero_pair(a: &[f64; 2]) -> bool {
-    *a == [0.0, 0.0]
-}
-
-impl Default for PlantSpec {
-    fn default() -> Self {
-        Self {
-            kind: PlantKind::Analytic,
-            physics_dt: 0.001,
-            mass_scale: [1.2, 1.2],
-            inertia_scale: [1.0, 1.0],
-            friction: Friction::default(),
-            solver_iterations: 1,
-            armature: [0.0, 0.0],
-        }
-    }
-}
-
-/// `[disturbance]`
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DisturbanceSpec {
-    /// Load case: "none", "I", "II", "III".
-    pub load: LoadCase,
-    /// τHR (paper: amplitude [2, 2] N·m at 0.1 Hz).
-    pub interaction: PairedSinusoid,
-}
-
-impl Default for DisturbanceSpec {
-    fn default() -> Self {
-        Self {
-            load: LoadCase::None,
-            interaction: PairedSinusoid::PAPER_INTERACTION,
-        }
-    }
-}
-
-/// `[initial_state]`: where the run starts.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct InitialState {
-    /// Hip and knee angles, rad.
-    pub theta: [f64; 2],
-    /// Hip and knee velocities, rad/s.
-    #[serde(default)]
-    pub theta_dot: [f64; 2],
 }
 
 /// `[model]`: the two-link model the controllers are built on.
@@ -349,65 +193,6 @@ pub struct Scenario {
     /// ([`Scenario::located_err`]).
     #[serde(skip)]
     pub source_text: SourceText,
-}
-
-/// The text a scenario was read from. It is carried for the lines of
-/// errors only and is no part of what the scenario is: two scenarios with
-/// the same settings are equal whatever their files' comments and layout.
-#[derive(Clone, Default)]
-pub struct SourceText(Option<std::sync::Arc<str>>);
-
-impl SourceText {
-    /// The text, if the scenario was read from one.
-    pub fn get(&self) -> Option<&str> {
-        self.0.as_deref()
-    }
-}
-
-impl PartialEq for SourceText {
-    fn eq(&self, _: &Self) -> bool {
-        true
-    }
-}
-
-impl std::fmt::Debug for SourceText {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.get() {
-            Some(text) => write!(f, "SourceText({} bytes)", text.len()),
-            None => f.write_str("SourceText(unset)"),
-        }
-    }
-}
-
-/// The 1-based line of the dotted key `field` (`a.b[1]` → key `b` under
-/// `[a]`) in TOML text, found by its last key name after its table header;
-/// `None` when it cannot be told.
-fn key_line(text: &str, field: &str) -> Option<usize> {
-    let path = field.split('[').next()?;
-    let (table, key) = path.rsplit_once('.').unwrap_or(("", path));
-    let mut in_table = table.is_empty();
-    for (i, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if l.starts_with('[') {
-            in_table = l.trim_matches(|c| c == '[' || c == ']').trim() == table;
-            continue;
-        }
-        let name = l.split('=').next().map(str::trim);
-        if in_table && l.contains('=') && name == Some(key) {
-            return Some(i + 1);
-        }
-    }
-    None
-}
-
-/// The 1-based line of the table header `[field]` in TOML text.
-fn header_line(text: &str, field: &str) -> Option<usize> {
-    text.lines()
-        .position(|l| {
-            l.trim().trim_matches(|c| c == '[' || c == ']').trim() == field
-                && l.trim().starts_with('[')
-        })
-        .map(|i| i + 1)
 }
 
 /// How far a subject's thigh or shank length may be from the exo's link,

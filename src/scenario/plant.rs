@@ -1,4 +1,5 @@
-//! `[plant]` parts, `[disturbance]` parts, `[sensors]`, `[ankle]`, `[contact]`, `[human]`: what the simulated plants are built from.
+//! `[plant]`, `[disturbance]`, `[initial_state]`, `[sensors]`, `[ankle]`, `[contact]`,
+//! `[human]`: what the simulated plants are built from, and where a run starts.
 
 use serde::{Deserialize, Serialize};
 
@@ -201,4 +202,98 @@ impl LoadCase {
             LoadCase::III => "III",
         }
     }
+}
+
+/// Which plant backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// The two-link model of eq. (1)-(5), RK4.
+    #[default]
+    Analytic,
+    /// The URDF in rapier multibody joints: passive ankle, limb, contact.
+    Rapier,
+}
+
+impl PlantKind {
+    /// Name as in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Analytic => "analytic",
+            PlantKind::Rapier => "rapier",
+        }
+    }
+}
+
+/// `[plant]`
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantSpec {
+    /// Backend.
+    pub kind: PlantKind,
+    /// Physics step, s; must divide the sample time.
+    pub physics_dt: f64,
+    /// "Actual" masses = nominal × this, `[thigh, shank]` (paper: 1.2).
+    pub mass_scale: [f64; 2],
+    /// "Actual" inertias I1, I2 = nominal × this (paper: masses only, 1.0).
+    pub inertia_scale: [f64; 2],
+    /// Joint friction (paper: none).
+    pub friction: Friction,
+    /// Rapier solver iterations (substeps) per physics step (rapier plant
+    /// only). 1 gives the same tracking figures as rapier's default 4 to
+    /// within 2e-4 rad here, at under half the cost.
+    pub solver_iterations: usize,
+    /// Rotor inertia reflected to each joint `[hip, knee]` beyond any
+    /// `[actuator]` drive train's, kg·m² (on M's diagonal; rapier's
+    /// per-DoF armature). Paper: none.
+    #[serde(skip_serializing_if = "is_zero_pair")]
+    pub armature: [f64; 2],
+}
+
+fn is_zero_pair(a: &[f64; 2]) -> bool {
+    *a == [0.0, 0.0]
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        Self {
+            kind: PlantKind::Analytic,
+            physics_dt: 0.001,
+            mass_scale: [1.2, 1.2],
+            inertia_scale: [1.0, 1.0],
+            friction: Friction::default(),
+            solver_iterations: 1,
+            armature: [0.0, 0.0],
+        }
+    }
+}
+
+/// `[disturbance]`
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisturbanceSpec {
+    /// Load case: "none", "I", "II", "III".
+    pub load: LoadCase,
+    /// τHR (paper: amplitude [2, 2] N·m at 0.1 Hz).
+    pub interaction: PairedSinusoid,
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        Self {
+            load: LoadCase::None,
+            interaction: PairedSinusoid::PAPER_INTERACTION,
+        }
+    }
+}
+
+/// `[initial_state]`: where the run starts.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialState {
+    /// Hip and knee angles, rad.
+    pub theta: [f64; 2],
+    /// Hip and knee velocities, rad/s.
+    #[serde(default)]
+    pub theta_dot: [f64; 2],
 }

@@ -203,6 +203,18 @@ pub fn trial_patient(
     (p, h)
 }
 
+/// A cohort as drawn ([`draw`]): its size, which [`summarize`] counts
+/// over, and its trials.
+#[derive(Debug, Clone, Copy)]
+pub struct DrawnCohort<'a> {
+    /// The subjects drawn.
+    pub subjects: usize,
+    /// The trials of each subject.
+    pub trials_per_subject: usize,
+    /// Every trial, subject by subject.
+    pub trials: &'a [Trial],
+}
+
 /// Runs every trial (both controllers of `pair`, identical plants) on
 /// `jobs` threads.
 pub fn run_trials(

@@ -6,7 +6,7 @@
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use super::cohort::{self, StudySummary, Trial};
+use super::cohort::{self, DrawnCohort, StudySummary};
 use crate::error::Error;
 use crate::model::{Dynamics, ExoModel};
 use crate::scenario::{ActuatorKind, ActuatorSpec, CommandReading, DriveMode, Scenario};
@@ -115,33 +115,29 @@ pub struct SensitivityRow {
     pub study: StudySummary,
 }
 
-/// Runs the cohort `trials` (drawn for `(subjects, trials per subject)`)
-/// on `base` with every drive train of `cases`, calling `progress` after
-/// each.
+/// Runs the cohort `drawn` on `base` with every drive train of `cases`,
+/// calling `progress` after each.
 pub fn run(
     base: &Scenario,
     model: &ExoModel,
     cases: &[DriveTrainCase],
-    size: (usize, usize),
-    trials: &[Trial],
+    drawn: DrawnCohort,
     jobs: usize,
     progress: impl FnMut(&DriveTrainCase, &StudySummary),
 ) -> Result<Vec<SensitivityRow>, Error> {
     let never = crate::runtime::OperatorStop::new();
-    Ok(run_until(base, model, cases, size, trials, jobs, progress, &never)?.0)
+    Ok(run_until(base, model, cases, drawn, jobs, progress, &never)?.0)
 }
 
 /// [`run`], until the operator stops it: once `operator` has a request no
 /// further case begins, and a case whose trials did not all run is not a
 /// row (a partial cohort would be a different study). The rows that
 /// finished, in order, and the cases that did not.
-#[allow(clippy::too_many_arguments)]
 pub fn run_until(
     base: &Scenario,
     model: &ExoModel,
     cases: &[DriveTrainCase],
-    (subjects, trials_per_subject): (usize, usize),
-    trials: &[Trial],
+    drawn: DrawnCohort,
     jobs: usize,
     progress: impl FnMut(&DriveTrainCase, &StudySummary),
     operator: &crate::runtime::OperatorStop,
@@ -152,15 +148,7 @@ pub fn run_until(
         .iter()
         .map(|case| Ok((case.clone(), case.apply(base)?)))
         .collect::<Result<Vec<_>, Error>>()?;
-    run_prepared_until(
-        &prepared,
-        model,
-        (subjects, trials_per_subject),
-        trials,
-        jobs,
-        progress,
-        operator,
-    )
+    run_prepared_until(&prepared, model, drawn, jobs, progress, operator)
 }
 
 /// [`run_until`] of scenarios already built, each with its drive train
@@ -168,8 +156,7 @@ pub fn run_until(
 pub fn run_prepared_until(
     prepared: &[(DriveTrainCase, Scenario)],
     model: &ExoModel,
-    (subjects, trials_per_subject): (usize, usize),
-    trials: &[Trial],
+    drawn: DrawnCohort,
     jobs: usize,
     mut progress: impl FnMut(&DriveTrainCase, &StudySummary),
     operator: &crate::runtime::OperatorStop,
@@ -181,16 +168,22 @@ pub fn run_prepared_until(
             continue;
         }
         let implied_b = case.implied_b(sc, model)?;
-        let (results, missing) =
-            cohort::run_trials_until(sc, model, trials, &cohort::PAPER_SOURCE, jobs, operator)?;
+        let (results, missing) = cohort::run_trials_until(
+            sc,
+            model,
+            drawn.trials,
+            &cohort::PAPER_SOURCE,
+            jobs,
+            operator,
+        )?;
         if !missing.is_empty() {
             not_run.push(case.clone());
             continue;
         }
         let study = cohort::summarize(
             &sc.cohort,
-            subjects,
-            trials_per_subject,
+            drawn.subjects,
+            drawn.trials_per_subject,
             &cohort::PAPER_PAIR,
             &results,
         );

@@ -258,7 +258,12 @@ fn the_sensitivity_study_runs_each_drive_train() {
     let want = 1.0 / (mm[(1, 1)] + 100.0f64.powi(2) * 3.06e-4);
     assert!((b[1] - want).abs() < 1e-12, "{} vs {want}", b[1]);
     let trials = cohort::draw(&base.cohort, 2, 1);
-    let rows = run(&base, &model, &cases, (2, 1), &trials, 1, |_, _| {}).unwrap();
+    let drawn = cohort::DrawnCohort {
+        subjects: 2,
+        trials_per_subject: 1,
+        trials: &trials,
+    };
+    let rows = run(&base, &model, &cases, drawn, 1, |_, _| {}).unwrap();
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0].case.reading, Reading::Torque);
     assert_eq!(rows[1].study.subjects * rows[1].study.trials, 2);

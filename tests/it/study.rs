@@ -839,8 +839,11 @@ fn a_stopped_sensitivity_study_keeps_the_finished_drive_trains() {
         &sc,
         &model,
         &cases,
-        (2, 1),
-        &trials,
+        cohort::DrawnCohort {
+            subjects: 2,
+            trials_per_subject: 1,
+            trials: &trials,
+        },
         1,
         |_, _| {
             seen += 1;

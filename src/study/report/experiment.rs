@@ -185,8 +185,11 @@ pub(super) fn geared_tuned(
     let (rows, not_run) = sensitivity::run_prepared_until(
         &prepared,
         model,
-        (size.subjects, 1),
-        &held_out,
+        DrawnCohort {
+            subjects: size.subjects,
+            trials_per_subject: 1,
+            trials: &held_out,
+        },
         jobs,
         |_, _| {},
         operator,

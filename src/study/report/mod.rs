@@ -14,7 +14,7 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::cohort::{self, StudySummary};
+use super::cohort::{self, DrawnCohort, StudySummary};
 use super::param::Param;
 use super::patients::{self, PatientStudy};
 use super::sensitivity::{self, DriveTrainCase, Reading, SensitivityRow};
@@ -248,8 +248,11 @@ pub fn build_until(
         &exp,
         model,
         &geared_cases(),
-        (size.subjects, size.trials),
-        &trials,
+        DrawnCohort {
+            subjects: size.subjects,
+            trials_per_subject: size.trials,
+            trials: &trials,
+        },
         jobs,
         |_, _| {},
         operator,

@@ -451,26 +451,37 @@ fn file_module(path: &str) -> Option<(String, bool)> {
     Some((module.to_string(), module.contains('/')))
 }
 
-/// Every path `code` names from `crate::` or `super::`, resolved against
-/// the file's module `me` (`a/b` for `src/a/b.rs`): `super::` chains
-/// climb from it, a braced group (`use super::{x::X, y}`) gives each of
-/// its entries. Each path is its segments (`["rig", "link", "Rejected"]`).
+/// Every path `code` names, resolved against the file's module `me` (`a/b`
+/// for `src/a/b.rs`, `a/b` for `src/a/b/mod.rs`): from `crate::`, from
+/// `super::` (chains climb from `me`), and relative to `me` (`self::x`, or
+/// a bare `x::X` where `x` is a child of `me`: a nested room's `mod.rs`
+/// naming its own files, `pub use x::X`). A braced group (`use
+/// super::{x::X, y}`) gives each of its entries. Each path is its
+/// segments (`["rig", "link", "Rejected"]`); a relative path that names no
+/// child (`std::fmt`, another crate's) resolves to `me` itself, no edge.
 fn named_paths(code: &str, me: &str) -> Vec<Vec<String>> {
     let word = |c: char| c.is_alphanumeric() || c == '_';
     let b: Vec<char> = code.chars().collect();
+    let mine: Vec<String> = me.split('/').map(String::from).collect();
     let mut out = vec![];
     let mut i = 0;
     while i < b.len() {
         let at = |i: usize, w: &str| b[i..].iter().take(w.len()).copied().eq(w.chars());
-        let starts = (at(i, "crate::") || at(i, "super::")) && (i == 0 || !word(b[i - 1]));
-        if !starts {
-            i += 1;
+        // A path's first segment: a word after no word and no `::`.
+        let first = word(b[i])
+            && !b[i].is_ascii_digit()
+            && (i == 0 || !(word(b[i - 1]) || b[i - 1] == ':'));
+        let name_len = b[i..].iter().take_while(|c| word(**c)).count();
+        if !first || !at(i + name_len, "::") {
+            i += name_len.max(1);
             continue;
         }
-        let mut base: Vec<String> = me.split('/').map(String::from).collect();
+        let mut base = mine.clone();
         if at(i, "crate::") {
             base.clear();
             i += "crate::".len();
+        } else if at(i, "self::") {
+            i += "self::".len();
         }
         while at(i, "super::") {
             base.pop();
@@ -671,6 +682,32 @@ fn the_file_circle_rule_finds_a_planted_circle() {
             "r/p".to_string(),
             "r/q".to_string()
         ]]
+    );
+    // A nested room's mod.rs that names its own file (`pub use f::F`,
+    // `self::f`) imports it: with the file naming the mod.rs back, a circle.
+    // A bare path into another crate or module is no edge.
+    let nested = [
+        (
+            "src/r/n/mod.rs",
+            "mod f; mod g; pub use f::F; fn h() { self::g::G; std::fmt::x(); }",
+        ),
+        (
+            "src/r/n/f.rs",
+            "use super::N; fn k() { nalgebra::Vector2::x(); }",
+        ),
+        ("src/r/n/g.rs", "use std::{fs, io::Write}; use toml::Value;"),
+        ("src/r/mod.rs", "mod n;"),
+    ];
+    let g = file_graph(&nested);
+    assert_eq!(
+        g["r/n"],
+        BTreeSet::from(["r/n/f".to_string(), "r/n/g".to_string()])
+    );
+    assert_eq!(g["r/n/f"], BTreeSet::from(["r/n".to_string()]));
+    assert!(g["r/n/g"].is_empty(), "{:?}", g["r/n/g"]);
+    assert_eq!(
+        file_circles(&g),
+        vec![vec!["r/n".to_string(), "r/n/f".to_string()]]
     );
 }
 

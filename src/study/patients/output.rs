@@ -1,8 +1,8 @@
 //! What the study writes: the console table, the claims' lines, the CSV
 //! and the assistance plot.
 
+use super::grid::{Cell, Grid};
 use super::summary::PatientStudy;
-use super::{Cell, Grid};
 use crate::study::stats::PairedT;
 
 /// The console table.

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use super::{Cell, Grid, PatientOutcome, BOUNDS, MIN_ASSISTANCE_DROP};
+use super::grid::{Cell, Grid, PatientOutcome, BOUNDS, MIN_ASSISTANCE_DROP};
 use crate::study::stats::{mean_se, paired_t, MeanSe, PairedT};
 
 /// One controller at one grade and effort, over the subjects.

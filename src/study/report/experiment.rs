@@ -2,7 +2,18 @@
 //! same on a geared plant per gear ratio and reading, tuned per case, and
 //! the shipped EC 90 flat plant with every controller tuned alike.
 
-use super::*;
+use crate::error::Error;
+use crate::model::ExoModel;
+use crate::plot::{bars_png, Bar, BarGroup};
+use crate::runtime::OperatorStop;
+use crate::scenario::Scenario;
+use crate::study::cohort::{self, DrawnCohort, StudySummary};
+use crate::study::sensitivity::{self, DriveTrainCase, Reading, SensitivityRow};
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::claim::{Claim, Verdict};
+use super::size::Size;
 
 /// The experiment on the EC 90 flat plant with both controllers tuned alike
 /// (`testbed tune`, the same budget), on subjects the tune held out; `None`

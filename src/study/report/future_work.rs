@@ -1,7 +1,13 @@
 //! The report's last section, the paper's future work: virtual patients
 //! under fixed and adaptive ωo (`study patients`).
 
-use super::*;
+use crate::error::Error;
+use crate::model::ExoModel;
+use crate::runtime::OperatorStop;
+use crate::study::patients::{self, PatientStudy};
+
+use super::claim::{Claim, Verdict};
+use super::size::Size;
 
 /// The patient study of `size` (`scenarios/study-patients.toml`); `None`
 /// when the operator's stop cut it short.

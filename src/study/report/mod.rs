@@ -9,28 +9,23 @@
 //! (virtual patients).
 
 use std::fmt::Write as _;
-use std::path::Path;
-
-use rayon::prelude::*;
-use serde::Serialize;
 
 use super::cohort::{self, DrawnCohort, StudySummary};
 use super::param::Param;
 use super::patients::{self, PatientStudy};
-use super::sensitivity::{self, DriveTrainCase, Reading, SensitivityRow};
+use super::sensitivity::{self, SensitivityRow};
 use super::sweep::{self, PointResult};
 use crate::error::Error;
-use crate::metrics::RunMetrics;
 use crate::model::ExoModel;
 use crate::output::OutDir;
-use crate::plot::{bars_png, lines_png, Bar, BarGroup, Panel};
-use crate::runtime::{OperatorStop, RunResult};
-use crate::scenario::{ControllerName, PlantKind, Scenario, JOINTS};
-use crate::setup::run_scenario;
+use crate::runtime::OperatorStop;
+use crate::scenario::{ControllerName, PlantKind};
 
+mod claim;
 mod experiment;
 mod future_work;
 mod simulation;
+mod size;
 
 use experiment::{
     geared_section, geared_tuned, geared_tuned_claims, geared_tuned_section, study_claims,
@@ -41,106 +36,10 @@ use simulation::{
     omega_sweep_png, paper_sims, sim_claims, sim_section, sweep_claims, sweep_section,
 };
 
+pub use claim::{Claim, Verdict};
 pub use experiment::{experiment_bars, geared_cases, geared_claims};
-
-/// The shipped scenarios the report runs, embedded.
-pub const PAPER_SIM: [(&str, &str); 3] = [
-    (
-        "I",
-        include_str!("../../../scenarios/paper-sim-load-I.toml"),
-    ),
-    (
-        "II",
-        include_str!("../../../scenarios/paper-sim-load-II.toml"),
-    ),
-    (
-        "III",
-        include_str!("../../../scenarios/paper-sim-load-III.toml"),
-    ),
-];
-
-/// How big a report.
-#[derive(Debug, Clone, Copy)]
-pub struct Size {
-    /// Seconds of each simulation (the paper: 30).
-    pub duration: Option<f64>,
-    /// The ωo values of the sweep.
-    pub omega_o: &'static str,
-    /// Subjects and trials of the experiment study.
-    pub subjects: usize,
-    /// Trials per subject.
-    pub trials: usize,
-    /// The patient study's grid (`study patients`): its grades, efforts
-    /// and subjects.
-    pub patients: (&'static [&'static str], &'static [f64], usize),
-}
-
-impl Size {
-    /// The paper's size: 30 s runs, ωo 10…60 in steps of 10, 6 × 5 trials.
-    pub const FULL: Size = Size {
-        duration: None,
-        omega_o: "10:60:10",
-        subjects: 6,
-        trials: 5,
-        patients: (&crate::scenario::PATIENT_PRESETS, &[0.0, 0.6], 3),
-    };
-    /// `--quick`: 10 s runs, ωo 10, 35, 60, 2 × 2 trials.
-    pub const QUICK: Size = Size {
-        duration: Some(10.0),
-        omega_o: "10:60:25",
-        subjects: 2,
-        trials: 2,
-        patients: (&["healthy", "mas-3"], &[0.6], 2),
-    };
-}
-
-/// holds / does not hold / not comparable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Verdict {
-    /// The testbed's figure agrees with the claim.
-    Holds,
-    /// It does not.
-    DoesNotHold,
-    /// The testbed cannot measure what the claim is about.
-    NotComparable,
-}
-
-impl Verdict {
-    fn of(ok: bool) -> Self {
-        if ok {
-            Verdict::Holds
-        } else {
-            Verdict::DoesNotHold
-        }
-    }
-
-    /// As written in the table.
-    pub fn text(self) -> &'static str {
-        match self {
-            Verdict::Holds => "holds",
-            Verdict::DoesNotHold => "does not hold",
-            Verdict::NotComparable => "not comparable",
-        }
-    }
-}
-
-/// One row of the claim table.
-#[derive(Debug, Clone, Serialize)]
-pub struct Claim {
-    /// Where in the paper.
-    pub source: &'static str,
-    /// The claim, in short.
-    pub claim: &'static str,
-    /// The paper's figure.
-    pub paper: String,
-    /// The testbed's.
-    pub testbed: String,
-    /// Verdict.
-    pub verdict: Verdict,
-    /// One line of why.
-    pub why: String,
-}
+use size::{scenario, SimRuns};
+pub use size::{Size, PAPER_SIM};
 
 /// Everything the report ran, and its claims.
 #[derive(Debug, Clone)]
@@ -153,15 +52,6 @@ pub struct Report {
     /// report).
     pub unfinished: Vec<&'static str>,
 }
-
-fn scenario(text: &str, name: &str, plant: PlantKind, size: &Size) -> Result<Scenario, Error> {
-    let mut sc = Scenario::from_toml(text, &format!("embedded:scenarios/{name}.toml"), None, name)?;
-    sc.plant.kind = plant;
-    sc.time.duration = size.duration;
-    Ok(sc)
-}
-
-type SimRuns = Vec<(PlantKind, &'static str, Vec<RunResult>)>;
 
 /// Runs the report at `size` on `jobs` threads; writes `DIR/report.md` and
 /// its plots.

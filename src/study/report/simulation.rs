@@ -1,7 +1,20 @@
 //! The report's simulation sections: the paper's simulation (loads I-III,
 //! both plants) with its claims (Figs. 3-4), and the ωo sweep of Fig. 5.
 
-use super::*;
+use crate::error::Error;
+use crate::metrics::RunMetrics;
+use crate::model::ExoModel;
+use crate::plot::{lines_png, Panel};
+use crate::runtime::{OperatorStop, RunResult};
+use crate::scenario::{ControllerName, PlantKind, JOINTS};
+use crate::setup::run_scenario;
+use crate::study::sweep::PointResult;
+use rayon::prelude::*;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::claim::{Claim, Verdict};
+use super::size::{scenario, SimRuns, Size, PAPER_SIM};
 
 /// The paper's simulation (loads I-III, both plants) for `kinds`; `None`
 /// when the operator's stop kept a run from beginning.

@@ -4,7 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Cmaes, Space, Weights};
+use super::cmaes::Cmaes;
+use super::space::Space;
+use super::weights::Weights;
 use crate::scenario::Scenario;
 
 /// One evaluation: a set of gains on the training subjects.

@@ -9,7 +9,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{Checkpoint, Tuned, Weights};
+use super::checkpoint::Checkpoint;
+use super::score::Tuned;
+use super::weights::Weights;
 use crate::plot::{lines_png, Panel};
 use crate::scenario::Scenario;
 use crate::table;

@@ -5,7 +5,9 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{torque_rate, Setup, Space};
+use super::setup::Setup;
+use super::space::Space;
+use super::weights::torque_rate;
 use crate::scenario::CohortSpec;
 use crate::study::cohort::Trial;
 

@@ -5,7 +5,10 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::{robust, search_seed, Checkpoint, Evaluation, Search, Setup, Weights, COST_ERROR};
+use super::checkpoint::{search_seed, Checkpoint, Evaluation, Search};
+use super::robust;
+use super::setup::Setup;
+use super::weights::{Weights, COST_ERROR};
 use crate::runtime::RunResult;
 use crate::study::stats::{paired_t, PairedT};
 

@@ -3,7 +3,8 @@
 
 use rayon::prelude::*;
 
-use super::{Space, Weights, COST_ERROR};
+use super::space::Space;
+use super::weights::{Weights, COST_ERROR};
 use crate::model::ExoModel;
 use crate::reference::GaitReference;
 use crate::runtime::RunResult;

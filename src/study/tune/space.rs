@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::scenario::{ControllerName, Tunable};
 use crate::study::param::number;
 
-use super::TuneError;
+use crate::error::TuneError;
 
 /// A bound given on the command line: `NAME.KEY=LO:HI`, KEY a tunable's
 /// key (both joints of a pair) or its label (`omega_o[1]`: one joint).

@@ -4,7 +4,8 @@
 
 use nalgebra::Vector2;
 
-use super::{Emulator, Session, MAX_DAMPING, STOP_FADE};
+use super::config::{MAX_DAMPING, STOP_FADE};
+use super::{Emulator, Session};
 use crate::plant::{Command, Simulation};
 use crate::rig::faults::InjectedFault;
 use crate::wire::protocol::{

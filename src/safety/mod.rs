@@ -11,148 +11,18 @@
 //! or the e-stop bit → zero torque with the drives disabled, and a latched
 //! [`Fault`] that says why; only [`SafetyMonitor::reset`] clears it.
 
-use crate::scenario::{SafetySpec, JOINTS};
-use std::fmt;
+mod fault;
+mod limits;
+
+pub use fault::{Fault, Trigger, FROZEN_COUNTS, FROZEN_SPEED, FROZEN_WINDOW};
+pub use limits::{check_reference, SafetyLimits};
+
+use crate::scenario::JOINTS;
 
 use nalgebra::Vector2;
 use serde::Serialize;
 
-use crate::model::JointLimits;
 use crate::plant::{Command, Measurement};
-use crate::reference::{GaitReference, ReferenceError};
-
-/// The limits the monitor enforces, `[hip, knee]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SafetyLimits {
-    /// Lowest angle, rad.
-    pub lower: [f64; 2],
-    /// Highest angle, rad.
-    pub upper: [f64; 2],
-    /// Largest |θ̇|, rad/s.
-    pub velocity: [f64; 2],
-    /// Largest |τ| a command may ask for, N·m.
-    pub effort: [f64; 2],
-}
-
-impl SafetyLimits {
-    /// The URDF's limits widened by the scenario's margins.
-    pub fn new(limits: &JointLimits, spec: &SafetySpec) -> Self {
-        Self {
-            lower: limits.lower.map(|x| x - spec.angle_margin),
-            upper: limits.upper.map(|x| x + spec.angle_margin),
-            velocity: limits.velocity.map(|x| x + spec.velocity_margin),
-            effort: limits.effort,
-        }
-    }
-}
-
-/// What tripped the monitor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Trigger {
-    /// A joint angle left its range.
-    Angle,
-    /// A joint speed exceeded its limit.
-    Velocity,
-    /// The controller asked for more than the effort limit.
-    Torque,
-    /// A sensor reported NaN or infinity.
-    NonFiniteSensor,
-    /// The controller returned NaN or infinity.
-    NonFiniteCommand,
-    /// A sensor reported itself invalid.
-    InvalidSensor,
-    /// A drive reported a fault.
-    DriveFault,
-    /// The e-stop bit was set.
-    EStop,
-    /// An encoder's reading stayed within one count for the frozen-encoder
-    /// window ([`SafetyMonitor::frozen_window`]) while the backend's own
-    /// velocity sensor said the joint moved faster than [`FROZEN_SPEED`].
-    FrozenEncoder,
-    /// The backend's velocity sensor disagreed with its encoder's motion
-    /// over the period by more than [`SafetyMonitor::velocity_bound`], two
-    /// samples in a row: one of the two sensors lies.
-    VelocityMismatch,
-    /// The controller could not give a command: it failed
-    /// ([`crate::control::Controller::failure`]; a Python controller's
-    /// exception, a malformed return), said in [`Fault::detail`].
-    Controller,
-}
-
-/// Speed above which an unchanging encoder reading is implausible, rad/s.
-pub const FROZEN_SPEED: f64 = 0.5;
-/// The shortest time an encoder must read the same (within one count)
-/// while the joint moves faster than [`FROZEN_SPEED`] to trip
-/// [`Trigger::FrozenEncoder`], s: 3 periods at 100 Hz, 30 at 1 kHz. In it
-/// the joint moves at least 15 mrad, ten counts of a 12-bit encoder.
-pub const FROZEN_WINDOW: f64 = 0.03;
-/// Encoder counts a joint at [`FROZEN_SPEED`] must cross within the window:
-/// a coarse encoder lengthens the window to this many counts' worth of
-/// motion, so a slow but moving joint is never taken for a frozen one.
-pub const FROZEN_COUNTS: f64 = 3.0;
-
-/// A latched stop: when, which joint, what, the value and the limit.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Fault {
-    /// Time of the measurement or command that tripped it, s.
-    pub t: f64,
-    /// The joint, where one is to blame.
-    pub joint: Option<&'static str>,
-    /// What tripped.
-    pub trigger: Trigger,
-    /// The offending value (rad, rad/s or N·m; NaN for status bits).
-    pub value: f64,
-    /// The limit it broke (NaN for status bits).
-    pub limit: f64,
-    /// What the controller said of its failure ([`Trigger::Controller`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub detail: Option<String>,
-}
-
-impl fmt::Display for Fault {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let j = self.joint.unwrap_or("");
-        write!(f, "safety stop at t = {:.3} s: ", self.t)?;
-        match self.trigger {
-            Trigger::Angle => write!(
-                f,
-                "{j} angle {:.4} rad outside its limit {:.4} rad",
-                self.value, self.limit
-            ),
-            Trigger::Velocity => write!(
-                f,
-                "{j} speed {:.3} rad/s over its limit {:.3} rad/s",
-                self.value, self.limit
-            ),
-            Trigger::Torque => write!(
-                f,
-                "{j} torque command {:.2} N·m over its limit {:.2} N·m",
-                self.value, self.limit
-            ),
-            Trigger::NonFiniteSensor => write!(f, "{j} sensor reads {}", self.value),
-            Trigger::NonFiniteCommand => write!(f, "{j} torque command is {}", self.value),
-            Trigger::InvalidSensor => write!(f, "a sensor reports itself invalid"),
-            Trigger::DriveFault => write!(f, "a drive reports a fault"),
-            Trigger::EStop => write!(f, "e-stop pressed"),
-            Trigger::FrozenEncoder => write!(
-                f,
-                "{j} encoder frozen: the same angle (within one count) for {FROZEN_WINDOW} s or more while the measured speed is {:.3} rad/s (> {:.1})",
-                self.value, self.limit
-            ),
-            Trigger::Controller => write!(
-                f,
-                "the controller failed: {}",
-                self.detail.as_deref().unwrap_or("(no reason given)")
-            ),
-            Trigger::VelocityMismatch => write!(
-                f,
-                "{j} velocity sensor disagrees with the encoder's motion by {:.3} rad/s (at most {:.3} rad/s allowed) two samples in a row: a sensor fault",
-                self.value, self.limit
-            ),
-        }
-    }
-}
 
 /// The monitor. Between construction (or [`SafetyMonitor::reset`]) and the
 /// first fault it passes the controller's torque, clipped to the soft-start
@@ -572,63 +442,5 @@ impl SafetyMonitor {
         }
         self.last_tau = out;
         Command::torque(out)
-    }
-}
-
-/// Checks, before anything moves, that the reference stays inside the joint
-/// ranges of `limits` and under `speed_cap`, rad/s, sampled every
-/// millisecond over its whole duration. `speed_cap` is the plan's: the
-/// share of each joint's URDF velocity limit every planned motion keeps to
-/// (`runtime::MOVE_SPEED_FRACTION`), the soft moves and the trajectory
-/// alike, so that the rest of the limit, which the monitor checks the
-/// measured speed against, is room for tracking error. The error names the
-/// joint, the time, the value and the cap, and the absolute `--time-scale`
-/// that would make the whole reference feasible.
-pub fn check_reference(
-    reference: &GaitReference,
-    limits: &SafetyLimits,
-    speed_cap: [f64; 2],
-) -> Result<(), ReferenceError> {
-    let source_name = reference.source_name();
-    let n = (reference.duration() / 1e-3).ceil() as usize;
-    let err = |message: String| ReferenceError {
-        source_name: source_name.to_string(),
-        line: None,
-        message,
-    };
-    // The worst speed over the limit: (ratio, joint, t, value).
-    let mut worst: Option<(f64, usize, f64, f64)> = None;
-    for k in 0..=n {
-        let t = (k as f64 * 1e-3).min(reference.duration());
-        let r = reference.sample(t);
-        for (i, joint) in JOINTS.iter().enumerate() {
-            let (q, v) = (r.theta[i], r.theta_dot[i]);
-            if q < limits.lower[i] || q > limits.upper[i] {
-                let limit = if q < limits.lower[i] {
-                    limits.lower[i]
-                } else {
-                    limits.upper[i]
-                };
-                return Err(err(format!(
-                    "the {joint} reference {q:.4} rad at t = {t:.3} s is outside the joint range (limit {limit:.4} rad: URDF <limit> and [safety] angle_margin); check the columns' sign and units"
-                )));
-            }
-            let ratio = v.abs() / speed_cap[i];
-            if ratio > 1.0 && worst.is_none_or(|w| ratio > w.0) {
-                worst = Some((ratio, i, t, v));
-            }
-        }
-    }
-    match worst {
-        Some((ratio, i, t, v)) => Err(err(format!(
-            "the {} reference speed {v:.3} rad/s at t = {t:.3} s is over {:.3} rad/s: every planned motion keeps under {:.0} % of the velocity limit {:.3} rad/s (URDF <limit velocity>), the rest is room for tracking error; slow it down: --time-scale {:.2} (or [reference] time_scale = {:.2}, or a longer period) makes the whole reference feasible",
-            JOINTS[i],
-            speed_cap[i],
-            100.0 * speed_cap[i] / limits.velocity[i],
-            limits.velocity[i],
-            (reference.time_scale() * ratio * 100.0).ceil() / 100.0,
-            (reference.time_scale() * ratio * 100.0).ceil() / 100.0
-        ))),
-        None => Ok(()),
     }
 }

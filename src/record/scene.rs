@@ -207,16 +207,17 @@ fn log_bodies(rec: &mut RrdFile, shapes: &[BodyShape]) -> Res {
 }
 
 /// A capsule from `from` to `to` (m, in its body's frame) of `radius` (m):
-/// its length along its own +z, turned onto the segment, as rerun's
-/// `Capsules3D::from_endpoints_and_radii` builds it (which needs the SDK's
-/// glam feature).
+/// its length along its own +z, turned onto the segment by the shortest
+/// rotation (half a turn about +y when the segment points down −z), the
+/// shape rerun's `Capsules3D::from_endpoints_and_radii` draws (that one
+/// needs the archetypes' glam feature).
 fn capsule(from: [f64; 3], to: [f64; 3], radius: f64) -> Capsules3D {
     let (a, b) = (Vector3::from(from), Vector3::from(to));
     let d = b - a;
     let turn = if d.norm() > 0.0 {
-        // Antiparallel to +z: half a turn about x.
+        // Antiparallel to +z: half a turn about +y.
         UnitQuaternion::rotation_between(&Vector3::z(), &d).unwrap_or_else(|| {
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI)
         })
     } else {
         UnitQuaternion::identity()

@@ -164,12 +164,13 @@ impl RrdFile {
         Ok(())
     }
 
-    /// Writes the footer (the file's chunk manifest) and closes the file.
+    /// Writes the footer (the file's chunk manifest), flushes and closes
+    /// the file (no fsync: `--record /dev/null` or a pipe stays a valid
+    /// target, as with the SDK's file sink).
     pub(super) fn finish(mut self) -> Res {
         self.encoder.finish()?;
         let mut file = self.encoder.into_inner()?;
         std::io::Write::flush(&mut file)?;
-        file.into_inner().map_err(|e| e.into_error())?.sync_all()?;
         Ok(())
     }
 }

@@ -88,15 +88,24 @@ pub fn write_run(
     let sc = ctx.scenario;
     let tr = &run.trace;
     let name = format!("{} / {}", sc.name, run.controller.name());
-    let written = (|| {
-        let mut rec = RrdFile::create(path, APPLICATION_ID, &name)?;
+    let mut rec = RrdFile::create(path, APPLICATION_ID, &name).map_err(|e| fail(&*e))?;
+    let written = (move || {
         let contact = sc.contact.enabled;
         rec.blueprint(|bp| super::blueprint::write(bp, tr, contact))?;
         log_static(&mut rec, ctx, run, summary_json)?;
         log_series(&mut rec, ctx, run)?;
         rec.finish()
     })();
-    written.map_err(|e| fail(&*e))
+    // A recording cut short is no recording: the encoder's drop ends it
+    // with a footer, and `inspect` would take it for a whole one. The file
+    // is the one created above, so it is ours to remove.
+    written.map_err(|e| {
+        let removed = std::fs::remove_file(path).map_or_else(
+            |r| format!(" (the partial file could not be removed: {r})"),
+            |()| " (the partial file was removed)".to_string(),
+        );
+        fail(&format!("{e}{removed}"))
+    })
 }
 
 fn log_static(rec: &mut RrdFile, ctx: &RunRecording, run: &RunResult, summary_json: &str) -> Res {

@@ -467,10 +467,13 @@ fn named_paths(code: &str, me: &str) -> Vec<Vec<String>> {
     let mut i = 0;
     while i < b.len() {
         let at = |i: usize, w: &str| b[i..].iter().take(w.len()).copied().eq(w.chars());
-        // A path's first segment: a word after no word and no `::`.
-        let first = word(b[i])
-            && !b[i].is_ascii_digit()
-            && (i == 0 || !(word(b[i - 1]) || b[i - 1] == ':'));
+        // A path's first segment: a word after no word, no `::` (a later
+        // segment), no `.` (a method's turbofish) and no `$` (a macro's
+        // variable); `x:crate::a` is a path after a colon.
+        let after = |k: usize, c: char| i >= k && b[i - k] == c;
+        let inside = (i > 0 && word(b[i - 1])) || b[i].is_ascii_digit();
+        let later = (after(1, ':') && after(2, ':')) || after(1, '.') || after(1, '$');
+        let first = word(b[i]) && !inside && !later;
         let name_len = b[i..].iter().take_while(|c| word(**c)).count();
         if !first || !at(i + name_len, "::") {
             i += name_len.max(1);
@@ -545,8 +548,8 @@ fn paths_from(
 /// The file graph inside each room of `src/`: an edge from one file to
 /// another of the same top-level room (nested rooms' files included:
 /// `rig/emulator`, `rig/emulator/drives`) where the first names a path in
-/// the second (`super::x`, `super::super::x`, `crate::room::x`, grouped
-/// or not). A path through a room's re-export (`super::Name` resolved by
+/// the second (`super::x`, `super::super::x`, `crate::room::x`, `self::x`
+/// or a bare `x::X` naming a child, grouped or not: [`named_paths`]). A path through a room's re-export (`super::Name` resolved by
 /// its `mod.rs`' `pub use`) is not followed. `files` are (path under the
 /// repo, blanked code).
 fn file_graph(files: &[(&str, &str)]) -> BTreeMap<String, BTreeSet<String>> {
@@ -684,18 +687,23 @@ fn the_file_circle_rule_finds_a_planted_circle() {
         ]]
     );
     // A nested room's mod.rs that names its own file (`pub use f::F`,
-    // `self::f`) imports it: with the file naming the mod.rs back, a circle.
-    // A bare path into another crate or module is no edge.
+    // `self::g`) imports it: with the file naming the mod.rs back, a circle.
+    // A bare path into another crate, a method's turbofish and a macro's
+    // variable are no edge; a path right after a colon is one.
     let nested = [
         (
             "src/r/n/mod.rs",
-            "mod f; mod g; pub use f::F; fn h() { self::g::G; std::fmt::x(); }",
+            "mod f; mod g; mod h; pub use f::F; fn k() { self::g::G; std::fmt::x(); v.h::<T>(); $h::x; }",
         ),
         (
             "src/r/n/f.rs",
             "use super::N; fn k() { nalgebra::Vector2::x(); }",
         ),
-        ("src/r/n/g.rs", "use std::{fs, io::Write}; use toml::Value;"),
+        (
+            "src/r/n/g.rs",
+            "use std::{fs, io::Write}; use toml::Value;",
+        ),
+        ("src/r/n/h.rs", "fn y(x:super::f::F) {}"),
         ("src/r/mod.rs", "mod n;"),
     ];
     let g = file_graph(&nested);
@@ -705,6 +713,7 @@ fn the_file_circle_rule_finds_a_planted_circle() {
     );
     assert_eq!(g["r/n/f"], BTreeSet::from(["r/n".to_string()]));
     assert!(g["r/n/g"].is_empty(), "{:?}", g["r/n/g"]);
+    assert_eq!(g["r/n/h"], BTreeSet::from(["r/n/f".to_string()]));
     assert_eq!(
         file_circles(&g),
         vec![vec!["r/n".to_string(), "r/n/f".to_string()]]

@@ -75,7 +75,6 @@ fn run(label: &str, sc: &Scenario) {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|a| a.parse().ok())
         .expect("the emulator names its address");
-    let mut clock = exo_testbed::runtime::WallClock::new(sc.time.sample_time);
     let report = deploy(
         &Deployment {
             scenario: sc,
@@ -86,7 +85,6 @@ fn run(label: &str, sc: &Scenario) {
         },
         DeployController::Named(ControllerName::TSC_LADRC),
         Pacing::real_time(
-            &mut clock,
             exo_testbed::runtime::OperatorStop::new(),
             None,
             exo_testbed::wire::auth::LinkKey::INSECURE,

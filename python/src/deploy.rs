@@ -16,7 +16,6 @@ use exo_testbed::deploy::{DeployController, Deployment, Pacing};
 use exo_testbed::output::OutDir;
 use exo_testbed::record::{record_every, RunRecording};
 use exo_testbed::runtime::OperatorStop;
-use exo_testbed::runtime::WallClock;
 use exo_testbed::summary::write_deploy;
 
 use crate::{py_err, PyScenario};
@@ -79,16 +78,13 @@ pub fn deploy<'py>(
         addr,
         pose_every: every,
     };
-    // The machine's clocks (made here; the loop starts the clock, so the
-    // thread a registered controller's loop runs on does not matter).
-    let mut clock = WallClock::new(sc.time.sample_time);
     let report = match py_ctrl.as_mut() {
         None => crate::controller::watching_signals(py, &operator, || {
-            let pacing = Pacing::real_time(&mut clock, operator.clone(), Some(log), key);
+            let pacing = Pacing::real_time(operator.clone(), Some(log), key);
             exo_testbed::deploy::deploy(&d, DeployController::Named(name.clone()), pacing)
         }),
         Some(c) => py.detach(|| {
-            let pacing = Pacing::real_time(&mut clock, operator.clone(), Some(log), key);
+            let pacing = Pacing::real_time(operator.clone(), Some(log), key);
             let controller = DeployController::Built(name.clone(), c as &mut dyn Controller);
             exo_testbed::deploy::deploy(&d, controller, pacing)
         }),

@@ -139,7 +139,6 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
     // From here Ctrl-C, SIGTERM and SIGHUP are stops the loop sees.
     let operator = super::operator_stop()?;
     let log = dir.file(&format!("run-{}.csv", kind.name()));
-    let mut clock = crate::runtime::WallClock::new(sc.time.sample_time);
     let report = deploy::deploy(
         &deploy::Deployment {
             scenario: &sc,
@@ -149,7 +148,7 @@ pub fn deploy(args: DeployArgs) -> Result<(), Error> {
             pose_every: every,
         },
         deploy::DeployController::Named(kind),
-        deploy::Pacing::real_time(&mut clock, operator, Some(log), key),
+        deploy::Pacing::real_time(operator, Some(log), key),
     )?;
     let r = &report.rig;
     outln!("real time: {}", r.realtime);

@@ -188,16 +188,52 @@ pub fn check_deployable(sc: &Scenario, model: &ExoModel) -> Result<(), Error> {
     Ok(())
 }
 
+/// The clocks a deploy runs on.
+pub enum Clocks<'a> {
+    /// The machine's: the link on [`RealTime`], the loop on a
+    /// [`WallClock`] the deploy makes at the scenario's sample time (so
+    /// the loop cannot tick at another period than the plan, the
+    /// controller and the monitor are on), with SCHED_FIFO and locked
+    /// memory where permitted (`[rig] priority`, `lock_memory`).
+    /// `testbed deploy`'s and Python's.
+    Machine,
+    /// Virtual time (the lock-step tests' harness): the link's clock and
+    /// the loop's, no real-time scheduling. The loop's clock is the
+    /// caller's to tick at the scenario's sample time.
+    Virtual {
+        /// The link's clock.
+        time: Box<dyn LinkTime>,
+        /// The loop's clock.
+        clock: &'a mut dyn Clock,
+    },
+}
+
+impl<'a> Clocks<'a> {
+    /// The link's clock, the loop's (the machine's made in `wall`, at
+    /// period `h` s), and whether to ask for real-time scheduling.
+    fn open<'w>(
+        self,
+        h: f64,
+        wall: &'w mut Option<WallClock>,
+    ) -> (Box<dyn LinkTime>, &'w mut dyn Clock, bool)
+    where
+        'a: 'w,
+    {
+        match self {
+            Clocks::Machine => (
+                Box::new(RealTime::new()),
+                wall.insert(WallClock::new(h)),
+                true,
+            ),
+            Clocks::Virtual { time, clock } => (time, clock, false),
+        }
+    }
+}
+
 /// Where a deploy takes its time from, and who may stop it.
 pub struct Pacing<'a> {
-    /// The link's clock: the machine's ([`RealTime`]) or a lock-step one.
-    pub time: Box<dyn LinkTime>,
-    /// The loop's clock: a [`WallClock`] at the scenario's period, or a
-    /// lock-step one.
-    pub clock: &'a mut dyn Clock,
-    /// Ask for SCHED_FIFO and locked memory (`[rig] priority`,
-    /// `lock_memory`).
-    pub realtime: bool,
+    /// The machine's clocks, or virtual ones.
+    pub clocks: Clocks<'a>,
     /// The operator's stop (the signals, where the command routed them).
     pub operator: OperatorStop,
     /// Where to stream the run CSV while the run goes on
@@ -207,20 +243,16 @@ pub struct Pacing<'a> {
     pub key: crate::wire::auth::LinkKey,
 }
 
-impl<'a> Pacing<'a> {
-    /// The machine's clocks: the link on [`RealTime`], the loop on `clock`
-    /// (a [`WallClock`] at the scenario's period), with SCHED_FIFO and
-    /// locked memory where permitted; `testbed deploy`'s and Python's.
+impl Pacing<'_> {
+    /// On the machine's clocks ([`Clocks::Machine`]): `testbed deploy`'s
+    /// and Python's.
     pub fn real_time(
-        clock: &'a mut WallClock,
         operator: OperatorStop,
         log: Option<std::path::PathBuf>,
         key: crate::wire::auth::LinkKey,
     ) -> Self {
         Self {
-            time: Box::new(RealTime::new()),
-            clock,
-            realtime: true,
+            clocks: Clocks::Machine,
             operator,
             log,
             key,
@@ -267,16 +299,6 @@ pub fn deploy(
     controller: DeployController<'_>,
     pacing: Pacing<'_>,
 ) -> Result<DeployReport, Error> {
-    // The loop's clock ticks at the scenario's sample time, or nothing is
-    // deployed: the plan, the controller and the monitor are all on it.
-    let h = d.scenario.time.sample_time;
-    if let Some(p) = pacing.clock.period() {
-        if (p - h).abs() > 1e-9 * h {
-            return Err(Error::Usage(format!(
-                "the deploy's clock ticks every {p} s, not at the scenario's sample time h = {h} s"
-            )));
-        }
-    }
     let mut built;
     let (kind, controller) = match controller {
         DeployController::Named(kind) => {
@@ -327,13 +349,13 @@ fn drive(
     };
     let url = format!("udp://{}", d.addr);
     let Pacing {
-        time,
-        clock,
-        realtime,
+        clocks,
         operator,
         log,
         key,
     } = pacing;
+    let mut wall = None;
+    let (time, clock, realtime) = clocks.open(h, &mut wall);
     // The log's file exists before the rig is touched.
     let mut stream = match &log {
         Some(path) => Some(stream::LogStream::create(

@@ -54,12 +54,6 @@ pub trait Clock {
     fn missed_deadlines(&self) -> u64 {
         0
     }
-
-    /// The period between ticks, s, for a clock that keeps one (a
-    /// deploy checks it is the scenario's sample time). Default: none.
-    fn period(&self) -> Option<f64> {
-        None
-    }
 }
 
 /// Simulated time: every tick is due at once, none is late or dropped
@@ -273,10 +267,6 @@ impl WallClock {
 impl Clock for WallClock {
     fn missed_deadlines(&self) -> u64 {
         self.grid.missed()
-    }
-
-    fn period(&self) -> Option<f64> {
-        Some(self.grid.period().as_secs_f64())
     }
 
     fn start(&mut self) {

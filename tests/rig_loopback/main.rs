@@ -466,7 +466,7 @@ fn deploy_controller(
     // CPU-bound run beside them would steal. Beside other lock-step runs.
     let _shared = lockstep_only();
     use crate::harness::{Lockstep, SharedLog};
-    use exo_testbed::deploy::{deploy, DeployController, Deployment, Pacing};
+    use exo_testbed::deploy::{deploy, Clocks, DeployController, Deployment, Pacing};
     use exo_testbed::rig::emulator::rig_side;
     use exo_testbed::rig::{Emulator, EmulatorConfig, InjectedFault};
     use exo_testbed::runtime::{OperatorStop, Stop};
@@ -530,18 +530,19 @@ fn deploy_controller(
         },
         DeployController::Named(kind),
         Pacing {
-            time: match RAISE_ON_LINK.with(|r| r.take()) {
-                Some((at, signal)) => Box::new(RaisingTime {
-                    inner: lockstep.time(),
-                    at,
-                    signal,
-                    operator: operator.clone(),
-                    raised: std::cell::Cell::new(false),
-                }),
-                None => Box::new(lockstep.time()),
+            clocks: Clocks::Virtual {
+                time: match RAISE_ON_LINK.with(|r| r.take()) {
+                    Some((at, signal)) => Box::new(RaisingTime {
+                        inner: lockstep.time(),
+                        at,
+                        signal,
+                        operator: operator.clone(),
+                        raised: std::cell::Cell::new(false),
+                    }),
+                    None => Box::new(lockstep.time()),
+                },
+                clock: &mut clock,
             },
-            clock: &mut clock,
-            realtime: false,
             operator,
             log: Some(dir.join(format!("run-{controller}.csv"))),
             key: test_key(),
@@ -733,9 +734,6 @@ impl exo_testbed::runtime::Clock for SigintClock {
     }
     fn before_read(&mut self) -> Option<exo_testbed::runtime::Tick> {
         self.inner.before_read()
-    }
-    fn period(&self) -> Option<f64> {
-        self.inner.period()
     }
 }
 

@@ -191,15 +191,15 @@ pub fn check_deployable(sc: &Scenario, model: &ExoModel) -> Result<(), Error> {
 /// The clocks a deploy runs on.
 pub enum Clocks<'a> {
     /// The machine's: the link on [`RealTime`], the loop on a
-    /// [`WallClock`] the deploy makes at the scenario's sample time (so
-    /// the loop cannot tick at another period than the plan, the
-    /// controller and the monitor are on), with SCHED_FIFO and locked
-    /// memory where permitted (`[rig] priority`, `lock_memory`).
-    /// `testbed deploy`'s and Python's.
+    /// [`WallClock`] the deploy makes at the scenario's sample time, with
+    /// SCHED_FIFO and locked memory where permitted (`[rig] priority`,
+    /// `lock_memory`).
     Machine,
-    /// Virtual time (the lock-step tests' harness): the link's clock and
-    /// the loop's, no real-time scheduling. The loop's clock is the
-    /// caller's to tick at the scenario's sample time.
+    /// Clocks the caller gives (the lock-step harness's virtual ones),
+    /// without real-time scheduling. A loop clock that keeps a period
+    /// ([`Clock::period`]) other than the scenario's sample time is
+    /// refused before the rig is touched; one that keeps none is the
+    /// caller's to tick at it.
     Virtual {
         /// The link's clock.
         time: Box<dyn LinkTime>,
@@ -208,24 +208,29 @@ pub enum Clocks<'a> {
     },
 }
 
+/// The link's clock, the loop's and whether to ask for real-time
+/// scheduling.
+type Opened<'w> = (Box<dyn LinkTime>, &'w mut dyn Clock, bool);
+
 impl<'a> Clocks<'a> {
-    /// The link's clock, the loop's (the machine's made in `wall`, at
-    /// period `h` s), and whether to ask for real-time scheduling.
-    fn open<'w>(
-        self,
-        h: f64,
-        wall: &'w mut Option<WallClock>,
-    ) -> (Box<dyn LinkTime>, &'w mut dyn Clock, bool)
+    /// The clocks at period `h` s (the machine's loop clock made in
+    /// `wall`), or the given loop clock refused for ticking at another.
+    fn open<'w>(self, h: f64, wall: &'w mut Option<WallClock>) -> Result<Opened<'w>, Error>
     where
         'a: 'w,
     {
         match self {
-            Clocks::Machine => (
+            Clocks::Machine => Ok((
                 Box::new(RealTime::new()),
                 wall.insert(WallClock::new(h)),
                 true,
-            ),
-            Clocks::Virtual { time, clock } => (time, clock, false),
+            )),
+            Clocks::Virtual { time, clock } => match clock.period() {
+                Some(p) if (p - h).abs() > 1e-9 * h => Err(Error::Usage(format!(
+                    "the deploy's clock ticks every {p} s, not at the scenario's sample time h = {h} s"
+                ))),
+                _ => Ok((time, clock, false)),
+            },
         }
     }
 }
@@ -355,7 +360,7 @@ fn drive(
         key,
     } = pacing;
     let mut wall = None;
-    let (time, clock, realtime) = clocks.open(h, &mut wall);
+    let (time, clock, realtime) = clocks.open(h, &mut wall)?;
     // The log's file exists before the rig is touched.
     let mut stream = match &log {
         Some(path) => Some(stream::LogStream::create(

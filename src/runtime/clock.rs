@@ -54,6 +54,13 @@ pub trait Clock {
     fn missed_deadlines(&self) -> u64 {
         0
     }
+
+    /// The period between ticks, s, for a clock that keeps one (a
+    /// deploy on a clock it is given checks it is the scenario's sample
+    /// time). Default: none.
+    fn period(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// Simulated time: every tick is due at once, none is late or dropped
@@ -239,7 +246,8 @@ pub struct WallClock {
 }
 
 impl WallClock {
-    /// A clock whose tick 0 is now.
+    /// A clock ticking every `period` s, whose tick 0 is now (the loop
+    /// moves it to its start, [`Clock::start`]).
     pub fn new(period: f64) -> Self {
         Self {
             start: std::time::Instant::now(),
@@ -267,6 +275,10 @@ impl WallClock {
 impl Clock for WallClock {
     fn missed_deadlines(&self) -> u64 {
         self.grid.missed()
+    }
+
+    fn period(&self) -> Option<f64> {
+        Some(self.grid.period().as_secs_f64())
     }
 
     fn start(&mut self) {

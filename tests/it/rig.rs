@@ -578,6 +578,44 @@ fn the_protocols_freshness_and_handshake_numbers_are_the_codes() {
     }
 }
 
+/// A deploy given a loop clock that does not tick at the scenario's
+/// sample time is refused before the rig is touched: the plan, the
+/// controller and the monitor all run on that clock. (Nothing listens at
+/// the address: a deploy that went on would fail later, on the link,
+/// with another error.) On the machine's clocks the deploy makes its own.
+#[test]
+fn a_deploy_on_a_clock_of_another_period_is_refused_before_the_rig() {
+    use exo_testbed::deploy::{deploy, Clocks, DeployController, Deployment, Pacing};
+    use exo_testbed::rig::time::RealTime;
+    use exo_testbed::runtime::{OperatorStop, WallClock};
+    let sc = crate::common::scenario("rig-loopback");
+    let model = crate::common::model();
+    let reference = crate::common::reference(&sc);
+    let d = Deployment {
+        scenario: &sc,
+        model: &model,
+        reference: &reference,
+        addr: "127.0.0.1:9".parse().unwrap(),
+        pose_every: 0,
+    };
+    let name = sc.controllers[0].clone();
+    let mut slow = WallClock::new(2.0 * sc.time.sample_time);
+    let pacing = Pacing {
+        clocks: Clocks::Virtual {
+            time: Box::new(RealTime::new()),
+            clock: &mut slow,
+        },
+        operator: OperatorStop::new(),
+        log: None,
+        key: LinkKey::INSECURE,
+    };
+    let e = deploy(&d, DeployController::Named(name), pacing)
+        .map(|_| ())
+        .expect_err("refused")
+        .to_string();
+    assert!(e.contains("not at the scenario's sample time"), "{e}");
+}
+
 /// The host's floor of the clocks' offset (docs/rig-protocol.md, the
 /// host's period, step 3): a measurement sampled later after its poll than
 /// the quickest is that much late, up to its own round trip; a quicker one

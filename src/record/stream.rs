@@ -65,17 +65,21 @@ impl RrdFile {
         let recording = StoreId::random(StoreKind::Recording, application_id);
         let mut out = Self { encoder, recording };
         out.encoder.append(&store_info(&out.recording))?;
-        let id = out.recording.clone();
         let info = RecordingInfo::new()
             .with_start_time(Timestamp::now())
             .with_name(name);
-        out.chunk(&id, EntityPath::properties(), TimePoint::default(), &info)?;
+        out.chunk(
+            out.recording.clone(),
+            EntityPath::properties(),
+            TimePoint::default(),
+            &info,
+        )?;
         Ok(out)
     }
 
     /// Writes `chunk` into the store `store`.
-    fn send(&mut self, store: &StoreId, chunk: &Chunk) -> Res {
-        let msg = LogMsg::ArrowMsg(store.clone(), chunk.to_arrow_msg()?);
+    fn send(&mut self, store: StoreId, chunk: &Chunk) -> Res {
+        let msg = LogMsg::ArrowMsg(store, chunk.to_arrow_msg()?);
         self.encoder.append(&msg)?;
         Ok(())
     }
@@ -83,7 +87,7 @@ impl RrdFile {
     /// One row of `value` at `entity` and `time` in `store`.
     fn chunk(
         &mut self,
-        store: &StoreId,
+        store: StoreId,
         entity: EntityPath,
         time: TimePoint,
         value: &dyn AsComponents,
@@ -101,8 +105,12 @@ impl RrdFile {
         entity: impl Into<EntityPath>,
         value: &dyn AsComponents,
     ) -> Res {
-        let id = self.recording.clone();
-        self.chunk(&id, entity.into(), TimePoint::default(), value)
+        self.chunk(
+            self.recording.clone(),
+            entity.into(),
+            TimePoint::default(),
+            value,
+        )
     }
 
     /// Rows at `entity`, each `value` at its `time`, as one chunk.
@@ -115,8 +123,7 @@ impl RrdFile {
         for (time, value) in rows {
             chunk = chunk.with_archetype(RowId::new(), time, value);
         }
-        let id = self.recording.clone();
-        self.send(&id, &chunk.build()?)
+        self.send(self.recording.clone(), &chunk.build()?)
     }
 
     /// Columns at `entity`: row i of each of `columns` at row i of each
@@ -136,8 +143,7 @@ impl RrdFile {
             .map(|column| (column.descriptor, column.list_array))
             .collect();
         let chunk = Chunk::from_auto_row_ids(ChunkId::new(), entity.into(), times, components)?;
-        let id = self.recording.clone();
-        self.send(&id, &chunk)
+        self.send(self.recording.clone(), &chunk)
     }
 
     /// A blueprint store for this recording's application: `write` logs
@@ -186,7 +192,6 @@ impl Blueprint<'_> {
     /// `container/<uuid>`, `view/<uuid>/<property>`, ...).
     pub(super) fn log(&mut self, entity: impl Into<EntityPath>, value: &dyn AsComponents) -> Res {
         let time = TimePoint::from([("blueprint", TimeCell::from_sequence(0))]);
-        let id = self.id.clone();
-        self.file.chunk(&id, entity.into(), time, value)
+        self.file.chunk(self.id.clone(), entity.into(), time, value)
     }
 }

@@ -549,8 +549,9 @@ fn paths_from(
 /// another of the same top-level room (nested rooms' files included:
 /// `rig/emulator`, `rig/emulator/drives`) where the first names a path in
 /// the second (`super::x`, `super::super::x`, `crate::room::x`, `self::x`
-/// or a bare `x::X` naming a child, grouped or not: [`named_paths`]). A path through a room's re-export (`super::Name` resolved by
-/// its `mod.rs`' `pub use`) is not followed. `files` are (path under the
+/// or a bare `x::X` naming a child, grouped or not: [`named_paths`]). A
+/// path through a room's re-export (`super::Name` resolved by its
+/// `mod.rs`' `pub use`) is not followed. `files` are (path under the
 /// repo, blanked code).
 fn file_graph(files: &[(&str, &str)]) -> BTreeMap<String, BTreeSet<String>> {
     let modules: BTreeMap<String, bool> =

@@ -4,15 +4,12 @@
 # with the workspace's dev profile (reusing `cargo build`'s artifacts), then
 # pytest, and mypy --strict over the package and examples/python (its
 # annotations and _native.pyi are part of its API). The tests run the `testbed` binary too:
-# `cargo build` first (the README's commands do). The venv is kept in
-# target/python-venv.
+# `cargo build` first (the README's commands do). The venv is python/venv.sh's,
+# in target/python-venv.
 set -euo pipefail
 cd "$(dirname "$0")"
 venv=${EXO_TESTBED_VENV:-../target/python-venv}
-if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
-fi
-"$venv/bin/python" -m pip install -q --disable-pip-version-check -r requirements-dev.txt
+./venv.sh
 export VIRTUAL_ENV
 VIRTUAL_ENV=$(cd "$venv" && pwd)
 # The module is an abi3 build (_native.abi3.so); a version-tagged one left

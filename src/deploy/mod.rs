@@ -285,7 +285,7 @@ fn drive(
         key,
     } = pacing;
     let mut wall = None;
-    let (time, clock, realtime) = clocks.open(h, &mut wall)?;
+    let opened = clocks.open(h, &mut wall)?;
     // The log's file exists before the rig is touched.
     let mut stream = match &log {
         Some(path) => Some(stream::LogStream::create(
@@ -305,10 +305,10 @@ fn drive(
     // Real time before the rig is touched: mlockall faults in every page
     // (seconds, cold), a silence the rig's session must not see.
     let guard = realtime::enter(
-        sc.rig.priority * i32::from(realtime),
-        sc.rig.lock_memory && realtime,
+        sc.rig.priority * i32::from(opened.realtime),
+        sc.rig.lock_memory && opened.realtime,
     );
-    let mut rig = match open_rig(sc, d.addr, plan.len(), key, time) {
+    let mut rig = match open_rig(sc, d.addr, plan.len(), key, opened.time) {
         Ok(rig) => rig,
         Err(e) => return Err(discard(e, stream)),
     };
@@ -318,6 +318,7 @@ fn drive(
         return Err(discard(e, stream));
     }
     let (outcome, realtime, missed) = {
+        let clock = opened.clock;
         let outcome = match run_loop_with(
             Backend::Hardware(&mut rig),
             LoopParts {

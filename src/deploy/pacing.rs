@@ -26,9 +26,15 @@ pub enum Clocks<'a> {
     },
 }
 
-/// The link's clock, the loop's and whether to ask for real-time
-/// scheduling.
-type Opened<'w> = (Box<dyn LinkTime>, &'w mut dyn Clock, bool);
+/// The clocks a deploy runs on, opened ([`Clocks::open`]).
+pub(super) struct Opened<'w> {
+    /// The link's clock.
+    pub time: Box<dyn LinkTime>,
+    /// The loop's clock, at the scenario's sample time.
+    pub clock: &'w mut dyn Clock,
+    /// Ask for SCHED_FIFO and locked memory: on the machine's clocks only.
+    pub realtime: bool,
+}
 
 impl<'a> Clocks<'a> {
     /// The clocks at period `h` s (the machine's loop clock made in
@@ -42,16 +48,20 @@ impl<'a> Clocks<'a> {
         'a: 'w,
     {
         match self {
-            Clocks::Machine => Ok((
-                Box::new(RealTime::new()),
-                wall.insert(WallClock::new(h)),
-                true,
-            )),
+            Clocks::Machine => Ok(Opened {
+                time: Box::new(RealTime::new()),
+                clock: wall.insert(WallClock::new(h)),
+                realtime: true,
+            }),
             Clocks::Virtual { time, clock } => match clock.period() {
                 Some(p) if (p - h).abs() > 1e-9 * h => Err(Error::Usage(format!(
                     "the deploy's clock ticks every {p} s, not at the scenario's sample time h = {h} s"
                 ))),
-                _ => Ok((time, clock, false)),
+                _ => Ok(Opened {
+                    time,
+                    clock,
+                    realtime: false,
+                }),
             },
         }
     }
